@@ -1,0 +1,269 @@
+"""Scenario configuration: pydantic v2 models with ``extra="forbid"``, read from and written to YAML.
+
+The defaults are the seed paper's scenario ("Numerical Simulations for Planetary Rovers Safe
+Navigation and LIDAR Based Localization"): Table I (rover), Table II (soils), Sec. III (mission)
+and Sec. IV (sensors, initial covariance). The scenario lives in ``datasets`` because every
+domain package reads it and ``datasets`` is the only package they all may import.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import ConfigError
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class Soil(_Model):
+    """Bekker/Janosi-Hanamoto soil parameters (paper Table II units)."""
+
+    c_Pa: float = Field(ge=0.0, description="cohesion c [Pa]")
+    phi_deg: float = Field(gt=0.0, lt=90.0, description="internal friction angle [deg]")
+    n: float = Field(gt=0.0, le=3.0, description="sinkage exponent n [-]")
+    k_c: float = Field(ge=0.0, description="cohesive modulus k_c [N/m^(n+1)]")
+    k_phi: float = Field(gt=0.0, description="frictional modulus k_phi [N/m^(n+2)]")
+    K_x_m: float = Field(gt=0.0, description="longitudinal shear deformation modulus K_x [m]")
+    K_y_m: float = Field(gt=0.0, description="lateral shear deformation modulus K_y [m]")
+    rho_kg_m3: float = Field(gt=0.0, description="bulk density rho [kg/m^3]")
+
+
+# Paper Table II ("Terrain parameters"): Martian soil simulants after Patel et al. (2010) [21]
+# and Bauer et al. (2005) [22]. "mixed" is the paper's mixed drift-cloddy soil.
+SOIL_PRESETS: dict[str, Soil] = {
+    "cloddy": Soil(c_Pa=170, phi_deg=37.0, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
+                   K_y_m=0.016, rho_kg_m3=1550),
+    "mixed": Soil(c_Pa=220, phi_deg=33.1, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
+                  K_y_m=0.016, rho_kg_m3=1350),
+    "drift": Soil(c_Pa=530, phi_deg=26.4, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
+                  K_y_m=0.016, rho_kg_m3=1150),
+}
+
+
+class Rover(_Model):
+    """ExoMars-class rover, paper Table I (and the ExoMars mast for the LIDAR height)."""
+
+    mass_kg: float = Field(310.0, gt=0.0, description="m, Table I")
+    p_gr_Pa: float = Field(14600.0, gt=0.0, description="tyre ground pressure p_gr, Table I")
+    wheel_radius_m: float = Field(0.1425, gt=0.0, description="R_w, Table I")
+    wheel_width_m: float = Field(0.12, gt=0.0, description="b, Table I")
+    wheelbase_m: float = Field(1.35, gt=0.0, description="L, Table I")
+    track_m: float = Field(1.2, gt=0.0, description="t, Table I")
+    v_max_m_per_h: float = Field(100.0, gt=0.0, description="v_max, Table I")
+    v_c_m_per_h: float = Field(40.0, gt=0.0, description="nominal speed v_c, Table I")
+    n_wheels: int = Field(6, ge=4, le=8, description="ExoMars has 6 wheels")
+    lidar_height_m: float = Field(
+        1.8, gt=0.0, le=5.0, description="LIDAR above the base frame (ExoMars mast, about 2 m)"
+    )
+    cg_height_m: float = Field(0.5, gt=0.0, description="centre of mass above the ground")
+
+    @model_validator(mode="after")
+    def _speeds(self) -> Rover:
+        if self.v_c_m_per_h > self.v_max_m_per_h:
+            raise ValueError("v_c_m_per_h must not exceed v_max_m_per_h")
+        return self
+
+
+class Planet(_Model):
+    name: str = "Mars"
+    gravity_m_s2: float = Field(3.71, gt=0.0, le=30.0, description="Mars: 3.71 m/s^2")
+
+
+class Rocks(_Model):
+    """Rock population. ``golombek``: Golombek & Rapp (1997) cumulative fractional area
+    F_k(D) = k exp(-q(k) D), q(k) = 1.79 + 0.152 / k, giving the count from the abundance k;
+    ``count``: exactly ``count`` rocks with diameters drawn from the same size-frequency law."""
+
+    model: Literal["golombek", "count"] = "count"
+    count: int = Field(200, ge=0, le=100000)
+    abundance_k: float = Field(0.05, gt=0.0, lt=0.5, description="Golombek-Rapp k")
+    min_diameter_m: float = Field(0.4, gt=0.0)
+    max_diameter_m: float = Field(2.0, gt=0.0)
+    on_path: int = Field(3, ge=0, description="rocks placed on the straight start-target line")
+    clearance_m: float = Field(0.3, ge=0.0, description="minimum gap between rocks")
+    burial_fraction: float = Field(0.25, ge=0.0, lt=0.9, description="diameter fraction buried")
+    keep_clear_m: float = Field(4.0, ge=0.0, description="rock-free radius at start and target")
+    irregularity: float = Field(0.0, ge=0.0, lt=0.5, description="radial noise of rock shape")
+
+    @model_validator(mode="after")
+    def _diameters(self) -> Rocks:
+        if self.max_diameter_m < self.min_diameter_m:
+            raise ValueError("max_diameter_m must be >= min_diameter_m")
+        return self
+
+
+class SiteConfig(_Model):
+    """The terrain: a heightfield over ``extent_m`` with optional slope and fractal relief."""
+
+    extent_m: tuple[float, float, float, float] = Field(
+        (-150.0, 250.0, -25.0, 375.0), description="(x_min, x_max, y_min, y_max), 400 m x 400 m"
+    )
+    resolution_m: float = Field(0.5, gt=0.0, le=10.0)
+    slope_deg: float = Field(0.0, ge=0.0, lt=60.0, description="uniform slope angle")
+    slope_azimuth_deg: float = Field(
+        90.0, description="direction the slope rises towards, from +x counter-clockwise"
+    )
+    roughness_m: float = Field(0.1, ge=0.0, description="rms height of the fractal relief")
+    hurst: float = Field(0.8, gt=0.0, lt=1.0, description="Hurst exponent of the relief")
+    roughness_wavelength_m: float = Field(40.0, gt=0.0, description="longest relief wavelength")
+    soil: str = "cloddy"
+    rocks: Rocks = Rocks()
+
+    @model_validator(mode="after")
+    def _extent(self) -> SiteConfig:
+        x0, x1, y0, y1 = self.extent_m
+        if not (x1 > x0 and y1 > y0):
+            raise ValueError("extent_m must be (x_min, x_max, y_min, y_max) with max > min")
+        return self
+
+
+class Odometry(_Model):
+    """Wheel odometry, paper Sec. IV: sigma_d = 3 cm per sample."""
+
+    sigma_d_m: float = Field(0.03, ge=0.0)
+    period_s: float = Field(60.0, gt=0.0, description="sample period; sigma_d is per sample")
+
+
+class Imu(_Model):
+    """IMU yaw, paper Sec. IV: sigma_psi = 0.8 deg per sample."""
+
+    sigma_yaw_deg: float = Field(0.8, ge=0.0)
+    yaw_mode: Literal["increment", "absolute"] = Field(
+        "increment", description="noise on each yaw increment (random walk) or on the heading"
+    )
+
+
+class Lidar(_Model):
+    """LIDAR, paper Sec. IV: omnidirectional, 80 m max range, sigma_r 2 cm, sigma_beta 0.3 deg,
+    one scan every 60 s. ``preset`` names a beam table in ``roverslam.perception``."""
+
+    preset: str = "paper"
+    max_range_m: float = Field(80.0, gt=0.0)
+    min_range_m: float = Field(0.5, ge=0.0)
+    sigma_r_m: float = Field(0.02, ge=0.0)
+    sigma_beta_deg: float = Field(0.3, ge=0.0)
+    period_s: float = Field(60.0, gt=0.0, description="time between scans")
+
+    @model_validator(mode="after")
+    def _ranges(self) -> Lidar:
+        if self.min_range_m >= self.max_range_m:
+            raise ValueError("min_range_m must be below max_range_m")
+        return self
+
+
+class Sensors(_Model):
+    odometry: Odometry = Odometry()
+    imu: Imu = Imu()
+    lidar: Lidar = Lidar()
+
+
+class Mission(_Model):
+    """Paper Sec. III: start at the origin, target (100, 350) m, initial speed 38 m/h."""
+
+    start_m: tuple[float, float] = (0.0, 0.0)
+    start_heading_deg: float = Field(90.0, description="from +x (east) counter-clockwise")
+    target_m: tuple[float, float] = (100.0, 350.0)
+    v0_m_per_h: float = Field(38.0, ge=0.0)
+    approach_radius_m: float = Field(20.0, gt=0.0, description="proportional steering inside")
+
+
+class InitialCovariance(_Model):
+    """Paper Sec. IV: P_0 = diag(sigma_x, sigma_y, sigma_yaw)^2."""
+
+    sigma_x_m: float = Field(5.0, ge=0.0)
+    sigma_y_m: float = Field(5.0, ge=0.0)
+    sigma_yaw_deg: float = Field(0.001, ge=0.0)
+
+
+class Scenario(_Model):
+    """A whole scenario. ``Scenario()`` is the seed paper's."""
+
+    name: str = "paper"
+    rover: Rover = Rover()
+    planet: Planet = Planet()
+    soils: dict[str, Soil] = Field(default_factory=lambda: dict(SOIL_PRESETS))
+    site: SiteConfig = SiteConfig()
+    sensors: Sensors = Sensors()
+    mission: Mission = Mission()
+    initial_covariance: InitialCovariance = InitialCovariance()
+    seed: int = Field(0, ge=0)
+
+    @model_validator(mode="after")
+    def _soil_known(self) -> Scenario:
+        if self.site.soil not in self.soils:
+            known = ", ".join(sorted(self.soils))
+            raise ValueError(f"site.soil: unknown soil {self.site.soil!r} (known: {known})")
+        return self
+
+    @property
+    def soil(self) -> Soil:
+        return self.soils[self.site.soil]
+
+    def to_yaml(self) -> str:
+        return dump_yaml(self)
+
+    def digest(self) -> str:
+        """SHA-256 of the canonical YAML: the config hash written into dataset manifests."""
+        return hashlib.sha256(self.to_yaml().encode()).hexdigest()
+
+
+def _format_errors(err: ValidationError, source: str) -> str:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"])
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = "unknown field (misspelled key?)"
+        inp = e.get("input")
+        got = "" if e["type"] == "extra_forbidden" or isinstance(inp, dict) else f" (got {inp!r})"
+        where = f"{loc}: " if e["loc"] else ""
+        lines.append(f"{source}: {where}{msg}{got}")
+    return "\n".join(lines)
+
+
+def scenario_from_dict(data: object, source: str = "scenario") -> Scenario:
+    """Validate a mapping as a Scenario; raises ConfigError naming each bad field."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the top level must be a mapping, got {type(data).__name__}")
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_errors(err, source)) from None
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Read and validate a scenario YAML; ``None`` gives the paper's scenario."""
+    if path is None:
+        return Scenario()
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read: {err.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML: {err}") from None
+    return scenario_from_dict(data, str(path))
+
+
+def _plain(obj: object) -> object:
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+def dump_yaml(scenario: Scenario) -> str:
+    """Canonical YAML of a scenario (sorted keys off: fields in declaration order)."""
+    return yaml.safe_dump(_plain(scenario.model_dump(mode="python")), sort_keys=False)

@@ -1,0 +1,1 @@
+"""roverslam.perception: LIDAR rendering with Open3D and landmark extraction."""

@@ -1,0 +1,91 @@
+"""The Typer application and the conventions every command shares.
+
+- Library errors (``RoverslamError``: ``ConfigError``, ``DatasetError``) print one clean
+  message on stderr and exit 2, never a traceback.
+- ``--json`` prints the command's figures as one JSON object on stdout; logs go to stderr.
+- Heavy imports (Open3D, GTSAM, KISS-ICP, matplotlib) happen inside the commands.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+import typer
+from typer.core import TyperGroup
+
+from roverslam.datasets.errors import RoverslamError
+
+log = logging.getLogger("roverslam")
+
+
+class _ErrorMappingGroup(TyperGroup):
+    """Maps library errors to exit code 2 with the message only (also under CliRunner)."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except RoverslamError as err:
+            click.echo(f"error: {err}", err=True)
+            ctx.exit(2)
+
+
+app = typer.Typer(
+    cls=_ErrorMappingGroup,
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    help="roverslam: simulate planetary rovers, render LIDAR, run and benchmark SLAM.",
+)
+
+
+@app.callback()
+def _setup(verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logs on stderr.")):
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        format="%(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+        force=True,
+    )
+
+
+def _default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def to_json(obj: Any) -> str:
+    return json.dumps(obj, indent=2, default=_default, allow_nan=True)
+
+
+def emit_json(obj: Any) -> None:
+    """Print ``obj`` as one JSON object on stdout (numpy types converted)."""
+    typer.echo(to_json(obj))
+
+
+def ensure_out(out: Path) -> Path:
+    """Create the output folder, reporting a failure as a clean error."""
+    from roverslam.datasets.errors import DatasetError
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DatasetError(f"{out}: cannot create output folder: {err.strerror}") from None
+    return out
+
+
+SCENARIO_ARG = typer.Argument(
+    None, help="Scenario YAML (default: the seed paper's scenario).", show_default=False
+)
+OUT_OPT = typer.Option(..., "--out", "-o", help="Folder to write results into.")
+JSON_OPT = typer.Option(False, "--json", help="Print the figures as one JSON object on stdout.")

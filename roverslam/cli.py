@@ -1,0 +1,14 @@
+"""The ``roverslam`` command: one Typer app, subcommands registered by their modules."""
+
+from __future__ import annotations
+
+from roverslam import cmd_demo, cmd_site  # noqa: F401  (register commands)
+from roverslam.app import app
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""roverslam.sim: the dynamics simulator that produces ground truth (terrain, wheels, vehicle)."""

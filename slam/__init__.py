@@ -1,0 +1,1 @@
+"""roverslam.slam: dead reckoning, EKF-SLAM, GTSAM factor graphs, KISS-ICP, and metrics."""

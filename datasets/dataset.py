@@ -1,0 +1,113 @@
+"""The dataset interface every producer and consumer shares.
+
+A ``Dataset`` is a lazy, indexable sequence of ``Frame``s (one per LIDAR epoch) plus streams
+that span the whole run: proprioception, and ground truth as its own stream. Estimators read
+frames, odometry and observations; only metrics read ``groundtruth`` and ``landmarks``.
+On-disk datasets (``roverslam.datasets.open``) and in-memory ones (``InMemoryDataset``, used by
+the pipeline and the tests) implement the same interface.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Scenario
+from .records import Landmark, OdometryStep, RangeBearing, Scan, Trajectory
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """One LIDAR epoch, as the rover sees it."""
+
+    index: int  # 0-based frame number (the NNNNNN of velodyne/NNNNNN.bin)
+    t: float  # [s] mission time of the scan (sweep start)
+    odometry: tuple[OdometryStep, ...]  # proprioception samples in (t_previous_frame, t]
+    observations: tuple[RangeBearing, ...]  # extracted from the scan's point cloud
+    ideal_observations: tuple[RangeBearing, ...]  # the paper's ideal range/bearing sensor
+    scan: Scan | None = field(default=None, repr=False)  # the point cloud, if the dataset has it
+
+
+class Dataset(ABC, Sequence[Frame]):
+    """A run: frames in time order, the proprioception stream, and ground truth apart."""
+
+    @abstractmethod
+    def __len__(self) -> int: ...
+
+    @abstractmethod
+    def __getitem__(self, i: int) -> Frame: ...  # type: ignore[override]
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i in range(len(self)):
+            yield self[i]
+
+    @property
+    @abstractmethod
+    def odometry(self) -> tuple[OdometryStep, ...]:
+        """Every proprioception sample of the run, in time order."""
+
+    @property
+    @abstractmethod
+    def groundtruth(self) -> Trajectory | None:
+        """True ``T_world_base`` at the frame times (None for real data without truth)."""
+
+    @property
+    @abstractmethod
+    def landmarks(self) -> tuple[Landmark, ...]:
+        """True rock centres and radii (empty when unknown)."""
+
+    @property
+    @abstractmethod
+    def T_base_lidar(self) -> np.ndarray:
+        """(4, 4) mount of the LIDAR on the rover base."""
+
+    @property
+    def scenario(self) -> Scenario | None:
+        """The scenario that generated the data, when known."""
+        return None
+
+    @property
+    def times(self) -> np.ndarray:
+        """(N,) [s] frame times."""
+        return np.array([self[i].t for i in range(len(self))], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class InMemoryDataset(Dataset):
+    """A dataset held in memory: what ``generate`` builds before writing, and what tests use."""
+
+    frames: tuple[Frame, ...]
+    odometry_steps: tuple[OdometryStep, ...]
+    truth: Trajectory | None
+    rocks: tuple[Landmark, ...] = ()
+    mount: np.ndarray = field(default_factory=lambda: np.eye(4))
+    source_scenario: Scenario | None = None
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __getitem__(self, i: int) -> Frame:  # type: ignore[override]
+        return self.frames[i]
+
+    @property
+    def odometry(self) -> tuple[OdometryStep, ...]:
+        return self.odometry_steps
+
+    @property
+    def groundtruth(self) -> Trajectory | None:
+        return self.truth
+
+    @property
+    def landmarks(self) -> tuple[Landmark, ...]:
+        return self.rocks
+
+    @property
+    def T_base_lidar(self) -> np.ndarray:
+        return self.mount
+
+    @property
+    def scenario(self) -> Scenario | None:
+        return self.source_scenario

@@ -5,7 +5,10 @@ other.
 """
 
 from .config import SOIL_PRESETS, Scenario, Soil, dump_yaml, load_scenario, scenario_from_dict
+from .dataset import Dataset, Frame, InMemoryDataset
 from .errors import ConfigError, DatasetError, RoverslamError
+from .format import DatasetWriter, write_dataset
+from .loaders import LOADERS, open, register
 from .records import (
     GROUND_LABEL,
     Heightfield,
@@ -21,10 +24,15 @@ from .records import (
 
 __all__ = [
     "GROUND_LABEL",
+    "LOADERS",
     "SOIL_PRESETS",
     "ConfigError",
+    "Dataset",
     "DatasetError",
+    "DatasetWriter",
+    "Frame",
     "Heightfield",
+    "InMemoryDataset",
     "Landmark",
     "Mesh",
     "OdometryStep",
@@ -38,5 +46,8 @@ __all__ = [
     "Trajectory",
     "dump_yaml",
     "load_scenario",
+    "open",
+    "register",
     "scenario_from_dict",
+    "write_dataset",
 ]

@@ -1,0 +1,403 @@
+"""The roverslam dataset folder: a layout a user can read without our code.
+
+    scenario.yaml          the resolved, validated scenario (datasets/config.py)
+    manifest.json          format version, package versions, root seed, config hash, and the
+                           size and SHA-256 of every other file; ``complete`` is false while
+                           ``generate`` runs
+    velodyne/NNNNNN.bin    KITTI scans: float32 x, y, z [m], intensity, LIDAR frame
+    labels/NNNNNN.label    SemanticKITTI labels: 72 ground, 99 rock | rock id << 16
+    rings/NNNNNN.bin       per point uint16 beam index, float32 firing time after the scan [s]
+    poses.txt              KITTI 3x4 LIDAR poses T_lidar0_lidar(k), relative to the first scan
+    calib.txt              ``Tr:`` the LIDAR -> base mount T_base_lidar (3x4)
+    times.txt              scan times [s], one per frame
+    groundtruth.tum        true T_world_base at the scan times, TUM format, seconds
+    odometry.csv, imu.csv  wheel odometry (t, dt, distance) and IMU yaw, every sample
+    landmarks.csv          true rock centres and radii (datasets/site_io.py)
+    observations.csv       extracted and ideal range/bearing with covariances, per frame
+    README.md              the dataset card (datasets/card.py)
+
+Writing is crash-safe: each file goes to a temporary name and is renamed when complete
+(``ply.atomic_write_bytes``); a frame is done when its marker ``.partial/NNNNNN.json`` (its
+observations) lands, after its point files. A run started again on the same scenario and seed
+resumes at the missing frames and ends with the same bytes as an uninterrupted run: nothing
+written depends on the wall clock or on the order frames finish in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from collections.abc import Iterable
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import tables
+from .config import Scenario, dump_yaml
+from .dataset import Frame
+from .errors import DatasetError
+from .geometry import invert
+from .ply import atomic_write_bytes
+from .records import Landmark, OdometryStep, RangeBearing, Scan, Trajectory
+from .scan_io import labels_bytes, rings_bytes, velodyne_bytes
+from .site_io import landmarks_csv
+
+FORMAT_NAME = "roverslam-dataset"
+FORMAT_VERSION = "1.0"
+MANIFEST = "manifest.json"
+PARTIAL = ".partial"
+FRAME_DIRS = {"velodyne": ".bin", "labels": ".label", "rings": ".bin"}
+TEXT_FILES = (
+    "scenario.yaml",
+    "poses.txt",
+    "calib.txt",
+    "times.txt",
+    "groundtruth.tum",
+    "odometry.csv",
+    "imu.csv",
+    "landmarks.csv",
+    "observations.csv",
+    "README.md",
+)
+DEPENDENCIES = ("numpy", "scipy", "open3d", "trimesh", "pydantic", "pyyaml", "rosbags")
+
+
+def frame_name(index: int) -> str:
+    return f"{index:06d}"
+
+
+def frame_files(index: int) -> list[str]:
+    """Relative paths of frame ``index``'s point files."""
+    return [f"{d}/{frame_name(index)}{ext}" for d, ext in FRAME_DIRS.items()]
+
+
+def versions() -> dict[str, str]:
+    """Installed versions of roverslam and the libraries that shape its output."""
+    out = {}
+    for pkg in ("roverslam", *DEPENDENCIES):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing") from None
+    except OSError as err:
+        raise DatasetError(f"{path}: cannot read: {err.strerror}") from None
+    return h.hexdigest()
+
+
+def _rb_list(zs: Iterable[RangeBearing]) -> list[list[Any]]:
+    return [
+        [
+            z.t,
+            z.range,
+            z.bearing,
+            *np.asarray(z.covariance, np.float64).ravel().tolist(),
+            z.landmark_id,
+        ]
+        for z in zs
+    ]
+
+
+def _rb_tuple(rows: list[list[Any]]) -> tuple[RangeBearing, ...]:
+    return tuple(
+        RangeBearing(r[0], r[1], r[2], np.array(r[3:7], dtype=np.float64).reshape(2, 2), r[7])
+        for r in rows
+    )
+
+
+class DatasetWriter:
+    """Writes a dataset folder frame by frame, resumable after a crash.
+
+    ``begin()`` returns the frames already on disk from an interrupted run of the same scenario
+    and seed; ``write_frame`` stores one frame atomically; ``finish`` writes the streams, the
+    card and the manifest. An existing complete dataset (or a folder holding other files) is
+    never overwritten unless ``force``; ``force`` removes only dataset entries.
+    """
+
+    def __init__(
+        self, out: Path, scenario: Scenario, *, seed: int, mount: np.ndarray, force: bool = False
+    ) -> None:
+        self.out = Path(out)
+        self.scenario = scenario
+        self.seed = int(seed)
+        self.mount = np.asarray(mount, dtype=np.float64)
+        self.force = force
+        self._observations: dict[int, tuple[tuple[RangeBearing, ...], ...]] = {}
+
+    # -- set-up and resume ---------------------------------------------------------------
+
+    def _head(self, complete: bool) -> dict[str, Any]:
+        return {
+            "format": FORMAT_NAME,
+            "format_version": FORMAT_VERSION,
+            "complete": complete,
+            "versions": versions(),
+            "seed": self.seed,
+            "config_hash": self.scenario.digest(),
+            "scenario": self.scenario.name,
+        }
+
+    def _clear(self) -> None:
+        for name in (MANIFEST, *TEXT_FILES):
+            (self.out / name).unlink(missing_ok=True)
+        for d in (*FRAME_DIRS, PARTIAL):
+            shutil.rmtree(self.out / d, ignore_errors=True)
+
+    def begin(self) -> set[int]:
+        """Prepare the folder; returns the indices of frames an interrupted run already wrote."""
+        out = self.out
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            entries = sorted(p.name for p in out.iterdir())
+        except OSError as err:
+            raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
+        done: set[int] = set()
+        if entries:
+            old = self._read_head()
+            resumable = (
+                old is not None
+                and not old.get("complete")
+                and old.get("config_hash") == self.scenario.digest()
+                and old.get("seed") == self.seed
+                and old.get("format_version") == FORMAT_VERSION
+            )
+            if self.force:
+                self._clear()
+            elif resumable:
+                done = self._done_frames()
+            elif old is not None and old.get("complete"):
+                raise DatasetError(f"{out}: a dataset exists already (use --force to overwrite)")
+            elif old is not None:
+                raise DatasetError(
+                    f"{out}: holds an unfinished dataset of another scenario or seed "
+                    "(use --force to start over)"
+                )
+            else:
+                raise DatasetError(f"{out}: folder is not empty (use --force to write into it)")
+        try:
+            for d in (*FRAME_DIRS, PARTIAL):
+                (out / d).mkdir(exist_ok=True)
+        except OSError as err:
+            raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
+        atomic_write_bytes(out / "scenario.yaml", dump_yaml(self.scenario).encode())
+        atomic_write_bytes(out / MANIFEST, _json(self._head(complete=False)))
+        return done
+
+    def _read_head(self) -> dict[str, Any] | None:
+        path = self.out / MANIFEST
+        try:
+            head = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+        return head if isinstance(head, dict) and head.get("format") == FORMAT_NAME else None
+
+    def _done_frames(self) -> set[int]:
+        done = set()
+        for marker in sorted((self.out / PARTIAL).glob("*.json")):
+            try:
+                index = int(marker.stem)
+                rec = json.loads(marker.read_text())
+            except (ValueError, OSError):
+                continue  # a marker is renamed into place complete; anything else is redone
+            if all((self.out / f).is_file() for f in frame_files(index)):
+                self._observations[index] = (
+                    _rb_tuple(rec["observations"]),
+                    _rb_tuple(rec["ideal_observations"]),
+                )
+                done.add(index)
+        return done
+
+    # -- frames --------------------------------------------------------------------------
+
+    def write_frame(self, frame: Frame) -> None:
+        """Write one frame's scan files, then its marker (its observations), atomically each."""
+        if frame.scan is None:
+            raise DatasetError(f"{self.out}: frame {frame.index} has no scan to write")
+        write_scan_files(self.out, frame.index, frame.scan)
+        marker = {
+            "index": frame.index,
+            "t": frame.t,
+            "observations": _rb_list(frame.observations),
+            "ideal_observations": _rb_list(frame.ideal_observations),
+        }
+        atomic_write_bytes(self.out / PARTIAL / f"{frame_name(frame.index)}.json", _json(marker))
+        self._observations[frame.index] = (
+            tuple(frame.observations),
+            tuple(frame.ideal_observations),
+        )
+
+    # -- the whole run -------------------------------------------------------------------
+
+    def finish(
+        self,
+        frame_times: np.ndarray,
+        odometry: tuple[OdometryStep, ...],
+        truth: Trajectory,
+        rocks: tuple[Landmark, ...],
+        card: str,
+    ) -> dict[str, Any]:
+        """Write the streams, the card and the manifest (``complete``); returns the manifest."""
+        n = len(frame_times)
+        missing = [i for i in range(n) if i not in self._observations]
+        if missing:
+            raise DatasetError(f"{self.out}: frames {missing[:5]} were never written")
+        if len(truth) != n:
+            raise DatasetError(f"{self.out}: ground truth has {len(truth)} poses for {n} frames")
+        T_wl = truth.poses @ self.mount
+        rows = [
+            (i, src, z)
+            for i in range(n)
+            for src, zs in zip(tables.OBSERVATION_SOURCES, self._observations[i], strict=True)
+            for z in zs
+        ]
+        texts = {
+            "poses.txt": tables.kitti_poses_text(invert(T_wl[0]) @ T_wl if n else T_wl),
+            "calib.txt": tables.calib_text({"Tr": self.mount}),
+            "times.txt": tables.times_text(frame_times),
+            "groundtruth.tum": tables.tum_text(truth.times, truth.poses),
+            "odometry.csv": tables.odometry_csv(odometry),
+            "imu.csv": tables.imu_csv(odometry),
+            "landmarks.csv": landmarks_csv(rocks),
+            "observations.csv": tables.observations_csv(rows),
+            "README.md": card,
+        }
+        for name, text in texts.items():
+            atomic_write_bytes(self.out / name, text.encode())
+        manifest = self._head(complete=True) | {
+            "n_frames": n,
+            "files": file_table(
+                self.out, [*TEXT_FILES, *(f for i in range(n) for f in frame_files(i))]
+            ),
+        }
+        atomic_write_bytes(self.out / MANIFEST, _json(manifest))
+        shutil.rmtree(self.out / PARTIAL, ignore_errors=True)
+        return manifest
+
+
+def write_scan_files(out: Path, index: int, scan: Scan) -> None:
+    """The three point files of one frame, each written atomically."""
+    where = f"{out}/labels/{frame_name(index)}.label"
+    payloads = (velodyne_bytes(scan), labels_bytes(scan.label, where), rings_bytes(scan))
+    for rel, data in zip(frame_files(index), payloads, strict=True):
+        atomic_write_bytes(Path(out) / rel, data)
+
+
+def file_table(root: Path, names: list[str]) -> dict[str, dict[str, Any]]:
+    """{relative path: {"bytes", "sha256"}} for the named files under ``root``."""
+    out = {}
+    for name in names:
+        path = Path(root) / name
+        out[name] = {"bytes": path.stat().st_size, "sha256": sha256_file(path)}
+    return out
+
+
+def _json(obj: Any) -> bytes:
+    return (json.dumps(obj, indent=1, sort_keys=False) + "\n").encode()
+
+
+def write_dataset(
+    dataset: Any,
+    out: Path,
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    card: str = "",
+    force: bool = False,
+    stop_after: int | None = None,
+) -> dict[str, Any] | None:
+    """Write an in-memory Dataset (frames with scans) as a dataset folder.
+
+    ``stop_after=k`` writes only the first k missing frames and returns None, as a run killed
+    mid-way would leave the folder (the resume tests use it).
+    """
+    if dataset.groundtruth is None:
+        raise DatasetError(f"{out}: a roverslam dataset needs ground truth")
+    writer = DatasetWriter(
+        Path(out),
+        scenario,
+        seed=scenario.seed if seed is None else seed,
+        mount=dataset.T_base_lidar,
+        force=force,
+    )
+    done = writer.begin()
+    written = 0
+    for frame in dataset:
+        if frame.index in done:
+            continue
+        if stop_after is not None and written >= stop_after:
+            return None
+        writer.write_frame(frame)
+        written += 1
+    return writer.finish(
+        dataset.times, dataset.odometry, dataset.groundtruth, dataset.landmarks, card
+    )
+
+
+# --- reading ---------------------------------------------------------------------------------
+
+
+def read_manifest(root: Path) -> dict[str, Any]:
+    """The manifest of a complete dataset; DatasetError naming the file otherwise."""
+    path = Path(root) / MANIFEST
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing (not a roverslam dataset folder?)") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise DatasetError(
+            f"{path}: cannot read: {getattr(err, 'strerror', None) or err}"
+        ) from None
+    try:
+        manifest = json.loads(text)
+    except ValueError:
+        raise DatasetError(f"{path}: corrupt (not valid JSON)") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_NAME:
+        raise DatasetError(f"{path}: not a {FORMAT_NAME} manifest")
+    major = str(manifest.get("format_version", "0")).split(".")[0]
+    if major != FORMAT_VERSION.split(".")[0]:
+        raise DatasetError(
+            f"{path}: format version {manifest.get('format_version')} is not readable by this "
+            f"roverslam (reads {FORMAT_VERSION})"
+        )
+    if not manifest.get("complete"):
+        raise DatasetError(
+            f"{path}: the dataset is incomplete (generation was interrupted); run the same "
+            "`roverslam generate` again to resume it"
+        )
+    files = manifest.get("files")
+    if not isinstance(files, dict) or not all(
+        isinstance(v, dict) and {"bytes", "sha256"} <= v.keys() for v in files.values()
+    ):
+        raise DatasetError(f"{path}: corrupt (no valid file table)")
+    absent = [name for name in TEXT_FILES if name not in files]
+    if absent:
+        raise DatasetError(f"{path}: lists no entry for {', '.join(absent)}")
+    return manifest
+
+
+def check_file(root: Path, name: str, entry: dict[str, Any], *, hash_it: bool) -> None:
+    """Missing, truncated or corrupt (checksum mismatch) files raise DatasetError naming them."""
+    path = Path(root) / name
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing (listed in {MANIFEST})") from None
+    if size < entry["bytes"]:
+        raise DatasetError(f"{path}: truncated ({size} bytes, expected {entry['bytes']})")
+    if size != entry["bytes"]:
+        raise DatasetError(f"{path}: corrupt ({size} bytes, expected {entry['bytes']})")
+    if hash_it and sha256_file(path) != entry["sha256"]:
+        raise DatasetError(f"{path}: corrupt (SHA-256 does not match {MANIFEST})")

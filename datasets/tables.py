@@ -1,0 +1,284 @@
+"""The text tables of a dataset: KITTI poses, TUM trajectories, calib, times, and CSV streams.
+
+Floats are written with ``repr`` (the shortest string that reads back to the same double), so a
+write-read round trip is exact. Readers raise ``DatasetError`` naming the file and the line.
+
+- KITTI odometry (Geiger et al. 2012, devkit ``readme.txt``): ``poses.txt`` one row-major 3x4
+  matrix per line; ``times.txt`` one time [s] per line; ``calib.txt`` ``KEY: v1 v2 ...`` lines.
+- TUM RGB-D (Sturm et al. 2012, "A benchmark for the evaluation of RGB-D SLAM systems"):
+  ``timestamp tx ty tz qx qy qz qw``, Hamilton quaternion with the scalar last.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import DatasetError
+from .records import OdometryStep, RangeBearing
+
+Array = NDArray[np.float64]
+
+ODOMETRY_COLUMNS = ("t_s", "dt_s", "distance_m")
+IMU_COLUMNS = ("t_s", "yaw_rad")
+OBSERVATION_COLUMNS = (
+    "frame",
+    "source",
+    "t_s",
+    "range_m",
+    "bearing_rad",
+    "cov_rr_m2",
+    "cov_rb_m_rad",
+    "cov_bb_rad2",
+    "landmark_id",
+)
+OBSERVATION_SOURCES = ("extracted", "ideal")
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def read_text(path: Path) -> str:
+    """The file's text; a missing or unreadable file is a DatasetError naming it."""
+    try:
+        return Path(path).read_text()
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise DatasetError(
+            f"{path}: cannot read: {getattr(err, 'strerror', None) or err}"
+        ) from None
+
+
+# --- rotations -------------------------------------------------------------------------------
+
+
+def quat_xyzw_from_matrix(R: Array) -> Array:
+    """(..., 3, 3) rotation -> (..., 4) unit quaternion (qx, qy, qz, qw), qw >= 0 (Shepperd 1978)."""
+    R = np.asarray(R, dtype=np.float64)
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    q = np.stack(
+        [
+            np.sqrt(np.maximum(0.0, 1.0 + m00 - m11 - m22)) / 2.0,
+            np.sqrt(np.maximum(0.0, 1.0 - m00 + m11 - m22)) / 2.0,
+            np.sqrt(np.maximum(0.0, 1.0 - m00 - m11 + m22)) / 2.0,
+            np.sqrt(np.maximum(0.0, 1.0 + m00 + m11 + m22)) / 2.0,
+        ],
+        axis=-1,
+    )
+    q[..., 0] = np.copysign(q[..., 0], R[..., 2, 1] - R[..., 1, 2])
+    q[..., 1] = np.copysign(q[..., 1], R[..., 0, 2] - R[..., 2, 0])
+    q[..., 2] = np.copysign(q[..., 2], R[..., 1, 0] - R[..., 0, 1])
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def matrix_from_quat_xyzw(q: Array) -> Array:
+    """(..., 4) quaternion (qx, qy, qz, qw), normalised first -> (..., 3, 3) rotation."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+# --- KITTI -----------------------------------------------------------------------------------
+
+
+def kitti_poses_text(poses: Array) -> str:
+    """(N, 4, 4) poses -> KITTI ``poses.txt``: the top 3x4 block, row-major, per line."""
+    return "".join(" ".join(_f(v) for v in T[:3, :4].ravel()) + "\n" for T in poses)
+
+
+def _numbers(path: Path, text: str, width: int | None) -> list[list[float]]:
+    rows = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        try:
+            row = [float(v) for v in line.split()]
+        except ValueError:
+            raise DatasetError(f"{path}: line {n}: not numbers: {line[:60]!r}") from None
+        if width is not None and len(row) != width:
+            raise DatasetError(f"{path}: line {n}: expected {width} numbers, got {len(row)}")
+        rows.append(row)
+    return rows
+
+
+def read_kitti_poses(path: Path) -> Array:
+    """KITTI ``poses.txt`` -> (N, 4, 4)."""
+    rows = _numbers(path, read_text(path), 12)
+    T = np.tile(np.eye(4), (len(rows), 1, 1))
+    if rows:
+        T[:, :3, :4] = np.asarray(rows).reshape(-1, 3, 4)
+    return T
+
+
+def times_text(times: Array) -> str:
+    return "".join(_f(t) + "\n" for t in times)
+
+
+def read_times(path: Path) -> Array:
+    """KITTI ``times.txt`` -> (N,) [s]."""
+    return np.array([r[0] for r in _numbers(path, read_text(path), 1)], dtype=np.float64)
+
+
+def calib_text(entries: dict[str, Array]) -> str:
+    """``KEY: v1 v2 ...`` lines; (4, 4) transforms are written as their top 3x4 block."""
+    out = []
+    for key, value in entries.items():
+        v = np.asarray(value, dtype=np.float64)
+        if v.shape == (4, 4):
+            v = v[:3, :4]
+        out.append(f"{key}: " + " ".join(_f(x) for x in v.ravel()) + "\n")
+    return "".join(out)
+
+
+def read_calib(path: Path) -> dict[str, Array]:
+    """KITTI ``calib.txt`` -> {key: flat values}; ``calib_time`` lines are skipped."""
+    entries = {}
+    for n, line in enumerate(read_text(path).splitlines(), start=1):
+        if not line.strip() or line.startswith("calib_time"):
+            continue
+        key, sep, rest = line.partition(":")
+        try:
+            entries[key.strip()] = np.array([float(v) for v in rest.split()], dtype=np.float64)
+        except ValueError:
+            raise DatasetError(f"{path}: line {n}: not numbers after {key!r}") from None
+        if not sep:
+            raise DatasetError(f"{path}: line {n}: expected 'KEY: values'")
+    return entries
+
+
+def se3_from_3x4(values: Array, path: Path, key: str) -> Array:
+    if np.asarray(values).size != 12:
+        raise DatasetError(f"{path}: {key} must have 12 numbers, got {np.asarray(values).size}")
+    T = np.eye(4)
+    T[:3, :4] = np.asarray(values, dtype=np.float64).reshape(3, 4)
+    return T
+
+
+# --- TUM -------------------------------------------------------------------------------------
+
+
+def tum_text(times: Array, poses: Array) -> str:
+    """``timestamp tx ty tz qx qy qz qw`` per pose, with a header comment."""
+    q = quat_xyzw_from_matrix(poses[:, :3, :3])
+    lines = ["# timestamp tx ty tz qx qy qz qw\n"]
+    for t, T, qi in zip(times, poses, q, strict=True):
+        lines.append(" ".join(_f(v) for v in (t, *T[:3, 3], *qi)) + "\n")
+    return "".join(lines)
+
+
+def read_tum(path: Path) -> tuple[Array, Array]:
+    """TUM file -> times (N,) [s], poses (N, 4, 4)."""
+    rows = np.asarray(_numbers(path, read_text(path), 8), dtype=np.float64).reshape(-1, 8)
+    T = np.tile(np.eye(4), (len(rows), 1, 1))
+    T[:, :3, :3] = matrix_from_quat_xyzw(rows[:, 4:8]) if len(rows) else T[:, :3, :3]
+    T[:, :3, 3] = rows[:, 1:4]
+    return rows[:, 0].copy(), T
+
+
+# --- CSV streams -----------------------------------------------------------------------------
+
+
+def _csv_rows(path: Path, columns: tuple[str, ...]) -> list[list[str]]:
+    lines = read_text(path).splitlines()
+    if not lines or tuple(lines[0].split(",")) != columns:
+        raise DatasetError(f"{path}: expected header {','.join(columns)}")
+    rows = []
+    for n, line in enumerate(lines[1:], start=2):
+        if not line:
+            continue
+        row = line.split(",")
+        if len(row) != len(columns):
+            raise DatasetError(f"{path}: line {n}: expected {len(columns)} fields, got {len(row)}")
+        rows.append(row)
+    return rows
+
+
+def odometry_csv(steps: tuple[OdometryStep, ...]) -> str:
+    """Wheel odometry: sample end time [s], period [s], distance [m] (blind to slip)."""
+    buf = io.StringIO()
+    buf.write(",".join(ODOMETRY_COLUMNS) + "\n")
+    for s in steps:
+        buf.write(f"{_f(s.t)},{_f(s.dt)},{_f(s.distance)}\n")
+    return buf.getvalue()
+
+
+def imu_csv(steps: tuple[OdometryStep, ...]) -> str:
+    """IMU yaw [rad] at each odometry sample's end time [s]."""
+    buf = io.StringIO()
+    buf.write(",".join(IMU_COLUMNS) + "\n")
+    for s in steps:
+        buf.write(f"{_f(s.t)},{_f(s.yaw)}\n")
+    return buf.getvalue()
+
+
+def read_odometry(odometry_path: Path, imu_path: Path) -> tuple[OdometryStep, ...]:
+    """Join ``odometry.csv`` and ``imu.csv`` row by row into OdometryStep records."""
+    odo = _csv_rows(odometry_path, ODOMETRY_COLUMNS)
+    imu = _csv_rows(imu_path, IMU_COLUMNS)
+    if len(odo) != len(imu):
+        raise DatasetError(f"{imu_path}: {len(imu)} rows but {odometry_path} has {len(odo)}")
+    steps = []
+    for n, (o, i) in enumerate(zip(odo, imu, strict=True), start=2):
+        try:
+            t, dt, d, ti, yaw = float(o[0]), float(o[1]), float(o[2]), float(i[0]), float(i[1])
+        except ValueError:
+            raise DatasetError(f"{odometry_path}: line {n}: not numbers") from None
+        if t != ti:
+            raise DatasetError(f"{imu_path}: line {n}: time {ti!r} != odometry time {t!r}")
+        steps.append(OdometryStep(t=t, dt=dt, distance=d, yaw=yaw))
+    return tuple(steps)
+
+
+def observation_row(frame: int, source: str, z: RangeBearing) -> str:
+    c = np.asarray(z.covariance, dtype=np.float64)
+    lid = "" if z.landmark_id is None else str(int(z.landmark_id))
+    vals = (z.t, z.range, z.bearing, c[0, 0], c[0, 1], c[1, 1])
+    return f"{frame},{source}," + ",".join(_f(v) for v in vals) + f",{lid}\n"
+
+
+def observations_csv(rows: list[tuple[int, str, RangeBearing]]) -> str:
+    """Range/bearing observations: frame index, source (extracted|ideal), covariance terms."""
+    return ",".join(OBSERVATION_COLUMNS) + "\n" + "".join(observation_row(*r) for r in rows)
+
+
+def read_observations(path: Path, n_frames: int) -> list[dict[str, list[RangeBearing]]]:
+    """``observations.csv`` -> per frame {"extracted": [...], "ideal": [...]}, in file order."""
+    out: list[dict[str, list[RangeBearing]]] = [
+        {s: [] for s in OBSERVATION_SOURCES} for _ in range(n_frames)
+    ]
+    for n, row in enumerate(_csv_rows(path, OBSERVATION_COLUMNS), start=2):
+        try:
+            frame, source = int(row[0]), row[1]
+            t, r, b, crr, crb, cbb = (float(v) for v in row[2:8])
+            lid = int(row[8]) if row[8] else None
+        except ValueError:
+            raise DatasetError(f"{path}: line {n}: malformed row") from None
+        if not 0 <= frame < n_frames or source not in OBSERVATION_SOURCES:
+            raise DatasetError(f"{path}: line {n}: bad frame {frame} or source {source!r}")
+        cov = np.array([[crr, crb], [crb, cbb]])
+        out[frame][source].append(RangeBearing(t, r, b, cov, lid))
+    return out
+
+
+def partition_odometry(
+    steps: tuple[OdometryStep, ...], frame_times: Array
+) -> list[tuple[OdometryStep, ...]]:
+    """Split the proprioception stream per frame: frame k gets the samples in (t_{k-1}, t_k];
+    frame 0 gets every sample up to t_0."""
+    t = np.array([s.t for s in steps], dtype=np.float64)
+    edges = np.searchsorted(t, np.asarray(frame_times, dtype=np.float64), side="right")
+    starts = np.concatenate([[0], edges[:-1]]) if len(edges) else edges
+    return [tuple(steps[a:b]) for a, b in zip(starts, edges, strict=True)]

@@ -15,6 +15,35 @@ from .config import Scenario
 from .records import Landmark, Trajectory
 from .scan_io import GROUND_CLASS, ROCK_CLASS
 
+FILES = (
+    ("scenario.yaml", "the resolved scenario; `roverslam generate scenario.yaml` remakes this"),
+    ("manifest.json", "format version, package versions, root seed, config hash, SHA-256s"),
+    ("velodyne/NNNNNN.bin", "KITTI scans: float32 x, y, z [m], intensity [0, 1], LIDAR frame"),
+    (
+        "labels/NNNNNN.label",
+        f"SemanticKITTI uint32: lower 16 bits the class ({GROUND_CLASS} "
+        f'ground "terrain", {ROCK_CLASS} rock "other-object"), upper 16 bits the rock id',
+    ),
+    ("rings/NNNNNN.bin", "per point: uint16 beam index, float32 firing time after the scan [s]"),
+    ("poses.txt", "KITTI 3x4 true LIDAR poses T_lidar0_lidar(k), relative to the first scan"),
+    ("calib.txt", "`Tr`: the LIDAR -> base mount T_base_lidar (maps LIDAR points into base)"),
+    ("times.txt", "scan times [s] (mission time)"),
+    ("groundtruth.tum", "true T_world_base at the scan times: `t x y z qx qy qz qw` [s, m]"),
+    ("odometry.csv", "wheel odometry per sample: `t_s, dt_s, distance_m` (blind to slip)"),
+    ("imu.csv", "IMU yaw per sample: `t_s, yaw_rad` (world heading, from east, CCW)"),
+    ("landmarks.csv", "true rock centres [m] and radii [m]"),
+    (
+        "observations.csv",
+        "range [m] / bearing [rad] per frame; `source` extracted (from the "
+        "scan) or ideal; covariance terms; true `landmark_id` (oracle association only)",
+    ),
+)
+
+
+def _file_table() -> str:
+    rows = "".join(f"| `{name}` | {what} |\n" for name, what in FILES)
+    return "| file | content |\n|---|---|\n" + rows
+
 
 def card_figures(
     truth: Trajectory,
@@ -73,22 +102,7 @@ sigma_r {lid.sigma_r_m:g} m) on a {s.rover.lidar_height_m:g} m mast scans every
 
 ## Files
 
-| file | content |
-|---|---|
-| `scenario.yaml` | the resolved scenario; `roverslam generate scenario.yaml` remakes this folder |
-| `manifest.json` | format version, package versions, root seed, config hash, SHA-256 of every file |
-| `velodyne/NNNNNN.bin` | KITTI scans: float32 x, y, z [m], intensity [0, 1], LIDAR frame |
-| `labels/NNNNNN.label` | SemanticKITTI uint32: lower 16 bits class ({GROUND_CLASS} ground "terrain", {ROCK_CLASS} rock "other-object"), upper 16 bits rock id |
-| `rings/NNNNNN.bin` | per point: uint16 beam index, float32 firing time after the scan time [s] |
-| `poses.txt` | KITTI 3x4 true LIDAR poses T_lidar0_lidar(k), relative to the first scan |
-| `calib.txt` | `Tr`: the LIDAR -> base mount T_base_lidar (3x4, maps LIDAR points into the base frame) |
-| `times.txt` | scan times [s] (mission time) |
-| `groundtruth.tum` | true T_world_base at the scan times: `t x y z qx qy qz qw` [s, m] |
-| `odometry.csv` | wheel odometry per sample: `t_s, dt_s, distance_m` (blind to slip) |
-| `imu.csv` | IMU yaw per sample: `t_s, yaw_rad` (world heading, counter-clockwise from east) |
-| `landmarks.csv` | true rock centres [m] and radii [m] |
-| `observations.csv` | range [m] / bearing [rad] per frame, `source` extracted (from the scan) or ideal, covariance terms, true `landmark_id` (oracle only) |
-
+{_file_table()}
 World frame: x east, y north, z up; bearings are counter-clockwise from the rover heading.
 
 ## Loading
@@ -107,7 +121,7 @@ Without roverslam: `numpy.fromfile("velodyne/000000.bin", "<f4").reshape(-1, 4)`
 
 ```bash
 kiss_icp_pipeline velodyne/                     # KISS-ICP's generic loader reads the bins
-evo_traj tum groundtruth.tum --plot             # evo (pip install evo; GPL, not a roverslam dependency)
+evo_traj tum groundtruth.tum --plot             # evo: pip install evo (GPL, not ours)
 evo_ape kitti poses.txt results/latest/velodyne_poses_kitti.txt -a   # KISS-ICP vs truth
 roverslam export THIS_FOLDER --format rosbag2 --out bag   # then: ros2 bag info bag, or Foxglove
 roverslam bench THIS_FOLDER --out bench                   # the SLAM variants on this data

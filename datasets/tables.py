@@ -58,7 +58,7 @@ def read_text(path: Path) -> str:
 
 
 def quat_xyzw_from_matrix(R: Array) -> Array:
-    """(..., 3, 3) rotation -> (..., 4) unit quaternion (qx, qy, qz, qw), qw >= 0 (Shepperd 1978)."""
+    """(..., 3, 3) rotation -> (..., 4) quaternion (qx, qy, qz, qw), qw >= 0 (Shepperd 1978)."""
     R = np.asarray(R, dtype=np.float64)
     m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
     q = np.stack(

@@ -140,9 +140,20 @@ class Imu(_Model):
     )
 
 
+class LidarBeam(_Model):
+    """One row of a custom LIDAR beam table (``sensors.lidar.beams``)."""
+
+    elevation_deg: float = Field(ge=-90.0, le=90.0, description="beam elevation above horizontal")
+    azimuth_offset_deg: float = Field(0.0, ge=-180.0, le=180.0, description="offset from column")
+    time_offset_us: float = Field(0.0, ge=0.0, description="firing time after the column start")
+
+
 class Lidar(_Model):
     """LIDAR, paper Sec. IV: omnidirectional, 80 m max range, sigma_r 2 cm, sigma_beta 0.3 deg,
-    one scan every 60 s. ``preset`` names a beam table in ``roverslam.perception``."""
+    one scan every 60 s. ``preset`` names a beam table in ``roverslam.perception.lidar``;
+    ``beams`` (with ``columns`` and ``rotation_hz``) replaces the preset's table. The range
+    fields and sigma_r_m always apply to the chosen preset; the ``None`` fields take the
+    preset's values. The switches turn each rendering effect on or off."""
 
     preset: str = "paper"
     max_range_m: float = Field(80.0, gt=0.0)
@@ -150,11 +161,30 @@ class Lidar(_Model):
     sigma_r_m: float = Field(0.02, ge=0.0)
     sigma_beta_deg: float = Field(0.3, ge=0.0)
     period_s: float = Field(60.0, gt=0.0, description="time between scans")
+    beams: tuple[LidarBeam, ...] | None = Field(None, description="custom beam table")
+    columns: int | None = Field(None, ge=1, le=100000, description="firings per revolution")
+    rotation_hz: float | None = Field(None, gt=0.0, le=100.0, description="spin rate")
+    sigma_angle_deg: float | None = Field(None, ge=0.0, description="per-shot angular jitter")
+    dropout_prob: float | None = Field(None, ge=0.0, le=1.0, description="random dropout")
+    range_noise: bool = True
+    angular_jitter: bool = True
+    dropout: bool = True
+    grazing_dropout: bool = True
+    intensity_dropout: bool = True
+    motion_distortion: bool = True
+    mount_xyz_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0), description="offset from the mast top (rover.lidar_height_m), base frame"
+    )
+    mount_rpy_deg: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0), description="roll, pitch, yaw of the LIDAR on the mast"
+    )
 
     @model_validator(mode="after")
     def _ranges(self) -> Lidar:
         if self.min_range_m >= self.max_range_m:
             raise ValueError("min_range_m must be below max_range_m")
+        if self.beams is not None and len(self.beams) == 0:
+            raise ValueError("beams must list at least one beam")
         return self
 
 
@@ -182,6 +212,37 @@ class InitialCovariance(_Model):
     sigma_yaw_deg: float = Field(0.001, ge=0.0)
 
 
+class Dynamics(_Model):
+    """Rover dynamics (``roverslam.sim``): integration, wheel model, speed and steering control,
+    planner. See sim/vehicle.py for why the body velocities are integrated implicitly."""
+
+    dt_s: float = Field(1.0, gt=0.0, le=10.0, description="integration step (backward Euler)")
+    wheel_model: Literal["auto", "flexible", "rigid"] = Field(
+        "auto", description="auto: Wong's critical ground pressure picks flexible or rigid"
+    )
+    load_model: Literal["equal", "transfer"] = Field(
+        "equal",
+        description="equal: F_z = m g cos(i) / n_w (paper Eq. 1); transfer: plus the "
+        "static load transfer of the in-plane gravity at the centre-of-mass height",
+    )
+    wheel_speed_policy: Literal["shared", "kinematic"] = Field(
+        "shared",
+        description="shared: all wheels at the one commanded Omega R_w (paper Eq. 5); "
+        "kinematic: each wheel at its own arc speed",
+    )
+    speed_kp_per_s: float = Field(0.15, ge=0.0, description="PD gain on the speed error")
+    speed_kd: float = Field(0.3, ge=0.0, description="PD gain on the speed-error rate")
+    min_rim_speed_m_per_h: float = Field(2.0, gt=0.0, description="never lock the wheels")
+    max_rim_speed_m_per_h: float = Field(400.0, gt=0.0, description="wheel-speed limit")
+    steer_max_deg: float = Field(12.0, gt=0.0, lt=45.0, description="guidance steering limit")
+    steer_gain: float = Field(2.0, gt=0.0, description="steering per heading error [-]")
+    cross_track_gain_per_m: float = Field(0.5, ge=0.0, description="leg following")
+    planner_clearance_m: float = Field(0.6, ge=0.0, description="margin beyond the footprint")
+    planner_resolution_m: float = Field(0.5, gt=0.0, le=5.0)
+    arrive_radius_m: float = Field(0.15, gt=0.0, description="stop commanding speed inside")
+    max_time_s: float = Field(60000.0, gt=0.0, description="traverse time limit")
+
+
 class Scenario(_Model):
     """A whole scenario. ``Scenario()`` is the seed paper's."""
 
@@ -193,6 +254,7 @@ class Scenario(_Model):
     sensors: Sensors = Sensors()
     mission: Mission = Mission()
     initial_covariance: InitialCovariance = InitialCovariance()
+    dynamics: Dynamics = Dynamics()
     seed: int = Field(0, ge=0)
 
     @model_validator(mode="after")

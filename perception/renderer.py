@@ -1,0 +1,195 @@
+"""The LIDAR renderer: one sweep of a ``LidarModel`` raycast in a ``LidarScene`` -> ``Scan``.
+
+Per sweep (every effect seeded through ``rng`` and switchable on the model):
+
+1. Ray directions from the beam table, with per-beam angular jitter (each beam's elevation and
+   azimuth pointing error, N(0, sigma_angle), drawn once per sweep).
+2. Pose: a fixed ``T_world_lidar``, or, with a ``Trajectory`` and ``motion_distortion`` on,
+   each column cast from the pose interpolated at its firing time (linear in position,
+   slerp in rotation). The sensor reports each point in its frame *at the firing time*, so a
+   moving sensor's cloud is skewed; ``RenderResult.undistorted`` is the same returns expressed
+   in the frame at the sweep start ``t`` (the truth a deskewing method should recover).
+3. Open3D ``cast_rays``; misses and returns outside [min_range, max_range] are dropped.
+4. Intensity, a Lambertian return over range squared (the LIDAR equation, e.g. Jelalian 1992,
+   "Laser Radar Systems"): I = albedo * cos(incidence) * (r_ref / r)^2, clipped to [0, 1],
+   with r_ref = 10 m. Returns below ``min_intensity``, steeper than
+   ``grazing_max_incidence_deg`` or lost at random (``dropout_prob``) are dropped.
+5. Gaussian range noise N(0, sigma_r) on the range; the point is the nominal (un-jittered)
+   direction times the measured range, as a real sensor reports it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from roverslam.datasets.records import Scan, Trajectory
+from scipy.spatial.transform import Rotation, Slerp
+
+from . import raykernels as rk
+from .lidar import LidarModel, beam_angles, ray_times
+from .scene import LidarScene
+
+Array = NDArray[np.float64]
+R_REF_M = 10.0  # intensity normalisation range [m]
+
+
+@dataclass(frozen=True, slots=True)
+class RenderResult:
+    """A scan plus its truth: the undistorted points and the noise-free ranges."""
+
+    scan: Scan
+    undistorted: NDArray[np.float32]  # (N, 3) [m], returns in the lidar frame at scan.t
+    range_true_m: NDArray[np.float32]  # (N,) [m], noise-free range along the jittered ray
+
+
+def interpolate_poses(traj: Trajectory, times: Array) -> Array:
+    """(M, 4, 4) poses of ``traj`` at ``times`` [s]: linear position, slerp rotation; held
+    constant outside the trajectory's time span."""
+    tt = np.clip(np.asarray(times, dtype=np.float64), traj.times[0], traj.times[-1])
+    out = np.zeros((len(tt), 4, 4))
+    out[:, 3, 3] = 1.0
+    for k in range(3):
+        out[:, k, 3] = np.interp(tt, traj.times, traj.poses[:, k, 3])
+    if len(traj) == 1:
+        out[:, :3, :3] = traj.poses[0, :3, :3]
+    else:
+        out[:, :3, :3] = Slerp(traj.times, Rotation.from_matrix(traj.poses[:, :3, :3]))(
+            tt
+        ).as_matrix()
+    return out
+
+
+class LidarRenderer:
+    """Renders sweeps of ``model`` in ``scene``; precomputes the beam geometry once."""
+
+    def __init__(self, scene: LidarScene, model: LidarModel, nthreads: int = 0) -> None:
+        self.scene, self.model, self.nthreads = scene, model, nthreads
+        C, B = model.columns, model.n_beams
+        el, az = beam_angles(model)
+        self._el = el.reshape(C, B)
+        self._az = az.reshape(C, B)
+        ce = np.cos(self._el)
+        self._dirs_flat = (
+            np.stack([ce * np.cos(self._az), ce * np.sin(self._az), np.sin(self._el)], axis=-1)
+            .astype(np.float32)
+            .reshape(-1, 3)
+        )
+        self._cos_az = np.cos(self._az).astype(np.float32)
+        self._sin_az = np.sin(self._az).astype(np.float32)
+        self._ring = np.tile(np.arange(B, dtype=np.uint16), C)
+        self._time = ray_times(model).astype(np.float32)
+        self._rays = np.empty((C * B, 6), dtype=np.float32)
+        self._idx = np.empty(C * B, dtype=np.int64)
+        self._intensity = np.empty(C * B, dtype=np.float32)
+        self._cos_graze = math.cos(math.radians(model.grazing_max_incidence_deg))
+
+    def _beam_factors(self, rng: np.random.Generator | None):
+        """cos/sin of each beam's elevation and of its azimuth error, with this sweep's jitter
+        (each beam's pointing error drawn once per sweep)."""
+        m = self.model
+        el, da = m.elevation_rad, np.zeros(m.n_beams)
+        if m.angular_jitter and m.sigma_angle_rad > 0 and rng is not None:
+            de, da = rng.normal(0.0, m.sigma_angle_rad, (2, m.n_beams))
+            el = el + de
+        f32 = np.float32
+        return (
+            np.cos(el).astype(f32),
+            np.sin(el).astype(f32),
+            np.cos(da).astype(f32),
+            np.sin(da).astype(f32),
+        )
+
+    def render(
+        self, pose: Array | Trajectory, t: float = 0.0, rng: np.random.Generator | None = None
+    ) -> Scan:
+        """One sweep starting at mission time ``t`` from ``T_world_lidar`` (4, 4) or from a
+        ``Trajectory`` of T_world_lidar; ``rng`` None renders without random effects."""
+        return self.render_full(pose, t, rng, truth=False).scan
+
+    def render_full(
+        self,
+        pose: Array | Trajectory,
+        t: float = 0.0,
+        rng: np.random.Generator | None = None,
+        truth: bool = True,
+    ) -> RenderResult:
+        """``render`` plus the undistorted points and the noise-free ranges (truth; the
+        undistorted points are left empty when ``truth`` is False)."""
+        m, scene = self.model, self.scene
+        if isinstance(pose, Trajectory):
+            T_ref = interpolate_poses(pose, np.array([t]))[0]
+        else:
+            T_ref = np.asarray(pose, dtype=np.float64)
+        moving = isinstance(pose, Trajectory) and m.motion_distortion
+        T_cols = interpolate_poses(pose, t + m.column_times()) if moving else T_ref[None]
+        R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
+        o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
+        rays = self._rays
+        rk.make_rays(self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
+
+        hit = scene.cast_local(rays, self.nthreads)
+        t_hit, geom = hit["t_hit"], hit["geometry_ids"]
+        n = rk.select_returns(
+            t_hit,
+            hit["primitive_normals"],
+            rays,
+            geom,
+            scene.albedo_table,
+            np.float32(m.min_range_m),
+            np.float32(m.max_range_m),
+            np.float32(self._cos_graze if m.grazing_dropout else 0.0),
+            np.float32(m.min_intensity if m.intensity_dropout else 0.0),
+            np.float32(R_REF_M**2),
+            self._idx,
+            self._intensity,
+        )
+        idx = self._idx[:n]
+        if m.dropout and m.dropout_prob > 0 and rng is not None:
+            idx = idx[rk.dropout_mask(rng.bit_generator.random_raw(len(idx)), m.dropout_prob)]
+        noisy = m.range_noise and m.sigma_r_m > 0 and rng is not None
+        raw = rng.bit_generator.random_raw((len(idx) + 1) // 2) if noisy else np.zeros(0, np.uint64)
+        n = len(idx)
+        points = np.empty((n, 3), np.float32)
+        local = np.empty((n if truth else 0, 3), np.float32)
+        r_true, intensity = np.empty(n, np.float32), np.empty(n, np.float32)
+        ring, time_offset = np.empty(n, np.uint16), np.empty(n, np.float32)
+        label = np.empty(n, np.uint32)
+        rk.gather_returns(
+            idx,
+            t_hit,
+            geom,
+            hit["primitive_ids"],
+            self._intensity,
+            self._dirs_flat,
+            rays,
+            scene.label_table,
+            scene.label_offsets,
+            self._ring,
+            self._time,
+            raw,
+            np.float32(m.sigma_r_m),
+            points,
+            r_true,
+            intensity,
+            ring,
+            time_offset,
+            label,
+            truth,
+            local,
+        )
+        scan = Scan(
+            t=float(t),
+            points=points,
+            intensity=intensity,
+            ring=ring,
+            time_offset=time_offset,
+            label=label,
+        )
+        undist = np.zeros((0, 3), np.float32)
+        if truth:  # the surface points in the lidar frame at the sweep start
+            p = local.astype(np.float64) + (scene.origin - T_ref[:3, 3])
+            undist = (p @ T_ref[:3, :3]).astype(np.float32)
+        return RenderResult(scan, undist, r_true)

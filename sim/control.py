@@ -1,0 +1,121 @@
+"""Speed and steering control of the rover (paper Sec. II.B and III).
+
+- Speed: a PD controller of the commanded wheel speed Omega R_w (paper Sec. II.B) that holds the
+  actual speed V at the nominal v_c uphill and downhill. It acts on the rate of the command
+  (velocity form, d(Omega R_w)/dt = K_p e + K_d de/dt with e = v_ref - V), so it holds v_c at any
+  steady slip without an integrator; the command is kept above a minimum rim speed (the wheels
+  never lock) and the reference never above v_max.
+- Steering: all six wheels are steerable. ``steer_pattern`` gives the paper's constant steering
+  (front pair +delta, rear pair -delta, middle straight: a turn about the middle axle).
+- Wheel speeds: ``shared`` drives all wheels at the one commanded Omega R_w that Eq. (5) refers
+  to (the paper's Fig. 2 shapes); ``kinematic`` drives each wheel at its own arc speed about the
+  kinematic turn centre (Ackermann-consistent, no scrub).
+- Guidance (``Guidance``): the paper's fixed-direction legs joined by constant-steering arcs
+  (steering saturates at the corners), the legs from the planner; within the approach radius
+  (20 m) proportional steering towards the target and a commanded speed reduced with the
+  square root of the remaining distance, to a stop inside ``arrive_radius_m``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from roverslam.datasets.config import Dynamics
+
+Array = NDArray[np.float64]
+M_PER_H = 1.0 / 3600.0
+
+
+def steer_pattern(delta: float, layout: Array) -> Array:
+    """(n,) steering angles [rad]: front pair +delta, rear pair -delta, middle pair 0."""
+    x = layout[:, 0]
+    return np.where(x > 1e-9, delta, np.where(x < -1e-9, -delta, 0.0))
+
+
+def wheel_rim_speeds(rim_cmd: float, delta: float, layout: Array, policy: str) -> Array:
+    """(n,) rim speeds [m/s] for the commanded speed and the steering of ``steer_pattern``."""
+    n = len(layout)
+    if policy == "shared" or abs(delta) < 1e-9:
+        return np.full(n, rim_cmd)
+    if policy != "kinematic":
+        raise ValueError(f"unknown wheel_speed_policy {policy!r}")
+    x_front = float(layout[:, 0].max())
+    Rt = x_front / math.tan(delta)  # turn centre at (0, Rt) in the body frame
+    d = np.hypot(layout[:, 0], layout[:, 1] - Rt)
+    return rim_cmd * d / abs(Rt)
+
+
+class SpeedController:
+    """Velocity-form PD of the commanded rim speed Omega R_w [m/s]."""
+
+    def __init__(self, cfg: Dynamics, v_max: float, rim0: float):
+        self.kp, self.kd = cfg.speed_kp_per_s, cfg.speed_kd
+        self.rim_min = cfg.min_rim_speed_m_per_h * M_PER_H
+        self.rim_max = cfg.max_rim_speed_m_per_h * M_PER_H
+        self.v_max = v_max
+        self.rim = float(rim0)
+        self.e_prev: float | None = None
+
+    def update(self, V: float, v_ref: float, dt: float, stop: bool = False) -> float:
+        """New command from the measured speed V [m/s]; ``stop`` brings the wheels to rest."""
+        if stop:
+            self.rim = max(self.rim - dt * self.kp * self.rim_max, 0.0)
+            return self.rim
+        e = min(v_ref, self.v_max) - V
+        de = 0.0 if self.e_prev is None else e - self.e_prev
+        self.e_prev = e
+        self.rim = float(
+            np.clip(self.rim + dt * self.kp * e + self.kd * de, self.rim_min, self.rim_max)
+        )
+        return self.rim
+
+
+class Guidance:
+    """Leg following along planner waypoints, then the approach to the target."""
+
+    def __init__(self, waypoints: Array, cfg: Dynamics, v_c: float, approach_radius: float):
+        self.wp = np.asarray(waypoints, dtype=np.float64)
+        self.leg = 0
+        self.cfg = cfg
+        self.v_c = v_c
+        self.approach = approach_radius
+        self.delta_max = math.radians(cfg.steer_max_deg)
+        self.arrived = False
+
+    @property
+    def target(self) -> Array:
+        return self.wp[-1]
+
+    def command(self, x: float, y: float, yaw: float) -> tuple[float, float]:
+        """(speed reference [m/s], steering delta [rad]) at the planar pose."""
+        p = np.array([x, y])
+        d_target = float(np.hypot(*(self.target - p)))
+        if d_target < self.cfg.arrive_radius_m:
+            self.arrived = True
+        if self.arrived:
+            return 0.0, 0.0
+        # advance the leg when the rover passes the end of the current one
+        while self.leg < len(self.wp) - 2:
+            a, b = self.wp[self.leg], self.wp[self.leg + 1]
+            ab = b - a
+            if np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12) >= 1.0:
+                self.leg += 1
+            else:
+                break
+        if d_target < self.approach:  # proportional steering to the target, reduced speed
+            heading = math.atan2(self.target[1] - y, self.target[0] - x)
+            v_ref = self.v_c * math.sqrt(d_target / self.approach)
+        else:
+            a, b = self.wp[self.leg], self.wp[self.leg + 1]
+            ab = b - a
+            tang = ab / max(np.linalg.norm(ab), 1e-12)
+            cross = tang[0] * (p[1] - a[1]) - tang[1] * (p[0] - a[0])  # left of the leg > 0
+            heading = math.atan2(tang[1], tang[0]) - math.atan(
+                self.cfg.cross_track_gain_per_m * cross
+            )
+            v_ref = self.v_c
+        err = (heading - yaw + math.pi) % (2.0 * math.pi) - math.pi
+        delta = float(np.clip(self.cfg.steer_gain * err, -self.delta_max, self.delta_max))
+        return v_ref, delta

@@ -1,0 +1,102 @@
+"""A safe path around the site's rocks to the target (paper Sec. III: the rocks' positions are
+known in this phase).
+
+Configuration-space planning: each rock's footprint circle is grown by the rover's half
+diagonal (footprint: wheelbase + wheel diameter by track + wheel width) plus a clearance margin;
+Dijkstra on an 8-connected grid (scipy.sparse.csgraph) finds the shortest free path, and string
+pulling keeps only the corners that line of sight needs, giving the fixed-direction legs the
+guidance follows (paper: "a sequence of steering techniques that allows the rover to follow a
+fixed direction and to move with constant steering angle").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from roverslam.datasets.errors import ConfigError
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+Array = NDArray[np.float64]
+
+
+def segment_clear(a: Array, b: Array, centres: Array, radii: Array) -> bool:
+    """True when the segment a-b stays outside every circle (centres (K, 2), radii (K,))."""
+    if len(radii) == 0:
+        return True
+    ab = b - a
+    L2 = float(ab @ ab)
+    t = np.clip(((centres - a) @ ab) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(radii))
+    d = np.hypot(*(a + t[:, None] * ab - centres).T)
+    return bool(np.all(d > radii))
+
+
+def plan_path(
+    start: Array,
+    target: Array,
+    centres: Array,
+    radii: Array,
+    inflate_m: float,
+    resolution_m: float = 0.5,
+    margin_m: float = 40.0,
+) -> Array:
+    """(M, 2) waypoints [m] from ``start`` to ``target`` avoiding rocks grown by ``inflate_m``."""
+    start, target = np.asarray(start, float), np.asarray(target, float)
+    grown = np.asarray(radii, float) + inflate_m
+    centres = np.asarray(centres, float).reshape(-1, 2)
+    if segment_clear(start, target, centres, grown):
+        return np.array([start, target])
+    lo = np.minimum(start, target) - margin_m
+    hi = np.maximum(start, target) + margin_m
+    nx, ny = np.ceil((hi - lo) / resolution_m).astype(int) + 1
+    xs, ys = lo[0] + resolution_m * np.arange(nx), lo[1] + resolution_m * np.arange(ny)
+    free = np.ones((ny, nx), bool)
+    for c, r in zip(centres, grown, strict=True):
+        i0, i1 = np.searchsorted(xs, [c[0] - r, c[0] + r])
+        j0, j1 = np.searchsorted(ys, [c[1] - r, c[1] + r])
+        if i1 <= i0 or j1 <= j0:
+            continue
+        X, Y = np.meshgrid(xs[i0:i1], ys[j0:j1])
+        free[j0:j1, i0:i1] &= np.hypot(X - c[0], Y - c[1]) > r
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    rows, cols, w = [], [], []
+    for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = idx[max(0, -dj) : ny - max(0, dj), max(0, -di) : nx - max(0, di)]
+        b = idx[max(0, dj) : ny - max(0, -dj) or None, max(0, di) : nx - max(0, -di) or None]
+        ok = free.ravel()[a.ravel()] & free.ravel()[b.ravel()]
+        rows.append(a.ravel()[ok])
+        cols.append(b.ravel()[ok])
+        w.append(np.full(int(ok.sum()), resolution_m * math.hypot(di, dj)))
+    G = coo_matrix(
+        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny)
+    ).tocsr()
+
+    def node(p: Array) -> int:
+        i = int(np.clip(round((p[0] - lo[0]) / resolution_m), 0, nx - 1))
+        j = int(np.clip(round((p[1] - lo[1]) / resolution_m), 0, ny - 1))
+        return int(idx[j, i])
+
+    s, g = node(start), node(target)
+    dist, pred = dijkstra(G, directed=False, indices=s, return_predecessors=True)
+    if not np.isfinite(dist[g]):
+        raise ConfigError("planner: no rock-free path from the start to the target")
+    chain = [g]
+    while chain[-1] != s:
+        chain.append(int(pred[chain[-1]]))
+    chain = chain[::-1]
+    pts = np.column_stack([xs[np.array(chain) % nx], ys[np.array(chain) // nx]])
+    pts[0], pts[-1] = start, target
+    # string pulling: from each kept corner, jump to the farthest point still in sight
+    out = [pts[0]]
+    k = 0
+    while k < len(pts) - 1:
+        far = k + 1
+        for m in range(len(pts) - 1, k, -1):
+            if segment_clear(pts[k], pts[m], centres, grown):
+                far = m
+                break
+        out.append(pts[far])
+        k = far
+    return np.array(out)

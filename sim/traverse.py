@@ -1,0 +1,152 @@
+"""The paper's mission (Sec. III, Figs. 3-4): across the rocky cloddy site to the target.
+
+``simulate_traverse`` plans a safe path around the known rocks (``planner``), follows it with
+the paper's guidance and speed control (``control``), integrates the rover on the site's ground
+(``vehicle``, wheel forces of ``terramechanics``), and samples the proprioception
+(``sensors``). The interface is the one in notes/contracts.md (H3 -> everyone).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.records import OdometryStep, Site, Trajectory
+
+from .control import M_PER_H, Guidance, SpeedController, steer_pattern, wheel_rim_speeds
+from .planner import plan_path
+from .sensors import odometry_stream
+from .vehicle import HeightfieldGround, Vehicle
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+STOP_SPEED_M_S = 1e-4  # the run ends once the rover has arrived and rolls slower than this
+
+
+@dataclass(frozen=True)
+class TraverseResult:
+    """The simulated traverse: truth, proprioception and the summary figures."""
+
+    truth: Trajectory  # T_world_base every truth_period_s, 3-D on the terrain
+    speed_m_s: Array  # (N,) [m/s] true forward speed at the truth times
+    slip: Array  # (N, 6) longitudinal slip per wheel (Eq. 5)
+    odometry: tuple[OdometryStep, ...]  # wheel odometry + IMU yaw every odometry.period_s
+    summary: dict  # final_position_m, final_speed_m_s, min_clearance_m, sim_time_s, wall_time_s
+    speed_ref_m_s: Array = field(default_factory=lambda: np.zeros(0))  # (N,) commanded speed
+    waypoints: Array = field(default_factory=lambda: np.zeros((0, 2)))  # (M, 2) planned legs
+
+
+def footprint_clearance(planar: Array, half_extent: Array, centres: Array, radii: Array) -> Array:
+    """(N,) [m] gap between the rover's footprint rectangle and the nearest rock circle at each
+    planar pose (x, y, yaw); negative where they overlap."""
+    out = np.full(len(planar), np.inf)
+    if len(radii) == 0:
+        return out
+    for k0 in range(0, len(planar), 4096):
+        p = planar[k0 : k0 + 4096]
+        d = centres[None, :, :] - p[:, None, :2]  # (n, K, 2)
+        c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+        lx = np.abs(c * d[..., 0] + s * d[..., 1]) - half_extent[0]
+        ly = np.abs(-s * d[..., 0] + c * d[..., 1]) - half_extent[1]
+        dist = np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0)) + np.minimum(
+            np.maximum(lx, ly), 0.0
+        )
+        out[k0 : k0 + 4096] = (dist - radii[None, :]).min(axis=1)
+    return out
+
+
+def simulate_traverse(
+    scenario: Scenario,
+    site: Site,
+    *,
+    seed: int | None = None,
+    truth_period_s: float = 1.0,
+    progress: bool = False,
+) -> TraverseResult:
+    """Drive the scenario's rover from ``mission.start_m`` to ``mission.target_m`` on ``site``.
+
+    Deterministic for a given scenario, site and seed (``seed`` defaults to ``scenario.seed``;
+    it draws only the sensor noise).
+    """
+    t_wall = time.perf_counter()
+    dyn, ms, rv = scenario.dynamics, scenario.mission, scenario.rover
+    rng = np.random.default_rng(np.random.SeedSequence(scenario.seed if seed is None else seed))
+    veh = Vehicle(scenario, HeightfieldGround(site.heightfield))
+    centres, radii = site.rock_centres[:, :2], site.rock_radii
+    inflate = float(np.hypot(*veh.half_extent)) + dyn.planner_clearance_m
+    wp = plan_path(
+        np.array(ms.start_m),
+        np.array(ms.target_m),
+        centres,
+        radii,
+        inflate,
+        dyn.planner_resolution_m,
+    )
+    v_c, v0 = rv.v_c_m_per_h * M_PER_H, ms.v0_m_per_h * M_PER_H
+    guide = Guidance(wp, dyn, v_c, ms.approach_radius_m)
+    ctl = SpeedController(dyn, rv.v_max_m_per_h * M_PER_H, v0)
+    st = veh.initial_state(ms.start_m[0], ms.start_m[1], math.radians(ms.start_heading_deg), v0)
+    dt = dyn.dt_s
+    every = max(1, int(round(truth_period_s / dt)))
+    n_max = int(math.ceil(dyn.max_time_s / dt))
+    T, speed, slip, vref = [veh.pose(st)], [st.u], [st.slip.copy()], [v0]
+    tt, times, dist, yaw = [0.0], [0.0], [0.0], [st.yaw]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=int(dyn.max_time_s), unit="s", desc="traverse", leave=False)
+    v_ref = v0
+    for k in range(1, n_max + 1):
+        v_ref, delta = guide.command(st.x, st.y, st.yaw)
+        rim = ctl.update(st.u, v_ref, dt, stop=guide.arrived)
+        rims = wheel_rim_speeds(rim, delta, veh.layout, dyn.wheel_speed_policy)
+        veh.step(st, rims, steer_pattern(delta, veh.layout), dt)
+        times.append(st.t)
+        dist.append(dist[-1] + float(rims.mean()) * dt)
+        yaw.append(st.yaw)
+        if k % every == 0:
+            T.append(veh.pose(st))
+            speed.append(st.u)
+            slip.append(st.slip.copy())
+            vref.append(v_ref)
+            tt.append(st.t)
+            if bar is not None:
+                bar.update(int(truth_period_s))
+        if guide.arrived and abs(st.u) < STOP_SPEED_M_S and rim == 0.0:
+            break
+    if bar is not None:
+        bar.close()
+    if not guide.arrived:
+        log.warning("traverse: not at the target after %.0f s", st.t)
+    if tt[-1] != st.t:  # keep the final state in the truth
+        T.append(veh.pose(st))
+        speed.append(st.u)
+        slip.append(st.slip.copy())
+        vref.append(v_ref)
+        tt.append(st.t)
+    truth = Trajectory(np.array(tt), np.array(T))
+    odo = odometry_stream(np.array(times), np.array(dist), np.array(yaw), scenario.sensors, rng)
+    planar = np.column_stack(
+        [truth.positions_xyz[:, :2], np.array([math.atan2(P[1, 0], P[0, 0]) for P in truth.poses])]
+    )
+    clear = footprint_clearance(planar, veh.half_extent, centres, radii)
+    final = np.array([st.x, st.y])
+    summary = {
+        "final_position_m": final.tolist(),
+        "final_error_to_target_m": float(np.hypot(*(final - np.array(ms.target_m)))),
+        "final_speed_m_s": float(abs(st.u)),
+        "min_clearance_m": float(clear.min()),
+        "sim_time_s": float(st.t),
+        "wall_time_s": time.perf_counter() - t_wall,
+        "arrived": bool(guide.arrived),
+        "n_waypoints": int(len(wp)),
+        "path_length_m": float(np.sum(np.hypot(*np.diff(truth.positions_xyz[:, :2], axis=0).T))),
+    }
+    summary["real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
+    return TraverseResult(truth, np.array(speed), np.array(slip), odo, summary, np.array(vref), wp)

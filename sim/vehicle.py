@@ -1,0 +1,391 @@
+"""The six-wheel rover on the terrain: wheel loads, slips and the body's planar dynamics.
+
+Planar dynamics after Genta (2012), "Introduction to the mechanics of space robots", and Genta &
+Morello (2009), the "Model for High Speed Cornering" (paper refs. [19, 20]): longitudinal,
+lateral and yaw equations in the ground-plane body frame (x forward, y left, z along the ground
+normal), with the wheel forces of ``terramechanics`` (paper Eqs. 1-5) and the in-plane
+components of the planet's gravity:
+
+    m (du/dt - r v) = sum F_x + m g_x,   m (dv/dt + r u) = sum F_y + m g_y,
+    I_z dr/dt = sum (x_i F_y,i - y_i F_x,i + M_z,i).
+
+Integration choice: on cloddy soil at 1 cm/s the slip dynamics have a time constant of a few
+milliseconds (d F_x / d u ~ 1e5 N s/m against m = 310 kg), so an explicit step of 0.05-1 s is
+unstable. The body velocities are integrated with backward (implicit) Euler: each step solves
+the three equations above at the new velocities by Newton's method (finite-difference Jacobian,
+warm-started from the previous step, with each wheel's contact angle warm-started too). Backward
+Euler is L-stable, so for dt much larger than the slip time constant it reduces to the
+quasi-static force balance, and it keeps the inertia where the step is short. The pose follows
+kinematically from the new body velocities.
+
+Wheel loads (``Dynamics.load_model``): ``transfer`` (default) is the static distribution
+of the normal gravity component plus the load transfer of the in-plane gravity acting at the
+centre-of-mass height h, shared in proportion to each wheel's lever arm (the least-squares,
+equal-stiffness solution of the statically indeterminate six-wheel support): W_i = m g_n / 6 + m g_x h x_i / sum x^2 + m g_y h y_i / sum y^2.
+``equal`` is the paper's Eq. (1), F_z = m g cos(i) / n_w on every wheel; ``lateral`` keeps Eq. (1)
+along the rover and the roll transfer across it. Measured (``roverslam slope``): with
+``transfer`` the 21 deg drift slip is 0.75 and the 26 deg mixed one 0.86 (paper 0.70), and the
+delta = 4 deg shapes come out (cloddy loops, drift settles); with ``equal`` the slips are 0.76
+and 0.74 but drift loops too; with ``lateral`` every soil settles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+from roverslam.datasets.config import Scenario
+from roverslam.sim.terrain import terrain_height
+
+from .terramechanics import MODEL_CODES, soil_array, wheel_array, wheel_force
+
+Array = NDArray[np.float64]
+V_EPS = 1e-6  # [m/s] regularises the slip of Eq. (5) near standstill
+
+
+def wheel_layout(wheelbase_m: float, track_m: float, n_wheels: int = 6) -> Array:
+    """(n, 2) wheel positions [m] in the body frame: pairs from front to rear, left then right
+    (ExoMars: front, middle, rear pairs at +L/2, 0, -L/2; track t)."""
+    pairs = n_wheels // 2
+    xs = np.linspace(wheelbase_m / 2.0, -wheelbase_m / 2.0, pairs)
+    return np.array([[x, side * track_m / 2.0] for x in xs for side in (1.0, -1.0)])
+
+
+@njit(cache=True)
+def wheel_loads(m, g_x, g_y, g_n, h_x, h_y, layout):
+    """(n,) normal loads [N] from gravity in the ground frame (g_n > 0 into the ground); h_x and
+    h_y [m] are the centre-of-mass heights for the pitch and roll load transfer (0: none)."""
+    n = layout.shape[0]
+    sx = 0.0
+    sy = 0.0
+    for i in range(n):
+        sx += layout[i, 0] ** 2
+        sy += layout[i, 1] ** 2
+    W = np.empty(n)
+    for i in range(n):
+        w = m * g_n / n
+        if sx > 0.0:
+            w += m * g_x * h_x * layout[i, 0] / sx
+        if sy > 0.0:
+            w += m * g_y * h_y * layout[i, 1] / sy
+        W[i] = max(w, 0.0)
+    return W
+
+
+@njit(cache=True)
+def wheel_kinematics(u, v, r, rim, delta, layout):
+    """Per wheel: longitudinal slip (Eq. 5), tan(slip angle), ground speed along the wheel."""
+    n = layout.shape[0]
+    s = np.empty(n)
+    tb = np.empty(n)
+    vl = np.empty(n)
+    for i in range(n):
+        vx = u - r * layout[i, 1]
+        vy = v + r * layout[i, 0]
+        cd, sd = math.cos(delta[i]), math.sin(delta[i])
+        V = vx * cd + vy * sd
+        Vy = -vx * sd + vy * cd
+        w = rim[i]
+        if w >= V:  # driving: (Omega R - V) / (Omega R)
+            s[i] = (w - V) / max(w, V_EPS)
+        else:  # braking: (Omega R - V) / V
+            s[i] = (w - V) / max(V, V_EPS)
+        if s[i] < -1.0:
+            s[i] = -1.0
+        tb[i] = Vy / max(abs(V), V_EPS)
+        vl[i] = V
+    return s, tb, vl
+
+
+@njit(cache=True)
+def _residual(
+    X, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
+):
+    u, v, r = X[0], X[1], X[2]
+    s, tb, _ = wheel_kinematics(u, v, r, rim, delta, layout)
+    Fx = 0.0
+    Fy = 0.0
+    M = 0.0
+    for i in range(layout.shape[0]):
+        fx, fy, mz, sink, th, _ = wheel_force(W[i], s[i], tb[i], soil, wheel, g, model, guess[i])
+        cd, sd = math.cos(delta[i]), math.sin(delta[i])
+        bx = fx * cd - fy * sd
+        by = fx * sd + fy * cd
+        Fx += bx
+        Fy += by
+        M += layout[i, 0] * by - layout[i, 1] * bx + mz
+        forces[i, 0] = fx
+        forces[i, 1] = fy
+        forces[i, 2] = mz
+        forces[i, 3] = sink
+        forces[i, 4] = th
+    res = np.empty(3)
+    res[0] = m * (u - X0[0]) / dt - (Fx + m * gx + m * r * v)
+    res[1] = m * (v - X0[1]) / dt - (Fy + m * gy - m * r * u)
+    res[2] = Iz * (r - X0[2]) / dt - M
+    return res
+
+
+@njit(cache=True)
+def solve_body_velocity(
+    X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
+):
+    """Backward-Euler step of the body velocities (u, v, r): Newton on the residual.
+
+    ``guess`` (n,) contact angles are updated in place; ``forces`` (n, 5) receives the wheel
+    forces at the solution. Returns (X, residual norm [N], iterations).
+    """
+    X = X0.copy()
+    scratch = np.empty_like(forces)
+    R0 = _residual(
+        X, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
+    )
+    for i in range(layout.shape[0]):
+        guess[i] = forces[i, 4]
+    h = np.array([1e-8, 1e-8, 1e-8])
+    J = np.empty((3, 3))
+    nrm = math.sqrt(R0[0] ** 2 + R0[1] ** 2 + R0[2] ** 2)
+    it = 0
+    for it in range(40):
+        if nrm < 1e-7:
+            break
+        for k in range(3):
+            Xp = X.copy()
+            Xp[k] += h[k]
+            Rp = _residual(
+                Xp,
+                X0,
+                rim,
+                delta,
+                W,
+                gx,
+                gy,
+                m,
+                Iz,
+                dt,
+                layout,
+                soil,
+                wheel,
+                g,
+                model,
+                guess,
+                scratch,
+            )
+            for a in range(3):
+                J[a, k] = (Rp[a] - R0[a]) / h[k]
+        dX = np.linalg.solve(J, -R0)
+        # limit the step to the velocity scale of the problem
+        lim = 0.02
+        big = max(abs(dX[0]), abs(dX[1]), abs(dX[2]) * 0.7)
+        if big > lim:
+            dX *= lim / big
+        t = 1.0
+        for _ in range(30):
+            Xn = X + t * dX
+            Rn = _residual(
+                Xn,
+                X0,
+                rim,
+                delta,
+                W,
+                gx,
+                gy,
+                m,
+                Iz,
+                dt,
+                layout,
+                soil,
+                wheel,
+                g,
+                model,
+                guess,
+                scratch,
+            )
+            nn = math.sqrt(Rn[0] ** 2 + Rn[1] ** 2 + Rn[2] ** 2)
+            if nn < nrm or t < 1e-6:
+                break
+            t *= 0.5
+        X = Xn
+        R0 = Rn
+        nrm = nn
+        forces[:, :] = scratch
+        for i in range(layout.shape[0]):
+            guess[i] = forces[i, 4]
+    return X, nrm, it
+
+
+# --- ground ---------------------------------------------------------------------------------
+
+
+class PlaneGround:
+    """A uniform slope rising at ``slope_deg`` towards ``azimuth_deg`` (from +x, CCW)."""
+
+    def __init__(self, slope_deg: float, azimuth_deg: float = 90.0):
+        a = math.radians(azimuth_deg)
+        self.grad = math.tan(math.radians(slope_deg)) * np.array([math.cos(a), math.sin(a)])
+
+    def height(self, x: Array, y: Array) -> Array:
+        return self.grad[0] * np.asarray(x) + self.grad[1] * np.asarray(y)
+
+
+class HeightfieldGround:
+    """The site's ground, queried through ``sim.terrain.terrain_height``."""
+
+    def __init__(self, heightfield):
+        self.hf = heightfield
+
+    def height(self, x: Array, y: Array) -> Array:
+        return terrain_height(self.hf, x, y)
+
+
+def fit_plane_normal(xy: Array, z: Array) -> Array:
+    """Upward unit normal of the least-squares plane z = a + b x + c y through the points."""
+    A = np.column_stack([np.ones(len(z)), xy[:, 0] - xy[:, 0].mean(), xy[:, 1] - xy[:, 1].mean()])
+    coef = np.linalg.lstsq(A, z, rcond=None)[0]
+    n = np.array([-coef[1], -coef[2], 1.0])
+    return n / np.linalg.norm(n)
+
+
+def ground_frame(normal: Array, heading: Array) -> tuple[Array, Array]:
+    """Body x (heading projected into the ground plane) and y = n x x_b, unit vectors."""
+    xb = heading - np.dot(heading, normal) * normal
+    xb /= np.linalg.norm(xb)
+    return xb, np.cross(normal, xb)
+
+
+# --- the stateful rover -----------------------------------------------------------------------
+
+
+@dataclass
+class VehicleState:
+    """Rover state: planar pose, body velocities, and per-wheel quantities."""
+
+    t: float  # [s]
+    x: float  # [m] world
+    y: float  # [m] world
+    yaw: float  # [rad] heading of the body x axis (unwrapped)
+    u: float  # [m/s] forward body velocity
+    v: float  # [m/s] lateral body velocity (left)
+    r: float  # [rad/s] yaw rate about the ground normal
+    xb: Array  # (3,) body x axis in the world
+    normal: Array  # (3,) ground normal
+    rim: Array = field(default_factory=lambda: np.zeros(6))  # (6,) Omega R_w [m/s]
+    slip: Array = field(default_factory=lambda: np.zeros(6))  # (6,) Eq. (5)
+    tan_beta: Array = field(default_factory=lambda: np.zeros(6))  # (6,) slip angle tangents
+    sinkage: Array = field(default_factory=lambda: np.zeros(6))  # (6,) [m]
+    forces: Array = field(default_factory=lambda: np.zeros((6, 5)))  # F_x, F_y, M_z, z, angle
+    guess: Array = field(default_factory=lambda: np.full(6, 0.3))
+    residual: float = 0.0  # [N] of the last implicit solve
+
+
+class Vehicle:
+    """The rover of a scenario on a ground (``PlaneGround`` or ``HeightfieldGround``)."""
+
+    def __init__(self, scenario: Scenario, ground, soil: str | None = None):
+        rv = scenario.rover
+        self.m = rv.mass_kg
+        lm = scenario.dynamics.load_model
+        self.h_x = rv.cg_height_m if lm == "transfer" else 0.0
+        self.h_y = rv.cg_height_m if lm in ("transfer", "lateral") else 0.0
+        self.g = scenario.planet.gravity_m_s2
+        self.layout = wheel_layout(rv.wheelbase_m, rv.track_m, rv.n_wheels)
+        L, t = rv.wheelbase_m, rv.track_m
+        self.Iz = self.m * (L**2 + t**2) / 12.0  # uniform plate of wheelbase x track
+        self.R = rv.wheel_radius_m
+        self.soil = soil_array(scenario.soils[soil or scenario.site.soil])
+        self.wheel = wheel_array(rv)
+        self.model = MODEL_CODES[scenario.dynamics.wheel_model]
+        self.ground = ground
+        self.half_extent = np.array([L / 2.0 + self.R, t / 2.0 + rv.wheel_width_m / 2.0])
+
+    def initial_state(self, x: float, y: float, yaw: float, speed: float) -> VehicleState:
+        n = len(self.layout)
+        st = VehicleState(
+            0.0,
+            x,
+            y,
+            yaw,
+            speed,
+            0.0,
+            0.0,
+            np.zeros(3),
+            np.zeros(3),
+            rim=np.full(n, speed),
+            slip=np.zeros(n),
+            tan_beta=np.zeros(n),
+            sinkage=np.zeros(n),
+            forces=np.zeros((n, 5)),
+            guess=np.full(n, 0.3),
+        )
+        st.normal = self.contact_normal(x, y, np.array([math.cos(yaw), math.sin(yaw), 0.0]))
+        st.xb, _ = ground_frame(st.normal, np.array([math.cos(yaw), math.sin(yaw), 0.0]))
+        return st
+
+    def wheel_points(self, x: float, y: float, heading: Array) -> Array:
+        """(n, 2) world (x, y) of the wheel contacts for the planar heading vector."""
+        c, s = heading[0], heading[1]
+        nrm = math.hypot(c, s)
+        c, s = c / nrm, s / nrm
+        L = self.layout
+        return np.column_stack([x + c * L[:, 0] - s * L[:, 1], y + s * L[:, 0] + c * L[:, 1]])
+
+    def contact_normal(self, x: float, y: float, heading: Array) -> Array:
+        """Ground normal from the plane through the six wheel contacts."""
+        pts = self.wheel_points(x, y, heading)
+        return fit_plane_normal(pts, self.ground.height(pts[:, 0], pts[:, 1]))
+
+    def step(self, st: VehicleState, rim: Array, delta: Array, dt: float) -> VehicleState:
+        """Advance ``st`` by ``dt`` [s] with wheel rim speeds ``rim`` (Omega R_w, (n,) [m/s]) and
+        steering angles ``delta`` ((n,) [rad]); returns the same (mutated) state."""
+        n_ = st.normal
+        xb, yb = ground_frame(n_, st.xb)
+        gvec = np.array([0.0, 0.0, -self.g])
+        gx, gy, gn = float(gvec @ xb), float(gvec @ yb), float(-(gvec @ n_))
+        W = wheel_loads(self.m, gx, gy, gn, self.h_x, self.h_y, self.layout)
+        X0 = np.array([st.u, st.v, st.r])
+        X, res, _ = solve_body_velocity(
+            X0,
+            rim,
+            delta,
+            W,
+            gx,
+            gy,
+            self.m,
+            self.Iz,
+            dt,
+            self.layout,
+            self.soil,
+            self.wheel,
+            self.g,
+            self.model,
+            st.guess,
+            st.forces,
+        )
+        st.u, st.v, st.r = float(X[0]), float(X[1]), float(X[2])
+        st.residual = float(res)
+        st.slip, st.tan_beta, _ = wheel_kinematics(st.u, st.v, st.r, rim, delta, self.layout)
+        st.sinkage = st.forces[:, 3].copy()
+        st.rim = np.asarray(rim, dtype=np.float64).copy()
+        # pose: translate along the ground plane, rotate the heading about the normal
+        vel = st.u * xb + st.v * yb
+        st.x += float(vel[0]) * dt
+        st.y += float(vel[1]) * dt
+        a = st.r * dt
+        xb_new = xb * math.cos(a) + yb * math.sin(a)
+        yaw_new = math.atan2(xb_new[1], xb_new[0])
+        st.yaw += (yaw_new - st.yaw + math.pi) % (2.0 * math.pi) - math.pi
+        st.normal = self.contact_normal(st.x, st.y, xb_new)
+        st.xb, _ = ground_frame(st.normal, xb_new)
+        st.t += dt
+        return st
+
+    def pose(self, st: VehicleState) -> Array:
+        """(4, 4) T_world_base: on the ground under the rover centre, axes of the ground frame."""
+        xb, yb = ground_frame(st.normal, st.xb)
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1], T[:3, 2] = xb, yb, st.normal
+        T[:3, 3] = [st.x, st.y, float(self.ground.height(np.array(st.x), np.array(st.y)))]
+        return T

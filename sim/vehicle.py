@@ -21,7 +21,8 @@ kinematically from the new body velocities.
 Wheel loads (``Dynamics.load_model``): ``transfer`` (default) is the static distribution
 of the normal gravity component plus the load transfer of the in-plane gravity acting at the
 centre-of-mass height h, shared in proportion to each wheel's lever arm (the least-squares,
-equal-stiffness solution of the statically indeterminate six-wheel support): W_i = m g_n / 6 + m g_x h x_i / sum x^2 + m g_y h y_i / sum y^2.
+equal-stiffness solution of the statically indeterminate six-wheel support):
+W_i = m g_n / 6 + m g_x h x_i / sum x^2 + m g_y h y_i / sum y^2.
 ``equal`` is the paper's Eq. (1), F_z = m g cos(i) / n_w on every wheel; ``lateral`` keeps Eq. (1)
 along the rover and the roll transfer across it. Measured (``roverslam slope``): with
 ``transfer`` the 21 deg drift slip is 0.75 and the 26 deg mixed one 0.86 (paper 0.70), and the
@@ -149,7 +150,7 @@ def solve_body_velocity(
     J = np.empty((3, 3))
     nrm = math.sqrt(R0[0] ** 2 + R0[1] ** 2 + R0[2] ** 2)
     it = 0
-    for it in range(40):
+    for it in range(40):  # noqa: B007  (the count is returned)
         if nrm < 1e-7:
             break
         for k in range(3):

@@ -1,0 +1,162 @@
+"""Detections against ground truth: matching, precision/recall by range and size, centre error.
+
+Matching is one-to-one and greedy by horizontal distance (closest pairs first) with a gate of
+``max(gate_m, true radius)`` between the detected and the true centre. A rock is in issue 5's
+population when its diameter >= 0.3 m, its horizontal range <= 40 m and it received >= 20
+returns; precision counts the detections within the same range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from roverslam.datasets.geometry import invert, transform_points
+from roverslam.datasets.records import Landmark, Scan
+
+from .landmarks import Detection
+
+Array = NDArray[np.float64]
+RANGE_BINS_M = (0.0, 10.0, 20.0, 30.0, 40.0, 60.0, 80.0)
+SIZE_BINS_M = (0.3, 0.5, 0.75, 1.0, 1.5, 2.5)
+
+
+@dataclass(frozen=True, slots=True)
+class Population:
+    min_diameter_m: float = 0.3
+    max_range_m: float = 40.0
+    min_returns: int = 20
+
+
+@dataclass
+class ScanTruth:
+    """Per true rock near one scan, and per detection: what the metrics need (level frame)."""
+
+    rock_range_m: Array  # (K,)
+    rock_diameter_m: Array  # (K,)
+    rock_returns: NDArray[np.int64]  # (K,)
+    rock_found: NDArray[np.bool_]  # (K,)
+    rock_error_m: Array  # (K,) horizontal centre error, nan where not found
+    det_range_m: Array  # (D,)
+    det_matched: NDArray[np.bool_]  # (D,)
+
+
+def match(
+    det_xy: Array, true_xy: Array, true_radius: Array, gate_m: float = 0.5
+) -> NDArray[np.intp]:
+    """(D,) index of the true rock each detection matches, -1 for none (one-to-one, greedy)."""
+    out = np.full(len(det_xy), -1, dtype=np.intp)
+    if len(det_xy) == 0 or len(true_xy) == 0:
+        return out
+    d = np.linalg.norm(det_xy[:, None, :] - true_xy[None, :, :], axis=2)
+    ok = d <= np.maximum(gate_m, true_radius)[None, :]
+    i, j = np.nonzero(ok)
+    taken = np.zeros(len(true_xy), dtype=bool)
+    for k in np.argsort(d[i, j], kind="stable"):
+        if out[i[k]] < 0 and not taken[j[k]]:
+            out[i[k]] = j[k]
+            taken[j[k]] = True
+    return out
+
+
+def score_scan(
+    dets: list[Detection],
+    scan: Scan,
+    rocks: tuple[Landmark, ...],
+    T_world_lidar: Array,
+    T_level_lidar: Array,
+    max_range_m: float = 80.0,
+) -> ScanTruth:
+    """Match one scan's detections to the true rocks within ``max_range_m`` of the LIDAR."""
+    ids = np.array([r.id for r in rocks], dtype=np.int64)
+    centres = np.array([r.centre for r in rocks]).reshape(-1, 3)
+    c_lidar = transform_points(invert(T_world_lidar), centres)
+    c_level = c_lidar @ np.asarray(T_level_lidar)[:3, :3].T
+    rng_m = np.hypot(c_level[:, 0], c_level[:, 1])
+    near = rng_m <= max_range_m
+    ids, c_level, rng_m = ids[near], c_level[near], rng_m[near]
+    radius = np.array([r.radius for r in rocks])[near]
+    counts = np.bincount(scan.label.astype(np.int64), minlength=int(ids.max(initial=0)) + 1)
+    det_xy = np.array([d.centre[:2] for d in dets]).reshape(-1, 2)
+    m = match(det_xy, c_level[:, :2], radius)
+    found = np.zeros(len(ids), dtype=bool)
+    err = np.full(len(ids), np.nan)
+    found[m[m >= 0]] = True
+    err[m[m >= 0]] = np.linalg.norm(det_xy[m >= 0] - c_level[m[m >= 0], :2], axis=1)
+    return ScanTruth(
+        rng_m, 2 * radius, counts[ids], found, err, np.hypot(det_xy[:, 0], det_xy[:, 1]), m >= 0
+    )
+
+
+def _ratio(num: int, den: int) -> float | None:
+    return num / den if den else None
+
+
+def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
+    """The figures of issue 5 for the population, and tables by range and by rock size."""
+    pop = pop or Population()
+    cat = {
+        f: np.concatenate([getattr(s, f) for s in scores]) if scores else np.zeros(0)
+        for f in ScanTruth.__dataclass_fields__
+    }
+    in_pop = (
+        (cat["rock_diameter_m"] >= pop.min_diameter_m)
+        & (cat["rock_range_m"] <= pop.max_range_m)
+        & (cat["rock_returns"] >= pop.min_returns)
+    )
+    dets_in = cat["det_range_m"] <= pop.max_range_m
+    found = cat["rock_found"].astype(bool)
+    err = cat["rock_error_m"][in_pop & found]
+    seen = cat["rock_returns"] >= pop.min_returns
+
+    def table(
+        values: Array, bins: tuple[float, ...], mask: NDArray[np.bool_], det_values: Array | None
+    ) -> list[dict]:
+        rows = []
+        for lo, hi in zip(bins[:-1], bins[1:], strict=True):
+            sel = mask & (values >= lo) & (values < hi)
+            e = cat["rock_error_m"][sel & found]
+            row = {
+                "lo": lo,
+                "hi": hi,
+                "rocks": int(sel.sum()),
+                "recall": _ratio(int((sel & found).sum()), int(sel.sum())),
+                "centre_error_median_m": float(np.median(e)) if len(e) else None,
+            }
+            if det_values is not None:
+                ds = (det_values >= lo) & (det_values < hi)
+                row["detections"] = int(ds.sum())
+                row["precision"] = _ratio(
+                    int((ds & cat["det_matched"].astype(bool)).sum()), int(ds.sum())
+                )
+            rows.append(row)
+        return rows
+
+    return {
+        "recall": _ratio(int((in_pop & found).sum()), int(in_pop.sum())),
+        "precision": _ratio(
+            int((dets_in & cat["det_matched"].astype(bool)).sum()), int(dets_in.sum())
+        ),
+        "centre_error_median_m": float(np.median(err)) if len(err) else None,
+        "centre_error_p95_m": float(np.percentile(err, 95)) if len(err) else None,
+        "population": {
+            "min_diameter_m": pop.min_diameter_m,
+            "max_range_m": pop.max_range_m,
+            "min_returns": pop.min_returns,
+            "rocks": int(in_pop.sum()),
+            "detections": int(dets_in.sum()),
+        },
+        "by_range": table(
+            cat["rock_range_m"],
+            RANGE_BINS_M,
+            seen & (cat["rock_diameter_m"] >= pop.min_diameter_m),
+            cat["det_range_m"],
+        ),
+        "by_size": table(
+            cat["rock_diameter_m"],
+            SIZE_BINS_M,
+            seen & (cat["rock_range_m"] <= pop.max_range_m),
+            None,
+        ),
+    }

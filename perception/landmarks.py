@@ -1,0 +1,283 @@
+"""Landmark extraction: rock returns -> clusters -> sphere fits -> the paper's z = (r, beta).
+
+Per scan, in the level frame (LIDAR at the origin, z up, x along the rover heading):
+
+1. Ground removal by local planes (``ground.segment_ground``), robust to slopes and hills.
+2. Clustering of the remaining returns on the range image: neighbours (same ring, next
+   columns; next rings, same column) join when their 3-D gap is below a threshold that grows
+   with range and the local beam spacing (after Bogoslavskyi & Stachniss 2016, "Fast range
+   image-based segmentation of sparse 3D laser scans"), then connected components.
+3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a weak prior on R from
+   the cluster's lateral extent): a LIDAR sees only a rock's near side, so the centroid sits
+   ~R/2 too close; the sphere centre removes that bias. A cluster that one sphere explains
+   poorly is split in two (two touching rocks) when two spheres explain it much better.
+4. z = (r, beta): horizontal range and bearing (counter-clockwise from the heading) of the
+   centre, covariance from the fit's (J^T J)^-1 sigma_r^2 plus a floor for shape error,
+   propagated through the polar Jacobian (paper Sec. IV, z_j = (r_j, beta_j)).
+
+The true rock id (majority label of the cluster's points) rides along for oracle association
+only; nothing above uses it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from roverslam.datasets.records import GROUND_LABEL, RangeBearing, Scan
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .ground import GroundParams, segment_ground
+from .lidar import LidarModel
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class ExtractParams:
+    ground: GroundParams = GroundParams()
+    gap_m: float = 0.15  # base neighbour gap, plus gap_beams * range * angular spacing
+    gap_beams: float = 2.5
+    min_points: int = 5
+    min_height_m: float = 0.15  # the cluster's top must stand this far above the ground
+    max_radius_m: float = 3.0  # larger fits are terrain, not rocks
+    max_radius_over_extent: float = 1.6  # so are fits much wider than the returns' spread
+    fit_iterations: int = 8
+    split_min_points: int = 16
+    split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
+    shape_floor_m: float = 0.02  # centre covariance floor for shape/model error [m]
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """One rock found in a scan, in the level frame."""
+
+    centre: Array  # (3,) [m] sphere centre, level frame
+    radius: float  # [m] fitted radius
+    n_points: int
+    rms_m: float  # fit residual rms [m]
+    cov_xy: Array  # (2, 2) [m^2] horizontal centre covariance
+    label: int | None  # majority true label (oracle only), None if mostly ground
+    top_m: float = float("nan")  # [m] highest return above the local ground
+    extent_m: float = float("nan")  # [m] lateral extent of the returns seen from the sensor
+
+    @property
+    def range_bearing(self) -> tuple[float, float]:
+        return math.hypot(self.centre[0], self.centre[1]), math.atan2(
+            self.centre[1], self.centre[0]
+        )
+
+
+def scan_columns(scan: Scan, model: LidarModel) -> NDArray[np.intp]:
+    """(N,) column index of each return from its azimuth in the sensor frame."""
+    az = np.arctan2(scan.points[:, 1], scan.points[:, 0]) - model.azimuth_offset_rad[scan.ring]
+    return np.rint(az * (model.columns / (2.0 * np.pi))).astype(np.intp) % model.columns
+
+
+def cluster_range_image(
+    points: Array, ring: NDArray, col: NDArray[np.intp], model: LidarModel, params: ExtractParams
+) -> NDArray[np.intp]:
+    """(N,) cluster id of each return (points in the sensor frame), range-image neighbours."""
+    n = len(points)
+    B, C = model.n_beams, model.columns
+    image = np.full((B, C), -1, dtype=np.intp)
+    image[ring, col] = np.arange(n)
+    rng_m = np.linalg.norm(points, axis=1)
+    d_az = 2.0 * np.pi / C
+    rows, cols = [], []
+    for db, dc in ((0, 1), (0, 2), (1, 0), (2, 0), (1, 1), (1, -1)):
+        a = image[: B - db] if db else image
+        b = np.roll(image, -dc, axis=1)[db:]
+        ok = (a >= 0) & (b >= 0)
+        i, j = a[ok], b[ok]
+        step = np.hypot(abs(dc) * d_az, model.elevation_rad[ring[j]] - model.elevation_rad[ring[i]])
+        gap = np.linalg.norm(points[i] - points[j], axis=1)
+        near = gap < params.gap_m + params.gap_beams * np.minimum(rng_m[i], rng_m[j]) * step
+        rows.append(i[near])
+        cols.append(j[near])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(r), np.int8), (r, c)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def fit_sphere(
+    P: Array, r_prior: float, sigma_prior: float, sigma_pt: float, iterations: int = 8
+) -> tuple[Array, float, float, Array]:
+    """Geometric sphere fit: minimise sum(|p - c| - R)^2 / s^2 + (R - r_prior)^2 / sigma_prior^2.
+
+    Starts behind the points' centroid (seen from the origin, i.e. the sensor). Returns the
+    centre (3,), radius, residual rms and the (4, 4) covariance of (c, R).
+    """
+    cen = P.mean(axis=0)
+    u = cen[:2] / max(np.hypot(cen[0], cen[1]), 1e-9)
+    c = np.array(
+        [cen[0] + 0.5 * r_prior * u[0], cen[1] + 0.5 * r_prior * u[1], P[:, 2].max() - r_prior]
+    )
+    R = r_prior
+    w_pt, w_pr = 1.0 / sigma_pt, 1.0 / sigma_prior
+    for _ in range(iterations):
+        d = P - c
+        dist = np.maximum(np.linalg.norm(d, axis=1), 1e-9)
+        res = np.concatenate([(dist - R) * w_pt, [(R - r_prior) * w_pr]])
+        J = np.zeros((len(P) + 1, 4))
+        J[:-1, :3] = -d / dist[:, None] * w_pt
+        J[:-1, 3] = -w_pt
+        J[-1, 3] = w_pr
+        H = J.T @ J
+        step = np.linalg.solve(H + 1e-9 * np.eye(4), -J.T @ res)
+        c, R = c + step[:3], max(R + step[3], 0.02)
+        if np.abs(step).max() < 1e-5:
+            break
+    dist = np.linalg.norm(P - c, axis=1)
+    rms = float(np.sqrt(np.mean((dist - R) ** 2)))
+    d = P - c
+    J = np.zeros((len(P) + 1, 4))
+    J[:-1, :3] = -d / np.maximum(dist, 1e-9)[:, None] * w_pt
+    J[:-1, 3] = -w_pt
+    J[-1, 3] = w_pr
+    cov = np.linalg.inv(J.T @ J + 1e-12 * np.eye(4)) * max(rms / sigma_pt, 1.0) ** 2
+    return c, float(R), rms, cov
+
+
+def _radius_prior(P: Array, d_az: float) -> float:
+    """Half the cluster's lateral extent seen from the sensor, plus half a column."""
+    cen = P[:, :2].mean(axis=0)
+    rr = max(np.hypot(*cen), 1e-6)
+    lat = (P[:, 0] * -cen[1] + P[:, 1] * cen[0]) / rr
+    return 0.5 * (np.ptp(lat) + rr * d_az)
+
+
+def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams):
+    r0 = max(_radius_prior(P, d_az), 0.05)
+    return fit_sphere(P, r0, 0.3 * r0 + 0.02, max(sigma_r, 0.01), p.fit_iterations)
+
+
+def _split(P: Array) -> NDArray[np.bool_]:
+    """Two-means on the horizontal position, started from the extremes of the main axis."""
+    xy = P[:, :2] - P[:, :2].mean(axis=0)
+    axis = np.linalg.svd(xy, full_matrices=False)[2][0]
+    s = xy @ axis
+    a, b = xy[np.argmin(s)], xy[np.argmax(s)]
+    side = s > 0
+    for _ in range(8):
+        side = np.sum((xy - b) ** 2, axis=1) < np.sum((xy - a) ** 2, axis=1)
+        if side.all() or not side.any():
+            break
+        a, b = xy[~side].mean(axis=0), xy[side].mean(axis=0)
+    return side
+
+
+def _detect_cluster(
+    P: Array,
+    labels: NDArray,
+    top: Array,
+    d_az: float,
+    sigma_r: float,
+    p: ExtractParams,
+    depth: int = 0,
+) -> list[Detection]:
+    c, R, rms, cov = _fit(P, d_az, sigma_r, p)
+    if len(P) >= p.split_min_points and depth < 3 and rms > max(3.0 * sigma_r, 0.03):
+        side = _split(P)
+        if min(side.sum(), (~side).sum()) >= p.min_points:
+            parts = [(P[m], labels[m], top[m]) for m in (~side, side)]
+            fits = [_fit(q[0], d_az, sigma_r, p) for q in parts]
+            var2 = sum(f[2] ** 2 * len(q[0]) for f, q in zip(fits, parts, strict=True))
+            if var2 / len(P) < p.split_gain * rms**2:
+                return [
+                    d
+                    for q, lab, h in parts
+                    for d in _detect_cluster(q, lab, h, d_az, sigma_r, p, depth + 1)
+                ]
+    extent = 2.0 * _radius_prior(P, d_az)
+    if R > p.max_radius_m or R > p.max_radius_over_extent * extent / 2.0 + 0.05:
+        return []  # a flat patch of terrain: no sphere as small as the returns' spread
+    vals, counts = np.unique(labels, return_counts=True)
+    major = int(vals[np.argmax(counts)])
+    cov_xy = cov[:2, :2] + np.eye(2) * p.shape_floor_m**2
+    return [
+        Detection(
+            c,
+            R,
+            len(P),
+            rms,
+            cov_xy,
+            None if major == GROUND_LABEL else major,
+            float(top.max()),
+            extent,
+        )
+    ]
+
+
+def level_from_pose(T_world_lidar: Array, T_world_base: Array | None = None) -> Array:
+    """(4, 4) T_level_lidar: the rotation from the LIDAR frame to the level frame (z up, x
+    along the rover heading = the base's x axis projected on the horizontal; the LIDAR's own x
+    axis when no base pose is given), no translation."""
+    ref = T_world_lidar if T_world_base is None else T_world_base
+    yaw = math.atan2(ref[1, 0], ref[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    T = np.eye(4)
+    T[:3, :3] = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ T_world_lidar[:3, :3]
+    return T
+
+
+def detect_rocks(
+    scan: Scan,
+    model: LidarModel,
+    params: ExtractParams | None = None,
+    T_level_lidar: Array | None = None,
+) -> list[Detection]:
+    """Every rock found in ``scan`` (rendered by ``model``), centres in the level frame."""
+    p = params or ExtractParams()
+    pts_s = scan.points.astype(np.float64)
+    R = np.eye(3) if T_level_lidar is None else np.asarray(T_level_lidar)[:3, :3]
+    pts = pts_s @ R.T
+    ground, height = segment_ground(pts, p.ground)
+    keep = np.flatnonzero(~ground)
+    if len(keep) < p.min_points:
+        return []
+    ids = cluster_range_image(
+        pts_s[keep], scan.ring[keep], scan_columns(scan, model)[keep], model, p
+    )
+    order = np.argsort(ids, kind="stable")
+    bounds = np.flatnonzero(np.diff(ids[order])) + 1
+    d_az = 2.0 * np.pi / model.columns
+    out: list[Detection] = []
+    for members in np.split(order, bounds):
+        if len(members) < p.min_points:
+            continue
+        sel = keep[members]
+        if height[sel].max() < p.min_height_m:
+            continue
+        out += _detect_cluster(pts[sel], scan.label[sel], height[sel], d_az, model.sigma_r_m, p)
+    return out
+
+
+def to_range_bearing(det: Detection, t: float) -> RangeBearing:
+    """The paper's z = (r, beta) of a detection with its covariance through the polar Jacobian."""
+    x, y = float(det.centre[0]), float(det.centre[1])
+    r = math.hypot(x, y)
+    J = np.array([[x / r, y / r], [-y / r**2, x / r**2]])
+    cov = J @ det.cov_xy @ J.T
+    return RangeBearing(
+        t=t,
+        range=r,
+        bearing=math.atan2(y, x),
+        covariance=0.5 * (cov + cov.T),
+        landmark_id=det.label,
+    )
+
+
+def extract_landmarks(
+    scan: Scan,
+    model: LidarModel,
+    params: ExtractParams | None = None,
+    T_level_lidar: Array | None = None,
+) -> list[RangeBearing]:
+    """Range/bearing observations of the rocks in ``scan`` at ``scan.t``; ``T_level_lidar``
+    (see ``level_from_pose``) levels the sensor frame (identity: the LIDAR is level and faces
+    the heading, the default mount on level ground)."""
+    return [to_range_bearing(d, scan.t) for d in detect_rocks(scan, model, params, T_level_lidar)]

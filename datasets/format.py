@@ -239,6 +239,11 @@ class DatasetWriter:
             tuple(frame.ideal_observations),
         )
 
+    def observation_counts(self) -> tuple[int, int]:
+        """(extracted, ideal) observations over the frames written so far."""
+        obs = self._observations.values()
+        return sum(len(z[0]) for z in obs), sum(len(z[1]) for z in obs)
+
     # -- the whole run -------------------------------------------------------------------
 
     def finish(

@@ -8,23 +8,54 @@ import typer
 
 from roverslam.app import JSON_OPT, SCENARIO_ARG, app, emit_json, ensure_out
 
+DEMO_OUT = typer.Option(Path("runs/demo"), "--out", "-o", help="Folder for everything.")
+TABLE_METRICS = (
+    "final_error_m",
+    "final_error_origin_m",
+    "ate_se2_rmse_m",
+    "map_rmse_m",
+    "nees_mean",
+    "runtime_s",
+)
+
+
+def results_table(metrics: dict) -> str:
+    """The bench's headline figures, one row per variant."""
+    head = f"{'variant':20s}" + "".join(f"{m:>22s}" for m in TABLE_METRICS)
+    rows = [head]
+    for name, vals in metrics.get("variants", {}).items():
+        cells = []
+        for m in TABLE_METRICS:
+            v = vals.get(m)
+            cells.append(f"{v:22.4g}" if isinstance(v, (int, float)) else f"{'-':>22s}")
+        rows.append(f"{name:20s}" + "".join(cells))
+    return "\n".join(rows)
+
 
 @app.command("demo")
 def demo(
     scenario: Path | None = SCENARIO_ARG,
-    out: Path = typer.Option(Path("runs/demo"), "--out", "-o", help="Folder for everything."),
+    out: Path = DEMO_OUT,
+    workers: int | None = typer.Option(None, "--workers", "-j", min=1, help="Render processes."),
+    variants: str | None = typer.Option(None, "--variants", help="Default: every variant."),
+    force: bool = typer.Option(False, "--force", help="Regenerate the dataset."),
     json_: bool = JSON_OPT,
 ) -> None:
-    """Run the seed paper's scenario end to end and name the folder with the results."""
+    """Run the seed paper's scenario end to end (generate, then bench every variant) and name
+    the folder with the dataset, the figures (Figs. 2-7) and the metrics."""
     from roverslam.datasets.config import load_scenario
     from roverslam.pipeline import run_demo
 
-    summary = run_demo(load_scenario(scenario), ensure_out(out))
+    names = [v.strip() for v in variants.split(",") if v.strip()] if variants else None
+    summary = run_demo(
+        load_scenario(scenario), ensure_out(out), workers=workers, force=force, variants=names
+    )
     if json_:
         emit_json(summary)
         return
-    site = summary["site"]
-    typer.echo(f"site: {site['n_rocks']} rocks over {site['extent_m']} m")
-    for name, path in site["files"].items():
-        typer.echo(f"  {name:10s} {path}")
-    typer.echo(f"results in {out.resolve()}")
+    typer.echo(results_table(summary["metrics"]))
+    root = out.resolve()
+    typer.echo(f"\nresults in {root} ({summary['wall_s']['total']:.0f} s):")
+    for name, path in summary["folders"].items():
+        typer.echo(f"  {name + '/':10s} {path}")
+    typer.echo(f"  figures: {', '.join(Path(f).name for f in summary['figures'])}")

@@ -47,7 +47,121 @@ def build_and_write_site(scenario: Scenario, out: Path) -> dict[str, Any]:
     }
 
 
-def run_demo(scenario: Scenario, out: Path) -> dict[str, Any]:
-    """``make demo``: for now the paper's site, its files and top view (grows with the pipeline)."""
+def _dataset_reusable(path: Path, scenario: Scenario) -> bool:
+    """A complete dataset of this very scenario and seed is there already."""
+    from roverslam.datasets.errors import DatasetError
+    from roverslam.datasets.format import read_manifest
+
+    try:
+        m = read_manifest(path)
+    except DatasetError:
+        return False
+    return m.get("config_hash") == scenario.digest() and m.get("seed") == scenario.seed
+
+
+def paper_figures_dynamics(scenario: Scenario, site: Any, trav: Any, out: Path) -> list[Path]:
+    """Figs. 2-4: the slope study (21 and 26 deg, the paper's soils), the traverse, its speed."""
+    from roverslam.sim.dynamics_viz import plot_slope_slip, plot_slope_trajectories, plot_speed
+    from roverslam.sim.slope import PAPER_CASES, run_slope
+    from roverslam.sim.viz import plot_site_top_view
+
+    out.mkdir(parents=True, exist_ok=True)
+    runs = [run_slope(scenario, soil, slope) for slope, soil in PAPER_CASES]
+    files = []
+    for slope in sorted({r.summary["slope_deg"] for r in runs}):
+        group = [r for r in runs if r.summary["slope_deg"] == slope]
+        files.append(
+            plot_slope_trajectories(
+                group,
+                out / f"fig2_trajectory_{slope:g}deg.png",
+                f"Trajectories on the {slope:g} deg slope",
+            )
+        )
+        files.append(
+            plot_slope_slip(
+                group,
+                out / f"fig2_slip_{slope:g}deg.png",
+                f"Longitudinal slip on the {slope:g} deg slope",
+            )
+        )
+    ms = scenario.mission
+    files.append(
+        plot_site_top_view(
+            site,
+            out / "fig3_path.png",
+            ms.start_m,
+            ms.target_m,
+            trav.truth.positions_xyz[:, :2],
+            title="Simulated traverse",
+        )
+    )
+    files.append(
+        plot_speed(trav.truth.times, trav.speed_m_s, trav.speed_ref_m_s, out / "fig4_speed.png")
+    )
+    return [Path(f) for f in files]
+
+
+def run_demo(
+    scenario: Scenario,
+    out: Path,
+    *,
+    workers: int | None = None,
+    force: bool = False,
+    variants: list[str] | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """``make demo``: the paper's scenario end to end.
+
+    ``out/site`` (terrain, rocks, top view), ``out/dataset`` (``generate``; reused when a
+    complete dataset of the same scenario and seed is there), ``out/figures`` (Figs. 2-4 from
+    the dynamics, Figs. 5-7 from the bench), ``out/bench`` (``metrics.json`` of every variant)
+    and ``out/demo.json`` (this summary, with wall times per stage).
+    """
+    import json
+    import shutil
+
+    from roverslam.bench import VARIANTS, run_bench
+    from roverslam.datasets.loaders import open as open_dataset
+    from roverslam.generate import generate
+    from roverslam.sim.terrain import build_site
+    from roverslam.sim.traverse import simulate_traverse
+
     out = Path(out)
-    return {"site": build_and_write_site(scenario, out / "site")}
+    wall: dict[str, float] = {}
+    t0 = time.perf_counter()
+    summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site")}
+    site = build_site(scenario)
+    trav = simulate_traverse(scenario, site, seed=scenario.seed, progress=progress)
+    wall["site_and_traverse"] = time.perf_counter() - t0
+    data = out / "dataset"
+    t0 = time.perf_counter()
+    if not force and _dataset_reusable(data, scenario):
+        log.info("%s: reusing the complete dataset of this scenario", data)
+        summary["dataset"] = {"out": str(data), "reused": True}
+    else:
+        summary["dataset"] = generate(
+            scenario, data, workers=workers, force=force, progress=progress, traverse=trav
+        )
+    wall["generate"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    figures = out / "figures"
+    files = paper_figures_dynamics(scenario, site, trav, figures)
+    wall["figures_2_4"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    names = list(variants or VARIANTS)
+    metrics = run_bench(
+        open_dataset(data, verify="sizes"), names, out / "bench", seed=scenario.seed
+    )
+    wall["bench"] = time.perf_counter() - t0
+    for fig in sorted((out / "bench").rglob("fig*.png")):  # Figs. 5-7 beside Figs. 2-4
+        shutil.copyfile(fig, figures / fig.name)
+        files.append(figures / fig.name)
+    summary.update(
+        variants=names,
+        metrics=metrics,
+        figures=sorted({str(f) for f in files}),
+        folders={k: str(out / k) for k in ("site", "dataset", "figures", "bench")},
+        wall_s=wall | {"total": sum(wall.values())},
+    )
+    (out / "demo.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    return summary

@@ -1,0 +1,110 @@
+"""Frames per second of ``generate`` on the paper's scenario, against the renderer's own time.
+
+For the ``paper`` and ``OS1-128`` presets, over the same LIDAR epochs of the paper's traverse:
+the renderer alone (the baseline), one frame's compute (render + landmark extraction + ideal
+sensor), and one frame as ``generate`` does it (compute + the atomic, checksummed write).
+Goal: writing adds under 20 % to the renderer's time. Then ``generate`` end to end (traverse
+included) on 1 and 2 worker processes. ``--frames N`` sets how many epochs are timed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import report  # noqa: E402
+from roverslam.datasets.config import Scenario  # noqa: E402
+from roverslam.datasets.format import DatasetWriter  # noqa: E402
+from roverslam.perception.lidar import mount_from_config  # noqa: E402
+from roverslam.sim.terrain import build_site  # noqa: E402
+from roverslam.sim.traverse import simulate_traverse  # noqa: E402
+
+from roverslam import generate as gen  # noqa: E402
+
+
+def _per_frame(fn, indices, times) -> float:
+    t0 = time.perf_counter()
+    for k in indices:
+        fn(k, float(times[k]))
+    return (time.perf_counter() - t0) / len(indices)
+
+
+def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> None:
+    sc = base.model_copy(
+        update={
+            "sensors": base.sensors.model_copy(
+                update={"lidar": base.sensors.lidar.model_copy(update={"preset": preset})}
+            )
+        }
+    )
+    times = gen.frame_times(trav.truth.times, sc.sensors.lidar.period_s)
+    idx = np.linspace(0, len(times) - 1, n_frames).astype(int)
+    gen._init_worker(sc, sc.seed, trav.truth, 1)
+    st = gen._STATE
+    st["renderer"].render(st["lidar_traj"], float(times[0]), gen.frame_rng(0, 0))  # warm up
+    gen._render_frame(0, float(times[0]))
+
+    def render_only(k: int, t: float) -> None:
+        st["renderer"].render(st["lidar_traj"], t, gen.frame_rng(sc.seed, k))
+
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = DatasetWriter(Path(tmp) / "ds", sc, seed=sc.seed, mount=mount_from_config(sc))
+        writer.begin()
+
+        def frame_and_write(k: int, t: float) -> None:
+            writer.write_frame(gen._render_frame(k, t)[0])
+
+        t_render = _per_frame(render_only, idx, times)
+        t_compute = _per_frame(lambda k, t: gen._render_frame(k, t), idx, times)
+        t_frame = _per_frame(frame_and_write, idx, times)
+    gen._STATE.clear()
+    print(f"-- {preset}: {n_frames} epochs of {len(times)}", flush=True)
+    report(f"{preset} render (renderer alone)", t_render, "render", t_render)
+    report(f"{preset} render + extract + ideal", t_compute, "render", t_render)
+    report(f"{preset} generate frame (+ write)", t_frame, "render", t_render)
+    write = t_frame - t_compute
+    print(
+        f"{preset}: writing adds {100 * write / t_render:.1f} % of the render time "
+        f"({write * 1e3:.2f} ms per frame; goal < 20 %); generate {1 / t_frame:.1f} frames/s "
+        f"on one core",
+        flush=True,
+    )
+
+
+def bench_end_to_end(base: Scenario) -> None:
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            s = gen.generate(base, Path(tmp) / "ds", workers=workers)
+            wall = time.perf_counter() - t0
+        print(
+            f"generate paper scenario, {workers} worker(s): {s['frames']} frames in "
+            f"{wall:.1f} s = {s['frames'] / wall:.1f} frames/s (traverse "
+            f"{s['timing_s']['simulate']:.1f} s, frame compute {s['timing_s']['render_cpu']:.1f}"
+            f" s, write {s['timing_s']['write']:.1f} s)",
+            flush=True,
+        )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--no-end-to-end", action="store_true")
+    args = ap.parse_args()
+    base = Scenario()
+    site = build_site(base)
+    trav = simulate_traverse(base, site)
+    for preset in ("paper", "OS1-128"):
+        bench_preset(preset, args.frames, base, trav)
+    if not args.no_end_to_end:
+        bench_end_to_end(base)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""Commands: ``generate`` (a dataset), ``export`` (ROS 2 bag, PLY), ``sweep`` (Monte Carlo)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from roverslam.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json
+
+FORCE_OPT = typer.Option(False, "--force", help="Overwrite an existing dataset or export.")
+DATASET_ARG = typer.Argument(..., help="A dataset folder (ours, KITTI, or scans).")
+
+
+@app.command("generate")
+def generate_cmd(
+    scenario: Path | None = SCENARIO_ARG,
+    out: Path = OUT_OPT,
+    seed: int | None = typer.Option(None, "--seed", help="Root seed (default: the scenario's)."),
+    workers: int | None = typer.Option(
+        None, "--workers", "-j", min=1, help="Processes rendering frames (default: all CPUs)."
+    ),
+    force: bool = FORCE_OPT,
+    json_: bool = JSON_OPT,
+) -> None:
+    """Simulate the traverse, render its LIDAR scans and write a dataset (resumes if killed)."""
+    from roverslam.datasets.config import load_scenario
+    from roverslam.generate import generate
+
+    summary = generate(
+        load_scenario(scenario), out, seed=seed, workers=workers, force=force, progress=True
+    )
+    if json_:
+        emit_json(summary)
+        return
+    f = summary["figures"]
+    resumed = f" ({summary['frames_resumed']} resumed)" if summary["frames_resumed"] else ""
+    typer.echo(
+        f"dataset: {f['frames']} frames{resumed}, {f['path_length_m']:.1f} m in "
+        f"{f['duration_s']:.0f} s, {f['points_per_scan_mean']:.0f} points per scan, "
+        f"{f['extracted_observations']} extracted / {f['ideal_observations']} ideal "
+        f"observations -> {out}"
+    )
+
+
+@app.command("export")
+def export_cmd(
+    dataset: Path = DATASET_ARG,
+    format: str = typer.Option("rosbag2", "--format", "-f", help="rosbag2 or ply."),
+    out: Path = OUT_OPT,
+    storage: str = typer.Option("mcap", "--storage", help="rosbag2 storage: mcap or sqlite3."),
+    force: bool = FORCE_OPT,
+    json_: bool = JSON_OPT,
+) -> None:
+    """Export a dataset as a ROS 2 bag (MCAP or sqlite3) or a folder of PLY scans."""
+    from roverslam.datasets.exporters import export
+    from roverslam.datasets.loaders import open as open_dataset
+
+    options = {"storage": storage} if format == "rosbag2" else {}
+    summary = export(open_dataset(dataset), out, format, force=force, **options)
+    if json_:
+        emit_json(summary)
+    elif format == "rosbag2":
+        counts = ", ".join(f"{k} {v}" for k, v in summary["messages"].items())
+        typer.echo(f"bag ({storage}): {counts} -> {out}")
+    else:
+        typer.echo(f"ply: {summary['scans']} scans -> {out}")
+
+
+@app.command("sweep")
+def sweep_cmd(
+    scenario: Path | None = SCENARIO_ARG,
+    out: Path = OUT_OPT,
+    seeds: str = typer.Option("0:10", "--seeds", help="Runs A:B (or N for 0:N)."),
+    variants: str = typer.Option(
+        "dead_reckoning,ekf", "--variants", help="Comma-separated bench variants."
+    ),
+    root_seed: int | None = typer.Option(None, "--root-seed", help="Default: the scenario's."),
+    workers: int = typer.Option(1, "--workers", "-j", min=1, help="Process-pool size."),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786."
+    ),
+    local_cluster: int | None = typer.Option(
+        None, "--local-cluster", min=1, help="Start a Dask LocalCluster of N workers."
+    ),
+    observations: str = typer.Option("ideal", "--observations", help="ideal or extracted."),
+    keep_data: bool = typer.Option(False, "--keep-data", help="Keep each run's dataset."),
+    json_: bool = JSON_OPT,
+) -> None:
+    """Monte Carlo: generate and bench one run per seed; table of mean/median/spread."""
+    from roverslam.datasets.config import load_scenario
+    from roverslam.datasets.errors import ConfigError
+    from roverslam.sweep import format_table, make_executor, parse_seeds, sweep
+
+    if scheduler and local_cluster:
+        raise ConfigError("--scheduler and --local-cluster: name one, not both")
+    names = [v.strip() for v in variants.split(",") if v.strip()]
+    if not names:
+        raise ConfigError("--variants: name at least one variant")
+    sc = load_scenario(scenario)
+    runs = parse_seeds(seeds)
+    with make_executor(workers, scheduler, local_cluster) as ex:
+        summary = sweep(
+            sc,
+            runs,
+            names,
+            out,
+            root_seed=root_seed,
+            executor=ex,
+            bench_options={"observations": observations},
+            keep_data=keep_data,
+            progress=True,
+        )
+    if json_:
+        emit_json(summary)
+        return
+    typer.echo(format_table(summary["table"]))
+    typer.echo(f"{len(runs)} runs ({summary['skipped']} already done) -> {out}")

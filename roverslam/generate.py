@@ -1,0 +1,214 @@
+"""``roverslam generate``: simulate a traverse, render its LIDAR scans, write a dataset.
+
+    build_site (sim) -> simulate_traverse (sim) -> per LIDAR epoch: render the sweep, extract
+    landmark observations from it, and take the ideal sensor's (perception) -> write (datasets)
+
+Frames are independent given the traverse, so they render in parallel across processes; each
+frame draws its noise from its own stream ``SeedSequence(seed, spawn_key=(FRAME_STREAM, k))``,
+so the bytes of frame k do not depend on the number of workers, the order frames finish in,
+or on a resumed run. Every frame is written atomically; a killed run resumes at the missing
+frames (datasets/format.py).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from roverslam.datasets.card import card_figures, dataset_card
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.dataset import Frame
+from roverslam.datasets.format import DatasetWriter, frame_files
+from roverslam.datasets.records import Trajectory
+
+log = logging.getLogger(__name__)
+FRAME_STREAM = 0x4C494452  # "LIDR": the spawn-key prefix of the per-frame noise streams
+
+
+def frame_rng(seed: int, index: int) -> np.random.Generator:
+    """The noise stream of frame ``index`` (independent of every other frame's)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(FRAME_STREAM, index)))
+
+
+def frame_times(truth_times: np.ndarray, period_s: float) -> np.ndarray:
+    """LIDAR epochs: every ``period_s`` from the first truth time while the truth lasts."""
+    t0, t1 = float(truth_times[0]), float(truth_times[-1])
+    n = int(math.floor((t1 - t0) / period_s + 1e-9)) + 1
+    return t0 + period_s * np.arange(n, dtype=np.float64)
+
+
+# --- the per-frame work, run in worker processes ---------------------------------------------
+
+_STATE: dict[str, Any] = {}
+
+
+def _init_worker(scenario: Scenario, seed: int, truth: Trajectory, nthreads: int) -> None:
+    """Build the site, the scene and the renderer once per process (Open3D scenes do not
+    pickle; the site is rebuilt from its seed, bit for bit)."""
+    from roverslam.perception.lidar import lidar_model, mount_from_config
+    from roverslam.perception.renderer import LidarRenderer
+    from roverslam.perception.scene import LidarScene
+    from roverslam.sim.terrain import build_site
+
+    site = build_site(scenario, seed=seed)
+    scene = LidarScene.from_site(site)
+    model = lidar_model(scenario.sensors.lidar)
+    mount = mount_from_config(scenario)
+    _STATE.update(
+        scenario=scenario,
+        seed=seed,
+        site=site,
+        scene=scene,
+        model=model,
+        mount=mount,
+        truth=truth,
+        lidar_traj=Trajectory(truth.times, truth.poses @ mount),
+        renderer=LidarRenderer(scene, model, nthreads=nthreads),
+    )
+
+
+def _render_frame(index: int, t: float) -> tuple[Frame, float]:
+    """Render, extract and observe one LIDAR epoch; returns the frame and its compute time."""
+    from roverslam.perception.landmarks import (
+        extract_landmarks,
+        ideal_observations,
+        level_from_pose,
+    )
+    from roverslam.perception.renderer import interpolate_poses
+
+    t0 = time.perf_counter()
+    s = _STATE
+    rng = frame_rng(s["seed"], index)
+    scan = s["renderer"].render(s["lidar_traj"], t, rng)
+    T_wb = interpolate_poses(s["truth"], np.array([t]))[0]
+    T_wl = T_wb @ s["mount"]
+    obs = extract_landmarks(scan, s["model"], T_level_lidar=level_from_pose(T_wl, T_wb))
+    ideal = ideal_observations(
+        s["scene"], T_wl, s["site"].rocks, s["scenario"].sensors.lidar, t, rng
+    )
+    frame = Frame(index, float(t), (), tuple(obs), tuple(ideal), scan)
+    return frame, time.perf_counter() - t0
+
+
+# --- the pipeline ----------------------------------------------------------------------------
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc="generate",
+        unit="frame",
+        file=sys.stderr,
+        disable=not enabled,
+        dynamic_ncols=True,
+    )
+
+
+def generate(
+    scenario: Scenario,
+    out: Path,
+    *,
+    seed: int | None = None,
+    force: bool = False,
+    workers: int | None = None,
+    progress: bool = False,
+    stop_after: int | None = None,
+    traverse: Any = None,
+) -> dict[str, Any]:
+    """Generate the scenario's dataset into ``out``; returns its figures and timings.
+
+    ``workers``: processes rendering frames (default: the CPU count; 1 renders in this
+    process). ``stop_after=k`` writes at most k new frames and stops as a killed run would
+    (``complete`` False in the result); running again resumes. ``traverse``: a
+    ``TraverseResult`` of this scenario and seed already simulated (the demo reuses its own).
+    """
+    from roverslam.perception.lidar import mount_from_config
+    from roverslam.perception.renderer import interpolate_poses
+    from roverslam.sim.terrain import build_site
+    from roverslam.sim.traverse import simulate_traverse
+
+    t_start = time.perf_counter()
+    seed = scenario.seed if seed is None else int(seed)
+    out = Path(out)
+    mount = mount_from_config(scenario)
+    writer = DatasetWriter(out, scenario, seed=seed, mount=mount, force=force)
+    done = writer.begin()
+    site = build_site(scenario, seed=seed)
+    t0 = time.perf_counter()
+    if traverse is None:
+        traverse = simulate_traverse(scenario, site, seed=seed, progress=progress)
+    trav = traverse
+    sim_s = time.perf_counter() - t0
+    times = frame_times(trav.truth.times, scenario.sensors.lidar.period_s)
+    truth = Trajectory(times, interpolate_poses(trav.truth, times))
+    todo = [k for k in range(len(times)) if k not in done]
+    if stop_after is not None:
+        todo = todo[: max(0, stop_after)]
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    render_s = write_s = 0.0
+    bar = _progress(len(times), len(done), progress)
+
+    def store(frame: Frame, dt: float) -> None:
+        nonlocal render_s, write_s
+        t_w = time.perf_counter()
+        writer.write_frame(frame)
+        write_s += time.perf_counter() - t_w
+        render_s += dt
+        bar.update(1)
+
+    try:
+        if workers == 1:
+            _init_worker(scenario, seed, trav.truth, 0)
+            for k in todo:
+                store(*_render_frame(k, float(times[k])))
+        elif todo:
+            ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
+            with ProcessPoolExecutor(
+                workers,
+                mp_context=ctx,
+                initializer=_init_worker,
+                initargs=(scenario, seed, trav.truth, 1),
+            ) as pool:
+                pending = {pool.submit(_render_frame, k, float(times[k])) for k in todo}
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        store(*fut.result())
+    finally:
+        bar.close()
+        _STATE.clear()
+    complete = len(done) + len(todo) == len(times)
+    summary: dict[str, Any] = {
+        "out": str(out),
+        "seed": seed,
+        "frames": len(times),
+        "frames_resumed": len(done),
+        "frames_rendered": len(todo),
+        "complete": complete,
+        "workers": workers,
+        "traverse": {k: v for k, v in trav.summary.items() if k != "wall_time_s"},
+        "timing_s": {"simulate": sim_s, "render_cpu": render_s, "write": write_s},
+    }
+    if complete:
+        points = [(out / frame_files(k)[0]).stat().st_size // 16 for k in range(len(times))]
+        n_ext, n_ideal = writer.observation_counts()
+        figures = card_figures(truth, points, len(site.rocks), n_ext, n_ideal, len(trav.odometry))
+        card = dataset_card(scenario, seed, figures, site.rocks)
+        t_w = time.perf_counter()
+        writer.finish(times, trav.odometry, truth, site.rocks, card)
+        summary["timing_s"]["write"] = write_s + time.perf_counter() - t_w
+        summary["figures"] = figures
+    summary["timing_s"]["wall"] = time.perf_counter() - t_start
+    return summary

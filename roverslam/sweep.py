@@ -1,0 +1,273 @@
+"""``roverslam sweep``: Monte Carlo over seeds, one run (generate, then bench) per seed.
+
+Seeds come from ``numpy.random.SeedSequence(root).spawn(n)`` (run i gets child i, whatever the
+range asked for), turned into a 32-bit integer seed for ``generate``. Runs go through a
+``concurrent.futures.Executor``: a process pool by default, or Dask distributed's
+``Client.get_executor()`` for a scheduler address or a local cluster, so the same code scales
+from a laptop to a cluster. Each run writes ``DIR/seed-NNNN/metrics.json`` (the bench's schema)
+and is skipped on restart once that file exists. The result is a table of mean, median and
+spread (standard deviation, min, max) per variant and metric, and error against distance.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import logging
+import math
+import multiprocessing
+import shutil
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.errors import ConfigError, DatasetError
+
+log = logging.getLogger(__name__)
+STATS = ("mean", "median", "std", "min", "max", "n")
+
+
+def parse_seeds(spec: str) -> range:
+    """``"A:B"`` -> runs A..B-1; ``"N"`` -> runs 0..N-1."""
+    try:
+        if ":" in spec:
+            a, b = (int(v) for v in spec.split(":", 1))
+        else:
+            a, b = 0, int(spec)
+    except ValueError:
+        raise ConfigError(f"--seeds: expected A:B or N, got {spec!r}") from None
+    if not 0 <= a < b:
+        raise ConfigError(f"--seeds: need 0 <= A < B, got {spec!r}")
+    return range(a, b)
+
+
+def run_seeds(root: int, runs: range) -> list[int]:
+    """The integer seed of each run: child i of ``SeedSequence(root).spawn(n)``."""
+    children = np.random.SeedSequence(root).spawn(runs.stop)
+    return [int(children[i].generate_state(1, dtype=np.uint32)[0]) for i in runs]
+
+
+def run_dir(out: Path, index: int) -> Path:
+    return Path(out) / f"seed-{index:04d}"
+
+
+def read_metrics(path: Path) -> dict[str, Any] | None:
+    """A finished run's metrics, or None when absent or unreadable (then it is redone)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and isinstance(data.get("variants"), dict) else None
+
+
+def run_one(
+    scenario: Scenario,
+    index: int,
+    seed: int,
+    variants: list[str],
+    out: Path,
+    bench_options: dict[str, Any],
+    keep_data: bool = False,
+) -> dict[str, Any]:
+    """One Monte Carlo run: generate the dataset, bench the variants, write metrics.json."""
+    from roverslam.bench import run_bench
+    from roverslam.datasets.format import read_manifest
+    from roverslam.datasets.loaders import open as open_dataset
+    from roverslam.generate import generate
+
+    rd = run_dir(out, index)
+    done = read_metrics(rd / "metrics.json")
+    if done is not None:
+        return {"index": index, "seed": seed, "metrics": done, "skipped": True}
+    data = rd / "dataset"
+    try:
+        read_manifest(data)
+    except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
+        generate(scenario, data, seed=seed, workers=1)
+    metrics = run_bench(
+        open_dataset(data, verify="sizes"), variants, rd, seed=seed, **bench_options
+    )
+    if not keep_data:
+        shutil.rmtree(data, ignore_errors=True)
+    return {"index": index, "seed": seed, "metrics": metrics, "skipped": False}
+
+
+@contextlib.contextmanager
+def make_executor(
+    workers: int = 1,
+    scheduler: str | None = None,
+    local_cluster: int | None = None,
+    processes: bool = True,
+) -> Iterator[Executor]:
+    """A process pool, or Dask's executor on ``scheduler`` (``tcp://HOST:8786``) or on a
+    ``LocalCluster`` of ``local_cluster`` single-threaded workers."""
+    if scheduler is not None or local_cluster is not None:
+        from distributed import Client, LocalCluster
+
+        with contextlib.ExitStack() as stack:
+            if scheduler is not None:
+                client = stack.enter_context(Client(scheduler))
+            else:
+                cluster = stack.enter_context(
+                    LocalCluster(
+                        n_workers=local_cluster,
+                        threads_per_worker=1,
+                        processes=processes,
+                        dashboard_address=None,
+                    )
+                )
+                client = stack.enter_context(Client(cluster))
+            yield client.get_executor()
+        return
+    ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
+    with ProcessPoolExecutor(max(1, workers), mp_context=ctx) as pool:
+        yield pool
+
+
+def sweep(
+    scenario: Scenario,
+    runs: range,
+    variants: list[str],
+    out: Path,
+    *,
+    root_seed: int | None = None,
+    executor: Executor | None = None,
+    bench_options: dict[str, Any] | None = None,
+    keep_data: bool = False,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Run every seed (skipping finished ones), then write ``summary.json``/``summary.csv``
+    and the error-against-distance plot; returns the summary."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
+    root = scenario.seed if root_seed is None else root_seed
+    seeds = run_seeds(root, runs)
+    opts = dict(bench_options or {})
+    results: list[dict[str, Any]] = []
+    todo = []
+    for i, s in zip(runs, seeds, strict=True):
+        m = read_metrics(run_dir(out, i) / "metrics.json")
+        if m is not None:
+            results.append({"index": i, "seed": s, "metrics": m, "skipped": True})
+        else:
+            todo.append((i, s))
+    bar = tqdm(
+        total=len(seeds), initial=len(results), desc="sweep", unit="run", disable=not progress
+    )
+    try:
+        if todo:
+            with contextlib.ExitStack() as stack:
+                ex = executor or stack.enter_context(make_executor(1))
+                futs = [
+                    ex.submit(run_one, scenario, i, s, variants, out, opts, keep_data)
+                    for i, s in todo
+                ]
+                for fut in as_completed(futs):
+                    results.append(fut.result())
+                    bar.update(1)
+    finally:
+        bar.close()
+    results.sort(key=lambda r: r["index"])
+    table = summarise([r["metrics"] for r in results])
+    summary = {
+        "root_seed": root,
+        "runs": [runs.start, runs.stop],
+        "variants": variants,
+        "seeds": {f"seed-{r['index']:04d}": r["seed"] for r in results},
+        "skipped": sum(r["skipped"] for r in results),
+        "table": table,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (out / "summary.csv").write_text(table_csv(table))
+    series = error_series([r["metrics"] for r in results])
+    if series:
+        from roverslam.sweep_viz import plot_error_vs_distance
+
+        summary["plot"] = str(plot_error_vs_distance(series, out / "error_vs_distance.png"))
+    return summary
+
+
+def _finite(values: list[float]) -> np.ndarray:
+    a = np.asarray(values, dtype=np.float64)
+    return a[np.isfinite(a)]
+
+
+def summarise(metrics: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
+    """{variant: {metric: {mean, median, std, min, max, n}}} over the runs' scalar metrics
+    (non-finite values are left out and counted by ``n``)."""
+    collected: dict[str, dict[str, list[float]]] = {}
+    for m in metrics:
+        for variant, vals in m["variants"].items():
+            for key, v in vals.items():
+                if isinstance(v, (int, float)) and not isinstance(v, bool):
+                    collected.setdefault(variant, {}).setdefault(key, []).append(float(v))
+    table: dict[str, dict[str, dict[str, float]]] = {}
+    for variant, per in collected.items():
+        for key, values in per.items():
+            a = _finite(values)
+            stats = dict.fromkeys(STATS, math.nan)
+            if a.size:
+                stats.update(
+                    mean=float(a.mean()),
+                    median=float(np.median(a)),
+                    std=float(a.std(ddof=1)) if a.size > 1 else 0.0,
+                    min=float(a.min()),
+                    max=float(a.max()),
+                )
+            stats["n"] = int(a.size)
+            table.setdefault(variant, {})[key] = stats
+    return table
+
+
+def table_csv(table: dict[str, dict[str, dict[str, float]]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["variant", "metric", *STATS])
+    for variant, per in table.items():
+        for key, stats in per.items():
+            w.writerow([variant, key, *(repr(stats[s]) for s in STATS)])
+    return buf.getvalue()
+
+
+def format_table(
+    table: dict[str, dict[str, dict[str, float]]],
+    metrics: list[str] | None = None,
+) -> str:
+    """A fixed-width text table (variant, metric, mean, median, std, min, max, n)."""
+    lines = [
+        f"{'variant':24s} {'metric':22s} {'mean':>10s} {'median':>10s} {'std':>10s} "
+        f"{'min':>10s} {'max':>10s} {'n':>4s}"
+    ]
+    for variant, per in table.items():
+        for key, st in per.items():
+            if metrics is not None and key not in metrics:
+                continue
+            lines.append(
+                f"{variant:24s} {key:22s} {st['mean']:10.4g} {st['median']:10.4g} "
+                f"{st['std']:10.4g} {st['min']:10.4g} {st['max']:10.4g} {st['n']:4d}"
+            )
+    return "\n".join(lines)
+
+
+def error_series(metrics: list[dict[str, Any]]) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+    """{variant: [(distance [m], position error [m]) per run]} where the bench recorded them."""
+    series: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for m in metrics:
+        for variant, vals in m["variants"].items():
+            curve = vals.get("error_vs_distance")
+            if isinstance(curve, dict) and {"distance_m", "error_m"} <= curve.keys():
+                series.setdefault(variant, []).append(
+                    (np.asarray(curve["distance_m"], float), np.asarray(curve["error_m"], float))
+                )
+    return series

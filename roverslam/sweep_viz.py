@@ -1,0 +1,45 @@
+"""Sweep plots: position error against distance travelled, over every seed of a sweep."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_error_vs_distance(
+    series: dict[str, list[tuple[np.ndarray, np.ndarray]]], path: Path, grid_points: int = 200
+) -> Path:
+    """Per variant: each run thin, the median over runs thick, the 5-95 % band shaded, on a
+    common distance grid (runs interpolated, each only over the distance it covered)."""
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    for k, (variant, runs) in enumerate(sorted(series.items())):
+        colour = f"C{k}"
+        top = max(float(d[-1]) for d, _ in runs if len(d))
+        grid = np.linspace(0.0, top, grid_points)
+        stack = np.full((len(runs), grid_points), np.nan)
+        for j, (d, e) in enumerate(runs):
+            if len(d) < 2:
+                continue
+            ax.plot(d, e, color=colour, lw=0.5, alpha=0.25)
+            inside = grid <= d[-1]
+            stack[j, inside] = np.interp(grid[inside], d, e)
+        counted = np.isfinite(stack).sum(axis=0) > 0
+        with np.errstate(all="ignore"):
+            med = np.nanmedian(stack[:, counted], axis=0)
+            lo, hi = np.nanpercentile(stack[:, counted], [5, 95], axis=0)
+        ax.fill_between(grid[counted], lo, hi, color=colour, alpha=0.15, lw=0)
+        ax.plot(grid[counted], med, color=colour, lw=2, label=f"{variant} (median of {len(runs)})")
+    ax.set_xlabel("distance travelled [m]")
+    ax.set_ylabel("position error [m]")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

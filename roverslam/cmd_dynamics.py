@@ -11,6 +11,8 @@ import typer
 from roverslam.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json, ensure_out, to_json
 
 SOILS = "cloddy, mixed or drift (or a soil of the scenario)"
+SCENARIO_OPT = typer.Option(None, "--scenario", help="Scenario YAML (default: the paper's).")
+OUT_OPTIONAL = typer.Option(None, "--out", "-o", help="Folder for the CSV, JSON and plots.")
 
 
 def _write_json(path: Path, obj: dict) -> None:
@@ -39,8 +41,8 @@ def slope(
     heading: float = typer.Option(90.0, "--heading", help="Start heading, 90 = up the slope."),
     dt: float | None = typer.Option(None, "--dt", help="Step [s] (default: dynamics.dt_s)."),
     paper: bool = typer.Option(False, "--paper", help="All Fig. 2 panels: 21 and 26 deg."),
-    scenario: Path | None = typer.Option(None, "--scenario", help="Scenario YAML."),
-    out: Path | None = typer.Option(None, "--out", "-o", help="Folder for CSV, JSON, plots."),
+    scenario: Path | None = SCENARIO_OPT,
+    out: Path | None = OUT_OPTIONAL,
     json_: bool = JSON_OPT,
 ) -> None:
     """The rover on a uniform slope with constant steering (paper Fig. 2)."""
@@ -96,7 +98,8 @@ def slope(
             typer.echo(
                 f"{s['soil']:7s} {s['slope_deg']:5.1f} deg: max slip {s['max_slip']:.3f}, steady "
                 f"uphill {s['steady_uphill_slip']:.3f}, immobilized {s['immobilized']}, heading "
-                f"change {s['heading_change_deg']:.1f} deg (late {s['heading_change_late_deg']:.1f})"
+                f"change {s['heading_change_deg']:.1f} deg "
+                f"(late {s['heading_change_late_deg']:.1f})"
                 f", distance {s['distance_m']:.1f} m"
             )
 
@@ -106,8 +109,8 @@ def wheel(
     soil: str = typer.Option("cloddy", "--soil", help=SOILS),
     load: float | None = typer.Option(None, "--load", help="Wheel load [N] (default m g / n)."),
     model: str = typer.Option("flexible", "--model", help="flexible, rigid or auto."),
-    scenario: Path | None = typer.Option(None, "--scenario", help="Scenario YAML."),
-    out: Path | None = typer.Option(None, "--out", "-o", help="Folder for the table and plot."),
+    scenario: Path | None = SCENARIO_OPT,
+    out: Path | None = OUT_OPTIONAL,
     json_: bool = JSON_OPT,
 ) -> None:
     """Drawbar pull over weight and sinkage against slip on level ground."""
@@ -131,14 +134,6 @@ def wheel(
         raise ConfigError("--load: must be positive")
     slips = np.round(np.linspace(0.0, 0.95, 20), 4)
     dp, sink = drawbar_curve(soil_array(sc.soils[soil]), wheel_array(sc.rover), W, g, slips, model)
-    result = {
-        "soil": soil,
-        "load_N": W,
-        "model": model,
-        "slip": slips,
-        "dp_over_w": dp,
-        "sinkage_m": sink,
-    }
     if out is not None:
         from roverslam.sim.dynamics_viz import plot_drawbar
 

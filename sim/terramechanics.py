@@ -305,14 +305,16 @@ def _solve_angle(W, s, tanb, soil, wheel, g, rigid, guess, hi):
 def wheel_force(W, s, tanb, soil, wheel, g, model, guess):
     """One wheel: (F_x, F_y, M_z, sinkage [m], contact angle, mode) for load W [N] at slip s
     (Eq. 5) and slip angle tan(beta). ``guess`` warm-starts the contact angle; ``mode`` is
-    MODEL_FLEXIBLE or MODEL_RIGID (Wong's critical pressure decides under MODEL_AUTO)."""
+    MODEL_FLEXIBLE or MODEL_RIGID: under MODEL_FLEXIBLE (= MODEL_AUTO) Wong's critical pressure
+    decides between the tyre's elastic and rigid modes; MODEL_RIGID is always the rigid wheel."""
     if W <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, MODEL_FLEXIBLE
     R = wheel[0]
     mode = model
-    if model == MODEL_AUTO:
-        # Wong: elastic mode when the rigid wheel's load capacity at sinkage z_0 (flat length
-        # zero, i.e. peak pressure p_gr) is below the load, i.e. p_gcr > p_gr
+    if model != MODEL_RIGID:
+        # Wong: the tyre is in the elastic mode when the rigid wheel's load capacity at the
+        # sinkage z_0 (flat length zero, peak pressure p_gr) is below the load, i.e. when the
+        # critical pressure p_gcr exceeds p_gr; otherwise it rolls like a rigid wheel
         f0 = flexible_contact(0.0, s, tanb, soil, wheel, g)[0]
         mode = MODEL_FLEXIBLE if f0 < W else MODEL_RIGID
     if mode == MODEL_FLEXIBLE:

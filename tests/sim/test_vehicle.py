@@ -1,0 +1,139 @@
+"""The rover on slopes: force balance, braking downhill, the paper's slope figures (Fig. 2)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from roverslam.datasets.config import Scenario
+from roverslam.sim.control import M_PER_H, steer_pattern, wheel_rim_speeds
+from roverslam.sim.slope import run_slope, steady_uphill_slip
+from roverslam.sim.vehicle import PlaneGround, Vehicle, wheel_kinematics, wheel_layout, wheel_loads
+
+SC = Scenario()
+M, G = SC.rover.mass_kg, SC.planet.gravity_m_s2
+
+
+def test_layout_is_exomars_and_loads_balance_gravity() -> None:
+    L = wheel_layout(1.35, 1.2)
+    assert L.shape == (6, 2) and set(np.round(L[:, 0], 3)) == {0.675, 0.0, -0.675}
+    i = math.radians(20.0)
+    gx, gn = -G * math.sin(i), G * math.cos(i)  # heading up a 20 deg slope
+    W = wheel_loads(M, gx, 0.0, gn, 0.5, 0.5, L)
+    assert W.sum() == pytest.approx(M * gn, rel=1e-12)  # vertical equilibrium
+    # moment balance about the contact patch centre: sum W_i x_i = m g_x h
+    assert float(W @ L[:, 0]) == pytest.approx(M * gx * 0.5, rel=1e-12)
+    assert W[4] > W[2] > W[0]  # rear wheels carry more going uphill
+
+
+def test_slip_is_eq5_in_driving_and_braking() -> None:
+    L = wheel_layout(1.35, 1.2)
+    z = np.zeros(6)
+    s, tb, _ = wheel_kinematics(0.01, 0.0, 0.0, np.full(6, 0.02), z, L)
+    assert np.allclose(s, 0.5) and np.allclose(tb, 0.0)  # (Omega R - V) / (Omega R)
+    s, _, _ = wheel_kinematics(0.02, 0.0, 0.0, np.full(6, 0.01), z, L)
+    assert np.allclose(s, -0.5)  # (Omega R - V) / V
+
+
+def _steady(soil: str, slope_deg: float, heading_deg: float, t_s: float = 600.0):
+    veh = Vehicle(SC, PlaneGround(slope_deg, 90.0), soil)
+    v = SC.rover.v_c_m_per_h * M_PER_H
+    st = veh.initial_state(0.0, 0.0, math.radians(heading_deg), v)
+    from roverslam.sim.control import SpeedController
+
+    ctl = SpeedController(SC.dynamics, SC.rover.v_max_m_per_h * M_PER_H, v)
+    for _ in range(int(t_s / 2.0)):
+        veh.step(st, np.full(6, ctl.rim), np.zeros(6), 2.0)
+        ctl.update(st.u, v, 2.0)
+    return veh, st
+
+
+def test_force_balance_at_steady_state_on_a_slope() -> None:
+    veh, st = _steady("mixed", 15.0, 90.0)
+    assert st.u == pytest.approx(SC.rover.v_c_m_per_h * M_PER_H, rel=1e-3)
+    # the drawbar pulls carry the downslope weight: sum F_x = m g sin(i)
+    assert st.forces[:, 0].sum() == pytest.approx(M * G * math.sin(math.radians(15.0)), rel=1e-6)
+    assert abs(st.forces[:, 1].sum()) < 1e-6 and abs(st.v) < 1e-9
+
+
+def test_braking_slip_downhill() -> None:
+    veh, st = _steady("cloddy", 15.0, -90.0)
+    v_c = SC.rover.v_c_m_per_h * M_PER_H
+    assert st.u == pytest.approx(v_c, rel=1e-3)  # the PD holds v_c downhill
+    assert np.all(st.slip < 0.0)  # braking slip (Omega R - V) / V < 0
+    assert np.all(st.rim > 0.0)  # the wheels never lock
+    assert st.forces[:, 0].sum() == pytest.approx(-M * G * math.sin(math.radians(15.0)), rel=1e-6)
+
+
+def test_paper_slips_at_21_deg_and_soil_order() -> None:
+    # paper Fig. 2(b): slip 0.71 on the 21 deg drift slope; cloddy < mixed < drift
+    s = {n: steady_uphill_slip(SC, n, 21.0) for n in ("cloddy", "mixed", "drift")}
+    assert s["drift"] == pytest.approx(0.71, abs=0.08)
+    assert s["cloddy"] < s["mixed"] < s["drift"]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured 0.86 with the default load transfer (paper "
+    "0.70); 0.74 with dynamics.load_model = equal, see sim/vehicle.py",
+)
+def test_paper_slip_mixed_26_deg() -> None:
+    assert steady_uphill_slip(SC, "mixed", 26.0) == pytest.approx(0.70, abs=0.08)
+
+
+def test_paper_slip_mixed_26_deg_with_the_papers_equal_loads() -> None:
+    sc = Scenario.model_validate({"dynamics": {"load_model": "equal"}})
+    assert steady_uphill_slip(sc, "mixed", 26.0) == pytest.approx(0.70, abs=0.08)
+    assert steady_uphill_slip(sc, "drift", 21.0) == pytest.approx(0.71, abs=0.08)
+
+
+@pytest.mark.parametrize(
+    ("soil", "ok_deg", "stuck_deg"), [("drift", 20.0, 23.0), ("mixed", 25.0, 28.0)]
+)
+def test_trafficability_thresholds(soil: str, ok_deg: float, stuck_deg: float) -> None:
+    ok = run_slope(SC, soil, ok_deg, steer_deg=0.0, duration_s=1000.0, dt_s=2.0).summary
+    assert not ok["immobilized"] and ok["steady_uphill_slip"] < 0.95
+    assert ok["uphill_progress_m"] > 0.8 * 1000.0 * SC.rover.v_c_m_per_h * M_PER_H
+    stuck = run_slope(SC, soil, stuck_deg, steer_deg=0.0, duration_s=1000.0, dt_s=2.0).summary
+    assert stuck["immobilized"] and stuck["uphill_progress_m"] <= 0.0
+
+
+def test_heading_shapes_with_constant_steering() -> None:
+    # paper Fig. 2(a): delta = 4 deg on 21 deg, 20,000 s: cloddy turns around, drift settles
+    runs = {
+        n: run_slope(
+            SC, n, 21.0, steer_deg=4.0, duration_s=20000.0, dt_s=5.0, _steady=False
+        ).summary
+        for n in ("cloddy", "mixed", "drift")
+    }
+    assert runs["cloddy"]["heading_change_deg"] >= 330.0
+    assert runs["drift"]["heading_change_deg"] <= 90.0
+    assert runs["drift"]["heading_change_late_deg"] <= 5.0
+    assert runs["drift"]["heading_change_deg"] < runs["mixed"]["heading_change_deg"]
+
+
+def test_kinematic_policy_loops_every_soil() -> None:
+    # the issue's re-derivation: with each wheel at its own arc speed, every soil loops alike
+    sc = Scenario.model_validate({"dynamics": {"wheel_speed_policy": "kinematic"}})
+    drift = run_slope(
+        sc, "drift", 21.0, steer_deg=4.0, duration_s=20000.0, dt_s=5.0, _steady=False
+    ).summary
+    assert drift["heading_change_deg"] >= 330.0
+
+
+def test_slope_run_is_deterministic() -> None:
+    a = run_slope(SC, "mixed", 21.0, duration_s=400.0, dt_s=2.0, _steady=False)
+    b = run_slope(SC, "mixed", 21.0, duration_s=400.0, dt_s=2.0, _steady=False)
+    assert a.xy.tobytes() == b.xy.tobytes() and a.slip.tobytes() == b.slip.tobytes()
+
+
+def test_steer_pattern_and_kinematic_speeds() -> None:
+    L = wheel_layout(1.35, 1.2)
+    d = steer_pattern(0.1, L)
+    assert np.allclose(d, [0.1, 0.1, 0.0, 0.0, -0.1, -0.1])
+    rims = wheel_rim_speeds(1.0, 0.1, L, "kinematic")
+    Rt = 0.675 / math.tan(0.1)
+    assert rims[3] == pytest.approx((Rt + 0.6) / Rt)  # outer middle wheel (right, left turn)
+    assert rims[2] == pytest.approx((Rt - 0.6) / Rt)
+    assert np.allclose(wheel_rim_speeds(1.0, 0.1, L, "shared"), 1.0)

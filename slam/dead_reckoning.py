@@ -1,0 +1,54 @@
+"""Dead reckoning: wheel odometry and IMU yaw only, paper Eqs. (6)-(7) and Fig. 5."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from roverslam.datasets.records import OdometryStep
+
+from .estimate import Array, Epoch, Estimate
+from .motion import OdometryNoise, motion, motion_jacobians, odometry_input
+
+
+class DeadReckoning:
+    """Propagates q = (x, y, psi) and P through odometry samples (Eqs. 6-7)."""
+
+    def __init__(self, q0: Array, P0: Array, noise: OdometryNoise) -> None:
+        self.q = np.array(q0, dtype=np.float64)
+        self.P = np.array(P0, dtype=np.float64)
+        self.noise = noise
+        self.prev_yaw = float(q0[2])  # the IMU's yaw before the first sample: the start heading
+
+    def predict(self, steps: Sequence[OdometryStep]) -> None:
+        V = self.noise.V
+        for s in steps:
+            u = odometry_input(s.distance, s.yaw, self.prev_yaw, self.noise.yaw_mode)
+            self.prev_yaw = s.yaw
+            F_q, F_v = motion_jacobians(self.q, u, self.noise.yaw_mode)
+            self.q = motion(self.q, u, self.noise.yaw_mode)
+            self.P = F_q @ self.P @ F_q.T + F_v @ V @ F_v.T
+
+
+def run_dead_reckoning(
+    epochs: Sequence[Epoch], q0: Array, P0: Array, noise: OdometryNoise
+) -> Estimate:
+    """Dead reckoning at every epoch (observations ignored)."""
+    t0 = time.perf_counter()
+    dr = DeadReckoning(q0, P0, noise)
+    poses = np.zeros((len(epochs), 3))
+    covs = np.zeros((len(epochs), 3, 3))
+    for k, ep in enumerate(epochs):
+        dr.predict(ep.odometry)
+        poses[k], covs[k] = dr.q, dr.P
+    return Estimate(
+        name="dr",
+        times=np.array([e.t for e in epochs]),
+        poses=poses,
+        covariances=covs,
+        online=poses,
+        online_covariances=covs,
+        runtime_s=time.perf_counter() - t0,
+        n_steps=len(epochs),
+    )

@@ -1,0 +1,146 @@
+"""Planar vehicle and sensor models of the seed paper, with their analytic Jacobians.
+
+State q = (x [m], y [m], psi [rad]) in the world frame; a landmark l = (x_j, y_j) [m].
+
+Motion, paper Eqs. (6)-(7): q_{k+1} = f(q_k, u_k, v_k), P_{k+1} = F_q P F_q^T + F_v V F_v^T with
+u = (d, yaw input) from wheel odometry and IMU, and v ~ N(0, V), V = diag(sigma_d^2, sigma_psi^2)
+added to u. The position is advanced along the midpoint heading of the sample (second-order
+odometry, Corke 2017 Sec. 6.1 [24] uses the start heading; the midpoint is exact on arcs).
+
+The IMU yaw enters in one of two modes (``scenario.sensors.imu.yaw_mode``):
+
+- ``"increment"``: the measured yaw is a random walk (each sample's true increment plus
+  N(0, sigma_psi)); the input is the measured increment u_psi = yaw_k - yaw_{k-1} and
+  psi_{k+1} = psi_k + u_psi + v_psi. Heading variance grows by sigma_psi^2 per *sample*.
+- ``"absolute"``: the measured yaw is the true heading plus N(0, sigma_psi); the input is the
+  heading itself, psi_{k+1} = u_psi + v_psi, and the heading error stays bounded.
+
+Noise scales with the *sample period*, not with time or distance: sigma_d and sigma_psi are per
+sample. In increment mode, N samples over a straight leg of length L give a heading sigma of
+sigma_psi sqrt(N) and a cross-track sigma of about L sigma_psi sqrt(N / 3). Sampling the same
+traverse at 1 s instead of 60 s with the same per-sample sigmas multiplies N by 60 and the drift
+by sqrt(60) ~ 7.7 (and the along-track sigma_d sqrt(N) likewise).
+
+Observation, paper Sec. IV: z = h(q, l) = (r, beta), r = |l - p|, beta = atan2(l - p) - psi,
+with noise w ~ N(0, W), W = diag(sigma_r^2, sigma_beta^2) (so H_w = I).
+Insertion, paper Eq. (8): l = g(q, z) = p + r (cos(psi + beta), sin(psi + beta)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from roverslam.datasets.geometry import wrap_angle
+
+Array = NDArray[np.float64]
+YawMode = Literal["increment", "absolute"]
+
+
+@dataclass(frozen=True, slots=True)
+class OdometryNoise:
+    """Per-sample noise of wheel odometry and IMU yaw (paper Sec. IV: 3 cm, 0.8 deg)."""
+
+    sigma_d_m: float = 0.03  # [m] per odometry sample
+    sigma_yaw_rad: float = float(np.deg2rad(0.8))  # [rad] per sample (increment or heading)
+    yaw_mode: YawMode = "increment"
+
+    @property
+    def V(self) -> Array:
+        """(2, 2) input noise covariance diag(sigma_d^2, sigma_psi^2)."""
+        return np.diag([self.sigma_d_m**2, self.sigma_yaw_rad**2])
+
+
+def _mid_heading(q: Array, u: Array, mode: YawMode) -> tuple[float, float]:
+    """Midpoint heading of the sample and d(mid)/d(psi_state), d(mid)/d(u_psi)."""
+    if mode == "increment":
+        return float(q[2] + 0.5 * u[1]), 1.0
+    return float(q[2] + 0.5 * wrap_angle(u[1] - q[2])), 0.5
+
+
+def motion(q: Array, u: Array, mode: YawMode = "increment") -> Array:
+    """Eq. (6) with zero noise: the next state (3,) from q (3,) and u = (d [m], yaw input [rad])."""
+    mid, _ = _mid_heading(q, u, mode)
+    psi = q[2] + u[1] if mode == "increment" else u[1]
+    return np.array([q[0] + u[0] * np.cos(mid), q[1] + u[0] * np.sin(mid), wrap_angle(psi)])
+
+
+def motion_jacobians(q: Array, u: Array, mode: YawMode = "increment") -> tuple[Array, Array]:
+    """Eq. (7): F_q = df/dq (3, 3) and F_v = df/dv (3, 2) at zero noise (v adds to u)."""
+    d = u[0]
+    mid, dmid_dpsi = _mid_heading(q, u, mode)
+    c, s = np.cos(mid), np.sin(mid)
+    dmid_du = 0.5
+    F_q = np.array([[1.0, 0.0, -d * s * dmid_dpsi], [0.0, 1.0, d * c * dmid_dpsi], [0.0, 0.0, 0.0]])
+    F_q[2, 2] = 1.0 if mode == "increment" else 0.0
+    F_v = np.array([[c, -d * s * dmid_du], [s, d * c * dmid_du], [0.0, 1.0]])
+    return F_q, F_v
+
+
+def observe(q: Array, l: Array) -> Array:
+    """Range and bearing (2,) of landmark l (2,) seen from q (3,): h(q, l)."""
+    dx, dy = l[0] - q[0], l[1] - q[1]
+    return np.array([np.hypot(dx, dy), wrap_angle(np.arctan2(dy, dx) - q[2])])
+
+
+def observation_jacobians(q: Array, l: Array) -> tuple[Array, Array]:
+    """H_q = dh/dq (2, 3) and H_l = dh/dl (2, 2); the non-zero blocks of H in Eq. (13)."""
+    dx, dy = l[0] - q[0], l[1] - q[1]
+    r2 = dx * dx + dy * dy
+    r = np.sqrt(r2)
+    H_l = np.array([[dx / r, dy / r], [-dy / r2, dx / r2]])
+    H_q = np.hstack([-H_l, np.array([[0.0], [-1.0]])])
+    return H_q, H_l
+
+
+def observe_many(q: Array, L: Array) -> tuple[Array, Array, Array]:
+    """Vectorised h and Jacobians for landmarks L (M, 2): z (M, 2), H_q (M, 2, 3), H_l (M, 2, 2)."""
+    dx, dy = L[:, 0] - q[0], L[:, 1] - q[1]
+    r2 = dx * dx + dy * dy
+    r = np.sqrt(r2)
+    z = np.stack([r, wrap_angle(np.arctan2(dy, dx) - q[2])], axis=1)
+    H_l = np.empty((len(L), 2, 2))
+    H_l[:, 0, 0], H_l[:, 0, 1] = dx / r, dy / r
+    H_l[:, 1, 0], H_l[:, 1, 1] = -dy / r2, dx / r2
+    H_q = np.zeros((len(L), 2, 3))
+    H_q[:, :, :2] = -H_l
+    H_q[:, 1, 2] = -1.0
+    return z, H_q, H_l
+
+
+def insert(q: Array, z: Array) -> Array:
+    """Eq. (8): landmark position (2,) from q (3,) and z = (r, beta)."""
+    a = q[2] + z[1]
+    return np.array([q[0] + z[0] * np.cos(a), q[1] + z[0] * np.sin(a)])
+
+
+def insertion_jacobians(q: Array, z: Array) -> tuple[Array, Array]:
+    """Eq. (10): G_q = dg/dq (2, 3) and G_z = dg/dz (2, 2)."""
+    a = q[2] + z[1]
+    c, s = np.cos(a), np.sin(a)
+    G_q = np.array([[1.0, 0.0, -z[0] * s], [0.0, 1.0, z[0] * c]])
+    G_z = np.array([[c, -z[0] * s], [s, z[0] * c]])
+    return G_q, G_z
+
+
+def odometry_input(distance: float, yaw: float, prev_yaw: float, mode: YawMode) -> Array:
+    """u (2,) from one OdometryStep: the measured yaw increment, or the measured heading."""
+    if mode == "increment":
+        return np.array([distance, float(wrap_angle(yaw - prev_yaw))])
+    return np.array([distance, yaw])
+
+
+def compose_odometry(steps_u: list[Array], noise: OdometryNoise) -> tuple[Array, Array]:
+    """Relative motion (dx, dy, dpsi) (3,) over a run of increment-mode inputs, seen from the
+    start pose, and its covariance (3, 3) by Eq. (7) from P = 0 (used for the graph's
+    between factors)."""
+    q = np.zeros(3)
+    P = np.zeros((3, 3))
+    V = noise.V
+    for u in steps_u:
+        F_q, F_v = motion_jacobians(q, u, "increment")
+        q = motion(q, u, "increment")
+        P = F_q @ P @ F_q.T + F_v @ V @ F_v.T
+    return q, P

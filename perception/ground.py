@@ -33,8 +33,8 @@ Array = NDArray[np.float64]
 @dataclass(frozen=True, slots=True)
 class GroundParams:
     cell_m: float = 1.0
-    window: int = 7  # cells, odd
-    fallback_window: int = 17  # cells, odd, where the small window is ill-conditioned
+    window: int = 5  # cells, odd
+    fallback_window: int = 13  # cells, odd, where the small window is ill-conditioned
     cell_outlier_m: float = 0.15  # a cell's lowest return this far above its plane: not ground
     height_m: float = 0.12  # returns below this height above the local plane are ground
     refined_height_m: float = 0.10  # the same after the per-cell lift (step 5)

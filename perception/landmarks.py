@@ -42,9 +42,10 @@ class ExtractParams:
     gap_m: float = 0.15  # base neighbour gap, plus gap_beams * range * angular spacing
     gap_beams: float = 2.5
     min_points: int = 5
-    min_height_m: float = 0.15  # the cluster's top must stand this far above the ground
+    min_height_m: float = 0.2  # the cluster's top must stand this far above the ground
     max_radius_m: float = 3.0  # larger fits are terrain, not rocks
     max_radius_over_extent: float = 1.6  # so are fits much wider than the returns' spread
+    max_rms_over_radius: float = 0.25  # and fits that miss the returns by a quarter radius
     fit_iterations: int = 8
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
@@ -195,6 +196,8 @@ def _detect_cluster(
     extent = 2.0 * _radius_prior(P, d_az)
     if R > p.max_radius_m or R > p.max_radius_over_extent * extent / 2.0 + 0.05:
         return []  # a flat patch of terrain: no sphere as small as the returns' spread
+    if rms > p.max_rms_over_radius * R + 3.0 * sigma_r:
+        return []  # nothing like a rock
     vals, counts = np.unique(labels, return_counts=True)
     major = int(vals[np.argmax(counts)])
     cov_xy = cov[:2, :2] + np.eye(2) * p.shape_floor_m**2

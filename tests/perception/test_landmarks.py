@@ -1,0 +1,146 @@
+"""Landmark extraction and the ideal sensor on exact scenes and small sites."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import plane_mesh, sphere_mesh
+from roverslam.datasets.config import Lidar, Scenario
+from roverslam.datasets.geometry import se3, se3_from_planar
+from roverslam.datasets.records import Landmark, Mesh
+from roverslam.perception.ideal import ideal_observations, visible_rocks
+from roverslam.perception.landmarks import detect_rocks, extract_landmarks, level_from_pose
+from roverslam.perception.lidar import PRESETS
+from roverslam.perception.renderer import LidarRenderer
+from roverslam.perception.scene import LidarScene
+from roverslam.sim.terrain import build_site, terrain_height
+
+H_M = 1.8  # Rover.lidar_height_m
+MODEL = PRESETS["paper"]
+
+
+def _rock(k: int, x: float, y: float, r: float) -> tuple[Mesh, Landmark]:
+    """A rock buried by a quarter of its diameter in the plane z = 0 (as build_site seats it)."""
+    c = np.array([x, y, 0.5 * r])
+    return sphere_mesh(c, r, k, subdivisions=3), Landmark(k, c, r)
+
+
+def _scan(meshes, seed: int = 0, pose=None):
+    scene = LidarScene([plane_mesh(0.0), *meshes])
+    return LidarRenderer(scene, MODEL).render(
+        se3(t=[0, 0, H_M]) if pose is None else pose, rng=np.random.default_rng(seed)
+    )
+
+
+def test_a_single_sphere_on_a_plane_is_found_once_at_its_centre() -> None:
+    mesh, rock = _rock(1, 8.0, 3.0, 0.5)
+    scan = _scan([mesh])
+    obs = extract_landmarks(scan, MODEL)
+    assert len(obs) == 1
+    (z,) = obs
+    assert z.landmark_id == 1
+    # the near-side centroid is ~R/2 short; the sphere fit removes that bias
+    assert z.range == pytest.approx(math.hypot(8.0, 3.0), abs=0.05)
+    assert z.bearing == pytest.approx(math.atan2(3.0, 8.0), abs=0.005)
+    (det,) = detect_rocks(scan, MODEL)
+    assert det.radius == pytest.approx(0.5, abs=0.05)
+
+
+def test_two_touching_rocks_are_two_clusters() -> None:
+    (m1, r1), (m2, r2) = _rock(1, 9.0, 0.6, 0.6), _rock(2, 9.0, -0.6, 0.6)  # touch at y = 0
+    dets = detect_rocks(_scan([m1, m2]), MODEL)
+    assert len(dets) == 2
+    found = sorted(dets, key=lambda d: -d.centre[1])
+    for d, truth in zip(found, (r1, r2), strict=True):
+        assert np.hypot(*(d.centre[:2] - truth.centre[:2])) < 0.1
+        assert d.label == truth.id
+
+
+@pytest.mark.parametrize(
+    "slope_deg, roughness_m, wavelength_m",
+    [(15.0, 0.1, 40.0), (25.0, 0.1, 20.0), (0.0, 0.15, 40.0)],
+)
+def test_bare_slopes_and_rolling_terrain_give_no_landmark(
+    slope_deg, roughness_m, wavelength_m
+) -> None:
+    sc = Scenario.model_validate(
+        {
+            "site": {
+                "extent_m": (-60.0, 60.0, -60.0, 60.0),
+                "slope_deg": slope_deg,
+                "roughness_m": roughness_m,
+                "roughness_wavelength_m": wavelength_m,
+                "rocks": {"count": 0, "on_path": 0},
+            },
+            "seed": 4,
+        }
+    )
+    site = build_site(sc)
+    z = float(terrain_height(site.heightfield, 0.0, 0.0)) + H_M
+    T = se3_from_planar(0.0, 0.0, 0.3, z)
+    scan = LidarRenderer(LidarScene.from_site(site), MODEL).render(T, rng=np.random.default_rng(1))
+    assert len(scan) > 20000
+    assert extract_landmarks(scan, MODEL, T_level_lidar=level_from_pose(T)) == []
+
+
+def test_covariances_are_symmetric_positive_definite_and_seeded(small_scenario) -> None:
+    site = build_site(small_scenario)
+    z = float(terrain_height(site.heightfield, 10.0, 10.0)) + H_M
+    T = se3_from_planar(10.0, 10.0, 0.7, z)
+    renderer = LidarRenderer(LidarScene.from_site(site), MODEL)
+    runs = [
+        extract_landmarks(renderer.render(T, 5.0, np.random.default_rng(3)), MODEL)
+        for _ in range(2)
+    ]
+    assert len(runs[0]) >= 3
+    for a, b in zip(*runs, strict=True):
+        assert (a.range, a.bearing, a.landmark_id, a.t) == (b.range, b.bearing, b.landmark_id, 5.0)
+        np.testing.assert_array_equal(a.covariance, b.covariance)
+        np.testing.assert_array_equal(a.covariance, a.covariance.T)
+        assert np.all(np.linalg.eigvalsh(a.covariance) > 0)
+
+
+def test_the_ideal_sensor_never_reports_an_occluded_rock() -> None:
+    big, big_r = _rock(1, 10.0, 0.0, 1.0)
+    hidden, hidden_r = _rock(2, 16.0, 0.0, 0.3)  # straight behind the big one
+    open_, open_r = _rock(3, 16.0, 6.0, 0.3)  # in the open
+    # a terrain ridge (label 0): a vertical wall 2.5 m high across the line of sight to rock 4
+    ridge_v = np.array([[-7.0, -3.0, 0.0], [-3.0, -7.0, 0.0], [-3.0, -7.0, 2.5], [-7.0, -3.0, 2.5]])
+    ridge = Mesh(ridge_v, np.array([[0, 1, 2], [0, 2, 3]], np.int32), np.zeros(2, np.int32))
+    behind_ridge, ridge_r = _rock(4, -10.0, -10.0, 0.3)
+    far, far_r = _rock(5, 85.0, 0.0, 0.5)  # beyond 80 m
+    scene = LidarScene([plane_mesh(0.0), big, hidden, open_, ridge, behind_ridge, far])
+    rocks = (big_r, hidden_r, open_r, ridge_r, far_r)
+    T = se3(t=[0.0, 0.0, H_M])
+    np.testing.assert_array_equal(
+        visible_rocks(scene, T, rocks, Lidar()), [True, False, True, False, False]
+    )
+    obs = ideal_observations(scene, T, rocks, Lidar(), 60.0, np.random.default_rng(0))
+    assert [o.landmark_id for o in obs] == [1, 3]
+    assert obs[1].range == pytest.approx(math.hypot(16.0, 6.0), abs=0.1)
+    np.testing.assert_allclose(obs[0].covariance, np.diag([0.02**2, math.radians(0.3) ** 2]))
+
+
+def test_ideal_observations_same_seed_same_bits_and_noise_level() -> None:
+    meshes, rocks = zip(
+        *(
+            _rock(k + 1, 20.0 * math.cos(a), 20.0 * math.sin(a), 0.4)
+            for k, a in enumerate(np.linspace(0, 2 * np.pi, 12, endpoint=False))
+        ),
+        strict=True,
+    )
+    scene = LidarScene([plane_mesh(0.0), *meshes])
+    yaw = 0.4
+    T = se3_from_planar(0.0, 0.0, yaw, H_M)
+    a, b = (
+        ideal_observations(scene, T, rocks, Lidar(), 0.0, np.random.default_rng(9))
+        for _ in range(2)
+    )
+    assert len(a) == 12
+    assert [(o.range, o.bearing) for o in a] == [(o.range, o.bearing) for o in b]
+    # bearings relative to the heading, counter-clockwise
+    for o, rock in zip(a, rocks, strict=True):
+        true_b = math.atan2(rock.centre[1], rock.centre[0]) - yaw
+        assert math.remainder(o.bearing - true_b, 2 * math.pi) == pytest.approx(0.0, abs=0.03)

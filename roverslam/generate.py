@@ -76,24 +76,30 @@ def _init_worker(scenario: Scenario, seed: int, truth: Trajectory, nthreads: int
     )
 
 
+def _window(traj: Trajectory, t: float, span_s: float) -> Trajectory:
+    """The poses bracketing [t, t + span_s]: the renderer interpolates over what it is given,
+    and a whole traverse (tens of thousands of poses) would cost more than the sweep."""
+    lo = max(0, int(np.searchsorted(traj.times, t, side="right")) - 1)
+    hi = min(len(traj), int(np.searchsorted(traj.times, t + span_s, side="left")) + 1)
+    hi = max(hi, min(len(traj), lo + 2))
+    return Trajectory(traj.times[lo:hi], traj.poses[lo:hi])
+
+
 def _render_frame(index: int, t: float) -> tuple[Frame, float]:
     """Render, extract and observe one LIDAR epoch; returns the frame and its compute time."""
-    from roverslam.perception.landmarks import (
-        extract_landmarks,
-        ideal_observations,
-        level_from_pose,
-    )
+    from roverslam.perception.ideal import ideal_observations
+    from roverslam.perception.landmarks import extract_landmarks, level_from_pose
     from roverslam.perception.renderer import interpolate_poses
 
     t0 = time.perf_counter()
     s = _STATE
     rng = frame_rng(s["seed"], index)
-    scan = s["renderer"].render(s["lidar_traj"], t, rng)
+    scan = s["renderer"].render(_window(s["lidar_traj"], t, s["model"].sweep_s), t, rng)
     T_wb = interpolate_poses(s["truth"], np.array([t]))[0]
     T_wl = T_wb @ s["mount"]
     obs = extract_landmarks(scan, s["model"], T_level_lidar=level_from_pose(T_wl, T_wb))
     ideal = ideal_observations(
-        s["scene"], T_wl, s["site"].rocks, s["scenario"].sensors.lidar, t, rng
+        s["scene"], T_wl, s["site"].rocks, s["model"], t, rng, T_world_base=T_wb
     )
     frame = Frame(index, float(t), (), tuple(obs), tuple(ideal), scan)
     return frame, time.perf_counter() - t0

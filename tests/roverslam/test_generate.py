@@ -1,0 +1,117 @@
+"""``generate`` end to end on a tiny scenario: the dataset, resume to identical bytes, the CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import roverslam.datasets as rd
+from numpy.testing import assert_allclose, assert_array_equal
+from roverslam.datasets.config import Scenario
+from typer.testing import CliRunner
+
+from roverslam.cli import app
+from roverslam.generate import frame_rng, frame_times, generate
+
+runner = CliRunner()
+TINY = {
+    "name": "tiny",
+    "site": {
+        "extent_m": (-10.0, 30.0, -10.0, 30.0),
+        "resolution_m": 0.5,
+        "roughness_m": 0.05,
+        "rocks": {"count": 12, "on_path": 1},
+    },
+    "mission": {"target_m": (8.0, 14.0)},
+    "sensors": {
+        "lidar": {"preset": "VLP-16", "columns": 360, "period_s": 300.0, "max_range_m": 40.0}
+    },
+    "seed": 3,
+}
+
+
+@pytest.fixture(scope="module")
+def tiny() -> Scenario:
+    return Scenario.model_validate(TINY)
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory: pytest.TempPathFactory, tiny: Scenario) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("gen") / "whole"
+    return out, generate(tiny, out, workers=1)
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_generate_writes_a_complete_dataset(whole, tiny: Scenario) -> None:
+    out, summary = whole
+    assert summary["complete"] and summary["frames_rendered"] == summary["frames"] >= 5
+    ds = rd.open(out)
+    assert len(ds) == summary["frames"] and ds.scenario == tiny
+    assert_allclose(np.diff(ds.times), tiny.sensors.lidar.period_s)
+    assert_array_equal(ds.groundtruth.times, ds.times)
+    # the LIDAR sits on the mast: the mount is rover.lidar_height_m straight up (contracts.md)
+    assert_allclose(ds.T_base_lidar[:3, 3], [0.0, 0.0, tiny.rover.lidar_height_m])
+    assert sum(len(f.odometry) for f in ds) == len([s for s in ds.odometry if s.t <= ds.times[-1]])
+    frame = ds[len(ds) // 2]
+    assert len(frame.scan) > 1000 and frame.scan.ring.max() < 16  # VLP-16: rings 0..15
+    assert set(np.unique(frame.scan.label)) - {0} <= {r.id for r in ds.landmarks}
+    assert sum(len(f.ideal_observations) for f in ds) > 0
+    ids = {z.landmark_id for f in ds for z in f.ideal_observations}
+    assert ids <= {r.id for r in ds.landmarks}
+    assert summary["figures"]["frames"] == len(ds)
+    card = (out / "README.md").read_text()
+    assert "kiss_icp_pipeline" in card and f"| frames (LIDAR scans) | {len(ds)} |" in card
+
+
+def test_frame_streams_are_independent_and_reproducible() -> None:
+    a, b = frame_rng(5, 3).random(4), frame_rng(5, 3).random(4)
+    assert_array_equal(a, b)
+    assert not np.array_equal(a, frame_rng(5, 4).random(4))
+    assert not np.array_equal(a, frame_rng(6, 3).random(4))
+    assert_allclose(frame_times(np.array([0.0, 1.0, 650.0]), 300.0), [0.0, 300.0, 600.0])
+
+
+def test_interrupted_generation_resumes_to_identical_bytes(
+    tmp_path: Path, whole, tiny: Scenario
+) -> None:
+    ref, _ = whole
+    out = tmp_path / "cut"
+    part = generate(tiny, out, workers=1, stop_after=3)
+    assert not part["complete"] and part["frames_rendered"] == 3
+    with pytest.raises(rd.DatasetError, match="incomplete"):
+        rd.open(out)
+    # the rest in two worker processes: frames finish in any order, bytes do not change
+    rest = generate(tiny, out, workers=2)
+    assert rest["complete"] and rest["frames_resumed"] == 3
+    got, want = _files(out), _files(ref)
+    assert got.keys() == want.keys()
+    assert [k for k in want if got[k] != want[k]] == []
+
+
+def test_cli_generate_refuses_to_overwrite_and_exports(
+    tmp_path: Path, whole, tiny: Scenario
+) -> None:
+    ref, _ = whole
+    sc = tmp_path / "tiny.yaml"
+    sc.write_text(tiny.to_yaml())
+    res = runner.invoke(app, ["generate", str(sc), "--out", str(ref)])
+    assert res.exit_code == 2 and "--force" in res.stderr and "Traceback" not in res.output
+    res = runner.invoke(app, ["export", str(ref), "--out", str(tmp_path / "bag"), "--json"])
+    assert res.exit_code == 0, res.output
+    msgs = json.loads(res.stdout)["messages"]
+    assert msgs["/lidar/points"] == len(rd.open(ref))
+    res = runner.invoke(app, ["export", str(ref), "-f", "ply", "--out", str(tmp_path / "ply")])
+    assert (
+        res.exit_code == 0 and len(list((tmp_path / "ply").glob("*.ply"))) == msgs["/lidar/points"]
+    )
+    res = runner.invoke(app, ["export", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "no such dataset folder" in res.stderr

@@ -237,7 +237,7 @@ class Dynamics(_Model):
     max_rim_speed_m_per_h: float = Field(400.0, gt=0.0, description="wheel-speed limit")
     steer_max_deg: float = Field(12.0, gt=0.0, lt=45.0, description="guidance steering limit")
     steer_gain: float = Field(2.0, gt=0.0, description="steering per heading error [-]")
-    cross_track_gain_per_m: float = Field(0.5, ge=0.0, description="leg following")
+    lookahead_m: float = Field(2.0, gt=0.0, description="pure-pursuit lookahead on the legs")
     planner_clearance_m: float = Field(0.6, ge=0.0, description="margin beyond the footprint")
     planner_resolution_m: float = Field(0.5, gt=0.0, le=5.0)
     arrive_radius_m: float = Field(0.15, gt=0.0, description="stop commanding speed inside")

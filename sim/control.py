@@ -11,9 +11,10 @@
   to (the paper's Fig. 2 shapes); ``kinematic`` drives each wheel at its own arc speed about the
   kinematic turn centre (Ackermann-consistent, no scrub).
 - Guidance (``Guidance``): the paper's fixed-direction legs joined by constant-steering arcs
-  (steering saturates at the corners), the legs from the planner; within the approach radius
-  (20 m) proportional steering towards the target and a commanded speed reduced with the
-  square root of the remaining distance, to a stop inside ``arrive_radius_m``.
+  (steering saturates at the corners), the legs from the planner, followed by pure pursuit
+  (Coulter 1992) with a short lookahead; within the approach radius
+  (20 m) a commanded speed reduced with the square root of the remaining distance, to a stop
+  inside ``arrive_radius_m``, and, once on the last leg, proportional steering at the target.
 """
 
 from __future__ import annotations
@@ -96,26 +97,41 @@ class Guidance:
             self.arrived = True
         if self.arrived:
             return 0.0, 0.0
-        # advance the leg when the rover passes the end of the current one
+        # progress along the legs: the closest point on the current or the next leg
         while self.leg < len(self.wp) - 2:
-            a, b = self.wp[self.leg], self.wp[self.leg + 1]
-            ab = b - a
-            if np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12) >= 1.0:
+            a, b = self.wp[self.leg + 1], self.wp[self.leg + 2]
+            if _dist_to_segment(p, a, b) <= _dist_to_segment(p, self.wp[self.leg], a):
                 self.leg += 1
             else:
                 break
-        if d_target < self.approach:  # proportional steering to the target, reduced speed
-            heading = math.atan2(self.target[1] - y, self.target[0] - x)
-            v_ref = self.v_c * math.sqrt(d_target / self.approach)
+        if d_target < self.approach and self.leg == len(self.wp) - 2:
+            aim = self.target  # the last leg: proportional steering straight at the target
         else:
-            a, b = self.wp[self.leg], self.wp[self.leg + 1]
-            ab = b - a
-            tang = ab / max(np.linalg.norm(ab), 1e-12)
-            cross = tang[0] * (p[1] - a[1]) - tang[1] * (p[0] - a[0])  # left of the leg > 0
-            heading = math.atan2(tang[1], tang[0]) - math.atan(
-                self.cfg.cross_track_gain_per_m * cross
-            )
-            v_ref = self.v_c
+            aim = self._lookahead(p)
+        heading = math.atan2(aim[1] - y, aim[0] - x)
+        v_ref = self.v_c * math.sqrt(min(d_target / self.approach, 1.0))  # slow down within
         err = (heading - yaw + math.pi) % (2.0 * math.pi) - math.pi
         delta = float(np.clip(self.cfg.steer_gain * err, -self.delta_max, self.delta_max))
         return v_ref, delta
+
+    def _lookahead(self, p: Array) -> Array:
+        """The point ``lookahead_m`` ahead of the projection of p along the legs."""
+        a, b = self.wp[self.leg], self.wp[self.leg + 1]
+        ab = b - a
+        L = float(np.hypot(*ab))
+        t = float(np.clip(np.dot(p - a, ab) / max(L * L, 1e-12), 0.0, 1.0))
+        ahead = self.cfg.lookahead_m + t * L
+        k = self.leg
+        while k < len(self.wp) - 1:
+            seg = float(np.hypot(*(self.wp[k + 1] - self.wp[k])))
+            if ahead <= seg:
+                return self.wp[k] + (self.wp[k + 1] - self.wp[k]) * (ahead / max(seg, 1e-12))
+            ahead -= seg
+            k += 1
+        return self.wp[-1]
+
+
+def _dist_to_segment(p: Array, a: Array, b: Array) -> float:
+    ab = b - a
+    t = float(np.clip(np.dot(p - a, ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.hypot(*(a + t * ab - p)))

@@ -109,27 +109,34 @@ def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
     found = cat["rock_found"].astype(bool)
     err = cat["rock_error_m"][in_pop & found]
     seen = cat["rock_returns"] >= pop.min_returns
+    any_return = cat["rock_returns"] >= 1
+    big = cat["rock_diameter_m"] >= pop.min_diameter_m
+    near = cat["rock_range_m"] <= pop.max_range_m
+    matched = cat["det_matched"].astype(bool)
 
     def table(
-        values: Array, bins: tuple[float, ...], mask: NDArray[np.bool_], det_values: Array | None
+        values: Array, bins: tuple[float, ...], cut: NDArray[np.bool_], det_values: Array | None
     ) -> list[dict]:
+        """Rows per bin of ``values`` over the rocks passing ``cut``: recall of those with
+        >= min_returns returns (the population's rule) and of those with any return."""
         rows = []
         for lo, hi in zip(bins[:-1], bins[1:], strict=True):
-            sel = mask & (values >= lo) & (values < hi)
+            inbin = cut & (values >= lo) & (values < hi)
+            sel, hit = inbin & seen, inbin & any_return
             e = cat["rock_error_m"][sel & found]
             row = {
                 "lo": lo,
                 "hi": hi,
                 "rocks": int(sel.sum()),
                 "recall": _ratio(int((sel & found).sum()), int(sel.sum())),
+                "rocks_any_return": int(hit.sum()),
+                "recall_any_return": _ratio(int((hit & found).sum()), int(hit.sum())),
                 "centre_error_median_m": float(np.median(e)) if len(e) else None,
             }
             if det_values is not None:
                 ds = (det_values >= lo) & (det_values < hi)
                 row["detections"] = int(ds.sum())
-                row["precision"] = _ratio(
-                    int((ds & cat["det_matched"].astype(bool)).sum()), int(ds.sum())
-                )
+                row["precision"] = _ratio(int((ds & matched).sum()), int(ds.sum()))
             rows.append(row)
         return rows
 
@@ -147,16 +154,21 @@ def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
             "rocks": int(in_pop.sum()),
             "detections": int(dets_in.sum()),
         },
-        "by_range": table(
-            cat["rock_range_m"],
-            RANGE_BINS_M,
-            seen & (cat["rock_diameter_m"] >= pop.min_diameter_m),
-            cat["det_range_m"],
-        ),
-        "by_size": table(
-            cat["rock_diameter_m"],
-            SIZE_BINS_M,
-            seen & (cat["rock_range_m"] <= pop.max_range_m),
-            None,
-        ),
+        "by_range": table(cat["rock_range_m"], RANGE_BINS_M, big, cat["det_range_m"]),
+        "by_size": table(cat["rock_diameter_m"], SIZE_BINS_M, near, None),
     }
+
+
+def population_errors(scores: list[ScanTruth], pop: Population | None = None) -> Array:
+    """(M,) [m] horizontal centre errors of the population's detected rocks, all scans."""
+    pop = pop or Population()
+    out = []
+    for s in scores:
+        sel = (
+            (s.rock_diameter_m >= pop.min_diameter_m)
+            & (s.rock_range_m <= pop.max_range_m)
+            & (s.rock_returns >= pop.min_returns)
+            & s.rock_found
+        )
+        out.append(s.rock_error_m[sel])
+    return np.concatenate(out) if out else np.zeros(0)

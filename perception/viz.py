@@ -1,0 +1,97 @@
+"""Plots of scans and landmark metrics (matplotlib, Agg backend; imported where plots are made)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from roverslam.datasets.records import Scan  # noqa: E402
+
+from .landmarks import scan_columns  # noqa: E402
+from .lidar import LidarModel  # noqa: E402
+
+
+def range_image(scan: Scan, model: LidarModel) -> np.ndarray:
+    """(B, C) float32 range image [m] (row 0 = the highest beam), NaN where no return."""
+    img = np.full((model.n_beams, model.columns), np.nan, dtype=np.float32)
+    img[model.n_beams - 1 - scan.ring.astype(np.intp), scan_columns(scan, model)] = np.linalg.norm(
+        scan.points, axis=1
+    )
+    return img
+
+
+def plot_range_image(scan: Scan, model: LidarModel, path: Path, title: str = "") -> Path:
+    """The scan as a range image (columns: azimuth, rows: beams) with rock returns outlined."""
+    img = range_image(scan, model)
+    h = max(2.0, 8.0 * model.n_beams / model.columns) + 1.0
+    fig, ax = plt.subplots(figsize=(12, h), dpi=120)
+    im = ax.imshow(
+        img,
+        aspect="auto",
+        cmap="viridis",
+        interpolation="nearest",
+        extent=(0, 360, -0.5, model.n_beams - 0.5),
+    )
+    rock = scan.label > 0
+    if rock.any():
+        az = np.degrees(scan_columns(scan, model)[rock] * (2 * np.pi / model.columns))
+        ax.scatter(az, scan.ring[rock], s=1.0, c="red", lw=0, label="rock returns (truth)")
+        ax.legend(loc="upper right", fontsize=7)
+    fig.colorbar(im, ax=ax, label="range [m]", pad=0.01)
+    ax.set_xlabel("azimuth [deg] (counter-clockwise from the LIDAR's x axis)")
+    ax.set_ylabel("ring")
+    ax.set_title(title or f"{model.name}: {len(scan)} returns at t = {scan.t:.1f} s")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_landmark_metrics(summary: dict, errors_m: np.ndarray, path: Path) -> Path:
+    """Recall and precision by range, recall by rock size, and the centre-error histogram."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4), dpi=120)
+    for ax, key, xlabel in (
+        (axes[0], "by_range", "range [m]"),
+        (axes[1], "by_size", "rock diameter [m]"),
+    ):
+        rows = summary[key]
+        mid = [(r["lo"] + r["hi"]) / 2 for r in rows]
+        rec = [np.nan if r["recall"] is None else r["recall"] for r in rows]
+        ax.plot(mid, rec, "o-", label="recall (rocks with >= 20 returns)")
+        rec_any = [
+            np.nan if r["recall_any_return"] is None else r["recall_any_return"] for r in rows
+        ]
+        ax.plot(mid, rec_any, "^:", label="recall (rocks with any return)")
+        if key == "by_range":
+            prec = [np.nan if r.get("precision") is None else r["precision"] for r in rows]
+            ax.plot(mid, prec, "s--", label="precision")
+        for x, r in zip(mid, rows, strict=True):
+            ax.annotate(str(r["rocks"]), (x, 0.02), ha="center", fontsize=7, color="grey")
+        ax.set_ylim(0, 1.05)
+        ax.set_xlabel(xlabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower left")
+    axes[0].set_title("detection by range (grey: rock count)")
+    axes[1].set_title("detection by size, within 40 m")
+    ax = axes[2]
+    if len(errors_m):
+        ax.hist(np.asarray(errors_m) * 100, bins=30, color="C2")
+        for q, ls in ((50, "-"), (95, "--")):
+            ax.axvline(
+                np.percentile(errors_m, q) * 100,
+                color="k",
+                ls=ls,
+                lw=1,
+                label=f"p{q} = {np.percentile(errors_m, q) * 100:.1f} cm",
+            )
+        ax.legend(fontsize=7)
+    ax.set_xlabel("horizontal centre error [cm]")
+    ax.set_title("centre error (population)")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,370 @@
+"""The SLAM benchmark: run estimator variants on a dataset, score them, write files and figures.
+
+``run_bench`` is the library function behind ``roverslam bench`` (and H7's sweeps). It is the
+only place that reads ground truth: to set the start (a draw from P0 around the true first pose,
+seeded, or the true pose itself) and to compute the metrics. Estimators see the epochs
+(odometry, IMU yaw, observations) and the scans.
+
+Seeds: ``np.random.SeedSequence(seed).spawn(2)`` gives the start draw and the EKF's random
+landmark choice, independent of the generator that made the data (sharing one stream lets the
+choice "see" the noise).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.dataset import Dataset
+from roverslam.datasets.errors import ConfigError, DatasetError
+from roverslam.datasets.geometry import se3_from_planar
+from roverslam.datasets.ply import atomic_write_bytes
+from roverslam.slam import metrics as M
+from roverslam.slam.association import Gating
+from roverslam.slam.dead_reckoning import run_dead_reckoning
+from roverslam.slam.ekf import EkfOptions, run_ekf
+from roverslam.slam.estimate import Epoch, Estimate
+from roverslam.slam.motion import OdometryNoise
+
+log = logging.getLogger(__name__)
+
+# name -> (family, options); EKF variants take the run's association unless they name one
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "dr": ("dr", {}),
+    "ekf": ("ekf", {"update": "random"}),
+    "ekf-all": ("ekf", {"update": "all"}),
+    "ekf-joseph": ("ekf", {"update": "random", "joseph": True}),
+    "ekf-insert-first": ("ekf", {"update": "random", "order": "insert-first"}),
+    "ekf-nn": ("ekf", {"update": "random", "association": "nn"}),
+    "ekf-jcbb": ("ekf", {"update": "random", "association": "jcbb"}),
+    "ekf-all-nn": ("ekf", {"update": "all", "association": "nn"}),
+    "ekf-all-jcbb": ("ekf", {"update": "all", "association": "jcbb"}),
+    "isam2": ("graph", {"solver": "isam2"}),
+    "lm": ("graph", {"solver": "lm"}),
+    "kiss-icp": ("kiss", {"no_ground": False}),
+    "kiss-icp-noground": ("kiss", {"no_ground": True}),
+}
+DEFAULT_VARIANTS = ("dr", "ekf", "ekf-all", "isam2", "lm", "kiss-icp", "kiss-icp-noground")
+
+
+def noise_from_scenario(sc: Scenario | None) -> OdometryNoise:
+    """Per-sample odometry/IMU noise of the scenario (paper defaults when unknown)."""
+    sc = sc or Scenario()
+    return OdometryNoise(
+        sigma_d_m=sc.sensors.odometry.sigma_d_m,
+        sigma_yaw_rad=float(np.deg2rad(sc.sensors.imu.sigma_yaw_deg)),
+        yaw_mode=sc.sensors.imu.yaw_mode,
+    )
+
+
+def initial_covariance(sc: Scenario | None) -> np.ndarray:
+    """P0 = diag(sigma_x, sigma_y, sigma_yaw)^2 (paper Sec. IV: 5 m, 5 m, 0.001 deg)."""
+    ic = (sc or Scenario()).initial_covariance
+    return np.diag([ic.sigma_x_m**2, ic.sigma_y_m**2, np.deg2rad(ic.sigma_yaw_deg) ** 2])
+
+
+def parse_variants(text: str | list[str]) -> list[str]:
+    names = [v.strip() for v in (text.split(",") if isinstance(text, str) else text) if v.strip()]
+    bad = [v for v in names if v not in VARIANTS]
+    if bad or not names:
+        raise ConfigError(
+            f"--variants: unknown {', '.join(bad) or '(none given)'} (known: {', '.join(VARIANTS)})"
+        )
+    return list(dict.fromkeys(names))
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return None if not math.isfinite(float(v)) else float(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def score(
+    est: Estimate, truth: np.ndarray | None, rocks_xy: np.ndarray, rock_ids: np.ndarray
+) -> dict[str, Any]:
+    """The metrics.json entry of one estimate (see slam/metrics.py for the definitions)."""
+    out: dict[str, Any] = {
+        "runtime_s": est.runtime_s,
+        "runtime_per_step_ms": 1e3 * est.runtime_s / max(est.n_steps, 1),
+        "n_steps": est.n_steps,
+        "n_landmarks": len(est.landmark_xy),
+    }
+    if truth is None:
+        return out | {"notes": est.notes}
+    out |= M.trajectory_metrics(est.poses, truth)
+    To = M.origin_alignment(est.poses, truth)
+    out["map_rmse_m"], _ = M.map_rmse(est.landmark_xy, est.landmark_source, rocks_xy, rock_ids)
+    out["map_origin_rmse_m"], _ = M.map_rmse(
+        est.landmark_xy, est.landmark_source, rocks_xy, rock_ids, To
+    )
+    covs, poses = est.online_covariances, est.online if est.online is not None else est.poses
+    if covs is not None and np.all(np.isfinite(covs)):
+        ne = M.nees(poses, covs, truth)
+        out["nees_mean"] = float(ne.mean())
+        out["nees_bounds"] = M.chi2_mean_bounds(len(ne), 3)
+        out["sqrt_det_P_final"] = float(M.sqrt_det(covs[-1:])[0])
+    else:
+        out["nees_mean"], out["nees_bounds"] = float("nan"), None
+    if len(est.nis):
+        out["nis_mean"] = float(est.nis.mean())
+        out["nis_bounds"] = M.chi2_mean_bounds(len(est.nis), 2)
+    else:
+        out["nis_mean"], out["nis_bounds"] = float("nan"), None
+    return out | {"notes": est.notes}
+
+
+def _write_poses(est: Estimate, out: Path) -> dict[str, str]:
+    from roverslam.datasets.tables import kitti_poses_text, tum_text
+
+    T = se3_from_planar(est.poses[:, 0], est.poses[:, 1], est.poses[:, 2])
+    files = {"tum": out / f"{est.name}_tum.txt", "kitti": out / f"{est.name}_kitti.txt"}
+    atomic_write_bytes(files["tum"], tum_text(est.times, T).encode())
+    atomic_write_bytes(files["kitti"], kitti_poses_text(T).encode())
+    return {k: str(v) for k, v in files.items()}
+
+
+def markdown_table(metrics: dict) -> str:
+    cols = [
+        "final_error_m",
+        "final_error_origin_m",
+        "ate_rmse_m",
+        "ate_origin_rmse_m",
+        "ate_se2_rmse_m",
+        "rpe_10m",
+        "rpe_100m",
+        "map_rmse_m",
+        "nees_mean",
+        "nis_mean",
+        "runtime_s",
+    ]
+    lines = ["| variant | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for name, m in metrics["variants"].items():
+        cells = []
+        for c in cols:
+            v = m.get(c)
+            cells.append("–" if v is None else f"{v:.4g}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    for name, why in metrics.get("skipped", {}).items():
+        lines.append(f"\n*{name}*: skipped ({why})")
+    return "\n".join(lines) + "\n"
+
+
+def run_bench(
+    dataset: Dataset,
+    variants: list[str] | str = DEFAULT_VARIANTS,
+    out: Path | None = None,
+    *,
+    seed: int = 0,
+    observations: Literal["ideal", "extracted"] = "ideal",
+    association: Literal["oracle", "nn", "jcbb"] = "oracle",
+    start: Literal["sampled", "truth"] = "sampled",
+    order: Literal["update-first", "insert-first"] = "update-first",
+    joseph: bool = False,
+    gating: Gating | None = None,
+    figures: bool = True,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Run ``variants`` on ``dataset``; write metrics.json, metrics.md, poses and figures into
+    ``out`` (nothing written when None); return the metrics.json content."""
+    names = parse_variants(variants)
+    sc = dataset.scenario
+    noise, P0 = noise_from_scenario(sc), initial_covariance(sc)
+    gt = dataset.groundtruth
+    truth = gt.planar if gt is not None else None
+    ss_start, ss_choice = np.random.SeedSequence(seed).spawn(2)
+    if truth is None:
+        sc0 = sc or Scenario()
+        q0 = np.array([*sc0.mission.start_m, np.deg2rad(sc0.mission.start_heading_deg)])
+    elif start == "truth":
+        q0 = truth[0].copy()
+    else:
+        q0 = truth[0] + np.random.default_rng(ss_start).multivariate_normal(np.zeros(3), P0)
+    kiss = [n for n in names if VARIANTS[n][0] == "kiss"]
+    epochs, kiss_runs, skipped = _read_epochs(dataset, observations, kiss, q0, progress)
+    for n in kiss:
+        if n not in kiss_runs:
+            skipped[n] = "the dataset has no scans"
+    rocks = dataset.landmarks
+    rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
+    rock_ids = np.array([r.id for r in rocks], dtype=np.int64)
+    estimates: dict[str, Estimate] = {}
+    choice_seed = int(ss_choice.generate_state(1)[0])
+    for n in names:
+        fam, opts = VARIANTS[n]
+        t0 = time.perf_counter()
+        if fam == "dr":
+            est = run_dead_reckoning(epochs, q0, P0, noise)
+        elif fam == "ekf":
+            o = {"association": association, "order": order, "joseph": joseph} | opts
+            est = run_ekf(
+                epochs,
+                q0,
+                P0,
+                noise,
+                EkfOptions(gating=gating or Gating(), **o),
+                seed=choice_seed,
+                name=n,
+            )
+        elif fam == "graph":
+            from roverslam.slam.graph import run_graph
+
+            est = run_graph(epochs, q0, P0, noise, opts["solver"], name=n)
+        elif n in kiss_runs:
+            est = kiss_runs[n]
+        else:
+            continue
+        est.name = n
+        estimates[n] = est
+        log.info("%s: %.3f s", n, time.perf_counter() - t0)
+    metrics: dict[str, Any] = {
+        "dataset": {
+            "frames": len(epochs),
+            "scenario": sc.name if sc else None,
+            "has_truth": truth is not None,
+            "n_rocks": len(rocks),
+        },
+        "options": {
+            "seed": seed,
+            "observations": observations,
+            "association": association,
+            "start": start,
+            "order": order,
+            "joseph": joseph,
+            "initial_pose": q0.tolist(),
+            "noise": {
+                "sigma_d_m": noise.sigma_d_m,
+                "sigma_yaw_rad": noise.sigma_yaw_rad,
+                "yaw_mode": noise.yaw_mode,
+            },
+        },
+        "variants": {n: score(e, truth, rocks_xy, rock_ids) for n, e in estimates.items()},
+        "skipped": skipped,
+    }
+    dr, ekf = metrics["variants"].get("dr"), metrics["variants"].get("ekf")
+    if dr and ekf and truth is not None:
+        metrics["ratios"] = {
+            "dr_over_ekf_final_error": dr["final_error_m"] / max(ekf["final_error_m"], 1e-12),
+            "dr_over_ekf_final_error_origin": dr["final_error_origin_m"]
+            / max(ekf["final_error_origin_m"], 1e-12),
+        }
+    metrics = _clean(metrics)
+    if out is not None:
+        _write_outputs(Path(out), metrics, estimates, truth, rocks_xy, figures)
+    return metrics
+
+
+def _read_epochs(
+    dataset: Dataset, observations: str, kiss: list[str], q0: np.ndarray, progress: bool
+) -> tuple[list[Epoch], dict[str, Estimate], dict[str, str]]:
+    """One pass over the frames: epochs for the filters, scans streamed into KISS-ICP."""
+    from tqdm import tqdm
+
+    epochs: list[Epoch] = []
+    kiss_state: dict[str, Any] = {}
+    poses: dict[str, list] = {n: [] for n in kiss}
+    runtime = dict.fromkeys(kiss, 0.0)
+    skipped: dict[str, str] = {}
+    it = tqdm(range(len(dataset)), desc="frames", disable=not progress, leave=False)
+    for i in it:
+        f = dataset[i]
+        obs = f.ideal_observations if observations == "ideal" else f.observations
+        epochs.append(Epoch(t=float(f.t), odometry=tuple(f.odometry), observations=tuple(obs)))
+        if not kiss or f.scan is None:
+            continue
+        from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, scan_is_distorted
+
+        for n in kiss:
+            if n not in kiss_state:
+                deskew = scan_is_distorted(f.scan)
+                kiss_state[n] = KissOdometry(KissOptions(**VARIANTS[n][1]), deskew=deskew)
+            t0 = time.perf_counter()
+            T = kiss_state[n].register(f.scan.points, f.scan.time_offset)
+            runtime[n] += time.perf_counter() - t0
+            poses[n].append((float(f.t), T))
+    runs = {}
+    for n, st in kiss_state.items():
+        if len(poses[n]) != len(epochs):
+            skipped[n] = f"only {len(poses[n])} of {len(epochs)} frames have scans"
+            continue
+        from roverslam.slam.lidar_odometry import rover_poses
+
+        P = rover_poses(np.array([T for _, T in poses[n]]), q0, dataset.T_base_lidar)
+        runs[n] = Estimate(
+            name=n,
+            times=np.array([t for t, _ in poses[n]]),
+            poses=P,
+            online=P,
+            runtime_s=runtime[n],
+            n_steps=len(P),
+            notes={"deskew": st.deskew, "no_ground": st.opt.no_ground},
+        )
+    return epochs, runs, skipped
+
+
+def _write_outputs(
+    out: Path,
+    metrics: dict,
+    estimates: dict[str, Estimate],
+    truth: np.ndarray | None,
+    rocks_xy: np.ndarray,
+    figures: bool,
+) -> None:
+    from roverslam.app import to_json
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "poses").mkdir(exist_ok=True)
+    except OSError as err:
+        raise DatasetError(f"{out}: cannot create output folder: {err.strerror}") from None
+    files: dict[str, Any] = {
+        "poses": {n: _write_poses(e, out / "poses") for n, e in estimates.items()}
+    }
+    if figures and truth is not None and estimates:
+        from roverslam.slam import viz
+
+        dist = M.distance_travelled(truth)
+        if "dr" in estimates:
+            files["fig5"] = str(
+                viz.plot_dead_reckoning(estimates["dr"], truth, out / "fig5_dead_reckoning.png")
+            )
+        slam = next(
+            (estimates[n] for n in ("ekf", "ekf-all", "isam2", "lm") if n in estimates), None
+        )
+        if slam is not None:
+            files["fig6"] = str(viz.plot_slam(slam, truth, rocks_xy, out / "fig6_slam.png"))
+        errs = {n: M.position_errors(e.poses, truth) for n, e in estimates.items()}
+        files["fig7a"] = str(viz.plot_error_vs_distance(dist, errs, out / "fig7a_error.png"))
+        errs_o = {
+            n: M.position_errors(M.apply_se2(M.origin_alignment(e.poses, truth), e.poses), truth)
+            for n, e in estimates.items()
+        }
+        files["fig7a_origin"] = str(
+            viz.plot_error_vs_distance(
+                dist,
+                errs_o,
+                out / "fig7a_error_origin.png",
+                title="Position error, origin-aligned (Fig. 7a)",
+            )
+        )
+        dets = {
+            n: M.sqrt_det(e.online_covariances)
+            for n, e in estimates.items()
+            if e.online_covariances is not None
+        }
+        if dets:
+            files["fig7b"] = str(viz.plot_sqrt_det(dist, dets, out / "fig7b_sqrt_det_P.png"))
+    metrics["files"] = files
+    atomic_write_bytes(out / "metrics.json", to_json(metrics).encode())
+    atomic_write_bytes(out / "metrics.md", markdown_table(metrics).encode())

@@ -1,0 +1,127 @@
+"""CI accuracy gates on a metrics.json: ``--assert`` expressions and a baseline comparison.
+
+An assertion is ``OPERAND OP OPERAND`` with OP one of < <= > >= == != and each operand a number
+or ``VARIANT.METRIC`` (e.g. ``ekf.final_error_m < 0.5``, ``isam2.ate_rmse_m <= ekf.ate_rmse_m``).
+A baseline gate fails a variant's error metric that grew by more than the tolerance over the
+baseline's (lower is better; NEES/NIS, which are two-sided, and run times, which are machine
+noise, are not compared). Malformed gates raise ConfigError (the CLI's exit 2); each failed gate
+yields one message naming the gate and its figures (the CLI's exit 1).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import operator
+import re
+from pathlib import Path
+
+from roverslam.datasets.errors import ConfigError, DatasetError
+
+OPS = {
+    "<=": operator.le,
+    ">=": operator.ge,
+    "==": operator.eq,
+    "!=": operator.ne,
+    "<": operator.lt,
+    ">": operator.gt,
+}
+_OPERAND = r"\s*([A-Za-z_][\w-]*\.[A-Za-z_]\w*|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*"
+_GATE = re.compile(rf"^{_OPERAND}(<=|>=|==|!=|<|>){_OPERAND}$")
+BASELINE_METRICS = (
+    "final_error_m",
+    "final_error_origin_m",
+    "ate_rmse_m",
+    "ate_origin_rmse_m",
+    "ate_se2_rmse_m",
+    "rpe_10m",
+    "rpe_100m",
+    "map_rmse_m",
+    "map_origin_rmse_m",
+)
+
+
+def parse_assertion(text: str) -> tuple[str, str, str]:
+    """(left, op, right) of a gate; ConfigError naming the gate when malformed."""
+    m = _GATE.match(text)
+    if not m:
+        raise ConfigError(
+            f"--assert {text!r}: malformed gate (expected 'VARIANT.METRIC OP VALUE' with OP one of "
+            "<, <=, >, >=, ==, !=)"
+        )
+    return m.group(1), m.group(2), m.group(3)
+
+
+def _value(operand: str, metrics: dict, gate: str) -> float:
+    try:
+        return float(operand)
+    except ValueError:
+        pass
+    variant, metric = operand.split(".", 1)
+    variants = metrics.get("variants", {})
+    if variant not in variants:
+        raise ConfigError(
+            f"--assert {gate!r}: no variant {variant!r} in this run "
+            f"(ran: {', '.join(variants) or 'none'})"
+        )
+    if metric not in variants[variant]:
+        raise ConfigError(f"--assert {gate!r}: variant {variant!r} has no metric {metric!r}")
+    v = variants[variant][metric]
+    return float("nan") if v is None else float(v)
+
+
+def check_assertions(gates: list[str], metrics: dict) -> list[str]:
+    """Messages for the failed gates (a NaN figure fails its gate)."""
+    parsed = [(g, *parse_assertion(g)) for g in gates]  # all malformed ones fail before any check
+    failures = []
+    for g, left, op, right in parsed:
+        a, b = _value(left, metrics, g), _value(right, metrics, g)
+        if math.isnan(a) or math.isnan(b) or not OPS[op](a, b):
+            failures.append(f"FAILED --assert '{g}': {left} = {a:.6g}, {right} = {b:.6g}")
+    return failures
+
+
+def parse_tolerance(text: str) -> float:
+    """'10%' -> 0.10, '0.1' -> 0.1; ConfigError when not a non-negative number."""
+    t = text.strip()
+    try:
+        v = float(t[:-1]) / 100.0 if t.endswith("%") else float(t)
+    except ValueError:
+        raise ConfigError(f"--tolerance {text!r}: expected a fraction or a percentage") from None
+    if v < 0 or math.isnan(v):
+        raise ConfigError(f"--tolerance {text!r}: must be >= 0")
+    return v
+
+
+def read_metrics(path: Path) -> dict:
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as err:
+        raise DatasetError(f"{path}: cannot read baseline: {err.strerror}") from None
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{path}: baseline is not valid JSON: {err}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("variants"), dict):
+        raise ConfigError(f"{path}: baseline has no 'variants' mapping")
+    return data
+
+
+def check_baseline(
+    metrics: dict, baseline: dict, tolerance: float, abs_tol_m: float = 1e-9
+) -> list[str]:
+    """Messages for each error metric more than ``tolerance`` (fraction) above the baseline."""
+    failures = []
+    for name, old in baseline["variants"].items():
+        new = metrics.get("variants", {}).get(name)
+        if new is None:
+            continue
+        for key in BASELINE_METRICS:
+            a, b = new.get(key), old.get(key)
+            if a is None or b is None or (isinstance(b, float) and math.isnan(b)):
+                continue
+            limit = b * (1.0 + tolerance) + abs_tol_m
+            if math.isnan(a) or a > limit:
+                failures.append(
+                    f"FAILED baseline {name}.{key}: {a:.6g} > {b:.6g} * (1 + {tolerance:g}) "
+                    f"= {limit:.6g}"
+                )
+    return failures

@@ -1,0 +1,114 @@
+"""The render and landmarks commands in process, on the small scenario."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.dataset import Frame, InMemoryDataset
+from roverslam.datasets.format import write_dataset
+from roverslam.datasets.ply import read_points_ply
+from roverslam.datasets.records import Trajectory
+from roverslam.perception.lidar import lidar_model, mount_from_config
+from roverslam.perception.pcd import read_scan_pcd
+from roverslam.perception.renderer import LidarRenderer
+from roverslam.perception.scene import LidarScene
+from roverslam.sim.terrain import build_site
+from typer.testing import CliRunner
+
+from roverslam.cli import app
+
+runner = CliRunner()
+
+
+def _yaml(tmp_path: Path, sc: Scenario) -> Path:
+    path = tmp_path / "small.yaml"
+    path.write_text(sc.to_yaml())
+    return path
+
+
+def test_render_writes_ply_pcd_and_a_range_image(tmp_path: Path, small_scenario) -> None:
+    out = tmp_path / "scan"
+    res = runner.invoke(
+        app,
+        [
+            "render",
+            str(_yaml(tmp_path, small_scenario)),
+            "--at",
+            "600",
+            "--preset",
+            "VLP-16",
+            "--out",
+            str(out),
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["preset"] == "VLP-16" and summary["n_points"] > 5000
+    ply = read_points_ply(out / "scan.ply")
+    assert len(ply["x"]) == summary["n_points"]
+    assert ply["label"].dtype == np.uint32 and ply["ring"].max() < 16
+    pcd = read_scan_pcd(out / "scan.pcd")
+    np.testing.assert_array_equal(pcd["positions"][:, 0], ply["x"])
+    np.testing.assert_array_equal(pcd["label"], ply["label"])
+    assert (out / "range_image.png").stat().st_size > 1000
+    # 600 s at 38 m/h on the straight line from the origin towards (30, 40): 6.33 m along it
+    T = np.array(summary["T_world_base"])
+    np.testing.assert_allclose(T[:2, 3], 38 / 3600 * 600 * np.array([0.6, 0.8]), atol=1e-9)
+
+
+def test_render_with_an_unknown_preset_exits_2_naming_the_field(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["render", "--preset", "VLP-99", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2
+    assert "sensors.lidar.preset" in res.stderr and "Traceback" not in res.output
+
+
+def test_landmarks_on_a_scenario_reports_the_issue_figures(tmp_path: Path, small_scenario) -> None:
+    out = tmp_path / "lm"
+    res = runner.invoke(
+        app,
+        [
+            "landmarks",
+            str(_yaml(tmp_path, small_scenario)),
+            "--out",
+            str(out),
+            "--spacing",
+            "25",
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    s = json.loads(res.stdout)
+    assert s["scans"] == 3  # 50 m line, a scan every 25 m
+    for key in ("recall", "precision", "centre_error_median_m", "centre_error_p95_m"):
+        assert key in s
+    assert s["population"]["rocks"] > 0 and s["recall"] >= 0.9 and s["precision"] >= 0.9
+    assert s["ideal_observations_per_scan"] > 0
+    assert (out / "landmarks.png").stat().st_size > 1000
+    assert json.loads((out / "landmarks.json").read_text())["recall"] == s["recall"]
+
+
+def test_landmarks_on_a_dataset_folder(tmp_path: Path, small_scenario) -> None:
+    site = build_site(small_scenario)
+    model = lidar_model(small_scenario.sensors.lidar)
+    renderer = LidarRenderer(LidarScene.from_site(site), model)
+    mount = mount_from_config(small_scenario)
+    times = np.array([0.0, 60.0])
+    poses = np.stack([np.eye(4), np.eye(4)])
+    poses[:, :3, 3] = [[5.0, 5.0, 0.0], [10.0, 12.0, 0.0]]
+    frames = tuple(
+        Frame(k, t, (), (), (), renderer.render(poses[k] @ mount, t, np.random.default_rng(k)))
+        for k, t in enumerate(times)
+    )
+    ds = InMemoryDataset(frames, (), Trajectory(times, poses), site.rocks, mount, small_scenario)
+    write_dataset(ds, tmp_path / "ds", small_scenario)
+    res = runner.invoke(
+        app, ["landmarks", str(tmp_path / "ds"), "--out", str(tmp_path / "lm"), "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    s = json.loads(res.stdout)
+    assert s["source"] == "dataset" and s["scans"] == 2
+    assert s["population"]["detections"] > 0 and s["precision"] >= 0.9

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from roverslam import cmd_data, cmd_demo, cmd_dynamics, cmd_perception, cmd_site  # noqa: F401
+from roverslam import cmd_data, cmd_demo, cmd_dynamics, cmd_perception, cmd_site, cmd_slam  # noqa: F401
 from roverslam.app import app
 
 

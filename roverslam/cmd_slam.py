@@ -1,0 +1,111 @@
+"""Command: ``bench`` (SLAM variants on a dataset, metrics, figures and CI accuracy gates)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from roverslam.app import JSON_OPT, OUT_OPT, app, emit_json, ensure_out
+
+DATASET_ARG = typer.Argument(
+    None,
+    help="Dataset folder (roverslam.datasets.open); omit with --synthetic.",
+    show_default=False,
+)
+ASSERT_OPT = typer.Option([], "--assert", help="Gate, e.g. 'ekf.final_error_m < 0.5' (repeatable).")
+BASELINE_OPT = typer.Option(None, "--baseline", help="An earlier metrics.json to compare with.")
+
+
+@app.command("bench")
+def bench(
+    dataset: Path | None = DATASET_ARG,
+    out: Path = OUT_OPT,
+    variants: str = typer.Option(
+        "dr,ekf,ekf-all,isam2,lm,kiss-icp,kiss-icp-noground",
+        "--variants",
+        help="Comma-separated: dr, ekf, ekf-all, ekf-joseph, ekf-insert-first, ekf-nn, ekf-jcbb, "
+        "ekf-all-nn, ekf-all-jcbb, isam2, lm, kiss-icp, kiss-icp-noground.",
+    ),
+    synthetic: bool = typer.Option(
+        False, "--synthetic", help="Run on the paper-like synthetic dataset (seeded by --seed)."
+    ),
+    synthetic_scans: bool = typer.Option(
+        False, "--synthetic-scans", help="With --synthetic: also render point clouds (slow)."
+    ),
+    epochs: int | None = typer.Option(None, "--epochs", help="With --synthetic: at most N epochs."),
+    seed: int = typer.Option(0, "--seed", help="Start draw and EKF landmark choice (and data)."),
+    observations: str = typer.Option("ideal", "--observations", help="ideal | extracted"),
+    association: str = typer.Option("oracle", "--association", help="oracle | nn | jcbb"),
+    start: str = typer.Option("sampled", "--start", help="sampled (from P0) | truth"),
+    order: str = typer.Option("update-first", "--order", help="update-first | insert-first"),
+    joseph: bool = typer.Option(False, "--joseph", help="Joseph-form EKF updates."),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Write Figs. 5-7."),
+    gates: list[str] = ASSERT_OPT,
+    baseline: Path | None = BASELINE_OPT,
+    tolerance: str = typer.Option("10%", "--tolerance", help="Baseline tolerance (10% or 0.1)."),
+    json_: bool = JSON_OPT,
+) -> None:
+    """Run SLAM variants, write metrics.json/.md, poses (TUM, KITTI) and Figs. 5, 6, 7a, 7b.
+
+    Exit 1 when a gate fails (each failed gate named with its figures), 2 on bad input.
+    """
+    from roverslam.bench import parse_variants, run_bench
+    from roverslam.datasets.errors import ConfigError
+    from roverslam.slam.gates import (
+        check_assertions,
+        check_baseline,
+        parse_assertion,
+        parse_tolerance,
+        read_metrics,
+    )
+
+    names = parse_variants(variants)
+    for g in gates:  # malformed gates fail before any work
+        parse_assertion(g)
+    tol = parse_tolerance(tolerance)
+    base = read_metrics(baseline) if baseline is not None else None
+    for field, value, allowed in (
+        ("--observations", observations, ("ideal", "extracted")),
+        ("--association", association, ("oracle", "nn", "jcbb")),
+        ("--start", start, ("sampled", "truth")),
+        ("--order", order, ("update-first", "insert-first")),
+    ):
+        if value not in allowed:
+            raise ConfigError(f"{field}: {value!r} is not one of {', '.join(allowed)}")
+    if synthetic == (dataset is not None):
+        raise ConfigError("give a DATASET folder or --synthetic (one of them)")
+    if synthetic:
+        from roverslam.datasets.synthetic import synthetic_dataset
+
+        ds = synthetic_dataset(seed=seed, scans=synthetic_scans, n_epochs=epochs)
+    else:
+        from roverslam.datasets import open as open_dataset
+
+        ds = open_dataset(dataset)
+    metrics = run_bench(
+        ds,
+        names,
+        ensure_out(out),
+        seed=seed,
+        observations=observations,  # type: ignore[arg-type]
+        association=association,
+        start=start,
+        order=order,
+        joseph=joseph,  # type: ignore[arg-type]
+        figures=figures,
+        progress=not json_,
+    )
+    failures = check_assertions(gates, metrics)
+    if base is not None:
+        failures += check_baseline(metrics, base, tol)
+    if json_:
+        emit_json(metrics | {"gates_failed": failures})
+    else:
+        typer.echo((out / "metrics.md").read_text(), nl=False)
+        for name, why in metrics.get("skipped", {}).items():
+            typer.echo(f"note: {name} skipped: {why}", err=True)
+    for f in failures:
+        typer.echo(f, err=True)
+    if failures:
+        raise typer.Exit(1)

@@ -1,0 +1,92 @@
+"""Dynamics: the paper traverse's real-time factor, and the cost of one wheel-force evaluation
+and one vehicle step, each against a pure-numpy reference of the same kernel (baseline)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from common import best_time, report
+from roverslam.datasets.config import Scenario
+from roverslam.sim.control import M_PER_H
+from roverslam.sim.terrain import build_site
+from roverslam.sim.terramechanics import soil_array, wheel_array, wheel_force
+from roverslam.sim.traverse import simulate_traverse
+from roverslam.sim.vehicle import PlaneGround, Vehicle
+
+sc = Scenario()
+soil, wheel, g = soil_array(sc.soil), wheel_array(sc.rover), sc.planet.gravity_m_s2
+W = sc.rover.mass_kg * g / 6.0
+x, w = np.polynomial.legendre.leggauss(10)
+
+
+def numpy_wheel_force(W: float, s: float, tanb: float) -> tuple[float, float]:
+    """Reference: the same flexible-wheel Eqs. (1)-(2) in vectorised numpy, bisection on Eq. (1)."""
+    R, b, p = wheel
+    c, tphi, n, kc, kphi, Kx = soil[:6]
+    k = kc / b + kphi
+    z0 = (p / k) ** (1 / n)
+
+    def forces(th1: float) -> tuple[float, float]:
+        cos0 = math.cos(th1) - z0 / R
+        th0 = math.acos(cos0)
+        th = 0.5 * (th0 + th1) + 0.5 * (th0 - th1) * x
+        ww = 0.5 * (th0 - th1) * w
+        sig = k * np.maximum(R * (np.cos(th) - cos0), 0) ** n
+        tau = (c + sig * tphi) * (1 - np.exp(-s * R * (th0 - th) / Kx))
+        Fz = R * b * np.sum(ww * (sig * np.cos(th) + tau * np.sin(th)))
+        Fx = R * b * np.sum(ww * (tau * np.cos(th) - sig * np.sin(th)))
+        xa = R * math.sin(th1)
+        ell = R * (th0 - th1) + xa - xa * x
+        Fx += b * np.sum(xa * w * (c + p * tphi) * (1 - np.exp(-s * ell / Kx)))
+        return Fz + 2 * b * xa * p, Fx
+
+    lo, hi = 0.0, 1.5
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if forces(mid)[0] < W else (lo, mid)
+    return forces(0.5 * (lo + hi))
+
+
+wheel_force(W, 0.3, 0.05, soil, wheel, g, 0, 0.3)  # compile
+t_np = best_time(lambda: numpy_wheel_force(W, 0.3, 0.0), repeat=3, number=20)
+t_nb = best_time(lambda: wheel_force(W, 0.3, 0.0, soil, wheel, g, 0, 0.3), number=2000)
+report("wheel force (Eqs. 1-5, numba, cold start)", t_nb, "numpy reference", t_np)
+t_warm = best_time(lambda: wheel_force(W, 0.3, 0.0, soil, wheel, g, 0, 0.3097), number=2000)
+report("wheel force (numba, warm-started angle)", t_warm, "numpy reference", t_np)
+
+veh = Vehicle(sc, PlaneGround(21.0, 90.0), "cloddy")
+v = sc.rover.v_c_m_per_h * M_PER_H
+st = veh.initial_state(0.0, 0.0, math.pi / 2, v)
+rim, delta = np.full(6, 1.3 * v), np.radians([4, 4, 0, 0, -4, -4])
+for _ in range(20):
+    veh.step(st, rim, delta, 1.0)
+t_step = best_time(lambda: veh.step(st, rim, delta, 1.0), number=200)
+# the step's cost in wheel evaluations of the numpy reference: ~ 6 wheels x 4 evaluations
+report("vehicle step (implicit Euler, 6 wheels)", t_step, "24 numpy wheel forces", 24 * t_np)
+
+site = build_site(sc)
+simulate_traverse(
+    sc,
+    build_site(
+        Scenario.model_validate(
+            {
+                "site": {"extent_m": (-10, 30, -10, 30), "rocks": {"count": 3}},
+                "mission": {"target_m": (5.0, 10.0)},
+            }
+        )
+    ),
+)  # compile everything outside the timing
+t0 = time.perf_counter()
+res = simulate_traverse(sc, site)
+wall = time.perf_counter() - t0
+s = res.summary
+print(
+    f"paper traverse: {s['sim_time_s']:.0f} s simulated in {wall:.2f} s -> "
+    f"{s['sim_time_s'] / wall:,.0f}x real time (goal 2,000x); final position "
+    f"({s['final_position_m'][0]:.3f}, {s['final_position_m'][1]:.3f}) m, "
+    f"speed {s['final_speed_m_s']:.1e} m/s, min clearance {s['min_clearance_m']:.2f} m",
+    flush=True,
+)
+report("paper traverse, per simulated second", wall / s["sim_time_s"], "real time", 1.0)

@@ -45,25 +45,19 @@ def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> None:
     )
     times = gen.frame_times(trav.truth.times, sc.sensors.lidar.period_s)
     idx = np.linspace(0, len(times) - 1, n_frames).astype(int)
-    gen._init_worker(sc, sc.seed, trav.truth, 1)
-    st = gen._STATE
-    st["renderer"].render(st["lidar_traj"], float(times[0]), gen.frame_rng(0, 0))  # warm up
-    gen._render_frame(0, float(times[0]))
-
-    def render_only(k: int, t: float) -> None:
-        st["renderer"].render(st["lidar_traj"], t, gen.frame_rng(sc.seed, k))
+    make = gen.FrameMaker(sc, sc.seed, trav.truth, 1)
+    make(0, float(times[0]))  # warm up (numba, Open3D)
 
     with tempfile.TemporaryDirectory() as tmp:
         writer = DatasetWriter(Path(tmp) / "ds", sc, seed=sc.seed, mount=mount_from_config(sc))
         writer.begin()
 
         def frame_and_write(k: int, t: float) -> None:
-            writer.write_frame(gen._render_frame(k, t)[0])
+            writer.write_frame(make(k, t)[0])
 
-        t_render = _per_frame(render_only, idx, times)
-        t_compute = _per_frame(lambda k, t: gen._render_frame(k, t), idx, times)
+        t_render = _per_frame(make.render, idx, times)
+        t_compute = _per_frame(make, idx, times)
         t_frame = _per_frame(frame_and_write, idx, times)
-    gen._STATE.clear()
     print(f"-- {preset}: {n_frames} epochs of {len(times)}", flush=True)
     report(f"{preset} render (renderer alone)", t_render, "render", t_render)
     report(f"{preset} render + extract + ideal", t_compute, "render", t_render)

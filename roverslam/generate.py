@@ -48,33 +48,6 @@ def frame_times(truth_times: np.ndarray, period_s: float) -> np.ndarray:
 
 # --- the per-frame work, run in worker processes ---------------------------------------------
 
-_STATE: dict[str, Any] = {}
-
-
-def _init_worker(scenario: Scenario, seed: int, truth: Trajectory, nthreads: int) -> None:
-    """Build the site, the scene and the renderer once per process (Open3D scenes do not
-    pickle; the site is rebuilt from its seed, bit for bit)."""
-    from roverslam.perception.lidar import lidar_model, mount_from_config
-    from roverslam.perception.renderer import LidarRenderer
-    from roverslam.perception.scene import LidarScene
-    from roverslam.sim.terrain import build_site
-
-    site = build_site(scenario, seed=seed)
-    scene = LidarScene.from_site(site)
-    model = lidar_model(scenario.sensors.lidar)
-    mount = mount_from_config(scenario)
-    _STATE.update(
-        scenario=scenario,
-        seed=seed,
-        site=site,
-        scene=scene,
-        model=model,
-        mount=mount,
-        truth=truth,
-        lidar_traj=Trajectory(truth.times, truth.poses @ mount),
-        renderer=LidarRenderer(scene, model, nthreads=nthreads),
-    )
-
 
 def _window(traj: Trajectory, t: float, span_s: float) -> Trajectory:
     """The poses bracketing [t, t + span_s]: the renderer interpolates over what it is given,
@@ -85,24 +58,60 @@ def _window(traj: Trajectory, t: float, span_s: float) -> Trajectory:
     return Trajectory(traj.times[lo:hi], traj.poses[lo:hi])
 
 
-def _render_frame(index: int, t: float) -> tuple[Frame, float]:
-    """Render, extract and observe one LIDAR epoch; returns the frame and its compute time."""
-    from roverslam.perception.ideal import ideal_observations
-    from roverslam.perception.landmarks import extract_landmarks, level_from_pose
-    from roverslam.perception.renderer import interpolate_poses
+class FrameMaker:
+    """Renders, extracts and observes LIDAR epochs of one traverse. Builds the site, the
+    scene and the renderer once (Open3D scenes do not pickle, so each worker process makes its
+    own; the site is rebuilt from its seed, bit for bit)."""
 
-    t0 = time.perf_counter()
-    s = _STATE
-    rng = frame_rng(s["seed"], index)
-    scan = s["renderer"].render(_window(s["lidar_traj"], t, s["model"].sweep_s), t, rng)
-    T_wb = interpolate_poses(s["truth"], np.array([t]))[0]
-    T_wl = T_wb @ s["mount"]
-    obs = extract_landmarks(scan, s["model"], T_level_lidar=level_from_pose(T_wl, T_wb))
-    ideal = ideal_observations(
-        s["scene"], T_wl, s["site"].rocks, s["model"], t, rng, T_world_base=T_wb
-    )
-    frame = Frame(index, float(t), (), tuple(obs), tuple(ideal), scan)
-    return frame, time.perf_counter() - t0
+    def __init__(self, scenario: Scenario, seed: int, truth: Trajectory, nthreads: int) -> None:
+        from roverslam.perception.lidar import lidar_model, mount_from_config
+        from roverslam.perception.renderer import LidarRenderer
+        from roverslam.perception.scene import LidarScene
+        from roverslam.sim.terrain import build_site
+
+        self.scenario, self.seed, self.truth = scenario, seed, truth
+        self.site = build_site(scenario, seed=seed)
+        self.scene = LidarScene.from_site(self.site)
+        self.model = lidar_model(scenario.sensors.lidar)
+        self.mount = mount_from_config(scenario)
+        self.lidar_traj = Trajectory(truth.times, truth.poses @ self.mount)
+        self.renderer = LidarRenderer(self.scene, self.model, nthreads=nthreads)
+
+    def render(self, index: int, t: float) -> Any:
+        """The scan of epoch ``index`` alone (the renderer's own cost, for benchmarks)."""
+        traj = _window(self.lidar_traj, t, self.model.sweep_s)
+        return self.renderer.render(traj, t, frame_rng(self.seed, index))
+
+    def __call__(self, index: int, t: float) -> tuple[Frame, float]:
+        """One epoch's frame (scan, extracted and ideal observations) and its compute time."""
+        from roverslam.perception.ideal import ideal_observations
+        from roverslam.perception.landmarks import extract_landmarks, level_from_pose
+        from roverslam.perception.renderer import interpolate_poses
+
+        t0 = time.perf_counter()
+        rng = frame_rng(self.seed, index)
+        scan = self.renderer.render(_window(self.lidar_traj, t, self.model.sweep_s), t, rng)
+        T_wb = interpolate_poses(_window(self.truth, t, 0.0), np.array([t]))[0]
+        T_wl = T_wb @ self.mount
+        obs = extract_landmarks(scan, self.model, T_level_lidar=level_from_pose(T_wl, T_wb))
+        ideal = ideal_observations(
+            self.scene, T_wl, self.site.rocks, self.model, t, rng, T_world_base=T_wb
+        )
+        frame = Frame(index, float(t), (), tuple(obs), tuple(ideal), scan)
+        return frame, time.perf_counter() - t0
+
+
+_WORKER: FrameMaker | None = None  # one per worker process
+
+
+def _init_worker(scenario: Scenario, seed: int, truth: Trajectory, nthreads: int) -> None:
+    global _WORKER
+    _WORKER = FrameMaker(scenario, seed, truth, nthreads)
+
+
+def _worker_frame(index: int, t: float) -> tuple[Frame, float]:
+    assert _WORKER is not None, "worker process not initialised"
+    return _WORKER(index, t)
 
 
 # --- the pipeline ----------------------------------------------------------------------------
@@ -176,9 +185,9 @@ def generate(
 
     try:
         if workers == 1:
-            _init_worker(scenario, seed, trav.truth, 0)
+            make = FrameMaker(scenario, seed, trav.truth, 0)
             for k in todo:
-                store(*_render_frame(k, float(times[k])))
+                store(*make(k, float(times[k])))
         elif todo:
             ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
             with ProcessPoolExecutor(
@@ -187,14 +196,13 @@ def generate(
                 initializer=_init_worker,
                 initargs=(scenario, seed, trav.truth, 1),
             ) as pool:
-                pending = {pool.submit(_render_frame, k, float(times[k])) for k in todo}
+                pending = {pool.submit(_worker_frame, k, float(times[k])) for k in todo}
                 while pending:
                     finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in finished:
                         store(*fut.result())
     finally:
         bar.close()
-        _STATE.clear()
     complete = len(done) + len(todo) == len(times)
     summary: dict[str, Any] = {
         "out": str(out),

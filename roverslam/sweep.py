@@ -90,9 +90,9 @@ def run_one(
         read_manifest(data)
     except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
         generate(scenario, data, seed=seed, workers=1)
-    metrics = run_bench(
-        open_dataset(data, verify="sizes"), variants, rd, seed=seed, **bench_options
-    )
+    ds = open_dataset(data, verify="sizes")
+    metrics = run_bench(ds, variants, rd, seed=seed, **({"figures": False} | bench_options))
+    write_error_series(rd, ds.groundtruth.planar, list(metrics["variants"]))
     if not keep_data:
         shutil.rmtree(data, ignore_errors=True)
     return {"index": index, "seed": seed, "metrics": metrics, "skipped": False}
@@ -190,7 +190,7 @@ def sweep(
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out / "summary.csv").write_text(table_csv(table))
-    series = error_series([r["metrics"] for r in results])
+    series = error_series([run_dir(out, r["index"]) for r in results])
     if series:
         from roverslam.sweep_viz import plot_error_vs_distance
 
@@ -260,14 +260,50 @@ def format_table(
     return "\n".join(lines)
 
 
-def error_series(metrics: list[dict[str, Any]]) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
-    """{variant: [(distance [m], position error [m]) per run]} where the bench recorded them."""
+SERIES = "error_vs_distance.json"
+
+
+def write_error_series(rd: Path, truth: np.ndarray, variants: list[str]) -> Path:
+    """``DIR/seed-NNNN/error_vs_distance.json``: per variant, the origin-aligned position
+    error [m] (the estimate moved so its first pose is the true first pose, slam/metrics.py)
+    against the distance travelled [m], from the bench's TUM pose files."""
+    from roverslam.datasets.geometry import planar_from_se3
+    from roverslam.datasets.tables import read_tum
+    from roverslam.slam import metrics as M
+
+    dist = M.distance_travelled(truth)
+    out: dict[str, dict[str, list[float]]] = {}
+    for v in variants:
+        path = rd / "poses" / f"{v}_tum.txt"
+        if not path.is_file():
+            continue
+        _, T = read_tum(path)
+        est = planar_from_se3(T)
+        if len(est) != len(truth):
+            log.warning(
+                "%s: %d poses for %d truth poses; left out of the plot", path, len(est), len(truth)
+            )
+            continue
+        aligned = M.apply_se2(M.origin_alignment(est, truth), est)
+        out[v] = {
+            "distance_m": dist.tolist(),
+            "error_m": M.position_errors(aligned, truth).tolist(),
+        }
+    path = rd / SERIES
+    path.write_text(json.dumps(out) + "\n")
+    return path
+
+
+def error_series(dirs: list[Path]) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+    """{variant: [(distance [m], origin-aligned error [m]) per run]} from the runs' files."""
     series: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-    for m in metrics:
-        for variant, vals in m["variants"].items():
-            curve = vals.get("error_vs_distance")
-            if isinstance(curve, dict) and {"distance_m", "error_m"} <= curve.keys():
-                series.setdefault(variant, []).append(
-                    (np.asarray(curve["distance_m"], float), np.asarray(curve["error_m"], float))
-                )
+    for d in dirs:
+        try:
+            curves = json.loads((d / SERIES).read_text())
+        except (OSError, ValueError):
+            continue
+        for variant, c in curves.items():
+            series.setdefault(variant, []).append(
+                (np.asarray(c["distance_m"], float), np.asarray(c["error_m"], float))
+            )
     return series

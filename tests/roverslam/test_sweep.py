@@ -1,0 +1,100 @@
+"""Sweeps: seeds from SeedSequence.spawn, the same table on a process pool and on Dask,
+finished runs skipped on restart, the summary statistics, the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.errors import ConfigError
+from typer.testing import CliRunner
+
+from roverslam.cli import app
+from roverslam.sweep import make_executor, parse_seeds, run_seeds, summarise, sweep
+
+runner = CliRunner()
+TINY = {
+    "name": "tiny-sweep",
+    "site": {
+        "extent_m": (-10.0, 30.0, -10.0, 30.0),
+        "resolution_m": 0.5,
+        "roughness_m": 0.05,
+        "rocks": {"count": 12, "on_path": 1},
+    },
+    "mission": {"target_m": (8.0, 14.0)},
+    "sensors": {
+        "lidar": {"preset": "VLP-16", "columns": 180, "period_s": 300.0, "max_range_m": 40.0}
+    },
+    "seed": 21,
+}
+VARIANTS = ["dr", "ekf"]
+TIMING = ("runtime_s", "runtime_per_step_ms")
+
+
+def _without_timing(table: dict) -> dict:
+    return {v: {k: s for k, s in per.items() if k not in TIMING} for v, per in table.items()}
+
+
+def test_seeds_are_the_children_of_the_root_sequence() -> None:
+    children = np.random.SeedSequence(7).spawn(5)
+    want = [int(c.generate_state(1, dtype=np.uint32)[0]) for c in children]
+    assert run_seeds(7, range(5)) == want
+    assert run_seeds(7, range(2, 5)) == want[2:]  # run i is run i whatever the range
+    assert parse_seeds("3:6") == range(3, 6) and parse_seeds("4") == range(0, 4)
+    for bad in ("5:2", "x", "-1:3"):
+        with pytest.raises(ConfigError, match="--seeds"):
+            parse_seeds(bad)
+
+
+def test_summary_statistics_by_hand() -> None:
+    runs = [
+        {"variants": {"ekf": {"final_error_m": v, "notes": {}, "ok": True}}}
+        for v in (1.0, 2.0, 6.0, math.nan)
+    ]
+    st = summarise(runs)["ekf"]["final_error_m"]
+    assert st == {
+        "mean": 3.0,
+        "median": 2.0,
+        "std": pytest.approx(math.sqrt(7.0)),
+        "min": 1.0,
+        "max": 6.0,
+        "n": 3,
+    }
+    assert set(summarise(runs)["ekf"]) == {"final_error_m"}  # dicts and booleans left out
+
+
+def test_two_seeds_give_the_same_table_on_the_pool_and_on_dask(tmp_path: Path) -> None:
+    sc = Scenario.model_validate(TINY)
+    with make_executor(2) as pool:
+        a = sweep(sc, range(2), VARIANTS, tmp_path / "pool", executor=pool)
+    with make_executor(local_cluster=2, processes=False) as dask:
+        b = sweep(sc, range(2), VARIANTS, tmp_path / "dask", executor=dask)
+    assert a["seeds"] == b["seeds"] and len(a["seeds"]) == 2
+    assert _without_timing(a["table"]) == _without_timing(b["table"])
+    assert a["table"]["ekf"]["final_error_m"]["n"] == 2
+    for d in ("pool", "dask"):
+        for i in range(2):
+            run = tmp_path / d / f"seed-{i:04d}"
+            assert json.loads((run / "metrics.json").read_text())["variants"].keys() == {
+                "dr",
+                "ekf",
+            }
+            assert not (run / "dataset").exists()  # --keep-data off
+        assert (tmp_path / d / "error_vs_distance.png").stat().st_size > 0
+        assert (tmp_path / d / "summary.csv").read_text().startswith("variant,metric,mean")
+    # restart: every run is found finished and skipped, the table is unchanged
+    again = sweep(sc, range(2), VARIANTS, tmp_path / "pool")
+    assert again["skipped"] == 2 and again["table"] == a["table"]
+
+
+def test_cli_sweep_validates_its_options(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["sweep", "--out", str(tmp_path), "--seeds", "3:1"])
+    assert res.exit_code == 2 and "--seeds" in res.stderr
+    res = runner.invoke(
+        app, ["sweep", "--out", str(tmp_path), "--scheduler", "tcp://x:1", "--local-cluster", "2"]
+    )
+    assert res.exit_code == 2 and "name one" in res.stderr

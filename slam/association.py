@@ -174,7 +174,7 @@ def associate_jcbb(
             d2_new = joint_d2(trial)
             if d2_new < thresholds[len(trial)]:
                 search(depth + 1, trial, d2_new)
-        if len(pairs) + remaining[depth + 1] > len(best["pairs"]) or not cand[i]:
+        if len(pairs) + remaining[depth + 1] > len(best["pairs"]) or len(cand[i]) == 0:
             search(depth + 1, pairs, d2)
 
     search(0, [], 0.0)

@@ -1,0 +1,55 @@
+"""Data association: oracle, Mahalanobis nearest neighbour with chi^2 gating, JCBB."""
+
+from __future__ import annotations
+
+import numpy as np
+from roverslam.slam.association import (
+    NEW,
+    associate_jcbb,
+    associate_nn,
+    associate_oracle,
+    mahalanobis_table,
+    predicted_landmarks,
+)
+from roverslam.slam.motion import observe
+
+W = np.diag([0.02**2, np.deg2rad(0.3) ** 2])
+
+
+def _state(landmarks: np.ndarray, pose_var: float = 1e-4, lm_var: float = 1e-4):
+    x = np.r_[0.0, 0.0, 0.0, landmarks.ravel()]
+    P = np.eye(len(x)) * lm_var
+    P[:3, :3] = np.diag([pose_var, pose_var, 1e-6])
+    return x, P
+
+
+def test_oracle_pairs_known_ids_and_starts_the_rest() -> None:
+    out = associate_oracle([3, 9, None], {3: 0})
+    assert out[0] == 0 and out[1] == NEW and out[2] < 0 and out[2] != NEW
+
+
+def test_nn_pairs_permuted_observations_and_inserts_a_far_one() -> None:
+    L = np.array([[10.0, 0.0], [0.0, 12.0], [-8.0, -3.0]])
+    x, P = _state(L)
+    Z = np.array([observe(x[:3], L[2]), observe(x[:3], L[0]), observe(x[:3], [30.0, 30.0])])
+    Z[:2] += [0.01, 0.001]
+    z_hat, _, _, S0 = predicted_landmarks(x, P, 3)
+    D2, _ = mahalanobis_table(Z, np.array([W] * 3), z_hat, S0)
+    assert list(associate_nn(D2)) == [2, 0, NEW]
+    assert list(associate_jcbb(x, P, 3, Z, np.array([W] * 3))) == [2, 0, NEW]
+
+
+def test_jcbb_resolves_what_nearest_neighbour_gets_wrong() -> None:
+    # two landmarks 0.4 m apart; the rover's pose is uncertain along x (0.3 m) and both
+    # observations are shifted by the same pose error: individually each fits either landmark,
+    # NN pairs greedily, JCBB takes the jointly consistent (shifted) pairing.
+    L = np.array([[10.0, 0.0], [10.4, 0.0], [0.0, 15.0]])
+    x, P = _state(L, pose_var=0.3**2, lm_var=1e-6)
+    q_true = np.array([-0.4, 0.0, 0.0])  # the rover is really 0.4 m behind its estimate
+    Z = np.array([observe(q_true, l) for l in L])
+    R = np.array([W] * 3)
+    jc = associate_jcbb(x, P, 3, Z, R)
+    assert list(jc) == [0, 1, 2]
+    z_hat, _, _, S0 = predicted_landmarks(x, P, 3)
+    D2, _ = mahalanobis_table(Z, R, z_hat, S0)
+    assert list(associate_nn(D2))[:2] == [1, 0]  # greedy NN swaps the close pair

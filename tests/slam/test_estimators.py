@@ -1,0 +1,103 @@
+"""Every estimator on a noise-free square loop with eight landmarks, and EKF properties."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.synthetic import square_loop_dataset, synthetic_dataset
+from roverslam.slam import metrics as M
+from roverslam.slam.dead_reckoning import run_dead_reckoning
+from roverslam.slam.ekf import EkfOptions, EkfSlam, run_ekf
+from roverslam.slam.estimate import epochs_from_frames
+from roverslam.slam.graph import body_to_world, run_graph, world_to_body
+from roverslam.slam.motion import OdometryNoise
+from scipy.stats import chi2
+
+P0 = np.diag([5.0**2, 5.0**2, np.deg2rad(0.001) ** 2])  # paper Sec. IV
+NOISE = OdometryNoise()
+
+EKF_OPTIONS = {
+    "ekf": EkfOptions(),
+    "ekf-all": EkfOptions(update="all"),
+    "ekf-joseph": EkfOptions(joseph=True),
+    "ekf-insert-first": EkfOptions(order="insert-first"),
+    "ekf-nn": EkfOptions(association="nn"),
+    "ekf-jcbb": EkfOptions(association="jcbb", update="all"),
+}
+
+
+@pytest.fixture(scope="module")
+def loop():
+    ds = square_loop_dataset(side_m=10.0, step_m=1.0, noise_free=True)
+    return ds, epochs_from_frames(ds), ds.truth.planar
+
+
+def _run(name: str, epochs, q0):
+    if name == "dr":
+        return run_dead_reckoning(epochs, q0, P0, NOISE)
+    if name in ("isam2", "lm"):
+        return run_graph(epochs, q0, P0, NOISE, name)
+    return run_ekf(epochs, q0, P0, NOISE, EKF_OPTIONS[name], seed=1)
+
+
+@pytest.mark.parametrize("name", ["dr", *EKF_OPTIONS, "isam2", "lm"])
+def test_noise_free_square_loop_is_recovered_within_5_cm(loop, name: str) -> None:
+    ds, epochs, truth = loop
+    est = _run(name, epochs, truth[0])
+    atol_m = 0.05
+    assert np.max(M.position_errors(est.poses, truth)) < atol_m
+    if name != "dr":
+        assert len(est.landmark_xy) == 8
+        rocks = np.array([r.centre[:2] for r in ds.rocks])
+        ids = np.array([r.id for r in ds.rocks])
+        rmse, n = M.map_rmse(est.landmark_xy, est.landmark_source, rocks, ids)
+        assert n == 8 and rmse < atol_m
+
+
+def test_ekf_covariance_stays_symmetric_positive_definite() -> None:
+    ds = synthetic_dataset(seed=4, n_epochs=120)
+    ekf = EkfSlam(ds.truth.planar[0], P0, NOISE, EkfOptions(update="all"))
+    for ep in epochs_from_frames(ds):
+        ekf.step(ep)
+    assert_allclose(ekf.P, ekf.P.T, atol=0)
+    assert np.linalg.eigvalsh(ekf.P).min() > 0
+
+
+def test_same_seed_same_bits() -> None:
+    ds = synthetic_dataset(seed=2, n_epochs=40)
+    ep = epochs_from_frames(ds)
+    a, b = (run_ekf(ep, ds.truth.planar[0], P0, NOISE, seed=5) for _ in range(2))
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.nis, b.nis)
+    c = run_ekf(ep, ds.truth.planar[0], P0, NOISE, seed=6)
+    assert not np.array_equal(a.poses, c.poses)  # the random landmark choice follows the seed
+    d1, d2 = synthetic_dataset(seed=2, n_epochs=40), synthetic_dataset(seed=2, n_epochs=40)
+    assert d1.odometry == d2.odometry
+
+
+def test_ekf_nis_stays_inside_its_chi2_bounds_in_a_small_monte_carlo() -> None:
+    # 8 short runs of the paper's sensors (60 epochs each); the NIS mean over all updates of the
+    # paper's EKF must sit inside the two-sided 99 % bounds of a chi^2_2 mean.
+    sc = Scenario()
+    nis = []
+    for child in np.random.SeedSequence(11).spawn(8):
+        data_seed, start_seed, choice_seed = (int(s) for s in child.generate_state(3))
+        ds = synthetic_dataset(sc, seed=data_seed, n_epochs=60)
+        rng = np.random.default_rng(start_seed)
+        q0 = ds.truth.planar[0] + rng.multivariate_normal(np.zeros(3), P0)
+        est = run_ekf(epochs_from_frames(ds), q0, P0, NOISE, seed=choice_seed)
+        nis.append(est.nis)
+    nis = np.concatenate(nis)
+    n = len(nis)
+    lo, hi = chi2.ppf(0.005, 2 * n) / n, chi2.ppf(0.995, 2 * n) / n
+    assert lo < nis.mean() < hi, (nis.mean(), lo, hi)
+
+
+def test_marginals_rotate_between_body_and_world() -> None:
+    # along-track 1 m^2, cross-track 0.01 m^2 in the body frame of a rover heading north:
+    # in the world frame x (east) is cross-track and y (north) is along-track
+    body = np.diag([1.0, 0.01, 1e-4])
+    world = body_to_world(body, np.pi / 2)
+    assert_allclose(world, np.diag([0.01, 1.0, 1e-4]), atol=1e-15)
+    assert_allclose(world_to_body(world, np.pi / 2), body, atol=1e-15)

@@ -1,0 +1,78 @@
+"""Metrics against hand-computed values (a known offset, a known rotation)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from roverslam.slam import metrics as M
+from scipy.stats import chi2
+
+
+def _straight(n: int = 11, step: float = 10.0) -> np.ndarray:
+    return np.column_stack([np.arange(n) * step, np.zeros(n), np.zeros(n)])
+
+
+def test_a_known_offset() -> None:
+    truth = _straight()
+    est = truth + [3.0, 4.0, 0.0]  # 5 m everywhere
+    m = M.trajectory_metrics(est, truth)
+    assert m["final_error_m"] == pytest.approx(5.0)
+    assert m["ate_rmse_m"] == pytest.approx(5.0)
+    assert m["final_error_origin_m"] == pytest.approx(0.0, abs=1e-12)
+    assert m["ate_se2_rmse_m"] == pytest.approx(0.0, abs=1e-9)
+    assert m["rpe_10m"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_known_rotation() -> None:
+    # the estimate turned 1 deg about the first pose: at 100 m the error is 2 * 100 * sin(0.5 deg)
+    truth = _straight()
+    a = np.deg2rad(1.0)
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    est = np.column_stack([truth[:, :2] @ R.T, np.full(len(truth), a)])
+    m = M.trajectory_metrics(est, truth)
+    chord = 2 * 100.0 * np.sin(a / 2)
+    assert m["final_error_m"] == pytest.approx(chord)
+    # the first estimated pose carries the 1 deg: origin alignment rotates it away
+    assert m["final_error_origin_m"] == pytest.approx(0.0, abs=1e-9)
+    assert m["final_yaw_error_deg"] == pytest.approx(1.0)
+    errs = 2 * np.arange(11) * 10.0 * np.sin(a / 2)
+    assert m["ate_rmse_m"] == pytest.approx(np.sqrt(np.mean(errs**2)))
+    assert m["ate_se2_rmse_m"] == pytest.approx(0.0, abs=1e-9)
+    # origin alignment of a shifted and rotated copy undoes both
+    est2 = M.apply_se2(M.se2_matrix(np.array([5.0, -2.0, 0.3])), truth)
+    assert_allclose(M.apply_se2(M.origin_alignment(est2, truth), est2), truth, atol=1e-12)
+
+
+def test_rpe_counts_segments_of_the_travelled_distance() -> None:
+    # a 10 % scale error: each 10 m segment is measured 11 m long, so RPE(10 m) = 1 m
+    truth = _straight()
+    est = truth * [1.1, 1.0, 1.0]
+    assert M.rpe(est, truth, 10.0) == pytest.approx(1.0)
+    assert M.rpe(est, truth, 100.0) == pytest.approx(10.0)
+    assert np.isnan(M.rpe(est, truth, 1000.0))
+    assert_allclose(M.distance_travelled(truth), np.arange(11) * 10.0)
+
+
+def test_nees_and_chi2_bounds() -> None:
+    truth = np.zeros((2, 3))
+    est = np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.1]])
+    covs = np.array([np.eye(3), np.diag([1.0, 4.0, 0.01])])
+    assert_allclose(M.nees(est, covs, truth), [1.0, 2.0])
+    lo, hi = M.chi2_mean_bounds(100, 2)
+    assert lo == pytest.approx(chi2.ppf(0.025, 200) / 100) and hi == pytest.approx(
+        chi2.ppf(0.975, 200) / 100
+    )
+    assert lo < 2.0 < hi
+    assert M.sqrt_det(np.array([np.diag([4.0, 9.0, 1.0])]))[0] == pytest.approx(6.0)
+
+
+def test_map_rmse_by_source_id_and_after_alignment() -> None:
+    rocks = np.array([[0.0, 10.0], [20.0, 0.0]])
+    est = rocks[::-1] + [0.3, 0.4]
+    rmse, n = M.map_rmse(est, np.array([2, 1]), rocks, np.array([1, 2]))
+    assert n == 2 and rmse == pytest.approx(0.5)
+    T = M.se2_matrix(np.array([-0.3, -0.4, 0.0]))
+    assert M.map_rmse(est, np.array([2, 1]), rocks, np.array([1, 2]), T)[0] == pytest.approx(0.0)
+    # no source id: the nearest rock
+    assert M.map_rmse(est, np.array([-1, -1]), rocks, np.array([1, 2]))[0] == pytest.approx(0.5)

@@ -1,0 +1,72 @@
+"""Motion (Eqs. 6-7), observation and insertion (Eqs. 8-10) Jacobians against central differences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from roverslam.slam.motion import (
+    OdometryNoise,
+    compose_odometry,
+    insert,
+    insertion_jacobians,
+    motion,
+    motion_jacobians,
+    observation_jacobians,
+    observe,
+    observe_many,
+)
+
+from tests.conftest import numerical_jacobian
+
+
+@pytest.mark.parametrize("mode", ["increment", "absolute"])
+@pytest.mark.parametrize("yaw", [0.0, np.pi / 4, -3.0, 3.1])
+def test_motion_jacobians_match_central_differences(mode: str, yaw: float) -> None:
+    q = np.array([1.0, 2.0, yaw])
+    u = np.array([0.63, 0.02]) if mode == "increment" else np.array([0.63, yaw + 0.03])
+    F_q, F_v = motion_jacobians(q, u, mode)
+    assert_allclose(F_q, numerical_jacobian(lambda q_: motion(q_, u, mode), q), atol=1e-7)
+    assert_allclose(F_v, numerical_jacobian(lambda u_: motion(q, u_, mode), u), atol=1e-7)
+
+
+def test_motion_follows_the_chord_of_an_arc() -> None:
+    # a quarter circle of radius R: arc pi R / 2 ends at (R, R) from (0, 0) heading +x; the
+    # midpoint model moves along the chord direction (45 deg), by the arc length d
+    R = 2.0
+    q = motion(np.zeros(3), np.array([np.sqrt(2) * R, np.pi / 2]))
+    assert_allclose(q, [R, R, np.pi / 2], atol=1e-12)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 1.0, -2.5])
+def test_observation_jacobians_match_central_differences(yaw: float) -> None:
+    q, l = np.array([1.0, -2.0, yaw]), np.array([7.0, 3.0])
+    H_q, H_l = observation_jacobians(q, l)
+    assert_allclose(H_q, numerical_jacobian(lambda q_: observe(q_, l), q), atol=1e-7)
+    assert_allclose(H_l, numerical_jacobian(lambda l_: observe(q, l_), l), atol=1e-7)
+    z, Hq_m, Hl_m = observe_many(q, l[None, :])
+    assert_allclose(z[0], observe(q, l))
+    assert_allclose(Hq_m[0], H_q)
+    assert_allclose(Hl_m[0], H_l)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 2.0, -1.2])
+def test_insertion_jacobians_match_central_differences(yaw: float) -> None:
+    q, z = np.array([1.0, -2.0, yaw]), np.array([12.0, 0.7])
+    G_q, G_z = insertion_jacobians(q, z)
+    assert_allclose(G_q, numerical_jacobian(lambda q_: insert(q_, z), q), atol=1e-6)
+    assert_allclose(G_z, numerical_jacobian(lambda z_: insert(q, z_), z), atol=1e-6)
+    # insertion inverts the observation (Eq. 8 against h)
+    assert_allclose(observe(q, insert(q, z)), z, atol=1e-12)
+
+
+def test_compose_odometry_matches_chained_motion() -> None:
+    us = [np.array([0.6, 0.01]), np.array([0.7, -0.02]), np.array([0.5, 0.03])]
+    rel, P = compose_odometry(us, OdometryNoise())
+    q = np.zeros(3)
+    for u in us:
+        q = motion(q, u)
+    assert_allclose(rel, q)
+    assert np.all(np.linalg.eigvalsh(P) > -1e-15) and P[2, 2] == pytest.approx(
+        3 * OdometryNoise().sigma_yaw_rad ** 2
+    )

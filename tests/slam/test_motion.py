@@ -1,4 +1,4 @@
-"""Motion (Eqs. 6-7), observation and insertion (Eqs. 8-10) Jacobians against central differences."""
+"""Motion (Eqs. 6-7), observation and insertion (Eqs. 8-10) Jacobians vs central differences."""
 
 from __future__ import annotations
 

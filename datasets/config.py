@@ -220,11 +220,12 @@ class Dynamics(_Model):
     wheel_model: Literal["auto", "flexible", "rigid"] = Field(
         "auto", description="auto: Wong's critical ground pressure picks flexible or rigid"
     )
-    load_model: Literal["equal", "lateral", "transfer"] = Field(
-        "transfer",
+    load_model: Literal["equal", "lateral", "transfer", "bogie"] = Field(
+        "bogie",
         description="equal: F_z = m g cos(i) / n_w (paper Eq. 1); transfer: plus the "
         "static load transfer of the in-plane gravity at the centre-of-mass height; lateral: "
-        "Eq. (1) along the rover, the roll load transfer across it",
+        "Eq. (1) along the rover, the roll load transfer across it; bogie: the ExoMars 3-bogie "
+        "statics",
     )
     wheel_speed_policy: Literal["shared", "kinematic"] = Field(
         "shared",

@@ -18,16 +18,20 @@ Euler is L-stable, so for dt much larger than the slip time constant it reduces 
 quasi-static force balance, and it keeps the inertia where the step is short. The pose follows
 kinematically from the new body velocities.
 
-Wheel loads (``Dynamics.load_model``): ``transfer`` (default) is the static distribution
-of the normal gravity component plus the load transfer of the in-plane gravity acting at the
-centre-of-mass height h, shared in proportion to each wheel's lever arm (the least-squares,
-equal-stiffness solution of the statically indeterminate six-wheel support):
-W_i = m g_n / 6 + m g_x h x_i / sum x^2 + m g_y h y_i / sum y^2.
-``equal`` is the paper's Eq. (1), F_z = m g cos(i) / n_w on every wheel; ``lateral`` keeps Eq. (1)
-along the rover and the roll transfer across it. Measured (``roverslam slope``): with
-``transfer`` the 21 deg drift slip is 0.75 and the 26 deg mixed one 0.86 (paper 0.70), and the
-delta = 4 deg shapes come out (cloddy loops, drift settles); with ``equal`` the slips are 0.76
-and 0.74 but drift loops too; with ``lateral`` every soil settles.
+Wheel loads (``Dynamics.load_model``), all from the normal and in-plane gravity components in
+the ground frame, with the in-plane gravity acting at the centre-of-mass height h:
+- ``bogie`` (default): the ExoMars 3-bogie suspension (Patel et al. 2010, "The ExoMars rover
+  locomotion subsystem", J. Terramech. 47, paper ref. [21]): each side bogie carries the front
+  and middle wheels of its side on a pivot taken half way between them, a transverse bogie both
+  rear wheels on the centre line; three pivots make the statics determinate (``bogie_loads``).
+- ``transfer``: a rigid chassis on six equal springs (the least-squares distribution),
+  W_i = m g_n / 6 + m g_x h x_i / sum x^2 + m g_y h y_i / sum y^2.
+- ``equal``: the paper's Eq. (1) as written, F_z = m g cos(i) / n_w on every wheel;
+  ``lateral``: Eq. (1) along the rover and the roll transfer across it.
+Measured with ``roverslam slope`` (steady uphill slip at 21 deg drift / 26 deg mixed; delta =
+4 deg shapes at 21 deg): ``bogie`` 0.75 / 0.73, cloddy loops (476 deg), drift settles (69 deg,
+0 deg late), as the paper; ``transfer`` 0.75 / 0.86 with the same shapes; ``equal`` 0.76 /
+0.74 but drift loops as well; ``lateral``: every soil settles.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 from roverslam.datasets.config import Scenario
+from roverslam.datasets.errors import ConfigError
 from roverslam.sim.terrain import terrain_height
 
 from .terramechanics import MODEL_CODES, soil_array, wheel_array, wheel_force
@@ -53,6 +58,29 @@ def wheel_layout(wheelbase_m: float, track_m: float, n_wheels: int = 6) -> Array
     pairs = n_wheels // 2
     xs = np.linspace(wheelbase_m / 2.0, -wheelbase_m / 2.0, pairs)
     return np.array([[x, side * track_m / 2.0] for x in xs for side in (1.0, -1.0)])
+
+
+@njit(cache=True)
+def bogie_loads(m, g_x, g_y, g_n, h, layout):
+    """(6,) loads [N] on the ExoMars 3-bogie suspension (Patel et al. 2010): a side bogie per
+    side carries the front and middle wheels on a pivot half way between them (x = L/4), a
+    transverse bogie carries both rear wheels on a pivot on the centre line (x = -L/2); the three
+    pivots make the support statically determinate."""
+    N = m * g_n
+    Mx = m * g_y * h  # roll moment (tips towards +y when g_y > 0)
+    My = m * g_x * h  # pitch moment (tips forwards when g_x > 0)
+    L = layout[0, 0] - layout[4, 0]
+    t = layout[0, 1] - layout[1, 1]
+    Pc = N / 3.0 - 4.0 * My / (3.0 * L)
+    Pab = N - Pc
+    dP = 2.0 * Mx / t
+    W = np.empty(6)
+    W[0] = W[2] = 0.25 * (Pab + dP)
+    W[1] = W[3] = 0.25 * (Pab - dP)
+    W[4] = W[5] = 0.5 * Pc
+    for i in range(6):
+        W[i] = max(W[i], 0.0)
+    return W
 
 
 @njit(cache=True)
@@ -290,7 +318,10 @@ class Vehicle:
         self.m = rv.mass_kg
         lm = scenario.dynamics.load_model
         self.h_x = rv.cg_height_m if lm == "transfer" else 0.0
-        self.h_y = rv.cg_height_m if lm in ("transfer", "lateral") else 0.0
+        self.h_y = rv.cg_height_m if lm in ("transfer", "lateral", "bogie") else 0.0
+        self.bogie = lm == "bogie"
+        if self.bogie and rv.n_wheels != 6:
+            raise ConfigError("dynamics.load_model: bogie needs rover.n_wheels = 6")
         self.g = scenario.planet.gravity_m_s2
         self.layout = wheel_layout(rv.wheelbase_m, rv.track_m, rv.n_wheels)
         L, t = rv.wheelbase_m, rv.track_m
@@ -345,7 +376,10 @@ class Vehicle:
         xb, yb = ground_frame(n_, st.xb)
         gvec = np.array([0.0, 0.0, -self.g])
         gx, gy, gn = float(gvec @ xb), float(gvec @ yb), float(-(gvec @ n_))
-        W = wheel_loads(self.m, gx, gy, gn, self.h_x, self.h_y, self.layout)
+        if self.bogie:
+            W = bogie_loads(self.m, gx, gy, gn, self.h_y, self.layout)
+        else:
+            W = wheel_loads(self.m, gx, gy, gn, self.h_x, self.h_y, self.layout)
         X0 = np.array([st.u, st.v, st.r])
         X, res, _ = solve_body_velocity(
             X0,

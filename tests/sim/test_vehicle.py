@@ -9,7 +9,14 @@ import pytest
 from roverslam.datasets.config import Scenario
 from roverslam.sim.control import M_PER_H, steer_pattern, wheel_rim_speeds
 from roverslam.sim.slope import run_slope, steady_uphill_slip
-from roverslam.sim.vehicle import PlaneGround, Vehicle, wheel_kinematics, wheel_layout, wheel_loads
+from roverslam.sim.vehicle import (
+    PlaneGround,
+    Vehicle,
+    bogie_loads,
+    wheel_kinematics,
+    wheel_layout,
+    wheel_loads,
+)
 
 SC = Scenario()
 M, G = SC.rover.mass_kg, SC.planet.gravity_m_s2
@@ -73,13 +80,27 @@ def test_paper_slips_at_21_deg_and_soil_order() -> None:
     assert s["cloddy"] < s["mixed"] < s["drift"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 0.86 with the default load transfer (paper "
-    "0.70); 0.74 with dynamics.load_model = equal, see sim/vehicle.py",
-)
 def test_paper_slip_mixed_26_deg() -> None:
+    # paper Fig. 2(d): slip 0.70 on the 26 deg mixed slope, like drift at 21 deg
     assert steady_uphill_slip(SC, "mixed", 26.0) == pytest.approx(0.70, abs=0.08)
+
+
+def test_bogie_statics_balance_and_equalise_each_bogie() -> None:
+    # ExoMars 3-bogie (Patel et al. 2010): force and moment balance; one load per bogie pair
+    L = wheel_layout(1.35, 1.2)
+    i = math.radians(25.0)
+    gx, gy, gn = -G * math.sin(i) * 0.8, G * math.sin(i) * 0.6, G * math.cos(i)
+    W = bogie_loads(M, gx, gy, gn, 0.5, L)
+    assert W.sum() == pytest.approx(M * gn, rel=1e-12)
+    assert float(W @ L[:, 0]) == pytest.approx(M * gx * 0.5, rel=1e-12)
+    assert float(W @ L[:, 1]) == pytest.approx(M * gy * 0.5, rel=1e-12)
+    assert W[0] == W[2] and W[1] == W[3] and W[4] == W[5]
+
+
+def test_transfer_model_raises_the_26_deg_slip() -> None:
+    # the rigid-chassis spring model unloads the front wheels more than the bogies do
+    sc = Scenario.model_validate({"dynamics": {"load_model": "transfer"}})
+    assert steady_uphill_slip(sc, "mixed", 26.0) > steady_uphill_slip(SC, "mixed", 26.0) + 0.05
 
 
 def test_paper_slip_mixed_26_deg_with_the_papers_equal_loads() -> None:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.records import Scan, Trajectory
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from . import raykernels as rk
 from .lidar import LidarModel, beam_angles, ray_times
@@ -51,14 +51,31 @@ def interpolate_poses(traj: Trajectory, times: Array) -> Array:
     tt = np.clip(np.asarray(times, dtype=np.float64), traj.times[0], traj.times[-1])
     out = np.zeros((len(tt), 4, 4))
     out[:, 3, 3] = 1.0
+    if len(tt) == 0:
+        return out
+    # only the key poses around the queried span (a sweep is short, trajectories are long)
+    lo = max(int(np.searchsorted(traj.times, tt.min(), side="right")) - 1, 0)
+    hi = min(int(np.searchsorted(traj.times, tt.max(), side="left")) + 1, len(traj))
+    times_k, poses_k = traj.times[lo:hi], traj.poses[lo:hi]
     for k in range(3):
-        out[:, k, 3] = np.interp(tt, traj.times, traj.poses[:, k, 3])
-    if len(traj) == 1:
-        out[:, :3, :3] = traj.poses[0, :3, :3]
-    else:
-        out[:, :3, :3] = Slerp(traj.times, Rotation.from_matrix(traj.poses[:, :3, :3]))(
-            tt
-        ).as_matrix()
+        out[:, k, 3] = np.interp(tt, times_k, poses_k[:, k, 3])
+    if len(times_k) == 1:
+        out[:, :3, :3] = poses_k[0, :3, :3]
+        return out
+    # slerp: R_j exp(f [w_j]x) with w_j the rotation vector from key j to key j + 1 (Rodrigues)
+    R = poses_k[:, :3, :3]
+    w = Rotation.from_matrix(np.swapaxes(R[:-1], 1, 2) @ R[1:]).as_rotvec()  # (K-1, 3)
+    j = np.clip(np.searchsorted(times_k, tt, side="right") - 1, 0, len(times_k) - 2)
+    f = (tt - times_k[j]) / (times_k[j + 1] - times_k[j])
+    theta = np.linalg.norm(w, axis=1)
+    axis = w / np.where(theta > 0, theta, 1.0)[:, None]
+    a = axis[j]
+    K = np.zeros((len(tt), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
+    ang = f * theta[j]
+    E = np.eye(3) + np.sin(ang)[:, None, None] * K + (1.0 - np.cos(ang))[:, None, None] * (K @ K)
+    out[:, :3, :3] = R[j] @ E
     return out
 
 
@@ -119,12 +136,17 @@ class LidarRenderer:
         """``render`` plus the undistorted points and the noise-free ranges (truth; the
         undistorted points are left empty when ``truth`` is False)."""
         m, scene = self.model, self.scene
-        if isinstance(pose, Trajectory):
-            T_ref = interpolate_poses(pose, np.array([t]))[0]
-        else:
-            T_ref = np.asarray(pose, dtype=np.float64)
         moving = isinstance(pose, Trajectory) and m.motion_distortion
-        T_cols = interpolate_poses(pose, t + m.column_times()) if moving else T_ref[None]
+        if moving:  # column 0 fires at t, so its pose is the reference
+            T_cols = interpolate_poses(pose, t + m.column_times())
+            T_ref = T_cols[0]
+        else:
+            T_ref = (
+                interpolate_poses(pose, np.array([t]))[0]
+                if isinstance(pose, Trajectory)
+                else np.asarray(pose, dtype=np.float64)
+            )
+            T_cols = T_ref[None]
         R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
         o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
         rays = self._rays

@@ -140,3 +140,13 @@ def test_every_preset_sees_a_plane_at_minus_h(name: str) -> None:
     np.testing.assert_allclose(scan.points[:, 2], -H_M, atol=2e-4)
     assert np.linalg.norm(scan.points, axis=1).max() <= model.max_range_m
     assert scan.points.dtype == np.float32 and scan.label.dtype == np.uint32
+
+
+def test_interpolated_rotations_are_scipy_slerp() -> None:
+    from scipy.spatial.transform import Rotation, Slerp
+
+    R = Rotation.from_rotvec([[0.0, 0.0, 0.1], [0.2, 0.1, 0.4], [0.0, -0.3, -0.3]])
+    poses = np.stack([se3(r) for r in R.as_matrix()])
+    times, q = np.array([0.0, 1.0, 3.0]), np.linspace(0.0, 3.0, 31)
+    out = interpolate_poses(Trajectory(times, poses), q)
+    np.testing.assert_allclose(out[:, :3, :3], Slerp(times, R)(q).as_matrix(), atol=1e-12)

@@ -1,0 +1,55 @@
+"""Landmark extraction per scan (issue 5's goal: under 20 ms for a 65k-ray paper-preset scan),
+against the naive Open3D pipeline on the same scan: one global RANSAC ground plane
+(``segment_plane``) and DBSCAN on the rest (which the issue rules out on slopes)."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+from common import best_time, report
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.geometry import se3_from_planar
+from roverslam.perception.ground import segment_ground
+from roverslam.perception.landmarks import detect_rocks
+from roverslam.perception.lidar import PRESETS
+from roverslam.perception.renderer import LidarRenderer
+from roverslam.perception.scene import LidarScene
+from roverslam.sim.terrain import build_site, terrain_height
+
+
+def naive(points: np.ndarray) -> np.ndarray:
+    """Global RANSAC plane + DBSCAN (Open3D), the baseline."""
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    _, inliers = pc.segment_plane(distance_threshold=0.1, ransac_n=3, num_iterations=100)
+    rest = pc.select_by_index(inliers, invert=True)
+    return np.asarray(rest.cluster_dbscan(eps=0.5, min_points=5))
+
+
+o3d.utility.random.seed(0)
+sc = Scenario()
+site = build_site(sc)
+model = PRESETS["paper"]
+renderer = LidarRenderer(LidarScene.from_site(site), model)
+heading = np.arctan2(350, 100)
+t_ext, t_gnd, t_dbscan, n_pts, n_det = [], [], [], [], []
+for k, f in enumerate(np.linspace(0.05, 0.95, 6)):
+    x, y = 100 * f, 350 * f
+    T = se3_from_planar(x, y, heading, float(terrain_height(site.heightfield, x, y)) + 1.8)
+    scan = renderer.render(T, 0.0, np.random.default_rng(k))
+    dets = detect_rocks(scan, model)
+    t_ext.append(best_time(lambda s=scan: detect_rocks(s, model), repeat=5))
+    t_gnd.append(best_time(lambda s=scan: segment_ground(s.points), repeat=5))
+    t_dbscan.append(best_time(lambda s=scan: naive(s.points), repeat=3))
+    n_pts.append(len(scan))
+    n_det.append(len(dets))
+print(
+    f"paper preset on the paper site: {len(n_pts)} scans, {np.mean(n_pts):,.0f} returns/scan "
+    f"({model.n_rays:,} rays), {np.mean(n_det):.1f} rocks found/scan"
+)
+te, tg, td = (float(np.median(v)) for v in (t_ext, t_gnd, t_dbscan))
+print(
+    f"extraction {te * 1e3:.1f} ms/scan (median; goal < 20 ms), of which ground "
+    f"segmentation {tg * 1e3:.1f} ms"
+)
+report("extract_landmarks (ground + clusters + fits)", te, "Open3D RANSAC plane + DBSCAN", td)
+report("segment_ground (local planes)", tg, "Open3D RANSAC plane + DBSCAN", td)

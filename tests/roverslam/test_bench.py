@@ -1,0 +1,122 @@
+"""``roverslam bench`` in process: metrics.json schema, files, figures and the gates' exit codes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from roverslam.datasets.synthetic import synthetic_dataset
+from typer.testing import CliRunner
+
+from roverslam.bench import run_bench
+from roverslam.cli import app
+
+runner = CliRunner()
+SCHEMA = (
+    "final_error_m",
+    "final_error_origin_m",
+    "ate_rmse_m",
+    "ate_origin_rmse_m",
+    "ate_se2_rmse_m",
+    "rpe_10m",
+    "map_rmse_m",
+    "nees_mean",
+    "nis_mean",
+    "runtime_s",
+)
+BASE = ["bench", "--synthetic", "--epochs", "40", "--variants", "dr,ekf,lm,kiss-icp"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("bench")
+    res = runner.invoke(app, [*BASE, "--out", str(out), "--assert", "ekf.final_error_origin_m < 5"])
+    assert res.exit_code == 0, res.output
+    assert "kiss-icp skipped" in res.stderr and "no scans" in res.stderr
+    return out
+
+
+def test_bench_writes_metrics_table_poses_and_figures(run_dir: Path) -> None:
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert set(m["variants"]) == {"dr", "ekf", "lm"} and "kiss-icp" in m["skipped"]
+    for name in ("dr", "ekf", "lm"):
+        assert set(SCHEMA) <= set(m["variants"][name])
+        for fmt, cols in (("tum", 8), ("kitti", 12)):
+            rows = np.loadtxt(run_dir / "poses" / f"{name}_{fmt}.txt", ndmin=2)
+            assert rows.shape == (41, cols)
+    assert m["variants"]["ekf"]["nis_mean"] is not None and m["variants"]["dr"]["nis_mean"] is None
+    assert "| ekf |" in (run_dir / "metrics.md").read_text()
+    for fig in (
+        "fig5_dead_reckoning.png",
+        "fig6_slam.png",
+        "fig7a_error.png",
+        "fig7b_sqrt_det_P.png",
+    ):
+        assert (run_dir / fig).stat().st_size > 10_000
+
+
+def test_a_failed_gate_exits_1_naming_it_and_its_figures(tmp_path: Path) -> None:
+    res = runner.invoke(
+        app,
+        [
+            *BASE[:-1],
+            "dr,ekf",
+            "--out",
+            str(tmp_path),
+            "--no-figures",
+            "--assert",
+            "ekf.final_error_m < 1e-6",
+            "--assert",
+            "ekf.ate_se2_rmse_m <= dr.ate_se2_rmse_m",
+        ],
+    )
+    assert res.exit_code == 1, res.output
+    assert "FAILED --assert 'ekf.final_error_m < 1e-6'" in res.stderr
+    assert "ekf.final_error_m = " in res.stderr and "dr.ate_se2" not in res.stderr
+
+
+@pytest.mark.parametrize("gate", ["ekf.final_error_m <<< 1", "nonsense", "lm.ate_rmse_m < 1"])
+def test_a_malformed_gate_exits_2(tmp_path: Path, gate: str) -> None:
+    res = runner.invoke(
+        app, [*BASE[:-1], "dr,ekf", "--out", str(tmp_path), "--no-figures", "--assert", gate]
+    )
+    assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output and gate.split()[0] in res.stderr
+
+
+def test_baseline_gate(run_dir: Path, tmp_path: Path) -> None:
+    args = [
+        *BASE,
+        "--out",
+        str(tmp_path),
+        "--no-figures",
+        "--baseline",
+        str(run_dir / "metrics.json"),
+    ]
+    assert runner.invoke(app, [*args, "--tolerance", "10%"]).exit_code == 0  # same run
+    worse = json.loads((run_dir / "metrics.json").read_text())
+    worse["variants"]["ekf"]["ate_rmse_m"] /= 2.0
+    (tmp_path / "old.json").write_text(json.dumps(worse))
+    res = runner.invoke(app, [*args[:-1], str(tmp_path / "old.json")])
+    assert res.exit_code == 1 and "FAILED baseline ekf.ate_rmse_m" in res.stderr
+
+
+def test_bad_inputs_exit_2(tmp_path: Path) -> None:
+    for extra, word in (
+        (["--variants", "ekf,slam9"], "slam9"),
+        (["--association", "magic"], "magic"),
+    ):
+        res = runner.invoke(app, ["bench", "--synthetic", "--out", str(tmp_path), *extra])
+        assert res.exit_code == 2 and word in res.stderr
+    res = runner.invoke(app, ["bench", str(tmp_path / "missing"), "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "missing" in res.stderr
+
+
+def test_run_bench_is_seeded_and_the_truth_start_option() -> None:
+    ds = synthetic_dataset(seed=3, n_epochs=30)
+    a, b = (run_bench(ds, ["ekf"], None, seed=7) for _ in range(2))
+    assert a["variants"]["ekf"]["final_error_m"] == b["variants"]["ekf"]["final_error_m"]
+    c = run_bench(ds, ["dr"], None, start="truth")
+    assert c["options"]["initial_pose"] == pytest.approx(ds.truth.planar[0].tolist())

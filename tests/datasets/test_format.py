@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import roverslam.datasets as rd
-from conftest import make_tiny_dataset
+from tests.datasets.conftest import make_tiny_dataset
 from numpy.testing import assert_allclose, assert_array_equal
 from roverslam.datasets import tables
 from roverslam.datasets.config import Scenario

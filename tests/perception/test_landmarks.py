@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import plane_mesh, sphere_mesh
+from tests.perception.conftest import plane_mesh, sphere_mesh
 from roverslam.datasets.config import Lidar, Scenario
 from roverslam.datasets.geometry import se3, se3_from_planar
 from roverslam.datasets.records import Landmark, Mesh

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import fan_model, plane_mesh, sphere_mesh, wall_mesh
+from tests.perception.conftest import fan_model, plane_mesh, sphere_mesh, wall_mesh
 from roverslam.datasets.geometry import se3
 from roverslam.datasets.records import Trajectory
 from roverslam.perception.lidar import PRESETS

@@ -151,7 +151,7 @@ def run_graph(
         # QR: Cholesky of this information matrix (5 m prior against mm-level relative
         # constraints and a 1e-5 rad heading prior) is declared indeterminate
         params.setFactorization("QR")
-        params.setRelinearizeThreshold(0.01)
+        params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
         params.relinearizeSkip = 1
         isam = gtsam.ISAM2(params)
         q_prev = np.asarray(q0, float)

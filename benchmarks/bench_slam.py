@@ -1,0 +1,187 @@
+"""SLAM benchmark: the issue's accuracy targets over seeds, and the speed of each estimator.
+
+Accuracy (the paper's scenario on datasets/synthetic.py: ~580 epochs at 60 s, 200 rocks, IMU
+heading random walk, ideal observations, oracle association unless named), medians over seeds:
+  DR / EKF unaligned final error >= 7 (goal 10); iSAM2, LM <= 0.7x the paper-EKF's
+  origin-aligned final error; EKF NIS mean in [1.5, 2.5]; NEES with its chi^2 bounds;
+  NN / JCBB association within 1.5x the oracle's origin-aligned final error.
+Speed (whole paper traverse; ratios against dead reckoning measured in the same run): EKF < 1 s,
+iSAM2 < 5 s, LM < 2 s; KISS-ICP through our wrapper against KISS-ICP's own OdometryPipeline on
+the same scans (< 1.2x).
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_slam.py [--seeds 10] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import best_time, report  # noqa: E402
+from roverslam.datasets.synthetic import synthetic_dataset  # noqa: E402
+
+from roverslam.bench import initial_covariance, noise_from_scenario, run_bench  # noqa: E402
+
+ACCURACY_VARIANTS = [
+    "dr",
+    "ekf",
+    "ekf-all",
+    "isam2",
+    "lm",
+    "ekf-nn",
+    "ekf-jcbb",
+    "ekf-insert-first",
+]
+
+
+def accuracy(n_seeds: int) -> None:
+    rows = []
+    for seed in range(n_seeds):
+        ds = synthetic_dataset(seed=seed)
+        m = run_bench(ds, ACCURACY_VARIANTS, None, seed=seed, figures=False)
+        rows.append(m["variants"])
+        v = m["variants"]
+        print(
+            f"seed {seed}: frames {len(ds)}, landmarks {v['ekf']['n_landmarks']}, "
+            f"DR {v['dr']['final_error_m']:.2f} m / EKF {v['ekf']['final_error_m']:.3f} m "
+            f"(origin {v['dr']['final_error_origin_m']:.2f} / "
+            f"{v['ekf']['final_error_origin_m']:.3f}), iSAM2 origin "
+            f"{v['isam2']['final_error_origin_m']:.3f}, LM {v['lm']['final_error_origin_m']:.3f}"
+            f", NIS {v['ekf']['nis_mean']:.2f}, NEES {v['ekf']['nees_mean']:.2f}",
+            flush=True,
+        )
+
+    def med(f) -> float:
+        return float(np.median([f(r) for r in rows]))
+
+    fe = "final_error_m"
+    fo = "final_error_origin_m"
+    print(f"\n== accuracy (medians over {n_seeds} seeds) ==")
+    r_un = med(lambda r: r["dr"][fe] / r["ekf"][fe])
+    r_or = med(lambda r: r["dr"][fo] / r["ekf"][fo])
+    print(f"DR/EKF unaligned final error ratio   {r_un:8.2f}   (target >= 7, goal 10)")
+    print(f"DR/EKF origin-aligned final error     {r_or:8.1f}")
+    for g in ("isam2", "lm", "ekf-all"):
+        ratio = med(lambda r, g=g: r[g][fo] / r["ekf"][fo])
+        print(f"{g:6s}/EKF origin-aligned final error {ratio:8.2f}   (target <= 0.7 for isam2, lm)")
+    for a in ("ekf-nn", "ekf-jcbb", "ekf-insert-first"):
+        print(
+            f"{a:16s}/oracle origin-aligned  {med(lambda r, a=a: r[a][fo] / r['ekf'][fo]):8.2f}"
+            "   (target <= 1.5 for nn, jcbb)"
+        )
+    nis = [r["ekf"]["nis_mean"] for r in rows]
+    print(
+        f"EKF NIS mean: median {np.median(nis):.3f}, range [{min(nis):.3f}, {max(nis):.3f}]"
+        f"   (target [1.5, 2.5]; per-run 95% bounds {rows[0]['ekf']['nis_bounds']})"
+    )
+    for v in ("ekf", "ekf-all", "ekf-insert-first", "isam2", "dr"):
+        ne = [r[v]["nees_mean"] for r in rows]
+        print(
+            f"{v:16s} NEES mean: median {np.median(ne):7.2f}, range [{min(ne):.2f}, "
+            f"{max(ne):.2f}]   (3 dof; per-run 95% bounds {rows[0][v]['nees_bounds']})"
+        )
+
+
+def speed(quick: bool) -> None:
+    from roverslam.slam.dead_reckoning import run_dead_reckoning
+    from roverslam.slam.ekf import EkfOptions, run_ekf
+    from roverslam.slam.estimate import epochs_from_frames
+    from roverslam.slam.graph import run_graph
+
+    ds = synthetic_dataset(seed=0)
+    ep = epochs_from_frames(ds)
+    q0, P0, noise = (
+        ds.truth.planar[0],
+        initial_covariance(ds.scenario),
+        noise_from_scenario(ds.scenario),
+    )
+    print(f"\n== speed: whole paper traverse ({len(ep)} epochs) ==")
+    rep = 2 if quick else 3
+    t_dr = best_time(lambda: run_dead_reckoning(ep, q0, P0, noise), repeat=rep)
+    report("dead reckoning (baseline)", t_dr, "dr", t_dr)
+    for name, fn, target in (
+        ("ekf (paper, one landmark/epoch)", lambda: run_ekf(ep, q0, P0, noise), 1.0),
+        ("ekf-all", lambda: run_ekf(ep, q0, P0, noise, EkfOptions(update="all")), None),
+        (
+            "isam2 (no per-epoch marginals)",
+            lambda: run_graph(ep, q0, P0, noise, "isam2", online_marginals=False),
+            5.0,
+        ),
+        (
+            "lm (no marginals)",
+            lambda: run_graph(ep, q0, P0, noise, "lm", online_marginals=False),
+            2.0,
+        ),
+    ):
+        t = best_time(fn, repeat=1 if "isam2" in name else rep)
+        report(name, t, "dr", t_dr)
+        if target:
+            print(f"{'':48s} target < {target:.0f} s: {'OK' if t < target else 'MISSED'}")
+    kiss_speed(30 if quick else 120)
+
+
+def kiss_speed(n_scans: int) -> None:
+    """Our KissOdometry wrapper against KISS-ICP's own OdometryPipeline on the same scans."""
+    from kiss_icp.config import write_config
+    from kiss_icp.pipeline import OdometryPipeline
+    from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config
+
+    t0 = time.perf_counter()
+    ds = synthetic_dataset(seed=0, scans=True, n_epochs=n_scans)
+    print(
+        f"\n== KISS-ICP: {len(ds)} synthetic paper scans "
+        f"({np.mean([len(f.scan) for f in ds.frames]):.0f} points each; rendered in "
+        f"{time.perf_counter() - t0:.1f} s) =="
+    )
+    scans = [np.asarray(f.scan.points, dtype=np.float64) for f in ds.frames]
+    opt = KissOptions()
+
+    def ours() -> None:
+        odo = KissOdometry(opt)
+        for s in scans:
+            odo.register(s, None)
+
+    class Scans:  # the dataset protocol of kiss_icp.pipeline
+        data_dir = "synthetic"
+
+        def __len__(self) -> int:
+            return len(scans)
+
+        def __getitem__(self, i: int):
+            return scans[i], np.array([])
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = kiss_config(opt, deskew=False)
+        cfg.out_dir = str(Path(tmp) / "results")
+        write_config(cfg, str(Path(tmp) / "kiss.yaml"))
+
+        def theirs() -> None:
+            OdometryPipeline(Scans(), config=Path(tmp) / "kiss.yaml").run()
+
+        t_theirs = best_time(theirs, repeat=2)
+        t_ours = best_time(ours, repeat=2)
+    report("KISS-ICP OdometryPipeline.run (baseline)", t_theirs, "kiss", t_theirs)
+    report("roverslam KissOdometry", t_ours, "kiss", t_theirs)
+    print(f"{'':48s} target < 1.2x: {'OK' if t_ours < 1.2 * t_theirs else 'MISSED'}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--quick", action="store_true", help="3 seeds, fewer repeats and scans")
+    ap.add_argument("--only", choices=["accuracy", "speed"], default=None)
+    a = ap.parse_args()
+    if a.only != "speed":
+        accuracy(3 if a.quick else a.seeds)
+    if a.only != "accuracy":
+        speed(a.quick)
+
+
+if __name__ == "__main__":
+    main()

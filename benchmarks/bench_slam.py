@@ -36,7 +36,7 @@ ACCURACY_VARIANTS = [
     "lm",
     "ekf-nn",
     "ekf-jcbb",
-    "ekf-insert-first",
+    "ekf-update-first",
 ]
 
 
@@ -67,10 +67,14 @@ def accuracy(n_seeds: int) -> None:
     r_or = med(lambda r: r["dr"][fo] / r["ekf"][fo])
     print(f"DR/EKF unaligned final error ratio   {r_un:8.2f}   (target >= 7, goal 10)")
     print(f"DR/EKF origin-aligned final error     {r_or:8.1f}")
-    for g in ("isam2", "lm", "ekf-all"):
+    for g in ("isam2", "lm", "ekf-all", "ekf-update-first"):
         ratio = med(lambda r, g=g: r[g][fo] / r["ekf"][fo])
-        print(f"{g:6s}/EKF origin-aligned final error {ratio:8.2f}   (target <= 0.7 for isam2, lm)")
-    for a in ("ekf-nn", "ekf-jcbb", "ekf-insert-first"):
+        of_medians = med(lambda r, g=g: r[g][fo]) / med(lambda r: r["ekf"][fo])
+        print(
+            f"{g:16s}/EKF origin-aligned final error: median ratio {ratio:6.2f}, ratio of "
+            f"medians {of_medians:6.2f}   (target <= 0.7 for isam2, lm)"
+        )
+    for a in ("ekf-nn", "ekf-jcbb"):
         print(
             f"{a:16s}/oracle origin-aligned  {med(lambda r, a=a: r[a][fo] / r['ekf'][fo]):8.2f}"
             "   (target <= 1.5 for nn, jcbb)"
@@ -80,7 +84,7 @@ def accuracy(n_seeds: int) -> None:
         f"EKF NIS mean: median {np.median(nis):.3f}, range [{min(nis):.3f}, {max(nis):.3f}]"
         f"   (target [1.5, 2.5]; per-run 95% bounds {rows[0]['ekf']['nis_bounds']})"
     )
-    for v in ("ekf", "ekf-all", "ekf-insert-first", "isam2", "dr"):
+    for v in ("ekf", "ekf-all", "ekf-update-first", "isam2", "dr"):
         ne = [r[v]["nees_mean"] for r in rows]
         print(
             f"{v:16s} NEES mean: median {np.median(ne):7.2f}, range [{min(ne):.2f}, "

@@ -24,7 +24,7 @@ def bench(
     variants: str = typer.Option(
         "dr,ekf,ekf-all,isam2,lm,kiss-icp,kiss-icp-noground",
         "--variants",
-        help="Comma-separated: dr, ekf, ekf-all, ekf-joseph, ekf-insert-first, ekf-nn, ekf-jcbb, "
+        help="Comma-separated: dr, ekf, ekf-all, ekf-joseph, ekf-update-first, ekf-nn, ekf-jcbb, "
         "ekf-all-nn, ekf-all-jcbb, isam2, lm, kiss-icp, kiss-icp-noground.",
     ),
     synthetic: bool = typer.Option(
@@ -38,7 +38,9 @@ def bench(
     observations: str = typer.Option("ideal", "--observations", help="ideal | extracted"),
     association: str = typer.Option("oracle", "--association", help="oracle | nn | jcbb"),
     start: str = typer.Option("sampled", "--start", help="sampled (from P0) | truth"),
-    order: str = typer.Option("update-first", "--order", help="update-first | insert-first"),
+    order: str = typer.Option(
+        "insert-first", "--order", help="EKF order in an epoch: insert-first (paper) | update-first"
+    ),
     joseph: bool = typer.Option(False, "--joseph", help="Joseph-form EKF updates."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write Figs. 5-7."),
     gates: list[str] = ASSERT_OPT,

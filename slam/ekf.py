@@ -10,10 +10,12 @@ Options (``EkfOptions``):
 - ``joseph``: the Joseph form (I-KH) P (I-KH)^T + K W K^T, evaluated in O(n^2 k) as
   P - K(HP) - (K(HP))^T + K S K^T; otherwise Eq. (12) as P - K S K^T (equal for the optimal
   gain, and symmetric);
-- ``order="update-first"`` (the default): update with the re-observed landmarks, then insert
-  the new ones from the corrected pose. ``"insert-first"`` is the paper's order (insert, then
-  update). In a re-run with large odometry noise only update-first stayed consistent: an
-  insertion from the uncorrected pose carries the pose error into the new landmark twice;
+- ``order="insert-first"`` (the default, the paper's order): insert the new landmarks, then
+  update with a re-observed one. ``"update-first"``: update with the re-observed landmarks,
+  then insert the new ones from the corrected pose. In a re-run with large odometry noise only
+  update-first stayed consistent (an insertion from the uncorrected pose carries the pose error
+  into the new landmark as if it were independent); on the paper's scenario both are
+  consistent (benchmarks/bench_slam.py) and insert-first is kept as the paper's EKF;
 - ``association``: ``"oracle"`` (landmark ids), ``"nn"`` or ``"jcbb"`` (association.py).
 
 Only the vehicle blocks move in the prediction: P_rr = F_q P_rr F_q^T + F_v V F_v^T and
@@ -56,7 +58,7 @@ from .motion import (
 class EkfOptions:
     update: Literal["random", "all"] = "random"
     joseph: bool = False
-    order: Literal["update-first", "insert-first"] = "update-first"
+    order: Literal["update-first", "insert-first"] = "insert-first"
     association: Literal["oracle", "nn", "jcbb"] = "oracle"
     gating: Gating = Gating()
 

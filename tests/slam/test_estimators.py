@@ -22,7 +22,7 @@ EKF_OPTIONS = {
     "ekf": EkfOptions(),
     "ekf-all": EkfOptions(update="all"),
     "ekf-joseph": EkfOptions(joseph=True),
-    "ekf-insert-first": EkfOptions(order="insert-first"),
+    "ekf-update-first": EkfOptions(order="update-first"),
     "ekf-nn": EkfOptions(association="nn"),
     "ekf-jcbb": EkfOptions(association="jcbb", update="all"),
 }

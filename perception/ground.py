@@ -23,9 +23,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import uniform_filter
 
 Array = NDArray[np.float64]
 
@@ -42,28 +42,105 @@ class GroundParams:
     max_range_m: float = 85.0
 
 
-def _planes(xm: Array, ym: Array, zm: Array, w: Array, size: int) -> tuple[Array, ...]:
+@nb.njit(cache=True)
+def _box_sum(a, size):  # pragma: no cover - numba
+    """Sum of each channel of ``a`` (C, H, W) over a size x size window, zero outside."""
+    C, H, W = a.shape
+    h = size // 2
+    tmp = np.empty((C, H, W))
+    out = np.empty((C, H, W))
+    for c in range(C):
+        for i in range(H):  # running sums along rows
+            s = 0.0
+            for j in range(min(h, W)):
+                s += a[c, i, j]
+            for j in range(W):
+                if j + h < W:
+                    s += a[c, i, j + h]
+                if j - h - 1 >= 0:
+                    s -= a[c, i, j - h - 1]
+                tmp[c, i, j] = s
+        acc = np.zeros(W)  # then along columns, a row vector at a time
+        for i in range(min(h, H)):
+            acc += tmp[c, i]
+        for i in range(H):
+            if i + h < H:
+                acc += tmp[c, i + h]
+            if i - h - 1 >= 0:
+                acc -= tmp[c, i - h - 1]
+            out[c, i] = acc
+    return out
+
+
+@nb.njit(cache=True)
+def _planes(xm, ym, zm, w, size):  # pragma: no cover - numba
     """Per cell: the least-squares plane through the valid cells of a size x size window,
-    as (z_mean, x_mean, y_mean, b, c, n, det) with z = z_mean + b (x - x_mean) + c (y - y_mean).
-    """
-    xw, yw, zw = xm * w, ym * w, zm * w
-    stack = np.stack([w, xw, yw, zw, xw * xm, xw * ym, yw * ym, xw * zm, yw * zm])
-    S = uniform_filter(stack, size=(1, size, size), mode="constant") * float(size * size)
-    n, sx, sy, sz, sxx, sxy, syy, sxz, syz = S
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inv = 1.0 / n
-        mx, my, mz = sx * inv, sy * inv, sz * inv
-        cxx, cxy, cyy = sxx - sx * mx, sxy - sx * my, syy - sy * my
-        cxz, cyz = sxz - sx * mz, syz - sy * mz
-        det = cxx * cyy - cxy * cxy
-        b = (cxz * cyy - cyz * cxy) / det
-        c = (cyz * cxx - cxz * cxy) / det
-    return mz, mx, my, b, c, n, det
+    as (z_mean, x_mean, y_mean, b, c, n, det) with z = z_mean + b (x - x_mean) + c (y - y_mean)
+    (NaN where the window is empty or degenerate; det: of the centred xy moments)."""
+    H, W = xm.shape
+    st = np.empty((9, H, W))
+    for i in range(H):
+        for j in range(W):
+            x, y, z, v = xm[i, j], ym[i, j], zm[i, j], w[i, j]
+            st[0, i, j] = v
+            st[1, i, j] = v * x
+            st[2, i, j] = v * y
+            st[3, i, j] = v * z
+            st[4, i, j] = v * x * x
+            st[5, i, j] = v * x * y
+            st[6, i, j] = v * y * y
+            st[7, i, j] = v * x * z
+            st[8, i, j] = v * y * z
+    S = _box_sum(st, size)
+    out = np.full((7, H, W), np.nan)
+    for i in range(H):
+        for j in range(W):
+            n = S[0, i, j]
+            out[5, i, j] = n
+            if n < 0.5:
+                continue
+            mx, my, mz = S[1, i, j] / n, S[2, i, j] / n, S[3, i, j] / n
+            cxx = S[4, i, j] - S[1, i, j] * mx
+            cxy = S[5, i, j] - S[1, i, j] * my
+            cyy = S[6, i, j] - S[2, i, j] * my
+            cxz = S[7, i, j] - S[1, i, j] * mz
+            cyz = S[8, i, j] - S[2, i, j] * mz
+            det = cxx * cyy - cxy * cxy
+            out[0, i, j], out[1, i, j], out[2, i, j], out[6, i, j] = mz, mx, my, det
+            if det != 0.0:
+                out[3, i, j] = (cxz * cyy - cyz * cxy) / det
+                out[4, i, j] = (cyz * cxx - cxz * cxy) / det
+    return out
 
 
-def _well_posed(n: Array, det: Array, cell_m: float) -> NDArray[np.bool_]:
-    """A plane needs >= 4 cells spread in two directions (det of the centred moments)."""
-    return (n >= 3.5) & (det > (0.5 * cell_m**2 * n) ** 2)
+@nb.njit(cache=True)
+def _choose(small, wide, xm, ym, zm, cell_m):  # pragma: no cover - numba
+    """Per cell the small window's plane where it is well posed (>= 4 cells spread in two
+    directions: det of the centred moments > (0.5 cell^2 n)^2), else the wide window's, else a
+    level plane at the wide (or the cell's own) mean; and the residual of the cell's lowest
+    return. Returns (6, H, W): z_mean, x_mean, y_mean, b, c, residual."""
+    H, W = zm.shape
+    out = np.empty((6, H, W))
+    for i in range(H):
+        for j in range(W):
+            n, det = small[5, i, j], small[6, i, j]
+            use_wide = not (n >= 3.5 and det > (0.5 * cell_m * cell_m * n) ** 2)
+            for q in range(5):
+                out[q, i, j] = wide[q, i, j] if use_wide else small[q, i, j]
+            n, det = wide[5, i, j], wide[6, i, j]
+            if use_wide and not (n >= 3.5 and det > (0.5 * cell_m * cell_m * n) ** 2):
+                out[3, i, j] = 0.0
+                out[4, i, j] = 0.0
+            if not np.isfinite(out[0, i, j]):
+                out[0, i, j], out[1, i, j], out[2, i, j] = zm[i, j], xm[i, j], ym[i, j]
+                out[3, i, j] = 0.0
+                out[4, i, j] = 0.0
+            out[5, i, j] = zm[i, j] - (
+                out[0, i, j]
+                + out[3, i, j] * (xm[i, j] - out[1, i, j])
+                + out[4, i, j] * (ym[i, j] - out[2, i, j])
+            )
+    return out
 
 
 def segment_ground(
@@ -88,29 +165,18 @@ def segment_ground(
     valid = np.isfinite(zmin)
     zm = np.where(valid, zmin, 0.0)
     shape = (nc, nc)
-    xm, ym, zm = (a.reshape(shape).astype(np.float32) for a in (xm, ym, zm))
-    w = valid.reshape(shape).astype(np.float32)
+    xm, ym, zm = xm.reshape(shape), ym.reshape(shape), zm.reshape(shape)
+    w = valid.reshape(shape).astype(np.float64)
     occupied = w > 0
-    fallback = None
+    wide = None
     for it in range(p.iterations + 1):
         small = _planes(xm, ym, zm, w, p.window)
-        if fallback is None or it == p.iterations:  # the wide planes: first and last pass
-            fallback = _planes(xm, ym, zm, w, p.fallback_window)
-        mz, mx, my, b, c, n, det = small
-        fz, fx, fy, fb, fc, fn, fdet = fallback
-        good, fgood = _well_posed(n, det, p.cell_m), _well_posed(fn, fdet, p.cell_m)
-        mz, mx, my, b, c = (
-            np.where(good, v, f) for v, f in ((mz, fz), (mx, fx), (my, fy), (b, fb), (c, fc))
-        )
-        flat = ~good & ~fgood  # no plane at either scale: a level plane at the mean
-        b, c = np.where(flat, 0.0, b), np.where(flat, 0.0, c)
-        mz = np.where(np.isfinite(mz), mz, zm)
-        if it == p.iterations:
-            break
-        with np.errstate(invalid="ignore"):
-            res = zm - (mz + b * (xm - mx) + c * (ym - my))
-        w = (occupied & ~(res > p.cell_outlier_m)).astype(np.float32)
-    mz, mx, my, b, c = (np.nan_to_num(a.ravel()[k]) for a in (mz, mx, my, b, c))
+        if wide is None or it == p.iterations:  # the wide planes: first and last pass
+            wide = _planes(xm, ym, zm, w, p.fallback_window)
+        plane = _choose(small, wide, xm, ym, zm, p.cell_m)
+        if it < p.iterations:
+            w = (occupied & ~(plane[5] > p.cell_outlier_m)).astype(np.float64)
+    mz, mx, my, b, c = (a.ravel()[k] for a in plane[:5])
     height = z - (mz + b * (pts[:, 0] - mx) + c * (pts[:, 1] - my))
     # 5. The planes rest on each cell's lowest return (biased low by the noise); lift each
     # cell's plane by the mean height of its ground candidates where it has enough of them.

@@ -72,9 +72,22 @@ class Detection:
         )
 
 
-def scan_columns(scan: Scan, model: LidarModel) -> NDArray[np.intp]:
+def scan_rings(scan: Scan, model: LidarModel) -> NDArray[np.intp]:
+    """(N,) beam index of each return: the scan's own, or, where the scan carries none (all
+    zero, or out of the model's table, as in KITTI files), the beam nearest in elevation."""
+    ring = scan.ring.astype(np.intp)
+    if len(ring) and (ring.max() >= model.n_beams or (ring.max() == 0 and model.n_beams > 1)):
+        p = scan.points.astype(np.float64)
+        el = np.arctan2(p[:, 2], np.hypot(p[:, 0], p[:, 1]))
+        edges = 0.5 * (model.elevation_rad[1:] + model.elevation_rad[:-1])
+        ring = np.searchsorted(edges, el)
+    return ring
+
+
+def scan_columns(scan: Scan, model: LidarModel, ring: NDArray | None = None) -> NDArray[np.intp]:
     """(N,) column index of each return from its azimuth in the sensor frame."""
-    az = np.arctan2(scan.points[:, 1], scan.points[:, 0]) - model.azimuth_offset_rad[scan.ring]
+    ring = scan_rings(scan, model) if ring is None else ring
+    az = np.arctan2(scan.points[:, 1], scan.points[:, 0]) - model.azimuth_offset_rad[ring]
     return np.rint(az * (model.columns / (2.0 * np.pi))).astype(np.intp) % model.columns
 
 
@@ -242,8 +255,9 @@ def detect_rocks(
     keep = np.flatnonzero(~ground)
     if len(keep) < p.min_points:
         return []
+    ring = scan_rings(scan, model)
     ids = cluster_range_image(
-        pts_s[keep], scan.ring[keep], scan_columns(scan, model)[keep], model, p
+        pts_s[keep], ring[keep], scan_columns(scan, model, ring)[keep], model, p
     )
     order = np.argsort(ids, kind="stable")
     bounds = np.flatnonzero(np.diff(ids[order])) + 1

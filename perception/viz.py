@@ -11,16 +11,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from roverslam.datasets.records import Scan  # noqa: E402
 
-from .landmarks import scan_columns  # noqa: E402
+from .landmarks import scan_columns, scan_rings  # noqa: E402
 from .lidar import LidarModel  # noqa: E402
 
 
 def range_image(scan: Scan, model: LidarModel) -> np.ndarray:
     """(B, C) float32 range image [m] (row 0 = the highest beam), NaN where no return."""
     img = np.full((model.n_beams, model.columns), np.nan, dtype=np.float32)
-    img[model.n_beams - 1 - scan.ring.astype(np.intp), scan_columns(scan, model)] = np.linalg.norm(
-        scan.points, axis=1
-    )
+    ring = scan_rings(scan, model)
+    r = np.linalg.norm(scan.points, axis=1)
+    img[model.n_beams - 1 - ring, scan_columns(scan, model, ring)] = r
     return img
 
 
@@ -38,8 +38,9 @@ def plot_range_image(scan: Scan, model: LidarModel, path: Path, title: str = "")
     )
     rock = scan.label > 0
     if rock.any():
-        az = np.degrees(scan_columns(scan, model)[rock] * (2 * np.pi / model.columns))
-        ax.scatter(az, scan.ring[rock], s=1.0, c="red", lw=0, label="rock returns (truth)")
+        ring = scan_rings(scan, model)
+        az = np.degrees(scan_columns(scan, model, ring)[rock] * (2 * np.pi / model.columns))
+        ax.scatter(az, ring[rock], s=1.0, c="red", lw=0, label="rock returns (truth)")
         ax.legend(loc="upper right", fontsize=7)
     fig.colorbar(im, ax=ax, label="range [m]", pad=0.01)
     ax.set_xlabel("azimuth [deg] (counter-clockwise from the LIDAR's x axis)")

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from tests.perception.conftest import plane_mesh, sphere_mesh
 from roverslam.datasets.config import Lidar, Scenario
 from roverslam.datasets.geometry import se3, se3_from_planar
 from roverslam.datasets.records import Landmark, Mesh
@@ -16,6 +15,8 @@ from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer
 from roverslam.perception.scene import LidarScene
 from roverslam.sim.terrain import build_site, terrain_height
+
+from tests.perception.conftest import plane_mesh, sphere_mesh
 
 H_M = 1.8  # Rover.lidar_height_m
 MODEL = PRESETS["paper"]
@@ -144,3 +145,14 @@ def test_ideal_observations_same_seed_same_bits_and_noise_level() -> None:
     for o, rock in zip(a, rocks, strict=True):
         true_b = math.atan2(rock.centre[1], rock.centre[0]) - yaw
         assert math.remainder(o.bearing - true_b, 2 * math.pi) == pytest.approx(0.0, abs=0.03)
+
+
+def test_scans_without_rings_are_clustered_from_their_elevations() -> None:
+    from dataclasses import replace
+
+    mesh, rock = _rock(1, 8.0, 3.0, 0.5)
+    scan = _scan([mesh])
+    bare = replace(scan, ring=np.zeros_like(scan.ring))  # e.g. a KITTI .bin without rings
+    a, b = extract_landmarks(scan, MODEL), extract_landmarks(bare, MODEL)
+    assert len(a) == len(b) == 1
+    assert a[0].range == pytest.approx(b[0].range, abs=1e-9)

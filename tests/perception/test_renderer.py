@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.perception.conftest import fan_model, plane_mesh, sphere_mesh, wall_mesh
 from roverslam.datasets.geometry import se3
 from roverslam.datasets.records import Trajectory
 from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer, interpolate_poses
 from roverslam.perception.scene import LidarScene
+
+from tests.perception.conftest import fan_model, plane_mesh, sphere_mesh, wall_mesh
 
 H_M = 1.8  # sensor above the plane
 

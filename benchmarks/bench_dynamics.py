@@ -53,6 +53,7 @@ wheel_force(W, 0.3, 0.05, soil, wheel, g, 0, 0.3)  # compile
 t_np = best_time(lambda: numpy_wheel_force(W, 0.3, 0.0), repeat=3, number=20)
 t_nb = best_time(lambda: wheel_force(W, 0.3, 0.0, soil, wheel, g, 0, 0.3), number=2000)
 report("wheel force (Eqs. 1-5, numba, cold start)", t_nb, "numpy reference", t_np)
+print(f"  numpy reference wheel force {t_np * 1e3:.3f} ms: numba is {t_np / t_nb:,.0f}x faster")
 t_warm = best_time(lambda: wheel_force(W, 0.3, 0.0, soil, wheel, g, 0, 0.3097), number=2000)
 report("wheel force (numba, warm-started angle)", t_warm, "numpy reference", t_np)
 
@@ -65,6 +66,9 @@ for _ in range(20):
 t_step = best_time(lambda: veh.step(st, rim, delta, 1.0), number=200)
 # the step's cost in wheel evaluations of the numpy reference: ~ 6 wheels x 4 evaluations
 report("vehicle step (implicit Euler, 6 wheels)", t_step, "24 numpy wheel forces", 24 * t_np)
+print(
+    f"  {st.n_eval} residual evaluations in the last step; step = {t_step / t_nb:.0f} wheel forces"
+)
 
 site = build_site(sc)
 simulate_traverse(

@@ -116,14 +116,15 @@ def _shear(sig, j, K, c, tphi):
 
 
 @njit(cache=True)
-def _bulldozing_rb(h, soil, g):
-    """Ishigami et al. (2007): side bulldozing resistance per unit length R_b(h) [N/m]."""
+def _bulldozing_coefficients(soil, g):
+    """Ishigami et al. (2007): R_b(h) = a h + b h^2 [N/m], returns (a, b) = (D_1 c,
+    D_1 D_2 rho g / 2)."""
     c, phi, rho = soil[0], soil[8], soil[7]
     Xc = math.pi / 4.0 - phi / 2.0
     cotX = 1.0 / math.tan(Xc)
     D1 = cotX + math.tan(Xc + phi)
     D2 = cotX + cotX * cotX * math.tan(phi)
-    return D1 * (c * h + 0.5 * D2 * rho * g * h * h)
+    return D1 * c, 0.5 * D1 * D2 * rho * g
 
 
 @njit(cache=True)
@@ -138,11 +139,12 @@ def flexible_contact(theta1, s, tanb, soil, wheel, g):
     k = soil[3] / b + soil[4]
     Kx, Ky = soil[5], soil[6]
     z0 = (p_gr / k) ** (1.0 / n)
+    ba, bb = _bulldozing_coefficients(soil, g)
     cos0 = math.cos(theta1) - z0 / R
     if cos0 < -1.0:
         cos0 = -1.0
     theta0 = math.acos(cos0)
-    ground = (1.0 - s) if s > 0.0 else 1.0  # ground length per tread length (lateral j)
+    ground = abs(1.0 - s) if s > 0.0 else 1.0  # ground length per tread length (lateral j)
     Fz = 0.0
     Fx = 0.0
     Fy = 0.0
@@ -159,7 +161,7 @@ def flexible_contact(theta1, s, tanb, soil, wheel, g):
         z = R * (math.cos(th) - cos0)
         if z < 0.0:
             z = 0.0
-        sig = k * z**n
+        sig = k * z if n == 1.0 else k * z**n
         ell = R * (theta0 - th)
         tx = _shear(sig, s * ell, Kx, c, tphi)
         jy = ell * ground * tanb
@@ -170,7 +172,7 @@ def flexible_contact(theta1, s, tanb, soil, wheel, g):
         Rc += w * sig * st
         Fy += w * ty
         Mz += w * ty * st * R
-        Fb += w * _bulldozing_rb(z, soil, g) * (R - z * ct)
+        Fb += w * (ba * z + bb * z * z) * (R - z * ct)
     Fz *= R * b
     Fx *= R * b
     Rc *= R * b
@@ -191,7 +193,7 @@ def flexible_contact(theta1, s, tanb, soil, wheel, g):
             Fx += b * w * tx
             Fy += b * w * ty
             Mz += b * w * ty * x
-            Fb += w * _bulldozing_rb(z0, soil, g) * (R - z0) / R
+            Fb += w * (ba * z0 + bb * z0 * z0) * (R - z0) / R
     jy_max = (ell1 + 2.0 * xa) * ground * abs(tanb)
     mob = 1.0 - math.exp(-jy_max / Ky)
     Fb *= mob
@@ -211,12 +213,13 @@ def rigid_contact(theta0, s, tanb, soil, wheel, g):
     c, tphi, n = soil[0], soil[1], soil[2]
     k = soil[3] / b + soil[4]
     Kx, Ky = soil[5], soil[6]
+    ba, bb = _bulldozing_coefficients(soil, g)
     ss = s if s > -0.99 else -0.99
     thm = (WONG_REECE_C1 + WONG_REECE_C2 * ss) * theta0
     if thm < 0.0:
         thm = 0.0
     kappa = (1.0 - s) if s >= 0.0 else 1.0 / (1.0 + ss)  # V / (Omega R)
-    ground = kappa if kappa < 1.0 else 1.0
+    ground = min(abs(kappa), 1.0)  # |V| / (Omega R), also sliding back (s > 1)
     cos0 = math.cos(theta0)
     Fz = 0.0
     Fx = 0.0
@@ -235,7 +238,7 @@ def rigid_contact(theta0, s, tanb, soil, wheel, g):
             z = R * (math.cos(te) - cos0)
         if z < 0.0:
             z = 0.0
-        sig = k * z**n
+        sig = k * z if n == 1.0 else k * z**n
         j = R * ((theta0 - th) - kappa * (math.sin(theta0) - math.sin(th)))
         tx = _shear(sig, j, Kx, c, tphi)
         jy = R * (theta0 - th) * ground * tanb
@@ -247,7 +250,7 @@ def rigid_contact(theta0, s, tanb, soil, wheel, g):
         Rc += w * sig * st
         Fy += w * ty
         Mz += w * ty * st * R
-        Fb += w * _bulldozing_rb(zz, soil, g) * (R - zz * ct)
+        Fb += w * (ba * zz + bb * zz * zz) * (R - zz * ct)
     Fz *= R * b
     Fx *= R * b
     Rc *= R * b
@@ -261,14 +264,20 @@ def rigid_contact(theta0, s, tanb, soil, wheel, g):
 
 
 @njit(cache=True)
-def _solve_angle(W, s, tanb, soil, wheel, g, rigid, guess, hi):
-    """Eq. (1): the contact angle at which F_z equals the load W (safeguarded secant)."""
-    lo = 0.0
-    a = guess if 0.0 < guess < hi else 0.3 * hi
+def _contact(rigid, th, s, tanb, soil, wheel, g):
     if rigid:
-        fa = rigid_contact(a, s, tanb, soil, wheel, g)[0] - W
-    else:
-        fa = flexible_contact(a, s, tanb, soil, wheel, g)[0] - W
+        return rigid_contact(th, s, tanb, soil, wheel, g)
+    return flexible_contact(th, s, tanb, soil, wheel, g)
+
+
+@njit(cache=True)
+def _solve_angle(W, s, tanb, soil, wheel, g, rigid, a, ra, hi):
+    """Eq. (1): the contact angle at which F_z equals the load W (safeguarded secant), from the
+    angle ``a`` whose contact forces ``ra`` are known; returns (angle, forces at the angle)."""
+    lo = 0.0
+    fa = ra[0] - W
+    if abs(fa) < 1e-9 * W + 1e-12:
+        return a, ra
     if fa > 0.0:
         hi = a
     else:
@@ -283,22 +292,20 @@ def _solve_angle(W, s, tanb, soil, wheel, g, rigid, guess, hi):
         b_ = a - fa / d
         if not (lo < b_ < hi):
             b_ = 0.5 * (lo + hi)
-        if rigid:
-            fb = rigid_contact(b_, s, tanb, soil, wheel, g)[0] - W
-        else:
-            fb = flexible_contact(b_, s, tanb, soil, wheel, g)[0] - W
+        rb = _contact(rigid, b_, s, tanb, soil, wheel, g)
+        fb = rb[0] - W
         if fb > 0.0:
             hi = b_
         else:
             lo = b_
         if abs(fb) < 1e-9 * W + 1e-12 or hi - lo < 1e-13:
-            return b_
+            return b_, rb
         if b_ != a:
             dd = (fb - fa) / (b_ - a)
             if dd > 0.0:
                 d = dd
-        a, fa = b_, fb
-    return a
+        a, fa, ra = b_, fb, rb
+    return a, ra
 
 
 @njit(cache=True)
@@ -310,22 +317,24 @@ def wheel_force(W, s, tanb, soil, wheel, g, model, guess):
     if W <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, MODEL_FLEXIBLE
     R = wheel[0]
-    mode = model
+    hi = 0.5 * math.pi
+    a = guess if 0.0 < guess < hi else 0.3 * hi
     if model != MODEL_RIGID:
-        # Wong: the tyre is in the elastic mode when the rigid wheel's load capacity at the
-        # sinkage z_0 (flat length zero, peak pressure p_gr) is below the load, i.e. when the
-        # critical pressure p_gcr exceeds p_gr; otherwise it rolls like a rigid wheel
-        f0 = flexible_contact(0.0, s, tanb, soil, wheel, g)[0]
-        mode = MODEL_FLEXIBLE if f0 < W else MODEL_RIGID
-    if mode == MODEL_FLEXIBLE:
-        th = _solve_angle(W, s, tanb, soil, wheel, g, False, guess, 0.5 * math.pi)
-        Fz, Fx, Fy, Mz, Rc = flexible_contact(th, s, tanb, soil, wheel, g)
-        sink = (wheel[2] / (soil[3] / wheel[1] + soil[4])) ** (1.0 / soil[2])
-    else:
-        th = _solve_angle(W, s, tanb, soil, wheel, g, True, guess, 0.5 * math.pi)
-        Fz, Fx, Fy, Mz, Rc = rigid_contact(th, s, tanb, soil, wheel, g)
-        sink = R * (1.0 - math.cos(th))
-    return Fx, Fy, Mz, sink, th, mode
+        ra = flexible_contact(a, s, tanb, soil, wheel, g)
+        flexible = True
+        if ra[0] > W:
+            # Wong: the tyre is in the elastic mode when the rigid wheel's load capacity at the
+            # sinkage z_0 (flat length zero, peak pressure p_gr) is below the load, i.e. when
+            # the critical pressure p_gcr exceeds p_gr; otherwise it rolls like a rigid wheel
+            # (F_z grows with theta_1, so F_z(guess) < W already settles it)
+            flexible = flexible_contact(0.0, s, tanb, soil, wheel, g)[0] < W
+        if flexible:
+            th, r = _solve_angle(W, s, tanb, soil, wheel, g, False, a, ra, hi)
+            sink = (wheel[2] / (soil[3] / wheel[1] + soil[4])) ** (1.0 / soil[2])
+            return r[1], r[2], r[3], sink, th, MODEL_FLEXIBLE
+    ra = rigid_contact(a, s, tanb, soil, wheel, g)
+    th, r = _solve_angle(W, s, tanb, soil, wheel, g, True, a, ra, hi)
+    return r[1], r[2], r[3], R * (1.0 - math.cos(th)), th, MODEL_RIGID
 
 
 @njit(cache=True)

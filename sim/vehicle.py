@@ -159,52 +159,68 @@ def _residual(
 
 
 @njit(cache=True)
+def _jacobian(
+    X, R0, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, scratch, J
+):
+    """Forward-difference Jacobian of the residual at X (velocity steps of 1e-8)."""
+    for k in range(3):
+        Xp = X.copy()
+        Xp[k] += 1e-8
+        Rp = _residual(
+            Xp, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, scratch
+        )
+        for a in range(3):
+            J[a, k] = (Rp[a] - R0[a]) / 1e-8
+
+
+@njit(cache=True)
 def solve_body_velocity(
-    X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
+    X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces, J, have_J
 ):
     """Backward-Euler step of the body velocities (u, v, r): Newton on the residual.
 
-    ``guess`` (n,) contact angles are updated in place; ``forces`` (n, 5) receives the wheel
-    forces at the solution. Returns (X, residual norm [N], iterations).
+    ``J`` (3, 3) is the Jacobian kept from the previous step (used when ``have_J``) and
+    refreshed in place whenever a step converges slowly (a chord/Newton hybrid: most steps
+    reuse it). ``guess`` (n,) contact angles are updated in place; ``forces`` (n, 5) receives
+    the wheel forces at the solution. Returns (X, residual norm [N], residual evaluations).
     """
     X = X0.copy()
     scratch = np.empty_like(forces)
     R0 = _residual(
         X, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
     )
+    n_eval = 1
     for i in range(layout.shape[0]):
         guess[i] = forces[i, 4]
-    h = np.array([1e-8, 1e-8, 1e-8])
-    J = np.empty((3, 3))
     nrm = math.sqrt(R0[0] ** 2 + R0[1] ** 2 + R0[2] ** 2)
-    it = 0
-    for it in range(40):  # noqa: B007  (the count is returned)
-        if nrm < 1e-7:
+    fresh = False
+    if not have_J:
+        _jacobian(
+            X,
+            R0,
+            X0,
+            rim,
+            delta,
+            W,
+            gx,
+            gy,
+            m,
+            Iz,
+            dt,
+            layout,
+            soil,
+            wheel,
+            g,
+            model,
+            guess,
+            scratch,
+            J,
+        )
+        n_eval += 3
+        fresh = True
+    for _ in range(60):
+        if nrm < 1e-6:
             break
-        for k in range(3):
-            Xp = X.copy()
-            Xp[k] += h[k]
-            Rp = _residual(
-                Xp,
-                X0,
-                rim,
-                delta,
-                W,
-                gx,
-                gy,
-                m,
-                Iz,
-                dt,
-                layout,
-                soil,
-                wheel,
-                g,
-                model,
-                guess,
-                scratch,
-            )
-            for a in range(3):
-                J[a, k] = (Rp[a] - R0[a]) / h[k]
         dX = np.linalg.solve(J, -R0)
         # limit the step to the velocity scale of the problem
         lim = 0.02
@@ -212,6 +228,9 @@ def solve_body_velocity(
         if big > lim:
             dX *= lim / big
         t = 1.0
+        Xn = X + dX
+        Rn = R0
+        nn = nrm
         for _ in range(30):
             Xn = X + t * dX
             Rn = _residual(
@@ -233,17 +252,49 @@ def solve_body_velocity(
                 guess,
                 scratch,
             )
+            n_eval += 1
             nn = math.sqrt(Rn[0] ** 2 + Rn[1] ** 2 + Rn[2] ** 2)
-            if nn < nrm or t < 1e-6:
+            if not nn < 1e300:  # NaN or overflow: treat as no progress
+                nn = math.inf
+            if nn < nrm or t < 1e-6 or not fresh:
                 break
             t *= 0.5
+        if nn > 0.2 * nrm and not fresh:
+            # the kept Jacobian is stale: refresh it here and retry
+            _jacobian(
+                X,
+                R0,
+                X0,
+                rim,
+                delta,
+                W,
+                gx,
+                gy,
+                m,
+                Iz,
+                dt,
+                layout,
+                soil,
+                wheel,
+                g,
+                model,
+                guess,
+                scratch,
+                J,
+            )
+            n_eval += 3
+            fresh = True
+            continue
+        if nn == math.inf:
+            break  # keep the last finite iterate
         X = Xn
         R0 = Rn
         nrm = nn
+        fresh = False
         forces[:, :] = scratch
         for i in range(layout.shape[0]):
             guess[i] = forces[i, 4]
-    return X, nrm, it
+    return X, nrm, n_eval
 
 
 # --- ground ---------------------------------------------------------------------------------
@@ -272,17 +323,27 @@ class HeightfieldGround:
 
 def fit_plane_normal(xy: Array, z: Array) -> Array:
     """Upward unit normal of the least-squares plane z = a + b x + c y through the points."""
-    A = np.column_stack([np.ones(len(z)), xy[:, 0] - xy[:, 0].mean(), xy[:, 1] - xy[:, 1].mean()])
-    coef = np.linalg.lstsq(A, z, rcond=None)[0]
-    n = np.array([-coef[1], -coef[2], 1.0])
-    return n / np.linalg.norm(n)
+    dx = xy[:, 0] - xy[:, 0].mean()
+    dy = xy[:, 1] - xy[:, 1].mean()
+    dz = z - z.mean()
+    sxx, syy, sxy = dx @ dx, dy @ dy, dx @ dy
+    sxz, syz = dx @ dz, dy @ dz
+    det = sxx * syy - sxy * sxy  # normal equations of the centred fit
+    b = (sxz * syy - syz * sxy) / det
+    c = (syz * sxx - sxz * sxy) / det
+    nrm = math.sqrt(b * b + c * c + 1.0)
+    return np.array([-b / nrm, -c / nrm, 1.0 / nrm])
 
 
 def ground_frame(normal: Array, heading: Array) -> tuple[Array, Array]:
     """Body x (heading projected into the ground plane) and y = n x x_b, unit vectors."""
-    xb = heading - np.dot(heading, normal) * normal
-    xb /= np.linalg.norm(xb)
-    return xb, np.cross(normal, xb)
+    n = normal
+    xb = heading - (heading[0] * n[0] + heading[1] * n[1] + heading[2] * n[2]) * n
+    xb = xb / math.sqrt(xb[0] ** 2 + xb[1] ** 2 + xb[2] ** 2)
+    yb = np.array(
+        [n[1] * xb[2] - n[2] * xb[1], n[2] * xb[0] - n[0] * xb[2], n[0] * xb[1] - n[1] * xb[0]]
+    )
+    return xb, yb
 
 
 # --- the stateful rover -----------------------------------------------------------------------
@@ -308,6 +369,9 @@ class VehicleState:
     forces: Array = field(default_factory=lambda: np.zeros((6, 5)))  # F_x, F_y, M_z, z, angle
     guess: Array = field(default_factory=lambda: np.full(6, 0.3))
     residual: float = 0.0  # [N] of the last implicit solve
+    n_eval: int = 0  # residual evaluations of the last implicit solve
+    J: Array = field(default_factory=lambda: np.zeros((3, 3)))  # kept Newton Jacobian
+    have_J: bool = False
 
 
 class Vehicle:
@@ -381,7 +445,7 @@ class Vehicle:
         else:
             W = wheel_loads(self.m, gx, gy, gn, self.h_x, self.h_y, self.layout)
         X0 = np.array([st.u, st.v, st.r])
-        X, res, _ = solve_body_velocity(
+        X, res, n_eval = solve_body_velocity(
             X0,
             rim,
             delta,
@@ -398,7 +462,11 @@ class Vehicle:
             self.model,
             st.guess,
             st.forces,
+            st.J,
+            st.have_J,
         )
+        st.have_J = True
+        st.n_eval = int(n_eval)
         st.u, st.v, st.r = float(X[0]), float(X[1]), float(X[2])
         st.residual = float(res)
         st.slip, st.tan_beta, _ = wheel_kinematics(st.u, st.v, st.r, rim, delta, self.layout)

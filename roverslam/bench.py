@@ -276,6 +276,8 @@ def _read_epochs(
     poses: dict[str, list] = {n: [] for n in kiss}
     runtime = dict.fromkeys(kiss, 0.0)
     skipped: dict[str, str] = {}
+    t = np.asarray(dataset.times) if kiss else np.zeros(0)
+    interval = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     it = tqdm(range(len(dataset)), desc="frames", disable=not progress, leave=False)
     for i in it:
         f = dataset[i]
@@ -283,14 +285,14 @@ def _read_epochs(
         epochs.append(Epoch(t=float(f.t), odometry=tuple(f.odometry), observations=tuple(obs)))
         if not kiss or f.scan is None:
             continue
-        from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, scan_is_distorted
+        from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, needs_deskew
 
         for n in kiss:
             if n not in kiss_state:
-                deskew = scan_is_distorted(f.scan)
+                deskew = needs_deskew(f.scan, interval)
                 kiss_state[n] = KissOdometry(KissOptions(**VARIANTS[n][1]), deskew=deskew)
             t0 = time.perf_counter()
-            T = kiss_state[n].register(f.scan.points, f.scan.time_offset)
+            T = kiss_state[n].register(f.scan.points, f.scan.time_offset, float(f.t))
             runtime[n] += time.perf_counter() - t0
             poses[n].append((float(f.t), T))
     runs = {}
@@ -308,7 +310,11 @@ def _read_epochs(
             online=P,
             runtime_s=runtime[n],
             n_steps=len(P),
-            notes={"deskew": st.deskew, "no_ground": st.opt.no_ground},
+            notes={
+                "deskew": st.deskew,
+                "no_ground": st.opt.no_ground,
+                "no_ground_fallbacks": st.fallbacks,
+            },
         )
     return epochs, runs, skipped
 

@@ -68,29 +68,55 @@ def ground_mask(points: Array, cell_m: float = 2.0, band_m: float = 0.25) -> Arr
 
 
 class KissOdometry:
-    """KISS-ICP over a sequence of scans; poses T_lidar0_lidark."""
+    """KISS-ICP over a sequence of scans; poses T_lidar0_lidark.
+
+    Deskewing: KISS-ICP 1.3 normalises the per-point times of a scan to [0, 1] and moves each
+    point by (tau - 0.5) times the last scan-to-scan motion, i.e. it assumes that sweeps follow
+    each other (a spinning LIDAR at 10 Hz). ``deskew`` is therefore only right when a sweep
+    spans (most of) the scan interval; see ``needs_deskew``. A no-ground cloud with fewer than
+    ``MIN_POINTS`` left is registered whole (counted in ``fallbacks``).
+    """
+
+    MIN_POINTS = 100
 
     def __init__(self, options: KissOptions = KissOptions(), deskew: bool = False) -> None:
         self.opt = options
         self.deskew = deskew
         self.icp = KissICP(config=kiss_config(options, deskew))
+        self.fallbacks = 0
 
-    def register(self, points: Array, time_offset: Array | None) -> Array:
-        """Register one scan (N, 3) [m], lidar frame; returns T_lidar0_lidark (4, 4)."""
+    def register(
+        self, points: Array, time_offset: Array | None = None, t: float | None = None
+    ) -> Array:
+        """Register one scan (N, 3) [m], lidar frame, taken at ``t`` [s]; returns
+        T_lidar0_lidark (4, 4)."""
         pts = np.asarray(points, dtype=np.float64)
         ts = None if time_offset is None else np.asarray(time_offset, dtype=np.float64)
         if self.opt.no_ground:
             keep = ground_mask(pts, self.opt.ground_cell_m, self.opt.ground_band_m)
-            pts = pts[keep]
-            ts = None if ts is None else ts[keep]
-        stamps = ts if (self.deskew and ts is not None) else np.array([])
+            if keep.sum() >= self.MIN_POINTS:
+                pts = pts[keep]
+                ts = None if ts is None else ts[keep]
+            else:
+                self.fallbacks += 1
+        stamps = np.array([])
+        if self.deskew and ts is not None and len(ts) and ts.max() > ts.min():
+            stamps = ts  # KISS-ICP normalises them to [0, 1] itself (equal times give NaN)
         self.icp.register_frame(pts, stamps)
         return self.icp.last_pose.copy()
 
 
-def scan_is_distorted(scan: Scan) -> bool:
-    """True when the scan carries non-zero per-point time offsets (a sweep during motion)."""
-    return bool(len(scan) and np.any(scan.time_offset != 0))
+def needs_deskew(scan: Scan, scan_interval_s: float) -> bool:
+    """Pass per-point times to KISS-ICP only when the scan was distorted *in KISS-ICP's sense*:
+    its sweep (the spread of ``time_offset``) covers at least half the interval between scans.
+
+    A rover LIDAR sweeping 0.1 s every 60 s moves ~1 mm during a sweep; KISS-ICP would smear
+    the whole 60 s motion over it, so such scans are registered as they are.
+    """
+    if len(scan) == 0 or not np.isfinite(scan_interval_s) or scan_interval_s <= 0:
+        return False
+    sweep = float(scan.time_offset.max() - scan.time_offset.min())
+    return sweep >= 0.5 * scan_interval_s
 
 
 def rover_poses(T_lidar0_lidar: Array, q0: Array, T_base_lidar: Array) -> Array:
@@ -106,15 +132,17 @@ def run_kiss_icp(
     options: KissOptions = KissOptions(),
     name: str = "kiss-icp",
 ) -> Estimate:
-    """KISS-ICP over the frames' scans (streamed), as rover poses from the initial pose q0."""
+    """KISS-ICP over the frames' scans, as rover poses from the initial pose q0."""
+    frames = list(frames)
+    interval = float(np.median(np.diff([f.t for f in frames]))) if len(frames) > 1 else 0.0
     odo: KissOdometry | None = None
     Ts, times = [], []
     runtime = 0.0
     for f in frames:
         if odo is None:
-            odo = KissOdometry(options, deskew=scan_is_distorted(f.scan))
+            odo = KissOdometry(options, deskew=needs_deskew(f.scan, interval))
         t0 = time.perf_counter()
-        Ts.append(odo.register(f.scan.points, f.scan.time_offset))
+        Ts.append(odo.register(f.scan.points, f.scan.time_offset, f.t))
         runtime += time.perf_counter() - t0
         times.append(f.t)
     poses = rover_poses(np.array(Ts).reshape(-1, 4, 4), q0, T_base_lidar)
@@ -125,5 +153,9 @@ def run_kiss_icp(
         online=poses,
         runtime_s=runtime,
         n_steps=len(poses),
-        notes={"deskew": bool(odo and odo.deskew), "no_ground": options.no_ground},
+        notes={
+            "deskew": bool(odo and odo.deskew),
+            "no_ground": options.no_ground,
+            "no_ground_fallbacks": odo.fallbacks if odo else 0,
+        },
     )

@@ -1,7 +1,9 @@
 """LIDAR rendering: a full scan (ray generation, noise, effects, labels) against the bare Open3D
 ``cast_rays`` of the same rays, side by side (issue 4's goal: within 1.25x), on the paper's site.
 
-Also reports rays/s and the scene's memory (resident-set growth while the scene is built).
+Also reports rays/s and the scene's memory (resident-set growth while the scene is built and
+its BVH committed). ``cast_rays`` uses every core (Open3D's default); the renderer's own work is
+single-threaded numba, so the ratio grows on machines with more cores.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ sc = Scenario()
 site = build_site(sc)
 before = rss_mib()
 scene = LidarScene.from_site(site)
+# Embree builds its BVH on the first query: count it in the scene's memory
+scene.cast(np.zeros((1, 3)) + scene.origin, np.array([[0.0, 0.0, -1.0]]))
 scene_mib = rss_mib() - before
 print(
     f"paper site: {scene.n_triangles:,} triangles ({len(site.rocks)} rocks); scene "

@@ -28,7 +28,7 @@ def make_rays(cos_az, sin_az, ce, se, cd, sd, R, o, rays):  # pragma: no cover -
     """
     C, B = cos_az.shape
     K = R.shape[0]
-    for c in nb.prange(C):
+    for c in range(C):
         k = c if K > 1 else c - c
         for b in range(B):
             ca = cos_az[c, b] * cd[b] - sin_az[c, b] * sd[b]
@@ -129,10 +129,10 @@ def gather_returns(
                 w = raw[j >> 1]
                 u1 = np.float32((w >> np.uint64(40)) + np.uint64(1)) * np.float32(_U24)
                 u2 = np.float32(w & np.uint64(0xFFFFFF)) * np.float32(_U24)
-                rho = np.float32(sigma_r) * math.sqrt(np.float32(-2.0) * math.log(u1))
+                rho = np.float32(sigma_r) * np.sqrt(np.float32(-2.0) * np.log(u1))
                 ang = np.float32(_TWO_PI) * u2
-                c0 = rho * math.cos(ang)
-                s0 = rho * math.sin(ang)
+                c0 = rho * np.cos(ang)
+                s0 = rho * np.sin(ang)
                 rm = r + c0
             else:
                 rm = r + s0

@@ -53,3 +53,28 @@ def test_ground_mask_drops_a_plane_and_keeps_a_box() -> None:
     keep = ground_mask(np.vstack([ground, box]), cell_m=2.0, band_m=0.25)
     assert keep[:4000].mean() < 0.01
     assert keep[4000:].mean() > 0.6  # all of the box above the band
+
+
+def test_deskew_only_when_sweeps_span_the_scan_interval() -> None:
+    from roverslam.datasets.records import Scan
+    from roverslam.slam.lidar_odometry import KissOdometry, needs_deskew
+
+    n = 500
+    pts = np.random.default_rng(1).uniform(-20, 20, (n, 3)).astype(np.float32)
+
+    def scan(sweep_s: float) -> Scan:
+        return Scan(
+            t=0.0,
+            points=pts,
+            intensity=np.ones(n, np.float32),
+            ring=np.zeros(n, np.uint16),
+            time_offset=np.linspace(0, sweep_s, n).astype(np.float32),
+            label=np.zeros(n, np.uint32),
+        )
+
+    assert needs_deskew(scan(0.1), 0.1) and not needs_deskew(scan(0.1), 60.0)
+    assert not needs_deskew(scan(0.0), 0.1)
+    # equal per-point times make KISS-ICP's normalisation divide by zero: they are not passed
+    odo = KissOdometry(KissOptions(), deskew=True)
+    T = odo.register(pts, np.zeros(n), 0.0)
+    assert np.all(np.isfinite(T))

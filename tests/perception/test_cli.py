@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Frame, InMemoryDataset
 from roverslam.datasets.format import write_dataset
@@ -15,7 +16,7 @@ from roverslam.perception.lidar import lidar_model, mount_from_config
 from roverslam.perception.pcd import read_scan_pcd
 from roverslam.perception.renderer import LidarRenderer
 from roverslam.perception.scene import LidarScene
-from roverslam.sim.terrain import build_site
+from roverslam.sim.terrain import build_site, terrain_height, terrain_normal
 from typer.testing import CliRunner
 
 from roverslam.cli import app
@@ -58,6 +59,11 @@ def test_render_writes_ply_pcd_and_a_range_image(tmp_path: Path, small_scenario)
     # 600 s at 38 m/h on the straight line from the origin towards (30, 40): 6.33 m along it
     T = np.array(summary["T_world_base"])
     np.testing.assert_allclose(T[:2, 3], 38 / 3600 * 600 * np.array([0.6, 0.8]), atol=1e-9)
+    # standing on the terrain: on its surface, z axis along the ground normal, heading kept
+    hf = build_site(small_scenario).heightfield
+    assert T[2, 3] == pytest.approx(float(terrain_height(hf, T[0, 3], T[1, 3])), abs=1e-9)
+    np.testing.assert_allclose(T[:3, 2], terrain_normal(hf, T[0, 3], T[1, 3]), atol=1e-9)
+    assert np.arctan2(T[1, 0], T[0, 0]) == pytest.approx(np.arctan2(0.8, 0.6), abs=0.05)
 
 
 def test_render_with_an_unknown_preset_exits_2_naming_the_field(tmp_path: Path) -> None:

@@ -10,7 +10,9 @@ Sources, per piece of the model:
   from the load. Interpretation used (the paper gives p_gr = 14.6 kPa in Table I and calls it
   "the pressure needed to deform the tire"): p_gr is Wong's average ground pressure of the
   flattened section, p_g = p_i + p_c, and Wong's critical pressure p_gcr (the rigid wheel's
-  peak pressure under the same load) decides the mode: elastic when p_gr < p_gcr.
+  peak pressure under the same load) decides the mode: elastic when p_gr < p_gcr; below it the
+  tyre rolls undeformed (``tyre_rigid_contact``: the same front arc with a smaller entry angle,
+  so the modes meet continuously at theta_1 = 0).
   Compaction resistance of the elastic mode (Wong 2010, Eq. 6.40):
   R_c = b p_gr^((n+1)/n) / ((n+1) (k_c/b + k_phi)^(1/n)).
 - Rigid wheel: Wong & Reece (1967): maximum-stress angle theta_m = (c_1 + c_2 s) theta_0,
@@ -31,6 +33,10 @@ Sources, per piece of the model:
   mobilised with the lateral shear, (1 - exp(-|j_y| / K_y)), instead of a step in sign(beta), so
   the forces stay smooth for the vehicle's Newton solve.
 
+Numba note: the kernels are compiled with ``cache=True``; numba does not invalidate the cache of
+``sim/vehicle.py``'s kernels when this file changes, so delete ``sim/__pycache__/*.nb?`` after
+editing it.
+
 Units: SI. Soil parameters are packed by ``soil_array``; wheel parameters by ``wheel_array``.
 Forces are in the wheel frame: F_x forward (drawbar pull: thrust minus compaction resistance),
 F_y to the wheel's left, M_z about the wheel's vertical axis.
@@ -49,6 +55,7 @@ Array = NDArray[np.float64]
 
 MODEL_AUTO, MODEL_FLEXIBLE, MODEL_RIGID = 0, 1, 2
 MODEL_CODES = {"auto": MODEL_AUTO, "flexible": MODEL_FLEXIBLE, "rigid": MODEL_RIGID}
+MODE_TYRE_RIGID = 3  # a flexible tyre below Wong's critical pressure (rolls undeformed)
 WONG_REECE_C1, WONG_REECE_C2 = 0.4, 0.15  # theta_m = (c1 + c2 s) theta_0 (Ishigami 2007)
 _GX, _GW = np.polynomial.legendre.leggauss(10)  # Gauss-Legendre nodes on [-1, 1]
 GL_X = np.ascontiguousarray(_GX)
@@ -264,14 +271,32 @@ def rigid_contact(theta0, s, tanb, soil, wheel, g):
 
 
 @njit(cache=True)
-def _contact(rigid, th, s, tanb, soil, wheel, g):
-    if rigid:
+def tyre_rigid_contact(theta0, s, tanb, soil, wheel, g):
+    """A flexible tyre in Wong's rigid mode (load below the critical pressure): it rolls
+    undeformed on the front arc from the bottom to the entry angle ``theta0``, with the same
+    pressure and shear laws as the elastic mode, so the two modes meet continuously at
+    theta_1 = 0 (peak pressure p_gr). Returns (F_z, F_x, F_y, M_z, R_c)."""
+    z = wheel[0] * (1.0 - math.cos(theta0))
+    n = soil[2]
+    k = soil[3] / wheel[1] + soil[4]
+    w2 = np.empty(3)
+    w2[0] = wheel[0]
+    w2[1] = wheel[1]
+    w2[2] = k * z if n == 1.0 else k * z**n  # the peak pressure at the bottom
+    return flexible_contact(0.0, s, tanb, soil, w2, g)
+
+
+@njit(cache=True)
+def _contact(kind, th, s, tanb, soil, wheel, g):
+    if kind == MODEL_RIGID:
         return rigid_contact(th, s, tanb, soil, wheel, g)
+    if kind == MODE_TYRE_RIGID:
+        return tyre_rigid_contact(th, s, tanb, soil, wheel, g)
     return flexible_contact(th, s, tanb, soil, wheel, g)
 
 
 @njit(cache=True)
-def _solve_angle(W, s, tanb, soil, wheel, g, rigid, a, ra, hi):
+def _solve_angle(W, s, tanb, soil, wheel, g, kind, a, ra, hi):
     """Eq. (1): the contact angle at which F_z equals the load W (safeguarded secant), from the
     angle ``a`` whose contact forces ``ra`` are known; returns (angle, forces at the angle)."""
     lo = 0.0
@@ -283,7 +308,7 @@ def _solve_angle(W, s, tanb, soil, wheel, g, rigid, a, ra, hi):
     else:
         lo = a
     # slope guess: the flat section dominates (d F_z / d theta_1 ~ 2 b p_gr R cos theta_1)
-    if rigid:
+    if kind != MODEL_FLEXIBLE:
         d = 2.0 * wheel[1] * (soil[3] / wheel[1] + soil[4]) * wheel[0] ** 2 * math.sin(a) * a
     else:
         d = 2.0 * wheel[1] * wheel[2] * wheel[0] * math.cos(a)
@@ -292,7 +317,7 @@ def _solve_angle(W, s, tanb, soil, wheel, g, rigid, a, ra, hi):
         b_ = a - fa / d
         if not (lo < b_ < hi):
             b_ = 0.5 * (lo + hi)
-        rb = _contact(rigid, b_, s, tanb, soil, wheel, g)
+        rb = _contact(kind, b_, s, tanb, soil, wheel, g)
         fb = rb[0] - W
         if fb > 0.0:
             hi = b_
@@ -312,8 +337,9 @@ def _solve_angle(W, s, tanb, soil, wheel, g, rigid, a, ra, hi):
 def wheel_force(W, s, tanb, soil, wheel, g, model, guess):
     """One wheel: (F_x, F_y, M_z, sinkage [m], contact angle, mode) for load W [N] at slip s
     (Eq. 5) and slip angle tan(beta). ``guess`` warm-starts the contact angle; ``mode`` is
-    MODEL_FLEXIBLE or MODEL_RIGID: under MODEL_FLEXIBLE (= MODEL_AUTO) Wong's critical pressure
-    decides between the tyre's elastic and rigid modes; MODEL_RIGID is always the rigid wheel."""
+    MODEL_FLEXIBLE, MODE_TYRE_RIGID or MODEL_RIGID: under MODEL_FLEXIBLE (= MODEL_AUTO) Wong's
+    critical pressure decides between the tyre's elastic mode and its rigid mode
+    (``tyre_rigid_contact``); MODEL_RIGID is always the Wong-Reece rigid wheel."""
     if W <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, MODEL_FLEXIBLE
     R = wheel[0]
@@ -325,15 +351,22 @@ def wheel_force(W, s, tanb, soil, wheel, g, model, guess):
         if ra[0] > W:
             # Wong: the tyre is in the elastic mode when the rigid wheel's load capacity at the
             # sinkage z_0 (flat length zero, peak pressure p_gr) is below the load, i.e. when
-            # the critical pressure p_gcr exceeds p_gr; otherwise it rolls like a rigid wheel
+            # the critical pressure p_gcr exceeds p_gr; otherwise it rolls undeformed
             # (F_z grows with theta_1, so F_z(guess) < W already settles it)
             flexible = flexible_contact(0.0, s, tanb, soil, wheel, g)[0] < W
         if flexible:
-            th, r = _solve_angle(W, s, tanb, soil, wheel, g, False, a, ra, hi)
+            th, r = _solve_angle(W, s, tanb, soil, wheel, g, MODEL_FLEXIBLE, a, ra, hi)
             sink = (wheel[2] / (soil[3] / wheel[1] + soil[4])) ** (1.0 / soil[2])
             return r[1], r[2], r[3], sink, th, MODEL_FLEXIBLE
+        k = soil[3] / wheel[1] + soil[4]
+        z0 = (wheel[2] / k) ** (1.0 / soil[2])
+        hi = math.acos(1.0 - z0 / R)  # the rigid mode sinks less than the flat section
+        a = guess if 0.0 < guess < hi else 0.7 * hi
+        ra = tyre_rigid_contact(a, s, tanb, soil, wheel, g)
+        th, r = _solve_angle(W, s, tanb, soil, wheel, g, MODE_TYRE_RIGID, a, ra, hi)
+        return r[1], r[2], r[3], R * (1.0 - math.cos(th)), th, MODE_TYRE_RIGID
     ra = rigid_contact(a, s, tanb, soil, wheel, g)
-    th, r = _solve_angle(W, s, tanb, soil, wheel, g, True, a, ra, hi)
+    th, r = _solve_angle(W, s, tanb, soil, wheel, g, MODEL_RIGID, a, ra, hi)
     return r[1], r[2], r[3], R * (1.0 - math.cos(th)), th, MODEL_RIGID
 
 

@@ -29,7 +29,7 @@ the ground frame, with the in-plane gravity acting at the centre-of-mass height 
 - ``equal``: the paper's Eq. (1) as written, F_z = m g cos(i) / n_w on every wheel;
   ``lateral``: Eq. (1) along the rover and the roll transfer across it.
 Measured with ``roverslam slope`` (steady uphill slip at 21 deg drift / 26 deg mixed; delta =
-4 deg shapes at 21 deg): ``bogie`` 0.75 / 0.73, cloddy loops (476 deg), drift settles (69 deg,
+4 deg shapes at 21 deg): ``bogie`` 0.75 / 0.73, cloddy loops (474 deg), drift settles (72 deg,
 0 deg late), as the paper; ``transfer`` 0.75 / 0.86 with the same shapes; ``equal`` 0.76 /
 0.74 but drift loops as well; ``lateral``: every soil settles.
 """

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from roverslam.datasets.config import Scenario
 from roverslam.sim.terramechanics import (
+    MODE_TYRE_RIGID,
     MODEL_FLEXIBLE,
     MODEL_RIGID,
     bekker_rigid_sinkage,
@@ -13,6 +14,7 @@ from roverslam.sim.terramechanics import (
     flexible_contact,
     rigid_contact,
     soil_array,
+    tyre_rigid_contact,
     wheel_array,
     wheel_force,
     wong_compaction_resistance,
@@ -64,9 +66,14 @@ def test_vertical_equilibrium_fz_equals_load(model: int, slip: float, tanb: floa
     s = soil_array(SC.soils["mixed"])
     for W in (40.0, W0, 350.0):
         *_, th, mode = wheel_force(W, slip, tanb, s, WHEEL, G, model, 0.3)
-        # Wong: a light flexible tyre stays below the critical pressure and rolls rigid
-        assert mode == (MODEL_RIGID if model == MODEL_RIGID or W == 40.0 else MODEL_FLEXIBLE)
-        contact = flexible_contact if mode == MODEL_FLEXIBLE else rigid_contact
+        # Wong: a light flexible tyre stays below the critical pressure and rolls undeformed
+        light = MODE_TYRE_RIGID if W == 40.0 else MODEL_FLEXIBLE
+        assert mode == (MODEL_RIGID if model == MODEL_RIGID else light)
+        contact = {
+            MODEL_FLEXIBLE: flexible_contact,
+            MODEL_RIGID: rigid_contact,
+            MODE_TYRE_RIGID: tyre_rigid_contact,
+        }[mode]
         assert contact(th, slip, tanb, s, WHEEL, G)[0] == pytest.approx(W, rel=1e-7)  # Eq. (1)
 
 
@@ -108,3 +115,15 @@ def test_shear_strength_orders_the_soils() -> None:
         for n in ("cloddy", "mixed", "drift")
     ]
     assert dps[0] > dps[1] > dps[2]
+
+
+@pytest.mark.parametrize("slip", [0.0, 0.4])
+def test_tyre_modes_meet_continuously_at_the_critical_pressure(slip: float) -> None:
+    # Wong (2010): at the critical load the elastic tyre's flat section shrinks to nothing
+    s = soil_array(SC.soils["mixed"])
+    W_cr = flexible_contact(0.0, slip, 0.0, s, WHEEL, G)[0]
+    above = wheel_force(W_cr * (1 + 1e-6), slip, 0.0, s, WHEEL, G, MODEL_FLEXIBLE, 0.3)
+    below = wheel_force(W_cr * (1 - 1e-6), slip, 0.0, s, WHEEL, G, MODEL_FLEXIBLE, 0.3)
+    assert above[5] == MODEL_FLEXIBLE and below[5] == MODE_TYRE_RIGID
+    assert below[0] == pytest.approx(above[0], rel=1e-4, abs=1e-3)  # F_x [N]
+    assert below[3] == pytest.approx(above[3], rel=1e-4)  # sinkage [m]

@@ -10,7 +10,7 @@ from common import best_time, report
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.geometry import se3_from_planar
 from roverslam.perception.ground import segment_ground
-from roverslam.perception.landmarks import detect_rocks
+from roverslam.perception.landmarks import detect_rocks, level_from_pose
 from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer
 from roverslam.perception.scene import LidarScene
@@ -28,28 +28,29 @@ def naive(points: np.ndarray) -> np.ndarray:
 o3d.utility.random.seed(0)
 sc = Scenario()
 site = build_site(sc)
-model = PRESETS["paper"]
-renderer = LidarRenderer(LidarScene.from_site(site), model)
+scene = LidarScene.from_site(site)
 heading = np.arctan2(350, 100)
-t_ext, t_gnd, t_dbscan, n_pts, n_det = [], [], [], [], []
-for k, f in enumerate(np.linspace(0.05, 0.95, 6)):
-    x, y = 100 * f, 350 * f
-    T = se3_from_planar(x, y, heading, float(terrain_height(site.heightfield, x, y)) + 1.8)
-    scan = renderer.render(T, 0.0, np.random.default_rng(k))
-    dets = detect_rocks(scan, model)
-    t_ext.append(best_time(lambda s=scan: detect_rocks(s, model), repeat=5))
-    t_gnd.append(best_time(lambda s=scan: segment_ground(s.points), repeat=5))
-    t_dbscan.append(best_time(lambda s=scan: naive(s.points), repeat=3))
-    n_pts.append(len(scan))
-    n_det.append(len(dets))
-print(
-    f"paper preset on the paper site: {len(n_pts)} scans, {np.mean(n_pts):,.0f} returns/scan "
-    f"({model.n_rays:,} rays), {np.mean(n_det):.1f} rocks found/scan"
-)
-te, tg, td = (float(np.median(v)) for v in (t_ext, t_gnd, t_dbscan))
-print(
-    f"extraction {te * 1e3:.1f} ms/scan (median; goal < 20 ms), of which ground "
-    f"segmentation {tg * 1e3:.1f} ms"
-)
-report("extract_landmarks (ground + clusters + fits)", te, "Open3D RANSAC plane + DBSCAN", td)
-report("segment_ground (local planes)", tg, "Open3D RANSAC plane + DBSCAN", td)
+for name in ("paper", "OS1-128"):  # 65,536 rays (~56k returns); 131,072 rays (~62k returns)
+    model = PRESETS[name]
+    renderer = LidarRenderer(scene, model)
+    t_ext, t_gnd, t_base, n_pts, n_det = [], [], [], [], []
+    for k, f in enumerate(np.linspace(0.05, 0.95, 6)):
+        x, y = 100 * f, 350 * f
+        T = se3_from_planar(x, y, heading, float(terrain_height(site.heightfield, x, y)) + 1.8)
+        scan = renderer.render(T, 0.0, np.random.default_rng(k))
+        n_det.append(len(detect_rocks(scan, model, T_level_lidar=level_from_pose(T))))
+        t_ext.append(best_time(lambda s=scan, m=model: detect_rocks(s, m), repeat=5))
+        t_gnd.append(best_time(lambda s=scan: segment_ground(s.points), repeat=5))
+        t_base.append(best_time(lambda s=scan: naive(s.points), repeat=3))
+        n_pts.append(len(scan))
+    print(
+        f"{name} on the paper site: {len(n_pts)} scans, {np.mean(n_pts):,.0f} returns/scan "
+        f"({model.n_rays:,} rays), {np.mean(n_det):.1f} rocks found/scan"
+    )
+    te, tg, td = (float(np.median(v)) for v in (t_ext, t_gnd, t_base))
+    print(
+        f"  extraction {te * 1e3:.1f} ms/scan (median; goal < 20 ms), of which ground "
+        f"segmentation {tg * 1e3:.1f} ms"
+    )
+    report(f"  {name}: extract (ground + clusters + fits)", te, "RANSAC plane + DBSCAN", td)
+    report(f"  {name}: segment_ground (local planes)", tg, "RANSAC plane + DBSCAN", td)

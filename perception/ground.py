@@ -38,7 +38,7 @@ class GroundParams:
     cell_outlier_m: float = 0.15  # a cell's lowest return this far above its plane: not ground
     height_m: float = 0.12  # returns below this height above the local plane are ground
     refined_height_m: float = 0.10  # the same after the per-cell lift (step 5)
-    iterations: int = 2
+    iterations: int = 1
     max_range_m: float = 85.0
 
 

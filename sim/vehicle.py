@@ -29,9 +29,11 @@ the ground frame, with the in-plane gravity acting at the centre-of-mass height 
 - ``equal``: the paper's Eq. (1) as written, F_z = m g cos(i) / n_w on every wheel;
   ``lateral``: Eq. (1) along the rover and the roll transfer across it.
 Measured with ``roverslam slope`` (steady uphill slip at 21 deg drift / 26 deg mixed; delta =
-4 deg shapes at 21 deg): ``bogie`` 0.75 / 0.73, cloddy loops (474 deg), drift settles (72 deg,
-0 deg late), as the paper; ``transfer`` 0.75 / 0.86 with the same shapes; ``equal`` 0.76 /
-0.74 but drift loops as well; ``lateral``: every soil settles.
+4 deg heading change at 21 deg, cloddy / drift (late)): ``bogie`` 0.75 / 0.73, 474 / 72 (0)
+deg; ``transfer`` 0.75 / 0.68, 484 / 68 (0) deg; ``equal`` 0.76 / 0.74 but 592 / 497 deg (drift
+loops too); ``lateral`` 0.76 / 0.74, 43 / 21 (0) deg (every soil settles). So the roll load
+transfer onto the downslope wheels is what balances the steering on drift, and the pitch
+transfer is what lets cloddy keep turning.
 """
 
 from __future__ import annotations

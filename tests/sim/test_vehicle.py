@@ -97,10 +97,14 @@ def test_bogie_statics_balance_and_equalise_each_bogie() -> None:
     assert W[0] == W[2] and W[1] == W[3] and W[4] == W[5]
 
 
-def test_transfer_model_raises_the_26_deg_slip() -> None:
-    # the rigid-chassis spring model unloads the front wheels more than the bogies do
-    sc = Scenario.model_validate({"dynamics": {"load_model": "transfer"}})
-    assert steady_uphill_slip(sc, "mixed", 26.0) > steady_uphill_slip(SC, "mixed", 26.0) + 0.05
+def test_load_transfer_is_what_settles_the_drift_heading() -> None:
+    # with the paper's Eq. (1) loads (no load transfer) the drift rover loops like cloddy:
+    # the downslope wheels' extra load is what balances the steering (sim/vehicle.py)
+    sc = Scenario.model_validate({"dynamics": {"load_model": "equal"}})
+    drift = run_slope(
+        sc, "drift", 21.0, steer_deg=4.0, duration_s=20000.0, dt_s=5.0, _steady=False
+    ).summary
+    assert drift["heading_change_deg"] >= 330.0
 
 
 def test_paper_slip_mixed_26_deg_with_the_papers_equal_loads() -> None:

@@ -127,7 +127,7 @@ def speed(quick: bool) -> None:
         report(name, t, "dr", t_dr)
         if target:
             print(f"{'':48s} target < {target:.0f} s: {'OK' if t < target else 'MISSED'}")
-    kiss_speed(30 if quick else 120)
+    kiss_speed(30 if quick else 80)
 
 
 def kiss_speed(n_scans: int) -> None:
@@ -168,8 +168,15 @@ def kiss_speed(n_scans: int) -> None:
         def theirs() -> None:
             OdometryPipeline(Scans(), config=Path(tmp) / "kiss.yaml").run()
 
-        t_theirs = best_time(theirs, repeat=2)
-        t_ours = best_time(ours, repeat=2)
+        t_theirs = t_ours = float("inf")
+        # interleaved rounds in alternating order: the machine is shared, its load drifts, and
+        # whichever of the two runs second in a round was measured 10-25 % slower
+        for r in range(4):
+            if r % 2:
+                t_theirs = min(t_theirs, best_time(theirs, repeat=1))
+            t_ours = min(t_ours, best_time(ours, repeat=1))
+            if not r % 2:
+                t_theirs = min(t_theirs, best_time(theirs, repeat=1))
     report("KISS-ICP OdometryPipeline.run (baseline)", t_theirs, "kiss", t_theirs)
     report("roverslam KissOdometry", t_ours, "kiss", t_theirs)
     print(f"{'':48s} target < 1.2x: {'OK' if t_ours < 1.2 * t_theirs else 'MISSED'}")

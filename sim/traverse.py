@@ -100,7 +100,9 @@ def simulate_traverse(
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=int(dyn.max_time_s), unit="s", desc="traverse", leave=False)
+        bar = tqdm(
+            total=int(dyn.max_time_s), unit="s", desc="traverse", leave=False, mininterval=1.0
+        )
     v_ref = v0
     for k in range(1, n_max + 1):
         v_ref, delta = guide.command(st.x, st.y, st.yaw)
@@ -116,8 +118,8 @@ def simulate_traverse(
             slip.append(st.slip.copy())
             vref.append(v_ref)
             tt.append(st.t)
-            if bar is not None:
-                bar.update(int(truth_period_s))
+            if bar is not None and k % (500 * every) == 0:
+                bar.update(int(500 * every * dt))
         if guide.arrived and abs(st.u) < STOP_SPEED_M_S and rim == 0.0:
             break
     if bar is not None:

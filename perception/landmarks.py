@@ -49,7 +49,7 @@ class ExtractParams:
     fit_iterations: int = 8
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
-    shape_floor_m: float = 0.02  # centre covariance floor for shape/model error [m]
+    shape_floor_m: float = 0.01  # centre covariance floor for shape/model error [m]
 
 
 @dataclass(frozen=True, slots=True)

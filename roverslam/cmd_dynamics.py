@@ -41,15 +41,24 @@ def slope(
     heading: float = typer.Option(90.0, "--heading", help="Start heading, 90 = up the slope."),
     dt: float | None = typer.Option(None, "--dt", help="Step [s] (default: dynamics.dt_s)."),
     paper: bool = typer.Option(False, "--paper", help="All Fig. 2 panels: 21 and 26 deg."),
+    policy: str | None = typer.Option(
+        None, "--policy", help="Wheel speeds: shared (paper) or kinematic (default: scenario)."
+    ),
     scenario: Path | None = SCENARIO_OPT,
     out: Path | None = OUT_OPTIONAL,
     json_: bool = JSON_OPT,
 ) -> None:
     """The rover on a uniform slope with constant steering (paper Fig. 2)."""
     from roverslam.datasets.config import load_scenario
+    from roverslam.datasets.errors import ConfigError
     from roverslam.sim.slope import PAPER_CASES, run_slope
 
     sc = load_scenario(scenario)
+    if policy is not None:
+        if policy not in ("shared", "kinematic"):
+            raise ConfigError(f"--policy: {policy!r} is not shared or kinematic")
+        dyn = sc.dynamics.model_copy(update={"wheel_speed_policy": policy})
+        sc = sc.model_copy(update={"dynamics": dyn})
     cases = PAPER_CASES if paper else ((slope_deg, soil),)
     runs = []
     for sl, so in cases:

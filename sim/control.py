@@ -68,7 +68,7 @@ class SpeedController:
         de = 0.0 if self.e_prev is None else e - self.e_prev
         self.e_prev = e
         self.rim = float(
-            np.clip(self.rim + dt * self.kp * e + self.kd * de, self.rim_min, self.rim_max)
+            min(max(self.rim + dt * self.kp * e + self.kd * de, self.rim_min), self.rim_max)
         )
         return self.rim
 
@@ -92,7 +92,7 @@ class Guidance:
     def command(self, x: float, y: float, yaw: float) -> tuple[float, float]:
         """(speed reference [m/s], steering delta [rad]) at the planar pose."""
         p = np.array([x, y])
-        d_target = float(np.hypot(*(self.target - p)))
+        d_target = math.hypot(self.target[0] - x, self.target[1] - y)
         if d_target < self.cfg.arrive_radius_m:
             self.arrived = True
         if self.arrived:
@@ -111,19 +111,19 @@ class Guidance:
         heading = math.atan2(aim[1] - y, aim[0] - x)
         v_ref = self.v_c * math.sqrt(min(d_target / self.approach, 1.0))  # slow down within
         err = (heading - yaw + math.pi) % (2.0 * math.pi) - math.pi
-        delta = float(np.clip(self.cfg.steer_gain * err, -self.delta_max, self.delta_max))
+        delta = min(max(self.cfg.steer_gain * err, -self.delta_max), self.delta_max)
         return v_ref, delta
 
     def _lookahead(self, p: Array) -> Array:
         """The point ``lookahead_m`` ahead of the projection of p along the legs."""
         a, b = self.wp[self.leg], self.wp[self.leg + 1]
         ab = b - a
-        L = float(np.hypot(*ab))
-        t = float(np.clip(np.dot(p - a, ab) / max(L * L, 1e-12), 0.0, 1.0))
+        L = math.hypot(ab[0], ab[1])
+        t = min(max(((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / max(L * L, 1e-12), 0.0), 1.0)
         ahead = self.cfg.lookahead_m + t * L
         k = self.leg
         while k < len(self.wp) - 1:
-            seg = float(np.hypot(*(self.wp[k + 1] - self.wp[k])))
+            seg = math.hypot(self.wp[k + 1, 0] - self.wp[k, 0], self.wp[k + 1, 1] - self.wp[k, 1])
             if ahead <= seg:
                 return self.wp[k] + (self.wp[k + 1] - self.wp[k]) * (ahead / max(seg, 1e-12))
             ahead -= seg
@@ -132,6 +132,7 @@ class Guidance:
 
 
 def _dist_to_segment(p: Array, a: Array, b: Array) -> float:
-    ab = b - a
-    t = float(np.clip(np.dot(p - a, ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0))
-    return float(np.hypot(*(a + t * ab - p)))
+    abx, aby = b[0] - a[0], b[1] - a[1]
+    t = ((p[0] - a[0]) * abx + (p[1] - a[1]) * aby) / max(abx * abx + aby * aby, 1e-12)
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(a[0] + t * abx - p[0], a[1] + t * aby - p[1])

@@ -397,6 +397,7 @@ class Vehicle:
         self.wheel = wheel_array(rv)
         self.model = MODEL_CODES[scenario.dynamics.wheel_model]
         self.ground = ground
+        self._centre = (math.nan, math.nan, math.nan)
         self.half_extent = np.array([L / 2.0 + self.R, t / 2.0 + rv.wheel_width_m / 2.0])
 
     def initial_state(self, x: float, y: float, yaw: float, speed: float) -> VehicleState:
@@ -431,9 +432,14 @@ class Vehicle:
         return np.column_stack([x + c * L[:, 0] - s * L[:, 1], y + s * L[:, 0] + c * L[:, 1]])
 
     def contact_normal(self, x: float, y: float, heading: Array) -> Array:
-        """Ground normal from the plane through the six wheel contacts."""
+        """Ground normal from the plane through the six wheel contacts (and, as a by-product,
+        the ground height under the rover centre, kept for ``pose``)."""
         pts = self.wheel_points(x, y, heading)
-        return fit_plane_normal(pts, self.ground.height(pts[:, 0], pts[:, 1]))
+        xs = np.append(pts[:, 0], x)
+        ys = np.append(pts[:, 1], y)
+        z = self.ground.height(xs, ys)
+        self._centre = (x, y, float(z[-1]))
+        return fit_plane_normal(pts, z[:-1])
 
     def step(self, st: VehicleState, rim: Array, delta: Array, dt: float) -> VehicleState:
         """Advance ``st`` by ``dt`` [s] with wheel rim speeds ``rim`` (Omega R_w, (n,) [m/s]) and
@@ -492,5 +498,10 @@ class Vehicle:
         xb, yb = ground_frame(st.normal, st.xb)
         T = np.eye(4)
         T[:3, 0], T[:3, 1], T[:3, 2] = xb, yb, st.normal
-        T[:3, 3] = [st.x, st.y, float(self.ground.height(np.array(st.x), np.array(st.y)))]
+        c = self._centre
+        if c[0] == st.x and c[1] == st.y:
+            z = c[2]
+        else:
+            z = float(self.ground.height(np.array(st.x), np.array(st.y)))
+        T[:3, 3] = [st.x, st.y, z]
         return T

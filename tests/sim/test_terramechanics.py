@@ -127,3 +127,20 @@ def test_tyre_modes_meet_continuously_at_the_critical_pressure(slip: float) -> N
     assert above[5] == MODEL_FLEXIBLE and below[5] == MODE_TYRE_RIGID
     assert below[0] == pytest.approx(above[0], rel=1e-4, abs=1e-3)  # F_x [N]
     assert below[3] == pytest.approx(above[3], rel=1e-4)  # sinkage [m]
+
+
+def test_batched_wheel_forces_match_one_wheel_at_a_time() -> None:
+    # six wheels of two rovers (Monte Carlo) in one call
+    from roverslam.sim.terramechanics import wheel_forces
+
+    s = soil_array(SC.soils["drift"])
+    rng = np.random.default_rng(0)
+    W = rng.uniform(80.0, 300.0, 12)
+    slip = rng.uniform(-0.5, 0.9, 12)
+    tanb = rng.uniform(-0.2, 0.2, 12)
+    guess = np.full(12, 0.3)
+    out = wheel_forces(W, slip, tanb, s, WHEEL, G, 0, guess, np.zeros((12, 5)))
+    for i in range(12):
+        one = wheel_force(W[i], slip[i], tanb[i], s, WHEEL, G, 0, 0.3)
+        assert np.allclose(out[i], one[:5], rtol=1e-7, atol=1e-9)
+    assert np.array_equal(guess, out[:, 4])

@@ -40,6 +40,7 @@ class ScanTruth:
     rock_error_m: Array  # (K,) horizontal centre error, nan where not found
     det_range_m: Array  # (D,)
     det_matched: NDArray[np.bool_]  # (D,)
+    det_nees: Array  # (D,) e^T cov^-1 e of the horizontal centre error, nan where unmatched
 
 
 def match(
@@ -84,8 +85,19 @@ def score_scan(
     err = np.full(len(ids), np.nan)
     found[m[m >= 0]] = True
     err[m[m >= 0]] = np.linalg.norm(det_xy[m >= 0] - c_level[m[m >= 0], :2], axis=1)
+    nees = np.full(len(dets), np.nan)
+    for i in np.flatnonzero(m >= 0):
+        e = det_xy[i] - c_level[m[i], :2]
+        nees[i] = float(e @ np.linalg.solve(dets[i].cov_xy, e))
     return ScanTruth(
-        rng_m, 2 * radius, counts[ids], found, err, np.hypot(det_xy[:, 0], det_xy[:, 1]), m >= 0
+        rng_m,
+        2 * radius,
+        counts[ids],
+        found,
+        err,
+        np.hypot(det_xy[:, 0], det_xy[:, 1]),
+        m >= 0,
+        nees,
     )
 
 
@@ -113,6 +125,7 @@ def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
     big = cat["rock_diameter_m"] >= pop.min_diameter_m
     near = cat["rock_range_m"] <= pop.max_range_m
     matched = cat["det_matched"].astype(bool)
+    nees = cat["det_nees"][dets_in & matched]
 
     def table(
         values: Array, bins: tuple[float, ...], cut: NDArray[np.bool_], det_values: Array | None
@@ -147,6 +160,8 @@ def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
         ),
         "centre_error_median_m": float(np.median(err)) if len(err) else None,
         "centre_error_p95_m": float(np.percentile(err, 95)) if len(err) else None,
+        # consistency of the covariances: 2 on average if they are right (chi-square, 2 dof)
+        "nees_mean": float(np.mean(nees)) if len(nees) else None,
         "population": {
             "min_diameter_m": pop.min_diameter_m,
             "max_range_m": pop.max_range_m,

@@ -25,6 +25,7 @@ def test_summary_counts_only_the_population() -> None:
         rock_error_m=np.array([0.01, np.nan, 0.5, 0.02, np.nan]),
         det_range_m=np.array([5.0, 39.0, 50.0, 20.0]),
         det_matched=np.array([True, True, True, False]),
+        det_nees=np.array([1.0, 3.0, 100.0, np.nan]),
     )
     out = summarise([s])
     # population: rock 0 (found) and rock 1 (missed); rock 2 too small, 3 too far, 4 too few
@@ -32,6 +33,7 @@ def test_summary_counts_only_the_population() -> None:
     assert out["recall"] == pytest.approx(0.5)
     assert out["precision"] == pytest.approx(2 / 3)  # detections within 40 m: 3, matched 2
     assert out["centre_error_median_m"] == pytest.approx(0.01)
+    assert out["nees_mean"] == pytest.approx(2.0)  # matched detections within 40 m
     np.testing.assert_allclose(population_errors([s]), [0.01])
     by_range = {row["lo"]: row for row in out["by_range"]}
     assert by_range[0.0]["recall_any_return"] == 1.0  # rock 0

@@ -218,7 +218,9 @@ class Dynamics(_Model):
 
     dt_s: float = Field(1.0, gt=0.0, le=10.0, description="integration step (backward Euler)")
     wheel_model: Literal["auto", "flexible", "rigid"] = Field(
-        "auto", description="auto: Wong's critical ground pressure picks flexible or rigid"
+        "auto",
+        description="auto = flexible: the flexible tyre, Wong's critical pressure picks its "
+        "elastic or rigid mode; rigid: the Wong-Reece rigid wheel",
     )
     load_model: Literal["equal", "lateral", "transfer", "bogie"] = Field(
         "bogie",

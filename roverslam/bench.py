@@ -105,6 +105,14 @@ def score(
         return out | {"notes": est.notes}
     out |= M.trajectory_metrics(est.poses, truth)
     To = M.origin_alignment(est.poses, truth)
+    dist = M.distance_travelled(truth)
+    idx = np.unique(np.searchsorted(dist, np.arange(0.0, dist[-1] + 1e-9, 10.0)))
+    idx = idx[idx < len(dist)]
+    out["error_vs_distance"] = {  # every 10 m travelled (Fig. 7a)
+        "distance_m": dist[idx].tolist(),
+        "error_m": M.position_errors(est.poses, truth)[idx].tolist(),
+        "error_origin_m": M.position_errors(M.apply_se2(To, est.poses), truth)[idx].tolist(),
+    }
     out["map_rmse_m"], _ = M.map_rmse(est.landmark_xy, est.landmark_source, rocks_xy, rock_ids)
     out["map_origin_rmse_m"], _ = M.map_rmse(
         est.landmark_xy, est.landmark_source, rocks_xy, rock_ids, To

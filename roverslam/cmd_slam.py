@@ -82,9 +82,14 @@ def bench(
 
         ds = synthetic_dataset(seed=seed, scans=synthetic_scans, n_epochs=epochs)
     else:
+        from roverslam.bench import VARIANTS
         from roverslam.datasets import open as open_dataset
 
-        ds = open_dataset(dataset)
+        wants_scans = any(VARIANTS[n][0] == "kiss" for n in names)
+        try:  # skip reading point clouds when no variant needs them (loaders that allow it)
+            ds = open_dataset(dataset) if wants_scans else open_dataset(dataset, scans=False)
+        except TypeError:
+            ds = open_dataset(dataset)
     metrics = run_bench(
         ds,
         names,

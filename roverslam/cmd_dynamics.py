@@ -100,6 +100,17 @@ def slope(
                 f"Longitudinal slip on the {sl:g} deg slope",
             )
         _write_json(out / "slope.json", result)
+        if paper:
+            rows = [
+                "| soil | slope [deg] | max slip | steady uphill slip | heading change [deg] |",
+                "|---|---|---|---|---|",
+            ]
+            rows += [
+                f"| {s['soil']} | {s['slope_deg']:g} | {s['max_slip']:.3f} | "
+                f"{s['steady_uphill_slip']:.3f} | {s['heading_change_deg']:.1f} |"
+                for s in summaries
+            ]
+            (out / "max_slip.md").write_text("\n".join(rows) + "\n")
     if json_:
         emit_json(result)
     else:

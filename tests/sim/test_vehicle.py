@@ -162,3 +162,11 @@ def test_steer_pattern_and_kinematic_speeds() -> None:
     assert rims[3] == pytest.approx((Rt + 0.6) / Rt)  # outer middle wheel (right, left turn)
     assert rims[2] == pytest.approx((Rt - 0.6) / Rt)
     assert np.allclose(wheel_rim_speeds(1.0, 0.1, L, "shared"), 1.0)
+
+
+def test_rigid_wheel_immobilises_the_rover_on_a_few_degrees_of_drift() -> None:
+    # the analysis: with Table II the Wong-Reece rigid wheel sinks 3 cm and stalls on
+    # drift at a few degrees, so only the flexible tyre can reproduce the paper
+    sc = Scenario.model_validate({"dynamics": {"wheel_model": "rigid"}})
+    assert steady_uphill_slip(sc, "drift", 6.0) == 1.0
+    assert steady_uphill_slip(SC, "drift", 6.0) < 0.2

@@ -57,3 +57,8 @@ for name in ("VLP-16", "OS1-128", "paper", "HDL-64E"):
     )
     report(f"  {name} full scan (static pose)", t_full, "bare cast_rays", t_cast)
     report(f"  {name} full scan (moving, per-column poses)", t_move, "bare cast_rays", t_cast)
+    # the same on one thread each: steadier when other processes load the machine
+    one = LidarRenderer(scene, model, nthreads=1)
+    t_cast1 = best_time(lambda r=rays: scene.cast_local(r, 1), repeat=5)
+    t_full1 = best_time(lambda f=one.render, g=rng: f(T, 0.0, g), repeat=5)
+    report(f"  {name} full scan, one thread", t_full1, "bare cast_rays, one thread", t_cast1)

@@ -69,11 +69,17 @@ class LidarScene:
         self.n_triangles = int(sum(len(x) for x in labels))
 
     @classmethod
-    def from_site(cls, site: Site) -> LidarScene:
-        """The site's terrain (label 0) and every rock (label k) in one scene."""
-        x0, x1, y0, y1 = site.extent
+    def from_site(
+        cls, site: Site, bounds: tuple[float, float, float, float] | None = None
+    ) -> LidarScene:
+        """The site's terrain (label 0) and every rock (label k) in one scene; with ``bounds``
+        (x_min, x_max, y_min, y_max) [m], only the triangles reaching into them (a tile)."""
+        x0, x1, y0, y1 = site.extent if bounds is None else bounds
         z0 = float(np.mean(site.heightfield.heights))
-        return cls([site.terrain, site.rock_mesh], np.array([(x0 + x1) / 2, (y0 + y1) / 2, z0]))
+        meshes = [site.terrain, site.rock_mesh]
+        if bounds is not None:
+            meshes = [crop_mesh(m, bounds) for m in meshes]
+        return cls(meshes, np.array([(x0 + x1) / 2, (y0 + y1) / 2, z0]))
 
     # --- queries ---------------------------------------------------------------------------
 
@@ -114,3 +120,47 @@ class LidarScene:
         ok = np.isfinite(hit.range_m) & (hit.range_m <= dist)
         out[ok] = self.labels_of(hit.geometry[ok], hit.primitive[ok])
         return out
+
+
+def crop_mesh(mesh: Mesh, bounds: tuple[float, float, float, float]) -> Mesh:
+    """The triangles of ``mesh`` with a vertex inside ``bounds`` (x_min, x_max, y_min, y_max)."""
+    x0, x1, y0, y1 = bounds
+    v = mesh.vertices
+    inside = (v[:, 0] >= x0) & (v[:, 0] <= x1) & (v[:, 1] >= y0) & (v[:, 1] <= y1)
+    keep = inside[mesh.triangles].any(axis=1)
+    tri = mesh.triangles[keep]
+    used, inverse = np.unique(tri, return_inverse=True)
+    return Mesh(v[used], inverse.reshape(-1, 3).astype(np.int32), mesh.labels[keep])
+
+
+class SceneTiles:
+    """Scenes of square tiles of a large site, built on demand and cached (``cache`` most
+    recent): ``scene_at(x, y)`` covers the tile holding (x, y) plus ``margin_m`` around it, so
+    a LIDAR anywhere in the tile sees everything within ``margin_m``. Swap it into a renderer
+    (``renderer.scene = tiles.scene_at(x, y)``) as the rover moves."""
+
+    def __init__(
+        self, site: Site, tile_m: float = 200.0, margin_m: float = 90.0, cache: int = 2
+    ) -> None:
+        self.site, self.tile_m, self.margin_m, self.cache = site, tile_m, margin_m, cache
+        self._scenes: dict[tuple[int, int], LidarScene] = {}
+
+    def key(self, x: float, y: float) -> tuple[int, int]:
+        x0, _, y0, _ = self.site.extent
+        return int((x - x0) // self.tile_m), int((y - y0) // self.tile_m)
+
+    def scene_at(self, x: float, y: float) -> LidarScene:
+        k = self.key(x, y)
+        if k in self._scenes:
+            self._scenes[k] = self._scenes.pop(k)  # most recent last
+            return self._scenes[k]
+        x0, _, y0, _ = self.site.extent
+        bx, by = x0 + k[0] * self.tile_m, y0 + k[1] * self.tile_m
+        m = self.margin_m
+        scene = LidarScene.from_site(
+            self.site, (bx - m, bx + self.tile_m + m, by - m, by + self.tile_m + m)
+        )
+        self._scenes[k] = scene
+        while len(self._scenes) > self.cache:
+            self._scenes.pop(next(iter(self._scenes)))
+        return scene

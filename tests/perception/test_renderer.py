@@ -151,3 +151,23 @@ def test_interpolated_rotations_are_scipy_slerp() -> None:
     times, q = np.array([0.0, 1.0, 3.0]), np.linspace(0.0, 3.0, 31)
     out = interpolate_poses(Trajectory(times, poses), q)
     np.testing.assert_allclose(out[:, :3, :3], Slerp(times, R)(q).as_matrix(), atol=1e-12)
+
+
+def test_a_tile_scene_renders_what_the_whole_site_renders(small_scenario) -> None:
+    from roverslam.perception.scene import SceneTiles
+    from roverslam.sim.terrain import build_site, terrain_height
+
+    site = build_site(small_scenario)
+    tiles = SceneTiles(site, tile_m=20.0, margin_m=10.0)
+    x, y = 15.0, 12.0
+    tile = tiles.scene_at(x, y)
+    full = LidarScene.from_site(site)
+    assert tile.n_triangles < full.n_triangles / 2
+    assert tiles.scene_at(x + 1.0, y) is tile  # same tile, cached
+    model = PRESETS["VLP-16"].ideal().with_(max_range_m=10.0)  # stays inside the tile
+    T = se3(t=[x, y, float(terrain_height(site.heightfield, x, y)) + H_M])
+    a = LidarRenderer(full, model).render(T)
+    b = LidarRenderer(tile, model).render(T)
+    assert len(a) == len(b) > 500
+    np.testing.assert_array_equal(a.label, b.label)
+    np.testing.assert_allclose(a.points, b.points, atol=1e-4)

@@ -14,7 +14,8 @@
   (steering saturates at the corners), the legs from the planner, followed by pure pursuit
   (Coulter 1992) with a short lookahead; within the approach radius
   (20 m) a commanded speed reduced with the square root of the remaining distance, to a stop
-  inside ``arrive_radius_m``, and, once on the last leg, proportional steering at the target.
+  inside ``arrive_radius_m`` (or once past the closest approach within 0.5 m), and, once on the
+  last leg, proportional steering at the target.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from roverslam.datasets.config import Dynamics
 
 Array = NDArray[np.float64]
 M_PER_H = 1.0 / 3600.0
+ARRIVE_PASS_M = 0.5  # [m] stop once past the closest approach inside this distance
 
 
 def steer_pattern(delta: float, layout: Array) -> Array:
@@ -84,6 +86,7 @@ class Guidance:
         self.approach = approach_radius
         self.delta_max = math.radians(cfg.steer_max_deg)
         self.arrived = False
+        self.d_min = math.inf
 
     @property
     def target(self) -> Array:
@@ -93,8 +96,13 @@ class Guidance:
         """(speed reference [m/s], steering delta [rad]) at the planar pose."""
         p = np.array([x, y])
         d_target = math.hypot(self.target[0] - x, self.target[1] - y)
-        if d_target < self.cfg.arrive_radius_m:
+        # arrived: inside the stop radius, or past the closest approach within 0.5 m (a rover
+        # drifting sideways may never enter the stop radius; looping back costs more)
+        if d_target < self.cfg.arrive_radius_m or (
+            self.d_min < ARRIVE_PASS_M and d_target > self.d_min + 0.01
+        ):
             self.arrived = True
+        self.d_min = min(self.d_min, d_target)
         if self.arrived:
             return 0.0, 0.0
         # progress along the legs: the closest point on the current or the next leg

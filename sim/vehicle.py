@@ -132,16 +132,48 @@ def wheel_kinematics(u, v, r, rim, delta, layout):
 
 
 @njit(cache=True)
+def signed_wheel_force(W, V, s, tanb, s_m, tanb_m, soil, wheel, g, model, guess):
+    """``wheel_force`` for either direction of travel. Eqs. (1)-(5) hold for a wheel rolling
+    forwards over the ground (the front arc compacts the soil); rolling backwards (V < 0) the
+    wheel is the mirror image, F_x(V, Omega) = -F_x(-V, -Omega), with F_y even and M_z odd, so
+    the compaction resistance opposes the motion either way. ``s_m``, ``tanb_m`` are the slip
+    and slip angle of the mirrored wheel; within |V| < V_EPS the two are blended linearly so the
+    forces stay continuous through standstill."""
+    if V >= V_EPS:
+        return wheel_force(W, s, tanb, soil, wheel, g, model, guess)
+    fx, fy, mz, sink, th, mode = wheel_force(W, s_m, tanb_m, soil, wheel, g, model, guess)
+    if V <= -V_EPS:
+        return -fx, fy, -mz, sink, th, mode
+    a = 0.5 * (V + V_EPS) / V_EPS  # weight of the forward model
+    f2, y2, m2, z2, t2, mode2 = wheel_force(W, s, tanb, soil, wheel, g, model, guess)
+    return (
+        a * f2 - (1.0 - a) * fx,
+        a * y2 + (1.0 - a) * fy,
+        a * m2 - (1.0 - a) * mz,
+        a * z2 + (1.0 - a) * sink,
+        a * t2 + (1.0 - a) * th,
+        mode2,
+    )
+
+
+@njit(cache=True)
 def _residual(
     X, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
 ):
     u, v, r = X[0], X[1], X[2]
-    s, tb, _ = wheel_kinematics(u, v, r, rim, delta, layout)
+    s, tb, vl = wheel_kinematics(u, v, r, rim, delta, layout)
+    # the same wheel mirrored front to back, for a wheel rolling backwards over the ground
+    # (x -> -x: u, r, Omega, delta and the wheels' x positions change sign)
+    mirrored = layout.copy()
+    mirrored[:, 0] = -layout[:, 0]
+    sm, tbm, _ = wheel_kinematics(-u, v, -r, -rim, -delta, mirrored)
     Fx = 0.0
     Fy = 0.0
     M = 0.0
     for i in range(layout.shape[0]):
-        fx, fy, mz, sink, th, _ = wheel_force(W[i], s[i], tb[i], soil, wheel, g, model, guess[i])
+        fx, fy, mz, sink, th, _ = signed_wheel_force(
+            W[i], vl[i], s[i], tb[i], sm[i], tbm[i], soil, wheel, g, model, guess[i]
+        )
         cd, sd = math.cos(delta[i]), math.sin(delta[i])
         bx = fx * cd - fy * sd
         by = fx * sd + fy * cd

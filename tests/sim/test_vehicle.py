@@ -121,7 +121,8 @@ def test_trafficability_thresholds(soil: str, ok_deg: float, stuck_deg: float) -
     assert not ok["immobilized"] and ok["steady_uphill_slip"] < 0.95
     assert ok["uphill_progress_m"] > 0.8 * 1000.0 * SC.rover.v_c_m_per_h * M_PER_H
     stuck = run_slope(SC, soil, stuck_deg, steer_deg=0.0, duration_s=1000.0, dt_s=2.0).summary
-    assert stuck["immobilized"] and stuck["uphill_progress_m"] <= 0.0
+    assert stuck["immobilized"] and stuck["uphill_progress_m"] < 0.01  # [m]: no progress
+    assert stuck["max_slip"] >= 0.95
 
 
 def test_heading_shapes_with_constant_steering() -> None:
@@ -170,3 +171,28 @@ def test_rigid_wheel_immobilises_the_rover_on_a_few_degrees_of_drift() -> None:
     sc = Scenario.model_validate({"dynamics": {"wheel_model": "rigid"}})
     assert steady_uphill_slip(sc, "drift", 6.0) == 1.0
     assert steady_uphill_slip(SC, "drift", 6.0) < 0.2
+
+
+def test_backwards_wheel_is_the_mirror_image_and_continuous_at_rest() -> None:
+    from roverslam.sim.terramechanics import soil_array, wheel_array
+    from roverslam.sim.vehicle import V_EPS, signed_wheel_force
+
+    soil, wheel = soil_array(SC.soils["mixed"]), wheel_array(SC.rover)
+    fwd = signed_wheel_force(190.0, 0.01, 0.3, 0.1, 9.9, 9.9, soil, wheel, G, 0, 0.3)
+    back = signed_wheel_force(190.0, -0.01, 9.9, 9.9, 0.3, 0.1, soil, wheel, G, 0, 0.3)
+    assert back[0] == pytest.approx(-fwd[0]) and back[1] == pytest.approx(fwd[1])
+    assert back[2] == pytest.approx(-fwd[2])
+    # at standstill with locked wheels the compaction resistance no longer pushes backwards
+    edge = [
+        signed_wheel_force(190.0, V, 0.0, 0.0, 0.0, 0.0, soil, wheel, G, 0, 0.3)[0]
+        for V in (-V_EPS, 0.0, V_EPS)
+    ]
+    assert edge[0] == pytest.approx(-edge[2]) and edge[1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_locked_wheels_hold_the_rover_on_a_steep_slope() -> None:
+    veh = Vehicle(SC, PlaneGround(25.0, 90.0), "drift")
+    st = veh.initial_state(0.0, 0.0, math.pi / 2, 0.0)
+    for _ in range(600):
+        veh.step(st, np.zeros(6), np.zeros(6), 1.0)
+    assert abs(st.y) < 1e-3 and abs(st.u) < 1e-5  # [m], [m/s]: creeps at most

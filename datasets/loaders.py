@@ -15,6 +15,7 @@ Gymnasium's ``register``); ``open`` asks each detector in order unless ``format=
 from __future__ import annotations
 
 import importlib
+import logging
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from pydantic import ValidationError
 
 from . import tables
 from .config import Scenario, scenario_from_dict
@@ -34,6 +36,7 @@ from .records import Landmark, OdometryStep, Scan, Trajectory
 from .scan_io import decode_labels, decode_rings, decode_velodyne, read_bytes, read_scan_file
 from .site_io import read_landmarks_csv
 
+log = logging.getLogger(__name__)
 SCAN_SUFFIXES = (".bin", ".pcd", ".ply")
 
 
@@ -148,10 +151,34 @@ class RoverslamDataset(Dataset):
 
 
 def _read_scenario(path: Path) -> Scenario:
+    """The dataset's scenario. Fields this roverslam does not know (a dataset written by another
+    version) are dropped with a warning naming them; any other invalid value is an error."""
     try:
-        return scenario_from_dict(yaml.safe_load(tables.read_text(path)), str(path))
+        data = yaml.safe_load(tables.read_text(path))
     except yaml.YAMLError:
         raise DatasetError(f"{path}: corrupt (not valid YAML)") from None
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as err:
+        errors = err.errors()
+        if not isinstance(data, dict) or any(e["type"] != "extra_forbidden" for e in errors):
+            try:
+                scenario_from_dict(data, str(path))
+            except ConfigError as cerr:
+                raise DatasetError(str(cerr)) from None
+            raise  # unreachable: the same data failed above
+    for e in errors:
+        node = data
+        for key in e["loc"][:-1]:
+            node = node[key]
+        node.pop(e["loc"][-1], None)
+    log.warning(
+        "%s: ignoring fields this roverslam does not know: %s",
+        path,
+        ", ".join(".".join(map(str, e["loc"])) for e in errors),
+    )
+    try:
+        return scenario_from_dict(data, str(path))
     except ConfigError as err:
         raise DatasetError(str(err)) from None
 

@@ -39,6 +39,9 @@ def demo(
     workers: int | None = typer.Option(None, "--workers", "-j", min=1, help="Render processes."),
     variants: str | None = typer.Option(None, "--variants", help="Default: every variant."),
     force: bool = typer.Option(False, "--force", help="Regenerate the dataset."),
+    slope_duration: float = typer.Option(
+        20000.0, "--slope-duration", min=1.0, help="Simulated seconds of each Fig. 2 slope run."
+    ),
     json_: bool = JSON_OPT,
 ) -> None:
     """Run the seed paper's scenario end to end (generate, then bench every variant) and name

@@ -59,14 +59,19 @@ def _dataset_reusable(path: Path, scenario: Scenario) -> bool:
     return m.get("config_hash") == scenario.digest() and m.get("seed") == scenario.seed
 
 
-def paper_figures_dynamics(scenario: Scenario, site: Any, trav: Any, out: Path) -> list[Path]:
-    """Figs. 2-4: the slope study (21 and 26 deg, the paper's soils), the traverse, its speed."""
+def paper_figures_dynamics(
+    scenario: Scenario, site: Any, trav: Any, out: Path, slope_duration_s: float = 20000.0
+) -> list[Path]:
+    """Figs. 2-4: the slope study (21 and 26 deg, the paper's soils, ``slope_duration_s`` of
+    simulated time each), the traverse, its speed."""
     from roverslam.sim.dynamics_viz import plot_slope_slip, plot_slope_trajectories, plot_speed
     from roverslam.sim.slope import PAPER_CASES, run_slope
     from roverslam.sim.viz import plot_site_top_view
 
     out.mkdir(parents=True, exist_ok=True)
-    runs = [run_slope(scenario, soil, slope) for slope, soil in PAPER_CASES]
+    runs = [
+        run_slope(scenario, soil, slope, duration_s=slope_duration_s) for slope, soil in PAPER_CASES
+    ]
     files = []
     for slope in sorted({r.summary["slope_deg"] for r in runs}):
         group = [r for r in runs if r.summary["slope_deg"] == slope]
@@ -109,6 +114,7 @@ def run_demo(
     force: bool = False,
     variants: list[str] | None = None,
     progress: bool = True,
+    slope_duration_s: float = 20000.0,
 ) -> dict[str, Any]:
     """``make demo``: the paper's scenario end to end.
 
@@ -120,7 +126,7 @@ def run_demo(
     import json
     import shutil
 
-    from roverslam.bench import VARIANTS, run_bench
+    from roverslam.bench import DEFAULT_VARIANTS, run_bench
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.generate import generate
     from roverslam.sim.terrain import build_site
@@ -145,12 +151,16 @@ def run_demo(
     wall["generate"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     figures = out / "figures"
-    files = paper_figures_dynamics(scenario, site, trav, figures)
+    files = paper_figures_dynamics(scenario, site, trav, figures, slope_duration_s)
     wall["figures_2_4"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    names = list(variants or VARIANTS)
+    names = list(variants or DEFAULT_VARIANTS)
     metrics = run_bench(
-        open_dataset(data, verify="sizes"), names, out / "bench", seed=scenario.seed
+        open_dataset(data, verify="sizes"),
+        names,
+        out / "bench",
+        seed=scenario.seed,
+        progress=progress,
     )
     wall["bench"] = time.perf_counter() - t0
     for fig in sorted((out / "bench").rglob("fig*.png")):  # Figs. 5-7 beside Figs. 2-4

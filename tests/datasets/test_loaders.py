@@ -145,3 +145,16 @@ def test_open_names_what_it_cannot_read(tmp_path: Path) -> None:
 def test_register_refuses_a_taken_name() -> None:
     with pytest.raises(ValueError, match="registered already"):
         rd.register("kitti", "x:y", lambda p: False, "again")
+
+
+def test_scenario_of_another_version_drops_unknown_fields(tmp_path: Path, caplog) -> None:
+    from roverslam.datasets.loaders import _read_scenario
+
+    p = tmp_path / "scenario.yaml"
+    p.write_text("name: old\ndynamics:\n  retired_gain: 1.0\nrover:\n  mass_kg: 300\n")
+    sc = _read_scenario(p)
+    assert sc.name == "old" and sc.rover.mass_kg == 300
+    assert "dynamics.retired_gain" in caplog.text
+    p.write_text("rover:\n  mass_kg: -3\n")  # a bad value is still an error naming the field
+    with pytest.raises(rd.DatasetError, match="rover.mass_kg"):
+        _read_scenario(p)

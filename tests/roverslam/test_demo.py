@@ -1,0 +1,78 @@
+"""The demo end to end on a tiny scenario, in process: the folder layout, Figs. 2-7, the table,
+and the dataset reused on a second run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import roverslam.datasets as rd
+from roverslam.datasets.config import Scenario
+from typer.testing import CliRunner
+
+from roverslam.cli import app
+
+runner = CliRunner()
+TINY = {
+    "name": "tiny-demo",
+    "site": {
+        "extent_m": (-10.0, 30.0, -10.0, 30.0),
+        "resolution_m": 0.5,
+        "roughness_m": 0.05,
+        "rocks": {"count": 12, "on_path": 1},
+    },
+    "mission": {"target_m": (8.0, 14.0)},
+    "sensors": {
+        "lidar": {"preset": "VLP-16", "columns": 360, "period_s": 300.0, "max_range_m": 40.0}
+    },
+    "seed": 5,
+}
+FIGURES = (
+    "fig2_trajectory_21deg.png",
+    "fig2_slip_21deg.png",
+    "fig2_trajectory_26deg.png",
+    "fig2_slip_26deg.png",
+    "fig3_path.png",
+    "fig4_speed.png",
+    "fig5_dead_reckoning.png",
+    "fig6_slam.png",
+    "fig7a_error.png",
+    "fig7b_sqrt_det_P.png",
+)
+
+
+def test_demo_runs_end_to_end_and_names_its_folder(tmp_path: Path) -> None:
+    sc = tmp_path / "tiny.yaml"
+    sc.write_text(Scenario.model_validate(TINY).to_yaml())
+    out = tmp_path / "demo"
+    args = [
+        "demo",
+        str(sc),
+        "--out",
+        str(out),
+        "--variants",
+        "dr,ekf,kiss-icp",
+        "--slope-duration",
+        "120",
+        "--workers",
+        "1",
+    ]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    for word in ("variant", "dr", "ekf", "kiss-icp", "final_error_m", str(out.resolve())):
+        assert word in res.stdout
+    for sub in ("site", "dataset", "figures", "bench"):
+        assert str(out / sub) in res.stdout and (out / sub).is_dir()
+    for fig in FIGURES:
+        assert (out / "figures" / fig).stat().st_size > 1000, fig
+    metrics = json.loads((out / "bench" / "metrics.json").read_text())
+    assert set(metrics["variants"]) == {"dr", "ekf", "kiss-icp"}
+    summary = json.loads((out / "demo.json").read_text())
+    assert summary["dataset"]["complete"] and summary["wall_s"]["total"] > 0
+    assert len(rd.open(out / "dataset")) == summary["dataset"]["frames"]
+    # a second run reuses the complete dataset of the same scenario
+    before = (out / "dataset" / "manifest.json").stat().st_mtime_ns
+    res = runner.invoke(app, [*args, "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["dataset"]["reused"] is True
+    assert (out / "dataset" / "manifest.json").stat().st_mtime_ns == before

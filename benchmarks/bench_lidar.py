@@ -9,9 +9,10 @@ single-threaded numba, so the ratio grows on machines with more cores.
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
-from common import best_time, report
+from common import report
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.geometry import se3_from_planar
 from roverslam.datasets.records import Trajectory
@@ -19,6 +20,20 @@ from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer
 from roverslam.perception.scene import LidarScene
 from roverslam.sim.terrain import build_site, terrain_height
+
+
+def interleaved(fns, repeat: int = 15) -> list[float]:
+    """Best wall time [s] of each function, the functions timed in turn within each round, so
+    that a burst of load from other processes hits them alike (these machines are shared)."""
+    best = [float("inf")] * len(fns)
+    for f in fns:
+        f()
+    for _ in range(repeat):
+        for k, f in enumerate(fns):
+            t0 = time.perf_counter()
+            f()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
 
 
 def rss_mib() -> float:
@@ -47,9 +62,16 @@ for name in ("VLP-16", "OS1-128", "paper", "HDL-64E"):
     scan = renderer.render(T, 0.0, rng)  # compiles/loads the kernels, fills the ray buffer
     rays = renderer._rays.copy()
     traj = Trajectory(np.array([0.0, 1.0]), np.stack([T, T @ se3_from_planar(0.3, 0, 0.01)]))
-    t_cast = best_time(lambda r=rays: scene.cast_local(r), repeat=7)
-    t_full = best_time(lambda f=renderer.render, g=rng: f(T, 0.0, g), repeat=7)
-    t_move = best_time(lambda f=renderer.render, g=rng, p=traj: f(p, 0.0, g), repeat=7)
+    one = LidarRenderer(scene, model, nthreads=1)
+    t_cast, t_full, t_move, t_cast1, t_full1 = interleaved(
+        [
+            lambda r=rays: scene.cast_local(r),
+            lambda f=renderer.render, g=rng: f(T, 0.0, g),
+            lambda f=renderer.render, g=rng, p=traj: f(p, 0.0, g),
+            lambda r=rays: scene.cast_local(r, 1),
+            lambda f=one.render, g=rng: f(T, 0.0, g),
+        ]
+    )
     print(
         f"{name}: {model.n_rays:,} rays, {len(scan):,} returns; bare cast_rays "
         f"{model.n_rays / t_cast / 1e6:.2f} M rays/s, full scan {model.n_rays / t_full / 1e6:.2f}"
@@ -58,7 +80,4 @@ for name in ("VLP-16", "OS1-128", "paper", "HDL-64E"):
     report(f"  {name} full scan (static pose)", t_full, "bare cast_rays", t_cast)
     report(f"  {name} full scan (moving, per-column poses)", t_move, "bare cast_rays", t_cast)
     # the same on one thread each: steadier when other processes load the machine
-    one = LidarRenderer(scene, model, nthreads=1)
-    t_cast1 = best_time(lambda r=rays: scene.cast_local(r, 1), repeat=5)
-    t_full1 = best_time(lambda f=one.render, g=rng: f(T, 0.0, g), repeat=5)
     report(f"  {name} full scan, one thread", t_full1, "bare cast_rays, one thread", t_cast1)

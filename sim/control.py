@@ -15,7 +15,8 @@
   (Coulter 1992) with a short lookahead; within the approach radius
   (20 m) a commanded speed reduced with the square root of the remaining distance, to a stop
   inside ``arrive_radius_m`` (or once past the closest approach within 0.5 m), and, once on the
-  last leg, proportional steering at the target.
+  last leg, proportional steering at the target. Facing more than 60 deg away from the path
+  (e.g. at the start), the rover first turns on the spot (``point_turn``).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from roverslam.datasets.config import Dynamics
 Array = NDArray[np.float64]
 M_PER_H = 1.0 / 3600.0
 ARRIVE_PASS_M = 0.5  # [m] stop once past the closest approach inside this distance
+POINT_TURN_START, POINT_TURN_END = math.radians(60.0), math.radians(5.0)  # heading errors
 
 
 def steer_pattern(delta: float, layout: Array) -> Array:
@@ -48,6 +50,18 @@ def wheel_rim_speeds(rim_cmd: float, delta: float, layout: Array, policy: str) -
     Rt = x_front / math.tan(delta)  # turn centre at (0, Rt) in the body frame
     d = np.hypot(layout[:, 0], layout[:, 1] - Rt)
     return rim_cmd * d / abs(Rt)
+
+
+def point_turn(turn_rate: float, layout: Array) -> tuple[Array, Array]:
+    """Steering [rad] and rim speeds [m/s] of a turn on the spot at ``turn_rate`` [rad/s]: each
+    wheel steered tangent to its circle about the rover centre (ExoMars steers every wheel),
+    rolling forwards or backwards at its circle's speed."""
+    x, y = layout[:, 0], layout[:, 1]
+    ang = np.arctan2(x, -y)  # direction of (-y, x), the counter-clockwise tangent
+    flip = np.abs(ang) > math.pi / 2.0
+    delta = np.where(flip, ang - np.sign(ang) * math.pi, ang)
+    rims = np.where(flip, -1.0, 1.0) * turn_rate * np.hypot(x, y)
+    return delta, rims
 
 
 class SpeedController:
@@ -87,6 +101,8 @@ class Guidance:
         self.delta_max = math.radians(cfg.steer_max_deg)
         self.arrived = False
         self.d_min = math.inf
+        self.turn_rate = 0.0  # [rad/s] non-zero while turning on the spot (``point_turn``)
+        self.turn_radius = 0.9  # [m] rim radius that sets the point-turn rate (v_c / radius)
 
     @property
     def target(self) -> Array:
@@ -104,6 +120,7 @@ class Guidance:
             self.arrived = True
         self.d_min = min(self.d_min, d_target)
         if self.arrived:
+            self.turn_rate = 0.0
             return 0.0, 0.0
         # progress along the legs: the closest point on the current or the next leg
         while self.leg < len(self.wp) - 2:
@@ -112,11 +129,20 @@ class Guidance:
                 self.leg += 1
             else:
                 break
-        if d_target < self.approach and self.leg == len(self.wp) - 2:
+        final = d_target < self.approach and self.leg == len(self.wp) - 2
+        if final:
             aim = self.target  # the last leg: proportional steering straight at the target
         else:
             aim = self._lookahead(p)
         heading = math.atan2(aim[1] - y, aim[0] - x)
+        # facing far away from the path (e.g. at the start): turn on the spot first
+        err0 = (heading - yaw + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(err0) > POINT_TURN_START and not final:
+            self.turn_rate = math.copysign(self.v_c / self.turn_radius, err0)
+        elif abs(err0) < POINT_TURN_END:
+            self.turn_rate = 0.0
+        if self.turn_rate != 0.0:
+            return 0.0, 0.0
         v_ref = self.v_c * math.sqrt(min(d_target / self.approach, 1.0))  # slow down within
         err = (heading - yaw + math.pi) % (2.0 * math.pi) - math.pi
         delta = min(max(self.cfg.steer_gain * err, -self.delta_max), self.delta_max)

@@ -18,7 +18,14 @@ from numpy.typing import NDArray
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.records import OdometryStep, Site, Trajectory
 
-from .control import M_PER_H, Guidance, SpeedController, steer_pattern, wheel_rim_speeds
+from .control import (
+    M_PER_H,
+    Guidance,
+    SpeedController,
+    point_turn,
+    steer_pattern,
+    wheel_rim_speeds,
+)
 from .planner import plan_path
 from .sensors import odometry_stream
 from .vehicle import HeightfieldGround, Vehicle
@@ -106,9 +113,15 @@ def simulate_traverse(
     v_ref = v0
     for k in range(1, n_max + 1):
         v_ref, delta = guide.command(st.x, st.y, st.yaw)
-        rim = ctl.update(st.u, v_ref, dt, stop=guide.arrived)
-        rims = wheel_rim_speeds(rim, delta, veh.layout, dyn.wheel_speed_policy)
-        veh.step(st, rims, steer_pattern(delta, veh.layout), dt)
+        if guide.turn_rate != 0.0:
+            steer, rims = point_turn(guide.turn_rate, veh.layout)
+            rim = float(np.abs(rims).max())
+            ctl.e_prev = None
+        else:
+            rim = ctl.update(st.u, v_ref, dt, stop=guide.arrived)
+            rims = wheel_rim_speeds(rim, delta, veh.layout, dyn.wheel_speed_policy)
+            steer = steer_pattern(delta, veh.layout)
+        veh.step(st, rims, steer, dt)
         times.append(st.t)
         dist.append(dist[-1] + float(rims.mean()) * dt)
         yaw.append(st.yaw)

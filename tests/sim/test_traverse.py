@@ -118,3 +118,32 @@ def test_footprint_clearance_exact_geometry() -> None:
     half = np.array([1.0, 0.5])
     c = footprint_clearance(planar, half, np.array([[3.0, 0.0]]), np.array([1.0]))
     assert c == pytest.approx([1.0, 1.5])
+
+
+def test_point_turn_is_a_rigid_rotation_about_the_centre() -> None:
+    from roverslam.sim.control import point_turn
+    from roverslam.sim.vehicle import wheel_kinematics, wheel_layout
+
+    L = wheel_layout(1.35, 1.2)
+    delta, rims = point_turn(0.01, L)
+    assert np.all(np.abs(delta) <= math.pi / 2)
+    s, tanb, _ = wheel_kinematics(0.0, 0.0, 0.01, rims, delta, L)
+    assert np.allclose(s, 0.0, atol=1e-9) and np.allclose(tanb, 0.0, atol=1e-9)  # pure rolling
+
+
+def test_a_rover_facing_away_turns_on_the_spot_and_touches_no_rock() -> None:
+    sc = Scenario.model_validate(
+        {
+            "site": {"extent_m": (-20.0, 60.0, -20.0, 60.0), "rocks": {"count": 120, "on_path": 2}},
+            "mission": {"target_m": (10.0, 30.0), "start_heading_deg": -90.0},
+            "seed": 5,
+        }
+    )
+    res = simulate_traverse(sc, build_site(sc))
+    s = res.summary
+    assert s["arrived"] and s["final_error_to_target_m"] < 0.5
+    assert s["min_clearance_m"] > 0.0
+    first = res.truth.times <= 200.0  # the turn on the spot: heading swings, position stays
+    xy, yaw = res.truth.positions_xyz[first, :2], np.unwrap(res.truth.planar[first, 2])
+    assert np.hypot(*(xy - xy[0]).T).max() < 0.3  # [m]
+    assert abs(yaw[-1] - yaw[0]) > math.radians(90.0)

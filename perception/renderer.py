@@ -99,8 +99,6 @@ class LidarRenderer:
         self._ring = np.tile(np.arange(B, dtype=np.uint16), C)
         self._time = ray_times(model).astype(np.float32)
         self._rays = np.empty((C * B, 6), dtype=np.float32)
-        self._idx = np.empty(C * B, dtype=np.int64)
-        self._intensity = np.empty(C * B, dtype=np.float32)
         self._cos_graze = math.cos(math.radians(model.grazing_max_incidence_deg))
 
     def _beam_factors(self, rng: np.random.Generator | None):
@@ -154,54 +152,48 @@ class LidarRenderer:
 
         hit = scene.cast_local(rays, self.nthreads)
         t_hit, geom = hit["t_hit"], hit["geometry_ids"]
-        n = rk.select_returns(
+        # random effects: counter-based streams keyed from rng (same seed, same bits)
+        drop = m.dropout and m.dropout_prob > 0 and rng is not None
+        noisy = m.range_noise and m.sigma_r_m > 0 and rng is not None
+        keys = rng.integers(0, 2**63, size=2, dtype=np.uint64) if rng is not None else (0, 0)
+        R_all = len(t_hit)  # outputs sized for every ray, returned as views of the first n
+        points = np.empty((R_all, 3), np.float32)
+        local = np.empty((R_all if truth else 0, 3), np.float32)
+        r_true, intensity = np.empty(R_all, np.float32), np.empty(R_all, np.float32)
+        ring, time_offset = np.empty(R_all, np.uint16), np.empty(R_all, np.float32)
+        label = np.empty(R_all, np.uint32)
+        n = rk.scan_returns(
             t_hit,
             hit["primitive_normals"],
             rays,
             geom,
+            hit["primitive_ids"],
             scene.albedo_table,
             np.float32(m.min_range_m),
             np.float32(m.max_range_m),
             np.float32(self._cos_graze if m.grazing_dropout else 0.0),
             np.float32(m.min_intensity if m.intensity_dropout else 0.0),
             np.float32(R_REF_M**2),
-            self._idx,
-            self._intensity,
-        )
-        idx = self._idx[:n]
-        if m.dropout and m.dropout_prob > 0 and rng is not None:
-            idx = idx[rk.dropout_mask(rng.bit_generator.random_raw(len(idx)), m.dropout_prob)]
-        noisy = m.range_noise and m.sigma_r_m > 0 and rng is not None
-        raw = rng.bit_generator.random_raw((len(idx) + 1) // 2) if noisy else np.zeros(0, np.uint64)
-        n = len(idx)
-        points = np.empty((n, 3), np.float32)
-        local = np.empty((n if truth else 0, 3), np.float32)
-        r_true, intensity = np.empty(n, np.float32), np.empty(n, np.float32)
-        ring, time_offset = np.empty(n, np.uint16), np.empty(n, np.float32)
-        label = np.empty(n, np.uint32)
-        rk.gather_returns(
-            idx,
-            t_hit,
-            geom,
-            hit["primitive_ids"],
-            self._intensity,
+            np.uint64(int(m.dropout_prob * 2**24) if drop else 0),
+            np.uint64(keys[0]),
+            np.float32(m.sigma_r_m if noisy else 0.0),
+            np.uint64(keys[1]),
             self._dirs_flat,
-            rays,
             scene.label_table,
             scene.label_offsets,
             self._ring,
             self._time,
-            raw,
-            np.float32(m.sigma_r_m),
+            truth,
             points,
             r_true,
             intensity,
             ring,
             time_offset,
             label,
-            truth,
             local,
         )
+        points, r_true, intensity = points[:n], r_true[:n], intensity[:n]
+        ring, time_offset, label, local = ring[:n], time_offset[:n], label[:n], local[:n]
         scan = Scan(
             t=float(t),
             points=points,

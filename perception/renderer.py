@@ -192,8 +192,10 @@ class LidarRenderer:
             label,
             local,
         )
-        points, r_true, intensity = points[:n], r_true[:n], intensity[:n]
-        ring, time_offset, label, local = ring[:n], time_offset[:n], label[:n], local[:n]
+        # views of the first n; copied when most of the buffers would be dead weight
+        cut = (lambda a: a[:n].copy()) if n < 0.75 * R_all else (lambda a: a[:n])
+        points, r_true, intensity = cut(points), cut(r_true), cut(intensity)
+        ring, time_offset, label, local = cut(ring), cut(time_offset), cut(label), cut(local)
         scan = Scan(
             t=float(t),
             points=points,

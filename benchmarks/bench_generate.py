@@ -48,16 +48,17 @@ def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> None:
     make = gen.FrameMaker(sc, sc.seed, trav.truth, 1)
     make(0, float(times[0]))  # warm up (numba, Open3D)
 
+    t_render = _per_frame(make.render, idx, times)
+    t_compute = _per_frame(make, idx, times)
     with tempfile.TemporaryDirectory() as tmp:
         writer = DatasetWriter(Path(tmp) / "ds", sc, seed=sc.seed, mount=mount_from_config(sc))
         writer.begin()
-
-        def frame_and_write(k: int, t: float) -> None:
-            writer.write_frame(make(k, t)[0])
-
-        t_render = _per_frame(make.render, idx, times)
-        t_compute = _per_frame(make, idx, times)
-        t_frame = _per_frame(frame_and_write, idx, times)
+        frames = [make(int(k), float(times[k]))[0] for k in idx]
+        t0 = time.perf_counter()
+        for f in frames:
+            writer.write_frame(f)
+        t_write = (time.perf_counter() - t0) / len(frames)
+    t_frame = t_compute + t_write
     print(f"-- {preset}: {n_frames} epochs of {len(times)}", flush=True)
     report(f"{preset} render (renderer alone)", t_render, "render", t_render)
     report(f"{preset} render + extract + ideal", t_compute, "render", t_render)

@@ -101,11 +101,11 @@ def sha256_file(path: Path) -> str:
 def _rb_list(zs: Iterable[RangeBearing]) -> list[list[Any]]:
     return [
         [
-            z.t,
-            z.range,
-            z.bearing,
+            float(z.t),
+            float(z.range),
+            float(z.bearing),
             *np.asarray(z.covariance, np.float64).ravel().tolist(),
-            z.landmark_id,
+            None if z.landmark_id is None else int(z.landmark_id),
         ]
         for z in zs
     ]
@@ -228,8 +228,8 @@ class DatasetWriter:
             raise DatasetError(f"{self.out}: frame {frame.index} has no scan to write")
         write_scan_files(self.out, frame.index, frame.scan)
         marker = {
-            "index": frame.index,
-            "t": frame.t,
+            "index": int(frame.index),
+            "t": float(frame.t),
             "observations": _rb_list(frame.observations),
             "ideal_observations": _rb_list(frame.ideal_observations),
         }

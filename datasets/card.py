@@ -123,7 +123,8 @@ Without roverslam: `numpy.fromfile("velodyne/000000.bin", "<f4").reshape(-1, 4)`
 kiss_icp_pipeline velodyne/                     # KISS-ICP's generic loader reads the bins
 evo_traj tum groundtruth.tum --plot             # evo: pip install evo (GPL, not ours)
 evo_ape kitti poses.txt results/latest/velodyne_poses_kitti.txt -a   # KISS-ICP vs truth
-roverslam export THIS_FOLDER --format rosbag2 --out bag   # then: ros2 bag info bag, or Foxglove
+roverslam export THIS_FOLDER --format rosbag2 --out bag   # rosbag2 v9 (MCAP), ROS 2 Jazzy types
+ros2 bag info bag                               # ROS 2 Jazzy or later; Foxglove opens bag/*.mcap
 roverslam bench THIS_FOLDER --out bench                   # the SLAM variants on this data
 ```
 """

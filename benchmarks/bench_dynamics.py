@@ -52,10 +52,11 @@ def numpy_wheel_force(W: float, s: float, tanb: float) -> tuple[float, float]:
 wheel_force(W, 0.3, 0.05, soil, wheel, g, 0, 0.3)  # compile
 t_np = best_time(lambda: numpy_wheel_force(W, 0.3, 0.0), repeat=3, number=20)
 t_nb = best_time(lambda: wheel_force(W, 0.3, 0.0, soil, wheel, g, 0, 0.3), number=2000)
-report("wheel force (Eqs. 1-5, numba, cold start)", t_nb, "numpy reference", t_np)
-print(f"  numpy reference wheel force {t_np * 1e3:.3f} ms: numba is {t_np / t_nb:,.0f}x faster")
+# ratios are "x the numba kernel": the baseline's cost over ours (the speed-up)
+report("numpy reference wheel force (baseline)", t_np, "numba wheel force", t_nb)
+print(f"  numba wheel force (Eqs. 1-5, cold start): {t_nb * 1e6:.2f} us")
 t_warm = best_time(lambda: wheel_force(W, 0.3, 0.0, soil, wheel, g, 0, 0.3097), number=2000)
-report("wheel force (numba, warm-started angle)", t_warm, "numpy reference", t_np)
+print(f"  numba wheel force (warm-started angle): {t_warm * 1e6:.2f} us")
 
 veh = Vehicle(sc, PlaneGround(21.0, 90.0), "cloddy")
 v = sc.rover.v_c_m_per_h * M_PER_H
@@ -65,7 +66,8 @@ for _ in range(20):
     veh.step(st, rim, delta, 1.0)
 t_step = best_time(lambda: veh.step(st, rim, delta, 1.0), number=200)
 # the step's cost in wheel evaluations of the numpy reference: ~ 6 wheels x 4 evaluations
-report("vehicle step (implicit Euler, 6 wheels)", t_step, "24 numpy wheel forces", 24 * t_np)
+report("24 numpy wheel forces (a step's work, baseline)", 24 * t_np, "vehicle step", t_step)
+print(f"  vehicle step (implicit Euler, 6 wheels): {t_step * 1e3:.3f} ms")
 print(
     f"  {st.n_eval} residual evaluations in the last step; step = {t_step / t_nb:.0f} wheel forces"
 )
@@ -93,4 +95,4 @@ print(
     f"speed {s['final_speed_m_s']:.1e} m/s, min clearance {s['min_clearance_m']:.2f} m",
     flush=True,
 )
-report("paper traverse, per simulated second", wall / s["sim_time_s"], "real time", 1.0)
+report("real time per simulated second (baseline)", 1.0, "paper traverse", wall / s["sim_time_s"])

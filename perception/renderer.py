@@ -69,13 +69,14 @@ def interpolate_poses(traj: Trajectory, times: Array) -> Array:
     f = (tt - times_k[j]) / (times_k[j + 1] - times_k[j])
     theta = np.linalg.norm(w, axis=1)
     axis = w / np.where(theta > 0, theta, 1.0)[:, None]
-    a = axis[j]
-    K = np.zeros((len(tt), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
+    K = np.zeros((len(w), 3, 3))  # [axis]x per key interval (a sweep spans one or two)
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
+    RK, RK2 = R[:-1] @ K, R[:-1] @ K @ K
     ang = f * theta[j]
-    E = np.eye(3) + np.sin(ang)[:, None, None] * K + (1.0 - np.cos(ang))[:, None, None] * (K @ K)
-    out[:, :3, :3] = R[j] @ E
+    out[:, :3, :3] = (
+        R[j] + np.sin(ang)[:, None, None] * RK[j] + (1.0 - np.cos(ang))[:, None, None] * RK2[j]
+    )
     return out
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.config import Scenario
+from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.records import OdometryStep, Site, Trajectory
 
 from .control import (
@@ -100,6 +101,10 @@ def simulate_traverse(
     st = veh.initial_state(ms.start_m[0], ms.start_m[1], math.radians(ms.start_heading_deg), v0)
     dt = dyn.dt_s
     every = max(1, int(round(truth_period_s / dt)))
+    if abs(every * dt - truth_period_s) > 1e-9 * truth_period_s:
+        raise ConfigError(
+            f"truth_period_s: {truth_period_s} s is not a multiple of dynamics.dt_s = {dt} s"
+        )
     n_max = int(math.ceil(dyn.max_time_s / dt))
     T, speed, slip, vref = [veh.pose(st)], [st.u], [st.slip.copy()], [v0]
     tt, times, dist, yaw = [0.0], [0.0], [0.0], [st.yaw]

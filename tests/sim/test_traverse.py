@@ -147,3 +147,10 @@ def test_a_rover_facing_away_turns_on_the_spot_and_touches_no_rock() -> None:
     xy, yaw = res.truth.positions_xyz[first, :2], np.unwrap(res.truth.planar[first, 2])
     assert np.hypot(*(xy - xy[0]).T).max() < 0.3  # [m]
     assert abs(yaw[-1] - yaw[0]) > math.radians(90.0)
+
+
+def test_truth_period_must_be_a_multiple_of_the_step(small: Scenario) -> None:
+    from roverslam.datasets.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="truth_period_s"):
+        simulate_traverse(small, build_site(small), truth_period_s=1.5)

@@ -46,10 +46,20 @@ from numba import njit
 from numpy.typing import NDArray
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
-from roverslam.sim.terrain import terrain_height
 
+from .ground import HeightfieldGround, PlaneGround, fit_plane_normal, ground_frame
 from .terramechanics import MODEL_CODES, soil_array, wheel_array, wheel_force
 
+__all__ = [
+    "HeightfieldGround",
+    "PlaneGround",
+    "Vehicle",
+    "VehicleState",
+    "fit_plane_normal",
+    "ground_frame",
+    "solve_body_velocity",
+    "wheel_layout",
+]
 Array = NDArray[np.float64]
 V_EPS = 1e-6  # [m/s] regularises the slip of Eq. (5) near standstill
 
@@ -157,9 +167,10 @@ def signed_wheel_force(W, V, s, tanb, s_m, tanb_m, soil, wheel, g, model, guess)
 
 
 @njit(cache=True)
-def _residual(
-    X, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
-):
+def _residual(X, P, forces):
+    """Backward-Euler residual [N, N, N m] at the body velocities X; P packs the step's inputs
+    (X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess)."""
+    X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess = P
     u, v, r = X[0], X[1], X[2]
     s, tb, vl = wheel_kinematics(u, v, r, rim, delta, layout)
     # the same wheel mirrored front to back, for a wheel rolling backwards over the ground
@@ -193,16 +204,12 @@ def _residual(
 
 
 @njit(cache=True)
-def _jacobian(
-    X, R0, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, scratch, J
-):
+def _jacobian(X, R0, P, scratch, J):
     """Forward-difference Jacobian of the residual at X (velocity steps of 1e-8)."""
     for k in range(3):
         Xp = X.copy()
         Xp[k] += 1e-8
-        Rp = _residual(
-            Xp, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, scratch
-        )
+        Rp = _residual(Xp, P, scratch)
         for a in range(3):
             J[a, k] = (Rp[a] - R0[a]) / 1e-8
 
@@ -220,36 +227,15 @@ def solve_body_velocity(
     """
     X = X0.copy()
     scratch = np.empty_like(forces)
-    R0 = _residual(
-        X, X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces
-    )
+    P = (X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess)
+    R0 = _residual(X, P, forces)
     n_eval = 1
     for i in range(layout.shape[0]):
         guess[i] = forces[i, 4]
     nrm = math.sqrt(R0[0] ** 2 + R0[1] ** 2 + R0[2] ** 2)
     fresh = False
     if not have_J:
-        _jacobian(
-            X,
-            R0,
-            X0,
-            rim,
-            delta,
-            W,
-            gx,
-            gy,
-            m,
-            Iz,
-            dt,
-            layout,
-            soil,
-            wheel,
-            g,
-            model,
-            guess,
-            scratch,
-            J,
-        )
+        _jacobian(X, R0, P, scratch, J)
         n_eval += 3
         fresh = True
     for _ in range(60):
@@ -267,25 +253,7 @@ def solve_body_velocity(
         nn = nrm
         for _ in range(30):
             Xn = X + t * dX
-            Rn = _residual(
-                Xn,
-                X0,
-                rim,
-                delta,
-                W,
-                gx,
-                gy,
-                m,
-                Iz,
-                dt,
-                layout,
-                soil,
-                wheel,
-                g,
-                model,
-                guess,
-                scratch,
-            )
+            Rn = _residual(Xn, P, scratch)
             n_eval += 1
             nn = math.sqrt(Rn[0] ** 2 + Rn[1] ** 2 + Rn[2] ** 2)
             if not nn < 1e300:  # NaN or overflow: treat as no progress
@@ -295,27 +263,7 @@ def solve_body_velocity(
             t *= 0.5
         if nn > 0.2 * nrm and not fresh:
             # the kept Jacobian is stale: refresh it here and retry
-            _jacobian(
-                X,
-                R0,
-                X0,
-                rim,
-                delta,
-                W,
-                gx,
-                gy,
-                m,
-                Iz,
-                dt,
-                layout,
-                soil,
-                wheel,
-                g,
-                model,
-                guess,
-                scratch,
-                J,
-            )
+            _jacobian(X, R0, P, scratch, J)
             n_eval += 3
             fresh = True
             continue
@@ -329,55 +277,6 @@ def solve_body_velocity(
         for i in range(layout.shape[0]):
             guess[i] = forces[i, 4]
     return X, nrm, n_eval
-
-
-# --- ground ---------------------------------------------------------------------------------
-
-
-class PlaneGround:
-    """A uniform slope rising at ``slope_deg`` towards ``azimuth_deg`` (from +x, CCW)."""
-
-    def __init__(self, slope_deg: float, azimuth_deg: float = 90.0):
-        a = math.radians(azimuth_deg)
-        self.grad = math.tan(math.radians(slope_deg)) * np.array([math.cos(a), math.sin(a)])
-
-    def height(self, x: Array, y: Array) -> Array:
-        return self.grad[0] * np.asarray(x) + self.grad[1] * np.asarray(y)
-
-
-class HeightfieldGround:
-    """The site's ground, queried through ``sim.terrain.terrain_height``."""
-
-    def __init__(self, heightfield):
-        self.hf = heightfield
-
-    def height(self, x: Array, y: Array) -> Array:
-        return terrain_height(self.hf, x, y)
-
-
-def fit_plane_normal(xy: Array, z: Array) -> Array:
-    """Upward unit normal of the least-squares plane z = a + b x + c y through the points."""
-    dx = xy[:, 0] - xy[:, 0].mean()
-    dy = xy[:, 1] - xy[:, 1].mean()
-    dz = z - z.mean()
-    sxx, syy, sxy = dx @ dx, dy @ dy, dx @ dy
-    sxz, syz = dx @ dz, dy @ dz
-    det = sxx * syy - sxy * sxy  # normal equations of the centred fit
-    b = (sxz * syy - syz * sxy) / det
-    c = (syz * sxx - sxz * sxy) / det
-    nrm = math.sqrt(b * b + c * c + 1.0)
-    return np.array([-b / nrm, -c / nrm, 1.0 / nrm])
-
-
-def ground_frame(normal: Array, heading: Array) -> tuple[Array, Array]:
-    """Body x (heading projected into the ground plane) and y = n x x_b, unit vectors."""
-    n = normal
-    xb = heading - (heading[0] * n[0] + heading[1] * n[1] + heading[2] * n[2]) * n
-    xb = xb / math.sqrt(xb[0] ** 2 + xb[1] ** 2 + xb[2] ** 2)
-    yb = np.array(
-        [n[1] * xb[2] - n[2] * xb[1], n[2] * xb[0] - n[0] * xb[2], n[0] * xb[1] - n[1] * xb[0]]
-    )
-    return xb, yb
 
 
 # --- the stateful rover -----------------------------------------------------------------------

@@ -95,3 +95,23 @@ def test_traverse_writes_truth_odometry_summary_and_figures(tmp_path: Path) -> N
     assert head.startswith("t_s,x_m,y_m,z_m,roll_deg,pitch_deg,yaw_deg,speed_m_s")
     assert (out / "odometry.csv").exists()
     assert (out / "fig3_path.png").exists() and (out / "fig4_speed.png").exists()
+
+
+def test_slope_paper_writes_all_panels_and_the_table(tmp_path: Path) -> None:
+    res = runner.invoke(
+        app,
+        ["slope", "--paper", "--duration", "200", "--dt", "5", "--out", str(tmp_path), "--json"],
+    )
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert len(d["runs"]) == 5 and set(d["max_slip_table"]) == {
+        "cloddy_21",
+        "mixed_21",
+        "drift_21",
+        "cloddy_26",
+        "mixed_26",
+    }
+    for deg in (21, 26):
+        assert (tmp_path / f"fig2_trajectory_{deg}deg.png").exists()
+        assert (tmp_path / f"fig2_slip_{deg}deg.png").exists()
+    assert len((tmp_path / "max_slip.md").read_text().splitlines()) == 7

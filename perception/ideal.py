@@ -94,14 +94,16 @@ def ideal_observations(
 ) -> list[RangeBearing]:
     """The paper's z = (r, beta) of every visible rock, noisy, in rock-id order.
 
-    Heading: the base's x axis if ``T_world_base`` is given, else the LIDAR's x axis (the
+    Visibility is raycast from the LIDAR. Range and bearing are those of the paper's Eq. (8)
+    from the rover's state q = (x, y, psi): from the base's position along the base's heading
+    when ``T_world_base`` is given, else from the LIDAR's position along its x axis (the
     default mount has no yaw). ``landmark_id`` is the true rock id (oracle association only).
     """
     _, _, sigma_r, sigma_beta, _, _ = _limits(lidar_cfg)
     vis = visible_rocks(scene, T_world_lidar, rocks, lidar_cfg)
     ref = np.asarray(T_world_lidar if T_world_base is None else T_world_base)
     heading = math.atan2(ref[1, 0], ref[0, 0])
-    o = np.asarray(T_world_lidar)[:3, 3]
+    o = ref[:3, 3]
     W = np.diag([sigma_r**2, sigma_beta**2])
     out = []
     for k in np.flatnonzero(vis):

@@ -22,7 +22,7 @@ only; nothing above uses it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -288,13 +288,30 @@ def to_range_bearing(det: Detection, t: float) -> RangeBearing:
     )
 
 
+def lidar_offset_xy(T_world_lidar: Array, T_world_base: Array) -> Array:
+    """(2,) [m] the LIDAR's horizontal position relative to the base, in the level frame of
+    ``level_from_pose`` (x along the heading). On a tilted rover a 1.8 m mast leans the sensor
+    by ~9 cm per 3 deg of roll or pitch, several times the paper's sigma_r = 2 cm, so
+    observations of the paper's state q = (x, y, psi) of the base must add it back."""
+    yaw = math.atan2(T_world_base[1, 0], T_world_base[0, 0])
+    d = np.asarray(T_world_lidar)[:2, 3] - np.asarray(T_world_base)[:2, 3]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+
+
 def extract_landmarks(
     scan: Scan,
     model: LidarModel,
     params: ExtractParams | None = None,
     T_level_lidar: Array | None = None,
+    offset_xy: Array | None = None,
 ) -> list[RangeBearing]:
     """Range/bearing observations of the rocks in ``scan`` at ``scan.t``; ``T_level_lidar``
     (see ``level_from_pose``) levels the sensor frame (identity: the LIDAR is level and faces
-    the heading, the default mount on level ground)."""
-    return [to_range_bearing(d, scan.t) for d in detect_rocks(scan, model, params, T_level_lidar)]
+    the heading, the default mount on level ground); ``offset_xy`` (see ``lidar_offset_xy``)
+    moves the origin from the LIDAR to the rover base, the point the paper's Eq. (8) observes."""
+    dets = detect_rocks(scan, model, params, T_level_lidar)
+    if offset_xy is not None:
+        shift = np.array([offset_xy[0], offset_xy[1], 0.0])
+        dets = [replace(d, centre=d.centre + shift) for d in dets]
+    return [to_range_bearing(d, scan.t) for d in dets]

@@ -85,7 +85,11 @@ class FrameMaker:
     def __call__(self, index: int, t: float) -> tuple[Frame, float]:
         """One epoch's frame (scan, extracted and ideal observations) and its compute time."""
         from roverslam.perception.ideal import ideal_observations
-        from roverslam.perception.landmarks import extract_landmarks, level_from_pose
+        from roverslam.perception.landmarks import (
+            extract_landmarks,
+            level_from_pose,
+            lidar_offset_xy,
+        )
         from roverslam.perception.renderer import interpolate_poses
 
         t0 = time.perf_counter()
@@ -93,7 +97,12 @@ class FrameMaker:
         scan = self.renderer.render(_window(self.lidar_traj, t, self.model.sweep_s), t, rng)
         T_wb = interpolate_poses(_window(self.truth, t, 0.0), np.array([t]))[0]
         T_wl = T_wb @ self.mount
-        obs = extract_landmarks(scan, self.model, T_level_lidar=level_from_pose(T_wl, T_wb))
+        obs = extract_landmarks(
+            scan,
+            self.model,
+            T_level_lidar=level_from_pose(T_wl, T_wb),
+            offset_xy=lidar_offset_xy(T_wl, T_wb),
+        )
         ideal = ideal_observations(
             self.scene, T_wl, self.site.rocks, self.model, t, rng, T_world_base=T_wb
         )

@@ -156,3 +156,30 @@ def test_scans_without_rings_are_clustered_from_their_elevations() -> None:
     a, b = extract_landmarks(scan, MODEL), extract_landmarks(bare, MODEL)
     assert len(a) == len(b) == 1
     assert a[0].range == pytest.approx(b[0].range, abs=1e-9)
+
+
+def test_a_tilted_rover_observes_from_its_base_not_its_leaning_mast() -> None:
+    """Rolled by 5 deg, the 1.8 m mast leans the LIDAR 0.16 m sideways; the paper's Eq. (8)
+    observes from the base, so both sensors must report the base-to-rock range and bearing."""
+    from roverslam.datasets.geometry import rpy_to_matrix
+    from roverslam.perception.landmarks import lidar_offset_xy
+
+    mesh, rock = _rock(1, 8.0, 3.0, 0.5)
+    T_wb = se3(rpy_to_matrix(math.radians(5.0), 0.0, 0.0), [0.0, 0.0, 0.0])
+    T_wl = T_wb @ se3(t=[0, 0, H_M])
+    offset = lidar_offset_xy(T_wl, T_wb)
+    assert offset[1] == pytest.approx(-H_M * math.sin(math.radians(5.0)), abs=1e-12)
+    scan = _scan([mesh], pose=T_wl)
+    (z,) = extract_landmarks(
+        scan, MODEL, T_level_lidar=level_from_pose(T_wl, T_wb), offset_xy=offset
+    )
+    true_range_m, true_bearing = math.hypot(8.0, 3.0), math.atan2(3.0, 8.0)
+    assert z.range == pytest.approx(true_range_m, abs=0.05)
+    assert z.bearing == pytest.approx(true_bearing, abs=0.005)
+    scene = LidarScene([plane_mesh(0.0), mesh])
+    quiet = Lidar(sigma_r_m=0.0, sigma_beta_deg=0.0)
+    (zi,) = ideal_observations(
+        scene, T_wl, (rock,), quiet, 0.0, np.random.default_rng(0), T_world_base=T_wb
+    )
+    assert zi.range == pytest.approx(true_range_m, abs=1e-9)
+    assert zi.bearing == pytest.approx(true_bearing, abs=1e-12)

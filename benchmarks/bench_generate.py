@@ -35,7 +35,7 @@ def _per_frame(fn, indices, times) -> float:
     return (time.perf_counter() - t0) / len(indices)
 
 
-def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> None:
+def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> tuple[float, float]:
     sc = base.model_copy(
         update={
             "sensors": base.sensors.model_copy(
@@ -70,19 +70,24 @@ def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> None:
         f"on one core",
         flush=True,
     )
+    return t_render, t_compute
 
 
-def bench_end_to_end(base: Scenario) -> None:
+def bench_end_to_end(base: Scenario, trav, t_render: float, t_compute: float) -> None:
+    """``generate`` itself on the paper preset (the traverse given, so only frames count):
+    on one worker the writes overlap the next frame's rendering in a thread."""
     for workers in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            s = gen.generate(base, Path(tmp) / "ds", workers=workers)
+            s = gen.generate(base, Path(tmp) / "ds", workers=workers, traverse=trav)
             wall = time.perf_counter() - t0
+        n = s["frames"]
+        per = wall / n
         print(
-            f"generate paper scenario, {workers} worker(s): {s['frames']} frames in "
-            f"{wall:.1f} s = {s['frames'] / wall:.1f} frames/s (traverse "
-            f"{s['timing_s']['simulate']:.1f} s, frame compute {s['timing_s']['render_cpu']:.1f}"
-            f" s, write {s['timing_s']['write']:.1f} s)",
+            f"generate paper, {workers} worker(s): {n} frames in {wall:.1f} s = "
+            f"{n / wall:.1f} frames/s; {per * 1e3:.1f} ms per frame = {per / t_render:.2f}x the "
+            f"render alone, {per / t_compute:.2f}x render + extract + ideal (writes "
+            f"{s['timing_s']['write']:.1f} s, in {'a thread' if workers == 1 else 'the workers'})",
             flush=True,
         )
 
@@ -95,10 +100,10 @@ def main() -> None:
     base = Scenario()
     site = build_site(base)
     trav = simulate_traverse(base, site)
-    for preset in ("paper", "OS1-128"):
-        bench_preset(preset, args.frames, base, trav)
+    paper = bench_preset("paper", args.frames, base, trav)
+    bench_preset("OS1-128", args.frames, base, trav)
     if not args.no_end_to_end:
-        bench_end_to_end(base)
+        bench_end_to_end(base, trav, *paper)
 
 
 if __name__ == "__main__":

@@ -223,21 +223,13 @@ class DatasetWriter:
     # -- frames --------------------------------------------------------------------------
 
     def write_frame(self, frame: Frame) -> None:
-        """Write one frame's scan files, then its marker (its observations), atomically each."""
-        if frame.scan is None:
-            raise DatasetError(f"{self.out}: frame {frame.index} has no scan to write")
-        write_scan_files(self.out, frame.index, frame.scan)
-        marker = {
-            "index": int(frame.index),
-            "t": float(frame.t),
-            "observations": _rb_list(frame.observations),
-            "ideal_observations": _rb_list(frame.ideal_observations),
-        }
-        atomic_write_bytes(self.out / PARTIAL / f"{frame_name(frame.index)}.json", _json(marker))
-        self._observations[frame.index] = (
-            tuple(frame.observations),
-            tuple(frame.ideal_observations),
-        )
+        """Write one frame's files (``write_frame_files``) and record its observations."""
+        write_frame_files(self.out, frame)
+        self.record(frame.index, frame.observations, frame.ideal_observations)
+
+    def record(self, index: int, observations, ideal_observations) -> None:
+        """Note a frame whose files were written elsewhere (e.g. by a worker process)."""
+        self._observations[int(index)] = (tuple(observations), tuple(ideal_observations))
 
     def observation_counts(self) -> tuple[int, int]:
         """(extracted, ideal) observations over the frames written so far."""
@@ -290,6 +282,21 @@ class DatasetWriter:
         atomic_write_bytes(self.out / MANIFEST, _json(manifest))
         shutil.rmtree(self.out / PARTIAL, ignore_errors=True)
         return manifest
+
+
+def write_frame_files(out: Path, frame: Frame) -> None:
+    """One frame's scan files, then its marker ``.partial/NNNNNN.json`` (its observations),
+    each atomically: a frame is done once its marker exists. Safe to call from any process."""
+    if frame.scan is None:
+        raise DatasetError(f"{out}: frame {frame.index} has no scan to write")
+    write_scan_files(out, frame.index, frame.scan)
+    marker = {
+        "index": int(frame.index),
+        "t": float(frame.t),
+        "observations": _rb_list(frame.observations),
+        "ideal_observations": _rb_list(frame.ideal_observations),
+    }
+    atomic_write_bytes(Path(out) / PARTIAL / f"{frame_name(frame.index)}.json", _json(marker))
 
 
 def write_scan_files(out: Path, index: int, scan: Scan) -> None:

@@ -18,7 +18,7 @@ import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ import numpy as np
 from roverslam.datasets.card import card_figures, dataset_card
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Frame
-from roverslam.datasets.format import DatasetWriter, frame_files
+from roverslam.datasets.format import DatasetWriter, frame_files, write_frame_files
 from roverslam.datasets.records import Trajectory
 
 log = logging.getLogger(__name__)
@@ -118,9 +118,13 @@ def _init_worker(scenario: Scenario, seed: int, truth: Trajectory, nthreads: int
     _WORKER = FrameMaker(scenario, seed, truth, nthreads)
 
 
-def _worker_frame(index: int, t: float) -> tuple[Frame, float]:
+def _worker_frame(index: int, t: float, out: Path) -> tuple[int, tuple, tuple, float, float]:
+    """Make and write one frame in a worker: only its observations travel back."""
     assert _WORKER is not None, "worker process not initialised"
-    return _WORKER(index, t)
+    frame, dt = _WORKER(index, t)
+    t0 = time.perf_counter()
+    write_frame_files(out, frame)
+    return index, frame.observations, frame.ideal_observations, dt, time.perf_counter() - t0
 
 
 # --- the pipeline ----------------------------------------------------------------------------
@@ -184,19 +188,31 @@ def generate(
     render_s = write_s = 0.0
     bar = _progress(len(times), len(done), progress)
 
-    def store(frame: Frame, dt: float) -> None:
-        nonlocal render_s, write_s
+    def timed_write(frame: Frame) -> float:
         t_w = time.perf_counter()
-        writer.write_frame(frame)
-        write_s += time.perf_counter() - t_w
+        write_frame_files(out, frame)
+        return time.perf_counter() - t_w
+
+    def record(index: int, obs: tuple, ideal: tuple, dt: float, dt_write: float) -> None:
+        nonlocal render_s, write_s
+        writer.record(index, obs, ideal)
         render_s += dt
+        write_s += dt_write
         bar.update(1)
 
     try:
-        if workers == 1:
+        if workers == 1:  # one process: the next frame renders while a thread writes this one
             make = FrameMaker(scenario, seed, trav.truth, 0)
-            for k in todo:
-                store(*make(k, float(times[k])))
+            with ThreadPoolExecutor(1) as io:
+                pending = None
+                for k in todo:
+                    frame, dt = make(k, float(times[k]))
+                    if pending is not None:
+                        record(*pending[0], pending[1].result())
+                    fut = io.submit(timed_write, frame)
+                    pending = ((k, frame.observations, frame.ideal_observations, dt), fut)
+                if pending is not None:
+                    record(*pending[0], pending[1].result())
         elif todo:
             ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
             with ProcessPoolExecutor(
@@ -205,11 +221,11 @@ def generate(
                 initializer=_init_worker,
                 initargs=(scenario, seed, trav.truth, 1),
             ) as pool:
-                pending = {pool.submit(_worker_frame, k, float(times[k])) for k in todo}
+                pending = {pool.submit(_worker_frame, k, float(times[k]), out) for k in todo}
                 while pending:
                     finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in finished:
-                        store(*fut.result())
+                        record(*fut.result())
     finally:
         bar.close()
     complete = len(done) + len(todo) == len(times)

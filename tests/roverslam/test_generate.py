@@ -105,6 +105,14 @@ def test_cli_generate_refuses_to_overwrite_and_exports(
     sc.write_text(tiny.to_yaml())
     res = runner.invoke(app, ["generate", str(sc), "--out", str(ref)])
     assert res.exit_code == 2 and "--force" in res.stderr and "Traceback" not in res.output
+    res = runner.invoke(
+        app, ["generate", str(sc), "--out", str(tmp_path / "cli"), "-j", "1", "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["frames"] == len(rd.open(ref))
+    assert (tmp_path / "cli" / "velodyne" / "000000.bin").read_bytes() == (
+        ref / "velodyne" / "000000.bin"
+    ).read_bytes()
     res = runner.invoke(app, ["export", str(ref), "--out", str(tmp_path / "bag"), "--json"])
     assert res.exit_code == 0, res.output
     msgs = json.loads(res.stdout)["messages"]

@@ -98,3 +98,25 @@ def test_cli_sweep_validates_its_options(tmp_path: Path) -> None:
         app, ["sweep", "--out", str(tmp_path), "--scheduler", "tcp://x:1", "--local-cluster", "2"]
     )
     assert res.exit_code == 2 and "name one" in res.stderr
+
+
+def test_a_named_scheduler_is_used_through_its_executor() -> None:
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        with make_executor(scheduler=cluster.scheduler_address) as ex:
+            assert ex.submit(pow, 2, 5).result() == 32
+
+
+def test_cli_sweep_runs_and_prints_the_table(tmp_path: Path) -> None:
+    sc = tmp_path / "tiny.yaml"
+    sc.write_text(Scenario.model_validate(TINY).to_yaml())
+    args = ["sweep", str(sc), "--seeds", "1", "--variants", "dr", "--out", str(tmp_path / "mc")]
+    res = runner.invoke(app, [*args, "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["table"]["dr"]["final_error_m"]["n"] == 1
+    res = runner.invoke(app, args)  # the finished run is skipped, the table printed
+    assert res.exit_code == 0 and "final_error_m" in res.stdout and "1 already done" in res.stdout

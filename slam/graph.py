@@ -68,6 +68,7 @@ class _GraphBuilder:
         self.noise = noise
         self.prev_yaw = float(q0[2])
         self.seen: set[int] = set()
+        self.order: list[int] = []  # landmark ids in order of first sight
         floor = np.diag([1e-12, 1e-12, 1e-14])
         self.prior = gtsam.PriorFactorPose2(
             X(0), _pose(q0), gtsam.noiseModel.Gaussian.Covariance(world_to_body(P0, q0[2]) + floor)
@@ -118,8 +119,32 @@ class _GraphBuilder:
             )
             if lid not in self.seen:
                 self.seen.add(lid)
+                self.order.append(lid)
                 values.insert(L(lid), insert(q_now, np.array([o.range, o.bearing])))
         return factors
+
+    def epoch(
+        self,
+        k: int,
+        ep: Epoch,
+        q_prev: Array,
+        graph: gtsam.NonlinearFactorGraph,
+        values: gtsam.Values,
+    ) -> Array:
+        """Add epoch k's factors to ``graph`` and its new variables to ``values``; the pose
+        X(k) is initialised from ``q_prev`` composed with the epoch's odometry (returned)."""
+        if k == 0:
+            graph.add(self.prior)
+            q_now = q_prev
+        else:
+            fs, rel = self.odometry(k, ep)
+            for f in fs:
+                graph.add(f)
+            q_now = _q(_pose(q_prev).compose(_pose(rel)))
+        values.insert(X(k), _pose(q_now))
+        for f in self.observations(k, ep, q_now, values):
+            graph.add(f)
+        return q_now
 
 
 def _landmarks(values: gtsam.Values, ids: list[int], marg) -> tuple[Array, Array]:
@@ -145,7 +170,7 @@ def run_graph(
     online = np.zeros((N, 3))
     online_cov = np.full((N, 3, 3), np.nan)
     marg_s = 0.0
-    order: list[int] = []
+    order = b.order
     if solver == "isam2":
         params = gtsam.ISAM2Params()
         # QR: Cholesky of this information matrix (5 m prior against mm-level relative
@@ -157,23 +182,7 @@ def run_graph(
         q_prev = np.asarray(q0, float)
         for k, ep in enumerate(epochs):
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-            if k == 0:
-                graph.add(b.prior)
-                q_now = q_prev
-            else:
-                fs, rel = b.odometry(k, ep)
-                for f in fs:
-                    graph.add(f)
-                q_now = _q(_pose(q_prev).compose(_pose(rel)))
-            values.insert(X(k), _pose(q_now))
-            new = [
-                int(o.landmark_id)
-                for o in ep.observations
-                if o.landmark_id is not None and int(o.landmark_id) not in b.seen
-            ]
-            for f in b.observations(k, ep, q_now, values):
-                graph.add(f)
-            order += list(dict.fromkeys(new))
+            b.epoch(k, ep, q_prev, graph, values)
             isam.update(graph, values)
             q_prev = _q(isam.calculateEstimatePose2(X(k)))
             online[k] = q_prev
@@ -190,22 +199,7 @@ def run_graph(
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         q_now = np.asarray(q0, float)
         for k, ep in enumerate(epochs):
-            if k == 0:
-                graph.add(b.prior)
-            else:
-                fs, rel = b.odometry(k, ep)
-                for f in fs:
-                    graph.add(f)
-                q_now = _q(_pose(q_now).compose(_pose(rel)))
-            values.insert(X(k), _pose(q_now))
-            new = [
-                int(o.landmark_id)
-                for o in ep.observations
-                if o.landmark_id is not None and int(o.landmark_id) not in b.seen
-            ]
-            for f in b.observations(k, ep, q_now, values):
-                graph.add(f)
-            order += list(dict.fromkeys(new))
+            q_now = b.epoch(k, ep, q_now, graph, values)
         params = gtsam.LevenbergMarquardtParams()
         params.setRelativeErrorTol(1e-6)
         params.setMaxIterations(100)

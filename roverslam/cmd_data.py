@@ -73,7 +73,7 @@ def sweep_cmd(
     out: Path = OUT_OPT,
     seeds: str = typer.Option("0:10", "--seeds", help="Runs A:B (or N for 0:N)."),
     variants: str = typer.Option(
-        "dead_reckoning,ekf", "--variants", help="Comma-separated bench variants."
+        "dr,ekf,isam2", "--variants", help="Comma-separated bench variants."
     ),
     root_seed: int | None = typer.Option(None, "--root-seed", help="Default: the scenario's."),
     workers: int = typer.Option(1, "--workers", "-j", min=1, help="Process-pool size."),
@@ -94,9 +94,11 @@ def sweep_cmd(
 
     if scheduler and local_cluster:
         raise ConfigError("--scheduler and --local-cluster: name one, not both")
-    names = [v.strip() for v in variants.split(",") if v.strip()]
-    if not names:
-        raise ConfigError("--variants: name at least one variant")
+    from roverslam.bench import parse_variants
+
+    names = parse_variants(variants)  # before any run starts: a typo costs nothing
+    if observations not in ("ideal", "extracted"):
+        raise ConfigError(f"--observations: expected ideal or extracted, got {observations!r}")
     sc = load_scenario(scenario)
     runs = parse_seeds(seeds)
     with make_executor(workers, scheduler, local_cluster) as ex:

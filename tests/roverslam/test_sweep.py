@@ -120,3 +120,15 @@ def test_cli_sweep_runs_and_prints_the_table(tmp_path: Path) -> None:
     assert summary["table"]["dr"]["final_error_m"]["n"] == 1
     res = runner.invoke(app, args)  # the finished run is skipped, the table printed
     assert res.exit_code == 0 and "final_error_m" in res.stdout and "1 already done" in res.stdout
+
+
+def test_sweep_rejects_a_bad_variant_before_any_run(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from roverslam.cli import app
+
+    res = CliRunner().invoke(
+        app, ["sweep", "--seeds", "1", "--variants", "dr,foo", "--out", str(tmp_path / "mc")]
+    )
+    assert res.exit_code == 2 and "--variants: unknown foo" in res.stderr
+    assert not (tmp_path / "mc" / "seed-0000").exists()

@@ -6,10 +6,10 @@ import json
 from pathlib import Path
 
 import yaml
+from roverslam.datasets.config import Scenario, scenario_from_dict
 from typer.testing import CliRunner
 
 from roverslam.cli import app
-from roverslam.datasets.config import Scenario, scenario_from_dict
 
 runner = CliRunner()
 

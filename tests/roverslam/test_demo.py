@@ -11,22 +11,10 @@ from roverslam.datasets.config import Scenario
 from typer.testing import CliRunner
 
 from roverslam.cli import app
+from tests.roverslam.conftest import tiny_scenario
 
 runner = CliRunner()
-TINY = {
-    "name": "tiny-demo",
-    "site": {
-        "extent_m": (-10.0, 30.0, -10.0, 30.0),
-        "resolution_m": 0.5,
-        "roughness_m": 0.05,
-        "rocks": {"count": 12, "on_path": 1},
-    },
-    "mission": {"target_m": (8.0, 14.0)},
-    "sensors": {
-        "lidar": {"preset": "VLP-16", "columns": 360, "period_s": 300.0, "max_range_m": 40.0}
-    },
-    "seed": 5,
-}
+TINY = tiny_scenario("tiny-demo", seed=5)
 FIGURES = (
     "fig2_trajectory_21deg.png",
     "fig2_slip_21deg.png",

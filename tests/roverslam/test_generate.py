@@ -14,22 +14,10 @@ from typer.testing import CliRunner
 
 from roverslam.cli import app
 from roverslam.generate import frame_rng, frame_times, generate
+from tests.roverslam.conftest import tiny_scenario
 
 runner = CliRunner()
-TINY = {
-    "name": "tiny",
-    "site": {
-        "extent_m": (-10.0, 30.0, -10.0, 30.0),
-        "resolution_m": 0.5,
-        "roughness_m": 0.05,
-        "rocks": {"count": 12, "on_path": 1},
-    },
-    "mission": {"target_m": (8.0, 14.0)},
-    "sensors": {
-        "lidar": {"preset": "VLP-16", "columns": 360, "period_s": 300.0, "max_range_m": 40.0}
-    },
-    "seed": 3,
-}
+TINY = tiny_scenario("tiny", seed=3)
 
 
 @pytest.fixture(scope="module")

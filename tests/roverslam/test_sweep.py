@@ -15,22 +15,10 @@ from typer.testing import CliRunner
 
 from roverslam.cli import app
 from roverslam.sweep import make_executor, parse_seeds, run_seeds, summarise, sweep
+from tests.roverslam.conftest import tiny_scenario
 
 runner = CliRunner()
-TINY = {
-    "name": "tiny-sweep",
-    "site": {
-        "extent_m": (-10.0, 30.0, -10.0, 30.0),
-        "resolution_m": 0.5,
-        "roughness_m": 0.05,
-        "rocks": {"count": 12, "on_path": 1},
-    },
-    "mission": {"target_m": (8.0, 14.0)},
-    "sensors": {
-        "lidar": {"preset": "VLP-16", "columns": 180, "period_s": 300.0, "max_range_m": 40.0}
-    },
-    "seed": 21,
-}
+TINY = tiny_scenario("tiny-sweep", seed=21, columns=180)
 VARIANTS = ["dr", "ekf"]
 TIMING = ("runtime_s", "runtime_per_step_ms")
 

@@ -250,18 +250,21 @@ def _scan_files(folder: Path, suffixes: tuple[str, ...]) -> tuple[Path, ...]:
     return tuple(sorted(files, key=key))
 
 
+def _scan_times(times_path: Path, n: int, period_s: float) -> np.ndarray:
+    """(n,) [s] scan times from ``times_path`` if it exists, else k * period_s."""
+    if not times_path.is_file():
+        return period_s * np.arange(n, dtype=np.float64)
+    times = tables.read_times(times_path)
+    if len(times) != n:
+        raise DatasetError(f"{times_path}: {len(times)} times for {n} scans")
+    return times
+
+
 def open_scan_folder(path: Path, *, period_s: float = 0.1) -> ScanFolderDataset:
     """A folder of scans; times from ``times.txt`` beside them if present, else k * period_s."""
     path = Path(path)
     files = _scan_files(path, SCAN_SUFFIXES)
-    times_path = path / "times.txt"
-    times = (
-        tables.read_times(times_path)
-        if times_path.is_file()
-        else period_s * np.arange(len(files), dtype=np.float64)
-    )
-    if len(times) != len(files):
-        raise DatasetError(f"{times_path}: {len(times)} times for {len(files)} scans")
+    times = _scan_times(path / "times.txt", len(files), period_s)
     return ScanFolderDataset(files, times)
 
 
@@ -273,14 +276,7 @@ def open_kitti(
     with calib.txt's Tr. The LIDAR is the base; the world frame is the first LIDAR pose's."""
     path = Path(path)
     files = _scan_files(path / "velodyne", (".bin",))
-    times_path = path / "times.txt"
-    times = (
-        tables.read_times(times_path)
-        if times_path.is_file()
-        else period_s * np.arange(len(files), dtype=np.float64)
-    )
-    if len(times) != len(files):
-        raise DatasetError(f"{times_path}: {len(times)} times for {len(files)} scans")
+    times = _scan_times(path / "times.txt", len(files), period_s)
     if lidar_poses is None:
         lidar_poses = (path / MANIFEST).is_file()
     candidates = [path / "poses.txt", path.parent.parent / "poses" / f"{path.name}.txt"]

@@ -17,14 +17,18 @@ from roverslam.datasets.site_io import write_site
 log = logging.getLogger(__name__)
 
 
-def build_and_write_site(scenario: Scenario, out: Path) -> dict[str, Any]:
-    """Build the scenario's site and write its files and top-view picture into ``out``."""
+def build_and_write_site(scenario: Scenario, out: Path, site: Any | None = None) -> dict[str, Any]:
+    """Build the scenario's site (unless given) and write its files and top view into ``out``."""
+    import numpy as np
+
     from roverslam.sim.terrain import build_site
     from roverslam.sim.viz import plot_site_top_view
 
-    t0 = time.perf_counter()
-    site = build_site(scenario)
-    build_s = time.perf_counter() - t0
+    build_s = None  # [s], when built here
+    if site is None:
+        t0 = time.perf_counter()
+        site = build_site(scenario)
+        build_s = time.perf_counter() - t0
     files = write_site(site, Path(out))
     atomic_write_bytes(Path(out) / "scenario.yaml", dump_yaml(scenario).encode())
     files["scenario"] = Path(out) / "scenario.yaml"
@@ -39,7 +43,7 @@ def build_and_write_site(scenario: Scenario, out: Path) -> dict[str, Any]:
         "extent_m": list(site.extent),
         "rock_diameter_m": {
             "min": float(diam.min()) if len(diam) else None,
-            "median": float(__import__("numpy").median(diam)) if len(diam) else None,
+            "median": float(np.median(diam)) if len(diam) else None,
             "max": float(diam.max()) if len(diam) else None,
         },
         "build_time_s": build_s,
@@ -135,8 +139,8 @@ def run_demo(
     out = Path(out)
     wall: dict[str, float] = {}
     t0 = time.perf_counter()
-    summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site")}
     site = build_site(scenario)
+    summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site", site)}
     trav = simulate_traverse(scenario, site, seed=scenario.seed, progress=progress)
     wall["site_and_traverse"] = time.perf_counter() - t0
     data = out / "dataset"

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Scenario
+from .config import Lidar, Scenario
 from .dataset import Frame, InMemoryDataset
 from .geometry import se3_from_planar, wrap_angle
 from .records import Landmark, OdometryStep, RangeBearing, Scan, Trajectory
@@ -123,18 +123,18 @@ def ideal_range_bearing(
     q: np.ndarray,
     rocks: tuple[Landmark, ...],
     t: float,
-    sigma_r: float,
-    sigma_b: float,
-    min_range: float,
-    max_range: float,
+    lid: Lidar,
     rng: np.random.Generator,
-    cov_sigma: tuple[float, float] | None = None,
+    noise_free: bool = False,
 ) -> tuple[RangeBearing, ...]:
-    """The paper's ideal sensor: every rock centre in range, Gaussian range/bearing noise.
-
-    ``cov_sigma`` (sigma_r, sigma_beta) sets the reported covariance (default: the noise's).
-    """
-    cov_sigma = cov_sigma or (sigma_r, sigma_b)
+    """The paper's ideal sensor: every rock centre within ``lid``'s range gate, with Gaussian
+    range/bearing noise of sigma_r, sigma_beta (none if ``noise_free``); the reported
+    covariance is always the sensor's."""
+    sigma_r, sigma_b = lid.sigma_r_m, np.deg2rad(lid.sigma_beta_deg)
+    cov_sigma = (sigma_r, sigma_b)
+    if noise_free:
+        sigma_r = sigma_b = 0.0
+    min_range, max_range = lid.min_range_m, lid.max_range_m
     if not rocks:
         return ()
     c = np.array([r.centre[:2] for r in rocks])
@@ -269,8 +269,6 @@ def synthetic_dataset(
 
     s_d = 0.0 if noise_free else odo.sigma_d_m
     s_y = 0.0 if noise_free else np.deg2rad(imu.sigma_yaw_deg)
-    s_r = 0.0 if noise_free else lid.sigma_r_m
-    s_b = 0.0 if noise_free else np.deg2rad(lid.sigma_beta_deg)
     n_frames = int(times[-1] // lid.period_s) + 1
     if n_epochs:
         n_frames = min(n_frames, n_epochs + 1)
@@ -303,17 +301,7 @@ def synthetic_dataset(
         while k_odo < len(steps) and steps[k_odo].t <= t + 1e-9:
             mine.append(steps[k_odo])
             k_odo += 1
-        obs = ideal_range_bearing(
-            q,
-            rocks,
-            t,
-            s_r,
-            s_b,
-            lid.min_range_m,
-            lid.max_range_m,
-            rng,
-            cov_sigma=(lid.sigma_r_m, np.deg2rad(lid.sigma_beta_deg)),
-        )
+        obs = ideal_range_bearing(q, rocks, t, lid, rng, noise_free)
         scan = None
         if scans:
             kw.setdefault("max_range_m", lid.max_range_m)
@@ -382,8 +370,6 @@ def square_loop_dataset(
     imu, lid = sc.sensors.imu, sc.sensors.lidar
     s_d = 0.0 if noise_free else sc.sensors.odometry.sigma_d_m
     s_y = 0.0 if noise_free else np.deg2rad(imu.sigma_yaw_deg)
-    s_r = 0.0 if noise_free else lid.sigma_r_m
-    s_b = 0.0 if noise_free else np.deg2rad(lid.sigma_beta_deg)
     frames, steps = [], []
     yaw_meas = 0.0
     for k, q in enumerate(states):
@@ -398,17 +384,7 @@ def square_loop_dataset(
                 yaw_meas = q[2] + s_y * rng.standard_normal()
             odo = (OdometryStep(t=t, dt=period, distance=d, yaw=float(wrap_angle(yaw_meas))),)
             steps.extend(odo)
-        obs = ideal_range_bearing(
-            q,
-            rocks,
-            t,
-            s_r,
-            s_b,
-            lid.min_range_m,
-            lid.max_range_m,
-            rng,
-            cov_sigma=(lid.sigma_r_m, np.deg2rad(lid.sigma_beta_deg)),
-        )
+        obs = ideal_range_bearing(q, rocks, t, lid, rng, noise_free)
         frames.append(Frame(index=k, t=t, odometry=odo, observations=obs, ideal_observations=obs))
     S = np.array(states)
     T = se3_from_planar(S[:, 0], S[:, 1], S[:, 2])

@@ -2,7 +2,9 @@
 
 A ``Dataset`` is a lazy, indexable sequence of ``Frame``s (one per LIDAR epoch) plus streams
 that span the whole run: proprioception, and ground truth as its own stream. Estimators read
-frames, odometry and observations; only metrics read ``groundtruth`` and ``landmarks``.
+frames (scans, observations, odometry); only scoring, and variants named ``oracle``, read the
+truth stream: ``frame_truth(i)`` (true ids of the observations, point labels, the true pose),
+``groundtruth`` and ``landmarks``.
 On-disk datasets (``roverslam.datasets.open``) and in-memory ones (``InMemoryDataset``, used by
 the pipeline and the tests) implement the same interface.
 """
@@ -16,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .config import Scenario
-from .records import Landmark, OdometryStep, RangeBearing, Scan, Trajectory
+from .records import FrameTruth, Landmark, OdometryStep, RangeBearing, Scan, Trajectory
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +71,10 @@ class Dataset(ABC, Sequence[Frame]):
         """The scenario that generated the data, when known."""
         return None
 
+    def frame_truth(self, i: int) -> FrameTruth:
+        """The truth stream at frame ``i`` (empty for data without truth)."""
+        return FrameTruth(index=int(i))
+
     @property
     def times(self) -> np.ndarray:
         """(N,) [s] frame times."""
@@ -85,6 +91,7 @@ class InMemoryDataset(Dataset):
     rocks: tuple[Landmark, ...] = ()
     mount: np.ndarray = field(default_factory=lambda: np.eye(4))
     source_scenario: Scenario | None = None
+    truths: tuple[FrameTruth, ...] = ()  # aligned with ``frames`` (empty: no per-frame truth)
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -111,3 +118,6 @@ class InMemoryDataset(Dataset):
     @property
     def scenario(self) -> Scenario | None:
         return self.source_scenario
+
+    def frame_truth(self, i: int) -> FrameTruth:
+        return self.truths[i] if self.truths else FrameTruth(index=int(i))

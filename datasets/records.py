@@ -1,7 +1,8 @@
 """The records that flow between roverslam's packages.
 
 Frozen, slotted dataclasses; each field comment gives shape, dtype, unit and frame. Ground truth
-is its own stream: no observation carries the true pose. Arrays are not copied on construction;
+is its own stream (``FrameTruth``, ``Dataset.frame_truth``): no scan, observation or odometry
+sample carries a true pose, id or label. Arrays are not copied on construction;
 treat them as read-only.
 """
 
@@ -128,7 +129,6 @@ class Scan:
     intensity: NDArray[np.float32]  # (N,) float32, normalised reflectance in [0, 1]
     ring: NDArray[np.uint16]  # (N,) uint16, beam index
     time_offset: NDArray[np.float32]  # (N,) float32 [s], firing time after ``t``
-    label: NDArray[np.uint32]  # (N,) uint32, 0 ground, k rock k (truth; not for estimators)
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -142,6 +142,8 @@ class OdometryStep:
     dt: float  # [s] sample period
     distance: float  # [m] distance the wheels' angular speeds imply (blind to slip), noisy
     yaw: float  # [rad] IMU yaw (heading) at t in the world frame, noisy
+    roll: float = float("nan")  # [rad] IMU roll at t (gravity-referenced), noisy; NaN: none
+    pitch: float = float("nan")  # [rad] IMU pitch at t, noisy; NaN: not measured
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,4 +154,20 @@ class RangeBearing:
     range: float  # [m] horizontal range from the LIDAR to the landmark centre
     bearing: float  # [rad] bearing relative to the rover heading, counter-clockwise
     covariance: Array = field(repr=False)  # (2, 2) [m^2, m rad; m rad, rad^2]
-    landmark_id: int | None = None  # true rock id, for oracle association only
+
+
+@dataclass(frozen=True, slots=True)
+class FrameTruth:
+    """What only the simulator (or a dataset's reference) knows about one frame.
+
+    The truth stream: read by scoring, and by variants whose name says ``oracle``. Nothing in a
+    ``Frame`` (scan, observations, odometry) carries any of it.
+    """
+
+    index: int  # the frame's index
+    T_world_base: Array | None = field(default=None, repr=False)  # (4, 4) true base pose
+    observation_ids: tuple[int | None, ...] = ()  # true rock id per Frame.observations (None:
+    # clutter, e.g. a ground patch taken for a rock)
+    ideal_observation_ids: tuple[int | None, ...] = ()  # per Frame.ideal_observations
+    point_labels: NDArray[np.uint32] | None = field(default=None, repr=False)  # (N,) per
+    # Frame.scan point: 0 ground, k rock k

@@ -8,12 +8,14 @@ scenario without the dynamics and LIDAR packages. What it models, after the pape
   line to the target (100, 350) m, as in the paper's Fig. 3 (about 370 m, ~580 epochs at 60 s);
 - rocks: ``site.rocks.count`` rocks uniform over the site, at least ``clearance_m`` from the path;
 - odometry (``sensors.odometry``, ``sensors.imu``): per sample of ``period_s``, distance = true
-  arc length + N(0, sigma_d) (no slip); IMU yaw ``"increment"``: a random walk started at the true
-  initial heading, each sample adds the true increment + N(0, sigma_psi); ``"absolute"``: true
-  heading + N(0, sigma_psi);
+  arc length + N(0, sigma_d) (no slip); IMU yaw ``"increment"``: a random walk started from the
+  IMU's own reading at t = 0 (a reference sample with dt = 0: true heading + N(0, sigma_psi)),
+  each sample adds the true increment + N(0, sigma_psi); ``"absolute"``: true heading +
+  N(0, sigma_psi);
 - ideal observations (the paper's sensor): every rock centre within [min_range, max_range] of
   the LIDAR (planar position = the rover's), range + N(0, sigma_r), bearing + N(0, sigma_beta),
-  no occlusion; ``Frame.observations`` holds the same list (nothing is extracted here);
+  no occlusion; ``Frame.observations`` holds the same list (nothing is extracted here); the
+  true rock ids go to the truth stream (``FrameTruth``), never into the observations;
 - scans (optional): a level LIDAR ``lidar_height_m`` above a sinusoidal relief with spherical
   rocks, ray-marched in numpy (rings x azimuths), undistorted (time_offset = 0).
 """
@@ -27,7 +29,7 @@ import numpy as np
 from .config import Lidar, Scenario
 from .dataset import Frame, InMemoryDataset
 from .geometry import se3_from_planar, wrap_angle
-from .records import Landmark, OdometryStep, RangeBearing, Scan, Trajectory
+from .records import FrameTruth, Landmark, OdometryStep, RangeBearing, Scan, Trajectory
 
 PAPER_WAYPOINTS = ((0.0, 60.0), (55.0, 170.0), (70.0, 260.0), (100.0, 350.0))
 
@@ -126,17 +128,18 @@ def ideal_range_bearing(
     lid: Lidar,
     rng: np.random.Generator,
     noise_free: bool = False,
-) -> tuple[RangeBearing, ...]:
+) -> tuple[tuple[RangeBearing, ...], tuple[int, ...]]:
     """The paper's ideal sensor: every rock centre within ``lid``'s range gate, with Gaussian
     range/bearing noise of sigma_r, sigma_beta (none if ``noise_free``); the reported
-    covariance is always the sensor's."""
+    covariance is always the sensor's. Returns the observations and, apart (truth), the rock
+    id of each."""
     sigma_r, sigma_b = lid.sigma_r_m, np.deg2rad(lid.sigma_beta_deg)
     cov_sigma = (sigma_r, sigma_b)
     if noise_free:
         sigma_r = sigma_b = 0.0
     min_range, max_range = lid.min_range_m, lid.max_range_m
     if not rocks:
-        return ()
+        return (), ()
     c = np.array([r.centre[:2] for r in rocks])
     d = c - q[:2]
     rng_true = np.hypot(d[:, 0], d[:, 1])
@@ -152,10 +155,9 @@ def ideal_range_bearing(
                 range=float(rng_true[i] + noise[k, 0]),
                 bearing=float(wrap_angle(b + noise[k, 1])),
                 covariance=cov,
-                landmark_id=rocks[i].id,
             )
         )
-    return tuple(out)
+    return tuple(out), tuple(int(rocks[i].id) for i in vis)
 
 
 def render_scan(
@@ -171,8 +173,9 @@ def render_scan(
     min_range_m: float = 0.5,
     sigma_r_m: float = 0.0,
     rng: np.random.Generator | None = None,
-) -> Scan:
-    """A level LIDAR at planar pose q over the relief and spherical rocks (ray marching)."""
+) -> tuple[Scan, np.ndarray]:
+    """A level LIDAR at planar pose q over the relief and spherical rocks (ray marching).
+    Returns the scan and, apart (truth), each point's label (0 ground, k rock k)."""
     z0 = float(relief.height(np.array(q[0]), np.array(q[1]))) + lidar_height_m
     el = np.deg2rad(np.linspace(*elevation_deg, n_rings))
     az = np.linspace(-np.pi, np.pi, n_azimuth, endpoint=False)
@@ -214,14 +217,14 @@ def render_scan(
         r = r + sigma_r_m * rng.standard_normal(len(r))
     pts = (dirs_l[keep] * r[:, None]).astype(np.float32)
     n = len(pts)
-    return Scan(
+    scan = Scan(
         t=t,
         points=pts,
         intensity=np.ones(n, np.float32),
         ring=ring[keep],
         time_offset=np.zeros(n, np.float32),
-        label=label[keep],
     )
+    return scan, label[keep]
 
 
 def synthetic_dataset(
@@ -273,8 +276,8 @@ def synthetic_dataset(
     if n_epochs:
         n_frames = min(n_frames, n_epochs + 1)
     t_end = (n_frames - 1) * lid.period_s
-    steps: list[OdometryStep] = []
-    yaw_meas = fine[0, 2]
+    yaw_meas = fine[0, 2] + s_y * rng.standard_normal()  # the IMU's reading at t = 0
+    steps = [OdometryStep(t=0.0, dt=0.0, distance=0.0, yaw=float(wrap_angle(yaw_meas)))]
     for j in range(1, int(round(t_end / odo.period_s)) + 1):
         ta, tb = (j - 1) * odo.period_s, j * odo.period_s
         ia, ib = at(ta), at(tb)
@@ -291,7 +294,7 @@ def synthetic_dataset(
             )
         )
     kw = dict(scan_kwargs or {})
-    frames, truth = [], []
+    frames, truth, truths = [], [], []
     k_odo = 0
     for k in range(n_frames):
         t = k * lid.period_s
@@ -301,11 +304,13 @@ def synthetic_dataset(
         while k_odo < len(steps) and steps[k_odo].t <= t + 1e-9:
             mine.append(steps[k_odo])
             k_odo += 1
-        obs = ideal_range_bearing(q, rocks, t, lid, rng, noise_free)
-        scan = None
+        obs, ids = ideal_range_bearing(q, rocks, t, lid, rng, noise_free)
+        scan = labels = None
         if scans:
             kw.setdefault("max_range_m", lid.max_range_m)
-            scan = render_scan(q, t, rocks, relief, sc.rover.lidar_height_m, rng=rng, **kw)
+            scan, labels = render_scan(q, t, rocks, relief, sc.rover.lidar_height_m, rng=rng, **kw)
+        T_q = se3_from_planar(q[0:1], q[1:2], q[2:3])[0]
+        truths.append(FrameTruth(k, T_q, ids, ids, labels))
         frames.append(
             Frame(
                 index=k,
@@ -327,6 +332,7 @@ def synthetic_dataset(
         rocks=tuple(rocks),
         mount=mount,
         source_scenario=sc,
+        truths=tuple(truths),
     )
 
 
@@ -370,11 +376,11 @@ def square_loop_dataset(
     imu, lid = sc.sensors.imu, sc.sensors.lidar
     s_d = 0.0 if noise_free else sc.sensors.odometry.sigma_d_m
     s_y = 0.0 if noise_free else np.deg2rad(imu.sigma_yaw_deg)
-    frames, steps = [], []
-    yaw_meas = 0.0
+    yaw_meas = s_y * rng.standard_normal()  # the IMU's reading at t = 0 (a reference sample)
+    frames, steps, truths = [], [OdometryStep(0.0, 0.0, 0.0, float(yaw_meas))], []
     for k, q in enumerate(states):
         t = k * period
-        odo: tuple[OdometryStep, ...] = ()
+        odo: tuple[OdometryStep, ...] = (steps[0],) if k == 0 else ()
         if k:
             prev = states[k - 1]
             d = float(np.hypot(*(q[:2] - prev[:2]))) + s_d * rng.standard_normal()
@@ -384,8 +390,9 @@ def square_loop_dataset(
                 yaw_meas = q[2] + s_y * rng.standard_normal()
             odo = (OdometryStep(t=t, dt=period, distance=d, yaw=float(wrap_angle(yaw_meas))),)
             steps.extend(odo)
-        obs = ideal_range_bearing(q, rocks, t, lid, rng, noise_free)
+        obs, ids = ideal_range_bearing(q, rocks, t, lid, rng, noise_free)
         frames.append(Frame(index=k, t=t, odometry=odo, observations=obs, ideal_observations=obs))
+        truths.append(FrameTruth(k, se3_from_planar(q[0:1], q[1:2], q[2:3])[0], ids, ids))
     S = np.array(states)
     T = se3_from_planar(S[:, 0], S[:, 1], S[:, 2])
     return InMemoryDataset(
@@ -394,4 +401,5 @@ def square_loop_dataset(
         truth=Trajectory(times=np.arange(len(S)) * period, poses=T),
         rocks=rocks,
         source_scenario=sc,
+        truths=tuple(truths),
     )

@@ -21,7 +21,7 @@ FILES = (
     ("velodyne/NNNNNN.bin", "KITTI scans: float32 x, y, z [m], intensity [0, 1], LIDAR frame"),
     (
         "labels/NNNNNN.label",
-        f"SemanticKITTI uint32: lower 16 bits the class ({GROUND_CLASS} "
+        f"truth: SemanticKITTI uint32, lower 16 bits the class ({GROUND_CLASS} "
         f'ground "terrain", {ROCK_CLASS} rock "other-object"), upper 16 bits the rock id',
     ),
     ("rings/NNNNNN.bin", "per point: uint16 beam index, float32 firing time after the scan [s]"),
@@ -30,12 +30,21 @@ FILES = (
     ("times.txt", "scan times [s] (mission time)"),
     ("groundtruth.tum", "true T_world_base at the scan times: `t x y z qx qy qz qw` [s, m]"),
     ("odometry.csv", "wheel odometry per sample: `t_s, dt_s, distance_m` (blind to slip)"),
-    ("imu.csv", "IMU yaw per sample: `t_s, yaw_rad` (world heading, from east, CCW)"),
+    (
+        "imu.csv",
+        "IMU attitude per sample: `t_s, yaw_rad, roll_rad, pitch_rad` (heading from east, CCW; "
+        "the first row, at t = 0, is the IMU's reference reading)",
+    ),
     ("landmarks.csv", "true rock centres [m] and radii [m]"),
     (
         "observations.csv",
         "range [m] / bearing [rad] per frame; `source` extracted (from the "
-        "scan) or ideal; covariance terms; true `landmark_id` (oracle association only)",
+        "scan) or ideal; covariance terms (no true id: estimators read this file)",
+    ),
+    (
+        "observation_ids.csv",
+        "truth: the rock id of each `observations.csv` row (empty: clutter), for scoring and "
+        "oracle variants only",
     ),
 )
 

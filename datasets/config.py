@@ -132,9 +132,13 @@ class Odometry(_Model):
 
 
 class Imu(_Model):
-    """IMU yaw, paper Sec. IV: sigma_psi = 0.8 deg per sample."""
+    """IMU yaw, paper Sec. IV: sigma_psi = 0.8 deg per sample. Roll and pitch (the tilt the
+    accelerometers give against gravity at rest or slow motion): sigma 0.2 deg per sample, the
+    order of the MER rovers' accelerometer tilt knowledge (Ali et al. 2005, "Attitude and
+    position estimation on the Mars Exploration Rovers", IEEE SMC)."""
 
     sigma_yaw_deg: float = Field(0.8, ge=0.0)
+    sigma_tilt_deg: float = Field(0.2, ge=0.0, description="roll and pitch noise per sample")
     yaw_mode: Literal["increment", "absolute"] = Field(
         "increment", description="noise on each yaw increment (random walk) or on the heading"
     )

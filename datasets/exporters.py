@@ -206,13 +206,14 @@ def export_rosbag2(
         if frame.scan is None:
             continue
         s = frame.scan
+        labels = _labels(dataset, i, len(s))
         rec = np.zeros(len(s), dtype=CLOUD_DTYPE)
         rec["x"], rec["y"], rec["z"] = s.points[:, 0], s.points[:, 1], s.points[:, 2]
         rec["intensity"], rec["time"], rec["ring"], rec["label"] = (
             s.intensity,
             s.time_offset,
             s.ring,
-            s.label,
+            labels,
         )
         add(
             frame.t,
@@ -259,6 +260,12 @@ def export_rosbag2(
     }
 
 
+def _labels(dataset: Dataset, i: int, n: int) -> np.ndarray:
+    """The truth's point labels of frame ``i`` for an export (zeros when the data has none)."""
+    labels = dataset.frame_truth(i).point_labels
+    return np.zeros(n, np.uint32) if labels is None else np.asarray(labels, np.uint32)
+
+
 def export_ply(dataset: Dataset, out: Path, *, force: bool = False) -> dict[str, Any]:
     """One binary PLY per frame (x, y, z, intensity, ring, time_offset, label) and times.txt."""
 
@@ -281,7 +288,7 @@ def export_ply(dataset: Dataset, out: Path, *, force: bool = False) -> dict[str,
             intensity=s.intensity,
             ring=s.ring,
             time_offset=s.time_offset,
-            label=s.label,
+            label=_labels(dataset, i, len(s)),
         )
         n += 1
     atomic_write_bytes(out / "times.txt", times_text(dataset.times).encode())

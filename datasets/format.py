@@ -5,22 +5,26 @@
                            size and SHA-256 of every other file; ``complete`` is false while
                            ``generate`` runs
     velodyne/NNNNNN.bin    KITTI scans: float32 x, y, z [m], intensity, LIDAR frame
-    labels/NNNNNN.label    SemanticKITTI labels: 72 ground, 99 rock | rock id << 16
+    labels/NNNNNN.label    truth: SemanticKITTI labels, 72 ground, 99 rock | rock id << 16
     rings/NNNNNN.bin       per point uint16 beam index, float32 firing time after the scan [s]
     poses.txt              KITTI 3x4 LIDAR poses T_lidar0_lidar(k), relative to the first scan
     calib.txt              ``Tr:`` the LIDAR -> base mount T_base_lidar (3x4)
     times.txt              scan times [s], one per frame
     groundtruth.tum        true T_world_base at the scan times, TUM format, seconds
-    odometry.csv, imu.csv  wheel odometry (t, dt, distance) and IMU yaw, every sample
+    odometry.csv, imu.csv  wheel odometry (t, dt, distance) and IMU yaw, roll, pitch, every
+                           sample (the first, dt = 0 at t = 0, is the IMU's reference reading)
     landmarks.csv          true rock centres and radii (datasets/site_io.py)
     observations.csv       extracted and ideal range/bearing with covariances, per frame
+    observation_ids.csv    truth: the rock id of each observations.csv row (empty: clutter)
     README.md              the dataset card (datasets/card.py)
 
 Writing is crash-safe: each file goes to a temporary name and is renamed when complete
 (``ply.atomic_write_bytes``); a frame is done when its marker ``.partial/NNNNNN.json`` (its
-observations) lands, after its point files. A run started again on the same scenario and seed
-resumes at the missing frames and ends with the same bytes as an uninterrupted run: nothing
-written depends on the wall clock or on the order frames finish in.
+observations and their true ids) lands, after its point files. The truth stream (labels,
+observation_ids.csv, groundtruth.tum, landmarks.csv) is read into ``FrameTruth`` and the
+dataset's truth properties, never into what an estimator reads. A run started again on the
+same scenario and seed resumes at the missing frames and ends with the same bytes as an
+uninterrupted run: nothing written depends on the wall clock or on the order frames finish in.
 """
 
 from __future__ import annotations
@@ -41,12 +45,12 @@ from .dataset import Frame
 from .errors import DatasetError
 from .geometry import invert
 from .ply import atomic_write_bytes
-from .records import Landmark, OdometryStep, RangeBearing, Scan, Trajectory
+from .records import FrameTruth, Landmark, OdometryStep, RangeBearing, Scan, Trajectory
 from .scan_io import labels_bytes, rings_bytes, velodyne_bytes
 from .site_io import landmarks_csv
 
 FORMAT_NAME = "roverslam-dataset"
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "2.0"  # 2.0: the truth stream apart (observation_ids.csv), IMU roll/pitch
 MANIFEST = "manifest.json"
 PARTIAL = ".partial"
 FRAME_DIRS = {"velodyne": ".bin", "labels": ".label", "rings": ".bin"}
@@ -60,6 +64,7 @@ TEXT_FILES = (
     "imu.csv",
     "landmarks.csv",
     "observations.csv",
+    "observation_ids.csv",
     "README.md",
 )
 DEPENDENCIES = ("numpy", "scipy", "open3d", "trimesh", "pydantic", "pyyaml", "rosbags")
@@ -105,7 +110,6 @@ def _rb_list(zs: Iterable[RangeBearing]) -> list[list[Any]]:
             float(z.range),
             float(z.bearing),
             *np.asarray(z.covariance, np.float64).ravel().tolist(),
-            None if z.landmark_id is None else int(z.landmark_id),
         ]
         for z in zs
     ]
@@ -113,7 +117,7 @@ def _rb_list(zs: Iterable[RangeBearing]) -> list[list[Any]]:
 
 def _rb_tuple(rows: list[list[Any]]) -> tuple[RangeBearing, ...]:
     return tuple(
-        RangeBearing(r[0], r[1], r[2], np.array(r[3:7], dtype=np.float64).reshape(2, 2), r[7])
+        RangeBearing(r[0], r[1], r[2], np.array(r[3:7], dtype=np.float64).reshape(2, 2))
         for r in rows
     )
 
@@ -136,6 +140,7 @@ class DatasetWriter:
         self.mount = np.asarray(mount, dtype=np.float64)
         self.force = force
         self._observations: dict[int, tuple[tuple[RangeBearing, ...], ...]] = {}
+        self._ids: dict[int, tuple[tuple[int | None, ...], ...]] = {}  # truth, per frame
 
     # -- set-up and resume ---------------------------------------------------------------
 
@@ -217,19 +222,27 @@ class DatasetWriter:
                     _rb_tuple(rec["observations"]),
                     _rb_tuple(rec["ideal_observations"]),
                 )
+                self._ids[index] = (
+                    tuple(rec["observation_ids"]),
+                    tuple(rec["ideal_observation_ids"]),
+                )
                 done.add(index)
         return done
 
     # -- frames --------------------------------------------------------------------------
 
-    def write_frame(self, frame: Frame) -> None:
+    def write_frame(self, frame: Frame, truth: FrameTruth) -> None:
         """Write one frame's files (``write_frame_files``) and record its observations."""
-        write_frame_files(self.out, frame)
-        self.record(frame.index, frame.observations, frame.ideal_observations)
+        write_frame_files(self.out, frame, truth)
+        self.record(frame, truth)
 
-    def record(self, index: int, observations, ideal_observations) -> None:
-        """Note a frame whose files were written elsewhere (e.g. by a worker process)."""
-        self._observations[int(index)] = (tuple(observations), tuple(ideal_observations))
+    def record(self, frame: Frame, truth: FrameTruth) -> None:
+        """Note a frame whose files were written elsewhere (e.g. by a worker process); its
+        scan is not needed here (None is fine)."""
+        _check_ids(self.out, frame, truth)
+        i = int(frame.index)
+        self._observations[i] = (tuple(frame.observations), tuple(frame.ideal_observations))
+        self._ids[i] = (tuple(truth.observation_ids), tuple(truth.ideal_observation_ids))
 
     def observation_counts(self) -> tuple[int, int]:
         """(extracted, ideal) observations over the frames written so far."""
@@ -260,6 +273,12 @@ class DatasetWriter:
             for src, zs in zip(tables.OBSERVATION_SOURCES, self._observations[i], strict=True)
             for z in zs
         ]
+        id_rows = [
+            (i, src, lid)
+            for i in range(n)
+            for src, ids in zip(tables.OBSERVATION_SOURCES, self._ids[i], strict=True)
+            for lid in ids
+        ]
         texts = {
             "poses.txt": tables.kitti_poses_text(invert(T_wl[0]) @ T_wl if n else T_wl),
             "calib.txt": tables.calib_text({"Tr": self.mount}),
@@ -269,6 +288,7 @@ class DatasetWriter:
             "imu.csv": tables.imu_csv(odometry),
             "landmarks.csv": landmarks_csv(rocks),
             "observations.csv": tables.observations_csv(rows),
+            "observation_ids.csv": tables.observation_ids_csv(id_rows),
             "README.md": card,
         }
         for name, text in texts.items():
@@ -284,25 +304,44 @@ class DatasetWriter:
         return manifest
 
 
-def write_frame_files(out: Path, frame: Frame) -> None:
-    """One frame's scan files, then its marker ``.partial/NNNNNN.json`` (its observations),
-    each atomically: a frame is done once its marker exists. Safe to call from any process."""
-    if frame.scan is None:
-        raise DatasetError(f"{out}: frame {frame.index} has no scan to write")
-    write_scan_files(out, frame.index, frame.scan)
+def _check_ids(out: Path, frame: Frame, truth: FrameTruth) -> None:
+    if len(truth.observation_ids) != len(frame.observations) or len(
+        truth.ideal_observation_ids
+    ) != len(frame.ideal_observations):
+        raise DatasetError(
+            f"{out}: frame {frame.index}: the truth's observation ids do not align with its "
+            "observations"
+        )
+
+
+def _id_list(ids: Iterable[int | None]) -> list[int | None]:
+    return [None if i is None else int(i) for i in ids]
+
+
+def write_frame_files(out: Path, frame: Frame, truth: FrameTruth) -> None:
+    """One frame's scan files (the labels from ``truth``), then its marker
+    ``.partial/NNNNNN.json`` (its observations and their true ids), each atomically: a frame
+    is done once its marker exists. Safe to call from any process."""
+    if frame.scan is None or truth.point_labels is None:
+        raise DatasetError(f"{out}: frame {frame.index} has no scan (or no labels) to write")
+    _check_ids(out, frame, truth)
+    write_scan_files(out, frame.index, frame.scan, truth.point_labels)
     marker = {
         "index": int(frame.index),
         "t": float(frame.t),
         "observations": _rb_list(frame.observations),
         "ideal_observations": _rb_list(frame.ideal_observations),
+        "observation_ids": _id_list(truth.observation_ids),
+        "ideal_observation_ids": _id_list(truth.ideal_observation_ids),
     }
     atomic_write_bytes(Path(out) / PARTIAL / f"{frame_name(frame.index)}.json", _json(marker))
 
 
-def write_scan_files(out: Path, index: int, scan: Scan) -> None:
-    """The three point files of one frame, each written atomically."""
+def write_scan_files(out: Path, index: int, scan: Scan, labels: np.ndarray) -> None:
+    """The three point files of one frame (``labels``: the truth's, per point), each written
+    atomically."""
     where = f"{out}/labels/{frame_name(index)}.label"
-    payloads = (velodyne_bytes(scan), labels_bytes(scan.label, where), rings_bytes(scan))
+    payloads = (velodyne_bytes(scan), labels_bytes(labels, where), rings_bytes(scan))
     for rel, data in zip(frame_files(index), payloads, strict=True):
         atomic_write_bytes(Path(out) / rel, data)
 
@@ -351,7 +390,7 @@ def write_dataset(
             continue
         if stop_after is not None and written >= stop_after:
             return None
-        writer.write_frame(frame)
+        writer.write_frame(frame, dataset.frame_truth(frame.index))
         written += 1
     return writer.finish(
         dataset.times, dataset.odometry, dataset.groundtruth, dataset.landmarks, card

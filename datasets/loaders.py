@@ -32,7 +32,7 @@ from .dataset import Dataset, Frame
 from .errors import ConfigError, DatasetError
 from .format import FRAME_DIRS, MANIFEST, check_file, frame_files, read_manifest
 from .geometry import invert
-from .records import Landmark, OdometryStep, Scan, Trajectory
+from .records import FrameTruth, Landmark, OdometryStep, Scan, Trajectory
 from .scan_io import decode_labels, decode_rings, decode_velodyne, read_bytes, read_scan_file
 from .site_io import read_landmarks_csv
 
@@ -82,6 +82,15 @@ class RoverslamDataset(Dataset):
         self._odometry = tables.read_odometry(root / "odometry.csv", root / "imu.csv")
         self._per_frame = tables.partition_odometry(self._odometry, self._times)
         self._obs = tables.read_observations(root / "observations.csv", n)
+        self._ids = tables.read_observation_ids(root / "observation_ids.csv", n)
+        for i in range(n):
+            for src in tables.OBSERVATION_SOURCES:
+                if len(self._ids[i][src]) != len(self._obs[i][src]):
+                    raise DatasetError(
+                        f"{root / 'observation_ids.csv'}: frame {i} has "
+                        f"{len(self._ids[i][src])} {src} ids for {len(self._obs[i][src])} "
+                        "observations"
+                    )
         self._rocks = read_landmarks_csv(root / "landmarks.csv")
 
     def __len__(self) -> int:
@@ -98,25 +107,35 @@ class RoverslamDataset(Dataset):
             scan=self.scan(i) if self._load_scans else None,
         )
 
+    def _read(self, name: str) -> tuple[Path, bytes]:
+        if name not in self._verified:
+            check_file(self.root, name, self._files[name], hash_it=True)
+            self._verified.add(name)
+        return self.root / name, read_bytes(self.root / name)
+
     def scan(self, i: int) -> Scan:
-        """Frame ``i``'s point cloud, read (and checked, if not yet) from its three files."""
+        """Frame ``i``'s point cloud, read (and checked, if not yet) from its point files."""
         i = _index(i, len(self))
-        raws = []
-        for name in frame_files(i):
-            if name not in self._verified:
-                check_file(self.root, name, self._files[name], hash_it=True)
-                self._verified.add(name)
-            raws.append((self.root / name, read_bytes(self.root / name)))
-        (pv, rv), (pl, rl), (pr, rr) = raws
-        points, intensity = decode_velodyne(pv, rv)
-        ring, offset = decode_rings(pr, rr, len(points))
-        return Scan(
-            float(self._times[i]),
-            points,
-            intensity,
-            ring,
-            offset,
-            decode_labels(pl, rl, len(points)),
+        velodyne, _, rings = frame_files(i)
+        points, intensity = decode_velodyne(*self._read(velodyne))
+        ring, offset = decode_rings(*self._read(rings), len(points))
+        return Scan(float(self._times[i]), points, intensity, ring, offset)
+
+    def frame_truth(self, i: int) -> FrameTruth:
+        """The truth stream at frame ``i``: true pose, observation ids, point labels (read
+        from ``labels/`` only when the dataset's scans are loaded)."""
+        i = _index(i, len(self))
+        labels = None
+        if self._load_scans:
+            velodyne, label_file, _ = frame_files(i)
+            n = self._files[velodyne]["bytes"] // 16
+            labels = decode_labels(*self._read(label_file), n)
+        return FrameTruth(
+            index=i,
+            T_world_base=self._truth.poses[i],
+            observation_ids=tuple(self._ids[i]["extracted"]),
+            ideal_observation_ids=tuple(self._ids[i]["ideal"]),
+            point_labels=labels,
         )
 
     def verify(self) -> None:

@@ -51,7 +51,9 @@ class Mesh:
     """A triangle mesh with a per-triangle label (0 ground, k > 0 rock k)."""
 
     vertices: Array  # (V, 3) float64 [m], world frame
-    triangles: NDArray[np.int32]  # (T, 3) int32, vertex indices, counter-clockwise seen from outside
+    triangles: NDArray[
+        np.int32
+    ]  # (T, 3) int32, vertex indices, counter-clockwise seen from outside
     labels: NDArray[np.int32]  # (T,) int32, 0 ground, k rock k
 
     def __post_init__(self) -> None:

@@ -99,9 +99,8 @@ def make_scan(
     intensity: NDArray | None = None,
     ring: NDArray | None = None,
     time_offset: NDArray | None = None,
-    label: NDArray | None = None,
 ) -> Scan:
-    """A Scan with missing per-point fields filled (intensity 0, ring 0, offset 0, ground)."""
+    """A Scan with missing per-point fields filled (intensity 0, ring 0, offset 0)."""
     n = len(points)
     return Scan(
         t=float(t),
@@ -111,7 +110,6 @@ def make_scan(
         time_offset=np.zeros(n, np.float32)
         if time_offset is None
         else time_offset.astype(np.float32),
-        label=np.zeros(n, np.uint32) if label is None else label.astype(np.uint32),
     )
 
 
@@ -211,6 +209,5 @@ def read_scan_file(path: Path, t: float = 0.0) -> Scan:
             col("intensity", "reflectivity"),
             col("ring"),
             col("time_offset", "time", "t"),
-            col("label"),
         )
     raise DatasetError(f"{path}: unknown point-cloud file type {suffix!r} (.bin, .pcd, .ply)")

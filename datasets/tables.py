@@ -23,7 +23,7 @@ from .records import OdometryStep, RangeBearing
 Array = NDArray[np.float64]
 
 ODOMETRY_COLUMNS = ("t_s", "dt_s", "distance_m")
-IMU_COLUMNS = ("t_s", "yaw_rad")
+IMU_COLUMNS = ("t_s", "yaw_rad", "roll_rad", "pitch_rad")
 OBSERVATION_COLUMNS = (
     "frame",
     "source",
@@ -33,9 +33,10 @@ OBSERVATION_COLUMNS = (
     "cov_rr_m2",
     "cov_rb_m_rad",
     "cov_bb_rad2",
-    "landmark_id",
 )
 OBSERVATION_SOURCES = ("extracted", "ideal")
+# the truth stream's ids, one row per observations.csv row, in the same order
+OBSERVATION_ID_COLUMNS = ("frame", "source", "landmark_id")
 
 
 def _f(x: float) -> str:
@@ -216,11 +217,12 @@ def odometry_csv(steps: tuple[OdometryStep, ...]) -> str:
 
 
 def imu_csv(steps: tuple[OdometryStep, ...]) -> str:
-    """IMU yaw [rad] at each odometry sample's end time [s]."""
+    """IMU yaw, roll and pitch [rad] at each odometry sample's end time [s] (nan: not
+    measured)."""
     buf = io.StringIO()
     buf.write(",".join(IMU_COLUMNS) + "\n")
     for s in steps:
-        buf.write(f"{_f(s.t)},{_f(s.yaw)}\n")
+        buf.write(f"{_f(s.t)},{_f(s.yaw)},{_f(s.roll)},{_f(s.pitch)}\n")
     return buf.getvalue()
 
 
@@ -233,25 +235,51 @@ def read_odometry(odometry_path: Path, imu_path: Path) -> tuple[OdometryStep, ..
     steps = []
     for n, (o, i) in enumerate(zip(odo, imu, strict=True), start=2):
         try:
-            t, dt, d, ti, yaw = float(o[0]), float(o[1]), float(o[2]), float(i[0]), float(i[1])
+            t, dt, d = float(o[0]), float(o[1]), float(o[2])
         except ValueError:
             raise DatasetError(f"{odometry_path}: line {n}: not numbers") from None
+        try:
+            ti, yaw, roll, pitch = (float(v) for v in i)
+        except ValueError:
+            raise DatasetError(f"{imu_path}: line {n}: not numbers") from None
         if t != ti:
             raise DatasetError(f"{imu_path}: line {n}: time {ti!r} != odometry time {t!r}")
-        steps.append(OdometryStep(t=t, dt=dt, distance=d, yaw=yaw))
+        steps.append(OdometryStep(t=t, dt=dt, distance=d, yaw=yaw, roll=roll, pitch=pitch))
     return tuple(steps)
 
 
 def observation_row(frame: int, source: str, z: RangeBearing) -> str:
     c = np.asarray(z.covariance, dtype=np.float64)
-    lid = "" if z.landmark_id is None else str(int(z.landmark_id))
     vals = (z.t, z.range, z.bearing, c[0, 0], c[0, 1], c[1, 1])
-    return f"{frame},{source}," + ",".join(_f(v) for v in vals) + f",{lid}\n"
+    return f"{frame},{source}," + ",".join(_f(v) for v in vals) + "\n"
 
 
 def observations_csv(rows: list[tuple[int, str, RangeBearing]]) -> str:
     """Range/bearing observations: frame index, source (extracted|ideal), covariance terms."""
     return ",".join(OBSERVATION_COLUMNS) + "\n" + "".join(observation_row(*r) for r in rows)
+
+
+def observation_ids_csv(rows: list[tuple[int, str, int | None]]) -> str:
+    """The truth stream's rock id of each observation (empty: clutter), row by row with
+    ``observations.csv``."""
+    body = "".join(f"{f},{s},{'' if i is None else int(i)}\n" for f, s, i in rows)
+    return ",".join(OBSERVATION_ID_COLUMNS) + "\n" + body
+
+
+def read_observation_ids(path: Path, n_frames: int) -> list[dict[str, list[int | None]]]:
+    """``observation_ids.csv`` -> per frame {"extracted": [...], "ideal": [...]}."""
+    out: list[dict[str, list[int | None]]] = [
+        {s: [] for s in OBSERVATION_SOURCES} for _ in range(n_frames)
+    ]
+    for n, row in enumerate(_csv_rows(path, OBSERVATION_ID_COLUMNS), start=2):
+        try:
+            frame, source, lid = int(row[0]), row[1], (int(row[2]) if row[2] else None)
+        except ValueError:
+            raise DatasetError(f"{path}: line {n}: malformed row") from None
+        if not 0 <= frame < n_frames or source not in OBSERVATION_SOURCES:
+            raise DatasetError(f"{path}: line {n}: bad frame {frame} or source {source!r}")
+        out[frame][source].append(lid)
+    return out
 
 
 def read_observations(path: Path, n_frames: int) -> list[dict[str, list[RangeBearing]]]:
@@ -263,13 +291,12 @@ def read_observations(path: Path, n_frames: int) -> list[dict[str, list[RangeBea
         try:
             frame, source = int(row[0]), row[1]
             t, r, b, crr, crb, cbb = (float(v) for v in row[2:8])
-            lid = int(row[8]) if row[8] else None
         except ValueError:
             raise DatasetError(f"{path}: line {n}: malformed row") from None
         if not 0 <= frame < n_frames or source not in OBSERVATION_SOURCES:
             raise DatasetError(f"{path}: line {n}: bad frame {frame} or source {source!r}")
         cov = np.array([[crr, crb], [crb, cbb]])
-        out[frame][source].append(RangeBearing(t, r, b, cov, lid))
+        out[frame][source].append(RangeBearing(t, r, b, cov))
     return out
 
 

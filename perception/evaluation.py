@@ -13,13 +13,27 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.geometry import invert, transform_points
-from roverslam.datasets.records import Landmark, Scan
+from roverslam.datasets.records import GROUND_LABEL, Landmark
 
 from .landmarks import Detection
 
 Array = NDArray[np.float64]
 RANGE_BINS_M = (0.0, 10.0, 20.0, 30.0, 40.0, 60.0, 80.0)
 SIZE_BINS_M = (0.3, 0.5, 0.75, 1.0, 1.5, 2.5)
+
+
+def observation_ids(
+    supports: list[NDArray[np.int64]], labels: NDArray[np.uint32]
+) -> tuple[int | None, ...]:
+    """The truth stream's id of each extracted observation: the majority label of the scan
+    points it was fitted to (``extract_observations``' supports), None when most are ground
+    (clutter: a terrain patch taken for a rock)."""
+    out: list[int | None] = []
+    for idx in supports:
+        vals, counts = np.unique(np.asarray(labels)[idx], return_counts=True)
+        major = int(vals[np.argmax(counts)]) if len(vals) else GROUND_LABEL
+        out.append(None if major == GROUND_LABEL else major)
+    return tuple(out)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,13 +77,14 @@ def match(
 
 def score_scan(
     dets: list[Detection],
-    scan: Scan,
+    labels: NDArray[np.uint32],
     rocks: tuple[Landmark, ...],
     T_world_lidar: Array,
     T_level_lidar: Array,
     max_range_m: float = 80.0,
 ) -> ScanTruth:
-    """Match one scan's detections to the true rocks within ``max_range_m`` of the LIDAR."""
+    """Match one scan's detections to the true rocks within ``max_range_m`` of the LIDAR;
+    ``labels`` are the truth's per-point labels of the scan."""
     ids = np.array([r.id for r in rocks], dtype=np.int64)
     centres = np.array([r.centre for r in rocks]).reshape(-1, 3)
     c_lidar = transform_points(invert(T_world_lidar), centres)
@@ -78,7 +93,7 @@ def score_scan(
     near = rng_m <= max_range_m
     ids, c_level, rng_m = ids[near], c_level[near], rng_m[near]
     radius = np.array([r.radius for r in rocks])[near]
-    counts = np.bincount(scan.label.astype(np.int64), minlength=int(ids.max(initial=0)) + 1)
+    counts = np.bincount(np.asarray(labels).astype(np.int64), minlength=int(ids.max(initial=0)) + 1)
     det_xy = np.array([d.centre[:2] for d in dets]).reshape(-1, 2)
     m = match(det_xy, c_level[:, :2], radius)
     found = np.zeros(len(ids), dtype=bool)

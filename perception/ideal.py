@@ -19,25 +19,18 @@ from roverslam.datasets.config import Lidar
 from roverslam.datasets.geometry import wrap_angle
 from roverslam.datasets.records import Landmark, RangeBearing
 
-from .lidar import LidarModel, lidar_model
+from .lidar import lidar_model
 from .scene import LidarScene
 
 Array = NDArray[np.float64]
 PROBE_FRACTION = 0.7  # probe points at this fraction of the radius from the centre
-PAPER_SIGMA_BETA_RAD = math.radians(0.3)  # Sec. IV; used when given a LidarModel, not a config
 
 
-def _limits(sensor: Lidar | LidarModel) -> tuple[float, float, float, float, float, float]:
-    if isinstance(sensor, LidarModel):
-        m = sensor
-        return (
-            m.min_range_m,
-            m.max_range_m,
-            m.sigma_r_m,
-            PAPER_SIGMA_BETA_RAD,
-            float(m.elevation_rad.min()),
-            float(m.elevation_rad.max()),
-        )
+def _limits(sensor: Lidar) -> tuple[float, float, float, float, float, float]:
+    """Range gate, sigma_r, sigma_beta and the beam table's elevation span, all from the
+    scenario's LIDAR config (so ``sigma_beta_deg`` is the one the scenario states)."""
+    if not isinstance(sensor, Lidar):
+        raise TypeError("the ideal sensor takes the scenario's LIDAR config (sensors.lidar)")
     m = lidar_model(sensor)
     return (
         sensor.min_range_m,
@@ -50,7 +43,7 @@ def _limits(sensor: Lidar | LidarModel) -> tuple[float, float, float, float, flo
 
 
 def visible_rocks(
-    scene: LidarScene, T_world_lidar: Array, rocks: tuple[Landmark, ...], sensor: Lidar | LidarModel
+    scene: LidarScene, T_world_lidar: Array, rocks: tuple[Landmark, ...], sensor: Lidar
 ) -> NDArray[np.bool_]:
     """(K,) True where rock k is within range and field of view and a ray reaches it."""
     rmin, rmax, _, _, el_lo, el_hi = _limits(sensor)
@@ -87,17 +80,18 @@ def ideal_observations(
     scene: LidarScene,
     T_world_lidar: Array,
     rocks: tuple[Landmark, ...],
-    lidar_cfg: Lidar | LidarModel,
+    lidar_cfg: Lidar,
     t: float,
     rng: np.random.Generator,
     T_world_base: Array | None = None,
-) -> list[RangeBearing]:
-    """The paper's z = (r, beta) of every visible rock, noisy, in rock-id order.
+) -> tuple[list[RangeBearing], list[int]]:
+    """The paper's z = (r, beta) of every visible rock, noisy, in rock-id order, and apart (the
+    truth stream) the rock id of each.
 
     Visibility is raycast from the LIDAR. Range and bearing are those of the paper's Eq. (8)
     from the rover's state q = (x, y, psi): from the base's position along the base's heading
     when ``T_world_base`` is given, else from the LIDAR's position along its x axis (the
-    default mount has no yaw). ``landmark_id`` is the true rock id (oracle association only).
+    default mount has no yaw).
     """
     _, _, sigma_r, sigma_beta, _, _ = _limits(lidar_cfg)
     vis = visible_rocks(scene, T_world_lidar, rocks, lidar_cfg)
@@ -105,12 +99,13 @@ def ideal_observations(
     heading = math.atan2(ref[1, 0], ref[0, 0])
     o = ref[:3, 3]
     W = np.diag([sigma_r**2, sigma_beta**2])
-    out = []
+    out, ids = [], []
     for k in np.flatnonzero(vis):
         rock = rocks[k]
         dx, dy = rock.centre[0] - o[0], rock.centre[1] - o[1]
         n_r, n_b = rng.standard_normal(2)
         r = math.hypot(dx, dy) + sigma_r * n_r
         b = float(wrap_angle(math.atan2(dy, dx) - heading + sigma_beta * n_b))
-        out.append(RangeBearing(t=t, range=r, bearing=b, covariance=W.copy(), landmark_id=rock.id))
-    return out
+        out.append(RangeBearing(t=t, range=r, bearing=b, covariance=W.copy()))
+        ids.append(int(rock.id))
+    return out, ids

@@ -22,11 +22,11 @@ only; nothing above uses it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from roverslam.datasets.records import GROUND_LABEL, RangeBearing, Scan
+from roverslam.datasets.records import RangeBearing, Scan
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -61,7 +61,7 @@ class Detection:
     n_points: int
     rms_m: float  # fit residual rms [m]
     cov_xy: Array  # (2, 2) [m^2] horizontal centre covariance
-    label: int | None  # majority true label (oracle only), None if mostly ground
+    support: NDArray[np.int64] = field(repr=False)  # (n_points,) indices of its returns in the scan
     top_m: float = float("nan")  # [m] highest return above the local ground
     extent_m: float = float("nan")  # [m] lateral extent of the returns seen from the sensor
 
@@ -186,7 +186,7 @@ def _split(P: Array) -> NDArray[np.bool_]:
 
 def _detect_cluster(
     P: Array,
-    labels: NDArray,
+    index: NDArray,
     top: Array,
     d_az: float,
     sigma_r: float,
@@ -197,22 +197,20 @@ def _detect_cluster(
     if len(P) >= p.split_min_points and depth < 3 and rms > max(3.0 * sigma_r, 0.03):
         side = _split(P)
         if min(side.sum(), (~side).sum()) >= p.min_points:
-            parts = [(P[m], labels[m], top[m]) for m in (~side, side)]
+            parts = [(P[m], index[m], top[m]) for m in (~side, side)]
             fits = [_fit(q[0], d_az, sigma_r, p) for q in parts]
             var2 = sum(f[2] ** 2 * len(q[0]) for f, q in zip(fits, parts, strict=True))
             if var2 / len(P) < p.split_gain * rms**2:
                 return [
                     d
-                    for q, lab, h in parts
-                    for d in _detect_cluster(q, lab, h, d_az, sigma_r, p, depth + 1)
+                    for q, idx, h in parts
+                    for d in _detect_cluster(q, idx, h, d_az, sigma_r, p, depth + 1)
                 ]
     extent = 2.0 * _radius_prior(P, d_az)
     if R > p.max_radius_m or R > p.max_radius_over_extent * extent / 2.0 + 0.05:
         return []  # a flat patch of terrain: no sphere as small as the returns' spread
     if rms > p.max_rms_over_radius * R + 3.0 * sigma_r:
         return []  # nothing like a rock
-    vals, counts = np.unique(labels, return_counts=True)
-    major = int(vals[np.argmax(counts)])
     cov_xy = cov[:2, :2] + np.eye(2) * p.shape_floor_m**2
     return [
         Detection(
@@ -221,7 +219,7 @@ def _detect_cluster(
             len(P),
             rms,
             cov_xy,
-            None if major == GROUND_LABEL else major,
+            np.asarray(index, np.int64),
             float(top.max()),
             extent,
         )
@@ -269,7 +267,7 @@ def detect_rocks(
         sel = keep[members]
         if height[sel].max() < p.min_height_m:
             continue
-        out += _detect_cluster(pts[sel], scan.label[sel], height[sel], d_az, model.sigma_r_m, p)
+        out += _detect_cluster(pts[sel], sel, height[sel], d_az, model.sigma_r_m, p)
     return out
 
 
@@ -284,7 +282,6 @@ def to_range_bearing(det: Detection, t: float) -> RangeBearing:
         range=r,
         bearing=math.atan2(y, x),
         covariance=0.5 * (cov + cov.T),
-        landmark_id=det.label,
     )
 
 
@@ -299,6 +296,42 @@ def lidar_offset_xy(T_world_lidar: Array, T_world_base: Array) -> Array:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
 
 
+def level_from_attitude(roll: float, pitch: float, T_base_lidar: Array) -> Array:
+    """(4, 4) T_level_lidar from the IMU's roll and pitch [rad] (ZYX Euler angles of the base,
+    yaw removed: R_level_base = R_y(pitch) R_x(roll)) and the LIDAR mount; the sensor-side
+    counterpart of ``level_from_pose``. NaN angles (no attitude measured) count as level."""
+    r = 0.0 if not math.isfinite(roll) else float(roll)
+    p = 0.0 if not math.isfinite(pitch) else float(pitch)
+    cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+    R_lb = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
+    T = np.eye(4)
+    T[:3, :3] = R_lb @ np.asarray(T_base_lidar)[:3, :3]
+    return T
+
+
+def offset_from_attitude(roll: float, pitch: float, T_base_lidar: Array) -> Array:
+    """(2,) [m] the LIDAR's horizontal offset from the base in the level frame, from the IMU's
+    roll and pitch and the mount (the sensor-side counterpart of ``lidar_offset_xy``)."""
+    R_ll = level_from_attitude(roll, pitch, np.eye(4))[:3, :3]
+    return (R_ll @ np.asarray(T_base_lidar)[:3, 3])[:2]
+
+
+def extract_observations(
+    scan: Scan,
+    model: LidarModel,
+    params: ExtractParams | None = None,
+    T_level_lidar: Array | None = None,
+    offset_xy: Array | None = None,
+) -> tuple[list[RangeBearing], list[NDArray[np.int64]]]:
+    """``extract_landmarks`` plus each observation's support: the indices of the scan points
+    it was fitted to (what the scoring side joins with the truth's point labels)."""
+    dets = detect_rocks(scan, model, params, T_level_lidar)
+    if offset_xy is not None:
+        shift = np.array([offset_xy[0], offset_xy[1], 0.0])
+        dets = [replace(d, centre=d.centre + shift) for d in dets]
+    return [to_range_bearing(d, scan.t) for d in dets], [d.support for d in dets]
+
+
 def extract_landmarks(
     scan: Scan,
     model: LidarModel,
@@ -307,11 +340,8 @@ def extract_landmarks(
     offset_xy: Array | None = None,
 ) -> list[RangeBearing]:
     """Range/bearing observations of the rocks in ``scan`` at ``scan.t``; ``T_level_lidar``
-    (see ``level_from_pose``) levels the sensor frame (identity: the LIDAR is level and faces
-    the heading, the default mount on level ground); ``offset_xy`` (see ``lidar_offset_xy``)
-    moves the origin from the LIDAR to the rover base, the point the paper's Eq. (8) observes."""
-    dets = detect_rocks(scan, model, params, T_level_lidar)
-    if offset_xy is not None:
-        shift = np.array([offset_xy[0], offset_xy[1], 0.0])
-        dets = [replace(d, centre=d.centre + shift) for d in dets]
-    return [to_range_bearing(d, scan.t) for d in dets]
+    (see ``level_from_attitude``, from the IMU) levels the sensor frame (identity: the LIDAR is
+    level and faces the heading, the default mount on level ground); ``offset_xy`` (see
+    ``offset_from_attitude``) moves the origin from the LIDAR to the rover base, the point the
+    paper's Eq. (8) observes."""
+    return extract_observations(scan, model, params, T_level_lidar, offset_xy)[0]

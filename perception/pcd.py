@@ -11,14 +11,16 @@ from roverslam.datasets.errors import DatasetError
 from roverslam.datasets.records import Scan
 
 
-def write_scan_pcd(path: Path, scan: Scan) -> Path:
-    """Write ``scan`` as a binary PCD (x y z intensity ring time label), atomically."""
+def write_scan_pcd(path: Path, scan: Scan, labels: np.ndarray | None = None) -> Path:
+    """Write ``scan`` as a binary PCD (x y z intensity ring time, and ``label`` when the truth's
+    point labels are given), atomically."""
     path = Path(path)
     pc = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.ascontiguousarray(scan.points)))
     pc.point["intensity"] = o3d.core.Tensor(scan.intensity.reshape(-1, 1))
     pc.point["ring"] = o3d.core.Tensor(scan.ring.astype(np.uint32).reshape(-1, 1))
     pc.point["time"] = o3d.core.Tensor(scan.time_offset.reshape(-1, 1))
-    pc.point["label"] = o3d.core.Tensor(scan.label.reshape(-1, 1))
+    if labels is not None:
+        pc.point["label"] = o3d.core.Tensor(np.asarray(labels, np.uint32).reshape(-1, 1))
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     if not o3d.t.io.write_point_cloud(str(tmp), pc):
         tmp.unlink(missing_ok=True)

@@ -38,9 +38,10 @@ R_REF_M = 10.0  # intensity normalisation range [m]
 
 @dataclass(frozen=True, slots=True)
 class RenderResult:
-    """A scan plus its truth: the undistorted points and the noise-free ranges."""
+    """A scan plus its truth: each point's label, the undistorted points, the noise-free ranges."""
 
     scan: Scan
+    labels: NDArray[np.uint32]  # (N,) per scan point: 0 ground, k rock k (truth stream)
     undistorted: NDArray[np.float32]  # (N, 3) [m], returns in the lidar frame at scan.t
     range_true_m: NDArray[np.float32]  # (N,) [m], noise-free range along the jittered ray
 
@@ -203,10 +204,9 @@ class LidarRenderer:
             intensity=intensity,
             ring=ring,
             time_offset=time_offset,
-            label=label,
         )
         undist = np.zeros((0, 3), np.float32)
         if truth:  # the surface points in the lidar frame at the sweep start
             p = local.astype(np.float64) + (scene.origin - T_ref[:3, 3])
             undist = (p @ T_ref[:3, :3]).astype(np.float32)
-        return RenderResult(scan, undist, r_true)
+        return RenderResult(scan, label, undist, r_true)

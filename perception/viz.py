@@ -24,8 +24,11 @@ def range_image(scan: Scan, model: LidarModel) -> np.ndarray:
     return img
 
 
-def plot_range_image(scan: Scan, model: LidarModel, path: Path, title: str = "") -> Path:
-    """The scan as a range image (columns: azimuth, rows: beams) with rock returns outlined."""
+def plot_range_image(
+    scan: Scan, model: LidarModel, path: Path, title: str = "", labels: np.ndarray | None = None
+) -> Path:
+    """The scan as a range image (columns: azimuth, rows: beams), with the rock returns
+    outlined when the truth's point ``labels`` are given."""
     img = range_image(scan, model)
     h = max(2.0, 8.0 * model.n_beams / model.columns) + 1.0
     fig, ax = plt.subplots(figsize=(12, h), dpi=120)
@@ -36,7 +39,7 @@ def plot_range_image(scan: Scan, model: LidarModel, path: Path, title: str = "")
         interpolation="nearest",
         extent=(0, 360, -0.5, model.n_beams - 0.5),
     )
-    rock = scan.label > 0
+    rock = np.zeros(len(scan), bool) if labels is None else np.asarray(labels) > 0
     if rock.any():
         ring = scan_rings(scan, model)
         az = np.degrees(scan_columns(scan, model, ring)[rock] * (2 * np.pi / model.columns))

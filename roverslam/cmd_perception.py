@@ -99,7 +99,7 @@ def render_scan(
     t0 = time.perf_counter()
     res = renderer.render_full(traj, t, rng)
     render_s = time.perf_counter() - t0
-    scan = res.scan
+    scan, labels = res.scan, res.labels
     files = {
         "ply": out / "scan.ply",
         "pcd": out / "scan.pcd",
@@ -107,19 +107,19 @@ def render_scan(
         "undistorted_ply": out / "undistorted.ply",
     }
     attrs = dict(
-        intensity=scan.intensity, ring=scan.ring, time_offset=scan.time_offset, label=scan.label
+        intensity=scan.intensity, ring=scan.ring, time_offset=scan.time_offset, label=labels
     )
     write_points_ply(files["ply"], scan.points, **attrs)
     write_points_ply(files["undistorted_ply"], res.undistorted, **attrs)
-    write_scan_pcd(files["pcd"], scan)
-    plot_range_image(scan, model, files["range_image"])
+    write_scan_pcd(files["pcd"], scan, labels)
+    plot_range_image(scan, model, files["range_image"], labels=labels)
     return {
         "preset": model.name,
         "t_s": t,
         "n_rays": model.n_rays,
         "n_points": len(scan),
-        "n_rock_points": int((scan.label > 0).sum()),
-        "rocks_hit": int(len(np.unique(scan.label[scan.label > 0]))),
+        "n_rock_points": int((labels > 0).sum()),
+        "rocks_hit": int(len(np.unique(labels[labels > 0]))),
         "T_world_base": T_wb,
         "scene_build_s": scene_s,
         "render_s": render_s,
@@ -157,15 +157,15 @@ def evaluate_landmarks(
 
     scores, times_ms, n_points, n_ideal = [], [], [], []
 
-    def run(scan, model, T_wl, T_wb, rocks, ideal):
+    def run(scan, labels, model, T_wl, T_wb, rocks, ideal):
         T_lev = level_from_pose(T_wl, T_wb)
         t0 = time.perf_counter()
         dets = detect_rocks(scan, model, T_level_lidar=T_lev)
         times_ms.append((time.perf_counter() - t0) * 1e3)
         n_points.append(len(scan))
-        scores.append(score_scan(dets, scan, rocks, T_wl, T_lev))
+        scores.append(score_scan(dets, labels, rocks, T_wl, T_lev))
         if ideal is not None:
-            n_ideal.append(len(ideal()))
+            n_ideal.append(len(ideal()[0]))
 
     if source is not None and source.is_dir():
         from roverslam.datasets import open as open_dataset
@@ -179,11 +179,11 @@ def evaluate_landmarks(
         model = _model(scenario, preset) if scenario is not None else _model_default(preset)
         mount = ds.T_base_lidar
         for i in tqdm(range(len(ds)), desc="landmarks", disable=not progress, file=_stderr()):
-            frame = ds[i]
-            if frame.scan is None:
+            frame, truth = ds[i], ds.frame_truth(i)
+            if frame.scan is None or truth.point_labels is None:
                 continue
             T_wb = ds.groundtruth.poses[i]
-            run(frame.scan, model, T_wb @ mount, T_wb, ds.landmarks, None)
+            run(frame.scan, truth.point_labels, model, T_wb @ mount, T_wb, ds.landmarks, None)
         kind = "dataset"
     else:
         from roverslam.perception.lidar import mount_from_config
@@ -208,9 +208,10 @@ def evaluate_landmarks(
             rng = np.random.default_rng(ss)
             T_wb = straight_line_pose(scenario, site.heightfield, float(t))
             T_wl = T_wb @ mount
-            scan = renderer.render(T_wl, float(t), rng)
+            res = renderer.render_full(T_wl, float(t), rng, truth=False)
             run(
-                scan,
+                res.scan,
+                res.labels,
                 model,
                 T_wl,
                 T_wb,

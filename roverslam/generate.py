@@ -3,6 +3,11 @@
     build_site (sim) -> simulate_traverse (sim) -> per LIDAR epoch: render the sweep, extract
     landmark observations from it, and take the ideal sensor's (perception) -> write (datasets)
 
+The sensor stream and the truth stream part here. Extraction levels each scan with the IMU's
+roll and pitch at the scan time (the rover's own attitude estimate, never the true pose); the
+true rock id of each extracted observation (the majority label of the points it was fitted to),
+the ideal sensor's ids and the point labels go to the frame's ``FrameTruth``.
+
 Frames are independent given the traverse, so they render in parallel across processes; each
 frame draws its noise from its own stream ``SeedSequence(seed, spawn_key=(FRAME_STREAM, k))``,
 so the bytes of frame k do not depend on the number of workers, the order frames finish in,
@@ -19,6 +24,7 @@ import os
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +34,7 @@ from roverslam.datasets.card import card_figures, dataset_card
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Frame
 from roverslam.datasets.format import DatasetWriter, frame_files, write_frame_files
-from roverslam.datasets.records import Trajectory
+from roverslam.datasets.records import FrameTruth, OdometryStep, Trajectory
 
 log = logging.getLogger(__name__)
 FRAME_STREAM = 0x4C494452  # "LIDR": the spawn-key prefix of the per-frame noise streams
@@ -58,18 +64,36 @@ def _window(traj: Trajectory, t: float, span_s: float) -> Trajectory:
     return Trajectory(traj.times[lo:hi], traj.poses[lo:hi])
 
 
+def attitude_at(
+    odometry: tuple[OdometryStep, ...], t: float, times: np.ndarray | None = None
+) -> tuple[float, float]:
+    """The IMU's (roll, pitch) [rad] of the latest sample at or before ``t`` (NaN: none);
+    ``times``: the samples' times, when the caller has them."""
+    times = np.array([s.t for s in odometry]) if times is None else times
+    k = int(np.searchsorted(times, t + 1e-9, side="right")) - 1
+    return (odometry[k].roll, odometry[k].pitch) if k >= 0 else (math.nan, math.nan)
+
+
 class FrameMaker:
     """Renders, extracts and observes LIDAR epochs of one traverse. Builds the site, the
     scene and the renderer once (Open3D scenes do not pickle, so each worker process makes its
     own; the site is rebuilt from its seed, bit for bit)."""
 
-    def __init__(self, scenario: Scenario, seed: int, truth: Trajectory, nthreads: int) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int,
+        truth: Trajectory,
+        nthreads: int,
+        odometry: tuple[OdometryStep, ...] = (),
+    ) -> None:
         from roverslam.perception.lidar import lidar_model, mount_from_config
         from roverslam.perception.renderer import LidarRenderer
         from roverslam.perception.scene import LidarScene
         from roverslam.sim.terrain import build_site
 
-        self.scenario, self.seed, self.truth = scenario, seed, truth
+        self.scenario, self.seed, self.truth, self.odometry = scenario, seed, truth, odometry
+        self._odometry_t = np.array([s.t for s in odometry])
         self.site = build_site(scenario, seed=seed)
         self.scene = LidarScene.from_site(self.site)
         self.model = lidar_model(scenario.sensors.lidar)
@@ -82,49 +106,74 @@ class FrameMaker:
         traj = _window(self.lidar_traj, t, self.model.sweep_s)
         return self.renderer.render(traj, t, frame_rng(self.seed, index))
 
-    def __call__(self, index: int, t: float) -> tuple[Frame, float]:
-        """One epoch's frame (scan, extracted and ideal observations) and its compute time."""
+    def __call__(self, index: int, t: float) -> tuple[Frame, FrameTruth, float]:
+        """One epoch's frame (scan, extracted and ideal observations), its truth and its
+        compute time."""
+        from roverslam.perception.evaluation import observation_ids
         from roverslam.perception.ideal import ideal_observations
         from roverslam.perception.landmarks import (
-            extract_landmarks,
-            level_from_pose,
-            lidar_offset_xy,
+            extract_observations,
+            level_from_attitude,
+            offset_from_attitude,
         )
         from roverslam.perception.renderer import interpolate_poses
 
         t0 = time.perf_counter()
         rng = frame_rng(self.seed, index)
-        scan = self.renderer.render(_window(self.lidar_traj, t, self.model.sweep_s), t, rng)
+        res = self.renderer.render_full(
+            _window(self.lidar_traj, t, self.model.sweep_s), t, rng, truth=False
+        )
+        roll, pitch = attitude_at(self.odometry, t, self._odometry_t)  # the IMU's, not the truth's
+        obs, support = extract_observations(
+            res.scan,
+            self.model,
+            T_level_lidar=level_from_attitude(roll, pitch, self.mount),
+            offset_xy=offset_from_attitude(roll, pitch, self.mount),
+        )
         T_wb = interpolate_poses(_window(self.truth, t, 0.0), np.array([t]))[0]
         T_wl = T_wb @ self.mount
-        obs = extract_landmarks(
-            scan,
-            self.model,
-            T_level_lidar=level_from_pose(T_wl, T_wb),
-            offset_xy=lidar_offset_xy(T_wl, T_wb),
+        ideal, ideal_ids = ideal_observations(
+            self.scene,
+            T_wl,
+            self.site.rocks,
+            self.scenario.sensors.lidar,
+            t,
+            rng,
+            T_world_base=T_wb,
         )
-        ideal = ideal_observations(
-            self.scene, T_wl, self.site.rocks, self.model, t, rng, T_world_base=T_wb
+        frame = Frame(index, float(t), (), tuple(obs), tuple(ideal), res.scan)
+        truth = FrameTruth(
+            index, T_wb, observation_ids(support, res.labels), tuple(ideal_ids), res.labels
         )
-        frame = Frame(index, float(t), (), tuple(obs), tuple(ideal), scan)
-        return frame, time.perf_counter() - t0
+        return frame, truth, time.perf_counter() - t0
 
 
 _WORKER: FrameMaker | None = None  # one per worker process
 
 
-def _init_worker(scenario: Scenario, seed: int, truth: Trajectory, nthreads: int) -> None:
+def _init_worker(
+    scenario: Scenario,
+    seed: int,
+    truth: Trajectory,
+    nthreads: int,
+    odometry: tuple[OdometryStep, ...],
+) -> None:
     global _WORKER
-    _WORKER = FrameMaker(scenario, seed, truth, nthreads)
+    _WORKER = FrameMaker(scenario, seed, truth, nthreads, odometry)
 
 
-def _worker_frame(index: int, t: float, out: Path) -> tuple[int, tuple, tuple, float, float]:
-    """Make and write one frame in a worker: only its observations travel back."""
+def _light(frame: Frame, truth: FrameTruth) -> tuple[Frame, FrameTruth]:
+    """The frame and truth without their point arrays (what the writer's record needs)."""
+    return replace(frame, scan=None), replace(truth, point_labels=None)
+
+
+def _worker_frame(index: int, t: float, out: Path) -> tuple[Frame, FrameTruth, float, float]:
+    """Make and write one frame in a worker: only its observations and ids travel back."""
     assert _WORKER is not None, "worker process not initialised"
-    frame, dt = _WORKER(index, t)
+    frame, truth, dt = _WORKER(index, t)
     t0 = time.perf_counter()
-    write_frame_files(out, frame)
-    return index, frame.observations, frame.ideal_observations, dt, time.perf_counter() - t0
+    write_frame_files(out, frame, truth)
+    return (*_light(frame, truth), dt, time.perf_counter() - t0)
 
 
 # --- the pipeline ----------------------------------------------------------------------------
@@ -188,29 +237,29 @@ def generate(
     render_s = write_s = 0.0
     bar = _progress(len(times), len(done), progress)
 
-    def timed_write(frame: Frame) -> float:
+    def timed_write(frame: Frame, truth: FrameTruth) -> float:
         t_w = time.perf_counter()
-        write_frame_files(out, frame)
+        write_frame_files(out, frame, truth)
         return time.perf_counter() - t_w
 
-    def record(index: int, obs: tuple, ideal: tuple, dt: float, dt_write: float) -> None:
+    def record(frame: Frame, truth: FrameTruth, dt: float, dt_write: float) -> None:
         nonlocal render_s, write_s
-        writer.record(index, obs, ideal)
+        writer.record(frame, truth)
         render_s += dt
         write_s += dt_write
         bar.update(1)
 
     try:
         if workers == 1:  # one process: the next frame renders while a thread writes this one
-            make = FrameMaker(scenario, seed, trav.truth, 0)
+            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry)
             with ThreadPoolExecutor(1) as io:
                 pending = None
                 for k in todo:
-                    frame, dt = make(k, float(times[k]))
+                    frame, truth_k, dt = make(k, float(times[k]))
                     if pending is not None:
                         record(*pending[0], pending[1].result())
-                    fut = io.submit(timed_write, frame)
-                    pending = ((k, frame.observations, frame.ideal_observations, dt), fut)
+                    fut = io.submit(timed_write, frame, truth_k)
+                    pending = ((*_light(frame, truth_k), dt), fut)
                 if pending is not None:
                     record(*pending[0], pending[1].result())
         elif todo:
@@ -219,7 +268,7 @@ def generate(
                 workers,
                 mp_context=ctx,
                 initializer=_init_worker,
-                initargs=(scenario, seed, trav.truth, 1),
+                initargs=(scenario, seed, trav.truth, 1, trav.odometry),
             ) as pool:
                 pending = {pool.submit(_worker_frame, k, float(times[k]), out) for k in todo}
                 while pending:

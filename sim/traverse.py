@@ -28,7 +28,7 @@ from .control import (
     wheel_rim_speeds,
 )
 from .planner import plan_path
-from .sensors import odometry_stream
+from .sensors import odometry_stream, roll_pitch
 from .vehicle import HeightfieldGround, Vehicle
 
 log = logging.getLogger(__name__)
@@ -151,7 +151,10 @@ def simulate_traverse(
         vref.append(v_ref)
         tt.append(st.t)
     truth = Trajectory(np.array(tt), np.array(T))
-    odo = odometry_stream(np.array(times), np.array(dist), np.array(yaw), scenario.sensors, rng)
+    att = (truth.times, *roll_pitch(truth.poses))
+    odo = odometry_stream(
+        np.array(times), np.array(dist), np.array(yaw), scenario.sensors, rng, attitude=att
+    )
     planar = np.column_stack(
         [truth.positions_xyz[:, :2], np.array([math.atan2(P[1, 0], P[0, 0]) for P in truth.poses])]
     )

@@ -202,3 +202,82 @@ def population_errors(scores: list[ScanTruth], pop: Population | None = None) ->
         )
         out.append(s.rock_error_m[sel])
     return np.concatenate(out) if out else np.zeros(0)
+
+
+COVERAGE_RANGE_BINS_M = (0.0, 10.0, 20.0, 40.0, 80.0)
+COVERAGE_SIZE_BINS_M = (0.0, 0.4, 0.6, 0.8, 1.0, 1.5, 2.5)
+
+
+def extraction_coverage(
+    ideal_ranges_m: list[Array],
+    ideal_ids: list[tuple[int | None, ...]],
+    extracted_ids: list[tuple[int | None, ...]],
+    diameter_m: dict[int, float],
+    near_m: float = 20.0,
+    min_diameter_m: float = 0.4,
+) -> dict:
+    """Extraction recall against the ideal sensor's visible rocks, over a whole traverse.
+
+    Per frame, the rocks the ideal sensor sees (in range, in the field of view and reached by a
+    ray: perception/ideal.py), with their ranges [m] from the base, against the true ids of the
+    extracted observations (the truth stream's, by majority point label). A visible rock is
+    recalled in a frame when some extracted observation of that frame is of it. Rows by range
+    (``COVERAGE_RANGE_BINS_M``) and by diameter (within ``near_m``); ``recall_near_big``: rocks
+    of at least ``min_diameter_m`` within ``near_m``; ``clutter``: extracted observations of no
+    rock; ``outside_ideal``: extracted observations of rocks the ideal sensor did not list.
+    """
+    r, d, hit = [], [], []
+    clutter = outside = 0
+    for rng_m, ids, ext in zip(ideal_ranges_m, ideal_ids, extracted_ids, strict=True):
+        got = {i for i in ext if i is not None}
+        clutter += sum(1 for i in ext if i is None)
+        outside += len(got - set(ids))
+        for rr, i in zip(rng_m, ids, strict=True):
+            r.append(float(rr))
+            d.append(diameter_m.get(int(i), float("nan")) if i is not None else float("nan"))
+            hit.append(i in got)
+    r_a, d_a, h_a = np.array(r), np.array(d), np.array(hit, dtype=bool)
+
+    def rows(values: Array, bins: tuple[float, ...], cut: NDArray[np.bool_]) -> list[dict]:
+        out = []
+        for lo, hi in zip(bins[:-1], bins[1:], strict=True):
+            sel = cut & (values >= lo) & (values < hi)
+            out.append(
+                {
+                    "lo": lo,
+                    "hi": hi,
+                    "visible": int(sel.sum()),
+                    "extracted": int((sel & h_a).sum()),
+                    "recall": _ratio(int((sel & h_a).sum()), int(sel.sum())),
+                }
+            )
+        return out
+
+    everything = np.ones(len(r_a), dtype=bool)
+    near_big = (r_a < near_m) & (d_a >= min_diameter_m)
+    return {
+        "frames": len(ideal_ids),
+        "visible": int(len(r_a)),
+        "extracted_of_visible": int(h_a.sum()),
+        "recall": _ratio(int(h_a.sum()), int(len(r_a))),
+        "recall_near_big": _ratio(int((near_big & h_a).sum()), int(near_big.sum())),
+        "near_m": near_m,
+        "min_diameter_m": min_diameter_m,
+        "clutter": int(clutter),
+        "outside_ideal": int(outside),
+        "by_range": rows(r_a, COVERAGE_RANGE_BINS_M, everything),
+        "by_size": rows(d_a, COVERAGE_SIZE_BINS_M, r_a < near_m),
+    }
+
+
+def dataset_coverage(dataset, near_m: float = 20.0, min_diameter_m: float = 0.4) -> dict:
+    """``extraction_coverage`` of a dataset's stored observations (sensor stream) against its
+    truth stream (``Dataset.frame_truth``: ideal and extracted observation ids)."""
+    ranges, ideal, ext = [], [], []
+    for i in range(len(dataset)):
+        f, tr = dataset[i], dataset.frame_truth(i)
+        ranges.append(np.array([z.range for z in f.ideal_observations]))
+        ideal.append(tuple(tr.ideal_observation_ids))
+        ext.append(tuple(tr.observation_ids))
+    diam = {int(r.id): 2.0 * float(r.radius) for r in dataset.landmarks}
+    return extraction_coverage(ranges, ideal, ext, diam, near_m, min_diameter_m)

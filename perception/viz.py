@@ -99,3 +99,30 @@ def plot_landmark_metrics(summary: dict, errors_m: np.ndarray, path: Path) -> Pa
     fig.savefig(path)
     plt.close(fig)
     return Path(path)
+
+
+def plot_coverage(cov: dict, path: Path) -> Path:
+    """Extraction recall against the ideal sensor's visible rocks, by range and by size."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=120)
+    for ax, key, xlabel, title in (
+        (axes[0], "by_range", "range from the base [m]", "recall by range"),
+        (axes[1], "by_size", "rock diameter [m]", f"recall by size, within {cov['near_m']:g} m"),
+    ):
+        rows = cov[key]
+        labels = [f"{r['lo']:g}-{r['hi']:g}" for r in rows]
+        rec = [np.nan if r["recall"] is None else r["recall"] for r in rows]
+        ax.bar(labels, rec, color="C0")
+        for k, r in enumerate(rows):
+            ax.annotate(str(r["visible"]), (k, 0.02), ha="center", fontsize=7, color="white")
+        ax.set_ylim(0, 1.05)
+        ax.set(xlabel=xlabel, ylabel="recall (of rock sightings)", title=title)
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(
+        f"extraction coverage over {cov['frames']} scans (white: visible sightings); "
+        f"clutter {cov['clutter']}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)

@@ -156,6 +156,7 @@ def evaluate_landmarks(
     from roverslam.perception.viz import plot_landmark_metrics
 
     scores, times_ms, n_points, n_ideal = [], [], [], []
+    coverage = None
 
     def run(scan, labels, model, T_wl, T_wb, rocks, ideal):
         T_lev = level_from_pose(T_wl, T_wb)
@@ -176,6 +177,9 @@ def evaluate_landmarks(
             from roverslam.datasets.errors import DatasetError
 
             raise DatasetError(f"{source}: no ground truth or landmarks to score against")
+        from roverslam.perception.evaluation import dataset_coverage
+
+        coverage = dataset_coverage(ds)
         model = _model(scenario, preset) if scenario is not None else _model_default(preset)
         mount = ds.T_base_lidar
         for i in tqdm(range(len(ds)), desc="landmarks", disable=not progress, file=_stderr()):
@@ -241,6 +245,12 @@ def evaluate_landmarks(
     )
     files = {"metrics": out / "landmarks.json", "plot": out / "landmarks.png"}
     plot_landmark_metrics(summary, errors, files["plot"])
+    if coverage is not None:  # the stored observations against the ideal sensor's
+        from roverslam.perception.viz import plot_coverage
+
+        summary["coverage"] = coverage
+        files["coverage_plot"] = out / "coverage.png"
+        plot_coverage(coverage, files["coverage_plot"])
     atomic_write_bytes(files["metrics"], to_json(summary).encode())
     summary["files"] = {k: str(v) for k, v in files.items()}
     return summary
@@ -298,7 +308,9 @@ def landmarks(
     json_: bool = JSON_OPT,
 ) -> None:
     """Landmark extraction against the true rocks: precision/recall by range and size,
-    centre error; writes landmarks.json and landmarks.png."""
+    centre error; on a dataset also its coverage (the stored observations' recall against the
+    ideal sensor's visible rocks, by range and size); writes landmarks.json, landmarks.png and
+    coverage.png."""
     summary = evaluate_landmarks(
         source, ensure_out(out), preset, seed, spacing_m, progress=not json_
     )
@@ -312,3 +324,10 @@ def landmarks(
         f"centre error median {f(summary['centre_error_median_m'])} m, "
         f"p95 {f(summary['centre_error_p95_m'])} m -> {out}"
     )
+    cov = summary.get("coverage")
+    if cov:
+        bins = ", ".join(f"{r['lo']:g}-{r['hi']:g} m {f(r['recall'])}" for r in cov["by_range"])
+        typer.echo(
+            f"coverage against the ideal sensor's visible rocks: {bins}; rocks >= "
+            f"{cov['min_diameter_m']:g} m within {cov['near_m']:g} m {f(cov['recall_near_big'])}"
+        )

@@ -11,6 +11,9 @@ Poses are planar (N, 3) (x [m], y [m], psi [rad]) at matching times.
 - NEES (vehicle, 3 dof) and NIS (2 dof per observation) with two-sided 95 % chi^2 bounds of their
   mean over N samples: chi^2_{N dof}(0.025) / N, chi^2_{N dof}(0.975) / N (Bar-Shalom, Li &
   Kirubarajan 2001, Sec. 5.4).
+- Map: ``map_assignment`` (geometry: Hungarian assignment to the rocks within a stated gate)
+  and ``association_scores`` (observation-level precision and recall against the truth
+  stream's ids). Both are read at scoring time only; no estimator sees an id.
 """
 
 from __future__ import annotations
@@ -105,23 +108,88 @@ def sqrt_det(covs: Array) -> Array:
     return np.sqrt(np.maximum(np.linalg.det(covs), 0.0))
 
 
-def map_rmse(
-    xy: Array, source: Array, true_xy: Array, true_ids: Array, T: Array | None = None
-) -> tuple[float, int]:
-    """RMSE [m] of the map landmarks against the true rocks (paired by source id, else the
-    nearest rock) after the optional alignment T; and the number of landmarks paired."""
+MAP_GATE_M = 1.0  # a map landmark matches a rock only within this distance (after alignment)
+
+
+def map_assignment(
+    xy: Array, true_xy: Array, T: Array | None = None, gate_m: float = MAP_GATE_M
+) -> dict[str, float | int]:
+    """The map against the true rocks, geometry only (no ids).
+
+    Map landmarks ``xy`` (M, 2), moved by the optional alignment ``T`` (3, 3), are assigned one
+    to one to rocks ``true_xy`` (K, 2) by the Hungarian method (Kuhn 1955; scipy's
+    ``linear_sum_assignment``) on their distances, pairs farther than ``gate_m`` left unassigned.
+    Returns the RMSE [m] over the assigned pairs, their number, ``spurious`` (landmarks with no
+    rock within the gate) and ``duplicates`` (rocks that are the nearest rock, within the gate,
+    of two or more landmarks: one rock mapped twice counts once).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    out: dict[str, float | int] = {
+        "map_rmse_m": float("nan"),
+        "map_assigned": 0,
+        "map_spurious": int(len(xy)),
+        "map_duplicates": 0,
+        "map_gate_m": float(gate_m),
+    }
     if len(xy) == 0 or len(true_xy) == 0:
-        return float("nan"), 0
+        return out
     if T is not None:
         xy = apply_se2_points(T, xy)
-    index = {int(i): k for k, i in enumerate(true_ids)}
-    err = []
-    for p, sid in zip(xy, source, strict=True):
-        k = index.get(int(sid))
-        if k is None:
-            k = int(np.argmin(np.linalg.norm(true_xy - p, axis=1)))
-        err.append(np.linalg.norm(true_xy[k] - p))
-    return rmse(np.array(err)), len(err)
+    D = np.linalg.norm(xy[:, None, :] - true_xy[None, :, :], axis=2)
+    big = 1e6 * (1.0 + D.max())
+    i, j = linear_sum_assignment(np.where(D <= gate_m, D, big))
+    ok = D[i, j] <= gate_m
+    near = D.min(axis=1) <= gate_m
+    counts = np.bincount(D.argmin(axis=1)[near], minlength=len(true_xy))
+    out.update(
+        map_rmse_m=rmse(D[i[ok], j[ok]]),
+        map_assigned=int(ok.sum()),
+        map_spurious=int((~near).sum()),
+        map_duplicates=int((counts >= 2).sum()),
+    )
+    return out
+
+
+def association_scores(
+    associations: list[Array], true_ids: list[tuple[int | None, ...]], n_landmarks: int
+) -> dict[str, float | int | None]:
+    """Observation-level association quality from the truth stream (read at scoring only).
+
+    Each map landmark's identity is the majority true id of the observations associated with
+    it (None, clutter, when most are clutter). Precision: the fraction of associated
+    observations whose true id is a rock and equals their landmark's identity. Recall: the
+    fraction of the observations of rocks that were associated with a landmark of that rock's
+    identity. ``landmarks_clutter``: landmarks whose identity is clutter; ``rocks_split``: rocks
+    that are the identity of two or more landmarks (mapped twice).
+    """
+    votes: list[dict[int | None, int]] = [{} for _ in range(n_landmarks)]
+    for a, ids in zip(associations, true_ids, strict=True):
+        for j, lid in zip(np.asarray(a), ids, strict=True):
+            if j >= 0:
+                votes[int(j)][lid] = votes[int(j)].get(lid, 0) + 1
+    identity: list[int | None] = [
+        max(v.items(), key=lambda kv: (kv[1], kv[0] is not None))[0] if v else None for v in votes
+    ]
+    n_assoc = n_right = n_rock = n_found = 0
+    for a, ids in zip(associations, true_ids, strict=True):
+        for j, lid in zip(np.asarray(a), ids, strict=True):
+            right = j >= 0 and lid is not None and identity[int(j)] == lid
+            n_assoc += int(j >= 0)
+            n_right += int(right)
+            n_rock += int(lid is not None)
+            n_found += int(right)
+    mapped = [i for i in identity if i is not None]
+    split = np.unique(mapped, return_counts=True)[1] if mapped else np.zeros(0, np.int64)
+    clutter = sum(1 for v, i in zip(votes, identity, strict=True) if v and i is None)
+    return {
+        "association_precision": n_right / n_assoc if n_assoc else None,
+        "association_recall": n_found / n_rock if n_rock else None,
+        "observations_associated": n_assoc,
+        "observations_of_rocks": n_rock,
+        "landmarks_clutter": int(clutter),
+        "rocks_split": int((split >= 2).sum()),
+    }
 
 
 def trajectory_metrics(est: Array, truth: Array) -> dict[str, float]:

@@ -71,8 +71,9 @@ class Dataset(ABC, Sequence[Frame]):
         """The scenario that generated the data, when known."""
         return None
 
-    def frame_truth(self, i: int) -> FrameTruth:
-        """The truth stream at frame ``i`` (empty for data without truth)."""
+    def frame_truth(self, i: int, point_labels: bool = True) -> FrameTruth:
+        """The truth stream at frame ``i`` (empty for data without truth); ``point_labels``
+        False skips reading the per-point labels where that costs I/O."""
         return FrameTruth(index=int(i))
 
     @property
@@ -119,5 +120,5 @@ class InMemoryDataset(Dataset):
     def scenario(self) -> Scenario | None:
         return self.source_scenario
 
-    def frame_truth(self, i: int) -> FrameTruth:
+    def frame_truth(self, i: int, point_labels: bool = True) -> FrameTruth:
         return self.truths[i] if self.truths else FrameTruth(index=int(i))

@@ -121,12 +121,12 @@ class RoverslamDataset(Dataset):
         ring, offset = decode_rings(*self._read(rings), len(points))
         return Scan(float(self._times[i]), points, intensity, ring, offset)
 
-    def frame_truth(self, i: int) -> FrameTruth:
+    def frame_truth(self, i: int, point_labels: bool = True) -> FrameTruth:
         """The truth stream at frame ``i``: true pose, observation ids, point labels (read
         from ``labels/`` only when the dataset's scans are loaded)."""
         i = _index(i, len(self))
         labels = None
-        if self._load_scans:
+        if self._load_scans and point_labels:
             velodyne, label_file, _ = frame_files(i)
             n = self._files[velodyne]["bytes"] // 16
             labels = decode_labels(*self._read(label_file), n)

@@ -34,23 +34,48 @@ from roverslam.slam.motion import OdometryNoise
 
 log = logging.getLogger(__name__)
 
-# name -> (family, options); EKF variants take the run's association unless they name one
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+# base name -> (family, options). Landmark back ends (ekf*, isam2, lm) are named with their
+# association: ``ekf-jcbb``, ``isam2-oracle``, ...; a bare base name takes the run's association
+# and is resolved to the suffixed name before anything runs (so every table says what ran).
+BASES: dict[str, tuple[str, dict[str, Any]]] = {
     "dr": ("dr", {}),
     "ekf": ("ekf", {"update": "random"}),
     "ekf-all": ("ekf", {"update": "all"}),
     "ekf-joseph": ("ekf", {"update": "random", "joseph": True}),
     "ekf-update-first": ("ekf", {"update": "random", "order": "update-first"}),
-    "ekf-nn": ("ekf", {"update": "random", "association": "nn"}),
-    "ekf-jcbb": ("ekf", {"update": "random", "association": "jcbb"}),
-    "ekf-all-nn": ("ekf", {"update": "all", "association": "nn"}),
-    "ekf-all-jcbb": ("ekf", {"update": "all", "association": "jcbb"}),
     "isam2": ("graph", {"solver": "isam2"}),
     "lm": ("graph", {"solver": "lm"}),
     "kiss-icp": ("kiss", {"no_ground": False}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
 }
+ASSOCIATIONS = ("oracle", "nn", "jcbb")
+LANDMARK_FAMILIES = ("ekf", "graph")
 DEFAULT_VARIANTS = ("dr", "ekf", "ekf-all", "isam2", "lm", "kiss-icp", "kiss-icp-noground")
+PAPER_SETTING = {"observations": "ideal", "association": "oracle"}
+FULL_CHAIN = {"observations": "extracted", "association": "jcbb"}
+
+
+def split_variant(name: str) -> tuple[str, str | None]:
+    """(base, association) of a resolved or bare variant name; KeyError if unknown."""
+    for assoc in ASSOCIATIONS:
+        base = name.removesuffix(f"-{assoc}")
+        if base != name and base in BASES and BASES[base][0] in LANDMARK_FAMILIES:
+            return base, assoc
+    if name in BASES:
+        return name, None
+    raise KeyError(name)
+
+
+def variant_family(name: str) -> str:
+    """The family (dr, ekf, graph, kiss) of a variant name."""
+    return BASES[split_variant(name)[0]][0]
+
+
+def known_variants() -> list[str]:
+    out = []
+    for base, (fam, _) in BASES.items():
+        out += [f"{base}-{a}" for a in ASSOCIATIONS] if fam in LANDMARK_FAMILIES else [base]
+    return out
 
 
 def noise_from_scenario(sc: Scenario | None) -> OdometryNoise:
@@ -69,14 +94,36 @@ def initial_covariance(sc: Scenario | None) -> np.ndarray:
     return np.diag([ic.sigma_x_m**2, ic.sigma_y_m**2, np.deg2rad(ic.sigma_yaw_deg) ** 2])
 
 
-def parse_variants(text: str | list[str]) -> list[str]:
+def parse_variants(text: str | list[str], association: str = "jcbb") -> list[str]:
+    """Variant names, resolved: a bare landmark back end (``ekf``) takes ``association``
+    (``ekf-jcbb``); unknown names are a ConfigError listing the known ones."""
+    if association not in ASSOCIATIONS:
+        raise ConfigError(f"--association: {association!r} is not one of {', '.join(ASSOCIATIONS)}")
     names = [v.strip() for v in (text.split(",") if isinstance(text, str) else text) if v.strip()]
-    bad = [v for v in names if v not in VARIANTS]
+    out, bad = [], []
+    for v in names:
+        try:
+            base, assoc = split_variant(v)
+        except KeyError:
+            bad.append(v)
+            continue
+        lm = BASES[base][0] in LANDMARK_FAMILIES
+        out.append(f"{base}-{assoc or association}" if lm else base)
     if bad or not names:
         raise ConfigError(
-            f"--variants: unknown {', '.join(bad) or '(none given)'} (known: {', '.join(VARIANTS)})"
+            f"--variants: unknown {', '.join(bad) or '(none given)'} "
+            f"(known: {', '.join(BASES)}, each landmark back end also as NAME-oracle|nn|jcbb)"
         )
-    return list(dict.fromkeys(names))
+    return list(dict.fromkeys(out))
+
+
+def setting_label(observations: str, association: str) -> str:
+    """How a table names the run's setting."""
+    if observations == "ideal" and association == "oracle":
+        return "paper (ideal observations, oracle association)"
+    if observations == "extracted" and association == "jcbb":
+        return "full chain (extracted observations, JCBB)"
+    return f"{observations} observations, {association} association"
 
 
 def _clean(v: Any) -> Any:
@@ -92,15 +139,23 @@ def _clean(v: Any) -> Any:
 
 
 def score(
-    est: Estimate, truth: np.ndarray | None, rocks_xy: np.ndarray, rock_ids: np.ndarray
+    est: Estimate,
+    truth: np.ndarray | None,
+    rocks_xy: np.ndarray,
+    true_ids: list[tuple[int | None, ...]] | None = None,
 ) -> dict[str, Any]:
-    """The metrics.json entry of one estimate (see slam/metrics.py for the definitions)."""
+    """The metrics.json entry of one estimate (see slam/metrics.py for the definitions).
+
+    ``true_ids``: the truth stream's id of each observation the estimator was given (per
+    epoch), for the association scores; read here, at scoring, never by the estimator."""
     out: dict[str, Any] = {
         "runtime_s": est.runtime_s,
         "runtime_per_step_ms": 1e3 * est.runtime_s / max(est.n_steps, 1),
         "n_steps": est.n_steps,
         "n_landmarks": len(est.landmark_xy),
     }
+    if true_ids is not None and est.associations:
+        out |= M.association_scores(est.associations, true_ids, len(est.landmark_xy))
     if truth is None:
         return out | {"notes": est.notes}
     out |= M.trajectory_metrics(est.poses, truth)
@@ -113,10 +168,8 @@ def score(
         "error_m": M.position_errors(est.poses, truth)[idx].tolist(),
         "error_origin_m": M.position_errors(M.apply_se2(To, est.poses), truth)[idx].tolist(),
     }
-    out["map_rmse_m"], _ = M.map_rmse(est.landmark_xy, est.landmark_source, rocks_xy, rock_ids)
-    out["map_origin_rmse_m"], _ = M.map_rmse(
-        est.landmark_xy, est.landmark_source, rocks_xy, rock_ids, To
-    )
+    if len(est.landmark_xy):  # Hungarian assignment within a gate, after origin alignment
+        out |= M.map_assignment(est.landmark_xy, rocks_xy, To)
     covs, poses = est.online_covariances, est.online if est.online is not None else est.poses
     if covs is not None and np.all(np.isfinite(covs)):
         ne = M.nees(poses, covs, truth)
@@ -144,6 +197,7 @@ def _write_poses(est: Estimate, out: Path) -> dict[str, str]:
 
 
 def markdown_table(metrics: dict) -> str:
+    """The variants as a Markdown table, headed by the run's setting."""
     cols = [
         "final_error_m",
         "final_error_origin_m",
@@ -153,11 +207,16 @@ def markdown_table(metrics: dict) -> str:
         "rpe_10m",
         "rpe_100m",
         "map_rmse_m",
+        "map_spurious",
+        "association_precision",
+        "association_recall",
         "nees_mean",
         "nis_mean",
         "runtime_s",
     ]
-    lines = ["| variant | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    setting = metrics.get("options", {}).get("setting")
+    lines = [f"Setting: {setting}.\n"] if setting else []
+    lines += ["| variant | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for name, m in metrics["variants"].items():
         cells = []
         for c in cols:
@@ -175,8 +234,8 @@ def run_bench(
     out: Path | None = None,
     *,
     seed: int = 0,
-    observations: Literal["ideal", "extracted"] = "ideal",
-    association: Literal["oracle", "nn", "jcbb"] = "oracle",
+    observations: Literal["ideal", "extracted"] = "extracted",
+    association: Literal["oracle", "nn", "jcbb"] = "jcbb",
     start: Literal["sampled", "truth"] = "sampled",
     order: Literal["update-first", "insert-first"] = "insert-first",
     joseph: bool = False,
@@ -185,8 +244,12 @@ def run_bench(
     progress: bool = False,
 ) -> dict[str, Any]:
     """Run ``variants`` on ``dataset``; write metrics.json, metrics.md, poses and figures into
-    ``out`` (nothing written when None); return the metrics.json content."""
-    names = parse_variants(variants)
+    ``out`` (nothing written when None); return the metrics.json content.
+
+    Estimators get the sensor stream only (``_read_epochs``). The truth stream is read here for
+    three things, each named: the start pose (a draw from P0 around the true first pose, or
+    the truth itself), the ids handed to ``*-oracle`` variants, and the scoring."""
+    names = parse_variants(variants, association)
     sc = dataset.scenario
     noise, P0 = noise_from_scenario(sc), initial_covariance(sc)
     gt = dataset.groundtruth
@@ -199,23 +262,25 @@ def run_bench(
         q0 = truth[0].copy()
     else:
         q0 = truth[0] + np.random.default_rng(ss_start).multivariate_normal(np.zeros(3), P0)
-    kiss = [n for n in names if VARIANTS[n][0] == "kiss"]
+    kiss = [n for n in names if variant_family(n) == "kiss"]
     epochs, kiss_runs, skipped = _read_epochs(dataset, observations, kiss, q0, progress)
     for n in kiss:
         if n not in kiss_runs:
             skipped[n] = "the dataset has no scans"
+    true_ids = truth_ids(dataset, observations)
     rocks = dataset.landmarks
     rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
-    rock_ids = np.array([r.id for r in rocks], dtype=np.int64)
     estimates: dict[str, Estimate] = {}
     choice_seed = int(ss_choice.generate_state(1)[0])
     for n in names:
-        fam, opts = VARIANTS[n]
+        base, assoc = split_variant(n)
+        fam, opts = BASES[base]
+        ids = true_ids if assoc == "oracle" else None  # only oracle variants see the truth
         t0 = time.perf_counter()
         if fam == "dr":
             est = run_dead_reckoning(epochs, q0, P0, noise)
         elif fam == "ekf":
-            o = {"association": association, "order": order, "joseph": joseph} | opts
+            o = {"order": order, "joseph": joseph} | opts | {"association": assoc}
             est = run_ekf(
                 epochs,
                 q0,
@@ -224,11 +289,22 @@ def run_bench(
                 EkfOptions(gating=gating or Gating(), **o),
                 seed=choice_seed,
                 name=n,
+                ids=ids,
             )
         elif fam == "graph":
             from roverslam.slam.graph import run_graph
 
-            est = run_graph(epochs, q0, P0, noise, opts["solver"], name=n)
+            est = run_graph(
+                epochs,
+                q0,
+                P0,
+                noise,
+                opts["solver"],
+                name=n,
+                association=assoc,
+                gating=gating or Gating(),
+                ids=ids,
+            )
         elif n in kiss_runs:
             est = kiss_runs[n]
         else:
@@ -244,6 +320,7 @@ def run_bench(
             "n_rocks": len(rocks),
         },
         "options": {
+            "setting": setting_label(observations, association),
             "seed": seed,
             "observations": observations,
             "association": association,
@@ -257,12 +334,19 @@ def run_bench(
                 "yaw_mode": noise.yaw_mode,
             },
         },
-        "variants": {n: score(e, truth, rocks_xy, rock_ids) for n, e in estimates.items()},
+        "variants": {
+            n: {"observations": observations if variant_family(n) != "kiss" else "scans"}
+            | score(e, truth, rocks_xy, true_ids)
+            | {"association": _used_association(e)}
+            for n, e in estimates.items()
+        },
         "skipped": skipped,
     }
-    dr, ekf = metrics["variants"].get("dr"), metrics["variants"].get("ekf")
+    dr = metrics["variants"].get("dr")
+    ekf = metrics["variants"].get(f"ekf-{association}")
     if dr and ekf and truth is not None:
         metrics["ratios"] = {
+            "reference": f"ekf-{association}",
             "dr_over_ekf_final_error": dr["final_error_m"] / max(ekf["final_error_m"], 1e-12),
             "dr_over_ekf_final_error_origin": dr["final_error_origin_m"]
             / max(ekf["final_error_origin_m"], 1e-12),
@@ -271,6 +355,23 @@ def run_bench(
     if out is not None:
         _write_outputs(Path(out), metrics, estimates, truth, rocks_xy, figures)
     return metrics
+
+
+def _used_association(est: Estimate) -> str | None:
+    """The association the estimator reports it used (None: it associates nothing)."""
+    a = est.notes.get("association")
+    return a if isinstance(a, str) else None
+
+
+def truth_ids(dataset: Dataset, observations: str) -> list[tuple[int | None, ...]]:
+    """The truth stream's id of each observation of the chosen kind, per frame."""
+    out = []
+    for i in range(len(dataset)):
+        tr = dataset.frame_truth(i)
+        out.append(
+            tuple(tr.ideal_observation_ids if observations == "ideal" else tr.observation_ids)
+        )
+    return out
 
 
 def _read_epochs(
@@ -298,7 +399,7 @@ def _read_epochs(
         for n in kiss:
             if n not in kiss_state:
                 deskew = needs_deskew(f.scan, interval)
-                kiss_state[n] = KissOdometry(KissOptions(**VARIANTS[n][1]), deskew=deskew)
+                kiss_state[n] = KissOdometry(KissOptions(**BASES[n][1]), deskew=deskew)
             t0 = time.perf_counter()
             T = kiss_state[n].register(f.scan.points, f.scan.time_offset, float(f.t))
             runtime[n] += time.perf_counter() - t0
@@ -353,8 +454,8 @@ def _write_outputs(
             files["fig5"] = str(
                 viz.plot_dead_reckoning(estimates["dr"], truth, out / "fig5_dead_reckoning.png")
             )
-        slam = next(
-            (estimates[n] for n in ("ekf", "ekf-all", "isam2", "lm") if n in estimates), None
+        slam = next((e for n, e in estimates.items() if variant_family(n) == "ekf"), None) or next(
+            (e for n, e in estimates.items() if variant_family(n) == "graph"), None
         )
         if slam is not None:
             files["fig6"] = str(viz.plot_slam(slam, truth, rocks_xy, out / "fig6_slam.png"))

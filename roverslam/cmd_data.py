@@ -73,7 +73,9 @@ def sweep_cmd(
     out: Path = OUT_OPT,
     seeds: str = typer.Option("0:10", "--seeds", help="Runs A:B (or N for 0:N)."),
     variants: str = typer.Option(
-        "dr,ekf,isam2", "--variants", help="Comma-separated bench variants."
+        "dr,ekf,ekf-all,isam2",
+        "--variants",
+        help="Comma-separated bench variants (a bare landmark back end takes --association).",
     ),
     root_seed: int | None = typer.Option(None, "--root-seed", help="Default: the scenario's."),
     workers: int = typer.Option(1, "--workers", "-j", min=1, help="Process-pool size."),
@@ -83,7 +85,13 @@ def sweep_cmd(
     local_cluster: int | None = typer.Option(
         None, "--local-cluster", min=1, help="Start a Dask LocalCluster of N workers."
     ),
-    observations: str = typer.Option("ideal", "--observations", help="ideal or extracted."),
+    observations: str = typer.Option(
+        "extracted", "--observations", help="extracted (from the scans) or ideal."
+    ),
+    association: str = typer.Option("jcbb", "--association", help="jcbb | nn | oracle"),
+    paper: bool = typer.Option(
+        False, "--paper", help="The paper's setting: --observations ideal --association oracle."
+    ),
     keep_data: bool = typer.Option(False, "--keep-data", help="Keep each run's dataset."),
     json_: bool = JSON_OPT,
 ) -> None:
@@ -96,7 +104,9 @@ def sweep_cmd(
         raise ConfigError("--scheduler and --local-cluster: name one, not both")
     from roverslam.bench import parse_variants
 
-    names = parse_variants(variants)  # before any run starts: a typo costs nothing
+    if paper:
+        observations, association = "ideal", "oracle"
+    names = parse_variants(variants, association)  # before any run starts: a typo costs nothing
     if observations not in ("ideal", "extracted"):
         raise ConfigError(f"--observations: expected ideal or extracted, got {observations!r}")
     sc = load_scenario(scenario)
@@ -109,7 +119,7 @@ def sweep_cmd(
             out,
             root_seed=root_seed,
             executor=ex,
-            bench_options={"observations": observations},
+            bench_options={"observations": observations, "association": association},
             keep_data=keep_data,
             progress=True,
         )

@@ -56,7 +56,10 @@ def demo(
     if json_:
         emit_json(summary)
         return
-    typer.echo(results_table(summary["metrics"]))
+    for key in ("metrics", "metrics_paper"):
+        m = summary[key]
+        typer.echo(f"{m['options']['setting']}:")
+        typer.echo(results_table(m))
     root = out.resolve()
     typer.echo(f"\nresults in {root} ({summary['wall_s']['total']:.0f} s):")
     for name, path in summary["folders"].items():

@@ -24,8 +24,9 @@ def bench(
     variants: str = typer.Option(
         "dr,ekf,ekf-all,isam2,lm,kiss-icp,kiss-icp-noground",
         "--variants",
-        help="Comma-separated: dr, ekf, ekf-all, ekf-joseph, ekf-update-first, ekf-nn, ekf-jcbb, "
-        "ekf-all-nn, ekf-all-jcbb, isam2, lm, kiss-icp, kiss-icp-noground.",
+        help="Comma-separated: dr, ekf, ekf-all, ekf-joseph, ekf-update-first, isam2, lm, "
+        "kiss-icp, kiss-icp-noground. A landmark back end takes --association unless named "
+        "with its own: ekf-oracle, ekf-all-nn, isam2-jcbb, ...",
     ),
     synthetic: bool = typer.Option(
         False, "--synthetic", help="Run on the paper-like synthetic dataset (seeded by --seed)."
@@ -35,8 +36,16 @@ def bench(
     ),
     epochs: int | None = typer.Option(None, "--epochs", help="With --synthetic: at most N epochs."),
     seed: int = typer.Option(0, "--seed", help="Start draw and EKF landmark choice (and data)."),
-    observations: str = typer.Option("ideal", "--observations", help="ideal | extracted"),
-    association: str = typer.Option("oracle", "--association", help="oracle | nn | jcbb"),
+    observations: str = typer.Option(
+        "extracted", "--observations", help="extracted (from the scans) | ideal (the paper's)"
+    ),
+    association: str = typer.Option("jcbb", "--association", help="jcbb | nn | oracle"),
+    paper: bool = typer.Option(
+        False,
+        "--paper",
+        help="The paper's idealised setting: --observations ideal --association "
+        "oracle (labelled so in every table).",
+    ),
     start: str = typer.Option("sampled", "--start", help="sampled (from P0) | truth"),
     order: str = typer.Option(
         "insert-first", "--order", help="EKF order in an epoch: insert-first (paper) | update-first"
@@ -52,7 +61,7 @@ def bench(
 
     Exit 1 when a gate fails (each failed gate named with its figures), 2 on bad input.
     """
-    from roverslam.bench import parse_variants, run_bench
+    from roverslam.bench import ASSOCIATIONS, parse_variants, run_bench
     from roverslam.datasets.errors import ConfigError
     from roverslam.slam.gates import (
         check_assertions,
@@ -62,7 +71,9 @@ def bench(
         read_metrics,
     )
 
-    names = parse_variants(variants)
+    if paper:
+        observations, association = "ideal", "oracle"
+    names = parse_variants(variants, association if association in ASSOCIATIONS else "jcbb")
     for g in gates:  # malformed gates fail before any work
         parse_assertion(g)
     tol = parse_tolerance(tolerance)
@@ -82,10 +93,10 @@ def bench(
 
         ds = synthetic_dataset(seed=seed, scans=synthetic_scans, n_epochs=epochs)
     else:
-        from roverslam.bench import VARIANTS
+        from roverslam.bench import variant_family
         from roverslam.datasets import open as open_dataset
 
-        wants_scans = any(VARIANTS[n][0] == "kiss" for n in names)
+        wants_scans = any(variant_family(n) == "kiss" for n in names)
         try:  # skip reading point clouds when no variant needs them (loaders that allow it)
             ds = open_dataset(dataset) if wants_scans else open_dataset(dataset, scans=False)
         except TypeError:

@@ -124,13 +124,21 @@ def run_demo(
 
     ``out/site`` (terrain, rocks, top view), ``out/dataset`` (``generate``; reused when a
     complete dataset of the same scenario and seed is there), ``out/figures`` (Figs. 2-4 from
-    the dynamics, Figs. 5-7 from the bench), ``out/bench`` (``metrics.json`` of every variant)
-    and ``out/demo.json`` (this summary, with wall times per stage).
+    the dynamics, Figs. 5-7 from the bench), ``out/bench`` (``metrics.json`` of every variant
+    on the full chain: extracted observations, JCBB), ``out/bench_paper`` (the paper's setting:
+    ideal observations, oracle association) and ``out/demo.json`` (this summary, with wall times per stage).
     """
     import json
     import shutil
 
-    from roverslam.bench import DEFAULT_VARIANTS, run_bench
+    from roverslam.bench import (
+        DEFAULT_VARIANTS,
+        FULL_CHAIN,
+        PAPER_SETTING,
+        parse_variants,
+        run_bench,
+        variant_family,
+    )
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.generate import generate
     from roverslam.sim.terrain import build_site
@@ -158,21 +166,30 @@ def run_demo(
     files = paper_figures_dynamics(scenario, site, trav, figures, slope_duration_s)
     wall["figures_2_4"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    names = list(variants or DEFAULT_VARIANTS)
+    names = parse_variants(list(variants or DEFAULT_VARIANTS), FULL_CHAIN["association"])
+    ds = open_dataset(data, verify="sizes")
     metrics = run_bench(
-        open_dataset(data, verify="sizes"),
-        names,
-        out / "bench",
-        seed=scenario.seed,
-        progress=progress,
+        ds, names, out / "bench", seed=scenario.seed, progress=progress, **FULL_CHAIN
     )
     wall["bench"] = time.perf_counter() - t0
+    t0 = time.perf_counter()  # the paper's idealised setting beside it (no scans needed)
+    paper = [n for n in variants or DEFAULT_VARIANTS if variant_family(n) != "kiss"]
+    metrics_paper = run_bench(
+        open_dataset(data, verify="sizes", scans=False),
+        paper,
+        out / "bench_paper",
+        seed=scenario.seed,
+        figures=False,
+        **PAPER_SETTING,
+    )
+    wall["bench_paper"] = time.perf_counter() - t0
     for fig in sorted((out / "bench").rglob("fig*.png")):  # Figs. 5-7 beside Figs. 2-4
         shutil.copyfile(fig, figures / fig.name)
         files.append(figures / fig.name)
     summary.update(
         variants=names,
         metrics=metrics,
+        metrics_paper=metrics_paper,
         figures=sorted({str(f) for f in files}),
         folders={k: str(out / k) for k in ("site", "dataset", "figures", "bench")},
         wall_s=wall | {"total": sum(wall.values())},

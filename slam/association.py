@@ -3,19 +3,31 @@
 Every association returns, per observation, the index of the map landmark it is paired with,
 ``NEW`` (start a new landmark) or ``REJECT`` (ambiguous: neither paired nor inserted).
 
-- Oracle: the observation's ``landmark_id`` (simulation only).
+- Oracle: true landmark ids passed in by the caller (simulation only; never read from the
+  observations, which carry none).
 - Nearest neighbour with chi^2 gating (Bar-Shalom & Fortmann 1988; Bailey & Durrant-Whyte 2006,
   part II [25]): pair each observation with the landmark of least Mahalanobis distance
   D^2 = nu^T S^-1 nu inside the gate chi^2_2(gate_prob), one observation per landmark (greedy by
   D^2); an observation whose least D^2 exceeds chi^2_2(new_prob) starts a new landmark.
 - JCBB, joint compatibility branch and bound (Neira & Tardos 2001, IEEE T-RA 17(6)): the largest
   set of pairings whose joint innovation passes chi^2_{2k}(gate_prob), ties broken by the least
-  joint D^2; observations left unpaired are inserted if individually far (as NN) else rejected.
+  joint D^2; observations left unpaired are new if individually far (as NN) else rejected.
+  The search visits at most ``Gating.max_nodes`` nodes per epoch; when the budget runs out the
+  epoch falls back to nearest neighbour (counted by the estimators as ``jcbb_fallbacks``).
+  The joint S's Cholesky factor grows by one block row per pairing, O(k^2) per node.
+
+Each back end brings its own covariance: the EKF its P; the graphs a joint marginal of the
+current pose and the candidate landmarks (graph.py). A ``NEW`` observation is not inserted at
+once: it starts or extends a tentative landmark (tentative.py). A singular innovation
+covariance raises ``numpy.linalg.LinAlgError``; the estimators turn it into
+``EstimationError`` naming the epoch.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.stats import chi2
@@ -27,15 +39,31 @@ NEW = -1
 REJECT = -2
 
 
+@lru_cache(maxsize=4096)
+def chi2_gate(prob: float, dof: int) -> float:
+    """chi^2_dof quantile at ``prob`` (cached: scipy's ppf costs ~0.2 ms a call)."""
+    return float(chi2.ppf(prob, dof))
+
+
 @dataclass(frozen=True, slots=True)
 class Gating:
-    gate_prob: float = 0.999  # chi^2 gate for a pairing (individual and joint)
-    new_prob: float = 0.99999  # least D^2 beyond chi^2_2(new_prob): a new landmark
-    max_nodes: int = 20000  # JCBB search budget (best hypothesis so far when exhausted)
+    """Gates and budgets of the association and of the tentative landmarks (tentative.py)."""
+
+    gate_prob: float = 0.999  # chi^2 gate for a pairing (individual, joint, and tentative)
+    new_prob: float = 0.99999  # least D^2 beyond chi^2_2(new_prob): a new (tentative) landmark
+    max_nodes: int = 20000  # JCBB search budget per epoch; exhausted: nearest neighbour
+    # a new landmark joins the map when seen confirm_hits times within confirm_window epochs
+    # of its first sighting: the ideal sensor sees a rock in range at every epoch, so 3 in 5
+    # tolerates two missed detections and delays the map by two epochs, while a clutter point
+    # (uniform over the 80 m disc) lands in a tentative's sub-metre gate with a chance of the
+    # order of 1e-4 per epoch, twice more in four epochs ~1e-7
+    confirm_hits: int = 3
+    confirm_window: int = 5
 
 
-def associate_oracle(ids: list[int | None], id_to_index: dict[int, int]) -> Array:
-    """Pair by the true ``landmark_id``; unseen ids are new landmarks."""
+def associate_oracle(ids: Sequence[int | None], id_to_index: dict[int, int]) -> Array:
+    """Pair by the true landmark ids (given by the caller from the truth stream); unseen ids
+    are new landmarks, a None id (clutter) is rejected."""
     out = np.full(len(ids), NEW, dtype=np.int64)
     for i, lid in enumerate(ids):
         if lid is None:
@@ -72,6 +100,8 @@ def mahalanobis_table(Z: Array, R: Array, z_hat: Array, S0: Array) -> tuple[Arra
     S = S0[None, :, :, :] + R[:, None, :, :]
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
     det = a * d - b * c
+    if not np.all(det > 0):
+        raise np.linalg.LinAlgError("singular innovation covariance S")
     x, y = nu[..., 0], nu[..., 1]
     D2 = (d * x * x - (b + c) * x * y + a * y * y) / det
     return D2, nu
@@ -81,7 +111,7 @@ def associate_nn(D2: Array, gating: Gating = Gating()) -> Array:
     """Greedy nearest neighbour on D^2 (m, M): least distances first, one-to-one."""
     m = D2.shape[0]
     out = np.full(m, REJECT, dtype=np.int64)
-    gate = chi2.ppf(gating.gate_prob, 2)
+    gate = chi2_gate(gating.gate_prob, 2)
     if D2.shape[1] == 0:
         out[:] = NEW
         return out
@@ -100,7 +130,7 @@ def associate_nn(D2: Array, gating: Gating = Gating()) -> Array:
 
 
 def _mark_new(out: Array, D2: Array, gating: Gating) -> None:
-    far = chi2.ppf(gating.new_prob, 2)
+    far = chi2_gate(gating.new_prob, 2)
     least = D2.min(axis=1) if D2.shape[1] else np.full(D2.shape[0], np.inf)
     out[(out < 0) & (least > far)] = NEW
 
@@ -112,73 +142,142 @@ def associate_jcbb(
     Z: Array,
     R: Array,
     gating: Gating = Gating(),
-) -> Array:
-    """JCBB (Neira & Tardos 2001) over the individually compatible candidates."""
+) -> tuple[Array, int, bool]:
+    """JCBB (Neira & Tardos 2001) over the individually compatible candidates.
+
+    Returns the association (m,), the number of search nodes visited and whether the node
+    budget ``gating.max_nodes`` ran out, in which case the association is nearest neighbour's
+    (``associate_nn``) for this epoch.
+    """
     m = Z.shape[0]
     out = np.full(m, REJECT, dtype=np.int64)
     if M == 0 or m == 0:
         out[:] = NEW
-        return out
+        return out, 0, False
     z_hat, H_q, H_l, S0 = predicted_landmarks(q, P, M)
     D2, nu = mahalanobis_table(Z, R, z_hat, S0)
-    gate = chi2.ppf(gating.gate_prob, 2)
+    gate = chi2_gate(gating.gate_prob, 2)
     cand = [np.flatnonzero(D2[i] < gate)[np.argsort(D2[i][D2[i] < gate])] for i in range(m)]
     used = sorted({int(j) for c in cand for j in c})
     if not used:
         _mark_new(out, D2, gating)
-        return out
-    # reduced problem: robot + candidate landmarks only
+        return out, 0, False
+    # reduced problem: robot + candidate landmarks only; the joint innovation covariance of
+    # every candidate pairing at once (rows 2p, 2p + 1 for pairing p), from which a
+    # hypothesis's S is a sub-matrix
     slot = {j: k for k, j in enumerate(used)}
     cols = np.r_[0, 1, 2, np.ravel([[3 + 2 * j, 4 + 2 * j] for j in used])].astype(int)
     P_red = P[np.ix_(cols, cols)]
-    n_red = len(cols)
-
-    def H_row(i: int, j: int) -> Array:
-        H = np.zeros((2, n_red))
-        H[:, :3] = H_q[j]
-        k = 3 + 2 * slot[j]
-        H[:, k : k + 2] = H_l[j]
-        return H
+    pair_of: dict[tuple[int, int], int] = {}
+    for i in range(m):
+        for j in cand[i]:
+            pair_of[i, int(j)] = len(pair_of)
+    H_all = np.zeros((2 * len(pair_of), len(cols)))
+    nu_all = np.zeros(2 * len(pair_of))
+    for (i, j), p in pair_of.items():
+        H_all[2 * p : 2 * p + 2, :3] = H_q[j]
+        c = 3 + 2 * slot[j]
+        H_all[2 * p : 2 * p + 2, c : c + 2] = H_l[j]
+        nu_all[2 * p : 2 * p + 2] = nu[i, j]
+    S_all = H_all @ P_red @ H_all.T
+    for (i, _), p in pair_of.items():
+        S_all[2 * p : 2 * p + 2, 2 * p : 2 * p + 2] += R[i]
 
     order = sorted(range(m), key=lambda i: len(cand[i]) if len(cand[i]) else np.inf)
     has = np.array([len(cand[i]) > 0 for i in order])
     remaining = np.r_[np.cumsum(has[::-1])[::-1], 0]  # observations with candidates from depth d
     best: dict = {"pairs": [], "d2": np.inf}
     nodes = [0]
-    thresholds = {k: chi2.ppf(gating.gate_prob, 2 * k) for k in range(1, m + 1)}
+    exhausted = [False]
+    thresholds = {k: chi2_gate(gating.gate_prob, 2 * k) for k in range(1, m + 1)}
 
-    def joint_d2(pairs: list[tuple[int, int]]) -> float:
-        H = np.vstack([H_row(i, j) for i, j in pairs])
-        v = np.concatenate([nu[i, j] for i, j in pairs])
-        S = H @ P_red @ H.T
-        for k, (i, _) in enumerate(pairs):
-            S[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] += R[i]
-        return float(v @ np.linalg.solve(S, v))
-
-    def search(depth: int, pairs: list[tuple[int, int]], d2: float) -> None:
+    def search(
+        depth: int, pairs: list[tuple[int, int]], rows: Array, Li: Array, y: Array, d2: float
+    ) -> None:
+        # Li: inverse of the lower Cholesky factor Lc of the hypothesis's S, y = Li v (so
+        # D^2 = |y|^2); a pairing appends one 2 x 2 block row to both, O(k^2) per node instead
+        # of an O(k^3) solve
         nodes[0] += 1
+        if nodes[0] > gating.max_nodes:
+            exhausted[0] = True
+            return
         if depth == len(order):
             if len(pairs) > len(best["pairs"]) or (
                 len(pairs) == len(best["pairs"]) and d2 < best["d2"]
             ):
                 best["pairs"], best["d2"] = list(pairs), d2
             return
-        if nodes[0] > gating.max_nodes:
-            return
         i = order[depth]
         taken = {j for _, j in pairs}
         for j in cand[i]:
-            if int(j) in taken:
+            j = int(j)
+            if j in taken:
                 continue
-            trial = pairs + [(i, int(j))]
-            d2_new = joint_d2(trial)
-            if d2_new < thresholds[len(trial)]:
-                search(depth + 1, trial, d2_new)
+            p = pair_of[i, j]
+            new = slice(2 * p, 2 * p + 2)
+            b = S_all[rows, new]  # (k2, 2)
+            L21 = (Li @ b).T  # Lc^-1 b, transposed
+            Sc = S_all[new, new] - L21 @ L21.T  # Schur complement, >= R_i in exact arithmetic
+            a11 = Sc[0, 0]
+            if not a11 > 0:
+                continue  # round-off in a degenerate hypothesis: treated as incompatible
+            l11 = np.sqrt(a11)
+            l21 = Sc[1, 0] / l11
+            a22 = Sc[1, 1] - l21 * l21
+            if not a22 > 0:
+                continue
+            l22 = np.sqrt(a22)
+            r = nu_all[new] - L21 @ y
+            y0 = r[0] / l11
+            y1 = (r[1] - l21 * y0) / l22
+            d2_new = d2 + y0 * y0 + y1 * y1
+            if d2_new < thresholds[len(pairs) + 1]:
+                k2 = len(rows)
+                inv22 = np.array([[1.0 / l11, 0.0], [-l21 / (l11 * l22), 1.0 / l22]])
+                Li_new = np.zeros((k2 + 2, k2 + 2))
+                Li_new[:k2, :k2] = Li
+                Li_new[k2:, :k2] = -inv22 @ L21 @ Li
+                Li_new[k2:, k2:] = inv22
+                rows_new = np.r_[rows, 2 * p, 2 * p + 1]
+                search(depth + 1, [*pairs, (i, j)], rows_new, Li_new, np.r_[y, y0, y1], d2_new)
+            if exhausted[0]:
+                return
         if len(pairs) + remaining[depth + 1] > len(best["pairs"]) or len(cand[i]) == 0:
-            search(depth + 1, pairs, d2)
+            search(depth + 1, pairs, rows, Li, y, d2)
 
-    search(0, [], 0.0)
+    search(0, [], np.zeros(0, dtype=np.int64), np.zeros((0, 0)), np.zeros(0), 0.0)
+    if exhausted[0]:
+        return associate_nn(D2, gating), nodes[0], True
     for i, j in best["pairs"]:
         out[i] = j
     _mark_new(out, D2, gating)
-    return out
+    return out, nodes[0], False
+
+
+def association_notes(
+    association: str, gating: Gating, counts: dict[str, int], tentative_counts: dict[str, int]
+) -> dict:
+    """What an estimator actually used and did, for ``Estimate.notes``."""
+    oracle = association == "oracle"
+    return {
+        "association": association,
+        "confirm_hits": 1 if oracle else gating.confirm_hits,  # oracle: insert at first sight
+        "confirm_window": 1 if oracle else gating.confirm_window,
+        "gates": {
+            "gate_prob": gating.gate_prob,
+            "new_prob": gating.new_prob,
+            "max_nodes": gating.max_nodes,
+        }
+        if not oracle
+        else {},
+        "counts": {
+            "paired": counts["paired"],
+            "tentative_started": tentative_counts["tentative_started"],
+            "confirmed": tentative_counts["confirmed"],
+            "expired": tentative_counts["expired"],
+            "rejected": counts["rejected"],
+            "dropped_nonfinite": counts["dropped_nonfinite"],
+            "jcbb_fallbacks": counts["jcbb_fallbacks"],
+            "jcbb_max_nodes": counts["jcbb_max_nodes"],
+        },
+    }

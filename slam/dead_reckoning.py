@@ -9,7 +9,7 @@ import numpy as np
 from roverslam.datasets.records import OdometryStep
 
 from .estimate import Array, Epoch, Estimate
-from .motion import OdometryNoise, motion, motion_jacobians, odometry_input
+from .motion import OdometryNoise, motion, motion_jacobians, odometry_inputs
 
 
 class DeadReckoning:
@@ -19,13 +19,14 @@ class DeadReckoning:
         self.q = np.array(q0, dtype=np.float64)
         self.P = np.array(P0, dtype=np.float64)
         self.noise = noise
-        self.prev_yaw = float(q0[2])  # the IMU's yaw before the first sample: the start heading
+        # the IMU's yaw before the first sample: its reference sample (dt == 0) when the data
+        # have one, else the start heading
+        self.prev_yaw = float(q0[2])
 
     def predict(self, steps: Sequence[OdometryStep]) -> None:
         V = self.noise.V
-        for s in steps:
-            u = odometry_input(s.distance, s.yaw, self.prev_yaw, self.noise.yaw_mode)
-            self.prev_yaw = s.yaw
+        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, self.noise.yaw_mode)
+        for u in us:
             F_q, F_v = motion_jacobians(self.q, u, self.noise.yaw_mode)
             self.q = motion(self.q, u, self.noise.yaw_mode)
             self.P = F_q @ self.P @ F_q.T + F_v @ V @ F_v.T

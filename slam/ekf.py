@@ -16,7 +16,16 @@ Options (``EkfOptions``):
   update-first stayed consistent (an insertion from the uncorrected pose carries the pose error
   into the new landmark as if it were independent); on the paper's scenario both are
   consistent (benchmarks/bench_slam.py) and insert-first is kept as the paper's EKF;
-- ``association``: ``"oracle"`` (landmark ids), ``"nn"`` or ``"jcbb"`` (association.py).
+- ``association``: ``"jcbb"`` (the default), ``"nn"`` (association.py, gated on this P) or
+  ``"oracle"`` (true ids passed to ``run_ekf(..., ids=...)`` by the caller; the paper's insert
+  at first sight). With NN and JCBB a new detection is a tentative landmark (tentative.py) and
+  is inserted by Eqs. (8)-(10) from the detection that confirms it (``gating.confirm_hits``
+  within ``gating.confirm_window`` epochs); its earlier sightings are not replayed into the
+  filter (their poses are gone), but ``Estimate.associations`` maps them to the landmark.
+
+Bad input: observations with a non-finite range, bearing or covariance are dropped (counted),
+an epoch without observations only predicts, and a singular innovation covariance raises
+``EstimationError`` naming the epoch.
 
 Only the vehicle blocks move in the prediction: P_rr = F_q P_rr F_q^T + F_v V F_v^T and
 P_rm = F_q P_rm, O(n) per sample; an update touches P in O(n^2).
@@ -30,28 +39,41 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 from roverslam.datasets.records import OdometryStep, RangeBearing
 
 from .association import (
     NEW,
+    REJECT,
     Gating,
     associate_jcbb,
     associate_nn,
     associate_oracle,
+    association_notes,
     mahalanobis_table,
     predicted_landmarks,
 )
-from .estimate import Array, Epoch, Estimate
+from .estimate import (
+    Array,
+    Epoch,
+    Estimate,
+    Ids,
+    check_ids,
+    epoch_error,
+    finite_observations,
+)
 from .motion import (
     OdometryNoise,
+    compose_odometry,
     insert,
     insertion_jacobians,
     motion,
     motion_jacobians,
     observation_jacobians,
     observe,
-    odometry_input,
+    odometry_inputs,
 )
+from .tentative import Hit, TentativeMap, increment_noise
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,8 +81,8 @@ class EkfOptions:
     update: Literal["random", "all"] = "random"
     joseph: bool = False
     order: Literal["update-first", "insert-first"] = "insert-first"
-    association: Literal["oracle", "nn", "jcbb"] = "oracle"
-    gating: Gating = Gating()
+    association: Literal["oracle", "nn", "jcbb"] = "jcbb"
+    gating: Gating = Gating()  # gates, JCBB budget, confirm_hits / confirm_window
 
 
 class EkfSlam:
@@ -80,11 +102,19 @@ class EkfSlam:
         self._x, self._P = np.zeros(cap), np.zeros((cap, cap))
         self._x[:3], self._P[:3, :3] = q0, P0
         self.n = 3
-        self.prev_yaw = float(q0[2])
-        self.source: list[int] = []  # landmark_id of the inserting observation (-1 unknown)
+        self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
         self.id_to_index: dict[int, int] = {}  # oracle association only
         self.nis: list[float] = []
-        self.counts = {"paired": 0, "new": 0, "rejected": 0}
+        g = options.gating
+        self.tentatives = TentativeMap(g.confirm_hits, g.confirm_window, g.gate_prob)
+        self.associations: list[NDArray[np.int64]] = []  # per epoch, see Estimate
+        self.counts = {
+            "paired": 0,
+            "rejected": 0,
+            "dropped_nonfinite": 0,
+            "jcbb_fallbacks": 0,
+            "jcbb_max_nodes": 0,
+        }
 
     @property
     def x(self) -> Array:
@@ -102,9 +132,9 @@ class EkfSlam:
         """Eqs. (6)-(7) for each odometry sample; only the vehicle rows and columns change."""
         n, V, mode = self.n, self.noise.V, self.noise.yaw_mode
         P = self._P
-        for s in steps:
-            u = odometry_input(s.distance, s.yaw, self.prev_yaw, mode)
-            self.prev_yaw = s.yaw
+        prev = self.prev_yaw
+        us, self.prev_yaw = odometry_inputs(steps, prev, mode)
+        for u in us:
             q = self._x[:3]
             F_q, F_v = motion_jacobians(q, u, mode)
             self._x[:3] = motion(q, u, mode)
@@ -112,16 +142,19 @@ class EkfSlam:
             if n > 3:
                 P[:3, 3:n] = F_q @ P[:3, 3:n]
                 P[3:n, :3] = P[:3, 3:n].T
+        if self.tentatives.items and us:
+            inc = us if mode == "increment" else odometry_inputs(steps, prev, "increment")[0]
+            self.tentatives.move(*compose_odometry(inc, increment_noise(self.noise)))
 
-    def associate(self, obs: Sequence[RangeBearing]) -> Array:
-        if self.opt.association == "oracle":
-            return associate_oracle([o.landmark_id for o in obs], self.id_to_index)
-        Z = np.array([[o.range, o.bearing] for o in obs])
-        R = np.array([o.covariance for o in obs])
+    def associate(self, Z: Array, R: Array) -> Array:
+        """NN or JCBB on this filter's P: map index, ``NEW`` or ``REJECT`` per row of Z."""
         if self.opt.association == "jcbb":
-            return associate_jcbb(self.x, self.P, self.M, Z, R, self.opt.gating)
+            a, nodes, fell_back = associate_jcbb(self.x, self.P, self.M, Z, R, self.opt.gating)
+            self.counts["jcbb_fallbacks"] += int(fell_back)
+            self.counts["jcbb_max_nodes"] = max(self.counts["jcbb_max_nodes"], nodes)
+            return a
         if self.M == 0:
-            return np.full(len(obs), NEW, dtype=np.int64)
+            return np.full(len(Z), NEW, dtype=np.int64)
         z_hat, _, _, S0 = predicted_landmarks(self.x, self.P, self.M)
         D2, _ = mahalanobis_table(Z, R, z_hat, S0)
         return associate_nn(D2, self.opt.gating)
@@ -150,6 +183,7 @@ class EkfSlam:
             W[2 * r : 2 * r + 2, 2 * r : 2 * r + 2] = o.covariance
         PHt = P[:n, cols] @ H.T  # (n, 2k)
         S = H @ PHt[cols] + W  # Eq. (13): S = H P H^T + H_w W H_w^T, H_w = I
+        np.linalg.cholesky(S)  # LinAlgError unless S is positive definite
         for r in range(len(pairs)):  # NIS of each observation (its own 2 x 2 block of S)
             b = slice(2 * r, 2 * r + 2)
             self.nis.append(float(nu[b] @ np.linalg.solve(S[b, b], nu[b])))
@@ -178,10 +212,6 @@ class EkfSlam:
             P[n : n + 2, :n] = G_q @ P[:3, :n]  # G_x P (G_x has zeros beyond the vehicle)
             P[:n, n : n + 2] = P[n : n + 2, :n].T
             P[n : n + 2, n : n + 2] = G_q @ P[:3, :3] @ G_q.T + G_z @ o.covariance @ G_z.T
-            lid = -1 if o.landmark_id is None else int(o.landmark_id)
-            if o.landmark_id is not None and self.opt.association == "oracle":
-                self.id_to_index[lid] = self.M
-            self.source.append(lid)
             self.n += 2
 
     def _grow(self) -> None:
@@ -192,26 +222,59 @@ class EkfSlam:
         x[: self.n], P[: self.n, : self.n] = self.x, self.P
         self._x, self._P = x, P
 
-    def step(self, epoch: Epoch) -> None:
-        """predict / associate / update / augment for one LIDAR epoch."""
+    def step(self, epoch: Epoch, ids: Sequence[int | None] | None = None) -> None:
+        """predict / associate / update / augment for one LIDAR epoch (``ids``: the true
+        landmark ids of its observations, oracle association only)."""
+        k = len(self.associations)
         self.predict(epoch.odometry)
         obs = epoch.observations
-        if not obs:
+        out = np.full(len(obs), -1, dtype=np.int64)
+        self.associations.append(out)
+        keep = finite_observations(obs)
+        self.counts["dropped_nonfinite"] += len(obs) - len(keep)
+        if len(keep) == 0:
             return
-        a = self.associate(obs)
-        seen = [(o, int(j)) for o, j in zip(obs, a, strict=True) if j >= 0]
-        new = [o for o, j in zip(obs, a, strict=True) if j == NEW]
+        if self.opt.association == "oracle":
+            if ids is None:
+                raise ValueError("association='oracle' needs ids")
+            a = associate_oracle([ids[i] for i in keep], self.id_to_index)
+            first: dict[int, int] = {}
+            for r, i in enumerate(keep):  # an id seen twice in one epoch is inserted once
+                if a[r] == NEW and first.setdefault(int(ids[i]), r) != r:  # type: ignore[arg-type]
+                    a[r] = REJECT
+            confirmed = [[(k, int(i))] for r, i in enumerate(keep) if a[r] == NEW]
+            for n_new, hits in enumerate(confirmed):  # _insert appends them in this order
+                self.id_to_index[int(ids[hits[0][1]])] = self.M + n_new  # type: ignore[arg-type]
+            self.tentatives.counts["confirmed"] += len(confirmed)  # inserted at first sight
+        else:
+            Z = np.array([[obs[i].range, obs[i].bearing] for i in keep])
+            R = np.array([obs[i].covariance for i in keep])
+            a = self.associate(Z, R)
+            is_new = a == NEW
+            confirmed = self.tentatives.observe(
+                k, [int(i) for i in keep[is_new]], Z[is_new], R[is_new]
+            )
+        seen = [(obs[i], int(j)) for i, j in zip(keep, a, strict=True) if j >= 0]
+        out[keep[a >= 0]] = a[a >= 0]
         self.counts["paired"] += len(seen)
-        self.counts["new"] += len(new)
-        self.counts["rejected"] += len(obs) - len(seen) - len(new)
+        self.counts["rejected"] += int(np.sum(a == REJECT))
         if self.opt.update == "random" and seen:
             seen = [seen[int(self.rng.integers(len(seen)))]]
         if self.opt.order == "insert-first":
-            self.augment(new)
+            self._insert(confirmed, epoch)
             self.update(seen)
         else:
             self.update(seen)
-            self.augment(new)
+            self._insert(confirmed, epoch)
+
+    def _insert(self, confirmed: list[list[Hit]], epoch: Epoch) -> None:
+        """Eqs. (8)-(10) from each confirming detection (the last hit, of this epoch); every
+        hit of the landmark is mapped to its new index."""
+        for hits in confirmed:
+            j = self.M
+            self.augment([epoch.observations[hits[-1][1]]])
+            for kk, i in hits:
+                self.associations[kk][i] = j
 
 
 def run_ekf(
@@ -222,20 +285,31 @@ def run_ekf(
     options: EkfOptions = EkfOptions(),
     seed: int = 0,
     name: str = "ekf",
+    ids: Ids | None = None,
 ) -> Estimate:
-    """The EKF over every epoch; the random landmark choice is seeded by ``seed``."""
+    """The EKF over every epoch; the random landmark choice is seeded by ``seed``.
+
+    ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
+    for, and only read by, ``options.association == "oracle"``.
+    """
+    check_ids(ids, epochs, options.association)
+    oracle = options.association == "oracle"
     t0 = time.perf_counter()
     ekf = EkfSlam(q0, P0, noise, options, np.random.default_rng(seed))
     poses = np.zeros((len(epochs), 3))
     covs = np.zeros((len(epochs), 3, 3))
     for k, ep in enumerate(epochs):
-        ekf.step(ep)
+        try:
+            ekf.step(ep, ids[k] if oracle and ids is not None else None)
+        except np.linalg.LinAlgError as e:
+            raise epoch_error("singular innovation covariance", k, ep.t) from e
         poses[k], covs[k] = ekf.x[:3], ekf.P[:3, :3]
     runtime = time.perf_counter() - t0
     M = ekf.M
     P = ekf.P
     ar = np.arange(M)
     lcov = P[3:, 3:].reshape(M, 2, M, 2)[ar, :, ar, :] if M else np.zeros((0, 2, 2))
+    g = options.gating
     return Estimate(
         name=name,
         times=np.array([e.t for e in epochs]),
@@ -245,7 +319,7 @@ def run_ekf(
         online_covariances=covs,
         landmark_xy=ekf.x[3:].reshape(M, 2).copy(),
         landmark_cov=lcov.copy(),
-        landmark_source=np.array(ekf.source, dtype=np.int64),
+        associations=ekf.associations,
         nis=np.array(ekf.nis),
         nis_dof=np.full(len(ekf.nis), 2, dtype=np.int64),
         runtime_s=runtime,
@@ -255,9 +329,8 @@ def run_ekf(
                 "update": options.update,
                 "joseph": options.joseph,
                 "order": options.order,
-                "association": options.association,
             },
-            "associations": dict(ekf.counts),
+            **association_notes(options.association, g, ekf.counts, ekf.tentatives.counts),
             "landmarks": M,
         },
     )

@@ -7,7 +7,7 @@ estimators never see ground truth.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -52,11 +52,48 @@ class Estimate:
     online_covariances: Array | None = None  # (N, 3, 3) covariance of ``online``
     landmark_xy: Array = field(default_factory=lambda: np.zeros((0, 2)))  # (M, 2) [m]
     landmark_cov: Array = field(default_factory=lambda: np.zeros((0, 2, 2)))  # (M, 2, 2)
-    landmark_source: Array = field(default_factory=lambda: np.zeros(0, np.int64))  # (M,)
-    # ``landmark_source``: the landmark_id of the observation that created each map landmark
-    # (-1 when unknown); carried for metrics only, never read by the estimator unless oracle.
+    associations: list[NDArray[np.int64]] = field(default_factory=list)  # per epoch, (m_k,):
+    # the map landmark (index into ``landmark_xy``) each observation was associated with, -1
+    # when rejected, clutter or never confirmed (a confirmed tentative's earlier sightings are
+    # mapped to its landmark retroactively); empty for estimators without landmarks
     nis: Array = field(default_factory=lambda: np.zeros(0))  # (K,) NIS of each update
     nis_dof: Array = field(default_factory=lambda: np.zeros(0, np.int64))  # (K,) its dof
     runtime_s: float = 0.0  # wall time of the estimation itself
     n_steps: int = 0  # epochs processed
-    notes: dict = field(default_factory=dict)  # per-variant facts (associations, options)
+    notes: dict = field(default_factory=dict)  # per-variant facts (association, gates, counts)
+
+
+class EstimationError(RuntimeError):
+    """An estimator cannot go on (e.g. a singular innovation covariance); the message names the
+    epoch index and its time."""
+
+
+def epoch_error(what: str, k: int, t: float) -> EstimationError:
+    """``EstimationError`` naming epoch ``k`` at mission time ``t`` [s]."""
+    return EstimationError(f"{what} at epoch {k} (t = {t:.3f} s)")
+
+
+def finite_observations(obs: Sequence[RangeBearing]) -> NDArray[np.int64]:
+    """Indices of the observations whose range, bearing and covariance are all finite."""
+    keep = [
+        i
+        for i, o in enumerate(obs)
+        if np.isfinite(o.range) and np.isfinite(o.bearing) and np.all(np.isfinite(o.covariance))
+    ]
+    return np.array(keep, dtype=np.int64)
+
+
+Ids = Sequence[Sequence[int | None]]  # per epoch, per observation: a true landmark id or None
+
+
+def check_ids(ids: Ids | None, epochs: Sequence[Epoch], association: str) -> None:
+    """``ids`` must be given (aligned with ``epochs`` and their observations) iff oracle."""
+    if association == "oracle":
+        if ids is None:
+            raise ValueError("association='oracle' needs ids (the truth stream's landmark ids)")
+        if len(ids) != len(epochs) or any(
+            len(i) != len(e.observations) for i, e in zip(ids, epochs, strict=True)
+        ):
+            raise ValueError("ids must align with epochs and each epoch's observations")
+    elif association not in ("nn", "jcbb"):
+        raise ValueError(f"association must be 'oracle', 'nn' or 'jcbb', got {association!r}")

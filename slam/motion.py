@@ -28,12 +28,14 @@ Insertion, paper Eq. (8): l = g(q, z) = p + r (cos(psi + beta), sin(psi + beta))
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.geometry import wrap_angle
+from roverslam.datasets.records import OdometryStep
 
 Array = NDArray[np.float64]
 YawMode = Literal["increment", "absolute"]
@@ -144,3 +146,23 @@ def compose_odometry(steps_u: list[Array], noise: OdometryNoise) -> tuple[Array,
         q = motion(q, u, "increment")
         P = F_q @ P @ F_q.T + F_v @ V @ F_v.T
     return q, P
+
+
+def odometry_inputs(
+    steps: Sequence[OdometryStep], prev_yaw: float, mode: YawMode
+) -> tuple[list[Array], float]:
+    """Inputs u (2,) of the samples and the yaw reference after them.
+
+    A sample with ``dt == 0`` is the IMU's reference reading (at t = 0): it moves nothing and
+    only sets the reference the following increments are taken from, so the start heading
+    (q0, drawn from P0) is kept instead of being replaced by the IMU's own heading. Data without
+    a reference sample keep ``prev_yaw`` (the caller's q0[2]).
+    """
+    us = []
+    for s in steps:
+        if s.dt == 0.0:
+            prev_yaw = float(s.yaw)
+            continue
+        us.append(odometry_input(s.distance, s.yaw, prev_yaw, mode))
+        prev_yaw = float(s.yaw)
+    return us, prev_yaw

@@ -11,6 +11,7 @@ import roverslam.datasets as rd
 from numpy.testing import assert_allclose, assert_array_equal
 from roverslam.datasets.dataset import InMemoryDataset
 from roverslam.datasets.exporters import CLOUD_DTYPE, dead_reckoning, export
+from roverslam.datasets.ply import read_points_ply
 from roverslam.datasets.records import OdometryStep
 from roverslam.datasets.tables import matrix_from_quat_xyzw
 
@@ -50,7 +51,7 @@ def test_the_bag_reads_back_with_rosbags(
         == summary["messages"]
         == {"/lidar/points": n, "/odom": m, "/imu": m, "/groundtruth": n, "/tf": n, "/tf_static": 1}
     )
-    for (t_ns, msg), frame in zip(bag["/lidar/points"], tiny_dataset, strict=True):
+    for i, ((t_ns, msg), frame) in enumerate(zip(bag["/lidar/points"], tiny_dataset, strict=True)):
         assert t_ns == round(frame.t * 1e9) and msg.header.frame_id == "lidar"
         assert msg.point_step == CLOUD_DTYPE.itemsize and msg.width == len(frame.scan)
         rec = np.frombuffer(msg.data.tobytes(), dtype=CLOUD_DTYPE)
@@ -59,9 +60,10 @@ def test_the_bag_reads_back_with_rosbags(
             ("intensity", "intensity"),
             ("time_offset", "time"),
             ("ring", "ring"),
-            ("label", "label"),
         ):
             assert_array_equal(rec[theirs], getattr(frame.scan, ours))
+        # the label field comes from the truth stream, not the scan
+        assert_array_equal(rec["label"], tiny_dataset.frame_truth(i).point_labels)
         assert [f.name for f in msg.fields] == list(CLOUD_DTYPE.names)
     for (_, msg), T in zip(bag["/groundtruth"], tiny_dataset.groundtruth.poses, strict=True):
         assert_allclose(_pose(msg.pose.pose), T, atol=1e-12)
@@ -106,8 +108,23 @@ def test_ply_folder_reloads_through_the_scan_loader(
     assert len(ds) == len(tiny_dataset)
     assert_array_equal(ds.times, tiny_dataset.times)
     for got, want in zip(ds, tiny_dataset, strict=True):
-        for field in ("points", "intensity", "ring", "time_offset", "label"):
+        for field in ("points", "intensity", "ring", "time_offset"):
             assert_array_equal(getattr(got.scan, field), getattr(want.scan, field))
+        # the truth's labels are in the file, for other tools; the scan loader does not read them
+        ply = read_points_ply(out / f"{want.index:06d}.ply")
+        assert_array_equal(ply["label"], tiny_dataset.frame_truth(want.index).point_labels)
+
+
+def test_exports_of_data_without_truth_write_ground_labels(
+    tmp_path: Path, tiny_dataset: InMemoryDataset
+) -> None:
+    from dataclasses import replace
+
+    blind = replace(tiny_dataset, truths=())
+    export(blind, tmp_path / "ply", "ply")
+    ply = read_points_ply(tmp_path / "ply" / "000000.ply")
+    assert len(ply["label"]) == len(tiny_dataset[0].scan)
+    assert not ply["label"].any()
 
 
 def test_exports_are_not_overwritten_without_force(

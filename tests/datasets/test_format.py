@@ -44,7 +44,7 @@ def test_every_stream_round_trips(
         assert_allclose(a.centre, b.centre, atol=1e-6)  # landmarks.csv keeps micrometres
     for got, want in zip(ds, tiny_dataset, strict=True):
         assert (got.index, got.t, got.odometry) == (want.index, want.t, want.odometry)
-        for field in ("points", "intensity", "ring", "time_offset", "label"):
+        for field in ("points", "intensity", "ring", "time_offset"):
             assert_array_equal(getattr(got.scan, field), getattr(want.scan, field))
             assert getattr(got.scan, field).dtype == getattr(want.scan, field).dtype
         for zs_got, zs_want in (
@@ -53,13 +53,21 @@ def test_every_stream_round_trips(
         ):
             assert len(zs_got) == len(zs_want)
             for zg, zw in zip(zs_got, zs_want, strict=True):
-                assert (zg.t, zg.range, zg.bearing, zg.landmark_id) == (
-                    zw.t,
-                    zw.range,
-                    zw.bearing,
-                    zw.landmark_id,
-                )
+                assert (zg.t, zg.range, zg.bearing) == (zw.t, zw.range, zw.bearing)
                 assert_array_equal(zg.covariance, zw.covariance)
+        # the truth stream: ids aligned with the observations, labels with the points
+        tg, tw = ds.frame_truth(got.index), tiny_dataset.frame_truth(want.index)
+        assert tg.index == tw.index == got.index
+        assert tg.observation_ids == tw.observation_ids
+        assert tg.ideal_observation_ids == tw.ideal_observation_ids
+        assert len(tg.observation_ids) == len(got.observations)
+        assert len(tg.ideal_observation_ids) == len(got.ideal_observations)
+        assert_array_equal(tg.point_labels, tw.point_labels)
+        assert tg.point_labels.dtype == np.uint32
+        assert_allclose(tg.T_world_base, tw.T_world_base, atol=1e-12)
+    assert None in tiny_dataset.frame_truth(1).observation_ids  # clutter survives as None
+    assert ds.odometry[0].t == 0.0 and ds.odometry[0].dt == 0.0  # the IMU's reference sample
+    assert rd.open(tmp_path / "ds", scans=False).frame_truth(2).point_labels is None
     assert ds[-1].index == len(ds) - 1
     with pytest.raises(IndexError):
         ds[len(ds)]
@@ -92,7 +100,7 @@ def test_files_are_readable_without_roverslam(
     assert_array_equal(pts[:, :3], scan.points)
     assert_array_equal(pts[:, 3], scan.intensity)
     lab = np.fromfile(out / "labels/000001.label", "<u4")
-    assert_array_equal(lab >> 16, scan.label)  # instance id = rock id (0 on the ground)
+    assert_array_equal(lab >> 16, tiny_dataset.frame_truth(1).point_labels)  # instance id = rock id (0 on the ground)
     assert set(np.unique(lab & 0xFFFF)) <= {72, 99}
     # poses.txt: LIDAR poses relative to the first scan, KITTI 3x4
     T_wl = tiny_dataset.groundtruth.poses @ tiny_dataset.T_base_lidar
@@ -173,6 +181,8 @@ def _flip(p: Path) -> None:
         ("rings/000003.bin", _flip, "SHA-256"),
         ("poses.txt", _flip, "SHA-256"),
         ("observations.csv", _truncate, "truncated"),
+        ("observation_ids.csv", _truncate, "truncated"),
+        ("observation_ids.csv", _flip, "SHA-256"),
         ("groundtruth.tum", Path.unlink, "missing"),
         ("manifest.json", Path.unlink, "missing"),
         ("manifest.json", _truncate, "not valid JSON"),
@@ -187,6 +197,103 @@ def test_each_damaged_file_is_named(
     with pytest.raises(rd.DatasetError, match=reason) as err:
         rd.open(out)
     assert str(out / name) in str(err.value)
+
+
+def _rewrite(root: Path, name: str, text: str) -> None:
+    """Replace a file and its manifest entry, so that only its content is wrong (the checks
+    behind the checksum are the ones under test)."""
+    data = text.encode()
+    (root / name).write_bytes(data)
+    m = json.loads((root / "manifest.json").read_text())
+    m["files"][name] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    (root / "manifest.json").write_text(json.dumps(m))
+
+
+def test_observation_ids_csv_is_aligned_row_by_row_with_observations_csv(
+    tmp_path: Path, tiny_dataset: InMemoryDataset, tiny_scenario: Scenario
+) -> None:
+    out = tmp_path / "ds"
+    write_dataset(tiny_dataset, out, tiny_scenario)
+    obs = (out / "observations.csv").read_text().splitlines()
+    ids = (out / "observation_ids.csv").read_text().splitlines()
+    assert ids[0] == "frame,source,landmark_id"
+    assert "landmark_id" not in obs[0]  # the sensor stream carries no truth
+    assert len(ids) == len(obs) > 1
+    want = [
+        (i, src, lid)
+        for i in range(len(tiny_dataset))
+        for src, zs in (
+            ("extracted", tiny_dataset.frame_truth(i).observation_ids),
+            ("ideal", tiny_dataset.frame_truth(i).ideal_observation_ids),
+        )
+        for lid in zs
+    ]
+    got = []
+    for o, d in zip(obs[1:], ids[1:], strict=True):
+        frame, source, lid = d.split(",")
+        assert o.split(",")[:2] == [frame, source]
+        got.append((int(frame), source, int(lid) if lid else None))
+    assert got == want
+    assert any(lid is None for _, _, lid in got)  # clutter: an empty id, not a dropped row
+
+
+@pytest.mark.parametrize(
+    ("edit", "reason"),
+    [
+        (lambda lines: lines[:-1] + [lines[-1][:2]], "line"),  # cut in the middle of a row
+        (lambda lines: lines[:2] + ["1,ideal,three"] + lines[3:], "malformed"),
+        (lambda lines: lines[:1] + ["0,lidar,1"] + lines[2:], "source"),
+        (lambda lines: lines[:1] + lines[2:], "ids for"),  # one id fewer than observations
+        (lambda lines: lines + ["3,ideal,2"], "ids for"),  # one id more
+        (lambda lines: ["frame,source"] + lines[1:], "header"),
+    ],
+    ids=["torn-row", "not-an-id", "bad-source", "missing-id", "extra-id", "bad-header"],
+)
+def test_a_malformed_or_misaligned_observation_ids_csv_is_named(
+    tmp_path: Path, tiny_dataset: InMemoryDataset, tiny_scenario: Scenario, edit, reason
+) -> None:
+    out = tmp_path / "ds"
+    write_dataset(tiny_dataset, out, tiny_scenario)
+    lines = (out / "observation_ids.csv").read_text().splitlines()
+    _rewrite(out, "observation_ids.csv", "\n".join(edit(lines)) + "\n")
+    with pytest.raises(rd.DatasetError, match=reason) as err:
+        rd.open(out)
+    assert str(out / "observation_ids.csv") in str(err.value)
+
+
+def test_the_writer_refuses_ids_that_do_not_align_with_the_observations(
+    tmp_path: Path, tiny_dataset: InMemoryDataset, tiny_scenario: Scenario
+) -> None:
+    from dataclasses import replace
+
+    truths = list(tiny_dataset.truths)
+    truths[2] = replace(truths[2], ideal_observation_ids=(1,))  # two ideal observations
+    bad = replace(tiny_dataset, truths=tuple(truths))
+    with pytest.raises(rd.DatasetError, match="frame 2") as err:
+        write_dataset(bad, tmp_path / "ds", tiny_scenario)
+    assert str(tmp_path / "ds") in str(err.value)
+    no_labels = list(tiny_dataset.truths)
+    no_labels[0] = replace(no_labels[0], point_labels=None)
+    with pytest.raises(rd.DatasetError, match="frame 0"):
+        write_dataset(replace(tiny_dataset, truths=tuple(no_labels)), tmp_path / "b", tiny_scenario)
+
+
+def test_imu_roll_and_pitch_round_trip_and_nan_means_not_measured(tmp_path: Path) -> None:
+    steps = (
+        rd.OdometryStep(t=0.0, dt=0.0, distance=0.0, yaw=0.1, roll=0.01, pitch=-0.02),
+        rd.OdometryStep(t=1.0, dt=1.0, distance=0.5, yaw=0.2),  # no attitude: NaN
+    )
+    (tmp_path / "odometry.csv").write_text(tables.odometry_csv(steps))
+    (tmp_path / "imu.csv").write_text(tables.imu_csv(steps))
+    assert (tmp_path / "imu.csv").read_text().splitlines()[0] == "t_s,yaw_rad,roll_rad,pitch_rad"
+    back = tables.read_odometry(tmp_path / "odometry.csv", tmp_path / "imu.csv")
+    assert back[0] == steps[0]
+    assert (back[1].t, back[1].dt, back[1].distance, back[1].yaw) == (1.0, 1.0, 0.5, 0.2)
+    assert np.isnan(back[1].roll) and np.isnan(back[1].pitch)
+    (tmp_path / "imu.csv").write_text("t_s,yaw_rad,roll_rad,pitch_rad\n0.0,0.1,x,0.0\n")
+    (tmp_path / "odometry.csv").write_text("t_s,dt_s,distance_m\n0.0,0.0,0.0\n")
+    with pytest.raises(rd.DatasetError, match="imu.csv: line 2"):
+        tables.read_odometry(tmp_path / "odometry.csv", tmp_path / "imu.csv")
 
 
 def test_size_only_check_defers_hashing_to_the_scan(

@@ -4,7 +4,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from roverslam.datasets.config import (
     SOIL_PRESETS,
     Scenario,

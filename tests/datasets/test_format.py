@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import roverslam.datasets as rd
-from tests.datasets.conftest import make_tiny_dataset
 from numpy.testing import assert_allclose, assert_array_equal
 from roverslam.datasets import tables
 from roverslam.datasets.config import Scenario
@@ -17,6 +16,8 @@ from roverslam.datasets.dataset import InMemoryDataset
 from roverslam.datasets.format import TEXT_FILES, frame_files, write_dataset
 from roverslam.datasets.geometry import rpy_to_matrix
 from roverslam.datasets.scan_io import labels_bytes
+
+from tests.datasets.conftest import make_tiny_dataset
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -100,7 +101,8 @@ def test_files_are_readable_without_roverslam(
     assert_array_equal(pts[:, :3], scan.points)
     assert_array_equal(pts[:, 3], scan.intensity)
     lab = np.fromfile(out / "labels/000001.label", "<u4")
-    assert_array_equal(lab >> 16, tiny_dataset.frame_truth(1).point_labels)  # instance id = rock id (0 on the ground)
+    # instance id = rock id (0 on the ground), the truth's labels
+    assert_array_equal(lab >> 16, tiny_dataset.frame_truth(1).point_labels)
     assert set(np.unique(lab & 0xFFFF)) <= {72, 99}
     # poses.txt: LIDAR poses relative to the first scan, KITTI 3x4
     T_wl = tiny_dataset.groundtruth.poses @ tiny_dataset.T_base_lidar

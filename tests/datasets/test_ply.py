@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from roverslam.datasets.errors import DatasetError
 from roverslam.datasets.ply import read_points_ply, write_mesh_ply, write_points_ply
 from roverslam.datasets.records import Mesh
@@ -54,7 +53,5 @@ def test_site_files_round_trip(tmp_path: Path, small_scenario) -> None:
     files = write_site(site, tmp_path / "site")
     back = read_landmarks_csv(files["landmarks"])
     assert [r.id for r in back] == [r.id for r in site.rocks]
-    np.testing.assert_allclose(
-        np.stack([r.centre for r in back]), site.rock_centres, atol=1e-6
-    )
+    np.testing.assert_allclose(np.stack([r.centre for r in back]), site.rock_centres, atol=1e-6)
     assert landmarks_csv(back).splitlines()[0] == "id,x_m,y_m,z_m,radius_m"

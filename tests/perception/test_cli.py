@@ -11,7 +11,7 @@ from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Frame, InMemoryDataset
 from roverslam.datasets.format import write_dataset
 from roverslam.datasets.ply import read_points_ply
-from roverslam.datasets.records import Trajectory
+from roverslam.datasets.records import FrameTruth, Trajectory
 from roverslam.perception.lidar import lidar_model, mount_from_config
 from roverslam.perception.pcd import read_scan_pcd
 from roverslam.perception.renderer import LidarRenderer
@@ -105,11 +105,17 @@ def test_landmarks_on_a_dataset_folder(tmp_path: Path, small_scenario) -> None:
     times = np.array([0.0, 60.0])
     poses = np.stack([np.eye(4), np.eye(4)])
     poses[:, :3, 3] = [[5.0, 5.0, 0.0], [10.0, 12.0, 0.0]]
-    frames = tuple(
-        Frame(k, t, (), (), (), renderer.render(poses[k] @ mount, t, np.random.default_rng(k)))
+    renders = [
+        renderer.render_full(poses[k] @ mount, t, np.random.default_rng(k), truth=False)
         for k, t in enumerate(times)
+    ]
+    frames = tuple(
+        Frame(k, t, (), (), (), r.scan) for k, (t, r) in enumerate(zip(times, renders, strict=True))
     )
-    ds = InMemoryDataset(frames, (), Trajectory(times, poses), site.rocks, mount, small_scenario)
+    truths = tuple(FrameTruth(k, poses[k], point_labels=r.labels) for k, r in enumerate(renders))
+    ds = InMemoryDataset(
+        frames, (), Trajectory(times, poses), site.rocks, mount, small_scenario, truths=truths
+    )
     write_dataset(ds, tmp_path / "ds", small_scenario)
     res = runner.invoke(
         app, ["landmarks", str(tmp_path / "ds"), "--out", str(tmp_path / "lm"), "--json"]

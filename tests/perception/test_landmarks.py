@@ -7,10 +7,16 @@ import math
 import numpy as np
 import pytest
 from roverslam.datasets.config import Lidar, Scenario
-from roverslam.datasets.geometry import se3, se3_from_planar
+from roverslam.datasets.geometry import rpy_to_matrix, se3, se3_from_planar
 from roverslam.datasets.records import Landmark, Mesh
+from roverslam.perception.evaluation import observation_ids
 from roverslam.perception.ideal import ideal_observations, visible_rocks
-from roverslam.perception.landmarks import detect_rocks, extract_landmarks, level_from_pose
+from roverslam.perception.landmarks import (
+    detect_rocks,
+    extract_landmarks,
+    extract_observations,
+    level_from_pose,
+)
 from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer
 from roverslam.perception.scene import LidarScene
@@ -28,20 +34,26 @@ def _rock(k: int, x: float, y: float, r: float) -> tuple[Mesh, Landmark]:
     return sphere_mesh(c, r, k, subdivisions=3), Landmark(k, c, r)
 
 
-def _scan(meshes, seed: int = 0, pose=None):
+def _render(meshes, seed: int = 0, pose=None):
+    """The scan and (truth) its point labels."""
     scene = LidarScene([plane_mesh(0.0), *meshes])
-    return LidarRenderer(scene, MODEL).render(
-        se3(t=[0, 0, H_M]) if pose is None else pose, rng=np.random.default_rng(seed)
+    res = LidarRenderer(scene, MODEL).render_full(
+        se3(t=[0, 0, H_M]) if pose is None else pose, rng=np.random.default_rng(seed), truth=False
     )
+    return res.scan, res.labels
+
+
+def _scan(meshes, seed: int = 0, pose=None):
+    return _render(meshes, seed, pose)[0]
 
 
 def test_a_single_sphere_on_a_plane_is_found_once_at_its_centre() -> None:
     mesh, rock = _rock(1, 8.0, 3.0, 0.5)
-    scan = _scan([mesh])
-    obs = extract_landmarks(scan, MODEL)
+    scan, labels = _render([mesh])
+    obs, supports = extract_observations(scan, MODEL)
     assert len(obs) == 1
     (z,) = obs
-    assert z.landmark_id == 1
+    assert observation_ids(supports, labels) == (1,)  # joined with the truth only here
     # the near-side centroid is ~R/2 short; the sphere fit removes that bias
     assert z.range == pytest.approx(math.hypot(8.0, 3.0), abs=0.05)
     assert z.bearing == pytest.approx(math.atan2(3.0, 8.0), abs=0.005)
@@ -51,12 +63,15 @@ def test_a_single_sphere_on_a_plane_is_found_once_at_its_centre() -> None:
 
 def test_two_touching_rocks_are_two_clusters() -> None:
     (m1, r1), (m2, r2) = _rock(1, 9.0, 0.6, 0.6), _rock(2, 9.0, -0.6, 0.6)  # touch at y = 0
-    dets = detect_rocks(_scan([m1, m2]), MODEL)
+    scan, labels = _render([m1, m2])
+    dets = detect_rocks(scan, MODEL)
     assert len(dets) == 2
     found = sorted(dets, key=lambda d: -d.centre[1])
     for d, truth in zip(found, (r1, r2), strict=True):
         assert np.hypot(*(d.centre[:2] - truth.centre[:2])) < 0.1
-        assert d.label == truth.id
+        assert len(d.support) == d.n_points and d.support.dtype == np.int64
+        assert observation_ids([d.support], labels) == (truth.id,)
+    assert not set(found[0].support) & set(found[1].support)
 
 
 @pytest.mark.parametrize(
@@ -91,13 +106,16 @@ def test_covariances_are_symmetric_positive_definite_and_seeded(small_scenario) 
     z = float(terrain_height(site.heightfield, 10.0, 10.0)) + H_M
     T = se3_from_planar(10.0, 10.0, 0.7, z)
     renderer = LidarRenderer(LidarScene.from_site(site), MODEL)
-    runs = [
-        extract_landmarks(renderer.render(T, 5.0, np.random.default_rng(3)), MODEL)
-        for _ in range(2)
+    renders = [renderer.render_full(T, 5.0, np.random.default_rng(3)) for _ in range(2)]
+    runs = [extract_observations(r.scan, MODEL) for r in renders]
+    ids = [observation_ids(sup, r.labels) for (_, sup), r in zip(runs, renders, strict=True)]
+    assert len(runs[0][0]) >= 3
+    assert ids[0] == ids[1]
+    assert [(z.range, z.bearing) for z in extract_landmarks(renders[0].scan, MODEL)] == [
+        (z.range, z.bearing) for z in runs[0][0]
     ]
-    assert len(runs[0]) >= 3
-    for a, b in zip(*runs, strict=True):
-        assert (a.range, a.bearing, a.landmark_id, a.t) == (b.range, b.bearing, b.landmark_id, 5.0)
+    for a, b in zip(runs[0][0], runs[1][0], strict=True):
+        assert (a.range, a.bearing, a.t) == (b.range, b.bearing, 5.0)
         np.testing.assert_array_equal(a.covariance, b.covariance)
         np.testing.assert_array_equal(a.covariance, a.covariance.T)
         assert np.all(np.linalg.eigvalsh(a.covariance) > 0)
@@ -118,8 +136,8 @@ def test_the_ideal_sensor_never_reports_an_occluded_rock() -> None:
     np.testing.assert_array_equal(
         visible_rocks(scene, T, rocks, Lidar()), [True, False, True, False, False]
     )
-    obs = ideal_observations(scene, T, rocks, Lidar(), 60.0, np.random.default_rng(0))
-    assert [o.landmark_id for o in obs] == [1, 3]
+    obs, ids = ideal_observations(scene, T, rocks, Lidar(), 60.0, np.random.default_rng(0))
+    assert ids == [1, 3] and len(obs) == 2
     assert obs[1].range == pytest.approx(math.hypot(16.0, 6.0), abs=0.1)
     np.testing.assert_allclose(obs[0].covariance, np.diag([0.02**2, math.radians(0.3) ** 2]))
 
@@ -135,11 +153,11 @@ def test_ideal_observations_same_seed_same_bits_and_noise_level() -> None:
     scene = LidarScene([plane_mesh(0.0), *meshes])
     yaw = 0.4
     T = se3_from_planar(0.0, 0.0, yaw, H_M)
-    a, b = (
+    (a, ids_a), (b, ids_b) = (
         ideal_observations(scene, T, rocks, Lidar(), 0.0, np.random.default_rng(9))
         for _ in range(2)
     )
-    assert len(a) == 12
+    assert len(a) == 12 and ids_a == ids_b == [r.id for r in rocks]
     assert [(o.range, o.bearing) for o in a] == [(o.range, o.bearing) for o in b]
     # bearings relative to the heading, counter-clockwise
     for o, rock in zip(a, rocks, strict=True):
@@ -161,7 +179,6 @@ def test_scans_without_rings_are_clustered_from_their_elevations() -> None:
 def test_a_tilted_rover_observes_from_its_base_not_its_leaning_mast() -> None:
     """Rolled by 5 deg, the 1.8 m mast leans the LIDAR 0.16 m sideways; the paper's Eq. (8)
     observes from the base, so both sensors must report the base-to-rock range and bearing."""
-    from roverslam.datasets.geometry import rpy_to_matrix
     from roverslam.perception.landmarks import lidar_offset_xy
 
     mesh, rock = _rock(1, 8.0, 3.0, 0.5)
@@ -178,8 +195,98 @@ def test_a_tilted_rover_observes_from_its_base_not_its_leaning_mast() -> None:
     assert z.bearing == pytest.approx(true_bearing, abs=0.005)
     scene = LidarScene([plane_mesh(0.0), mesh])
     quiet = Lidar(sigma_r_m=0.0, sigma_beta_deg=0.0)
-    (zi,) = ideal_observations(
+    (zi,), ids = ideal_observations(
         scene, T_wl, (rock,), quiet, 0.0, np.random.default_rng(0), T_world_base=T_wb
     )
+    assert ids == [1]
     assert zi.range == pytest.approx(true_range_m, abs=1e-9)
     assert zi.bearing == pytest.approx(true_bearing, abs=1e-12)
+
+
+def _ring_scene(n: int = 12, radius_m: float = 20.0):
+    meshes, rocks = zip(
+        *(
+            _rock(k + 1, radius_m * math.cos(a), radius_m * math.sin(a), 0.4)
+            for k, a in enumerate(np.linspace(0, 2 * np.pi, n, endpoint=False))
+        ),
+        strict=True,
+    )
+    return LidarScene([plane_mesh(0.0), *meshes]), rocks
+
+
+def test_the_ideal_sensor_takes_sigma_beta_from_the_scenario() -> None:
+    scene, rocks = _ring_scene()
+    T = se3_from_planar(0.0, 0.0, 0.0, H_M)
+    true_b = np.array([math.atan2(r.centre[1], r.centre[0]) for r in rocks])
+    spread = {}
+    for sigma_deg in (0.3, 2.0):
+        cfg = Lidar(sigma_beta_deg=sigma_deg, sigma_r_m=0.05)
+        err = []
+        for seed in range(25):
+            obs, ids = ideal_observations(scene, T, rocks, cfg, 0.0, np.random.default_rng(seed))
+            assert ids == [r.id for r in rocks]
+            for z in obs:
+                np.testing.assert_allclose(
+                    z.covariance, np.diag([0.05**2, math.radians(sigma_deg) ** 2]), rtol=1e-12
+                )
+            err += [
+                math.remainder(z.bearing - b, 2 * math.pi) for z, b in zip(obs, true_b, strict=True)
+            ]
+        # 300 draws: the sample std has a relative standard error 1/sqrt(600) ~ 4 %, so 20 % is 5
+        spread[sigma_deg] = float(np.std(err))
+        assert spread[sigma_deg] == pytest.approx(math.radians(sigma_deg), rel=0.20)
+    assert spread[2.0] > 4.0 * spread[0.3]
+
+
+def test_the_ideal_sensor_refuses_a_lidar_model() -> None:
+    # sigma_beta is a scenario figure; a beam table has none to give
+    scene, rocks = _ring_scene(4)
+    with pytest.raises(TypeError, match="sensors.lidar"):
+        ideal_observations(scene, np.eye(4), rocks, MODEL, 0.0, np.random.default_rng(0))
+
+
+MOUNTS = {
+    "mast": se3(t=[0.0, 0.0, H_M]),
+    "tilted": se3(rpy_to_matrix(0.03, -0.2, 0.4), [0.3, -0.1, 1.6]),
+}
+
+
+@pytest.mark.parametrize("mount", sorted(MOUNTS))
+@pytest.mark.parametrize(
+    ("yaw", "pitch", "roll"),
+    [(0.0, 0.0, 0.0), (0.7, 0.1, -0.05), (-2.9, -0.25, 0.3), (3.1, 0.4, 0.0), (1.2, 0.0, -0.4)],
+)
+def test_the_imus_attitude_levels_as_the_true_pose_does(mount, yaw, pitch, roll) -> None:
+    from roverslam.perception.landmarks import (
+        level_from_attitude,
+        lidar_offset_xy,
+        offset_from_attitude,
+    )
+
+    T_bl = MOUNTS[mount]
+    T_wb = se3(rpy_to_matrix(roll, pitch, yaw), [12.0, -3.0, 4.0])  # R = Rz Ry Rx (ZYX)
+    T_wl = T_wb @ T_bl
+    np.testing.assert_allclose(
+        level_from_attitude(roll, pitch, T_bl), level_from_pose(T_wl, T_wb), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        offset_from_attitude(roll, pitch, T_bl), lidar_offset_xy(T_wl, T_wb), atol=1e-12
+    )
+
+
+def test_no_attitude_measured_means_level() -> None:
+    from roverslam.perception.landmarks import level_from_attitude, offset_from_attitude
+
+    T_bl = MOUNTS["tilted"]
+    nan = float("nan")
+    for roll, pitch in ((nan, nan), (nan, 0.0), (0.0, nan)):
+        L = level_from_attitude(roll, pitch, T_bl)
+        assert np.all(np.isfinite(L))
+        np.testing.assert_allclose(L[:3, :3], T_bl[:3, :3], atol=1e-15)
+        np.testing.assert_allclose(L[:3, 3], 0.0)
+        np.testing.assert_allclose(offset_from_attitude(roll, pitch, T_bl), T_bl[:2, 3], atol=1e-15)
+    # one angle missing: the other still applies
+    np.testing.assert_allclose(
+        level_from_attitude(nan, 0.2, T_bl), level_from_attitude(0.0, 0.2, T_bl), atol=1e-15
+    )
+    assert not np.allclose(level_from_attitude(0.0, 0.2, T_bl), level_from_attitude(0, 0, T_bl))

@@ -21,13 +21,15 @@ def _plane_scene(*extra) -> LidarScene:
 
 def test_flat_plane_returns_minus_h_and_upward_rays_return_nothing() -> None:
     model = fan_model(np.linspace(-30, 30, 21), max_range_m=200.0)
-    scan = LidarRenderer(_plane_scene(), model).render(se3(t=[3.0, -2.0, H_M]))
+    res = LidarRenderer(_plane_scene(), model).render_full(se3(t=[3.0, -2.0, H_M]))
+    scan = res.scan
     np.testing.assert_allclose(scan.points[:, 2], -H_M, atol=1e-4)
     el = model.elevation_rad[scan.ring]
     assert np.all(el < 0)
     # every downward ray hits: 10 downward beams x 360 columns (the lowest reach is 103 m)
     assert len(scan) == 10 * 360
-    np.testing.assert_array_equal(scan.label, 0)
+    assert res.labels.shape == (len(scan),)
+    np.testing.assert_array_equal(res.labels, 0)
 
 
 def test_max_range_is_enforced() -> None:
@@ -44,7 +46,8 @@ def test_sphere_at_known_range_and_labels_equal_the_rock_hit() -> None:
         sphere_mesh([10.0, 0.0, H_M], 1.0, label=3), sphere_mesh([0.0, -6.0, H_M], 0.5, label=5)
     )
     model = fan_model([0.0, -20.0], columns=720)
-    scan = LidarRenderer(scene, model).render(se3(t=[0.0, 0.0, H_M]))
+    res = LidarRenderer(scene, model).render_full(se3(t=[0.0, 0.0, H_M]))
+    scan, label = res.scan, res.labels
     # the horizontal ray at azimuth 0 hits the sphere's near pole at 9 m (icosphere: -2 mm)
     az = np.arctan2(scan.points[:, 1], scan.points[:, 0])
     front = (np.abs(az) < 1e-6) & (model.elevation_rad[scan.ring] == 0.0)
@@ -52,10 +55,13 @@ def test_sphere_at_known_range_and_labels_equal_the_rock_hit() -> None:
     assert np.linalg.norm(scan.points[front]) == pytest.approx(9.0, abs=2e-3)
     d3 = np.linalg.norm(scan.points - [10.0, 0.0, 0.0], axis=1)
     d5 = np.linalg.norm(scan.points - [0.0, -6.0, 0.0], axis=1)
-    np.testing.assert_array_equal(scan.label == 3, d3 < 1.01)
-    np.testing.assert_array_equal(scan.label == 5, d5 < 0.51)
-    assert np.all(np.abs(scan.points[scan.label == 0, 2] + H_M) < 1e-4)
-    assert (scan.label == 3).sum() > 10 and (scan.label == 5).sum() > 10
+    np.testing.assert_array_equal(label == 3, d3 < 1.01)
+    np.testing.assert_array_equal(label == 5, d5 < 0.51)
+    assert np.all(np.abs(scan.points[label == 0, 2] + H_M) < 1e-4)
+    assert (label == 3).sum() > 10 and (label == 5).sum() > 10
+    # render() is the same scan without the truth
+    plain = LidarRenderer(scene, model).render(se3(t=[0.0, 0.0, H_M]))
+    np.testing.assert_array_equal(plain.points, scan.points)
 
 
 def test_range_noise_std_is_sigma_r() -> None:
@@ -73,10 +79,12 @@ def test_range_noise_std_is_sigma_r() -> None:
 def test_same_seed_same_scan_and_another_seed_differs() -> None:
     renderer = LidarRenderer(_plane_scene(sphere_mesh([6, 2, 1], 1.0, 1)), PRESETS["VLP-16"])
     T = se3(t=[0, 0, H_M])
-    a, b = (renderer.render(T, rng=np.random.default_rng(7)) for _ in range(2))
+    ra, rb = (renderer.render_full(T, rng=np.random.default_rng(7)) for _ in range(2))
+    a, b = ra.scan, rb.scan
     c = renderer.render(T, rng=np.random.default_rng(8))
-    for f in ("points", "intensity", "ring", "time_offset", "label"):
+    for f in ("points", "intensity", "ring", "time_offset"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    np.testing.assert_array_equal(ra.labels, rb.labels)
     assert len(a) != len(c) or not np.array_equal(a.points, c.points)
 
 
@@ -106,9 +114,11 @@ def test_zero_speed_trajectory_gives_the_static_scan() -> None:
     T = se3(t=[0.0, 0.0, H_M])
     traj = Trajectory(np.array([0.0, 1.0]), np.stack([T, T]))
     renderer = LidarRenderer(scene, model)
-    a, b = renderer.render(T, 0.2), renderer.render(traj, 0.2)
-    for f in ("points", "intensity", "ring", "time_offset", "label"):
+    ra, rb = renderer.render_full(T, 0.2), renderer.render_full(traj, 0.2)
+    a, b = ra.scan, rb.scan
+    for f in ("points", "intensity", "ring", "time_offset"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    np.testing.assert_array_equal(ra.labels, rb.labels)
 
 
 def test_known_speed_gives_the_known_shear() -> None:
@@ -136,11 +146,12 @@ def test_interpolate_poses_is_linear_and_holds_outside() -> None:
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_sees_a_plane_at_minus_h(name: str) -> None:
     model = PRESETS[name].ideal()
-    scan = LidarRenderer(_plane_scene(), model).render(se3(t=[0, 0, H_M]))
+    res = LidarRenderer(_plane_scene(), model).render_full(se3(t=[0, 0, H_M]))
+    scan = res.scan
     assert len(scan) > 0
     np.testing.assert_allclose(scan.points[:, 2], -H_M, atol=2e-4)
     assert np.linalg.norm(scan.points, axis=1).max() <= model.max_range_m
-    assert scan.points.dtype == np.float32 and scan.label.dtype == np.uint32
+    assert scan.points.dtype == np.float32 and res.labels.dtype == np.uint32
 
 
 def test_interpolated_rotations_are_scipy_slerp() -> None:
@@ -166,8 +177,8 @@ def test_a_tile_scene_renders_what_the_whole_site_renders(small_scenario) -> Non
     assert tiles.scene_at(x + 1.0, y) is tile  # same tile, cached
     model = PRESETS["VLP-16"].ideal().with_(max_range_m=10.0)  # stays inside the tile
     T = se3(t=[x, y, float(terrain_height(site.heightfield, x, y)) + H_M])
-    a = LidarRenderer(full, model).render(T)
-    b = LidarRenderer(tile, model).render(T)
+    ra, rb = LidarRenderer(full, model).render_full(T), LidarRenderer(tile, model).render_full(T)
+    a, b = ra.scan, rb.scan
     assert len(a) == len(b) > 500
-    np.testing.assert_array_equal(a.label, b.label)
+    np.testing.assert_array_equal(ra.labels, rb.labels)
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)

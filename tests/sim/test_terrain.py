@@ -2,7 +2,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from roverslam.datasets.config import Scenario
 from roverslam.sim.terrain import (
     build_site,
@@ -58,10 +57,14 @@ def test_rocks_sit_on_the_terrain_by_raycasting(small_scenario: Scenario) -> Non
     rays[:, :2], rays[:, 2], rays[:, 5] = c[:, :2], 100.0, -1.0
     hit = scene.cast_rays(o3d.core.Tensor(rays))
     z_first = 100.0 - hit["t_hit"].numpy()
-    np.testing.assert_allclose(z_first, c[:, 2] + site.rock_radii, atol=0.02 * site.rock_radii.max())
+    np.testing.assert_allclose(
+        z_first, c[:, 2] + site.rock_radii, atol=0.02 * site.rock_radii.max()
+    )
     ground = terrain_height(site.heightfield, c[:, 0], c[:, 1])
     assert np.all(ground < c[:, 2] + site.rock_radii) and np.all(ground > c[:, 2] - site.rock_radii)
-    assert site.rock_mesh.labels.min() == 1 and set(site.rock_mesh.labels) == {r.id for r in site.rocks}
+    assert site.rock_mesh.labels.min() == 1 and set(site.rock_mesh.labels) == {
+        r.id for r in site.rocks
+    }
 
 
 def test_height_query_matches_the_mesh_exactly() -> None:
@@ -86,8 +89,15 @@ def test_height_query_matches_the_mesh_exactly() -> None:
 @pytest.mark.parametrize("slope_deg", [0.0, 21.0, 26.0])
 def test_uniform_slope(slope_deg: float) -> None:
     sc = Scenario.model_validate(
-        {"site": {"extent_m": (0, 20, 0, 20), "roughness_m": 0.0, "slope_deg": slope_deg,
-                  "slope_azimuth_deg": 90.0, "rocks": {"count": 0, "on_path": 0}}}
+        {
+            "site": {
+                "extent_m": (0, 20, 0, 20),
+                "roughness_m": 0.0,
+                "slope_deg": slope_deg,
+                "slope_azimuth_deg": 90.0,
+                "rocks": {"count": 0, "on_path": 0},
+            }
+        }
     )
     hf = make_heightfield(sc.site, np.random.default_rng(0))
     n = terrain_normal(hf, [5.0], [5.0])[0]
@@ -107,9 +117,13 @@ def test_golombek_rapp_known_values() -> None:
 
 def test_golombek_population_model() -> None:
     sc = Scenario.model_validate(
-        {"site": {"extent_m": (0, 60, 0, 60), "rocks": {"model": "golombek",
-                                                        "abundance_k": 0.05, "on_path": 0}},
-         "mission": {"target_m": (50, 50)}}
+        {
+            "site": {
+                "extent_m": (0, 60, 0, 60),
+                "rocks": {"model": "golombek", "abundance_k": 0.05, "on_path": 0},
+            },
+            "mission": {"target_m": (50, 50)},
+        }
     )
     expect = golombek_rapp_count(sc.site.rocks, 60 * 60)
     site = build_site(sc)

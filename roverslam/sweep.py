@@ -154,6 +154,9 @@ def sweep(
     root = scenario.seed if root_seed is None else root_seed
     seeds = run_seeds(root, runs)
     opts = dict(bench_options or {})
+    from roverslam.bench import parse_variants
+
+    variants = parse_variants(variants, opts.get("association", "jcbb"))  # names as run
     results: list[dict[str, Any]] = []
     todo = []
     for i, s in zip(runs, seeds, strict=True):

@@ -32,7 +32,7 @@ BASE = ["bench", "--synthetic", "--epochs", "40", "--variants", "dr,ekf,lm,kiss-
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("bench")
-    res = runner.invoke(app, [*BASE, "--out", str(out), "--assert", "ekf.final_error_origin_m < 5"])
+    res = runner.invoke(app, [*BASE, "--out", str(out), "--assert", "ekf-jcbb.final_error_origin_m < 5"])
     assert res.exit_code == 0, res.output
     assert "kiss-icp skipped" in res.stderr and "no scans" in res.stderr
     return out
@@ -40,14 +40,22 @@ def run_dir(tmp_path_factory) -> Path:
 
 def test_bench_writes_metrics_table_poses_and_figures(run_dir: Path) -> None:
     m = json.loads((run_dir / "metrics.json").read_text())
-    assert set(m["variants"]) == {"dr", "ekf", "lm"} and "kiss-icp" in m["skipped"]
-    for name in ("dr", "ekf", "lm"):
+    assert set(m["variants"]) == {"dr", "ekf-jcbb", "lm-jcbb"} and "kiss-icp" in m["skipped"]
+    assert m["options"]["setting"] == "full chain (extracted observations, JCBB)"
+    for name in ("ekf-jcbb", "lm-jcbb"):  # what was actually used, as the estimator reports it
+        assert m["variants"][name]["association"] == "jcbb"
+        assert m["variants"][name]["observations"] == "extracted"
+        assert m["variants"][name]["association_precision"] >= 0.99
+        assert m["variants"][name]["map_spurious"] == 0
+    for name in ("dr", "ekf-jcbb", "lm-jcbb"):
         assert set(SCHEMA) <= set(m["variants"][name])
         for fmt, cols in (("tum", 8), ("kitti", 12)):
             rows = np.loadtxt(run_dir / "poses" / f"{name}_{fmt}.txt", ndmin=2)
             assert rows.shape == (41, cols)
-    assert m["variants"]["ekf"]["nis_mean"] is not None and m["variants"]["dr"]["nis_mean"] is None
-    assert "| ekf |" in (run_dir / "metrics.md").read_text()
+    assert m["variants"]["ekf-jcbb"]["nis_mean"] is not None
+    assert m["variants"]["dr"]["nis_mean"] is None
+    md = (run_dir / "metrics.md").read_text()
+    assert "| ekf-jcbb |" in md and "Setting: full chain" in md
     for fig in (
         "fig5_dead_reckoning.png",
         "fig6_slam.png",
@@ -67,17 +75,19 @@ def test_a_failed_gate_exits_1_naming_it_and_its_figures(tmp_path: Path) -> None
             str(tmp_path),
             "--no-figures",
             "--assert",
-            "ekf.final_error_m < 1e-6",
+            "ekf-jcbb.final_error_m < 1e-6",
             "--assert",
-            "ekf.ate_se2_rmse_m <= dr.ate_se2_rmse_m",
+            "ekf-jcbb.ate_se2_rmse_m <= dr.ate_se2_rmse_m",
         ],
     )
     assert res.exit_code == 1, res.output
-    assert "FAILED --assert 'ekf.final_error_m < 1e-6'" in res.stderr
-    assert "ekf.final_error_m = " in res.stderr and "dr.ate_se2" not in res.stderr
+    assert "FAILED --assert 'ekf-jcbb.final_error_m < 1e-6'" in res.stderr
+    assert "ekf-jcbb.final_error_m = " in res.stderr and "dr.ate_se2" not in res.stderr
 
 
-@pytest.mark.parametrize("gate", ["ekf.final_error_m <<< 1", "nonsense", "lm.ate_rmse_m < 1"])
+@pytest.mark.parametrize(
+    "gate", ["ekf-jcbb.final_error_m <<< 1", "nonsense", "lm-jcbb.ate_rmse_m < 1"]
+)
 def test_a_malformed_gate_exits_2(tmp_path: Path, gate: str) -> None:
     res = runner.invoke(
         app, [*BASE[:-1], "dr,ekf", "--out", str(tmp_path), "--no-figures", "--assert", gate]
@@ -97,10 +107,10 @@ def test_baseline_gate(run_dir: Path, tmp_path: Path) -> None:
     ]
     assert runner.invoke(app, [*args, "--tolerance", "10%"]).exit_code == 0  # same run
     worse = json.loads((run_dir / "metrics.json").read_text())
-    worse["variants"]["ekf"]["ate_rmse_m"] /= 2.0
+    worse["variants"]["ekf-jcbb"]["ate_rmse_m"] /= 2.0
     (tmp_path / "old.json").write_text(json.dumps(worse))
     res = runner.invoke(app, [*args[:-1], str(tmp_path / "old.json")])
-    assert res.exit_code == 1 and "FAILED baseline ekf.ate_rmse_m" in res.stderr
+    assert res.exit_code == 1 and "FAILED baseline ekf-jcbb.ate_rmse_m" in res.stderr
 
 
 def test_bad_inputs_exit_2(tmp_path: Path) -> None:
@@ -114,9 +124,33 @@ def test_bad_inputs_exit_2(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "missing" in res.stderr
 
 
+def test_paper_flag_runs_ideal_observations_with_the_oracle(tmp_path: Path) -> None:
+    res = runner.invoke(
+        app, [*BASE[:-1], "dr,ekf,isam2", "--paper", "--out", str(tmp_path), "--no-figures"]
+    )
+    assert res.exit_code == 0, res.output
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(m["variants"]) == {"dr", "ekf-oracle", "isam2-oracle"}
+    assert m["options"]["setting"] == "paper (ideal observations, oracle association)"
+    assert m["variants"]["ekf-oracle"]["association"] == "oracle"
+    assert "Setting: paper" in (tmp_path / "metrics.md").read_text()
+
+
+def test_variant_names_resolve_to_their_association() -> None:
+    from roverslam.bench import parse_variants
+
+    assert parse_variants("dr,ekf,ekf-all-oracle,isam2,kiss-icp", "nn") == [
+        "dr",
+        "ekf-nn",
+        "ekf-all-oracle",
+        "isam2-nn",
+        "kiss-icp",
+    ]
+
+
 def test_run_bench_is_seeded_and_the_truth_start_option() -> None:
     ds = synthetic_dataset(seed=3, n_epochs=30)
     a, b = (run_bench(ds, ["ekf"], None, seed=7) for _ in range(2))
-    assert a["variants"]["ekf"]["final_error_m"] == b["variants"]["ekf"]["final_error_m"]
+    assert a["variants"]["ekf-jcbb"]["final_error_m"] == b["variants"]["ekf-jcbb"]["final_error_m"]
     c = run_bench(ds, ["dr"], None, start="truth")
     assert c["options"]["initial_pose"] == pytest.approx(ds.truth.planar[0].tolist())

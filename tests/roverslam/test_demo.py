@@ -47,14 +47,19 @@ def test_demo_runs_end_to_end_and_names_its_folder(tmp_path: Path) -> None:
     ]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
-    for word in ("variant", "dr", "ekf", "kiss-icp", "final_error_m", str(out.resolve())):
+    for word in ("variant", "dr", "ekf-jcbb", "ekf-oracle", "kiss-icp", "final_error_m"):
         assert word in res.stdout
+    assert "full chain" in res.stdout and "paper (ideal" in res.stdout
+    assert str(out.resolve()) in res.stdout
     for sub in ("site", "dataset", "figures", "bench"):
         assert str(out / sub) in res.stdout and (out / sub).is_dir()
     for fig in FIGURES:
         assert (out / "figures" / fig).stat().st_size > 1000, fig
     metrics = json.loads((out / "bench" / "metrics.json").read_text())
-    assert set(metrics["variants"]) == {"dr", "ekf", "kiss-icp"}
+    assert set(metrics["variants"]) == {"dr", "ekf-jcbb", "kiss-icp"}
+    paper = json.loads((out / "bench_paper" / "metrics.json").read_text())
+    assert set(paper["variants"]) == {"dr", "ekf-oracle"}
+    assert paper["options"]["setting"].startswith("paper")
     summary = json.loads((out / "demo.json").read_text())
     assert summary["dataset"]["complete"] and summary["wall_s"]["total"] > 0
     assert len(rd.open(out / "dataset")) == summary["dataset"]["frames"]

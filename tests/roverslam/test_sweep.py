@@ -63,13 +63,14 @@ def test_two_seeds_give_the_same_table_on_the_pool_and_on_dask(tmp_path: Path) -
         b = sweep(sc, range(2), VARIANTS, tmp_path / "dask", executor=dask)
     assert a["seeds"] == b["seeds"] and len(a["seeds"]) == 2
     assert _without_timing(a["table"]) == _without_timing(b["table"])
-    assert a["table"]["ekf"]["final_error_m"]["n"] == 2
+    assert a["table"]["ekf-jcbb"]["final_error_m"]["n"] == 2
+    assert a["variants"] == ["dr", "ekf-jcbb"]
     for d in ("pool", "dask"):
         for i in range(2):
             run = tmp_path / d / f"seed-{i:04d}"
             assert json.loads((run / "metrics.json").read_text())["variants"].keys() == {
                 "dr",
-                "ekf",
+                "ekf-jcbb",
             }
             assert not (run / "dataset").exists()  # --keep-data off
         assert (tmp_path / d / "error_vs_distance.png").stat().st_size > 0

@@ -65,13 +65,24 @@ def test_cruise_speed_within_5_percent(small: Scenario, result) -> None:
 
 
 def test_odometry_is_blind_to_slip_and_follows_the_contract(small: Scenario, result) -> None:
+    from roverslam.sim.sensors import roll_pitch
+
     odo = result.odometry
     period = small.sensors.odometry.period_s
-    assert odo[0].t == pytest.approx(period)
-    assert all(o.dt == period for o in odo)
+    # the IMU's reference reading at t = 0, then a sample every period
+    assert (odo[0].t, odo[0].dt, odo[0].distance) == (0.0, 0.0, 0.0)
+    assert odo[1].t == pytest.approx(period)
+    assert all(o.dt == period for o in odo[1:])
     # wheels slip forward (s > 0), so the wheel-implied distance exceeds the true path
     true = result.summary["path_length_m"]
     assert sum(o.distance for o in odo) > true
+    # the traverse measures the tilt: roll and pitch near the truth's, within 6 sigma_tilt
+    ts = np.array([o.t for o in odo])
+    true_roll, true_pitch = roll_pitch(result.truth.poses)
+    sig = math.radians(small.sensors.imu.sigma_tilt_deg)
+    for meas, true_a in (([o.roll for o in odo], true_roll), ([o.pitch for o in odo], true_pitch)):
+        err = np.array(meas) - np.interp(ts, result.truth.times, true_a)
+        assert np.all(np.isfinite(err)) and np.max(np.abs(err)) < 6.0 * sig
 
 
 def test_same_seed_same_bits_other_seed_other_noise(small: Scenario, result) -> None:
@@ -91,13 +102,13 @@ def test_odometry_noise_models() -> None:
     yaw = 1e-4 * t
     rng = np.random.default_rng(0)
     inc = odometry_stream(t, d, yaw, sc.sensors, rng)
-    dist = np.array([o.distance for o in inc])
-    assert len(inc) == 100
+    dist = np.array([o.distance for o in inc[1:]])
+    assert len(inc) == 101  # the reference sample at t = 0 and 100 samples
     assert np.std(dist - 0.6) == pytest.approx(0.03, rel=0.25)  # sigma_d = 3 cm per sample
     sc_abs = Scenario.model_validate({"sensors": {"imu": {"yaw_mode": "absolute"}}})
     ab = odometry_stream(t, d, yaw, sc_abs.sensors, np.random.default_rng(0))
-    err_abs = np.array([o.yaw for o in ab]) - 1e-4 * 60.0 * np.arange(1, 101)
-    err_inc = np.array([o.yaw for o in inc]) - 1e-4 * 60.0 * np.arange(1, 101)
+    err_abs = np.array([o.yaw for o in ab]) - 1e-4 * 60.0 * np.arange(0, 101)
+    err_inc = np.array([o.yaw for o in inc]) - 1e-4 * 60.0 * np.arange(0, 101)
     sig = math.radians(0.8)
     assert np.std(err_abs) == pytest.approx(sig, rel=0.3)
     assert abs(err_inc[-1]) > 0.0 and np.std(np.diff(err_inc)) == pytest.approx(sig, rel=0.3)

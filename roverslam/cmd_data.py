@@ -93,6 +93,12 @@ def sweep_cmd(
         False, "--paper", help="The paper's setting: --observations ideal --association oracle."
     ),
     keep_data: bool = typer.Option(False, "--keep-data", help="Keep each run's dataset."),
+    paper_beside: bool = typer.Option(
+        False,
+        "--paper-beside",
+        help="Also bench the landmark variants in the paper's setting (ideal observations, "
+        "oracle association) on the same data: a second table beside the first.",
+    ),
     json_: bool = JSON_OPT,
 ) -> None:
     """Monte Carlo: generate and bench one run per seed; table of mean/median/spread."""
@@ -107,6 +113,15 @@ def sweep_cmd(
     if paper:
         observations, association = "ideal", "oracle"
     names = parse_variants(variants, association)  # before any run starts: a typo costs nothing
+    paper_names = []
+    if paper_beside:
+        from roverslam.bench import split_variant, variant_family
+
+        paper_names = [
+            split_variant(n)[0] + "-oracle" if variant_family(n) in ("ekf", "graph") else n
+            for n in names
+            if variant_family(n) != "kiss"
+        ]
     if observations not in ("ideal", "extracted"):
         raise ConfigError(f"--observations: expected ideal or extracted, got {observations!r}")
     sc = load_scenario(scenario)
@@ -122,9 +137,14 @@ def sweep_cmd(
             bench_options={"observations": observations, "association": association},
             keep_data=keep_data,
             progress=True,
+            paper_variants=paper_names or None,
         )
     if json_:
         emit_json(summary)
         return
+    typer.echo(f"{summary['setting']}:")
     typer.echo(format_table(summary["table"]))
+    if "table_paper" in summary:
+        typer.echo("paper (ideal observations, oracle association), same runs:")
+        typer.echo(format_table(summary["table_paper"]))
     typer.echo(f"{len(runs)} runs ({summary['skipped']} already done) -> {out}")

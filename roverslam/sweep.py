@@ -28,6 +28,7 @@ import numpy as np
 
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError, DatasetError
+from roverslam.datasets.ply import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 STATS = ("mean", "median", "std", "min", "max", "n")
@@ -74,28 +75,66 @@ def run_one(
     out: Path,
     bench_options: dict[str, Any],
     keep_data: bool = False,
+    paper_variants: list[str] | None = None,
 ) -> dict[str, Any]:
-    """One Monte Carlo run: generate the dataset, bench the variants, write metrics.json."""
-    from roverslam.bench import run_bench
+    """One Monte Carlo run: generate the dataset, bench the variants, write metrics.json and
+    coverage.json (the extraction's recall against the ideal sensor, perception/evaluation.py);
+    with ``paper_variants``, also bench those in the paper's setting into ``paper/``."""
+    from roverslam.bench import PAPER_SETTING, run_bench
     from roverslam.datasets.format import read_manifest
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.generate import generate
+    from roverslam.perception.evaluation import dataset_coverage
 
     rd = run_dir(out, index)
     done = read_metrics(rd / "metrics.json")
-    if done is not None:
-        return {"index": index, "seed": seed, "metrics": done, "skipped": True}
+    paper = read_metrics(rd / "paper" / "metrics.json") if paper_variants else None
+    coverage = _read_json(rd / "coverage.json")
+    if done is not None and (paper is not None or not paper_variants) and coverage is not None:
+        return _result(index, seed, done, paper, coverage, skipped=True)
     data = rd / "dataset"
     try:
         read_manifest(data)
     except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
         generate(scenario, data, seed=seed, workers=1)
     ds = open_dataset(data, verify="sizes")
-    metrics = run_bench(ds, variants, rd, seed=seed, **({"figures": False} | bench_options))
-    write_error_series(rd, ds.groundtruth.planar, list(metrics["variants"]))
+    if done is None:
+        done = run_bench(ds, variants, rd, seed=seed, **({"figures": False} | bench_options))
+        write_error_series(rd, ds.groundtruth.planar, list(done["variants"]))
+    if coverage is None:
+        coverage = dataset_coverage(open_dataset(data, verify="sizes", scans=False))
+        atomic_write_bytes(rd / "coverage.json", (json.dumps(coverage, indent=1) + "\n").encode())
+    if paper_variants and paper is None:
+        paper = run_bench(
+            open_dataset(data, verify="sizes", scans=False),
+            paper_variants,
+            rd / "paper",
+            seed=seed,
+            figures=False,
+            **PAPER_SETTING,
+        )
     if not keep_data:
         shutil.rmtree(data, ignore_errors=True)
-    return {"index": index, "seed": seed, "metrics": metrics, "skipped": False}
+    return _result(index, seed, done, paper, coverage, skipped=False)
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _result(index, seed, metrics, paper, coverage, skipped: bool) -> dict[str, Any]:
+    return {
+        "index": index,
+        "seed": seed,
+        "metrics": metrics,
+        "paper": paper,
+        "coverage": coverage,
+        "skipped": skipped,
+    }
 
 
 @contextlib.contextmanager
@@ -141,9 +180,12 @@ def sweep(
     bench_options: dict[str, Any] | None = None,
     keep_data: bool = False,
     progress: bool = False,
+    paper_variants: list[str] | None = None,
 ) -> dict[str, Any]:
     """Run every seed (skipping finished ones), then write ``summary.json``/``summary.csv``
-    and the error-against-distance plot; returns the summary."""
+    and the error-against-distance plot; returns the summary. ``paper_variants``: also bench
+    these in the paper's setting (ideal observations, oracle association) on the same data,
+    summarised apart (``table_paper``)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -157,12 +199,17 @@ def sweep(
     from roverslam.bench import parse_variants
 
     variants = parse_variants(variants, opts.get("association", "jcbb"))  # names as run
+    if paper_variants:
+        paper_variants = parse_variants(paper_variants, "oracle")
     results: list[dict[str, Any]] = []
     todo = []
     for i, s in zip(runs, seeds, strict=True):
-        m = read_metrics(run_dir(out, i) / "metrics.json")
-        if m is not None:
-            results.append({"index": i, "seed": s, "metrics": m, "skipped": True})
+        rd = run_dir(out, i)
+        m = read_metrics(rd / "metrics.json")
+        p = read_metrics(rd / "paper" / "metrics.json") if paper_variants else None
+        c = _read_json(rd / "coverage.json")
+        if m is not None and c is not None and (p is not None or not paper_variants):
+            results.append(_result(i, s, m, p, c, skipped=True))
         else:
             todo.append((i, s))
     bar = tqdm(
@@ -173,7 +220,9 @@ def sweep(
             with contextlib.ExitStack() as stack:
                 ex = executor or stack.enter_context(make_executor(1))
                 futs = [
-                    ex.submit(run_one, scenario, i, s, variants, out, opts, keep_data)
+                    ex.submit(
+                        run_one, scenario, i, s, variants, out, opts, keep_data, paper_variants
+                    )
                     for i, s in todo
                 ]
                 for fut in as_completed(futs):
@@ -189,8 +238,13 @@ def sweep(
         "variants": variants,
         "seeds": {f"seed-{r['index']:04d}": r["seed"] for r in results},
         "skipped": sum(r["skipped"] for r in results),
+        "setting": results[0]["metrics"]["options"].get("setting") if results else None,
         "table": table,
+        "coverage": summarise_coverage([r["coverage"] for r in results]),
     }
+    if paper_variants:
+        summary["paper_variants"] = paper_variants
+        summary["table_paper"] = summarise([r["paper"] for r in results])
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out / "summary.csv").write_text(table_csv(table))
     series = error_series([run_dir(out, r["index"]) for r in results])
@@ -199,6 +253,26 @@ def sweep(
 
         summary["plot"] = str(plot_error_vs_distance(series, out / "error_vs_distance.png"))
     return summary
+
+
+def summarise_coverage(covs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Median and range over the runs of the extraction's recall figures."""
+    out: dict[str, Any] = {}
+    keys = {"recall": lambda c: c["recall"], "recall_near_big": lambda c: c["recall_near_big"]}
+    for row in covs[0]["by_range"] if covs else []:
+        name = f"recall_{row['lo']:g}_{row['hi']:g}m"
+        keys[name] = lambda c, lo=row["lo"]: next(
+            r["recall"] for r in c["by_range"] if r["lo"] == lo
+        )
+    for name, get in keys.items():
+        a = _finite([v for v in (get(c) for c in covs) if v is not None])
+        out[name] = {
+            "median": float(np.median(a)) if a.size else None,
+            "min": float(a.min()) if a.size else None,
+            "max": float(a.max()) if a.size else None,
+            "n": int(a.size),
+        }
+    return out
 
 
 def _finite(values: list[float]) -> np.ndarray:

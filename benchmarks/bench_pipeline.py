@@ -1,0 +1,126 @@
+"""The truth-free pipeline's targets over seeds: LIDAR -> landmarks -> association -> back ends.
+
+Runs (or resumes) the same Monte Carlo as
+
+    roverslam sweep SCENARIO --seeds 0:N --variants dr,ekf,ekf-all,isam2 --paper-beside
+
+(extracted observations and JCBB by default; the paper's ideal observations with the oracle
+beside them, on the same datasets) and checks, on the medians over the seeds:
+
+- association precision >= 0.99 and recall >= 0.95 for ekf-jcbb and isam2-jcbb;
+- spurious map landmarks <= 2 % of the map (Hungarian assignment within slam/metrics.py's gate);
+- ekf-jcbb origin-aligned final error <= 2x ekf-oracle's on ideal observations, same seed;
+- isam2-jcbb origin-aligned ATE <= ekf-jcbb's (and, reported, <= ekf-all-jcbb's);
+- extraction recall >= 0.9 for rocks >= 0.4 m within 20 m of the mast, over the traverse;
+- every variant ran on every seed.
+Exits 1 when a target is missed.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_pipeline.py [--seeds 10]
+        [--workers 2] [--out runs/bench_pipeline] [--scenario FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from roverslam.datasets.config import load_scenario
+
+from roverslam.sweep import make_executor, sweep
+
+VARIANTS = ["dr", "ekf", "ekf-all", "isam2"]
+PAPER = ["ekf-oracle", "ekf-all-oracle", "isam2-oracle"]
+
+
+def _med(values: list[float]) -> float:
+    a = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
+    return float(np.median(a)) if a.size else float("nan")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=Path("runs/bench_pipeline"))
+    ap.add_argument("--scenario", type=Path, default=None)
+    args = ap.parse_args()
+    sc = load_scenario(args.scenario)
+    t0 = time.perf_counter()
+    with make_executor(args.workers) as ex:
+        summary = sweep(
+            sc, range(args.seeds), VARIANTS, args.out, executor=ex, paper_variants=PAPER
+        )
+    wall = time.perf_counter() - t0
+    runs = []
+    for k in range(args.seeds):
+        rd = args.out / f"seed-{k:04d}"
+        runs.append(
+            (
+                json.loads((rd / "metrics.json").read_text())["variants"],
+                json.loads((rd / "paper" / "metrics.json").read_text())["variants"],
+                json.loads((rd / "coverage.json").read_text()),
+            )
+        )
+    want = {"dr", "ekf-jcbb", "ekf-all-jcbb", "isam2-jcbb"}
+    ran = all(want <= set(v) and set(PAPER) <= set(p) for v, p, _ in runs)
+
+    def col(name: str, key: str, paper: bool = False) -> list[float]:
+        return [(p if paper else v).get(name, {}).get(key) for v, p, _ in runs]
+
+    spur = [
+        v[n]["map_spurious"] / max(v[n]["n_landmarks"], 1)
+        for v, _, _ in runs
+        for n in ("ekf-jcbb", "isam2-jcbb")
+        if v.get(n, {}).get("map_spurious") is not None
+    ]
+    ratio = [
+        a / b
+        for a, b in zip(
+            col("ekf-jcbb", "final_error_origin_m"),
+            col("ekf-oracle", "final_error_origin_m", paper=True),
+            strict=True,
+        )
+        if a is not None and b
+    ]
+    figures = {
+        "ekf-jcbb precision": (_med(col("ekf-jcbb", "association_precision")), ">=", 0.99),
+        "ekf-jcbb recall": (_med(col("ekf-jcbb", "association_recall")), ">=", 0.95),
+        "isam2-jcbb precision": (_med(col("isam2-jcbb", "association_precision")), ">=", 0.99),
+        "isam2-jcbb recall": (_med(col("isam2-jcbb", "association_recall")), ">=", 0.95),
+        "spurious / map": (_med(spur), "<=", 0.02),
+        "ekf-jcbb / ekf-oracle(ideal) final origin": (_med(ratio), "<=", 2.0),
+        "isam2-jcbb ATE origin [m]": (
+            _med(col("isam2-jcbb", "ate_origin_rmse_m")),
+            "<=",
+            _med(col("ekf-jcbb", "ate_origin_rmse_m")),
+        ),
+        "extraction recall, >= 0.4 m within 20 m": (
+            _med([c["recall_near_big"] for _, _, c in runs]),
+            ">=",
+            0.9,
+        ),
+        "every variant on every seed": (float(ran), ">=", 1.0),
+    }
+    print(f"{args.seeds} seeds in {wall:.0f} s ({summary['skipped']} resumed), {args.out}")
+    print(
+        "reported: isam2-jcbb ATE origin vs ekf-all-jcbb "
+        f"{_med(col('isam2-jcbb', 'ate_origin_rmse_m')):.3f} / "
+        f"{_med(col('ekf-all-jcbb', 'ate_origin_rmse_m')):.3f} m; ekf-jcbb final origin "
+        f"{_med(col('ekf-jcbb', 'final_error_origin_m')):.3f} m, ekf-oracle(ideal) "
+        f"{_med(col('ekf-oracle', 'final_error_origin_m', True)):.3f} m, dr "
+        f"{_med(col('dr', 'final_error_origin_m')):.2f} m"
+    )
+    missed = 0
+    for name, (value, op, bound) in figures.items():
+        ok = value >= bound if op == ">=" else value <= bound
+        missed += not ok
+        print(f"  {name:44s} {value:10.4g} {op} {bound:<10.4g} {'OK' if ok else 'MISSED'}")
+    return 1 if missed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,8 +1,9 @@
 """Frames per second of ``generate`` on the paper's scenario, against the renderer's own time.
 
 For the ``paper`` and ``OS1-128`` presets, over the same LIDAR epochs of the paper's traverse:
-the renderer alone (the baseline), one frame's compute (render + landmark extraction + ideal
-sensor), and one frame as ``generate`` does it (compute + the atomic, checksummed write).
+the renderer alone (the baseline), one frame's compute (render + landmark extraction levelled
+by the IMU's roll/pitch + ideal sensor + the truth's observation ids), and one frame as
+``generate`` does it (compute + the atomic, checksummed write of the frame and its truth).
 Goal: writing adds under 20 % to the renderer's time. Then ``generate`` end to end (traverse
 included) on 1 and 2 worker processes. ``--frames N`` sets how many epochs are timed.
 """
@@ -45,7 +46,7 @@ def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> tuple[floa
     )
     times = gen.frame_times(trav.truth.times, sc.sensors.lidar.period_s)
     idx = np.linspace(0, len(times) - 1, n_frames).astype(int)
-    make = gen.FrameMaker(sc, sc.seed, trav.truth, 1)
+    make = gen.FrameMaker(sc, sc.seed, trav.truth, 1, trav.odometry)  # levelled by the IMU
     make(0, float(times[0]))  # warm up (numba, Open3D)
 
     t_render = _per_frame(make.render, idx, times)
@@ -53,11 +54,11 @@ def bench_preset(preset: str, n_frames: int, base: Scenario, trav) -> tuple[floa
     with tempfile.TemporaryDirectory() as tmp:
         writer = DatasetWriter(Path(tmp) / "ds", sc, seed=sc.seed, mount=mount_from_config(sc))
         writer.begin()
-        frames = [make(int(k), float(times[k]))[0] for k in idx]
+        made = [make(int(k), float(times[k]))[:2] for k in idx]  # (frame, truth)
         t0 = time.perf_counter()
-        for f in frames:
-            writer.write_frame(f)
-        t_write = (time.perf_counter() - t0) / len(frames)
+        for frame, truth in made:
+            writer.write_frame(frame, truth)
+        t_write = (time.perf_counter() - t0) / len(made)
     t_frame = t_compute + t_write
     print(f"-- {preset}: {n_frames} epochs of {len(times)}", flush=True)
     report(f"{preset} render (renderer alone)", t_render, "render", t_render)

@@ -17,23 +17,74 @@ prior's P0 and each odometry covariance (given in the start pose's frame) go the
 In ``"absolute"`` IMU yaw mode the between factors carry the composed translation with an
 uninformative rotation (sigma 10 rad) and each pose gets a heading prior from the IMU yaw
 (sigma_psi): an approximation that ignores the correlation of consecutive headings' noise.
-Association is by landmark id (oracle); observations without an id are not used.
+An odometry sample with dt == 0 (the IMU's reference reading at t = 0) moves nothing and sets
+the yaw the increments are taken from (``motion.odometry_inputs``).
+
+Association (``association=``):
+
+- ``"oracle"``: true landmark ids passed in by the caller (``ids=``, from the truth stream);
+  a landmark is inserted at first sight, a None id (clutter) is rejected;
+- ``"nn"`` / ``"jcbb"`` (association.py; Neira & Tardos 2001 for JCBB), gated on iSAM2's own
+  covariance: after the epoch's odometry is added (a first ``update`` with the new pose only),
+  the joint marginal of the new pose and the candidate landmarks,
+  ``isam.jointMarginalCovariance([X(k), L(j), ...])`` (Kaess et al. 2012, Sec. 5: marginals
+  recovered from the Bayes tree), rotated into the world frame. Candidates are the landmarks
+  whose estimate lies within the epoch's largest range plus ``candidate_margin_m`` of the
+  predicted pose; the rest cannot pass the gate (their predicted range differs by more than
+  the margin, metres against centimetres of range noise). The cost is one extra iSAM2
+  update and one joint marginal per epoch; ``notes["association_s"]`` reports the wall time
+  spent in the marginals, the front end's dominant cost.
+- New detections start tentative landmarks (tentative.py, shared with the EKF). On
+  confirmation the landmark enters the graph with a bearing-range factor for every one of its
+  hits, the earlier ones included (their poses are in the graph), initialised from the
+  confirming detection and the current pose (Eq. 8).
+- ``"lm"`` with NN/JCBB: association needs a running estimate and its covariance, which batch
+  LM does not have epoch by epoch, so the iSAM2 front end above associates incrementally and LM
+  then solves the whole graph it built, from dead reckoning (as in the oracle case): the same
+  factors as iSAM2's, a batch solution.
+
+Bad input: observations with non-finite range, bearing or covariance are dropped (counted), an
+epoch without observations adds its odometry only, and a singular covariance (in the gate, or
+GTSAM's indeterminate system) raises ``EstimationError`` naming the epoch.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Literal
 
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import L, X
 
-from .estimate import Array, Epoch, Estimate
-from .motion import OdometryNoise, compose_odometry, insert, odometry_input
+from .association import (
+    NEW,
+    REJECT,
+    Gating,
+    associate_jcbb,
+    associate_nn,
+    associate_oracle,
+    association_notes,
+    mahalanobis_table,
+    predicted_landmarks,
+)
+from .estimate import (
+    Array,
+    Epoch,
+    Estimate,
+    Ids,
+    check_ids,
+    epoch_error,
+    finite_observations,
+)
+from .motion import OdometryNoise, compose_odometry, insert, odometry_inputs
+from .tentative import TentativeMap, increment_noise
 
 Solver = Literal["isam2", "lm"]
+Association = Literal["oracle", "nn", "jcbb"]
+DEFAULT_GATING = Gating()  # frozen: safe as a default
 ODOMETRY_FLOOR = np.diag([1e-3, 1e-3, 1e-5]) ** 2  # added to each between factor's covariance
 
 
@@ -66,91 +117,177 @@ class _GraphBuilder:
 
     def __init__(self, q0: Array, P0: Array, noise: OdometryNoise) -> None:
         self.noise = noise
-        self.prev_yaw = float(q0[2])
-        self.seen: set[int] = set()
-        self.order: list[int] = []  # landmark ids in order of first sight
+        self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
         floor = np.diag([1e-12, 1e-12, 1e-14])
         self.prior = gtsam.PriorFactorPose2(
             X(0), _pose(q0), gtsam.noiseModel.Gaussian.Covariance(world_to_body(P0, q0[2]) + floor)
         )
 
-    def odometry(self, k: int, ep: Epoch) -> tuple[list, Array]:
-        """Factors linking X(k-1) to X(k), and the relative motion (3,)."""
+    def odometry(self, k: int, ep: Epoch) -> tuple[list, Array, Array]:
+        """Factors linking X(k-1) to X(k), the relative motion (3,) and its covariance (3, 3)
+        in X(k-1)'s frame (for the tentative landmarks)."""
         mode = self.noise.yaw_mode
-        us = []
-        for s in ep.odometry:
-            u = odometry_input(s.distance, s.yaw, self.prev_yaw, "increment")
-            self.prev_yaw = s.yaw
-            us.append(u)
-        rel, C = compose_odometry(us, self.noise)
+        us, self.prev_yaw = odometry_inputs(ep.odometry, self.prev_yaw, "increment")
+        rel, C_start = compose_odometry(us, self.noise)
+        C_tent = (
+            C_start if mode == "increment" else compose_odometry(us, increment_noise(self.noise))[1]
+        )
         # one sample's covariance has rank 2 (two noise sources, three coordinates): a floor of
         # 1 mm and 1e-5 rad keeps the information matrix well conditioned
-        C = world_to_body(C, rel[2]) + ODOMETRY_FLOOR
+        C = world_to_body(C_start, rel[2]) + ODOMETRY_FLOOR
         factors = []
         if mode == "absolute":
             C[2, :2] = C[:2, 2] = 0.0
             C[2, 2] = 100.0
-            if ep.odometry:
+            moving = [s for s in ep.odometry if s.dt != 0.0]
+            if moving:
                 sig = gtsam.noiseModel.Diagonal.Sigmas(
                     np.array([1e4, 1e4, max(self.noise.sigma_yaw_rad, 1e-6)])
                 )
                 factors.append(
-                    gtsam.PriorFactorPose2(X(k), gtsam.Pose2(0.0, 0.0, ep.odometry[-1].yaw), sig)
+                    gtsam.PriorFactorPose2(X(k), gtsam.Pose2(0.0, 0.0, moving[-1].yaw), sig)
                 )
         model = gtsam.noiseModel.Gaussian.Covariance(C)
         factors.append(gtsam.BetweenFactorPose2(X(k - 1), X(k), _pose(rel), model))
-        return factors, rel
+        return factors, rel, C_tent
 
-    def observations(self, k: int, ep: Epoch, q_now: Array, values: gtsam.Values) -> list:
-        """Bearing-range factors of epoch k; new landmarks get initial values in ``values``."""
-        factors = []
-        for o in ep.observations:
-            if o.landmark_id is None:
-                continue
-            lid = int(o.landmark_id)
-            # GTSAM's BearingRange measurement is ordered (bearing, range)
-            model = gtsam.noiseModel.Gaussian.Covariance(
-                np.asarray(o.covariance)[::-1, ::-1].copy()
-            )
-            factors.append(
-                gtsam.BearingRangeFactor2D(
-                    X(k), L(lid), gtsam.Rot2.fromAngle(o.bearing), o.range, model
-                )
-            )
-            if lid not in self.seen:
-                self.seen.add(lid)
-                self.order.append(lid)
-                values.insert(L(lid), insert(q_now, np.array([o.range, o.bearing])))
-        return factors
-
-    def epoch(
-        self,
-        k: int,
-        ep: Epoch,
-        q_prev: Array,
-        graph: gtsam.NonlinearFactorGraph,
-        values: gtsam.Values,
-    ) -> Array:
-        """Add epoch k's factors to ``graph`` and its new variables to ``values``; the pose
-        X(k) is initialised from ``q_prev`` composed with the epoch's odometry (returned)."""
+    def pose(self, k: int, ep: Epoch, q_prev: Array, graph, values) -> tuple[Array, Array, Array]:
+        """Add X(k) (initialised from ``q_prev`` composed with the odometry) with its prior or
+        odometry factors; returns its initial value, the relative motion and its covariance."""
         if k == 0:
             graph.add(self.prior)
-            q_now = q_prev
+            q_now, rel, C_tent = q_prev, np.zeros(3), np.zeros((3, 3))
+            # the IMU's reference sample, if any, sets the yaw the next increments start from
+            self.prev_yaw = odometry_inputs(ep.odometry, self.prev_yaw, "increment")[1]
         else:
-            fs, rel = self.odometry(k, ep)
+            fs, rel, C_tent = self.odometry(k, ep)
             for f in fs:
                 graph.add(f)
             q_now = _q(_pose(q_prev).compose(_pose(rel)))
         values.insert(X(k), _pose(q_now))
-        for f in self.observations(k, ep, q_now, values):
-            graph.add(f)
-        return q_now
+        return q_now, rel, C_tent
 
 
-def _landmarks(values: gtsam.Values, ids: list[int], marg) -> tuple[Array, Array]:
-    xy = np.array([values.atPoint2(L(i)) for i in ids]).reshape(-1, 2)
-    cov = np.array([marg(L(i)) for i in ids]).reshape(-1, 2, 2)
+def _bearing_range(k: int, j: int, o) -> gtsam.BearingRangeFactor2D:
+    # GTSAM's BearingRange measurement is ordered (bearing, range)
+    model = gtsam.noiseModel.Gaussian.Covariance(np.asarray(o.covariance)[::-1, ::-1].copy())
+    return gtsam.BearingRangeFactor2D(X(k), L(j), gtsam.Rot2.fromAngle(o.bearing), o.range, model)
+
+
+@dataclass
+class _Frontend:
+    """Association and landmark bookkeeping for the graphs (see module doc)."""
+
+    association: str
+    gating: Gating
+    margin_m: float
+    tentatives: TentativeMap
+    associations: list = field(default_factory=list)  # per epoch (m_k,) int64
+    landmarks: int = 0
+    id_to_index: dict = field(default_factory=dict)
+    counts: dict = field(
+        default_factory=lambda: {
+            "paired": 0,
+            "rejected": 0,
+            "dropped_nonfinite": 0,
+            "jcbb_fallbacks": 0,
+            "jcbb_max_nodes": 0,
+        }
+    )
+    marginal_s: float = 0.0
+
+    def oracle(self, k: int, ep: Epoch, ids: Sequence[int | None]) -> list[tuple[int, int, int]]:
+        """(epoch, observation index, landmark index) of the factors to add; new landmarks
+        are the entries with landmark index >= the count before the call."""
+        out, keep = self._start(ep)
+        a = associate_oracle([ids[i] for i in keep], self.id_to_index)
+        factors = []
+        for r, i in enumerate(keep):
+            lid = ids[i]
+            if a[r] == NEW and lid not in self.id_to_index:
+                self.id_to_index[int(lid)] = self.landmarks  # type: ignore[arg-type]
+                self.landmarks += 1
+                self.tentatives.counts["confirmed"] += 1  # inserted at first sight
+                a[r] = self.id_to_index[int(lid)]  # type: ignore[arg-type]
+            elif a[r] == NEW:  # the same id twice in one epoch
+                a[r] = REJECT
+            if a[r] >= 0:
+                out[i] = a[r]
+                factors.append((k, int(i), int(a[r])))
+        self.counts["rejected"] += int(np.sum(a == REJECT))
+        self.counts["paired"] += len(factors)
+        return factors
+
+    def _start(self, ep: Epoch) -> tuple[Array, Array]:
+        out = np.full(len(ep.observations), -1, dtype=np.int64)
+        self.associations.append(out)
+        keep = finite_observations(ep.observations)
+        self.counts["dropped_nonfinite"] += len(ep.observations) - len(keep)
+        return out, keep
+
+    def gated(self, k: int, ep: Epoch, isam: gtsam.ISAM2, q_k: Array) -> list[tuple[int, int, int]]:
+        """NN or JCBB on iSAM2's joint marginal of X(k) and the candidate landmarks, then the
+        tentatives; returns the factors to add as in ``oracle``."""
+        out, keep = self._start(ep)
+        if len(keep) == 0:
+            return []
+        obs = ep.observations
+        Z = np.array([[obs[i].range, obs[i].bearing] for i in keep])
+        R = np.array([obs[i].covariance for i in keep])
+        cand: list[int] = []
+        if self.landmarks:
+            xy = np.array([isam.calculateEstimatePoint2(L(j)) for j in range(self.landmarks)])
+            near = np.hypot(*(xy - q_k[:2]).T) <= Z[:, 0].max() + self.margin_m
+            cand = [int(j) for j in np.flatnonzero(near)]
+        a = np.full(len(keep), NEW, dtype=np.int64)
+        if cand:
+            tm = time.perf_counter()
+            keys = gtsam.KeyVector([X(k), *(L(j) for j in cand)])
+            P = isam.jointMarginalCovariance(keys).fullMatrix()
+            self.marginal_s += time.perf_counter() - tm
+            T = np.eye(len(P))
+            T[:3, :3] = _J(q_k[2])
+            P = T @ P @ T.T  # Pose2's body-frame tangent into the world frame
+            P = 0.5 * (P + P.T)
+            x = np.r_[q_k, xy[cand].ravel()]
+            if self.association == "jcbb":
+                a, nodes, fell_back = associate_jcbb(x, P, len(cand), Z, R, self.gating)
+                self.counts["jcbb_fallbacks"] += int(fell_back)
+                self.counts["jcbb_max_nodes"] = max(self.counts["jcbb_max_nodes"], nodes)
+            else:
+                z_hat, _, _, S0 = predicted_landmarks(x, P, len(cand))
+                a = associate_nn(mahalanobis_table(Z, R, z_hat, S0)[0], self.gating)
+            a = np.array([cand[j] if j >= 0 else j for j in a], dtype=np.int64)
+        factors = [(k, int(i), int(j)) for i, j in zip(keep, a, strict=True) if j >= 0]
+        out[keep[a >= 0]] = a[a >= 0]
+        self.counts["paired"] += len(factors)
+        self.counts["rejected"] += int(np.sum(a == REJECT))
+        is_new = a == NEW
+        for hits in self.tentatives.observe(
+            k, [int(i) for i in keep[is_new]], Z[is_new], R[is_new]
+        ):
+            j = self.landmarks
+            self.landmarks += 1
+            for kk, i in hits:
+                self.associations[kk][i] = j
+                factors.append((kk, i, j))
+        return factors
+
+
+def _landmarks(values: gtsam.Values, M: int, marg) -> tuple[Array, Array]:
+    xy = np.array([values.atPoint2(L(j)) for j in range(M)]).reshape(-1, 2)
+    cov = np.array([marg(L(j)) for j in range(M)]).reshape(-1, 2, 2)
     return xy, cov
+
+
+def _isam2() -> gtsam.ISAM2:
+    params = gtsam.ISAM2Params()
+    # QR: Cholesky of this information matrix (5 m prior against mm-level relative
+    # constraints and a 1e-5 rad heading prior) is declared indeterminate
+    params.setFactorization("QR")
+    params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
+    params.relinearizeSkip = 1
+    return gtsam.ISAM2(params)
 
 
 def run_graph(
@@ -161,68 +298,116 @@ def run_graph(
     solver: Solver = "isam2",
     name: str | None = None,
     online_marginals: bool = True,
+    *,
+    association: Association = "jcbb",
+    gating: Gating = DEFAULT_GATING,
+    ids: Ids | None = None,
+    candidate_margin_m: float = 10.0,
 ) -> Estimate:
-    """iSAM2 or LM over every epoch (see module doc)."""
+    """iSAM2 or LM over every epoch (see module doc).
+
+    ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
+    for, and only read by, ``association == "oracle"``.
+    """
+    check_ids(ids, epochs, association)
+    oracle = association == "oracle"
     t0 = time.perf_counter()
-    b = _GraphBuilder(np.asarray(q0, float), np.asarray(P0, float), noise)
+    q0, P0 = np.asarray(q0, float), np.asarray(P0, float)
+    b = _GraphBuilder(q0, P0, noise)
+    fe = _Frontend(
+        association,
+        gating,
+        candidate_margin_m,
+        TentativeMap(gating.confirm_hits, gating.confirm_window, gating.gate_prob),
+    )
     N = len(epochs)
     times = np.array([e.t for e in epochs])
     online = np.zeros((N, 3))
     online_cov = np.full((N, 3, 3), np.nan)
     marg_s = 0.0
-    order = b.order
-    if solver == "isam2":
-        params = gtsam.ISAM2Params()
-        # QR: Cholesky of this information matrix (5 m prior against mm-level relative
-        # constraints and a 1e-5 rad heading prior) is declared indeterminate
-        params.setFactorization("QR")
-        params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
-        params.relinearizeSkip = 1
-        isam = gtsam.ISAM2(params)
-        q_prev = np.asarray(q0, float)
-        for k, ep in enumerate(epochs):
+    incremental = solver == "isam2" or not oracle
+    isam = _isam2() if incremental else None
+    full_graph, dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
+    q_prev = q_dr = q0
+    for k, ep in enumerate(epochs):
+        try:
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-            b.epoch(k, ep, q_prev, graph, values)
-            isam.update(graph, values)
-            q_prev = _q(isam.calculateEstimatePose2(X(k)))
-            online[k] = q_prev
-            if online_marginals:
-                tm = time.perf_counter()
-                online_cov[k] = body_to_world(isam.marginalCovariance(X(k)), q_prev[2])
-                marg_s += time.perf_counter() - tm
-        result = isam.calculateEstimate()
-        runtime = time.perf_counter() - t0 - marg_s
-        tm = time.perf_counter()
-        lxy, lcov = _landmarks(result, order, isam.marginalCovariance)
-        marg_s += time.perf_counter() - tm
-    else:
-        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        q_now = np.asarray(q0, float)
-        for k, ep in enumerate(epochs):
-            q_now = b.epoch(k, ep, q_now, graph, values)
-        params = gtsam.LevenbergMarquardtParams()
-        params.setRelativeErrorTol(1e-6)
-        params.setMaxIterations(100)
-        params.setLinearSolverType("MULTIFRONTAL_QR")  # see the iSAM2 branch
-        result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
-        runtime = time.perf_counter() - t0
-        tm = time.perf_counter()
-        # gtsam.Marginals factorises by Cholesky only (in Python): take the marginals from a
-        # QR iSAM2 loaded with the graph at the optimum instead
-        mp = gtsam.ISAM2Params()
-        mp.setFactorization("QR")
-        marg = gtsam.ISAM2(mp)
-        marg.update(graph, result)
-        for k in range(N):
-            online[k] = _q(result.atPose2(X(k)))
-            if online_marginals:
-                online_cov[k] = body_to_world(marg.marginalCovariance(X(k)), online[k, 2])
-        lxy, lcov = _landmarks(result, order, marg.marginalCovariance)
-        marg_s += time.perf_counter() - tm
+            q_pred, rel, C_tent = b.pose(k, ep, q_prev, graph, values)
+            if solver == "lm":
+                q_dr = q_pred if k == 0 else _q(_pose(q_dr).compose(_pose(rel)))
+                dr_values.insert(X(k), _pose(q_dr))
+                for f in range(graph.size()):
+                    full_graph.add(graph.at(f))
+            if k and fe.tentatives.items:
+                fe.tentatives.move(rel, C_tent)
+            before = fe.landmarks
+            if oracle:
+                q_now = q_pred
+                facs = fe.oracle(k, ep, ids[k])  # type: ignore[index]
+            else:
+                isam.update(graph, values)  # type: ignore[union-attr]
+                graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+                q_now = _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
+                facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
+            obs = ep.observations
+            for kk, i, j in facs:
+                o = epochs[kk].observations[i]
+                f = _bearing_range(kk, j, o)
+                graph.add(f)
+                if solver == "lm":
+                    full_graph.add(f)
+            for j in range(before, fe.landmarks):  # new: from the confirming detection
+                i = next(i for kk, i, jj in reversed(facs) if jj == j and kk == k)
+                z = np.array([obs[i].range, obs[i].bearing])
+                values.insert(L(j), insert(q_now, z))
+                if solver == "lm":
+                    dr_values.insert(L(j), insert(q_dr, z))
+            if isam is not None:
+                isam.update(graph, values)
+                q_prev = _q(isam.calculateEstimatePose2(X(k)))
+                online[k] = q_prev
+                if online_marginals and solver == "isam2":
+                    tm = time.perf_counter()
+                    online_cov[k] = body_to_world(isam.marginalCovariance(X(k)), q_prev[2])
+                    marg_s += time.perf_counter() - tm
+            else:
+                q_prev = q_pred
+        except (RuntimeError, np.linalg.LinAlgError) as e:
+            raise epoch_error(f"singular or indeterminate system ({e})", k, ep.t) from e
+    M = fe.landmarks
+    try:
+        if solver == "isam2":
+            result = isam.calculateEstimate()  # type: ignore[union-attr]
+            runtime = time.perf_counter() - t0 - marg_s
+            tm = time.perf_counter()
+            lxy, lcov = _landmarks(result, M, isam.marginalCovariance)  # type: ignore[union-attr]
+            marg_s += time.perf_counter() - tm
+        else:
+            params = gtsam.LevenbergMarquardtParams()
+            params.setRelativeErrorTol(1e-6)
+            params.setMaxIterations(100)
+            params.setLinearSolverType("MULTIFRONTAL_QR")  # see _isam2
+            result = gtsam.LevenbergMarquardtOptimizer(full_graph, dr_values, params).optimize()
+            runtime = time.perf_counter() - t0
+            tm = time.perf_counter()
+            # gtsam.Marginals factorises by Cholesky only (in Python): take the marginals from
+            # a QR iSAM2 loaded with the graph at the optimum instead
+            mp = gtsam.ISAM2Params()
+            mp.setFactorization("QR")
+            marg = gtsam.ISAM2(mp)
+            marg.update(full_graph, result)
+            for k in range(N):
+                online[k] = _q(result.atPose2(X(k)))
+                if online_marginals:
+                    online_cov[k] = body_to_world(marg.marginalCovariance(X(k)), online[k, 2])
+            lxy, lcov = _landmarks(result, M, marg.marginalCovariance)
+            marg_s += time.perf_counter() - tm
+    except RuntimeError as e:
+        raise epoch_error(f"indeterminate system ({e})", N - 1, float(times[-1])) from e
     poses = np.array([_q(result.atPose2(X(k))) for k in range(N)])
     covs = online_cov.copy()
-    if solver == "isam2":  # the smoothed last pose's marginal (the rest: the filtered ones)
-        covs[-1] = body_to_world(isam.marginalCovariance(X(N - 1)), poses[-1, 2])
+    if solver == "isam2" and online_marginals:  # the smoothed last pose's marginal
+        covs[-1] = body_to_world(isam.marginalCovariance(X(N - 1)), poses[-1, 2])  # type: ignore[union-attr]
     return Estimate(
         name=name or solver,
         times=times,
@@ -232,14 +417,16 @@ def run_graph(
         online_covariances=online_cov if online_marginals else None,
         landmark_xy=lxy,
         landmark_cov=lcov,
-        landmark_source=np.array(order, dtype=np.int64),
+        associations=fe.associations,
         runtime_s=runtime,
         n_steps=N,
         notes={
             "solver": solver,
             "marginals_s": marg_s,
+            "association_s": fe.marginal_s,
             "factors": "prior+between+bearing-range",
-            "association": "oracle (landmark ids)",
-            "landmarks": len(order),
+            **association_notes(association, gating, fe.counts, fe.tentatives.counts),
+            "candidate_margin_m": candidate_margin_m,
+            "landmarks": M,
         },
     )

@@ -111,6 +111,8 @@ class TentativeMap:
             d = pts[:, None, :] - T[None, :, :]
             S = C[:, None] + TC[None, :]
             det = S[..., 0, 0] * S[..., 1, 1] - S[..., 0, 1] * S[..., 1, 0]
+            if not np.all(det > 0):
+                raise np.linalg.LinAlgError("singular tentative innovation covariance")
             x, y = d[..., 0], d[..., 1]
             D2 = (S[..., 1, 1] * x * x - 2 * S[..., 0, 1] * x * y + S[..., 0, 0] * y * y) / det
             taken: set[int] = set()

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from roverslam.slam.association import (
     NEW,
+    Gating,
     associate_jcbb,
     associate_nn,
     associate_oracle,
@@ -36,7 +38,8 @@ def test_nn_pairs_permuted_observations_and_inserts_a_far_one() -> None:
     z_hat, _, _, S0 = predicted_landmarks(x, P, 3)
     D2, _ = mahalanobis_table(Z, np.array([W] * 3), z_hat, S0)
     assert list(associate_nn(D2)) == [2, 0, NEW]
-    assert list(associate_jcbb(x, P, 3, Z, np.array([W] * 3))) == [2, 0, NEW]
+    a, nodes, fell_back = associate_jcbb(x, P, 3, Z, np.array([W] * 3))
+    assert list(a) == [2, 0, NEW] and nodes > 0 and not fell_back
 
 
 def test_jcbb_resolves_what_nearest_neighbour_gets_wrong() -> None:
@@ -48,8 +51,20 @@ def test_jcbb_resolves_what_nearest_neighbour_gets_wrong() -> None:
     q_true = np.array([-0.4, 0.0, 0.0])  # the rover is really 0.4 m behind its estimate
     Z = np.array([observe(q_true, l) for l in L])
     R = np.array([W] * 3)
-    jc = associate_jcbb(x, P, 3, Z, R)
-    assert list(jc) == [0, 1, 2]
+    jc, _, fell_back = associate_jcbb(x, P, 3, Z, R)
+    assert list(jc) == [0, 1, 2] and not fell_back
     z_hat, _, _, S0 = predicted_landmarks(x, P, 3)
     D2, _ = mahalanobis_table(Z, R, z_hat, S0)
     assert list(associate_nn(D2))[:2] == [1, 0]  # greedy NN swaps the close pair
+    # with a budget of two nodes the search gives up and the epoch falls back to NN
+    small, nodes, fell_back = associate_jcbb(x, P, 3, Z, R, Gating(max_nodes=2))
+    assert fell_back and nodes == 3 and list(small) == list(associate_nn(D2))
+
+
+def test_a_singular_innovation_covariance_is_refused() -> None:
+    L = np.array([[10.0, 0.0]])
+    x, P = _state(L, pose_var=0.0, lm_var=0.0)
+    P[2, 2] = 0.0
+    Z = np.array([observe(x[:3], L[0])])
+    with pytest.raises(np.linalg.LinAlgError):
+        associate_jcbb(x, P, 1, Z, np.zeros((1, 2, 2)))

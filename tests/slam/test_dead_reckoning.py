@@ -36,3 +36,19 @@ def test_absolute_yaw_keeps_the_heading_variance_bounded() -> None:
     )
     dr.predict([OdometryStep(t=k + 1.0, dt=1.0, distance=0.5, yaw=0.0) for k in range(100)])
     assert dr.P[2, 2] == pytest.approx(s_p**2)
+
+
+def test_a_reference_sample_moves_nothing_and_sets_the_yaw_reference() -> None:
+    # the IMU reads 0.3 rad at t = 0 (its own reference), then 0.31 rad: the increment is
+    # 0.01 rad from the start heading q0 = 0.05 rad, with one sample's noise only
+    s_p = np.deg2rad(0.8)
+    P0 = np.diag([1.0, 1.0, 1e-6])
+    dr = DeadReckoning(np.array([0.0, 0.0, 0.05]), P0, OdometryNoise(0.03, s_p))
+    dr.predict([OdometryStep(t=0.0, dt=0.0, distance=0.0, yaw=0.3)])
+    assert_allclose(dr.q, [0.0, 0.0, 0.05]) and np.array_equal(dr.P, P0)
+    dr.predict([OdometryStep(t=60.0, dt=60.0, distance=1.0, yaw=0.31)])
+    assert dr.q[2] == pytest.approx(0.06) and dr.P[2, 2] == pytest.approx(1e-6 + s_p**2)
+    # without the reference sample (older data) the start heading is the reference
+    old = DeadReckoning(np.array([0.0, 0.0, 0.05]), P0, OdometryNoise(0.03, s_p))
+    old.predict([OdometryStep(t=60.0, dt=60.0, distance=1.0, yaw=0.06)])
+    assert old.q[2] == pytest.approx(0.06)

@@ -15,16 +15,19 @@ from roverslam.slam.graph import body_to_world, run_graph, world_to_body
 from roverslam.slam.motion import OdometryNoise
 from scipy.stats import chi2
 
+from tests.slam.scoring import landmark_sources, truth_ids
+
 P0 = np.diag([5.0**2, 5.0**2, np.deg2rad(0.001) ** 2])  # paper Sec. IV
 NOISE = OdometryNoise()
 
 EKF_OPTIONS = {
-    "ekf": EkfOptions(),
-    "ekf-all": EkfOptions(update="all"),
-    "ekf-joseph": EkfOptions(joseph=True),
-    "ekf-update-first": EkfOptions(order="update-first"),
-    "ekf-nn": EkfOptions(association="nn"),
-    "ekf-jcbb": EkfOptions(association="jcbb", update="all"),
+    "ekf-oracle": EkfOptions(association="oracle"),
+    "ekf-jcbb-random": EkfOptions(),
+    "ekf-all-oracle": EkfOptions(update="all", association="oracle"),
+    "ekf-joseph-oracle": EkfOptions(joseph=True, association="oracle"),
+    "ekf-update-first-oracle": EkfOptions(order="update-first", association="oracle"),
+    "ekf-update-first-nn": EkfOptions(order="update-first", association="nn"),
+    "ekf-all-jcbb": EkfOptions(association="jcbb", update="all"),
 }
 
 
@@ -34,26 +37,34 @@ def loop():
     return ds, epochs_from_frames(ds), ds.truth.planar
 
 
-def _run(name: str, epochs, q0):
+def _run(name: str, epochs, q0, ids):
     if name == "dr":
         return run_dead_reckoning(epochs, q0, P0, NOISE)
-    if name in ("isam2", "lm"):
-        return run_graph(epochs, q0, P0, NOISE, name)
-    return run_ekf(epochs, q0, P0, NOISE, EKF_OPTIONS[name], seed=1)
+    if name.startswith(("isam2", "lm")):
+        solver, _, assoc = name.partition("-")
+        return run_graph(epochs, q0, P0, NOISE, solver, association=assoc or "jcbb", ids=ids)
+    return run_ekf(epochs, q0, P0, NOISE, EKF_OPTIONS[name], seed=1, ids=ids)
 
 
-@pytest.mark.parametrize("name", ["dr", *EKF_OPTIONS, "isam2", "lm"])
+@pytest.mark.parametrize(
+    "name", ["dr", *EKF_OPTIONS, "isam2", "lm", "isam2-oracle", "lm-oracle", "isam2-nn"]
+)
 def test_noise_free_square_loop_is_recovered_within_5_cm(loop, name: str) -> None:
     ds, epochs, truth = loop
-    est = _run(name, epochs, truth[0])
+    ids = truth_ids(ds)
+    est = _run(name, epochs, truth[0], ids)
     atol_m = 0.05
     assert np.max(M.position_errors(est.poses, truth)) < atol_m
     if name != "dr":
         assert len(est.landmark_xy) == 8
         rocks = np.array([r.centre[:2] for r in ds.rocks])
-        ids = np.array([r.id for r in ds.rocks])
-        rmse, n = M.map_rmse(est.landmark_xy, est.landmark_source, rocks, ids)
-        assert n == 8 and rmse < atol_m
+        rock_ids = np.array([r.id for r in ds.rocks])
+        source = landmark_sources(est, ids)
+        assert sorted(source) == sorted(rock_ids)  # one map landmark per rock
+        m = M.map_assignment(est.landmark_xy, rocks)
+        assert m["map_assigned"] == 8 and m["map_spurious"] == 0 and m["map_rmse_m"] < atol_m
+        expected = "oracle" if "oracle" in name else "nn" if name.endswith("-nn") else "jcbb"
+        assert est.notes["association"] == expected
 
 
 def test_ekf_covariance_stays_symmetric_positive_definite() -> None:
@@ -68,9 +79,10 @@ def test_ekf_covariance_stays_symmetric_positive_definite() -> None:
 def test_same_seed_same_bits() -> None:
     ds = synthetic_dataset(seed=2, n_epochs=40)
     ep = epochs_from_frames(ds)
-    a, b = (run_ekf(ep, ds.truth.planar[0], P0, NOISE, seed=5) for _ in range(2))
+    ids, opt = truth_ids(ds), EkfOptions(association="oracle")
+    a, b = (run_ekf(ep, ds.truth.planar[0], P0, NOISE, opt, seed=5, ids=ids) for _ in range(2))
     assert np.array_equal(a.poses, b.poses) and np.array_equal(a.nis, b.nis)
-    c = run_ekf(ep, ds.truth.planar[0], P0, NOISE, seed=6)
+    c = run_ekf(ep, ds.truth.planar[0], P0, NOISE, opt, seed=6, ids=ids)
     assert not np.array_equal(a.poses, c.poses)  # the random landmark choice follows the seed
     d1, d2 = synthetic_dataset(seed=2, n_epochs=40), synthetic_dataset(seed=2, n_epochs=40)
     assert d1.odometry == d2.odometry
@@ -86,7 +98,15 @@ def test_ekf_nis_stays_inside_its_chi2_bounds_in_a_small_monte_carlo() -> None:
         ds = synthetic_dataset(sc, seed=data_seed, n_epochs=60)
         rng = np.random.default_rng(start_seed)
         q0 = ds.truth.planar[0] + rng.multivariate_normal(np.zeros(3), P0)
-        est = run_ekf(epochs_from_frames(ds), q0, P0, NOISE, seed=choice_seed)
+        est = run_ekf(
+            epochs_from_frames(ds),
+            q0,
+            P0,
+            NOISE,
+            EkfOptions(association="oracle"),
+            seed=choice_seed,
+            ids=truth_ids(ds),
+        )
         nis.append(est.nis)
     nis = np.concatenate(nis)
     n = len(nis)

@@ -19,9 +19,13 @@ def test_paper_like_path_and_observations() -> None:
     step = distance_travelled(truth)[-1] / (len(ds) - 1)
     assert step == pytest.approx(38.0 / 3600 * 60, rel=1e-3)
     for f in ds.frames[:50]:
+        ids = ds.frame_truth(f.index).ideal_observation_ids  # truth, a stream of its own
+        assert len(ids) == len(f.ideal_observations) and None not in ids
         for z in f.ideal_observations:
-            assert 0.5 <= z.range <= 80.2 and z.landmark_id is not None
-    assert sum(len(f.odometry) for f in ds.frames) == len(ds.odometry) == len(ds) - 1
+            assert 0.5 <= z.range <= 80.2
+    # one reference sample (dt = 0) at t = 0, then one per epoch
+    assert sum(len(f.odometry) for f in ds.frames) == len(ds.odometry) == len(ds)
+    assert ds.odometry[0].dt == 0.0 and ds.odometry[0].distance == 0.0
 
 
 def test_odometry_noise_follows_the_yaw_mode() -> None:
@@ -31,9 +35,9 @@ def test_odometry_noise_follows_the_yaw_mode() -> None:
         seed=3,
         n_epochs=300,
     )
-    t_inc = inc.truth.planar[1:, 2]
+    t_inc = inc.truth.planar[:, 2]  # the reference sample at t = 0, then one per epoch
     err_inc = np.array([s.yaw for s in inc.odometry]) - t_inc
-    err_ab = np.array([s.yaw for s in ab.odometry]) - ab.truth.planar[1:, 2]
+    err_ab = np.array([s.yaw for s in ab.odometry]) - ab.truth.planar[:, 2]
     s = np.deg2rad(0.8)
     assert np.std(err_ab) == pytest.approx(s, rel=0.2)  # bounded, sigma_psi
     assert np.std(np.diff(err_inc)) == pytest.approx(s, rel=0.2)  # a random walk's steps
@@ -41,9 +45,10 @@ def test_odometry_noise_follows_the_yaw_mode() -> None:
 
 def test_same_seed_same_bits_and_noise_free() -> None:
     a, b = synthetic_dataset(seed=5, n_epochs=30), synthetic_dataset(seed=5, n_epochs=30)
-    za = [(z.range, z.bearing, z.landmark_id) for z in a.frames[10].ideal_observations]
-    zb = [(z.range, z.bearing, z.landmark_id) for z in b.frames[10].ideal_observations]
+    za = [(z.range, z.bearing) for z in a.frames[10].ideal_observations]
+    zb = [(z.range, z.bearing) for z in b.frames[10].ideal_observations]
     assert za == zb and len(za) > 0
+    assert a.frame_truth(10).ideal_observation_ids == b.frame_truth(10).ideal_observation_ids
     assert a.odometry == b.odometry
     sq = square_loop_dataset()
     assert np.allclose(sq.truth.planar[-1, :2], 0.0)

@@ -59,22 +59,43 @@ def read_text(path: Path) -> str:
 
 
 def quat_xyzw_from_matrix(R: Array) -> Array:
-    """(..., 3, 3) rotation -> (..., 4) quaternion (qx, qy, qz, qw), qw >= 0 (Shepperd 1978)."""
+    """(..., 3, 3) rotation -> (..., 4) quaternion (qx, qy, qz, qw), qw >= 0.
+
+    Shepperd (1978), "Quaternion from rotation matrix", J. Guidance Control 1(3): the largest of
+    the four |q_i| from the diagonal, the other three from sums and differences of the
+    off-diagonal terms divided by it, so no component is taken from a cancelling difference
+    (small rotations keep their full precision)."""
     R = np.asarray(R, dtype=np.float64)
-    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
-    q = np.stack(
+    shape = R.shape[:-2]
+    R = R.reshape(-1, 3, 3)
+    m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    d = np.stack(
         [
-            np.sqrt(np.maximum(0.0, 1.0 + m00 - m11 - m22)) / 2.0,
-            np.sqrt(np.maximum(0.0, 1.0 - m00 + m11 - m22)) / 2.0,
-            np.sqrt(np.maximum(0.0, 1.0 - m00 - m11 + m22)) / 2.0,
-            np.sqrt(np.maximum(0.0, 1.0 + m00 + m11 + m22)) / 2.0,
+            1.0 + m00 - m11 - m22,
+            1.0 - m00 + m11 - m22,
+            1.0 - m00 - m11 + m22,
+            1.0 + m00 + m11 + m22,
         ],
         axis=-1,
     )
-    q[..., 0] = np.copysign(q[..., 0], R[..., 2, 1] - R[..., 1, 2])
-    q[..., 1] = np.copysign(q[..., 1], R[..., 0, 2] - R[..., 2, 0])
-    q[..., 2] = np.copysign(q[..., 2], R[..., 1, 0] - R[..., 0, 1])
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    k = np.argmax(d, axis=-1)
+    s21, s02, s10 = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
+    a01, a02, a12 = R[:, 0, 1] + R[:, 1, 0], R[:, 0, 2] + R[:, 2, 0], R[:, 1, 2] + R[:, 2, 1]
+    rows = {  # 4 q_k q_i for i = x, y, z, w, given the largest component k
+        0: (d[:, 0], a01, a02, s21),
+        1: (a01, d[:, 1], a12, s02),
+        2: (a02, a12, d[:, 2], s10),
+        3: (s21, s02, s10, d[:, 3]),
+    }
+    q = np.zeros((len(R), 4))
+    for kk, terms in rows.items():
+        sel = k == kk
+        if sel.any():
+            qk = 0.5 * np.sqrt(np.maximum(d[sel, kk], 0.0))
+            q[sel] = np.stack([t[sel] for t in terms], axis=-1) / (4.0 * qk[:, None])
+    q *= np.where(q[:, 3:4] < 0.0, -1.0, 1.0)
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return q.reshape(*shape, 4)
 
 
 def matrix_from_quat_xyzw(q: Array) -> Array:

@@ -18,10 +18,18 @@ Options (``EkfOptions``):
   consistent (benchmarks/bench_slam.py) and insert-first is kept as the paper's EKF;
 - ``association``: ``"jcbb"`` (the default), ``"nn"`` (association.py, gated on this P) or
   ``"oracle"`` (true ids passed to ``run_ekf(..., ids=...)`` by the caller; the paper's insert
-  at first sight). With NN and JCBB a new detection is a tentative landmark (tentative.py) and
-  is inserted by Eqs. (8)-(10) from the detection that confirms it (``gating.confirm_hits``
-  within ``gating.confirm_window`` epochs); its earlier sightings are not replayed into the
-  filter (their poses are gone), but ``Estimate.associations`` maps them to the landmark.
+  at first sight). With NN and JCBB a new detection enters the state at once as a
+  *provisional* landmark (Eqs. 8-10, so it stays correlated with the pose it was seen from) but
+  updates nothing until it is confirmed: associated (with this filter's P, like every
+  landmark) ``gating.confirm_hits`` times within ``gating.confirm_window`` epochs of its first
+  sighting (the M-of-N rule of tentative.py). The confirming observation is the first update
+  it takes part in; a provisional landmark that is not confirmed in time is marginalised out
+  (its rows and columns dropped, exact for a Gaussian). Inserting only at confirmation instead
+  would anchor the map to the pose of the confirming epoch, whose heading error (two epochs of
+  IMU drift, sigma_psi sqrt(2)) no later observation can remove: on the paper's traverse that
+  costs metres of final error (Bailey & Durrant-Whyte 2006, part II, on provisional features).
+  ``Estimate.associations`` maps every sighting of a confirmed landmark to it; sightings of
+  landmarks never confirmed are -1 and those landmarks are not in the output map.
 
 Bad input: observations with a non-finite range, bearing or covariance are dropped (counted),
 an epoch without observations only predicts, and a singular innovation covariance raises
@@ -64,7 +72,6 @@ from .estimate import (
 )
 from .motion import (
     OdometryNoise,
-    compose_odometry,
     insert,
     insertion_jacobians,
     motion,
@@ -73,7 +80,6 @@ from .motion import (
     observe,
     odometry_inputs,
 )
-from .tentative import Hit, TentativeMap, increment_noise
 
 
 @dataclass(frozen=True, slots=True)
@@ -105,9 +111,15 @@ class EkfSlam:
         self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
         self.id_to_index: dict[int, int] = {}  # oracle association only
         self.nis: list[float] = []
-        g = options.gating
-        self.tentatives = TentativeMap(g.confirm_hits, g.confirm_window, g.gate_prob)
-        self.associations: list[NDArray[np.int64]] = []  # per epoch, see Estimate
+        self.associations: list[NDArray[np.int64]] = []  # per epoch: the landmarks' uids
+        # per landmark in the state, in state order: a stable uid, confirmed or provisional,
+        # the epoch of its first sighting and how often it was associated
+        self.uid: list[int] = []
+        self.confirmed: list[bool] = []
+        self.first: list[int] = []
+        self.hits: list[int] = []
+        self._next_uid = 0
+        self.tentative_counts = {"tentative_started": 0, "confirmed": 0, "expired": 0}
         self.counts = {
             "paired": 0,
             "rejected": 0,
@@ -132,8 +144,7 @@ class EkfSlam:
         """Eqs. (6)-(7) for each odometry sample; only the vehicle rows and columns change."""
         n, V, mode = self.n, self.noise.V, self.noise.yaw_mode
         P = self._P
-        prev = self.prev_yaw
-        us, self.prev_yaw = odometry_inputs(steps, prev, mode)
+        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, mode)
         for u in us:
             q = self._x[:3]
             F_q, F_v = motion_jacobians(q, u, mode)
@@ -142,9 +153,6 @@ class EkfSlam:
             if n > 3:
                 P[:3, 3:n] = F_q @ P[:3, 3:n]
                 P[3:n, :3] = P[:3, 3:n].T
-        if self.tentatives.items and us:
-            inc = us if mode == "increment" else odometry_inputs(steps, prev, "increment")[0]
-            self.tentatives.move(*compose_odometry(inc, increment_noise(self.noise)))
 
     def associate(self, Z: Array, R: Array) -> Array:
         """NN or JCBB on this filter's P: map index, ``NEW`` or ``REJECT`` per row of Z."""
@@ -227,8 +235,9 @@ class EkfSlam:
         landmark ids of its observations, oracle association only)."""
         k = len(self.associations)
         self.predict(epoch.odometry)
+        self._expire(k)
         obs = epoch.observations
-        out = np.full(len(obs), -1, dtype=np.int64)
+        out = np.full(len(obs), -1, dtype=np.int64)  # uids, turned into indices at the end
         self.associations.append(out)
         keep = finite_observations(obs)
         self.counts["dropped_nonfinite"] += len(obs) - len(keep)
@@ -242,39 +251,78 @@ class EkfSlam:
             for r, i in enumerate(keep):  # an id seen twice in one epoch is inserted once
                 if a[r] == NEW and first.setdefault(int(ids[i]), r) != r:  # type: ignore[arg-type]
                     a[r] = REJECT
-            confirmed = [[(k, int(i))] for r, i in enumerate(keep) if a[r] == NEW]
-            for n_new, hits in enumerate(confirmed):  # _insert appends them in this order
-                self.id_to_index[int(ids[hits[0][1]])] = self.M + n_new  # type: ignore[arg-type]
-            self.tentatives.counts["confirmed"] += len(confirmed)  # inserted at first sight
+            n_new = 0
+            for r, i in enumerate(keep):  # ``augment`` appends them in this order
+                if a[r] == NEW:
+                    self.id_to_index[int(ids[i])] = self.M + n_new  # type: ignore[arg-type]
+                    n_new += 1
         else:
             Z = np.array([[obs[i].range, obs[i].bearing] for i in keep])
             R = np.array([obs[i].covariance for i in keep])
             a = self.associate(Z, R)
-            is_new = a == NEW
-            confirmed = self.tentatives.observe(
-                k, [int(i) for i in keep[is_new]], Z[is_new], R[is_new]
-            )
-        seen = [(obs[i], int(j)) for i, j in zip(keep, a, strict=True) if j >= 0]
-        out[keep[a >= 0]] = a[a >= 0]
-        self.counts["paired"] += len(seen)
+        seen, new = [], []
+        for r, i in enumerate(keep):
+            j = int(a[r])
+            if j == NEW:
+                new.append(int(i))
+            elif j >= 0:
+                out[i] = self.uid[j]
+                self.hits[j] += 1
+                if not self.confirmed[j] and self.hits[j] >= self.opt.gating.confirm_hits:
+                    self.confirmed[j] = True
+                    self.tentative_counts["confirmed"] += 1
+                if self.confirmed[j]:  # provisional landmarks update nothing
+                    seen.append((obs[i], j))
+        self.counts["paired"] += int(np.sum(a >= 0))
         self.counts["rejected"] += int(np.sum(a == REJECT))
         if self.opt.update == "random" and seen:
             seen = [seen[int(self.rng.integers(len(seen)))]]
         if self.opt.order == "insert-first":
-            self._insert(confirmed, epoch)
+            self._add(k, new, obs, out)
             self.update(seen)
         else:
             self.update(seen)
-            self._insert(confirmed, epoch)
+            self._add(k, new, obs, out)
 
-    def _insert(self, confirmed: list[list[Hit]], epoch: Epoch) -> None:
-        """Eqs. (8)-(10) from each confirming detection (the last hit, of this epoch); every
-        hit of the landmark is mapped to its new index."""
-        for hits in confirmed:
-            j = self.M
-            self.augment([epoch.observations[hits[-1][1]]])
-            for kk, i in hits:
-                self.associations[kk][i] = j
+    def _add(self, k: int, new: list[int], obs: Sequence[RangeBearing], out: Array) -> None:
+        """Eqs. (8)-(10) for each new detection: confirmed at once with the oracle or with
+        ``confirm_hits`` 1, else provisional."""
+        at_once = self.opt.association == "oracle" or self.opt.gating.confirm_hits <= 1
+        for i in new:
+            self.augment([obs[i]])
+            self.uid.append(self._next_uid)
+            self.confirmed.append(at_once)
+            self.first.append(k)
+            self.hits.append(1)
+            out[i] = self._next_uid
+            self._next_uid += 1
+            self.tentative_counts["tentative_started"] += int(not at_once)
+            self.tentative_counts["confirmed"] += int(at_once)
+
+    def _expire(self, k: int) -> None:
+        """Marginalise out the provisional landmarks not confirmed within the window."""
+        window = self.opt.gating.confirm_window
+        gone = [j for j in range(self.M) if not self.confirmed[j] and k - self.first[j] >= window]
+        if not gone:
+            return
+        self.tentative_counts["expired"] += len(gone)
+        rows = np.ravel([[3 + 2 * j, 4 + 2 * j] for j in gone])
+        live = np.setdiff1d(np.arange(self.n), rows)
+        x, P = self.x[live].copy(), self.P[np.ix_(live, live)].copy()
+        self.n = len(live)
+        self._x[: self.n], self._P[: self.n, : self.n] = x, P
+        for lst in (self.uid, self.confirmed, self.first, self.hits):
+            lst[:] = [v for j, v in enumerate(lst) if j not in set(gone)]
+
+    def landmark_indices(self) -> tuple[NDArray[np.int64], list[NDArray[np.int64]]]:
+        """The confirmed landmarks' state slots, and the associations as indices into them
+        (-1 for sightings of landmarks never confirmed)."""
+        slots = np.array([j for j in range(self.M) if self.confirmed[j]], dtype=np.int64)
+        index = {self.uid[j]: n for n, j in enumerate(slots)}
+        assoc = [
+            np.array([index.get(int(u), -1) for u in a], dtype=np.int64) for a in self.associations
+        ]
+        return slots, assoc
 
 
 def run_ekf(
@@ -305,10 +353,12 @@ def run_ekf(
             raise epoch_error("singular innovation covariance", k, ep.t) from e
         poses[k], covs[k] = ekf.x[:3], ekf.P[:3, :3]
     runtime = time.perf_counter() - t0
-    M = ekf.M
+    slots, associations = ekf.landmark_indices()
+    M = len(slots)
     P = ekf.P
-    ar = np.arange(M)
-    lcov = P[3:, 3:].reshape(M, 2, M, 2)[ar, :, ar, :] if M else np.zeros((0, 2, 2))
+    xy = ekf.x[3:].reshape(-1, 2)[slots]
+    L = P[3:, 3:].reshape(ekf.M, 2, ekf.M, 2) if ekf.M else np.zeros((0, 2, 0, 2))
+    lcov = L[slots, :, slots, :] if M else np.zeros((0, 2, 2))
     g = options.gating
     return Estimate(
         name=name,
@@ -317,9 +367,9 @@ def run_ekf(
         covariances=covs,
         online=poses,
         online_covariances=covs,
-        landmark_xy=ekf.x[3:].reshape(M, 2).copy(),
+        landmark_xy=xy.copy(),
         landmark_cov=lcov.copy(),
-        associations=ekf.associations,
+        associations=associations,
         nis=np.array(ekf.nis),
         nis_dof=np.full(len(ekf.nis), 2, dtype=np.int64),
         runtime_s=runtime,
@@ -330,7 +380,7 @@ def run_ekf(
                 "joseph": options.joseph,
                 "order": options.order,
             },
-            **association_notes(options.association, g, ekf.counts, ekf.tentatives.counts),
+            **association_notes(options.association, g, ekf.counts, ekf.tentative_counts),
             "landmarks": M,
         },
     )

@@ -59,20 +59,12 @@ def test_association_with_clutter_is_precise_and_maps_no_clutter(cluttered, name
     err_oracle = M.position_errors(
         M.apply_se2(M.origin_alignment(oracle.poses, truth), oracle.poses), truth
     )[-1]
-    if name.startswith("isam2"):
-        # the graph adds a confirmed landmark's earlier sightings: the map is anchored at the
-        # first epoch as the oracle's is. Origin-aligned final error within 5 cm of the
-        # oracle EKF's, and every map landmark within 1 m of a rock.
-        assert err < err_oracle + 0.05, (err, err_oracle)
-        assert M.map_assignment(est.landmark_xy, rocks, To)["map_spurious"] == 0
-    else:
-        # the EKF inserts a landmark only when it is confirmed (epoch 2 at the earliest), from
-        # a pose whose heading has drifted for two odometry samples (sigma 0.8 deg sqrt(2))
-        # since the precise start: the map is rotated by that heading error, unobservable
-        # afterwards. Bound: 3 sigma of it over the distance travelled (~50 m here).
-        dist_m = M.distance_travelled(truth)[-1]
-        bound_m = dist_m * 3 * np.deg2rad(0.8) * np.sqrt(2)
-        assert err < err_oracle + bound_m, (err, err_oracle, bound_m)
+    # the graph adds a confirmed landmark's earlier sightings, the EKF holds it in its state
+    # from first sight: either way the map is anchored at the first epoch, as the oracle's is.
+    # Origin-aligned final error within 5 cm of the oracle EKF's, every landmark within 1 m of
+    # a rock.
+    assert err < err_oracle + 0.05, (err, err_oracle)
+    assert M.map_assignment(est.landmark_xy, rocks, To)["map_spurious"] == 0
     c = est.notes["counts"]
     assert est.notes["association"] == name.split("-")[1]
     assert (est.notes["confirm_hits"], est.notes["confirm_window"]) == (3, 5)

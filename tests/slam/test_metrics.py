@@ -67,12 +67,27 @@ def test_nees_and_chi2_bounds() -> None:
     assert M.sqrt_det(np.array([np.diag([4.0, 9.0, 1.0])]))[0] == pytest.approx(6.0)
 
 
-def test_map_rmse_by_source_id_and_after_alignment() -> None:
-    rocks = np.array([[0.0, 10.0], [20.0, 0.0]])
-    est = rocks[::-1] + [0.3, 0.4]
-    rmse, n = M.map_rmse(est, np.array([2, 1]), rocks, np.array([1, 2]))
-    assert n == 2 and rmse == pytest.approx(0.5)
-    T = M.se2_matrix(np.array([-0.3, -0.4, 0.0]))
-    assert M.map_rmse(est, np.array([2, 1]), rocks, np.array([1, 2]), T)[0] == pytest.approx(0.0)
-    # no source id: the nearest rock
-    assert M.map_rmse(est, np.array([-1, -1]), rocks, np.array([1, 2]))[0] == pytest.approx(0.5)
+def test_map_assignment_is_one_to_one_within_the_gate_after_alignment() -> None:
+    rocks = np.array([[0.0, 10.0], [20.0, 0.0], [40.0, 40.0]])
+    # two landmarks near rock 0 (a duplicate), one near rock 1, one far from every rock
+    est = np.array([[0.3, 10.4], [0.2, 9.9], [20.3, 0.4], [70.0, 70.0]])
+    m = M.map_assignment(est, rocks, gate_m=1.0)
+    assert m["map_assigned"] == 2 and m["map_spurious"] == 1 and m["map_duplicates"] == 1
+    # Hungarian: rock 0 takes its nearer landmark (0.2, 9.9), so the RMSE is over 0.224 and 0.5
+    assert m["map_rmse_m"] == pytest.approx(np.sqrt((0.2**2 + 0.1**2 + 0.5**2) / 2))
+    T = M.se2_matrix(np.array([-0.3, -0.4, 0.0]))  # moves (20.3, 0.4) onto rock 1
+    assert M.map_assignment(est[2:3], rocks, T)["map_rmse_m"] == pytest.approx(0.0, abs=1e-12)
+    assert M.map_assignment(np.zeros((0, 2)), rocks)["map_spurious"] == 0
+
+
+def test_association_scores_by_hand() -> None:
+    # epoch 0: obs of rocks 1, 2 and a clutter; epoch 1: rocks 1, 2 (rock 2 on the wrong landmark)
+    assoc = [np.array([0, 1, -1]), np.array([0, 0])]
+    ids = [(1, 2, None), (1, 2)]
+    s = M.association_scores(assoc, ids, n_landmarks=2)
+    # landmark 0's identity: rock 1 (2 votes of 3); landmark 1's: rock 2
+    assert s["association_precision"] == pytest.approx(3 / 4)
+    assert s["association_recall"] == pytest.approx(3 / 4)
+    assert s["observations_of_rocks"] == 4 and s["landmarks_clutter"] == 0
+    s = M.association_scores([np.array([0, 0])], [(None, None)], 1)
+    assert s["landmarks_clutter"] == 1 and s["association_precision"] == 0.0

@@ -168,8 +168,8 @@ def score(
         "error_m": M.position_errors(est.poses, truth)[idx].tolist(),
         "error_origin_m": M.position_errors(M.apply_se2(To, est.poses), truth)[idx].tolist(),
     }
-    if len(est.landmark_xy):  # Hungarian assignment within a gate, after origin alignment
-        out |= M.map_assignment(est.landmark_xy, rocks_xy, To)
+    # the map: Hungarian assignment to the rocks within a gate, after origin alignment
+    out |= M.map_assignment(est.landmark_xy, rocks_xy, To)
     covs, poses = est.online_covariances, est.online if est.online is not None else est.poses
     if covs is not None and np.all(np.isfinite(covs)):
         ne = M.nees(poses, covs, truth)

@@ -51,13 +51,37 @@ def test_generate_writes_a_complete_dataset(whole, tiny: Scenario) -> None:
     assert sum(len(f.odometry) for f in ds) == len([s for s in ds.odometry if s.t <= ds.times[-1]])
     frame = ds[len(ds) // 2]
     assert len(frame.scan) > 1000 and frame.scan.ring.max() < 16  # VLP-16: rings 0..15
-    assert set(np.unique(frame.scan.label)) - {0} <= {r.id for r in ds.landmarks}
+    truth = ds.frame_truth(len(ds) // 2)
+    assert len(truth.point_labels) == len(frame.scan)
+    assert set(np.unique(truth.point_labels)) - {0} <= {r.id for r in ds.landmarks}
     assert sum(len(f.ideal_observations) for f in ds) > 0
-    ids = {z.landmark_id for f in ds for z in f.ideal_observations}
+    ids = {i for k in range(len(ds)) for i in ds.frame_truth(k).ideal_observation_ids}
     assert ids <= {r.id for r in ds.landmarks}
+    ext = [i for k in range(len(ds)) for i in ds.frame_truth(k).observation_ids]
+    assert len(ext) == sum(len(f.observations) for f in ds) > 0
+    # the IMU's reference reading opens the stream; roll and pitch are measured
+    first = ds.odometry[0]
+    assert first.t == 0.0 and first.dt == 0.0 and first.distance == 0.0
+    assert all(np.isfinite([s.roll, s.pitch]).all() for s in ds.odometry)
     assert summary["figures"]["frames"] == len(ds)
     card = (out / "README.md").read_text()
     assert "kiss_icp_pipeline" in card and f"| frames (LIDAR scans) | {len(ds)} |" in card
+
+
+def test_sigma_beta_of_the_scenario_reaches_the_stored_covariance(
+    tmp_path: Path, tiny: Scenario
+) -> None:
+    wide = tiny.model_copy(
+        update={
+            "sensors": tiny.sensors.model_copy(
+                update={"lidar": tiny.sensors.lidar.model_copy(update={"sigma_beta_deg": 2.0})}
+            )
+        }
+    )
+    generate(wide, tmp_path / "wide", workers=1, stop_after=None)
+    ds = rd.open(tmp_path / "wide", scans=False)
+    cov = np.array([z.covariance for f in ds for z in f.ideal_observations])
+    assert_allclose(cov[:, 1, 1], np.deg2rad(2.0) ** 2)  # 0.3 deg in the default scenario
 
 
 def test_frame_streams_are_independent_and_reproducible() -> None:

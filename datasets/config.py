@@ -216,6 +216,20 @@ class InitialCovariance(_Model):
     sigma_yaw_deg: float = Field(0.001, ge=0.0)
 
 
+class Estimation(_Model):
+    """What the estimators assume beyond the paper's noise model (slam/motion.py,
+    ``OdometryNoise``): wheel odometry is blind to slip (paper Sec. IV), so the estimators
+    expect a mean slip ``slip_mean`` and a spread ``slip_sigma`` per sample. Defaults from
+    roverslam's own terramechanics (sim/terramechanics.py; ``roverslam slope --soil cloddy
+    --steer 0 --slope S``): the steady slip on cloddy soil is 0.024 on level ground, 0.042 at
+    3 deg and 0.062 at 6 deg uphill, less downhill; on the paper's gently rolling site (slopes
+    of a few degrees either way) that is a mean of 0.024 and a spread of about 0.03. The
+    paper's own model is 0 and 0 (``roverslam bench --paper``, or set them here)."""
+
+    slip_mean: float = Field(0.024, ge=0.0, lt=1.0, description="expected longitudinal slip")
+    slip_sigma: float = Field(0.03, ge=0.0, lt=1.0, description="slip spread per sample")
+
+
 class Dynamics(_Model):
     """Rover dynamics (``roverslam.sim``): integration, wheel model, speed and steering control,
     planner. See sim/vehicle.py for why the body velocities are integrated implicitly."""
@@ -262,6 +276,7 @@ class Scenario(_Model):
     sensors: Sensors = Sensors()
     mission: Mission = Mission()
     initial_covariance: InitialCovariance = InitialCovariance()
+    estimation: Estimation = Estimation()
     dynamics: Dynamics = Dynamics()
     seed: int = Field(0, ge=0)
 

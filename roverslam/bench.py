@@ -51,8 +51,8 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
 DEFAULT_VARIANTS = ("dr", "ekf", "ekf-all", "isam2", "lm", "kiss-icp", "kiss-icp-noground")
-PAPER_SETTING = {"observations": "ideal", "association": "oracle"}
-FULL_CHAIN = {"observations": "extracted", "association": "jcbb"}
+PAPER_SETTING = {"observations": "ideal", "association": "oracle", "slip_model": False}
+FULL_CHAIN = {"observations": "extracted", "association": "jcbb", "slip_model": True}
 
 
 def split_variant(name: str) -> tuple[str, str | None]:
@@ -78,13 +78,17 @@ def known_variants() -> list[str]:
     return out
 
 
-def noise_from_scenario(sc: Scenario | None) -> OdometryNoise:
-    """Per-sample odometry/IMU noise of the scenario (paper defaults when unknown)."""
+def noise_from_scenario(sc: Scenario | None, slip: bool = True) -> OdometryNoise:
+    """Per-sample odometry/IMU noise of the scenario (paper defaults when unknown), with the
+    scenario's slip model (``estimation``) unless ``slip`` is False (the paper's model)."""
     sc = sc or Scenario()
+    est = sc.estimation
     return OdometryNoise(
         sigma_d_m=sc.sensors.odometry.sigma_d_m,
         sigma_yaw_rad=float(np.deg2rad(sc.sensors.imu.sigma_yaw_deg)),
         yaw_mode=sc.sensors.imu.yaw_mode,
+        slip_mean=est.slip_mean if slip else 0.0,
+        slip_sigma=est.slip_sigma if slip else 0.0,
     )
 
 
@@ -117,13 +121,14 @@ def parse_variants(text: str | list[str], association: str = "jcbb") -> list[str
     return list(dict.fromkeys(out))
 
 
-def setting_label(observations: str, association: str) -> str:
+def setting_label(observations: str, association: str, slip_model: bool = True) -> str:
     """How a table names the run's setting."""
-    if observations == "ideal" and association == "oracle":
-        return "paper (ideal observations, oracle association)"
-    if observations == "extracted" and association == "jcbb":
-        return "full chain (extracted observations, JCBB)"
-    return f"{observations} observations, {association} association"
+    if observations == "ideal" and association == "oracle" and not slip_model:
+        return "paper (ideal observations, oracle association, no slip model)"
+    if observations == "extracted" and association == "jcbb" and slip_model:
+        return "full chain (extracted observations, JCBB, slip-aware odometry noise)"
+    slip = "slip-aware odometry noise" if slip_model else "no slip model"
+    return f"{observations} observations, {association} association, {slip}"
 
 
 def _clean(v: Any) -> Any:
@@ -240,18 +245,20 @@ def run_bench(
     order: Literal["update-first", "insert-first"] = "insert-first",
     joseph: bool = False,
     gating: Gating | None = None,
+    slip_model: bool = True,
     figures: bool = True,
     progress: bool = False,
 ) -> dict[str, Any]:
     """Run ``variants`` on ``dataset``; write metrics.json, metrics.md, poses and figures into
-    ``out`` (nothing written when None); return the metrics.json content.
+    ``out`` (nothing written when None); return the metrics.json content. ``slip_model``
+    False: the paper's odometry noise (no slip expected), else the scenario's ``estimation``.
 
     Estimators get the sensor stream only (``_read_epochs``). The truth stream is read here for
     three things, each named: the start pose (a draw from P0 around the true first pose, or
     the truth itself), the ids handed to ``*-oracle`` variants, and the scoring."""
     names = parse_variants(variants, association)
     sc = dataset.scenario
-    noise, P0 = noise_from_scenario(sc), initial_covariance(sc)
+    noise, P0 = noise_from_scenario(sc, slip_model), initial_covariance(sc)
     gt = dataset.groundtruth
     truth = gt.planar if gt is not None else None
     ss_start, ss_choice = np.random.SeedSequence(seed).spawn(2)
@@ -320,7 +327,7 @@ def run_bench(
             "n_rocks": len(rocks),
         },
         "options": {
-            "setting": setting_label(observations, association),
+            "setting": setting_label(observations, association, slip_model),
             "seed": seed,
             "observations": observations,
             "association": association,
@@ -332,6 +339,8 @@ def run_bench(
                 "sigma_d_m": noise.sigma_d_m,
                 "sigma_yaw_rad": noise.sigma_yaw_rad,
                 "yaw_mode": noise.yaw_mode,
+                "slip_mean": noise.slip_mean,
+                "slip_sigma": noise.slip_sigma,
             },
         },
         "variants": {

@@ -89,8 +89,16 @@ def sweep_cmd(
         "extracted", "--observations", help="extracted (from the scans) or ideal."
     ),
     association: str = typer.Option("jcbb", "--association", help="jcbb | nn | oracle"),
+    slip_model: bool = typer.Option(
+        True,
+        "--slip-model/--no-slip-model",
+        help="Odometry noise with the scenario's expected slip (estimation.slip_mean, "
+        "slip_sigma), or the paper's model without it.",
+    ),
     paper: bool = typer.Option(
-        False, "--paper", help="The paper's setting: --observations ideal --association oracle."
+        False,
+        "--paper",
+        help="The paper's setting: --observations ideal --association oracle --no-slip-model.",
     ),
     keep_data: bool = typer.Option(False, "--keep-data", help="Keep each run's dataset."),
     paper_beside: bool = typer.Option(
@@ -111,7 +119,7 @@ def sweep_cmd(
     from roverslam.bench import parse_variants
 
     if paper:
-        observations, association = "ideal", "oracle"
+        observations, association, slip_model = "ideal", "oracle", False
     names = parse_variants(variants, association)  # before any run starts: a typo costs nothing
     paper_names = []
     if paper_beside:
@@ -134,7 +142,11 @@ def sweep_cmd(
             out,
             root_seed=root_seed,
             executor=ex,
-            bench_options={"observations": observations, "association": association},
+            bench_options={
+                "observations": observations,
+                "association": association,
+                "slip_model": slip_model,
+            },
             keep_data=keep_data,
             progress=True,
             paper_variants=paper_names or None,

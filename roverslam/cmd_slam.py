@@ -40,11 +40,17 @@ def bench(
         "extracted", "--observations", help="extracted (from the scans) | ideal (the paper's)"
     ),
     association: str = typer.Option("jcbb", "--association", help="jcbb | nn | oracle"),
+    slip_model: bool = typer.Option(
+        True,
+        "--slip-model/--no-slip-model",
+        help="Odometry noise with the scenario's expected slip (estimation.slip_mean, "
+        "slip_sigma), or the paper's model without it.",
+    ),
     paper: bool = typer.Option(
         False,
         "--paper",
         help="The paper's idealised setting: --observations ideal --association "
-        "oracle (labelled so in every table).",
+        "oracle --no-slip-model (labelled so in every table).",
     ),
     start: str = typer.Option("sampled", "--start", help="sampled (from P0) | truth"),
     order: str = typer.Option(
@@ -72,7 +78,7 @@ def bench(
     )
 
     if paper:
-        observations, association = "ideal", "oracle"
+        observations, association, slip_model = "ideal", "oracle", False
     names = parse_variants(variants, association if association in ASSOCIATIONS else "jcbb")
     for g in gates:  # malformed gates fail before any work
         parse_assertion(g)
@@ -111,6 +117,7 @@ def bench(
         start=start,
         order=order,
         joseph=joseph,  # type: ignore[arg-type]
+        slip_model=slip_model,
         figures=figures,
         progress=not json_,
     )

@@ -24,12 +24,12 @@ class DeadReckoning:
         self.prev_yaw = float(q0[2])
 
     def predict(self, steps: Sequence[OdometryStep]) -> None:
-        V = self.noise.V
-        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, self.noise.yaw_mode)
+        nz = self.noise
+        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, nz.yaw_mode, nz.slip_mean)
         for u in us:
-            F_q, F_v = motion_jacobians(self.q, u, self.noise.yaw_mode)
-            self.q = motion(self.q, u, self.noise.yaw_mode)
-            self.P = F_q @ self.P @ F_q.T + F_v @ V @ F_v.T
+            F_q, F_v = motion_jacobians(self.q, u, nz.yaw_mode)
+            self.q = motion(self.q, u, nz.yaw_mode)
+            self.P = F_q @ self.P @ F_q.T + F_v @ nz.V_at(u[0]) @ F_v.T
 
 
 def run_dead_reckoning(

@@ -142,14 +142,14 @@ class EkfSlam:
 
     def predict(self, steps: Sequence[OdometryStep]) -> None:
         """Eqs. (6)-(7) for each odometry sample; only the vehicle rows and columns change."""
-        n, V, mode = self.n, self.noise.V, self.noise.yaw_mode
+        n, mode = self.n, self.noise.yaw_mode
         P = self._P
-        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, mode)
+        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, mode, self.noise.slip_mean)
         for u in us:
             q = self._x[:3]
             F_q, F_v = motion_jacobians(q, u, mode)
             self._x[:3] = motion(q, u, mode)
-            P[:3, :3] = F_q @ P[:3, :3] @ F_q.T + F_v @ V @ F_v.T
+            P[:3, :3] = F_q @ P[:3, :3] @ F_q.T + F_v @ self.noise.V_at(u[0]) @ F_v.T
             if n > 3:
                 P[:3, 3:n] = F_q @ P[:3, 3:n]
                 P[3:n, :3] = P[:3, 3:n].T

@@ -127,7 +127,9 @@ class _GraphBuilder:
         """Factors linking X(k-1) to X(k), the relative motion (3,) and its covariance (3, 3)
         in X(k-1)'s frame (for the tentative landmarks)."""
         mode = self.noise.yaw_mode
-        us, self.prev_yaw = odometry_inputs(ep.odometry, self.prev_yaw, "increment")
+        us, self.prev_yaw = odometry_inputs(
+            ep.odometry, self.prev_yaw, "increment", self.noise.slip_mean
+        )
         rel, C_start = compose_odometry(us, self.noise)
         C_tent = (
             C_start if mode == "increment" else compose_odometry(us, increment_noise(self.noise))[1]

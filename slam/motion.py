@@ -43,16 +43,32 @@ YawMode = Literal["increment", "absolute"]
 
 @dataclass(frozen=True, slots=True)
 class OdometryNoise:
-    """Per-sample noise of wheel odometry and IMU yaw (paper Sec. IV: 3 cm, 0.8 deg)."""
+    """Per-sample noise of wheel odometry and IMU yaw (paper Sec. IV: 3 cm, 0.8 deg), and the
+    estimator's model of the slip the wheels cannot see.
+
+    Wheel odometry measures the distance the wheels' rotation implies, d = Omega R_w dt; the
+    rover moves V dt = (1 - s) d (the paper's Eq. 5, driving). With an expected slip s_bar and
+    a spread sigma_s of the slip over samples, an input d becomes the distance (1 - s_bar) d
+    with variance sigma_d^2 + (sigma_s d)^2 (``V_at``). The paper's model is s_bar = sigma_s = 0.
+    """
 
     sigma_d_m: float = 0.03  # [m] per odometry sample
     sigma_yaw_rad: float = float(np.deg2rad(0.8))  # [rad] per sample (increment or heading)
     yaw_mode: YawMode = "increment"
+    slip_mean: float = 0.0  # expected longitudinal slip s_bar (fraction of the wheel distance)
+    slip_sigma: float = 0.0  # its spread sigma_s over samples (fraction)
 
     @property
     def V(self) -> Array:
-        """(2, 2) input noise covariance diag(sigma_d^2, sigma_psi^2)."""
+        """(2, 2) input noise covariance diag(sigma_d^2, sigma_psi^2), without slip."""
         return np.diag([self.sigma_d_m**2, self.sigma_yaw_rad**2])
+
+    def V_at(self, distance_m: float) -> Array:
+        """(2, 2) input noise of a sample of ``distance_m``: diag(sigma_d^2 + (sigma_s d)^2,
+        sigma_psi^2)."""
+        return np.diag(
+            [self.sigma_d_m**2 + (self.slip_sigma * distance_m) ** 2, self.sigma_yaw_rad**2]
+        )
 
 
 def _mid_heading(q: Array, u: Array, mode: YawMode) -> tuple[float, float]:
@@ -140,18 +156,18 @@ def compose_odometry(steps_u: list[Array], noise: OdometryNoise) -> tuple[Array,
     between factors)."""
     q = np.zeros(3)
     P = np.zeros((3, 3))
-    V = noise.V
     for u in steps_u:
         F_q, F_v = motion_jacobians(q, u, "increment")
         q = motion(q, u, "increment")
-        P = F_q @ P @ F_q.T + F_v @ V @ F_v.T
+        P = F_q @ P @ F_q.T + F_v @ noise.V_at(u[0]) @ F_v.T
     return q, P
 
 
 def odometry_inputs(
-    steps: Sequence[OdometryStep], prev_yaw: float, mode: YawMode
+    steps: Sequence[OdometryStep], prev_yaw: float, mode: YawMode, slip_mean: float = 0.0
 ) -> tuple[list[Array], float]:
-    """Inputs u (2,) of the samples and the yaw reference after them.
+    """Inputs u (2,) of the samples and the yaw reference after them; distances scaled by
+    (1 - ``slip_mean``), the expected slip (``OdometryNoise``).
 
     A sample with ``dt == 0`` is the IMU's reference reading (at t = 0): it moves nothing and
     only sets the reference the following increments are taken from, so the start heading
@@ -163,6 +179,6 @@ def odometry_inputs(
         if s.dt == 0.0:
             prev_yaw = float(s.yaw)
             continue
-        us.append(odometry_input(s.distance, s.yaw, prev_yaw, mode))
+        us.append(odometry_input((1.0 - slip_mean) * s.distance, s.yaw, prev_yaw, mode))
         prev_yaw = float(s.yaw)
     return us, prev_yaw

@@ -24,7 +24,7 @@ graph).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.stats import chi2
@@ -57,7 +57,9 @@ def increment_noise(noise: OdometryNoise) -> OdometryNoise:
     of two independent readings, sigma_psi sqrt(2)."""
     if noise.yaw_mode == "increment":
         return noise
-    return OdometryNoise(noise.sigma_d_m, noise.sigma_yaw_rad * float(np.sqrt(2.0)), "increment")
+    return replace(
+        noise, sigma_yaw_rad=noise.sigma_yaw_rad * float(np.sqrt(2.0)), yaw_mode="increment"
+    )
 
 
 @dataclass(slots=True)

@@ -41,7 +41,8 @@ def run_dir(tmp_path_factory) -> Path:
 def test_bench_writes_metrics_table_poses_and_figures(run_dir: Path) -> None:
     m = json.loads((run_dir / "metrics.json").read_text())
     assert set(m["variants"]) == {"dr", "ekf-jcbb", "lm-jcbb"} and "kiss-icp" in m["skipped"]
-    assert m["options"]["setting"] == "full chain (extracted observations, JCBB)"
+    assert m["options"]["setting"].startswith("full chain (extracted observations, JCBB")
+    assert m["options"]["noise"]["slip_mean"] == pytest.approx(0.024)
     for name in ("ekf-jcbb", "lm-jcbb"):  # what was actually used, as the estimator reports it
         assert m["variants"][name]["association"] == "jcbb"
         assert m["variants"][name]["observations"] == "extracted"
@@ -131,7 +132,8 @@ def test_paper_flag_runs_ideal_observations_with_the_oracle(tmp_path: Path) -> N
     assert res.exit_code == 0, res.output
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert set(m["variants"]) == {"dr", "ekf-oracle", "isam2-oracle"}
-    assert m["options"]["setting"] == "paper (ideal observations, oracle association)"
+    assert m["options"]["setting"].startswith("paper (ideal observations, oracle association")
+    assert m["options"]["noise"]["slip_mean"] == 0.0  # the paper models no slip
     assert m["variants"]["ekf-oracle"]["association"] == "oracle"
     assert "Setting: paper" in (tmp_path / "metrics.md").read_text()
 

@@ -70,3 +70,22 @@ def test_compose_odometry_matches_chained_motion() -> None:
     assert np.all(np.linalg.eigvalsh(P) > -1e-15) and P[2, 2] == pytest.approx(
         3 * OdometryNoise().sigma_yaw_rad ** 2
     )
+
+
+def test_slip_model_scales_the_distance_and_grows_its_variance_with_it() -> None:
+    from roverslam.datasets.records import OdometryStep
+    from roverslam.slam.motion import odometry_inputs
+
+    nz = OdometryNoise(sigma_d_m=0.03, slip_mean=0.024, slip_sigma=0.03)
+    # Eq. (5), driving: the rover moves (1 - s) of the wheel distance
+    steps = [OdometryStep(0.0, 0.0, 0.0, 0.1), OdometryStep(60.0, 60.0, 0.68, 0.12)]
+    (u,), yaw = odometry_inputs(steps, 0.0, "increment", nz.slip_mean)
+    assert u[0] == pytest.approx(0.68 * (1 - 0.024)) and u[1] == pytest.approx(0.02)
+    assert yaw == pytest.approx(0.12)
+    assert nz.V_at(0.0)[0, 0] == pytest.approx(0.03**2)
+    assert nz.V_at(2.0)[0, 0] == pytest.approx(0.03**2 + (0.03 * 2.0) ** 2)
+    assert_allclose(OdometryNoise().V_at(5.0), OdometryNoise().V)  # the paper's: no slip term
+    # the composed covariance grows with the slip spread, along the direction of travel
+    _, C0 = compose_odometry([np.array([1.0, 0.0])] * 5, OdometryNoise())
+    _, C1 = compose_odometry([np.array([1.0, 0.0])] * 5, nz)
+    assert C1[0, 0] == pytest.approx(C0[0, 0] + 5 * 0.03**2)

@@ -32,8 +32,8 @@ from roverslam.datasets.config import load_scenario
 
 from roverslam.sweep import make_executor, sweep
 
-VARIANTS = ["dr", "ekf", "ekf-all", "isam2"]
-PAPER = ["ekf-oracle", "ekf-all-oracle", "isam2-oracle"]
+VARIANTS = ["dr", "ekf", "ekf-all", "ekf-fej", "ekf-all-fej", "isam2"]
+PAPER = ["ekf-oracle", "ekf-all-oracle", "ekf-fej-oracle", "ekf-all-fej-oracle", "isam2-oracle"]
 
 
 def _med(values: list[float]) -> float:

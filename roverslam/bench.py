@@ -41,6 +41,8 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     "dr": ("dr", {}),
     "ekf": ("ekf", {"update": "random"}),
     "ekf-all": ("ekf", {"update": "all"}),
+    "ekf-fej": ("ekf", {"update": "random", "fej": True}),
+    "ekf-all-fej": ("ekf", {"update": "all", "fej": True}),
     "ekf-joseph": ("ekf", {"update": "random", "joseph": True}),
     "ekf-update-first": ("ekf", {"update": "random", "order": "update-first"}),
     "isam2": ("graph", {"solver": "isam2"}),
@@ -50,7 +52,17 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
 }
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
-DEFAULT_VARIANTS = ("dr", "ekf", "ekf-all", "isam2", "lm", "kiss-icp", "kiss-icp-noground")
+DEFAULT_VARIANTS = (
+    "dr",
+    "ekf",
+    "ekf-all",
+    "ekf-fej",
+    "ekf-all-fej",
+    "isam2",
+    "lm",
+    "kiss-icp",
+    "kiss-icp-noground",
+)
 PAPER_SETTING = {"observations": "ideal", "association": "oracle", "slip_model": False}
 FULL_CHAIN = {"observations": "extracted", "association": "jcbb", "slip_model": True}
 

@@ -73,7 +73,7 @@ def sweep_cmd(
     out: Path = OUT_OPT,
     seeds: str = typer.Option("0:10", "--seeds", help="Runs A:B (or N for 0:N)."),
     variants: str = typer.Option(
-        "dr,ekf,ekf-all,isam2",
+        "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2",
         "--variants",
         help="Comma-separated bench variants (a bare landmark back end takes --association).",
     ),

@@ -22,9 +22,10 @@ def bench(
     dataset: Path | None = DATASET_ARG,
     out: Path = OUT_OPT,
     variants: str = typer.Option(
-        "dr,ekf,ekf-all,isam2,lm,kiss-icp,kiss-icp-noground",
+        "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2,lm,kiss-icp,kiss-icp-noground",
         "--variants",
-        help="Comma-separated: dr, ekf, ekf-all, ekf-joseph, ekf-update-first, isam2, lm, "
+        help="Comma-separated: dr, ekf, ekf-all, ekf-fej, ekf-all-fej, ekf-joseph, "
+        "ekf-update-first, isam2, lm, "
         "kiss-icp, kiss-icp-noground. A landmark back end takes --association unless named "
         "with its own: ekf-oracle, ekf-all-nn, isam2-jcbb, ...",
     ),

@@ -126,7 +126,8 @@ def run_demo(
     complete dataset of the same scenario and seed is there), ``out/figures`` (Figs. 2-4 from
     the dynamics, Figs. 5-7 from the bench), ``out/bench`` (``metrics.json`` of every variant
     on the full chain: extracted observations, JCBB), ``out/bench_paper`` (the paper's setting:
-    ideal observations, oracle association) and ``out/demo.json`` (this summary, with wall times per stage).
+    ideal observations, oracle association, no slip model) and ``out/demo.json`` (this
+    summary, with wall times per stage).
     """
     import json
     import shutil

@@ -31,6 +31,15 @@ Options (``EkfOptions``):
   ``Estimate.associations`` maps every sighting of a confirmed landmark to it; sightings of
   landmarks never confirmed are -1 and those landmarks are not in the output map.
 
+- ``fej``: first-estimates Jacobians (Huang, Mourikis & Roumeliotis 2010, "Observability-based
+  rules for designing consistent EKF SLAM estimators", IJRR 29(5)): H at the predicted pose
+  and each landmark's first estimate, and the propagation Jacobian Phi(k+1, k) from the prior
+  estimates p_{k+1|k} - p_{k|k-1} (the update's position correction joins the next
+  displacement), so the filter's unobservable directions (global x, y, heading) stay
+  unobservable. The standard EKF gains spurious heading information with every re-observation
+  of the same landmarks; with sparse landmarks updated every epoch (``update="all"`` on
+  extracted observations) that made its NEES reach the hundreds. Increment yaw mode only.
+
 Bad input: observations with a non-finite range, bearing or covariance are dropped (counted),
 an epoch without observations only predicts, and a singular innovation covariance raises
 ``EstimationError`` naming the epoch.
@@ -89,6 +98,7 @@ class EkfOptions:
     order: Literal["update-first", "insert-first"] = "insert-first"
     association: Literal["oracle", "nn", "jcbb"] = "jcbb"
     gating: Gating = Gating()  # gates, JCBB budget, confirm_hits / confirm_window
+    fej: bool = False  # first-estimates Jacobians (Huang, Mourikis & Roumeliotis 2010)
 
 
 class EkfSlam:
@@ -118,6 +128,8 @@ class EkfSlam:
         self.confirmed: list[bool] = []
         self.first: list[int] = []
         self.hits: list[int] = []
+        self.l_fe: list[Array] = []  # each landmark's first estimate (FEJ linearisation point)
+        self._dp = np.zeros(2)  # position correction of the updates since the last sample
         self._next_uid = 0
         self.tentative_counts = {"tentative_started": 0, "confirmed": 0, "expired": 0}
         self.counts = {
@@ -148,6 +160,12 @@ class EkfSlam:
         for u in us:
             q = self._x[:3]
             F_q, F_v = motion_jacobians(q, u, mode)
+            if self.opt.fej and mode == "increment":
+                # FEJ: Phi from the propagated (prior) estimates, p_{k+1|k} - p_{k|k-1}, so the
+                # update's correction joins the displacement and the products of Phi telescope
+                F_q[0, 2] -= self._dp[1]
+                F_q[1, 2] += self._dp[0]
+                self._dp[:] = 0.0
             self._x[:3] = motion(q, u, mode)
             P[:3, :3] = F_q @ P[:3, :3] @ F_q.T + F_v @ self.noise.V_at(u[0]) @ F_v.T
             if n > 3:
@@ -182,7 +200,8 @@ class EkfSlam:
         q = x[:3]
         for r, (o, j) in enumerate(pairs):
             l = x[3 + 2 * j : 5 + 2 * j]
-            H_q, H_l = observation_jacobians(q, l)
+            # FEJ: H at the predicted pose and the landmark's first estimate
+            H_q, H_l = observation_jacobians(q, self.l_fe[j] if self.opt.fej else l)
             H[2 * r : 2 * r + 2, :3] = H_q
             H[2 * r : 2 * r + 2, where[j] : where[j] + 2] = H_l
             z_hat = observe(q, l)
@@ -196,7 +215,9 @@ class EkfSlam:
             b = slice(2 * r, 2 * r + 2)
             self.nis.append(float(nu[b] @ np.linalg.solve(S[b, b], nu[b])))
         K = np.linalg.solve(S, PHt.T).T  # Eq. (13): K = P H^T S^-1
+        p_prior = x[:2].copy()
         x[:n] += K @ nu  # Eq. (11)
+        self._dp += x[:2] - p_prior
         x[2] = (x[2] + np.pi) % (2 * np.pi) - np.pi
         KS = K @ S
         if self.opt.joseph:
@@ -294,6 +315,7 @@ class EkfSlam:
             self.confirmed.append(at_once)
             self.first.append(k)
             self.hits.append(1)
+            self.l_fe.append(self.x[-2:].copy())
             out[i] = self._next_uid
             self._next_uid += 1
             self.tentative_counts["tentative_started"] += int(not at_once)
@@ -311,7 +333,7 @@ class EkfSlam:
         x, P = self.x[live].copy(), self.P[np.ix_(live, live)].copy()
         self.n = len(live)
         self._x[: self.n], self._P[: self.n, : self.n] = x, P
-        for lst in (self.uid, self.confirmed, self.first, self.hits):
+        for lst in (self.uid, self.confirmed, self.first, self.hits, self.l_fe):
             lst[:] = [v for j, v in enumerate(lst) if j not in set(gone)]
 
     def landmark_indices(self) -> tuple[NDArray[np.int64], list[NDArray[np.int64]]]:

@@ -32,7 +32,8 @@ BASE = ["bench", "--synthetic", "--epochs", "40", "--variants", "dr,ekf,lm,kiss-
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("bench")
-    res = runner.invoke(app, [*BASE, "--out", str(out), "--assert", "ekf-jcbb.final_error_origin_m < 5"])
+    gate = "ekf-jcbb.final_error_origin_m < 5"
+    res = runner.invoke(app, [*BASE, "--out", str(out), "--assert", gate])
     assert res.exit_code == 0, res.output
     assert "kiss-icp skipped" in res.stderr and "no scans" in res.stderr
     return out

@@ -28,6 +28,8 @@ EKF_OPTIONS = {
     "ekf-update-first-oracle": EkfOptions(order="update-first", association="oracle"),
     "ekf-update-first-nn": EkfOptions(order="update-first", association="nn"),
     "ekf-all-jcbb": EkfOptions(association="jcbb", update="all"),
+    "ekf-all-fej-oracle": EkfOptions(update="all", association="oracle", fej=True),
+    "ekf-fej-jcbb": EkfOptions(fej=True),
 }
 
 
@@ -121,3 +123,61 @@ def test_marginals_rotate_between_body_and_world() -> None:
     world = body_to_world(body, np.pi / 2)
     assert_allclose(world, np.diag([0.01, 1.0, 1e-4]), atol=1e-15)
     assert_allclose(world_to_body(world, np.pi / 2), body, atol=1e-15)
+
+
+def test_fej_propagation_takes_the_update_correction_into_the_displacement() -> None:
+    """Huang, Mourikis & Roumeliotis (2010): Phi(k+1, k) from p_{k+1|k} - p_{k|k-1}, so the
+    position an update moved the rover by joins the next propagation's displacement."""
+    from roverslam.datasets.records import OdometryStep, RangeBearing
+    from roverslam.slam.motion import motion_jacobians
+
+    q0 = np.array([0.0, 0.0, 0.3])
+    P = np.diag([0.5, 0.4, 0.01])
+    for fej in (False, True):
+        ekf = EkfSlam(q0, P, NOISE, EkfOptions(association="oracle", update="all", fej=fej))
+        z = RangeBearing(0.0, 10.0, 0.2, np.diag([1e-4, 1e-5]))
+        ekf.augment([z])
+        ekf.l_fe.append(ekf.x[3:5].copy())
+        ekf._P[3:5, :3] = ekf._P[:3, 3:5] = 0.0  # a landmark known apart from the pose
+        ekf._P[3:5, 3:5] = np.eye(2) * 1e-4
+        ekf.update([(RangeBearing(0.0, 10.3, 0.21, np.diag([1e-4, 1e-5])), 0)])
+        dp = ekf._dp.copy() if fej else np.zeros(2)
+        x, Pb = ekf.x.copy(), ekf.P.copy()
+        u = np.array([0.7, 0.02])
+        ekf.predict([OdometryStep(60.0, 60.0, 0.7, float(q0[2] + 0.02))])
+        F_q, F_v = motion_jacobians(x[:3], u)
+        F_q[0, 2] -= dp[1]
+        F_q[1, 2] += dp[0]
+        want = F_q @ Pb[:3, :3] @ F_q.T + F_v @ NOISE.V_at(0.7) @ F_v.T
+        assert_allclose(ekf.P[:3, :3], want, atol=1e-12)
+        if fej:
+            assert np.linalg.norm(dp) > 1e-3  # the update did move the rover
+            assert_allclose(ekf.P[:3, 3:5], F_q @ Pb[:3, 3:5], atol=1e-12)
+
+
+def test_fej_keeps_the_all_landmark_ekf_consistent_where_the_standard_one_is_not() -> None:
+    """Sparse landmarks re-observed every epoch: the standard EKF's heading variance shrinks
+    spuriously (Huang et al. 2010; Bailey et al. 2006), FEJ's does not."""
+    nees = {}
+    for fej in (False, True):
+        vals = []
+        for seed in range(3):
+            ds = synthetic_dataset(seed=seed, n_epochs=150, scenario=_sparse())
+            ep, truth = epochs_from_frames(ds), ds.truth.planar
+            opt = EkfOptions(update="all", association="oracle", fej=fej)
+            est = run_ekf(ep, truth[0], P0, NOISE, opt, ids=truth_ids(ds))
+            vals.append(M.nees(est.poses, est.covariances, truth).mean())
+        nees[fej] = float(np.mean(vals))
+    assert nees[True] < nees[False]
+    assert nees[True] < chi2.ppf(0.99, 3 * 3) / 3  # mean of 3 runs' NEES (3 dof): in its band
+
+
+def _sparse() -> Scenario:
+    sc = Scenario()
+    return sc.model_copy(
+        update={
+            "site": sc.site.model_copy(
+                update={"rocks": sc.site.rocks.model_copy(update={"count": 25})}
+            )
+        }
+    )

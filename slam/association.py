@@ -53,12 +53,16 @@ class Gating:
     new_prob: float = 0.99999  # least D^2 beyond chi^2_2(new_prob): a new (tentative) landmark
     max_nodes: int = 20000  # JCBB search budget per epoch; exhausted: nearest neighbour
     # a new landmark joins the map when seen confirm_hits times within confirm_window epochs
-    # of its first sighting: the ideal sensor sees a rock in range at every epoch, so 3 in 5
-    # tolerates two missed detections and delays the map by two epochs, while a clutter point
-    # (uniform over the 80 m disc) lands in a tentative's sub-metre gate with a chance of the
-    # order of 1e-4 per epoch, twice more in four epochs ~1e-7
-    confirm_hits: int = 3
-    confirm_window: int = 5
+    # of its first sighting. The extractor sees a rock beyond 20 m in only part of the scans
+    # (perception/evaluation.py coverage on the paper traverse: recall 0.5 at 20-40 m, 0.05 at
+    # 40-80 m), so a second sighting may come several epochs later: 2 in 10 keeps those rocks
+    # (3 in 5 lost about 8 % of the rock observations to unconfirmed tentatives over five
+    # seeds, 2 in 10 about 5 %; benchmarks/bench_pipeline.py), while a clutter point (uniform
+    # over the 80 m disc) lands in a given tentative's sub-metre gate with a chance of the order
+    # of 1e-4 per epoch, so about 1e-3 over the window, and the extractor's clutter is rare
+    # (1 in 2,800 detections on the demo traverse)
+    confirm_hits: int = 2
+    confirm_window: int = 10
 
 
 def associate_oracle(ids: Sequence[int | None], id_to_index: dict[int, int]) -> Array:

@@ -67,9 +67,11 @@ def test_association_with_clutter_is_precise_and_maps_no_clutter(cluttered, name
     assert M.map_assignment(est.landmark_xy, rocks, To)["map_spurious"] == 0
     c = est.notes["counts"]
     assert est.notes["association"] == name.split("-")[1]
-    assert (est.notes["confirm_hits"], est.notes["confirm_window"]) == (3, 5)
+    assert (est.notes["confirm_hits"], est.notes["confirm_window"]) == (2, 10)
     assert c["tentative_started"] >= c["confirmed"] == len(est.landmark_xy)
-    assert c["expired"] >= 0.9 * n_clutter  # clutter never confirmed
+    # clutter is never confirmed: it expires, unless first seen within the last window
+    old = sum(i is None for e in ids[: -est.notes["confirm_window"]] for i in e)
+    assert c["expired"] >= 0.9 * old
 
 
 @pytest.mark.parametrize("name", ["ekf-jcbb", "ekf-nn", "isam2-jcbb", "lm-jcbb", "isam2-nn"])

@@ -1,4 +1,4 @@
-"""Scenario configuration: pydantic v2 models with ``extra="forbid"``, read from and written to YAML.
+"""Scenario configuration: pydantic v2 models (``extra="forbid"``), read from and written to YAML.
 
 The defaults are the seed paper's scenario ("Numerical Simulations for Planetary Rovers Safe
 Navigation and LIDAR Based Localization"): Table I (rover), Table II (soils), Sec. III (mission)
@@ -9,17 +9,31 @@ domain package reads it and ``datasets`` is the only package they all may import
 from __future__ import annotations
 
 import hashlib
+import math
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from .errors import ConfigError
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    """Base of every scenario model: unknown keys are errors, and so is any float that is NaN
+    or infinite (YAML's ``.nan``, ``.inf``, ``-.inf``), in plain, optional and tuple fields."""
+
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False
+    )
 
 
 class Soil(_Model):
@@ -37,6 +51,7 @@ class Soil(_Model):
 
 # Paper Table II ("Terrain parameters"): Martian soil simulants after Patel et al. (2010) [21]
 # and Bauer et al. (2005) [22]. "mixed" is the paper's mixed drift-cloddy soil.
+# fmt: off
 SOIL_PRESETS: dict[str, Soil] = {
     "cloddy": Soil(c_Pa=170, phi_deg=37.0, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
                    K_y_m=0.016, rho_kg_m3=1550),
@@ -45,6 +60,18 @@ SOIL_PRESETS: dict[str, Soil] = {
     "drift": Soil(c_Pa=530, phi_deg=26.4, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
                   K_y_m=0.016, rho_kg_m3=1150),
 }
+# fmt: on
+
+
+def canonical_name(name: str, known: Iterable[str]) -> str | None:
+    """The entry of ``known`` that ``name`` spells, ignoring case (``os1-128`` -> ``OS1-128``):
+    the exact spelling first, then the one entry equal under ``str.casefold``; ``None`` when
+    there is none, or when two entries differ only in case and neither is spelled exactly."""
+    known = tuple(known)
+    if name in known:
+        return name
+    matches = [k for k in known if k.casefold() == name.casefold()]
+    return matches[0] if len(matches) == 1 else None
 
 
 class Rover(_Model):
@@ -99,6 +126,53 @@ class Rocks(_Model):
         return self
 
 
+# The heightfield's memory: building a site (sim/terrain.py: the relief's FFT, the heights, the
+# terrain mesh's vertices and two triangles per cell) peaks at about 220 bytes per grid node,
+# measured on a 2001 x 2001 grid. A site whose estimate passes the limit is refused before
+# anything is allocated (4 GiB: about 19.5 M nodes, a 2.2 km square at 0.5 m or 440 m at 0.1 m;
+# the paper's site is 0.64 M nodes, 0.14 GB).
+HEIGHTFIELD_BYTES_PER_NODE = 220
+HEIGHTFIELD_MEMORY_LIMIT_BYTES = 4 * 1024**3
+
+
+def heightfield_shape(
+    extent_m: tuple[float, float, float, float], resolution_m: float
+) -> tuple[int, int]:
+    """(ny, nx) nodes of the heightfield grid over ``extent_m`` at ``resolution_m``."""
+    x0, x1, y0, y1 = extent_m
+    nx = int(math.floor((x1 - x0) / resolution_m + 1e-9)) + 1
+    ny = int(math.floor((y1 - y0) / resolution_m + 1e-9)) + 1
+    return ny, nx
+
+
+def _bytes(n: float) -> str:
+    """``n`` bytes in GiB, TiB, PiB or EiB, three significant figures."""
+    for power, unit in ((4, "EiB"), (3, "PiB"), (2, "TiB")):
+        if n >= 1024 ** (power + 2):
+            return f"{n / 1024 ** (power + 2):.3g} {unit}"
+    return f"{n / 1024**3:.3g} GiB"
+
+
+def heightfield_too_large(
+    extent_m: tuple[float, float, float, float], resolution_m: float
+) -> str | None:
+    """Why a heightfield over ``extent_m`` at ``resolution_m`` is refused (its grid, its
+    estimated memory and the limit, naming the two fields), or ``None`` when it fits."""
+    ny, nx = heightfield_shape(extent_m, resolution_m)
+    nodes = float(nx) * float(ny)
+    need = nodes * HEIGHTFIELD_BYTES_PER_NODE
+    if need <= HEIGHTFIELD_MEMORY_LIMIT_BYTES:
+        return None
+    x0, x1, y0, y1 = extent_m
+    return (
+        f"extent_m {x1 - x0:g} m x {y1 - y0:g} m at resolution_m {resolution_m:g} m is a "
+        f"{nx:,} x {ny:,} heightfield grid ({nodes:.3g} nodes), about {_bytes(need)} to build; "
+        f"the limit is {_bytes(HEIGHTFIELD_MEMORY_LIMIT_BYTES)} "
+        f"({HEIGHTFIELD_MEMORY_LIMIT_BYTES // HEIGHTFIELD_BYTES_PER_NODE:,} nodes): shrink "
+        "extent_m or coarsen resolution_m"
+    )
+
+
 class SiteConfig(_Model):
     """The terrain: a heightfield over ``extent_m`` with optional slope and fractal relief."""
 
@@ -121,6 +195,9 @@ class SiteConfig(_Model):
         x0, x1, y0, y1 = self.extent_m
         if not (x1 > x0 and y1 > y0):
             raise ValueError("extent_m must be (x_min, x_max, y_min, y_max) with max > min")
+        too_large = heightfield_too_large(self.extent_m, self.resolution_m)
+        if too_large:
+            raise ValueError(too_large)
         return self
 
 
@@ -150,6 +227,13 @@ class LidarBeam(_Model):
     elevation_deg: float = Field(ge=-90.0, le=90.0, description="beam elevation above horizontal")
     azimuth_offset_deg: float = Field(0.0, ge=-180.0, le=180.0, description="offset from column")
     time_offset_us: float = Field(0.0, ge=0.0, description="firing time after the column start")
+
+
+# The names of the beam tables in ``roverslam.perception.lidar.PRESETS`` (which holds the tables;
+# a test keeps the two lists equal). A scenario's ``sensors.lidar.preset`` is stored under its
+# canonical spelling whatever case the user typed; an unknown name is left for the renderer to
+# refuse.
+LIDAR_PRESET_NAMES: tuple[str, ...] = ("paper", "VLP-16", "HDL-32E", "HDL-64E", "OS1-64", "OS1-128")
 
 
 class Lidar(_Model):
@@ -182,6 +266,11 @@ class Lidar(_Model):
     mount_rpy_deg: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0), description="roll, pitch, yaw of the LIDAR on the mast"
     )
+
+    @field_validator("preset", mode="after")
+    @classmethod
+    def _canonical_preset(cls, name: str) -> str:
+        return canonical_name(name, LIDAR_PRESET_NAMES) or name
 
     @model_validator(mode="after")
     def _ranges(self) -> Lidar:
@@ -280,12 +369,34 @@ class Scenario(_Model):
     dynamics: Dynamics = Dynamics()
     seed: int = Field(0, ge=0)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _canonical_soil(cls, data: Any) -> Any:
+        """``site.soil`` under the spelling of its entry in ``soils``, ignoring case."""
+        if not isinstance(data, dict):
+            return data
+        site, soils = data.get("site"), data.get("soils", SOIL_PRESETS)
+        if isinstance(site, dict) and isinstance(site.get("soil"), str) and isinstance(soils, dict):
+            name = canonical_name(site["soil"], [k for k in soils if isinstance(k, str)])
+            if name is not None and name != site["soil"]:
+                data = {**data, "site": {**site, "soil": name}}
+        return data
+
     @model_validator(mode="after")
     def _soil_known(self) -> Scenario:
         if self.site.soil not in self.soils:
             known = ", ".join(sorted(self.soils))
             raise ValueError(f"site.soil: unknown soil {self.site.soil!r} (known: {known})")
         return self
+
+    def soil_name(self, name: str, field: str = "soil") -> str:
+        """The key of soil ``name`` (any case) in ``soils``; a ConfigError naming ``field`` (the
+        option or key the name came from) when there is none."""
+        canonical = canonical_name(name, self.soils)
+        if canonical is None:
+            known = ", ".join(sorted(self.soils))
+            raise ConfigError(f"{field}: unknown soil {name!r} (known: {known})")
+        return canonical
 
     @property
     def soil(self) -> Soil:

@@ -18,6 +18,7 @@ import numpy as np
 import typer
 
 from roverslam.app import JSON_OPT, OUT_OPT, app, emit_json, ensure_out
+from roverslam.datasets.errors import ConfigError
 
 SOURCE_ARG = typer.Argument(
     None,
@@ -52,8 +53,25 @@ def straight_line_pose(scenario, heightfield, t: float) -> np.ndarray:
     return T
 
 
+def straight_line_end_s(scenario) -> float:
+    """Mission time [s] at which the straight line reaches the target at the nominal speed
+    (0 when the speed is 0: the rover stays at the start)."""
+    ms = scenario.mission
+    v = ms.v0_m_per_h / 3600.0
+    return math.dist(ms.start_m, ms.target_m) / v if v > 0 else 0.0
+
+
+def _check_at(t: float, end_s: float | None, what: str) -> None:
+    """Refuse a scan time outside [0, end of the traverse] (ConfigError naming ``--at``)."""
+    if not math.isfinite(t) or t < 0.0 or (end_s is not None and t > end_s):
+        span = f"[0, {end_s:.6g}] s ({what})" if end_s is not None else "at least 0 s"
+        raise ConfigError(f"--at: {t:g} s is outside the traverse: give a time in {span}")
+
+
 def _lidar_trajectory(scenario, site, t: float, sweep_s: float, traverse: bool):
-    """T_world_lidar over the sweep [t, t + sweep] and T_world_base at t."""
+    """T_world_lidar over the sweep [t, t + sweep] and T_world_base at t; ConfigError naming
+    ``--at`` for a ``t`` outside [0, end of the traverse] (the simulated one with ``traverse``,
+    else the straight line's arrival at the nominal speed)."""
     from roverslam.datasets.records import Trajectory
     from roverslam.perception.lidar import mount_from_config
     from roverslam.perception.renderer import interpolate_poses
@@ -64,8 +82,10 @@ def _lidar_trajectory(scenario, site, t: float, sweep_s: float, traverse: bool):
         from roverslam.sim.traverse import simulate_traverse
 
         truth = simulate_traverse(scenario, site).truth
+        _check_at(t, float(truth.times[-1]), "the simulated traverse")
         base = interpolate_poses(truth, times)
     else:
+        _check_at(t, straight_line_end_s(scenario), "the straight line at mission.v0_m_per_h")
         base = np.stack([straight_line_pose(scenario, site.heightfield, tt) for tt in times])
     return Trajectory(times, base @ mount), base[0]
 
@@ -283,10 +303,16 @@ def render(
     ),
     json_: bool = JSON_OPT,
 ) -> None:
-    """Render one LIDAR scan; write scan.ply, scan.pcd, undistorted.ply and range_image.png."""
+    """Render one LIDAR scan; write scan.ply, scan.pcd, undistorted.ply and range_image.png.
+    ``--at`` must lie in the traverse: [0, arrival] on the straight line, [0, end] with
+    ``--traverse``."""
     from roverslam.datasets.config import load_scenario
 
-    summary = render_scan(load_scenario(scenario), ensure_out(out), at, preset, seed, traverse)
+    sc = load_scenario(scenario)
+    _check_at(
+        at, None if traverse else straight_line_end_s(sc), "the straight line at mission.v0_m_per_h"
+    )
+    summary = render_scan(sc, ensure_out(out), at, preset, seed, traverse)
     if json_:
         emit_json(summary)
     else:

@@ -11,6 +11,8 @@ from roverslam.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json
 config_app = typer.Typer(help="Show or validate scenario configurations.", no_args_is_help=True)
 app.add_typer(config_app, name="config")
 
+CONFIG_FILE_ARG = typer.Argument(..., help="Scenario YAML to validate.")
+
 
 @config_app.command("dump")
 def config_dump() -> None:
@@ -22,7 +24,7 @@ def config_dump() -> None:
 
 @config_app.command("check")
 def config_check(
-    file: Path = typer.Argument(..., help="Scenario YAML to validate."),
+    file: Path = CONFIG_FILE_ARG,
     json_: bool = JSON_OPT,
 ) -> None:
     """Validate a scenario YAML: prints OK, or names each bad field and exits 2."""

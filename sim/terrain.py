@@ -18,8 +18,8 @@ import math
 import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
-
-from roverslam.datasets.config import Rocks, Scenario, SiteConfig
+from roverslam.datasets.config import Rocks, Scenario, SiteConfig, heightfield_too_large
+from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.records import Heightfield, Landmark, Mesh, Site, SoilMap
 
 Array = NDArray[np.float64]
@@ -49,7 +49,15 @@ def fractal_relief(
 
 
 def make_heightfield(cfg: SiteConfig, rng: np.random.Generator) -> Heightfield:
-    """The site's ground: uniform slope rising towards ``slope_azimuth_deg`` plus relief."""
+    """The site's ground: uniform slope rising towards ``slope_azimuth_deg`` plus relief.
+
+    Refuses (ConfigError) a grid whose memory estimate passes the limit of
+    ``roverslam.datasets.config``, also for a config changed with ``model_copy(update=...)``,
+    which skips validation.
+    """
+    too_large = heightfield_too_large(cfg.extent_m, cfg.resolution_m)
+    if too_large:
+        raise ConfigError(f"site: {too_large}")
     x0, x1, y0, y1 = cfg.extent_m
     res = cfg.resolution_m
     nx = int(math.floor((x1 - x0) / res + 1e-9)) + 1

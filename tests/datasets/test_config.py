@@ -1,13 +1,21 @@
 from __future__ import annotations
 
+import math
+import types
+import typing
 from pathlib import Path
 
 import pytest
 import yaml
+from pydantic import BaseModel
 from roverslam.datasets.config import (
+    HEIGHTFIELD_BYTES_PER_NODE,
+    HEIGHTFIELD_MEMORY_LIMIT_BYTES,
     SOIL_PRESETS,
     Scenario,
+    canonical_name,
     dump_yaml,
+    heightfield_too_large,
     load_scenario,
     scenario_from_dict,
 )
@@ -83,3 +91,158 @@ def test_unreadable_and_invalid_yaml(tmp_path: Path) -> None:
     bad.write_text(yaml.safe_dump([1, 2]))
     with pytest.raises(ConfigError, match="must be a mapping"):
         load_scenario(bad)
+
+
+# --- bad input found by trying it: non-finite floats, oversized grids, preset spelling -------
+
+
+def _float_paths(tp: object, path: tuple) -> list[tuple]:
+    """Every float leaf under annotation ``tp`` ("<key>" for a dict's values, 0 for the first
+    element of a variable-length tuple)."""
+    if tp is float:
+        return [path]
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return [
+            p
+            for name, f in tp.model_fields.items()
+            for p in _float_paths(f.annotation, (*path, name))
+        ]
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        return [p for a in args if a is not type(None) for p in _float_paths(a, path)]
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return _float_paths(args[0], (*path, 0))
+        return [p for i, a in enumerate(args) for p in _float_paths(a, (*path, i))]
+    if origin is dict:
+        return _float_paths(args[1], (*path, "<key>"))
+    return []
+
+
+FLOAT_PATHS = _float_paths(Scenario, ())
+
+
+def _with(path: tuple, value: float) -> tuple[dict, str]:
+    """The paper's scenario as plain data with ``value`` at ``path``; the field's dotted name."""
+    data = yaml.safe_load(dump_yaml(Scenario()))
+    data["sensors"]["lidar"]["beams"] = [{"elevation_deg": 0.0}]
+    path = tuple("cloddy" if p == "<key>" else p for p in path)
+    node = data
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+    return data, ".".join(str(p) for p in path)
+
+
+def test_the_walk_reaches_every_kind_of_float_field() -> None:
+    dotted = {".".join(str(p) for p in path) for path in FLOAT_PATHS}
+    assert len(dotted) > 80
+    for name in (
+        "rover.mass_kg",  # plain
+        "mission.start_heading_deg",  # unconstrained
+        "site.extent_m.3",  # fixed tuple
+        "sensors.lidar.rotation_hz",  # optional
+        "sensors.lidar.beams.0.elevation_deg",  # in a tuple of models
+        "soils.<key>.c_Pa",  # in a dict of models
+    ):
+        assert name in dotted
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf], ids=["nan", "inf", "-inf"])
+def test_every_float_field_refuses_nan_and_infinity(value: float) -> None:
+    for path in FLOAT_PATHS:
+        data, field = _with(path, value)
+        with pytest.raises(ConfigError) as info:
+            scenario_from_dict(data, "bad.yaml")
+        assert f"bad.yaml: {field}: " in str(info.value), (field, str(info.value))
+
+
+def test_the_finite_float_data_of_the_walk_is_valid() -> None:
+    """The walk's base data is a valid scenario, so each refusal above is the one value's."""
+    data, _ = _with(("rover", "mass_kg"), 310.0)
+    assert scenario_from_dict(data).sensors.lidar.beams[0].elevation_deg == 0.0
+
+
+def test_a_grid_past_the_memory_limit_is_refused_naming_both_fields() -> None:
+    for site in ({"resolution_m": 0.0001}, {"extent_m": (0.0, 400e3, 0.0, 400e3)}):
+        with pytest.raises(ConfigError) as info:
+            scenario_from_dict({"site": site}, "big.yaml")
+        msg = str(info.value)
+        assert msg.startswith("big.yaml: site: ") and "extent_m" in msg and "resolution_m" in msg
+        assert "limit is 4 GiB" in msg
+    assert "4,000,001 x 4,000,001" in _refusal({"resolution_m": 0.0001})
+    # the estimate: 220 bytes a node; just under the limit passes, just over is refused
+    side = math.sqrt(HEIGHTFIELD_MEMORY_LIMIT_BYTES / HEIGHTFIELD_BYTES_PER_NODE)
+    scenario_from_dict({"site": {"extent_m": (0.0, side - 2, 0.0, side - 2), "resolution_m": 1}})
+    with pytest.raises(ConfigError, match="heightfield grid"):
+        scenario_from_dict({"site": {"extent_m": (0.0, side, 0.0, side), "resolution_m": 1}})
+    assert heightfield_too_large(Scenario().site.extent_m, Scenario().site.resolution_m) is None
+
+
+def _refusal(site: dict) -> str:
+    with pytest.raises(ConfigError) as info:
+        scenario_from_dict({"site": site})
+    return str(info.value)
+
+
+def test_soil_names_ignore_case_and_are_stored_canonical() -> None:
+    sc = scenario_from_dict({"site": {"soil": "DRIFT"}})
+    assert sc.site.soil == "drift" and sc.soil == SOIL_PRESETS["drift"]
+    assert "soil: drift" in sc.to_yaml()
+    assert sc.digest() == Scenario.model_validate({"site": {"soil": "drift"}}).digest()
+    mine = dict(SOIL_PRESETS["drift"].model_dump(), c_Pa=100.0)
+    sc = scenario_from_dict({"soils": {"Regolith-A": mine}, "site": {"soil": "regolith-a"}})
+    assert sc.site.soil == "Regolith-A" and sc.soil.c_Pa == 100.0
+    assert sc.soil_name("REGOLITH-a") == "Regolith-A"
+    with pytest.raises(ConfigError, match="--soil: unknown soil 'sand'"):
+        sc.soil_name("sand", "--soil")
+    with pytest.raises(ConfigError, match="unknown soil 'sand'"):
+        scenario_from_dict({"site": {"soil": "sand"}})
+
+
+def test_names_differing_only_in_case_need_the_exact_spelling() -> None:
+    assert canonical_name("a", ["A", "a"]) == "a"
+    assert canonical_name("x", ["A", "a"]) is None
+    assert canonical_name("A", ["A", "a"]) == "A"
+    assert canonical_name("b", ["A", "a"]) is None
+    assert canonical_name("Aa", ["AA", "aa"]) is None  # ambiguous: neither spelled exactly
+
+
+def test_lidar_preset_names_ignore_case_and_are_stored_canonical() -> None:
+    def lidar(name: str) -> Scenario:
+        return scenario_from_dict({"sensors": {"lidar": {"preset": name}}})
+
+    sc = lidar("os1-128")
+    assert sc.sensors.lidar.preset == "OS1-128" and "preset: OS1-128" in sc.to_yaml()
+    assert sc.digest() == lidar("OS1-128").digest()
+    assert lidar("vlp-16").sensors.lidar.preset == "VLP-16"
+    assert lidar("Paper").sensors.lidar.preset == "paper"
+    # unknown names stay as given: the renderer refuses them, listing the presets
+    assert lidar("VLP-32").sensors.lidar.preset == "VLP-32"
+
+
+# --- the CLI: exit 2, the field named, no traceback -------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "names"),
+    [
+        ("rover: {mass_kg: .inf}\n", ["rover.mass_kg", "finite"]),
+        ("mission: {start_heading_deg: .nan}\n", ["mission.start_heading_deg", "finite"]),
+        ("site: {extent_m: [0, -.inf, 0, 10]}\n", ["site.extent_m.1", "finite"]),
+        ("site: {resolution_m: 0.0001}\n", ["site", "resolution_m", "extent_m", "PiB"]),
+        ("site: {extent_m: [0, 400000, 0, 400000]}\n", ["site", "extent_m", "TiB", "limit"]),
+    ],
+)
+def test_config_check_refuses_the_bad_value(tmp_path: Path, text: str, names: list) -> None:
+    from typer.testing import CliRunner
+
+    from roverslam.cli import app
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    for cmd in (["config", "check", str(path)], ["scene", str(path), "--out", str(tmp_path)]):
+        res = CliRunner().invoke(app, cmd)
+        assert res.exit_code == 2, res.output
+        assert all(n in res.stderr for n in names), res.stderr
+        assert "Traceback" not in res.output

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Frame, InMemoryDataset
+from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.format import write_dataset
 from roverslam.datasets.ply import read_points_ply
 from roverslam.datasets.records import FrameTruth, Trajectory
@@ -124,3 +125,36 @@ def test_landmarks_on_a_dataset_folder(tmp_path: Path, small_scenario) -> None:
     s = json.loads(res.stdout)
     assert s["source"] == "dataset" and s["scans"] == 2
     assert s["population"]["detections"] > 0 and s["precision"] >= 0.9
+
+
+@pytest.mark.parametrize("at", ["-5", "1e9", "nan", "inf"])
+def test_render_outside_the_traverse_exits_2_naming_at(tmp_path: Path, at: str) -> None:
+    """The paper's straight line reaches (100, 350) m at 38 m/h after 34,484 s: a scan time
+    before 0 or after that is refused before anything is built."""
+    res = runner.invoke(app, ["render", "--at", at, "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2, res.output
+    assert res.stderr.startswith("error: --at: ") and "outside the traverse" in res.stderr
+    assert "Traceback" not in res.output and not (tmp_path / "x").exists()
+
+
+def test_render_at_the_end_of_the_straight_line_is_accepted(small_scenario) -> None:
+    from roverslam.cmd_perception import _check_at, straight_line_end_s
+
+    end = straight_line_end_s(small_scenario)  # 50 m at 38 m/h
+    assert end == pytest.approx(50.0 / (38.0 / 3600.0))
+    _check_at(0.0, end, "the straight line")
+    _check_at(end, end, "the straight line")
+    with pytest.raises(ConfigError, match=r"--at: .* \[0, 4736.84\] s \(the simulated traverse\)"):
+        _check_at(end + 1.0, end, "the simulated traverse")
+
+
+def test_render_with_a_lowercase_preset_reports_the_canonical_name(
+    tmp_path: Path, small_scenario
+) -> None:
+    out = tmp_path / "scan"
+    yaml_path = _yaml(tmp_path, small_scenario)
+    res = runner.invoke(
+        app, ["render", str(yaml_path), "--preset", "vlp-16", "--out", str(out), "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["preset"] == "VLP-16"

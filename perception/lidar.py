@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from roverslam.datasets.config import Lidar, Scenario
+from roverslam.datasets.config import Lidar, Scenario, canonical_name
 from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.geometry import rpy_to_matrix, se3
 
@@ -276,13 +276,14 @@ PRESETS: dict[str, LidarModel] = {
 
 
 def preset(name: str) -> LidarModel:
-    """The named preset; raises ConfigError listing the known names."""
-    try:
-        return PRESETS[name]
-    except KeyError:
+    """The named preset, the name in any case (``os1-128`` is ``OS1-128``; the model carries
+    the canonical name); raises ConfigError listing the known names."""
+    canonical = canonical_name(name, PRESETS)
+    if canonical is None:
         known = ", ".join(PRESETS)
         msg = f"sensors.lidar.preset: unknown LIDAR {name!r} (known: {known})"
-        raise ConfigError(msg) from None
+        raise ConfigError(msg)
+    return PRESETS[canonical]
 
 
 def lidar_model(cfg: Lidar) -> LidarModel:

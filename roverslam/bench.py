@@ -187,20 +187,33 @@ def score(
     }
     # the map: Hungarian assignment to the rocks within a gate, after origin alignment
     out |= M.map_assignment(est.landmark_xy, rocks_xy, To)
-    covs, poses = est.online_covariances, est.online if est.online is not None else est.poses
-    if covs is not None and np.all(np.isfinite(covs)):
-        ne = M.nees(poses, covs, truth)
-        out["nees_mean"] = float(ne.mean())
-        out["nees_bounds"] = M.chi2_mean_bounds(len(ne), 3)
-        out["sqrt_det_P_final"] = float(M.sqrt_det(covs[-1:])[0])
-    else:
-        out["nees_mean"], out["nees_bounds"] = float("nan"), None
-    if len(est.nis):
-        out["nis_mean"] = float(est.nis.mean())
-        out["nis_bounds"] = M.chi2_mean_bounds(len(est.nis), 2)
-    else:
-        out["nis_mean"], out["nis_bounds"] = float("nan"), None
+    # one run's time averages, without bounds: its errors are correlated in time, so the chi^2
+    # band of a mean of independent samples does not apply (slam/metrics.py; the sweep tests
+    # consistency over runs)
+    series = consistency_series(est, truth)
+    out["nees_mean"] = float(np.mean(series["nees_pose"])) if "nees_pose" in series else None
+    out["nees_position_mean"] = (
+        float(np.mean(series["nees_position"])) if "nees_position" in series else None
+    )
+    if est.online_covariances is not None and np.all(np.isfinite(est.online_covariances)):
+        out["sqrt_det_P_final"] = float(M.sqrt_det(est.online_covariances[-1:])[0])
+    out["nis_mean"] = float(est.nis.mean()) if len(est.nis) else None
     return out | {"notes": est.notes}
+
+
+def consistency_series(est: Estimate, truth: np.ndarray | None) -> dict[str, list[float]]:
+    """Per epoch: pose NEES (3 dof), position NEES (2 dof) of the online estimate, and the sum
+    and count of the epoch's NIS (what the sweep's Monte Carlo consistency averages)."""
+    out: dict[str, list[float]] = {}
+    covs = est.online_covariances
+    poses = est.online if est.online is not None else est.poses
+    if truth is not None and covs is not None and np.all(np.isfinite(covs)):
+        out["nees_pose"] = M.nees(poses, covs, truth).tolist()
+        out["nees_position"] = M.nees_position(poses, covs, truth).tolist()
+    if len(est.nis) and len(est.nis_epoch) == len(est.nis):
+        total, count = M.nis_per_epoch(est.nis, est.nis_epoch, est.n_steps)
+        out["nis_sum"], out["nis_count"] = total.tolist(), count.astype(float).tolist()
+    return out
 
 
 def _write_poses(est: Estimate, out: Path) -> dict[str, str]:
@@ -501,6 +514,9 @@ def _write_outputs(
         }
         if dets:
             files["fig7b"] = str(viz.plot_sqrt_det(dist, dets, out / "fig7b_sqrt_det_P.png"))
+    series = {n: consistency_series(e, truth) for n, e in estimates.items()}
+    atomic_write_bytes(out / "consistency.json", to_json(_clean(series)).encode())
+    files["consistency"] = str(out / "consistency.json")
     metrics["files"] = files
     atomic_write_bytes(out / "metrics.json", to_json(metrics).encode())
     atomic_write_bytes(out / "metrics.md", markdown_table(metrics).encode())

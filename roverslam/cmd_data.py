@@ -156,6 +156,16 @@ def sweep_cmd(
         return
     typer.echo(f"{summary['setting']}:")
     typer.echo(format_table(summary["table"]))
+    for name, c in summary.get("consistency", {}).items():
+        parts = []
+        for key, label in (("anees_pose", "ANEES pose"), ("anees_position", "ANEES position")):
+            if key in c:
+                frac = 100 * c[key]["fraction_inside"]
+                parts.append(f"{label} {c[key]['average']:.2f} ({frac:.0f} % of epochs in band)")
+        if "anis" in c:
+            a = c["anis"]
+            parts.append(f"ANIS {a['pooled']:.2f} (band {a['pooled_lo']:.2f}-{a['pooled_hi']:.2f})")
+        typer.echo(f"{name}: " + ", ".join(parts) + f" over {c['runs']} runs")
     if "table_paper" in summary:
         typer.echo("paper (ideal observations, oracle association), same runs:")
         typer.echo(format_table(summary["table_paper"]))

@@ -247,12 +247,71 @@ def sweep(
         summary["table_paper"] = summarise([r["paper"] for r in results])
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out / "summary.csv").write_text(table_csv(table))
+    consistency = mc_consistency_table([run_dir(out, r["index"]) for r in results])
+    if consistency:
+        from roverslam.sweep_viz import plot_anees
+
+        summary["consistency"] = {
+            n: {k: (v if not isinstance(v, dict) else _scalars(v)) for k, v in c.items()}
+            for n, c in consistency.items()
+        }
+        atomic_write_bytes(
+            out / "consistency.json", (json.dumps(_jsonable(consistency), indent=1) + "\n").encode()
+        )
+        summary["consistency_plot"] = str(plot_anees(consistency, out / "anees.png"))
     series = error_series([run_dir(out, r["index"]) for r in results])
     if series:
         from roverslam.sweep_viz import plot_error_vs_distance
 
         summary["plot"] = str(plot_error_vs_distance(series, out / "error_vs_distance.png"))
     return summary
+
+
+def mc_consistency_table(run_dirs: list[Path]) -> dict[str, dict[str, Any]]:
+    """Monte Carlo consistency per variant over the runs' ``consistency.json`` series
+    (slam/metrics.py ``mc_consistency``): pose ANEES (3 dof), position ANEES (2 dof), ANIS;
+    runs are aligned by epoch and cut to the shortest."""
+    from roverslam.slam import metrics as M
+
+    per: dict[str, list[dict[str, list[float]]]] = {}
+    for rd in run_dirs:
+        data = _read_json(rd / "consistency.json") or {}
+        for name, series in data.items():
+            if series:
+                per.setdefault(name, []).append(series)
+    out: dict[str, dict[str, Any]] = {}
+    for name, runs in per.items():
+        entry: dict[str, Any] = {"runs": len(runs)}
+        for key, dof in (("nees_pose", 3), ("nees_position", 2)):
+            rows = [r[key] for r in runs if r.get(key)]
+            if len(rows) >= 2:
+                n = min(len(r) for r in rows)
+                entry[f"a{key}"] = M.mc_consistency(
+                    np.array([r[:n] for r in rows], dtype=float), dof
+                )
+        rows = [r for r in runs if r.get("nis_sum")]
+        if len(rows) >= 2:
+            n = min(len(r["nis_sum"]) for r in rows)
+            sums = np.array([r["nis_sum"][:n] for r in rows], dtype=float)
+            dofs = 2.0 * np.array([r["nis_count"][:n] for r in rows], dtype=float)
+            entry["anis"] = M.mc_consistency(sums, dofs)
+        if len(entry) > 1:
+            out[name] = entry
+    return out
+
+
+def _scalars(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in d.items() if not isinstance(v, np.ndarray)}
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, np.ndarray):
+        return [None if not np.isfinite(x) else float(x) for x in v.ravel()]
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
 
 
 def summarise_coverage(covs: list[dict[str, Any]]) -> dict[str, Any]:

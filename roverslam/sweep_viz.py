@@ -43,3 +43,31 @@ def plot_error_vs_distance(
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_anees(consistency: dict[str, dict], path: Path) -> Path:
+    """Per variant, the Monte Carlo ANEES of the pose against the epoch, with its 95 % band."""
+    names = [n for n, c in consistency.items() if "anees_pose" in c]
+    fig, axes = plt.subplots(
+        len(names) or 1, 1, figsize=(8, 2.2 * max(len(names), 1)), squeeze=False, sharex=True
+    )
+    for ax, name in zip(axes[:, 0], names, strict=False):
+        c = consistency[name]["anees_pose"]
+        k = np.arange(len(c["mean"]))
+        ax.fill_between(k, c["lo"], c["hi"], color="C2", alpha=0.25, lw=0, label="95 % band")
+        ax.plot(k, c["mean"], color="C0", lw=1.0, label="ANEES (pose, 3 dof)")
+        ax.set_yscale("log")
+        ax.set_ylabel(name, fontsize=8)
+        ax.set_title(
+            f"{name}: {100 * c['fraction_inside']:.0f} % of epochs inside, "
+            f"over {consistency[name]['runs']} runs",
+            fontsize=8,
+        )
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    axes[-1, 0].set_xlabel("epoch")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

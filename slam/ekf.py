@@ -121,6 +121,7 @@ class EkfSlam:
         self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
         self.id_to_index: dict[int, int] = {}  # oracle association only
         self.nis: list[float] = []
+        self.nis_epoch: list[int] = []  # the epoch of each NIS
         self.associations: list[NDArray[np.int64]] = []  # per epoch: the landmarks' uids
         # per landmark in the state, in state order: a stable uid, confirmed or provisional,
         # the epoch of its first sighting and how often it was associated
@@ -214,6 +215,7 @@ class EkfSlam:
         for r in range(len(pairs)):  # NIS of each observation (its own 2 x 2 block of S)
             b = slice(2 * r, 2 * r + 2)
             self.nis.append(float(nu[b] @ np.linalg.solve(S[b, b], nu[b])))
+            self.nis_epoch.append(len(self.associations) - 1)
         K = np.linalg.solve(S, PHt.T).T  # Eq. (13): K = P H^T S^-1
         p_prior = x[:2].copy()
         x[:n] += K @ nu  # Eq. (11)
@@ -394,6 +396,7 @@ def run_ekf(
         associations=associations,
         nis=np.array(ekf.nis),
         nis_dof=np.full(len(ekf.nis), 2, dtype=np.int64),
+        nis_epoch=np.array(ekf.nis_epoch, dtype=np.int64),
         runtime_s=runtime,
         n_steps=len(epochs),
         notes={

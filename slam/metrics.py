@@ -8,9 +8,15 @@ Poses are planar (N, 3) (x [m], y [m], psi [rad]) at matching times.
   translation of the positions (Umeyama 1991 / Horn 1987, no scale, in 2-D).
 - RPE over Delta metres: for each i, the first j whose travelled distance exceeds the i-th by
   Delta; the error of the relative translation T_i^-1 T_j (Geiger et al. 2012, KITTI odometry).
-- NEES (vehicle, 3 dof) and NIS (2 dof per observation) with two-sided 95 % chi^2 bounds of their
-  mean over N samples: chi^2_{N dof}(0.025) / N, chi^2_{N dof}(0.975) / N (Bar-Shalom, Li &
-  Kirubarajan 2001, Sec. 5.4).
+- NEES (vehicle pose, 3 dof; position, 2 dof) and NIS (2 dof per observation). Consistency is
+  tested the Monte Carlo way (Bar-Shalom, Li & Kirubarajan 2001, Sec. 5.4.2): over M
+  independent runs, the average NEES at epoch k, ANEES_k = (1/M) sum_m e_mk^T P_mk^-1 e_mk, is
+  chi^2_{nM} / M distributed for a consistent filter, so it lies in the two-sided 95 % band
+  [chi^2_{nM}(0.025) / M, chi^2_{nM}(0.975) / M] at about 95 % of the epochs (``mc_consistency``).
+  ANIS_k likewise over the observations of epoch k in every run (sum of NIS ~ chi^2 with
+  2 x their count dof). One run's NEES averaged over time has no such band: its errors are
+  correlated in time (and the start offset drawn from P0 stays in every epoch), so bench
+  reports the single-run means and series without bounds.
 - Map: ``map_assignment`` (geometry: Hungarian assignment to the rocks within a stated gate)
   and ``association_scores`` (observation-level precision and recall against the truth
   stream's ids). Both are read at scoring time only; no estimator sees an id.
@@ -90,6 +96,45 @@ def rpe(est: Array, truth: Array, delta_m: float) -> float:
     return rmse(np.linalg.norm(rel_e - rel_t, axis=1))
 
 
+SEGMENT_LENGTHS_M = (10.0, 20.0, 50.0, 100.0)
+
+
+def segment_drift(
+    est: Array, truth: Array, lengths_m: tuple[float, ...] = SEGMENT_LENGTHS_M
+) -> dict[str, float | None]:
+    """The KITTI odometry metric at rover scale (Geiger, Lenz & Urtasun 2012, and the devkit's
+    ``evaluate_odometry``): for every sub-path starting at each pose i and ending at the first
+    pose j whose travelled distance exceeds i's by L, the relative-pose error
+    E = (T_est,i^-1 T_est,j)^-1 (T_true,i^-1 T_true,j); translational error |t(E)| / L and
+    rotational error |angle(E)| / L, averaged over all sub-paths of all lengths. Returns
+    ``drift_t_pct`` [%], ``drift_r_deg_per_m`` [deg/m] and the same per length; None where no
+    sub-path is that long. (The devkit starts a sub-path every 10 frames; we start one at
+    every pose, and use rover-scale lengths.)"""
+    s = distance_travelled(truth)
+    Te, Tt = se2_matrix(est), se2_matrix(truth)
+    out: dict[str, float | None] = {}
+    all_t, all_r = [], []
+    for L in lengths_m:
+        j = np.searchsorted(s, s + L)
+        i = np.flatnonzero(j < len(s))
+        if not len(i):
+            out[f"drift_t_pct_{L:g}m"] = out[f"drift_r_deg_per_m_{L:g}m"] = None
+            continue
+        j = j[i]
+        rel_e = np.linalg.solve(Te[i], Te[j])
+        rel_t = np.linalg.solve(Tt[i], Tt[j])
+        E = np.linalg.solve(rel_e, rel_t)
+        et = np.linalg.norm(E[:, :2, 2], axis=1) / L
+        er = np.abs(np.arctan2(E[:, 1, 0], E[:, 0, 0])) / L
+        out[f"drift_t_pct_{L:g}m"] = float(100.0 * et.mean())
+        out[f"drift_r_deg_per_m_{L:g}m"] = float(np.rad2deg(er.mean()))
+        all_t.append(et)
+        all_r.append(er)
+    out["drift_t_pct"] = float(100.0 * np.concatenate(all_t).mean()) if all_t else None
+    out["drift_r_deg_per_m"] = float(np.rad2deg(np.concatenate(all_r).mean())) if all_r else None
+    return out
+
+
 def nees(est: Array, covs: Array, truth: Array) -> Array:
     """(N,) vehicle NEES e^T P^-1 e, e = truth - estimate (yaw wrapped)."""
     e = truth - est
@@ -98,9 +143,66 @@ def nees(est: Array, covs: Array, truth: Array) -> Array:
 
 
 def chi2_mean_bounds(n: int, dof: int, prob: float = 0.95) -> tuple[float, float]:
-    """Two-sided bounds of the mean of n chi^2_dof samples."""
+    """Two-sided bounds of the mean of n independent chi^2_dof samples."""
     a = (1.0 - prob) / 2.0
     return float(chi2.ppf(a, n * dof) / n), float(chi2.ppf(1.0 - a, n * dof) / n)
+
+
+def nees_position(est: Array, covs: Array, truth: Array) -> Array:
+    """(N,) position NEES (2 dof) of the planar estimate."""
+    e = (truth - est)[:, :2]
+    return np.einsum("ni,ni->n", e, np.linalg.solve(covs[:, :2, :2], e[:, :, None])[..., 0])
+
+
+def nis_per_epoch(nis: Array, epoch: Array, n_epochs: int) -> tuple[Array, Array]:
+    """(N,) sum of the NIS of each epoch's observations and (N,) their count."""
+    total = np.bincount(epoch, weights=nis, minlength=n_epochs)[:n_epochs]
+    count = np.bincount(epoch, minlength=n_epochs)[:n_epochs]
+    return total, count
+
+
+def mc_consistency(values: Array, dof: int | Array, prob: float = 0.95) -> dict[str, Array | float]:
+    """Monte Carlo consistency of M runs' per-epoch statistics ``values`` (M, N).
+
+    NEES: ``dof`` the state's (3 pose, 2 position); ANEES_k = mean over the runs, band
+    chi^2_{dof M}(a) / M, chi^2_{dof M}(1 - a) / M, a = (1 - prob) / 2. NIS: pass the per-run
+    sums (M, N) and ``dof`` (M, N) = 2 x the observation counts; the average is then per
+    observation dof-normalised to the NEES scale of 2 (sum / count), with the band of the
+    pooled chi^2 sum. Epochs without any sample are NaN and left out of ``fraction_inside``.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    a = (1.0 - prob) / 2.0
+    if np.ndim(dof) == 0:
+        M = np.sum(np.isfinite(v), axis=0)
+        mean = np.nanmean(np.where(np.isfinite(v), v, np.nan), axis=0) if v.size else v
+        n = int(dof) * M
+        lo = np.where(M > 0, chi2.ppf(a, np.maximum(n, 1)) / np.maximum(M, 1), np.nan)
+        hi = np.where(M > 0, chi2.ppf(1 - a, np.maximum(n, 1)) / np.maximum(M, 1), np.nan)
+    else:
+        D = np.sum(np.asarray(dof, dtype=np.float64), axis=0)
+        S = np.sum(np.nan_to_num(v), axis=0)
+        obs = D / 2.0  # observations (2 dof each)
+        ok = D > 0
+        mean = np.where(ok, S / np.maximum(obs, 1), np.nan)
+        lo = np.where(ok, chi2.ppf(a, np.maximum(D, 1)) / np.maximum(obs, 1), np.nan)
+        hi = np.where(ok, chi2.ppf(1 - a, np.maximum(D, 1)) / np.maximum(obs, 1), np.nan)
+    ok = np.isfinite(mean) & np.isfinite(lo)
+    inside = (mean >= lo) & (mean <= hi) & ok
+    out = {
+        "mean": mean,
+        "lo": lo,
+        "hi": hi,
+        "fraction_inside": float(inside.sum() / ok.sum()) if ok.any() else float("nan"),
+        "average": float(np.nanmean(mean[ok])) if ok.any() else float("nan"),
+    }
+    if np.ndim(dof) != 0 and D.sum() > 0:
+        # a consistent filter's innovations are white: every NIS of every run and epoch pools
+        # into one chi^2 with the summed dof (not so for NEES, whose errors are correlated)
+        Dt, St = float(D.sum()), float(S.sum())
+        out["pooled"] = St / (Dt / 2.0)
+        out["pooled_lo"] = float(chi2.ppf(a, Dt) / (Dt / 2.0))
+        out["pooled_hi"] = float(chi2.ppf(1 - a, Dt) / (Dt / 2.0))
+    return out
 
 
 def sqrt_det(covs: Array) -> Array:
@@ -208,4 +310,5 @@ def trajectory_metrics(est: Array, truth: Array) -> dict[str, float]:
         "final_yaw_error_deg": float(np.rad2deg(abs(wrap_angle(est[-1, 2] - truth[-1, 2])))),
         "rpe_10m": rpe(est, truth, 10.0),
         "rpe_100m": rpe(est, truth, 100.0),
+        **segment_drift(est, truth),
     }

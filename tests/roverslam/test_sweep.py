@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
 from typer.testing import CliRunner
@@ -75,6 +76,17 @@ def test_two_seeds_give_the_same_table_on_the_pool_and_on_dask(tmp_path: Path) -
             assert not (run / "dataset").exists()  # --keep-data off
         assert (tmp_path / d / "error_vs_distance.png").stat().st_size > 0
         assert (tmp_path / d / "summary.csv").read_text().startswith("variant,metric,mean")
+    # Monte Carlo consistency over the two runs: per-epoch ANEES with its chi^2(3 M) / M band
+    c = a["consistency"]["ekf-jcbb"]
+    assert c["runs"] == 2 and 0.0 <= c["anees_pose"]["fraction_inside"] <= 1.0
+    lo, hi = chi2.ppf([0.025, 0.975], 3 * 2) / 2
+    series = json.loads((tmp_path / "pool" / "consistency.json").read_text())["ekf-jcbb"]
+    assert series["anees_pose"]["lo"][0] == pytest.approx(lo)
+    assert series["anees_pose"]["hi"][0] == pytest.approx(hi)
+    assert (tmp_path / "pool" / "anees.png").stat().st_size > 0
+    assert "nees_bounds" not in json.loads(
+        (tmp_path / "pool" / "seed-0000" / "metrics.json").read_text()
+    )["variants"]["ekf-jcbb"]  # no single-run bounds: they do not apply
     # restart: every run is found finished and skipped, the table is unchanged
     again = sweep(sc, range(2), VARIANTS, tmp_path / "pool")
     assert again["skipped"] == 2 and again["table"] == a["table"]

@@ -91,3 +91,66 @@ def test_association_scores_by_hand() -> None:
     assert s["observations_of_rocks"] == 4 and s["landmarks_clutter"] == 0
     s = M.association_scores([np.array([0, 0])], [(None, None)], 1)
     assert s["landmarks_clutter"] == 1 and s["association_precision"] == 0.0
+
+
+def test_segment_drift_by_hand() -> None:
+    # a straight 200 m path at 1 m per pose; the estimate runs 2 % long and turns 0.01 deg/m
+    n = 201
+    s = np.arange(n, dtype=float)
+    truth = np.column_stack([s, np.zeros(n), np.zeros(n)])
+    est = np.column_stack([1.02 * s, np.zeros(n), np.zeros(n)])
+    d = M.segment_drift(est, truth)
+    for L in (10, 20, 50, 100):
+        assert d[f"drift_t_pct_{L}m"] == pytest.approx(2.0)  # sub-paths of exactly L here
+        assert d[f"drift_r_deg_per_m_{L}m"] == pytest.approx(0.0, abs=1e-12)
+    # a pure heading rate: rotational error = the rate, whatever the length
+    rate = np.deg2rad(0.01)
+    est = truth.copy()
+    est[:, 2] = rate * s
+    d = M.segment_drift(est, truth, (10.0, 50.0))
+    assert d["drift_r_deg_per_m_10m"] == pytest.approx(0.01)
+    assert d["drift_r_deg_per_m"] == pytest.approx(0.01)
+    assert M.segment_drift(truth[:5], truth[:5], (10.0,))["drift_t_pct"] is None
+
+
+def _kalman_nees(rng: np.random.Generator, runs: int, epochs: int, q_model: float) -> np.ndarray:
+    """A 3-D random walk observed directly: x_k = x_{k-1} + w (Q = I), z = x + v (R = I/4),
+    filtered with a model Q = q_model I; per run and epoch, the NEES (3 dof)."""
+    Q, R = np.eye(3), 0.25 * np.eye(3)
+    out = np.zeros((runs, epochs))
+    for m in range(runs):
+        x, xh, P = np.zeros(3), np.zeros(3), np.zeros((3, 3))
+        for k in range(epochs):
+            x = x + rng.multivariate_normal(np.zeros(3), Q)
+            P = P + q_model * np.eye(3)
+            z = x + rng.multivariate_normal(np.zeros(3), R)
+            K = P @ np.linalg.inv(P + R)
+            xh = xh + K @ (z - xh)
+            P = (np.eye(3) - K) @ P
+            e = x - xh
+            out[m, k] = e @ np.linalg.solve(P, e)
+    return out
+
+
+def test_monte_carlo_anees_of_a_consistent_linear_gaussian_filter_is_in_its_band() -> None:
+    # Bar-Shalom, Li & Kirubarajan (2001), Sec. 5.4.2: ANEES_k ~ chi^2_{nM} / M
+    rng = np.random.default_rng(4)
+    good = M.mc_consistency(_kalman_nees(rng, 40, 150, 1.0), 3)
+    lo, hi = chi2.ppf(0.025, 3 * 40) / 40, chi2.ppf(0.975, 3 * 40) / 40
+    assert_allclose(good["lo"], lo) and assert_allclose(good["hi"], hi)
+    assert 0.90 <= good["fraction_inside"] <= 0.99  # about 95 % of the epochs
+    assert good["average"] == pytest.approx(3.0, rel=0.05)
+    bad = M.mc_consistency(_kalman_nees(rng, 40, 150, 0.25), 3)  # process noise underrated 4x
+    assert bad["fraction_inside"] < 0.2 and bad["average"] > 4.0
+
+
+def test_monte_carlo_anis_pools_each_epochs_observations() -> None:
+    rng = np.random.default_rng(5)
+    count = rng.integers(0, 4, size=(30, 200)).astype(float)  # observations per run and epoch
+    sums = np.array([[rng.chisquare(2 * c) if c else 0.0 for c in row] for row in count])
+    r = M.mc_consistency(sums, 2 * count)
+    D = 2 * count.sum(axis=0)
+    assert_allclose(r["lo"], chi2.ppf(0.025, D) / (D / 2))
+    assert 0.9 <= r["fraction_inside"] <= 0.99
+    assert r["pooled_lo"] < r["pooled"] < r["pooled_hi"]
+    assert r["pooled"] == pytest.approx(sums.sum() / count.sum())

@@ -271,8 +271,9 @@ class EkfSlam:
                 raise ValueError("association='oracle' needs ids")
             a = associate_oracle([ids[i] for i in keep], self.id_to_index)
             first: dict[int, int] = {}
-            for r, i in enumerate(keep):  # an id seen twice in one epoch is inserted once
-                if a[r] == NEW and first.setdefault(int(ids[i]), r) != r:  # type: ignore[arg-type]
+            for r, i in enumerate(keep):  # one observation per landmark and epoch, as JCBB's
+                # one-to-one pairing: a rock the extractor split in two is not counted twice
+                if a[r] != REJECT and first.setdefault(int(ids[i]), r) != r:  # type: ignore[arg-type]
                     a[r] = REJECT
             n_new = 0
             for r, i in enumerate(keep):  # ``augment`` appends them in this order

@@ -204,8 +204,14 @@ class _Frontend:
         out, keep = self._start(ep)
         a = associate_oracle([ids[i] for i in keep], self.id_to_index)
         factors = []
+        used: set[int] = set()  # one observation per landmark and epoch (as JCBB pairs)
         for r, i in enumerate(keep):
             lid = ids[i]
+            if lid is not None and int(lid) in used:
+                a[r] = REJECT
+                continue
+            if lid is not None:
+                used.add(int(lid))
             if a[r] == NEW and lid not in self.id_to_index:
                 self.id_to_index[int(lid)] = self.landmarks  # type: ignore[arg-type]
                 self.landmarks += 1

@@ -7,8 +7,10 @@ Gymnasium's ``register``); ``open`` asks each detector in order unless ``format=
 - ``kitti``: the KITTI odometry layout, a sequence folder ``velodyne/*.bin`` with optional
   ``times.txt``, ``calib.txt`` and ``poses.txt`` (or the devkit's ``../../poses/NN.txt``). KITTI
   poses are camera poses; with a ``Tr`` in calib.txt the LIDAR poses are Tr^-1 P Tr (the
-  devkit's convention, as KISS-ICP's loader applies it). Our own folders are read with
-  ``lidar_poses=True``: their poses.txt is in the LIDAR frame already.
+  devkit's convention, as KISS-ICP's loader applies it). Our own folders write ``Tr`` as the
+  identity (the LIDAR is camera 0) and the mount as ``Tr_base_lidar``, which this loader reads
+  back: the ground truth is then T_world_base with the world the first LIDAR pose's frame.
+  Folders written before that (the mount in ``Tr``) are read with ``lidar_poses=True``.
 - ``scans``: a folder of ``.bin``/``.pcd``/``.ply`` scans, sorted by name, no ground truth.
 """
 
@@ -72,9 +74,10 @@ class RoverslamDataset(Dataset):
         if absent:
             raise DatasetError(f"{root / MANIFEST}: lists no entry for {absent[0]}")
         calib = tables.read_calib(root / "calib.txt")
-        if "Tr" not in calib:
-            raise DatasetError(f"{root / 'calib.txt'}: no Tr line")
-        self._mount = tables.se3_from_3x4(calib["Tr"], root / "calib.txt", "Tr")
+        mount = tables.calib_mount(calib, root / "calib.txt")  # old folders: the mount in Tr
+        if mount is None:
+            raise DatasetError(f"{root / 'calib.txt'}: no {tables.MOUNT_KEY} line")
+        self._mount = mount
         t_gt, T_gt = tables.read_tum(root / "groundtruth.tum")
         if len(t_gt) != n:
             raise DatasetError(f"{root / 'groundtruth.tum'}: {len(t_gt)} poses for {n} frames")
@@ -292,12 +295,17 @@ def open_kitti(
 ) -> ScanFolderDataset:
     """A KITTI odometry sequence folder. ``lidar_poses`` (default: True for roverslam folders)
     says poses.txt holds LIDAR poses; otherwise they are camera poses, turned into LIDAR poses
-    with calib.txt's Tr. The LIDAR is the base; the world frame is the first LIDAR pose's."""
+    with calib.txt's Tr. Without a ``Tr_base_lidar`` in calib.txt the LIDAR is the base; with
+    one (our folders) it is the mount, and the ground truth the base poses. The world frame is
+    the first LIDAR pose's."""
     path = Path(path)
     files = _scan_files(path / "velodyne", (".bin",))
     times = _scan_times(path / "times.txt", len(files), period_s)
     if lidar_poses is None:
         lidar_poses = (path / MANIFEST).is_file()
+    calib_path = path / "calib.txt"
+    calib = tables.read_calib(calib_path) if calib_path.is_file() else {}
+    mount = tables.calib_mount(calib, calib_path, legacy_tr=False)
     candidates = [path / "poses.txt", path.parent.parent / "poses" / f"{path.name}.txt"]
     poses_path = next((p for p in candidates if p.is_file()), None)
     truth = None
@@ -305,13 +313,13 @@ def open_kitti(
         P = tables.read_kitti_poses(poses_path)
         if len(P) != len(files):
             raise DatasetError(f"{poses_path}: {len(P)} poses for {len(files)} scans")
-        calib_path = path / "calib.txt"
-        calib = tables.read_calib(calib_path) if calib_path.is_file() else {}
         if not lidar_poses and "Tr" in calib:
             Tr = tables.se3_from_3x4(calib["Tr"], calib_path, "Tr")
             P = invert(Tr) @ P @ Tr  # devkit: camera poses -> LIDAR poses
+        if mount is not None:
+            P = P @ invert(mount)  # T_lidar0_base
         truth = Trajectory(times.copy(), P)
-    return ScanFolderDataset(files, times, truth)
+    return ScanFolderDataset(files, times, truth, mount)
 
 
 # --- the registry ----------------------------------------------------------------------------
@@ -371,7 +379,12 @@ register(
 
 
 def open(path: str | Path, *, format: str | None = None, **options: Any) -> Dataset:  # noqa: A001
-    """Open a dataset folder with the named loader, or the first whose detector accepts it."""
+    """Open a dataset folder with the named loader, or the first whose detector accepts it.
+    ``"gtsam:NAME"`` opens an example dataset of the GTSAM wheel (gtsam_data.py)."""
+    if isinstance(path, str) and path.startswith("gtsam:"):
+        from .gtsam_data import open_gtsam
+
+        return open_gtsam(path, **options)
     path = Path(path)
     if not path.exists():
         raise DatasetError(f"{path}: no such dataset folder")

@@ -26,7 +26,13 @@ FILES = (
     ),
     ("rings/NNNNNN.bin", "per point: uint16 beam index, float32 firing time after the scan [s]"),
     ("poses.txt", "KITTI 3x4 true LIDAR poses T_lidar0_lidar(k), relative to the first scan"),
-    ("calib.txt", "`Tr`: the LIDAR -> base mount T_base_lidar (maps LIDAR points into base)"),
+    (
+        "calib.txt",
+        "KITTI devkit keys with the LIDAR as camera 0: `P0`-`P3` a nominal stereo pair (no "
+        "camera is simulated: do not project with them), `Tr` the identity (poses.txt are the "
+        "LIDAR poses), `Tr_base_lidar` the LIDAR -> base mount T_base_lidar (maps LIDAR points "
+        "into base)",
+    ),
     ("times.txt", "scan times [s] (mission time)"),
     ("groundtruth.tum", "true T_world_base at the scan times: `t x y z qx qy qz qw` [s, m]"),
     ("odometry.csv", "wheel odometry per sample: `t_s, dt_s, distance_m` (blind to slip)"),

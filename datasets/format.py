@@ -8,7 +8,10 @@
     labels/NNNNNN.label    truth: SemanticKITTI labels, 72 ground, 99 rock | rock id << 16
     rings/NNNNNN.bin       per point uint16 beam index, float32 firing time after the scan [s]
     poses.txt              KITTI 3x4 LIDAR poses T_lidar0_lidar(k), relative to the first scan
-    calib.txt              ``Tr:`` the LIDAR -> base mount T_base_lidar (3x4)
+    calib.txt              KITTI devkit keys, the LIDAR as camera 0: ``P0:``-``P3:`` a nominal
+                           stereo pair (no camera is simulated), ``Tr:`` the identity (so
+                           poses.txt are the LIDAR poses to every KITTI reader), and
+                           ``Tr_base_lidar:`` the mount T_base_lidar (3x4); see datasets/tables.py
     times.txt              scan times [s], one per frame
     groundtruth.tum        true T_world_base at the scan times, TUM format, seconds
     odometry.csv, imu.csv  wheel odometry (t, dt, distance) and IMU yaw, roll, pitch, every
@@ -281,7 +284,7 @@ class DatasetWriter:
         ]
         texts = {
             "poses.txt": tables.kitti_poses_text(invert(T_wl[0]) @ T_wl if n else T_wl),
-            "calib.txt": tables.calib_text({"Tr": self.mount}),
+            "calib.txt": tables.kitti_calib_text(self.mount),
             "times.txt": tables.times_text(frame_times),
             "groundtruth.tum": tables.tum_text(truth.times, truth.poses),
             "odometry.csv": tables.odometry_csv(odometry),

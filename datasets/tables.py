@@ -189,6 +189,48 @@ def se3_from_3x4(values: Array, path: Path, key: str) -> Array:
     return T
 
 
+# calib.txt as the KITTI odometry devkit defines it: ``P0``-``P3`` the 3x4 projections of the
+# rectified cameras (points in camera-0 coordinates -> pixels), ``Tr`` the velodyne -> camera-0
+# transform T_cam0_velo, so that camera-0 poses C (poses.txt) give velodyne poses
+# Tr^-1 C Tr. Our folders have no camera: the LIDAR *is* camera 0, so ``Tr`` is the identity,
+# poses.txt holds the LIDAR poses under either reading, and P0-P3 are a nominal stereo pair in
+# the devkit's form P_i = K [I | t_i] (focal length 700 px, principal point (620, 188) px of a
+# 1241 x 376 image, baseline 0.54 m; P2, P3 equal P0, P1), present because KITTI readers
+# require them. Nothing is rendered for them: do not project with them. The LIDAR's mount on
+# the rover, T_base_lidar, has its own key, ``Tr_base_lidar``. (Folders written before this
+# layout have one line, ``Tr``, holding the mount: ``calib_mount`` reads both.)
+NOMINAL_FOCAL_PX = 700.0
+NOMINAL_PRINCIPAL_PX = (620.0, 188.0)
+NOMINAL_BASELINE_M = 0.54
+MOUNT_KEY = "Tr_base_lidar"
+
+
+def nominal_projections() -> dict[str, Array]:
+    """P0-P3: the nominal stereo pair above, each (3, 4)."""
+    f, (cx, cy), b = NOMINAL_FOCAL_PX, NOMINAL_PRINCIPAL_PX, NOMINAL_BASELINE_M
+    K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    left = K @ np.hstack([np.eye(3), np.zeros((3, 1))])
+    right = K @ np.hstack([np.eye(3), np.array([[-b], [0.0], [0.0]])])
+    return {"P0": left, "P1": right, "P2": left.copy(), "P3": right.copy()}
+
+
+def kitti_calib_text(T_base_lidar: Array) -> str:
+    """A roverslam folder's calib.txt: P0-P3 (nominal), ``Tr`` the identity (the LIDAR is
+    camera 0), ``Tr_base_lidar`` the mount."""
+    return calib_text(nominal_projections() | {"Tr": np.eye(4), MOUNT_KEY: T_base_lidar})
+
+
+def calib_mount(calib: dict[str, Array], path: Path, legacy_tr: bool = True) -> Array | None:
+    """T_base_lidar from a calib.txt's entries: ``Tr_base_lidar``; without it, with
+    ``legacy_tr``, the ``Tr`` of a roverslam folder written before P0-P3 (which held the
+    mount); else ``None``."""
+    if MOUNT_KEY in calib:
+        return se3_from_3x4(calib[MOUNT_KEY], path, MOUNT_KEY)
+    if legacy_tr and "Tr" in calib:
+        return se3_from_3x4(calib["Tr"], path, "Tr")
+    return None
+
+
 # --- TUM -------------------------------------------------------------------------------------
 
 

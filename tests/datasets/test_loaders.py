@@ -78,13 +78,17 @@ def test_kitti_camera_poses_become_lidar_poses_through_tr(
     assert ds.odometry == () and ds[0].observations == ()
 
 
-def test_our_folder_read_as_kitti_gives_lidar_truth(
+def test_our_folder_read_as_kitti_gives_base_truth_through_the_mount(
     tmp_path: Path, tiny_dataset: InMemoryDataset
 ) -> None:
+    """poses.txt holds the LIDAR poses; calib.txt's Tr_base_lidar turns them into base poses,
+    in the frame of the first LIDAR pose."""
     write_dataset(tiny_dataset, tmp_path / "ds", rd.Scenario(name="tiny"))
     ds = rd.open(tmp_path / "ds", format="kitti")
-    T_wl = tiny_dataset.groundtruth.poses @ tiny_dataset.T_base_lidar
-    assert_allclose(ds.groundtruth.poses, invert(T_wl[0]) @ T_wl, atol=1e-12)
+    mount = tiny_dataset.T_base_lidar
+    T_wl = tiny_dataset.groundtruth.poses @ mount
+    assert_array_equal(ds.T_base_lidar, mount)
+    assert_allclose(ds.groundtruth.poses, invert(T_wl[0]) @ T_wl @ invert(mount), atol=1e-12)
     assert_array_equal(ds.times, tiny_dataset.times)
 
 

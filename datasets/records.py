@@ -100,7 +100,7 @@ class SoilMap:
 
 @dataclass(frozen=True, slots=True)
 class Site:
-    """A simulated site: terrain, rocks and soils, all in the local world frame (x east, y north)."""
+    """A simulated site: terrain, rocks and soils, in the local world frame (x east, y north)."""
 
     terrain: Mesh  # the ground triangulated from ``heightfield``, labels all 0
     heightfield: Heightfield  # the same ground as a grid, for fast height/normal queries
@@ -173,3 +173,5 @@ class FrameTruth:
     ideal_observation_ids: tuple[int | None, ...] = ()  # per Frame.ideal_observations
     point_labels: NDArray[np.uint32] | None = field(default=None, repr=False)  # (N,) per
     # Frame.scan point: 0 ground, k rock k
+    slip: float = float("nan")  # mean longitudinal slip (Eq. 5) of the wheels since the
+    # previous frame; NaN while not driving forward

@@ -29,7 +29,11 @@ Array = NDArray[np.float64]
 
 
 def fractal_relief(
-    shape: tuple[int, int], resolution: float, rms: float, hurst: float, wavelength: float,
+    shape: tuple[int, int],
+    resolution: float,
+    rms: float,
+    hurst: float,
+    wavelength: float,
     rng: np.random.Generator,
 ) -> Array:
     """(ny, nx) [m] zero-mean fractal heights with the given rms, by spectral synthesis."""
@@ -150,7 +154,9 @@ def golombek_rapp_count(cfg: Rocks, area_m2: float) -> int:
 
 
 def place_rocks(
-    cfg: SiteConfig, start: tuple[float, float], target: tuple[float, float],
+    cfg: SiteConfig,
+    start: tuple[float, float],
+    target: tuple[float, float],
     rng: np.random.Generator,
 ) -> tuple[Array, Array]:
     """Non-overlapping rock footprints: (K, 2) centres [m] and (K,) radii [m].
@@ -207,8 +213,9 @@ def place_rocks(
     return np.array(centres, dtype=np.float64).reshape(-1, 2), np.array(kept, dtype=np.float64)
 
 
-def rock_mesh(centre: Array, radius: float, label: int, irregularity: float,
-              rng: np.random.Generator) -> trimesh.Trimesh:
+def rock_mesh(
+    centre: Array, radius: float, label: int, irregularity: float, rng: np.random.Generator
+) -> trimesh.Trimesh:
     """A closed, watertight rock: an icosphere with optional radial noise, label per face."""
     m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
     scale = 1.0 + irregularity * rng.uniform(-1.0, 1.0, len(m.vertices))
@@ -253,6 +260,7 @@ def _merge(meshes: list[trimesh.Trimesh], labels: list[int]) -> Mesh:
     offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
     vertices = np.concatenate([m.vertices for m in meshes])
     triangles = np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)])
-    lab = np.concatenate([np.full(len(m.faces), k, np.int32) for m, k in zip(meshes, labels,
-                                                                                strict=True)])
+    lab = np.concatenate(
+        [np.full(len(m.faces), k, np.int32) for m, k in zip(meshes, labels, strict=True)]
+    )
     return Mesh(np.ascontiguousarray(vertices, np.float64), triangles.astype(np.int32), lab)

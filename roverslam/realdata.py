@@ -1,0 +1,337 @@
+"""SLAM back ends on real data without ground truth (GTSAM's Victoria Park, gtsam_data.py).
+
+There is no true trajectory. The reference is batch Levenberg-Marquardt on the full graph with
+the file's own association (``lm-oracle``: ``run_graph(..., "lm", association="oracle")`` with
+the file's landmark ids from the truth stream), the best estimate the data allow; every variant
+is scored against it:
+
+- ATE against the reference, origin-aligned (the first poses put on each other; all variants
+  start from the same pose) and SE(2)-aligned (Umeyama, no scale); final-pose error;
+- map: landmark count against the file's (151 in Victoria Park), and the map against the
+  reference map (Hungarian assignment within ``MAP_GATE_M``, slam/metrics.py);
+- association agreement with the file's: landmark ids are arbitrary labels, so two labellings
+  are compared on pairs of measurements, "the same landmark" or not (``pairwise_association``):
+  precision = pairs the estimator joins that the file joins too / pairs the estimator joins,
+  recall = the same / pairs the file joins. A measurement the estimator left unassociated (-1)
+  joins nothing. Counted from label histograms, O(n log n), never over the n^2 pairs.
+
+Variants (``VARIANTS``): ``dr``; ``ekf-nn``, ``ekf-jcbb``, ``ekf-oracle`` (EKF with every
+re-observed landmark per epoch, ``update="all"``, and first-estimates Jacobians, ``fej=True``);
+``isam2-oracle``, ``isam2-jcbb``, ``isam2-nn``; ``lm-oracle`` (the reference) and ``lm-jcbb``.
+The odometry noise comes from the file (``noise_for``; scaled by ``NOISE_SCALE`` except for
+the graphs with the file's association, see there), the start is the file's first pose
+(the origin) with a near-zero covariance (``start_for``), and the association gates are
+``REAL_GATING`` (below) unless given.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from roverslam.datasets.dataset import Dataset
+from roverslam.datasets.gtsam_data import GtsamDataset
+from roverslam.slam.association import Gating
+from roverslam.slam.dead_reckoning import run_dead_reckoning
+from roverslam.slam.estimate import Epoch, Estimate, epochs_from_frames
+from roverslam.slam.metrics import (
+    apply_se2,
+    map_assignment,
+    origin_alignment,
+    position_errors,
+    rmse,
+    umeyama_se2,
+)
+from roverslam.slam.motion import OdometryNoise
+
+VARIANTS = (
+    "dr",
+    "ekf-nn",
+    "ekf-jcbb",
+    "ekf-oracle",
+    "isam2-oracle",
+    "isam2-jcbb",
+    "lm-oracle",
+)
+OPTIONAL_VARIANTS = ("isam2-nn", "lm-jcbb")
+REFERENCE = "lm-oracle"
+MAP_GATE_M = 2.0  # [m] a landmark matches a reference landmark only this close
+# Victoria Park has no clutter (every measurement is a tree of the file's association) and 28
+# of its 151 trees are seen once: a landmark joins the map at its first sighting
+# (confirm_hits 1), else the map could hold at most 123 of them
+REAL_GATING = Gating(confirm_hits=1, confirm_window=1)
+# The file's per-step sigmas (1 cm, 2 mrad) are far below what its odometry does: the batch LM
+# solution with the file's association, built with them, leaves step residuals of RMS 2.4x
+# sigma_d and 9.8x sigma_yaw (benchmarks/bench_victoria.py prints them). An EKF that trusts the
+# file's sigmas gates on a heading it is too sure of (JCBB recall 0.46 over the first 1,000
+# poses). The variants that associate, and the EKFs, run on sigmas scaled to those residuals;
+# the reference and iSAM2 with the file's association solve the file's own graph, with its
+# sigmas (scaled, iSAM2 lags the batch solution by 0.1 m over the first 1,000 poses, with
+# graph.py's relinearisation threshold of 0.1)
+NOISE_SCALE = (2.5, 10.0)
+P0_DEFAULT = np.diag([1e-3, 1e-3, 1e-4]) ** 2  # the origin is the first pose: near-certain
+
+
+def noise_for(dataset: Dataset, scale: tuple[float, float] | None = None) -> OdometryNoise:
+    """The odometry noise of a GTSAM dataset, from the file's covariances (gtsam_data.py:
+    sigma_d along the chord, sigma_yaw of the yaw increment, per step; no slip model), each
+    multiplied by ``scale`` (sigma_d, sigma_yaw) (default ``NOISE_SCALE``; (1, 1): the file's)."""
+    k_d, k_yaw = NOISE_SCALE if scale is None else scale
+    model = getattr(dataset, "odometry_model", None)
+    if model is None:
+        raise ValueError("noise_for needs a dataset with an odometry_model (gtsam:NAME)")
+    return OdometryNoise(
+        sigma_d_m=k_d * model.sigma_d_m,
+        sigma_yaw_rad=k_yaw * model.sigma_yaw_rad,
+        yaw_mode=model.yaw_mode,
+        slip_mean=0.0,
+        slip_sigma=0.0,
+    )
+
+
+def start_for(dataset: Dataset) -> tuple[np.ndarray, np.ndarray]:
+    """q0 (3,) and P0 (3, 3): the file's first pose is the origin of its frame."""
+    return np.zeros(3), P0_DEFAULT.copy()
+
+
+def file_ids(dataset: Dataset) -> list[tuple[int | None, ...]]:
+    """The file's landmark id of every measurement, per frame (the truth stream)."""
+    return [dataset.frame_truth(i, point_labels=False).observation_ids for i in range(len(dataset))]
+
+
+def epochs_for(dataset: Dataset) -> list[Epoch]:
+    return epochs_from_frames(dataset, "extracted")
+
+
+# --- association agreement -------------------------------------------------------------------
+
+
+def _joined_pairs(labels: np.ndarray) -> int:
+    """Pairs of entries sharing a label, labels < 0 excepted (each such entry stands alone)."""
+    labels = labels[labels >= 0] if labels.ndim == 1 else labels
+    if len(labels) == 0:
+        return 0
+    _, counts = np.unique(labels, axis=0, return_counts=True)
+    return int(np.sum(counts * (counts - 1) // 2))
+
+
+def pairwise_association(true_ids: Sequence[int], labels: Sequence[int]) -> dict[str, float]:
+    """Pairwise "same landmark" precision and recall of ``labels`` against ``true_ids``.
+
+    Both are per measurement (n,), ints; a label < 0 (unassociated) joins no pair, true ids are
+    all real landmarks. Counts by sorting: O(n log n).
+    """
+    a = np.asarray(true_ids, dtype=np.int64)
+    b = np.asarray(labels, dtype=np.int64)
+    if a.shape != b.shape:
+        raise ValueError(f"true_ids {a.shape} and labels {b.shape} differ in length")
+    true_pairs = _joined_pairs(a)
+    est_pairs = _joined_pairs(b)
+    keep = b >= 0
+    both = _joined_pairs(np.stack([a[keep], b[keep]], axis=1)) if keep.any() else 0
+    return {
+        "pair_precision": both / est_pairs if est_pairs else float("nan"),
+        "pair_recall": both / true_pairs if true_pairs else float("nan"),
+        "pairs_true": true_pairs,
+        "pairs_estimated": est_pairs,
+        "pairs_agreed": both,
+        "unassociated": int(np.sum(~keep)),
+    }
+
+
+def flat_association(
+    est: Estimate, ids: Sequence[Sequence[int | None]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) true ids and (n,) estimated labels of every measurement, in epoch order."""
+    if len(est.associations) != len(ids):
+        raise ValueError("the estimate's associations do not align with the epochs")
+    a = np.array([-1 if i is None else int(i) for row in ids for i in row], dtype=np.int64)
+    b = np.concatenate([np.asarray(x, dtype=np.int64) for x in est.associations]) if ids else a
+    return a, b
+
+
+# --- running and scoring ---------------------------------------------------------------------
+
+
+def run_variant(
+    dataset: Dataset,
+    name: str,
+    *,
+    epochs: Sequence[Epoch] | None = None,
+    gating: Gating = REAL_GATING,
+    noise: OdometryNoise | None = None,
+) -> Estimate:
+    """One variant of ``VARIANTS`` / ``OPTIONAL_VARIANTS`` on the dataset."""
+    from roverslam.slam.ekf import EkfOptions, run_ekf
+
+    epochs = epochs_for(dataset) if epochs is None else epochs
+    back, _, assoc = name.partition("-")
+    if noise is None:  # the file's own graph for the reference and its online twin
+        file_graph = back in ("isam2", "lm") and assoc == "oracle"
+        noise = noise_for(dataset, (1.0, 1.0) if file_graph else None)
+    q0, P0 = start_for(dataset)
+    ids = file_ids(dataset) if assoc == "oracle" else None
+    if name == "dr":
+        return run_dead_reckoning(epochs, q0, P0, noise)
+    if back == "ekf" and assoc in ("nn", "jcbb", "oracle"):
+        opts = EkfOptions(update="all", association=assoc, gating=gating, fej=True)  # type: ignore[arg-type]
+        return run_ekf(epochs, q0, P0, noise, opts, name=name, ids=ids)
+    if back in ("isam2", "lm") and assoc in ("nn", "jcbb", "oracle"):
+        from roverslam.slam.graph import run_graph
+
+        return run_graph(
+            epochs,
+            q0,
+            P0,
+            noise,
+            back,  # type: ignore[arg-type]
+            name=name,
+            online_marginals=False,
+            association=assoc,  # type: ignore[arg-type]
+            gating=gating,
+            ids=ids,
+        )
+    raise ValueError(f"unknown variant {name!r} (known: {', '.join(VARIANTS + OPTIONAL_VARIANTS)})")
+
+
+def score(
+    est: Estimate,
+    ref: Estimate,
+    ids: Sequence[Sequence[int | None]],
+    n_landmarks: int,
+) -> dict[str, float | int | None]:
+    """One variant against the reference and the file's association (module doc)."""
+    T0 = origin_alignment(est.poses, ref.poses)
+    e0 = position_errors(apply_se2(T0, est.poses), ref.poses)
+    Ts = umeyama_se2(est.poses[:, :2], ref.poses[:, :2])
+    es = position_errors(apply_se2(Ts, est.poses), ref.poses)
+    dpsi = (est.poses[-1, 2] - ref.poses[-1, 2] + np.pi) % (2 * np.pi) - np.pi
+    out: dict[str, float | int | None] = {
+        "ate_origin_m": rmse(e0),
+        "ate_se2_m": rmse(es),
+        "final_error_m": float(position_errors(est.poses[-1:], ref.poses[-1:])[0]),
+        "final_heading_error_rad": float(abs(dpsi)),
+        "landmarks": int(len(est.landmark_xy)) if est.associations else None,
+        "landmarks_file": int(n_landmarks),
+        "runtime_s": float(est.runtime_s),
+    }
+    if est.associations:
+        out.update(pairwise_association(*flat_association(est, ids)))
+        m = map_assignment(est.landmark_xy, ref.landmark_xy, T0, gate_m=MAP_GATE_M)
+        out["map_rmse_m"], out["map_matched"] = m["map_rmse_m"], m["map_assigned"]
+    return out
+
+
+@dataclass
+class RealDataReport:
+    """Scores of every variant against ``reference`` (module doc)."""
+
+    dataset: str
+    reference: Estimate
+    rows: dict[str, dict] = field(default_factory=dict)  # variant -> score()
+    estimates: dict[str, Estimate] = field(default_factory=dict)
+    facts: dict = field(default_factory=dict)  # noise, gating, conversion, wall times
+
+    def to_dict(self) -> dict:
+        return {
+            "dataset": self.dataset,
+            "reference": REFERENCE,
+            "variants": self.rows,
+            **self.facts,
+        }
+
+
+def benchmark(
+    dataset: GtsamDataset,
+    variants: Sequence[str] = VARIANTS,
+    *,
+    gating: Gating = REAL_GATING,
+    reference: Estimate | None = None,
+) -> RealDataReport:
+    """Run ``variants`` on the dataset and score each against the LM reference (module doc);
+    ``reference`` reuses one computed before (e.g. by ``run_variant(ds, REFERENCE)``)."""
+    epochs = epochs_for(dataset)
+    ids = file_ids(dataset)
+    noise = noise_for(dataset)
+    t0 = time.perf_counter()
+    ref = reference if reference is not None else run_variant(dataset, REFERENCE, epochs=epochs)
+    ref_s = time.perf_counter() - t0
+    report = RealDataReport(
+        dataset=getattr(dataset, "name", "") or "gtsam",
+        reference=ref,
+        facts={
+            "poses": len(dataset),
+            "measurements": int(sum(len(e.observations) for e in epochs)),
+            "noise": {"sigma_d_m": noise.sigma_d_m, "sigma_yaw_rad": noise.sigma_yaw_rad},
+            "gating": {
+                "gate_prob": gating.gate_prob,
+                "new_prob": gating.new_prob,
+                "confirm_hits": gating.confirm_hits,
+                "confirm_window": gating.confirm_window,
+            },
+            "measurement_covariance": getattr(dataset, "measurement_covariance", None),
+            "conversion": getattr(dataset, "conversion", {}),
+            "reference_wall_s": ref_s,
+        },
+    )
+    n_lm = int(getattr(dataset, "n_landmarks", 0))
+    for name in variants:
+        est = ref if name == REFERENCE else run_variant(dataset, name, epochs=epochs, gating=gating)
+        report.estimates[name] = est
+        report.rows[name] = score(est, ref, ids, n_lm)
+    return report
+
+
+def _fmt(v: object, digits: int = 3) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def format_table(report: RealDataReport) -> str:
+    """The report as a markdown table, one row per variant."""
+    cols = [
+        ("ate_origin_m", "ATE origin [m]"),
+        ("ate_se2_m", "ATE SE(2) [m]"),
+        ("final_error_m", "final [m]"),
+        ("landmarks", "landmarks"),
+        ("pair_precision", "pair precision"),
+        ("pair_recall", "pair recall"),
+        ("map_rmse_m", "map vs ref [m]"),
+        ("runtime_s", "time [s]"),
+    ]
+    lines = [
+        f"{report.dataset}: against {REFERENCE} (batch LM, the file's association); "
+        f"{report.facts.get('poses')} poses, {report.facts.get('measurements')} measurements",
+        "",
+        "| variant | " + " | ".join(h for _, h in cols) + " |",
+        "|---" * (len(cols) + 1) + "|",
+    ]
+    for name, row in report.rows.items():
+        lines.append(f"| {name} | " + " | ".join(_fmt(row.get(k)) for k, _ in cols) + " |")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "OPTIONAL_VARIANTS",
+    "REAL_GATING",
+    "REFERENCE",
+    "VARIANTS",
+    "RealDataReport",
+    "benchmark",
+    "epochs_for",
+    "file_ids",
+    "flat_association",
+    "format_table",
+    "noise_for",
+    "pairwise_association",
+    "run_variant",
+    "score",
+    "start_for",
+]

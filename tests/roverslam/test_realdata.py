@@ -1,0 +1,100 @@
+"""Real data without ground truth (roverslam/realdata.py): the pairwise association metric, and
+the first 1,000 poses of Victoria Park through EKF-JCBB and iSAM2 against the LM reference."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+from roverslam import realdata as R
+from roverslam.datasets.gtsam_data import open_gtsam
+from roverslam.datasets.records import FrameTruth
+
+pytest.importorskip("gtsam")
+PREFIX = 1000
+
+
+def _brute_force(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    both = est = true = 0
+    for i, j in itertools.combinations(range(len(a)), 2):
+        t = a[i] == a[j]
+        e = b[i] >= 0 and b[i] == b[j]
+        true += t
+        est += e
+        both += t and e
+    return both / est, both / true
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pairwise_association_matches_counting_every_pair(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    a = rng.integers(0, 8, 120)
+    b = np.where(rng.random(120) < 0.8, a + 10, rng.integers(-1, 12, 120))  # relabelled, noisy
+    got = R.pairwise_association(a, b)
+    p, r = _brute_force(a, b)
+    assert got["pair_precision"] == pytest.approx(p, abs=1e-12)
+    assert got["pair_recall"] == pytest.approx(r, abs=1e-12)
+
+
+def test_pairwise_association_ignores_label_names_and_punishes_splits() -> None:
+    a = np.array([5, 5, 5, 7, 7])
+    assert R.pairwise_association(a, np.array([1, 1, 1, 0, 0]))["pair_recall"] == 1.0
+    split = R.pairwise_association(a, np.array([1, 1, 2, 0, 0]))  # one landmark mapped twice
+    assert split["pair_precision"] == 1.0 and split["pair_recall"] == pytest.approx(2 / 4)
+    merged = R.pairwise_association(a, np.array([1, 1, 1, 1, 1]))  # two landmarks merged
+    assert merged["pair_recall"] == 1.0 and merged["pair_precision"] == pytest.approx(4 / 10)
+    none = R.pairwise_association(a, np.full(5, -1))  # nothing associated: no pair joined
+    assert none["pair_recall"] == 0.0 and none["unassociated"] == 5
+
+
+@pytest.fixture(scope="module")
+def prefix_report() -> R.RealDataReport:
+    ds = open_gtsam("victoria_park", max_poses=PREFIX)
+    return R.benchmark(ds, ["ekf-jcbb", "isam2-oracle", "lm-oracle"])
+
+
+def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
+    rows = prefix_report.rows
+    assert rows["lm-oracle"]["ate_origin_m"] == 0.0
+    n_ids = rows["lm-oracle"]["landmarks"]
+    assert n_ids == 55  # distinct ids the file gives over the first 1,000 poses
+    assert rows["lm-oracle"]["pair_precision"] == rows["lm-oracle"]["pair_recall"] == 1.0
+    # iSAM2 with the file's association: the same factors as the reference, solved online
+    assert rows["isam2-oracle"]["ate_origin_m"] < 0.05
+    assert rows["isam2-oracle"]["landmarks"] == n_ids
+    # EKF-JCBB on its own association (measured 0.93 / 0.96, 50 landmarks, ATE 2.5 m)
+    ekf = rows["ekf-jcbb"]
+    assert ekf["pair_precision"] > 0.85 and ekf["pair_recall"] > 0.9
+    assert abs(ekf["landmarks"] - n_ids) <= 0.2 * n_ids
+    assert ekf["ate_origin_m"] < 5.0
+    table = R.format_table(prefix_report)
+    assert "| ekf-jcbb |" in table and "pair precision" in table
+
+
+def test_estimates_do_not_read_the_files_ids() -> None:
+    ds = open_gtsam("victoria_park", max_poses=300)
+    scrambled = replace(
+        ds,
+        truths=tuple(
+            FrameTruth(index=t.index, observation_ids=tuple(-7 for _ in t.observation_ids))
+            for t in ds.truths
+        ),
+    )
+    a = R.run_variant(ds, "ekf-jcbb")
+    b = R.run_variant(scrambled, "ekf-jcbb")
+    assert_array_equal(a.poses, b.poses)
+    assert_array_equal(a.landmark_xy, b.landmark_xy)
+
+
+def test_noise_comes_from_the_file() -> None:
+    ds = open_gtsam("victoria_park", max_poses=10)
+    raw = R.noise_for(ds, scale=(1.0, 1.0))
+    assert raw.sigma_d_m == pytest.approx(0.01, rel=1e-3) and raw.sigma_yaw_rad == 0.002
+    tuned = R.noise_for(ds)
+    assert tuned.sigma_d_m == pytest.approx(R.NOISE_SCALE[0] * raw.sigma_d_m)
+    assert tuned.sigma_yaw_rad == pytest.approx(R.NOISE_SCALE[1] * raw.sigma_yaw_rad)
+    with pytest.raises(ValueError, match="unknown variant"):
+        R.run_variant(ds, "ekf-magic")

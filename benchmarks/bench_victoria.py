@@ -19,8 +19,9 @@ import json
 import sys
 
 import numpy as np
-from roverslam import realdata as R
 from roverslam.datasets.gtsam_data import open_gtsam
+
+from roverslam import realdata as R
 
 TARGETS = [  # (variant, metric, comparison, bound)
     ("ekf-jcbb", "pair_precision", ">=", 0.98),

@@ -9,9 +9,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
-from roverslam import realdata as R
 from roverslam.datasets.gtsam_data import open_gtsam
 from roverslam.datasets.records import FrameTruth
+
+from roverslam import realdata as R
 
 pytest.importorskip("gtsam")
 PREFIX = 1000

@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= runs/demo
 
-.PHONY: setup demo test bench lint
+.PHONY: setup demo test bench lint lock
 
 setup:
 	@bash scripts/bootstrap.sh
@@ -19,3 +19,12 @@ bench: setup
 
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+
+# Re-resolve requirements.lock from pyproject.toml with uv (installed into .venv on first use),
+# keeping the locked versions that still satisfy it; `make lock UPGRADE=1` moves every package
+# to its newest release. The lock is for CI's interpreter, CPython 3.11 on Linux. Then run
+# `make test` (the bootstrap re-installs from the new lock) and commit both files.
+lock: setup
+	@test -x $(BIN)/uv || $(BIN)/python -m pip install -q 'uv>=0.5'
+	$(BIN)/uv pip compile pyproject.toml --extra dev --python-version 3.11 \
+		--custom-compile-command "make lock" $(if $(UPGRADE),--upgrade,) -o requirements.lock

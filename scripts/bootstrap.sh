@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# One-time set-up used by `make demo`, `make test` and `make bench`: Debian's libusb-1.0-0
-# (Open3D's wheel links against it and fails at import without it), the virtual environment,
-# and an editable install of roverslam with its dev extras. Re-running it is cheap: it skips
-# what is already done.
+# One-time set-up used by `make demo`, `make test`, `make lint` and `make bench`: Debian's
+# libusb-1.0-0 (Open3D's wheel links against it and fails at import without it), the virtual
+# environment, the exact versions CI tested (requirements.lock, written by `make lock`), and an
+# editable install of roverslam on top without touching them. Re-running it is cheap: it
+# re-installs only when requirements.lock or pyproject.toml changed since the last install.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
+LOCK=requirements.lock
 
 if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
     echo "bootstrap: installing Debian's libusb-1.0-0 (needed by Open3D)" >&2
@@ -20,9 +22,11 @@ if [ ! -x .venv/bin/python ]; then
     echo "bootstrap: creating .venv" >&2
     "$PYTHON" -m venv .venv
 fi
-if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
-    echo "bootstrap: installing roverslam (editable, dev extras)" >&2
+want=$(cat "$LOCK" pyproject.toml | sha256sum | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+    echo "bootstrap: installing $LOCK, then roverslam (editable, no dependencies)" >&2
     .venv/bin/python -m pip install -q --upgrade pip
-    .venv/bin/python -m pip install -q -e '.[dev]'
-    touch "$stamp"
+    .venv/bin/python -m pip install -q -r "$LOCK"
+    .venv/bin/python -m pip install -q --no-deps -e .
+    echo "$want" > "$stamp"
 fi

@@ -1,44 +1,104 @@
 """LIDAR odometry with KISS-ICP (Vizzo et al. 2023, RA-L; the only module importing kiss_icp).
 
-The raw point clouds go through KISS-ICP's Python API (``kiss_icp.kiss_icp.KissICP`` with a
-``KISSConfig``): max range 80 m (the paper's LIDAR), min range 1 m (the rover's own mast and
-deck), voxel size max_range / 100 = 0.8 m (KISS-ICP's own rule). Per-point timestamps are passed
-only when the scan was distorted (some ``time_offset`` is non-zero); otherwise deskewing is off.
+KISS-ICP's components (``kiss_icp.kiss_icp.KissICP``: preprocessor, voxel hash map, adaptive
+threshold, point-to-point registration) are driven one scan at a time, configured from
+``KissOptions``. Two presets:
 
-``remove_ground`` is the "no-ground" variant: on flat ground the rings of a LIDAR fixed to the
-rover sweep the same circles around it whatever it does, so point-to-point ICP matches them to
-themselves and "stands still". A grid filter (cell min-z + a height band, no truth labels)
-drops the ground before registration.
+- ``KissOptions()`` (``KissOptions.rover()``): tuned for the paper's scene, a rover LIDAR on
+  gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart; chosen by the
+  sweep of ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, initial threshold).
+- ``KissOptions.car_default()``: KISS-ICP's own defaults for a car LIDAR (voxel =
+  max_range / 100 = 0.8 m at 80 m, initial threshold 2 m), the earlier baseline.
+
+Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
+
+- ``no_ground``: the ground is removed before registration by an injected ``ground_mask``
+  callable (perception's local-plane segmentation; ``slam`` never imports ``perception``).
+  Points are handed to it in a level frame (z up). A scan left with fewer than ``MIN_POINTS``
+  is registered whole (counted in ``notes["no_ground_fallbacks"]``).
+- ``guess="odometry"`` (``kiss-icp-odom``): the registration starts from the wheel-odometry and
+  IMU-yaw increment (``odometry_motion``) instead of KISS-ICP's constant-velocity prediction,
+  and the result is checked: if the point-to-plane normal matrix at the solution leaves a
+  direction unconstrained (``degeneracy``), or the result strays from the odometry by more
+  than ``max_deviation_m``, the odometry increment is kept (counted in
+  ``notes["odometry_fallbacks"]``).
 
 KISS-ICP returns T_lidar0_lidark; the rover's estimate is
 T_world_base_k = T_world_base_0 T_base_lidar T_lidar0_lidark T_lidar_base (planar view), with
-T_world_base_0 the initial pose estimate. It gives no covariance.
+T_world_base_0 the initial pose estimate. ``planar_motion`` turns one registered increment into
+a planar relative motion of the base with a covariance (for a filter taking LIDAR odometry as
+its motion input).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
-from collections.abc import Iterable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from kiss_icp.config import KISSConfig
 from kiss_icp.kiss_icp import KissICP
+from numpy.typing import NDArray
 from roverslam.datasets.dataset import Frame
-from roverslam.datasets.geometry import invert, planar_from_se3, se3_from_planar
-from roverslam.datasets.records import Scan
+from roverslam.datasets.geometry import (
+    invert,
+    planar_from_se3,
+    rpy_to_matrix,
+    se3,
+    se3_from_planar,
+    wrap_angle,
+)
+from roverslam.datasets.records import OdometryStep, Scan
 
 from .estimate import Array, Estimate
+
+GroundMask = Callable[[Array], NDArray[np.bool_]]  # (N, 3) level-frame points -> (N,) ground
+Guess = Literal["velocity", "odometry"]
 
 
 @dataclass(frozen=True, slots=True)
 class KissOptions:
-    max_range_m: float = 80.0
-    min_range_m: float = 1.0
-    voxel_size_m: float | None = None  # None: max_range / 100 (KISS-ICP's default rule)
+    """KISS-ICP's settings (defaults: the rover preset) and our variants' switches."""
+
+    max_range_m: float = 40.0  # returns beyond are dropped (data.max_range), map radius too
+    min_range_m: float = 1.0  # the rover's own mast and deck (data.min_range)
+    voxel_size_m: float | None = 0.3  # map voxel (mapping.voxel_size); None: max_range / 100
+    initial_threshold_m: float = 0.5  # adaptive threshold before any motion was seen
+    min_motion_m: float = 0.1  # model deviations below this do not update the threshold
+    max_points_per_voxel: int = 20
+    max_iterations: int = 500  # ICP iterations per scan (registration.max_num_iterations)
+    convergence: float = 1e-4  # ICP stops when the update's norm falls below this
+    max_threads: int = 0  # 0: KISS-ICP picks
     no_ground: bool = False
-    ground_cell_m: float = 2.0  # grid cell of the ground filter
-    ground_band_m: float = 0.25  # points within this height above the cell's lowest are ground
+    guess: Guess = "velocity"  # initial guess: constant velocity or wheel odometry + IMU yaw
+    min_constraint: float = 0.05  # degenerate below: see ``Registration.constraint``
+    max_deviation_m: float = 0.5  # registration this far (+ 80 m x angle) from odometry: reject
+
+    @classmethod
+    def rover(cls, **changes: object) -> KissOptions:
+        """The preset tuned on the paper's scene (the defaults)."""
+        return dataclasses.replace(cls(), **changes)
+
+    @classmethod
+    def car_default(cls, **changes: object) -> KissOptions:
+        """KISS-ICP's own defaults for a car LIDAR, with the paper's 80 m range."""
+        car = cls(max_range_m=80.0, voxel_size_m=None, initial_threshold_m=2.0)
+        return dataclasses.replace(car, **changes)
+
+    @property
+    def voxel_m(self) -> float:
+        """The voxel size in effect [m]."""
+        return self.voxel_size_m or self.max_range_m / 100.0
+
+    def notes(self) -> dict[str, object]:
+        """The options as plain values (for an estimate's notes)."""
+        d = dataclasses.asdict(self)
+        d["voxel_size_m"] = self.voxel_m
+        return d
 
 
 def kiss_config(opt: KissOptions, deskew: bool) -> KISSConfig:
@@ -47,53 +107,259 @@ def kiss_config(opt: KissOptions, deskew: bool) -> KISSConfig:
     cfg.data.max_range = opt.max_range_m
     cfg.data.min_range = opt.min_range_m
     cfg.data.deskew = deskew
-    cfg.mapping.voxel_size = opt.voxel_size_m or opt.max_range_m / 100.0
+    cfg.mapping.voxel_size = opt.voxel_m
+    cfg.mapping.max_points_per_voxel = opt.max_points_per_voxel
+    cfg.registration.max_num_iterations = opt.max_iterations
+    cfg.registration.convergence_criterion = opt.convergence
+    cfg.registration.max_num_threads = opt.max_threads
+    cfg.adaptive_threshold.initial_threshold = opt.initial_threshold_m
+    cfg.adaptive_threshold.min_motion_th = opt.min_motion_m
     return cfg
 
 
-def ground_mask(points: Array, cell_m: float = 2.0, band_m: float = 0.25) -> Array:
-    """(N,) bool: True for points more than ``band_m`` above the lowest point of their cell.
+# --- wheel odometry and IMU as a motion guess -------------------------------------------------
 
-    Cells are ``cell_m`` wide in x-y of the sensor frame (levelled enough for rover slopes);
-    a cell holding only ground loses all but its noise, a rock keeps what rises above the band.
+
+def _roll_pitch(step: OdometryStep) -> tuple[float, float]:
+    roll = step.roll if math.isfinite(step.roll) else 0.0
+    pitch = step.pitch if math.isfinite(step.pitch) else 0.0
+    return float(roll), float(pitch)
+
+
+def odometry_motion(steps: Sequence[OdometryStep], previous: OdometryStep | None = None) -> Array:
+    """T_base_a_base_b (4, 4): the base's motion over a run of odometry samples.
+
+    ``previous`` is the last sample before the run (its IMU yaw, roll and pitch are the attitude
+    at a); without it the run's first sample is taken as the start (a reference sample,
+    ``dt == 0``, at t = 0 is exactly that). Each sample moves the base by its wheel distance
+    along the base's x axis at the mid-sample attitude (mid yaw as in Eq. (6); the wheels are
+    blind to slip); a sample with ``dt == 0`` is a reading with no motion. Roll and pitch
+    enter where the IMU gives them (NaN: level).
     """
-    if len(points) == 0:
-        return np.zeros(0, bool)
-    ij = np.floor(points[:, :2] / cell_m).astype(np.int64)
-    _, inv = np.unique(ij, axis=0, return_inverse=True)
-    inv = inv.ravel()
-    zmin = np.full(inv.max() + 1, np.inf)
-    np.minimum.at(zmin, inv, points[:, 2])
-    return points[:, 2] > zmin[inv] + band_m
+    if not steps:
+        return np.eye(4)
+    start = previous if previous is not None else steps[0]
+    roll, pitch = roll0, pitch0 = _roll_pitch(start)
+    yaw = 0.0  # relative to the start's IMU yaw
+    p = np.zeros(3)
+    for s in steps:
+        yaw_b = yaw + float(wrap_angle(s.yaw - start.yaw - yaw))
+        roll_b, pitch_b = _roll_pitch(s)
+        if s.dt > 0:
+            mid = rpy_to_matrix(0.5 * (roll + roll_b), 0.5 * (pitch + pitch_b), 0.5 * (yaw + yaw_b))
+            p = p + float(s.distance) * mid[:, 0]
+        roll, pitch, yaw = roll_b, pitch_b, yaw_b
+    T_a = se3(rpy_to_matrix(roll0, pitch0, 0.0))
+    return invert(T_a) @ se3(rpy_to_matrix(roll, pitch, yaw), p)
+
+
+def lidar_motion(T_base_motion: Array, T_base_lidar: Array) -> Array:
+    """The LIDAR's motion T_lidar_a_lidar_b (4, 4) of a base motion T_base_a_base_b."""
+    return invert(T_base_lidar) @ T_base_motion @ T_base_lidar
+
+
+# --- the registration's constraint and covariance --------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Registration:
+    """What one scan's registration tells about its own quality.
+
+    ``H`` is the point-to-plane normal matrix JᵀJ at the solution, for a right perturbation
+    xi = (v [m], w [rad]) of the scan's pose (lidar frame of the scan), summed over the
+    ``n`` correspondences with the previous scan; ``sigma2_m2`` the robust variance of their
+    point-to-plane residuals. ``constraint`` is the smallest eigenvalue of ``H`` scaled to unit
+    length (rotations times the correspondences' RMS range) over the number of
+    correspondences: the fraction of points that constrain the worst direction (0 for sliding
+    along a plane, 1/3 for points spread evenly over three orthogonal planes).
+    """
+
+    n: int
+    H: Array = field(repr=False)  # (6, 6)
+    sigma2_m2: float
+    constraint: float
+    fallback: bool = False  # the odometry increment was kept instead
+
+
+def _normals(target: Array, tree, query: Array, k: int = 8) -> tuple[Array, Array, Array]:
+    """Nearest target point, unit normal of its k-neighbourhood (PCA) and planarity (0..1)."""
+    d, idx = tree.query(query, k=k)
+    nb = target[idx]  # (M, k, 3)
+    c = nb - nb.mean(axis=1, keepdims=True)
+    C = np.einsum("mki,mkj->mij", c, c) / k
+    w, V = np.linalg.eigh(C)
+    planar = 1.0 - w[:, 0] / np.maximum(w[:, 1], 1e-12)
+    return nb[:, 0], V[:, :, 0], planar
+
+
+def registration_quality(
+    source: Array, T_prev_cur: Array, target: Array, tree, max_distance_m: float
+) -> Registration:
+    """The point-to-plane normal matrix, residual and constraint of ``source`` (M, 3) (the
+    scan's registration points, its own frame) placed by T_prev_cur on ``target`` (K, 3)
+    (the previous scan's points, its frame; ``tree`` a scipy cKDTree of them)."""
+    R, t = T_prev_cur[:3, :3], T_prev_cur[:3, 3]
+    q = source @ R.T + t
+    nearest, normal, planar = _normals(target, tree, q)
+    r = np.einsum("mi,mi->m", q - nearest, normal)
+    ok = (np.linalg.norm(q - nearest, axis=1) < max_distance_m) & (planar > 0.5)
+    if ok.sum() < 6:
+        return Registration(int(ok.sum()), np.zeros((6, 6)), float("inf"), 0.0)
+    p, n_l, r = source[ok], normal[ok] @ R, r[ok]  # normals in the scan's own frame
+    J = np.hstack([n_l, np.cross(p, n_l)])  # d r / d (v, w): n.(R (p + w x p + v) + t - q)
+    H = J.T @ J
+    mad = float(np.median(np.abs(r - np.median(r))))
+    sigma2 = (1.4826 * mad) ** 2 + 1e-8
+    L = float(np.sqrt(np.mean(np.sum(p**2, axis=1))))
+    S = np.diag([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
+    lam = np.linalg.eigvalsh(S @ H @ S)
+    return Registration(int(ok.sum()), H, sigma2, float(lam[0] / ok.sum()))
+
+
+def planar_motion(
+    T_prev_cur_lidar: Array,
+    registration: Registration | None,
+    T_base_lidar: Array,
+    inflation: float = 4.0,
+    floor: tuple[float, float, float] = (0.01, 0.01, float(np.deg2rad(0.05))),
+) -> tuple[Array, Array]:
+    """Planar motion u = (dx [m], dy [m], dyaw [rad]) of the base between two scans, in the
+    earlier base frame, and its covariance (3, 3), from one registered LIDAR increment.
+
+    Covariance: the registration minimises sum_i (n_i . (T p_i - q_i))^2 over T; at the
+    solution, with independent residuals of variance sigma^2, the Gauss-Newton (Laplace)
+    approximation gives Cov(xi) = sigma^2 (JᵀJ)^-1 for the right perturbation xi of the scan's
+    pose, with J the point-to-plane Jacobian (``registration_quality``; the map is taken as
+    fixed, so this is the increment's covariance). It ignores correspondence errors and the
+    correlation of neighbouring residuals, so it is optimistic (Censi 2007, "An accurate
+    closed-form estimate of ICP's covariance", ICRA): it is multiplied by ``inflation`` (the
+    number of registration points sharing one surface patch, roughly) and a floor of
+    ``floor`` standard deviations is added. xi maps to the base by the adjoint of
+    T_base_lidar, and to (dx, dy, dyaw) by d(t)/d(v) = R, d(yaw)/d(w) = R[2] (the yaw of a
+    small rotation about the increment's level axis). A degenerate or missing registration
+    has an unbounded covariance in its unconstrained directions: use the odometry's then.
+    """
+    T_base = T_base_lidar @ T_prev_cur_lidar @ invert(T_base_lidar)
+    u = planar_from_se3(T_base)
+    cov = np.diag(np.square(floor))
+    if registration is None or registration.n < 6:
+        return u, cov + np.diag([np.inf, np.inf, np.inf])
+    H = registration.H
+    C_l = registration.sigma2_m2 * np.linalg.pinv(H) * inflation
+    if np.linalg.cond(H) > 1e12:
+        return u, cov + np.diag([np.inf, np.inf, np.inf])
+    # right perturbation of the lidar increment -> of the base increment: Ad(T_base_lidar)
+    Rm, tm = T_base_lidar[:3, :3], T_base_lidar[:3, 3]
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = Rm
+    Ad[:3, 3:] = _skew(tm) @ Rm
+    Ad[3:, 3:] = Rm
+    C_b = Ad @ C_l @ Ad.T
+    R = T_base[:3, :3]
+    G = np.zeros((3, 6))
+    G[:2, :3] = R[:2]
+    G[2, 3:] = R[2]
+    return u, G @ C_b @ G.T + cov
+
+
+def _skew(v: Array) -> Array:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+# --- the odometry -----------------------------------------------------------------------------
 
 
 class KissOdometry:
     """KISS-ICP over a sequence of scans; poses T_lidar0_lidark.
 
+    ``register`` runs KISS-ICP's own steps (``KissICP.register_frame``: deskew, voxelise,
+    adaptive threshold, point-to-point ICP against the voxel map, map and threshold update) on
+    KISS-ICP's own components, with one change: the initial guess can be given. KissICP
+    hard-codes its constant-velocity prediction (``last_pose @ last_delta``) inside
+    ``register_frame``; its components are public attributes, so the same steps are composed
+    here rather than patched. With ``initial_guess=None`` the result is KISS-ICP's to the bit.
+
+    ``ground_mask`` (required for ``no_ground``): a callable taking the scan's points (N, 3)
+    in a level frame (z up, origin at the sensor) and returning the (N,) ground mask.
+    ``T_base_lidar``: the mount, to level the points (with the IMU's roll and pitch where
+    given) and to turn odometry into LIDAR motion.
+
     Deskewing: KISS-ICP 1.3 normalises the per-point times of a scan to [0, 1] and moves each
     point by (tau - 0.5) times the last scan-to-scan motion, i.e. it assumes that sweeps follow
     each other (a spinning LIDAR at 10 Hz). ``deskew`` is therefore only right when a sweep
-    spans (most of) the scan interval; see ``needs_deskew``. A no-ground cloud with fewer than
-    ``MIN_POINTS`` left is registered whole (counted in ``fallbacks``).
+    spans (most of) the scan interval; see ``needs_deskew``.
     """
 
     MIN_POINTS = 100
 
-    def __init__(self, options: KissOptions = KissOptions(), deskew: bool = False) -> None:
+    def __init__(
+        self,
+        options: KissOptions = KissOptions(),
+        deskew: bool = False,
+        *,
+        ground_mask: GroundMask | None = None,
+        T_base_lidar: Array | None = None,
+    ) -> None:
+        if options.no_ground and ground_mask is None:
+            raise ValueError("no_ground needs a ground_mask callable")
         self.opt = options
         self.deskew = deskew
+        self.ground_mask = ground_mask
+        self.T_base_lidar = np.eye(4) if T_base_lidar is None else np.asarray(T_base_lidar)
         self.icp = KissICP(config=kiss_config(options, deskew))
-        self.fallbacks = 0
+        self.fallbacks = 0  # no-ground scans registered whole
+        self.odometry_fallbacks = 0  # registrations replaced by the odometry increment
+        self.registrations: list[Registration | None] = []  # per scan, with guess="odometry"
+        self.source_points: list[int] = []  # registration points per scan (after voxelising)
+        self._target: tuple[Array, object] | None = None  # previous scan's points and tree
+        self._last_step: OdometryStep | None = None
+
+    @property
+    def config(self) -> KISSConfig:
+        """KISS-ICP's own configuration object in use."""
+        return self.icp.config
+
+    def level(self, roll_pitch: tuple[float, float] | None = None) -> Array:
+        """(3, 3) R_level_lidar: the mount's rotation, with the base's roll and pitch."""
+        R = self.T_base_lidar[:3, :3]
+        if roll_pitch is not None and all(math.isfinite(a) for a in roll_pitch):
+            R = rpy_to_matrix(roll_pitch[0], roll_pitch[1], 0.0) @ R
+        return R
+
+    def odometry_guess(self, steps: Sequence[OdometryStep]) -> Array | None:
+        """The LIDAR's motion since the previous scan from the odometry samples since then
+        (None before the first scan); keeps the last sample for the next call."""
+        first = not self.registrations and not self.source_points
+        T = (
+            None
+            if first
+            else lidar_motion(odometry_motion(steps, self._last_step), self.T_base_lidar)
+        )
+        if steps:
+            self._last_step = steps[-1]
+        return T
 
     def register(
-        self, points: Array, time_offset: Array | None = None, t: float | None = None
+        self,
+        points: Array,
+        time_offset: Array | None = None,
+        t: float | None = None,
+        initial_guess: Array | None = None,
+        roll_pitch: tuple[float, float] | None = None,
     ) -> Array:
         """Register one scan (N, 3) [m], lidar frame, taken at ``t`` [s]; returns
-        T_lidar0_lidark (4, 4)."""
+        T_lidar0_lidark (4, 4). ``initial_guess``: the LIDAR's motion since the previous scan,
+        T_lidar_prev_lidar (4, 4), or None for KISS-ICP's constant-velocity prediction;
+        with a guess, the result is checked and may fall back to it (see the module notes).
+        ``roll_pitch``: the base's IMU roll and pitch [rad] (levels the ground filter)."""
         pts = np.asarray(points, dtype=np.float64)
         ts = None if time_offset is None else np.asarray(time_offset, dtype=np.float64)
         if self.opt.no_ground:
-            keep = ground_mask(pts, self.opt.ground_cell_m, self.opt.ground_band_m)
+            assert self.ground_mask is not None
+            rng2 = np.einsum("ij,ij->i", pts, pts)
+            near = rng2 <= self.opt.max_range_m**2  # KISS-ICP drops the rest anyway
+            pts, ts = pts[near], None if ts is None else ts[near]
+            keep = ~np.asarray(self.ground_mask(pts @ self.level(roll_pitch).T), bool)
             if keep.sum() >= self.MIN_POINTS:
                 pts = pts[keep]
                 ts = None if ts is None else ts[keep]
@@ -102,8 +368,55 @@ class KissOdometry:
         stamps = np.array([])
         if self.deskew and ts is not None and len(ts) and ts.max() > ts.min():
             stamps = ts  # KISS-ICP normalises them to [0, 1] itself (equal times give NaN)
-        self.icp.register_frame(pts, stamps)
+        self._register_frame(pts, stamps, initial_guess)
         return self.icp.last_pose.copy()
+
+    def _register_frame(self, pts: Array, stamps: Array, increment: Array | None) -> None:
+        """KissICP.register_frame with an optional initial increment (see the class notes)."""
+        icp = self.icp
+        frame = icp.preprocessor.preprocess(pts, stamps, icp.last_delta)
+        source, frame_downsample = icp.voxelize(frame)
+        self.source_points.append(len(source))
+        sigma = icp.adaptive_threshold.get_threshold()
+        guess = icp.last_pose @ (icp.last_delta if increment is None else increment)
+        new_pose = icp.registration.align_points_to_map(
+            points=source,
+            voxel_map=icp.local_map,
+            initial_guess=guess,
+            max_correspondance_distance=3 * sigma,
+            kernel=sigma,
+        )
+        if increment is not None:
+            new_pose = self._checked(new_pose, guess, source, 3 * sigma)
+        icp.adaptive_threshold.update_model_deviation(np.linalg.inv(guess) @ new_pose)
+        icp.local_map.update(frame_downsample, new_pose)
+        icp.last_delta = np.linalg.inv(icp.last_pose) @ new_pose
+        icp.last_pose = new_pose
+        if self.opt.guess == "odometry" or increment is not None:
+            from scipy.spatial import cKDTree
+
+            self._target = (frame_downsample, cKDTree(frame_downsample))
+
+    def _checked(self, pose: Array, guess: Array, source: Array, max_d: float) -> Array:
+        """The registered pose, or the guess where the registration is unconstrained or
+        strays from it."""
+        if self._target is None:
+            self.registrations.append(None)
+            return pose
+        inc = invert(self.icp.last_pose) @ pose
+        reg = registration_quality(source, inc, *self._target, max_distance_m=max_d)
+        dev = invert(guess) @ pose
+        angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(dev[:3, :3]) - 1.0))))
+        # KISS-ICP's own model error: translation plus the arc of the rotation at max range
+        deviation = float(np.linalg.norm(dev[:3, 3])) + 2.0 * self.opt.max_range_m * math.sin(
+            0.5 * angle
+        )
+        if reg.constraint < self.opt.min_constraint or deviation > self.opt.max_deviation_m:
+            self.odometry_fallbacks += 1
+            self.registrations.append(dataclasses.replace(reg, fallback=True))
+            return guess
+        self.registrations.append(reg)
+        return pose
 
 
 def needs_deskew(scan: Scan, scan_interval_s: float) -> bool:
@@ -125,24 +438,49 @@ def rover_poses(T_lidar0_lidar: Array, q0: Array, T_base_lidar: Array) -> Array:
     return planar_from_se3(T0 @ T_lidar0_lidar @ invert(T_base_lidar))
 
 
+def odometry_notes(odo: KissOdometry) -> dict[str, object]:
+    """What an estimate records of a run: the options, fallbacks and registration points."""
+    n = len(odo.source_points)
+    return {
+        "kiss_options": odo.opt.notes(),
+        "deskew": odo.deskew,
+        "no_ground": odo.opt.no_ground,
+        "no_ground_fallbacks": odo.fallbacks,
+        "odometry_fallbacks": odo.odometry_fallbacks,
+        "scans": n,
+        "source_points_median": float(np.median(odo.source_points)) if n else 0.0,
+    }
+
+
 def run_kiss_icp(
     frames: Iterable[Frame],
     q0: Array,
     T_base_lidar: Array,
     options: KissOptions = KissOptions(),
     name: str = "kiss-icp",
+    ground_mask: GroundMask | None = None,
 ) -> Estimate:
-    """KISS-ICP over the frames' scans, as rover poses from the initial pose q0."""
+    """KISS-ICP over the frames' scans, as rover poses from the initial pose q0 (with
+    ``options.guess == "odometry"``, seeded by each frame's odometry samples)."""
     frames = list(frames)
     interval = float(np.median(np.diff([f.t for f in frames]))) if len(frames) > 1 else 0.0
     odo: KissOdometry | None = None
     Ts, times = [], []
     runtime = 0.0
     for f in frames:
+        if f.scan is None:
+            continue
         if odo is None:
-            odo = KissOdometry(options, deskew=needs_deskew(f.scan, interval))
+            odo = KissOdometry(
+                options,
+                deskew=needs_deskew(f.scan, interval),
+                ground_mask=ground_mask,
+                T_base_lidar=T_base_lidar,
+            )
         t0 = time.perf_counter()
-        Ts.append(odo.register(f.scan.points, f.scan.time_offset, f.t))
+        guess = odo.odometry_guess(f.odometry) if options.guess == "odometry" else None
+        rp = (f.odometry[-1].roll, f.odometry[-1].pitch) if f.odometry else None
+        Ts.append(odo.register(f.scan.points, f.scan.time_offset, f.t, guess, rp))
         runtime += time.perf_counter() - t0
         times.append(f.t)
     poses = rover_poses(np.array(Ts).reshape(-1, 4, 4), q0, T_base_lidar)
@@ -153,9 +491,5 @@ def run_kiss_icp(
         online=poses,
         runtime_s=runtime,
         n_steps=len(poses),
-        notes={
-            "deskew": bool(odo and odo.deskew),
-            "no_ground": options.no_ground,
-            "no_ground_fallbacks": odo.fallbacks if odo else 0,
-        },
+        notes=odometry_notes(odo) if odo else {},
     )

@@ -1,13 +1,40 @@
-"""KISS-ICP on a short synthetic scene with relief, and the ground filter."""
+"""KISS-ICP: options into its config, our driver against its own, odometry guesses, the
+degeneracy check, the planar motion covariance, and drift on a short synthetic scene."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from kiss_icp.kiss_icp import KissICP
+from numpy.testing import assert_allclose
 from roverslam.datasets.config import Scenario
+from roverslam.datasets.geometry import planar_from_se3, se3, se3_from_planar
+from roverslam.datasets.records import OdometryStep, Scan
 from roverslam.datasets.synthetic import Relief, synthetic_dataset
 from roverslam.slam import metrics as M
-from roverslam.slam.lidar_odometry import KissOptions, ground_mask, run_kiss_icp
+from roverslam.slam.lidar_odometry import (
+    KissOdometry,
+    KissOptions,
+    kiss_config,
+    lidar_motion,
+    needs_deskew,
+    odometry_motion,
+    planar_motion,
+    registration_quality,
+    run_kiss_icp,
+)
+
+
+def _box_room(rng: np.random.Generator, n: int = 3000) -> np.ndarray:
+    """Points on a floor and two walls: every direction constrained."""
+    floor = np.column_stack([rng.uniform(-10, 10, (n, 2)), np.full(n, -1.8)])
+    wall_x = np.column_stack([np.full(n, 8.0), rng.uniform(-10, 10, n), rng.uniform(-1.8, 2, n)])
+    wall_y = np.column_stack([rng.uniform(-10, 10, n), np.full(n, 9.0), rng.uniform(-1.8, 2, n)])
+    return np.vstack([floor, wall_x, wall_y])
+
+
+def _level_ground_mask(points: np.ndarray) -> np.ndarray:
+    return points[:, 2] < -1.6  # the test scenes' ground lies 1.8 m below a level sensor
 
 
 @pytest.fixture(scope="module")
@@ -27,14 +54,145 @@ def scene():
     )
 
 
-@pytest.mark.parametrize("no_ground", [False, True])
-def test_kiss_icp_drift_on_a_short_scene_with_relief(scene, no_ground: bool) -> None:
+def test_options_reach_kiss_icps_own_config() -> None:
+    opt = KissOptions(
+        max_range_m=33.0,
+        min_range_m=1.5,
+        voxel_size_m=0.35,
+        initial_threshold_m=0.7,
+        min_motion_m=0.05,
+        max_points_per_voxel=7,
+        max_iterations=42,
+        convergence=2e-4,
+        max_threads=1,
+    )
+    cfg = KissOdometry(opt).config
+    assert (cfg.data.max_range, cfg.data.min_range, cfg.data.deskew) == (33.0, 1.5, False)
+    assert (cfg.mapping.voxel_size, cfg.mapping.max_points_per_voxel) == (0.35, 7)
+    assert (cfg.registration.max_num_iterations, cfg.registration.max_num_threads) == (42, 1)
+    assert cfg.registration.convergence_criterion == 2e-4
+    assert cfg.adaptive_threshold.initial_threshold == 0.7
+    assert cfg.adaptive_threshold.min_motion_th == 0.05
+    car = kiss_config(KissOptions.car_default(), deskew=True)
+    # KISS-ICP's own rule for a car: voxel = max_range / 100
+    assert (car.mapping.voxel_size, car.data.max_range, car.data.deskew) == (0.8, 80.0, True)
+    assert car.adaptive_threshold.initial_threshold == 2.0
+    assert KissOptions.rover() == KissOptions()
+    assert KissOptions().notes()["voxel_size_m"] == KissOptions().voxel_m
+
+
+def test_without_a_guess_our_driver_is_kiss_icp_bit_for_bit() -> None:
+    rng = np.random.default_rng(0)
+    room = _box_room(rng)
+    opt = KissOptions(max_range_m=30.0, voxel_size_m=0.5)
+    ours, theirs = KissOdometry(opt), KissICP(kiss_config(opt, deskew=False))
+    for k in range(4):
+        T = se3_from_planar(-0.3 * k, 0.1 * k, 0.02 * k)
+        pts = (room - T[:3, 3]) @ T[:3, :3]  # the room seen from pose T
+        ours.register(pts)
+        theirs.register_frame(pts, np.array([]))
+        assert np.array_equal(ours.icp.last_pose, theirs.last_pose)
+    assert_allclose(planar_from_se3(ours.icp.last_pose), [-0.9, 0.3, 0.06], atol=0.02)
+
+
+def _step(t: float, dt: float, d: float, yaw: float) -> OdometryStep:
+    return OdometryStep(t=t, dt=dt, distance=d, yaw=yaw)
+
+
+def test_odometry_motion_straight_arc_and_reference_sample() -> None:
+    ref = _step(0.0, 0.0, 0.0, 1.0)  # a reference reading: heading 1 rad, no motion
+    straight = odometry_motion([ref, _step(60.0, 60.0, 0.6, 1.0)])
+    assert_allclose(straight, se3(t=[0.6, 0.0, 0.0]), atol=1e-12)
+    # one sample of d along a turn of dpsi: chord at the mid heading (Eq. 6)
+    d, dpsi = 0.6, 0.2
+    arc = odometry_motion([_step(60.0, 60.0, d, 1.0 + dpsi)], previous=ref)
+    expected = [d * np.cos(dpsi / 2), d * np.sin(dpsi / 2), dpsi]
+    assert_allclose(planar_from_se3(arc), expected, atol=1e-12)
+    # across the +-pi seam the increment stays small
+    seam = odometry_motion(
+        [_step(60.0, 60.0, d, -np.pi + 0.05)], previous=_step(0, 0, 0, np.pi - 0.05)
+    )
+    assert_allclose(planar_from_se3(seam)[2], 0.1, atol=1e-12)
+    assert_allclose(odometry_motion([]), np.eye(4))
+    assert_allclose(odometry_motion([ref]), np.eye(4), atol=1e-15)
+
+
+def test_lidar_motion_of_a_turn_under_an_offset_mount() -> None:
+    T_base_lidar = se3(t=[0.5, 0.0, 1.8])
+    turn = se3_from_planar(0.0, 0.0, np.pi / 2)  # the base turns in place
+    T = lidar_motion(turn, T_base_lidar)
+    # the LIDAR, 0.5 m ahead of the turning axis, moves from (0.5, 0) to (0, 0.5) in base
+    # coordinates: by (-0.5, 0.5) in its own start frame, and turns 90 deg
+    assert_allclose(planar_from_se3(T), [-0.5, 0.5, np.pi / 2], atol=1e-12)
+
+
+def test_the_degeneracy_check_sees_sliding_on_a_plane() -> None:
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(2)
+    room = _box_room(rng)
+    floor = room[:3000]
+    for pts, constrained in ((room, True), (floor, False)):
+        target = pts + 0.005 * rng.standard_normal(pts.shape)
+        reg = registration_quality(pts[::3], np.eye(4), target, cKDTree(target), 1.0)
+        assert (reg.constraint > KissOptions().min_constraint) == constrained, reg.constraint
+        assert reg.sigma2_m2 < 0.01**2
+
+
+def test_planar_motion_and_its_covariance() -> None:
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(3)
+    room = _box_room(rng)
+    target = room + 0.01 * rng.standard_normal(room.shape)
+    reg = registration_quality(room[::2], np.eye(4), target, cKDTree(target), 1.0)
+    T_base_lidar = se3(t=[0.0, 0.0, 1.8])
+    inc = se3_from_planar(0.6, 0.02, 0.01)
+    u, P = planar_motion(inc, reg, T_base_lidar)
+    assert_allclose(u, [0.6, 0.02, 0.01], atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(P) > 0) and np.all(np.isfinite(P))
+    # the point-to-plane information of 4500 points at sigma 1 cm: far below a centimetre,
+    # so the floor (1 cm, 0.05 deg) dominates
+    assert np.sqrt(P[0, 0]) == pytest.approx(0.01, rel=0.2)
+    _, P_none = planar_motion(inc, None, T_base_lidar)
+    assert np.all(np.isinf(np.diag(P_none)))
+
+
+def test_the_ground_filter_is_injected_and_sees_level_points() -> None:
+    with pytest.raises(ValueError, match="ground_mask"):
+        KissOdometry(KissOptions(no_ground=True))
+    seen = []
+    pitched = se3(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))
+    pts_level = _box_room(np.random.default_rng(4))
+
+    def mask(points: np.ndarray) -> np.ndarray:
+        seen.append(points)
+        return _level_ground_mask(points)
+
+    # a LIDAR mounted pitched 90 deg: its points are levelled by the mount before the mask
+    odo = KissOdometry(
+        KissOptions(no_ground=True, max_range_m=30.0), ground_mask=mask, T_base_lidar=pitched
+    )
+    odo.register(pts_level @ pitched[:3, :3])
+    assert_allclose(seen[0], pts_level[np.linalg.norm(pts_level, axis=1) <= 30.0], atol=1e-9)
+    assert odo.fallbacks == 0
+    odo.register(pts_level[:3000] @ pitched[:3, :3])  # floor only: nothing left, registered whole
+    assert odo.fallbacks == 1
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        KissOptions(voxel_size_m=0.5),
+        KissOptions(voxel_size_m=0.5, no_ground=True),
+        KissOptions(voxel_size_m=0.5, guess="odometry"),
+    ],
+    ids=["kiss-icp", "noground", "odom"],
+)
+def test_kiss_icp_drift_on_a_short_scene_with_relief(scene, options: KissOptions) -> None:
     truth = scene.truth.planar
     est = run_kiss_icp(
-        scene.frames,
-        truth[0],
-        scene.T_base_lidar,
-        KissOptions(no_ground=no_ground, voxel_size_m=0.5),
+        scene.frames, truth[0], scene.T_base_lidar, options, ground_mask=_level_ground_mask
     )
     travelled_m = M.distance_travelled(truth)[-1]
     drift_fraction = 0.10  # stated drift: final error under 10 % of the 7.6 m travelled
@@ -42,23 +200,11 @@ def test_kiss_icp_drift_on_a_short_scene_with_relief(scene, no_ground: bool) -> 
     assert err[-1] < drift_fraction * travelled_m, err
     # it moved (not the "standing still" failure): estimated path length within 10 %
     assert M.distance_travelled(est.poses)[-1] == pytest.approx(travelled_m, rel=0.1)
-
-
-def test_ground_mask_drops_a_plane_and_keeps_a_box() -> None:
-    rng = np.random.default_rng(0)
-    ground = np.column_stack(
-        [rng.uniform(-20, 20, (4000, 2)), -1.8 + 0.02 * rng.standard_normal(4000)]
-    )
-    box = np.column_stack([rng.uniform(5, 6, (300, 2)), rng.uniform(-1.8, -0.8, 300)])
-    keep = ground_mask(np.vstack([ground, box]), cell_m=2.0, band_m=0.25)
-    assert keep[:4000].mean() < 0.01
-    assert keep[4000:].mean() > 0.6  # all of the box above the band
+    assert est.notes["kiss_options"]["voxel_size_m"] == 0.5
+    assert est.notes["no_ground_fallbacks"] == 0
 
 
 def test_deskew_only_when_sweeps_span_the_scan_interval() -> None:
-    from roverslam.datasets.records import Scan
-    from roverslam.slam.lidar_odometry import KissOdometry, needs_deskew
-
     n = 500
     pts = np.random.default_rng(1).uniform(-20, 20, (n, 3)).astype(np.float32)
 
@@ -69,7 +215,6 @@ def test_deskew_only_when_sweeps_span_the_scan_interval() -> None:
             intensity=np.ones(n, np.float32),
             ring=np.zeros(n, np.uint16),
             time_offset=np.linspace(0, sweep_s, n).astype(np.float32),
-            label=np.zeros(n, np.uint32),
         )
 
     assert needs_deskew(scan(0.1), 0.1) and not needs_deskew(scan(0.1), 60.0)

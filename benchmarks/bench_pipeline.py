@@ -16,7 +16,7 @@ beside them, on the same datasets) and checks, on the medians over the seeds:
 Exits 1 when a target is missed.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_pipeline.py [--seeds 10]
-        [--workers 2] [--out runs/bench_pipeline] [--scenario FILE]
+        [--workers 2] [--out runs/bench_pipeline] [--scenario FILE] [--rebench] [--drop-data]
 """
 
 from __future__ import annotations
@@ -47,12 +47,27 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("runs/bench_pipeline"))
     ap.add_argument("--scenario", type=Path, default=None)
+    ap.add_argument(
+        "--rebench",
+        action="store_true",
+        help="bench the kept datasets again (after an estimator change); generate what is missing",
+    )
+    ap.add_argument("--drop-data", action="store_true", help="do not keep the datasets")
     args = ap.parse_args()
+    if args.rebench:
+        for f in args.out.glob("seed-*/**/metrics.json"):
+            f.unlink()
     sc = load_scenario(args.scenario)
     t0 = time.perf_counter()
     with make_executor(args.workers) as ex:
         summary = sweep(
-            sc, range(args.seeds), VARIANTS, args.out, executor=ex, paper_variants=PAPER
+            sc,
+            range(args.seeds),
+            VARIANTS,
+            args.out,
+            executor=ex,
+            paper_variants=PAPER,
+            keep_data=not args.drop_data,
         )
     wall = time.perf_counter() - t0
     runs = []

@@ -86,6 +86,7 @@ class RoverslamDataset(Dataset):
         self._per_frame = tables.partition_odometry(self._odometry, self._times)
         self._obs = tables.read_observations(root / "observations.csv", n)
         self._ids = tables.read_observation_ids(root / "observation_ids.csv", n)
+        self._slip = tables.read_slip(root / "slip.csv", n)
         for i in range(n):
             for src in tables.OBSERVATION_SOURCES:
                 if len(self._ids[i][src]) != len(self._obs[i][src]):
@@ -139,6 +140,7 @@ class RoverslamDataset(Dataset):
             observation_ids=tuple(self._ids[i]["extracted"]),
             ideal_observation_ids=tuple(self._ids[i]["ideal"]),
             point_labels=labels,
+            slip=float(self._slip[i]),
         )
 
     def verify(self) -> None:

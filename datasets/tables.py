@@ -322,6 +322,26 @@ def observations_csv(rows: list[tuple[int, str, RangeBearing]]) -> str:
     return ",".join(OBSERVATION_COLUMNS) + "\n" + "".join(observation_row(*r) for r in rows)
 
 
+SLIP_COLUMNS = ("t_s", "slip")
+
+
+def slip_csv(times: Array, slip: Array) -> str:
+    """The truth stream's mean wheel slip per frame (nan: not driving)."""
+    body = "".join(f"{_f(t)},{_f(v)}\n" for t, v in zip(times, slip, strict=True))
+    return ",".join(SLIP_COLUMNS) + "\n" + body
+
+
+def read_slip(path: Path, n_frames: int) -> Array:
+    """``slip.csv`` -> (n_frames,) slip per frame."""
+    rows = _csv_rows(path, SLIP_COLUMNS)
+    if len(rows) != n_frames:
+        raise DatasetError(f"{path}: {len(rows)} rows for {n_frames} frames")
+    try:
+        return np.array([float(r[1]) for r in rows])
+    except ValueError:
+        raise DatasetError(f"{path}: not numbers") from None
+
+
 def observation_ids_csv(rows: list[tuple[int, str, int | None]]) -> str:
     """The truth stream's rock id of each observation (empty: clutter), row by row with
     ``observations.csv``."""

@@ -43,6 +43,7 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     "ekf-all": ("ekf", {"update": "all"}),
     "ekf-fej": ("ekf", {"update": "random", "fej": True}),
     "ekf-all-fej": ("ekf", {"update": "all", "fej": True}),
+    "ekf-slip": ("ekf", {"update": "all", "fej": True, "slip_state": True}),
     "ekf-joseph": ("ekf", {"update": "random", "joseph": True}),
     "ekf-update-first": ("ekf", {"update": "random", "order": "update-first"}),
     "isam2": ("graph", {"solver": "isam2"}),
@@ -160,6 +161,7 @@ def score(
     truth: np.ndarray | None,
     rocks_xy: np.ndarray,
     true_ids: list[tuple[int | None, ...]] | None = None,
+    true_slip: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """The metrics.json entry of one estimate (see slam/metrics.py for the definitions).
 
@@ -173,6 +175,14 @@ def score(
     }
     if true_ids is not None and est.associations:
         out |= M.association_scores(est.associations, true_ids, len(est.landmark_xy))
+    if est.slip is not None and true_slip is not None:
+        ok = np.isfinite(true_slip) & np.isfinite(est.slip[:, 0])
+        if ok.any():  # the slip state against the simulator's slip, where the rover drove
+            err = est.slip[ok, 0] - true_slip[ok]
+            out["slip_rmse"] = float(np.sqrt(np.mean(err**2)))
+            out["slip_bias"] = float(np.mean(err))
+            out["slip_mean_est"] = float(np.mean(est.slip[ok, 0]))
+            out["slip_mean_true"] = float(np.mean(true_slip[ok]))
     if truth is None:
         return out | {"notes": est.notes}
     out |= M.trajectory_metrics(est.poses, truth)
@@ -300,6 +310,9 @@ def run_bench(
         if n not in kiss_runs:
             skipped[n] = "the dataset has no scans"
     true_ids = truth_ids(dataset, observations)
+    true_slip = np.array(
+        [dataset.frame_truth(i, point_labels=False).slip for i in range(len(dataset))]
+    )
     rocks = dataset.landmarks
     rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
     estimates: dict[str, Estimate] = {}
@@ -370,7 +383,7 @@ def run_bench(
         },
         "variants": {
             n: {"observations": observations if variant_family(n) != "kiss" else "scans"}
-            | score(e, truth, rocks_xy, true_ids)
+            | score(e, truth, rocks_xy, true_ids, true_slip)
             | {"association": _used_association(e)}
             for n, e in estimates.items()
         },

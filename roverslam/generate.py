@@ -74,6 +74,20 @@ def attitude_at(
     return (odometry[k].roll, odometry[k].pitch) if k >= 0 else (math.nan, math.nan)
 
 
+def frame_slips(trav: Any, times: np.ndarray) -> np.ndarray:
+    """(F,) the truth stream's slip per frame: the mean over the wheels and over the truth
+    samples in (t_{k-1}, t_k] of the longitudinal slip (Eq. 5), NaN for the first frame and
+    where the rover was not driving forward (mean speed under 1 mm/s, or turning in place)."""
+    t = trav.truth.times
+    out = np.full(len(times), np.nan)
+    wheel = np.asarray(trav.slip).mean(axis=1)
+    for k in range(1, len(times)):
+        sel = (t > times[k - 1]) & (t <= times[k] + 1e-9)
+        if sel.any() and np.mean(trav.speed_m_s[sel]) > 1e-3:
+            out[k] = float(np.mean(wheel[sel]))
+    return out
+
+
 class FrameMaker:
     """Renders, extracts and observes LIDAR epochs of one traverse. Builds the site, the
     scene and the renderer once (Open3D scenes do not pickle, so each worker process makes its
@@ -86,6 +100,7 @@ class FrameMaker:
         truth: Trajectory,
         nthreads: int,
         odometry: tuple[OdometryStep, ...] = (),
+        slips: np.ndarray | None = None,
     ) -> None:
         from roverslam.perception.lidar import lidar_model, mount_from_config
         from roverslam.perception.renderer import LidarRenderer
@@ -94,6 +109,7 @@ class FrameMaker:
 
         self.scenario, self.seed, self.truth, self.odometry = scenario, seed, truth, odometry
         self._odometry_t = np.array([s.t for s in odometry])
+        self.slips = slips  # per frame index (truth), or None
         self.site = build_site(scenario, seed=seed)
         self.scene = LidarScene.from_site(self.site)
         self.model = lidar_model(scenario.sensors.lidar)
@@ -142,8 +158,9 @@ class FrameMaker:
             T_world_base=T_wb,
         )
         frame = Frame(index, float(t), (), tuple(obs), tuple(ideal), res.scan)
+        slip = float(self.slips[index]) if self.slips is not None else float("nan")
         truth = FrameTruth(
-            index, T_wb, observation_ids(support, res.labels), tuple(ideal_ids), res.labels
+            index, T_wb, observation_ids(support, res.labels), tuple(ideal_ids), res.labels, slip
         )
         return frame, truth, time.perf_counter() - t0
 
@@ -157,9 +174,10 @@ def _init_worker(
     truth: Trajectory,
     nthreads: int,
     odometry: tuple[OdometryStep, ...],
+    slips: np.ndarray,
 ) -> None:
     global _WORKER
-    _WORKER = FrameMaker(scenario, seed, truth, nthreads, odometry)
+    _WORKER = FrameMaker(scenario, seed, truth, nthreads, odometry, slips)
 
 
 def _light(frame: Frame, truth: FrameTruth) -> tuple[Frame, FrameTruth]:
@@ -230,6 +248,7 @@ def generate(
     sim_s = time.perf_counter() - t0
     times = frame_times(trav.truth.times, scenario.sensors.lidar.period_s)
     truth = Trajectory(times, interpolate_poses(trav.truth, times))
+    slips = frame_slips(trav, times)
     todo = [k for k in range(len(times)) if k not in done]
     if stop_after is not None:
         todo = todo[: max(0, stop_after)]
@@ -251,7 +270,7 @@ def generate(
 
     try:
         if workers == 1:  # one process: the next frame renders while a thread writes this one
-            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry)
+            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips)
             with ThreadPoolExecutor(1) as io:
                 pending = None
                 for k in todo:
@@ -268,7 +287,7 @@ def generate(
                 workers,
                 mp_context=ctx,
                 initializer=_init_worker,
-                initargs=(scenario, seed, trav.truth, 1, trav.odometry),
+                initargs=(scenario, seed, trav.truth, 1, trav.odometry, slips),
             ) as pool:
                 pending = {pool.submit(_worker_frame, k, float(times[k]), out) for k in todo}
                 while pending:

@@ -85,6 +85,8 @@ from .motion import (
     insertion_jacobians,
     motion,
     motion_jacobians,
+    motion_slip,
+    motion_slip_jacobians,
     observation_jacobians,
     observe,
     odometry_inputs,
@@ -99,6 +101,8 @@ class EkfOptions:
     association: Literal["oracle", "nn", "jcbb"] = "jcbb"
     gating: Gating = Gating()  # gates, JCBB budget, confirm_hits / confirm_window
     fej: bool = False  # first-estimates Jacobians (Huang, Mourikis & Roumeliotis 2010)
+    slip_state: bool = False  # the slip ratio in the state (ekf-slip)
+    slip_prior_sigma: float = 0.05  # its initial sigma around the noise model's slip_mean
 
 
 class EkfSlam:
@@ -114,10 +118,13 @@ class EkfSlam:
     ) -> None:
         self.noise, self.opt = noise, options
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        cap = 3 + 2 * 64
+        self.nr = 4 if options.slip_state else 3  # vehicle state: (x, y, psi[, s])
+        cap = self.nr + 2 * 64
         self._x, self._P = np.zeros(cap), np.zeros((cap, cap))
         self._x[:3], self._P[:3, :3] = q0, P0
-        self.n = 3
+        if options.slip_state:  # the slip starts at the expected slip, with its own sigma
+            self._x[3], self._P[3, 3] = noise.slip_mean, options.slip_prior_sigma**2
+        self.n = self.nr
         self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
         self.id_to_index: dict[int, int] = {}  # oracle association only
         self.nis: list[float] = []
@@ -151,38 +158,55 @@ class EkfSlam:
 
     @property
     def M(self) -> int:
-        return (self.n - 3) // 2
+        return (self.n - self.nr) // 2
 
     def predict(self, steps: Sequence[OdometryStep]) -> None:
         """Eqs. (6)-(7) for each odometry sample; only the vehicle rows and columns change."""
-        n, mode = self.n, self.noise.yaw_mode
+        n, mode, nr = self.n, self.noise.yaw_mode, self.nr
         P = self._P
-        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, mode, self.noise.slip_mean)
+        # with a slip state the state carries the slip; else the noise model's expected slip
+        s_bar = 0.0 if self.opt.slip_state else self.noise.slip_mean
+        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, mode, s_bar)
         for u in us:
-            q = self._x[:3]
-            F_q, F_v = motion_jacobians(q, u, mode)
+            q = self._x[:nr]
+            if self.opt.slip_state:
+                F_q, F_v = motion_slip_jacobians(q, u)
+                V = np.diag([*np.diag(self.noise.V), self.noise.slip_walk**2 * abs(u[0])])
+                x_new = motion_slip(q, u)
+            else:
+                F_q, F_v = motion_jacobians(q, u, mode)
+                V = self.noise.V_at(u[0])
+                x_new = motion(q, u, mode)
             if self.opt.fej and mode == "increment":
                 # FEJ: Phi from the propagated (prior) estimates, p_{k+1|k} - p_{k|k-1}, so the
                 # update's correction joins the displacement and the products of Phi telescope
                 F_q[0, 2] -= self._dp[1]
                 F_q[1, 2] += self._dp[0]
                 self._dp[:] = 0.0
-            self._x[:3] = motion(q, u, mode)
-            P[:3, :3] = F_q @ P[:3, :3] @ F_q.T + F_v @ self.noise.V_at(u[0]) @ F_v.T
-            if n > 3:
-                P[:3, 3:n] = F_q @ P[:3, 3:n]
-                P[3:n, :3] = P[:3, 3:n].T
+            self._x[:nr] = x_new
+            P[:nr, :nr] = F_q @ P[:nr, :nr] @ F_q.T + F_v @ V @ F_v.T
+            if n > nr:
+                P[:nr, nr:n] = F_q @ P[:nr, nr:n]
+                P[nr:n, :nr] = P[:nr, nr:n].T
+
+    def _pose_and_map(self) -> tuple[Array, Array]:
+        """The state and covariance without the slip entry (what observations see)."""
+        if self.nr == 3:
+            return self.x, self.P
+        keep = np.r_[0, 1, 2, np.arange(self.nr, self.n)]
+        return self.x[keep], self.P[np.ix_(keep, keep)]
 
     def associate(self, Z: Array, R: Array) -> Array:
         """NN or JCBB on this filter's P: map index, ``NEW`` or ``REJECT`` per row of Z."""
+        x, P = self._pose_and_map()
         if self.opt.association == "jcbb":
-            a, nodes, fell_back = associate_jcbb(self.x, self.P, self.M, Z, R, self.opt.gating)
+            a, nodes, fell_back = associate_jcbb(x, P, self.M, Z, R, self.opt.gating)
             self.counts["jcbb_fallbacks"] += int(fell_back)
             self.counts["jcbb_max_nodes"] = max(self.counts["jcbb_max_nodes"], nodes)
             return a
         if self.M == 0:
             return np.full(len(Z), NEW, dtype=np.int64)
-        z_hat, _, _, S0 = predicted_landmarks(self.x, self.P, self.M)
+        z_hat, _, _, S0 = predicted_landmarks(x, P, self.M)
         D2, _ = mahalanobis_table(Z, R, z_hat, S0)
         return associate_nn(D2, self.opt.gating)
 
@@ -190,17 +214,18 @@ class EkfSlam:
         """Eqs. (11)-(13) for the (observation, landmark index) pairs in one batch."""
         if not pairs:
             return
-        n, x, P = self.n, self._x, self._P
+        n, x, P, nr = self.n, self._x, self._P, self.nr
         lms = sorted({j for _, j in pairs})
-        cols = np.r_[0, 1, 2, np.ravel([[3 + 2 * j, 4 + 2 * j] for j in lms])].astype(int)
-        where = {j: 3 + 2 * k for k, j in enumerate(lms)}
+        cols = np.r_[np.arange(nr), np.ravel([[nr + 2 * j, nr + 1 + 2 * j] for j in lms])]
+        cols = cols.astype(int)
+        where = {j: nr + 2 * k for k, j in enumerate(lms)}
         k2 = 2 * len(pairs)
         H = np.zeros((k2, len(cols)))
         nu = np.zeros(k2)
         W = np.zeros((k2, k2))
         q = x[:3]
         for r, (o, j) in enumerate(pairs):
-            l = x[3 + 2 * j : 5 + 2 * j]
+            l = x[nr + 2 * j : nr + 2 + 2 * j]
             # FEJ: H at the predicted pose and the landmark's first estimate
             H_q, H_l = observation_jacobians(q, self.l_fe[j] if self.opt.fej else l)
             H[2 * r : 2 * r + 2, :3] = H_q
@@ -221,6 +246,8 @@ class EkfSlam:
         x[:n] += K @ nu  # Eq. (11)
         self._dp += x[:2] - p_prior
         x[2] = (x[2] + np.pi) % (2 * np.pi) - np.pi
+        if nr == 4:  # the slip ratio is bounded: [0, 1) in driving (Eq. 5)
+            x[3] = min(max(x[3], 0.0), 0.95)
         KS = K @ S
         if self.opt.joseph:
             KHP = K @ PHt.T
@@ -331,7 +358,7 @@ class EkfSlam:
         if not gone:
             return
         self.tentative_counts["expired"] += len(gone)
-        rows = np.ravel([[3 + 2 * j, 4 + 2 * j] for j in gone])
+        rows = np.ravel([[self.nr + 2 * j, self.nr + 1 + 2 * j] for j in gone])
         live = np.setdiff1d(np.arange(self.n), rows)
         x, P = self.x[live].copy(), self.P[np.ix_(live, live)].copy()
         self.n = len(live)
@@ -371,18 +398,21 @@ def run_ekf(
     ekf = EkfSlam(q0, P0, noise, options, np.random.default_rng(seed))
     poses = np.zeros((len(epochs), 3))
     covs = np.zeros((len(epochs), 3, 3))
+    slip = np.zeros((len(epochs), 2)) if options.slip_state else None
     for k, ep in enumerate(epochs):
         try:
             ekf.step(ep, ids[k] if oracle and ids is not None else None)
         except np.linalg.LinAlgError as e:
             raise epoch_error("singular innovation covariance", k, ep.t) from e
         poses[k], covs[k] = ekf.x[:3], ekf.P[:3, :3]
+        if slip is not None:
+            slip[k] = ekf.x[3], np.sqrt(ekf.P[3, 3])
     runtime = time.perf_counter() - t0
     slots, associations = ekf.landmark_indices()
     M = len(slots)
-    P = ekf.P
-    xy = ekf.x[3:].reshape(-1, 2)[slots]
-    L = P[3:, 3:].reshape(ekf.M, 2, ekf.M, 2) if ekf.M else np.zeros((0, 2, 0, 2))
+    P, nr = ekf.P, ekf.nr
+    xy = ekf.x[nr:].reshape(-1, 2)[slots]
+    L = P[nr:, nr:].reshape(ekf.M, 2, ekf.M, 2) if ekf.M else np.zeros((0, 2, 0, 2))
     lcov = L[slots, :, slots, :] if M else np.zeros((0, 2, 2))
     g = options.gating
     return Estimate(
@@ -398,6 +428,7 @@ def run_ekf(
         nis=np.array(ekf.nis),
         nis_dof=np.full(len(ekf.nis), 2, dtype=np.int64),
         nis_epoch=np.array(ekf.nis_epoch, dtype=np.int64),
+        slip=slip,
         runtime_s=runtime,
         n_steps=len(epochs),
         notes={
@@ -405,6 +436,8 @@ def run_ekf(
                 "update": options.update,
                 "joseph": options.joseph,
                 "order": options.order,
+                "fej": options.fej,
+                "slip_state": options.slip_state,
             },
             **association_notes(options.association, g, ekf.counts, ekf.tentative_counts),
             "landmarks": M,

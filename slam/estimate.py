@@ -59,6 +59,7 @@ class Estimate:
     nis: Array = field(default_factory=lambda: np.zeros(0))  # (K,) NIS of each update
     nis_dof: Array = field(default_factory=lambda: np.zeros(0, np.int64))  # (K,) its dof
     nis_epoch: Array = field(default_factory=lambda: np.zeros(0, np.int64))  # (K,) its epoch
+    slip: Array | None = None  # (N, 2) slip-state estimate and its sigma per epoch (ekf-slip)
     runtime_s: float = 0.0  # wall time of the estimation itself
     n_steps: int = 0  # epochs processed
     notes: dict = field(default_factory=dict)  # per-variant facts (association, gates, counts)

@@ -57,6 +57,7 @@ class OdometryNoise:
     yaw_mode: YawMode = "increment"
     slip_mean: float = 0.0  # expected longitudinal slip s_bar (fraction of the wheel distance)
     slip_sigma: float = 0.0  # its spread sigma_s over samples (fraction)
+    slip_walk: float = 0.005  # [1/sqrt(m)] random walk of a slip state (ekf-slip) per metre
 
     @property
     def V(self) -> Array:
@@ -94,6 +95,30 @@ def motion_jacobians(q: Array, u: Array, mode: YawMode = "increment") -> tuple[A
     F_q = np.array([[1.0, 0.0, -d * s * dmid_dpsi], [0.0, 1.0, d * c * dmid_dpsi], [0.0, 0.0, 0.0]])
     F_q[2, 2] = 1.0 if mode == "increment" else 0.0
     F_v = np.array([[c, -d * s * dmid_du], [s, d * c * dmid_du], [0.0, 1.0]])
+    return F_q, F_v
+
+
+def motion_slip(q: Array, u: Array) -> Array:
+    """Eq. (6) with the slip ratio in the state, q = (x, y, psi, s) (4,): the rover moves
+    (1 - s) of the wheel distance (Eq. 5, driving); s is a random walk (unchanged here)."""
+    u_eff = np.array([(1.0 - q[3]) * u[0], u[1]])
+    return np.r_[motion(q[:3], u_eff, "increment"), q[3]]
+
+
+def motion_slip_jacobians(q: Array, u: Array) -> tuple[Array, Array]:
+    """F_q = df/dq (4, 4) and F_v = df/dv (4, 3) of ``motion_slip``, noise v = (n_d, n_psi,
+    n_s): n_d on the wheel distance, n_psi on the yaw increment, n_s the slip's random walk."""
+    s = q[3]
+    u_eff = np.array([(1.0 - s) * u[0], u[1]])
+    F3, Fv3 = motion_jacobians(q[:3], u_eff, "increment")
+    F_q = np.zeros((4, 4))
+    F_q[:3, :3] = F3
+    F_q[:3, 3] = -u[0] * Fv3[:, 0]  # d(p)/ds = -d (cos mid, sin mid)
+    F_q[3, 3] = 1.0
+    F_v = np.zeros((4, 3))
+    F_v[:3, 0] = (1.0 - s) * Fv3[:, 0]
+    F_v[:3, 1] = Fv3[:, 1]
+    F_v[3, 2] = 1.0
     return F_q, F_v
 
 

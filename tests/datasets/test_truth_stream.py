@@ -35,6 +35,7 @@ FORBIDDEN_FIELDS = frozenset(
         "pose",
         "T_world_base",
         "T_world_lidar",
+        "slip",
     }
 )
 FORBIDDEN_PARTS = ("label", "truth", "true", "landmark_id", "world")

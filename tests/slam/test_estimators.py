@@ -181,3 +181,30 @@ def _sparse() -> Scenario:
             )
         }
     )
+
+
+def test_ekf_slip_estimates_a_constant_slip_through_the_landmarks() -> None:
+    """Wheel odometry 1 / (1 - s) long (Eq. 5 with s = 0.15): the slip state converges to s,
+    and the position error stays below the slip-blind EKF's."""
+    from dataclasses import replace
+
+    ds = synthetic_dataset(seed=2, n_epochs=150, scenario=_sparse())
+    s_true = 0.15
+    epochs = [
+        replace(
+            e, odometry=tuple(replace(o, distance=o.distance / (1 - s_true)) for o in e.odometry)
+        )
+        for e in epochs_from_frames(ds)
+    ]
+    truth, ids = ds.truth.planar, truth_ids(ds)
+    noise = OdometryNoise(slip_mean=0.0, slip_sigma=0.0, slip_walk=0.005)
+    est = run_ekf(epochs, truth[0], P0, noise, EkfOptions(update="all", fej=True, slip_state=True))
+    blind = run_ekf(epochs, truth[0], P0, noise, EkfOptions(update="all", fej=True))
+    assert est.slip is not None and est.slip.shape == (len(epochs), 2)
+    assert abs(est.slip[-50:, 0].mean() - s_true) < 0.02  # atol 0.02 in slip ratio
+    assert np.all(est.slip[-50:, 1] < 0.05)  # and it knows it
+    err = M.position_errors(est.poses, truth)
+    err_blind = M.position_errors(blind.poses, truth)
+    assert err.mean() < err_blind.mean()
+    assert est.notes["options"]["slip_state"] is True
+    assert M.nees(est.poses, est.covariances, truth).mean() < 3 * 3  # not overconfident

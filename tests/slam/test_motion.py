@@ -89,3 +89,23 @@ def test_slip_model_scales_the_distance_and_grows_its_variance_with_it() -> None
     _, C0 = compose_odometry([np.array([1.0, 0.0])] * 5, OdometryNoise())
     _, C1 = compose_odometry([np.array([1.0, 0.0])] * 5, nz)
     assert C1[0, 0] == pytest.approx(C0[0, 0] + 5 * 0.03**2)
+
+
+@pytest.mark.parametrize("yaw", [0.0, np.pi / 4, -3.0])
+@pytest.mark.parametrize("slip", [0.0, 0.2, 0.7])
+def test_slip_state_jacobians_match_central_differences(yaw: float, slip: float) -> None:
+    from roverslam.slam.motion import motion_slip, motion_slip_jacobians
+
+    q = np.array([1.0, 2.0, yaw, slip])
+    u = np.array([0.68, 0.03])
+    F_q, F_v = motion_slip_jacobians(q, u)
+    assert_allclose(F_q, numerical_jacobian(lambda q_: motion_slip(q_, u), q), atol=1e-7)
+
+    def with_noise(v: np.ndarray) -> np.ndarray:
+        out = motion_slip(q, u + v[:2])
+        out[3] += v[2]
+        return out
+
+    assert_allclose(F_v, numerical_jacobian(with_noise, np.zeros(3)), atol=1e-7)
+    # the state's slip scales the distance (Eq. 5): s = 0 is the paper's motion
+    assert_allclose(motion_slip(np.r_[q[:3], 0.0], u)[:3], motion(q[:3], u))

@@ -19,6 +19,7 @@
     landmarks.csv          true rock centres and radii (datasets/site_io.py)
     observations.csv       extracted and ideal range/bearing with covariances, per frame
     observation_ids.csv    truth: the rock id of each observations.csv row (empty: clutter)
+    slip.csv               truth: the wheels' mean longitudinal slip per frame (Eq. 5)
     README.md              the dataset card (datasets/card.py)
 
 Writing is crash-safe: each file goes to a temporary name and is renamed when complete
@@ -68,6 +69,7 @@ TEXT_FILES = (
     "landmarks.csv",
     "observations.csv",
     "observation_ids.csv",
+    "slip.csv",
     "README.md",
 )
 # Every installed package that shapes what a dataset or a result holds, its version recorded in
@@ -159,6 +161,7 @@ class DatasetWriter:
         self.force = force
         self._observations: dict[int, tuple[tuple[RangeBearing, ...], ...]] = {}
         self._ids: dict[int, tuple[tuple[int | None, ...], ...]] = {}  # truth, per frame
+        self._slip: dict[int, float] = {}  # truth, per frame
 
     # -- set-up and resume ---------------------------------------------------------------
 
@@ -244,6 +247,8 @@ class DatasetWriter:
                     tuple(rec["observation_ids"]),
                     tuple(rec["ideal_observation_ids"]),
                 )
+                slip = rec.get("slip")
+                self._slip[index] = float("nan") if slip is None else float(slip)
                 done.add(index)
         return done
 
@@ -261,6 +266,7 @@ class DatasetWriter:
         i = int(frame.index)
         self._observations[i] = (tuple(frame.observations), tuple(frame.ideal_observations))
         self._ids[i] = (tuple(truth.observation_ids), tuple(truth.ideal_observation_ids))
+        self._slip[i] = float(truth.slip)
 
     def observation_counts(self) -> tuple[int, int]:
         """(extracted, ideal) observations over the frames written so far."""
@@ -307,6 +313,9 @@ class DatasetWriter:
             "landmarks.csv": landmarks_csv(rocks),
             "observations.csv": tables.observations_csv(rows),
             "observation_ids.csv": tables.observation_ids_csv(id_rows),
+            "slip.csv": tables.slip_csv(
+                np.asarray(frame_times), np.array([self._slip.get(i, np.nan) for i in range(n)])
+            ),
             "README.md": card,
         }
         for name, text in texts.items():
@@ -351,6 +360,7 @@ def write_frame_files(out: Path, frame: Frame, truth: FrameTruth) -> None:
         "ideal_observations": _rb_list(frame.ideal_observations),
         "observation_ids": _id_list(truth.observation_ids),
         "ideal_observation_ids": _id_list(truth.ideal_observation_ids),
+        "slip": None if not np.isfinite(truth.slip) else float(truth.slip),
     }
     atomic_write_bytes(Path(out) / PARTIAL / f"{frame_name(frame.index)}.json", _json(marker))
 

@@ -186,3 +186,10 @@ def segment_ground(
     lift = np.where(cnt >= 3, tot / np.maximum(cnt, 1), 0.0)
     height = height - lift[k]
     return height < p.refined_height_m, height
+
+
+def ground_mask(points: Array, params: GroundParams | None = None) -> NDArray[np.bool_]:
+    """(N,) True for the ground returns of ``points`` (N, 3) in a level frame (z up, origin near
+    the sensor): ``segment_ground``'s mask, as a plain callable for consumers that only need
+    the mask (the no-ground LIDAR odometry is handed this one)."""
+    return segment_ground(points, params)[0]

@@ -1,0 +1,278 @@
+"""KISS-ICP on the paper's scene: speed, drift, and the sweep that chose the rover preset.
+
+Scenes: the datasets given by ``--datasets`` (``roverslam generate`` folders), else the paper
+traverse of each ``--seeds`` seed simulated and rendered here (the renderer alone; cached in
+``runs/bench_kiss/``). Per seed and variant: median time per scan, final drift as a fraction
+of the distance travelled, fallbacks. Speed: our KissOdometry against KISS-ICP's own
+OdometryPipeline (on the dataset's ``velodyne/`` through KISS-ICP's generic loader where there
+is one) with the same config, interleaved; ratio target < 1.2x.
+
+Targets (median over seeds): rover-preset ``kiss-icp`` median time per scan <= 60 ms; final
+drift ``kiss-icp`` <= 2 %, ``kiss-icp-odom`` <= 1 % of the distance travelled. Exits 1 when one
+is missed.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --sweep [--seeds 0 1 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import report  # noqa: E402
+from roverslam.datasets.geometry import invert, planar_from_se3  # noqa: E402
+from roverslam.datasets.records import OdometryStep  # noqa: E402
+from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+CACHE = ROOT / "runs" / "bench_kiss"
+TARGET_MS = 60.0
+TARGET_DRIFT = {"kiss-icp": 0.02, "kiss-icp-odom": 0.01}
+SWEEP = {  # the grid of --sweep (rover preset otherwise)
+    "voxel_size_m": (0.5, 0.8, 1.0),
+    "max_range_m": (60.0, 80.0),
+    "initial_threshold_m": (0.5, 2.0),
+}
+
+
+@dataclasses.dataclass
+class Scene:
+    name: str
+    scans: list[np.ndarray]  # (N_k, 3) float64, lidar frame
+    truth: np.ndarray  # (K, 4, 4) T_world_base at the scans
+    mount: np.ndarray  # (4, 4) T_base_lidar
+    odometry: list[tuple[OdometryStep, ...]]  # samples in (t_{k-1}, t_k] per scan
+    velodyne: Path | None = None
+
+
+def render_scene(seed: int) -> Scene:
+    """The paper traverse of ``seed``, simulated and rendered (scans only), cached."""
+    path = CACHE / f"seed{seed}.npz"
+    if not path.exists():
+        from roverslam.datasets.config import Scenario
+        from roverslam.perception.lidar import mount_from_config
+        from roverslam.perception.renderer import interpolate_poses
+        from roverslam.sim.terrain import build_site
+        from roverslam.sim.traverse import simulate_traverse
+
+        from roverslam.generate import FrameMaker, frame_times
+
+        sc = Scenario.model_validate({"seed": seed})
+        site = build_site(sc, seed=seed)
+        trav = simulate_traverse(sc, site, seed=seed)
+        times = frame_times(trav.truth.times, sc.sensors.lidar.period_s)
+        maker = FrameMaker(sc, seed, trav.truth, 0)
+        scans = [maker.render(k, float(t)) for k, t in enumerate(times)]
+        od = np.array([(o.t, o.dt, o.distance, o.yaw, o.roll, o.pitch) for o in trav.odometry])
+        CACHE.mkdir(parents=True, exist_ok=True)
+        np.savez(
+            path,
+            points=np.concatenate([s.points for s in scans]),
+            n=np.array([len(s) for s in scans]),
+            times=times,
+            truth=interpolate_poses(trav.truth, times),
+            odometry=od,
+            mount=mount_from_config(sc),
+        )
+    z = np.load(path)
+    off = np.r_[0, np.cumsum(z["n"])]
+    scans = [z["points"][a:b].astype(np.float64) for a, b in itertools.pairwise(off)]
+    steps = [OdometryStep(*map(float, r)) for r in z["odometry"]]
+    times = z["times"]
+    runs, prev = [], -np.inf
+    for t in times:
+        runs.append(tuple(s for s in steps if prev < s.t <= t))
+        prev = t
+    return Scene(f"seed {seed} (rendered)", scans, z["truth"], z["mount"], runs)
+
+
+def dataset_scene(path: Path) -> Scene:
+    import roverslam.datasets as rd
+
+    ds = rd.open(path)
+    frames = list(ds)
+    truth = np.array([ds.frame_truth(i).T_world_base for i in range(len(ds))])
+    scans = [np.asarray(f.scan.points, dtype=np.float64) for f in frames]
+    velo = path / "velodyne"
+    return Scene(
+        str(path),
+        scans,
+        truth,
+        ds.T_base_lidar,
+        [tuple(f.odometry) for f in frames],
+        velo if velo.is_dir() else None,
+    )
+
+
+def run(scene: Scene, opt: KissOptions, ground_mask=None) -> dict:
+    odo = KissOdometry(opt, ground_mask=ground_mask, T_base_lidar=scene.mount)
+    Ts, dts = [], []
+    for pts, steps in zip(scene.scans, scene.odometry, strict=True):
+        t0 = time.perf_counter()
+        guess = odo.odometry_guess(steps) if opt.guess == "odometry" else None
+        rp = (steps[-1].roll, steps[-1].pitch) if steps else None
+        Ts.append(odo.register(pts, None, None, guess, rp))
+        dts.append(time.perf_counter() - t0)
+    est = planar_from_se3(scene.truth[0] @ scene.mount @ np.array(Ts) @ invert(scene.mount))
+    tr = planar_from_se3(scene.truth)
+    dist = float(np.sum(np.linalg.norm(np.diff(tr[:, :2], axis=0), axis=1)))
+    err = np.linalg.norm(est[:, :2] - tr[:, :2], axis=1)
+    dyaw = np.angle(np.exp(1j * (est[-1, 2] - tr[-1, 2])))
+    return {
+        "ms": 1e3 * float(np.median(dts)),
+        "drift": float(err[-1] / dist),
+        "final_m": float(err[-1]),
+        "max_m": float(err.max()),
+        "yaw_deg": float(np.degrees(abs(dyaw))),
+        "distance_m": dist,
+        "source_points": float(np.median(odo.source_points)),
+        "ground_fallbacks": odo.fallbacks,
+        "odometry_fallbacks": odo.odometry_fallbacks,
+    }
+
+
+def perception_ground_mask():
+    from roverslam.perception.ground import ground_mask
+
+    return ground_mask
+
+
+VARIANTS = {
+    "kiss-icp-car": lambda: KissOptions.car_default(),
+    "kiss-icp": lambda: KissOptions(),
+    "kiss-icp-noground": lambda: KissOptions(no_ground=True),
+    "kiss-icp-odom": lambda: KissOptions(guess="odometry"),
+}
+
+
+def speed(scene: Scene, opt: KissOptions, n_scans: int) -> float:
+    """Our driver against KISS-ICP's OdometryPipeline, same config, interleaved; the ratio."""
+    from kiss_icp.config import write_config
+    from kiss_icp.pipeline import OdometryPipeline
+
+    scans = scene.scans[:n_scans]
+
+    def ours() -> float:
+        odo = KissOdometry(opt)
+        t0 = time.perf_counter()
+        for s in scans:
+            odo.register(s)
+        return time.perf_counter() - t0
+
+    class Scans:  # the dataset protocol of kiss_icp.pipeline
+        data_dir = "scans"
+
+        def __len__(self) -> int:
+            return len(scans)
+
+        def __getitem__(self, i: int):
+            return scans[i], np.array([])
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = kiss_config(opt, deskew=False)
+        cfg.out_dir = str(Path(tmp) / "results")
+        write_config(cfg, str(Path(tmp) / "kiss.yaml"))
+        if scene.velodyne is not None:
+            from kiss_icp.datasets.generic import GenericDataset
+
+            data = GenericDataset(scene.velodyne)
+            data_n = min(n_scans, len(data))
+        else:
+            data, data_n = Scans(), len(scans)
+
+        def theirs() -> float:
+            p = OdometryPipeline(data, config=Path(tmp) / "kiss.yaml", n_scans=data_n)
+            p._run_pipeline()  # the registration loop alone (run() also writes its results)
+            return float(p.times.sum() * 1e-9)  # its own per-scan timer, reading excluded
+
+        t_ours = t_theirs = float("inf")
+        for r in range(4):  # alternating order: whichever runs second was seen slower
+            if r % 2:
+                t_theirs = min(t_theirs, theirs())
+            t_ours = min(t_ours, ours())
+            if not r % 2:
+                t_theirs = min(t_theirs, theirs())
+    report("KISS-ICP OdometryPipeline (baseline)", t_theirs / len(scans), "kiss", t_theirs)
+    report("roverslam KissOdometry (per scan)", t_ours / len(scans), "kiss", t_theirs)
+    return t_ours / t_theirs
+
+
+def sweep(scenes: list[Scene]) -> None:
+    print("== sweep: voxel, max range, initial threshold (rover preset otherwise) ==")
+    keys = list(SWEEP)
+    print(" | ".join([*keys, "median ms", "drift per seed", "median drift"]))
+    for values in itertools.product(*SWEEP.values()):
+        opt = KissOptions(**dict(zip(keys, values, strict=True)))
+        rs = [run(s, opt) for s in scenes]
+        drifts = " ".join(f"{r['drift'] * 100:.2f}%" for r in rs)
+        print(
+            " | ".join(
+                [
+                    *(f"{v:g}" for v in values),
+                    f"{np.median([r['ms'] for r in rs]):.1f}",
+                    drifts,
+                    f"{np.median([r['drift'] for r in rs]) * 100:.2f}%",
+                ]
+            ),
+            flush=True,
+        )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--datasets", nargs="*", type=Path, default=[])
+    ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
+    ap.add_argument("--variants", nargs="*", default=list(VARIANTS))
+    ap.add_argument("--sweep", action="store_true")
+    ap.add_argument("--speed-scans", type=int, default=150)
+    ap.add_argument("--json", type=Path, default=None)
+    a = ap.parse_args()
+    t0 = time.perf_counter()
+    scenes = [dataset_scene(p) for p in a.datasets] or [render_scene(s) for s in a.seeds]
+    print(f"{len(scenes)} scenes ready in {time.perf_counter() - t0:.0f} s", flush=True)
+    if a.sweep:
+        sweep(scenes)
+        return 0
+    results: dict[str, list[dict]] = {v: [] for v in a.variants}
+    for s in scenes:
+        for v in a.variants:
+            gm = perception_ground_mask() if "noground" in v else None
+            r = run(s, VARIANTS[v](), gm)
+            results[v].append(r)
+            print(f"{s.name} {v:18s} " + json.dumps({k: round(x, 4) for k, x in r.items()}))
+    ok = True
+    print("\n== medians over scenes ==")
+    for v, rs in results.items():
+        ms, drift = np.median([r["ms"] for r in rs]), np.median([r["drift"] for r in rs])
+        line = f"{v:18s} {ms:7.1f} ms/scan  drift {drift * 100:6.2f} %"
+        if v in TARGET_DRIFT:
+            hit = drift <= TARGET_DRIFT[v]
+            ok &= bool(hit)
+            line += f"  (target <= {TARGET_DRIFT[v] * 100:.0f} %: {'OK' if hit else 'MISSED'})"
+        if v == "kiss-icp":
+            hit = ms <= TARGET_MS
+            ok &= bool(hit)
+            line += f"  (target <= {TARGET_MS:.0f} ms: {'OK' if hit else 'MISSED'})"
+        print(line)
+    print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
+    ratio = speed(scenes[0], KissOptions(), a.speed_scans)
+    hit = ratio < 1.2
+    ok &= hit
+    print(f"{'':48s} ratio {ratio:.2f}, target < 1.2x: {'OK' if hit else 'MISSED'}")
+    if a.json:
+        a.json.write_text(json.dumps(results, indent=1))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -58,6 +58,7 @@ FORMAT_VERSION = "2.0"  # 2.0: the truth stream apart (observation_ids.csv), IMU
 MANIFEST = "manifest.json"
 PARTIAL = ".partial"
 FRAME_DIRS = {"velodyne": ".bin", "labels": ".label", "rings": ".bin"}
+OPTIONAL_FILES = ("slip.csv",)  # written always; read when listed (2.0 folders made before it)
 TEXT_FILES = (
     "scenario.yaml",
     "poses.txt",
@@ -461,7 +462,7 @@ def read_manifest(root: Path) -> dict[str, Any]:
         isinstance(v, dict) and {"bytes", "sha256"} <= v.keys() for v in files.values()
     ):
         raise DatasetError(f"{path}: corrupt (no valid file table)")
-    absent = [name for name in TEXT_FILES if name not in files]
+    absent = [name for name in TEXT_FILES if name not in files and name not in OPTIONAL_FILES]
     if absent:
         raise DatasetError(f"{path}: lists no entry for {', '.join(absent)}")
     return manifest

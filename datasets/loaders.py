@@ -86,7 +86,11 @@ class RoverslamDataset(Dataset):
         self._per_frame = tables.partition_odometry(self._odometry, self._times)
         self._obs = tables.read_observations(root / "observations.csv", n)
         self._ids = tables.read_observation_ids(root / "observation_ids.csv", n)
-        self._slip = tables.read_slip(root / "slip.csv", n)
+        self._slip = (
+            tables.read_slip(root / "slip.csv", n)
+            if "slip.csv" in self._files
+            else np.full(n, np.nan)
+        )
         for i in range(n):
             for src in tables.OBSERVATION_SOURCES:
                 if len(self._ids[i][src]) != len(self._obs[i][src]):

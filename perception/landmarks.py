@@ -50,6 +50,14 @@ class ExtractParams:
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
     shape_floor_m: float = 0.01  # centre covariance floor for shape/model error [m]
+    # floors of the reported (r, beta) covariance. The sphere fit's own covariance is right
+    # for most detections (conservative, even: median NIS 0.5 against the truth) but the
+    # errors have heavy tails (0.4 % beyond chi^2_2(0.999), four times the Gaussian's), and an
+    # EKF fed those covariances was overconfident on the paper's traverse (pose NEES 5-30 at
+    # accurate estimates). With these floors the filters' NEES is ~1-1.5 and JCBB rejects
+    # fewer true pairings (benchmarks/bench_pipeline.py; calibrated on its seeds)
+    range_floor_m: float = 0.03
+    bearing_floor_deg: float = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -271,12 +279,16 @@ def detect_rocks(
     return out
 
 
-def to_range_bearing(det: Detection, t: float) -> RangeBearing:
-    """The paper's z = (r, beta) of a detection with its covariance through the polar Jacobian."""
+def to_range_bearing(det: Detection, t: float, params: ExtractParams | None = None) -> RangeBearing:
+    """The paper's z = (r, beta) of a detection with its covariance through the polar Jacobian,
+    plus the floors of ``params`` (``ExtractParams.range_floor_m``, ``bearing_floor_deg``)."""
+    p = params or ExtractParams()
     x, y = float(det.centre[0]), float(det.centre[1])
     r = math.hypot(x, y)
     J = np.array([[x / r, y / r], [-y / r**2, x / r**2]])
-    cov = J @ det.cov_xy @ J.T
+    cov = J @ det.cov_xy @ J.T + np.diag(
+        [p.range_floor_m**2, math.radians(p.bearing_floor_deg) ** 2]
+    )
     return RangeBearing(
         t=t,
         range=r,
@@ -329,7 +341,7 @@ def extract_observations(
     if offset_xy is not None:
         shift = np.array([offset_xy[0], offset_xy[1], 0.0])
         dets = [replace(d, centre=d.centre + shift) for d in dets]
-    return [to_range_bearing(d, scan.t) for d in dets], [d.support for d in dets]
+    return [to_range_bearing(d, scan.t, params) for d in dets], [d.support for d in dets]
 
 
 def extract_landmarks(

@@ -174,7 +174,9 @@ def score(
         "n_landmarks": len(est.landmark_xy),
     }
     if true_ids is not None and est.associations:
-        out |= M.association_scores(est.associations, true_ids, len(est.landmark_xy))
+        a = M.association_scores(est.associations, true_ids, len(est.landmark_xy))
+        # spurious: landmarks built mostly from clutter; duplicates: rocks mapped twice
+        out |= a | {"map_spurious": a["landmarks_clutter"], "map_duplicates": a["rocks_split"]}
     if est.slip is not None and true_slip is not None:
         ok = np.isfinite(true_slip) & np.isfinite(est.slip[:, 0])
         if ok.any():  # the slip state against the simulator's slip, where the rover drove
@@ -195,8 +197,10 @@ def score(
         "error_m": M.position_errors(est.poses, truth)[idx].tolist(),
         "error_origin_m": M.position_errors(M.apply_se2(To, est.poses), truth)[idx].tolist(),
     }
-    # the map: Hungarian assignment to the rocks within a gate, after origin alignment
-    out |= M.map_assignment(est.landmark_xy, rocks_xy, To)
+    # the map: Hungarian assignment to the rocks within a gate, after the SE(2) alignment of
+    # the trajectory (the map's global offset and rotation are those of the trajectory)
+    Ts = M.umeyama_se2(est.poses[:, :2], truth[:, :2])
+    out |= M.map_assignment(est.landmark_xy, rocks_xy, Ts)
     # one run's time averages, without bounds: its errors are correlated in time, so the chi^2
     # band of a mean of independent samples does not apply (slam/metrics.py; the sweep tests
     # consistency over runs)

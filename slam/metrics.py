@@ -210,7 +210,7 @@ def sqrt_det(covs: Array) -> Array:
     return np.sqrt(np.maximum(np.linalg.det(covs), 0.0))
 
 
-MAP_GATE_M = 1.0  # a map landmark matches a rock only within this distance (after alignment)
+MAP_GATE_M = 2.0  # a map landmark matches a rock only within this distance (after alignment)
 
 
 def map_assignment(
@@ -221,17 +221,18 @@ def map_assignment(
     Map landmarks ``xy`` (M, 2), moved by the optional alignment ``T`` (3, 3), are assigned one
     to one to rocks ``true_xy`` (K, 2) by the Hungarian method (Kuhn 1955; scipy's
     ``linear_sum_assignment``) on their distances, pairs farther than ``gate_m`` left unassigned.
-    Returns the RMSE [m] over the assigned pairs, their number, ``spurious`` (landmarks with no
-    rock within the gate) and ``duplicates`` (rocks that are the nearest rock, within the gate,
-    of two or more landmarks: one rock mapped twice counts once).
+    Returns the RMSE [m] over the assigned pairs, their number, ``map_unassigned`` (landmarks
+    with no rock within the gate) and ``map_near_duplicates`` (rocks that are the nearest rock,
+    within the gate, of two or more landmarks: one rock mapped twice counts once). Geometry
+    cannot tell a spurious landmark from a drifted one; ``association_scores`` can, from ids.
     """
     from scipy.optimize import linear_sum_assignment
 
     out: dict[str, float | int] = {
         "map_rmse_m": float("nan"),
         "map_assigned": 0,
-        "map_spurious": int(len(xy)),
-        "map_duplicates": 0,
+        "map_unassigned": int(len(xy)),
+        "map_near_duplicates": 0,
         "map_gate_m": float(gate_m),
     }
     if len(xy) == 0 or len(true_xy) == 0:
@@ -247,8 +248,8 @@ def map_assignment(
     out.update(
         map_rmse_m=rmse(D[i[ok], j[ok]]),
         map_assigned=int(ok.sum()),
-        map_spurious=int((~near).sum()),
-        map_duplicates=int((counts >= 2).sum()),
+        map_unassigned=int((~near).sum()),
+        map_near_duplicates=int((counts >= 2).sum()),
     )
     return out
 

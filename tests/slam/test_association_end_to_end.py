@@ -64,7 +64,7 @@ def test_association_with_clutter_is_precise_and_maps_no_clutter(cluttered, name
     # Origin-aligned final error within 5 cm of the oracle EKF's, every landmark within 1 m of
     # a rock.
     assert err < err_oracle + 0.05, (err, err_oracle)
-    assert M.map_assignment(est.landmark_xy, rocks, To)["map_spurious"] == 0
+    assert M.map_assignment(est.landmark_xy, rocks, To)["map_unassigned"] == 0
     c = est.notes["counts"]
     assert est.notes["association"] == name.split("-")[1]
     assert (est.notes["confirm_hits"], est.notes["confirm_window"]) == (2, 10)

@@ -64,7 +64,7 @@ def test_noise_free_square_loop_is_recovered_within_5_cm(loop, name: str) -> Non
         source = landmark_sources(est, ids)
         assert sorted(source) == sorted(rock_ids)  # one map landmark per rock
         m = M.map_assignment(est.landmark_xy, rocks)
-        assert m["map_assigned"] == 8 and m["map_spurious"] == 0 and m["map_rmse_m"] < atol_m
+        assert m["map_assigned"] == 8 and m["map_unassigned"] == 0 and m["map_rmse_m"] < atol_m
         expected = "oracle" if "oracle" in name else "nn" if name.endswith("-nn") else "jcbb"
         assert est.notes["association"] == expected
 
@@ -196,7 +196,7 @@ def test_ekf_slip_estimates_a_constant_slip_through_the_landmarks() -> None:
         )
         for e in epochs_from_frames(ds)
     ]
-    truth, ids = ds.truth.planar, truth_ids(ds)
+    truth = ds.truth.planar
     noise = OdometryNoise(slip_mean=0.0, slip_sigma=0.0, slip_walk=0.005)
     est = run_ekf(epochs, truth[0], P0, noise, EkfOptions(update="all", fej=True, slip_state=True))
     blind = run_ekf(epochs, truth[0], P0, noise, EkfOptions(update="all", fej=True))

@@ -72,12 +72,12 @@ def test_map_assignment_is_one_to_one_within_the_gate_after_alignment() -> None:
     # two landmarks near rock 0 (a duplicate), one near rock 1, one far from every rock
     est = np.array([[0.3, 10.4], [0.2, 9.9], [20.3, 0.4], [70.0, 70.0]])
     m = M.map_assignment(est, rocks, gate_m=1.0)
-    assert m["map_assigned"] == 2 and m["map_spurious"] == 1 and m["map_duplicates"] == 1
+    assert m["map_assigned"] == 2 and m["map_unassigned"] == 1 and m["map_near_duplicates"] == 1
     # Hungarian: rock 0 takes its nearer landmark (0.2, 9.9), so the RMSE is over 0.224 and 0.5
     assert m["map_rmse_m"] == pytest.approx(np.sqrt((0.2**2 + 0.1**2 + 0.5**2) / 2))
     T = M.se2_matrix(np.array([-0.3, -0.4, 0.0]))  # moves (20.3, 0.4) onto rock 1
     assert M.map_assignment(est[2:3], rocks, T)["map_rmse_m"] == pytest.approx(0.0, abs=1e-12)
-    assert M.map_assignment(np.zeros((0, 2)), rocks)["map_spurious"] == 0
+    assert M.map_assignment(np.zeros((0, 2)), rocks)["map_unassigned"] == 0
 
 
 def test_association_scores_by_hand() -> None:

@@ -295,6 +295,10 @@ class Mission(_Model):
     target_m: tuple[float, float] = (100.0, 350.0)
     v0_m_per_h: float = Field(38.0, ge=0.0)
     approach_radius_m: float = Field(20.0, gt=0.0, description="proportional steering inside")
+    via_m: tuple[tuple[float, float], ...] = Field(
+        (), description="points the route passes through, in order, before the target"
+    )
+    laps: int = Field(1, ge=1, le=100, description="times the via points and target are driven")
 
 
 class InitialCovariance(_Model):

@@ -112,13 +112,17 @@ class Guidance:
         """(speed reference [m/s], steering delta [rad]) at the planar pose."""
         p = np.array([x, y])
         d_target = math.hypot(self.target[0] - x, self.target[1] - y)
-        # arrived: inside the stop radius, or past the closest approach within 0.5 m (a rover
-        # drifting sideways may never enter the stop radius; looping back costs more)
-        if d_target < self.cfg.arrive_radius_m or (
-            self.d_min < ARRIVE_PASS_M and d_target > self.d_min + 0.01
+        # arrived: on the last leg, inside the stop radius, or past the closest approach within
+        # 0.5 m (a rover drifting sideways may never enter the stop radius; looping back costs
+        # more). Only the last leg counts: a closed route starts at its target
+        last = self.leg >= len(self.wp) - 2
+        if last and (
+            d_target < self.cfg.arrive_radius_m
+            or (self.d_min < ARRIVE_PASS_M and d_target > self.d_min + 0.01)
         ):
             self.arrived = True
-        self.d_min = min(self.d_min, d_target)
+        if last:
+            self.d_min = min(self.d_min, d_target)
         if self.arrived:
             self.turn_rate = 0.0
             return 0.0, 0.0

@@ -100,3 +100,20 @@ def plan_path(
         out.append(pts[far])
         k = far
     return np.array(out)
+
+
+def plan_route(mission, centres: Array, radii: Array, inflate: float, resolution: float) -> Array:
+    """The waypoints of the whole route: start, then ``mission.via_m`` and the target,
+    ``mission.laps`` times (a closed loop when the target is the start), each stretch planned
+    by ``plan_path`` and joined without repeating the joints."""
+    stops = [np.array(p, dtype=np.float64) for p in mission.via_m] + [
+        np.array(mission.target_m, dtype=np.float64)
+    ]
+    pts = [np.array(mission.start_m, dtype=np.float64)]
+    for _ in range(mission.laps):
+        pts += stops
+    out = [pts[0][None]]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        leg = plan_path(a, b, centres, radii, inflate, resolution)
+        out.append(leg[1:])
+    return np.concatenate(out, axis=0)

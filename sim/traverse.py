@@ -27,7 +27,7 @@ from .control import (
     steer_pattern,
     wheel_rim_speeds,
 )
-from .planner import plan_path
+from .planner import plan_route
 from .sensors import odometry_stream, roll_pitch
 from .vehicle import HeightfieldGround, Vehicle
 
@@ -87,14 +87,7 @@ def simulate_traverse(
     veh = Vehicle(scenario, HeightfieldGround(site.heightfield))
     centres, radii = site.rock_centres[:, :2], site.rock_radii
     inflate = float(np.hypot(*veh.half_extent)) + dyn.planner_clearance_m
-    wp = plan_path(
-        np.array(ms.start_m),
-        np.array(ms.target_m),
-        centres,
-        radii,
-        inflate,
-        dyn.planner_resolution_m,
-    )
+    wp = plan_route(ms, centres, radii, inflate, dyn.planner_resolution_m)
     v_c, v0 = rv.v_c_m_per_h * M_PER_H, ms.v0_m_per_h * M_PER_H
     guide = Guidance(wp, dyn, v_c, ms.approach_radius_m)
     ctl = SpeedController(dyn, rv.v_max_m_per_h * M_PER_H, v0)

@@ -165,3 +165,39 @@ def test_truth_period_must_be_a_multiple_of_the_step(small: Scenario) -> None:
 
     with pytest.raises(ConfigError, match="truth_period_s"):
         simulate_traverse(small, build_site(small), truth_period_s=1.5)
+
+
+def test_a_closed_route_is_driven_lap_after_lap() -> None:
+    """mission.via_m and laps: the route passes every via point on every lap and stops back
+    at the start (a closed loop's target is its start, which must not end the run at once)."""
+    from roverslam.sim.planner import plan_route
+
+    sc = Scenario.model_validate(
+        {
+            "name": "loop",
+            "site": {
+                "extent_m": (-15.0, 25.0, -15.0, 25.0),
+                "roughness_m": 0.05,
+                "rocks": {"count": 10, "on_path": 0},
+            },
+            "mission": {
+                "start_heading_deg": 0.0,
+                "via_m": ((10.0, 0.0), (10.0, 10.0), (0.0, 10.0)),
+                "target_m": (0.0, 0.0),
+                "laps": 2,
+                "approach_radius_m": 3.0,
+            },
+            "seed": 4,
+        }
+    )
+    site = build_site(sc)
+    wp = plan_route(sc.mission, site.rock_centres[:, :2], site.rock_radii, 1.0, 0.5)
+    assert np.allclose(wp[0], 0.0) and np.allclose(wp[-1], 0.0)
+    run = simulate_traverse(sc, site)
+    xy = run.truth.positions_xyz[:, :2]
+    assert run.summary["arrived"] and np.hypot(*xy[-1]) < 0.5
+    for via in sc.mission.via_m:  # each corner visited once per lap: two separate passes
+        near = np.hypot(*(xy - via).T) < 1.5
+        passes = np.count_nonzero(np.diff(near.astype(int)) == 1) + int(near[0])
+        assert passes == 2, (via, passes)
+    assert 70.0 < run.summary["path_length_m"] < 100.0  # two laps of ~40 m

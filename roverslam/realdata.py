@@ -194,6 +194,9 @@ def run_variant(
             association=assoc,  # type: ignore[arg-type]
             gating=gating,
             ids=ids,
+            # LM from dead reckoning (over 100 m off on Victoria Park) converges to a local
+            # minimum; started from iSAM2's solution of the same graph it reaches the optimum
+            lm_init="isam2" if back == "lm" else "dead-reckoning",
         )
     raise ValueError(f"unknown variant {name!r} (known: {', '.join(VARIANTS + OPTIONAL_VARIANTS)})")
 

@@ -311,8 +311,11 @@ def run_graph(
     gating: Gating = DEFAULT_GATING,
     ids: Ids | None = None,
     candidate_margin_m: float = 10.0,
+    lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning",
 ) -> Estimate:
-    """iSAM2 or LM over every epoch (see module doc).
+    """iSAM2 or LM over every epoch (see module doc). ``lm_init``: LM starts from dead
+    reckoning, or from the iSAM2 solution of the same graph (for long runs, where dead
+    reckoning is too far off for LM's local convergence).
 
     ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
     for, and only read by, ``association == "oracle"``.
@@ -333,7 +336,7 @@ def run_graph(
     online = np.zeros((N, 3))
     online_cov = np.full((N, 3, 3), np.nan)
     marg_s = 0.0
-    incremental = solver == "isam2" or not oracle
+    incremental = solver == "isam2" or not oracle or lm_init == "isam2"
     isam = _isam2() if incremental else None
     full_graph, dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
     q_prev = q_dr = q0
@@ -395,7 +398,8 @@ def run_graph(
             params.setRelativeErrorTol(1e-6)
             params.setMaxIterations(100)
             params.setLinearSolverType("MULTIFRONTAL_QR")  # see _isam2
-            result = gtsam.LevenbergMarquardtOptimizer(full_graph, dr_values, params).optimize()
+            init = isam.calculateEstimate() if lm_init == "isam2" else dr_values  # type: ignore[union-attr]
+            result = gtsam.LevenbergMarquardtOptimizer(full_graph, init, params).optimize()
             runtime = time.perf_counter() - t0
             tm = time.perf_counter()
             # gtsam.Marginals factorises by Cholesky only (in Python): take the marginals from
@@ -435,6 +439,7 @@ def run_graph(
             "factors": "prior+between+bearing-range",
             **association_notes(association, gating, fe.counts, fe.tentatives.counts),
             "candidate_margin_m": candidate_margin_m,
+            "lm_init": lm_init if solver == "lm" else None,
             "landmarks": M,
         },
     )

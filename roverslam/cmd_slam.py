@@ -95,6 +95,9 @@ def bench(
             raise ConfigError(f"{field}: {value!r} is not one of {', '.join(allowed)}")
     if synthetic == (dataset is not None):
         raise ConfigError("give a DATASET folder or --synthetic (one of them)")
+    if dataset is not None and str(dataset).startswith("gtsam:"):
+        _bench_real(str(dataset), out, json_)
+        return
     if synthetic:
         from roverslam.datasets.synthetic import synthetic_dataset
 
@@ -135,3 +138,35 @@ def bench(
         typer.echo(f, err=True)
     if failures:
         raise typer.Exit(1)
+
+
+def _bench_real(name: str, out: Path, json_: bool) -> None:
+    """``roverslam bench gtsam:victoria_park``: real data, scored against batch LM with the
+    file's association (roverslam/realdata.py); metrics.json, metrics.md, poses (TUM, the pose
+    index as the time stamp) and the map figure."""
+    from roverslam import realdata as R
+    from roverslam.app import to_json
+    from roverslam.bench import _write_poses
+    from roverslam.datasets import open as open_dataset
+    from roverslam.datasets.ply import atomic_write_bytes
+
+    ds = open_dataset(name)
+    report = R.benchmark(ds)
+    out = ensure_out(out)
+    (out / "poses").mkdir(exist_ok=True)
+    files = {n: _write_poses(e, out / "poses") for n, e in report.estimates.items()}
+    from roverslam.slam import viz
+
+    ref = report.reference
+    files["map"] = str(
+        viz.plot_slam(
+            report.estimates.get("ekf-jcbb", ref), ref.poses, ref.landmark_xy, out / "map.png"
+        )
+    )
+    metrics = report.to_dict() | {"files": files}
+    atomic_write_bytes(out / "metrics.json", to_json(metrics).encode())
+    atomic_write_bytes(out / "metrics.md", (R.format_table(report) + "\n").encode())
+    if json_:
+        emit_json(metrics)
+    else:
+        typer.echo(R.format_table(report))

@@ -157,3 +157,8 @@ def test_run_bench_is_seeded_and_the_truth_start_option() -> None:
     assert a["variants"]["ekf-jcbb"]["final_error_m"] == b["variants"]["ekf-jcbb"]["final_error_m"]
     c = run_bench(ds, ["dr"], None, start="truth")
     assert c["options"]["initial_pose"] == pytest.approx(ds.truth.planar[0].tolist())
+
+
+def test_bench_on_a_gtsam_name_refuses_an_unknown_file(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["bench", "gtsam:nosuch", "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "nosuch" in res.stderr and "Traceback" not in res.output

@@ -245,7 +245,6 @@ def sweep(
     if paper_variants:
         summary["paper_variants"] = paper_variants
         summary["table_paper"] = summarise([r["paper"] for r in results])
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out / "summary.csv").write_text(table_csv(table))
     consistency = mc_consistency_table([run_dir(out, r["index"]) for r in results])
     if consistency:
@@ -264,6 +263,9 @@ def sweep(
         from roverslam.sweep_viz import plot_error_vs_distance
 
         summary["plot"] = str(plot_error_vs_distance(series, out / "error_vs_distance.png"))
+    atomic_write_bytes(
+        out / "summary.json", (json.dumps(_jsonable(summary), indent=1) + "\n").encode()
+    )
     return summary
 
 

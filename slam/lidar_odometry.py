@@ -19,8 +19,9 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
 - ``guess="odometry"`` (``kiss-icp-odom``): the registration starts from the wheel-odometry and
   IMU-yaw increment (``odometry_motion``) instead of KISS-ICP's constant-velocity prediction,
   and the result is checked: if the point-to-plane normal matrix at the solution leaves a
-  direction unconstrained (``degeneracy``), or the result strays from the odometry by more
-  than ``max_deviation_m``, the odometry increment is kept (counted in
+  direction unconstrained (``Registration.constraint``), or the result strays from the
+  odometry by more than ``max_deviation_m`` or ``max_deviation_deg``, the odometry increment
+  is kept (counted in
   ``notes["odometry_fallbacks"]``).
 
 KISS-ICP returns T_lidar0_lidark; the rover's estimate is
@@ -76,7 +77,8 @@ class KissOptions:
     no_ground: bool = False
     guess: Guess = "velocity"  # initial guess: constant velocity or wheel odometry + IMU yaw
     min_constraint: float = 0.05  # degenerate below: see ``Registration.constraint``
-    max_deviation_m: float = 0.5  # registration this far (+ 80 m x angle) from odometry: reject
+    max_deviation_m: float = 0.3  # registration this far from the odometry guess: rejected
+    max_deviation_deg: float = 4.0  # or turned this far from it (5 sigma of the IMU's 0.8 deg)
 
     @classmethod
     def rover(cls, **changes: object) -> KissOptions:
@@ -407,11 +409,11 @@ class KissOdometry:
         reg = registration_quality(source, inc, *self._target, max_distance_m=max_d)
         dev = invert(guess) @ pose
         angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(dev[:3, :3]) - 1.0))))
-        # KISS-ICP's own model error: translation plus the arc of the rotation at max range
-        deviation = float(np.linalg.norm(dev[:3, 3])) + 2.0 * self.opt.max_range_m * math.sin(
-            0.5 * angle
+        strays = (
+            float(np.linalg.norm(dev[:3, 3])) > self.opt.max_deviation_m
+            or math.degrees(angle) > self.opt.max_deviation_deg
         )
-        if reg.constraint < self.opt.min_constraint or deviation > self.opt.max_deviation_m:
+        if reg.constraint < self.opt.min_constraint or strays:
             self.odometry_fallbacks += 1
             self.registrations.append(dataclasses.replace(reg, fallback=True))
             return guess

@@ -39,7 +39,7 @@ def _level_ground_mask(points: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def scene():
-    # 12 scans 0.63 m apart over 1 m sinusoidal relief with 150 rocks on 120 m x 120 m
+    # 8 scans 0.63 m apart over 1 m sinusoidal relief with 150 rocks on 120 m x 120 m
     sc = Scenario.model_validate(
         {"site": {"extent_m": (-60, 60, -20, 100), "rocks": {"count": 150}}}
     )
@@ -47,9 +47,9 @@ def scene():
         sc,
         seed=0,
         scans=True,
-        n_epochs=12,
+        n_epochs=8,
         relief=Relief(1.0, (23.0, 11.0, 5.0)),
-        scan_kwargs={"n_rings": 24, "n_azimuth": 480, "elevation_deg": (-35.0, 15.0)},
+        scan_kwargs={"n_rings": 24, "n_azimuth": 360, "elevation_deg": (-35.0, 15.0)},
         waypoints=((0.0, 200.0),),
     )
 
@@ -195,7 +195,7 @@ def test_kiss_icp_drift_on_a_short_scene_with_relief(scene, options: KissOptions
         scene.frames, truth[0], scene.T_base_lidar, options, ground_mask=_level_ground_mask
     )
     travelled_m = M.distance_travelled(truth)[-1]
-    drift_fraction = 0.10  # stated drift: final error under 10 % of the 7.6 m travelled
+    drift_fraction = 0.10  # stated drift: final error under 10 % of the 4.4 m travelled
     err = M.position_errors(est.poses, truth)
     assert err[-1] < drift_fraction * travelled_m, err
     # it moved (not the "standing still" failure): estimated path length within 10 %

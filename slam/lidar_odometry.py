@@ -311,10 +311,16 @@ class KissOdometry:
         self.icp = KissICP(config=kiss_config(options, deskew))
         self.fallbacks = 0  # no-ground scans registered whole
         self.odometry_fallbacks = 0  # registrations replaced by the odometry increment
-        self.registrations: list[Registration | None] = []  # per scan, with guess="odometry"
+        self.registrations: list[Registration | None] = []  # per scan; None: no guess given
         self.source_points: list[int] = []  # registration points per scan (after voxelising)
         self._target: tuple[Array, object] | None = None  # previous scan's points and tree
         self._last_step: OdometryStep | None = None
+
+    @property
+    def last_registration(self) -> Registration | None:
+        """The quality of the last scan's registration (with an initial guess; else None), for
+        ``planar_motion``."""
+        return self.registrations[-1] if self.registrations else None
 
     @property
     def config(self) -> KISSConfig:
@@ -390,6 +396,8 @@ class KissOdometry:
         )
         if increment is not None:
             new_pose = self._checked(new_pose, guess, source, 3 * sigma)
+        else:
+            self.registrations.append(None)
         icp.adaptive_threshold.update_model_deviation(np.linalg.inv(guess) @ new_pose)
         icp.local_map.update(frame_downsample, new_pose)
         icp.last_delta = np.linalg.inv(icp.last_pose) @ new_pose

@@ -84,7 +84,8 @@ def test_options_reach_kiss_icps_own_config() -> None:
 def test_without_a_guess_our_driver_is_kiss_icp_bit_for_bit() -> None:
     rng = np.random.default_rng(0)
     room = _box_room(rng)
-    opt = KissOptions(max_range_m=30.0, voxel_size_m=0.5)
+    # one thread: KISS-ICP's parallel reduction sums in a load-dependent order
+    opt = KissOptions(max_range_m=30.0, voxel_size_m=0.5, max_threads=1)
     ours, theirs = KissOdometry(opt), KissICP(kiss_config(opt, deskew=False))
     for k in range(4):
         T = se3_from_planar(-0.3 * k, 0.1 * k, 0.02 * k)
@@ -93,6 +94,25 @@ def test_without_a_guess_our_driver_is_kiss_icp_bit_for_bit() -> None:
         theirs.register_frame(pts, np.array([]))
         assert np.array_equal(ours.icp.last_pose, theirs.last_pose)
     assert_allclose(planar_from_se3(ours.icp.last_pose), [-0.9, 0.3, 0.06], atol=0.02)
+    assert ours.last_registration is None and ours.odometry_fallbacks == 0
+
+
+def test_a_guessed_registration_is_checked_and_kept_when_constrained() -> None:
+    room = _box_room(np.random.default_rng(5))
+    odo = KissOdometry(KissOptions(max_range_m=30.0, voxel_size_m=0.5, guess="odometry"))
+    step = se3_from_planar(-0.3, 0.1, 0.02)
+    T = np.eye(4)
+    for k in range(4):
+        pts = (room - T[:3, 3]) @ T[:3, :3]
+        odo.register(pts, initial_guess=None if k == 0 else step @ se3(t=[0.05, 0.0, 0.0]))
+        T = T @ step
+    reg = odo.last_registration
+    assert reg is not None and not reg.fallback and reg.constraint > 0.1
+    assert odo.odometry_fallbacks == 0
+    assert_allclose(planar_from_se3(odo.icp.last_pose), [-0.9, 0.3, 0.06], atol=0.02)
+    # a guess 1 m off along the wall is more than the registration may move: rejected
+    odo.register((room - T[:3, 3]) @ T[:3, :3], initial_guess=step @ se3(t=[0.0, 1.0, 0.0]))
+    assert odo.odometry_fallbacks == 1 and odo.last_registration.fallback
 
 
 def _step(t: float, dt: float, d: float, yaw: float) -> OdometryStep:

@@ -12,7 +12,8 @@ beside them, on the same datasets) and checks, on the medians over the seeds:
 - ekf-jcbb origin-aligned final error <= 2x ekf-oracle's on ideal observations, same seed;
 - isam2-jcbb origin-aligned ATE <= ekf-jcbb's (and, reported, <= ekf-all-jcbb's);
 - extraction recall >= 0.9 for rocks >= 0.4 m within 20 m of the mast, over the traverse;
-- every variant ran on every seed.
+- every variant ran on every seed;
+- every figure of the README's results tables, within 10 % (README_TOLERANCE).
 Exits 1 when a target is missed.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_pipeline.py [--seeds 10]
@@ -34,6 +35,44 @@ from roverslam.sweep import make_executor, sweep
 
 VARIANTS = ["dr", "ekf", "ekf-all", "ekf-fej", "ekf-all-fej", "isam2"]
 PAPER = ["ekf-oracle", "ekf-all-oracle", "ekf-fej-oracle", "ekf-all-fej-oracle", "isam2-oracle"]
+
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+README_TOLERANCE = 0.10  # relative; the runs are seeded, so the figures repeat unless code changes
+
+
+def readme_tables(text: str) -> list[tuple[str, str, str, float]]:
+    """(setting, variant, metric, value) of every cell of the README's gated tables: a table
+    follows a ``<!-- gate: SETTING METRIC ... -->`` line; the variant is the first word of the
+    row's first cell; cells that are not numbers (``–``) are skipped."""
+    out = []
+    lines = text.splitlines()
+    for n, line in enumerate(lines):
+        if not line.startswith("<!-- gate:"):
+            continue
+        setting, *metrics = line.removeprefix("<!-- gate:").removesuffix("-->").split()
+        for row in lines[n + 3 :]:
+            if not row.startswith("|"):
+                break
+            cells = [c.strip() for c in row.strip("|").split("|")]
+            variant = cells[0].split()[0]
+            for metric, cell in zip(metrics, cells[1:], strict=False):
+                try:
+                    out.append((setting, variant, metric, float(cell)))
+                except ValueError:
+                    continue
+    return out
+
+
+def readme_figures(text: str) -> list[tuple[str, str, str, float]]:
+    """(kind, key, text, value) of every ``<!-- figure: KIND KEY VALUE -->`` in the README
+    (kind: ``coverage`` median recall by range, ``anees`` fraction of epochs in band, ``anis``
+    pooled ANIS)."""
+    import re
+
+    flat = " ".join(text.split())
+    found = re.findall(r"<!-- figure: (\w+) ([\w.-]+) ([0-9.]+) -->", flat)
+    return [(k, key, v, float(v)) for k, key, v in found]
 
 
 def _med(values: list[float]) -> float:
@@ -129,6 +168,24 @@ def main() -> int:
         f"{_med(col('ekf-oracle', 'final_error_origin_m', True)):.3f} m, dr "
         f"{_med(col('dr', 'final_error_origin_m')):.2f} m"
     )
+    for setting, variant, metric, claim in readme_tables(README.read_text()):
+        got = _med(col(variant, metric, paper=setting == "paper"))
+        tol = README_TOLERANCE * abs(claim) + 0.0015  # plus half the last printed digit
+        figures[f"README {setting} {variant} {metric}"] = (
+            abs(got - claim),
+            "<=",
+            tol,
+        )
+    cons = summary.get("consistency", {})
+    for kind, key, _, claim in readme_figures(README.read_text()):
+        if kind == "coverage":
+            got = summary["coverage"][key]["median"]
+        elif kind == "anees":
+            got = cons[key]["anees_pose"]["fraction_inside"]
+        else:
+            got = cons[key]["anis"]["pooled"]
+        tol = README_TOLERANCE * abs(claim) + 0.005
+        figures[f"README {kind} {key}"] = (abs(got - claim), "<=", tol)
     missed = 0
     for name, (value, op, bound) in figures.items():
         ok = value >= bound if op == ">=" else value <= bound

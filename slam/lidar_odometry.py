@@ -4,11 +4,15 @@ KISS-ICP's components (``kiss_icp.kiss_icp.KissICP``: preprocessor, voxel hash m
 threshold, point-to-point registration) are driven one scan at a time, configured from
 ``KissOptions``. Two presets:
 
-- ``KissOptions()`` (``KissOptions.rover()``): tuned for the paper's scene, a rover LIDAR on
-  gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart; chosen by the
-  sweep of ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, initial threshold).
 - ``KissOptions.car_default()``: KISS-ICP's own defaults for a car LIDAR (voxel =
   max_range / 100 = 0.8 m at 80 m, initial threshold 2 m), the earlier baseline.
+- ``KissOptions()`` (``KissOptions.rover()``): the preset for the paper's scene, a rover LIDAR
+  on gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart, to be chosen
+  by ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, initial threshold). Until
+  that sweep has run on three seeds it equals the car default: of the settings tried on seed
+  0, a 40 m range (0.4 m voxel) or a 1 m voxel drift far worse than the car's 0.8 m at 80 m
+  (the far, grazing returns of the rolling ground are what constrains the horizontal
+  motion; larger voxels merge the rocks into the ground).
 
 Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
 
@@ -65,10 +69,10 @@ Guess = Literal["velocity", "odometry"]
 class KissOptions:
     """KISS-ICP's settings (defaults: the rover preset) and our variants' switches."""
 
-    max_range_m: float = 40.0  # returns beyond are dropped (data.max_range), map radius too
+    max_range_m: float = 80.0  # returns beyond are dropped (data.max_range), map radius too
     min_range_m: float = 1.0  # the rover's own mast and deck (data.min_range)
-    voxel_size_m: float | None = 0.3  # map voxel (mapping.voxel_size); None: max_range / 100
-    initial_threshold_m: float = 0.5  # adaptive threshold before any motion was seen
+    voxel_size_m: float | None = None  # map voxel (mapping.voxel_size); None: max_range / 100
+    initial_threshold_m: float = 2.0  # adaptive threshold before any motion was seen
     min_motion_m: float = 0.1  # model deviations below this do not update the threshold
     max_points_per_voxel: int = 20
     max_iterations: int = 500  # ICP iterations per scan (registration.max_num_iterations)

@@ -39,7 +39,8 @@ def _level_ground_mask(points: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def scene():
-    # 8 scans 0.63 m apart over 1 m sinusoidal relief with 150 rocks on 120 m x 120 m
+    # 8 scans 0.63 m apart over 1 m sinusoidal relief with 150 rocks on 120 m x 120 m (a
+    # 40 m range stays inside it)
     sc = Scenario.model_validate(
         {"site": {"extent_m": (-60, 60, -20, 100), "rocks": {"count": 150}}}
     )
@@ -203,9 +204,9 @@ def test_the_ground_filter_is_injected_and_sees_level_points() -> None:
 @pytest.mark.parametrize(
     "options",
     [
-        KissOptions(voxel_size_m=0.5),
-        KissOptions(voxel_size_m=0.5, no_ground=True),
-        KissOptions(voxel_size_m=0.5, guess="odometry"),
+        KissOptions(max_range_m=40.0, voxel_size_m=0.5, initial_threshold_m=0.5),
+        KissOptions(max_range_m=40.0, voxel_size_m=0.5, initial_threshold_m=0.5, no_ground=True),
+        KissOptions(max_range_m=40.0, voxel_size_m=0.5, initial_threshold_m=0.5, guess="odometry"),
     ],
     ids=["kiss-icp", "noground", "odom"],
 )

@@ -50,6 +50,7 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     "lm": ("graph", {"solver": "lm"}),
     "kiss-icp": ("kiss", {"no_ground": False}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
+    "kiss-icp-odom": ("kiss", {"guess": "odometry"}),
 }
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
@@ -428,11 +429,14 @@ def truth_ids(dataset: Dataset, observations: str) -> list[tuple[int | None, ...
 def _read_epochs(
     dataset: Dataset, observations: str, kiss: list[str], q0: np.ndarray, progress: bool
 ) -> tuple[list[Epoch], dict[str, Estimate], dict[str, str]]:
-    """One pass over the frames: epochs for the filters, scans streamed into KISS-ICP."""
+    """One pass over the frames: epochs for the filters, scans streamed into every KISS-ICP
+    variant (each scan read once). The no-ground variant gets perception's ground
+    segmentation (the one landmark extraction uses), levelled with the IMU's attitude; the
+    odometry-seeded variant gets each frame's odometry samples as its initial guess."""
     from tqdm import tqdm
 
     epochs: list[Epoch] = []
-    kiss_state: dict[str, Any] = {}
+    odos: dict[str, Any] = {}
     poses: dict[str, list] = {n: [] for n in kiss}
     runtime = dict.fromkeys(kiss, 0.0)
     skipped: dict[str, str] = {}
@@ -447,20 +451,29 @@ def _read_epochs(
             continue
         from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, needs_deskew
 
+        moving = [s for s in f.odometry if s.dt > 0.0] or list(f.odometry)
+        rp = (moving[-1].roll, moving[-1].pitch) if moving else None
         for n in kiss:
-            if n not in kiss_state:
-                deskew = needs_deskew(f.scan, interval)
-                kiss_state[n] = KissOdometry(KissOptions(**BASES[n][1]), deskew=deskew)
+            if n not in odos:
+                opt = KissOptions(**BASES[n][1])
+                odos[n] = KissOdometry(
+                    opt,
+                    deskew=needs_deskew(f.scan, interval),
+                    ground_mask=_ground_mask() if opt.no_ground else None,
+                    T_base_lidar=dataset.T_base_lidar,
+                )
+            odo = odos[n]
             t0 = time.perf_counter()
-            T = kiss_state[n].register(f.scan.points, f.scan.time_offset, float(f.t))
+            guess = odo.odometry_guess(f.odometry) if odo.opt.guess == "odometry" else None
+            T = odo.register(f.scan.points, f.scan.time_offset, float(f.t), guess, rp)
             runtime[n] += time.perf_counter() - t0
             poses[n].append((float(f.t), T))
     runs = {}
-    for n, st in kiss_state.items():
+    for n, odo in odos.items():
         if len(poses[n]) != len(epochs):
             skipped[n] = f"only {len(poses[n])} of {len(epochs)} frames have scans"
             continue
-        from roverslam.slam.lidar_odometry import rover_poses
+        from roverslam.slam.lidar_odometry import odometry_notes, rover_poses
 
         P = rover_poses(np.array([T for _, T in poses[n]]), q0, dataset.T_base_lidar)
         runs[n] = Estimate(
@@ -470,13 +483,16 @@ def _read_epochs(
             online=P,
             runtime_s=runtime[n],
             n_steps=len(P),
-            notes={
-                "deskew": st.deskew,
-                "no_ground": st.opt.no_ground,
-                "no_ground_fallbacks": st.fallbacks,
-            },
+            notes=odometry_notes(odo),
         )
     return epochs, runs, skipped
+
+
+def _ground_mask():
+    """Perception's ground segmentation as KISS-ICP's ground filter (points in a level frame)."""
+    from roverslam.perception.ground import ground_mask
+
+    return ground_mask
 
 
 def _write_outputs(

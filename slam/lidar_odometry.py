@@ -77,7 +77,7 @@ class KissOptions:
     max_points_per_voxel: int = 20
     max_iterations: int = 500  # ICP iterations per scan (registration.max_num_iterations)
     convergence: float = 1e-4  # ICP stops when the update's norm falls below this
-    max_threads: int = 0  # 0: KISS-ICP picks
+    max_threads: int = 1  # one: the same scans give the same bits (threaded sums reorder)
     no_ground: bool = False
     guess: Guess = "velocity"  # initial guess: constant velocity or wheel odometry + IMU yaw
     min_constraint: float = 0.05  # degenerate below: see ``Registration.constraint``

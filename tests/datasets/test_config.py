@@ -126,6 +126,7 @@ def _with(path: tuple, value: float) -> tuple[dict, str]:
     """The paper's scenario as plain data with ``value`` at ``path``; the field's dotted name."""
     data = yaml.safe_load(dump_yaml(Scenario()))
     data["sensors"]["lidar"]["beams"] = [{"elevation_deg": 0.0}]
+    data["mission"]["via_m"] = [[10.0, 20.0]]
     path = tuple("cloddy" if p == "<key>" else p for p in path)
     node = data
     for p in path[:-1]:

@@ -44,9 +44,19 @@ def accuracy(n_seeds: int) -> None:
     rows = []
     for seed in range(n_seeds):
         ds = synthetic_dataset(seed=seed)
-        m = run_bench(ds, ACCURACY_VARIANTS, None, seed=seed, figures=False)
-        rows.append(m["variants"])
-        v = m["variants"]
+        m = run_bench(
+            ds,
+            ACCURACY_VARIANTS,
+            None,
+            seed=seed,
+            figures=False,
+            observations="ideal",
+            association="oracle",
+            slip_model=False,
+        )
+        # the synthetic targets are the paper's setting: bare names are the oracle variants
+        v = {k.removesuffix("-oracle"): x for k, x in m["variants"].items()}
+        rows.append(v)
         print(
             f"seed {seed}: frames {len(ds)}, landmarks {v['ekf']['n_landmarks']}, "
             f"DR {v['dr']['final_error_m']:.2f} m / EKF {v['ekf']['final_error_m']:.3f} m "
@@ -82,13 +92,13 @@ def accuracy(n_seeds: int) -> None:
     nis = [r["ekf"]["nis_mean"] for r in rows]
     print(
         f"EKF NIS mean: median {np.median(nis):.3f}, range [{min(nis):.3f}, {max(nis):.3f}]"
-        f"   (target [1.5, 2.5]; per-run 95% bounds {rows[0]['ekf']['nis_bounds']})"
+        "   (target [1.5, 2.5]; a single run's mean, no chi^2 band: see the sweep)"
     )
     for v in ("ekf", "ekf-all", "ekf-update-first", "isam2", "dr"):
         ne = [r[v]["nees_mean"] for r in rows]
         print(
             f"{v:16s} NEES mean: median {np.median(ne):7.2f}, range [{min(ne):.2f}, "
-            f"{max(ne):.2f}]   (3 dof; per-run 95% bounds {rows[0][v]['nees_bounds']})"
+            f"{max(ne):.2f}]   (3 dof; single runs, no band)"
         )
 
 

@@ -47,7 +47,9 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     "ekf-joseph": ("ekf", {"update": "random", "joseph": True}),
     "ekf-update-first": ("ekf", {"update": "random", "order": "update-first"}),
     "isam2": ("graph", {"solver": "isam2"}),
-    "lm": ("graph", {"solver": "lm"}),
+    # LM starts from iSAM2's solution of the same graph: from dead reckoning (~100 m off on
+    # the paper's traverse) it can stop in a local minimum
+    "lm": ("graph", {"solver": "lm", "lm_init": "isam2"}),
     "kiss-icp": ("kiss", {"no_ground": False}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
     "kiss-icp-odom": ("kiss", {"guess": "odometry"}),
@@ -351,6 +353,7 @@ def run_bench(
                 noise,
                 opts["solver"],
                 name=n,
+                lm_init=opts.get("lm_init", "dead-reckoning"),
                 association=assoc,
                 gating=gating or Gating(),
                 ids=ids,

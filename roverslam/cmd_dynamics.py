@@ -59,7 +59,7 @@ def slope(
             raise ConfigError(f"--policy: {policy!r} is not shared or kinematic")
         dyn = sc.dynamics.model_copy(update={"wheel_speed_policy": policy})
         sc = sc.model_copy(update={"dynamics": dyn})
-    cases = PAPER_CASES if paper else ((slope_deg, soil),)
+    cases = PAPER_CASES if paper else ((slope_deg, sc.soil_name(soil, "--soil")),)
     runs = []
     for sl, so in cases:
         runs.append(
@@ -144,8 +144,7 @@ def wheel(
     )
 
     sc = load_scenario(scenario)
-    if soil not in sc.soils:
-        raise ConfigError(f"--soil: unknown soil {soil!r} (known: {', '.join(sc.soils)})")
+    soil = sc.soil_name(soil, "--soil")  # any case; the canonical name in every output
     if model not in MODEL_CODES:
         raise ConfigError(f"--model: {model!r} is not one of {', '.join(MODEL_CODES)}")
     g = sc.planet.gravity_m_s2

@@ -75,8 +75,7 @@ def run_slope(
     _steady: bool = True,
 ) -> SlopeRun:
     """One run on a slope rising towards +y; ``heading_deg`` 90 is head-on up the slope."""
-    if soil not in scenario.soils:
-        raise ConfigError(f"soil: unknown soil {soil!r} (known: {', '.join(scenario.soils)})")
+    soil = scenario.soil_name(soil, "soil")  # any case; the canonical name from here on
     if not 0.0 <= slope_deg < 60.0:
         raise ConfigError(f"slope: {slope_deg} deg is outside [0, 60)")
     if duration_s <= 0.0:

@@ -115,3 +115,13 @@ def test_slope_paper_writes_all_panels_and_the_table(tmp_path: Path) -> None:
         assert (tmp_path / f"fig2_trajectory_{deg}deg.png").exists()
         assert (tmp_path / f"fig2_slip_{deg}deg.png").exists()
     assert len((tmp_path / "max_slip.md").read_text().splitlines()) == 7
+
+
+def test_soil_names_are_case_insensitive_and_reported_canonically() -> None:
+    from typer.testing import CliRunner
+
+    from roverslam.cli import app
+
+    res = CliRunner().invoke(app, ["wheel", "--soil", "DRIFT"])
+    assert res.exit_code == 0, res.output
+    assert "drift, " in res.stdout and "DRIFT" not in res.stdout

@@ -16,12 +16,20 @@ from .errors import DatasetError
 from .records import Mesh
 
 _NP_TO_PLY = {
-    np.dtype("<f4"): "float", np.dtype("<f8"): "double", np.dtype("<u1"): "uchar",
-    np.dtype("<u2"): "ushort", np.dtype("<u4"): "uint", np.dtype("<i4"): "int",
+    np.dtype("<f4"): "float",
+    np.dtype("<f8"): "double",
+    np.dtype("<u1"): "uchar",
+    np.dtype("<u2"): "ushort",
+    np.dtype("<u4"): "uint",
+    np.dtype("<i4"): "int",
 }
 _PLY_TO_NP = {v: k for k, v in _NP_TO_PLY.items()} | {
-    "float32": np.dtype("<f4"), "float64": np.dtype("<f8"), "uint8": np.dtype("<u1"),
-    "uint16": np.dtype("<u2"), "uint32": np.dtype("<u4"), "int32": np.dtype("<i4"),
+    "float32": np.dtype("<f4"),
+    "float64": np.dtype("<f8"),
+    "uint8": np.dtype("<u1"),
+    "uint16": np.dtype("<u2"),
+    "uint32": np.dtype("<u4"),
+    "int32": np.dtype("<i4"),
 }
 
 
@@ -73,7 +81,8 @@ def write_mesh_ply(path: Path, mesh: Mesh) -> None:
     faces["v"] = mesh.triangles
     faces["label"] = mesh.labels
     header = (
-        "ply\nformat binary_little_endian 1.0\ncomment roverslam\n" + vh
+        "ply\nformat binary_little_endian 1.0\ncomment roverslam\n"
+        + vh
         + f"element face {nt}\nproperty list uchar int vertex_indices\nproperty int label\n"
         + "end_header\n"
     )
@@ -105,7 +114,7 @@ def read_points_ply(path: Path) -> dict[str, NDArray]:
                 raise DatasetError(f"{path}: unsupported vertex property {line!r}")
             props.append((parts[2], _PLY_TO_NP[parts[1]]))
     dt = np.dtype(props)
-    body = raw[end + len(b"end_header\n"):]
+    body = raw[end + len(b"end_header\n") :]
     if len(body) < n * dt.itemsize:
         raise DatasetError(f"{path}: truncated ({len(body)} bytes, expected {n * dt.itemsize})")
     rec = np.frombuffer(body, dtype=dt, count=n)

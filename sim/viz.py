@@ -11,13 +11,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
-
 from roverslam.datasets.records import Site  # noqa: E402
 
 
 def plot_site_top_view(
-    site: Site, path: Path, start: tuple[float, float] | None = None,
-    target: tuple[float, float] | None = None, trajectory_xy: np.ndarray | None = None,
+    site: Site,
+    path: Path,
+    start: tuple[float, float] | None = None,
+    target: tuple[float, float] | None = None,
+    trajectory_xy: np.ndarray | None = None,
     title: str = "Site: terrain height and rocks",
 ) -> Path:
     """Top view: shaded heights, rocks to scale, start (red), target (green), straight line."""

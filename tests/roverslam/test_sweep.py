@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.stats import chi2
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
+from scipy.stats import chi2
 from typer.testing import CliRunner
 
 from roverslam.cli import app
@@ -84,9 +84,12 @@ def test_two_seeds_give_the_same_table_on_the_pool_and_on_dask(tmp_path: Path) -
     assert series["anees_pose"]["lo"][0] == pytest.approx(lo)
     assert series["anees_pose"]["hi"][0] == pytest.approx(hi)
     assert (tmp_path / "pool" / "anees.png").stat().st_size > 0
-    assert "nees_bounds" not in json.loads(
-        (tmp_path / "pool" / "seed-0000" / "metrics.json").read_text()
-    )["variants"]["ekf-jcbb"]  # no single-run bounds: they do not apply
+    assert (
+        "nees_bounds"
+        not in json.loads((tmp_path / "pool" / "seed-0000" / "metrics.json").read_text())[
+            "variants"
+        ]["ekf-jcbb"]
+    )  # no single-run bounds: they do not apply
     # restart: every run is found finished and skipped, the table is unchanged
     again = sweep(sc, range(2), VARIANTS, tmp_path / "pool")
     assert again["skipped"] == 2 and again["table"] == a["table"]

@@ -158,12 +158,13 @@ def place_rocks(
     start: tuple[float, float],
     target: tuple[float, float],
     rng: np.random.Generator,
+    via: tuple[tuple[float, float], ...] = (),
 ) -> tuple[Array, Array]:
     """Non-overlapping rock footprints: (K, 2) centres [m] and (K,) radii [m].
 
     ``on_path`` rocks sit on the straight start-target line (the paper's Fig. 3 hazards), the
-    rest are uniform over the extent; none within ``keep_clear_m`` of start or target, and every
-    pair at least ``clearance_m`` apart.
+    rest are uniform over the extent; none within ``keep_clear_m`` of start, target or a ``via``
+    point of the route, and every pair at least ``clearance_m`` apart.
     """
     rc = cfg.rocks
     x0, x1, y0, y1 = cfg.extent_m
@@ -174,11 +175,12 @@ def place_rocks(
     centres: list[tuple[float, float]] = []
     kept: list[float] = []
     s, g = np.asarray(start, float), np.asarray(target, float)
+    clear = np.array([s, g, *[np.asarray(v, float) for v in via]])
 
     def fits(p: Array, r: float) -> bool:
         if not (x0 + r <= p[0] <= x1 - r and y0 + r <= p[1] <= y1 - r):
             return False
-        if min(np.hypot(*(p - s)), np.hypot(*(p - g))) < rc.keep_clear_m + r:
+        if np.hypot(*(clear - p).T).min() < rc.keep_clear_m + r:
             return False
         ci, cj = int(p[0] // cell), int(p[1] // cell)
         for di in (-1, 0, 1):
@@ -236,9 +238,8 @@ def build_site(scenario: Scenario, seed: int | None = None) -> Site:
     rng_ground, rng_rocks, rng_shape = (np.random.default_rng(s) for s in ss.spawn(3))
     hf = make_heightfield(cfg, rng_ground)
     terrain = heightfield_mesh(hf)
-    centres2, radii = place_rocks(
-        cfg, scenario.mission.start_m, scenario.mission.target_m, rng_rocks
-    )
+    ms = scenario.mission
+    centres2, radii = place_rocks(cfg, ms.start_m, ms.target_m, rng_rocks, ms.via_m)
     burial = 2.0 * cfg.rocks.burial_fraction
     z = terrain_height(hf, centres2[:, 0], centres2[:, 1]) + radii * (1.0 - burial)
     rocks = tuple(

@@ -3,11 +3,10 @@
 Accuracy (the paper's scenario on datasets/synthetic.py: ~580 epochs at 60 s, 200 rocks, IMU
 heading random walk, ideal observations, oracle association unless named), medians over seeds:
   DR / EKF unaligned final error >= 7 (goal 10); iSAM2, LM <= 0.7x the paper-EKF's
-  origin-aligned final error; EKF NIS mean in [1.5, 2.5]; NEES with its chi^2 bounds;
-  NN / JCBB association within 1.5x the oracle's origin-aligned final error.
+  origin-aligned final error; EKF NIS mean in [1.5, 2.5]; single-run NEES (no band: the
+  sweep tests consistency over runs); NN / JCBB within 1.5x the oracle's origin-aligned error.
 Speed (whole paper traverse; ratios against dead reckoning measured in the same run): EKF < 1 s,
-iSAM2 < 5 s, LM < 2 s; KISS-ICP through our wrapper against KISS-ICP's own OdometryPipeline on
-the same scans (< 1.2x).
+iSAM2 < 5 s, LM < 2 s. KISS-ICP against its own OdometryPipeline: benchmarks/bench_kiss.py.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_slam.py [--seeds 10] [--quick]
 """
@@ -16,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -137,59 +134,6 @@ def speed(quick: bool) -> None:
         report(name, t, "dr", t_dr)
         if target:
             print(f"{'':48s} target < {target:.0f} s: {'OK' if t < target else 'MISSED'}")
-    kiss_speed(30 if quick else 80)
-
-
-def kiss_speed(n_scans: int) -> None:
-    """Our KissOdometry wrapper against KISS-ICP's own OdometryPipeline on the same scans."""
-    from kiss_icp.config import write_config
-    from kiss_icp.pipeline import OdometryPipeline
-    from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config
-
-    t0 = time.perf_counter()
-    ds = synthetic_dataset(seed=0, scans=True, n_epochs=n_scans)
-    print(
-        f"\n== KISS-ICP: {len(ds)} synthetic paper scans "
-        f"({np.mean([len(f.scan) for f in ds.frames]):.0f} points each; rendered in "
-        f"{time.perf_counter() - t0:.1f} s) =="
-    )
-    scans = [np.asarray(f.scan.points, dtype=np.float64) for f in ds.frames]
-    opt = KissOptions()
-
-    def ours() -> None:
-        odo = KissOdometry(opt)
-        for s in scans:
-            odo.register(s, None)
-
-    class Scans:  # the dataset protocol of kiss_icp.pipeline
-        data_dir = "synthetic"
-
-        def __len__(self) -> int:
-            return len(scans)
-
-        def __getitem__(self, i: int):
-            return scans[i], np.array([])
-
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg = kiss_config(opt, deskew=False)
-        cfg.out_dir = str(Path(tmp) / "results")
-        write_config(cfg, str(Path(tmp) / "kiss.yaml"))
-
-        def theirs() -> None:
-            OdometryPipeline(Scans(), config=Path(tmp) / "kiss.yaml").run()
-
-        t_theirs = t_ours = float("inf")
-        # interleaved rounds in alternating order: the machine is shared, its load drifts, and
-        # whichever of the two runs second in a round was measured 10-25 % slower
-        for r in range(4):
-            if r % 2:
-                t_theirs = min(t_theirs, best_time(theirs, repeat=1))
-            t_ours = min(t_ours, best_time(ours, repeat=1))
-            if not r % 2:
-                t_theirs = min(t_theirs, best_time(theirs, repeat=1))
-    report("KISS-ICP OdometryPipeline.run (baseline)", t_theirs, "kiss", t_theirs)
-    report("roverslam KissOdometry", t_ours, "kiss", t_theirs)
-    print(f"{'':48s} target < 1.2x: {'OK' if t_ours < 1.2 * t_theirs else 'MISSED'}")
 
 
 def main() -> None:

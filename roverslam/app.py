@@ -89,3 +89,21 @@ SCENARIO_ARG = typer.Argument(
 )
 OUT_OPT = typer.Option(..., "--out", "-o", help="Folder to write results into.")
 JSON_OPT = typer.Option(False, "--json", help="Print the figures as one JSON object on stdout.")
+
+# the run's inputs, shared by ``bench`` and ``sweep`` (roverslam/bench.py: resolve_setting)
+OBSERVATIONS_OPT = typer.Option(
+    "extracted", "--observations", help="extracted (from the scans) | ideal (the paper's sensor)"
+)
+ASSOCIATION_OPT = typer.Option("jcbb", "--association", help="jcbb | nn | oracle")
+SLIP_MODEL_OPT = typer.Option(
+    True,
+    "--slip-model/--no-slip-model",
+    help="Odometry noise with the scenario's expected slip (estimation.slip_mean, slip_sigma), "
+    "or the paper's model without it.",
+)
+PAPER_OPT = typer.Option(
+    False,
+    "--paper",
+    help="The paper's idealised setting: --observations ideal --association oracle "
+    "--no-slip-model (labelled so in every table).",
+)

@@ -137,6 +137,34 @@ def parse_variants(text: str | list[str], association: str = "jcbb") -> list[str
     return list(dict.fromkeys(out))
 
 
+def resolve_setting(
+    observations: str, association: str, slip_model: bool, paper: bool = False
+) -> dict[str, Any]:
+    """The run's inputs as the CLI gives them (``--paper`` replaces the three with the
+    paper's), each checked: a ConfigError names the option."""
+    setting = (
+        dict(PAPER_SETTING)
+        if paper
+        else {"observations": observations, "association": association, "slip_model": slip_model}
+    )
+    for key, allowed in (("observations", ("extracted", "ideal")), ("association", ASSOCIATIONS)):
+        if setting[key] not in allowed:
+            raise ConfigError(f"--{key}: {setting[key]!r} is not one of {', '.join(allowed)}")
+    return setting
+
+
+def paper_variants(names: list[str] | tuple[str, ...]) -> list[str]:
+    """The variants of ``names`` to run in the paper's setting beside them: every landmark
+    back end with the oracle, dead reckoning as it is, KISS-ICP left out (no observations)."""
+    out = []
+    for n in names:
+        base, _ = split_variant(n)
+        fam = BASES[base][0]
+        if fam != "kiss":
+            out.append(f"{base}-oracle" if fam in LANDMARK_FAMILIES else base)
+    return list(dict.fromkeys(out))
+
+
 def setting_label(observations: str, association: str, slip_model: bool = True) -> str:
     """How a table names the run's setting."""
     if observations == "ideal" and association == "oracle" and not slip_model:
@@ -147,11 +175,14 @@ def setting_label(observations: str, association: str, slip_model: bool = True) 
     return f"{observations} observations, {association} association, {slip}"
 
 
-def _clean(v: Any) -> Any:
+def clean_json(v: Any) -> Any:
+    """``v`` with numpy values made plain and non-finite floats None (valid JSON)."""
     if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
+        return {k: clean_json(x) for k, x in v.items()}
+    if isinstance(v, np.ndarray):
+        return clean_json(v.tolist())
     if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
+        return [clean_json(x) for x in v]
     if isinstance(v, (float, np.floating)):
         return None if not math.isfinite(float(v)) else float(v)
     if isinstance(v, np.integer):
@@ -316,10 +347,7 @@ def run_bench(
     for n in kiss:
         if n not in kiss_runs:
             skipped[n] = "the dataset has no scans"
-    true_ids = truth_ids(dataset, observations)
-    true_slip = np.array(
-        [dataset.frame_truth(i, point_labels=False).slip for i in range(len(dataset))]
-    )
+    true_ids, true_slip = truth_stream(dataset, observations)
     rocks = dataset.landmarks
     rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
     estimates: dict[str, Estimate] = {}
@@ -406,7 +434,7 @@ def run_bench(
             "dr_over_ekf_final_error_origin": dr["final_error_origin_m"]
             / max(ekf["final_error_origin_m"], 1e-12),
         }
-    metrics = _clean(metrics)
+    metrics = clean_json(metrics)
     if out is not None:
         _write_outputs(Path(out), metrics, estimates, truth, rocks_xy, figures)
     return metrics
@@ -418,15 +446,18 @@ def _used_association(est: Estimate) -> str | None:
     return a if isinstance(a, str) else None
 
 
-def truth_ids(dataset: Dataset, observations: str) -> list[tuple[int | None, ...]]:
-    """The truth stream's id of each observation of the chosen kind, per frame."""
-    out = []
+def truth_stream(
+    dataset: Dataset, observations: str
+) -> tuple[list[tuple[int | None, ...]], np.ndarray]:
+    """One pass over the truth stream (point labels not read): per frame, the id of each
+    observation of the chosen kind, and the simulator's slip (NaN where unknown)."""
+    ids, slip = [], np.full(len(dataset), np.nan)
     for i in range(len(dataset)):
-        tr = dataset.frame_truth(i)
-        out.append(
-            tuple(tr.ideal_observation_ids if observations == "ideal" else tr.observation_ids)
-        )
-    return out
+        tr = dataset.frame_truth(i, point_labels=False)
+        kind = tr.ideal_observation_ids if observations == "ideal" else tr.observation_ids
+        ids.append(tuple(kind))
+        slip[i] = tr.slip
+    return ids, slip
 
 
 def _read_epochs(
@@ -551,7 +582,7 @@ def _write_outputs(
         if dets:
             files["fig7b"] = str(viz.plot_sqrt_det(dist, dets, out / "fig7b_sqrt_det_P.png"))
     series = {n: consistency_series(e, truth) for n, e in estimates.items()}
-    atomic_write_bytes(out / "consistency.json", to_json(_clean(series)).encode())
+    atomic_write_bytes(out / "consistency.json", to_json(clean_json(series)).encode())
     files["consistency"] = str(out / "consistency.json")
     metrics["files"] = files
     atomic_write_bytes(out / "metrics.json", to_json(metrics).encode())

@@ -6,7 +6,17 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json
+from roverslam.app import (
+    ASSOCIATION_OPT,
+    JSON_OPT,
+    OBSERVATIONS_OPT,
+    OUT_OPT,
+    PAPER_OPT,
+    SCENARIO_ARG,
+    SLIP_MODEL_OPT,
+    app,
+    emit_json,
+)
 
 FORCE_OPT = typer.Option(False, "--force", help="Overwrite an existing dataset or export.")
 DATASET_ARG = typer.Argument(..., help="A dataset folder (ours, KITTI, or scans).")
@@ -85,21 +95,10 @@ def sweep_cmd(
     local_cluster: int | None = typer.Option(
         None, "--local-cluster", min=1, help="Start a Dask LocalCluster of N workers."
     ),
-    observations: str = typer.Option(
-        "extracted", "--observations", help="extracted (from the scans) or ideal."
-    ),
-    association: str = typer.Option("jcbb", "--association", help="jcbb | nn | oracle"),
-    slip_model: bool = typer.Option(
-        True,
-        "--slip-model/--no-slip-model",
-        help="Odometry noise with the scenario's expected slip (estimation.slip_mean, "
-        "slip_sigma), or the paper's model without it.",
-    ),
-    paper: bool = typer.Option(
-        False,
-        "--paper",
-        help="The paper's setting: --observations ideal --association oracle --no-slip-model.",
-    ),
+    observations: str = OBSERVATIONS_OPT,
+    association: str = ASSOCIATION_OPT,
+    slip_model: bool = SLIP_MODEL_OPT,
+    paper: bool = PAPER_OPT,
     keep_data: bool = typer.Option(False, "--keep-data", help="Keep each run's dataset."),
     paper_beside: bool = typer.Option(
         False,
@@ -116,22 +115,12 @@ def sweep_cmd(
 
     if scheduler and local_cluster:
         raise ConfigError("--scheduler and --local-cluster: name one, not both")
-    from roverslam.bench import parse_variants
+    from roverslam.bench import paper_variants, parse_variants, resolve_setting
 
-    if paper:
-        observations, association, slip_model = "ideal", "oracle", False
-    names = parse_variants(variants, association)  # before any run starts: a typo costs nothing
-    paper_names = []
-    if paper_beside:
-        from roverslam.bench import split_variant, variant_family
-
-        paper_names = [
-            split_variant(n)[0] + "-oracle" if variant_family(n) in ("ekf", "graph") else n
-            for n in names
-            if variant_family(n) != "kiss"
-        ]
-    if observations not in ("ideal", "extracted"):
-        raise ConfigError(f"--observations: expected ideal or extracted, got {observations!r}")
+    setting = resolve_setting(observations, association, slip_model, paper)
+    # names before any run starts: a typo costs nothing
+    names = parse_variants(variants, setting["association"])
+    paper_names = paper_variants(names) if paper_beside else []
     sc = load_scenario(scenario)
     runs = parse_seeds(seeds)
     with make_executor(workers, scheduler, local_cluster) as ex:
@@ -142,11 +131,7 @@ def sweep_cmd(
             out,
             root_seed=root_seed,
             executor=ex,
-            bench_options={
-                "observations": observations,
-                "association": association,
-                "slip_model": slip_model,
-            },
+            bench_options=setting,
             keep_data=keep_data,
             progress=True,
             paper_variants=paper_names or None,

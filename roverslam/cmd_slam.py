@@ -6,7 +6,17 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, app, emit_json, ensure_out
+from roverslam.app import (
+    ASSOCIATION_OPT,
+    JSON_OPT,
+    OBSERVATIONS_OPT,
+    OUT_OPT,
+    PAPER_OPT,
+    SLIP_MODEL_OPT,
+    app,
+    emit_json,
+    ensure_out,
+)
 
 DATASET_ARG = typer.Argument(
     None,
@@ -37,22 +47,10 @@ def bench(
     ),
     epochs: int | None = typer.Option(None, "--epochs", help="With --synthetic: at most N epochs."),
     seed: int = typer.Option(0, "--seed", help="Start draw and EKF landmark choice (and data)."),
-    observations: str = typer.Option(
-        "extracted", "--observations", help="extracted (from the scans) | ideal (the paper's)"
-    ),
-    association: str = typer.Option("jcbb", "--association", help="jcbb | nn | oracle"),
-    slip_model: bool = typer.Option(
-        True,
-        "--slip-model/--no-slip-model",
-        help="Odometry noise with the scenario's expected slip (estimation.slip_mean, "
-        "slip_sigma), or the paper's model without it.",
-    ),
-    paper: bool = typer.Option(
-        False,
-        "--paper",
-        help="The paper's idealised setting: --observations ideal --association "
-        "oracle --no-slip-model (labelled so in every table).",
-    ),
+    observations: str = OBSERVATIONS_OPT,
+    association: str = ASSOCIATION_OPT,
+    slip_model: bool = SLIP_MODEL_OPT,
+    paper: bool = PAPER_OPT,
     start: str = typer.Option("sampled", "--start", help="sampled (from P0) | truth"),
     order: str = typer.Option(
         "insert-first", "--order", help="EKF order in an epoch: insert-first (paper) | update-first"
@@ -68,7 +66,7 @@ def bench(
 
     Exit 1 when a gate fails (each failed gate named with its figures), 2 on bad input.
     """
-    from roverslam.bench import ASSOCIATIONS, parse_variants, run_bench
+    from roverslam.bench import parse_variants, resolve_setting, run_bench
     from roverslam.datasets.errors import ConfigError
     from roverslam.slam.gates import (
         check_assertions,
@@ -78,16 +76,13 @@ def bench(
         read_metrics,
     )
 
-    if paper:
-        observations, association, slip_model = "ideal", "oracle", False
-    names = parse_variants(variants, association if association in ASSOCIATIONS else "jcbb")
+    setting = resolve_setting(observations, association, slip_model, paper)
+    names = parse_variants(variants, setting["association"])
     for g in gates:  # malformed gates fail before any work
         parse_assertion(g)
     tol = parse_tolerance(tolerance)
     base = read_metrics(baseline) if baseline is not None else None
     for field, value, allowed in (
-        ("--observations", observations, ("ideal", "extracted")),
-        ("--association", association, ("oracle", "nn", "jcbb")),
         ("--start", start, ("sampled", "truth")),
         ("--order", order, ("update-first", "insert-first")),
     ):
@@ -116,14 +111,12 @@ def bench(
         names,
         ensure_out(out),
         seed=seed,
-        observations=observations,  # type: ignore[arg-type]
-        association=association,
-        start=start,
-        order=order,
-        joseph=joseph,  # type: ignore[arg-type]
-        slip_model=slip_model,
+        start=start,  # type: ignore[arg-type]
+        order=order,  # type: ignore[arg-type]
+        joseph=joseph,
         figures=figures,
         progress=not json_,
+        **setting,
     )
     failures = check_assertions(gates, metrics)
     if base is not None:

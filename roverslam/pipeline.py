@@ -136,9 +136,9 @@ def run_demo(
         DEFAULT_VARIANTS,
         FULL_CHAIN,
         PAPER_SETTING,
+        paper_variants,
         parse_variants,
         run_bench,
-        variant_family,
     )
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.generate import generate
@@ -174,7 +174,7 @@ def run_demo(
     )
     wall["bench"] = time.perf_counter() - t0
     t0 = time.perf_counter()  # the paper's idealised setting beside it (no scans needed)
-    paper = [n for n in variants or DEFAULT_VARIANTS if variant_family(n) != "kiss"]
+    paper = paper_variants(names)
     metrics_paper = run_bench(
         open_dataset(data, verify="sizes", scans=False),
         paper,

@@ -60,11 +60,8 @@ def run_dir(out: Path, index: int) -> Path:
 
 def read_metrics(path: Path) -> dict[str, Any] | None:
     """A finished run's metrics, or None when absent or unreadable (then it is redone)."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) and isinstance(data.get("variants"), dict) else None
+    data = _read_json(path)
+    return data if data is not None and isinstance(data.get("variants"), dict) else None
 
 
 def run_one(
@@ -103,7 +100,7 @@ def run_one(
         write_error_series(rd, ds.groundtruth.planar, list(done["variants"]))
     if coverage is None:
         coverage = dataset_coverage(open_dataset(data, verify="sizes", scans=False))
-        atomic_write_bytes(rd / "coverage.json", (json.dumps(coverage, indent=1) + "\n").encode())
+        _write_json(rd / "coverage.json", coverage)
     if paper_variants and paper is None:
         paper = run_bench(
             open_dataset(data, verify="sizes", scans=False),
@@ -116,6 +113,13 @@ def run_one(
     if not keep_data:
         shutil.rmtree(data, ignore_errors=True)
     return _result(index, seed, done, paper, coverage, skipped=False)
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    """``obj`` as valid JSON (numpy made plain, non-finite None), written atomically."""
+    from roverslam.bench import clean_json
+
+    atomic_write_bytes(path, (json.dumps(clean_json(obj), indent=1) + "\n").encode())
 
 
 def _read_json(path: Path) -> dict[str, Any] | None:
@@ -254,18 +258,14 @@ def sweep(
             n: {k: (v if not isinstance(v, dict) else _scalars(v)) for k, v in c.items()}
             for n, c in consistency.items()
         }
-        atomic_write_bytes(
-            out / "consistency.json", (json.dumps(_jsonable(consistency), indent=1) + "\n").encode()
-        )
+        _write_json(out / "consistency.json", consistency)
         summary["consistency_plot"] = str(plot_anees(consistency, out / "anees.png"))
     series = error_series([run_dir(out, r["index"]) for r in results])
     if series:
         from roverslam.sweep_viz import plot_error_vs_distance
 
         summary["plot"] = str(plot_error_vs_distance(series, out / "error_vs_distance.png"))
-    atomic_write_bytes(
-        out / "summary.json", (json.dumps(_jsonable(summary), indent=1) + "\n").encode()
-    )
+    _write_json(out / "summary.json", summary)
     return summary
 
 
@@ -304,16 +304,6 @@ def mc_consistency_table(run_dirs: list[Path]) -> dict[str, dict[str, Any]]:
 
 def _scalars(d: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in d.items() if not isinstance(v, np.ndarray)}
-
-
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, np.ndarray):
-        return [None if not np.isfinite(x) else float(x) for x in v.ravel()]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def summarise_coverage(covs: list[dict[str, Any]]) -> dict[str, Any]:

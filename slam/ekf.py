@@ -363,8 +363,9 @@ class EkfSlam:
         x, P = self.x[live].copy(), self.P[np.ix_(live, live)].copy()
         self.n = len(live)
         self._x[: self.n], self._P[: self.n, : self.n] = x, P
+        drop = set(gone)
         for lst in (self.uid, self.confirmed, self.first, self.hits, self.l_fe):
-            lst[:] = [v for j, v in enumerate(lst) if j not in set(gone)]
+            lst[:] = [v for j, v in enumerate(lst) if j not in drop]
 
     def landmark_indices(self) -> tuple[NDArray[np.int64], list[NDArray[np.int64]]]:
         """The confirmed landmarks' state slots, and the associations as indices into them

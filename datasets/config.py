@@ -317,10 +317,22 @@ class Estimation(_Model):
     --steer 0 --slope S``): the steady slip on cloddy soil is 0.024 on level ground, 0.042 at
     3 deg and 0.062 at 6 deg uphill, less downhill; on the paper's gently rolling site (slopes
     of a few degrees either way) that is a mean of 0.024 and a spread of about 0.03. The
-    paper's own model is 0 and 0 (``roverslam bench --paper``, or set them here)."""
+    paper's own model is 0 and 0 (``roverslam bench --paper``, or set them here).
+
+    The rover also slips sideways: lateral shear on side slopes (Ishigami et al. 2007,
+    "Terramechanics-based model for steering maneuver of planetary exploration rovers on loose
+    soil", J. Field Robotics 24(3)) turns its motion off its heading by a slowly varying angle.
+    On the paper's site the simulator's side slip is 0.0075 of the distance (std over 60 s
+    samples, three traverses; its mean is under 0.002) and Eq. (6) has no input for it, so
+    ``slip_lateral_sigma`` adds it as lateral noise (slam/motion.py ``lateral_covariance``).
+    Without it the EKF's joint innovations on noise-free landmark observations ran at twice
+    their chi^2 dof and JCBB refused one true pairing in fourteen."""
 
     slip_mean: float = Field(0.024, ge=0.0, lt=1.0, description="expected longitudinal slip")
     slip_sigma: float = Field(0.03, ge=0.0, lt=1.0, description="slip spread per sample")
+    slip_lateral_sigma: float = Field(
+        0.0075, ge=0.0, lt=1.0, description="side slip spread per sample (lateral m per m)"
+    )
 
 
 class Dynamics(_Model):

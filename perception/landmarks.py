@@ -50,14 +50,18 @@ class ExtractParams:
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
     shape_floor_m: float = 0.01  # centre covariance floor for shape/model error [m]
-    # floors of the reported (r, beta) covariance. The sphere fit's own covariance is right
-    # for most detections (conservative, even: median NIS 0.5 against the truth) but the
-    # errors have heavy tails (0.4 % beyond chi^2_2(0.999), four times the Gaussian's), and an
-    # EKF fed those covariances was overconfident on the paper's traverse (pose NEES 5-30 at
-    # accurate estimates). With these floors the filters' NEES is ~1-1.5 and JCBB rejects
-    # fewer true pairings (benchmarks/bench_pipeline.py; calibrated on its seeds)
-    range_floor_m: float = 0.03
-    bearing_floor_deg: float = 0.2
+    # floors of the reported (r, beta) covariance. Against the truth the sphere fit's own
+    # covariance is conservative (benchmarks/bench_extraction_noise.py: NIS 0.2-0.5 inside
+    # 40 m) but its errors are not white: each rock's fitted centre is offset by a share that
+    # changes slowly with the viewpoint (1.3 cm rms in range per rock beside 4 cm of scatter
+    # between scans), which a filter re-observing the rock 70 times cannot average away. The
+    # floors absorb that share. Chosen over calibration seeds (not the benchmark's) with the
+    # side-slip model in the odometry noise (datasets/config.py ``Estimation``): smaller floors
+    # bring the EKF's NIS towards 2 and its pose NEES above its band, larger ones the reverse
+    # (at 0.03 m / 0.2 deg: ANEES 2.9, ANIS 1.4; at 0.02 m / 0.08 deg: 3.3 and 1.6; at
+    # 0.01 m / 0.03 deg with half the fit's covariance: 4.4 and 2.0; ten seeds)
+    range_floor_m: float = 0.02
+    bearing_floor_deg: float = 0.08
 
 
 @dataclass(frozen=True, slots=True)

@@ -105,6 +105,7 @@ def noise_from_scenario(sc: Scenario | None, slip: bool = True) -> OdometryNoise
         yaw_mode=sc.sensors.imu.yaw_mode,
         slip_mean=est.slip_mean if slip else 0.0,
         slip_sigma=est.slip_sigma if slip else 0.0,
+        slip_lateral_sigma=est.slip_lateral_sigma if slip else 0.0,
     )
 
 

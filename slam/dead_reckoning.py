@@ -9,7 +9,7 @@ import numpy as np
 from roverslam.datasets.records import OdometryStep
 
 from .estimate import Array, Epoch, Estimate
-from .motion import OdometryNoise, motion, motion_jacobians, odometry_inputs
+from .motion import OdometryNoise, motion, motion_covariance, motion_jacobians, odometry_inputs
 
 
 class DeadReckoning:
@@ -28,8 +28,9 @@ class DeadReckoning:
         us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, nz.yaw_mode, nz.slip_mean)
         for u in us:
             F_q, F_v = motion_jacobians(self.q, u, nz.yaw_mode)
+            Q = motion_covariance(self.q, u, nz, nz.yaw_mode, F_v)
             self.q = motion(self.q, u, nz.yaw_mode)
-            self.P = F_q @ self.P @ F_q.T + F_v @ nz.V_at(u[0]) @ F_v.T
+            self.P = F_q @ self.P @ F_q.T + Q
 
 
 def run_dead_reckoning(

@@ -83,7 +83,9 @@ from .motion import (
     OdometryNoise,
     insert,
     insertion_jacobians,
+    lateral_covariance,
     motion,
+    motion_covariance,
     motion_jacobians,
     motion_slip,
     motion_slip_jacobians,
@@ -172,10 +174,12 @@ class EkfSlam:
             if self.opt.slip_state:
                 F_q, F_v = motion_slip_jacobians(q, u)
                 V = np.diag([*np.diag(self.noise.V), self.noise.slip_walk**2 * abs(u[0])])
+                Q = F_v @ V @ F_v.T
+                Q[:3, :3] += lateral_covariance(q[:3], u, self.noise, "increment")
                 x_new = motion_slip(q, u)
             else:
                 F_q, F_v = motion_jacobians(q, u, mode)
-                V = self.noise.V_at(u[0])
+                Q = motion_covariance(q, u, self.noise, mode, F_v)
                 x_new = motion(q, u, mode)
             if self.opt.fej and mode == "increment":
                 # FEJ: Phi from the propagated (prior) estimates, p_{k+1|k} - p_{k|k-1}, so the
@@ -184,7 +188,7 @@ class EkfSlam:
                 F_q[1, 2] += self._dp[0]
                 self._dp[:] = 0.0
             self._x[:nr] = x_new
-            P[:nr, :nr] = F_q @ P[:nr, :nr] @ F_q.T + F_v @ V @ F_v.T
+            P[:nr, :nr] = F_q @ P[:nr, :nr] @ F_q.T + Q
             if n > nr:
                 P[:nr, nr:n] = F_q @ P[:nr, nr:n]
                 P[nr:n, :nr] = P[:nr, nr:n].T

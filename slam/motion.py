@@ -58,6 +58,7 @@ class OdometryNoise:
     slip_mean: float = 0.0  # expected longitudinal slip s_bar (fraction of the wheel distance)
     slip_sigma: float = 0.0  # its spread sigma_s over samples (fraction)
     slip_walk: float = 0.005  # [1/sqrt(m)] random walk of a slip state (ekf-slip) per metre
+    slip_lateral_sigma: float = 0.0  # spread of the side slip (lateral motion per distance)
 
     @property
     def V(self) -> Array:
@@ -70,6 +71,24 @@ class OdometryNoise:
         return np.diag(
             [self.sigma_d_m**2 + (self.slip_sigma * distance_m) ** 2, self.sigma_yaw_rad**2]
         )
+
+
+def lateral_covariance(q: Array, u: Array, noise: OdometryNoise, mode: YawMode) -> Array:
+    """(3, 3) covariance of the side slip over one sample: the base moves sideways by
+    sigma_lat d (``slip_lateral_sigma`` times the sample's distance) across its mid-sample
+    heading, a displacement Eq. (6) has no input for (lateral shear, Ishigami et al. 2007, moves
+    a rover across a side slope). Zero in the paper's model."""
+    if noise.slip_lateral_sigma == 0.0:
+        return np.zeros((3, 3))
+    mid, _ = _mid_heading(q, u, mode)
+    n = np.array([-np.sin(mid), np.cos(mid), 0.0])
+    return (noise.slip_lateral_sigma * u[0]) ** 2 * np.outer(n, n)
+
+
+def motion_covariance(q: Array, u: Array, noise: OdometryNoise, mode: YawMode, F_v: Array) -> Array:
+    """(3, 3) noise added to the pose covariance by one sample: F_v V F_v^T (Eq. 7, ``V_at``)
+    plus the side slip (``lateral_covariance``)."""
+    return F_v @ noise.V_at(u[0]) @ F_v.T + lateral_covariance(q, u, noise, mode)
 
 
 def _mid_heading(q: Array, u: Array, mode: YawMode) -> tuple[float, float]:
@@ -183,8 +202,9 @@ def compose_odometry(steps_u: list[Array], noise: OdometryNoise) -> tuple[Array,
     P = np.zeros((3, 3))
     for u in steps_u:
         F_q, F_v = motion_jacobians(q, u, "increment")
+        Q = motion_covariance(q, u, noise, "increment", F_v)
         q = motion(q, u, "increment")
-        P = F_q @ P @ F_q.T + F_v @ noise.V_at(u[0]) @ F_v.T
+        P = F_q @ P @ F_q.T + Q
     return q, P
 
 

@@ -109,3 +109,38 @@ def test_slip_state_jacobians_match_central_differences(yaw: float, slip: float)
     assert_allclose(F_v, numerical_jacobian(with_noise, np.zeros(3)), atol=1e-7)
     # the state's slip scales the distance (Eq. 5): s = 0 is the paper's motion
     assert_allclose(motion_slip(np.r_[q[:3], 0.0], u)[:3], motion(q[:3], u))
+
+
+def test_side_slip_covariance_matches_a_monte_carlo_of_sideways_motion() -> None:
+    """A rover that slips sideways by n_lat ~ N(0, (sigma_lat d)^2) per sample across its
+    mid-sample heading (datasets/config.py ``Estimation.slip_lateral_sigma``), beside the wheel
+    and IMU noise of Eq. (7): the propagated covariance (``compose_odometry``) matches the
+    spread of 4000 simulated end poses, and leaving the side slip out underestimates it."""
+    from roverslam.slam.motion import lateral_covariance
+
+    nz = OdometryNoise(sigma_d_m=0.01, sigma_yaw_rad=0.002, slip_lateral_sigma=0.05)
+    us = [np.array([0.7, 0.05])] * 12
+    q_mean, C = compose_odometry(us, nz)
+    _, C_no = compose_odometry(us, OdometryNoise(sigma_d_m=0.01, sigma_yaw_rad=0.002))
+    rng = np.random.default_rng(3)
+    ends = []
+    for _ in range(4000):
+        q = np.zeros(3)
+        for u in us:
+            v = u + rng.normal(0.0, [nz.sigma_d_m, nz.sigma_yaw_rad])
+            mid = q[2] + 0.5 * v[1]
+            q = motion(q, v, "increment")
+            q[:2] += rng.normal(0.0, nz.slip_lateral_sigma * u[0]) * np.array(
+                [-np.sin(mid), np.cos(mid)]
+            )
+        ends.append(q)
+    C_mc = np.cov(np.array(ends).T)
+    assert_allclose(np.array(ends).mean(axis=0), q_mean, atol=0.01)
+    assert_allclose(C, C_mc, rtol=0.1, atol=2e-6)
+    assert C_no[1, 1] < 0.5 * C_mc[1, 1]  # without the side slip: far too confident across
+    # the term itself: (sigma_lat d)^2 along the normal of the mid heading, nothing in yaw
+    q, u = np.array([0.0, 0.0, 0.3]), np.array([2.0, 0.2])
+    L = lateral_covariance(q, u, nz, "increment")
+    n = np.array([-np.sin(0.4), np.cos(0.4), 0.0])
+    assert_allclose(L, (0.05 * 2.0) ** 2 * np.outer(n, n), atol=1e-15)
+    assert_allclose(lateral_covariance(q, u, OdometryNoise(), "increment"), np.zeros((3, 3)))

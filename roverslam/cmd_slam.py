@@ -69,6 +69,7 @@ def bench(
     from roverslam.bench import parse_variants, resolve_setting, run_bench
     from roverslam.datasets.errors import ConfigError
     from roverslam.slam.gates import (
+        baseline_changes,
         check_assertions,
         check_baseline,
         parse_assertion,
@@ -127,6 +128,10 @@ def bench(
         typer.echo((out / "metrics.md").read_text(), nl=False)
         for name, why in metrics.get("skipped", {}).items():
             typer.echo(f"note: {name} skipped: {why}", err=True)
+    if base is not None and not json_:
+        for name, key, b, a in baseline_changes(metrics, base):
+            rel = (a - b) / b if b else float("inf")
+            typer.echo(f"baseline {name}.{key}: {b:.6g} -> {a:.6g} ({rel:+.1%})", err=True)
     for f in failures:
         typer.echo(f, err=True)
     if failures:

@@ -105,23 +105,40 @@ def read_metrics(path: Path) -> dict:
     return data
 
 
-def check_baseline(
-    metrics: dict, baseline: dict, tolerance: float, abs_tol_m: float = 1e-9
-) -> list[str]:
-    """Messages for each error metric more than ``tolerance`` (fraction) above the baseline."""
-    failures = []
+def baseline_changes(
+    metrics: dict, baseline: dict, abs_tol_m: float = 1e-9
+) -> list[tuple[str, str, float, float]]:
+    """(variant, metric, baseline, now) of every error metric that moved, improvements too,
+    for the report (``check_baseline`` decides which of them fail)."""
+    rows = []
     for name, old in baseline["variants"].items():
-        new = metrics.get("variants", {}).get(name)
-        if new is None:
-            continue
+        new = metrics.get("variants", {}).get(name) or {}
         for key in BASELINE_METRICS:
             a, b = new.get(key), old.get(key)
             if a is None or b is None or (isinstance(b, float) and math.isnan(b)):
                 continue
-            limit = b * (1.0 + tolerance) + abs_tol_m
-            if math.isnan(a) or a > limit:
-                failures.append(
-                    f"FAILED baseline {name}.{key}: {a:.6g} > {b:.6g} * (1 + {tolerance:g}) "
-                    f"= {limit:.6g}"
-                )
+            if math.isnan(a) or abs(a - b) > abs_tol_m:
+                rows.append((name, key, float(b), float(a)))
+    return rows
+
+
+def check_baseline(
+    metrics: dict, baseline: dict, tolerance: float, abs_tol_m: float = 1e-9
+) -> list[str]:
+    """Messages for each error metric more than ``tolerance`` (fraction) above the baseline,
+    and for each baseline variant that this run did not run (a gate that silently skips what
+    it was asked to guard guards nothing)."""
+    ran = metrics.get("variants", {})
+    failures = [
+        f"FAILED baseline {name}: not in this run (ran: {', '.join(ran) or 'none'})"
+        for name in baseline["variants"]
+        if name not in ran
+    ]
+    for name, key, b, a in baseline_changes(metrics, baseline, abs_tol_m):
+        limit = b * (1.0 + tolerance) + abs_tol_m
+        if math.isnan(a) or a > limit:
+            failures.append(
+                f"FAILED baseline {name}.{key}: {a:.6g} > {b:.6g} * (1 + {tolerance:g}) "
+                f"= {limit:.6g}"
+            )
     return failures

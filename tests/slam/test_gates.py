@@ -67,3 +67,16 @@ def test_baseline_tolerance() -> None:
     assert check_baseline(METRICS, old, parse_tolerance("0.6")) == []
     with pytest.raises(ConfigError):
         parse_tolerance("ten")
+
+
+def test_baseline_fails_a_variant_that_did_not_run_and_reports_improvements() -> None:
+    from roverslam.slam.gates import baseline_changes
+
+    old = {"variants": {"ekf": {"final_error_m": 0.5}, "isam2": {"final_error_m": 0.1}}}
+    fails = check_baseline(METRICS, old, parse_tolerance("10%"))
+    assert fails == [
+        f"FAILED baseline isam2: not in this run (ran: {', '.join(METRICS['variants'])})"
+    ]
+    # ekf improved from 0.5: reported, not failed
+    rows = baseline_changes(METRICS, old)
+    assert ("ekf", "final_error_m", 0.5, METRICS["variants"]["ekf"]["final_error_m"]) in rows

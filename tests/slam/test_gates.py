@@ -72,7 +72,7 @@ def test_baseline_tolerance() -> None:
 def test_baseline_fails_a_variant_that_did_not_run_and_reports_improvements() -> None:
     from roverslam.slam.gates import baseline_changes
 
-    old = {"variants": {"ekf": {"final_error_m": 0.5}, "isam2": {"final_error_m": 0.1}}}
+    old = {"variants": {"ekf": {"final_error_m": 0.5}, "lm": {"final_error_m": 0.1}}}
     fails = check_baseline(METRICS, old, parse_tolerance("10%"))
     assert fails == [
         f"FAILED baseline isam2: not in this run (ran: {', '.join(METRICS['variants'])})"

@@ -75,7 +75,7 @@ def test_baseline_fails_a_variant_that_did_not_run_and_reports_improvements() ->
     old = {"variants": {"ekf": {"final_error_m": 0.5}, "lm": {"final_error_m": 0.1}}}
     fails = check_baseline(METRICS, old, parse_tolerance("10%"))
     assert fails == [
-        f"FAILED baseline isam2: not in this run (ran: {', '.join(METRICS['variants'])})"
+        f"FAILED baseline lm: not in this run (ran: {', '.join(METRICS['variants'])})"
     ]
     # ekf improved from 0.5: reported, not failed
     rows = baseline_changes(METRICS, old)

@@ -1,6 +1,6 @@
 """SLAM benchmark: the issue's accuracy targets over seeds, and the speed of each estimator.
 
-Accuracy (the paper's scenario on datasets/synthetic.py: ~580 epochs at 60 s, 200 rocks, IMU
+Accuracy (the paper's scenario on roverslam/synthetic.py: ~580 epochs at 60 s, 200 rocks, IMU
 heading random walk, ideal observations, oracle association unless named), medians over seeds:
   DR / EKF unaligned final error >= 7 (goal 10); iSAM2, LM <= 0.7x the paper-EKF's
   origin-aligned final error; EKF NIS mean in [1.5, 2.5]; single-run NEES (no band: the
@@ -21,9 +21,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import best_time, report  # noqa: E402
-from roverslam.datasets.synthetic import synthetic_dataset  # noqa: E402
 
 from roverslam.bench import initial_covariance, noise_from_scenario, run_bench  # noqa: E402
+from roverslam.synthetic import synthetic_dataset  # noqa: E402
 
 ACCURACY_VARIANTS = [
     "dr",

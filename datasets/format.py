@@ -23,7 +23,7 @@
     README.md              the dataset card (datasets/card.py)
 
 Writing is crash-safe: each file goes to a temporary name and is renamed when complete
-(``ply.atomic_write_bytes``); a frame is done when its marker ``.partial/NNNNNN.json`` (its
+(``io.atomic_write_bytes``); a frame is done when its marker ``.partial/NNNNNN.json`` (its
 observations and their true ids) lands, after its point files. The truth stream (labels,
 observation_ids.csv, groundtruth.tum, landmarks.csv) is read into ``FrameTruth`` and the
 dataset's truth properties, never into what an estimator reads. A run started again on the
@@ -48,7 +48,7 @@ from .config import Scenario, dump_yaml
 from .dataset import Frame
 from .errors import DatasetError
 from .geometry import invert
-from .ply import atomic_write_bytes
+from .io import atomic_write_bytes
 from .records import FrameTruth, Landmark, OdometryStep, RangeBearing, Scan, Trajectory
 from .scan_io import labels_bytes, rings_bytes, velodyne_bytes
 from .site_io import landmarks_csv

@@ -1,18 +1,18 @@
 """Binary little-endian PLY for meshes (with a per-face label) and point clouds.
 
-Readable by Open3D, trimesh, MeshLab and CloudCompare. Written atomically: a temporary name in
-the same folder, renamed when complete.
+Readable by Open3D, trimesh, MeshLab and CloudCompare. Written atomically
+(``io.atomic_write_bytes``).
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .errors import DatasetError
+from .io import atomic_write_bytes
 from .records import Mesh
 
 _NP_TO_PLY = {
@@ -31,21 +31,6 @@ _PLY_TO_NP = {v: k for k, v in _NP_TO_PLY.items()} | {
     "uint32": np.dtype("<u4"),
     "int32": np.dtype("<i4"),
 }
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename; errors name the file."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise DatasetError(f"{path}: cannot write: {err.strerror or err}") from None
 
 
 def _vertex_block(fields: dict[str, NDArray]) -> tuple[str, bytes]:

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DatasetError
-from .ply import atomic_write_bytes, write_mesh_ply
+from .io import atomic_write_bytes
+from .ply import write_mesh_ply
 from .records import Landmark, Site
 
 LANDMARK_COLUMNS = ("id", "x_m", "y_m", "z_m", "radius_m")

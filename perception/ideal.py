@@ -6,12 +6,15 @@ We add what the paper leaves implicit: a rock is observed only if a ray actually
 Rays go from the LIDAR to the rock's centre and to three points at 0.7 R from it (above, and
 either side across the line of sight); the rock is visible when any of them first hits that
 rock, not the terrain or another rock. Range is horizontal, from the LIDAR to the true centre;
-bearing is counter-clockwise from the rover heading.
+bearing is counter-clockwise from the rover heading. ``gated_observations`` is the paper's sensor
+as the paper states it, without occlusion: every rock centre within the range gate (the
+kinematic synthetic dataset, roverslam/synthetic.py, which has no meshes to raycast).
 """
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,7 +23,9 @@ from roverslam.datasets.geometry import wrap_angle
 from roverslam.datasets.records import Landmark, RangeBearing
 
 from .lidar import lidar_model
-from .scene import LidarScene
+
+if TYPE_CHECKING:  # the scene (Open3D) is only raycast by ``visible_rocks``
+    from .scene import LidarScene
 
 Array = NDArray[np.float64]
 PROBE_FRACTION = 0.7  # probe points at this fraction of the radius from the centre
@@ -76,6 +81,40 @@ def visible_rocks(
     return out
 
 
+def range_bearing(
+    origin_xy: Array,
+    heading: float,
+    centres_xy: Array,
+    t: float,
+    rng: np.random.Generator,
+    sigma_r: float,
+    sigma_beta: float,
+    noisy: bool = True,
+) -> list[RangeBearing]:
+    """The paper's z = (r, beta) (Sec. IV) of each centre (K, 2) [m] seen from ``origin_xy``
+    (2,) along ``heading`` [rad]: horizontal range plus N(0, sigma_r), bearing counter-clockwise
+    from the heading plus N(0, sigma_beta) (no noise when not ``noisy``; the reported
+    covariance W is always the sensor's, and the random stream is drawn either way)."""
+    W = np.diag([sigma_r**2, sigma_beta**2])
+    centres_xy = np.asarray(centres_xy, dtype=np.float64).reshape(-1, 2)
+    noise = rng.standard_normal((len(centres_xy), 2)) * [sigma_r, sigma_beta]
+    if not noisy:
+        noise[:] = 0.0
+    o = np.asarray(origin_xy, dtype=np.float64)
+    # per element with libm's hypot and atan2 (numpy's vectorised ones can differ in the last
+    # bit, and the same seed must keep giving the same bits)
+    d = [(float(c[0] - o[0]), float(c[1] - o[1])) for c in centres_xy]
+    r = [math.hypot(dx, dy) + n for (dx, dy), n in zip(d, noise[:, 0], strict=True)]
+    b = [
+        float(wrap_angle(math.atan2(dy, dx) - heading + n))
+        for (dx, dy), n in zip(d, noise[:, 1], strict=True)
+    ]
+    return [
+        RangeBearing(t=t, range=float(r[k]), bearing=float(b[k]), covariance=W.copy())
+        for k in range(len(d))
+    ]
+
+
 def ideal_observations(
     scene: LidarScene,
     T_world_lidar: Array,
@@ -94,18 +133,32 @@ def ideal_observations(
     default mount has no yaw).
     """
     _, _, sigma_r, sigma_beta, _, _ = _limits(lidar_cfg)
-    vis = visible_rocks(scene, T_world_lidar, rocks, lidar_cfg)
+    vis = np.flatnonzero(visible_rocks(scene, T_world_lidar, rocks, lidar_cfg))
     ref = np.asarray(T_world_lidar if T_world_base is None else T_world_base)
     heading = math.atan2(ref[1, 0], ref[0, 0])
-    o = ref[:3, 3]
-    W = np.diag([sigma_r**2, sigma_beta**2])
-    out, ids = [], []
-    for k in np.flatnonzero(vis):
-        rock = rocks[k]
-        dx, dy = rock.centre[0] - o[0], rock.centre[1] - o[1]
-        n_r, n_b = rng.standard_normal(2)
-        r = math.hypot(dx, dy) + sigma_r * n_r
-        b = float(wrap_angle(math.atan2(dy, dx) - heading + sigma_beta * n_b))
-        out.append(RangeBearing(t=t, range=r, bearing=b, covariance=W.copy()))
-        ids.append(int(rock.id))
-    return out, ids
+    centres = np.array([rocks[k].centre[:2] for k in vis]).reshape(-1, 2)
+    out = range_bearing(ref[:2, 3], heading, centres, t, rng, sigma_r, sigma_beta)
+    return out, [int(rocks[k].id) for k in vis]
+
+
+def gated_observations(
+    q: Array,
+    rocks: tuple[Landmark, ...],
+    lidar_cfg: Lidar,
+    t: float,
+    rng: np.random.Generator,
+    noisy: bool = True,
+) -> tuple[list[RangeBearing], list[int]]:
+    """The paper's sensor without occlusion: z = (r, beta) of every rock centre whose
+    horizontal range from the planar state q = (x, y, psi) is within [min_range, max_range],
+    and apart (the truth stream) the rock id of each. No noise when not ``noisy`` (the
+    covariance stays the sensor's)."""
+    sigma_r, sigma_beta = lidar_cfg.sigma_r_m, math.radians(lidar_cfg.sigma_beta_deg)
+    if not rocks:
+        return [], []
+    c = np.array([r.centre[:2] for r in rocks])
+    d = c - np.asarray(q[:2], dtype=np.float64)
+    rng_true = np.hypot(d[:, 0], d[:, 1])
+    vis = np.flatnonzero((rng_true >= lidar_cfg.min_range_m) & (rng_true <= lidar_cfg.max_range_m))
+    out = range_bearing(q[:2], float(q[2]), c[vis], t, rng, sigma_r, sigma_beta, noisy)
+    return out, [int(rocks[i].id) for i in vis]

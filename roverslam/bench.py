@@ -24,7 +24,7 @@ from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Dataset
 from roverslam.datasets.errors import ConfigError, DatasetError
 from roverslam.datasets.geometry import se3_from_planar
-from roverslam.datasets.ply import atomic_write_bytes
+from roverslam.datasets.io import atomic_write_bytes
 from roverslam.slam import metrics as M
 from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning

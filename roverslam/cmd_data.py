@@ -63,11 +63,11 @@ def export_cmd(
     json_: bool = JSON_OPT,
 ) -> None:
     """Export a dataset as a ROS 2 bag (MCAP or sqlite3) or a folder of PLY scans."""
-    from roverslam.datasets.exporters import export
     from roverslam.datasets.loaders import open as open_dataset
+    from roverslam.export import export_dataset
 
     options = {"storage": storage} if format == "rosbag2" else {}
-    summary = export(open_dataset(dataset), out, format, force=force, **options)
+    summary = export_dataset(open_dataset(dataset), out, format, force=force, **options)
     if json_:
         emit_json(summary)
     elif format == "rosbag2":

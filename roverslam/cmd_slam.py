@@ -94,7 +94,7 @@ def bench(
         _bench_real(str(dataset), out, json_)
         return
     if synthetic:
-        from roverslam.datasets.synthetic import synthetic_dataset
+        from roverslam.synthetic import synthetic_dataset
 
         ds = synthetic_dataset(seed=seed, scans=synthetic_scans, n_epochs=epochs)
     else:
@@ -141,7 +141,7 @@ def _bench_real(name: str, out: Path, json_: bool) -> None:
     from roverslam.app import to_json
     from roverslam.bench import _write_poses
     from roverslam.datasets import open as open_dataset
-    from roverslam.datasets.ply import atomic_write_bytes
+    from roverslam.datasets.io import atomic_write_bytes
 
     ds = open_dataset(name)
     report = R.benchmark(ds)

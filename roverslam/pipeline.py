@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from roverslam.datasets.config import Scenario, dump_yaml
-from roverslam.datasets.ply import atomic_write_bytes
+from roverslam.datasets.io import atomic_write_bytes
 from roverslam.datasets.site_io import write_site
 
 log = logging.getLogger(__name__)

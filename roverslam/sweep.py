@@ -28,7 +28,7 @@ import numpy as np
 
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError, DatasetError
-from roverslam.datasets.ply import atomic_write_bytes
+from roverslam.datasets.io import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 STATS = ("mean", "median", "std", "min", "max", "n")

@@ -1,12 +1,15 @@
-"""The package star (STYLE.md): domain packages meet only in ``datasets``.
+"""The package star: domain packages meet only in ``datasets``, the floor, which holds records,
+geometry and file formats and nothing that simulates, senses or estimates.
 
-Reads every module's imports with ``ast`` (import-linter cannot see the package-dir mapping of
-an editable install) and fails naming the file and the import.
+Reads every module with ``ast`` (import-linter cannot see the package-dir mapping of an
+editable install) and fails naming the file, the line and the rule.
 """
 
 from __future__ import annotations
 
 import ast
+import re
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,6 +30,59 @@ CONFINED = {
     "kiss_icp": lambda rel: rel.as_posix() == "slam/lidar_odometry.py",
     "matplotlib": lambda rel: rel.stem == "viz" or rel.stem.endswith("_viz"),
 }
+
+
+# ``datasets`` may import the standard library, numpy and the format libraries only: a
+# simulator (numba kernels, trimesh meshes), a sensor (Open3D raycasting) or an estimator
+# (GTSAM, KISS-ICP, scipy.optimize) there would make the floor depend on a domain's parts
+FLOOR_THIRD_PARTY = {"numpy", "yaml", "pydantic", "rosbags"}
+# nor define what only a domain does: a function named for casting or marching rays, rendering,
+# simulating, integrating or propagating a state, dead reckoning, scattering rocks ...
+FLOOR_FORBIDDEN_DEF = re.compile(
+    r"(^|_)(ray|rays|raycast|cast|march|render|simulate|integrate|propagate|predict|reckoning"
+    r"|waypoint|scatter)(_|$)"
+)
+# ... or draw random numbers (the noise of a sensor or a simulation)
+FLOOR_FORBIDDEN_CALL = {
+    "default_rng",
+    "standard_normal",
+    "normal",
+    "uniform",
+    "multivariate_normal",
+}
+
+
+def floor_violations(path: Path, rel: Path) -> list[str]:
+    """What keeps the ``datasets`` module at ``path`` (``rel`` in the repo) from being the floor:
+    a third-party import outside ``FLOOR_THIRD_PARTY``, a function named for simulation,
+    sensing or estimation, a random draw."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    bad = []
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            names = [node.module]
+        for name in names:
+            top = name.split(".")[0]
+            if top not in sys.stdlib_module_names | FLOOR_THIRD_PARTY | {"roverslam", "__future__"}:
+                bad.append(
+                    f"{rel}:{node.lineno}: imports {name} (datasets is the floor: stdlib, "
+                    f"{', '.join(sorted(FLOOR_THIRD_PARTY))})"
+                )
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and FLOOR_FORBIDDEN_DEF.search(
+            node.name
+        ):
+            bad.append(
+                f"{rel}:{node.lineno}: defines {node.name} (simulation, sensing or "
+                "estimation belongs to sim/, perception/ or slam/)"
+            )
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute | ast.Name):
+            fn = node.func.attr if isinstance(node.func, ast.Attribute) else node.func.id
+            if fn in FLOOR_FORBIDDEN_CALL:
+                bad.append(f"{rel}:{node.lineno}: calls {fn} (datasets draws no random numbers)")
+    return bad
 
 
 def _imports(path: Path, pkg: str) -> list[tuple[int, str]]:
@@ -95,3 +151,32 @@ def test_the_checker_catches_forbidden_edges(tmp_path: Path) -> None:
     assert violations(src, Path("roverslam/pipeline.py")) == [
         "roverslam/pipeline.py:5: imports sim.vehicle by its folder name; use roverslam.*"
     ]
+
+
+def test_datasets_is_only_the_floor() -> None:
+    bad = [
+        v
+        for p in sorted((ROOT / "datasets").rglob("*.py"))
+        for v in floor_violations(p, p.relative_to(ROOT))
+    ]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_floor_checker_catches_simulation_sensing_and_estimation(tmp_path: Path) -> None:
+    src = tmp_path / "synthetic.py"
+    src.write_text(
+        "import numpy as np\nimport yaml\nfrom scipy.optimize import least_squares\n"
+        "import numba\nfrom .records import Scan\n\n\n"
+        "def render_scan(q):\n    return q\n\n\n"
+        "def dead_reckoning(steps):\n    return steps\n\n\n"
+        "def waypoint_path(rng):\n    return rng.standard_normal(2)\n\n\n"
+        "def read_times(path):\n    return np.loadtxt(path)\n"
+    )
+    bad = floor_violations(src, Path("datasets/synthetic.py"))
+    assert len(bad) == 6, bad
+    assert "datasets/synthetic.py:3: imports scipy.optimize" in bad[0]
+    assert any(":4: imports numba" in b for b in bad)
+    for name in ("render_scan", "dead_reckoning", "waypoint_path"):
+        assert any(f"defines {name}" in b for b in bad), name
+    assert any(":17: calls standard_normal" in b for b in bad)
+    assert not any("read_times" in b or "imports yaml" in b or "records" in b for b in bad)

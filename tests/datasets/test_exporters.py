@@ -10,9 +10,8 @@ import pytest
 import roverslam.datasets as rd
 from numpy.testing import assert_allclose, assert_array_equal
 from roverslam.datasets.dataset import InMemoryDataset
-from roverslam.datasets.exporters import CLOUD_DTYPE, dead_reckoning, export
+from roverslam.datasets.exporters import CLOUD_DTYPE, BagOdometry, export
 from roverslam.datasets.ply import read_points_ply
-from roverslam.datasets.records import OdometryStep
 from roverslam.datasets.tables import matrix_from_quat_xyzw
 
 
@@ -28,6 +27,14 @@ def _read_bag(path: Path) -> dict[str, list]:
     return out
 
 
+def _odometry(n: int) -> BagOdometry:
+    """A made-up dead reckoning of ``n`` samples (what the composition root hands in)."""
+    k = np.arange(n, dtype=np.float64)
+    poses = np.stack([0.5 * k, -0.25 * k, 0.3 * k - 1.0], axis=1)
+    covs = np.einsum("k,ij->kij", 1.0 + k, np.diag([0.04, 0.09, 1e-4]))
+    return BagOdometry(poses=poses, covariances=covs)
+
+
 def _pose(p) -> np.ndarray:
     M = np.eye(4)
     o = p.orientation
@@ -41,7 +48,8 @@ def test_the_bag_reads_back_with_rosbags(
     tmp_path: Path, tiny_dataset: InMemoryDataset, storage: str
 ) -> None:
     out = tmp_path / "bag"
-    summary = export(tiny_dataset, out, "rosbag2", storage=storage)
+    odom = _odometry(len(tiny_dataset.odometry))
+    summary = export(tiny_dataset, out, "rosbag2", storage=storage, odometry=odom)
     suffix = ".mcap" if storage == "mcap" else ".db3"
     assert (out / "metadata.yaml").is_file() and any(out.glob(f"*{suffix}"))
     bag = _read_bag(out)
@@ -73,30 +81,42 @@ def test_the_bag_reads_back_with_rosbags(
         [tf.transform.translation.x, tf.transform.translation.z],
         tiny_dataset.T_base_lidar[[0, 2], 3],
     )
-    for (_, imu), (_, odom), step in zip(
-        bag["/imu"], bag["/odom"], tiny_dataset.odometry, strict=True
+    for k, ((_, imu), (_, msg), step) in enumerate(
+        zip(bag["/imu"], bag["/odom"], tiny_dataset.odometry, strict=True)
     ):
         q = imu.orientation
         assert math.isclose(
             2 * math.atan2(q.z, q.w), math.remainder(step.yaw, 2 * math.pi), abs_tol=1e-12
         )
-        cov = odom.pose.covariance.reshape(6, 6)
-        assert cov[0, 0] > 0 and cov[5, 5] > 0 and imu.linear_acceleration_covariance[0] == -1
+        # /odom is the dead reckoning handed in, pose and (x, y, yaw) covariance
+        M = _pose(msg.pose.pose)
+        assert_allclose(M[:2, 3], odom.poses[k, :2], atol=1e-12)
+        assert math.isclose(
+            math.atan2(M[1, 0], M[0, 0]),
+            math.remainder(odom.poses[k, 2], 2 * math.pi),
+            abs_tol=1e-12,
+        )
+        cov = msg.pose.covariance.reshape(6, 6)
+        assert_allclose(cov[np.ix_([0, 1, 5], [0, 1, 5])], odom.covariances[k])
+        assert imu.orientation_covariance[8] == odom.covariances[k, 2, 2]
+        assert imu.linear_acceleration_covariance[0] == -1
     ts = [t for t, _ in bag["/odom"]]
     assert ts == sorted(ts)
 
 
-def test_dead_reckoning_follows_eq_6_and_grows_its_covariance() -> None:
-    steps = tuple(
-        OdometryStep(t=float(k), dt=1.0, distance=1.0, yaw=math.pi / 2) for k in range(1, 5)
-    )
-    poses, covs = dead_reckoning(steps, (2.0, 3.0), sigma_d_m=0.1, sigma_yaw_rad=0.01)
-    assert_allclose(poses[-1], [2.0, 7.0, math.pi / 2], atol=1e-12)  # 4 m due north
-    # heading north: along-track (y) variance is k sigma_d^2 exactly
-    assert_allclose(covs[:, 1, 1], 0.01 * np.arange(1, 5), rtol=1e-12)
-    assert np.all(np.diff(covs[:, 0, 0]) > 0)  # cross-track grows with the heading noise
-    _, cov_abs = dead_reckoning(steps, (0, 0), 0.1, 0.01, yaw_mode="absolute")
-    assert_allclose(cov_abs[:, 2, 2], 1e-4)
+def test_without_odometry_the_bag_has_no_odom_and_an_unknown_imu_covariance(
+    tmp_path: Path, tiny_dataset: InMemoryDataset
+) -> None:
+    bag = _read_bag(Path(export(tiny_dataset, tmp_path / "bag", "rosbag2")["path"]))
+    assert "/odom" not in bag and len(bag["/imu"]) == len(tiny_dataset.odometry)
+    assert all(not np.any(m.orientation_covariance) for _, m in bag["/imu"])  # all zeros: unknown
+
+
+def test_odometry_of_the_wrong_length_is_refused(
+    tmp_path: Path, tiny_dataset: InMemoryDataset
+) -> None:
+    with pytest.raises(rd.DatasetError, match="odometry samples"):
+        export(tiny_dataset, tmp_path / "bag", "rosbag2", odometry=_odometry(2))
 
 
 def test_ply_folder_reloads_through_the_scan_loader(

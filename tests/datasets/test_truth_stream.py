@@ -15,7 +15,8 @@ from roverslam.datasets.dataset import Frame
 from roverslam.datasets.format import write_dataset
 from roverslam.datasets.geometry import wrap_angle
 from roverslam.datasets.records import FrameTruth, OdometryStep, RangeBearing, Scan
-from roverslam.datasets.synthetic import synthetic_dataset
+
+from roverslam.synthetic import synthetic_dataset
 
 # names that would smuggle the simulator's truth into what an estimator reads
 FORBIDDEN_FIELDS = frozenset(

@@ -138,14 +138,14 @@ def test_render_outside_the_traverse_exits_2_naming_at(tmp_path: Path, at: str) 
 
 
 def test_render_at_the_end_of_the_straight_line_is_accepted(small_scenario) -> None:
-    from roverslam.cmd_perception import _check_at, straight_line_end_s
+    from roverslam.scan_pipeline import check_at, straight_line_end_s
 
     end = straight_line_end_s(small_scenario)  # 50 m at 38 m/h
     assert end == pytest.approx(50.0 / (38.0 / 3600.0))
-    _check_at(0.0, end, "the straight line")
-    _check_at(end, end, "the straight line")
+    check_at(0.0, end, "the straight line")
+    check_at(end, end, "the straight line")
     with pytest.raises(ConfigError, match=r"--at: .* \[0, 4736.84\] s \(the simulated traverse\)"):
-        _check_at(end + 1.0, end, "the simulated traverse")
+        check_at(end + 1.0, end, "the simulated traverse")
 
 
 def test_render_with_a_lowercase_preset_reports_the_canonical_name(

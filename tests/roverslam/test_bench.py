@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from roverslam.datasets.synthetic import synthetic_dataset
 from typer.testing import CliRunner
 
 from roverslam.bench import run_bench
 from roverslam.cli import app
+from roverslam.synthetic import synthetic_dataset
 
 runner = CliRunner()
 SCHEMA = (

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from roverslam.datasets.dataset import InMemoryDataset
-from roverslam.datasets.synthetic import synthetic_dataset
 
 from roverslam.bench import BASES, LANDMARK_FAMILIES, run_bench
+from roverslam.synthetic import synthetic_dataset
 
 
 def _scrambled(ds: InMemoryDataset, seed: int) -> InMemoryDataset:

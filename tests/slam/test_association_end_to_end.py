@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 import pytest
 from roverslam.datasets.records import RangeBearing
-from roverslam.datasets.synthetic import square_loop_dataset, synthetic_dataset
 from roverslam.slam import metrics as M
 from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
@@ -16,6 +15,8 @@ from roverslam.slam.estimate import Epoch, EstimationError, epochs_from_frames
 from roverslam.slam.graph import run_graph
 from roverslam.slam.motion import OdometryNoise
 
+from roverslam.synthetic import synthetic_dataset
+from tests.slam.loops import square_loop_dataset
 from tests.slam.scoring import truth_ids, with_clutter
 
 P0 = np.diag([5.0**2, 5.0**2, np.deg2rad(0.001) ** 2])  # paper Sec. IV

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from roverslam.datasets.config import Scenario
-from roverslam.datasets.synthetic import square_loop_dataset, synthetic_dataset
 from roverslam.slam import metrics as M
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.ekf import EkfOptions, EkfSlam, run_ekf
@@ -15,6 +14,8 @@ from roverslam.slam.graph import body_to_world, run_graph, world_to_body
 from roverslam.slam.motion import OdometryNoise
 from scipy.stats import chi2
 
+from roverslam.synthetic import synthetic_dataset
+from tests.slam.loops import square_loop_dataset
 from tests.slam.scoring import landmark_sources, truth_ids
 
 P0 = np.diag([5.0**2, 5.0**2, np.deg2rad(0.001) ** 2])  # paper Sec. IV

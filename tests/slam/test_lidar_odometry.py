@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.geometry import planar_from_se3, se3, se3_from_planar
 from roverslam.datasets.records import OdometryStep, Scan
-from roverslam.datasets.synthetic import Relief, synthetic_dataset
+from roverslam.sim.kinematic import Relief
 from roverslam.slam import metrics as M
 from roverslam.slam.lidar_odometry import (
     KissOdometry,
@@ -23,6 +23,8 @@ from roverslam.slam.lidar_odometry import (
     registration_quality,
     run_kiss_icp,
 )
+
+from roverslam.synthetic import synthetic_dataset
 
 
 def _box_room(rng: np.random.Generator, n: int = 3000) -> np.ndarray:

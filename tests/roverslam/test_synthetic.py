@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from roverslam.datasets.config import Scenario
-from roverslam.datasets.synthetic import square_loop_dataset, synthetic_dataset
 from roverslam.slam.metrics import distance_travelled
+
+from roverslam.synthetic import synthetic_dataset
+from tests.slam.loops import square_loop_dataset
 
 
 def test_paper_like_path_and_observations() -> None:

@@ -1,0 +1,50 @@
+"""The bag's /odom is slam's dead reckoning (the ``dr`` variant), from the composition root."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from numpy.testing import assert_allclose
+from roverslam.datasets.format import write_dataset
+from roverslam.slam.dead_reckoning import run_dead_reckoning
+from roverslam.slam.estimate import epochs_from_frames
+from typer.testing import CliRunner
+
+from roverslam.bench import initial_covariance, noise_from_scenario
+from roverslam.cli import app
+from roverslam.export import bag_odometry
+from roverslam.synthetic import synthetic_dataset
+
+
+def test_bag_odometry_is_the_dr_variant_at_every_epoch() -> None:
+    ds = synthetic_dataset(seed=3, n_epochs=30)
+    sc = ds.scenario
+    q0 = np.array([*sc.mission.start_m, np.deg2rad(sc.mission.start_heading_deg)])
+    dr = run_dead_reckoning(
+        epochs_from_frames(ds), q0, initial_covariance(sc), noise_from_scenario(sc)
+    )
+    odom = bag_odometry(ds)
+    assert len(odom.poses) == len(ds.odometry)
+    # the sample that closes each epoch carries that epoch's dead reckoning
+    last = {f.index: ds.odometry.index(f.odometry[-1]) for f in ds if f.odometry}
+    for k, i in last.items():
+        assert_allclose(odom.poses[i], dr.poses[k], rtol=0, atol=1e-12)
+        assert_allclose(odom.covariances[i], dr.covariances[k], rtol=1e-12, atol=0)
+
+
+def test_export_command_writes_the_dead_reckoning(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    ds = synthetic_dataset(seed=3, n_epochs=6, scans=True, scan_kwargs={"n_azimuth": 90})
+    write_dataset(ds, tmp_path / "data", ds.scenario)
+    res = CliRunner().invoke(app, ["export", str(tmp_path / "data"), "--out", str(tmp_path / "b")])
+    assert res.exit_code == 0, res.output
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(tmp_path / "b") as reader:
+        conns = [c for c in reader.connections if c.topic == "/odom"]
+        got = [ts.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+    want = bag_odometry(ds).poses
+    xy = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for m in got])
+    assert_allclose(xy, want[:, :2], atol=1e-9)

@@ -108,7 +108,7 @@ def speed(quick: bool) -> None:
     ds = synthetic_dataset(seed=0)
     ep = epochs_from_frames(ds)
     q0, P0, noise = (
-        ds.truth.planar[0],
+        ds.groundtruth.planar[0],
         initial_covariance(ds.scenario),
         noise_from_scenario(ds.scenario),
     )

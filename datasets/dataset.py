@@ -84,12 +84,15 @@ class Dataset(ABC, Sequence[Frame]):
 
 @dataclass(frozen=True)
 class InMemoryDataset(Dataset):
-    """A dataset held in memory: what ``generate`` builds before writing, and what tests use."""
+    """A dataset held in memory: what ``generate`` builds before writing, and what tests use.
+
+    ``groundtruth`` and ``landmarks`` are fields under the interface's own names (a field
+    with a default is a plain class attribute, so it stands in for the abstract property)."""
 
     frames: tuple[Frame, ...]
     odometry_steps: tuple[OdometryStep, ...]
-    truth: Trajectory | None
-    rocks: tuple[Landmark, ...] = ()
+    groundtruth: Trajectory | None = None
+    landmarks: tuple[Landmark, ...] = ()
     mount: np.ndarray = field(default_factory=lambda: np.eye(4))
     source_scenario: Scenario | None = None
     truths: tuple[FrameTruth, ...] = ()  # aligned with ``frames`` (empty: no per-frame truth)
@@ -103,14 +106,6 @@ class InMemoryDataset(Dataset):
     @property
     def odometry(self) -> tuple[OdometryStep, ...]:
         return self.odometry_steps
-
-    @property
-    def groundtruth(self) -> Trajectory | None:
-        return self.truth
-
-    @property
-    def landmarks(self) -> tuple[Landmark, ...]:
-        return self.rocks
 
     @property
     def T_base_lidar(self) -> np.ndarray:

@@ -412,7 +412,7 @@ def dataset_from_graph(
     return GtsamDataset(
         frames=tuple(frames),
         odometry_steps=tuple(steps),
-        truth=None,
+        groundtruth=None,
         truths=tuple(truths),
         name=name,
         graph=g,

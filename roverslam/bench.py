@@ -29,7 +29,7 @@ from roverslam.slam import metrics as M
 from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.ekf import EkfOptions, run_ekf
-from roverslam.slam.estimate import Epoch, Estimate
+from roverslam.slam.estimate import Epoch, Estimate, epoch_from_frame
 from roverslam.slam.motion import OdometryNoise
 
 log = logging.getLogger(__name__)
@@ -222,15 +222,8 @@ def score(
     if truth is None:
         return out | {"notes": est.notes}
     out |= M.trajectory_metrics(est.poses, truth)
-    To = M.origin_alignment(est.poses, truth)
-    dist = M.distance_travelled(truth)
-    idx = np.unique(np.searchsorted(dist, np.arange(0.0, dist[-1] + 1e-9, 10.0)))
-    idx = idx[idx < len(dist)]
-    out["error_vs_distance"] = {  # every 10 m travelled (Fig. 7a)
-        "distance_m": dist[idx].tolist(),
-        "error_m": M.position_errors(est.poses, truth)[idx].tolist(),
-        "error_origin_m": M.position_errors(M.apply_se2(To, est.poses), truth)[idx].tolist(),
-    }
+    evd = M.error_vs_distance(est.poses, truth, every_m=10.0)  # every 10 m travelled (Fig. 7a)
+    out["error_vs_distance"] = {k: v.tolist() for k, v in evd.items()}
     # the map: Hungarian assignment to the rocks within a gate, after the SE(2) alignment of
     # the trajectory (the map's global offset and rotation are those of the trajectory)
     Ts = M.umeyama_se2(est.poses[:, :2], truth[:, :2])
@@ -479,8 +472,7 @@ def _read_epochs(
     it = tqdm(range(len(dataset)), desc="frames", disable=not progress, leave=False)
     for i in it:
         f = dataset[i]
-        obs = f.ideal_observations if observations == "ideal" else f.observations
-        epochs.append(Epoch(t=float(f.t), odometry=tuple(f.odometry), observations=tuple(obs)))
+        epochs.append(epoch_from_frame(f, observations))  # type: ignore[arg-type]
         if not kiss or f.scan is None:
             continue
         from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, needs_deskew
@@ -560,12 +552,10 @@ def _write_outputs(
         )
         if slam is not None:
             files["fig6"] = str(viz.plot_slam(slam, truth, rocks_xy, out / "fig6_slam.png"))
-        errs = {n: M.position_errors(e.poses, truth) for n, e in estimates.items()}
+        curves = {n: M.error_vs_distance(e.poses, truth) for n, e in estimates.items()}
+        errs = {n: c["error_m"] for n, c in curves.items()}
         files["fig7a"] = str(viz.plot_error_vs_distance(dist, errs, out / "fig7a_error.png"))
-        errs_o = {
-            n: M.position_errors(M.apply_se2(M.origin_alignment(e.poses, truth), e.poses), truth)
-            for n, e in estimates.items()
-        }
+        errs_o = {n: c["error_origin_m"] for n, c in curves.items()}
         files["fig7a_origin"] = str(
             viz.plot_error_vs_distance(
                 dist,

@@ -97,7 +97,7 @@ def run_one(
     ds = open_dataset(data, verify="sizes")
     if done is None:
         done = run_bench(ds, variants, rd, seed=seed, **({"figures": False} | bench_options))
-        write_error_series(rd, ds.groundtruth.planar, list(done["variants"]))
+        write_error_series(rd, done)
     if coverage is None:
         coverage = dataset_coverage(open_dataset(data, verify="sizes", scans=False))
         _write_json(rd / "coverage.json", coverage)
@@ -391,32 +391,18 @@ def format_table(
 SERIES = "error_vs_distance.json"
 
 
-def write_error_series(rd: Path, truth: np.ndarray, variants: list[str]) -> Path:
+def write_error_series(rd: Path, metrics: dict[str, Any]) -> Path:
     """``DIR/seed-NNNN/error_vs_distance.json``: per variant, the origin-aligned position
-    error [m] (the estimate moved so its first pose is the true first pose, slam/metrics.py)
-    against the distance travelled [m], from the bench's TUM pose files."""
-    from roverslam.datasets.geometry import planar_from_se3
-    from roverslam.datasets.tables import read_tum
-    from roverslam.slam import metrics as M
-
-    dist = M.distance_travelled(truth)
-    out: dict[str, dict[str, list[float]]] = {}
-    for v in variants:
-        path = rd / "poses" / f"{v}_tum.txt"
-        if not path.is_file():
-            continue
-        _, T = read_tum(path)
-        est = planar_from_se3(T)
-        if len(est) != len(truth):
-            log.warning(
-                "%s: %d poses for %d truth poses; left out of the plot", path, len(est), len(truth)
-            )
-            continue
-        aligned = M.apply_se2(M.origin_alignment(est, truth), est)
-        out[v] = {
-            "distance_m": dist.tolist(),
-            "error_m": M.position_errors(aligned, truth).tolist(),
+    error [m] (the estimate moved so its first pose is the true first pose) against the distance
+    travelled [m], every 10 m: the bench's ``error_vs_distance`` (slam/metrics.py)."""
+    out = {
+        v: {
+            "distance_m": m["error_vs_distance"]["distance_m"],
+            "error_m": m["error_vs_distance"]["error_origin_m"],
         }
+        for v, m in metrics["variants"].items()
+        if "error_vs_distance" in m
+    }
     path = rd / SERIES
     path.write_text(json.dumps(out) + "\n")
     return path

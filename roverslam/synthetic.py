@@ -123,11 +123,11 @@ def synthetic_dataset(
     return InMemoryDataset(
         frames=tuple(frames),
         odometry_steps=steps,
-        truth=Trajectory(
+        groundtruth=Trajectory(
             times=np.array([f.t for f in frames]),
             poses=se3_from_planar(truth[:, 0], truth[:, 1], truth[:, 2]),
         ),
-        rocks=tuple(rocks),
+        landmarks=tuple(rocks),
         mount=mount,
         source_scenario=sc,
         truths=tuple(truths),

@@ -29,15 +29,18 @@ class Epoch:
     observations: tuple[RangeBearing, ...]  # range/bearing, lidar at the rover's planar pose
 
 
+def epoch_from_frame(frame: Frame, observations: ObservationKind = "ideal") -> Epoch:
+    """The epoch of one dataset frame, with the ideal or the point-cloud-extracted
+    observations (the one place that chooses between them)."""
+    obs = frame.ideal_observations if observations == "ideal" else frame.observations
+    return Epoch(t=float(frame.t), odometry=tuple(frame.odometry), observations=tuple(obs))
+
+
 def epochs_from_frames(
     frames: Iterable[Frame], observations: ObservationKind = "ideal"
 ) -> list[Epoch]:
-    """Epochs from dataset frames, with the ideal or the point-cloud-extracted observations."""
-    out = []
-    for f in frames:
-        obs = f.ideal_observations if observations == "ideal" else f.observations
-        out.append(Epoch(t=float(f.t), odometry=tuple(f.odometry), observations=tuple(obs)))
-    return out
+    """Epochs from dataset frames (``epoch_from_frame``)."""
+    return [epoch_from_frame(f, observations) for f in frames]
 
 
 @dataclass

@@ -82,6 +82,28 @@ def distance_travelled(truth: Array) -> Array:
     return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(truth[:, :2], axis=0), axis=1))]
 
 
+def origin_aligned_errors(est: Array, truth: Array) -> Array:
+    """(N,) [m] position error of the estimate moved so that its first pose is the true first
+    pose (``origin_alignment``): the error accumulated since the start."""
+    return position_errors(apply_se2(origin_alignment(est, truth), est), truth)
+
+
+def error_vs_distance(est: Array, truth: Array, every_m: float | None = None) -> dict[str, Array]:
+    """The paper's Fig. 7a series: distance travelled [m], position error [m] and origin-aligned
+    position error [m], at every epoch or, with ``every_m``, at the first epoch at or past each
+    multiple of ``every_m`` travelled."""
+    dist = distance_travelled(truth)
+    idx = np.arange(len(dist))
+    if every_m is not None:
+        idx = np.unique(np.searchsorted(dist, np.arange(0.0, dist[-1] + 1e-9, every_m)))
+        idx = idx[idx < len(dist)]
+    return {
+        "distance_m": dist[idx],
+        "error_m": position_errors(est, truth)[idx],
+        "error_origin_m": origin_aligned_errors(est, truth)[idx],
+    }
+
+
 def rpe(est: Array, truth: Array, delta_m: float) -> float:
     """RMS relative translation error [m] over segments of ``delta_m`` travelled metres."""
     s = distance_travelled(truth)
@@ -298,8 +320,7 @@ def association_scores(
 def trajectory_metrics(est: Array, truth: Array) -> dict[str, float]:
     """Final error and ATE unaligned, origin-aligned and SE(2)-aligned; RPE per 10 m, 100 m."""
     e = position_errors(est, truth)
-    To = origin_alignment(est, truth)
-    eo = position_errors(apply_se2(To, est), truth)
+    eo = origin_aligned_errors(est, truth)
     Ts = umeyama_se2(est[:, :2], truth[:, :2])
     es = position_errors(apply_se2(Ts, est), truth)
     return {

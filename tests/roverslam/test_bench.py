@@ -156,7 +156,7 @@ def test_run_bench_is_seeded_and_the_truth_start_option() -> None:
     a, b = (run_bench(ds, ["ekf"], None, seed=7) for _ in range(2))
     assert a["variants"]["ekf-jcbb"]["final_error_m"] == b["variants"]["ekf-jcbb"]["final_error_m"]
     c = run_bench(ds, ["dr"], None, start="truth")
-    assert c["options"]["initial_pose"] == pytest.approx(ds.truth.planar[0].tolist())
+    assert c["options"]["initial_pose"] == pytest.approx(ds.groundtruth.planar[0].tolist())
 
 
 def test_bench_on_a_gtsam_name_refuses_an_unknown_file(tmp_path: Path) -> None:

@@ -13,10 +13,10 @@ from tests.slam.loops import square_loop_dataset
 
 def test_paper_like_path_and_observations() -> None:
     ds = synthetic_dataset(seed=1)
-    truth = ds.truth.planar
+    truth = ds.groundtruth.planar
     # Sec. III: from (0, 0) to about (100, 350) m at 38 m/h, one LIDAR epoch per 60 s
     assert np.hypot(*(truth[-1, :2] - [100.0, 350.0])) < 2.0
-    assert 550 < len(ds) < 650 and len(ds.rocks) == 200
+    assert 550 < len(ds) < 650 and len(ds.landmarks) == 200
     assert np.diff(ds.times) == pytest.approx(60.0)
     step = distance_travelled(truth)[-1] / (len(ds) - 1)
     assert step == pytest.approx(38.0 / 3600 * 60, rel=1e-3)
@@ -37,9 +37,9 @@ def test_odometry_noise_follows_the_yaw_mode() -> None:
         seed=3,
         n_epochs=300,
     )
-    t_inc = inc.truth.planar[:, 2]  # the reference sample at t = 0, then one per epoch
+    t_inc = inc.groundtruth.planar[:, 2]  # the reference sample at t = 0, then one per epoch
     err_inc = np.array([s.yaw for s in inc.odometry]) - t_inc
-    err_ab = np.array([s.yaw for s in ab.odometry]) - ab.truth.planar[:, 2]
+    err_ab = np.array([s.yaw for s in ab.odometry]) - ab.groundtruth.planar[:, 2]
     s = np.deg2rad(0.8)
     assert np.std(err_ab) == pytest.approx(s, rel=0.2)  # bounded, sigma_psi
     assert np.std(np.diff(err_inc)) == pytest.approx(s, rel=0.2)  # a random walk's steps
@@ -53,6 +53,6 @@ def test_same_seed_same_bits_and_noise_free() -> None:
     assert a.frame_truth(10).ideal_observation_ids == b.frame_truth(10).ideal_observation_ids
     assert a.odometry == b.odometry
     sq = square_loop_dataset()
-    assert np.allclose(sq.truth.planar[-1, :2], 0.0)
+    assert np.allclose(sq.groundtruth.planar[-1, :2], 0.0)
     d = np.array([s.distance for s in sq.odometry])
     assert set(np.round(d, 9)) == {0.0, 1.0}

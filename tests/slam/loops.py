@@ -70,8 +70,8 @@ def square_loop_dataset(
     return InMemoryDataset(
         frames=tuple(frames),
         odometry_steps=tuple(steps),
-        truth=Trajectory(times=np.arange(len(S)) * period, poses=T),
-        rocks=rocks,
+        groundtruth=Trajectory(times=np.arange(len(S)) * period, poses=T),
+        landmarks=rocks,
         source_scenario=sc,
         truths=tuple(truths),
     )

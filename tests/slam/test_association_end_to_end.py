@@ -39,7 +39,7 @@ def _estimate(name: str, epochs, q0, ids=None, gating: Gating | None = None):
 def cluttered():
     ds = synthetic_dataset(seed=7, n_epochs=80)
     epochs, ids = with_clutter(epochs_from_frames(ds), truth_ids(ds), seed=8)
-    q0 = ds.truth.planar[0] + np.random.default_rng(9).multivariate_normal(np.zeros(3), P0)
+    q0 = ds.groundtruth.planar[0] + np.random.default_rng(9).multivariate_normal(np.zeros(3), P0)
     oracle = _estimate("ekf-oracle", epochs, q0, ids)
     return ds, epochs, ids, q0, oracle
 
@@ -53,8 +53,8 @@ def test_association_with_clutter_is_precise_and_maps_no_clutter(cluttered, name
     s = M.association_scores(est.associations, ids, len(est.landmark_xy))
     assert s["association_precision"] >= 0.99 and s["association_recall"] >= 0.95, s
     assert s["landmarks_clutter"] == 0 and s["rocks_split"] == 0
-    rocks = np.array([r.centre[:2] for r in ds.rocks])
-    truth = ds.truth.planar
+    rocks = np.array([r.centre[:2] for r in ds.landmarks])
+    truth = ds.groundtruth.planar
     To = M.origin_alignment(est.poses, truth)
     err = M.position_errors(M.apply_se2(To, est.poses), truth)[-1]
     err_oracle = M.position_errors(
@@ -138,7 +138,7 @@ def test_empty_epochs_and_nonfinite_observations_keep_predicting(cluttered, name
             assert aj == -1 or np.isfinite(o.range + o.bearing)
         if 10 <= k < 15:
             assert len(a) == 0
-    truth = ds.truth.planar[:40]
+    truth = ds.groundtruth.planar[:40]
     To = M.origin_alignment(est.poses, truth)
     tol_m = 0.5
     if name == "ekf-jcbb":  # the delayed insertion's map rotation (see the clutter test)
@@ -158,12 +158,12 @@ def test_a_singular_innovation_covariance_names_the_epoch(name) -> None:
     ]
     noise = OdometryNoise(0.0, 0.0)
     opt = EkfOptions(association=name.split("-")[1])  # type: ignore[arg-type]
+    q0 = ds.groundtruth.planar[0]
     with pytest.raises(EstimationError, match=r"epoch \d+ \(t = \d+\.\d+ s\)") as e:
         if name.startswith("ekf"):
-            run_ekf(epochs, ds.truth.planar[0], np.zeros((3, 3)), noise, opt, ids=truth_ids(ds))
+            run_ekf(epochs, q0, np.zeros((3, 3)), noise, opt, ids=truth_ids(ds))
         else:
-            run_graph(epochs, ds.truth.planar[0], P0, noise, association="oracle",
-                      ids=truth_ids(ds))  # fmt: skip
+            run_graph(epochs, q0, P0, noise, association="oracle", ids=truth_ids(ds))
     if name == "ekf-oracle":  # inserted at epoch 0, first re-observed at epoch 1
         assert "epoch 1 (t = 60.000 s)" in str(e.value)
 
@@ -176,11 +176,11 @@ def test_the_start_heading_from_p0_survives_the_imu_reference_sample(name) -> No
     ds = square_loop_dataset(noise_free=True)
     assert ds.odometry[0].dt == 0.0
     epochs = epochs_from_frames(ds)
-    q0 = ds.truth.planar[0] + [0.3, -0.2, 0.05]
+    q0 = ds.groundtruth.planar[0] + [0.3, -0.2, 0.05]
     if name == "dr":
         est = run_dead_reckoning(epochs, q0, P0, NOISE)
     else:
         est = _estimate(name, epochs, q0, truth_ids(ds))
     assert est.poses[0, 2] == pytest.approx(q0[2], abs=1e-6)
     # and the heading offset persists (unobservable from relative sensors)
-    assert np.median(est.poses[:, 2] - ds.truth.planar[:, 2]) == pytest.approx(0.05, abs=1e-3)
+    assert np.median(est.poses[:, 2] - ds.groundtruth.planar[:, 2]) == pytest.approx(0.05, abs=1e-3)

@@ -37,7 +37,7 @@ EKF_OPTIONS = {
 @pytest.fixture(scope="module")
 def loop():
     ds = square_loop_dataset(side_m=10.0, step_m=1.0, noise_free=True)
-    return ds, epochs_from_frames(ds), ds.truth.planar
+    return ds, epochs_from_frames(ds), ds.groundtruth.planar
 
 
 def _run(name: str, epochs, q0, ids):
@@ -60,8 +60,8 @@ def test_noise_free_square_loop_is_recovered_within_5_cm(loop, name: str) -> Non
     assert np.max(M.position_errors(est.poses, truth)) < atol_m
     if name != "dr":
         assert len(est.landmark_xy) == 8
-        rocks = np.array([r.centre[:2] for r in ds.rocks])
-        rock_ids = np.array([r.id for r in ds.rocks])
+        rocks = np.array([r.centre[:2] for r in ds.landmarks])
+        rock_ids = np.array([r.id for r in ds.landmarks])
         source = landmark_sources(est, ids)
         assert sorted(source) == sorted(rock_ids)  # one map landmark per rock
         m = M.map_assignment(est.landmark_xy, rocks)
@@ -72,7 +72,7 @@ def test_noise_free_square_loop_is_recovered_within_5_cm(loop, name: str) -> Non
 
 def test_ekf_covariance_stays_symmetric_positive_definite() -> None:
     ds = synthetic_dataset(seed=4, n_epochs=120)
-    ekf = EkfSlam(ds.truth.planar[0], P0, NOISE, EkfOptions(update="all"))
+    ekf = EkfSlam(ds.groundtruth.planar[0], P0, NOISE, EkfOptions(update="all"))
     for ep in epochs_from_frames(ds):
         ekf.step(ep)
     assert_allclose(ekf.P, ekf.P.T, atol=0)
@@ -83,9 +83,10 @@ def test_same_seed_same_bits() -> None:
     ds = synthetic_dataset(seed=2, n_epochs=40)
     ep = epochs_from_frames(ds)
     ids, opt = truth_ids(ds), EkfOptions(association="oracle")
-    a, b = (run_ekf(ep, ds.truth.planar[0], P0, NOISE, opt, seed=5, ids=ids) for _ in range(2))
+    q0 = ds.groundtruth.planar[0]
+    a, b = (run_ekf(ep, q0, P0, NOISE, opt, seed=5, ids=ids) for _ in range(2))
     assert np.array_equal(a.poses, b.poses) and np.array_equal(a.nis, b.nis)
-    c = run_ekf(ep, ds.truth.planar[0], P0, NOISE, opt, seed=6, ids=ids)
+    c = run_ekf(ep, q0, P0, NOISE, opt, seed=6, ids=ids)
     assert not np.array_equal(a.poses, c.poses)  # the random landmark choice follows the seed
     d1, d2 = synthetic_dataset(seed=2, n_epochs=40), synthetic_dataset(seed=2, n_epochs=40)
     assert d1.odometry == d2.odometry
@@ -100,7 +101,7 @@ def test_ekf_nis_stays_inside_its_chi2_bounds_in_a_small_monte_carlo() -> None:
         data_seed, start_seed, choice_seed = (int(s) for s in child.generate_state(3))
         ds = synthetic_dataset(sc, seed=data_seed, n_epochs=60)
         rng = np.random.default_rng(start_seed)
-        q0 = ds.truth.planar[0] + rng.multivariate_normal(np.zeros(3), P0)
+        q0 = ds.groundtruth.planar[0] + rng.multivariate_normal(np.zeros(3), P0)
         est = run_ekf(
             epochs_from_frames(ds),
             q0,
@@ -164,7 +165,7 @@ def test_fej_keeps_the_all_landmark_ekf_consistent_where_the_standard_one_is_not
         vals = []
         for seed in range(3):
             ds = synthetic_dataset(seed=seed, n_epochs=150, scenario=_sparse())
-            ep, truth = epochs_from_frames(ds), ds.truth.planar
+            ep, truth = epochs_from_frames(ds), ds.groundtruth.planar
             opt = EkfOptions(update="all", association="oracle", fej=fej)
             est = run_ekf(ep, truth[0], P0, NOISE, opt, ids=truth_ids(ds))
             vals.append(M.nees(est.poses, est.covariances, truth).mean())
@@ -197,7 +198,7 @@ def test_ekf_slip_estimates_a_constant_slip_through_the_landmarks() -> None:
         )
         for e in epochs_from_frames(ds)
     ]
-    truth = ds.truth.planar
+    truth = ds.groundtruth.planar
     noise = OdometryNoise(slip_mean=0.0, slip_sigma=0.0, slip_walk=0.005)
     est = run_ekf(epochs, truth[0], P0, noise, EkfOptions(update="all", fej=True, slip_state=True))
     blind = run_ekf(epochs, truth[0], P0, noise, EkfOptions(update="all", fej=True))

@@ -213,7 +213,7 @@ def test_the_ground_filter_is_injected_and_sees_level_points() -> None:
     ids=["kiss-icp", "noground", "odom"],
 )
 def test_kiss_icp_drift_on_a_short_scene_with_relief(scene, options: KissOptions) -> None:
-    truth = scene.truth.planar
+    truth = scene.groundtruth.planar
     est = run_kiss_icp(
         scene.frames, truth[0], scene.T_base_lidar, options, ground_mask=_level_ground_mask
     )

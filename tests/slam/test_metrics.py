@@ -24,6 +24,22 @@ def test_a_known_offset() -> None:
     assert m["rpe_10m"] == pytest.approx(0.0, abs=1e-12)
 
 
+def test_error_vs_distance_by_hand() -> None:
+    # truth every 4 m along x; the estimate 3 m off at the start and drifting 1 m in y per step
+    n = 8
+    truth = np.column_stack([4.0 * np.arange(n), np.zeros(n), np.zeros(n)])
+    est = truth + np.column_stack([np.full(n, 3.0), np.arange(n, dtype=float), np.zeros(n)])
+    full = M.error_vs_distance(est, truth)
+    assert_allclose(full["distance_m"], 4.0 * np.arange(n))
+    assert_allclose(full["error_m"], np.hypot(3.0, np.arange(n)))
+    assert_allclose(full["error_origin_m"], np.arange(n), atol=1e-12)  # the start offset removed
+    assert_allclose(M.origin_aligned_errors(est, truth), full["error_origin_m"])
+    # every 10 m: the first epochs at or past 0, 10 and 20 m (0, 12 and 20 m travelled)
+    sub = M.error_vs_distance(est, truth, every_m=10.0)
+    assert_allclose(sub["distance_m"], [0.0, 12.0, 20.0])
+    assert_allclose(sub["error_origin_m"], [0.0, 3.0, 5.0], atol=1e-12)
+
+
 def test_a_known_rotation() -> None:
     # the estimate turned 1 deg about the first pose: at 100 m the error is 2 * 100 * sin(0.5 deg)
     truth = _straight()

@@ -1,5 +1,5 @@
 """LIDAR rendering: a full scan (ray generation, noise, effects, labels) against the bare Open3D
-``cast_rays`` of the same rays, side by side (issue 4's goal: within 1.25x), on the paper's site.
+``cast_rays`` of the same rays, side by side (the goal: within 1.25x), on the paper's site.
 
 Also reports rays/s and the scene's memory (resident-set growth while the scene is built and
 its BVH committed). ``cast_rays`` uses every core (Open3D's default); the renderer's own work is

@@ -1,4 +1,4 @@
-"""SLAM benchmark: the issue's accuracy targets over seeds, and the speed of each estimator.
+"""SLAM benchmark: the accuracy targets below over seeds, and the speed of each estimator.
 
 Accuracy (the paper's scenario on roverslam/synthetic.py: ~580 epochs at 60 s, 200 rocks, IMU
 heading random walk, ideal observations, oracle association unless named), medians over seeds:

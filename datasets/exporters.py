@@ -17,7 +17,6 @@ sqlite3 on request) holds, stamped with mission time:
 
 from __future__ import annotations
 
-import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ import numpy as np
 
 from .dataset import Dataset
 from .errors import DatasetError
+from .geometry import rot_z
 from .io import atomic_write_bytes
 from .ply import write_points_ply
 from .tables import quat_xyzw_from_matrix, times_text
@@ -132,7 +132,7 @@ class _Messages:
         not_measured = np.array([-1.0, *[0.0] * 8])  # REP 145
         return self.T["sensor_msgs/msg/Imu"](
             header=self.header(t, "base_link"),
-            orientation=self.quat(_rot_z(yaw)),
+            orientation=self.quat(rot_z(yaw)),
             orientation_covariance=ori_cov,
             angular_velocity=self.vec((0, 0, 0)),
             angular_velocity_covariance=not_measured,
@@ -163,11 +163,6 @@ class _Messages:
         )
 
 
-def _rot_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def _proprioception(msgs: _Messages, dataset: Dataset, odom: BagOdometry | None) -> None:
     """/odom (the dead reckoning handed in) and /imu at each odometry sample."""
     steps = dataset.odometry
@@ -179,7 +174,7 @@ def _proprioception(msgs: _Messages, dataset: Dataset, odom: BagOdometry | None)
         yaw_var = 0.0
         if odom is not None:
             M = np.eye(4)
-            M[:3, :3] = _rot_z(float(odom.poses[k, 2]))
+            M[:3, :3] = rot_z(float(odom.poses[k, 2]))
             M[:2, 3] = odom.poses[k, :2]
             cov6 = np.zeros((6, 6))
             idx = [0, 1, 5]  # x, y, yaw in ROS's (x, y, z, roll, pitch, yaw) order

@@ -1,6 +1,6 @@
 """SE(3)/SE(2) helpers on plain numpy arrays.
 
-Conventions (see STYLE.md): ``T_a_b`` is a float64 (4, 4) homogeneous transform mapping
+Conventions: ``T_a_b`` is a float64 (4, 4) homogeneous transform mapping
 b-frame coordinates into frame a, so ``T_world_lidar = T_world_base @ T_base_lidar``.
 Trajectories are (N, 4, 4). Planar views (x, y, yaw) are derived from poses, never stored
 beside them. Angles in radians.

@@ -153,7 +153,7 @@ class RangeBearing:
     """A planar range/bearing observation of a landmark (the paper's z = (r, beta))."""
 
     t: float  # [s] mission time of the observation
-    range: float  # [m] horizontal range from the LIDAR to the landmark centre
+    range: float  # [m] horizontal range from the rover base (the state q) to the landmark centre
     bearing: float  # [rad] bearing relative to the rover heading, counter-clockwise
     covariance: Array = field(repr=False)  # (2, 2) [m^2, m rad; m rad, rad^2]
 

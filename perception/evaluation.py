@@ -1,7 +1,7 @@
 """Detections against ground truth: matching, precision/recall by range and size, centre error.
 
 Matching is one-to-one and greedy by horizontal distance (closest pairs first) with a gate of
-``max(gate_m, true radius)`` between the detected and the true centre. A rock is in issue 5's
+``max(gate_m, true radius)`` between the detected and the true centre. A rock is in the scored
 population when its diameter >= 0.3 m, its horizontal range <= 40 m and it received >= 20
 returns; precision counts the detections within the same range.
 """
@@ -121,7 +121,8 @@ def _ratio(num: int, den: int) -> float | None:
 
 
 def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
-    """The figures of issue 5 for the population, and tables by range and by rock size."""
+    """Recall, precision and centre error over the population (``Population``), and tables by
+    range and by rock size."""
     pop = pop or Population()
     cat = {
         f: np.concatenate([getattr(s, f) for s in scores]) if scores else np.zeros(0)

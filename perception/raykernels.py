@@ -1,11 +1,12 @@
 """Numba kernels of the renderer: ray generation and the per-return effects, fused.
 
 Pure functions of arrays (no state, no I/O). They exist because the naive numpy version spent
-more time around ``cast_rays`` than inside it (issue 4's goal: a full scan within 1.25x the bare
-cast). Random numbers come from counter-based splitmix64 streams (Steele, Lea & Flood 2014,
-"Fast splittable pseudorandom number generators") whose keys the renderer draws from the
-caller's ``numpy.random.Generator``, so the same seed gives the same bits; each word gives two
-Gaussians by Box-Muller (Box & Muller 1958) from two 24-bit uniforms (tails cut at 5.8 sigma).
+more time around ``cast_rays`` than inside it (the goal, benchmarks/bench_lidar.py: a full scan
+within 1.25x the bare cast). Random numbers come from counter-based splitmix64 streams (Steele,
+Lea & Flood 2014, "Fast splittable pseudorandom number generators") whose keys the renderer
+draws from the caller's ``numpy.random.Generator``, so the same seed gives the same bits; each
+word gives two Gaussians by Box-Muller (Box & Muller 1958) from two 24-bit uniforms (tails cut
+at 5.8 sigma).
 """
 
 from __future__ import annotations

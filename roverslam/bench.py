@@ -1,6 +1,6 @@
 """The SLAM benchmark: run estimator variants on a dataset, score them, write files and figures.
 
-``run_bench`` is the library function behind ``roverslam bench`` (and H7's sweeps). It is the
+``run_bench`` is the library function behind ``roverslam bench`` (and the sweep's runs). It is the
 only place that reads ground truth: to set the start (a draw from P0 around the true first pose,
 seeded, or the true pose itself) and to compute the metrics. Estimators see the epochs
 (odometry, IMU yaw, observations) and the scans.

@@ -1,5 +1,5 @@
 # The paper's hardest traversable case (Sec. II-B, Fig. 2b): a 21 deg slope of drift soil,
-# where the steady slip is ~0.71 (ours 0.75). Driven straight up for 30 m among rocks, with the
+# where the paper's steady slip is ~0.71 (`roverslam slope --soil drift` gives ours). Driven straight up for 30 m among rocks, with the
 # paper's sensors: the scenario that scores the slip-estimating EKF (ekf-slip) where wheel
 # odometry overstates the motion fourfold.
 #   roverslam generate scenarios/slope21_drift.yaml --out runs/slope21

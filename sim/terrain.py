@@ -216,9 +216,10 @@ def place_rocks(
 
 
 def rock_mesh(
-    centre: Array, radius: float, label: int, irregularity: float, rng: np.random.Generator
+    centre: Array, radius: float, irregularity: float, rng: np.random.Generator
 ) -> trimesh.Trimesh:
-    """A closed, watertight rock: an icosphere with optional radial noise, label per face."""
+    """A closed, watertight rock: an icosphere with optional radial noise (``_merge`` labels
+    its faces)."""
     m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
     scale = 1.0 + irregularity * rng.uniform(-1.0, 1.0, len(m.vertices))
     return trimesh.Trimesh(m.vertices * (radius * scale)[:, None] + centre, m.faces, process=False)
@@ -246,9 +247,7 @@ def build_site(scenario: Scenario, seed: int | None = None) -> Site:
         Landmark(id=k + 1, centre=np.array([c[0], c[1], zc]), radius=float(r))
         for k, (c, zc, r) in enumerate(zip(centres2, z, radii, strict=True))
     )
-    meshes = [
-        rock_mesh(lm.centre, lm.radius, lm.id, cfg.rocks.irregularity, rng_shape) for lm in rocks
-    ]
+    meshes = [rock_mesh(lm.centre, lm.radius, cfg.rocks.irregularity, rng_shape) for lm in rocks]
     rock_mesh_all = _merge(meshes, [lm.id for lm in rocks])
     ny, nx = hf.heights.shape
     soil_map = SoilMap(names=(cfg.soil,), index=np.zeros((ny - 1, nx - 1), dtype=np.uint8))

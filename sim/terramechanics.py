@@ -104,12 +104,6 @@ def wong_compaction_resistance(soil: Array, wheel: Array) -> float:
     return float(b * p_gr ** ((n + 1.0) / n) / ((n + 1.0) * k ** (1.0 / n)))
 
 
-def flat_sinkage(soil: Array, wheel: Array) -> float:
-    """Sinkage [m] of the flat section: Bekker's sinkage under p_gr (Wong 2010)."""
-    k = soil[3] / wheel[1] + soil[4]
-    return float((wheel[2] / k) ** (1.0 / soil[2]))
-
-
 # --- kernels ---------------------------------------------------------------------------------
 
 

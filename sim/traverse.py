@@ -3,7 +3,7 @@
 ``simulate_traverse`` plans a safe path around the known rocks (``planner``), follows it with
 the paper's guidance and speed control (``control``), integrates the rover on the site's ground
 (``vehicle``, wheel forces of ``terramechanics``), and samples the proprioception
-(``sensors``). The interface is the one in notes/contracts.md (H3 -> everyone).
+(``sensors``); the truth and the sensor streams come back apart in a ``TraverseResult``.
 """
 
 from __future__ import annotations

@@ -28,10 +28,9 @@ the ground frame, with the in-plane gravity acting at the centre-of-mass height 
   W_i = m g_n / 6 + m g_x h x_i / sum x^2 + m g_y h y_i / sum y^2.
 - ``equal``: the paper's Eq. (1) as written, F_z = m g cos(i) / n_w on every wheel;
   ``lateral``: Eq. (1) along the rover and the roll transfer across it.
-Measured with ``roverslam slope`` (steady uphill slip at 21 deg drift / 26 deg mixed; delta =
-4 deg heading change at 21 deg, cloddy / drift (late)): ``bogie`` 0.75 / 0.73, 474 / 72 (0)
-deg; ``transfer`` 0.75 / 0.68, 484 / 68 (0) deg; ``equal`` 0.76 / 0.74 but 592 / 497 deg (drift
-loops too); ``lateral`` 0.76 / 0.74, 43 / 21 (0) deg (every soil settles). So the roll load
+The models are compared with ``roverslam slope --scenario`` on scenarios that differ only in
+``dynamics.load_model`` (the steady uphill slip at 21 deg on drift and 26 deg on mixed; the
+heading change under a 4 deg steering offset at 21 deg on cloddy and drift): the roll load
 transfer onto the downslope wheels is what balances the steering on drift, and the pitch
 transfer is what lets cloddy keep turning.
 """

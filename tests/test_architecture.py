@@ -22,7 +22,7 @@ ALLOWED = {
     "slam": {"slam", "datasets"},
     "roverslam": DOMAIN | {"roverslam"},
 }
-# third-party libraries confined to one place (STYLE.md: Open3D only in perception/, GTSAM and
+# third-party libraries confined to one place (Open3D only in perception/, GTSAM and
 # KISS-ICP only in their own slam/ module, plotting only in viz modules)
 CONFINED = {
     "open3d": lambda rel: rel.parts[0] == "perception",

@@ -73,7 +73,9 @@ def test_render_with_an_unknown_preset_exits_2_naming_the_field(tmp_path: Path) 
     assert "sensors.lidar.preset" in res.stderr and "Traceback" not in res.output
 
 
-def test_landmarks_on_a_scenario_reports_the_issue_figures(tmp_path: Path, small_scenario) -> None:
+def test_landmarks_on_a_scenario_reports_recall_precision_and_error(
+    tmp_path: Path, small_scenario
+) -> None:
     out = tmp_path / "lm"
     res = runner.invoke(
         app,

@@ -1,4 +1,4 @@
-"""Matching and the issue-5 figures on hand-made truth."""
+"""Matching, recall, precision and centre error on hand-made truth."""
 
 from __future__ import annotations
 

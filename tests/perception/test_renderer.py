@@ -1,4 +1,4 @@
-"""The renderer on exact geometry (STYLE.md: a plane at known height, a sphere at known range)."""
+"""The renderer on exact geometry: a plane at known height, a sphere at known range."""
 
 from __future__ import annotations
 

@@ -46,7 +46,7 @@ def test_generate_writes_a_complete_dataset(whole, tiny: Scenario) -> None:
     assert len(ds) == summary["frames"] and ds.scenario == tiny
     assert_allclose(np.diff(ds.times), tiny.sensors.lidar.period_s)
     assert_array_equal(ds.groundtruth.times, ds.times)
-    # the LIDAR sits on the mast: the mount is rover.lidar_height_m straight up (contracts.md)
+    # the LIDAR sits on the mast: the mount is rover.lidar_height_m straight up (mount_from_config)
     assert_allclose(ds.T_base_lidar[:3, 3], [0.0, 0.0, tiny.rover.lidar_height_m])
     assert sum(len(f.odometry) for f in ds) == len([s for s in ds.odometry if s.t <= ds.times[-1]])
     frame = ds[len(ds) // 2]

@@ -88,7 +88,7 @@ def test_drawbar_pull_monotone_in_slip(soil: str, model: str) -> None:
     assert np.all(sink > 0.0)
 
 
-def test_rigid_wheel_is_weaker_than_flexible_as_the_issue_notes() -> None:
+def test_rigid_wheel_is_weaker_than_flexible_on_table_ii_drift() -> None:
     # Table II with the rigid wheel: deep sinkage and large compaction resistance
     s = soil_array(SC.soils["drift"])
     slips = np.array([0.3])

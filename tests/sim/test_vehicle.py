@@ -140,7 +140,7 @@ def test_heading_shapes_with_constant_steering() -> None:
 
 
 def test_kinematic_policy_loops_every_soil() -> None:
-    # the re-derivation: with each wheel at its own arc speed, every soil loops alike
+    # with each wheel at its own arc speed, every soil loops alike
     sc = Scenario.model_validate({"dynamics": {"wheel_speed_policy": "kinematic"}})
     drift = run_slope(
         sc, "drift", 21.0, steer_deg=4.0, duration_s=20000.0, dt_s=5.0, _steady=False
@@ -166,7 +166,7 @@ def test_steer_pattern_and_kinematic_speeds() -> None:
 
 
 def test_rigid_wheel_immobilises_the_rover_on_a_few_degrees_of_drift() -> None:
-    # the analysis: with Table II the Wong-Reece rigid wheel sinks 3 cm and stalls on
+    # with Table II the Wong-Reece rigid wheel sinks 3 cm and stalls on
     # drift at a few degrees, so only the flexible tyre can reproduce the paper
     sc = Scenario.model_validate({"dynamics": {"wheel_model": "rigid"}})
     assert steady_uphill_slip(sc, "drift", 6.0) == 1.0

@@ -12,12 +12,60 @@ at 5.8 sigma).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 _TWO_PI = 2.0 * math.pi
 _U24 = 1.0 / (1 << 24)
+
+
+class Hits(NamedTuple):
+    """What ``cast_rays`` returned for the R rays of one sweep."""
+
+    t_hit: np.ndarray  # (R,) float32 [m] along the unit ray, inf on a miss
+    normals: np.ndarray  # (R, 3) float32 unit normal of the triangle hit, world frame
+    rays: np.ndarray  # (R, 6) float32 local-frame origin and world direction
+    geometry: np.ndarray  # (R,) uint32 Open3D geometry id
+    primitive: np.ndarray  # (R,) uint32 triangle index within that geometry
+
+
+class Tables(NamedTuple):
+    """Per-geometry and per-ray constants of the renderer and its scene."""
+
+    albedo: np.ndarray  # (G,) float32 reflectance of each geometry
+    label_table: np.ndarray  # (T,) uint32 label of every triangle, geometries concatenated
+    label_offset: np.ndarray  # (G,) uint32 start of each geometry in ``label_table``
+    dirs_nominal: np.ndarray  # (R, 3) float32 un-jittered beam directions, lidar frame
+    ring: np.ndarray  # (R,) uint16 beam index of each ray
+    time: np.ndarray  # (R,) float32 [s] firing time of each ray after the sweep start
+
+
+class Effects(NamedTuple):
+    """The sweep's return effects, typed as the kernel reads them (0 switches a cut off)."""
+
+    rmin: np.float32  # [m] range gate
+    rmax: np.float32  # [m]
+    cos_graze: np.float32  # keep |cos incidence| >= this
+    min_intensity: np.float32  # keep intensity >= this
+    r_ref2: np.float32  # [m^2] intensity normalisation range, squared
+    drop_thr: np.uint64  # drop a ray whose 24-bit word of ``drop_key`` is below this
+    drop_key: np.uint64
+    sigma_r: np.float32  # [m] Gaussian range noise
+    noise_key: np.uint64
+
+
+class Returns(NamedTuple):
+    """Output buffers sized for every ray; the kernel fills the first n."""
+
+    points: np.ndarray  # (R, 3) float32 [m], lidar frame at the firing time
+    r_true: np.ndarray  # (R,) float32 [m] noise-free range
+    intensity: np.ndarray  # (R,) float32
+    ring: np.ndarray  # (R,) uint16
+    time_offset: np.ndarray  # (R,) float32 [s]
+    label: np.ndarray  # (R,) uint32 truth label
+    truth_local: np.ndarray  # (R or 0, 3) float32 surface point, scene-local frame
 
 
 @nb.njit(cache=True)
@@ -57,46 +105,22 @@ def _splitmix(key, i):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True)
-def scan_returns(
-    t_hit,
-    normals,
-    rays,
-    geometry,
-    primitive,
-    albedo,
-    rmin,
-    rmax,
-    cos_graze,
-    min_intensity,
-    r_ref2,
-    drop_thr,
-    drop_key,
-    sigma_r,
-    noise_key,
-    dirs_nominal,
-    label_table,
-    label_offset,
-    ring_all,
-    time_all,
-    want_truth,
-    points,
-    r_true,
-    intensity,
-    ring,
-    time_offset,
-    label,
-    truth_local,
-):  # pragma: no cover - numba
-    """One pass over the cast rays: keep a ray if it hit within [rmin, rmax], passes the
-    grazing-angle (|cos incidence| >= cos_graze) and intensity (>= min_intensity) cuts and
-    survives random dropout (its word of stream ``drop_key`` >= drop_thr of 2^24), and write
-    it to the front of the outputs; returns the count.
+def scan_returns(hits, tables, fx, want_truth, out):  # pragma: no cover - numba
+    """One pass over the cast rays (``Hits``): keep a ray if it hit within [rmin, rmax],
+    passes the grazing-angle (|cos incidence| >= cos_graze) and intensity (>= min_intensity)
+    cuts and survives random dropout (its word of stream ``drop_key`` >= drop_thr of 2^24), and
+    write it to the front of ``out`` (``Returns``); returns the count. ``fx``: ``Effects``.
 
     intensity = albedo * |cos| * r_ref^2 / r^2 clipped to 1 (renderer module docstring);
     points = nominal direction * (r + sigma_r * z), z by Box-Muller from word j // 2 of stream
     ``noise_key`` (two Gaussians per word, 24-bit uniforms); truth_local = the local-frame
     surface point (origin + world direction * r), written if ``want_truth``.
     """
+    t_hit, normals, rays, geometry, primitive = hits
+    albedo, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
+    rmin, rmax, cos_graze, min_intensity, r_ref2 = fx[0], fx[1], fx[2], fx[3], fx[4]
+    drop_thr, drop_key, sigma_r, noise_key = fx[5], fx[6], fx[7], fx[8]
+    points, r_true, intensity, ring, time_offset, label, truth_local = out
     n = 0
     c0 = np.float32(0.0)
     s0 = np.float32(0.0)

@@ -102,6 +102,7 @@ class LidarRenderer:
         self._time = ray_times(model).astype(np.float32)
         self._rays = np.empty((C * B, 6), dtype=np.float32)
         self._cos_graze = math.cos(math.radians(model.grazing_max_incidence_deg))
+        self._beam_tables = (self._dirs_flat, self._ring, self._time)
 
     def _beam_factors(self, rng: np.random.Generator | None):
         """cos/sin of each beam's elevation and of its azimuth error, with this sweep's jitter
@@ -126,6 +127,37 @@ class LidarRenderer:
         ``Trajectory`` of T_world_lidar; ``rng`` None renders without random effects."""
         return self.render_full(pose, t, rng, truth=False).scan
 
+    def _poses(self, pose: Array | Trajectory, t: float) -> tuple[Array, Array]:
+        """(K, 4, 4) pose of each column (K = C, moving) or of all (K = 1, static), and the
+        sweep's reference pose: column 0 fires at ``t``, so its pose is the reference."""
+        if isinstance(pose, Trajectory) and self.model.motion_distortion:
+            T_cols = interpolate_poses(pose, t + self.model.column_times())
+            return T_cols, T_cols[0]
+        if isinstance(pose, Trajectory):
+            T_ref = interpolate_poses(pose, np.array([t]))[0]
+        else:
+            T_ref = np.asarray(pose, dtype=np.float64)
+        return T_ref[None], T_ref
+
+    def _effects(self, rng: np.random.Generator | None) -> rk.Effects:
+        """The sweep's return effects; the random ones keyed from ``rng`` (same seed, same
+        bits), off without it."""
+        m = self.model
+        drop = m.dropout and m.dropout_prob > 0 and rng is not None
+        noisy = m.range_noise and m.sigma_r_m > 0 and rng is not None
+        keys = rng.integers(0, 2**63, size=2, dtype=np.uint64) if rng is not None else (0, 0)
+        return rk.Effects(
+            rmin=np.float32(m.min_range_m),
+            rmax=np.float32(m.max_range_m),
+            cos_graze=np.float32(self._cos_graze if m.grazing_dropout else 0.0),
+            min_intensity=np.float32(m.min_intensity if m.intensity_dropout else 0.0),
+            r_ref2=np.float32(R_REF_M**2),
+            drop_thr=np.uint64(int(m.dropout_prob * 2**24) if drop else 0),
+            drop_key=np.uint64(keys[0]),
+            sigma_r=np.float32(m.sigma_r_m if noisy else 0.0),
+            noise_key=np.uint64(keys[1]),
+        )
+
     def render_full(
         self,
         pose: Array | Trajectory,
@@ -135,78 +167,43 @@ class LidarRenderer:
     ) -> RenderResult:
         """``render`` plus the undistorted points and the noise-free ranges (truth; the
         undistorted points are left empty when ``truth`` is False)."""
-        m, scene = self.model, self.scene
-        moving = isinstance(pose, Trajectory) and m.motion_distortion
-        if moving:  # column 0 fires at t, so its pose is the reference
-            T_cols = interpolate_poses(pose, t + m.column_times())
-            T_ref = T_cols[0]
-        else:
-            T_ref = (
-                interpolate_poses(pose, np.array([t]))[0]
-                if isinstance(pose, Trajectory)
-                else np.asarray(pose, dtype=np.float64)
-            )
-            T_cols = T_ref[None]
+        scene = self.scene
+        T_cols, T_ref = self._poses(pose, t)
         R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
         o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
         rays = self._rays
         rk.make_rays(self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
-
         hit = scene.cast_local(rays, self.nthreads)
-        t_hit, geom = hit["t_hit"], hit["geometry_ids"]
-        # random effects: counter-based streams keyed from rng (same seed, same bits)
-        drop = m.dropout and m.dropout_prob > 0 and rng is not None
-        noisy = m.range_noise and m.sigma_r_m > 0 and rng is not None
-        keys = rng.integers(0, 2**63, size=2, dtype=np.uint64) if rng is not None else (0, 0)
-        R_all = len(t_hit)  # outputs sized for every ray, returned as views of the first n
-        points = np.empty((R_all, 3), np.float32)
-        local = np.empty((R_all if truth else 0, 3), np.float32)
-        r_true, intensity = np.empty(R_all, np.float32), np.empty(R_all, np.float32)
-        ring, time_offset = np.empty(R_all, np.uint16), np.empty(R_all, np.float32)
-        label = np.empty(R_all, np.uint32)
-        n = rk.scan_returns(
-            t_hit,
-            hit["primitive_normals"],
-            rays,
-            geom,
-            hit["primitive_ids"],
-            scene.albedo_table,
-            np.float32(m.min_range_m),
-            np.float32(m.max_range_m),
-            np.float32(self._cos_graze if m.grazing_dropout else 0.0),
-            np.float32(m.min_intensity if m.intensity_dropout else 0.0),
-            np.float32(R_REF_M**2),
-            np.uint64(int(m.dropout_prob * 2**24) if drop else 0),
-            np.uint64(keys[0]),
-            np.float32(m.sigma_r_m if noisy else 0.0),
-            np.uint64(keys[1]),
-            self._dirs_flat,
-            scene.label_table,
-            scene.label_offsets,
-            self._ring,
-            self._time,
-            truth,
-            points,
-            r_true,
-            intensity,
-            ring,
-            time_offset,
-            label,
-            local,
+        hits = rk.Hits(
+            hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
         )
+        fx = self._effects(rng)
+        R_all = len(hits.t_hit)  # outputs sized for every ray, returned as views of the first n
+        out = rk.Returns(
+            points=np.empty((R_all, 3), np.float32),
+            r_true=np.empty(R_all, np.float32),
+            intensity=np.empty(R_all, np.float32),
+            ring=np.empty(R_all, np.uint16),
+            time_offset=np.empty(R_all, np.float32),
+            label=np.empty(R_all, np.uint32),
+            truth_local=np.empty((R_all if truth else 0, 3), np.float32),
+        )
+        tables = rk.Tables(  # the scene's from the scene in use (SceneTiles swaps it)
+            scene.albedo_table, scene.label_table, scene.label_offsets, *self._beam_tables
+        )
+        n = rk.scan_returns(hits, tables, fx, truth, out)
         # views of the first n; copied when most of the buffers would be dead weight
         cut = (lambda a: a[:n].copy()) if n < 0.75 * R_all else (lambda a: a[:n])
-        points, r_true, intensity = cut(points), cut(r_true), cut(intensity)
-        ring, time_offset, label, local = cut(ring), cut(time_offset), cut(label), cut(local)
+        got = rk.Returns(*(cut(a) for a in out))
         scan = Scan(
             t=float(t),
-            points=points,
-            intensity=intensity,
-            ring=ring,
-            time_offset=time_offset,
+            points=got.points,
+            intensity=got.intensity,
+            ring=got.ring,
+            time_offset=got.time_offset,
         )
         undist = np.zeros((0, 3), np.float32)
         if truth:  # the surface points in the lidar frame at the sweep start
-            p = local.astype(np.float64) + (scene.origin - T_ref[:3, 3])
+            p = got.truth_local.astype(np.float64) + (scene.origin - T_ref[:3, 3])
             undist = (p @ T_ref[:3, :3]).astype(np.float32)
-        return RenderResult(scan, label, undist, r_true)
+        return RenderResult(scan, got.label, undist, got.r_true)

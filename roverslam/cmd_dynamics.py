@@ -31,6 +31,45 @@ def _write_slope_csv(run, path: Path) -> None:
     )
 
 
+def _with_policy(sc, policy: str | None):
+    """The scenario with ``--policy`` as its wheel-speed policy (ConfigError if unknown)."""
+    from roverslam.datasets.errors import ConfigError
+
+    if policy is None:
+        return sc
+    if policy not in ("shared", "kinematic"):
+        raise ConfigError(f"--policy: {policy!r} is not shared or kinematic")
+    dyn = sc.dynamics.model_copy(update={"wheel_speed_policy": policy})
+    return sc.model_copy(update={"dynamics": dyn})
+
+
+def _max_slip_table(summaries: list[dict]) -> str:
+    rows = [
+        "| soil | slope [deg] | max slip | steady uphill slip | heading change [deg] |",
+        "|---|---|---|---|---|",
+    ]
+    rows += [
+        f"| {s['soil']} | {s['slope_deg']:g} | {s['max_slip']:.3f} | "
+        f"{s['steady_uphill_slip']:.3f} | {s['heading_change_deg']:.1f} |"
+        for s in summaries
+    ]
+    return "\n".join(rows) + "\n"
+
+
+def _write_slope_outputs(runs, result: dict, out: Path, paper: bool) -> None:
+    """trajectory_SOIL_SLOPE.csv per run, Fig. 2 per slope, slope.json (and max_slip.md)."""
+    from roverslam.pipeline import plot_slope_figures
+
+    ensure_out(out)
+    for r in runs:
+        tag = f"{r.summary['soil']}_{r.summary['slope_deg']:g}"
+        _write_slope_csv(r, out / f"trajectory_{tag}.csv")
+    plot_slope_figures(runs, out)
+    _write_json(out / "slope.json", result)
+    if paper:
+        (out / "max_slip.md").write_text(_max_slip_table([r.summary for r in runs]))
+
+
 @app.command("slope")
 def slope(
     soil: str = typer.Option("drift", "--soil", help=SOILS),
@@ -50,30 +89,12 @@ def slope(
 ) -> None:
     """The rover on a uniform slope with constant steering (paper Fig. 2)."""
     from roverslam.datasets.config import load_scenario
-    from roverslam.datasets.errors import ConfigError
     from roverslam.sim.slope import PAPER_CASES, run_slope
 
-    sc = load_scenario(scenario)
-    if policy is not None:
-        if policy not in ("shared", "kinematic"):
-            raise ConfigError(f"--policy: {policy!r} is not shared or kinematic")
-        dyn = sc.dynamics.model_copy(update={"wheel_speed_policy": policy})
-        sc = sc.model_copy(update={"dynamics": dyn})
+    sc = _with_policy(load_scenario(scenario), policy)
     cases = PAPER_CASES if paper else ((slope_deg, sc.soil_name(soil, "--soil")),)
-    runs = []
-    for sl, so in cases:
-        runs.append(
-            run_slope(
-                sc,
-                so,
-                sl,
-                steer_deg=steer_deg,
-                v0_m_per_h=v0,
-                duration_s=duration,
-                heading_deg=heading,
-                dt_s=dt,
-            )
-        )
+    options = dict(steer_deg=steer_deg, v0_m_per_h=v0, duration_s=duration, heading_deg=heading)
+    runs = [run_slope(sc, so, sl, dt_s=dt, **options) for sl, so in cases]
     summaries = [r.summary for r in runs]
     result = {"runs": summaries} if paper else dict(summaries[0])
     if paper:
@@ -81,47 +102,18 @@ def slope(
             f"{s['soil']}_{s['slope_deg']:g}": s["max_slip"] for s in summaries
         }
     if out is not None:
-        from roverslam.sim.dynamics_viz import plot_slope_slip, plot_slope_trajectories
-
-        ensure_out(out)
-        for r in runs:
-            tag = f"{r.summary['soil']}_{r.summary['slope_deg']:g}"
-            _write_slope_csv(r, out / f"trajectory_{tag}.csv")
-        for sl in sorted({r.summary["slope_deg"] for r in runs}):
-            group = [r for r in runs if r.summary["slope_deg"] == sl]
-            plot_slope_trajectories(
-                group,
-                out / f"fig2_trajectory_{sl:g}deg.png",
-                f"Trajectories on the {sl:g} deg slope",
-            )
-            plot_slope_slip(
-                group,
-                out / f"fig2_slip_{sl:g}deg.png",
-                f"Longitudinal slip on the {sl:g} deg slope",
-            )
-        _write_json(out / "slope.json", result)
-        if paper:
-            rows = [
-                "| soil | slope [deg] | max slip | steady uphill slip | heading change [deg] |",
-                "|---|---|---|---|---|",
-            ]
-            rows += [
-                f"| {s['soil']} | {s['slope_deg']:g} | {s['max_slip']:.3f} | "
-                f"{s['steady_uphill_slip']:.3f} | {s['heading_change_deg']:.1f} |"
-                for s in summaries
-            ]
-            (out / "max_slip.md").write_text("\n".join(rows) + "\n")
+        _write_slope_outputs(runs, result, out, paper)
     if json_:
         emit_json(result)
-    else:
-        for s in summaries:
-            typer.echo(
-                f"{s['soil']:7s} {s['slope_deg']:5.1f} deg: max slip {s['max_slip']:.3f}, steady "
-                f"uphill {s['steady_uphill_slip']:.3f}, immobilized {s['immobilized']}, heading "
-                f"change {s['heading_change_deg']:.1f} deg "
-                f"(late {s['heading_change_late_deg']:.1f})"
-                f", distance {s['distance_m']:.1f} m"
-            )
+        return
+    for s in summaries:
+        typer.echo(
+            f"{s['soil']:7s} {s['slope_deg']:5.1f} deg: max slip {s['max_slip']:.3f}, steady "
+            f"uphill {s['steady_uphill_slip']:.3f}, immobilized {s['immobilized']}, heading "
+            f"change {s['heading_change_deg']:.1f} deg "
+            f"(late {s['heading_change_late_deg']:.1f})"
+            f", distance {s['distance_m']:.1f} m"
+        )
 
 
 @app.command("wheel")
@@ -184,10 +176,9 @@ def traverse(
 ) -> None:
     """The paper's mission to the target: truth, odometry, summary.json, Figs. 3 and 4."""
     from roverslam.datasets.config import load_scenario
-    from roverslam.sim.dynamics_viz import plot_speed
+    from roverslam.pipeline import plot_traverse_figures
     from roverslam.sim.terrain import build_site
     from roverslam.sim.traverse import simulate_traverse
-    from roverslam.sim.viz import plot_site_top_view
 
     sc = load_scenario(scenario)
     ensure_out(out)
@@ -231,16 +222,7 @@ def traverse(
     )
     summary = dict(res.summary, waypoints_m=res.waypoints.tolist())
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    ms = sc.mission
-    plot_site_top_view(
-        site,
-        out / "fig3_path.png",
-        ms.start_m,
-        ms.target_m,
-        res.truth.positions_xyz[:, :2],
-        title="Simulated traverse",
-    )
-    plot_speed(res.truth.times, res.speed_m_s, res.speed_ref_m_s, out / "fig4_speed.png")
+    plot_traverse_figures(sc, site, res, out)
     if json_:
         emit_json(summary)
     else:

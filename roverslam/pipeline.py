@@ -63,51 +63,49 @@ def _dataset_reusable(path: Path, scenario: Scenario) -> bool:
     return m.get("config_hash") == scenario.digest() and m.get("seed") == scenario.seed
 
 
+def plot_slope_figures(runs: list, out: Path) -> list[Path]:
+    """Fig. 2 of slope runs (``sim.slope.run_slope``): per slope angle, the trajectories and
+    the longitudinal slip of every soil run on it."""
+    from roverslam.sim.dynamics_viz import plot_slope_slip, plot_slope_trajectories
+
+    files = []
+    for slope in sorted({r.summary["slope_deg"] for r in runs}):
+        group = [r for r in runs if r.summary["slope_deg"] == slope]
+        title = f"on the {slope:g} deg slope"
+        traj = out / f"fig2_trajectory_{slope:g}deg.png"
+        files.append(plot_slope_trajectories(group, traj, f"Trajectories {title}"))
+        slip = out / f"fig2_slip_{slope:g}deg.png"
+        files.append(plot_slope_slip(group, slip, f"Longitudinal slip {title}"))
+    return [Path(f) for f in files]
+
+
+def plot_traverse_figures(scenario: Scenario, site: Any, trav: Any, out: Path) -> list[Path]:
+    """Figs. 3 and 4 of a traverse (``sim.traverse.simulate_traverse``): the path on the site
+    and the speed against its command."""
+    from roverslam.sim.dynamics_viz import plot_speed
+    from roverslam.sim.viz import plot_site_top_view
+
+    ms, truth = scenario.mission, trav.truth
+    path = plot_site_top_view(
+        site, out / "fig3_path.png", ms.start_m, ms.target_m, truth.positions_xyz[:, :2],
+        title="Simulated traverse",
+    )  # fmt: skip
+    speed = plot_speed(truth.times, trav.speed_m_s, trav.speed_ref_m_s, out / "fig4_speed.png")
+    return [Path(path), Path(speed)]
+
+
 def paper_figures_dynamics(
     scenario: Scenario, site: Any, trav: Any, out: Path, slope_duration_s: float = 20000.0
 ) -> list[Path]:
     """Figs. 2-4: the slope study (21 and 26 deg, the paper's soils, ``slope_duration_s`` of
     simulated time each), the traverse, its speed."""
-    from roverslam.sim.dynamics_viz import plot_slope_slip, plot_slope_trajectories, plot_speed
     from roverslam.sim.slope import PAPER_CASES, run_slope
-    from roverslam.sim.viz import plot_site_top_view
 
     out.mkdir(parents=True, exist_ok=True)
     runs = [
         run_slope(scenario, soil, slope, duration_s=slope_duration_s) for slope, soil in PAPER_CASES
     ]
-    files = []
-    for slope in sorted({r.summary["slope_deg"] for r in runs}):
-        group = [r for r in runs if r.summary["slope_deg"] == slope]
-        files.append(
-            plot_slope_trajectories(
-                group,
-                out / f"fig2_trajectory_{slope:g}deg.png",
-                f"Trajectories on the {slope:g} deg slope",
-            )
-        )
-        files.append(
-            plot_slope_slip(
-                group,
-                out / f"fig2_slip_{slope:g}deg.png",
-                f"Longitudinal slip on the {slope:g} deg slope",
-            )
-        )
-    ms = scenario.mission
-    files.append(
-        plot_site_top_view(
-            site,
-            out / "fig3_path.png",
-            ms.start_m,
-            ms.target_m,
-            trav.truth.positions_xyz[:, :2],
-            title="Simulated traverse",
-        )
-    )
-    files.append(
-        plot_speed(trav.truth.times, trav.speed_m_s, trav.speed_ref_m_s, out / "fig4_speed.png")
-    )
-    return [Path(f) for f in files]
+    return plot_slope_figures(runs, out) + plot_traverse_figures(scenario, site, trav, out)
 
 
 def run_demo(

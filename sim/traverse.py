@@ -68,6 +68,70 @@ def footprint_clearance(planar: Array, half_extent: Array, centres: Array, radii
     return out
 
 
+class _Record:
+    """What a traverse keeps: the truth every ``every`` steps, the dense wheel distance and
+    heading of every step (the odometry is sampled from them afterwards)."""
+
+    def __init__(self, veh: Vehicle, st, v0: float) -> None:
+        self.T, self.speed, self.slip, self.vref = [veh.pose(st)], [st.u], [st.slip.copy()], [v0]
+        self.tt, self.times, self.dist, self.yaw = [0.0], [0.0], [0.0], [st.yaw]
+
+    def step(self, st, rims: Array, dt: float) -> None:
+        self.times.append(st.t)
+        self.dist.append(self.dist[-1] + float(rims.mean()) * dt)
+        self.yaw.append(st.yaw)
+
+    def sample(self, veh: Vehicle, st, v_ref: float) -> None:
+        self.T.append(veh.pose(st))
+        self.speed.append(st.u)
+        self.slip.append(st.slip.copy())
+        self.vref.append(v_ref)
+        self.tt.append(st.t)
+
+
+def _drive(guide: Guidance, ctl: SpeedController, veh: Vehicle, st, dt: float, policy: str):
+    """One control step: guidance, then a turn on the spot or speed control with steering;
+    advances ``st`` and returns (v_ref, rim speed command, wheel rim speeds)."""
+    v_ref, delta = guide.command(st.x, st.y, st.yaw)
+    if guide.turn_rate != 0.0:
+        steer, rims = point_turn(guide.turn_rate, veh.layout)
+        rim = float(np.abs(rims).max())
+        ctl.e_prev = None
+    else:
+        rim = ctl.update(st.u, v_ref, dt, stop=guide.arrived)
+        rims = wheel_rim_speeds(rim, delta, veh.layout, policy)
+        steer = steer_pattern(delta, veh.layout)
+    veh.step(st, rims, steer, dt)
+    return v_ref, rim, rims
+
+
+def _truth_every(truth_period_s: float, dt: float) -> int:
+    """Steps between truth samples; ConfigError unless ``truth_period_s`` is a multiple of dt."""
+    every = max(1, int(round(truth_period_s / dt)))
+    if abs(every * dt - truth_period_s) > 1e-9 * truth_period_s:
+        raise ConfigError(
+            f"truth_period_s: {truth_period_s} s is not a multiple of dynamics.dt_s = {dt} s"
+        )
+    return every
+
+
+def _summary(st, truth: Trajectory, clear: Array, target, arrived: bool, n_wp: int, t_wall):
+    final = np.array([st.x, st.y])
+    summary = {
+        "final_position_m": final.tolist(),
+        "final_error_to_target_m": float(np.hypot(*(final - np.array(target)))),
+        "final_speed_m_s": float(abs(st.u)),
+        "min_clearance_m": float(clear.min()),
+        "sim_time_s": float(st.t),
+        "wall_time_s": time.perf_counter() - t_wall,
+        "arrived": bool(arrived),
+        "n_waypoints": int(n_wp),
+        "path_length_m": float(np.sum(np.hypot(*np.diff(truth.positions_xyz[:, :2], axis=0).T))),
+    }
+    summary["real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
+    return summary
+
+
 def simulate_traverse(
     scenario: Scenario,
     site: Site,
@@ -93,14 +157,8 @@ def simulate_traverse(
     ctl = SpeedController(dyn, rv.v_max_m_per_h * M_PER_H, v0)
     st = veh.initial_state(ms.start_m[0], ms.start_m[1], math.radians(ms.start_heading_deg), v0)
     dt = dyn.dt_s
-    every = max(1, int(round(truth_period_s / dt)))
-    if abs(every * dt - truth_period_s) > 1e-9 * truth_period_s:
-        raise ConfigError(
-            f"truth_period_s: {truth_period_s} s is not a multiple of dynamics.dt_s = {dt} s"
-        )
-    n_max = int(math.ceil(dyn.max_time_s / dt))
-    T, speed, slip, vref = [veh.pose(st)], [st.u], [st.slip.copy()], [v0]
-    tt, times, dist, yaw = [0.0], [0.0], [0.0], [st.yaw]
+    every = _truth_every(truth_period_s, dt)
+    rec = _Record(veh, st, v0)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -109,26 +167,11 @@ def simulate_traverse(
             total=int(dyn.max_time_s), unit="s", desc="traverse", leave=False, mininterval=1.0
         )
     v_ref = v0
-    for k in range(1, n_max + 1):
-        v_ref, delta = guide.command(st.x, st.y, st.yaw)
-        if guide.turn_rate != 0.0:
-            steer, rims = point_turn(guide.turn_rate, veh.layout)
-            rim = float(np.abs(rims).max())
-            ctl.e_prev = None
-        else:
-            rim = ctl.update(st.u, v_ref, dt, stop=guide.arrived)
-            rims = wheel_rim_speeds(rim, delta, veh.layout, dyn.wheel_speed_policy)
-            steer = steer_pattern(delta, veh.layout)
-        veh.step(st, rims, steer, dt)
-        times.append(st.t)
-        dist.append(dist[-1] + float(rims.mean()) * dt)
-        yaw.append(st.yaw)
+    for k in range(1, int(math.ceil(dyn.max_time_s / dt)) + 1):
+        v_ref, rim, rims = _drive(guide, ctl, veh, st, dt, dyn.wheel_speed_policy)
+        rec.step(st, rims, dt)
         if k % every == 0:
-            T.append(veh.pose(st))
-            speed.append(st.u)
-            slip.append(st.slip.copy())
-            vref.append(v_ref)
-            tt.append(st.t)
+            rec.sample(veh, st, v_ref)
             if bar is not None and k % (500 * every) == 0:
                 bar.update(int(500 * every * dt))
         if guide.arrived and abs(st.u) < STOP_SPEED_M_S and rim == 0.0:
@@ -137,32 +180,18 @@ def simulate_traverse(
         bar.close()
     if not guide.arrived:
         log.warning("traverse: not at the target after %.0f s", st.t)
-    if tt[-1] != st.t:  # keep the final state in the truth
-        T.append(veh.pose(st))
-        speed.append(st.u)
-        slip.append(st.slip.copy())
-        vref.append(v_ref)
-        tt.append(st.t)
-    truth = Trajectory(np.array(tt), np.array(T))
+    if rec.tt[-1] != st.t:  # keep the final state in the truth
+        rec.sample(veh, st, v_ref)
+    truth = Trajectory(np.array(rec.tt), np.array(rec.T))
     att = (truth.times, *roll_pitch(truth.poses))
     odo = odometry_stream(
-        np.array(times), np.array(dist), np.array(yaw), scenario.sensors, rng, attitude=att
-    )
+        np.array(rec.times), np.array(rec.dist), np.array(rec.yaw), scenario.sensors, rng,
+        attitude=att,
+    )  # fmt: skip
     planar = np.column_stack(
         [truth.positions_xyz[:, :2], np.array([math.atan2(P[1, 0], P[0, 0]) for P in truth.poses])]
     )
     clear = footprint_clearance(planar, veh.half_extent, centres, radii)
-    final = np.array([st.x, st.y])
-    summary = {
-        "final_position_m": final.tolist(),
-        "final_error_to_target_m": float(np.hypot(*(final - np.array(ms.target_m)))),
-        "final_speed_m_s": float(abs(st.u)),
-        "min_clearance_m": float(clear.min()),
-        "sim_time_s": float(st.t),
-        "wall_time_s": time.perf_counter() - t_wall,
-        "arrived": bool(guide.arrived),
-        "n_waypoints": int(len(wp)),
-        "path_length_m": float(np.sum(np.hypot(*np.diff(truth.positions_xyz[:, :2], axis=0).T))),
-    }
-    summary["real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
-    return TraverseResult(truth, np.array(speed), np.array(slip), odo, summary, np.array(vref), wp)
+    summary = _summary(st, truth, clear, ms.target_m, guide.arrived, len(wp), t_wall)
+    speed, slip, vref = np.array(rec.speed), np.array(rec.slip), np.array(rec.vref)
+    return TraverseResult(truth, speed, slip, odo, summary, vref, wp)

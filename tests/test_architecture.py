@@ -56,21 +56,14 @@ def floor_violations(path: Path, rel: Path) -> list[str]:
     """What keeps the ``datasets`` module at ``path`` (``rel`` in the repo) from being the floor:
     a third-party import outside ``FLOOR_THIRD_PARTY``, a function named for simulation,
     sensing or estimation, a random draw."""
-    tree = ast.parse(path.read_text(), filename=str(path))
-    bad = []
-    for node in ast.walk(tree):
-        names: list[str] = []
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
-            names = [node.module]
-        for name in names:
-            top = name.split(".")[0]
-            if top not in sys.stdlib_module_names | FLOOR_THIRD_PARTY | {"roverslam", "__future__"}:
-                bad.append(
-                    f"{rel}:{node.lineno}: imports {name} (datasets is the floor: stdlib, "
-                    f"{', '.join(sorted(FLOOR_THIRD_PARTY))})"
-                )
+    allowed = sys.stdlib_module_names | FLOOR_THIRD_PARTY | {"roverslam", "__future__"}
+    bad = [
+        f"{rel}:{line}: imports {name} (datasets is the floor: stdlib, "
+        f"{', '.join(sorted(FLOOR_THIRD_PARTY))})"
+        for line, name in _imports(path, "datasets")
+        if name.split(".")[0] not in allowed
+    ]
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and FLOOR_FORBIDDEN_DEF.search(
             node.name
         ):

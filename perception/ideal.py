@@ -5,10 +5,11 @@ its 80 m maximum range, with zero-mean Gaussian noise sigma_r = 2 cm and sigma_b
 We add what the paper leaves implicit: a rock is observed only if a ray actually reaches it.
 Rays go from the LIDAR to the rock's centre and to three points at 0.7 R from it (above, and
 either side across the line of sight); the rock is visible when any of them first hits that
-rock, not the terrain or another rock. Range is horizontal, from the LIDAR to the true centre;
-bearing is counter-clockwise from the rover heading. ``gated_observations`` is the paper's sensor
-as the paper states it, without occlusion: every rock centre within the range gate (the
-kinematic synthetic dataset, roverslam/synthetic.py, which has no meshes to raycast).
+rock, not the terrain or another rock. Range is horizontal, from the rover base (the LIDAR when
+no base pose is given) to the true centre; bearing is counter-clockwise from the rover heading.
+``gated_observations`` is the paper's sensor as the paper states it, without occlusion: every
+rock centre within the range gate (for the kinematic synthetic dataset, roverslam/synthetic.py,
+which has no meshes to raycast).
 """
 
 from __future__ import annotations

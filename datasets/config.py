@@ -323,15 +323,19 @@ class Estimation(_Model):
     "Terramechanics-based model for steering maneuver of planetary exploration rovers on loose
     soil", J. Field Robotics 24(3)) turns its motion off its heading by a slowly varying angle.
     On the paper's site the simulator's side slip is 0.0075 of the distance (std over 60 s
-    samples, three traverses; its mean is under 0.002) and Eq. (6) has no input for it, so
-    ``slip_lateral_sigma`` adds it as lateral noise (slam/motion.py ``lateral_covariance``).
-    Without it the EKF's joint innovations on noise-free landmark observations ran at twice
-    their chi^2 dof and JCBB refused one true pairing in fourteen."""
+    samples, three traverses; its mean is under 0.002), and it changes slowly (lag-one
+    correlation 0.94), while Eq. (6) has no input for it. ``slip_lateral_sigma`` adds it as
+    white lateral noise (slam/motion.py ``lateral_covariance``) at twice that spread: a sum of
+    four samples of such a correlated slip spreads as much as a sum of four white ones of
+    1.9 times the spread, and four samples (2.7 m) is about how long the pose goes on the
+    odometry alone between the fixes of the few rocks the extractor sees. Without it the
+    EKF's joint innovations on noise-free landmark observations ran at twice their chi^2 dof
+    and JCBB refused one true pairing in fourteen."""
 
     slip_mean: float = Field(0.024, ge=0.0, lt=1.0, description="expected longitudinal slip")
     slip_sigma: float = Field(0.03, ge=0.0, lt=1.0, description="slip spread per sample")
     slip_lateral_sigma: float = Field(
-        0.0075, ge=0.0, lt=1.0, description="side slip spread per sample (lateral m per m)"
+        0.015, ge=0.0, lt=1.0, description="side slip spread per sample (lateral m per m)"
     )
 
 

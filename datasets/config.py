@@ -325,10 +325,10 @@ class Estimation(_Model):
     On the paper's site the simulator's side slip is 0.0075 of the distance (std over 60 s
     samples, three traverses; its mean is under 0.002), and it changes slowly (lag-one
     correlation 0.94), while Eq. (6) has no input for it. ``slip_lateral_sigma`` adds it as
-    white lateral noise (slam/motion.py ``lateral_covariance``) at twice that spread: a sum of
-    four samples of such a correlated slip spreads as much as a sum of four white ones of
-    1.9 times the spread, and four samples (2.7 m) is about how long the pose goes on the
-    odometry alone between the fixes of the few rocks the extractor sees. Without it the
+    white lateral noise (slam/motion.py ``lateral_covariance``) at twice that spread, the
+    white equivalent over four samples (a sum of four samples of a slip correlated at 0.94
+    spreads like a sum of four white ones of 1.9 times the spread): at the bare spread the
+    filters' pose NEES stayed above its band on calibration seeds. Without the term the
     EKF's joint innovations on noise-free landmark observations ran at twice their chi^2 dof
     and JCBB refused one true pairing in fourteen."""
 

@@ -21,6 +21,7 @@ rejected; slopes and hills larger than the window are followed.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba as nb
@@ -43,68 +44,88 @@ class GroundParams:
 
 
 @nb.njit(cache=True)
-def _box_sum(a, size):  # pragma: no cover - numba
-    """Sum of each channel of ``a`` (C, H, W) over a size x size window, zero outside."""
-    C, H, W = a.shape
-    h = size // 2
-    tmp = np.empty((C, H, W))
-    out = np.empty((C, H, W))
-    for c in range(C):
-        for i in range(H):  # running sums along rows
-            s = 0.0
-            for j in range(min(h, W)):
-                s += a[c, i, j]
-            for j in range(W):
-                if j + h < W:
-                    s += a[c, i, j + h]
-                if j - h - 1 >= 0:
-                    s -= a[c, i, j - h - 1]
-                tmp[c, i, j] = s
-        acc = np.zeros(W)  # then along columns, a row vector at a time
-        for i in range(min(h, H)):
-            acc += tmp[c, i]
-        for i in range(H):
-            if i + h < H:
-                acc += tmp[c, i + h]
-            if i - h - 1 >= 0:
-                acc -= tmp[c, i - h - 1]
-            out[c, i] = acc
-    return out
+def _row_sums(xm, ym, zm, w, i, h, row):  # pragma: no cover - numba
+    """Row ``i`` of the window sums along x: ``row`` (W, 9) gets, per cell, the running sum
+    over the cells j - h .. j + h of the moments w, w x, w y, w z, w x^2, w x y, w y^2, w x z,
+    w y z of their lowest returns (zero outside the grid). A running sum adds cell j + h and
+    subtracts cell j - h - 1 as it moves; cells with w = 0 add exactly nothing, so the sums
+    are zero before the row's first valid cell and constant after its last has left."""
+    W = xm.shape[1]
+    j0, j1 = W, -1
+    for j in range(W):
+        if w[i, j] != 0.0:
+            j0, j1 = min(j0, j), j
+    row[:] = 0.0
+    if j1 < 0:
+        return
+    a = np.empty((W, 9))
+    for j in range(max(0, j0 - h), min(W, j1 + h + 1)):
+        x, y, z, v = xm[i, j], ym[i, j], zm[i, j], w[i, j]
+        a[j, 0] = v
+        a[j, 1] = v * x
+        a[j, 2] = v * y
+        a[j, 3] = v * z
+        a[j, 4] = v * x * x
+        a[j, 5] = v * x * y
+        a[j, 6] = v * y * y
+        a[j, 7] = v * x * z
+        a[j, 8] = v * y * z
+    s = np.zeros(9)
+    js = max(0, j0 - h)
+    if js == 0:
+        for j in range(min(h, W)):
+            for c in range(9):
+                s[c] += a[j, c]
+    je = min(W - 1, j1 + h + 1)  # the last cell whose sum changes
+    for j in range(js, je + 1):
+        if j + h < W and j + h <= j1:
+            for c in range(9):
+                s[c] += a[j + h, c]
+        if j - h - 1 >= j0:
+            for c in range(9):
+                s[c] -= a[j - h - 1, c]
+        for c in range(9):
+            row[j, c] = s[c]
+    for j in range(je + 1, W):
+        for c in range(9):
+            row[j, c] = s[c]
 
 
 @nb.njit(cache=True)
 def _planes(xm, ym, zm, w, size):  # pragma: no cover - numba
     """Per cell: the least-squares plane through the valid cells of a size x size window,
     as (z_mean, x_mean, y_mean, b, c, n, det) with z = z_mean + b (x - x_mean) + c (y - y_mean)
-    (NaN where the window is empty or degenerate; det: of the centred xy moments)."""
+    (NaN where the window is empty or degenerate; det: of the centred xy moments).
+
+    The window sums are box filters: running sums along each row (``_row_sums``), then down
+    the columns, one row at a time, the rows kept in a ring of 2 h + 2."""
     H, W = xm.shape
-    st = np.empty((9, H, W))
-    for i in range(H):
-        for j in range(W):
-            x, y, z, v = xm[i, j], ym[i, j], zm[i, j], w[i, j]
-            st[0, i, j] = v
-            st[1, i, j] = v * x
-            st[2, i, j] = v * y
-            st[3, i, j] = v * z
-            st[4, i, j] = v * x * x
-            st[5, i, j] = v * x * y
-            st[6, i, j] = v * y * y
-            st[7, i, j] = v * x * z
-            st[8, i, j] = v * y * z
-    S = _box_sum(st, size)
+    h = size // 2
+    R = 2 * h + 2
+    ring = np.empty((R, W, 9))
+    acc = np.zeros((W, 9))
+    for i in range(min(h, H)):
+        _row_sums(xm, ym, zm, w, i, h, ring[i % R])
+        acc += ring[i % R]
     out = np.full((7, H, W), np.nan)
     for i in range(H):
+        if i + h < H:
+            _row_sums(xm, ym, zm, w, i + h, h, ring[(i + h) % R])
+            acc += ring[(i + h) % R]
+        if i - h - 1 >= 0:
+            acc -= ring[(i - h - 1) % R]
         for j in range(W):
-            n = S[0, i, j]
+            n = acc[j, 0]
             out[5, i, j] = n
             if n < 0.5:
                 continue
-            mx, my, mz = S[1, i, j] / n, S[2, i, j] / n, S[3, i, j] / n
-            cxx = S[4, i, j] - S[1, i, j] * mx
-            cxy = S[5, i, j] - S[1, i, j] * my
-            cyy = S[6, i, j] - S[2, i, j] * my
-            cxz = S[7, i, j] - S[1, i, j] * mz
-            cyz = S[8, i, j] - S[2, i, j] * mz
+            s1, s2 = acc[j, 1], acc[j, 2]
+            mx, my, mz = s1 / n, s2 / n, acc[j, 3] / n
+            cxx = acc[j, 4] - s1 * mx
+            cxy = acc[j, 5] - s1 * my
+            cyy = acc[j, 6] - s2 * my
+            cxz = acc[j, 7] - s1 * mz
+            cyz = acc[j, 8] - s2 * mz
             det = cxx * cyy - cxy * cxy
             out[0, i, j], out[1, i, j], out[2, i, j], out[6, i, j] = mz, mx, my, det
             if det != 0.0:
@@ -143,6 +164,71 @@ def _choose(small, wide, xm, ym, zm, cell_m):  # pragma: no cover - numba
     return out
 
 
+@nb.njit(cache=True)
+def _lowest_returns(pts, cell_m, half):  # pragma: no cover - numba
+    """Step 1: each point's cell k (clipped to the grid), and per cell the lowest return's
+    height and its (x, y) (the last of equal lowest returns; inf and 0 where empty)."""
+    nc = 2 * half + 1
+    N = pts.shape[0]
+    k = np.empty(N, np.intp)
+    zmin = np.full(nc * nc, np.inf)
+    for n in range(N):
+        ix = min(max(np.intp(math.floor(pts[n, 0] / cell_m + 0.5)) + half, 0), nc - 1)
+        iy = min(max(np.intp(math.floor(pts[n, 1] / cell_m + 0.5)) + half, 0), nc - 1)
+        k[n] = iy * nc + ix
+        cur, z = zmin[k[n]], pts[n, 2]
+        if not (cur <= z or cur != cur):  # numpy's minimum: NaN propagates
+            zmin[k[n]] = z
+    xm, ym = np.zeros(nc * nc), np.zeros(nc * nc)
+    for n in range(N):
+        if pts[n, 2] == zmin[k[n]]:
+            xm[k[n]], ym[k[n]] = pts[n, 0], pts[n, 1]
+    return k, zmin, xm, ym
+
+
+@nb.njit(cache=True)
+def _segment(
+    pts, cell_m, half, window, fallback, cell_outlier_m, height_m, refined_m, iterations
+):  # pragma: no cover - numba
+    """Steps 1-5 of the module docstring on (N, 3) level-frame points: (mask, height)."""
+    nc = 2 * half + 1
+    k, zmin, xm, ym = _lowest_returns(pts, cell_m, half)
+    occupied = np.isfinite(zmin)
+    zm = np.where(occupied, zmin, 0.0).reshape(nc, nc)
+    xm, ym = xm.reshape(nc, nc), ym.reshape(nc, nc)
+    occupied = occupied.reshape(nc, nc)
+    w = occupied.astype(np.float64)
+    wide = _planes(xm, ym, zm, w, fallback)
+    plane = _choose(_planes(xm, ym, zm, w, window), wide, xm, ym, zm, cell_m)
+    for it in range(1, iterations + 1):  # 3. drop the cells above their plane, refit
+        for i in range(nc):
+            for j in range(nc):
+                w[i, j] = 1.0 if occupied[i, j] and not plane[5, i, j] > cell_outlier_m else 0.0
+        if it == iterations:  # the wide planes: first and last pass
+            wide = _planes(xm, ym, zm, w, fallback)
+        plane = _choose(_planes(xm, ym, zm, w, window), wide, xm, ym, zm, cell_m)
+    N = pts.shape[0]
+    height = np.empty(N)
+    cnt = np.zeros(nc * nc, np.intp)
+    tot = np.zeros(nc * nc)
+    P = plane.reshape(6, nc * nc)
+    for n in range(N):  # 4. height above the cell's plane
+        c = k[n]
+        height[n] = pts[n, 2] - (
+            P[0, c] + P[3, c] * (pts[n, 0] - P[1, c]) + P[4, c] * (pts[n, 1] - P[2, c])
+        )
+        if height[n] < height_m:
+            cnt[c] += 1
+            tot[c] += height[n]
+    mask = np.empty(N, np.bool_)
+    for n in range(N):  # 5. lift each plane by its ground candidates' mean height
+        c = k[n]
+        if cnt[c] >= 3:
+            height[n] = height[n] - tot[c] / cnt[c]
+        mask[n] = height[n] < refined_m
+    return mask, height
+
+
 def segment_ground(
     points: Array, params: GroundParams | None = None
 ) -> tuple[NDArray[np.bool_], Array]:
@@ -150,42 +236,19 @@ def segment_ground(
     in a level frame (z up, any origin near the sensor). Returns beyond ``max_range_m`` are
     classified by their cell like the others, clipped to the grid's edge."""
     p = params or GroundParams()
-    pts = np.asarray(points, dtype=np.float64)
+    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     half = int(np.ceil(p.max_range_m / p.cell_m))
-    nc = 2 * half + 1
-    ix = np.clip(np.floor(pts[:, 0] / p.cell_m + 0.5).astype(np.intp) + half, 0, nc - 1)
-    iy = np.clip(np.floor(pts[:, 1] / p.cell_m + 0.5).astype(np.intp) + half, 0, nc - 1)
-    k = iy * nc + ix
-    z = pts[:, 2]
-    zmin = np.full(nc * nc, np.inf)
-    np.minimum.at(zmin, k, z)
-    at_min = z == zmin[k]
-    xm, ym = np.zeros(nc * nc), np.zeros(nc * nc)
-    xm[k[at_min]], ym[k[at_min]] = pts[at_min, 0], pts[at_min, 1]
-    valid = np.isfinite(zmin)
-    zm = np.where(valid, zmin, 0.0)
-    shape = (nc, nc)
-    xm, ym, zm = xm.reshape(shape), ym.reshape(shape), zm.reshape(shape)
-    w = valid.reshape(shape).astype(np.float64)
-    occupied = w > 0
-    wide = None
-    for it in range(p.iterations + 1):
-        small = _planes(xm, ym, zm, w, p.window)
-        if wide is None or it == p.iterations:  # the wide planes: first and last pass
-            wide = _planes(xm, ym, zm, w, p.fallback_window)
-        plane = _choose(small, wide, xm, ym, zm, p.cell_m)
-        if it < p.iterations:
-            w = (occupied & ~(plane[5] > p.cell_outlier_m)).astype(np.float64)
-    mz, mx, my, b, c = (a.ravel()[k] for a in plane[:5])
-    height = z - (mz + b * (pts[:, 0] - mx) + c * (pts[:, 1] - my))
-    # 5. The planes rest on each cell's lowest return (biased low by the noise); lift each
-    # cell's plane by the mean height of its ground candidates where it has enough of them.
-    cand = height < p.height_m
-    cnt = np.bincount(k[cand], minlength=nc * nc)
-    tot = np.bincount(k[cand], weights=height[cand], minlength=nc * nc)
-    lift = np.where(cnt >= 3, tot / np.maximum(cnt, 1), 0.0)
-    height = height - lift[k]
-    return height < p.refined_height_m, height
+    return _segment(
+        pts,
+        float(p.cell_m),
+        half,
+        int(p.window),
+        int(p.fallback_window),
+        float(p.cell_outlier_m),
+        float(p.height_m),
+        float(p.refined_height_m),
+        int(p.iterations),
+    )
 
 
 def ground_mask(points: Array, params: GroundParams | None = None) -> NDArray[np.bool_]:

@@ -55,8 +55,19 @@ FILES = (
 )
 
 
-def _file_table() -> str:
-    rows = "".join(f"| `{name}` | {what} |\n" for name, what in FILES)
+POINT_FILES = ("velodyne/NNNNNN.bin", "labels/NNNNNN.label", "rings/NNNNNN.bin")
+NO_POINT_FILES = (
+    "\n**No point files.** This folder was generated without its scans (`point_files: false` "
+    "in manifest.json): the observations, odometry and truth are here, the velodyne, labels "
+    "and rings files are not, so KISS-ICP and the exporters cannot run on it. The observations "
+    "are the same as a full dataset's of the same scenario and seed.\n"
+)
+
+
+def _file_table(point_files: bool = True) -> str:
+    rows = "".join(
+        f"| `{name}` | {what} |\n" for name, what in FILES if point_files or name not in POINT_FILES
+    )
     return "| file | content |\n|---|---|\n" + rows
 
 
@@ -85,9 +96,13 @@ def card_figures(
 
 
 def dataset_card(
-    scenario: Scenario, seed: int, figures: dict[str, float | int], rocks: Sequence[Landmark] = ()
+    scenario: Scenario,
+    seed: int,
+    figures: dict[str, float | int],
+    rocks: Sequence[Landmark] = (),
+    point_files: bool = True,
 ) -> str:
-    """The card's Markdown text."""
+    """The card's Markdown text (``point_files`` False: a folder without its scans)."""
     s = scenario
     lid = s.sensors.lidar
     f = figures
@@ -116,8 +131,8 @@ sigma_r {lid.sigma_r_m:g} m) on a {s.rover.lidar_height_m:g} m mast scans every
 | odometry + IMU samples | {f["odometry_samples"]} |
 
 ## Files
-
-{_file_table()}
+{"" if point_files else NO_POINT_FILES}
+{_file_table(point_files)}
 World frame: x east, y north, z up; bearings are counter-clockwise from the rover heading.
 
 ## Loading

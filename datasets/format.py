@@ -3,7 +3,9 @@
     scenario.yaml          the resolved, validated scenario (datasets/config.py)
     manifest.json          format version, package versions, root seed, config hash, and the
                            size and SHA-256 of every other file; ``complete`` is false while
-                           ``generate`` runs
+                           ``generate`` runs; ``point_files`` false for a folder written
+                           without the three point files below (no scans, no point labels:
+                           what a Monte Carlo sweep that only reads observations needs)
     velodyne/NNNNNN.bin    KITTI scans: float32 x, y, z [m], intensity, LIDAR frame
     labels/NNNNNN.label    truth: SemanticKITTI labels, 72 ground, 99 rock | rock id << 16
     rings/NNNNNN.bin       per point uint16 beam index, float32 firing time after the scan [s]
@@ -24,11 +26,12 @@
 
 Writing is crash-safe: each file goes to a temporary name and is renamed when complete
 (``ply.atomic_write_bytes``); a frame is done when its marker ``.partial/NNNNNN.json`` (its
-observations and their true ids) lands, after its point files. The truth stream (labels,
-observation_ids.csv, groundtruth.tum, landmarks.csv) is read into ``FrameTruth`` and the
-dataset's truth properties, never into what an estimator reads. A run started again on the
-same scenario and seed resumes at the missing frames and ends with the same bytes as an
-uninterrupted run: nothing written depends on the wall clock or on the order frames finish in.
+observations, their true ids and its point count) lands, after its point files. The truth
+stream (labels, observation_ids.csv, groundtruth.tum, landmarks.csv) is read into
+``FrameTruth`` and the dataset's truth properties, never into what an estimator reads. A run
+started again on the same scenario and seed resumes at the missing frames and ends with the
+same bytes as an uninterrupted run: nothing written depends on the wall clock or on the order
+frames finish in.
 """
 
 from __future__ import annotations
@@ -150,16 +153,26 @@ class DatasetWriter:
     and seed; ``write_frame`` stores one frame atomically; ``finish`` writes the streams, the
     card and the manifest. An existing complete dataset (or a folder holding other files) is
     never overwritten unless ``force``; ``force`` removes only dataset entries.
+    ``point_files`` False writes no velodyne/labels/rings files (the manifest says so).
     """
 
     def __init__(
-        self, out: Path, scenario: Scenario, *, seed: int, mount: np.ndarray, force: bool = False
+        self,
+        out: Path,
+        scenario: Scenario,
+        *,
+        seed: int,
+        mount: np.ndarray,
+        force: bool = False,
+        point_files: bool = True,
     ) -> None:
         self.out = Path(out)
         self.scenario = scenario
         self.seed = int(seed)
         self.mount = np.asarray(mount, dtype=np.float64)
         self.force = force
+        self.point_files = bool(point_files)
+        self._points: dict[int, int | None] = {}  # points per scan, per frame
         self._observations: dict[int, tuple[tuple[RangeBearing, ...], ...]] = {}
         self._ids: dict[int, tuple[tuple[int | None, ...], ...]] = {}  # truth, per frame
         self._slip: dict[int, float] = {}  # truth, per frame
@@ -175,6 +188,7 @@ class DatasetWriter:
             "seed": self.seed,
             "config_hash": self.scenario.digest(),
             "scenario": self.scenario.name,
+            "point_files": self.point_files,
         }
 
     def _clear(self) -> None:
@@ -201,8 +215,15 @@ class DatasetWriter:
                 and old.get("seed") == self.seed
                 and old.get("format_version") == FORMAT_VERSION
             )
+            other_mode = old is not None and old.get("point_files", True) != self.point_files
             if self.force:
                 self._clear()
+            elif resumable and other_mode:
+                with_ = "with" if old.get("point_files", True) else "without"
+                raise DatasetError(
+                    f"{out}: holds an unfinished dataset started {with_} point files; resume it "
+                    "the same way (or use --force to start over)"
+                )
             elif resumable:
                 done = self._done_frames()
             elif old is not None and old.get("complete"):
@@ -215,7 +236,7 @@ class DatasetWriter:
             else:
                 raise DatasetError(f"{out}: folder is not empty (use --force to write into it)")
         try:
-            for d in (*FRAME_DIRS, PARTIAL):
+            for d in (*(FRAME_DIRS if self.point_files else ()), PARTIAL):
                 (out / d).mkdir(exist_ok=True)
         except OSError as err:
             raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
@@ -239,7 +260,12 @@ class DatasetWriter:
                 rec = json.loads(marker.read_text())
             except (ValueError, OSError):
                 continue  # a marker is renamed into place complete; anything else is redone
-            if all((self.out / f).is_file() for f in frame_files(index)):
+            files = frame_files(index) if self.point_files else []
+            if all((self.out / f).is_file() for f in files):
+                points = rec.get("points")  # markers of older runs: from the scan's size
+                if points is None and files:
+                    points = (self.out / files[0]).stat().st_size // 16
+                self._points[index] = points
                 self._observations[index] = (
                     _rb_tuple(rec["observations"]),
                     _rb_tuple(rec["ideal_observations"]),
@@ -257,17 +283,22 @@ class DatasetWriter:
 
     def write_frame(self, frame: Frame, truth: FrameTruth) -> None:
         """Write one frame's files (``write_frame_files``) and record its observations."""
-        write_frame_files(self.out, frame, truth)
+        write_frame_files(self.out, frame, truth, point_files=self.point_files)
         self.record(frame, truth)
 
-    def record(self, frame: Frame, truth: FrameTruth) -> None:
+    def record(self, frame: Frame, truth: FrameTruth, points: int | None = None) -> None:
         """Note a frame whose files were written elsewhere (e.g. by a worker process); its
-        scan is not needed here (None is fine)."""
+        scan is not needed here (None is fine: then ``points`` is its point count)."""
         _check_ids(self.out, frame, truth)
         i = int(frame.index)
+        self._points[i] = len(frame.scan) if frame.scan is not None else points
         self._observations[i] = (tuple(frame.observations), tuple(frame.ideal_observations))
         self._ids[i] = (tuple(truth.observation_ids), tuple(truth.ideal_observation_ids))
         self._slip[i] = float(truth.slip)
+
+    def points_per_scan(self, n: int) -> list[int | None]:
+        """Points in each of the first ``n`` frames' scans (None: not known)."""
+        return [self._points.get(i) for i in range(n)]
 
     def observation_counts(self) -> tuple[int, int]:
         """(extracted, ideal) observations over the frames written so far."""
@@ -321,11 +352,10 @@ class DatasetWriter:
         }
         for name, text in texts.items():
             atomic_write_bytes(self.out / name, text.encode())
+        scans = [f for i in range(n) for f in frame_files(i)] if self.point_files else []
         manifest = self._head(complete=True) | {
             "n_frames": n,
-            "files": file_table(
-                self.out, [*TEXT_FILES, *(f for i in range(n) for f in frame_files(i))]
-            ),
+            "files": file_table(self.out, [*TEXT_FILES, *scans]),
         }
         atomic_write_bytes(self.out / MANIFEST, _json(manifest))
         shutil.rmtree(self.out / PARTIAL, ignore_errors=True)
@@ -346,17 +376,22 @@ def _id_list(ids: Iterable[int | None]) -> list[int | None]:
     return [None if i is None else int(i) for i in ids]
 
 
-def write_frame_files(out: Path, frame: Frame, truth: FrameTruth) -> None:
-    """One frame's scan files (the labels from ``truth``), then its marker
-    ``.partial/NNNNNN.json`` (its observations and their true ids), each atomically: a frame
-    is done once its marker exists. Safe to call from any process."""
-    if frame.scan is None or truth.point_labels is None:
+def write_frame_files(
+    out: Path, frame: Frame, truth: FrameTruth, *, point_files: bool = True
+) -> None:
+    """One frame's scan files (the labels from ``truth``; none when ``point_files`` is False),
+    then its marker ``.partial/NNNNNN.json`` (its observations, their true ids and the scan's
+    point count), each atomically: a frame is done once its marker exists. Safe to call from
+    any process."""
+    if point_files and (frame.scan is None or truth.point_labels is None):
         raise DatasetError(f"{out}: frame {frame.index} has no scan (or no labels) to write")
     _check_ids(out, frame, truth)
-    write_scan_files(out, frame.index, frame.scan, truth.point_labels)
+    if point_files:
+        write_scan_files(out, frame.index, frame.scan, truth.point_labels)
     marker = {
         "index": int(frame.index),
         "t": float(frame.t),
+        "points": None if frame.scan is None else len(frame.scan),
         "observations": _rb_list(frame.observations),
         "ideal_observations": _rb_list(frame.ideal_observations),
         "observation_ids": _id_list(truth.observation_ids),
@@ -465,7 +500,25 @@ def read_manifest(root: Path) -> dict[str, Any]:
     absent = [name for name in TEXT_FILES if name not in files and name not in OPTIONAL_FILES]
     if absent:
         raise DatasetError(f"{path}: lists no entry for {', '.join(absent)}")
+    if not isinstance(manifest.get("point_files", True), bool):
+        raise DatasetError(f"{path}: corrupt (point_files is not true or false)")
     return manifest
+
+
+def started_with_point_files(root: Path) -> bool:
+    """Whether ``root`` holds an unfinished dataset whose run writes point files (a resumed
+    run must keep to that); False when it holds none."""
+    try:
+        head = json.loads((Path(root) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(head, dict) and not head.get("complete") and has_point_files(head)
+
+
+def has_point_files(manifest: dict[str, Any]) -> bool:
+    """Whether the dataset holds its scans (velodyne/labels/rings); absent in folders written
+    before the key existed, which always do."""
+    return bool(manifest.get("point_files", True))
 
 
 def check_file(root: Path, name: str, entry: dict[str, Any], *, hash_it: bool) -> None:

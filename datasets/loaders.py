@@ -32,7 +32,7 @@ from . import tables
 from .config import Scenario, scenario_from_dict
 from .dataset import Dataset, Frame
 from .errors import ConfigError, DatasetError
-from .format import FRAME_DIRS, MANIFEST, check_file, frame_files, read_manifest
+from .format import FRAME_DIRS, MANIFEST, check_file, frame_files, has_point_files, read_manifest
 from .geometry import invert
 from .records import FrameTruth, Landmark, OdometryStep, Scan, Trajectory
 from .scan_io import decode_labels, decode_rings, decode_velodyne, read_bytes, read_scan_file
@@ -48,7 +48,10 @@ SCAN_SUFFIXES = (".bin", ".pcd", ".ply")
 class RoverslamDataset(Dataset):
     """A roverslam dataset folder. ``verify="full"`` hashes every file on open; ``"sizes"``
     checks sizes on open and hashes each frame's files when its scan is first read.
-    ``scans=False`` leaves ``Frame.scan`` None (for estimators that read only observations)."""
+    ``scans=False`` leaves ``Frame.scan`` None (for estimators that read only observations).
+    A folder generated without point files (manifest ``point_files`` false) opens the same way,
+    scans or not: its frames have no scan, its truth no point labels, and ``scan(i)`` raises
+    a DatasetError saying why."""
 
     def __init__(self, root: Path, *, verify: str = "full", scans: bool = True) -> None:
         if verify not in ("full", "sizes"):
@@ -56,7 +59,8 @@ class RoverslamDataset(Dataset):
         self.root = root = Path(root)
         self.manifest = manifest = read_manifest(root)
         self._files = manifest["files"]
-        self._load_scans = scans
+        self.has_scans = has_point_files(manifest)
+        self._load_scans = scans and self.has_scans
         self._verified: set[str] = set()
         for name, entry in self._files.items():
             hash_it = verify == "full" or not name.startswith(tuple(FRAME_DIRS))
@@ -70,7 +74,9 @@ class RoverslamDataset(Dataset):
             raise DatasetError(
                 f"{root / 'times.txt'}: {n} frames, manifest says {manifest.get('n_frames')}"
             )
-        absent = [f for i in range(n) for f in frame_files(i) if f not in self._files]
+        absent = [
+            f for i in range(n) for f in frame_files(i) if self.has_scans and f not in self._files
+        ]
         if absent:
             raise DatasetError(f"{root / MANIFEST}: lists no entry for {absent[0]}")
         calib = tables.read_calib(root / "calib.txt")
@@ -124,6 +130,12 @@ class RoverslamDataset(Dataset):
     def scan(self, i: int) -> Scan:
         """Frame ``i``'s point cloud, read (and checked, if not yet) from its point files."""
         i = _index(i, len(self))
+        if not self.has_scans:
+            raise DatasetError(
+                f"{self.root / MANIFEST}: generated without point files (point_files: false): "
+                f"frame {i} has no scan; scan-based estimators (KISS-ICP) and exports need a "
+                "dataset generated with them (`roverslam generate` writes them by default)"
+            )
         velodyne, _, rings = frame_files(i)
         points, intensity = decode_velodyne(*self._read(velodyne))
         ring, offset = decode_rings(*self._read(rings), len(points))

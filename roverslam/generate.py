@@ -12,7 +12,9 @@ Frames are independent given the traverse, so they render in parallel across pro
 frame draws its noise from its own stream ``SeedSequence(seed, spawn_key=(FRAME_STREAM, k))``,
 so the bytes of frame k do not depend on the number of workers, the order frames finish in,
 or on a resumed run. Every frame is written atomically; a killed run resumes at the missing
-frames (datasets/format.py).
+frames (datasets/format.py). ``point_files=False`` renders and extracts the same but writes no
+scans (velodyne, labels, rings): the same observations, ids and truth at a fraction of the
+bytes, for runs that read only observations and delete the data after (``sweep``).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import numpy as np
 from roverslam.datasets.card import card_figures, dataset_card
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Frame
-from roverslam.datasets.format import DatasetWriter, frame_files, write_frame_files
+from roverslam.datasets.format import DatasetWriter, write_frame_files
 from roverslam.datasets.records import FrameTruth, OdometryStep, Trajectory
 
 log = logging.getLogger(__name__)
@@ -166,6 +168,7 @@ class FrameMaker:
 
 
 _WORKER: FrameMaker | None = None  # one per worker process
+_POINT_FILES = True  # whether the worker writes the scans' files
 
 
 def _init_worker(
@@ -175,9 +178,11 @@ def _init_worker(
     nthreads: int,
     odometry: tuple[OdometryStep, ...],
     slips: np.ndarray,
+    point_files: bool = True,
 ) -> None:
-    global _WORKER
+    global _WORKER, _POINT_FILES
     _WORKER = FrameMaker(scenario, seed, truth, nthreads, odometry, slips)
+    _POINT_FILES = point_files
 
 
 def _light(frame: Frame, truth: FrameTruth) -> tuple[Frame, FrameTruth]:
@@ -185,13 +190,14 @@ def _light(frame: Frame, truth: FrameTruth) -> tuple[Frame, FrameTruth]:
     return replace(frame, scan=None), replace(truth, point_labels=None)
 
 
-def _worker_frame(index: int, t: float, out: Path) -> tuple[Frame, FrameTruth, float, float]:
-    """Make and write one frame in a worker: only its observations and ids travel back."""
+def _worker_frame(index: int, t: float, out: Path) -> tuple[Frame, FrameTruth, float, float, int]:
+    """Make and write one frame in a worker: only its observations, ids and point count
+    travel back."""
     assert _WORKER is not None, "worker process not initialised"
     frame, truth, dt = _WORKER(index, t)
     t0 = time.perf_counter()
-    write_frame_files(out, frame, truth)
-    return (*_light(frame, truth), dt, time.perf_counter() - t0)
+    write_frame_files(out, frame, truth, point_files=_POINT_FILES)
+    return (*_light(frame, truth), dt, time.perf_counter() - t0, len(frame.scan))
 
 
 # --- the pipeline ----------------------------------------------------------------------------
@@ -221,6 +227,7 @@ def generate(
     progress: bool = False,
     stop_after: int | None = None,
     traverse: Any = None,
+    point_files: bool = True,
 ) -> dict[str, Any]:
     """Generate the scenario's dataset into ``out``; returns its figures and timings.
 
@@ -228,6 +235,8 @@ def generate(
     process). ``stop_after=k`` writes at most k new frames and stops as a killed run would
     (``complete`` False in the result); running again resumes. ``traverse``: a
     ``TraverseResult`` of this scenario and seed already simulated (the demo reuses its own).
+    ``point_files`` False: no velodyne/labels/rings files (the manifest and card say so); the
+    observations, ids and truth files are the same bytes as with them.
     """
     from roverslam.perception.lidar import mount_from_config
     from roverslam.perception.renderer import interpolate_poses
@@ -238,7 +247,9 @@ def generate(
     seed = scenario.seed if seed is None else int(seed)
     out = Path(out)
     mount = mount_from_config(scenario)
-    writer = DatasetWriter(out, scenario, seed=seed, mount=mount, force=force)
+    writer = DatasetWriter(
+        out, scenario, seed=seed, mount=mount, force=force, point_files=point_files
+    )
     done = writer.begin()
     site = build_site(scenario, seed=seed)
     t0 = time.perf_counter()
@@ -258,12 +269,12 @@ def generate(
 
     def timed_write(frame: Frame, truth: FrameTruth) -> float:
         t_w = time.perf_counter()
-        write_frame_files(out, frame, truth)
+        write_frame_files(out, frame, truth, point_files=point_files)
         return time.perf_counter() - t_w
 
-    def record(frame: Frame, truth: FrameTruth, dt: float, dt_write: float) -> None:
+    def record(frame: Frame, truth: FrameTruth, dt: float, dt_write: float, points: int) -> None:
         nonlocal render_s, write_s
-        writer.record(frame, truth)
+        writer.record(frame, truth, points)
         render_s += dt
         write_s += dt_write
         bar.update(1)
@@ -276,18 +287,18 @@ def generate(
                 for k in todo:
                     frame, truth_k, dt = make(k, float(times[k]))
                     if pending is not None:
-                        record(*pending[0], pending[1].result())
+                        record(*pending[0], pending[1].result(), pending[2])
                     fut = io.submit(timed_write, frame, truth_k)
-                    pending = ((*_light(frame, truth_k), dt), fut)
+                    pending = ((*_light(frame, truth_k), dt), fut, len(frame.scan))
                 if pending is not None:
-                    record(*pending[0], pending[1].result())
+                    record(*pending[0], pending[1].result(), pending[2])
         elif todo:
             ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
             with ProcessPoolExecutor(
                 workers,
                 mp_context=ctx,
                 initializer=_init_worker,
-                initargs=(scenario, seed, trav.truth, 1, trav.odometry, slips),
+                initargs=(scenario, seed, trav.truth, 1, trav.odometry, slips, point_files),
             ) as pool:
                 pending = {pool.submit(_worker_frame, k, float(times[k]), out) for k in todo}
                 while pending:
@@ -305,14 +316,15 @@ def generate(
         "frames_rendered": len(todo),
         "complete": complete,
         "workers": workers,
+        "point_files": point_files,
         "traverse": {k: v for k, v in trav.summary.items() if k != "wall_time_s"},
         "timing_s": {"simulate": sim_s, "render_cpu": render_s, "write": write_s},
     }
     if complete:
-        points = [(out / frame_files(k)[0]).stat().st_size // 16 for k in range(len(times))]
+        points = writer.points_per_scan(len(times))
         n_ext, n_ideal = writer.observation_counts()
         figures = card_figures(truth, points, len(site.rocks), n_ext, n_ideal, len(trav.odometry))
-        card = dataset_card(scenario, seed, figures, site.rocks)
+        card = dataset_card(scenario, seed, figures, site.rocks, point_files=point_files)
         t_w = time.perf_counter()
         writer.finish(times, trav.odometry, truth, site.rocks, card)
         summary["timing_s"]["write"] = write_s + time.perf_counter() - t_w

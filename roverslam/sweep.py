@@ -76,9 +76,11 @@ def run_one(
 ) -> dict[str, Any]:
     """One Monte Carlo run: generate the dataset, bench the variants, write metrics.json and
     coverage.json (the extraction's recall against the ideal sensor, perception/evaluation.py);
-    with ``paper_variants``, also bench those in the paper's setting into ``paper/``."""
-    from roverslam.bench import PAPER_SETTING, run_bench
-    from roverslam.datasets.format import read_manifest
+    with ``paper_variants``, also bench those in the paper's setting into ``paper/``. The
+    dataset is written without its scans (``generate(point_files=False)``: the same
+    observations) unless it is kept or a variant registers scans (KISS-ICP)."""
+    from roverslam.bench import PAPER_SETTING, run_bench, variant_family
+    from roverslam.datasets.format import has_point_files, read_manifest, started_with_point_files
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.generate import generate
     from roverslam.perception.evaluation import dataset_coverage
@@ -90,20 +92,28 @@ def run_one(
     if done is not None and (paper is not None or not paper_variants) and coverage is not None:
         return _result(index, seed, done, paper, coverage, skipped=True)
     data = rd / "dataset"
+    scans = any(variant_family(n) == "kiss" for n in variants)
     try:
-        read_manifest(data)
+        manifest = read_manifest(data)
     except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
-        generate(scenario, data, seed=seed, workers=1)
-    ds = open_dataset(data, verify="sizes")
+        manifest = None
+    if manifest is None or (scans and not has_point_files(manifest)):
+        point_files = scans or keep_data or started_with_point_files(data)
+        # a complete dataset lacking the scans a variant needs is made again
+        generate(
+            scenario, data, seed=seed, workers=1, point_files=point_files, force=bool(manifest)
+        )
+    ds = open_dataset(data, verify="sizes", scans=scans)
+    light = open_dataset(data, verify="sizes", scans=False) if scans else ds  # observations only
     if done is None:
         done = run_bench(ds, variants, rd, seed=seed, **({"figures": False} | bench_options))
         write_error_series(rd, ds.groundtruth.planar, list(done["variants"]))
     if coverage is None:
-        coverage = dataset_coverage(open_dataset(data, verify="sizes", scans=False))
+        coverage = dataset_coverage(light)
         _write_json(rd / "coverage.json", coverage)
     if paper_variants and paper is None:
         paper = run_bench(
-            open_dataset(data, verify="sizes", scans=False),
+            light,
             paper_variants,
             rd / "paper",
             seed=seed,

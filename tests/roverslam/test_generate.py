@@ -10,8 +10,10 @@ import pytest
 import roverslam.datasets as rd
 from numpy.testing import assert_allclose, assert_array_equal
 from roverslam.datasets.config import Scenario
+from roverslam.datasets.format import TEXT_FILES
 from typer.testing import CliRunner
 
+from roverslam.bench import run_bench
 from roverslam.cli import app
 from roverslam.generate import frame_rng, frame_times, generate
 from tests.roverslam.conftest import tiny_scenario
@@ -135,3 +137,29 @@ def test_cli_generate_refuses_to_overwrite_and_exports(
     )
     res = runner.invoke(app, ["export", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")])
     assert res.exit_code == 2 and "no such dataset folder" in res.stderr
+
+
+def test_without_point_files_the_same_observations_and_truth(
+    tmp_path: Path, whole, tiny: Scenario
+) -> None:
+    ref, full = whole
+    out = tmp_path / "light"
+    part = generate(tiny, out, workers=1, stop_after=2, point_files=False)
+    assert not part["complete"]
+    with pytest.raises(rd.DatasetError, match="started without point files"):
+        generate(tiny, out, workers=1)  # a resumed run keeps the mode it was started in
+    rest = generate(tiny, out, workers=2, point_files=False)
+    assert rest["complete"] and rest["frames_resumed"] == 2 and not rest["point_files"]
+    assert rest["figures"] == full["figures"]  # points per scan: of the scans rendered
+    got, want = _files(out), _files(ref)
+    assert not [k for k in got if k.split("/")[0] in ("velodyne", "labels", "rings")]
+    differ = [k for k in TEXT_FILES if got[k] != want[k]]
+    assert differ == ["README.md"] and "No point files" in got["README.md"].decode()
+    manifest = json.loads(got["manifest.json"])
+    assert manifest["point_files"] is False and json.loads(want["manifest.json"])["point_files"]
+    ds = rd.open(out)  # opens, scans asked for or not: frames without scans
+    assert not ds.has_scans and ds[0].scan is None and ds.frame_truth(0).point_labels is None
+    with pytest.raises(rd.DatasetError, match="without point files"):
+        ds.scan(0)
+    metrics = run_bench(ds, ["dr", "kiss-icp"])
+    assert "dr" in metrics["variants"] and "scans" in metrics["skipped"]["kiss-icp"]

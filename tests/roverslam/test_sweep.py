@@ -15,7 +15,7 @@ from scipy.stats import chi2
 from typer.testing import CliRunner
 
 from roverslam.cli import app
-from roverslam.sweep import make_executor, parse_seeds, run_seeds, summarise, sweep
+from roverslam.sweep import make_executor, parse_seeds, run_one, run_seeds, summarise, sweep
 from tests.roverslam.conftest import tiny_scenario
 
 runner = CliRunner()
@@ -136,3 +136,21 @@ def test_sweep_rejects_a_bad_variant_before_any_run(tmp_path) -> None:
     )
     assert res.exit_code == 2 and "--variants: unknown foo" in res.stderr
     assert not (tmp_path / "mc" / "seed-0000").exists()
+
+
+def test_a_run_keeps_scans_only_where_they_are_needed(tmp_path: Path) -> None:
+    from roverslam.datasets.format import read_manifest
+
+    sc = Scenario.model_validate(TINY)
+    seed = run_seeds(sc.seed, range(1))[0]
+    kept = run_one(sc, 0, seed, ["dr"], tmp_path / "kept", {}, keep_data=True)
+    assert read_manifest(tmp_path / "kept" / "seed-0000" / "dataset")["point_files"]
+    # scanless data of the same seed: the same observations, so the same metrics
+    light = run_one(sc, 0, seed, ["dr"], tmp_path / "light", {}, keep_data=False)
+    assert _without_timing(light["metrics"]["variants"]) == _without_timing(
+        kept["metrics"]["variants"]
+    )
+    # a scan-based variant gets its scans (the dataset is then deleted as usual)
+    kiss = run_one(sc, 0, seed, ["dr", "kiss-icp"], tmp_path / "kiss", {}, keep_data=False)
+    assert "kiss-icp" in kiss["metrics"]["variants"] and not kiss["metrics"]["skipped"]
+    assert not (tmp_path / "kiss" / "seed-0000" / "dataset").exists()

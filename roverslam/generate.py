@@ -93,7 +93,7 @@ def frame_slips(trav: Any, times: np.ndarray) -> np.ndarray:
 class FrameMaker:
     """Renders, extracts and observes LIDAR epochs of one traverse. Builds the site, the
     scene and the renderer once (Open3D scenes do not pickle, so each worker process makes its
-    own; the site is rebuilt from its seed, bit for bit)."""
+    own; the site is rebuilt from its seed, bit for bit, unless the caller hands it over)."""
 
     def __init__(
         self,
@@ -103,6 +103,7 @@ class FrameMaker:
         nthreads: int,
         odometry: tuple[OdometryStep, ...] = (),
         slips: np.ndarray | None = None,
+        site: Any = None,
     ) -> None:
         from roverslam.perception.lidar import lidar_model, mount_from_config
         from roverslam.perception.renderer import LidarRenderer
@@ -112,7 +113,7 @@ class FrameMaker:
         self.scenario, self.seed, self.truth, self.odometry = scenario, seed, truth, odometry
         self._odometry_t = np.array([s.t for s in odometry])
         self.slips = slips  # per frame index (truth), or None
-        self.site = build_site(scenario, seed=seed)
+        self.site = build_site(scenario, seed=seed) if site is None else site
         self.scene = LidarScene.from_site(self.site)
         self.model = lidar_model(scenario.sensors.lidar)
         self.mount = mount_from_config(scenario)
@@ -281,7 +282,7 @@ def generate(
 
     try:
         if workers == 1:  # one process: the next frame renders while a thread writes this one
-            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips)
+            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips, site)
             with ThreadPoolExecutor(1) as io:
                 pending = None
                 for k in todo:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
@@ -104,17 +105,35 @@ def _cell(hf: Heightfield, x: Array, y: Array):
     return fx, fy, H[j, i], H[j, i + 1], H[j + 1, i], H[j + 1, i + 1]
 
 
+@nb.njit(cache=True)
+def _heights(H, x0, y0, res, x, y):  # pragma: no cover - numba
+    """``terrain_height`` on flat arrays: the cell of ``_cell``, then the triangle's plane."""
+    ny, nx = H.shape
+    out = np.empty(x.shape[0])
+    for n in range(x.shape[0]):
+        u, v = (x[n] - x0) / res, (y[n] - y0) / res
+        if u != u or v != v:  # NaN in, NaN out
+            out[n] = np.nan
+            continue
+        u, v = min(max(u, 0.0), nx - 1.0), min(max(v, 0.0), ny - 1.0)
+        i = min(np.intp(math.floor(u)), nx - 2)
+        j = min(np.intp(math.floor(v)), ny - 2)
+        fx, fy = u - i, v - j
+        h00, h10, h01, h11 = H[j, i], H[j, i + 1], H[j + 1, i], H[j + 1, i + 1]
+        if fx >= fy:  # the lower triangle
+            out[n] = h00 + fx * (h10 - h00) + fy * (h11 - h10)
+        else:
+            out[n] = h00 + fx * (h11 - h01) + fy * (h01 - h00)
+    return out
+
+
 def terrain_height(hf: Heightfield, x: ArrayLike, y: ArrayLike) -> Array:
     """Ground height [m] at world (x, y), on the mesh's triangles; clamped to the extent."""
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    fx, fy, h00, h10, h01, h11 = _cell(hf, x, y)
-    lower = fx >= fy
-    return np.where(
-        lower,
-        h00 + fx * (h10 - h00) + fy * (h11 - h10),
-        h00 + fx * (h11 - h01) + fy * (h01 - h00),
-    )
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    H = np.ascontiguousarray(hf.heights, dtype=np.float64)
+    x0, y0 = float(hf.origin[0]), float(hf.origin[1])
+    z = _heights(H, x0, y0, float(hf.resolution), x.ravel(), y.ravel())
+    return z.reshape(x.shape)
 
 
 def terrain_normal(hf: Heightfield, x: ArrayLike, y: ArrayLike) -> Array:

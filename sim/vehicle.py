@@ -73,6 +73,19 @@ def wheel_layout(wheelbase_m: float, track_m: float, n_wheels: int = 6) -> Array
 
 
 @njit(cache=True)
+def contact_points(x, y, c, s, layout):  # pragma: no cover - numba
+    """(n + 1, 2) world (x, y) of the wheel contacts of ``layout`` for the rover centre (x, y)
+    and unit heading (c, s), then the centre itself."""
+    n = layout.shape[0]
+    out = np.empty((n + 1, 2))
+    for i in range(n):
+        out[i, 0] = x + c * layout[i, 0] - s * layout[i, 1]
+        out[i, 1] = y + s * layout[i, 0] + c * layout[i, 1]
+    out[n, 0], out[n, 1] = x, y
+    return out
+
+
+@njit(cache=True)
 def bogie_loads(m, g_x, g_y, g_n, h, layout):
     """(6,) loads [N] on the ExoMars 3-bogie suspension (Patel et al. 2010): a side bogie per
     side carries the front and middle wheels on a pivot half way between them (x = L/4), a
@@ -356,21 +369,21 @@ class Vehicle:
 
     def wheel_points(self, x: float, y: float, heading: Array) -> Array:
         """(n, 2) world (x, y) of the wheel contacts for the planar heading vector."""
+        return self._contacts(x, y, heading)[:-1]
+
+    def _contacts(self, x: float, y: float, heading: Array) -> Array:
+        """(n + 1, 2) the wheel contacts (``wheel_points``), then the rover centre."""
         c, s = heading[0], heading[1]
-        nrm = math.hypot(c, s)
-        c, s = c / nrm, s / nrm
-        L = self.layout
-        return np.column_stack([x + c * L[:, 0] - s * L[:, 1], y + s * L[:, 0] + c * L[:, 1]])
+        nrm = math.hypot(c, s)  # Python's hypot (numba's is libm's: other last bits)
+        return contact_points(float(x), float(y), float(c / nrm), float(s / nrm), self.layout)
 
     def contact_normal(self, x: float, y: float, heading: Array) -> Array:
         """Ground normal from the plane through the six wheel contacts (and, as a by-product,
         the ground height under the rover centre, kept for ``pose``)."""
-        pts = self.wheel_points(x, y, heading)
-        xs = np.append(pts[:, 0], x)
-        ys = np.append(pts[:, 1], y)
-        z = self.ground.height(xs, ys)
+        xy = self._contacts(x, y, heading)
+        z = self.ground.height(xy[:, 0], xy[:, 1])
         self._centre = (x, y, float(z[-1]))
-        return fit_plane_normal(pts, z[:-1])
+        return fit_plane_normal(xy[:-1], z[:-1])
 
     def step(self, st: VehicleState, rim: Array, delta: Array, dt: float) -> VehicleState:
         """Advance ``st`` by ``dt`` [s] with wheel rim speeds ``rim`` (Omega R_w, (n,) [m/s]) and

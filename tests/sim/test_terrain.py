@@ -86,6 +86,33 @@ def test_height_query_matches_the_mesh_exactly() -> None:
     assert np.all(n[:, 2] > 0)
 
 
+def test_height_kernel_gives_the_array_formula_bit_for_bit() -> None:
+    """The compiled height query against the same triangle planes in numpy (the formula it
+    replaced): same bits inside, clamped outside the extent, NaN for NaN, shapes kept."""
+    sc = Scenario.model_validate(
+        {"site": {"extent_m": (0, 10, 0, 8), "resolution_m": 0.5, "roughness_m": 0.3}}
+    )
+    hf = make_heightfield(sc.site, np.random.default_rng(2))
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-2.0, 12.0, 5000), rng.uniform(-2.0, 10.0, 5000)
+    ny, nx = hf.heights.shape
+    u = np.clip((x - hf.origin[0]) / hf.resolution, 0.0, nx - 1.0)
+    v = np.clip((y - hf.origin[1]) / hf.resolution, 0.0, ny - 1.0)
+    i = np.minimum(np.floor(u).astype(np.intp), nx - 2)
+    j = np.minimum(np.floor(v).astype(np.intp), ny - 2)
+    fx, fy, H = u - i, v - j, hf.heights
+    h00, h10, h01, h11 = H[j, i], H[j, i + 1], H[j + 1, i], H[j + 1, i + 1]
+    want = np.where(
+        fx >= fy,
+        h00 + fx * (h10 - h00) + fy * (h11 - h10),
+        h00 + fx * (h11 - h01) + fy * (h01 - h00),
+    )
+    np.testing.assert_array_equal(terrain_height(hf, x, y).view(np.uint64), want.view(np.uint64))
+    assert terrain_height(hf, 3.0, 4.0).shape == ()
+    assert terrain_height(hf, x[:6].reshape(2, 3), 4.0).shape == (2, 3)
+    assert np.isnan(terrain_height(hf, np.nan, 4.0))
+
+
 @pytest.mark.parametrize("slope_deg", [0.0, 21.0, 26.0])
 def test_uniform_slope(slope_deg: float) -> None:
     sc = Scenario.model_validate(

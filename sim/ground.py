@@ -39,9 +39,10 @@ class HeightfieldGround:
 
 def fit_plane_normal(xy: Array, z: Array) -> Array:
     """Upward unit normal of the least-squares plane z = a + b x + c y through the points."""
-    dx = xy[:, 0] - xy[:, 0].mean()
-    dy = xy[:, 1] - xy[:, 1].mean()
-    dz = z - z.mean()
+    n = len(z)  # the means as ndarray.mean takes them (sum, then divide), without its overhead
+    dx = xy[:, 0] - np.add.reduce(xy[:, 0]) / n
+    dy = xy[:, 1] - np.add.reduce(xy[:, 1]) / n
+    dz = z - np.add.reduce(z) / n
     sxx, syy, sxy = dx @ dx, dy @ dy, dx @ dy
     sxz, syz = dx @ dz, dy @ dz
     det = sxx * syy - sxy * sxy  # normal equations of the centred fit

@@ -74,9 +74,8 @@ class RoverslamDataset(Dataset):
             raise DatasetError(
                 f"{root / 'times.txt'}: {n} frames, manifest says {manifest.get('n_frames')}"
             )
-        absent = [
-            f for i in range(n) for f in frame_files(i) if self.has_scans and f not in self._files
-        ]
+        listed = [f for i in range(n) for f in frame_files(i)] if self.has_scans else []
+        absent = [f for f in listed if f not in self._files]
         if absent:
             raise DatasetError(f"{root / MANIFEST}: lists no entry for {absent[0]}")
         calib = tables.read_calib(root / "calib.txt")

@@ -31,6 +31,12 @@ def generate_cmd(
         None, "--workers", "-j", min=1, help="Processes rendering frames (default: all CPUs)."
     ),
     force: bool = FORCE_OPT,
+    point_files: bool = typer.Option(
+        True,
+        "--point-files/--no-point-files",
+        help="Write the scans (velodyne, labels, rings); without them only observations, ids "
+        "and truth (what the landmark estimators read).",
+    ),
     json_: bool = JSON_OPT,
 ) -> None:
     """Simulate the traverse, render its LIDAR scans and write a dataset (resumes if killed)."""
@@ -38,7 +44,13 @@ def generate_cmd(
     from roverslam.generate import generate
 
     summary = generate(
-        load_scenario(scenario), out, seed=seed, workers=workers, force=force, progress=True
+        load_scenario(scenario),
+        out,
+        seed=seed,
+        workers=workers,
+        force=force,
+        progress=True,
+        point_files=point_files,
     )
     if json_:
         emit_json(summary)

@@ -163,3 +163,11 @@ def test_without_point_files_the_same_observations_and_truth(
         ds.scan(0)
     metrics = run_bench(ds, ["dr", "kiss-icp"])
     assert "dr" in metrics["variants"] and "scans" in metrics["skipped"]["kiss-icp"]
+    sc = tmp_path / "tiny.yaml"
+    sc.write_text(tiny.to_yaml())
+    res = runner.invoke(
+        app, ["generate", str(sc), "--out", str(tmp_path / "cli"), "-j", "1", "--no-point-files"]
+    )
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "cli" / "observations.csv").read_bytes() == want["observations.csv"]
+    assert not (tmp_path / "cli" / "velodyne").exists()

@@ -67,7 +67,7 @@ def readme_tables(text: str) -> list[tuple[str, str, str, float]]:
 def readme_figures(text: str) -> list[tuple[str, str, str, float]]:
     """(kind, key, text, value) of every ``<!-- figure: KIND KEY VALUE -->`` in the README
     (kind: ``coverage`` median recall by range, ``anees`` fraction of epochs in band, ``anis``
-    pooled ANIS)."""
+    pooled ANIS; other kinds belong to other benchmarks)."""
     import re
 
     flat = " ".join(text.split())
@@ -182,8 +182,10 @@ def main() -> int:
             got = summary["coverage"][key]["median"]
         elif kind == "anees":
             got = cons[key]["anees_pose"]["fraction_inside"]
-        else:
+        elif kind == "anis":
             got = cons[key]["anis"]["pooled"]
+        else:  # another benchmark's figure (e.g. bench_side_slip.py's ``sideslip``)
+            continue
         tol = README_TOLERANCE * abs(claim) + 0.005
         figures[f"README {kind} {key}"] = (abs(got - claim), "<=", tol)
     missed = 0

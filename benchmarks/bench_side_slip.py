@@ -11,9 +11,11 @@ filter's mean NIS per observation is 2 (chi^2, 2 dof; Bar-Shalom, Li & Kirubaraj
 sec. 5.4), and JCBB then refuses few true pairings (``notes.counts.rejected``).
 
 Targets (with the side slip, over the datasets): mean NIS of ``ekf-all-oracle`` in [1.6, 2.4]
-and ``ekf-all-jcbb`` refusing under 2 % of the observations. Exits 1 otherwise.
+and ``ekf-all-jcbb`` refusing under 2 % of the observations; with ``--readme``, the README's
+``<!-- figure: sideslip ... -->`` figures within 10 % (they are measured on the datasets the
+README names). Exits 1 otherwise.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_side_slip.py DATASET [DATASET ...]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_side_slip.py [--readme] DATASET...
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -33,6 +36,20 @@ from roverslam.bench import run_bench
 
 NIS_BAND = (1.6, 2.4)
 MAX_REFUSED = 0.02
+README = Path(__file__).resolve().parents[1] / "README.md"
+README_TOLERANCE = 0.10
+
+
+def readme_check(measured: dict[str, float]) -> bool:
+    """Each ``<!-- figure: sideslip KEY VALUE -->`` of the README against ``measured``."""
+    flat = " ".join(README.read_text().split())
+    ok = True
+    for key, v in re.findall(r"<!-- figure: sideslip ([\w.-]+) ([0-9.]+) -->", flat):
+        claim, got = float(v), measured[key]
+        good = abs(got - claim) <= README_TOLERANCE * claim + 0.0015
+        ok &= good
+        print(f"  README sideslip {key:20s} {got:.4g} vs {claim:g}  {'OK' if good else 'MISSED'}")
+    return ok
 
 
 def side_slip(planar: np.ndarray, distances: np.ndarray) -> tuple[float, float]:
@@ -84,6 +101,7 @@ def exact_observations(ds, rng: np.random.Generator, lateral: float) -> InMemory
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("datasets", nargs="+", type=Path)
+    ap.add_argument("--readme", action="store_true", help="check the README's figures too")
     args = ap.parse_args()
     out = Path(tempfile.mkdtemp(prefix="bench_side_slip-"))
     rows: dict[float, dict[str, list[float]]] = {}
@@ -118,6 +136,16 @@ def main() -> int:
         f"with side slip: NIS {np.mean(with_slip['nis']):.2f} in {NIS_BAND}, refused "
         f"{np.mean(with_slip['refused']):.3f} < {MAX_REFUSED}: {'OK' if ok else 'MISSED'}"
     )
+    if args.readme:
+        without = rows[0.0]
+        ok &= readme_check(
+            {
+                "nis_without": float(np.mean(without["nis"])),
+                "nis_with": float(np.mean(with_slip["nis"])),
+                "refused_without": float(np.mean(without["refused"])),
+                "refused_with": float(np.mean(with_slip["refused"])),
+            }
+        )
     return 0 if ok else 1
 
 

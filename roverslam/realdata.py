@@ -18,10 +18,11 @@ is scored against it:
 Variants (``VARIANTS``): ``dr``; ``ekf-nn``, ``ekf-jcbb``, ``ekf-oracle`` (EKF with every
 re-observed landmark per epoch, ``update="all"``, and first-estimates Jacobians, ``fej=True``);
 ``isam2-oracle``, ``isam2-jcbb``, ``isam2-nn``; ``lm-oracle`` (the reference) and ``lm-jcbb``.
-The odometry noise comes from the file (``noise_for``; scaled by ``NOISE_SCALE`` except for
-the graphs with the file's association, see there), the start is the file's first pose
-(the origin) with a near-zero covariance (``start_for``), and the association gates are
-``REAL_GATING`` (below) unless given.
+The odometry noise comes from the file (``noise_for``) and so do the measurement
+covariances, scaled by ``NOISE_SCALE`` and ``MEASUREMENT_SCALE`` except for the graphs with the
+file's association (see there); the start is the file's first pose (the origin) with a
+near-zero covariance (``start_for``), and the association gates are ``REAL_GATING`` (below)
+unless given.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -62,17 +63,30 @@ REFERENCE = "lm-oracle"
 MAP_GATE_M = 2.0  # [m] a landmark matches a reference landmark only this close
 # Victoria Park has no clutter (every measurement is a tree of the file's association) and 28
 # of its 151 trees are seen once: a landmark joins the map at its first sighting
-# (confirm_hits 1), else the map could hold at most 123 of them
-REAL_GATING = Gating(confirm_hits=1, confirm_window=1)
-# The file's per-step sigmas (1 cm, 2 mrad) are far below what its odometry does: the batch LM
-# solution with the file's association, built with them, leaves step residuals of RMS 2.4x
-# sigma_d and 9.8x sigma_yaw (benchmarks/bench_victoria.py prints them). An EKF that trusts the
-# file's sigmas gates on a heading it is too sure of (JCBB recall 0.46 over the first 1,000
-# poses). The variants that associate, and the EKFs, run on sigmas scaled to those residuals;
-# the reference and iSAM2 with the file's association solve the file's own graph, with its
-# sigmas (scaled, iSAM2 lags the batch solution by 0.1 m over the first 1,000 poses, with
-# graph.py's relinearisation threshold of 0.1)
-NOISE_SCALE = (2.5, 10.0)
+# (confirm_hits 1), else the map could hold at most 123 of them. About 6 % of the
+# measurements fall inside the gate of a second tree besides their own (trees 1-3 m apart
+# against a 0.3 m measurement noise): such a measurement is rejected unless one landmark is
+# decisively nearer (ambiguity_d2, association.py); without the rule the EKF took about 25
+# wrong pairings over the run even on the file's own association's filter state, and each
+# one bent the map for the next (benchmarks/bench_victoria.py, the EKF with the rule off)
+REAL_GATING = Gating(confirm_hits=1, confirm_window=1, ambiguity_d2=4.0)
+# The noise of the variants that associate, and of the EKFs, against the file's own values
+# (benchmarks/bench_victoria.py prints the evidence, the residuals of the reference):
+# - the measurements: the file's 0.4 m^2 isotropic covariance is about 4x the variance the
+#   reference leaves (range 0.23 m, cross-range 0.39 m RMS: 0.10 m^2 on average), so the
+#   gates were twice as wide as the scatter and swallowed neighbouring trees;
+# - the heading: the file's 2 mrad per step is the random part (0.9 mrad RMS left once a
+#   bias is fitted), but the odometry's yaw carries a bias of about 1.9 mrad per metre
+#   (1.1 mrad per step, a steering offset of about 0.3 deg), which adds up between sightings.
+#   An unmodelled bias is covered by a wider random walk: 4x (8 mrad per step) keeps a gap of
+#   (8 / 1.1)^2 = 53 steps without a tree within one sigma. 3x to 6x gave the same
+#   association (precision and recall within 0.002) on the full run; 1x-2x diverged;
+# - the distance: the file's sigma_d is kept (the reference's along-track residuals are a
+#   tenth of it).
+# The reference and iSAM2 with the file's association solve the file's own graph, with its
+# sigmas (they reproduce the reference every paper on this dataset uses)
+NOISE_SCALE = (1.0, 4.0)
+MEASUREMENT_SCALE = 0.25  # the file's measurement covariance is multiplied by this
 P0_DEFAULT = np.diag([1e-3, 1e-3, 1e-4]) ** 2  # the origin is the first pose: near-certain
 
 
@@ -105,6 +119,18 @@ def file_ids(dataset: Dataset) -> list[tuple[int | None, ...]]:
 
 def epochs_for(dataset: Dataset) -> list[Epoch]:
     return epochs_from_frames(dataset, "extracted")
+
+
+def scale_measurements(epochs: Sequence[Epoch], k: float) -> list[Epoch]:
+    """The epochs with every measurement covariance multiplied by ``k``."""
+    if k == 1.0:
+        return list(epochs)
+    return [
+        replace(
+            e, observations=tuple(replace(o, covariance=o.covariance * k) for o in e.observations)
+        )
+        for e in epochs
+    ]
 
 
 # --- association agreement -------------------------------------------------------------------
@@ -164,15 +190,21 @@ def run_variant(
     epochs: Sequence[Epoch] | None = None,
     gating: Gating = REAL_GATING,
     noise: OdometryNoise | None = None,
+    measurement_scale: float | None = None,
 ) -> Estimate:
-    """One variant of ``VARIANTS`` / ``OPTIONAL_VARIANTS`` on the dataset."""
+    """One variant of ``VARIANTS`` / ``OPTIONAL_VARIANTS`` on the dataset; ``epochs`` as the
+    file gives them (``epochs_for``), ``noise`` and ``measurement_scale`` override the
+    defaults of the module doc."""
     from roverslam.slam.ekf import EkfOptions, run_ekf
 
     epochs = epochs_for(dataset) if epochs is None else epochs
     back, _, assoc = name.partition("-")
-    if noise is None:  # the file's own graph for the reference and its online twin
-        file_graph = back in ("isam2", "lm") and assoc == "oracle"
+    file_graph = back in ("isam2", "lm") and assoc == "oracle"  # the reference and its twin
+    if noise is None:
         noise = noise_for(dataset, (1.0, 1.0) if file_graph else None)
+    if measurement_scale is None:
+        measurement_scale = 1.0 if file_graph else MEASUREMENT_SCALE
+    epochs = scale_measurements(epochs, measurement_scale)
     q0, P0 = start_for(dataset)
     ids = file_ids(dataset) if assoc == "oracle" else None
     if name == "dr":
@@ -270,8 +302,10 @@ def benchmark(
             "poses": len(dataset),
             "measurements": int(sum(len(e.observations) for e in epochs)),
             "noise": {"sigma_d_m": noise.sigma_d_m, "sigma_yaw_rad": noise.sigma_yaw_rad},
+            "measurement_scale": MEASUREMENT_SCALE,
             "gating": {
                 "gate_prob": gating.gate_prob,
+                "ambiguity_d2": gating.ambiguity_d2,
                 "new_prob": gating.new_prob,
                 "confirm_hits": gating.confirm_hits,
                 "confirm_window": gating.confirm_window,
@@ -322,6 +356,8 @@ def format_table(report: RealDataReport) -> str:
 
 
 __all__ = [
+    "MEASUREMENT_SCALE",
+    "NOISE_SCALE",
     "OPTIONAL_VARIANTS",
     "REAL_GATING",
     "REFERENCE",
@@ -335,6 +371,7 @@ __all__ = [
     "noise_for",
     "pairwise_association",
     "run_variant",
+    "scale_measurements",
     "score",
     "start_for",
 ]

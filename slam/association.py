@@ -63,6 +63,14 @@ class Gating:
     # (1 in 2,800 detections on the demo traverse)
     confirm_hits: int = 2
     confirm_window: int = 10
+    # ambiguity rejection (off when None): a pairing (i, j) is dropped, the observation
+    # rejected, when a landmark j' that no other observation of the epoch is paired with lies
+    # inside observation i's gate with D^2(i, j') < D^2(i, j) + ambiguity_d2: an observation
+    # that falls inside two gates without a decisive difference updates nothing (the
+    # "unique gate" rule of Bailey & Durrant-Whyte 2006, part II, Sec. III; Guivant & Nebot
+    # 2001 discard such returns on Victoria Park). inf: pair only observations inside exactly
+    # one free gate
+    ambiguity_d2: float | None = None
 
 
 def associate_oracle(ids: Sequence[int | None], id_to_index: dict[int, int]) -> Array:
@@ -129,8 +137,27 @@ def associate_nn(D2: Array, gating: Gating = Gating()) -> Array:
             continue
         out[i] = j
         taken.add(j)
+    _reject_ambiguous(out, D2, gating)
     _mark_new(out, D2, gating)
     return out
+
+
+def _reject_ambiguous(out: Array, D2: Array, gating: Gating) -> None:
+    """``Gating.ambiguity_d2``: REJECT each pairing with a free rival inside its gate."""
+    if gating.ambiguity_d2 is None or D2.shape[1] < 2:
+        return
+    gate = chi2_gate(gating.gate_prob, 2)
+    paired = out >= 0
+    free = np.ones(D2.shape[1], dtype=bool)
+    free[out[paired]] = False
+    drop = []
+    for i in np.flatnonzero(paired):
+        j = int(out[i])
+        rival = np.where(free, D2[i], np.inf)
+        rival[j] = np.inf
+        if rival.min() < min(gate, D2[i, j] + gating.ambiguity_d2):
+            drop.append(i)
+    out[drop] = REJECT
 
 
 def _mark_new(out: Array, D2: Array, gating: Gating) -> None:
@@ -254,6 +281,7 @@ def associate_jcbb(
         return associate_nn(D2, gating), nodes[0], True
     for i, j in best["pairs"]:
         out[i] = j
+    _reject_ambiguous(out, D2, gating)
     _mark_new(out, D2, gating)
     return out, nodes[0], False
 
@@ -271,6 +299,7 @@ def association_notes(
             "gate_prob": gating.gate_prob,
             "new_prob": gating.new_prob,
             "max_nodes": gating.max_nodes,
+            "ambiguity_d2": gating.ambiguity_d2,
         }
         if not oracle
         else {},

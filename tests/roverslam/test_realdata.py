@@ -66,11 +66,15 @@ def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
     # iSAM2 with the file's association: the same factors as the reference, solved online
     assert rows["isam2-oracle"]["ate_origin_m"] < 0.05
     assert rows["isam2-oracle"]["landmarks"] == n_ids
-    # EKF-JCBB on its own association (measured 0.93 / 0.96, 50 landmarks, ATE 2.5 m)
+    # EKF-JCBB on its own association (measured precision 0.933, recall 0.997, 52 landmarks,
+    # ATE 2.2 m). The precision's ceiling on this prefix is below 1: the file gives two ids to
+    # each of two trees (34/189, 41/179: 0.6 and 0.8 m apart in the reference, never seen in
+    # the same epoch), which any associator with a 0.3 m measurement noise joins, and labels a
+    # measurement of pose 413 with a tree 7 m from it (bench_victoria.py lists both)
     ekf = rows["ekf-jcbb"]
-    assert ekf["pair_precision"] > 0.85 and ekf["pair_recall"] > 0.9
-    assert abs(ekf["landmarks"] - n_ids) <= 0.2 * n_ids
-    assert ekf["ate_origin_m"] < 5.0
+    assert ekf["pair_precision"] > 0.9 and ekf["pair_recall"] > 0.98
+    assert abs(ekf["landmarks"] - n_ids) <= 0.1 * n_ids
+    assert ekf["ate_origin_m"] < 4.0
     table = R.format_table(prefix_report)
     assert "| ekf-jcbb |" in table and "pair precision" in table
 
@@ -94,8 +98,22 @@ def test_noise_comes_from_the_file() -> None:
     ds = open_gtsam("victoria_park", max_poses=10)
     raw = R.noise_for(ds, scale=(1.0, 1.0))
     assert raw.sigma_d_m == pytest.approx(0.01, rel=1e-3) and raw.sigma_yaw_rad == 0.002
-    tuned = R.noise_for(ds)
+    tuned = R.noise_for(ds)  # the variants that associate (realdata.NOISE_SCALE)
     assert tuned.sigma_d_m == pytest.approx(R.NOISE_SCALE[0] * raw.sigma_d_m)
     assert tuned.sigma_yaw_rad == pytest.approx(R.NOISE_SCALE[1] * raw.sigma_yaw_rad)
     with pytest.raises(ValueError, match="unknown variant"):
         R.run_variant(ds, "ekf-magic")
+
+
+def test_measurement_covariances_are_scaled_for_the_variants_that_associate() -> None:
+    ds = open_gtsam("victoria_park", max_poses=30)
+    epochs = R.epochs_for(ds)
+    scaled = R.scale_measurements(epochs, 0.25)
+    pairs = [
+        (a, b)
+        for e, f in zip(epochs, scaled, strict=True)
+        for a, b in zip(e.observations, f.observations, strict=True)
+    ]
+    assert pairs and all(np.array_equal(b.covariance, 0.25 * a.covariance) for a, b in pairs)
+    assert all(a.range == b.range and a.bearing == b.bearing for a, b in pairs)
+    assert R.scale_measurements(epochs, 1.0) == epochs

@@ -68,3 +68,43 @@ def test_a_singular_innovation_covariance_is_refused() -> None:
     Z = np.array([observe(x[:3], L[0])])
     with pytest.raises(np.linalg.LinAlgError):
         associate_jcbb(x, P, 1, Z, np.zeros((1, 2, 2)))
+
+
+def test_ambiguity_rejection_drops_an_observation_inside_two_free_gates() -> None:
+    # observation 0 sits between landmarks 0 and 1 (D^2 1.0 and 2.0); observation 1 is inside
+    # landmark 2's gate only; observation 2 is inside landmark 0's gate and landmark 3's, far
+    # apart in D^2 (0.5 against 12.0). Off (None): greedy NN pairs all three.
+    inf = 1e6
+    D2 = np.array(
+        [
+            [1.0, 2.0, inf, inf],
+            [inf, inf, 0.3, inf],
+            [inf, 0.5, inf, 12.0],
+        ]
+    )
+    assert list(associate_nn(D2)) == [0, 2, 1]
+    amb = associate_nn(D2, Gating(ambiguity_d2=4.0))
+    # 0: rival landmark 1 is taken by observation 2, so it is no rival: 0 stays paired;
+    # 2: rival landmark 3 is free but 12.0 >= 0.5 + 4: decisive, kept
+    assert list(amb) == [0, 2, 1]
+    # with a margin of 12, landmark 3 (12.0 < 0.5 + 12, inside the 0.999 gate of 13.8) is
+    # close enough to make observation 2 ambiguous: rejected, neither paired nor new
+    amb = associate_nn(D2, Gating(ambiguity_d2=12.0))
+    assert amb[0] == 0 and amb[1] == 2 and amb[2] < 0 and amb[2] != NEW
+    # a free rival within the margin rejects the pairing: landmark 1 free when observation 2
+    # is absent
+    one = associate_nn(D2[:1], Gating(ambiguity_d2=4.0))
+    assert one[0] < 0 and one[0] != NEW
+    assert associate_nn(D2[:1], Gating(ambiguity_d2=0.5))[0] == 0  # 2.0 >= 1.0 + 0.5
+
+
+def test_jcbb_applies_the_same_ambiguity_rule() -> None:
+    # two landmarks 0.3 m apart seen with a 0.3 m pose uncertainty, one observation between
+    L = np.array([[10.0, 0.0], [10.3, 0.0]])
+    x, P = _state(L, pose_var=0.3**2, lm_var=1e-6)
+    Z = np.array([observe(x[:3], [10.15, 0.0])])
+    R = np.array([W])
+    a, _, _ = associate_jcbb(x, P, 2, Z, R)
+    assert a[0] in (0, 1)
+    a, _, _ = associate_jcbb(x, P, 2, Z, R, Gating(ambiguity_d2=4.0))
+    assert a[0] < 0 and a[0] != NEW

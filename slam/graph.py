@@ -43,6 +43,18 @@ Association (``association=``):
   then solves the whole graph it built, from dead reckoning (as in the oracle case): the same
   factors as iSAM2's, a batch solution.
 
+Batching (``update_every``, ``relinearize_skip``; both 1 by default, one update and one
+relinearisation check per epoch). With ``update_every`` > 1 an epoch that brings no landmark
+factor holds its pose and odometry factor back for the next update (its pose's estimate is the
+previous one composed with the odometry, which is how it is initialised, so waiting changes
+only when relinearisation happens), and with the oracle the factors of up to ``update_every``
+epochs go in one update (the oracle needs no estimate to associate; new poses and landmarks
+are initialised from the latest estimate composed with the odometry since). The gated front
+end still updates at every epoch with observations (it gates on the current marginal). Online
+marginals (``online_marginals``) need an update per epoch and turn holding off.
+``relinearize_skip`` k checks the linearisation point every k-th update instead of at each
+(Kaess et al. 2012, Alg. 6: the fluid relinearisation's check, skipped in between).
+
 Bad input: observations with non-finite range, bearing or covariance are dropped (counted), an
 epoch without observations adds its odometry only, and a singular covariance (in the gate, or
 GTSAM's indeterminate system) raises ``EstimationError`` naming the epoch.
@@ -288,13 +300,13 @@ def _landmarks(values: gtsam.Values, M: int, marg) -> tuple[Array, Array]:
     return xy, cov
 
 
-def _isam2() -> gtsam.ISAM2:
+def _isam2(relinearize_skip: int = 1) -> gtsam.ISAM2:
     params = gtsam.ISAM2Params()
     # QR: Cholesky of this information matrix (5 m prior against mm-level relative
     # constraints and a 1e-5 rad heading prior) is declared indeterminate
     params.setFactorization("QR")
     params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
-    params.relinearizeSkip = 1
+    params.relinearizeSkip = relinearize_skip
     return gtsam.ISAM2(params)
 
 
@@ -312,6 +324,8 @@ def run_graph(
     ids: Ids | None = None,
     candidate_margin_m: float = 10.0,
     lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning",
+    update_every: int = 1,
+    relinearize_skip: int = 1,
 ) -> Estimate:
     """iSAM2 or LM over every epoch (see module doc). ``lm_init``: LM starts from dead
     reckoning, or from the iSAM2 solution of the same graph (for long runs, where dead
@@ -319,7 +333,12 @@ def run_graph(
 
     ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
     for, and only read by, ``association == "oracle"``.
+
+    Speed (module doc, "Batching"): ``update_every`` epochs per iSAM2 update (1: every
+    epoch), ``relinearize_skip``: iSAM2's relinearisation check every that many updates.
     """
+    if update_every < 1 or relinearize_skip < 1:
+        raise ValueError("update_every and relinearize_skip must be >= 1")
     check_ids(ids, epochs, association)
     oracle = association == "oracle"
     t0 = time.perf_counter()
@@ -337,9 +356,13 @@ def run_graph(
     online_cov = np.full((N, 3, 3), np.nan)
     marg_s = 0.0
     incremental = solver == "isam2" or not oracle or lm_init == "isam2"
-    isam = _isam2() if incremental else None
+    isam = _isam2(relinearize_skip) if incremental else None
     full_graph, dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
     q_prev = q_dr = q0
+    # update_every > 1: the factors of an epoch wait for the next update when it brings no
+    # landmark factor (its pose's estimate is the previous one composed with the odometry,
+    # how it is initialised) or, with the oracle, until update_every epochs have gathered
+    held, held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
     for k, ep in enumerate(epochs):
         try:
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -352,9 +375,17 @@ def run_graph(
             if k and fe.tentatives.items:
                 fe.tentatives.move(rel, C_tent)
             before = fe.landmarks
+            if held.size():  # the held-back chain goes in with this epoch's factors
+                held.push_back(graph)
+                held_values.insert(values)
+                graph, values = held, held_values
+                held, held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
             if oracle:
                 q_now = q_pred
                 facs = fe.oracle(k, ep, ids[k])  # type: ignore[index]
+            elif update_every > 1 and len(finite_observations(ep.observations)) == 0:
+                q_now = q_pred
+                facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
             else:
                 isam.update(graph, values)  # type: ignore[union-attr]
                 graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -373,7 +404,12 @@ def run_graph(
                 values.insert(L(j), insert(q_now, z))
                 if solver == "lm":
                     dr_values.insert(L(j), insert(q_dr, z))
-            if isam is not None:
+            hold = update_every > 1 and k < N - 1 and not (online_marginals and solver == "isam2")
+            hold = hold and (not facs or (oracle and (k + 1) % update_every != 0))
+            if isam is not None and hold:
+                held, held_values = graph, values
+                q_prev = online[k] = q_now
+            elif isam is not None:
                 isam.update(graph, values)
                 q_prev = _q(isam.calculateEstimatePose2(X(k)))
                 online[k] = q_prev

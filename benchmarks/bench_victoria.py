@@ -1,13 +1,15 @@
 """Victoria Park (GTSAM's example file, ~6,969 poses, 151 trees) through every back end.
 
 No ground truth: every variant is scored against batch LM with the file's association
-(roverslam/realdata.py). Prints the table, the odometry residuals of the reference (the
-evidence for realdata.NOISE_SCALE) and the targets, and exits 1 when one is missed:
+(roverslam/realdata.py). Prints the table (with each run time's ratio to dead reckoning, timed
+in the same run: the machine is shared), two ablations of EKF-JCBB (the file's own noise; no
+ambiguity rule), the evidence behind realdata's noise scales (the reference's residuals), what
+caps the pairwise precision against the file (ids the file gives twice to one tree, and its
+measurements far from their tree), and the targets; exits 1 when one is missed:
 
   EKF-JCBB (update all, FEJ): pairwise association precision >= 0.98, recall >= 0.95;
   landmarks within 10 % of 151. iSAM2 with the file's association: ATE against the reference
-  <= 0.05 m. Whole-run time: EKF <= 5 s, iSAM2 <= 30 s (dead reckoning timed in the same run
-  as the baseline, for a loaded machine).
+  <= 0.05 m. Whole-run time: EKF <= 5 s, iSAM2 <= 30 s.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_victoria.py [--poses N] [--json F]
 """
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 
 import numpy as np
 from roverslam.datasets.gtsam_data import open_gtsam
@@ -30,33 +33,126 @@ TARGETS = [  # (variant, metric, comparison, bound)
     ("ekf-jcbb", "runtime_s", "<=", 5.0),
     ("isam2-oracle", "runtime_s", "<=", 30.0),
 ]
+SAME_TREE_M = 1.0  # two file ids whose reference landmarks are closer: one tree named twice
+FAR_M = 3.0  # a measurement this far from its landmark in the reference: a file mislabel
 
 
-def step_residuals(ds, ref) -> np.ndarray:
-    """RMS of the reference's steps against the file's odometry, over the file's sigmas."""
-    q, o = ref.poses, ds.graph.odometry
+def _local(ref, ds) -> tuple[np.ndarray, np.ndarray]:
+    """Each measurement's reference landmark in its pose's frame (K, 2), and the landmark
+    index (K,) (the reference's landmarks are in the file's first-sight order)."""
+    g = ds.graph
+    first = {u: i for i, u in enumerate(dict.fromkeys(g.meas_landmark.tolist()))}
+    lab = np.array([first[u] for u in g.meas_landmark.tolist()])
+    q = ref.poses[g.meas_pose]
+    d = ref.landmark_xy[lab] - q[:, :2]
+    c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1), lab
+
+
+def residuals(ds, ref) -> dict:
+    """The reference's residuals against the file's odometry and measurements."""
+    g, q = ds.graph, ref.poses
     d = np.diff(q[:, :2], axis=0)
     c, s = np.cos(q[:-1, 2]), np.sin(q[:-1, 2])
-    local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
-    dth = (np.diff(q[:, 2]) + np.pi) % (2 * np.pi) - np.pi
-    r = np.column_stack([local - o[:, :2], dth - o[:, 2]])
-    sig = np.sqrt(np.median(ds.graph.odometry_cov[:, [0, 1, 2], [0, 1, 2]], axis=0))
-    return np.sqrt(np.mean(r**2, axis=0)) / sig
+    step = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+    dth = (np.diff(q[:, 2]) + np.pi) % (2 * np.pi) - np.pi - g.odometry[:, 2]
+    sig = np.sqrt(np.median(g.odometry_cov[:, [0, 1, 2], [0, 1, 2]], axis=0))
+    r_odo = np.column_stack([step - g.odometry[:, :2], dth])
+    dist = np.hypot(*g.odometry[:, :2].T)
+    bias = float(dth.sum() / dist.sum())  # yaw bias per metre
+    pl, _ = _local(ref, ds)
+    rng, rng_hat = np.hypot(*g.meas_xy.T), np.hypot(*pl.T)
+    db = np.arctan2(pl[:, 1], pl[:, 0]) - np.arctan2(g.meas_xy[:, 1], g.meas_xy[:, 0])
+    db = (db + np.pi) % (2 * np.pi) - np.pi
+    var = 0.5 * (np.mean((rng_hat - rng) ** 2) + np.mean((db * rng) ** 2))
+    return {
+        "step_rms_over_sigma_xyt": np.round(np.sqrt(np.mean(r_odo**2, axis=0)) / sig, 2).tolist(),
+        "yaw_bias_rad_per_m": bias,
+        "yaw_rms_after_bias_rad": float(np.sqrt(np.mean((dth - bias * dist) ** 2))),
+        "range_rms_m": float(np.sqrt(np.mean((rng_hat - rng) ** 2))),
+        "cross_range_rms_m": float(np.sqrt(np.mean((db * rng) ** 2))),
+        "measurement_var_over_file": float(var / np.median(g.meas_xy_cov[:, 0, 0])),
+    }
+
+
+def file_association_faults(ds, ref) -> dict:
+    """Ids the file gives to one tree twice (reference landmarks within SAME_TREE_M, never
+    seen in the same epoch), the precision any associator that joins them is capped at, and
+    the measurements lying more than FAR_M from their landmark."""
+    g = ds.graph
+    pl, lab = _local(ref, ds)
+    far = np.flatnonzero(np.hypot(*(pl - g.meas_xy).T) > FAR_M)
+    ids = list(dict.fromkeys(g.meas_landmark.tolist()))
+    L = ref.landmark_xy
+    D = np.hypot(*(L[:, None] - L[None]).transpose(2, 0, 1))
+    poses = {i: set(g.meas_pose[lab == i].tolist()) for i in range(len(ids))}
+    twice = [
+        (ids[i], ids[j], float(D[i, j]))
+        for i, j in zip(*np.nonzero(np.triu(D < SAME_TREE_M, 1)), strict=True)
+        if not poses[i] & poses[j]
+    ]
+    true_pairs = R.pairwise_association(g.meas_landmark, g.meas_landmark)["pairs_true"]
+    joined = sum(len(poses[ids.index(a)]) * len(poses[ids.index(b)]) for a, b, _ in twice)
+    return {
+        "ids_named_twice": [(a, b, round(d, 2)) for a, b, d in twice],
+        "precision_cap": true_pairs / (true_pairs + joined) if true_pairs else float("nan"),
+        "far_measurements": [
+            (int(g.meas_pose[m]), int(g.meas_landmark[m]), int(g.meas_lines[m])) for m in far
+        ],
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=None, help="a prefix of the run")
     ap.add_argument("--variants", default=",".join(R.VARIANTS))
+    ap.add_argument("--no-ablations", action="store_true", help="skip the two EKF ablations")
     ap.add_argument("--json", default=None, help="write the report here")
     args = ap.parse_args(argv)
     ds = open_gtsam("victoria_park", max_poses=args.poses)
-    rep = R.benchmark(ds, args.variants.split(","))
+    variants = args.variants.split(",")
+    if "dr" not in variants:
+        variants.insert(0, "dr")  # the baseline of the run times
+    rep = R.benchmark(ds, variants)
+    ref, ids, n_lm = rep.reference, R.file_ids(ds), ds.n_landmarks
+    if not args.no_ablations and "ekf-jcbb" in variants:
+        file_noise = R.run_variant(
+            ds, "ekf-jcbb", noise=R.noise_for(ds, (1.0, 1.0)), measurement_scale=1.0
+        )
+        rep.rows["ekf-jcbb (file's noise)"] = R.score(file_noise, ref, ids, n_lm)
+        no_amb = R.run_variant(ds, "ekf-jcbb", gating=replace(R.REAL_GATING, ambiguity_d2=None))
+        rep.rows["ekf-jcbb (no ambiguity rule)"] = R.score(no_amb, ref, ids, n_lm)
+    t_dr = rep.rows["dr"]["runtime_s"]
+    for row in rep.rows.values():
+        row["runtime_over_dr"] = row["runtime_s"] / t_dr if t_dr > 0 else float("nan")
     print(R.format_table(rep))
-    k = step_residuals(ds, rep.reference)
-    print(f"\nreference step residual RMS / file sigma (x, y, theta): {np.round(k, 2).tolist()}")
-    print(f"noise scale used (sigma_d, sigma_yaw): {R.NOISE_SCALE}; conversion: {ds.conversion}")
-    n_lm = ds.n_landmarks
+    print(f"\nrun time / dead reckoning's ({t_dr:.3f} s in this run):")
+    for name, row in rep.rows.items():
+        print(f"  {name}: {row['runtime_s']:.2f} s, {row['runtime_over_dr']:.0f}x")
+    res = residuals(ds, ref)
+    faults = file_association_faults(ds, ref)
+    print(f"\nreference residuals: {res}")
+    print(
+        f"noise of the associating variants: odometry sigma x {R.NOISE_SCALE}, measurement "
+        f"covariance x {R.MEASUREMENT_SCALE}; gating {R.REAL_GATING}"
+    )
+    print(
+        f"file association: ids named twice (id, id, m apart) {faults['ids_named_twice']}: "
+        f"pairwise precision of an associator joining them <= {faults['precision_cap']:.4f}; "
+        f"measurements > {FAR_M} m from their landmark (pose, id, line): "
+        f"{faults['far_measurements']}"
+    )
+    est = rep.estimates.get("ekf-jcbb")
+    if est is not None and faults["ids_named_twice"]:  # the file with each such pair joined
+        true, labels = R.flat_association(est, ids)
+        for a, b, _ in faults["ids_named_twice"]:
+            true = np.where(true == b, a, true)
+        joined = R.pairwise_association(true, labels)
+        print(
+            f"ekf-jcbb against the file with those ids joined: precision "
+            f"{joined['pair_precision']:.4f}, recall {joined['pair_recall']:.4f}"
+        )
+    print(f"conversion: {ds.conversion}")
     failed = []
     row = rep.rows.get("ekf-jcbb")
     if row is not None and abs(row["landmarks"] - n_lm) > 0.1 * n_lm:
@@ -71,7 +167,9 @@ def main(argv: list[str] | None = None) -> int:
             failed.append(f"{name}.{metric} = {v:.4g}, target {op} {bound}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(rep.to_dict(), f, indent=1, default=str)
+            out = rep.to_dict()
+            out.update(residuals=res, file_association=faults)
+            json.dump(out, f, indent=1, default=str)
     for f in failed:
         print(f"target missed: {f}", file=sys.stderr)
     return 1 if failed else 0

@@ -96,9 +96,10 @@ def predicted_landmarks(q: Array, P: Array, M: int) -> tuple[Array, Array, Array
     P_rl = P[:3, 3 : 3 + 2 * M].reshape(3, M, 2).transpose(1, 0, 2)  # (M, 3, 2)
     ar = np.arange(M)
     P_ll = P[3 : 3 + 2 * M, 3 : 3 + 2 * M].reshape(M, 2, M, 2)[ar, :, ar, :]  # (M, 2, 2)
-    A = np.einsum("mij,jk,mlk->mil", H_q, P_rr, H_q)
-    B = np.einsum("mij,mjk,mlk->mil", H_q, P_rl, H_l)
-    C = np.einsum("mij,mjk,mlk->mil", H_l, P_ll, H_l)
+    H_qT, H_lT = np.swapaxes(H_q, 1, 2), np.swapaxes(H_l, 1, 2)
+    A = H_q @ P_rr @ H_qT  # stacked matmul: several times faster than a three-operand einsum
+    B = H_q @ P_rl @ H_lT
+    C = H_l @ P_ll @ H_lT
     return z, H_q, H_l, A + B + np.swapaxes(B, 1, 2) + C
 
 
@@ -197,7 +198,8 @@ def associate_jcbb(
     # every candidate pairing at once (rows 2p, 2p + 1 for pairing p), from which a
     # hypothesis's S is a sub-matrix
     slot = {j: k for k, j in enumerate(used)}
-    cols = np.r_[0, 1, 2, np.ravel([[3 + 2 * j, 4 + 2 * j] for j in used])].astype(int)
+    u = 3 + 2 * np.asarray(used, dtype=np.int64)
+    cols = np.concatenate([np.arange(3), np.column_stack([u, u + 1]).ravel()])
     P_red = P[np.ix_(cols, cols)]
     pair_of: dict[tuple[int, int], int] = {}
     for i in range(m):
@@ -269,8 +271,10 @@ def associate_jcbb(
                 Li_new[:k2, :k2] = Li
                 Li_new[k2:, :k2] = -inv22 @ L21 @ Li
                 Li_new[k2:, k2:] = inv22
-                rows_new = np.r_[rows, 2 * p, 2 * p + 1]
-                search(depth + 1, [*pairs, (i, j)], rows_new, Li_new, np.r_[y, y0, y1], d2_new)
+                rows_new = np.append(rows, (2 * p, 2 * p + 1))
+                search(
+                    depth + 1, [*pairs, (i, j)], rows_new, Li_new, np.append(y, (y0, y1)), d2_new
+                )
             if exhausted[0]:
                 return
         if len(pairs) + remaining[depth + 1] > len(best["pairs"]) or len(cand[i]) == 0:

@@ -216,8 +216,8 @@ class EkfSlam:
             return
         n, x, P, nr = self.n, self._x, self._P, self.nr
         lms = sorted({j for _, j in pairs})
-        cols = np.r_[np.arange(nr), np.ravel([[nr + 2 * j, nr + 1 + 2 * j] for j in lms])]
-        cols = cols.astype(int)
+        c = nr + 2 * np.asarray(lms, dtype=np.int64)
+        cols = np.concatenate([np.arange(nr), np.column_stack([c, c + 1]).ravel()])
         where = {j: nr + 2 * k for k, j in enumerate(lms)}
         k2 = 2 * len(pairs)
         H = np.zeros((k2, len(cols)))

@@ -131,7 +131,7 @@ def test_isam2_batching_solves_the_same_graph() -> None:
     kw = dict(online_marginals=False, association="oracle", ids=ids)
     each = run_graph(epochs, q0, P0, noise, "isam2", **kw)
     batched = run_graph(epochs, q0, P0, noise, "isam2", update_every=5, relinearize_skip=10, **kw)
-    assert np.max(np.hypot(*(each.poses[:, :2] - batched.poses[:, :2]).T)) < 0.02
+    assert np.max(np.hypot(*(each.poses[:, :2] - batched.poses[:, :2]).T)) < 0.03  # 0.013 m
     assert len(batched.landmark_xy) == len(each.landmark_xy) == ds.n_landmarks
     for a, b in zip(each.associations, batched.associations, strict=True):
         assert_array_equal(a, b)

@@ -66,21 +66,23 @@ MAP_GATE_M = 2.0  # [m] a landmark matches a reference landmark only this close
 # (confirm_hits 1), else the map could hold at most 123 of them. About 6 % of the
 # measurements fall inside the gate of a second tree besides their own (trees 1-3 m apart
 # against a 0.3 m measurement noise): such a measurement is rejected unless one landmark is
-# decisively nearer (ambiguity_d2, association.py); without the rule the EKF took about 25
-# wrong pairings over the run even on the file's own association's filter state, and each
-# one bent the map for the next (benchmarks/bench_victoria.py, the EKF with the rule off)
+# decisively nearer (ambiguity_d2, association.py). On the file's own association's filter
+# state greedy nearest-neighbour picks would take about 25 wrong pairings over the run, and
+# each one bends the map for the next: without the rule EKF-JCBB's recall fell to 0.68 with
+# 223 landmarks (benchmarks/bench_victoria.py, "no ambiguity rule")
 REAL_GATING = Gating(confirm_hits=1, confirm_window=1, ambiguity_d2=4.0)
 # The noise of the variants that associate, and of the EKFs, against the file's own values
 # (benchmarks/bench_victoria.py prints the evidence, the residuals of the reference):
 # - the measurements: the file's 0.4 m^2 isotropic covariance is about 4x the variance the
 #   reference leaves (range 0.23 m, cross-range 0.39 m RMS: 0.10 m^2 on average), so the
 #   gates were twice as wide as the scatter and swallowed neighbouring trees;
-# - the heading: the file's 2 mrad per step is the random part (0.9 mrad RMS left once a
-#   bias is fitted), but the odometry's yaw carries a bias of about 1.9 mrad per metre
-#   (1.1 mrad per step, a steering offset of about 0.3 deg), which adds up between sightings.
-#   An unmodelled bias is covered by a wider random walk: 4x (8 mrad per step) keeps a gap of
-#   (8 / 1.1)^2 = 53 steps without a tree within one sigma. 3x to 6x gave the same
-#   association (precision and recall within 0.002) on the full run; 1x-2x diverged;
+# - the heading: the file's 2 mrad per step covers the random part (1.2 mrad RMS is left once
+#   a bias is taken out), but the odometry's yaw carries a bias of about 1.9 mrad per metre
+#   (1.1 mrad per step; with the car's 2.83 m wheelbase, Guivant & Nebot 2001, a steering
+#   offset of 0.3 deg), which adds up between sightings. An unmodelled bias is covered by a
+#   wider random walk: 4x (8 mrad per step) keeps a gap of (8 / 1.1)^2 = 53 steps without a
+#   tree within one sigma. 3x to 6x gave the same association (precision and recall within
+#   0.002) on the full run; 1x and 2x diverged, as did the file's own noise (recall 0.22);
 # - the distance: the file's sigma_d is kept (the reference's along-track residuals are a
 #   tenth of it).
 # The reference and iSAM2 with the file's association solve the file's own graph, with its

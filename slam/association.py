@@ -16,6 +16,13 @@ Every association returns, per observation, the index of the map landmark it is 
   epoch falls back to nearest neighbour (counted by the estimators as ``jcbb_fallbacks``).
   The joint S's Cholesky factor grows by one block row per pairing, O(k^2) per node.
 
+Ambiguity (``Gating.ambiguity_d2``, off by default): after NN or JCBB, a pairing whose
+observation also lies inside the gate of a landmark that no other observation took, at a D^2
+less than its own plus ``ambiguity_d2``, is dropped and the observation rejected (neither
+paired nor new). A measurement inside the validation gates of two tracks is the case that
+Bar-Shalom & Fortmann (1988) resolve probabilistically (JPDA); discarding it is the
+conservative choice of a filter that takes hard decisions.
+
 Each back end brings its own covariance: the EKF its P; the graphs a joint marginal of the
 current pose and the candidate landmarks (graph.py). A ``NEW`` observation is not inserted at
 once: it starts or extends a tentative landmark (tentative.py). A singular innovation
@@ -66,10 +73,8 @@ class Gating:
     # ambiguity rejection (off when None): a pairing (i, j) is dropped, the observation
     # rejected, when a landmark j' that no other observation of the epoch is paired with lies
     # inside observation i's gate with D^2(i, j') < D^2(i, j) + ambiguity_d2: an observation
-    # that falls inside two gates without a decisive difference updates nothing (the
-    # "unique gate" rule of Bailey & Durrant-Whyte 2006, part II, Sec. III; Guivant & Nebot
-    # 2001 discard such returns on Victoria Park). inf: pair only observations inside exactly
-    # one free gate
+    # that falls inside two gates without a decisive difference updates nothing (module doc).
+    # inf: pair only observations inside exactly one free gate
     ambiguity_d2: float | None = None
 
 

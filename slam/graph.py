@@ -30,9 +30,11 @@ Association (``association=``):
   ``isam.jointMarginalCovariance([X(k), L(j), ...])`` (Kaess et al. 2012, Sec. 5: marginals
   recovered from the Bayes tree), rotated into the world frame. Candidates are the landmarks
   whose estimate lies within the epoch's largest range plus ``candidate_margin_m`` of the
-  predicted pose; the rest cannot pass the gate (their predicted range differs by more than
-  the margin, metres against centimetres of range noise). The cost is one extra iSAM2
-  update and one joint marginal per epoch; ``notes["association_s"]`` reports the wall time
+  predicted pose. (Candidates within the margin of an observed point instead halved the
+  marginals' time on Victoria Park but changed its association: at a loop closure the
+  marginal spreads metres, heading sigma times range, and a landmark 10 m from every point
+  can still pass the gate, or be the rival the ambiguity rule needs.) The cost is one extra
+  iSAM2 update and one joint marginal per epoch; ``notes["association_s"]`` reports the wall time
   spent in the marginals, the front end's dominant cost.
 - New detections start tentative landmarks (tentative.py, shared with the EKF). On
   confirmation the landmark enters the graph with a bearing-range factor for every one of its
@@ -50,10 +52,12 @@ previous one composed with the odometry, which is how it is initialised, so wait
 only when relinearisation happens), and with the oracle the factors of up to ``update_every``
 epochs go in one update (the oracle needs no estimate to associate; new poses and landmarks
 are initialised from the latest estimate composed with the odometry since). The gated front
-end still updates at every epoch with observations (it gates on the current marginal). Online
-marginals (``online_marginals``) need an update per epoch and turn holding off.
-``relinearize_skip`` k checks the linearisation point every k-th update instead of at each
-(Kaess et al. 2012, Alg. 6: the fluid relinearisation's check, skipped in between).
+end still updates twice at every epoch with observations (the pose before its gate, the
+landmark factors after; folding the second into the next epoch's first cost as much, the
+update's cost being the re-elimination, not the call). Online marginals need an update per
+epoch and turn holding off. ``relinearize_skip`` k checks the linearisation point every k-th
+update instead of at each (Kaess et al. 2012, Alg. 6: the fluid relinearisation's check,
+skipped in between).
 
 Bad input: observations with non-finite range, bearing or covariance are dropped (counted), an
 epoch without observations adds its odometry only, and a singular covariance (in the gate, or
@@ -359,9 +363,7 @@ def run_graph(
     isam = _isam2(relinearize_skip) if incremental else None
     full_graph, dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
     q_prev = q_dr = q0
-    # update_every > 1: the factors of an epoch wait for the next update when it brings no
-    # landmark factor (its pose's estimate is the previous one composed with the odometry,
-    # how it is initialised) or, with the oracle, until update_every epochs have gathered
+    # update_every > 1: the factors of an epoch may wait for a later update (module doc)
     held, held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
     for k, ep in enumerate(epochs):
         try:

@@ -35,12 +35,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from roverslam.datasets.dataset import Dataset
-from roverslam.datasets.gtsam_data import GtsamDataset
+from roverslam.datasets.gtsam_data import GtsamDataset, RangeOnlyData
 from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.estimate import Epoch, Estimate, epochs_from_frames
 from roverslam.slam.metrics import (
     apply_se2,
+    apply_se2_points,
     map_assignment,
     origin_alignment,
     position_errors,
@@ -366,10 +367,71 @@ def format_table(report: RealDataReport) -> str:
     return "\n".join(lines)
 
 
+# --- range-only (Plaza1 / Plaza2, gtsam_data.open_plaza) -----------------------------------------
+
+RANGE_VARIANTS = ("dr", "isam2", "lm")
+
+
+def range_dead_reckoning(data: RangeOnlyData) -> Estimate:
+    """The Plaza odometry composed from the start (Pose2 steps (distance, 0, heading
+    increment), as the range-only graph's between factors)."""
+    t0 = time.perf_counter()
+    q = np.zeros((len(data.odometry) + 1, 3))
+    q[0] = data.start
+    for i, (_, d, dpsi) in enumerate(data.odometry):
+        x, y, h = q[i]
+        q[i + 1] = x + d * np.cos(h), y + d * np.sin(h), h + dpsi
+    return Estimate(
+        name="dr",
+        times=np.r_[data.odometry[0, 0], data.odometry[:, 0]],
+        poses=q,
+        runtime_s=time.perf_counter() - t0,
+        n_steps=len(q),
+    )
+
+
+def range_only_benchmark(data: RangeOnlyData, variants: Sequence[str] = RANGE_VARIANTS) -> dict:
+    """Each variant against the GPS truth and the surveyed beacons (the truth stream): ATE as
+    run (the start is the truth's, so no alignment) and SE(2)-aligned, final error, and the
+    beacons' errors by id (ids are the radios' own), as run and after the trajectory's SE(2)
+    alignment."""
+    from roverslam.slam.graph import run_range_only
+
+    gt = data.truth_xy[:, 1:3]
+    tl = {int(b[0]): b[1:] for b in data.beacons}
+    rows: dict[str, dict] = {}
+    for name in variants:
+        if name == "dr":
+            est = range_dead_reckoning(data)
+        elif name in ("isam2", "lm"):
+            est = run_range_only(
+                data.odometry, data.ranges, data.beacon_ids, data.start, solver=name
+            )
+        else:
+            raise ValueError(f"unknown range-only variant {name!r} (known: {RANGE_VARIANTS})")
+        T = umeyama_se2(est.poses[:, :2], gt)
+        row: dict = {
+            "ate_m": rmse(position_errors(est.poses, gt)),
+            "ate_se2_m": rmse(position_errors(apply_se2(T, est.poses), gt)),
+            "final_error_m": float(np.hypot(*(est.poses[-1, :2] - gt[-1]))),
+            "runtime_s": float(est.runtime_s),
+        }
+        if len(est.landmark_xy):
+            ids = est.notes["beacons"]
+            ref = np.array([tl[b] for b in ids])
+            xy = est.landmark_xy
+            aligned = apply_se2_points(T, xy)
+            row["beacon_error_m"] = rmse(np.hypot(*(xy - ref).T))
+            row["beacon_error_se2_m"] = rmse(np.hypot(*(aligned - ref).T))
+        rows[name] = row
+    return {"dataset": data.name, "poses": len(gt), "ranges": len(data.ranges), "variants": rows}
+
+
 __all__ = [
     "MEASUREMENT_SCALE",
     "NOISE_SCALE",
     "OPTIONAL_VARIANTS",
+    "RANGE_VARIANTS",
     "REAL_GATING",
     "REFERENCE",
     "VARIANTS",
@@ -381,6 +443,8 @@ __all__ = [
     "format_table",
     "noise_for",
     "pairwise_association",
+    "range_dead_reckoning",
+    "range_only_benchmark",
     "run_variant",
     "scale_measurements",
     "score",

@@ -74,6 +74,7 @@ from typing import Literal
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import L, X
+from numpy.typing import NDArray
 
 from .association import (
     NEW,
@@ -90,6 +91,7 @@ from .estimate import (
     Array,
     Epoch,
     Estimate,
+    EstimationError,
     Ids,
     check_ids,
     epoch_error,
@@ -481,3 +483,123 @@ def run_graph(
             "landmarks": M,
         },
     )
+
+
+# --- range-only SLAM (the CMU Plaza sets) ------------------------------------------------------
+
+RANGE_ODOMETRY_SIGMAS = np.array([0.05, 0.01, 0.2])  # per odometry row: x, y [m], heading [rad]
+RANGE_SIGMA_M = 100.0  # and a Tukey loss at 15 sigma (both as RangeISAMExample_plaza2.cpp)
+RANGE_TUKEY = 15.0
+
+
+def run_range_only(
+    odometry: Array,
+    ranges: Array,
+    beacon_ids: NDArray[np.int64],
+    start: Array,
+    *,
+    solver: Solver = "isam2",
+    min_ranges: int = 150,
+    ranges_per_update: int = 25,
+    seed: int = 0,
+    range_sigma_m: float = RANGE_SIGMA_M,
+) -> Estimate:
+    """Range-only SLAM with iSAM2 after GTSAM's ``RangeISAMExample_plaza2.cpp`` (Kaess et al.
+    2012 on the Plaza data of Djugash et al. 2006): pose X(i) after odometry row i (a
+    BetweenFactorPose2 of (distance, 0, heading increment), sigmas RANGE_ODOMETRY_SIGMAS), a
+    RangeFactor2D from X(i) to beacon L(id) for each range stamped up to row i's time (Tukey
+    loss), a tight prior at ``start``. The beacons start at seeded N(0, 1 m) points about the
+    frame's origin (the example's initialisation); the first ``min_ranges`` ranges are solved
+    by batch LM, then iSAM2 updates once ``ranges_per_update`` more have come. ``solver="lm"``
+    then polishes the whole graph by LM from iSAM2's solution.
+
+    ``odometry`` (N, 3) rows (t, distance, heading increment); ``ranges`` (K, 2) rows (t,
+    range) sorted by time, ``beacon_ids`` (K,) the beacon of each (sensor data: the radio's
+    id). Returns the N + 1 poses and the beacons in increasing id order (``notes["beacons"]``).
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    odo_model = gtsam.noiseModel.Diagonal.Sigmas(RANGE_ODOMETRY_SIGMAS)
+    gauss = gtsam.noiseModel.Isotropic.Sigma(1, range_sigma_m)
+    range_model = gtsam.noiseModel.Robust.Create(
+        gtsam.noiseModel.mEstimator.Tukey.Create(RANGE_TUKEY), gauss
+    )
+    ids = sorted({int(b) for b in beacon_ids})
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 1e-3, 1e-4]))
+    graph.add(gtsam.PriorFactorPose2(X(0), _pose(start), prior))
+    values.insert(X(0), _pose(start))
+    for b in ids:
+        values.insert(L(b), gtsam.Point2(*rng.normal(0.0, 1.0, 2)))
+    full = gtsam.NonlinearFactorGraph()
+    full.push_back(graph)
+    N = len(odometry)
+    try:
+        result = _range_only_loop(
+            odometry,
+            ranges,
+            beacon_ids,
+            graph,
+            values,
+            full,
+            odo_model,
+            range_model,
+            min_ranges,
+            ranges_per_update,
+            start,
+        )
+        if solver == "lm":
+            result = gtsam.LevenbergMarquardtOptimizer(full, result).optimize()
+    except RuntimeError as e:
+        raise EstimationError(f"range-only graph: indeterminate system ({e})") from e
+    poses = np.array([_q(result.atPose2(X(i))) for i in range(N + 1)])
+    beacons = np.array([result.atPoint2(L(b)) for b in ids]).reshape(-1, 2)
+    return Estimate(
+        name=f"{solver}-range",
+        times=np.r_[odometry[0, 0], odometry[:, 0]],
+        poses=poses,
+        landmark_xy=beacons,
+        runtime_s=time.perf_counter() - t0,
+        n_steps=N + 1,
+        notes={"beacons": ids, "range_sigma_m": range_sigma_m},
+    )
+
+
+def _range_only_loop(
+    odometry,
+    ranges,
+    beacon_ids,
+    graph,
+    values,
+    full,
+    odo_model,
+    range_model,
+    min_ranges,
+    per,
+    start,
+) -> gtsam.Values:
+    """The incremental loop of ``run_range_only``; returns iSAM2's final estimate."""
+    isam, started = _isam2(), False
+    last, k, since = _pose(start), 0, 0
+    N = len(odometry)
+    for i in range(1, N + 1):
+        t, d, dpsi = odometry[i - 1]
+        step = gtsam.Pose2(float(d), 0.0, float(dpsi))
+        f = gtsam.BetweenFactorPose2(X(i - 1), X(i), step, odo_model)
+        graph.add(f)
+        full.add(f)
+        last = last.compose(step)
+        values.insert(X(i), last)
+        while k < len(ranges) and ranges[k, 0] <= t:
+            r = gtsam.RangeFactor2D(X(i), L(int(beacon_ids[k])), float(ranges[k, 1]), range_model)
+            graph.add(r)
+            full.add(r)
+            k, since = k + 1, since + 1
+        if (k > min_ranges and since > per) or i == N:
+            if not started:  # batch LM over the first min_ranges ranges (the example's)
+                values = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
+                started = True
+            isam.update(graph, values)
+            last = isam.calculateEstimatePose2(X(i))
+            graph, values, since = gtsam.NonlinearFactorGraph(), gtsam.Values(), 0
+    return isam.calculateEstimate()

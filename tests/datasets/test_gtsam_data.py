@@ -142,3 +142,41 @@ def test_bad_lines_name_file_and_line(tmp_path: Path, text: str, line: int, what
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match="no such GTSAM dataset"):
         open_dataset(f"gtsam:{tmp_path / 'none.txt'}")
+
+
+# Plaza1 / Plaza2 in the GTSAM wheel: rows of NAME_DR.txt and NAME_TD.txt, beacons in NAME_.mat
+PLAZA_ROWS = {"plaza1": (9657, 3529), "plaza2": (4090, 1816)}
+
+
+@pytest.mark.parametrize("name", sorted(PLAZA_ROWS))
+def test_plaza_loader_keeps_the_truth_apart(name: str) -> None:
+    from roverslam.datasets.gtsam_data import open_plaza
+
+    d = open_plaza(name)
+    n_odo, n_rng = PLAZA_ROWS[name]
+    assert d.odometry.shape == (n_odo, 3) and d.truth_xy.shape == (n_odo + 1, 3)
+    assert d.ranges.shape == (n_rng, 2) and d.beacon_ids.shape == (n_rng,)
+    assert set(d.beacon_ids.tolist()) == set(d.beacons[:, 0].astype(int).tolist())
+    assert len(d.beacons) == 4 and np.all(np.diff(d.ranges[:, 0]) >= 0)
+    assert_allclose(d.start[:2], d.truth_xy[0, 1:])  # the start is the truth's first fix
+    # the start heading is the direction of travel: the first metres of the truth go that way
+    far = np.flatnonzero(np.hypot(*(d.truth_xy[:, 1:] - d.truth_xy[0, 1:]).T) > 2.0)[0]
+    step = d.truth_xy[far, 1:] - d.truth_xy[0, 1:]
+    dpsi = np.arctan2(step[1], step[0]) - d.start[2] - d.odometry[:far, 2].sum() / 2
+    assert abs((dpsi + np.pi) % (2 * np.pi) - np.pi) < 0.3
+
+
+def test_plaza_bad_row_names_file_and_line(tmp_path: Path) -> None:
+    import shutil
+
+    from roverslam.datasets.gtsam_data import gtsam_data_folder, open_plaza
+
+    for suffix in ("_DR.txt", "_TD.txt", "_.mat"):
+        shutil.copy(gtsam_data_folder() / f"Plaza2{suffix}", tmp_path / f"Plaza2{suffix}")
+    lines = (tmp_path / "Plaza2_TD.txt").read_text().splitlines()
+    lines[4] = lines[4].rsplit(maxsplit=1)[0]  # a truncated row: three values
+    (tmp_path / "Plaza2_TD.txt").write_text("\n".join(lines) + "\n")
+    with pytest.raises(DatasetError, match=r"Plaza2_TD\.txt:5: expected 4 values, got 3"):
+        open_plaza("plaza2", folder=tmp_path)
+    with pytest.raises(DatasetError, match="no such range-only dataset"):
+        open_plaza("plaza9")

@@ -137,3 +137,17 @@ def test_isam2_batching_solves_the_same_graph() -> None:
         assert_array_equal(a, b)
     with pytest.raises(ValueError, match="update_every"):
         run_graph(epochs, q0, P0, noise, "isam2", update_every=0, **kw)
+
+
+def test_range_only_plaza2_beats_dead_reckoning() -> None:
+    # full Plaza2 (4,091 poses, 1,816 ranges; 1.5 s): measured ATE 2.7 m (dead reckoning
+    # 31.6 m), SE(2)-aligned 0.53 m, beacons 3.1 m from the survey after the alignment
+    from roverslam.datasets.gtsam_data import open_plaza
+
+    rep = R.range_only_benchmark(open_plaza("plaza2"), ("dr", "isam2"))
+    dr, isam = rep["variants"]["dr"], rep["variants"]["isam2"]
+    assert dr["ate_m"] > 20.0
+    assert isam["ate_m"] < 5.0 and isam["ate_se2_m"] < 1.0
+    assert isam["beacon_error_se2_m"] < 5.0
+    with pytest.raises(ValueError, match="unknown range-only variant"):
+        R.range_only_benchmark(open_plaza("plaza2"), ("ekf",))

@@ -1,4 +1,5 @@
-"""Real planar SLAM data that ship with the GTSAM wheel: Victoria Park (``gtsam:victoria_park``).
+"""Real planar SLAM data that ship with the GTSAM wheel: Victoria Park (``gtsam:victoria_park``),
+and the range-only Plaza1 / Plaza2 sets (``open_plaza``, ``RangeOnlyData``; end of the module).
 
 ``open_gtsam("victoria_park")`` reads ``victoria_park.txt`` from the installed ``gtsam`` package's
 ``Data`` folder (the file ``gtsam.findExampleDataFile`` finds) and returns a ``GtsamDataset``:

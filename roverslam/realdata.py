@@ -1,4 +1,5 @@
-"""SLAM back ends on real data without ground truth (GTSAM's Victoria Park, gtsam_data.py).
+"""SLAM back ends on real data without ground truth (GTSAM's Victoria Park, gtsam_data.py);
+at the end, the range-only Plaza sets, which have a GPS truth (``range_only_benchmark``).
 
 There is no true trajectory. The reference is batch Levenberg-Marquardt on the full graph with
 the file's own association (``lm-oracle``: ``run_graph(..., "lm", association="oracle")`` with

@@ -183,3 +183,16 @@ def test_the_start_heading_from_p0_survives_the_imu_reference_sample(name) -> No
     assert est.poses[0, 2] == pytest.approx(q0[2], abs=1e-6)
     # and the heading offset persists (unobservable from relative sensors)
     assert np.median(est.poses[:, 2] - ds.truth.planar[:, 2]) == pytest.approx(0.05, abs=1e-3)
+
+
+@pytest.mark.parametrize("name", ["ekf-jcbb", "isam2-jcbb"])
+def test_the_ambiguity_rule_keeps_the_synthetic_association(cluttered, name) -> None:
+    # the synthetic rocks lie metres apart against centimetres of noise: an observation is
+    # never inside two gates, and the rule (on for Victoria Park, roverslam/realdata.py) pairs
+    # exactly what the default does, clutter included
+    _, epochs, ids, q0, _ = cluttered
+    off = _estimate(name, epochs, q0)
+    on = _estimate(name, epochs, q0, gating=Gating(ambiguity_d2=4.0))
+    for a, b in zip(off.associations, on.associations, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(off.poses, on.poses)

@@ -393,7 +393,9 @@ def run_graph(
             else:
                 isam.update(graph, values)  # type: ignore[union-attr]
                 graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-                q_now = _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
+                # batched: the new pose's estimate is the prediction (a chain extension moves
+                # nothing else but for relinearisation), without another back-substitution
+                q_now = q_pred if update_every > 1 else _q(isam.calculateEstimatePose2(X(k)))
                 facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
             obs = ep.observations
             for kk, i, j in facs:

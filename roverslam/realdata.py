@@ -1,4 +1,5 @@
-"""SLAM back ends on real data without ground truth (GTSAM's Victoria Park, gtsam_data.py).
+"""SLAM back ends on real data without ground truth (GTSAM's Victoria Park, gtsam_data.py);
+at the end, the range-only Plaza sets, which have a GPS truth (``range_only_benchmark``).
 
 There is no true trajectory. The reference is batch Levenberg-Marquardt on the full graph with
 the file's own association (``lm-oracle``: ``run_graph(..., "lm", association="oracle")`` with
@@ -18,10 +19,11 @@ is scored against it:
 Variants (``VARIANTS``): ``dr``; ``ekf-nn``, ``ekf-jcbb``, ``ekf-oracle`` (EKF with every
 re-observed landmark per epoch, ``update="all"``, and first-estimates Jacobians, ``fej=True``);
 ``isam2-oracle``, ``isam2-jcbb``, ``isam2-nn``; ``lm-oracle`` (the reference) and ``lm-jcbb``.
-The odometry noise comes from the file (``noise_for``; scaled by ``NOISE_SCALE`` except for
-the graphs with the file's association, see there), the start is the file's first pose
-(the origin) with a near-zero covariance (``start_for``), and the association gates are
-``REAL_GATING`` (below) unless given.
+The odometry noise comes from the file (``noise_for``) and so do the measurement
+covariances, scaled by ``NOISE_SCALE`` and ``MEASUREMENT_SCALE`` except for the graphs with the
+file's association (see there); the start is the file's first pose (the origin) with a
+near-zero covariance (``start_for``), and the association gates are ``REAL_GATING`` (below)
+unless given.
 """
 
 from __future__ import annotations
@@ -29,17 +31,18 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from roverslam.datasets.dataset import Dataset
-from roverslam.datasets.gtsam_data import GtsamDataset
+from roverslam.datasets.gtsam_data import GtsamDataset, RangeOnlyData
 from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.estimate import Epoch, Estimate, epochs_from_frames
 from roverslam.slam.metrics import (
     apply_se2,
+    apply_se2_points,
     map_assignment,
     origin_alignment,
     position_errors,
@@ -62,17 +65,39 @@ REFERENCE = "lm-oracle"
 MAP_GATE_M = 2.0  # [m] a landmark matches a reference landmark only this close
 # Victoria Park has no clutter (every measurement is a tree of the file's association) and 28
 # of its 151 trees are seen once: a landmark joins the map at its first sighting
-# (confirm_hits 1), else the map could hold at most 123 of them
-REAL_GATING = Gating(confirm_hits=1, confirm_window=1)
-# The file's per-step sigmas (1 cm, 2 mrad) are far below what its odometry does: the batch LM
-# solution with the file's association, built with them, leaves step residuals of RMS 2.4x
-# sigma_d and 9.8x sigma_yaw (benchmarks/bench_victoria.py prints them). An EKF that trusts the
-# file's sigmas gates on a heading it is too sure of (JCBB recall 0.46 over the first 1,000
-# poses). The variants that associate, and the EKFs, run on sigmas scaled to those residuals;
-# the reference and iSAM2 with the file's association solve the file's own graph, with its
-# sigmas (scaled, iSAM2 lags the batch solution by 0.1 m over the first 1,000 poses, with
-# graph.py's relinearisation threshold of 0.1)
-NOISE_SCALE = (2.5, 10.0)
+# (confirm_hits 1), else the map could hold at most 123 of them. About 6 % of the
+# measurements fall inside the gate of a second tree besides their own (trees 1-3 m apart
+# against a 0.3 m measurement noise): such a measurement is rejected unless one landmark is
+# decisively nearer (ambiguity_d2, association.py). On the file's own association's filter
+# state greedy nearest-neighbour picks would take about 25 wrong pairings over the run, and
+# each one bends the map for the next: without the rule EKF-JCBB's recall fell to 0.68 with
+# 223 landmarks (benchmarks/bench_victoria.py, "no ambiguity rule")
+REAL_GATING = Gating(confirm_hits=1, confirm_window=1, ambiguity_d2=4.0)
+# The noise of the variants that associate, and of the EKFs, against the file's own values
+# (benchmarks/bench_victoria.py prints the evidence, the residuals of the reference):
+# - the measurements: the file's 0.4 m^2 isotropic covariance is about 4x the variance the
+#   reference leaves (range 0.23 m, cross-range 0.39 m RMS: 0.10 m^2 on average), so the
+#   gates were twice as wide as the scatter and swallowed neighbouring trees;
+# - the heading: the file's 2 mrad per step covers the random part (1.2 mrad RMS is left once
+#   a bias is taken out), but the odometry's yaw carries a bias of about 1.9 mrad per metre
+#   (1.1 mrad per step; with the car's 2.83 m wheelbase, Guivant & Nebot 2001, a steering
+#   offset of 0.3 deg), which adds up between sightings. An unmodelled bias is covered by a
+#   wider random walk: 4x (8 mrad per step) keeps a gap of (8 / 1.1)^2 = 53 steps without a
+#   tree within one sigma. 3x to 6x gave the same association (precision and recall within
+#   0.002) on the full run; 1x and 2x diverged, as did the file's own noise (recall 0.22);
+# - the distance: the file's sigma_d is kept (the reference's along-track residuals are a
+#   tenth of it).
+# The reference and iSAM2 with the file's association solve the file's own graph, with its
+# sigmas (they reproduce the reference every paper on this dataset uses)
+NOISE_SCALE = (1.0, 4.0)
+MEASUREMENT_SCALE = 0.25  # the file's measurement covariance is multiplied by this
+# iSAM2's batching (graph.py): with the file's association an update every 5 epochs and a
+# relinearisation check every 10th update took the full run from 40 s to 16 s on a loaded
+# machine (dead reckoning 0.38 s in the same runs) and moved the smoothed trajectory by 4 mm
+# (ATE against the reference 0.005 m -> 0.0015 m); update_every 10 cost 0.04 m on the first
+# 3,000 poses, 20 cost 0.2 m (benchmarks/bench_victoria.py reports the run's own figure)
+ISAM2_UPDATE_EVERY = 5
+ISAM2_RELINEARIZE_SKIP = 10
 P0_DEFAULT = np.diag([1e-3, 1e-3, 1e-4]) ** 2  # the origin is the first pose: near-certain
 
 
@@ -105,6 +130,18 @@ def file_ids(dataset: Dataset) -> list[tuple[int | None, ...]]:
 
 def epochs_for(dataset: Dataset) -> list[Epoch]:
     return epochs_from_frames(dataset, "extracted")
+
+
+def scale_measurements(epochs: Sequence[Epoch], k: float) -> list[Epoch]:
+    """The epochs with every measurement covariance multiplied by ``k``."""
+    if k == 1.0:
+        return list(epochs)
+    return [
+        replace(
+            e, observations=tuple(replace(o, covariance=o.covariance * k) for o in e.observations)
+        )
+        for e in epochs
+    ]
 
 
 # --- association agreement -------------------------------------------------------------------
@@ -164,15 +201,21 @@ def run_variant(
     epochs: Sequence[Epoch] | None = None,
     gating: Gating = REAL_GATING,
     noise: OdometryNoise | None = None,
+    measurement_scale: float | None = None,
 ) -> Estimate:
-    """One variant of ``VARIANTS`` / ``OPTIONAL_VARIANTS`` on the dataset."""
+    """One variant of ``VARIANTS`` / ``OPTIONAL_VARIANTS`` on the dataset; ``epochs`` as the
+    file gives them (``epochs_for``), ``noise`` and ``measurement_scale`` override the
+    defaults of the module doc."""
     from roverslam.slam.ekf import EkfOptions, run_ekf
 
     epochs = epochs_for(dataset) if epochs is None else epochs
     back, _, assoc = name.partition("-")
-    if noise is None:  # the file's own graph for the reference and its online twin
-        file_graph = back in ("isam2", "lm") and assoc == "oracle"
+    file_graph = back in ("isam2", "lm") and assoc == "oracle"  # the reference and its twin
+    if noise is None:
         noise = noise_for(dataset, (1.0, 1.0) if file_graph else None)
+    if measurement_scale is None:
+        measurement_scale = 1.0 if file_graph else MEASUREMENT_SCALE
+    epochs = scale_measurements(epochs, measurement_scale)
     q0, P0 = start_for(dataset)
     ids = file_ids(dataset) if assoc == "oracle" else None
     if name == "dr":
@@ -197,6 +240,8 @@ def run_variant(
             # LM from dead reckoning (over 100 m off on Victoria Park) converges to a local
             # minimum; started from iSAM2's solution of the same graph it reaches the optimum
             lm_init="isam2" if back == "lm" else "dead-reckoning",
+            update_every=ISAM2_UPDATE_EVERY,
+            relinearize_skip=ISAM2_RELINEARIZE_SKIP,
         )
     raise ValueError(f"unknown variant {name!r} (known: {', '.join(VARIANTS + OPTIONAL_VARIANTS)})")
 
@@ -270,8 +315,10 @@ def benchmark(
             "poses": len(dataset),
             "measurements": int(sum(len(e.observations) for e in epochs)),
             "noise": {"sigma_d_m": noise.sigma_d_m, "sigma_yaw_rad": noise.sigma_yaw_rad},
+            "measurement_scale": MEASUREMENT_SCALE,
             "gating": {
                 "gate_prob": gating.gate_prob,
+                "ambiguity_d2": gating.ambiguity_d2,
                 "new_prob": gating.new_prob,
                 "confirm_hits": gating.confirm_hits,
                 "confirm_window": gating.confirm_window,
@@ -321,8 +368,71 @@ def format_table(report: RealDataReport) -> str:
     return "\n".join(lines)
 
 
+# --- range-only (Plaza1 / Plaza2, gtsam_data.open_plaza) -----------------------------------------
+
+RANGE_VARIANTS = ("dr", "isam2", "lm")
+
+
+def range_dead_reckoning(data: RangeOnlyData) -> Estimate:
+    """The Plaza odometry composed from the start (Pose2 steps (distance, 0, heading
+    increment), as the range-only graph's between factors)."""
+    t0 = time.perf_counter()
+    q = np.zeros((len(data.odometry) + 1, 3))
+    q[0] = data.start
+    for i, (_, d, dpsi) in enumerate(data.odometry):
+        x, y, h = q[i]
+        q[i + 1] = x + d * np.cos(h), y + d * np.sin(h), h + dpsi
+    return Estimate(
+        name="dr",
+        times=np.r_[data.odometry[0, 0], data.odometry[:, 0]],
+        poses=q,
+        runtime_s=time.perf_counter() - t0,
+        n_steps=len(q),
+    )
+
+
+def range_only_benchmark(data: RangeOnlyData, variants: Sequence[str] = RANGE_VARIANTS) -> dict:
+    """Each variant against the GPS truth and the surveyed beacons (the truth stream): ATE as
+    run (the start is the truth's, so no alignment) and SE(2)-aligned, final error, and the
+    beacons' errors by id (ids are the radios' own), as run and after the trajectory's SE(2)
+    alignment."""
+    from roverslam.slam.graph import run_range_only
+
+    gt = data.truth_xy[:, 1:3]
+    tl = {int(b[0]): b[1:] for b in data.beacons}
+    rows: dict[str, dict] = {}
+    for name in variants:
+        if name == "dr":
+            est = range_dead_reckoning(data)
+        elif name in ("isam2", "lm"):
+            est = run_range_only(
+                data.odometry, data.ranges, data.beacon_ids, data.start, solver=name
+            )
+        else:
+            raise ValueError(f"unknown range-only variant {name!r} (known: {RANGE_VARIANTS})")
+        T = umeyama_se2(est.poses[:, :2], gt)
+        row: dict = {
+            "ate_m": rmse(position_errors(est.poses, gt)),
+            "ate_se2_m": rmse(position_errors(apply_se2(T, est.poses), gt)),
+            "final_error_m": float(np.hypot(*(est.poses[-1, :2] - gt[-1]))),
+            "runtime_s": float(est.runtime_s),
+        }
+        if len(est.landmark_xy):
+            ids = est.notes["beacons"]
+            ref = np.array([tl[b] for b in ids])
+            xy = est.landmark_xy
+            aligned = apply_se2_points(T, xy)
+            row["beacon_error_m"] = rmse(np.hypot(*(xy - ref).T))
+            row["beacon_error_se2_m"] = rmse(np.hypot(*(aligned - ref).T))
+        rows[name] = row
+    return {"dataset": data.name, "poses": len(gt), "ranges": len(data.ranges), "variants": rows}
+
+
 __all__ = [
+    "MEASUREMENT_SCALE",
+    "NOISE_SCALE",
     "OPTIONAL_VARIANTS",
+    "RANGE_VARIANTS",
     "REAL_GATING",
     "REFERENCE",
     "VARIANTS",
@@ -334,7 +444,10 @@ __all__ = [
     "format_table",
     "noise_for",
     "pairwise_association",
+    "range_dead_reckoning",
+    "range_only_benchmark",
     "run_variant",
+    "scale_measurements",
     "score",
     "start_for",
 ]

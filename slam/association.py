@@ -16,6 +16,13 @@ Every association returns, per observation, the index of the map landmark it is 
   epoch falls back to nearest neighbour (counted by the estimators as ``jcbb_fallbacks``).
   The joint S's Cholesky factor grows by one block row per pairing, O(k^2) per node.
 
+Ambiguity (``Gating.ambiguity_d2``, off by default): after NN or JCBB, a pairing whose
+observation also lies inside the gate of a landmark that no other observation took, at a D^2
+less than its own plus ``ambiguity_d2``, is dropped and the observation rejected (neither
+paired nor new). A measurement inside the validation gates of two tracks is the case that
+Bar-Shalom & Fortmann (1988) resolve probabilistically (JPDA); discarding it is the
+conservative choice of a filter that takes hard decisions.
+
 Each back end brings its own covariance: the EKF its P; the graphs a joint marginal of the
 current pose and the candidate landmarks (graph.py). A ``NEW`` observation is not inserted at
 once: it starts or extends a tentative landmark (tentative.py). A singular innovation
@@ -63,6 +70,12 @@ class Gating:
     # (1 in 2,800 detections on the demo traverse)
     confirm_hits: int = 2
     confirm_window: int = 10
+    # ambiguity rejection (off when None): a pairing (i, j) is dropped, the observation
+    # rejected, when a landmark j' that no other observation of the epoch is paired with lies
+    # inside observation i's gate with D^2(i, j') < D^2(i, j) + ambiguity_d2: an observation
+    # that falls inside two gates without a decisive difference updates nothing (module doc).
+    # inf: pair only observations inside exactly one free gate
+    ambiguity_d2: float | None = None
 
 
 def associate_oracle(ids: Sequence[int | None], id_to_index: dict[int, int]) -> Array:
@@ -88,9 +101,10 @@ def predicted_landmarks(q: Array, P: Array, M: int) -> tuple[Array, Array, Array
     P_rl = P[:3, 3 : 3 + 2 * M].reshape(3, M, 2).transpose(1, 0, 2)  # (M, 3, 2)
     ar = np.arange(M)
     P_ll = P[3 : 3 + 2 * M, 3 : 3 + 2 * M].reshape(M, 2, M, 2)[ar, :, ar, :]  # (M, 2, 2)
-    A = np.einsum("mij,jk,mlk->mil", H_q, P_rr, H_q)
-    B = np.einsum("mij,mjk,mlk->mil", H_q, P_rl, H_l)
-    C = np.einsum("mij,mjk,mlk->mil", H_l, P_ll, H_l)
+    H_qT, H_lT = np.swapaxes(H_q, 1, 2), np.swapaxes(H_l, 1, 2)
+    A = H_q @ P_rr @ H_qT  # stacked matmul: several times faster than a three-operand einsum
+    B = H_q @ P_rl @ H_lT
+    C = H_l @ P_ll @ H_lT
     return z, H_q, H_l, A + B + np.swapaxes(B, 1, 2) + C
 
 
@@ -129,8 +143,27 @@ def associate_nn(D2: Array, gating: Gating = Gating()) -> Array:
             continue
         out[i] = j
         taken.add(j)
+    _reject_ambiguous(out, D2, gating)
     _mark_new(out, D2, gating)
     return out
+
+
+def _reject_ambiguous(out: Array, D2: Array, gating: Gating) -> None:
+    """``Gating.ambiguity_d2``: REJECT each pairing with a free rival inside its gate."""
+    if gating.ambiguity_d2 is None or D2.shape[1] < 2:
+        return
+    gate = chi2_gate(gating.gate_prob, 2)
+    paired = out >= 0
+    free = np.ones(D2.shape[1], dtype=bool)
+    free[out[paired]] = False
+    drop = []
+    for i in np.flatnonzero(paired):
+        j = int(out[i])
+        rival = np.where(free, D2[i], np.inf)
+        rival[j] = np.inf
+        if rival.min() < min(gate, D2[i, j] + gating.ambiguity_d2):
+            drop.append(i)
+    out[drop] = REJECT
 
 
 def _mark_new(out: Array, D2: Array, gating: Gating) -> None:
@@ -170,7 +203,8 @@ def associate_jcbb(
     # every candidate pairing at once (rows 2p, 2p + 1 for pairing p), from which a
     # hypothesis's S is a sub-matrix
     slot = {j: k for k, j in enumerate(used)}
-    cols = np.r_[0, 1, 2, np.ravel([[3 + 2 * j, 4 + 2 * j] for j in used])].astype(int)
+    u = 3 + 2 * np.asarray(used, dtype=np.int64)
+    cols = np.concatenate([np.arange(3), np.column_stack([u, u + 1]).ravel()])
     P_red = P[np.ix_(cols, cols)]
     pair_of: dict[tuple[int, int], int] = {}
     for i in range(m):
@@ -242,8 +276,10 @@ def associate_jcbb(
                 Li_new[:k2, :k2] = Li
                 Li_new[k2:, :k2] = -inv22 @ L21 @ Li
                 Li_new[k2:, k2:] = inv22
-                rows_new = np.r_[rows, 2 * p, 2 * p + 1]
-                search(depth + 1, [*pairs, (i, j)], rows_new, Li_new, np.r_[y, y0, y1], d2_new)
+                rows_new = np.append(rows, (2 * p, 2 * p + 1))
+                search(
+                    depth + 1, [*pairs, (i, j)], rows_new, Li_new, np.append(y, (y0, y1)), d2_new
+                )
             if exhausted[0]:
                 return
         if len(pairs) + remaining[depth + 1] > len(best["pairs"]) or len(cand[i]) == 0:
@@ -254,6 +290,7 @@ def associate_jcbb(
         return associate_nn(D2, gating), nodes[0], True
     for i, j in best["pairs"]:
         out[i] = j
+    _reject_ambiguous(out, D2, gating)
     _mark_new(out, D2, gating)
     return out, nodes[0], False
 
@@ -271,6 +308,7 @@ def association_notes(
             "gate_prob": gating.gate_prob,
             "new_prob": gating.new_prob,
             "max_nodes": gating.max_nodes,
+            "ambiguity_d2": gating.ambiguity_d2,
         }
         if not oracle
         else {},

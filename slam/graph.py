@@ -30,9 +30,11 @@ Association (``association=``):
   ``isam.jointMarginalCovariance([X(k), L(j), ...])`` (Kaess et al. 2012, Sec. 5: marginals
   recovered from the Bayes tree), rotated into the world frame. Candidates are the landmarks
   whose estimate lies within the epoch's largest range plus ``candidate_margin_m`` of the
-  predicted pose; the rest cannot pass the gate (their predicted range differs by more than
-  the margin, metres against centimetres of range noise). The cost is one extra iSAM2
-  update and one joint marginal per epoch; ``notes["association_s"]`` reports the wall time
+  predicted pose. (Candidates within the margin of an observed point instead halved the
+  marginals' time on Victoria Park but changed its association: at a loop closure the
+  marginal spreads metres, heading sigma times range, and a landmark 10 m from every point
+  can still pass the gate, or be the rival the ambiguity rule needs.) The cost is one extra
+  iSAM2 update and one joint marginal per epoch; ``notes["association_s"]`` reports the wall time
   spent in the marginals, the front end's dominant cost.
 - New detections start tentative landmarks (tentative.py, shared with the EKF). On
   confirmation the landmark enters the graph with a bearing-range factor for every one of its
@@ -42,6 +44,20 @@ Association (``association=``):
   LM does not have epoch by epoch, so the iSAM2 front end above associates incrementally and LM
   then solves the whole graph it built, from dead reckoning (as in the oracle case): the same
   factors as iSAM2's, a batch solution.
+
+Batching (``update_every``, ``relinearize_skip``; both 1 by default, one update and one
+relinearisation check per epoch). With ``update_every`` > 1 an epoch that brings no landmark
+factor holds its pose and odometry factor back for the next update (its pose's estimate is the
+previous one composed with the odometry, which is how it is initialised, so waiting changes
+only when relinearisation happens), and with the oracle the factors of up to ``update_every``
+epochs go in one update (the oracle needs no estimate to associate; new poses and landmarks
+are initialised from the latest estimate composed with the odometry since). The gated front
+end still updates twice at every epoch with observations (the pose before its gate, the
+landmark factors after; folding the second into the next epoch's first cost as much, the
+update's cost being the re-elimination, not the call). Online marginals need an update per
+epoch and turn holding off. ``relinearize_skip`` k checks the linearisation point every k-th
+update instead of at each (Kaess et al. 2012, Alg. 6: the fluid relinearisation's check,
+skipped in between).
 
 Bad input: observations with non-finite range, bearing or covariance are dropped (counted), an
 epoch without observations adds its odometry only, and a singular covariance (in the gate, or
@@ -58,6 +74,7 @@ from typing import Literal
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import L, X
+from numpy.typing import NDArray
 
 from .association import (
     NEW,
@@ -74,6 +91,7 @@ from .estimate import (
     Array,
     Epoch,
     Estimate,
+    EstimationError,
     Ids,
     check_ids,
     epoch_error,
@@ -288,13 +306,13 @@ def _landmarks(values: gtsam.Values, M: int, marg) -> tuple[Array, Array]:
     return xy, cov
 
 
-def _isam2() -> gtsam.ISAM2:
+def _isam2(relinearize_skip: int = 1) -> gtsam.ISAM2:
     params = gtsam.ISAM2Params()
     # QR: Cholesky of this information matrix (5 m prior against mm-level relative
     # constraints and a 1e-5 rad heading prior) is declared indeterminate
     params.setFactorization("QR")
     params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
-    params.relinearizeSkip = 1
+    params.relinearizeSkip = relinearize_skip
     return gtsam.ISAM2(params)
 
 
@@ -312,6 +330,8 @@ def run_graph(
     ids: Ids | None = None,
     candidate_margin_m: float = 10.0,
     lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning",
+    update_every: int = 1,
+    relinearize_skip: int = 1,
 ) -> Estimate:
     """iSAM2 or LM over every epoch (see module doc). ``lm_init``: LM starts from dead
     reckoning, or from the iSAM2 solution of the same graph (for long runs, where dead
@@ -319,7 +339,12 @@ def run_graph(
 
     ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
     for, and only read by, ``association == "oracle"``.
+
+    Speed (module doc, "Batching"): ``update_every`` epochs per iSAM2 update (1: every
+    epoch), ``relinearize_skip``: iSAM2's relinearisation check every that many updates.
     """
+    if update_every < 1 or relinearize_skip < 1:
+        raise ValueError("update_every and relinearize_skip must be >= 1")
     check_ids(ids, epochs, association)
     oracle = association == "oracle"
     t0 = time.perf_counter()
@@ -337,9 +362,11 @@ def run_graph(
     online_cov = np.full((N, 3, 3), np.nan)
     marg_s = 0.0
     incremental = solver == "isam2" or not oracle or lm_init == "isam2"
-    isam = _isam2() if incremental else None
+    isam = _isam2(relinearize_skip) if incremental else None
     full_graph, dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
     q_prev = q_dr = q0
+    # update_every > 1: the factors of an epoch may wait for a later update (module doc)
+    held, held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
     for k, ep in enumerate(epochs):
         try:
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -352,13 +379,23 @@ def run_graph(
             if k and fe.tentatives.items:
                 fe.tentatives.move(rel, C_tent)
             before = fe.landmarks
+            if held.size():  # the held-back chain goes in with this epoch's factors
+                held.push_back(graph)
+                held_values.insert(values)
+                graph, values = held, held_values
+                held, held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
             if oracle:
                 q_now = q_pred
                 facs = fe.oracle(k, ep, ids[k])  # type: ignore[index]
+            elif update_every > 1 and len(finite_observations(ep.observations)) == 0:
+                q_now = q_pred
+                facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
             else:
                 isam.update(graph, values)  # type: ignore[union-attr]
                 graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-                q_now = _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
+                # batched: the new pose's estimate is the prediction (a chain extension moves
+                # nothing else but for relinearisation), without another back-substitution
+                q_now = q_pred if update_every > 1 else _q(isam.calculateEstimatePose2(X(k)))
                 facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
             obs = ep.observations
             for kk, i, j in facs:
@@ -373,7 +410,12 @@ def run_graph(
                 values.insert(L(j), insert(q_now, z))
                 if solver == "lm":
                     dr_values.insert(L(j), insert(q_dr, z))
-            if isam is not None:
+            hold = update_every > 1 and k < N - 1 and not (online_marginals and solver == "isam2")
+            hold = hold and (not facs or (oracle and (k + 1) % update_every != 0))
+            if isam is not None and hold:
+                held, held_values = graph, values
+                q_prev = online[k] = q_now
+            elif isam is not None:
                 isam.update(graph, values)
                 q_prev = _q(isam.calculateEstimatePose2(X(k)))
                 online[k] = q_prev
@@ -443,3 +485,123 @@ def run_graph(
             "landmarks": M,
         },
     )
+
+
+# --- range-only SLAM (the CMU Plaza sets) ------------------------------------------------------
+
+RANGE_ODOMETRY_SIGMAS = np.array([0.05, 0.01, 0.2])  # per odometry row: x, y [m], heading [rad]
+RANGE_SIGMA_M = 100.0  # and a Tukey loss at 15 sigma (both as RangeISAMExample_plaza2.cpp)
+RANGE_TUKEY = 15.0
+
+
+def run_range_only(
+    odometry: Array,
+    ranges: Array,
+    beacon_ids: NDArray[np.int64],
+    start: Array,
+    *,
+    solver: Solver = "isam2",
+    min_ranges: int = 150,
+    ranges_per_update: int = 25,
+    seed: int = 0,
+    range_sigma_m: float = RANGE_SIGMA_M,
+) -> Estimate:
+    """Range-only SLAM with iSAM2 after GTSAM's ``RangeISAMExample_plaza2.cpp`` (Kaess et al.
+    2012 on the Plaza data of Djugash et al. 2006): pose X(i) after odometry row i (a
+    BetweenFactorPose2 of (distance, 0, heading increment), sigmas RANGE_ODOMETRY_SIGMAS), a
+    RangeFactor2D from X(i) to beacon L(id) for each range stamped up to row i's time (Tukey
+    loss), a tight prior at ``start``. The beacons start at seeded N(0, 1 m) points about the
+    frame's origin (the example's initialisation); the first ``min_ranges`` ranges are solved
+    by batch LM, then iSAM2 updates once ``ranges_per_update`` more have come. ``solver="lm"``
+    then polishes the whole graph by LM from iSAM2's solution.
+
+    ``odometry`` (N, 3) rows (t, distance, heading increment); ``ranges`` (K, 2) rows (t,
+    range) sorted by time, ``beacon_ids`` (K,) the beacon of each (sensor data: the radio's
+    id). Returns the N + 1 poses and the beacons in increasing id order (``notes["beacons"]``).
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    odo_model = gtsam.noiseModel.Diagonal.Sigmas(RANGE_ODOMETRY_SIGMAS)
+    gauss = gtsam.noiseModel.Isotropic.Sigma(1, range_sigma_m)
+    range_model = gtsam.noiseModel.Robust.Create(
+        gtsam.noiseModel.mEstimator.Tukey.Create(RANGE_TUKEY), gauss
+    )
+    ids = sorted({int(b) for b in beacon_ids})
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 1e-3, 1e-4]))
+    graph.add(gtsam.PriorFactorPose2(X(0), _pose(start), prior))
+    values.insert(X(0), _pose(start))
+    for b in ids:
+        values.insert(L(b), gtsam.Point2(*rng.normal(0.0, 1.0, 2)))
+    full = gtsam.NonlinearFactorGraph()
+    full.push_back(graph)
+    N = len(odometry)
+    try:
+        result = _range_only_loop(
+            odometry,
+            ranges,
+            beacon_ids,
+            graph,
+            values,
+            full,
+            odo_model,
+            range_model,
+            min_ranges,
+            ranges_per_update,
+            start,
+        )
+        if solver == "lm":
+            result = gtsam.LevenbergMarquardtOptimizer(full, result).optimize()
+    except RuntimeError as e:
+        raise EstimationError(f"range-only graph: indeterminate system ({e})") from e
+    poses = np.array([_q(result.atPose2(X(i))) for i in range(N + 1)])
+    beacons = np.array([result.atPoint2(L(b)) for b in ids]).reshape(-1, 2)
+    return Estimate(
+        name=f"{solver}-range",
+        times=np.r_[odometry[0, 0], odometry[:, 0]],
+        poses=poses,
+        landmark_xy=beacons,
+        runtime_s=time.perf_counter() - t0,
+        n_steps=N + 1,
+        notes={"beacons": ids, "range_sigma_m": range_sigma_m},
+    )
+
+
+def _range_only_loop(
+    odometry,
+    ranges,
+    beacon_ids,
+    graph,
+    values,
+    full,
+    odo_model,
+    range_model,
+    min_ranges,
+    per,
+    start,
+) -> gtsam.Values:
+    """The incremental loop of ``run_range_only``; returns iSAM2's final estimate."""
+    isam, started = _isam2(), False
+    last, k, since = _pose(start), 0, 0
+    N = len(odometry)
+    for i in range(1, N + 1):
+        t, d, dpsi = odometry[i - 1]
+        step = gtsam.Pose2(float(d), 0.0, float(dpsi))
+        f = gtsam.BetweenFactorPose2(X(i - 1), X(i), step, odo_model)
+        graph.add(f)
+        full.add(f)
+        last = last.compose(step)
+        values.insert(X(i), last)
+        while k < len(ranges) and ranges[k, 0] <= t:
+            r = gtsam.RangeFactor2D(X(i), L(int(beacon_ids[k])), float(ranges[k, 1]), range_model)
+            graph.add(r)
+            full.add(r)
+            k, since = k + 1, since + 1
+        if (k > min_ranges and since > per) or i == N:
+            if not started:  # batch LM over the first min_ranges ranges (the example's)
+                values = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
+                started = True
+            isam.update(graph, values)
+            last = isam.calculateEstimatePose2(X(i))
+            graph, values, since = gtsam.NonlinearFactorGraph(), gtsam.Values(), 0
+    return isam.calculateEstimate()

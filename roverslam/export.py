@@ -15,6 +15,7 @@ import numpy as np
 
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Dataset
+from roverslam.datasets.errors import DatasetError
 from roverslam.datasets.exporters import BagOdometry, export
 
 
@@ -35,7 +36,15 @@ def bag_odometry(dataset: Dataset) -> BagOdometry:
 
 
 def export_dataset(dataset: Dataset, out: Path, format: str = "rosbag2", **options: Any) -> dict:
-    """``roverslam export``: ``datasets.exporters.export``, the bag with ``bag_odometry``."""
+    """``roverslam export``: ``datasets.exporters.export``, the bag with ``bag_odometry``. A
+    dataset written without its point files (``generate --no-point-files``) has nothing to
+    export: refused, naming it, rather than written as a bag or sequence without scans."""
+    if getattr(dataset, "has_scans", True) is False:
+        where = getattr(dataset, "root", None) or "the dataset"
+        raise DatasetError(
+            f"{where}: written without point files (generate --no-point-files); "
+            "nothing to export: generate it again with its scans"
+        )
     if format == "rosbag2":
         options = {"odometry": bag_odometry(dataset)} | options
     return export(dataset, out, format, **options)

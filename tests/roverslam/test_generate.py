@@ -171,3 +171,7 @@ def test_without_point_files_the_same_observations_and_truth(
     assert res.exit_code == 0, res.output
     assert (tmp_path / "cli" / "observations.csv").read_bytes() == want["observations.csv"]
     assert not (tmp_path / "cli" / "velodyne").exists()
+    # nothing to export: refused, naming the folder, instead of a bag without scans
+    res = runner.invoke(app, ["export", str(out), "--out", str(tmp_path / "bag")])
+    assert res.exit_code == 2 and "without point files" in res.stderr and str(out) in res.stderr
+    assert not (tmp_path / "bag").exists()

@@ -7,6 +7,7 @@ heading random walk, ideal observations, oracle association unless named), media
   sweep tests consistency over runs); NN / JCBB within 1.5x the oracle's origin-aligned error.
 Speed (whole paper traverse; ratios against dead reckoning measured in the same run): EKF < 1 s,
 iSAM2 < 5 s, LM < 2 s. KISS-ICP against its own OdometryPipeline: benchmarks/bench_kiss.py.
+Exits 1 when a target is missed.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_slam.py [--seeds 10] [--quick]
 """
@@ -35,6 +36,14 @@ ACCURACY_VARIANTS = [
     "ekf-jcbb",
     "ekf-update-first",
 ]
+
+
+CHECKS: list[tuple[str, bool]] = []  # (target, met), printed at the end; any miss exits 1
+
+
+def check(name: str, value: float, op: str, bound: float) -> None:
+    ok = value >= bound if op == ">=" else value <= bound
+    CHECKS.append((f"{name} {value:.3g} {op} {bound:g}", ok))
 
 
 def accuracy(n_seeds: int) -> None:
@@ -73,6 +82,7 @@ def accuracy(n_seeds: int) -> None:
     r_un = med(lambda r: r["dr"][fe] / r["ekf"][fe])
     r_or = med(lambda r: r["dr"][fo] / r["ekf"][fo])
     print(f"DR/EKF unaligned final error ratio   {r_un:8.2f}   (target >= 7, goal 10)")
+    check("DR/EKF unaligned final error", r_un, ">=", 7.0)
     print(f"DR/EKF origin-aligned final error     {r_or:8.1f}")
     for g in ("isam2", "lm", "ekf-all", "ekf-update-first"):
         ratio = med(lambda r, g=g: r[g][fo] / r["ekf"][fo])
@@ -81,16 +91,19 @@ def accuracy(n_seeds: int) -> None:
             f"{g:16s}/EKF origin-aligned final error: median ratio {ratio:6.2f}, ratio of "
             f"medians {of_medians:6.2f}   (target <= 0.7 for isam2, lm)"
         )
+        if g in ("isam2", "lm"):
+            check(f"{g}/EKF origin-aligned final error (median ratio)", ratio, "<=", 0.7)
     for a in ("ekf-nn", "ekf-jcbb"):
-        print(
-            f"{a:16s}/oracle origin-aligned  {med(lambda r, a=a: r[a][fo] / r['ekf'][fo]):8.2f}"
-            "   (target <= 1.5 for nn, jcbb)"
-        )
+        ratio = med(lambda r, a=a: r[a][fo] / r["ekf"][fo])
+        print(f"{a:16s}/oracle origin-aligned  {ratio:8.2f}   (target <= 1.5 for nn, jcbb)")
+        check(f"{a}/oracle origin-aligned final error", ratio, "<=", 1.5)
     nis = [r["ekf"]["nis_mean"] for r in rows]
     print(
         f"EKF NIS mean: median {np.median(nis):.3f}, range [{min(nis):.3f}, {max(nis):.3f}]"
         "   (target [1.5, 2.5]; a single run's mean, no chi^2 band: see the sweep)"
     )
+    check("EKF NIS mean (median)", float(np.median(nis)), ">=", 1.5)
+    check("EKF NIS mean (median)", float(np.median(nis)), "<=", 2.5)
     for v in ("ekf", "ekf-all", "ekf-update-first", "isam2", "dr"):
         ne = [r[v]["nees_mean"] for r in rows]
         print(
@@ -134,9 +147,10 @@ def speed(quick: bool) -> None:
         report(name, t, "dr", t_dr)
         if target:
             print(f"{'':48s} target < {target:.0f} s: {'OK' if t < target else 'MISSED'}")
+            check(f"{name} time [s]", t, "<=", target)
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="3 seeds, fewer repeats and scans")
@@ -146,7 +160,11 @@ def main() -> None:
         accuracy(3 if a.quick else a.seeds)
     if a.only != "accuracy":
         speed(a.quick)
+    print("\n== targets ==")
+    for name, ok in CHECKS:
+        print(f"  {name:70s} {'OK' if ok else 'MISSED'}")
+    return 0 if all(ok for _, ok in CHECKS) else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

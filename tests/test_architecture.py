@@ -36,6 +36,7 @@ CONFINED = {
 # simulator (numba kernels, trimesh meshes), a sensor (Open3D raycasting) or an estimator
 # (GTSAM, KISS-ICP, scipy.optimize) there would make the floor depend on a domain's parts
 FLOOR_THIRD_PARTY = {"numpy", "yaml", "pydantic", "rosbags"}
+FLOOR_READERS = {"scipy.io"}  # file readers of other libraries (MATLAB .mat: the Plaza sets)
 # nor define what only a domain does: a function named for casting or marching rays, rendering,
 # simulating, integrating or propagating a state, dead reckoning, scattering rocks ...
 FLOOR_FORBIDDEN_DEF = re.compile(
@@ -62,6 +63,7 @@ def floor_violations(path: Path, rel: Path) -> list[str]:
         f"{', '.join(sorted(FLOOR_THIRD_PARTY))})"
         for line, name in _imports(path, "datasets")
         if name.split(".")[0] not in allowed
+        and not any(name == m or name.startswith(m + ".") for m in FLOOR_READERS)
     ]
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and FLOOR_FORBIDDEN_DEF.search(

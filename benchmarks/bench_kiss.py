@@ -85,8 +85,8 @@ def render_scene(seed: int) -> Scene:
             mount=mount_from_config(sc),
         )
     z = np.load(path)
-    off = np.r_[0, np.cumsum(z["n"])]
-    scans = [z["points"][a:b].astype(np.float64) for a, b in itertools.pairwise(off)]
+    off, points = np.r_[0, np.cumsum(z["n"])], z["points"]  # each z[...] reads the file anew
+    scans = [points[a:b].astype(np.float64) for a, b in itertools.pairwise(off)]
     steps = [OdometryStep(*map(float, r)) for r in z["odometry"]]
     times = z["times"]
     runs, prev = [], -np.inf
@@ -139,6 +139,62 @@ def run(scene: Scene, opt: KissOptions, ground_mask=None) -> dict:
         "ground_fallbacks": odo.fallbacks,
         "odometry_fallbacks": odo.odometry_fallbacks,
     }
+
+
+def diagnose(scene: Scene, opt: KissOptions, first: int = 100, n: int = 60) -> dict:
+    """Where a scan's time goes, on scans ``first`` .. ``first + n`` (run from scan 0).
+
+    KISS-ICP's steps timed one by one (``KissICP.register_frame``'s order), with its ICP run
+    one iteration per call from the previous call's pose (what its loop does: each iteration
+    re-transforms the source by the pose so far), to count iterations until the update's norm
+    falls below ``opt.convergence``; also points after cropping and voxelising and map size."""
+    from kiss_icp.kiss_icp import KissICP
+    from kiss_icp.registration import Registration
+
+    icp = KissICP(kiss_config(opt, deskew=False))
+    one = Registration(1, 0.0, opt.max_threads)
+    rows = []
+    for k, pts in enumerate(scene.scans[: first + n]):
+        t0 = time.perf_counter()
+        frame = icp.preprocessor.preprocess(pts, np.array([]), icp.last_delta)
+        t1 = time.perf_counter()
+        source, down = icp.voxelize(frame)
+        t2 = time.perf_counter()
+        sigma = icp.adaptive_threshold.get_threshold()
+        guess = icp.last_pose @ icp.last_delta
+        T, it = guess, 0
+        while it < opt.max_iterations and not icp.local_map.empty():
+            T_new = one.align_points_to_map(source, icp.local_map, T, 3 * sigma, sigma)
+            it += 1
+            step = T_new @ invert(T)
+            w = np.arccos(np.clip(0.5 * (np.trace(step[:3, :3]) - 1.0), -1.0, 1.0))
+            T = T_new
+            if np.hypot(np.linalg.norm(step[:3, 3]), w) < opt.convergence:
+                break
+        t3 = time.perf_counter()
+        icp.adaptive_threshold.update_model_deviation(np.linalg.inv(guess) @ T)
+        icp.local_map.update(down, T)
+        icp.last_delta = np.linalg.inv(icp.last_pose) @ T
+        icp.last_pose = T
+        t4 = time.perf_counter()
+        if k >= first:
+            rows.append(
+                {
+                    "points": len(pts),
+                    "cropped": len(frame),
+                    "map_input": len(down),
+                    "source": len(source),
+                    "map_points": len(icp.local_map.point_cloud()),
+                    "threshold_m": sigma,
+                    "iterations": it,
+                    "ms_crop": 1e3 * (t1 - t0),
+                    "ms_voxelise": 1e3 * (t2 - t1),
+                    "ms_icp": 1e3 * (t3 - t2),
+                    "ms_per_iteration": 1e3 * (t3 - t2) / max(it, 1),
+                    "ms_map_update": 1e3 * (t4 - t3),
+                }
+            )
+    return {k: float(np.median([r[k] for r in rows])) for k in rows[0]}
 
 
 def perception_ground_mask():
@@ -207,25 +263,38 @@ def speed(scene: Scene, opt: KissOptions, n_scans: int) -> float:
     return t_ours / t_theirs
 
 
-def sweep(scenes: list[Scene]) -> None:
-    print("== sweep: voxel, max range, initial threshold (rover preset otherwise) ==")
-    keys = list(SWEEP)
-    print(" | ".join([*keys, "median ms", "drift per seed", "median drift"]))
-    for values in itertools.product(*SWEEP.values()):
-        opt = KissOptions(**dict(zip(keys, values, strict=True)))
+def parse_grid(items: list[str]) -> dict[str, tuple]:
+    """``key=v1,v2`` items (KissOptions fields) as a grid; values parsed as numbers."""
+    fields = {f.name: f for f in dataclasses.fields(KissOptions)}
+    grid = {}
+    for item in items:
+        key, _, values = item.partition("=")
+        if key not in fields or not values:
+            raise SystemExit(f"--grid: {item!r} is not KEY=V1,V2 with KEY in {', '.join(fields)}")
+        grid[key] = tuple(json.loads(v) if v != "none" else None for v in values.split(","))
+    return grid
+
+
+def sweep(scenes: list[Scene], grid: dict[str, tuple], base: KissOptions, out: Path | None) -> None:
+    """Every point of ``grid`` (the rest of the options from ``base``) on every scene."""
+    keys = list(grid)
+    print(f"== sweep over {', '.join(keys)} (else {base}) ==")
+    print(" | ".join([*keys, "median ms", "ms per seed", "drift per seed", "median drift"]))
+    rows = []
+    for values in itertools.product(*grid.values()):
+        opt = dataclasses.replace(base, **dict(zip(keys, values, strict=True)))
         rs = [run(s, opt) for s in scenes]
-        drifts = " ".join(f"{r['drift'] * 100:.2f}%" for r in rs)
-        print(
-            " | ".join(
-                [
-                    *(f"{v:g}" for v in values),
-                    f"{np.median([r['ms'] for r in rs]):.1f}",
-                    drifts,
-                    f"{np.median([r['drift'] for r in rs]) * 100:.2f}%",
-                ]
-            ),
-            flush=True,
-        )
+        rows.append({"options": dict(zip(keys, values, strict=True)), "runs": rs})
+        cells = [
+            *(f"{v:g}" if v is not None else "-" for v in values),
+            f"{np.median([r['ms'] for r in rs]):.1f}",
+            " ".join(f"{r['ms']:.0f}" for r in rs),
+            " ".join(f"{r['drift'] * 100:.2f}%" for r in rs),
+            f"{np.median([r['drift'] for r in rs]) * 100:.2f}%",
+        ]
+        print(" | ".join(cells), flush=True)
+        if out:
+            out.write_text(json.dumps(rows, indent=1))
 
 
 def main() -> int:
@@ -234,14 +303,23 @@ def main() -> int:
     ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS))
     ap.add_argument("--sweep", action="store_true")
+    ap.add_argument("--grid", nargs="*", default=[], help="KEY=V1,V2 ... (default: SWEEP)")
+    ap.add_argument("--base", default="kiss-icp", help="the variant the sweep starts from")
+    ap.add_argument("--diagnose", action="store_true", help="where the time goes (scene 0)")
     ap.add_argument("--speed-scans", type=int, default=150)
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     t0 = time.perf_counter()
     scenes = [dataset_scene(p) for p in a.datasets] or [render_scene(s) for s in a.seeds]
     print(f"{len(scenes)} scenes ready in {time.perf_counter() - t0:.0f} s", flush=True)
+    base = VARIANTS[a.base]()
+    if a.diagnose:
+        for v in a.variants:
+            d = diagnose(scenes[0], VARIANTS[v]())
+            print(f"{scenes[0].name} {v:18s} " + json.dumps({k: round(x, 2) for k, x in d.items()}))
+        return 0
     if a.sweep:
-        sweep(scenes)
+        sweep(scenes, parse_grid(a.grid) if a.grid else SWEEP, base, a.json)
         return 0
     results: dict[str, list[dict]] = {v: [] for v in a.variants}
     for s in scenes:

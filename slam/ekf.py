@@ -79,6 +79,7 @@ from .estimate import (
     epoch_error,
     finite_observations,
 )
+from .increment import compose, compose_jacobians
 from .motion import (
     OdometryNoise,
     insert,
@@ -189,6 +190,25 @@ class EkfSlam:
                 P[:nr, nr:n] = F_q @ P[:nr, nr:n]
                 P[nr:n, :nr] = P[:nr, nr:n].T
 
+    def predict_increment(self, u: Array, C: Array, steps: Sequence[OdometryStep] = ()) -> None:
+        """The vehicle moved by a measured increment u = (dx, dy, dpsi) in its own frame with
+        covariance C (3, 3), LIDAR odometry (increment.py), in place of Eqs. (6)-(7);
+        ``steps`` (the epoch's odometry samples) only move the IMU's yaw reference on."""
+        if self.nr != 3:
+            raise ValueError("an increment motion input needs the (x, y, psi) vehicle state")
+        _, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, self.noise.yaw_mode)
+        n, P = self.n, self._P
+        F_q, F_u = compose_jacobians(self._x[:3], u)
+        if self.opt.fej:  # as in ``predict``: Phi from the prior estimates
+            F_q[0, 2] -= self._dp[1]
+            F_q[1, 2] += self._dp[0]
+            self._dp[:] = 0.0
+        self._x[:3] = compose(self._x[:3], u)
+        P[:3, :3] = F_q @ P[:3, :3] @ F_q.T + F_u @ C @ F_u.T
+        if n > 3:
+            P[:3, 3:n] = F_q @ P[:3, 3:n]
+            P[3:n, :3] = P[:3, 3:n].T
+
     def _pose_and_map(self) -> tuple[Array, Array]:
         """The state and covariance without the slip entry (what observations see)."""
         if self.nr == 3:
@@ -280,11 +300,20 @@ class EkfSlam:
         x[: self.n], P[: self.n, : self.n] = self.x, self.P
         self._x, self._P = x, P
 
-    def step(self, epoch: Epoch, ids: Sequence[int | None] | None = None) -> None:
+    def step(
+        self,
+        epoch: Epoch,
+        ids: Sequence[int | None] | None = None,
+        increment: tuple[Array, Array] | None = None,
+    ) -> None:
         """predict / associate / update / augment for one LIDAR epoch (``ids``: the true
-        landmark ids of its observations, oracle association only)."""
+        landmark ids of its observations, oracle association only; ``increment``: a measured
+        motion (u, C) replacing the odometry's, see ``predict_increment``)."""
         k = len(self.associations)
-        self.predict(epoch.odometry)
+        if increment is None:
+            self.predict(epoch.odometry)
+        else:
+            self.predict_increment(*increment, epoch.odometry)
         self._expire(k)
         obs = epoch.observations
         out = np.full(len(obs), -1, dtype=np.int64)  # uids, turned into indices at the end
@@ -387,11 +416,13 @@ def run_ekf(
     seed: int = 0,
     name: str = "ekf",
     ids: Ids | None = None,
+    increments: Sequence[tuple[Array, Array] | None] | None = None,
 ) -> Estimate:
     """The EKF over every epoch; the random landmark choice is seeded by ``seed``.
 
     ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
-    for, and only read by, ``options.association == "oracle"``.
+    for, and only read by, ``options.association == "oracle"``. ``increments`` (per epoch: a
+    measured motion (u, C), or None for the odometry's) replace the odometry prediction.
     """
     check_ids(ids, epochs, options.association)
     oracle = options.association == "oracle"
@@ -402,7 +433,8 @@ def run_ekf(
     slip = np.zeros((len(epochs), 2)) if options.slip_state else None
     for k, ep in enumerate(epochs):
         try:
-            ekf.step(ep, ids[k] if oracle and ids is not None else None)
+            inc = increments[k] if increments is not None else None
+            ekf.step(ep, ids[k] if oracle and ids is not None else None, inc)
         except np.linalg.LinAlgError as e:
             raise epoch_error("singular innovation covariance", k, ep.t) from e
         poses[k], covs[k] = ekf.x[:3], ekf.P[:3, :3]

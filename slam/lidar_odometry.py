@@ -73,6 +73,7 @@ class KissOptions:
     min_range_m: float = 1.0  # the rover's own mast and deck (data.min_range)
     voxel_size_m: float | None = None  # map voxel (mapping.voxel_size); None: max_range / 100
     initial_threshold_m: float = 2.0  # adaptive threshold before any motion was seen
+    fixed_threshold_m: float | None = None  # a fixed threshold instead of the adaptive one
     min_motion_m: float = 0.1  # model deviations below this do not update the threshold
     max_points_per_voxel: int = 20
     max_iterations: int = 500  # ICP iterations per scan (registration.max_num_iterations)
@@ -120,6 +121,7 @@ def kiss_config(opt: KissOptions, deskew: bool) -> KISSConfig:
     cfg.registration.max_num_threads = opt.max_threads
     cfg.adaptive_threshold.initial_threshold = opt.initial_threshold_m
     cfg.adaptive_threshold.min_motion_th = opt.min_motion_m
+    cfg.adaptive_threshold.fixed_threshold = opt.fixed_threshold_m
     return cfg
 
 

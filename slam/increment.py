@@ -1,0 +1,87 @@
+"""Planar motion from a measured relative pose (LIDAR odometry as the EKF's motion input).
+
+State q = (x [m], y [m], psi [rad]); an increment u = (dx [m], dy [m], dpsi [rad]) is the
+base's motion between two epochs expressed in the earlier base frame (what
+``lidar_odometry.planar_motion`` returns), with covariance C (3, 3). The motion model is the
+pose composition q' = q (+) u (Smith, Self & Cheeseman 1990, "Estimating uncertain spatial
+relationships in robotics", Eq. for the compounding operator; Lu & Milios 1997 use the same
+model for scan-matching odometry):
+
+    x' = x + cos(psi) dx - sin(psi) dy
+    y' = y + sin(psi) dx + cos(psi) dy
+    psi' = psi + dpsi
+
+with Jacobians F_q = d q' / d q and F_u = d q' / d u, so P' = F_q P F_q^T + F_u C F_u^T.
+
+The wheel and IMU samples of the same epoch give a second increment (``wheel_increment``:
+the samples' Eq. (6) composed from the origin, their Eq. (7) covariances propagated);
+``fuse`` combines two independent Gaussian increments by their information (the product of
+the two densities; the yaw difference wrapped).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from roverslam.datasets.geometry import wrap_angle
+from roverslam.datasets.records import OdometryStep
+
+from .estimate import Array
+from .motion import OdometryNoise, compose_odometry, odometry_inputs
+
+
+def compose(q: Array, u: Array) -> Array:
+    """q (+) u: the pose (3,) reached from q (3,) by the increment u (3,) in q's frame."""
+    c, s = np.cos(q[2]), np.sin(q[2])
+    return np.array(
+        [q[0] + c * u[0] - s * u[1], q[1] + s * u[0] + c * u[1], wrap_angle(q[2] + u[2])]
+    )
+
+
+def compose_jacobians(q: Array, u: Array) -> tuple[Array, Array]:
+    """F_q = d(q (+) u)/dq (3, 3) and F_u = d(q (+) u)/du (3, 3)."""
+    c, s = np.cos(q[2]), np.sin(q[2])
+    F_q = np.array(
+        [
+            [1.0, 0.0, -s * u[0] - c * u[1]],
+            [0.0, 1.0, c * u[0] - s * u[1]],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    F_u = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return F_q, F_u
+
+
+def wheel_increment(
+    steps: Sequence[OdometryStep], prev_yaw: float, noise: OdometryNoise
+) -> tuple[Array, Array, float]:
+    """The wheel-odometry and IMU-yaw increment u (3,) of an epoch's samples, its covariance
+    (3, 3) and the yaw reference after them: Eqs. (6)-(7) from the origin in increment mode
+    (``motion.compose_odometry``), distances scaled by (1 - slip_mean)."""
+    us, yaw = odometry_inputs(steps, prev_yaw, "increment", noise.slip_mean)
+    u, C = compose_odometry(us, noise)
+    return u, C, yaw
+
+
+def fuse(u_a: Array, C_a: Array, u_b: Array, C_b: Array) -> tuple[Array, Array]:
+    """The information-weighted combination of two independent estimates of one increment:
+    C = (C_a^-1 + C_b^-1)^-1, u = u_a + C C_b^-1 (u_b - u_a) (yaw difference wrapped).
+    An infinite variance (a direction one estimate does not constrain) gives it no weight."""
+    I_a, I_b = _information(C_a), _information(C_b)
+    C = np.linalg.inv(I_a + I_b)
+    d = np.asarray(u_b, float) - np.asarray(u_a, float)
+    d[2] = wrap_angle(d[2])
+    u = np.asarray(u_a, float) + C @ I_b @ d
+    u[2] = wrap_angle(u[2])
+    return u, C
+
+
+def _information(C: Array) -> Array:
+    """C^-1, with the rows and columns of infinite variances zero."""
+    C = np.asarray(C, float)
+    ok = np.isfinite(np.diag(C))
+    out = np.zeros_like(C)
+    if ok.any():
+        out[np.ix_(ok, ok)] = np.linalg.inv(C[np.ix_(ok, ok)])
+    return out

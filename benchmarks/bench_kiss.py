@@ -114,22 +114,48 @@ def dataset_scene(path: Path) -> Scene:
     )
 
 
-def run(scene: Scene, opt: KissOptions, ground_mask=None) -> dict:
+def run(scene: Scene, opt: KissOptions, ground_mask=None, per_scan: list | None = None) -> dict:
+    """One variant over a scene: median ms per scan, drift, fallbacks; ``per_scan`` (a list)
+    gets each checked registration's constraint, deviation from the odometry guess and
+    error against the truth's increment (the truth read here, for labels only)."""
     odo = KissOdometry(opt, ground_mask=ground_mask, T_base_lidar=scene.mount)
-    Ts, dts = [], []
+    Ts, dts, cpu, guesses = [], [], [], []
     for pts, steps in zip(scene.scans, scene.odometry, strict=True):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         guess = odo.odometry_guess(steps) if opt.guess == "odometry" else None
         rp = (steps[-1].roll, steps[-1].pitch) if steps else None
         Ts.append(odo.register(pts, None, None, guess, rp))
         dts.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+        guesses.append(guess)
     est = planar_from_se3(scene.truth[0] @ scene.mount @ np.array(Ts) @ invert(scene.mount))
     tr = planar_from_se3(scene.truth)
+    if per_scan is not None:  # the checked registrations against the truth's increments
+        T_l = invert(scene.mount) @ invert(scene.truth[0]) @ scene.truth @ scene.mount
+        for k, reg in enumerate(odo.registrations):
+            if reg is None or k == 0:
+                continue
+            true_inc = invert(T_l[k - 1]) @ T_l[k]
+            err, err_guess = invert(true_inc) @ invert(Ts[k - 1]) @ Ts[k], invert(true_inc)
+            err_guess = err_guess @ guesses[k]
+            per_scan.append(
+                {
+                    "constraint": reg.constraint,
+                    "deviation_m": reg.deviation_m,
+                    "deviation_deg": reg.deviation_deg,
+                    "fallback": reg.fallback,
+                    "error_m": float(np.linalg.norm(err[:3, 3])),
+                    "error_deg": _angle_deg(err),
+                    "guess_error_m": float(np.linalg.norm(err_guess[:3, 3])),
+                    "guess_error_deg": _angle_deg(err_guess),
+                }
+            )
     dist = float(np.sum(np.linalg.norm(np.diff(tr[:, :2], axis=0), axis=1)))
     err = np.linalg.norm(est[:, :2] - tr[:, :2], axis=1)
     dyaw = np.angle(np.exp(1j * (est[-1, 2] - tr[-1, 2])))
     return {
         "ms": 1e3 * float(np.median(dts)),
+        "cpu_ms": 1e3 * float(np.median(cpu)),  # this thread's CPU time (the machine is shared)
         "drift": float(err[-1] / dist),
         "final_m": float(err[-1]),
         "max_m": float(err.max()),
@@ -195,6 +221,45 @@ def diagnose(scene: Scene, opt: KissOptions, first: int = 100, n: int = 60) -> d
                 }
             )
     return {k: float(np.median([r[k] for r in rows])) for k in rows[0]}
+
+
+def _angle_deg(T: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(0.5 * (np.trace(T[:3, :3]) - 1.0), -1.0, 1.0))))
+
+
+def gate(scenes: list[Scene], opt: KissOptions, out: Path | None) -> None:
+    """The degeneracy gate's evidence: kiss-icp-odom with every check open, each checked
+    registration labelled good (error against the truth's increment below the odometry
+    guess's, in translation and rotation) or bad; quantiles of the constraint and of the
+    deviation from the guess per label, and what each constraint threshold would reject."""
+    rows: list[dict] = []
+    for s in scenes:
+        r = run(s, opt, per_scan=rows)
+        print(f"{s.name}: gates open, drift {r['drift'] * 100:.2f} %", flush=True)
+    good = np.array(
+        [
+            r["error_m"] <= r["guess_error_m"] and r["error_deg"] <= r["guess_error_deg"]
+            for r in rows
+        ]
+    )
+    print(f"{good.sum()} good, {(~good).sum()} bad registrations (against the odometry guess)")
+    q = (0.01, 0.05, 0.25, 0.5, 0.75, 0.95)
+    for key in ("constraint", "deviation_m", "deviation_deg", "error_m", "error_deg"):
+        v = np.array([r[key] for r in rows])
+        for lab, m in (("good", good), ("bad", ~good)):
+            if m.any():
+                qs = " ".join(f"{x:.4g}" for x in np.quantile(v[m], q))
+                print(f"  {key:14s} {lab:4s} quantiles {q}: {qs}")
+    c = np.array([r["constraint"] for r in rows])
+    for th in (0.0, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05):
+        rej = c < th
+        bad = rej[~good].mean() * 100 if (~good).any() else 0.0
+        print(
+            f"  min_constraint {th:6.3f}: rejects {rej.mean() * 100:5.1f} % "
+            f"(good {rej[good].mean() * 100:5.1f} %, bad {bad:5.1f} %)"
+        )
+    if out:
+        out.write_text(json.dumps(rows))
 
 
 def perception_ground_mask():
@@ -279,7 +344,7 @@ def sweep(scenes: list[Scene], grid: dict[str, tuple], base: KissOptions, out: P
     """Every point of ``grid`` (the rest of the options from ``base``) on every scene."""
     keys = list(grid)
     print(f"== sweep over {', '.join(keys)} (else {base}) ==")
-    print(" | ".join([*keys, "median ms", "ms per seed", "drift per seed", "median drift"]))
+    print(" | ".join([*keys, "median ms", "ms (cpu) per seed", "drift per seed", "median drift"]))
     rows = []
     for values in itertools.product(*grid.values()):
         opt = dataclasses.replace(base, **dict(zip(keys, values, strict=True)))
@@ -288,7 +353,7 @@ def sweep(scenes: list[Scene], grid: dict[str, tuple], base: KissOptions, out: P
         cells = [
             *(f"{v:g}" if v is not None else "-" for v in values),
             f"{np.median([r['ms'] for r in rs]):.1f}",
-            " ".join(f"{r['ms']:.0f}" for r in rs),
+            " ".join(f"{r['ms']:.0f} ({r['cpu_ms']:.0f})" for r in rs),
             " ".join(f"{r['drift'] * 100:.2f}%" for r in rs),
             f"{np.median([r['drift'] for r in rs]) * 100:.2f}%",
         ]
@@ -306,17 +371,28 @@ def main() -> int:
     ap.add_argument("--grid", nargs="*", default=[], help="KEY=V1,V2 ... (default: SWEEP)")
     ap.add_argument("--base", default="kiss-icp", help="the variant the sweep starts from")
     ap.add_argument("--diagnose", action="store_true", help="where the time goes (scene 0)")
+    ap.add_argument("--gate", action="store_true", help="constraint values, good against bad")
     ap.add_argument("--speed-scans", type=int, default=150)
+    ap.add_argument("--scans", type=int, default=0, help="only N scans (screening)")
+    ap.add_argument("--first", type=int, default=0, help="starting at this scan (screening)")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     t0 = time.perf_counter()
     scenes = [dataset_scene(p) for p in a.datasets] or [render_scene(s) for s in a.seeds]
+    if a.scans or a.first:  # a screening run on scans first .. first + scans of each scene
+        cut = slice(a.first, a.first + a.scans if a.scans else None)
+        scenes = [dataclasses.replace(s, scans=s.scans[cut], truth=s.truth[cut],
+                  odometry=s.odometry[cut]) for s in scenes]  # fmt: skip
     print(f"{len(scenes)} scenes ready in {time.perf_counter() - t0:.0f} s", flush=True)
     base = VARIANTS[a.base]()
     if a.diagnose:
         for v in a.variants:
             d = diagnose(scenes[0], VARIANTS[v]())
             print(f"{scenes[0].name} {v:18s} " + json.dumps({k: round(x, 2) for k, x in d.items()}))
+        return 0
+    if a.gate:
+        opened = dict(min_constraint=0.0, max_deviation_m=1e9, max_deviation_deg=1e9)
+        gate(scenes, dataclasses.replace(VARIANTS["kiss-icp-odom"](), **opened), a.json)
         return 0
     if a.sweep:
         sweep(scenes, parse_grid(a.grid) if a.grid else SWEEP, base, a.json)

@@ -309,6 +309,21 @@ class InitialCovariance(_Model):
     sigma_yaw_deg: float = Field(0.001, ge=0.0)
 
 
+class LidarOdometry(_Model):
+    """KISS-ICP's settings for the LIDAR-odometry variants (``slam/lidar_odometry.py``,
+    ``KissOptions``; the ``kiss-icp-car`` variant keeps KISS-ICP's car default). Unset: the
+    rover preset's value."""
+
+    voxel_size_m: float | None = Field(None, gt=0.0, description="map voxel size")
+    max_range_m: float | None = Field(None, gt=0.0, description="returns beyond are dropped")
+    initial_threshold_m: float | None = Field(None, gt=0.0, description="adaptive threshold")
+    fixed_threshold_m: float | None = Field(None, gt=0.0, description="fixed threshold")
+    min_motion_m: float | None = Field(None, ge=0.0, description="threshold update gate")
+    max_points_per_voxel: int | None = Field(None, ge=1)
+    max_iterations: int | None = Field(None, ge=1, description="ICP iterations per scan")
+    min_constraint: float | None = Field(None, ge=0.0, description="degeneracy gate")
+
+
 class Estimation(_Model):
     """What the estimators assume beyond the paper's noise model (slam/motion.py,
     ``OdometryNoise``): wheel odometry is blind to slip (paper Sec. IV), so the estimators
@@ -321,6 +336,7 @@ class Estimation(_Model):
 
     slip_mean: float = Field(0.024, ge=0.0, lt=1.0, description="expected longitudinal slip")
     slip_sigma: float = Field(0.03, ge=0.0, lt=1.0, description="slip spread per sample")
+    lidar_odometry: LidarOdometry = Field(default_factory=lambda: LidarOdometry())
 
 
 class Dynamics(_Model):

@@ -50,10 +50,17 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     # LM starts from iSAM2's solution of the same graph: from dead reckoning (~100 m off on
     # the paper's traverse) it can stop in a local minimum
     "lm": ("graph", {"solver": "lm", "lm_init": "isam2"}),
+    # LIDAR odometry: KISS-ICP with the rover preset, its car default (what tuning buys),
+    # without the ground, seeded by the odometry (slam/lidar_odometry.py)
     "kiss-icp": ("kiss", {"no_ground": False}),
+    "kiss-icp-car": ("kiss", {"preset": "car"}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
     "kiss-icp-odom": ("kiss", {"guess": "odometry"}),
+    # the EKF with kiss-icp-odom's increments fused with the wheel's as its motion input
+    # (slam/increment.py); the wheel odometry alone where the registration fell back
+    "ekf-lo": ("ekf", {"update": "random", "motion": "fuse"}),
 }
+LO_STREAM = "kiss-icp-odom"  # the KISS-ICP stream whose increments ekf-lo takes
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
 DEFAULT_VARIANTS = (
@@ -66,6 +73,8 @@ DEFAULT_VARIANTS = (
     "lm",
     "kiss-icp",
     "kiss-icp-noground",
+    "kiss-icp-odom",
+    "ekf-lo",
 )
 PAPER_SETTING = {"observations": "ideal", "association": "oracle", "slip_model": False}
 FULL_CHAIN = {"observations": "extracted", "association": "jcbb", "slip_model": True}
@@ -155,12 +164,13 @@ def resolve_setting(
 
 def paper_variants(names: list[str] | tuple[str, ...]) -> list[str]:
     """The variants of ``names`` to run in the paper's setting beside them: every landmark
-    back end with the oracle, dead reckoning as it is, KISS-ICP left out (no observations)."""
+    back end with the oracle, dead reckoning as it is, the LIDAR-odometry variants (KISS-ICP,
+    ekf-lo) left out (the paper's EKF has wheel odometry)."""
     out = []
     for n in names:
         base, _ = split_variant(n)
-        fam = BASES[base][0]
-        if fam != "kiss":
+        fam, opts = BASES[base]
+        if fam != "kiss" and "motion" not in opts:
             out.append(f"{base}-oracle" if fam in LANDMARK_FAMILIES else base)
     return list(dict.fromkeys(out))
 
@@ -343,9 +353,13 @@ def run_bench(
     else:
         q0 = truth[0] + np.random.default_rng(ss_start).multivariate_normal(np.zeros(3), P0)
     kiss = [n for n in names if variant_family(n) == "kiss"]
-    epochs, kiss_runs, skipped = _read_epochs(dataset, observations, kiss, q0, progress)
-    for n in kiss:
-        if n not in kiss_runs:
+    lo = [n for n in names if "motion" in BASES[split_variant(n)[0]][1]]
+    streams = kiss + [LO_STREAM] * (bool(lo) and LO_STREAM not in kiss)
+    epochs, kiss_runs, skipped, lidar = _read_epochs(
+        dataset, observations, streams, q0, progress, sc
+    )
+    for n in kiss + lo:
+        if n not in kiss_runs and (n in kiss or LO_STREAM not in kiss_runs):
             skipped[n] = "the dataset has no scans"
     true_ids, true_slip = truth_stream(dataset, observations)
     rocks = dataset.landmarks
@@ -359,8 +373,16 @@ def run_bench(
         t0 = time.perf_counter()
         if fam == "dr":
             est = run_dead_reckoning(epochs, q0, P0, noise)
+        elif fam == "ekf" and "motion" in opts and LO_STREAM not in kiss_runs:
+            continue
         elif fam == "ekf":
             o = {"order": order, "joseph": joseph} | opts | {"association": assoc}
+            fusion = o.pop("motion", None)
+            increments = None
+            if fusion is not None:  # LIDAR odometry as the motion input (ekf-lo)
+                from roverslam.slam.increment import lidar_motion_inputs
+
+                increments = lidar_motion_inputs(epochs, lidar, noise, float(q0[2]), fusion)
             est = run_ekf(
                 epochs,
                 q0,
@@ -370,7 +392,10 @@ def run_bench(
                 seed=choice_seed,
                 name=n,
                 ids=ids,
+                increments=increments,
             )
+            if increments is not None:
+                est.notes["lidar_increments"] = sum(i is not None for i in increments)
         elif fam == "graph":
             from roverslam.slam.graph import run_graph
 
@@ -386,7 +411,7 @@ def run_bench(
                 gating=gating or Gating(),
                 ids=ids,
             )
-        elif n in kiss_runs:
+        elif n in kiss_runs and n in kiss:
             est = kiss_runs[n]
         else:
             continue
@@ -460,13 +485,32 @@ def truth_stream(
     return ids, slip
 
 
+def kiss_options(base: str, sc: Scenario | None) -> Any:
+    """The KissOptions of a KISS-ICP base name: its preset (the rover's unless the entry says
+    ``car``) with the scenario's ``estimation.lidar_odometry`` settings (rover preset only)
+    and the entry's switches."""
+    from roverslam.slam.lidar_odometry import KissOptions
+
+    opts = dict(BASES[base][1])
+    if opts.pop("preset", "rover") == "car":
+        return KissOptions.car_default(**opts)
+    lo = (sc or Scenario()).estimation.lidar_odometry
+    return KissOptions.rover(**lo.model_dump(exclude_none=True), **opts)
+
+
 def _read_epochs(
-    dataset: Dataset, observations: str, kiss: list[str], q0: np.ndarray, progress: bool
-) -> tuple[list[Epoch], dict[str, Estimate], dict[str, str]]:
+    dataset: Dataset,
+    observations: str,
+    kiss: list[str],
+    q0: np.ndarray,
+    progress: bool,
+    sc: Scenario | None = None,
+) -> tuple[list[Epoch], dict[str, Estimate], dict[str, str], list]:
     """One pass over the frames: epochs for the filters, scans streamed into every KISS-ICP
     variant (each scan read once). The no-ground variant gets perception's ground
     segmentation (the one landmark extraction uses), levelled with the IMU's attitude; the
-    odometry-seeded variant gets each frame's odometry samples as its initial guess."""
+    odometry-seeded variant gets each frame's odometry samples as its initial guess, and its
+    checked increments (``lidar_increments``, per frame) are returned last."""
     from tqdm import tqdm
 
     epochs: list[Epoch] = []
@@ -483,13 +527,13 @@ def _read_epochs(
         epochs.append(Epoch(t=float(f.t), odometry=tuple(f.odometry), observations=tuple(obs)))
         if not kiss or f.scan is None:
             continue
-        from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, needs_deskew
+        from roverslam.slam.lidar_odometry import KissOdometry, needs_deskew
 
         moving = [s for s in f.odometry if s.dt > 0.0] or list(f.odometry)
         rp = (moving[-1].roll, moving[-1].pitch) if moving else None
         for n in kiss:
             if n not in odos:
-                opt = KissOptions(**BASES[n][1])
+                opt = kiss_options(n, sc)
                 odos[n] = KissOdometry(
                     opt,
                     deskew=needs_deskew(f.scan, interval),
@@ -502,14 +546,17 @@ def _read_epochs(
             T = odo.register(f.scan.points, f.scan.time_offset, float(f.t), guess, rp)
             runtime[n] += time.perf_counter() - t0
             poses[n].append((float(f.t), T))
-    runs = {}
+    runs, lidar = {}, []
     for n, odo in odos.items():
         if len(poses[n]) != len(epochs):
             skipped[n] = f"only {len(poses[n])} of {len(epochs)} frames have scans"
             continue
-        from roverslam.slam.lidar_odometry import odometry_notes, rover_poses
+        from roverslam.slam.lidar_odometry import lidar_increments, odometry_notes, rover_poses
 
-        P = rover_poses(np.array([T for _, T in poses[n]]), q0, dataset.T_base_lidar)
+        Ts = np.array([T for _, T in poses[n]])
+        if n == LO_STREAM:
+            lidar = lidar_increments(Ts, odo.registrations, dataset.T_base_lidar)
+        P = rover_poses(Ts, q0, dataset.T_base_lidar)
         runs[n] = Estimate(
             name=n,
             times=np.array([t for t, _ in poses[n]]),
@@ -519,7 +566,7 @@ def _read_epochs(
             n_steps=len(P),
             notes=odometry_notes(odo),
         )
-    return epochs, runs, skipped
+    return epochs, runs, skipped, lidar
 
 
 def _ground_mask():

@@ -32,12 +32,15 @@ def bench(
     dataset: Path | None = DATASET_ARG,
     out: Path = OUT_OPT,
     variants: str = typer.Option(
-        "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2,lm,kiss-icp,kiss-icp-noground",
+        "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2,lm,kiss-icp,kiss-icp-noground,kiss-icp-odom,"
+        "ekf-lo",
         "--variants",
         help="Comma-separated: dr, ekf, ekf-all, ekf-fej, ekf-all-fej, ekf-joseph, "
-        "ekf-update-first, isam2, lm, "
-        "kiss-icp, kiss-icp-noground. A landmark back end takes --association unless named "
-        "with its own: ekf-oracle, ekf-all-nn, isam2-jcbb, ...",
+        "ekf-update-first, ekf-slip, ekf-lo (LIDAR odometry as the motion input), isam2, lm, "
+        "kiss-icp, kiss-icp-car (KISS-ICP's car default), kiss-icp-noground, kiss-icp-odom. "
+        "A landmark back end takes --association unless named with its own: ekf-oracle, "
+        "ekf-all-nn, isam2-jcbb, ... KISS-ICP's settings: the scenario's "
+        "estimation.lidar_odometry.",
     ),
     synthetic: bool = typer.Option(
         False, "--synthetic", help="Run on the paper-like synthetic dataset (seeded by --seed)."

@@ -22,12 +22,13 @@ the two densities; the yaw difference wrapped).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 from roverslam.datasets.geometry import wrap_angle
 from roverslam.datasets.records import OdometryStep
 
-from .estimate import Array
+from .estimate import Array, Epoch
 from .motion import OdometryNoise, compose_odometry, odometry_inputs
 
 
@@ -84,4 +85,25 @@ def _information(C: Array) -> Array:
     out = np.zeros_like(C)
     if ok.any():
         out[np.ix_(ok, ok)] = np.linalg.inv(C[np.ix_(ok, ok)])
+    return out
+
+
+def lidar_motion_inputs(
+    epochs: Sequence[Epoch],
+    lidar: Sequence[tuple[Array, Array] | None],
+    noise: OdometryNoise,
+    prev_yaw: float,
+    fusion: Literal["replace", "fuse"] = "fuse",
+) -> list[tuple[Array, Array] | None]:
+    """Per epoch, the motion input of an EKF on LIDAR odometry: the LIDAR increment (u, C)
+    (``replace``) or its fusion with the epoch's wheel increment (``fuse``); None (the
+    wheel odometry's Eqs. 6-7) where there is no LIDAR increment. ``prev_yaw``: the filter's
+    initial yaw reference (q0's heading; an IMU reference sample replaces it)."""
+    out: list[tuple[Array, Array] | None] = []
+    for ep, lo in zip(epochs, lidar, strict=True):
+        u_w, C_w, prev_yaw = wheel_increment(ep.odometry, prev_yaw, noise)
+        if lo is None:
+            out.append(None)
+        else:
+            out.append(lo if fusion == "replace" else fuse(u_w, C_w, *lo))
     return out

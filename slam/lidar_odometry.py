@@ -93,7 +93,16 @@ class KissOptions:
     @classmethod
     def car_default(cls, **changes: object) -> KissOptions:
         """KISS-ICP's own defaults for a car LIDAR, with the paper's 80 m range."""
-        car = cls(max_range_m=80.0, voxel_size_m=None, initial_threshold_m=2.0)
+        car = cls(
+            max_range_m=80.0,
+            voxel_size_m=None,  # max_range / 100
+            initial_threshold_m=2.0,
+            fixed_threshold_m=None,
+            min_motion_m=0.1,
+            max_points_per_voxel=20,
+            max_iterations=500,
+            convergence=1e-4,
+        )
         return dataclasses.replace(car, **changes)
 
     @property
@@ -187,6 +196,8 @@ class Registration:
     sigma2_m2: float
     constraint: float
     fallback: bool = False  # the odometry increment was kept instead
+    deviation_m: float = float("nan")  # translation from the odometry guess [m]
+    deviation_deg: float = float("nan")  # rotation from the odometry guess [deg]
 
 
 def _normals(target: Array, tree, query: Array, k: int = 8) -> tuple[Array, Array, Array]:
@@ -268,6 +279,24 @@ def planar_motion(
     G[:2, :3] = R[:2]
     G[2, 3:] = R[2]
     return u, G @ C_b @ G.T + cov
+
+
+def lidar_increments(
+    T_lidar0_lidar: Array, registrations: Sequence[Registration | None], T_base_lidar: Array
+) -> list[tuple[Array, Array] | None]:
+    """Per scan: the base's planar increment since the previous scan and its covariance
+    (``planar_motion``) from KISS-ICP's poses (N, 4, 4) and the scans' checked
+    registrations; None for the first scan and wherever the registration was not checked,
+    fell back to the odometry, or leaves a direction unconstrained."""
+    out: list[tuple[Array, Array] | None] = [None]
+    for k in range(1, len(T_lidar0_lidar)):
+        reg = registrations[k]
+        if reg is None or reg.fallback:
+            out.append(None)
+            continue
+        u, C = planar_motion(invert(T_lidar0_lidar[k - 1]) @ T_lidar0_lidar[k], reg, T_base_lidar)
+        out.append((u, C) if np.all(np.isfinite(C)) else None)
+    return out
 
 
 def _skew(v: Array) -> Array:
@@ -423,9 +452,12 @@ class KissOdometry:
         reg = registration_quality(source, inc, *self._target, max_distance_m=max_d)
         dev = invert(guess) @ pose
         angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(dev[:3, :3]) - 1.0))))
+        reg = dataclasses.replace(
+            reg, deviation_m=float(np.linalg.norm(dev[:3, 3])), deviation_deg=math.degrees(angle)
+        )
         strays = (
-            float(np.linalg.norm(dev[:3, 3])) > self.opt.max_deviation_m
-            or math.degrees(angle) > self.opt.max_deviation_deg
+            reg.deviation_m > self.opt.max_deviation_m
+            or reg.deviation_deg > self.opt.max_deviation_deg
         )
         if reg.constraint < self.opt.min_constraint or strays:
             self.odometry_fallbacks += 1

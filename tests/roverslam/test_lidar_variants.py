@@ -1,0 +1,74 @@
+"""The LIDAR-odometry variants in the bench: scenario options reach KISS-ICP; ekf-lo (the EKF
+on kiss-icp-odom's increments, from the same pass over the scans) is scored like every variant,
+and skipped without scans, naming why."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from kiss_icp.threshold import FixedThreshold
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.synthetic import Relief, synthetic_dataset
+from roverslam.slam.lidar_odometry import KissOdometry, KissOptions
+
+from roverslam.bench import kiss_options, run_bench
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    sc = Scenario.model_validate(
+        {"site": {"extent_m": (-60, 60, -20, 100), "rocks": {"count": 150}}}
+    )
+    return synthetic_dataset(
+        sc,
+        seed=1,
+        scans=True,
+        n_epochs=8,
+        relief=Relief(1.0, (23.0, 11.0, 5.0)),
+        scan_kwargs={"n_rings": 24, "n_azimuth": 360, "elevation_deg": (-35.0, 15.0)},
+        waypoints=((0.0, 200.0),),
+    )
+
+
+def test_ekf_lo_runs_on_the_lidar_increments(dataset) -> None:
+    m = run_bench(dataset, ["ekf", "ekf-lo", "kiss-icp-odom"], association="jcbb", figures=False)
+    v = m["variants"]
+    assert set(v) == {"ekf-jcbb", "ekf-lo-jcbb", "kiss-icp-odom"}
+    lo, ekf = v["ekf-lo-jcbb"], v["ekf-jcbb"]
+    # the increments it used are the checked registrations of kiss-icp-odom (the first scan
+    # has none), and they changed the estimate
+    used = lo["notes"]["lidar_increments"]
+    assert used == 7 - v["kiss-icp-odom"]["notes"]["odometry_fallbacks"] > 0
+    assert lo["final_error_m"] != ekf["final_error_m"]
+    assert np.isfinite(lo["nees_mean"])
+
+
+def test_ekf_lo_alone_streams_the_scans_and_is_skipped_without_them() -> None:
+    m = run_bench(synthetic_dataset(n_epochs=5), ["dr", "ekf-lo"], figures=False)
+    assert set(m["variants"]) == {"dr"} and "no scans" in m["skipped"]["ekf-lo-jcbb"]
+
+
+def test_scenario_options_reach_kiss_icp_through_the_bench() -> None:
+    sc = Scenario.model_validate(
+        {
+            "estimation": {
+                "lidar_odometry": {
+                    "voxel_size_m": 0.45,
+                    "fixed_threshold_m": 0.3,
+                    "max_points_per_voxel": 6,
+                    "min_constraint": 0.002,
+                }
+            }
+        }
+    )
+    odo = KissOdometry(kiss_options("kiss-icp-odom", sc))
+    cfg = odo.config
+    assert (cfg.mapping.voxel_size, cfg.mapping.max_points_per_voxel) == (0.45, 6)
+    assert cfg.adaptive_threshold.fixed_threshold == 0.3
+    assert isinstance(odo.icp.adaptive_threshold, FixedThreshold)
+    assert odo.icp.adaptive_threshold.get_threshold() == 0.3
+    assert odo.opt.guess == "odometry" and odo.opt.min_constraint == 0.002
+    assert odo.opt.notes()["fixed_threshold_m"] == 0.3  # what metrics.json records
+    # the car default is KISS-ICP's, whatever the scenario says
+    assert kiss_options("kiss-icp-car", sc) == KissOptions.car_default()
+    assert kiss_options("kiss-icp", None) == KissOptions.rover()

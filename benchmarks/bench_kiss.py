@@ -7,12 +7,20 @@ of the distance travelled, fallbacks. Speed: our KissOdometry against KISS-ICP's
 OdometryPipeline (on the dataset's ``velodyne/`` through KISS-ICP's generic loader where there
 is one) with the same config, interleaved; ratio target < 1.2x.
 
-Targets (median over seeds): rover-preset ``kiss-icp`` median time per scan <= 60 ms; final
-drift ``kiss-icp`` <= 2 %, ``kiss-icp-odom`` <= 1 % of the distance travelled. Exits 1 when one
-is missed.
+Targets (median over seeds): rover-preset ``kiss-icp`` median time per scan <= 60 ms (the
+CPU time of the registering thread: KISS-ICP runs single-threaded here, and on a shared machine
+wall time counts the other processes too; both are printed); final drift ``kiss-icp`` <= 2 %,
+``kiss-icp-odom`` <= 1 % of the distance travelled; our driver within 1.2x of KISS-ICP's own
+pipeline. Exits 1 when one is missed.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2]
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --sweep [--seeds 0 1 2]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2] \
+        [--speed-dataset runs/data/seed0]        # a ``roverslam generate`` folder
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --sweep [--seeds 0 1 2] \
+        [--base kiss-icp-car] [--grid max_points_per_voxel=20,5 convergence=1e-4,1e-3] \
+        [--first 430 --scans 150]                # a slice: the traverse's turn
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --diagnose \
+        --variants kiss-icp-car kiss-icp         # iterations, points, time per step
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --gate   # the degeneracy gate
 """
 
 from __future__ import annotations
@@ -170,10 +178,11 @@ def run(scene: Scene, opt: KissOptions, ground_mask=None, per_scan: list | None 
 def diagnose(scene: Scene, opt: KissOptions, first: int = 100, n: int = 60) -> dict:
     """Where a scan's time goes, on scans ``first`` .. ``first + n`` (run from scan 0).
 
-    KISS-ICP's steps timed one by one (``KissICP.register_frame``'s order), with its ICP run
-    one iteration per call from the previous call's pose (what its loop does: each iteration
-    re-transforms the source by the pose so far), to count iterations until the update's norm
-    falls below ``opt.convergence``; also points after cropping and voxelising and map size."""
+    KISS-ICP's steps timed one by one (``KissICP.register_frame``'s order); its ICP loop then
+    replayed one iteration per call from the previous call's pose (what the loop does: each
+    iteration re-transforms the source by the pose so far), untimed, to count iterations
+    until the update's norm falls below ``opt.convergence``; also points after cropping and
+    voxelising and the map's size."""
     from kiss_icp.kiss_icp import KissICP
     from kiss_icp.registration import Registration
 
@@ -188,21 +197,25 @@ def diagnose(scene: Scene, opt: KissOptions, first: int = 100, n: int = 60) -> d
         t2 = time.perf_counter()
         sigma = icp.adaptive_threshold.get_threshold()
         guess = icp.last_pose @ icp.last_delta
-        T, it = guess, 0
-        while it < opt.max_iterations and not icp.local_map.empty():
-            T_new = one.align_points_to_map(source, icp.local_map, T, 3 * sigma, sigma)
-            it += 1
-            step = T_new @ invert(T)
-            w = np.arccos(np.clip(0.5 * (np.trace(step[:3, :3]) - 1.0), -1.0, 1.0))
-            T = T_new
-            if np.hypot(np.linalg.norm(step[:3, 3]), w) < opt.convergence:
-                break
+        T = icp.registration.align_points_to_map(source, icp.local_map, guess, 3 * sigma, sigma)
         t3 = time.perf_counter()
+        T_it, it = guess, 0  # the same loop, one iteration per call, counted (not timed)
+        while k >= first and it < opt.max_iterations and not icp.local_map.empty():
+            T_new = one.align_points_to_map(source, icp.local_map, T_it, 3 * sigma, sigma)
+            it += 1
+            step = T_new @ invert(T_it)
+            T_it = T_new
+            if (
+                np.hypot(np.linalg.norm(step[:3, 3]), np.radians(_angle_deg(step)))
+                < opt.convergence
+            ):
+                break
+        t4 = time.perf_counter()
         icp.adaptive_threshold.update_model_deviation(np.linalg.inv(guess) @ T)
         icp.local_map.update(down, T)
         icp.last_delta = np.linalg.inv(icp.last_pose) @ T
         icp.last_pose = T
-        t4 = time.perf_counter()
+        t5 = time.perf_counter()
         if k >= first:
             rows.append(
                 {
@@ -217,7 +230,7 @@ def diagnose(scene: Scene, opt: KissOptions, first: int = 100, n: int = 60) -> d
                     "ms_voxelise": 1e3 * (t2 - t1),
                     "ms_icp": 1e3 * (t3 - t2),
                     "ms_per_iteration": 1e3 * (t3 - t2) / max(it, 1),
-                    "ms_map_update": 1e3 * (t4 - t3),
+                    "ms_map_update": 1e3 * (t5 - t4),
                 }
             )
     return {k: float(np.median([r[k] for r in rows])) for k in rows[0]}
@@ -373,6 +386,9 @@ def main() -> int:
     ap.add_argument("--diagnose", action="store_true", help="where the time goes (scene 0)")
     ap.add_argument("--gate", action="store_true", help="constraint values, good against bad")
     ap.add_argument("--speed-scans", type=int, default=150)
+    ap.add_argument(
+        "--speed-dataset", type=Path, default=None, help="a generated dataset: its velodyne/"
+    )
     ap.add_argument("--scans", type=int, default=0, help="only N scans (screening)")
     ap.add_argument("--first", type=int, default=0, help="starting at this scan (screening)")
     ap.add_argument("--json", type=Path, default=None)
@@ -407,8 +423,11 @@ def main() -> int:
     ok = True
     print("\n== medians over scenes ==")
     for v, rs in results.items():
-        ms, drift = np.median([r["ms"] for r in rs]), np.median([r["drift"] for r in rs])
-        line = f"{v:18s} {ms:7.1f} ms/scan  drift {drift * 100:6.2f} %"
+        ms, drift = np.median([r["cpu_ms"] for r in rs]), np.median([r["drift"] for r in rs])
+        wall = np.median([r["ms"] for r in rs])
+        fb = sum(r["odometry_fallbacks"] + r["ground_fallbacks"] for r in rs)
+        line = f"{v:18s} {ms:7.1f} ms/scan cpu ({wall:7.1f} wall)  drift {drift * 100:6.2f} %"
+        line += f"  fallbacks {fb}"
         if v in TARGET_DRIFT:
             hit = drift <= TARGET_DRIFT[v]
             ok &= bool(hit)
@@ -419,7 +438,10 @@ def main() -> int:
             line += f"  (target <= {TARGET_MS:.0f} ms: {'OK' if hit else 'MISSED'})"
         print(line)
     print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
-    ratio = speed(scenes[0], KissOptions(), a.speed_scans)
+    sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scenes[0]
+    if sp.velodyne is None:
+        print("(no velodyne/ folder: KISS-ICP's pipeline reads the same scans from memory)")
+    ratio = speed(sp, KissOptions(), a.speed_scans)
     hit = ratio < 1.2
     ok &= hit
     print(f"{'':48s} ratio {ratio:.2f}, target < 1.2x: {'OK' if hit else 'MISSED'}")

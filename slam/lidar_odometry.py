@@ -7,12 +7,16 @@ threshold, point-to-point registration) are driven one scan at a time, configure
 - ``KissOptions.car_default()``: KISS-ICP's own defaults for a car LIDAR (voxel =
   max_range / 100 = 0.8 m at 80 m, initial threshold 2 m), the earlier baseline.
 - ``KissOptions()`` (``KissOptions.rover()``): the preset for the paper's scene, a rover LIDAR
-  on gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart, to be chosen
-  by ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, initial threshold). Until
-  that sweep has run on three seeds it equals the car default: of the settings tried on seed
-  0, a 40 m range (0.4 m voxel) or a 1 m voxel drift far worse than the car's 0.8 m at 80 m
-  (the far, grazing returns of the rolling ground are what constrains the horizontal
-  motion; larger voxels merge the rocks into the ground).
+  on gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart, chosen by
+  ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, threshold, points per voxel,
+  convergence; ``--diagnose`` shows where the time goes). Two changes from the car: 5 map
+  points per voxel instead of 20 and a convergence test of 1e-3 instead of 1e-4. Why: each ICP
+  iteration searches the 27 voxels around every source point, so its cost scales with the
+  points kept per voxel; on this ground a car-density map is mostly ground points, which do
+  not constrain the horizontal motion, and point-to-point ICP slides along them by tiny
+  steps, so the car's 1e-4 (0.1 mm, 0.1 mrad) test costs tens of iterations for nothing a
+  0.6 m step can use. The 80 m range and the 0.8 m voxel stay: a shorter range (and its finer
+  voxel) lost the traverse's turn, where the far rocks and relief are what fixes the yaw.
 
 Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
 
@@ -75,14 +79,17 @@ class KissOptions:
     initial_threshold_m: float = 2.0  # adaptive threshold before any motion was seen
     fixed_threshold_m: float | None = None  # a fixed threshold instead of the adaptive one
     min_motion_m: float = 0.1  # model deviations below this do not update the threshold
-    max_points_per_voxel: int = 20
+    max_points_per_voxel: int = 5  # map points per voxel (the car's 20: see the module notes)
     max_iterations: int = 500  # ICP iterations per scan (registration.max_num_iterations)
-    convergence: float = 1e-4  # ICP stops when the update's norm falls below this
+    convergence: float = 1e-3  # ICP stops when the update's norm falls below this (car 1e-4)
     max_threads: int = 1  # one: the same scans give the same bits (threaded sums reorder)
     no_ground: bool = False
     guess: Guess = "velocity"  # initial guess: constant velocity or wheel odometry + IMU yaw
-    min_constraint: float = 0.05  # degenerate below: see ``Registration.constraint``
-    max_deviation_m: float = 0.3  # registration this far from the odometry guess: rejected
+    # the checks of an odometry-seeded registration (``bench_kiss.py --gate`` measured them
+    # against the truth: the constraint does not tell good from bad registrations on this
+    # scene, so it only flags the degenerate; the deviation does, partly)
+    min_constraint: float = 1e-4  # degenerate below: see ``Registration.constraint``
+    max_deviation_m: float = 0.15  # registration this far from the odometry guess: rejected
     max_deviation_deg: float = 4.0  # or turned this far from it (5 sigma of the IMU's 0.8 deg)
 
     @classmethod

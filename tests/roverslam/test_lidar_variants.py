@@ -38,7 +38,7 @@ def test_ekf_lo_runs_on_the_lidar_increments(dataset) -> None:
     # the increments it used are the checked registrations of kiss-icp-odom (the first scan
     # has none), and they changed the estimate
     used = lo["notes"]["lidar_increments"]
-    assert used == 7 - v["kiss-icp-odom"]["notes"]["odometry_fallbacks"] > 0
+    assert used == len(dataset) - 1 - v["kiss-icp-odom"]["notes"]["odometry_fallbacks"] > 0
     assert lo["final_error_m"] != ekf["final_error_m"]
     assert np.isfinite(lo["nees_mean"])
 

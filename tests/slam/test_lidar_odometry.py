@@ -201,12 +201,23 @@ def test_the_ground_filter_is_injected_and_sees_level_points() -> None:
     assert odo.fallbacks == 1
 
 
+# the test scene's own settings (24 rings on 40 m, not the paper's LIDAR): KISS-ICP's map
+# density and convergence test, a 0.5 m voxel
+SCENE = dict(
+    max_range_m=40.0,
+    voxel_size_m=0.5,
+    initial_threshold_m=0.5,
+    max_points_per_voxel=20,
+    convergence=1e-4,
+)
+
+
 @pytest.mark.parametrize(
     "options",
     [
-        KissOptions(max_range_m=40.0, voxel_size_m=0.5, initial_threshold_m=0.5),
-        KissOptions(max_range_m=40.0, voxel_size_m=0.5, initial_threshold_m=0.5, no_ground=True),
-        KissOptions(max_range_m=40.0, voxel_size_m=0.5, initial_threshold_m=0.5, guess="odometry"),
+        KissOptions(**SCENE),
+        KissOptions(**SCENE, no_ground=True),
+        KissOptions(**SCENE, guess="odometry"),
     ],
     ids=["kiss-icp", "noground", "odom"],
 )

@@ -66,26 +66,25 @@ def wheel_increment(
 
 
 def fuse(u_a: Array, C_a: Array, u_b: Array, C_b: Array) -> tuple[Array, Array]:
-    """The information-weighted combination of two independent estimates of one increment:
-    C = (C_a^-1 + C_b^-1)^-1, u = u_a + C C_b^-1 (u_b - u_a) (yaw difference wrapped).
-    An infinite variance (a direction one estimate does not constrain) gives it no weight."""
-    I_a, I_b = _information(C_a), _information(C_b)
-    C = np.linalg.inv(I_a + I_b)
-    d = np.asarray(u_b, float) - np.asarray(u_a, float)
-    d[2] = wrap_angle(d[2])
-    u = np.asarray(u_a, float) + C @ I_b @ d
+    """The combination of two independent Gaussian estimates of one increment, a (finite
+    covariance, possibly singular: one wheel sample leaves no lateral freedom) and b (an
+    infinite variance marks a direction b does not constrain): b taken as a measurement of a,
+    K = C_a (C_a + C_b)^-1, u = u_a + K (u_b - u_a) (yaw difference wrapped),
+    C = C_a - K C_a, over b's finite directions. Equal to the information-weighted mean
+    (C_a^-1 + C_b^-1)^-1 (C_a^-1 u_a + C_b^-1 u_b) where both are invertible."""
+    u_a, C_a = np.asarray(u_a, float), np.asarray(C_a, float)
+    C_b = np.asarray(C_b, float)
+    ok = np.isfinite(np.diag(C_b))
+    if not ok.any():
+        return u_a.copy(), C_a.copy()
+    d = (np.asarray(u_b, float) - u_a)[ok]
+    d[-1] = wrap_angle(d[-1]) if ok[2] else d[-1]
+    S = C_a[np.ix_(ok, ok)] + C_b[np.ix_(ok, ok)]
+    K = np.linalg.solve(S, C_a[ok, :]).T  # C_a[:, ok] S^-1 (S symmetric)
+    u = u_a + K @ d
     u[2] = wrap_angle(u[2])
-    return u, C
-
-
-def _information(C: Array) -> Array:
-    """C^-1, with the rows and columns of infinite variances zero."""
-    C = np.asarray(C, float)
-    ok = np.isfinite(np.diag(C))
-    out = np.zeros_like(C)
-    if ok.any():
-        out[np.ix_(ok, ok)] = np.linalg.inv(C[np.ix_(ok, ok)])
-    return out
+    C = C_a - K @ C_a[ok, :]
+    return u, 0.5 * (C + C.T)
 
 
 def lidar_motion_inputs(

@@ -87,3 +87,22 @@ def _obs():
     from roverslam.datasets.records import RangeBearing
 
     return RangeBearing(t=0.0, range=10.0, bearing=0.2, covariance=np.diag([0.02**2, 0.005**2]))
+
+
+def test_fuse_with_one_wheel_sample_and_the_information_form() -> None:
+    # one wheel sample: a rank-2 covariance (two noise inputs, three outputs): still fused
+    noise = OdometryNoise()
+    steps = (OdometryStep(t=60.0, dt=60.0, distance=0.7, yaw=0.02),)
+    u_w, C_w, _ = wheel_increment(steps, 0.0, noise)
+    assert np.linalg.matrix_rank(C_w) == 2
+    u_l, C_l = np.array([0.66, 0.01, 0.015]), np.diag([0.01, 0.01, 1e-3]) ** 2
+    u, C = fuse(u_w, C_w, u_l, C_l)
+    assert np.all(np.isfinite(u)) and np.all(np.linalg.eigvalsh(C) > -1e-15)
+    assert u[0] == pytest.approx(0.66, abs=0.01)  # the LIDAR's 1 cm beats the wheel's 3 cm
+    # both invertible: the information-weighted mean
+    Ca, Cb = np.diag([0.04, 0.09, 0.01]), np.diag([0.01, 0.01, 0.04])
+    a, b = np.array([1.0, 0.5, 0.1]), np.array([0.8, 0.7, 0.2])
+    u, C = fuse(a, Ca, b, Cb)
+    Ia, Ib = np.linalg.inv(Ca), np.linalg.inv(Cb)
+    assert_allclose(C, np.linalg.inv(Ia + Ib), atol=1e-12)
+    assert_allclose(u, C @ (Ia @ a + Ib @ b), atol=1e-12)

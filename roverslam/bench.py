@@ -61,6 +61,11 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     "ekf-lo": ("ekf", {"update": "random", "motion": "fuse"}),
 }
 LO_STREAM = "kiss-icp-odom"  # the KISS-ICP stream whose increments ekf-lo takes
+# ekf-lo's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]): the
+# Gauss-Newton covariance of a registration (planar_motion) is far below what the accepted
+# registrations of this scene err by against the truth (``benchmarks/bench_kiss.py --gate``
+# prints their error quantiles), so the floor carries that error: 5 cm, 5 cm, 0.7 deg
+LO_FLOOR = (0.05, 0.05, float(np.deg2rad(0.7)))
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
 DEFAULT_VARIANTS = (
@@ -555,7 +560,7 @@ def _read_epochs(
 
         Ts = np.array([T for _, T in poses[n]])
         if n == LO_STREAM:
-            lidar = lidar_increments(Ts, odo.registrations, dataset.T_base_lidar)
+            lidar = lidar_increments(Ts, odo.registrations, dataset.T_base_lidar, LO_FLOOR)
         P = rover_poses(Ts, q0, dataset.T_base_lidar)
         runs[n] = Estimate(
             name=n,

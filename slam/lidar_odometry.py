@@ -289,10 +289,13 @@ def planar_motion(
 
 
 def lidar_increments(
-    T_lidar0_lidar: Array, registrations: Sequence[Registration | None], T_base_lidar: Array
+    T_lidar0_lidar: Array,
+    registrations: Sequence[Registration | None],
+    T_base_lidar: Array,
+    floor: tuple[float, float, float] = (0.01, 0.01, float(np.deg2rad(0.05))),
 ) -> list[tuple[Array, Array] | None]:
     """Per scan: the base's planar increment since the previous scan and its covariance
-    (``planar_motion``) from KISS-ICP's poses (N, 4, 4) and the scans' checked
+    (``planar_motion`` with ``floor``) from KISS-ICP's poses (N, 4, 4) and the scans' checked
     registrations; None for the first scan and wherever the registration was not checked,
     fell back to the odometry, or leaves a direction unconstrained."""
     out: list[tuple[Array, Array] | None] = [None]
@@ -301,7 +304,8 @@ def lidar_increments(
         if reg is None or reg.fallback:
             out.append(None)
             continue
-        u, C = planar_motion(invert(T_lidar0_lidar[k - 1]) @ T_lidar0_lidar[k], reg, T_base_lidar)
+        T = invert(T_lidar0_lidar[k - 1]) @ T_lidar0_lidar[k]
+        u, C = planar_motion(T, reg, T_base_lidar, floor=floor)
         out.append((u, C) if np.all(np.isfinite(C)) else None)
     return out
 

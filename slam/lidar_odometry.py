@@ -9,14 +9,16 @@ threshold, point-to-point registration) are driven one scan at a time, configure
 - ``KissOptions()`` (``KissOptions.rover()``): the preset for the paper's scene, a rover LIDAR
   on gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart, chosen by
   ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, threshold, points per voxel,
-  convergence; ``--diagnose`` shows where the time goes). Two changes from the car: 5 map
-  points per voxel instead of 20 and a convergence test of 1e-3 instead of 1e-4. Why: each ICP
-  iteration searches the 27 voxels around every source point, so its cost scales with the
-  points kept per voxel; on this ground a car-density map is mostly ground points, which do
-  not constrain the horizontal motion, and point-to-point ICP slides along them by tiny
-  steps, so the car's 1e-4 (0.1 mm, 0.1 mrad) test costs tens of iterations for nothing a
-  0.6 m step can use. The 80 m range and the 0.8 m voxel stay: a shorter range (and its finer
-  voxel) lost the traverse's turn, where the far rocks and relief are what fixes the yaw.
+  convergence; ``--diagnose`` shows where the time goes). One change from the car: 5 map
+  points per voxel instead of 20. Each ICP iteration searches the 27 voxels around every
+  source point, so its cost scales with the points kept per voxel, and on this ground a
+  car-density map is mostly ground points, which do not constrain the horizontal motion.
+  Tried and not taken: a looser convergence test (1e-3: ICP, sliding along the ground by
+  tiny steps, stops short and the estimate falls behind the rover, a drift growing with
+  distance), fewer points per voxel (2, 3: the traverse's turn lost), a fixed threshold
+  (0.5 m, 1 m: the estimate stops moving; the first registration, from a standing start,
+  finds no motion and the constant-velocity model never recovers), a 40 m range with its
+  0.4 m voxel (the turn lost).
 
 Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
 
@@ -81,7 +83,7 @@ class KissOptions:
     min_motion_m: float = 0.1  # model deviations below this do not update the threshold
     max_points_per_voxel: int = 5  # map points per voxel (the car's 20: see the module notes)
     max_iterations: int = 500  # ICP iterations per scan (registration.max_num_iterations)
-    convergence: float = 1e-3  # ICP stops when the update's norm falls below this (car 1e-4)
+    convergence: float = 1e-4  # ICP stops when the update's norm falls below this
     max_threads: int = 1  # one: the same scans give the same bits (threaded sums reorder)
     no_ground: bool = False
     guess: Guess = "velocity"  # initial guess: constant velocity or wheel odometry + IMU yaw

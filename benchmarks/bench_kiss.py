@@ -46,10 +46,10 @@ ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "runs" / "bench_kiss"
 TARGET_MS = 60.0
 TARGET_DRIFT = {"kiss-icp": 0.02, "kiss-icp-odom": 0.01}
-SWEEP = {  # the grid of --sweep (rover preset otherwise)
-    "voxel_size_m": (0.5, 0.8, 1.0),
-    "max_range_m": (60.0, 80.0),
-    "initial_threshold_m": (0.5, 2.0),
+SWEEP = {  # the default grid of --sweep, from KISS-ICP's car default (--base kiss-icp-car);
+    # voxel, range and threshold screens: --grid max_range_m=80,40, fixed_threshold_m=none,1,0.5
+    "max_points_per_voxel": (20, 5, 3, 2),
+    "convergence": (1e-4, 1e-3),
 }
 
 
@@ -382,7 +382,7 @@ def main() -> int:
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS))
     ap.add_argument("--sweep", action="store_true")
     ap.add_argument("--grid", nargs="*", default=[], help="KEY=V1,V2 ... (default: SWEEP)")
-    ap.add_argument("--base", default="kiss-icp", help="the variant the sweep starts from")
+    ap.add_argument("--base", default="kiss-icp-car", help="the variant the sweep starts from")
     ap.add_argument("--diagnose", action="store_true", help="where the time goes (scene 0)")
     ap.add_argument("--gate", action="store_true", help="constraint values, good against bad")
     ap.add_argument("--speed-scans", type=int, default=150)

@@ -336,8 +336,9 @@ def speed(scene: Scene, opt: KissOptions, n_scans: int) -> float:
             t_ours = min(t_ours, ours())
             if not r % 2:
                 t_theirs = min(t_theirs, theirs())
-    report("KISS-ICP OdometryPipeline (baseline)", t_theirs / len(scans), "kiss", t_theirs)
-    report("roverslam KissOdometry (per scan)", t_ours / len(scans), "kiss", t_theirs)
+    base = t_theirs / len(scans)
+    report("KISS-ICP OdometryPipeline (per scan)", base, "kiss_icp's pipeline", base)
+    report("roverslam KissOdometry (per scan)", t_ours / len(scans), "kiss_icp's pipeline", base)
     return t_ours / t_theirs
 
 

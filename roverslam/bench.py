@@ -78,8 +78,6 @@ DEFAULT_VARIANTS = (
     "lm",
     "kiss-icp",
     "kiss-icp-noground",
-    "kiss-icp-odom",
-    "ekf-lo",
 )
 PAPER_SETTING = {"observations": "ideal", "association": "oracle", "slip_model": False}
 FULL_CHAIN = {"observations": "extracted", "association": "jcbb", "slip_model": True}

@@ -32,8 +32,7 @@ def bench(
     dataset: Path | None = DATASET_ARG,
     out: Path = OUT_OPT,
     variants: str = typer.Option(
-        "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2,lm,kiss-icp,kiss-icp-noground,kiss-icp-odom,"
-        "ekf-lo",
+        "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2,lm,kiss-icp,kiss-icp-noground",
         "--variants",
         help="Comma-separated: dr, ekf, ekf-all, ekf-fej, ekf-all-fej, ekf-joseph, "
         "ekf-update-first, ekf-slip, ekf-lo (LIDAR odometry as the motion input), isam2, lm, "

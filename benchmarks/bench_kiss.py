@@ -7,12 +7,20 @@ of the distance travelled, fallbacks. Speed: our KissOdometry against KISS-ICP's
 OdometryPipeline (on the dataset's ``velodyne/`` through KISS-ICP's generic loader where there
 is one) with the same config, interleaved; ratio target < 1.2x.
 
-Targets (median over seeds): rover-preset ``kiss-icp`` median time per scan <= 60 ms; final
-drift ``kiss-icp`` <= 2 %, ``kiss-icp-odom`` <= 1 % of the distance travelled. Exits 1 when one
-is missed.
+Targets (median over seeds): rover-preset ``kiss-icp`` median time per scan <= 60 ms (the
+CPU time of the registering thread: KISS-ICP runs single-threaded here, and on a shared machine
+wall time counts the other processes too; both are printed); final drift ``kiss-icp`` <= 2 %,
+``kiss-icp-odom`` <= 1 % of the distance travelled; our driver within 1.2x of KISS-ICP's own
+pipeline. Exits 1 when one is missed.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2]
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --sweep [--seeds 0 1 2]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2] \
+        [--speed-dataset runs/data/seed0]        # a ``roverslam generate`` folder
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --sweep [--seeds 0 1 2] \
+        [--base kiss-icp-car] [--grid max_points_per_voxel=20,5 convergence=1e-4,1e-3] \
+        [--first 430 --scans 150]                # a slice: the traverse's turn
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --diagnose \
+        --variants kiss-icp-car kiss-icp         # iterations, points, time per step
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --gate   # the degeneracy gate
 """
 
 from __future__ import annotations
@@ -38,10 +46,10 @@ ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "runs" / "bench_kiss"
 TARGET_MS = 60.0
 TARGET_DRIFT = {"kiss-icp": 0.02, "kiss-icp-odom": 0.01}
-SWEEP = {  # the grid of --sweep (rover preset otherwise)
-    "voxel_size_m": (0.5, 0.8, 1.0),
-    "max_range_m": (60.0, 80.0),
-    "initial_threshold_m": (0.5, 2.0),
+SWEEP = {  # the default grid of --sweep, from KISS-ICP's car default (--base kiss-icp-car);
+    # voxel, range and threshold screens: --grid max_range_m=80,40, fixed_threshold_m=none,1,0.5
+    "max_points_per_voxel": (20, 5, 3, 2),
+    "convergence": (1e-4, 1e-3),
 }
 
 
@@ -85,8 +93,8 @@ def render_scene(seed: int) -> Scene:
             mount=mount_from_config(sc),
         )
     z = np.load(path)
-    off = np.r_[0, np.cumsum(z["n"])]
-    scans = [z["points"][a:b].astype(np.float64) for a, b in itertools.pairwise(off)]
+    off, points = np.r_[0, np.cumsum(z["n"])], z["points"]  # each z[...] reads the file anew
+    scans = [points[a:b].astype(np.float64) for a, b in itertools.pairwise(off)]
     steps = [OdometryStep(*map(float, r)) for r in z["odometry"]]
     times = z["times"]
     runs, prev = [], -np.inf
@@ -114,22 +122,48 @@ def dataset_scene(path: Path) -> Scene:
     )
 
 
-def run(scene: Scene, opt: KissOptions, ground_mask=None) -> dict:
+def run(scene: Scene, opt: KissOptions, ground_mask=None, per_scan: list | None = None) -> dict:
+    """One variant over a scene: median ms per scan, drift, fallbacks; ``per_scan`` (a list)
+    gets each checked registration's constraint, deviation from the odometry guess and
+    error against the truth's increment (the truth read here, for labels only)."""
     odo = KissOdometry(opt, ground_mask=ground_mask, T_base_lidar=scene.mount)
-    Ts, dts = [], []
+    Ts, dts, cpu, guesses = [], [], [], []
     for pts, steps in zip(scene.scans, scene.odometry, strict=True):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         guess = odo.odometry_guess(steps) if opt.guess == "odometry" else None
         rp = (steps[-1].roll, steps[-1].pitch) if steps else None
         Ts.append(odo.register(pts, None, None, guess, rp))
         dts.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+        guesses.append(guess)
     est = planar_from_se3(scene.truth[0] @ scene.mount @ np.array(Ts) @ invert(scene.mount))
     tr = planar_from_se3(scene.truth)
+    if per_scan is not None:  # the checked registrations against the truth's increments
+        T_l = invert(scene.mount) @ invert(scene.truth[0]) @ scene.truth @ scene.mount
+        for k, reg in enumerate(odo.registrations):
+            if reg is None or k == 0:
+                continue
+            true_inc = invert(T_l[k - 1]) @ T_l[k]
+            err, err_guess = invert(true_inc) @ invert(Ts[k - 1]) @ Ts[k], invert(true_inc)
+            err_guess = err_guess @ guesses[k]
+            per_scan.append(
+                {
+                    "constraint": reg.constraint,
+                    "deviation_m": reg.deviation_m,
+                    "deviation_deg": reg.deviation_deg,
+                    "fallback": reg.fallback,
+                    "error_m": float(np.linalg.norm(err[:3, 3])),
+                    "error_deg": _angle_deg(err),
+                    "guess_error_m": float(np.linalg.norm(err_guess[:3, 3])),
+                    "guess_error_deg": _angle_deg(err_guess),
+                }
+            )
     dist = float(np.sum(np.linalg.norm(np.diff(tr[:, :2], axis=0), axis=1)))
     err = np.linalg.norm(est[:, :2] - tr[:, :2], axis=1)
     dyaw = np.angle(np.exp(1j * (est[-1, 2] - tr[-1, 2])))
     return {
         "ms": 1e3 * float(np.median(dts)),
+        "cpu_ms": 1e3 * float(np.median(cpu)),  # this thread's CPU time (the machine is shared)
         "drift": float(err[-1] / dist),
         "final_m": float(err[-1]),
         "max_m": float(err.max()),
@@ -139,6 +173,106 @@ def run(scene: Scene, opt: KissOptions, ground_mask=None) -> dict:
         "ground_fallbacks": odo.fallbacks,
         "odometry_fallbacks": odo.odometry_fallbacks,
     }
+
+
+def diagnose(scene: Scene, opt: KissOptions, first: int = 100, n: int = 60) -> dict:
+    """Where a scan's time goes, on scans ``first`` .. ``first + n`` (run from scan 0).
+
+    KISS-ICP's steps timed one by one (``KissICP.register_frame``'s order); its ICP loop then
+    replayed one iteration per call from the previous call's pose (what the loop does: each
+    iteration re-transforms the source by the pose so far), untimed, to count iterations
+    until the update's norm falls below ``opt.convergence``; also points after cropping and
+    voxelising and the map's size."""
+    from kiss_icp.kiss_icp import KissICP
+    from kiss_icp.registration import Registration
+
+    icp = KissICP(kiss_config(opt, deskew=False))
+    one = Registration(1, 0.0, opt.max_threads)
+    rows = []
+    for k, pts in enumerate(scene.scans[: first + n]):
+        t0 = time.perf_counter()
+        frame = icp.preprocessor.preprocess(pts, np.array([]), icp.last_delta)
+        t1 = time.perf_counter()
+        source, down = icp.voxelize(frame)
+        t2 = time.perf_counter()
+        sigma = icp.adaptive_threshold.get_threshold()
+        guess = icp.last_pose @ icp.last_delta
+        T = icp.registration.align_points_to_map(source, icp.local_map, guess, 3 * sigma, sigma)
+        t3 = time.perf_counter()
+        T_it, it = guess, 0  # the same loop, one iteration per call, counted (not timed)
+        while k >= first and it < opt.max_iterations and not icp.local_map.empty():
+            T_new = one.align_points_to_map(source, icp.local_map, T_it, 3 * sigma, sigma)
+            it += 1
+            step = T_new @ invert(T_it)
+            T_it = T_new
+            if (
+                np.hypot(np.linalg.norm(step[:3, 3]), np.radians(_angle_deg(step)))
+                < opt.convergence
+            ):
+                break
+        t4 = time.perf_counter()
+        icp.adaptive_threshold.update_model_deviation(np.linalg.inv(guess) @ T)
+        icp.local_map.update(down, T)
+        icp.last_delta = np.linalg.inv(icp.last_pose) @ T
+        icp.last_pose = T
+        t5 = time.perf_counter()
+        if k >= first:
+            rows.append(
+                {
+                    "points": len(pts),
+                    "cropped": len(frame),
+                    "map_input": len(down),
+                    "source": len(source),
+                    "map_points": len(icp.local_map.point_cloud()),
+                    "threshold_m": sigma,
+                    "iterations": it,
+                    "ms_crop": 1e3 * (t1 - t0),
+                    "ms_voxelise": 1e3 * (t2 - t1),
+                    "ms_icp": 1e3 * (t3 - t2),
+                    "ms_per_iteration": 1e3 * (t3 - t2) / max(it, 1),
+                    "ms_map_update": 1e3 * (t5 - t4),
+                }
+            )
+    return {k: float(np.median([r[k] for r in rows])) for k in rows[0]}
+
+
+def _angle_deg(T: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(0.5 * (np.trace(T[:3, :3]) - 1.0), -1.0, 1.0))))
+
+
+def gate(scenes: list[Scene], opt: KissOptions, out: Path | None) -> None:
+    """The degeneracy gate's evidence: kiss-icp-odom with every check open, each checked
+    registration labelled good (error against the truth's increment below the odometry
+    guess's, in translation and rotation) or bad; quantiles of the constraint and of the
+    deviation from the guess per label, and what each constraint threshold would reject."""
+    rows: list[dict] = []
+    for s in scenes:
+        r = run(s, opt, per_scan=rows)
+        print(f"{s.name}: gates open, drift {r['drift'] * 100:.2f} %", flush=True)
+    good = np.array(
+        [
+            r["error_m"] <= r["guess_error_m"] and r["error_deg"] <= r["guess_error_deg"]
+            for r in rows
+        ]
+    )
+    print(f"{good.sum()} good, {(~good).sum()} bad registrations (against the odometry guess)")
+    q = (0.01, 0.05, 0.25, 0.5, 0.75, 0.95)
+    for key in ("constraint", "deviation_m", "deviation_deg", "error_m", "error_deg"):
+        v = np.array([r[key] for r in rows])
+        for lab, m in (("good", good), ("bad", ~good)):
+            if m.any():
+                qs = " ".join(f"{x:.4g}" for x in np.quantile(v[m], q))
+                print(f"  {key:14s} {lab:4s} quantiles {q}: {qs}")
+    c = np.array([r["constraint"] for r in rows])
+    for th in (0.0, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05):
+        rej = c < th
+        bad = rej[~good].mean() * 100 if (~good).any() else 0.0
+        print(
+            f"  min_constraint {th:6.3f}: rejects {rej.mean() * 100:5.1f} % "
+            f"(good {rej[good].mean() * 100:5.1f} %, bad {bad:5.1f} %)"
+        )
+    if out:
+        out.write_text(json.dumps(rows))
 
 
 def perception_ground_mask():
@@ -202,30 +336,44 @@ def speed(scene: Scene, opt: KissOptions, n_scans: int) -> float:
             t_ours = min(t_ours, ours())
             if not r % 2:
                 t_theirs = min(t_theirs, theirs())
-    report("KISS-ICP OdometryPipeline (baseline)", t_theirs / len(scans), "kiss", t_theirs)
-    report("roverslam KissOdometry (per scan)", t_ours / len(scans), "kiss", t_theirs)
+    base = t_theirs / len(scans)
+    report("KISS-ICP OdometryPipeline (per scan)", base, "kiss_icp's pipeline", base)
+    report("roverslam KissOdometry (per scan)", t_ours / len(scans), "kiss_icp's pipeline", base)
     return t_ours / t_theirs
 
 
-def sweep(scenes: list[Scene]) -> None:
-    print("== sweep: voxel, max range, initial threshold (rover preset otherwise) ==")
-    keys = list(SWEEP)
-    print(" | ".join([*keys, "median ms", "drift per seed", "median drift"]))
-    for values in itertools.product(*SWEEP.values()):
-        opt = KissOptions(**dict(zip(keys, values, strict=True)))
+def parse_grid(items: list[str]) -> dict[str, tuple]:
+    """``key=v1,v2`` items (KissOptions fields) as a grid; values parsed as numbers."""
+    fields = {f.name: f for f in dataclasses.fields(KissOptions)}
+    grid = {}
+    for item in items:
+        key, _, values = item.partition("=")
+        if key not in fields or not values:
+            raise SystemExit(f"--grid: {item!r} is not KEY=V1,V2 with KEY in {', '.join(fields)}")
+        grid[key] = tuple(json.loads(v) if v != "none" else None for v in values.split(","))
+    return grid
+
+
+def sweep(scenes: list[Scene], grid: dict[str, tuple], base: KissOptions, out: Path | None) -> None:
+    """Every point of ``grid`` (the rest of the options from ``base``) on every scene."""
+    keys = list(grid)
+    print(f"== sweep over {', '.join(keys)} (else {base}) ==")
+    print(" | ".join([*keys, "median ms", "ms (cpu) per seed", "drift per seed", "median drift"]))
+    rows = []
+    for values in itertools.product(*grid.values()):
+        opt = dataclasses.replace(base, **dict(zip(keys, values, strict=True)))
         rs = [run(s, opt) for s in scenes]
-        drifts = " ".join(f"{r['drift'] * 100:.2f}%" for r in rs)
-        print(
-            " | ".join(
-                [
-                    *(f"{v:g}" for v in values),
-                    f"{np.median([r['ms'] for r in rs]):.1f}",
-                    drifts,
-                    f"{np.median([r['drift'] for r in rs]) * 100:.2f}%",
-                ]
-            ),
-            flush=True,
-        )
+        rows.append({"options": dict(zip(keys, values, strict=True)), "runs": rs})
+        cells = [
+            *(f"{v:g}" if v is not None else "-" for v in values),
+            f"{np.median([r['ms'] for r in rs]):.1f}",
+            " ".join(f"{r['ms']:.0f} ({r['cpu_ms']:.0f})" for r in rs),
+            " ".join(f"{r['drift'] * 100:.2f}%" for r in rs),
+            f"{np.median([r['drift'] for r in rs]) * 100:.2f}%",
+        ]
+        print(" | ".join(cells), flush=True)
+        if out:
+            out.write_text(json.dumps(rows, indent=1))
 
 
 def main() -> int:
@@ -234,14 +382,37 @@ def main() -> int:
     ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS))
     ap.add_argument("--sweep", action="store_true")
+    ap.add_argument("--grid", nargs="*", default=[], help="KEY=V1,V2 ... (default: SWEEP)")
+    ap.add_argument("--base", default="kiss-icp-car", help="the variant the sweep starts from")
+    ap.add_argument("--diagnose", action="store_true", help="where the time goes (scene 0)")
+    ap.add_argument("--gate", action="store_true", help="constraint values, good against bad")
     ap.add_argument("--speed-scans", type=int, default=150)
+    ap.add_argument(
+        "--speed-dataset", type=Path, default=None, help="a generated dataset: its velodyne/"
+    )
+    ap.add_argument("--scans", type=int, default=0, help="only N scans (screening)")
+    ap.add_argument("--first", type=int, default=0, help="starting at this scan (screening)")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args()
     t0 = time.perf_counter()
     scenes = [dataset_scene(p) for p in a.datasets] or [render_scene(s) for s in a.seeds]
+    if a.scans or a.first:  # a screening run on scans first .. first + scans of each scene
+        cut = slice(a.first, a.first + a.scans if a.scans else None)
+        scenes = [dataclasses.replace(s, scans=s.scans[cut], truth=s.truth[cut],
+                  odometry=s.odometry[cut]) for s in scenes]  # fmt: skip
     print(f"{len(scenes)} scenes ready in {time.perf_counter() - t0:.0f} s", flush=True)
+    base = VARIANTS[a.base]()
+    if a.diagnose:
+        for v in a.variants:
+            d = diagnose(scenes[0], VARIANTS[v]())
+            print(f"{scenes[0].name} {v:18s} " + json.dumps({k: round(x, 2) for k, x in d.items()}))
+        return 0
+    if a.gate:
+        opened = dict(min_constraint=0.0, max_deviation_m=1e9, max_deviation_deg=1e9)
+        gate(scenes, dataclasses.replace(VARIANTS["kiss-icp-odom"](), **opened), a.json)
+        return 0
     if a.sweep:
-        sweep(scenes)
+        sweep(scenes, parse_grid(a.grid) if a.grid else SWEEP, base, a.json)
         return 0
     results: dict[str, list[dict]] = {v: [] for v in a.variants}
     for s in scenes:
@@ -253,8 +424,11 @@ def main() -> int:
     ok = True
     print("\n== medians over scenes ==")
     for v, rs in results.items():
-        ms, drift = np.median([r["ms"] for r in rs]), np.median([r["drift"] for r in rs])
-        line = f"{v:18s} {ms:7.1f} ms/scan  drift {drift * 100:6.2f} %"
+        ms, drift = np.median([r["cpu_ms"] for r in rs]), np.median([r["drift"] for r in rs])
+        wall = np.median([r["ms"] for r in rs])
+        fb = sum(r["odometry_fallbacks"] + r["ground_fallbacks"] for r in rs)
+        line = f"{v:18s} {ms:7.1f} ms/scan cpu ({wall:7.1f} wall)  drift {drift * 100:6.2f} %"
+        line += f"  fallbacks {fb}"
         if v in TARGET_DRIFT:
             hit = drift <= TARGET_DRIFT[v]
             ok &= bool(hit)
@@ -265,7 +439,10 @@ def main() -> int:
             line += f"  (target <= {TARGET_MS:.0f} ms: {'OK' if hit else 'MISSED'})"
         print(line)
     print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
-    ratio = speed(scenes[0], KissOptions(), a.speed_scans)
+    sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scenes[0]
+    if sp.velodyne is None:
+        print("(no velodyne/ folder: KISS-ICP's pipeline reads the same scans from memory)")
+    ratio = speed(sp, KissOptions(), a.speed_scans)
     hit = ratio < 1.2
     ok &= hit
     print(f"{'':48s} ratio {ratio:.2f}, target < 1.2x: {'OK' if hit else 'MISSED'}")

@@ -35,9 +35,11 @@ def bench(
         "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2,lm,kiss-icp,kiss-icp-noground",
         "--variants",
         help="Comma-separated: dr, ekf, ekf-all, ekf-fej, ekf-all-fej, ekf-joseph, "
-        "ekf-update-first, isam2, lm, "
-        "kiss-icp, kiss-icp-noground. A landmark back end takes --association unless named "
-        "with its own: ekf-oracle, ekf-all-nn, isam2-jcbb, ...",
+        "ekf-update-first, ekf-slip, ekf-lo (LIDAR odometry as the motion input), isam2, lm, "
+        "kiss-icp, kiss-icp-car (KISS-ICP's car default), kiss-icp-noground, kiss-icp-odom. "
+        "A landmark back end takes --association unless named with its own: ekf-oracle, "
+        "ekf-all-nn, isam2-jcbb, ... KISS-ICP's settings: the scenario's "
+        "estimation.lidar_odometry.",
     ),
     synthetic: bool = typer.Option(
         False, "--synthetic", help="Run on the paper-like synthetic dataset (seeded by --seed)."

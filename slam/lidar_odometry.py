@@ -7,12 +7,18 @@ threshold, point-to-point registration) are driven one scan at a time, configure
 - ``KissOptions.car_default()``: KISS-ICP's own defaults for a car LIDAR (voxel =
   max_range / 100 = 0.8 m at 80 m, initial threshold 2 m), the earlier baseline.
 - ``KissOptions()`` (``KissOptions.rover()``): the preset for the paper's scene, a rover LIDAR
-  on gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart, to be chosen
-  by ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, initial threshold). Until
-  that sweep has run on three seeds it equals the car default: of the settings tried on seed
-  0, a 40 m range (0.4 m voxel) or a 1 m voxel drift far worse than the car's 0.8 m at 80 m
-  (the far, grazing returns of the rolling ground are what constrains the horizontal
-  motion; larger voxels merge the rocks into the ground).
+  on gently rolling ground with sparse 0.4-2 m rocks, scans 60 s (~0.6 m) apart, chosen by
+  ``benchmarks/bench_kiss.py --sweep`` (voxel size, max range, threshold, points per voxel,
+  convergence; ``--diagnose`` shows where the time goes). One change from the car: 5 map
+  points per voxel instead of 20. Each ICP iteration searches the 27 voxels around every
+  source point, so its cost scales with the points kept per voxel, and on this ground a
+  car-density map is mostly ground points, which do not constrain the horizontal motion.
+  Tried and not taken: a looser convergence test (1e-3: ICP, sliding along the ground by
+  tiny steps, stops short and the estimate falls behind the rover, a drift growing with
+  distance), fewer points per voxel (2, 3: the traverse's turn lost), a fixed threshold
+  (0.5 m, 1 m: the estimate stops moving; the first registration, from a standing start,
+  finds no motion and the constant-velocity model never recovers), a 40 m range with its
+  0.4 m voxel (the turn lost).
 
 Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
 
@@ -73,15 +79,19 @@ class KissOptions:
     min_range_m: float = 1.0  # the rover's own mast and deck (data.min_range)
     voxel_size_m: float | None = None  # map voxel (mapping.voxel_size); None: max_range / 100
     initial_threshold_m: float = 2.0  # adaptive threshold before any motion was seen
+    fixed_threshold_m: float | None = None  # a fixed threshold instead of the adaptive one
     min_motion_m: float = 0.1  # model deviations below this do not update the threshold
-    max_points_per_voxel: int = 20
+    max_points_per_voxel: int = 5  # map points per voxel (the car's 20: see the module notes)
     max_iterations: int = 500  # ICP iterations per scan (registration.max_num_iterations)
     convergence: float = 1e-4  # ICP stops when the update's norm falls below this
     max_threads: int = 1  # one: the same scans give the same bits (threaded sums reorder)
     no_ground: bool = False
     guess: Guess = "velocity"  # initial guess: constant velocity or wheel odometry + IMU yaw
-    min_constraint: float = 0.05  # degenerate below: see ``Registration.constraint``
-    max_deviation_m: float = 0.3  # registration this far from the odometry guess: rejected
+    # the checks of an odometry-seeded registration (``bench_kiss.py --gate`` measured them
+    # against the truth: the constraint does not tell good from bad registrations on this
+    # scene, so it only flags the degenerate; the deviation does, partly)
+    min_constraint: float = 1e-4  # degenerate below: see ``Registration.constraint``
+    max_deviation_m: float = 0.15  # registration this far from the odometry guess: rejected
     max_deviation_deg: float = 4.0  # or turned this far from it (5 sigma of the IMU's 0.8 deg)
 
     @classmethod
@@ -92,7 +102,16 @@ class KissOptions:
     @classmethod
     def car_default(cls, **changes: object) -> KissOptions:
         """KISS-ICP's own defaults for a car LIDAR, with the paper's 80 m range."""
-        car = cls(max_range_m=80.0, voxel_size_m=None, initial_threshold_m=2.0)
+        car = cls(
+            max_range_m=80.0,
+            voxel_size_m=None,  # max_range / 100
+            initial_threshold_m=2.0,
+            fixed_threshold_m=None,
+            min_motion_m=0.1,
+            max_points_per_voxel=20,
+            max_iterations=500,
+            convergence=1e-4,
+        )
         return dataclasses.replace(car, **changes)
 
     @property
@@ -120,6 +139,7 @@ def kiss_config(opt: KissOptions, deskew: bool) -> KISSConfig:
     cfg.registration.max_num_threads = opt.max_threads
     cfg.adaptive_threshold.initial_threshold = opt.initial_threshold_m
     cfg.adaptive_threshold.min_motion_th = opt.min_motion_m
+    cfg.adaptive_threshold.fixed_threshold = opt.fixed_threshold_m
     return cfg
 
 
@@ -185,6 +205,8 @@ class Registration:
     sigma2_m2: float
     constraint: float
     fallback: bool = False  # the odometry increment was kept instead
+    deviation_m: float = float("nan")  # translation from the odometry guess [m]
+    deviation_deg: float = float("nan")  # rotation from the odometry guess [deg]
 
 
 def _normals(target: Array, tree, query: Array, k: int = 8) -> tuple[Array, Array, Array]:
@@ -266,6 +288,28 @@ def planar_motion(
     G[:2, :3] = R[:2]
     G[2, 3:] = R[2]
     return u, G @ C_b @ G.T + cov
+
+
+def lidar_increments(
+    T_lidar0_lidar: Array,
+    registrations: Sequence[Registration | None],
+    T_base_lidar: Array,
+    floor: tuple[float, float, float] = (0.01, 0.01, float(np.deg2rad(0.05))),
+) -> list[tuple[Array, Array] | None]:
+    """Per scan: the base's planar increment since the previous scan and its covariance
+    (``planar_motion`` with ``floor``) from KISS-ICP's poses (N, 4, 4) and the scans' checked
+    registrations; None for the first scan and wherever the registration was not checked,
+    fell back to the odometry, or leaves a direction unconstrained."""
+    out: list[tuple[Array, Array] | None] = [None]
+    for k in range(1, len(T_lidar0_lidar)):
+        reg = registrations[k]
+        if reg is None or reg.fallback:
+            out.append(None)
+            continue
+        T = invert(T_lidar0_lidar[k - 1]) @ T_lidar0_lidar[k]
+        u, C = planar_motion(T, reg, T_base_lidar, floor=floor)
+        out.append((u, C) if np.all(np.isfinite(C)) else None)
+    return out
 
 
 def _skew(v: Array) -> Array:
@@ -421,9 +465,12 @@ class KissOdometry:
         reg = registration_quality(source, inc, *self._target, max_distance_m=max_d)
         dev = invert(guess) @ pose
         angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(dev[:3, :3]) - 1.0))))
+        reg = dataclasses.replace(
+            reg, deviation_m=float(np.linalg.norm(dev[:3, 3])), deviation_deg=math.degrees(angle)
+        )
         strays = (
-            float(np.linalg.norm(dev[:3, 3])) > self.opt.max_deviation_m
-            or math.degrees(angle) > self.opt.max_deviation_deg
+            reg.deviation_m > self.opt.max_deviation_m
+            or reg.deviation_deg > self.opt.max_deviation_deg
         )
         if reg.constraint < self.opt.min_constraint or strays:
             self.odometry_fallbacks += 1

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from kiss_icp.threshold import FixedThreshold
 from roverslam.datasets.config import Scenario
-from roverslam.datasets.synthetic import Relief, synthetic_dataset
+from roverslam.sim.kinematic import Relief
 from roverslam.slam.lidar_odometry import KissOdometry, KissOptions
 
 from roverslam.bench import kiss_options, run_bench
+from roverslam.synthetic import synthetic_dataset
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,9 @@
 # The paper's hardest traversable case (Sec. II-B, Fig. 2b): a 21 deg slope of drift soil,
-# where the paper's steady slip is ~0.71 (`roverslam slope --soil drift` gives ours). Driven
-# straight up for 30 m among rocks, with the paper's sensors: the scenario that scores the
-# slip-estimating EKF (ekf-slip) where wheel odometry overstates the motion fourfold.
+# where the paper's steady slip is ~0.71 (`roverslam slope --soil drift` gives ours). The
+# mission drives straight up 30 m among rocks with the paper's sensors; in roverslam's traverse
+# the rover stalls near the start (wheels turning, slip near 1, the whole 40,000 s), so this
+# scores the slip-estimating EKF (ekf-slip) where wheel odometry overstates the motion by
+# three orders of magnitude.
 #   roverslam generate scenarios/slope21_drift.yaml --out runs/slope21
 #   roverslam bench runs/slope21 --variants dr,ekf,ekf-all-fej,ekf-slip --out runs/slope21-bench
 name: slope21-drift

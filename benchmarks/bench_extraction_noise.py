@@ -21,7 +21,9 @@ import math
 import sys
 
 import numpy as np
+from roverslam.datasets.geometry import planar_from_se3
 from roverslam.datasets.loaders import open as open_dataset
+from roverslam.slam.motion import observe
 from scipy.stats import chi2
 
 BINS = (0.0, 5.0, 10.0, 20.0, 40.0, 80.0)
@@ -35,14 +37,11 @@ def errors(path: str) -> np.ndarray:
     rows = []
     for i, f in enumerate(ds):
         tr = ds.frame_truth(i, point_labels=False)
-        T = np.asarray(tr.T_world_base)
-        yaw = math.atan2(T[1, 0], T[0, 0])
+        q = planar_from_se3(tr.T_world_base)
         for z, lid in zip(f.observations, tr.observation_ids, strict=True):
             if lid is None or lid not in centres:
                 continue
-            d = centres[lid][:2] - T[:2, 3]
-            r_true = math.hypot(d[0], d[1])
-            b_true = math.atan2(d[1], d[0]) - yaw
+            r_true, b_true = observe(q, centres[lid][:2])  # the estimators' own h(q, l)
             e = np.array([z.range - r_true, math.remainder(z.bearing - b_true, math.tau)])
             C = np.asarray(z.covariance)
             nis = float(e @ np.linalg.solve(C, e))

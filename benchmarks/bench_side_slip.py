@@ -30,7 +30,9 @@ from pathlib import Path
 
 import numpy as np
 from roverslam.datasets.dataset import InMemoryDataset
+from roverslam.datasets.geometry import planar_from_se3
 from roverslam.datasets.loaders import open as open_dataset
+from roverslam.slam.motion import observe
 
 from roverslam.bench import run_bench
 
@@ -72,16 +74,15 @@ def exact_observations(ds, rng: np.random.Generator, lateral: float) -> InMemory
     frames, truths = [], []
     for i, f in enumerate(ds):
         tr = ds.frame_truth(i, point_labels=False)
-        T = np.asarray(tr.T_world_base)
-        yaw = math.atan2(T[1, 0], T[0, 0])
+        q = planar_from_se3(tr.T_world_base)
         obs, ids = [], []
         for z, lid in zip(f.observations, tr.observation_ids, strict=True):
             if lid is None:
                 continue
-            d = centres[lid] - T[:2, 3]
+            r, b = observe(q, centres[lid])  # the estimators' own h(q, l): an exact model
             n = rng.multivariate_normal(np.zeros(2), np.asarray(z.covariance))
-            b = math.remainder(math.atan2(d[1], d[0]) - yaw + n[1], math.tau)
-            obs.append(dataclasses.replace(z, range=math.hypot(*d) + n[0], bearing=b))
+            b = math.remainder(b + n[1], math.tau)
+            obs.append(dataclasses.replace(z, range=r + n[0], bearing=b))
             ids.append(lid)
         frames.append(dataclasses.replace(f, observations=tuple(obs), scan=None))
         truths.append(dataclasses.replace(tr, observation_ids=tuple(ids)))

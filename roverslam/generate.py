@@ -26,7 +26,7 @@ import os
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -218,6 +218,110 @@ def _progress(total: int, initial: int, enabled: bool):
     )
 
 
+@dataclass
+class _Tally:
+    """Records each finished frame with the writer and sums its render and write times."""
+
+    writer: DatasetWriter
+    bar: Any  # tqdm progress bar
+    render_s: float = 0.0
+    write_s: float = 0.0
+
+    def __call__(self, frame: Frame, truth: FrameTruth, dt: float, dt_write: float, points: int):
+        self.writer.record(frame, truth, points)
+        self.render_s += dt
+        self.write_s += dt_write
+        self.bar.update(1)
+
+
+def _make_here(
+    make: FrameMaker, todo: list[int], times: np.ndarray, out: Path, point_files: bool, tally
+) -> None:
+    """Frames ``todo`` in this process: the next frame renders while a thread writes this one."""
+
+    def timed_write(frame: Frame, truth: FrameTruth) -> float:
+        t_w = time.perf_counter()
+        write_frame_files(out, frame, truth, point_files=point_files)
+        return time.perf_counter() - t_w
+
+    with ThreadPoolExecutor(1) as io:
+        pending = None
+        for k in todo:
+            frame, truth_k, dt = make(k, float(times[k]))
+            if pending is not None:
+                tally(*pending[0], pending[1].result(), pending[2])
+            fut = io.submit(timed_write, frame, truth_k)
+            pending = ((*_light(frame, truth_k), dt), fut, len(frame.scan))
+        if pending is not None:
+            tally(*pending[0], pending[1].result(), pending[2])
+
+
+def _make_in_pool(
+    workers: int, initargs: tuple, todo: list[int], times: np.ndarray, out: Path, tally
+) -> None:
+    """Frames ``todo`` in ``workers`` processes (``_init_worker(*initargs)`` in each), each
+    writing its own frames; recorded in the order they finish."""
+    ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
+    with ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_init_worker, initargs=initargs
+    ) as pool:
+        pending = {pool.submit(_worker_frame, k, float(times[k]), out) for k in todo}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                tally(*fut.result())
+
+
+def _simulate(
+    scenario: Scenario, seed: int, traverse: Any, progress: bool
+) -> tuple[Any, Any, float]:
+    """The scenario's site, its traverse (``traverse`` when given) and the simulation's time [s]."""
+    from roverslam.sim.terrain import build_site
+    from roverslam.sim.traverse import simulate_traverse
+
+    site = build_site(scenario, seed=seed)
+    t0 = time.perf_counter()
+    if traverse is None:
+        traverse = simulate_traverse(scenario, site, seed=seed, progress=progress)
+    return site, traverse, time.perf_counter() - t0
+
+
+def _todo(n_frames: int, done: set[int], stop_after: int | None) -> list[int]:
+    """The frames still to make, in order: those not ``done``, at most ``stop_after``."""
+    todo = [k for k in range(n_frames) if k not in done]
+    return todo if stop_after is None else todo[: max(0, stop_after)]
+
+
+def _frame_truth(scenario: Scenario, trav: Any) -> tuple[np.ndarray, Trajectory, np.ndarray]:
+    """The LIDAR epochs of a traverse, the true base pose at each and the truth's slip per
+    frame."""
+    from roverslam.perception.renderer import interpolate_poses
+
+    times = frame_times(trav.truth.times, scenario.sensors.lidar.period_s)
+    return times, Trajectory(times, interpolate_poses(trav.truth, times)), frame_slips(trav, times)
+
+
+def _finish(
+    writer: DatasetWriter,
+    scenario: Scenario,
+    seed: int,
+    site: Any,
+    trav: Any,
+    truth: Trajectory,
+    point_files: bool,
+) -> tuple[dict[str, Any], float]:
+    """Write the streams, the card and the manifest of a complete dataset; returns the card's
+    figures and the time [s] the writing took."""
+    times = truth.times
+    points = writer.points_per_scan(len(times))
+    n_ext, n_ideal = writer.observation_counts()
+    figures = card_figures(truth, points, len(site.rocks), n_ext, n_ideal, len(trav.odometry))
+    card = dataset_card(scenario, seed, figures, site.rocks, point_files=point_files)
+    t_w = time.perf_counter()
+    writer.finish(times, trav.odometry, truth, site.rocks, card)
+    return figures, time.perf_counter() - t_w
+
+
 def generate(
     scenario: Scenario,
     out: Path,
@@ -240,9 +344,6 @@ def generate(
     observations, ids and truth files are the same bytes as with them.
     """
     from roverslam.perception.lidar import mount_from_config
-    from roverslam.perception.renderer import interpolate_poses
-    from roverslam.sim.terrain import build_site
-    from roverslam.sim.traverse import simulate_traverse
 
     t_start = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)
@@ -252,62 +353,20 @@ def generate(
         out, scenario, seed=seed, mount=mount, force=force, point_files=point_files
     )
     done = writer.begin()
-    site = build_site(scenario, seed=seed)
-    t0 = time.perf_counter()
-    if traverse is None:
-        traverse = simulate_traverse(scenario, site, seed=seed, progress=progress)
-    trav = traverse
-    sim_s = time.perf_counter() - t0
-    times = frame_times(trav.truth.times, scenario.sensors.lidar.period_s)
-    truth = Trajectory(times, interpolate_poses(trav.truth, times))
-    slips = frame_slips(trav, times)
-    todo = [k for k in range(len(times)) if k not in done]
-    if stop_after is not None:
-        todo = todo[: max(0, stop_after)]
+    site, trav, sim_s = _simulate(scenario, seed, traverse, progress)
+    times, truth, slips = _frame_truth(scenario, trav)
+    todo = _todo(len(times), done, stop_after)
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    render_s = write_s = 0.0
-    bar = _progress(len(times), len(done), progress)
-
-    def timed_write(frame: Frame, truth: FrameTruth) -> float:
-        t_w = time.perf_counter()
-        write_frame_files(out, frame, truth, point_files=point_files)
-        return time.perf_counter() - t_w
-
-    def record(frame: Frame, truth: FrameTruth, dt: float, dt_write: float, points: int) -> None:
-        nonlocal render_s, write_s
-        writer.record(frame, truth, points)
-        render_s += dt
-        write_s += dt_write
-        bar.update(1)
-
+    tally = _Tally(writer, _progress(len(times), len(done), progress))
     try:
-        if workers == 1:  # one process: the next frame renders while a thread writes this one
+        if workers == 1:
             make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips, site)
-            with ThreadPoolExecutor(1) as io:
-                pending = None
-                for k in todo:
-                    frame, truth_k, dt = make(k, float(times[k]))
-                    if pending is not None:
-                        record(*pending[0], pending[1].result(), pending[2])
-                    fut = io.submit(timed_write, frame, truth_k)
-                    pending = ((*_light(frame, truth_k), dt), fut, len(frame.scan))
-                if pending is not None:
-                    record(*pending[0], pending[1].result(), pending[2])
+            _make_here(make, todo, times, out, point_files, tally)
         elif todo:
-            ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
-            with ProcessPoolExecutor(
-                workers,
-                mp_context=ctx,
-                initializer=_init_worker,
-                initargs=(scenario, seed, trav.truth, 1, trav.odometry, slips, point_files),
-            ) as pool:
-                pending = {pool.submit(_worker_frame, k, float(times[k]), out) for k in todo}
-                while pending:
-                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in finished:
-                        record(*fut.result())
+            initargs = (scenario, seed, trav.truth, 1, trav.odometry, slips, point_files)
+            _make_in_pool(workers, initargs, todo, times, out, tally)
     finally:
-        bar.close()
+        tally.bar.close()
     complete = len(done) + len(todo) == len(times)
     summary: dict[str, Any] = {
         "out": str(out),
@@ -319,16 +378,12 @@ def generate(
         "workers": workers,
         "point_files": point_files,
         "traverse": {k: v for k, v in trav.summary.items() if k != "wall_time_s"},
-        "timing_s": {"simulate": sim_s, "render_cpu": render_s, "write": write_s},
+        "timing_s": {"simulate": sim_s, "render_cpu": tally.render_s, "write": tally.write_s},
     }
     if complete:
-        points = writer.points_per_scan(len(times))
-        n_ext, n_ideal = writer.observation_counts()
-        figures = card_figures(truth, points, len(site.rocks), n_ext, n_ideal, len(trav.odometry))
-        card = dataset_card(scenario, seed, figures, site.rocks, point_files=point_files)
-        t_w = time.perf_counter()
-        writer.finish(times, trav.odometry, truth, site.rocks, card)
-        summary["timing_s"]["write"] = write_s + time.perf_counter() - t_w
-        summary["figures"] = figures
+        summary["figures"], finish_s = _finish(
+            writer, scenario, seed, site, trav, truth, point_files
+        )
+        summary["timing_s"]["write"] = tally.write_s + finish_s
     summary["timing_s"]["wall"] = time.perf_counter() - t_start
     return summary

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +110,47 @@ def paper_figures_dynamics(
     return plot_slope_figures(runs, out) + plot_traverse_figures(scenario, site, trav, out)
 
 
+@contextmanager
+def _stage(wall: dict[str, float], name: str) -> Iterator[None]:
+    """Time the block into ``wall[name]`` [s] (wall clock), when it completes."""
+    t0 = time.perf_counter()
+    yield
+    wall[name] = time.perf_counter() - t0
+
+
+def _demo_dataset(
+    scenario: Scenario, data: Path, trav: Any, workers: int | None, force: bool, progress: bool
+) -> dict[str, Any]:
+    """``generate`` into ``data`` from the traverse ``trav``, unless a complete dataset of
+    the same scenario and seed is there already (and not ``force``)."""
+    from roverslam.generate import generate
+
+    if not force and _dataset_reusable(data, scenario):
+        log.info("%s: reusing the complete dataset of this scenario", data)
+        return {"out": str(data), "reused": True}
+    return generate(scenario, data, workers=workers, force=force, progress=progress, traverse=trav)
+
+
+def _demo_benches(
+    data: Path, names: list[str], out: Path, seed: int, progress: bool, wall: dict[str, float]
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The bench of ``names`` on the full chain into ``out/bench`` and of their paper twins in
+    the paper's idealised setting (no scans needed) into ``out/bench_paper``."""
+    from roverslam.bench import FULL_CHAIN, PAPER_SETTING, paper_variants, run_bench
+    from roverslam.datasets.loaders import open as open_dataset
+
+    with _stage(wall, "bench"):
+        ds = open_dataset(data, verify="sizes")
+        metrics = run_bench(ds, names, out / "bench", seed=seed, progress=progress, **FULL_CHAIN)
+    with _stage(wall, "bench_paper"):
+        ds = open_dataset(data, verify="sizes", scans=False)
+        paper = paper_variants(names)
+        metrics_paper = run_bench(
+            ds, paper, out / "bench_paper", seed=seed, figures=False, **PAPER_SETTING
+        )
+    return metrics, metrics_paper
+
+
 def run_demo(
     scenario: Scenario,
     out: Path,
@@ -130,58 +173,23 @@ def run_demo(
     import json
     import shutil
 
-    from roverslam.bench import (
-        DEFAULT_VARIANTS,
-        FULL_CHAIN,
-        PAPER_SETTING,
-        paper_variants,
-        parse_variants,
-        run_bench,
-    )
-    from roverslam.datasets.loaders import open as open_dataset
-    from roverslam.generate import generate
+    from roverslam.bench import DEFAULT_VARIANTS, FULL_CHAIN, parse_variants
     from roverslam.sim.terrain import build_site
     from roverslam.sim.traverse import simulate_traverse
 
     out = Path(out)
     wall: dict[str, float] = {}
-    t0 = time.perf_counter()
-    site = build_site(scenario)
-    summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site", site)}
-    trav = simulate_traverse(scenario, site, seed=scenario.seed, progress=progress)
-    wall["site_and_traverse"] = time.perf_counter() - t0
-    data = out / "dataset"
-    t0 = time.perf_counter()
-    if not force and _dataset_reusable(data, scenario):
-        log.info("%s: reusing the complete dataset of this scenario", data)
-        summary["dataset"] = {"out": str(data), "reused": True}
-    else:
-        summary["dataset"] = generate(
-            scenario, data, workers=workers, force=force, progress=progress, traverse=trav
-        )
-    wall["generate"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    figures = out / "figures"
-    files = paper_figures_dynamics(scenario, site, trav, figures, slope_duration_s)
-    wall["figures_2_4"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    with _stage(wall, "site_and_traverse"):
+        site = build_site(scenario)
+        summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site", site)}
+        trav = simulate_traverse(scenario, site, seed=scenario.seed, progress=progress)
+    data, figures = out / "dataset", out / "figures"
+    with _stage(wall, "generate"):
+        summary["dataset"] = _demo_dataset(scenario, data, trav, workers, force, progress)
+    with _stage(wall, "figures_2_4"):
+        files = paper_figures_dynamics(scenario, site, trav, figures, slope_duration_s)
     names = parse_variants(list(variants or DEFAULT_VARIANTS), FULL_CHAIN["association"])
-    ds = open_dataset(data, verify="sizes")
-    metrics = run_bench(
-        ds, names, out / "bench", seed=scenario.seed, progress=progress, **FULL_CHAIN
-    )
-    wall["bench"] = time.perf_counter() - t0
-    t0 = time.perf_counter()  # the paper's idealised setting beside it (no scans needed)
-    paper = paper_variants(names)
-    metrics_paper = run_bench(
-        open_dataset(data, verify="sizes", scans=False),
-        paper,
-        out / "bench_paper",
-        seed=scenario.seed,
-        figures=False,
-        **PAPER_SETTING,
-    )
-    wall["bench_paper"] = time.perf_counter() - t0
+    metrics, metrics_paper = _demo_benches(data, names, out, scenario.seed, progress, wall)
     for fig in sorted((out / "bench").rglob("fig*.png")):  # Figs. 5-7 beside Figs. 2-4
         shutil.copyfile(fig, figures / fig.name)
         files.append(figures / fig.name)

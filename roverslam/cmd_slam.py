@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
+from typer.core import TyperCommand, TyperOption
 
 from roverslam.app import (
     ASSOCIATION_OPT,
@@ -27,20 +29,33 @@ ASSERT_OPT = typer.Option([], "--assert", help="Gate, e.g. 'ekf.final_error_m < 
 BASELINE_OPT = typer.Option(None, "--baseline", help="An earlier metrics.json to compare with.")
 
 
-@app.command("bench")
+# the names are the registry's (roverslam.bench.BASES), filled in when the help is shown
+VARIANTS_HELP = (
+    "Comma-separated: {names}. A landmark back end takes --association unless named with its "
+    "own: ekf-oracle, ekf-all-nn, isam2-jcbb, ... KISS-ICP's settings: the scenario's "
+    "estimation.lidar_odometry."
+)
+
+
+class _BenchCommand(TyperCommand):
+    """``bench`` with its ``--variants`` help and default read from the registry when the help
+    is shown, so that starting the CLI does not import the estimators."""
+
+    def format_help(self, ctx: typer.Context, formatter: Any) -> None:
+        from roverslam.bench import BASES, DEFAULT_VARIANTS
+
+        for p in self.params:
+            if p.name == "variants" and isinstance(p, TyperOption):
+                p.help = VARIANTS_HELP.format(names=", ".join(BASES))
+                p.show_default = ",".join(DEFAULT_VARIANTS)
+        return super().format_help(ctx, formatter)
+
+
+@app.command("bench", cls=_BenchCommand)
 def bench(
     dataset: Path | None = DATASET_ARG,
     out: Path = OUT_OPT,
-    variants: str = typer.Option(
-        "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2,lm,kiss-icp,kiss-icp-noground",
-        "--variants",
-        help="Comma-separated: dr, ekf, ekf-all, ekf-fej, ekf-all-fej, ekf-joseph, "
-        "ekf-update-first, ekf-slip, ekf-lo (LIDAR odometry as the motion input), isam2, lm, "
-        "kiss-icp, kiss-icp-car (KISS-ICP's car default), kiss-icp-noground, kiss-icp-odom. "
-        "A landmark back end takes --association unless named with its own: ekf-oracle, "
-        "ekf-all-nn, isam2-jcbb, ... KISS-ICP's settings: the scenario's "
-        "estimation.lidar_odometry.",
-    ),
+    variants: str | None = typer.Option(None, "--variants", help=VARIANTS_HELP),
     synthetic: bool = typer.Option(
         False, "--synthetic", help="Run on the paper-like synthetic dataset (seeded by --seed)."
     ),
@@ -68,7 +83,7 @@ def bench(
 
     Exit 1 when a gate fails (each failed gate named with its figures), 2 on bad input.
     """
-    from roverslam.bench import parse_variants, resolve_setting, run_bench
+    from roverslam.bench import DEFAULT_VARIANTS, parse_variants, resolve_setting, run_bench
     from roverslam.datasets.errors import ConfigError
     from roverslam.slam.gates import (
         baseline_changes,
@@ -80,7 +95,9 @@ def bench(
     )
 
     setting = resolve_setting(observations, association, slip_model, paper)
-    names = parse_variants(variants, setting["association"])
+    names = parse_variants(
+        list(DEFAULT_VARIANTS) if variants is None else variants, setting["association"]
+    )
     for g in gates:  # malformed gates fail before any work
         parse_assertion(g)
     tol = parse_tolerance(tolerance)

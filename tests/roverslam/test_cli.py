@@ -65,3 +65,19 @@ def test_unwritable_output_is_reported(tmp_path: Path, small_scenario: Scenario)
     sc.write_text(small_scenario.to_yaml())
     res = runner.invoke(app, ["scene", str(sc), "--out", str(blocker / "sub")])
     assert res.exit_code == 2 and "cannot create" in res.stderr
+
+
+def test_bench_help_names_the_registrys_variants_without_importing_it_at_start() -> None:
+    import subprocess
+    import sys
+
+    from roverslam.bench import BASES, DEFAULT_VARIANTS
+
+    res = runner.invoke(app, ["bench", "--help"], env={"COLUMNS": "2000"})
+    assert res.exit_code == 0
+    text = " ".join(res.output.replace("│", " ").split())
+    assert ", ".join(BASES) in text and ",".join(DEFAULT_VARIANTS) in text
+    # the names are read when the help is shown: starting the CLI imports no estimator
+    probe = "import sys, roverslam.cli; print('roverslam.bench' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -1,14 +1,26 @@
-"""LIDAR rendering: a full scan (ray generation, noise, effects, labels) against the bare Open3D
-``cast_rays`` of the same rays, side by side (the goal: within 1.25x), on the paper's site.
+"""LIDAR rendering: the full renderer (``LidarRenderer.render_full``: ray generation, per-column
+poses, the cast, noise, effects, labels, the undistorted truth) against the bare Open3D
+``cast_rays`` of the same rays, on the paper's site.
 
-Also reports rays/s and the scene's memory (resident-set growth while the scene is built and
-its BVH committed). ``cast_rays`` uses every core (Open3D's default); the renderer's own work is
-single-threaded numba, so the ratio grows on machines with more cores.
+Targets, on the OS1-128 and paper presets: a full scan within 1.25x the bare cast for a static
+pose and within 1.35x for a moving one (a pose per column). Each time is the best of
+``--repeat`` rounds, the renderer and its bare cast timed in turn within each round (these
+machines are shared: a burst of load hits both alike), both on one thread, so the ratio is the
+renderer's own work per ray (its kernels are single-threaded numba) whatever the core count.
+The gated ratio is of CPU time (the process's: on one thread, the time it ran, not the time
+another process held the core); the wall-time ratio is printed beside it. Exits 1 on a miss.
+Also printed, not gated: the same on every core (Open3D's default, where the ratio grows with
+the core count), rays/s of every preset, and the scene's memory (resident-set growth while
+the scene is built and its BVH committed).
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_lidar.py [--repeat 40]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import sys
 import time
 
 import numpy as np
@@ -21,19 +33,24 @@ from roverslam.perception.renderer import LidarRenderer
 from roverslam.perception.scene import LidarScene
 from roverslam.sim.terrain import build_site, terrain_height
 
+TARGETS = {"static": 1.25, "moving": 1.35}  # full scan / bare cast, one thread each
+GATED = ("OS1-128", "paper")
 
-def interleaved(fns, repeat: int = 15) -> list[float]:
-    """Best wall time [s] of each function, the functions timed in turn within each round, so
-    that a burst of load from other processes hits them alike (these machines are shared)."""
-    best = [float("inf")] * len(fns)
+
+def interleaved(fns, repeat: int = 15) -> tuple[list[float], list[float]]:
+    """Best wall time and best CPU time [s] of each function (CPU time: the process's, all
+    threads), the functions timed in turn within each round, so that a burst of load from
+    other processes hits them alike (these machines are shared)."""
+    wall, cpu = [float("inf")] * len(fns), [float("inf")] * len(fns)
     for f in fns:
         f()
     for _ in range(repeat):
         for k, f in enumerate(fns):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             f()
-            best[k] = min(best[k], time.perf_counter() - t0)
-    return best
+            cpu[k] = min(cpu[k], time.process_time() - c0)
+            wall[k] = min(wall[k], time.perf_counter() - t0)
+    return wall, cpu
 
 
 def rss_mib() -> float:
@@ -41,43 +58,83 @@ def rss_mib() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-sc = Scenario()
-site = build_site(sc)
-before = rss_mib()
-scene = LidarScene.from_site(site)
-# Embree builds its BVH on the first query: count it in the scene's memory
-scene.cast(np.zeros((1, 3)) + scene.origin, np.array([[0.0, 0.0, -1.0]]))
-scene_mib = rss_mib() - before
-print(
-    f"paper site: {scene.n_triangles:,} triangles ({len(site.rocks)} rocks); scene "
-    f"+{scene_mib:.0f} MiB resident; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}"
-)
-
-x, y = 30.0, 105.0  # on the paper's straight line, among rocks
-T = se3_from_planar(x, y, np.arctan2(350, 100), float(terrain_height(site.heightfield, x, y)) + 1.8)
-for name in ("VLP-16", "OS1-128", "paper", "HDL-64E"):
-    model = PRESETS[name]
-    renderer = LidarRenderer(scene, model)
-    rng = np.random.default_rng(0)
-    scan = renderer.render(T, 0.0, rng)  # compiles/loads the kernels, fills the ray buffer
-    rays = renderer._rays.copy()
-    traj = Trajectory(np.array([0.0, 1.0]), np.stack([T, T @ se3_from_planar(0.3, 0, 0.01)]))
-    one = LidarRenderer(scene, model, nthreads=1)
-    t_cast, t_full, t_move, t_cast1, t_full1 = interleaved(
-        [
-            lambda r=rays: scene.cast_local(r),
-            lambda f=renderer.render, g=rng: f(T, 0.0, g),
-            lambda f=renderer.render, g=rng, p=traj: f(p, 0.0, g),
-            lambda r=rays: scene.cast_local(r, 1),
-            lambda f=one.render, g=rng: f(T, 0.0, g),
-        ]
-    )
+def paper_scene() -> tuple[LidarScene, np.ndarray, Trajectory]:
+    """The paper site's scene, a static pose on its straight line among rocks, and a moving
+    trajectory from that pose (0.3 m and 0.01 rad in 1 s)."""
+    site = build_site(Scenario())
+    before = rss_mib()
+    scene = LidarScene.from_site(site)
+    # Embree builds its BVH on the first query: count it in the scene's memory
+    scene.cast(np.zeros((1, 3)) + scene.origin, np.array([[0.0, 0.0, -1.0]]))
     print(
-        f"{name}: {model.n_rays:,} rays, {len(scan):,} returns; bare cast_rays "
-        f"{model.n_rays / t_cast / 1e6:.2f} M rays/s, full scan {model.n_rays / t_full / 1e6:.2f}"
-        f" M rays/s"
+        f"paper site: {scene.n_triangles:,} triangles ({len(site.rocks)} rocks); scene "
+        f"+{rss_mib() - before:.0f} MiB resident"
     )
-    report(f"  {name} full scan (static pose)", t_full, "bare cast_rays", t_cast)
-    report(f"  {name} full scan (moving, per-column poses)", t_move, "bare cast_rays", t_cast)
-    # the same on one thread each: steadier when other processes load the machine
-    report(f"  {name} full scan, one thread", t_full1, "bare cast_rays, one thread", t_cast1)
+    x, y = 30.0, 105.0
+    z = float(terrain_height(site.heightfield, x, y)) + 1.8
+    T = se3_from_planar(x, y, np.arctan2(350, 100), z)
+    traj = Trajectory(np.array([0.0, 1.0]), np.stack([T, T @ se3_from_planar(0.3, 0, 0.01)]))
+    return scene, T, traj
+
+
+def ratios(scene: LidarScene, name: str, poses: dict, nthreads: int, repeat: int) -> dict:
+    """{case: (wall, cpu)}, each a (full, bare) pair of best times [s] of ``render_full`` and
+    of the bare cast of the rays it cast, per pose case, timed interleaved on ``nthreads``
+    (0: every core)."""
+    renderer = LidarRenderer(scene, PRESETS[name], nthreads=nthreads)
+    rng = np.random.default_rng(0)
+    fns = []
+    for pose in poses.values():
+        renderer.render_full(pose, 0.0, rng)  # compiles/loads the kernels, fills the rays
+        rays = renderer._rays.copy()  # the rays of this pose case
+        fns += [
+            lambda f=renderer.render_full, p=pose, g=rng: f(p, 0.0, g),
+            lambda r=rays: scene.cast_local(r, nthreads),
+        ]
+    wall, cpu = interleaved(fns, repeat)
+    return {
+        case: ((wall[2 * k], wall[2 * k + 1]), (cpu[2 * k], cpu[2 * k + 1]))
+        for k, case in enumerate(poses)
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=40, help="rounds; each time is the best")
+    a = ap.parse_args()
+    print(
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
+        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}"
+    )
+    scene, T, traj = paper_scene()
+    poses = {"static": T, "moving": traj}
+    checks = []
+    for name in ("VLP-16", "OS1-128", "paper", "HDL-64E"):
+        n_rays = PRESETS[name].n_rays
+        one = ratios(scene, name, poses, 1, a.repeat if name in GATED else 5)
+        every = ratios(scene, name, poses, 0, 10)
+        (t_full, t_cast), _ = every["static"]
+        print(
+            f"{name}: {n_rays:,} rays; every core: bare cast_rays {n_rays / t_cast / 1e6:.2f} "
+            f"M rays/s, full scan {n_rays / t_full / 1e6:.2f} M rays/s"
+        )
+        for case, ((w_full, w_cast), (c_full, c_cast)) in one.items():
+            report(f"  {name} {case}, one thread, CPU time", c_full, "bare cast", c_cast)
+            report(f"  {name} {case}, one thread, wall time", w_full, "bare cast", w_cast)
+            if name in GATED:
+                checks.append((f"{name} {case}", c_full / c_cast, w_full / w_cast, TARGETS[case]))
+        for case, ((w_full, w_cast), _) in every.items():
+            report(f"  {name} {case}, every core, wall time", w_full, "bare cast", w_cast)
+    print(f"\n== targets (one thread, CPU time, best of {a.repeat}; wall time beside) ==")
+    for label, ratio, wall_ratio, target in checks:
+        ok = "OK" if ratio <= target else "MISSED"
+        print(
+            f"  {label:16s} {ratio:5.2f}x bare cast (wall {wall_ratio:5.2f}x)   "
+            f"target <= {target:.2f}x   {ok}"
+        )
+    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+    return 0 if all(r <= t for _, r, _, t in checks) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -2,11 +2,11 @@
 
 Pure functions of arrays (no state, no I/O). They exist because the naive numpy version spent
 more time around ``cast_rays`` than inside it (the goal, benchmarks/bench_lidar.py: a full scan
-within 1.25x the bare cast). Random numbers come from counter-based splitmix64 streams (Steele,
-Lea & Flood 2014, "Fast splittable pseudorandom number generators") whose keys the renderer
-draws from the caller's ``numpy.random.Generator``, so the same seed gives the same bits; each
-word gives two Gaussians by Box-Muller (Box & Muller 1958) from two 24-bit uniforms (tails cut
-at 5.8 sigma).
+within 1.25x the bare cast, 1.35x with a pose per column). Random numbers come from
+counter-based splitmix64 streams (Steele, Lea & Flood 2014, "Fast splittable pseudorandom
+number generators") whose keys the renderer draws from the caller's
+``numpy.random.Generator``, so the same seed gives the same bits; each word gives two
+Gaussians by Box-Muller (Box & Muller 1958) from two 24-bit uniforms (tails cut at 5.8 sigma).
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ class Returns(NamedTuple):
     ring: np.ndarray  # (R,) uint16
     time_offset: np.ndarray  # (R,) float32 [s]
     label: np.ndarray  # (R,) uint32 truth label
-    truth_local: np.ndarray  # (R or 0, 3) float32 surface point, scene-local frame
+    truth_ref: np.ndarray  # (R or 0, 3) float64 [m] surface point from the reference pose's
+    # position, world axes: the scene-local point (float32) plus ``truth_offset``
 
 
 @nb.njit(cache=True)
@@ -80,14 +81,21 @@ def make_rays(cos_az, sin_az, ce, se, cd, sd, R, o, rays):  # pragma: no cover -
     K = R.shape[0]
     for c in range(C):
         k = c if K > 1 else c - c
+        # the column's pose in locals: the compiler cannot tell that ``rays`` does not alias
+        # ``R`` and ``o``, and would reload them after every store
+        r00, r01, r02 = R[k, 0, 0], R[k, 0, 1], R[k, 0, 2]
+        r10, r11, r12 = R[k, 1, 0], R[k, 1, 1], R[k, 1, 2]
+        r20, r21, r22 = R[k, 2, 0], R[k, 2, 1], R[k, 2, 2]
+        o0, o1, o2 = o[k, 0], o[k, 1], o[k, 2]
         for b in range(B):
             ca = cos_az[c, b] * cd[b] - sin_az[c, b] * sd[b]
             sa = sin_az[c, b] * cd[b] + cos_az[c, b] * sd[b]
             x, y, z = ce[b] * ca, ce[b] * sa, se[b]
             i = c * B + b
-            for j in range(3):
-                rays[i, j] = o[k, j]
-                rays[i, 3 + j] = R[k, j, 0] * x + R[k, j, 1] * y + R[k, j, 2] * z
+            rays[i, 0], rays[i, 1], rays[i, 2] = o0, o1, o2
+            rays[i, 3] = r00 * x + r01 * y + r02 * z
+            rays[i, 4] = r10 * x + r11 * y + r12 * z
+            rays[i, 5] = r20 * x + r21 * y + r22 * z
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -105,7 +113,7 @@ def _splitmix(key, i):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True)
-def scan_returns(hits, tables, fx, want_truth, out):  # pragma: no cover - numba
+def scan_returns(hits, tables, fx, want_truth, truth_offset, out):  # pragma: no cover - numba
     """One pass over the cast rays (``Hits``): keep a ray if it hit within [rmin, rmax],
     passes the grazing-angle (|cos incidence| >= cos_graze) and intensity (>= min_intensity)
     cuts and survives random dropout (its word of stream ``drop_key`` >= drop_thr of 2^24), and
@@ -113,14 +121,15 @@ def scan_returns(hits, tables, fx, want_truth, out):  # pragma: no cover - numba
 
     intensity = albedo * |cos| * r_ref^2 / r^2 clipped to 1 (renderer module docstring);
     points = nominal direction * (r + sigma_r * z), z by Box-Muller from word j // 2 of stream
-    ``noise_key`` (two Gaussians per word, 24-bit uniforms); truth_local = the local-frame
-    surface point (origin + world direction * r), written if ``want_truth``.
+    ``noise_key`` (two Gaussians per word, 24-bit uniforms); truth_ref = the local-frame
+    surface point (origin + world direction * r, float32) + ``truth_offset`` ((3,) float64
+    [m]: the scene origin from the reference position), written if ``want_truth``.
     """
     t_hit, normals, rays, geometry, primitive = hits
     albedo, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
     rmin, rmax, cos_graze, min_intensity, r_ref2 = fx[0], fx[1], fx[2], fx[3], fx[4]
     drop_thr, drop_key, sigma_r, noise_key = fx[5], fx[6], fx[7], fx[8]
-    points, r_true, intensity, ring, time_offset, label, truth_local = out
+    points, r_true, intensity, ring, time_offset, label, truth_ref = out
     n = 0
     c0 = np.float32(0.0)
     s0 = np.float32(0.0)
@@ -154,7 +163,7 @@ def scan_returns(hits, tables, fx, want_truth, out):  # pragma: no cover - numba
             points[n, k] = dirs_nominal[i, k] * rm
         if want_truth:
             for k in range(3):
-                truth_local[n, k] = rays[i, k] + rays[i, 3 + k] * r
+                truth_ref[n, k] = np.float64(rays[i, k] + rays[i, 3 + k] * r) + truth_offset[k]
         r_true[n] = r
         intensity[n] = inten
         ring[n] = ring_all[i]

@@ -75,9 +75,10 @@ def interpolate_poses(traj: Trajectory, times: Array) -> Array:
     K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
     RK, RK2 = R[:-1] @ K, R[:-1] @ K @ K
     ang = f * theta[j]
-    out[:, :3, :3] = (
-        R[j] + np.sin(ang)[:, None, None] * RK[j] + (1.0 - np.cos(ang))[:, None, None] * RK2[j]
-    )
+    # R_j + sin * RK_j + (1 - cos) * RK2_j, laid out (9, M) so that numpy's inner loops run
+    # over the M poses (over a 3 x 3 block each, they cost more than the arithmetic)
+    R9, RK9, RK29 = (A.reshape(len(A), 9).T[:, j] for A in (R[:-1], RK, RK2))
+    out[:, :3, :3] = (R9 + np.sin(ang) * RK9 + (1.0 - np.cos(ang)) * RK29).T.reshape(-1, 3, 3)
     return out
 
 
@@ -178,7 +179,7 @@ class LidarRenderer:
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
         )
         fx = self._effects(rng)
-        R_all = len(hits.t_hit)  # outputs sized for every ray, returned as views of the first n
+        R_all = len(hits.t_hit)  # outputs sized for every ray, cut to the first n after
         out = rk.Returns(
             points=np.empty((R_all, 3), np.float32),
             r_true=np.empty(R_all, np.float32),
@@ -186,24 +187,23 @@ class LidarRenderer:
             ring=np.empty(R_all, np.uint16),
             time_offset=np.empty(R_all, np.float32),
             label=np.empty(R_all, np.uint32),
-            truth_local=np.empty((R_all if truth else 0, 3), np.float32),
+            truth_ref=np.empty((R_all if truth else 0, 3), np.float64),
         )
         tables = rk.Tables(  # the scene's from the scene in use (SceneTiles swaps it)
             scene.albedo_table, scene.label_table, scene.label_offsets, *self._beam_tables
         )
-        n = rk.scan_returns(hits, tables, fx, truth, out)
-        # views of the first n; copied when most of the buffers would be dead weight
-        cut = (lambda a: a[:n].copy()) if n < 0.75 * R_all else (lambda a: a[:n])
-        got = rk.Returns(*(cut(a) for a in out))
+        n = rk.scan_returns(hits, tables, fx, truth, scene.origin - T_ref[:3, 3], out)
+        for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released
+            if len(a):
+                a.resize((n, *a.shape[1:]), refcheck=False)
         scan = Scan(
             t=float(t),
-            points=got.points,
-            intensity=got.intensity,
-            ring=got.ring,
-            time_offset=got.time_offset,
+            points=out.points,
+            intensity=out.intensity,
+            ring=out.ring,
+            time_offset=out.time_offset,
         )
         undist = np.zeros((0, 3), np.float32)
         if truth:  # the surface points in the lidar frame at the sweep start
-            p = got.truth_local.astype(np.float64) + (scene.origin - T_ref[:3, 3])
-            undist = (p @ T_ref[:3, :3]).astype(np.float32)
-        return RenderResult(scan, got.label, undist, got.r_true)
+            undist = (out.truth_ref @ T_ref[:3, :3]).astype(np.float32)
+        return RenderResult(scan, out.label, undist, out.r_true)

@@ -316,6 +316,158 @@ def _isam2(relinearize_skip: int = 1) -> gtsam.ISAM2:
     return gtsam.ISAM2(params)
 
 
+class _Chain:
+    """``run_graph``'s pass over the epochs: the factor builder and front end, the iSAM2 solver
+    (None for LM from dead reckoning with the oracle), the LM graph and its dead-reckoning
+    start, the factors held back for a later update (module doc, "Batching"), and the online
+    poses and marginals."""
+
+    def __init__(
+        self,
+        epochs: Sequence[Epoch],
+        q0: Array,
+        b: _GraphBuilder,
+        fe: _Frontend,
+        isam: gtsam.ISAM2 | None,
+        solver: Solver,
+        oracle: bool,
+        update_every: int,
+        online_marginals: bool,
+    ) -> None:
+        self.epochs, self.b, self.fe, self.isam, self.solver = epochs, b, fe, isam, solver
+        self.oracle, self.update_every, self.online_marginals = (
+            oracle,
+            update_every,
+            online_marginals,
+        )
+        self.lm = solver == "lm"
+        N = len(epochs)
+        self.online = np.zeros((N, 3))
+        self.online_cov = np.full((N, 3, 3), np.nan)
+        self.marg_s = 0.0  # [s] in the online marginals
+        self.full_graph, self.dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
+        self.q_prev = self.q_dr = q0
+        # update_every > 1: the factors of an epoch may wait for a later update (module doc)
+        self.held, self.held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+
+    def epoch(self, k: int, ids_k) -> None:
+        """Add epoch ``k``: its pose and odometry, its associated observations, an update."""
+        ep = self.epochs[k]
+        graph, values, q_pred = self._extend(k, ep)
+        before = self.fe.landmarks
+        graph, values, q_now, facs = self._associate(k, ep, ids_k, graph, values, q_pred)
+        self._observe(k, ep, facs, before, graph, values, q_now)
+        self._update(k, facs, graph, values, q_now, q_pred)
+
+    def _extend(self, k: int, ep: Epoch):
+        """The new pose and its odometry factors (mirrored into the LM graph), with the
+        held-back chain in front; the tentative landmarks moved by the odometry."""
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        q_pred, rel, C_tent = self.b.pose(k, ep, self.q_prev, graph, values)
+        if self.lm:
+            self.q_dr = q_pred if k == 0 else _q(_pose(self.q_dr).compose(_pose(rel)))
+            self.dr_values.insert(X(k), _pose(self.q_dr))
+            for f in range(graph.size()):
+                self.full_graph.add(graph.at(f))
+        if k and self.fe.tentatives.items:
+            self.fe.tentatives.move(rel, C_tent)
+        if self.held.size():  # the held-back chain goes in with this epoch's factors
+            self.held.push_back(graph)
+            self.held_values.insert(values)
+            graph, values = self.held, self.held_values
+            self.held, self.held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        return graph, values, q_pred
+
+    def _associate(self, k: int, ep: Epoch, ids_k, graph, values, q_pred: Array):
+        """(graph, values, q_now, facs): the observations' (epoch, index, landmark) factors to
+        add, and the pose they are gated from; the gated front end first updates with the new
+        pose (then graph and values come back empty)."""
+        fe, isam = self.fe, self.isam
+        if self.oracle:
+            return graph, values, q_pred, fe.oracle(k, ep, ids_k)
+        if self.update_every > 1 and len(finite_observations(ep.observations)) == 0:
+            return graph, values, q_pred, fe.gated(k, ep, isam, q_pred)  # type: ignore[arg-type]
+        isam.update(graph, values)  # type: ignore[union-attr]
+        # batched: the new pose's estimate is the prediction (a chain extension moves nothing
+        # else but for relinearisation), without another back-substitution
+        q_now = q_pred if self.update_every > 1 else _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
+        facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
+        return gtsam.NonlinearFactorGraph(), gtsam.Values(), q_now, facs
+
+    def _observe(self, k: int, ep: Epoch, facs, before: int, graph, values, q_now: Array) -> None:
+        """Bearing-range factors of ``facs``; each landmark confirmed this epoch initialised
+        from its confirming detection (Eq. 8)."""
+        for kk, i, j in facs:
+            f = _bearing_range(kk, j, self.epochs[kk].observations[i])
+            graph.add(f)
+            if self.lm:
+                self.full_graph.add(f)
+        obs = ep.observations
+        for j in range(before, self.fe.landmarks):  # new: from the confirming detection
+            i = next(i for kk, i, jj in reversed(facs) if jj == j and kk == k)
+            z = np.array([obs[i].range, obs[i].bearing])
+            values.insert(L(j), insert(q_now, z))
+            if self.lm:
+                self.dr_values.insert(L(j), insert(self.q_dr, z))
+
+    def _update(self, k: int, facs, graph, values, q_now: Array, q_pred: Array) -> None:
+        """iSAM2's update with the epoch's factors, or their hold for a later one; the online
+        pose (and its marginal)."""
+        isam, N = self.isam, len(self.epochs)
+        online_isam2 = self.online_marginals and self.solver == "isam2"
+        hold = self.update_every > 1 and k < N - 1 and not online_isam2
+        hold = hold and (not facs or (self.oracle and (k + 1) % self.update_every != 0))
+        if isam is not None and hold:
+            self.held, self.held_values = graph, values
+            self.q_prev = self.online[k] = q_now
+        elif isam is not None:
+            isam.update(graph, values)
+            self.q_prev = _q(isam.calculateEstimatePose2(X(k)))
+            self.online[k] = self.q_prev
+            if online_isam2:
+                tm = time.perf_counter()
+                self.online_cov[k] = body_to_world(isam.marginalCovariance(X(k)), self.q_prev[2])
+                self.marg_s += time.perf_counter() - tm
+        else:
+            self.q_prev = q_pred
+
+
+def _isam2_solve(run: _Chain, lm_init: str, t0: float):
+    """iSAM2's estimate; returns it, the run time [s] since ``t0`` (less the online
+    marginals'), the landmarks (xy, cov) and the time [s] in their marginals."""
+    result = run.isam.calculateEstimate()  # type: ignore[union-attr]
+    runtime = time.perf_counter() - t0 - run.marg_s
+    tm = time.perf_counter()
+    lxy, lcov = _landmarks(result, run.fe.landmarks, run.isam.marginalCovariance)  # type: ignore[union-attr]
+    return result, runtime, lxy, lcov, time.perf_counter() - tm
+
+
+def _lm_solve(run: _Chain, lm_init: str, t0: float):
+    """LM over the whole graph from dead reckoning or from iSAM2's solution; returns the
+    result, the run time [s] since ``t0``, the landmarks (xy, cov) and the time [s] in the
+    marginals (the online arrays of ``run`` get the smoothed poses and marginals)."""
+    params = gtsam.LevenbergMarquardtParams()
+    params.setRelativeErrorTol(1e-6)
+    params.setMaxIterations(100)
+    params.setLinearSolverType("MULTIFRONTAL_QR")  # see _isam2
+    init = run.isam.calculateEstimate() if lm_init == "isam2" else run.dr_values  # type: ignore[union-attr]
+    result = gtsam.LevenbergMarquardtOptimizer(run.full_graph, init, params).optimize()
+    runtime = time.perf_counter() - t0
+    tm = time.perf_counter()
+    # gtsam.Marginals factorises by Cholesky only (in Python): take the marginals from a QR
+    # iSAM2 loaded with the graph at the optimum instead
+    mp = gtsam.ISAM2Params()
+    mp.setFactorization("QR")
+    marg = gtsam.ISAM2(mp)
+    marg.update(run.full_graph, result)
+    for k in range(len(run.epochs)):
+        run.online[k] = _q(result.atPose2(X(k)))
+        if run.online_marginals:
+            run.online_cov[k] = body_to_world(marg.marginalCovariance(X(k)), run.online[k, 2])
+    lxy, lcov = _landmarks(result, run.fe.landmarks, marg.marginalCovariance)
+    return result, runtime, lxy, lcov, time.perf_counter() - tm
+
+
 def run_graph(
     epochs: Sequence[Epoch],
     q0: Array,
@@ -349,116 +501,26 @@ def run_graph(
     oracle = association == "oracle"
     t0 = time.perf_counter()
     q0, P0 = np.asarray(q0, float), np.asarray(P0, float)
-    b = _GraphBuilder(q0, P0, noise)
-    fe = _Frontend(
-        association,
-        gating,
-        candidate_margin_m,
-        TentativeMap(gating.confirm_hits, gating.confirm_window, gating.gate_prob),
-    )
-    N = len(epochs)
-    times = np.array([e.t for e in epochs])
-    online = np.zeros((N, 3))
-    online_cov = np.full((N, 3, 3), np.nan)
-    marg_s = 0.0
+    tentatives = TentativeMap(gating.confirm_hits, gating.confirm_window, gating.gate_prob)
+    fe = _Frontend(association, gating, candidate_margin_m, tentatives)
     incremental = solver == "isam2" or not oracle or lm_init == "isam2"
     isam = _isam2(relinearize_skip) if incremental else None
-    full_graph, dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
-    q_prev = q_dr = q0
-    # update_every > 1: the factors of an epoch may wait for a later update (module doc)
-    held, held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    b = _GraphBuilder(q0, P0, noise)
+    run = _Chain(epochs, q0, b, fe, isam, solver, oracle, update_every, online_marginals)
     for k, ep in enumerate(epochs):
         try:
-            graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-            q_pred, rel, C_tent = b.pose(k, ep, q_prev, graph, values)
-            if solver == "lm":
-                q_dr = q_pred if k == 0 else _q(_pose(q_dr).compose(_pose(rel)))
-                dr_values.insert(X(k), _pose(q_dr))
-                for f in range(graph.size()):
-                    full_graph.add(graph.at(f))
-            if k and fe.tentatives.items:
-                fe.tentatives.move(rel, C_tent)
-            before = fe.landmarks
-            if held.size():  # the held-back chain goes in with this epoch's factors
-                held.push_back(graph)
-                held_values.insert(values)
-                graph, values = held, held_values
-                held, held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-            if oracle:
-                q_now = q_pred
-                facs = fe.oracle(k, ep, ids[k])  # type: ignore[index]
-            elif update_every > 1 and len(finite_observations(ep.observations)) == 0:
-                q_now = q_pred
-                facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
-            else:
-                isam.update(graph, values)  # type: ignore[union-attr]
-                graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-                # batched: the new pose's estimate is the prediction (a chain extension moves
-                # nothing else but for relinearisation), without another back-substitution
-                q_now = q_pred if update_every > 1 else _q(isam.calculateEstimatePose2(X(k)))
-                facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
-            obs = ep.observations
-            for kk, i, j in facs:
-                o = epochs[kk].observations[i]
-                f = _bearing_range(kk, j, o)
-                graph.add(f)
-                if solver == "lm":
-                    full_graph.add(f)
-            for j in range(before, fe.landmarks):  # new: from the confirming detection
-                i = next(i for kk, i, jj in reversed(facs) if jj == j and kk == k)
-                z = np.array([obs[i].range, obs[i].bearing])
-                values.insert(L(j), insert(q_now, z))
-                if solver == "lm":
-                    dr_values.insert(L(j), insert(q_dr, z))
-            hold = update_every > 1 and k < N - 1 and not (online_marginals and solver == "isam2")
-            hold = hold and (not facs or (oracle and (k + 1) % update_every != 0))
-            if isam is not None and hold:
-                held, held_values = graph, values
-                q_prev = online[k] = q_now
-            elif isam is not None:
-                isam.update(graph, values)
-                q_prev = _q(isam.calculateEstimatePose2(X(k)))
-                online[k] = q_prev
-                if online_marginals and solver == "isam2":
-                    tm = time.perf_counter()
-                    online_cov[k] = body_to_world(isam.marginalCovariance(X(k)), q_prev[2])
-                    marg_s += time.perf_counter() - tm
-            else:
-                q_prev = q_pred
+            run.epoch(k, ids[k] if oracle else None)  # type: ignore[index]
         except (RuntimeError, np.linalg.LinAlgError) as e:
             raise epoch_error(f"singular or indeterminate system ({e})", k, ep.t) from e
-    M = fe.landmarks
+    N, M, times = len(epochs), fe.landmarks, np.array([e.t for e in epochs])
     try:
-        if solver == "isam2":
-            result = isam.calculateEstimate()  # type: ignore[union-attr]
-            runtime = time.perf_counter() - t0 - marg_s
-            tm = time.perf_counter()
-            lxy, lcov = _landmarks(result, M, isam.marginalCovariance)  # type: ignore[union-attr]
-            marg_s += time.perf_counter() - tm
-        else:
-            params = gtsam.LevenbergMarquardtParams()
-            params.setRelativeErrorTol(1e-6)
-            params.setMaxIterations(100)
-            params.setLinearSolverType("MULTIFRONTAL_QR")  # see _isam2
-            init = isam.calculateEstimate() if lm_init == "isam2" else dr_values  # type: ignore[union-attr]
-            result = gtsam.LevenbergMarquardtOptimizer(full_graph, init, params).optimize()
-            runtime = time.perf_counter() - t0
-            tm = time.perf_counter()
-            # gtsam.Marginals factorises by Cholesky only (in Python): take the marginals from
-            # a QR iSAM2 loaded with the graph at the optimum instead
-            mp = gtsam.ISAM2Params()
-            mp.setFactorization("QR")
-            marg = gtsam.ISAM2(mp)
-            marg.update(full_graph, result)
-            for k in range(N):
-                online[k] = _q(result.atPose2(X(k)))
-                if online_marginals:
-                    online_cov[k] = body_to_world(marg.marginalCovariance(X(k)), online[k, 2])
-            lxy, lcov = _landmarks(result, M, marg.marginalCovariance)
-            marg_s += time.perf_counter() - tm
+        solve = _isam2_solve if solver == "isam2" else _lm_solve
+        result, runtime, lxy, lcov, solve_marg_s = solve(run, lm_init, t0)
+        run.marg_s += solve_marg_s
     except RuntimeError as e:
         raise epoch_error(f"indeterminate system ({e})", N - 1, float(times[-1])) from e
     poses = np.array([_q(result.atPose2(X(k))) for k in range(N)])
+    online_cov = run.online_cov
     covs = online_cov.copy()
     if solver == "isam2" and online_marginals:  # the smoothed last pose's marginal
         covs[-1] = body_to_world(isam.marginalCovariance(X(N - 1)), poses[-1, 2])  # type: ignore[union-attr]
@@ -467,7 +529,7 @@ def run_graph(
         times=times,
         poses=poses,
         covariances=covs if online_marginals else None,
-        online=online,
+        online=run.online,
         online_covariances=online_cov if online_marginals else None,
         landmark_xy=lxy,
         landmark_cov=lcov,
@@ -476,7 +538,7 @@ def run_graph(
         n_steps=N,
         notes={
             "solver": solver,
-            "marginals_s": marg_s,
+            "marginals_s": run.marg_s,
             "association_s": fe.marginal_s,
             "factors": "prior+between+bearing-range",
             **association_notes(association, gating, fe.counts, fe.tentatives.counts),

@@ -172,6 +172,105 @@ def _mark_new(out: Array, D2: Array, gating: Gating) -> None:
     out[(out < 0) & (least > far)] = NEW
 
 
+def _joint_innovations(P, used, cand, nu, H_q, H_l, R):
+    """The reduced problem of JCBB: robot + candidate landmarks ``used`` only; the joint
+    innovation covariance of every candidate pairing at once (rows 2p, 2p + 1 for pairing p),
+    from which a hypothesis's S is a sub-matrix. Returns {(i, j): p}, S_all and nu_all."""
+    slot = {j: k for k, j in enumerate(used)}
+    u = 3 + 2 * np.asarray(used, dtype=np.int64)
+    cols = np.concatenate([np.arange(3), np.column_stack([u, u + 1]).ravel()])
+    P_red = P[np.ix_(cols, cols)]
+    pair_of: dict[tuple[int, int], int] = {}
+    for i in range(len(cand)):
+        for j in cand[i]:
+            pair_of[i, int(j)] = len(pair_of)
+    H_all = np.zeros((2 * len(pair_of), len(cols)))
+    nu_all = np.zeros(2 * len(pair_of))
+    for (i, j), p in pair_of.items():
+        H_all[2 * p : 2 * p + 2, :3] = H_q[j]
+        c = 3 + 2 * slot[j]
+        H_all[2 * p : 2 * p + 2, c : c + 2] = H_l[j]
+        nu_all[2 * p : 2 * p + 2] = nu[i, j]
+    S_all = H_all @ P_red @ H_all.T
+    for (i, _), p in pair_of.items():
+        S_all[2 * p : 2 * p + 2, 2 * p : 2 * p + 2] += R[i]
+    return pair_of, S_all, nu_all
+
+
+class _JcbbSearch:
+    """JCBB's depth-first branch and bound over the observations, fewest candidates first
+    (Neira & Tardos 2001): keeps the hypothesis with the most pairings, then the smallest
+    joint D^2, among the jointly compatible ones; stops after ``max_nodes`` nodes."""
+
+    def __init__(self, cand, pair_of, S_all, nu_all, gating: Gating) -> None:
+        m = len(cand)
+        self.cand, self.pair_of, self.S_all, self.nu_all = cand, pair_of, S_all, nu_all
+        self.order = sorted(range(m), key=lambda i: len(cand[i]) if len(cand[i]) else np.inf)
+        has = np.array([len(cand[i]) > 0 for i in self.order])
+        # observations with candidates from depth d on
+        self.remaining = np.r_[np.cumsum(has[::-1])[::-1], 0]
+        self.thresholds = {k: chi2_gate(gating.gate_prob, 2 * k) for k in range(1, m + 1)}
+        self.max_nodes = gating.max_nodes
+        self.best: dict = {"pairs": [], "d2": np.inf}
+        self.nodes, self.exhausted = 0, False
+
+    def search(
+        self, depth: int, pairs: list[tuple[int, int]], rows: Array, Li: Array, y: Array, d2: float
+    ) -> None:
+        # Li: inverse of the lower Cholesky factor Lc of the hypothesis's S, y = Li v (so
+        # D^2 = |y|^2); a pairing appends one 2 x 2 block row to both, O(k^2) per node instead
+        # of an O(k^3) solve
+        self.nodes += 1
+        if self.nodes > self.max_nodes:
+            self.exhausted = True
+            return
+        best, S_all = self.best, self.S_all
+        if depth == len(self.order):
+            if len(pairs) > len(best["pairs"]) or (
+                len(pairs) == len(best["pairs"]) and d2 < best["d2"]
+            ):
+                best["pairs"], best["d2"] = list(pairs), d2
+            return
+        i = self.order[depth]
+        taken = {j for _, j in pairs}
+        for j in self.cand[i]:
+            j = int(j)
+            if j in taken:
+                continue
+            p = self.pair_of[i, j]
+            new = slice(2 * p, 2 * p + 2)
+            b = S_all[rows, new]  # (k2, 2)
+            L21 = (Li @ b).T  # Lc^-1 b, transposed
+            Sc = S_all[new, new] - L21 @ L21.T  # Schur complement, >= R_i in exact arithmetic
+            a11 = Sc[0, 0]
+            if not a11 > 0:
+                continue  # round-off in a degenerate hypothesis: treated as incompatible
+            l11 = np.sqrt(a11)
+            l21 = Sc[1, 0] / l11
+            a22 = Sc[1, 1] - l21 * l21
+            if not a22 > 0:
+                continue
+            l22 = np.sqrt(a22)
+            r = self.nu_all[new] - L21 @ y
+            y0 = r[0] / l11
+            y1 = (r[1] - l21 * y0) / l22
+            d2_new = d2 + y0 * y0 + y1 * y1
+            if d2_new < self.thresholds[len(pairs) + 1]:
+                k2 = len(rows)
+                inv22 = np.array([[1.0 / l11, 0.0], [-l21 / (l11 * l22), 1.0 / l22]])
+                Li_new = np.zeros((k2 + 2, k2 + 2))
+                Li_new[:k2, :k2] = Li
+                Li_new[k2:, :k2] = -inv22 @ L21 @ Li
+                Li_new[k2:, k2:] = inv22
+                rows_new = np.append(rows, (2 * p, 2 * p + 1))
+                y_new = np.append(y, (y0, y1))
+                self.search(depth + 1, [*pairs, (i, j)], rows_new, Li_new, y_new, d2_new)
+            if self.exhausted:
+                return
+        if len(pairs) + self.remaining[depth + 1] > len(best["pairs"]) or len(self.cand[i]) == 0:
+            self.search(depth + 1, pairs, rows, Li, y, d2)
+
+
 def associate_jcbb(
     q: Array,
     P: Array,
@@ -199,100 +298,16 @@ def associate_jcbb(
     if not used:
         _mark_new(out, D2, gating)
         return out, 0, False
-    # reduced problem: robot + candidate landmarks only; the joint innovation covariance of
-    # every candidate pairing at once (rows 2p, 2p + 1 for pairing p), from which a
-    # hypothesis's S is a sub-matrix
-    slot = {j: k for k, j in enumerate(used)}
-    u = 3 + 2 * np.asarray(used, dtype=np.int64)
-    cols = np.concatenate([np.arange(3), np.column_stack([u, u + 1]).ravel()])
-    P_red = P[np.ix_(cols, cols)]
-    pair_of: dict[tuple[int, int], int] = {}
-    for i in range(m):
-        for j in cand[i]:
-            pair_of[i, int(j)] = len(pair_of)
-    H_all = np.zeros((2 * len(pair_of), len(cols)))
-    nu_all = np.zeros(2 * len(pair_of))
-    for (i, j), p in pair_of.items():
-        H_all[2 * p : 2 * p + 2, :3] = H_q[j]
-        c = 3 + 2 * slot[j]
-        H_all[2 * p : 2 * p + 2, c : c + 2] = H_l[j]
-        nu_all[2 * p : 2 * p + 2] = nu[i, j]
-    S_all = H_all @ P_red @ H_all.T
-    for (i, _), p in pair_of.items():
-        S_all[2 * p : 2 * p + 2, 2 * p : 2 * p + 2] += R[i]
-
-    order = sorted(range(m), key=lambda i: len(cand[i]) if len(cand[i]) else np.inf)
-    has = np.array([len(cand[i]) > 0 for i in order])
-    remaining = np.r_[np.cumsum(has[::-1])[::-1], 0]  # observations with candidates from depth d
-    best: dict = {"pairs": [], "d2": np.inf}
-    nodes = [0]
-    exhausted = [False]
-    thresholds = {k: chi2_gate(gating.gate_prob, 2 * k) for k in range(1, m + 1)}
-
-    def search(
-        depth: int, pairs: list[tuple[int, int]], rows: Array, Li: Array, y: Array, d2: float
-    ) -> None:
-        # Li: inverse of the lower Cholesky factor Lc of the hypothesis's S, y = Li v (so
-        # D^2 = |y|^2); a pairing appends one 2 x 2 block row to both, O(k^2) per node instead
-        # of an O(k^3) solve
-        nodes[0] += 1
-        if nodes[0] > gating.max_nodes:
-            exhausted[0] = True
-            return
-        if depth == len(order):
-            if len(pairs) > len(best["pairs"]) or (
-                len(pairs) == len(best["pairs"]) and d2 < best["d2"]
-            ):
-                best["pairs"], best["d2"] = list(pairs), d2
-            return
-        i = order[depth]
-        taken = {j for _, j in pairs}
-        for j in cand[i]:
-            j = int(j)
-            if j in taken:
-                continue
-            p = pair_of[i, j]
-            new = slice(2 * p, 2 * p + 2)
-            b = S_all[rows, new]  # (k2, 2)
-            L21 = (Li @ b).T  # Lc^-1 b, transposed
-            Sc = S_all[new, new] - L21 @ L21.T  # Schur complement, >= R_i in exact arithmetic
-            a11 = Sc[0, 0]
-            if not a11 > 0:
-                continue  # round-off in a degenerate hypothesis: treated as incompatible
-            l11 = np.sqrt(a11)
-            l21 = Sc[1, 0] / l11
-            a22 = Sc[1, 1] - l21 * l21
-            if not a22 > 0:
-                continue
-            l22 = np.sqrt(a22)
-            r = nu_all[new] - L21 @ y
-            y0 = r[0] / l11
-            y1 = (r[1] - l21 * y0) / l22
-            d2_new = d2 + y0 * y0 + y1 * y1
-            if d2_new < thresholds[len(pairs) + 1]:
-                k2 = len(rows)
-                inv22 = np.array([[1.0 / l11, 0.0], [-l21 / (l11 * l22), 1.0 / l22]])
-                Li_new = np.zeros((k2 + 2, k2 + 2))
-                Li_new[:k2, :k2] = Li
-                Li_new[k2:, :k2] = -inv22 @ L21 @ Li
-                Li_new[k2:, k2:] = inv22
-                rows_new = np.append(rows, (2 * p, 2 * p + 1))
-                search(
-                    depth + 1, [*pairs, (i, j)], rows_new, Li_new, np.append(y, (y0, y1)), d2_new
-                )
-            if exhausted[0]:
-                return
-        if len(pairs) + remaining[depth + 1] > len(best["pairs"]) or len(cand[i]) == 0:
-            search(depth + 1, pairs, rows, Li, y, d2)
-
-    search(0, [], np.zeros(0, dtype=np.int64), np.zeros((0, 0)), np.zeros(0), 0.0)
-    if exhausted[0]:
-        return associate_nn(D2, gating), nodes[0], True
-    for i, j in best["pairs"]:
+    pair_of, S_all, nu_all = _joint_innovations(P, used, cand, nu, H_q, H_l, R)
+    jc = _JcbbSearch(cand, pair_of, S_all, nu_all, gating)
+    jc.search(0, [], np.zeros(0, dtype=np.int64), np.zeros((0, 0)), np.zeros(0), 0.0)
+    if jc.exhausted:
+        return associate_nn(D2, gating), jc.nodes, True
+    for i, j in jc.best["pairs"]:
         out[i] = j
     _reject_ambiguous(out, D2, gating)
     _mark_new(out, D2, gating)
-    return out, nodes[0], False
+    return out, jc.nodes, False
 
 
 def association_notes(

@@ -86,7 +86,6 @@ def bench(
     from roverslam.bench import DEFAULT_VARIANTS, parse_variants, resolve_setting, run_bench
     from roverslam.datasets.errors import ConfigError
     from roverslam.slam.gates import (
-        baseline_changes,
         check_assertions,
         check_baseline,
         parse_assertion,
@@ -113,19 +112,7 @@ def bench(
     if dataset is not None and str(dataset).startswith("gtsam:"):
         _bench_real(str(dataset), out, json_)
         return
-    if synthetic:
-        from roverslam.synthetic import synthetic_dataset
-
-        ds = synthetic_dataset(seed=seed, scans=synthetic_scans, n_epochs=epochs)
-    else:
-        from roverslam.bench import variant_family
-        from roverslam.datasets import open as open_dataset
-
-        wants_scans = any(variant_family(n) == "kiss" for n in names)
-        try:  # skip reading point clouds when no variant needs them (loaders that allow it)
-            ds = open_dataset(dataset) if wants_scans else open_dataset(dataset, scans=False)
-        except TypeError:
-            ds = open_dataset(dataset)
+    ds = _bench_dataset(dataset, names, seed, synthetic_scans, epochs)
     metrics = run_bench(
         ds,
         names,
@@ -141,6 +128,33 @@ def bench(
     failures = check_assertions(gates, metrics)
     if base is not None:
         failures += check_baseline(metrics, base, tol)
+    _report(metrics, out, base, failures, json_)
+
+
+def _bench_dataset(
+    dataset: Path | None, names: list[str], seed: int, scans: bool, epochs: int | None
+):
+    """The folder's dataset, without its point clouds when no variant reads them (loaders
+    that allow it), or (``dataset`` None) the synthetic one of ``seed``."""
+    if dataset is None:
+        from roverslam.synthetic import synthetic_dataset
+
+        return synthetic_dataset(seed=seed, scans=scans, n_epochs=epochs)
+    from roverslam.bench import variant_family
+    from roverslam.datasets import open as open_dataset
+
+    wants_scans = any(variant_family(n) == "kiss" for n in names)
+    try:
+        return open_dataset(dataset) if wants_scans else open_dataset(dataset, scans=False)
+    except TypeError:
+        return open_dataset(dataset)
+
+
+def _report(metrics: dict, out: Path, base: dict | None, failures: list[str], json_: bool):
+    """The table (or the JSON), the skipped variants, every metric that moved against the
+    baseline and the failed gates; exit 1 on a failure."""
+    from roverslam.slam.gates import baseline_changes
+
     if json_:
         emit_json(metrics | {"gates_failed": failures})
     else:

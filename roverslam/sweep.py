@@ -183,6 +183,42 @@ def make_executor(
         yield pool
 
 
+def _finished(out: Path, runs: range, seeds: list[int], paper_variants: list[str] | None):
+    """(results of the runs already on disk, (index, seed) of those still to run)."""
+    results: list[dict[str, Any]] = []
+    todo = []
+    for i, s in zip(runs, seeds, strict=True):
+        rd = run_dir(out, i)
+        m = read_metrics(rd / "metrics.json")
+        p = read_metrics(rd / "paper" / "metrics.json") if paper_variants else None
+        c = _read_json(rd / "coverage.json")
+        if m is not None and c is not None and (p is not None or not paper_variants):
+            results.append(_result(i, s, m, p, c, skipped=True))
+        else:
+            todo.append((i, s))
+    return results, todo
+
+
+def _plots_and_consistency(out: Path, results: list[dict[str, Any]], summary: dict) -> None:
+    """Monte Carlo consistency (``consistency.json``, ``anees.png``) and the error against
+    distance (``error_vs_distance.png``) over the runs, named in ``summary``."""
+    consistency = mc_consistency_table([run_dir(out, r["index"]) for r in results])
+    if consistency:
+        from roverslam.sweep_viz import plot_anees
+
+        summary["consistency"] = {
+            n: {k: (v if not isinstance(v, dict) else _scalars(v)) for k, v in c.items()}
+            for n, c in consistency.items()
+        }
+        _write_json(out / "consistency.json", consistency)
+        summary["consistency_plot"] = str(plot_anees(consistency, out / "anees.png"))
+    series = error_series([run_dir(out, r["index"]) for r in results])
+    if series:
+        from roverslam.sweep_viz import plot_error_vs_distance
+
+        summary["plot"] = str(plot_error_vs_distance(series, out / "error_vs_distance.png"))
+
+
 def sweep(
     scenario: Scenario,
     runs: range,
@@ -202,6 +238,8 @@ def sweep(
     summarised apart (``table_paper``)."""
     from tqdm import tqdm
 
+    from roverslam.bench import parse_variants
+
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -210,22 +248,10 @@ def sweep(
     root = scenario.seed if root_seed is None else root_seed
     seeds = run_seeds(root, runs)
     opts = dict(bench_options or {})
-    from roverslam.bench import parse_variants
-
     variants = parse_variants(variants, opts.get("association", "jcbb"))  # names as run
     if paper_variants:
         paper_variants = parse_variants(paper_variants, "oracle")
-    results: list[dict[str, Any]] = []
-    todo = []
-    for i, s in zip(runs, seeds, strict=True):
-        rd = run_dir(out, i)
-        m = read_metrics(rd / "metrics.json")
-        p = read_metrics(rd / "paper" / "metrics.json") if paper_variants else None
-        c = _read_json(rd / "coverage.json")
-        if m is not None and c is not None and (p is not None or not paper_variants):
-            results.append(_result(i, s, m, p, c, skipped=True))
-        else:
-            todo.append((i, s))
+    results, todo = _finished(out, runs, seeds, paper_variants)
     bar = tqdm(
         total=len(seeds), initial=len(results), desc="sweep", unit="run", disable=not progress
     )
@@ -233,12 +259,8 @@ def sweep(
         if todo:
             with contextlib.ExitStack() as stack:
                 ex = executor or stack.enter_context(make_executor(1))
-                futs = [
-                    ex.submit(
-                        run_one, scenario, i, s, variants, out, opts, keep_data, paper_variants
-                    )
-                    for i, s in todo
-                ]
+                args = (variants, out, opts, keep_data, paper_variants)
+                futs = [ex.submit(run_one, scenario, i, s, *args) for i, s in todo]
                 for fut in as_completed(futs):
                     results.append(fut.result())
                     bar.update(1)
@@ -260,21 +282,7 @@ def sweep(
         summary["paper_variants"] = paper_variants
         summary["table_paper"] = summarise([r["paper"] for r in results])
     (out / "summary.csv").write_text(table_csv(table))
-    consistency = mc_consistency_table([run_dir(out, r["index"]) for r in results])
-    if consistency:
-        from roverslam.sweep_viz import plot_anees
-
-        summary["consistency"] = {
-            n: {k: (v if not isinstance(v, dict) else _scalars(v)) for k, v in c.items()}
-            for n, c in consistency.items()
-        }
-        _write_json(out / "consistency.json", consistency)
-        summary["consistency_plot"] = str(plot_anees(consistency, out / "anees.png"))
-    series = error_series([run_dir(out, r["index"]) for r in results])
-    if series:
-        from roverslam.sweep_viz import plot_error_vs_distance
-
-        summary["plot"] = str(plot_error_vs_distance(series, out / "error_vs_distance.png"))
+    _plots_and_consistency(out, results, summary)
     _write_json(out / "summary.json", summary)
     return summary
 

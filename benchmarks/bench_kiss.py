@@ -130,7 +130,7 @@ def run(scene: Scene, opt: KissOptions, ground_mask=None, per_scan: list | None 
     Ts, dts, cpu, guesses = [], [], [], []
     for pts, steps in zip(scene.scans, scene.odometry, strict=True):
         t0, c0 = time.perf_counter(), time.thread_time()
-        guess = odo.odometry_guess(steps) if opt.guess == "odometry" else None
+        guess = odo.odometry_guess(steps) if opt.guess != "velocity" else None
         rp = (steps[-1].roll, steps[-1].pitch) if steps else None
         Ts.append(odo.register(pts, None, None, guess, rp))
         dts.append(time.perf_counter() - t0)
@@ -172,6 +172,8 @@ def run(scene: Scene, opt: KissOptions, ground_mask=None, per_scan: list | None 
         "source_points": float(np.median(odo.source_points)),
         "ground_fallbacks": odo.fallbacks,
         "odometry_fallbacks": odo.odometry_fallbacks,
+        "rotation_seeds": odo.seed_switches["rotation"],
+        "translation_seeds": odo.seed_switches["translation"],
     }
 
 
@@ -285,7 +287,8 @@ VARIANTS = {
     "kiss-icp-car": lambda: KissOptions.car_default(),
     "kiss-icp": lambda: KissOptions(),
     "kiss-icp-noground": lambda: KissOptions(no_ground=True),
-    "kiss-icp-odom": lambda: KissOptions(guess="odometry"),
+    "kiss-icp-odom": lambda: KissOptions(guess="odometry", ground_source_voxel_m=4.0),
+    "kiss-icp-wheel": lambda: KissOptions(guess="wheel"),
 }
 
 
@@ -417,8 +420,9 @@ def main() -> int:
     results: dict[str, list[dict]] = {v: [] for v in a.variants}
     for s in scenes:
         for v in a.variants:
-            gm = perception_ground_mask() if "noground" in v else None
-            r = run(s, VARIANTS[v](), gm)
+            opt = VARIANTS[v]()
+            gm = perception_ground_mask() if opt.no_ground or opt.ground_source_voxel_m else None
+            r = run(s, opt, gm)
             results[v].append(r)
             print(f"{s.name} {v:18s} " + json.dumps({k: round(x, 4) for k, x in r.items()}))
     ok = True
@@ -438,14 +442,15 @@ def main() -> int:
             ok &= bool(hit)
             line += f"  (target <= {TARGET_MS:.0f} ms: {'OK' if hit else 'MISSED'})"
         print(line)
-    print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
-    sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scenes[0]
-    if sp.velodyne is None:
-        print("(no velodyne/ folder: KISS-ICP's pipeline reads the same scans from memory)")
-    ratio = speed(sp, KissOptions(), a.speed_scans)
-    hit = ratio < 1.2
-    ok &= hit
-    print(f"{'':48s} ratio {ratio:.2f}, target < 1.2x: {'OK' if hit else 'MISSED'}")
+    if a.speed_scans > 0:
+        print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
+        sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scenes[0]
+        if sp.velodyne is None:
+            print("(no velodyne/ folder: KISS-ICP's pipeline reads the same scans from memory)")
+        ratio = speed(sp, KissOptions(), a.speed_scans)
+        hit = ratio < 1.2
+        ok &= hit
+        print(f"{'':48s} ratio {ratio:.2f}, target < 1.2x: {'OK' if hit else 'MISSED'}")
     if a.json:
         a.json.write_text(json.dumps(results, indent=1))
     return 0 if ok else 1

@@ -51,11 +51,13 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     # the paper's traverse) it can stop in a local minimum
     "lm": ("graph", {"solver": "lm", "lm_init": "isam2"}),
     # LIDAR odometry: KISS-ICP with the rover preset, its car default (what tuning buys),
-    # without the ground, seeded by the odometry (slam/lidar_odometry.py)
+    # without the ground, its constant velocity corrected by the odometry and IMU with the
+    # ground thinned in its source, seeded by the odometry alone (slam/lidar_odometry.py)
     "kiss-icp": ("kiss", {"no_ground": False}),
     "kiss-icp-car": ("kiss", {"preset": "car"}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
-    "kiss-icp-odom": ("kiss", {"guess": "odometry"}),
+    "kiss-icp-odom": ("kiss", {"guess": "odometry", "ground_source_voxel_m": 4.0}),
+    "kiss-icp-wheel": ("kiss", {"guess": "wheel"}),
     # the EKF with kiss-icp-odom's increments fused with the wheel's as its motion input
     # (slam/increment.py); the wheel odometry alone where the registration fell back
     "ekf-lo": ("ekf", {"update": "random", "motion": "fuse"}),
@@ -533,12 +535,12 @@ def _read_epochs(
                 odos[n] = KissOdometry(
                     opt,
                     deskew=needs_deskew(f.scan, interval),
-                    ground_mask=_ground_mask() if opt.no_ground else None,
+                    ground_mask=_ground_mask() if _needs_ground(opt) else None,
                     T_base_lidar=dataset.T_base_lidar,
                 )
             odo = odos[n]
             t0 = time.perf_counter()
-            guess = odo.odometry_guess(f.odometry) if odo.opt.guess == "odometry" else None
+            guess = odo.odometry_guess(f.odometry) if odo.opt.guess != "velocity" else None
             T = odo.register(f.scan.points, f.scan.time_offset, float(f.t), guess, rp)
             runtime[n] += time.perf_counter() - t0
             poses[n].append((float(f.t), T))
@@ -563,6 +565,10 @@ def _read_epochs(
             notes=odometry_notes(odo),
         )
     return epochs, runs, skipped, lidar
+
+
+def _needs_ground(opt: Any) -> bool:
+    return bool(opt.no_ground or opt.ground_source_voxel_m)
 
 
 def _ground_mask():

@@ -26,13 +26,31 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
   callable (perception's local-plane segmentation; ``slam`` never imports ``perception``).
   Points are handed to it in a level frame (z up). A scan left with fewer than ``MIN_POINTS``
   is registered whole (counted in ``notes["no_ground_fallbacks"]``).
-- ``guess="odometry"`` (``kiss-icp-odom``): the registration starts from the wheel-odometry and
-  IMU-yaw increment (``odometry_motion``) instead of KISS-ICP's constant-velocity prediction,
-  and the result is checked: if the point-to-plane normal matrix at the solution leaves a
+- ``guess="odometry"`` (``kiss-icp-odom``): the registration starts from KISS-ICP's
+  constant-velocity prediction corrected by the rover's own sensors (``seeded_increment``):
+  its rotation is the IMU's (``odometry_motion``) where the two part by more than
+  ``turn_deg`` (a turn begins or ends: the scene's one turn yaws ~5 deg a scan, and the
+  constant-velocity model loses it), its translation the wheels' where their distance parts
+  from the prediction's by more than ``speed_change`` (the rover starts, stops or changes
+  speed). Elsewhere the prediction is kept: it is the LIDAR's own last motion, so it carries
+  the slip the wheels are blind to, and on this scene's straight legs it is closer to the
+  motion than the IMU's yaw increment (sigma 0.8 deg a sample, against ~0.06 deg a scan
+  for the registration). The choice is a two-model switch on the innovation between the
+  models (in the spirit of multiple-model estimation, Blom & Bar-Shalom 1988, reduced to
+  a hard 3-sigma test). ``guess="wheel"`` starts from the odometry increment alone (the
+  first seeded variant: the IMU's yaw noise then stays in every registration).
+  A seeded result is checked: if the point-to-plane normal matrix at the solution leaves a
   direction unconstrained (``Registration.constraint``), or the result strays from the
-  odometry by more than ``max_deviation_m`` or ``max_deviation_deg``, the odometry increment
-  is kept (counted in
-  ``notes["odometry_fallbacks"]``).
+  guess by more than ``max_deviation_m`` or ``max_deviation_deg``, the guess is kept
+  (counted in ``notes["odometry_fallbacks"]``).
+- ``ground_source_voxel_m``: the registration's source keeps the scan's non-ground returns
+  at the map's resolution (half a voxel) and thins its ground returns to one per
+  ``ground_source_voxel_m`` (KISS-ICP thins every return to 1.5 voxels). On this scene
+  ~99.7 % of the returns are ground; point-to-point ICP gives every source point the same
+  weight in the translation, so the few hundred rock returns that fix the horizontal motion
+  are diluted, each iteration moves a small fraction of the way and ICP runs tens of
+  iterations. Thinned ground still fixes height, roll and pitch. The map is KISS-ICP's (every
+  return at half a voxel). Needs the ``ground_mask`` callable.
 
 KISS-ICP returns T_lidar0_lidark; the rover's estimate is
 T_world_base_k = T_world_base_0 T_base_lidar T_lidar0_lidark T_lidar_base (planar view), with
@@ -68,7 +86,7 @@ from roverslam.datasets.records import OdometryStep, Scan
 from .estimate import Array, Estimate
 
 GroundMask = Callable[[Array], NDArray[np.bool_]]  # (N, 3) level-frame points -> (N,) ground
-Guess = Literal["velocity", "odometry"]
+Guess = Literal["velocity", "odometry", "wheel"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,12 +104,16 @@ class KissOptions:
     convergence: float = 1e-4  # ICP stops when the update's norm falls below this
     max_threads: int = 1  # one: the same scans give the same bits (threaded sums reorder)
     no_ground: bool = False
-    guess: Guess = "velocity"  # initial guess: constant velocity or wheel odometry + IMU yaw
-    # the checks of an odometry-seeded registration (``bench_kiss.py --gate`` measured them
-    # against the truth: the constraint does not tell good from bad registrations on this
-    # scene, so it only flags the degenerate; the deviation does, partly)
+    guess: Guess = "velocity"  # constant velocity, it corrected by the odometry, or the odometry
+    turn_deg: float = 2.4  # "odometry": the IMU's rotation past this (3 sigma of its 0.8 deg)
+    speed_change: float = 0.5  # "odometry": the wheels' translation past this relative change
+    ground_source_voxel_m: float | None = None  # thinned ground in the source (module notes)
+    # the checks of a seeded registration (``bench_kiss.py --gate`` measured them against the
+    # truth: the constraint does not tell good from bad registrations on this scene, so it
+    # only flags the degenerate; registrations part from a good guess by ~0.1-0.3 m, 0.4-1.5
+    # deg of roll and pitch on rolling ground, so the deviation only flags gross failures)
     min_constraint: float = 1e-4  # degenerate below: see ``Registration.constraint``
-    max_deviation_m: float = 0.15  # registration this far from the odometry guess: rejected
+    max_deviation_m: float = 1.0  # registration this far from the guess: rejected
     max_deviation_deg: float = 4.0  # or turned this far from it (5 sigma of the IMU's 0.8 deg)
 
     @classmethod
@@ -177,6 +199,34 @@ def odometry_motion(steps: Sequence[OdometryStep], previous: OdometryStep | None
         roll, pitch, yaw = roll_b, pitch_b, yaw_b
     T_a = se3(rpy_to_matrix(roll0, pitch0, 0.0))
     return invert(T_a) @ se3(rpy_to_matrix(roll, pitch, yaw), p)
+
+
+def rotation_angle(R: Array) -> float:
+    """The angle [rad] of a rotation matrix (3, 3)."""
+    return math.acos(max(-1.0, min(1.0, 0.5 * (float(np.trace(R)) - 1.0))))
+
+
+def seeded_increment(
+    velocity: Array,
+    odometry: Array,
+    turn_deg: float,
+    speed_change: float,
+    T_base_lidar: Array | None = None,
+) -> Array:
+    """The initial increment (4, 4) of ``guess="odometry"``: KISS-ICP's constant-velocity
+    increment ``velocity``, with the rotation of the odometry increment ``odometry`` (wheels
+    and IMU, lidar frame) where their yaws about the base's z axis differ by more than
+    ``turn_deg``, and its translation where their distances differ by more than
+    ``speed_change`` of the larger (see the module notes). ``T_base_lidar``: the mount."""
+    M = np.eye(4) if T_base_lidar is None else np.asarray(T_base_lidar)
+    inc = np.array(velocity, dtype=np.float64, copy=True)
+    yaw_v, yaw_o = (planar_from_se3(M @ T @ invert(M))[2] for T in (velocity, odometry))
+    if abs(float(wrap_angle(yaw_o - yaw_v))) > math.radians(turn_deg):
+        inc[:3, :3] = odometry[:3, :3]
+    d_v, d_o = float(np.linalg.norm(velocity[:3, 3])), float(np.linalg.norm(odometry[:3, 3]))
+    if abs(d_o - d_v) > speed_change * max(d_o, d_v):
+        inc[:3, 3] = odometry[:3, 3]
+    return inc
 
 
 def lidar_motion(T_base_motion: Array, T_base_lidar: Array) -> Array:
@@ -350,14 +400,15 @@ class KissOdometry:
         ground_mask: GroundMask | None = None,
         T_base_lidar: Array | None = None,
     ) -> None:
-        if options.no_ground and ground_mask is None:
-            raise ValueError("no_ground needs a ground_mask callable")
+        if (options.no_ground or options.ground_source_voxel_m) and ground_mask is None:
+            raise ValueError("no_ground and ground_source_voxel_m need a ground_mask callable")
         self.opt = options
         self.deskew = deskew
         self.ground_mask = ground_mask
         self.T_base_lidar = np.eye(4) if T_base_lidar is None else np.asarray(T_base_lidar)
         self.icp = KissICP(config=kiss_config(options, deskew))
         self.fallbacks = 0  # no-ground scans registered whole
+        self.seed_switches = {"rotation": 0, "translation": 0}  # guess="odometry"
         self.odometry_fallbacks = 0  # registrations replaced by the odometry increment
         self.registrations: list[Registration | None] = []  # per scan; None: no guess given
         self.source_points: list[int] = []  # registration points per scan (after voxelising)
@@ -421,17 +472,56 @@ class KissOdometry:
                 ts = None if ts is None else ts[keep]
             else:
                 self.fallbacks += 1
+        ground = None
+        if self.opt.ground_source_voxel_m and not self.opt.no_ground:
+            assert self.ground_mask is not None
+            rng2 = np.einsum("ij,ij->i", pts, pts)
+            keep = (rng2 <= self.opt.max_range_m**2) & (rng2 >= self.opt.min_range_m**2)
+            pts, ts = pts[keep], None if ts is None else ts[keep]  # as KISS-ICP crops
+            ground = np.asarray(self.ground_mask(pts @ self.level(roll_pitch).T), bool)
         stamps = np.array([])
         if self.deskew and ts is not None and len(ts) and ts.max() > ts.min():
             stamps = ts  # KISS-ICP normalises them to [0, 1] itself (equal times give NaN)
-        self._register_frame(pts, stamps, initial_guess)
+        self._register_frame(pts, stamps, initial_guess, ground)
         return self.icp.last_pose.copy()
 
-    def _register_frame(self, pts: Array, stamps: Array, increment: Array | None) -> None:
+    def _seed(self, increment: Array | None) -> Array | None:
+        """The initial increment of the guess mode (None: KISS-ICP's constant velocity)."""
+        if increment is None or self.opt.guess != "odometry":
+            return increment
+        v = self.icp.last_delta
+        opt = self.opt
+        inc = seeded_increment(v, increment, opt.turn_deg, opt.speed_change, self.T_base_lidar)
+        self.seed_switches["rotation"] += not np.array_equal(inc[:3, :3], v[:3, :3])
+        self.seed_switches["translation"] += not np.array_equal(inc[:3, 3], v[:3, 3])
+        return inc
+
+    def _voxelize(self, frame: Array, ground: NDArray[np.bool_] | None) -> tuple[Array, Array]:
+        """(source, map points) of a frame: KISS-ICP's ``voxelize``, or with
+        ``ground_source_voxel_m`` the ground thinned in the source (module notes)."""
+        if ground is None or len(ground) != len(frame):
+            return self.icp.voxelize(frame)
+        from kiss_icp.voxelization import voxel_down_sample
+
+        half = 0.5 * self.icp.config.mapping.voxel_size
+        low = voxel_down_sample(frame[ground], half) if ground.any() else np.zeros((0, 3))
+        high = voxel_down_sample(frame[~ground], half) if (~ground).any() else np.zeros((0, 3))
+        assert self.opt.ground_source_voxel_m is not None
+        thin = voxel_down_sample(low, self.opt.ground_source_voxel_m) if len(low) else low
+        return np.vstack([high, thin]), np.vstack([low, high])
+
+    def _register_frame(
+        self,
+        pts: Array,
+        stamps: Array,
+        increment: Array | None,
+        ground: NDArray[np.bool_] | None = None,
+    ) -> None:
         """KissICP.register_frame with an optional initial increment (see the class notes)."""
         icp = self.icp
+        increment = self._seed(increment)
         frame = icp.preprocessor.preprocess(pts, stamps, icp.last_delta)
-        source, frame_downsample = icp.voxelize(frame)
+        source, frame_downsample = self._voxelize(frame, ground)
         self.source_points.append(len(source))
         sigma = icp.adaptive_threshold.get_threshold()
         guess = icp.last_pose @ (icp.last_delta if increment is None else increment)
@@ -450,7 +540,7 @@ class KissOdometry:
         icp.local_map.update(frame_downsample, new_pose)
         icp.last_delta = np.linalg.inv(icp.last_pose) @ new_pose
         icp.last_pose = new_pose
-        if self.opt.guess == "odometry" or increment is not None:
+        if self.opt.guess != "velocity" or increment is not None:
             from scipy.spatial import cKDTree
 
             self._target = (frame_downsample, cKDTree(frame_downsample))
@@ -464,7 +554,7 @@ class KissOdometry:
         inc = invert(self.icp.last_pose) @ pose
         reg = registration_quality(source, inc, *self._target, max_distance_m=max_d)
         dev = invert(guess) @ pose
-        angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(dev[:3, :3]) - 1.0))))
+        angle = rotation_angle(dev[:3, :3])
         reg = dataclasses.replace(
             reg, deviation_m=float(np.linalg.norm(dev[:3, 3])), deviation_deg=math.degrees(angle)
         )
@@ -508,6 +598,7 @@ def odometry_notes(odo: KissOdometry) -> dict[str, object]:
         "no_ground": odo.opt.no_ground,
         "no_ground_fallbacks": odo.fallbacks,
         "odometry_fallbacks": odo.odometry_fallbacks,
+        "seed_switches": dict(odo.seed_switches),
         "scans": n,
         "source_points_median": float(np.median(odo.source_points)) if n else 0.0,
     }
@@ -522,7 +613,7 @@ def run_kiss_icp(
     ground_mask: GroundMask | None = None,
 ) -> Estimate:
     """KISS-ICP over the frames' scans, as rover poses from the initial pose q0 (with
-    ``options.guess == "odometry"``, seeded by each frame's odometry samples)."""
+    ``options.guess`` "odometry" or "wheel", seeded by each frame's odometry samples)."""
     frames = list(frames)
     interval = float(np.median(np.diff([f.t for f in frames]))) if len(frames) > 1 else 0.0
     odo: KissOdometry | None = None
@@ -539,7 +630,7 @@ def run_kiss_icp(
                 T_base_lidar=T_base_lidar,
             )
         t0 = time.perf_counter()
-        guess = odo.odometry_guess(f.odometry) if options.guess == "odometry" else None
+        guess = odo.odometry_guess(f.odometry) if options.guess != "velocity" else None
         rp = (f.odometry[-1].roll, f.odometry[-1].pitch) if f.odometry else None
         Ts.append(odo.register(f.scan.points, f.scan.time_offset, f.t, guess, rp))
         runtime += time.perf_counter() - t0

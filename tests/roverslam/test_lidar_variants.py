@@ -62,7 +62,7 @@ def test_scenario_options_reach_kiss_icp_through_the_bench() -> None:
             }
         }
     )
-    odo = KissOdometry(kiss_options("kiss-icp-odom", sc))
+    odo = KissOdometry(kiss_options("kiss-icp-odom", sc), ground_mask=lambda p: p[:, 2] < -1.6)
     cfg = odo.config
     assert (cfg.mapping.voxel_size, cfg.mapping.max_points_per_voxel) == (0.45, 6)
     assert cfg.adaptive_threshold.fixed_threshold == 0.3

@@ -22,6 +22,7 @@ from roverslam.slam.lidar_odometry import (
     planar_motion,
     registration_quality,
     run_kiss_icp,
+    seeded_increment,
 )
 
 from roverslam.synthetic import synthetic_dataset
@@ -102,7 +103,8 @@ def test_without_a_guess_our_driver_is_kiss_icp_bit_for_bit() -> None:
 
 def test_a_guessed_registration_is_checked_and_kept_when_constrained() -> None:
     room = _box_room(np.random.default_rng(5))
-    odo = KissOdometry(KissOptions(max_range_m=30.0, voxel_size_m=0.5, guess="odometry"))
+    opt = KissOptions(max_range_m=30.0, voxel_size_m=0.5, guess="wheel", max_deviation_m=0.15)
+    odo = KissOdometry(opt)
     step = se3_from_planar(-0.3, 0.1, 0.02)
     T = np.eye(4)
     for k in range(4):
@@ -116,6 +118,56 @@ def test_a_guessed_registration_is_checked_and_kept_when_constrained() -> None:
     # a guess 1 m off along the wall is more than the registration may move: rejected
     odo.register((room - T[:3, 3]) @ T[:3, :3], initial_guess=step @ se3(t=[0.0, 1.0, 0.0]))
     assert odo.odometry_fallbacks == 1 and odo.last_registration.fallback
+
+
+def test_the_seed_keeps_constant_velocity_unless_the_imu_turns_or_the_speed_changes() -> None:
+    v = se3_from_planar(0.6, 0.0, 0.001)
+    # the odometry 1 deg off the prediction (inside 3 sigma of the IMU): the prediction kept
+    o = se3_from_planar(0.62, 0.01, np.radians(1.0))
+    assert np.array_equal(seeded_increment(v, o, 2.4, 0.5), v)
+    # a turn begins (5 deg): the odometry's rotation, the prediction's translation
+    o = se3_from_planar(0.62, 0.01, np.radians(5.0))
+    inc = seeded_increment(v, o, 2.4, 0.5)
+    assert_allclose(inc[:3, :3], o[:3, :3])
+    assert_allclose(inc[:3, 3], v[:3, 3])
+    # starting from rest: the prediction stands still, the wheels moved 0.6 m
+    start = se3_from_planar(0.6, 0.0, 0.0)
+    assert_allclose(seeded_increment(np.eye(4), start, 2.4, 0.5), start)
+    # yaw is compared about the base's z axis: a LIDAR mounted pitched 90 deg (its own z
+    # axis horizontal) sees the base's 5 deg turn as a rotation about its x axis
+    pitched = se3(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]), [0.5, 0, 1.8])
+    v_l, o_l = (lidar_motion(se3_from_planar(0.6, 0.0, a), pitched) for a in (0.0, 0.087))
+    assert_allclose(seeded_increment(v_l, o_l, 2.4, 0.5, pitched)[:3, :3], o_l[:3, :3])
+    o_small = lidar_motion(se3_from_planar(0.6, 0.0, 0.02), pitched)
+    assert np.array_equal(seeded_increment(v_l, o_small, 2.4, 0.5, pitched), v_l)
+
+
+def test_the_ground_is_thinned_in_the_source_and_kept_in_the_map() -> None:
+    from kiss_icp.voxelization import voxel_down_sample
+
+    room = _box_room(np.random.default_rng(6))
+    ground = _level_ground_mask(room)
+    opt = KissOptions(max_range_m=30.0, voxel_size_m=0.5, ground_source_voxel_m=4.0)
+    with pytest.raises(ValueError, match="ground_mask"):
+        KissOdometry(opt)
+    odo = KissOdometry(opt, ground_mask=_level_ground_mask)
+    source, mapped = odo._voxelize(room, ground)
+    walls, floor = (voxel_down_sample(room[m], 0.25) for m in (~ground, ground))
+    assert len(mapped) == len(walls) + len(floor)  # the map: every return at half a voxel
+    assert len(source) == len(walls) + len(voxel_down_sample(floor, 4.0))
+    assert np.sum(source[:, 2] < -1.6) <= 36  # a 20 m square floor spans 6 x 6 cells of 4 m
+    # without the option it is KISS-ICP's own voxelisation (the floor at 1.5 voxels)
+    plain = KissOdometry(KissOptions(max_range_m=30.0, voxel_size_m=0.5))
+    src, down = plain._voxelize(room, None)
+    ref_src, ref_down = plain.icp.voxelize(room)
+    assert np.array_equal(src, ref_src) and np.array_equal(down, ref_down)
+    assert np.sum(src[:, 2] < -1.6) > 100
+    # the registration runs on it and records what the seed did
+    T = np.eye(4)
+    for k in range(3):
+        odo.register((room - T[:3, 3]) @ T[:3, :3])
+        T = T @ se3_from_planar(-0.3, 0.1, 0.02)
+    assert_allclose(planar_from_se3(odo.icp.last_pose), [-0.6, 0.2, 0.04], atol=0.03)
 
 
 def _step(t: float, dt: float, d: float, yaw: float) -> OdometryStep:
@@ -220,8 +272,9 @@ SCENE = dict(
         KissOptions(**SCENE),
         KissOptions(**SCENE, no_ground=True),
         KissOptions(**SCENE, guess="odometry"),
+        KissOptions(**SCENE, guess="wheel", max_deviation_m=0.15),
     ],
-    ids=["kiss-icp", "noground", "odom"],
+    ids=["kiss-icp", "noground", "odom", "wheel"],
 )
 def test_kiss_icp_drift_on_a_short_scene_with_relief(scene, options: KissOptions) -> None:
     truth = scene.groundtruth.planar

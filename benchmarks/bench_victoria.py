@@ -7,9 +7,12 @@ ambiguity rule), the evidence behind realdata's noise scales (the reference's re
 caps the pairwise precision against the file (ids the file gives twice to one tree, and its
 measurements far from their tree), and the targets; exits 1 when one is missed:
 
-  EKF-JCBB (update all, FEJ): pairwise association precision >= 0.98, recall >= 0.95;
-  landmarks within 10 % of 151. iSAM2 with the file's association: ATE against the reference
-  <= 0.05 m. Whole-run time: EKF <= 5 s, iSAM2 <= 30 s.
+  EKF-JCBB (update all, FEJ): pairwise association precision >= 0.98, recall >= 0.95, against
+  the file's association with the ids it gives one tree twice joined
+  (realdata.same_landmark_ids: within 1 m in the reference, never observed in the same epoch;
+  the figures against the raw file are printed beside them); landmarks within 10 % of 151.
+  iSAM2 with the file's association: ATE against the reference <= 0.05 m. Whole-run time:
+  EKF <= 5 s, iSAM2 <= 30 s.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_victoria.py [--poses N] [--json F]
 """
@@ -26,14 +29,13 @@ from roverslam.datasets.gtsam_data import open_gtsam
 
 from roverslam import realdata as R
 
-TARGETS = [  # (variant, metric, comparison, bound)
-    ("ekf-jcbb", "pair_precision", ">=", 0.98),
-    ("ekf-jcbb", "pair_recall", ">=", 0.95),
+TARGETS = [  # (variant, metric, comparison, bound); association against the joined file
+    ("ekf-jcbb", "pair_precision_joined", ">=", 0.98),
+    ("ekf-jcbb", "pair_recall_joined", ">=", 0.95),
     ("isam2-oracle", "ate_origin_m", "<=", 0.05),
     ("ekf-jcbb", "runtime_s", "<=", 5.0),
     ("isam2-oracle", "runtime_s", "<=", 30.0),
 ]
-SAME_TREE_M = 1.0  # two file ids whose reference landmarks are closer: one tree named twice
 FAR_M = 3.0  # a measurement this far from its landmark in the reference: a file mislabel
 
 
@@ -75,27 +77,19 @@ def residuals(ds, ref) -> dict:
     }
 
 
-def file_association_faults(ds, ref) -> dict:
-    """Ids the file gives to one tree twice (reference landmarks within SAME_TREE_M, never
-    seen in the same epoch), the precision any associator that joins them is capped at, and
-    the measurements lying more than FAR_M from their landmark."""
+def file_association_faults(ds, ref, joins) -> dict:
+    """The ids the scoring joins (``joins``, realdata.same_landmark_ids: one tree named twice),
+    the precision against the raw file any associator that joins them is capped at, and the
+    measurements lying more than FAR_M from their landmark."""
     g = ds.graph
-    pl, lab = _local(ref, ds)
+    pl, _ = _local(ref, ds)
     far = np.flatnonzero(np.hypot(*(pl - g.meas_xy).T) > FAR_M)
-    ids = list(dict.fromkeys(g.meas_landmark.tolist()))
-    L = ref.landmark_xy
-    D = np.hypot(*(L[:, None] - L[None]).transpose(2, 0, 1))
-    poses = {i: set(g.meas_pose[lab == i].tolist()) for i in range(len(ids))}
-    twice = [
-        (ids[i], ids[j], float(D[i, j]))
-        for i, j in zip(*np.nonzero(np.triu(D < SAME_TREE_M, 1)), strict=True)
-        if not poses[i] & poses[j]
-    ]
-    true_pairs = R.pairwise_association(g.meas_landmark, g.meas_landmark)["pairs_true"]
-    joined = sum(len(poses[ids.index(a)]) * len(poses[ids.index(b)]) for a, b, _ in twice)
+    true = g.meas_landmark
+    raw = R.pairwise_association(true, true)["pairs_true"]
+    joined = R.pairwise_association(R.join_ids(true, joins), true)["pairs_true"]
     return {
-        "ids_named_twice": [(a, b, round(d, 2)) for a, b, d in twice],
-        "precision_cap": true_pairs / (true_pairs + joined) if true_pairs else float("nan"),
+        "ids_named_twice": [(a, b, round(d, 2)) for a, b, d in joins],
+        "precision_cap": raw / joined if joined else float("nan"),
         "far_measurements": [
             (int(g.meas_pose[m]), int(g.meas_landmark[m]), int(g.meas_lines[m])) for m in far
         ],
@@ -119,9 +113,9 @@ def main(argv: list[str] | None = None) -> int:
         file_noise = R.run_variant(
             ds, "ekf-jcbb", noise=R.noise_for(ds, (1.0, 1.0)), measurement_scale=1.0
         )
-        rep.rows["ekf-jcbb (file's noise)"] = R.score(file_noise, ref, ids, n_lm)
+        rep.rows["ekf-jcbb (file's noise)"] = R.score(file_noise, ref, ids, n_lm, rep.joins)
         no_amb = R.run_variant(ds, "ekf-jcbb", gating=replace(R.REAL_GATING, ambiguity_d2=None))
-        rep.rows["ekf-jcbb (no ambiguity rule)"] = R.score(no_amb, ref, ids, n_lm)
+        rep.rows["ekf-jcbb (no ambiguity rule)"] = R.score(no_amb, ref, ids, n_lm, rep.joins)
     t_dr = rep.rows["dr"]["runtime_s"]
     for row in rep.rows.values():
         row["runtime_over_dr"] = row["runtime_s"] / t_dr if t_dr > 0 else float("nan")
@@ -130,27 +124,26 @@ def main(argv: list[str] | None = None) -> int:
     for name, row in rep.rows.items():
         print(f"  {name}: {row['runtime_s']:.2f} s, {row['runtime_over_dr']:.0f}x")
     res = residuals(ds, ref)
-    faults = file_association_faults(ds, ref)
+    faults = file_association_faults(ds, ref, rep.joins)
     print(f"\nreference residuals: {res}")
     print(
         f"noise of the associating variants: odometry sigma x {R.NOISE_SCALE}, measurement "
         f"covariance x {R.MEASUREMENT_SCALE}; gating {R.REAL_GATING}"
     )
     print(
-        f"file association: ids named twice (id, id, m apart) {faults['ids_named_twice']}: "
-        f"pairwise precision of an associator joining them <= {faults['precision_cap']:.4f}; "
-        f"measurements > {FAR_M} m from their landmark (pose, id, line): "
-        f"{faults['far_measurements']}"
+        f"file association: ids named twice (id, id, m apart; within {R.SAME_LANDMARK_M} m in "
+        f"the reference, never observed in the same epoch) {faults['ids_named_twice']}: "
+        f"pairwise precision against the raw file of an associator joining them <= "
+        f"{faults['precision_cap']:.4f}; measurements > {FAR_M} m from their landmark (pose, "
+        f"id, line): {faults['far_measurements']}"
     )
-    est = rep.estimates.get("ekf-jcbb")
-    if est is not None and faults["ids_named_twice"]:  # the file with each such pair joined
-        true, labels = R.flat_association(est, ids)
-        for a, b, _ in faults["ids_named_twice"]:
-            true = np.where(true == b, a, true)
-        joined = R.pairwise_association(true, labels)
+    row = rep.rows.get("ekf-jcbb")
+    if row is not None:
         print(
-            f"ekf-jcbb against the file with those ids joined: precision "
-            f"{joined['pair_precision']:.4f}, recall {joined['pair_recall']:.4f}"
+            f"ekf-jcbb pairwise precision / recall: {row['pair_precision']:.4f} / "
+            f"{row['pair_recall']:.4f} against the raw file, "
+            f"{row.get('pair_precision_joined', float('nan')):.4f} / "
+            f"{row.get('pair_recall_joined', float('nan')):.4f} against the joined file (gated)"
         )
     print(f"conversion: {ds.conversion}")
     failed = []

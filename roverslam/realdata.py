@@ -14,7 +14,12 @@ is scored against it:
   are compared on pairs of measurements, "the same landmark" or not (``pairwise_association``):
   precision = pairs the estimator joins that the file joins too / pairs the estimator joins,
   recall = the same / pairs the file joins. A measurement the estimator left unassociated (-1)
-  joins nothing. Counted from label histograms, O(n log n), never over the n^2 pairs.
+  joins nothing. Counted from label histograms, O(n log n), never over the n^2 pairs. The
+  file names some trees twice (two ids within ``SAME_LANDMARK_M`` in the reference, never
+  observed in the same epoch: ``same_landmark_ids``); the figures are given against the
+  file's association as it is and, ``*_joined``, with each such group as one landmark. The
+  joined ids are a fact of the report (``reference_ids_joined``); the estimators never see
+  them.
 
 Variants (``VARIANTS``): ``dr``; ``ekf-nn``, ``ekf-jcbb``, ``ekf-oracle`` (EKF with every
 re-observed landmark per epoch, ``update="all"``, and first-estimates Jacobians, ``fej=True``);
@@ -63,6 +68,12 @@ VARIANTS = (
 OPTIONAL_VARIANTS = ("isam2-nn", "lm-jcbb")
 REFERENCE = "lm-oracle"
 MAP_GATE_M = 2.0  # [m] a landmark matches a reference landmark only this close
+# Two ids of the file's association closer than this in the reference, and never observed in
+# the same epoch, are taken for one tree named twice (``same_landmark_ids``): the measurements
+# scatter about 0.3 m about their tree (the reference's residuals, bench_victoria.py), so no
+# associator can tell two such ids apart, and two real trees this close would show up together
+# in some scan
+SAME_LANDMARK_M = 1.0
 # Victoria Park has no clutter (every measurement is a tree of the file's association) and 28
 # of its 151 trees are seen once: a landmark joins the map at its first sighting
 # (confirm_hits 1), else the map could hold at most 123 of them. About 6 % of the
@@ -191,6 +202,86 @@ def flat_association(
     return a, b
 
 
+# --- the reference's association, cleaned for scoring ----------------------------------------
+
+
+def reference_positions(
+    ref: Estimate, ids: Sequence[Sequence[int | None]]
+) -> dict[int, np.ndarray]:
+    """Each file id's landmark (2,) [m] in the reference (an oracle estimate: its labels index
+    ``landmark_xy`` and follow the file's ids)."""
+    a, b = flat_association(ref, ids)
+    keep = (a >= 0) & (b >= 0)
+    return {int(i): ref.landmark_xy[j] for i, j in zip(a[keep], b[keep], strict=True)}
+
+
+def same_landmark_ids(
+    ids: Sequence[Sequence[int | None]],
+    positions: dict[int, np.ndarray],
+    max_apart_m: float = SAME_LANDMARK_M,
+) -> list[tuple[int, int, float]]:
+    """Ids of the file's association that name one physical landmark twice: (a, b, distance
+    [m]) with a < b, their reference positions within ``max_apart_m`` and no epoch observing
+    both (a sensor sees each tree once per scan, so two ids seen together are two trees).
+
+    Pairs are joined nearest first, as a union of groups: a pair joins only when no epoch
+    observes a member of each group, so a chain of near ids never merges trees seen together.
+    ``ids`` per epoch (the truth stream); ``positions`` id -> (2,) [m] (``reference_positions``).
+    """
+    names = sorted(positions)
+    if len(names) < 2:
+        return []
+    xy = np.array([positions[i] for i in names])
+    D = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+    near = [(D[i, j], i, j) for i, j in zip(*np.nonzero(np.triu(D <= max_apart_m, 1)), strict=True)]
+    if not near:
+        return []
+    where = {n: k for k, n in enumerate(names)}
+    seen: list[set[int]] = [set() for _ in names]  # epochs observing each id
+    for k, row in enumerate(ids):
+        for i in row:
+            if i is not None and int(i) in where:
+                seen[where[int(i)]].add(k)
+    group = list(range(len(names)))  # union-find over indices into names
+
+    def root(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
+
+    epochs = {i: set(s) for i, s in enumerate(seen)}  # per group root: epochs of its members
+    joined = []
+    for d, i, j in sorted(near):
+        ri, rj = root(int(i)), root(int(j))
+        if ri == rj or epochs[ri] & epochs[rj]:
+            continue
+        group[rj] = ri
+        epochs[ri] |= epochs.pop(rj)
+        joined.append((names[int(i)], names[int(j)], float(d)))
+    return joined
+
+
+def join_ids(true_ids: np.ndarray, joins: Sequence[tuple[int, int, float]]) -> np.ndarray:
+    """``true_ids`` (n,) with every id of a joined group (``same_landmark_ids``) replaced by the
+    group's smallest id; negative entries (no id) unchanged."""
+    rep: dict[int, int] = {}
+
+    def find(i: int) -> int:
+        while rep.get(i, i) != i:
+            i = rep[i]
+        return i
+
+    for a, b, _ in joins:
+        ra, rb = find(int(a)), find(int(b))
+        if ra != rb:
+            rep[max(ra, rb)] = min(ra, rb)
+    out = np.asarray(true_ids, dtype=np.int64).copy()
+    for i in {int(v) for v in out if v >= 0 and int(v) in rep}:
+        out[out == i] = find(i)
+    return out
+
+
 # --- running and scoring ---------------------------------------------------------------------
 
 
@@ -251,8 +342,11 @@ def score(
     ref: Estimate,
     ids: Sequence[Sequence[int | None]],
     n_landmarks: int,
+    joins: Sequence[tuple[int, int, float]] = (),
 ) -> dict[str, float | int | None]:
-    """One variant against the reference and the file's association (module doc)."""
+    """One variant against the reference and the file's association (module doc); with
+    ``joins`` (``same_landmark_ids``) the pairwise figures also against the file's association
+    with each joined group as one landmark (``pair_precision_joined``, ``pair_recall_joined``)."""
     T0 = origin_alignment(est.poses, ref.poses)
     e0 = position_errors(apply_se2(T0, est.poses), ref.poses)
     Ts = umeyama_se2(est.poses[:, :2], ref.poses[:, :2])
@@ -268,7 +362,12 @@ def score(
         "runtime_s": float(est.runtime_s),
     }
     if est.associations:
-        out.update(pairwise_association(*flat_association(est, ids)))
+        true, labels = flat_association(est, ids)
+        out.update(pairwise_association(true, labels))
+        if joins:
+            j = pairwise_association(join_ids(true, joins), labels)
+            out["pair_precision_joined"] = j["pair_precision"]
+            out["pair_recall_joined"] = j["pair_recall"]
         m = map_assignment(est.landmark_xy, ref.landmark_xy, T0, gate_m=MAP_GATE_M)
         out["map_rmse_m"], out["map_matched"] = m["map_rmse_m"], m["map_assigned"]
     return out
@@ -283,6 +382,7 @@ class RealDataReport:
     rows: dict[str, dict] = field(default_factory=dict)  # variant -> score()
     estimates: dict[str, Estimate] = field(default_factory=dict)
     facts: dict = field(default_factory=dict)  # noise, gating, conversion, wall times
+    joins: list[tuple[int, int, float]] = field(default_factory=list)  # same_landmark_ids
 
     def to_dict(self) -> dict:
         return {
@@ -328,11 +428,15 @@ def benchmark(
             "reference_wall_s": ref_s,
         },
     )
+    joins = same_landmark_ids(ids, reference_positions(ref, ids))
+    report.joins = joins
+    report.facts["same_landmark_m"] = SAME_LANDMARK_M
+    report.facts["reference_ids_joined"] = [[a, b, round(d, 3)] for a, b, d in joins]
     n_lm = int(getattr(dataset, "n_landmarks", 0))
     for name in variants:
         est = ref if name == REFERENCE else run_variant(dataset, name, epochs=epochs, gating=gating)
         report.estimates[name] = est
-        report.rows[name] = score(est, ref, ids, n_lm)
+        report.rows[name] = score(est, ref, ids, n_lm, joins)
     return report
 
 
@@ -353,12 +457,19 @@ def format_table(report: RealDataReport) -> str:
         ("landmarks", "landmarks"),
         ("pair_precision", "pair precision"),
         ("pair_recall", "pair recall"),
+        ("pair_precision_joined", "precision (joined)"),
+        ("pair_recall_joined", "recall (joined)"),
         ("map_rmse_m", "map vs ref [m]"),
         ("runtime_s", "time [s]"),
     ]
+    joined = report.facts.get("reference_ids_joined") or []
     lines = [
         f"{report.dataset}: against {REFERENCE} (batch LM, the file's association); "
         f"{report.facts.get('poses')} poses, {report.facts.get('measurements')} measurements",
+        "pair precision/recall against the file's association; (joined): with the file's ids "
+        f"{', '.join(f'{a}/{b}' for a, b, _ in joined) or '(none)'} taken for one landmark each "
+        f"(within {report.facts.get('same_landmark_m', SAME_LANDMARK_M)} m in the reference, "
+        "never observed in the same epoch)",
         "",
         "| variant | " + " | ".join(h for _, h in cols) + " |",
         "|---" * (len(cols) + 1) + "|",
@@ -435,6 +546,7 @@ __all__ = [
     "RANGE_VARIANTS",
     "REAL_GATING",
     "REFERENCE",
+    "SAME_LANDMARK_M",
     "VARIANTS",
     "RealDataReport",
     "benchmark",
@@ -442,11 +554,14 @@ __all__ = [
     "file_ids",
     "flat_association",
     "format_table",
+    "join_ids",
     "noise_for",
     "pairwise_association",
     "range_dead_reckoning",
     "range_only_benchmark",
+    "reference_positions",
     "run_variant",
+    "same_landmark_ids",
     "scale_measurements",
     "score",
     "start_for",

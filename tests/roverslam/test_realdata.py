@@ -51,6 +51,37 @@ def test_pairwise_association_ignores_label_names_and_punishes_splits() -> None:
     assert none["pair_recall"] == 0.0 and none["unassociated"] == 5
 
 
+def _planted() -> tuple[list[tuple[int | None, ...]], dict[int, np.ndarray]]:
+    """Five trees: 3 and 9 one tree named twice (0.5 m apart, seen in different epochs); 4 and
+    5 two trees 0.5 m apart seen together in epoch 1; 7 alone, 0.9 m from 9 and co-observed
+    with 3."""
+    ids: list[tuple[int | None, ...]] = [(3, 4), (4, 5, None), (9,), (3, 7), ()]
+    xy = {3: (0.0, 0.0), 9: (0.5, 0.0), 4: (10.0, 0.0), 5: (10.5, 0.0), 7: (1.4, 0.0)}
+    return ids, {k: np.array(v) for k, v in xy.items()}
+
+
+def test_same_landmark_ids_joins_a_planted_double_name_and_not_a_co_observed_pair() -> None:
+    ids, xy = _planted()
+    assert R.same_landmark_ids(ids, xy, max_apart_m=1.0) == [(3, 9, pytest.approx(0.5))]
+    # 4/5 are as near as 3/9 but seen in one epoch: two trees, never joined
+    assert all({a, b} != {4, 5} for a, b, _ in R.same_landmark_ids(ids, xy, max_apart_m=5.0))
+    # 7 is 0.9 m from 9 but seen with 3, which 9 already joined: the chain does not merge it
+    assert R.same_landmark_ids(ids, xy, max_apart_m=1.0) == R.same_landmark_ids(ids, xy, 0.95)
+    assert R.same_landmark_ids(ids, xy, max_apart_m=0.4) == []
+
+
+def test_joined_ids_raise_precision_of_an_associator_that_merges_the_double_name() -> None:
+    ids, xy = _planted()
+    joins = R.same_landmark_ids(ids, xy)
+    true = np.array([i for row in ids for i in row if i is not None])  # 3 4 4 5 9 3 7
+    labels = np.array([0, 1, 1, 2, 0, 0, 3])  # 3 and 9 mapped to one landmark
+    assert_array_equal(R.join_ids(true, joins), [3, 4, 4, 5, 3, 3, 7])
+    raw = R.pairwise_association(true, labels)
+    joined = R.pairwise_association(R.join_ids(true, joins), labels)
+    assert raw["pair_precision"] == pytest.approx(2 / 4)  # (3,3) and (4,4) of four joined pairs
+    assert joined["pair_precision"] == joined["pair_recall"] == 1.0
+
+
 @pytest.fixture(scope="module")
 def prefix_report() -> R.RealDataReport:
     ds = open_gtsam("victoria_park", max_poses=PREFIX)
@@ -68,11 +99,19 @@ def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
     assert rows["isam2-oracle"]["landmarks"] == n_ids
     # EKF-JCBB on its own association (measured precision 0.933, recall 0.997, 52 landmarks,
     # ATE 2.2 m). The precision's ceiling on this prefix is below 1: the file gives two ids to
-    # each of two trees (34/189, 41/179: 0.6 and 0.8 m apart in the reference, never seen in
-    # the same epoch), which any associator with a 0.3 m measurement noise joins, and labels a
-    # measurement of pose 413 with a tree 7 m from it (bench_victoria.py lists both)
+    # each of three trees seen here (34/189, 41/179, 108/756: 0.6, 0.8 and 0.15 m apart in the
+    # full run's reference, never seen in the same epoch), which any associator with a 0.3 m
+    # measurement noise joins, and labels a measurement of pose 413 with a tree 7 m from it
+    # (bench_victoria.py lists both)
     ekf = rows["ekf-jcbb"]
     assert ekf["pair_precision"] > 0.9 and ekf["pair_recall"] > 0.98
+    # the scoring's own test for a double name: on this prefix's reference only 108/756 lies
+    # within 1 m (measured 0.56 m; 34/189 1.2 m and 41/179 1.5 m, from fewer sightings)
+    joined = {(a, b) for a, b, _ in prefix_report.facts["reference_ids_joined"]}
+    assert joined == {(108, 756)}
+    assert ekf["pair_precision_joined"] > ekf["pair_precision"]  # measured 0.938 vs 0.933
+    assert rows["lm-oracle"]["pair_precision_joined"] == 1.0  # it keeps them apart
+    assert rows["lm-oracle"]["pair_recall_joined"] < 1.0
     assert abs(ekf["landmarks"] - n_ids) <= 0.1 * n_ids
     assert ekf["ate_origin_m"] < 4.0
     table = R.format_table(prefix_report)

@@ -1,18 +1,28 @@
 """Range-only SLAM on the CMU Plaza sets shipped with GTSAM (Plaza1, Plaza2): dead reckoning,
 iSAM2 and LM through GTSAM's range factors (slam/graph.py ``run_range_only``, after GTSAM's
 ``RangeISAMExample_plaza2.cpp``), scored against the GPS truth and the surveyed beacons
-(roverslam/realdata.py ``range_only_benchmark``). Prints one table per set; run times beside
-dead reckoning's of the same run. No target is stated for these sets yet: exits 0 unless a run
-fails.
+(roverslam/realdata.py ``range_only_benchmark``).
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_plaza.py [--sets plaza1,plaza2]
+The graphs run with realdata's ``PLAZA_FITTED``, the sensor model fitted on Plaza1 against its
+truth (``fit_range_noise``): Plaza2 is held out, Plaza1 in-sample. Printed beside them: the fit
+of each set, each set run with the other set's fit (both held out), ``isam2-example`` (GTSAM's
+example values, ``PLAZA_EXAMPLE``) and iSAM2 without the standstill heading bias. Run times
+beside dead reckoning's of the same run. Targets, on every set: with ``PLAZA_FITTED`` and with
+the other set's fit, iSAM2 and LM below dead reckoning's ATE, as run and SE(2)-aligned; exits 1
+on a miss. ``--readme`` also holds the README's ``<!-- figure: plaza KEY VALUE -->`` figures
+to this run (within 10 %).
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_plaza.py [--readme] [--json F]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
+from dataclasses import replace
+from pathlib import Path
 
 from roverslam.datasets.gtsam_data import PLAZA, open_plaza
 
@@ -26,28 +36,94 @@ COLS = [
     ("beacon_error_se2_m", "beacons SE(2) [m]"),
     ("runtime_s", "time [s]"),
 ]
+GATED = ("isam2", "lm")  # each below dr on both ATEs
+README = Path(__file__).resolve().parents[1] / "README.md"
+README_TOLERANCE = 0.10
+
+
+def _table(title: str, rep: dict) -> None:
+    t_dr = rep["variants"]["dr"]["runtime_s"]
+    print(f"\n{title}: {rep['poses']} poses, {rep['ranges']} ranges; against GPS truth")
+    print("| variant | " + " | ".join(h for _, h in COLS) + " | time / dr |")
+    print("|---" * (len(COLS) + 2) + "|")
+    for v, row in rep["variants"].items():
+        cells = [f"{row[k]:.3f}" if k in row else "-" for k, _ in COLS]
+        print(f"| {v} | " + " | ".join(cells) + f" | {row['runtime_s'] / t_dr:.0f}x |")
+
+
+def _misses(label: str, rep: dict) -> list[str]:
+    rows, out = rep["variants"], []
+    for v in GATED:
+        for m in ("ate_m", "ate_se2_m"):
+            got, bound = rows[v][m], rows["dr"][m]
+            ok = got < bound
+            print(f"{'ok  ' if ok else 'MISS'} {label} {v}.{m} = {got:.3f} < dr's {bound:.3f}")
+            if not ok:
+                out.append(f"{label} {v}.{m} = {got:.3f}, dead reckoning's {bound:.3f}")
+    return out
+
+
+def readme_check(measured: dict[str, float]) -> list[str]:
+    """Each ``<!-- figure: plaza KEY VALUE -->`` of the README against ``measured``."""
+    flat = " ".join(README.read_text().split())
+    out = []
+    for key, text in re.findall(r"<!-- figure: plaza ([\w.-]+) ([0-9.]+) -->", flat):
+        claim, got = float(text), measured.get(key)
+        good = got is not None and abs(got - claim) <= README_TOLERANCE * claim + 0.0015
+        print(f"  README plaza {key:28s} {got} vs {claim:g}  {'OK' if good else 'MISSED'}")
+        if not good:
+            out.append(f"README plaza {key} = {claim:g}, this run {got}")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sets", default=",".join(PLAZA))
+    ap.add_argument("--readme", action="store_true", help="check the README's figures too")
     ap.add_argument("--json", default=None, help="write the reports here")
     args = ap.parse_args(argv)
-    out = []
-    for name in args.sets.split(","):
-        rep = R.range_only_benchmark(open_plaza(name))
+    names = args.sets.split(",")
+    data = {n: open_plaza(n) for n in names}
+    fits = {n: R.fit_range_noise(d) for n, d in data.items()}
+    print("fitted sensor models (realdata.fit_range_noise, against each set's truth):")
+    for n, f in fits.items():
+        sig = tuple(round(x, 5) for x in f.odometry_sigmas)
+        rate = R.standstill_heading_rate(data[n].odometry)
+        print(
+            f"  {n}: range = {f.range_scale:.4f} x true + {f.range_offset_m:.3f} m, scatter "
+            f"{f.range_sigma_m:.3f} m; odometry sigmas {sig}; standstill heading rate "
+            f"{rate:.5f} rad/s"
+        )
+    print(f"  PLAZA_FITTED (from plaza1): {R.PLAZA_FITTED}")
+    out, failed, measured = [], [], {}
+    for n, d in data.items():
+        rep = R.range_only_benchmark(d)
+        _table(f"{n} with PLAZA_FITTED ({'in-sample' if n == 'plaza1' else 'held out'})", rep)
+        failed += _misses(n, rep)
         out.append(rep)
-        t_dr = rep["variants"]["dr"]["runtime_s"]
-        print(f"\n{name}: {rep['poses']} poses, {rep['ranges']} ranges; against GPS truth")
-        print("| variant | " + " | ".join(h for _, h in COLS) + " | time / dr |")
-        print("|---" * (len(COLS) + 2) + "|")
         for v, row in rep["variants"].items():
-            cells = [f"{row[k]:.3f}" if k in row else "-" for k, _ in COLS]
-            print(f"| {v} | " + " | ".join(cells) + f" | {row['runtime_s'] / t_dr:.0f}x |")
+            for m in ("ate_m", "ate_se2_m"):
+                measured[f"{n}.{v}.{m}"] = row[m]
+        off = R.range_only_benchmark(d, ("isam2",), replace(R.PLAZA_FITTED, standstill_bias=False))
+        row = off["variants"]["isam2"]
+        print(
+            f"ablation, {n} isam2 without the standstill heading bias: ATE {row['ate_m']:.3f} m, "
+            f"SE(2) {row['ate_se2_m']:.3f} m, beacons {row['beacon_error_m']:.3f} m"
+        )
+        other = [m for m in fits if m != n]
+        if other:
+            cross = R.range_only_benchmark(d, ("dr",) + GATED, fits[other[0]])
+            _table(f"{n} with {other[0]}'s fit (held out)", cross)
+            failed += _misses(f"{n} ({other[0]}'s fit)", cross)
+            out.append(cross | {"fitted_on": other[0]})
+    if args.readme:
+        failed += readme_check(measured)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)
-    return 0
+    for f in failed:
+        print(f"target missed: {f}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

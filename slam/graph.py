@@ -505,15 +505,25 @@ def run_range_only(
     ranges_per_update: int = 25,
     seed: int = 0,
     range_sigma_m: float = RANGE_SIGMA_M,
+    odometry_sigmas: Array = RANGE_ODOMETRY_SIGMAS,
+    range_tukey: float = RANGE_TUKEY,
+    beacon_grid_m: float | None = None,
 ) -> Estimate:
     """Range-only SLAM with iSAM2 after GTSAM's ``RangeISAMExample_plaza2.cpp`` (Kaess et al.
     2012 on the Plaza data of Djugash et al. 2006): pose X(i) after odometry row i (a
     BetweenFactorPose2 of (distance, 0, heading increment), sigmas RANGE_ODOMETRY_SIGMAS), a
     RangeFactor2D from X(i) to beacon L(id) for each range stamped up to row i's time (Tukey
-    loss), a tight prior at ``start``. The beacons start at seeded N(0, 1 m) points about the
-    frame's origin (the example's initialisation); the first ``min_ranges`` ranges are solved
-    by batch LM, then iSAM2 updates once ``ranges_per_update`` more have come. ``solver="lm"``
-    then polishes the whole graph by LM from iSAM2's solution.
+    loss at ``range_tukey`` sigma), a tight prior at ``start``. The beacons start at seeded
+    N(0, 1 m) points about the frame's origin (the example's initialisation); the first
+    ``min_ranges`` ranges are solved by batch LM, then iSAM2 updates once ``ranges_per_update``
+    more have come. With ``beacon_grid_m`` each beacon starts instead at the best cell of a
+    grid of that pitch (``_grid_start``): with a range sigma of metres rather than the
+    example's 100 m, a beacon started tens of metres from where it is has every range beyond
+    Tukey's cut-off (no weight: an indeterminate system), and a bootstrap on ranges from a
+    short stretch of path can settle a beacon on its mirror side. ``solver="lm"`` then
+    polishes the whole graph by LM from iSAM2's solution. ``range_sigma_m``,
+    ``odometry_sigmas`` (distance, lateral [m], heading [rad] per row) and ``range_tukey``
+    default to the example's values.
 
     ``odometry`` (N, 3) rows (t, distance, heading increment); ``ranges`` (K, 2) rows (t,
     range) sorted by time, ``beacon_ids`` (K,) the beacon of each (sensor data: the radio's
@@ -521,10 +531,10 @@ def run_range_only(
     """
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    odo_model = gtsam.noiseModel.Diagonal.Sigmas(RANGE_ODOMETRY_SIGMAS)
+    odo_model = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(odometry_sigmas, dtype=float))
     gauss = gtsam.noiseModel.Isotropic.Sigma(1, range_sigma_m)
     range_model = gtsam.noiseModel.Robust.Create(
-        gtsam.noiseModel.mEstimator.Tukey.Create(RANGE_TUKEY), gauss
+        gtsam.noiseModel.mEstimator.Tukey.Create(range_tukey), gauss
     )
     ids = sorted({int(b) for b in beacon_ids})
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -549,6 +559,8 @@ def run_range_only(
             min_ranges,
             ranges_per_update,
             start,
+            beacon_grid_m,
+            (range_sigma_m, range_tukey),
         )
         if solver == "lm":
             result = gtsam.LevenbergMarquardtOptimizer(full, result).optimize()
@@ -567,6 +579,41 @@ def run_range_only(
     )
 
 
+def _grid_start(
+    graph: gtsam.NonlinearFactorGraph,
+    values: gtsam.Values,
+    pitch_m: float,
+    sigma_m: float,
+    tukey: float,
+) -> None:
+    """Each beacon's start in ``values`` replaced by the cell of a ``pitch_m`` grid with the
+    least robust range cost over the graph's ranges, taken from the poses in ``values`` (dead
+    reckoning at the bootstrap): a global search per beacon, as the voting over candidate
+    positions of Olson, Leonard & Teller (2006, "Robust range-only beacon localization", IEEE
+    J. Oceanic Eng.), so that LM starts in the right basin rather than from the example's
+    N(0, 1 m) points. The grid spans the poses' box widened by the longest range; a beacon
+    first ranged after the bootstrap keeps its start."""
+    rows: dict[int, list[tuple[float, float, float]]] = {}
+    for n in range(graph.size()):
+        f = graph.at(n)
+        if isinstance(f, gtsam.RangeFactor2D):
+            kx, kl = f.keys()
+            p = values.atPose2(kx)
+            rows.setdefault(kl, []).append((p.x(), p.y(), f.measured()))
+    for kl, r in rows.items():
+        a = np.asarray(r)
+        reach = a[:, 2].max() + pitch_m
+        xs = np.arange(a[:, 0].min() - reach, a[:, 0].max() + reach, pitch_m)
+        ys = np.arange(a[:, 1].min() - reach, a[:, 1].max() + reach, pitch_m)
+        gx, gy = np.meshgrid(xs, ys)
+        cell = np.column_stack([gx.ravel(), gy.ravel()])
+        cost = np.zeros(len(cell))
+        for x, y, rho in a:  # one range at a time: (cells,) memory, not (cells, ranges)
+            u = np.minimum(np.abs(np.hypot(cell[:, 0] - x, cell[:, 1] - y) - rho) / sigma_m, tukey)
+            cost += 1.0 - (1.0 - (u / tukey) ** 2) ** 3  # Tukey's loss / (c^2 / 6)
+        values.update(kl, gtsam.Point2(*cell[int(np.argmin(cost))]))
+
+
 def _range_only_loop(
     odometry,
     ranges,
@@ -579,6 +626,8 @@ def _range_only_loop(
     min_ranges,
     per,
     start,
+    grid_m,
+    grid_noise,
 ) -> gtsam.Values:
     """The incremental loop of ``run_range_only``; returns iSAM2's final estimate."""
     isam, started = _isam2(), False
@@ -599,6 +648,8 @@ def _range_only_loop(
             k, since = k + 1, since + 1
         if (k > min_ranges and since > per) or i == N:
             if not started:  # batch LM over the first min_ranges ranges (the example's)
+                if grid_m is not None:
+                    _grid_start(graph, values, grid_m, *grid_noise)
                 values = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
                 started = True
             isam.update(graph, values)

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from numpy.testing import assert_array_equal
+from numpy.testing import assert_allclose, assert_array_equal
 from roverslam.datasets.gtsam_data import open_gtsam
 from roverslam.datasets.records import FrameTruth
 
@@ -179,14 +179,76 @@ def test_isam2_batching_solves_the_same_graph() -> None:
 
 
 def test_range_only_plaza2_beats_dead_reckoning() -> None:
-    # full Plaza2 (4,091 poses, 1,816 ranges; 1.5 s): measured ATE 2.7 m (dead reckoning
-    # 31.6 m), SE(2)-aligned 0.53 m, beacons 3.1 m from the survey after the alignment
+    # full Plaza2 (4,091 poses, 1,816 ranges; about 1 s) with the model fitted on Plaza1
+    # (held out): measured ATE 1.02 m (dead reckoning 31.6 m, GTSAM's example values 2.68 m),
+    # SE(2)-aligned 0.22 m, beacons 0.98 m from the survey as run
     from roverslam.datasets.gtsam_data import open_plaza
 
     rep = R.range_only_benchmark(open_plaza("plaza2"), ("dr", "isam2"))
     dr, isam = rep["variants"]["dr"], rep["variants"]["isam2"]
     assert dr["ate_m"] > 20.0
-    assert isam["ate_m"] < 5.0 and isam["ate_se2_m"] < 1.0
-    assert isam["beacon_error_se2_m"] < 5.0
+    assert isam["ate_m"] < 2.0 and isam["ate_se2_m"] < 0.5
+    assert isam["beacon_error_m"] < 2.0
     with pytest.raises(ValueError, match="unknown range-only variant"):
         R.range_only_benchmark(open_plaza("plaza2"), ("ekf",))
+
+
+def test_plaza_fitted_is_the_fit_on_plaza1() -> None:
+    # realdata.PLAZA_FITTED carries fit_range_noise(plaza1) rounded; a change to the fit or the
+    # data shows here
+    from roverslam.datasets.gtsam_data import open_plaza
+
+    fit, const = R.fit_range_noise(open_plaza("plaza1")), R.PLAZA_FITTED
+    assert fit.range_scale == pytest.approx(const.range_scale, abs=1e-4)
+    assert fit.range_offset_m == pytest.approx(const.range_offset_m, abs=1e-3)
+    assert fit.range_sigma_m == pytest.approx(const.range_sigma_m, abs=1e-3)
+    assert fit.odometry_sigmas == pytest.approx(const.odometry_sigmas, abs=1e-5)
+
+
+def _rows(dt: float, d: np.ndarray, dpsi: np.ndarray) -> np.ndarray:
+    return np.column_stack([dt * np.arange(1, len(d) + 1), d, dpsi])
+
+
+def test_standstill_heading_rate_is_the_drift_before_the_robot_moves() -> None:
+    # 50 rows of 0.1 s standing with a heading drift of -0.007 rad/s, then driving and turning
+    d = np.r_[np.zeros(50), np.full(100, 0.3)]
+    dpsi = np.r_[np.full(50, -0.0007), np.full(100, 0.02)]
+    odo = _rows(0.1, d, dpsi)
+    assert R.standstill_heading_rate(odo) == pytest.approx(-0.007, rel=1e-9)
+    assert R.standstill_heading_rate(_rows(0.1, np.full(10, 0.3), np.full(10, 0.1))) == 0.0
+    noise = replace(R.PLAZA_EXAMPLE, standstill_bias=True)
+    from roverslam.datasets.gtsam_data import RangeOnlyData
+
+    empty = np.zeros((0, 3))
+    data = RangeOnlyData(
+        name="standing",
+        odometry=odo,
+        ranges=np.zeros((0, 2)),
+        beacon_ids=np.zeros(0, np.int64),
+        truth_xy=np.zeros((len(odo) + 1, 3)),
+        start=np.zeros(3),
+        beacons=empty,
+    )
+    fixed = R.range_odometry(data, noise)
+    assert_allclose(fixed[:50, 2], 0.0, atol=1e-15)  # standing: no turn left
+    assert_allclose(fixed[50:, 2], 0.02 + 0.0007, atol=1e-15)
+    assert_array_equal(R.range_odometry(data, R.PLAZA_EXAMPLE), odo)
+
+
+def test_grid_start_finds_a_beacon_from_exact_ranges() -> None:
+    # exact geometry: a beacon at (7.3, -4.2) m ranged from a curved path; the grid's best
+    # cell lies within one pitch of it, on the right side of the path
+    import gtsam
+    from gtsam.symbol_shorthand import L, X
+    from roverslam.slam.graph import _grid_start
+
+    beacon = np.array([7.3, -4.2])
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    noise = gtsam.noiseModel.Isotropic.Sigma(1, 0.5)
+    for i, a in enumerate(np.linspace(0.0, 1.5, 30)):
+        p = np.array([10.0 * np.cos(a), 10.0 * np.sin(a)])
+        values.insert(X(i), gtsam.Pose2(p[0], p[1], a))
+        graph.add(gtsam.RangeFactor2D(X(i), L(3), float(np.hypot(*(p - beacon))), noise))
+    values.insert(L(3), gtsam.Point2(0.0, 0.0))
+    _grid_start(graph, values, 0.5, 0.5, 15.0)
+    assert np.hypot(*(values.atPoint2(L(3)) - beacon)) <= 0.5 * np.sqrt(2)

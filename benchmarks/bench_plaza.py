@@ -63,14 +63,19 @@ def _misses(label: str, rep: dict) -> list[str]:
     return out
 
 
-def readme_check(measured: dict[str, float]) -> list[str]:
-    """Each ``<!-- figure: plaza KEY VALUE -->`` of the README against ``measured``."""
+def readme_check(measured: dict[str, float], sets: list[str]) -> list[str]:
+    """Each ``<!-- figure: plaza SET.VARIANT.METRIC VALUE -->`` of the README whose set ran,
+    against ``measured``."""
     flat = " ".join(README.read_text().split())
     out = []
     for key, text in re.findall(r"<!-- figure: plaza ([\w.-]+) ([0-9.]+) -->", flat):
+        if key.partition(".")[0] not in sets:
+            continue
         claim, got = float(text), measured.get(key)
-        good = got is not None and abs(got - claim) <= README_TOLERANCE * claim + 0.0015
-        print(f"  README plaza {key:28s} {got} vs {claim:g}  {'OK' if good else 'MISSED'}")
+        half = 0.5 * 10.0 ** -len(text.partition(".")[2])  # half the last printed digit
+        good = got is not None and abs(got - claim) <= README_TOLERANCE * claim + half
+        shown = "-" if got is None else f"{got:.4g}"
+        print(f"  README plaza {key:28s} {shown} vs {claim:g}  {'OK' if good else 'MISSED'}")
         if not good:
             out.append(f"README plaza {key} = {claim:g}, this run {got}")
     return out
@@ -117,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
             failed += _misses(f"{n} ({other[0]}'s fit)", cross)
             out.append(cross | {"fitted_on": other[0]})
     if args.readme:
-        failed += readme_check(measured)
+        failed += readme_check(measured, names)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

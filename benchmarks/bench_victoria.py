@@ -12,17 +12,21 @@ measurements far from their tree), and the targets; exits 1 when one is missed:
   (realdata.same_landmark_ids: within 1 m in the reference, never observed in the same epoch;
   the figures against the raw file are printed beside them); landmarks within 10 % of 151.
   iSAM2 with the file's association: ATE against the reference <= 0.05 m. Whole-run time:
-  EKF <= 5 s, iSAM2 <= 30 s.
+  EKF <= 5 s, iSAM2 <= 30 s. ``--readme`` also holds the README's
+  ``<!-- figure: victoria VARIANT.METRIC VALUE -->`` figures to this run (within 10 %).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_victoria.py [--poses N] [--json F]
+        [--readme]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 from roverslam.datasets.gtsam_data import open_gtsam
@@ -37,6 +41,8 @@ TARGETS = [  # (variant, metric, comparison, bound); association against the joi
     ("isam2-oracle", "runtime_s", "<=", 30.0),
 ]
 FAR_M = 3.0  # a measurement this far from its landmark in the reference: a file mislabel
+README = Path(__file__).resolve().parents[1] / "README.md"
+README_TOLERANCE = 0.10  # relative
 
 
 def _local(ref, ds) -> tuple[np.ndarray, np.ndarray]:
@@ -96,12 +102,30 @@ def file_association_faults(ds, ref, joins) -> dict:
     }
 
 
+def readme_check(rows: dict[str, dict]) -> list[str]:
+    """Each ``<!-- figure: victoria VARIANT.METRIC VALUE -->`` of the README against this run's
+    table (within README_TOLERANCE, plus half the last printed digit)."""
+    flat = " ".join(README.read_text().split())
+    out = []
+    for key, text in re.findall(r"<!-- figure: victoria ([\w.-]+) ([0-9.]+) -->", flat):
+        name, _, metric = key.rpartition(".")
+        got, claim = rows.get(name, {}).get(metric), float(text)
+        half = 0.5 * 10.0 ** -len(text.partition(".")[2])
+        good = got is not None and abs(got - claim) <= README_TOLERANCE * claim + half
+        shown = "-" if got is None else f"{got:.4g}"
+        print(f"  README victoria {key:36s} {shown} vs {claim:g}  {'OK' if good else 'MISSED'}")
+        if not good:
+            out.append(f"README victoria {key} = {claim:g}, this run {got}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=None, help="a prefix of the run")
     ap.add_argument("--variants", default=",".join(R.VARIANTS))
     ap.add_argument("--no-ablations", action="store_true", help="skip the two EKF ablations")
     ap.add_argument("--json", default=None, help="write the report here")
+    ap.add_argument("--readme", action="store_true", help="check the README's figures too")
     args = ap.parse_args(argv)
     ds = open_gtsam("victoria_park", max_poses=args.poses)
     variants = args.variants.split(",")
@@ -158,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'ok  ' if ok else 'MISS'} {name}.{metric} = {v:.4g} {op} {bound}")
         if not ok:
             failed.append(f"{name}.{metric} = {v:.4g}, target {op} {bound}")
+    if args.readme:
+        failed += readme_check(rep.rows)
     if args.json:
         with open(args.json, "w") as f:
             out = rep.to_dict()

@@ -552,7 +552,9 @@ def fit_range_noise(data: RangeOnlyData, window: int = FIT_WINDOW_ROWS) -> Range
     chords' length difference is a sum of ``window`` row errors, sigma = MAD / sqrt(window)
     (the lateral sigma is taken equal: no separate evidence). Heading: the change in chord
     direction between two consecutive windows, for a heading random walk of sigma q per row,
-    has variance (2/3) window q^2 (the difference of two window means of a random walk)."""
+    has variance (2/3) window q^2 (the difference of two window means of a random walk). The
+    choices that are not fitted (Tukey's cut, bootstrap, standstill bias, beacon grid) are
+    ``PLAZA_FITTED``'s."""
     r_true = _truth_ranges(data)
     A = np.column_stack([r_true, np.ones_like(r_true)])
     (k, c), *_ = np.linalg.lstsq(A, data.ranges[:, 1], rcond=None)

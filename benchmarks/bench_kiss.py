@@ -287,7 +287,7 @@ VARIANTS = {
     "kiss-icp-car": lambda: KissOptions.car_default(),
     "kiss-icp": lambda: KissOptions(),
     "kiss-icp-noground": lambda: KissOptions(no_ground=True),
-    "kiss-icp-odom": lambda: KissOptions(guess="odometry", ground_source_voxel_m=4.0),
+    "kiss-icp-odom": lambda: KissOptions(guess="odometry"),
     "kiss-icp-wheel": lambda: KissOptions(guess="wheel"),
 }
 

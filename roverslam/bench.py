@@ -51,12 +51,12 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     # the paper's traverse) it can stop in a local minimum
     "lm": ("graph", {"solver": "lm", "lm_init": "isam2"}),
     # LIDAR odometry: KISS-ICP with the rover preset, its car default (what tuning buys),
-    # without the ground, its constant velocity corrected by the odometry and IMU with the
-    # ground thinned in its source, seeded by the odometry alone (slam/lidar_odometry.py)
+    # without the ground, its constant velocity corrected by the odometry and IMU, seeded by
+    # the odometry alone (slam/lidar_odometry.py)
     "kiss-icp": ("kiss", {"no_ground": False}),
     "kiss-icp-car": ("kiss", {"preset": "car"}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
-    "kiss-icp-odom": ("kiss", {"guess": "odometry", "ground_source_voxel_m": 4.0}),
+    "kiss-icp-odom": ("kiss", {"guess": "odometry"}),
     "kiss-icp-wheel": ("kiss", {"guess": "wheel"}),
     # the EKF with kiss-icp-odom's increments fused with the wheel's as its motion input
     # (slam/increment.py); the wheel odometry alone where the registration fell back
@@ -493,8 +493,10 @@ def kiss_options(base: str, sc: Scenario | None) -> Any:
     opts = dict(BASES[base][1])
     if opts.pop("preset", "rover") == "car":
         return KissOptions.car_default(**opts)
-    lo = (sc or Scenario()).estimation.lidar_odometry
-    return KissOptions.rover(**lo.model_dump(exclude_none=True), **opts)
+    sc = sc or Scenario()
+    imu = {"imu_yaw_sigma_deg": sc.sensors.imu.sigma_yaw_deg}  # the IMU's stated noise
+    lo = sc.estimation.lidar_odometry.model_dump(exclude_none=True)
+    return KissOptions.rover(**(imu | lo | opts))
 
 
 def _read_epochs(
@@ -527,8 +529,6 @@ def _read_epochs(
             continue
         from roverslam.slam.lidar_odometry import KissOdometry, needs_deskew
 
-        moving = [s for s in f.odometry if s.dt > 0.0] or list(f.odometry)
-        rp = (moving[-1].roll, moving[-1].pitch) if moving else None
         for n in kiss:
             if n not in odos:
                 opt = kiss_options(n, sc)
@@ -538,10 +538,8 @@ def _read_epochs(
                     ground_mask=_ground_mask() if _needs_ground(opt) else None,
                     T_base_lidar=dataset.T_base_lidar,
                 )
-            odo = odos[n]
             t0 = time.perf_counter()
-            guess = odo.odometry_guess(f.odometry) if odo.opt.guess != "velocity" else None
-            T = odo.register(f.scan.points, f.scan.time_offset, float(f.t), guess, rp)
+            T = odos[n].register_frame(f)
             runtime[n] += time.perf_counter() - t0
             poses[n].append((float(f.t), T))
     runs, lidar = {}, []
@@ -549,21 +547,13 @@ def _read_epochs(
         if len(poses[n]) != len(epochs):
             skipped[n] = f"only {len(poses[n])} of {len(epochs)} frames have scans"
             continue
-        from roverslam.slam.lidar_odometry import lidar_increments, odometry_notes, rover_poses
+        from roverslam.slam.lidar_odometry import kiss_estimate, lidar_increments
 
         Ts = np.array([T for _, T in poses[n]])
         if n == LO_STREAM:
             lidar = lidar_increments(Ts, odo.registrations, dataset.T_base_lidar, LO_FLOOR)
-        P = rover_poses(Ts, q0, dataset.T_base_lidar)
-        runs[n] = Estimate(
-            name=n,
-            times=np.array([t for t, _ in poses[n]]),
-            poses=P,
-            online=P,
-            runtime_s=runtime[n],
-            n_steps=len(P),
-            notes=odometry_notes(odo),
-        )
+        times = [t for t, _ in poses[n]]
+        runs[n] = kiss_estimate(n, odo, times, Ts, q0, dataset.T_base_lidar, runtime[n])
     return epochs, runs, skipped, lidar
 
 

@@ -105,7 +105,8 @@ class KissOptions:
     max_threads: int = 1  # one: the same scans give the same bits (threaded sums reorder)
     no_ground: bool = False
     guess: Guess = "velocity"  # constant velocity, it corrected by the odometry, or the odometry
-    turn_deg: float = 2.4  # "odometry": the IMU's rotation past this (3 sigma of its 0.8 deg)
+    imu_yaw_sigma_deg: float = 0.8  # "odometry": the IMU's yaw increment noise per scan
+    yaw_memory: float = 0.8  # "odometry": forgetting factor of the yaw discrepancy's sum
     speed_change: float = 0.5  # "odometry": the wheels' translation past this relative change
     ground_source_voxel_m: float | None = None  # thinned ground in the source (module notes)
     # the checks of a seeded registration (``bench_kiss.py --gate`` measured them against the
@@ -206,22 +207,29 @@ def rotation_angle(R: Array) -> float:
     return math.acos(max(-1.0, min(1.0, 0.5 * (float(np.trace(R)) - 1.0))))
 
 
+def base_yaw(T_lidar_motion: Array, T_base_lidar: Array | None = None) -> float:
+    """The yaw [rad] about the base's z axis of a LIDAR motion (4, 4)."""
+    M = np.eye(4) if T_base_lidar is None else np.asarray(T_base_lidar)
+    return float(planar_from_se3(M @ T_lidar_motion @ invert(M))[2])
+
+
 def seeded_increment(
     velocity: Array,
     odometry: Array,
     turn_deg: float,
     speed_change: float,
     T_base_lidar: Array | None = None,
+    drifted: bool = False,
 ) -> Array:
     """The initial increment (4, 4) of ``guess="odometry"``: KISS-ICP's constant-velocity
     increment ``velocity``, with the rotation of the odometry increment ``odometry`` (wheels
     and IMU, lidar frame) where their yaws about the base's z axis differ by more than
-    ``turn_deg``, and its translation where their distances differ by more than
-    ``speed_change`` of the larger (see the module notes). ``T_base_lidar``: the mount."""
-    M = np.eye(4) if T_base_lidar is None else np.asarray(T_base_lidar)
+    ``turn_deg`` or the registrations have ``drifted`` from the IMU, and its translation
+    where their distances differ by more than ``speed_change`` of the larger (see the
+    module notes). ``T_base_lidar``: the mount."""
     inc = np.array(velocity, dtype=np.float64, copy=True)
-    yaw_v, yaw_o = (planar_from_se3(M @ T @ invert(M))[2] for T in (velocity, odometry))
-    if abs(float(wrap_angle(yaw_o - yaw_v))) > math.radians(turn_deg):
+    yaw_v, yaw_o = (base_yaw(T, T_base_lidar) for T in (velocity, odometry))
+    if drifted or abs(float(wrap_angle(yaw_o - yaw_v))) > math.radians(turn_deg):
         inc[:3, :3] = odometry[:3, :3]
     d_v, d_o = float(np.linalg.norm(velocity[:3, 3])), float(np.linalg.norm(odometry[:3, 3]))
     if abs(d_o - d_v) > speed_change * max(d_o, d_v):
@@ -409,6 +417,7 @@ class KissOdometry:
         self.icp = KissICP(config=kiss_config(options, deskew))
         self.fallbacks = 0  # no-ground scans registered whole
         self.seed_switches = {"rotation": 0, "translation": 0}  # guess="odometry"
+        self._yaw_drift = 0.0  # guess="odometry": the registrations' yaw less the IMU's [rad]
         self.odometry_fallbacks = 0  # registrations replaced by the odometry increment
         self.registrations: list[Registration | None] = []  # per scan; None: no guess given
         self.source_points: list[int] = []  # registration points per scan (after voxelising)
@@ -485,16 +494,51 @@ class KissOdometry:
         self._register_frame(pts, stamps, initial_guess, ground)
         return self.icp.last_pose.copy()
 
+    def register_frame(self, frame: Frame) -> Array:
+        """One frame's scan registered with what the rover sensed since the previous frame:
+        its odometry samples as the guess (guess modes other than ``velocity``) and the last
+        moving sample's IMU roll and pitch (levels the ground filter); T_lidar0_lidark (4, 4).
+        The one per-frame step of ``run_kiss_icp`` and the benchmark's pass over the scans."""
+        assert frame.scan is not None
+        moving = [s for s in frame.odometry if s.dt > 0.0] or list(frame.odometry)
+        rp = (moving[-1].roll, moving[-1].pitch) if moving else None
+        guess = self.odometry_guess(frame.odometry) if self.opt.guess != "velocity" else None
+        scan = frame.scan
+        return self.register(scan.points, scan.time_offset, float(frame.t), guess, rp)
+
     def _seed(self, increment: Array | None) -> Array | None:
-        """The initial increment of the guess mode (None: KISS-ICP's constant velocity)."""
+        """The initial increment of the guess mode (None: KISS-ICP's constant velocity).
+
+        ``guess="odometry"`` tests the prediction's yaw against the IMU's twice at 3 sigma of
+        the IMU's yaw increment noise: this scan's difference (a turn begins or ends), and the
+        exponentially forgotten sum of the registrations' differences from the IMU (a CUSUM
+        in the sense of Page 1954: a registration that misses its yaw leaves the prediction a
+        yaw rate the map no longer corrects, as the adaptive threshold shrinks with the
+        model deviation; the sum of white noise of sigma s, forgotten at lambda, has sigma
+        s / sqrt(1 - lambda^2)). Either takes the IMU's rotation and resets the sum."""
         if increment is None or self.opt.guess != "odometry":
             return increment
-        v = self.icp.last_delta
-        opt = self.opt
-        inc = seeded_increment(v, increment, opt.turn_deg, opt.speed_change, self.T_base_lidar)
-        self.seed_switches["rotation"] += not np.array_equal(inc[:3, :3], v[:3, :3])
+        v, opt = self.icp.last_delta, self.opt
+        sigma = opt.imu_yaw_sigma_deg
+        drifted = abs(math.degrees(self._yaw_drift)) > 3 * sigma / math.sqrt(
+            1.0 - opt.yaw_memory**2
+        )
+        inc = seeded_increment(
+            v, increment, 3 * sigma, opt.speed_change, self.T_base_lidar, drifted
+        )
+        if not np.array_equal(inc[:3, :3], v[:3, :3]):
+            self.seed_switches["rotation"] += 1
+            self._yaw_drift = 0.0
         self.seed_switches["translation"] += not np.array_equal(inc[:3, 3], v[:3, 3])
         return inc
+
+    def _track_yaw(self, odometry: Array | None, registered: Array) -> None:
+        """The forgotten sum of the IMU's yaw increments minus the registered ones."""
+        if odometry is None or self.opt.guess != "odometry":
+            return
+        M = self.T_base_lidar
+        d = float(wrap_angle(base_yaw(odometry, M) - base_yaw(registered, M)))
+        self._yaw_drift = self.opt.yaw_memory * self._yaw_drift + d
 
     def _voxelize(self, frame: Array, ground: NDArray[np.bool_] | None) -> tuple[Array, Array]:
         """(source, map points) of a frame: KISS-ICP's ``voxelize``, or with
@@ -519,7 +563,7 @@ class KissOdometry:
     ) -> None:
         """KissICP.register_frame with an optional initial increment (see the class notes)."""
         icp = self.icp
-        increment = self._seed(increment)
+        odometry, increment = increment, self._seed(increment)
         frame = icp.preprocessor.preprocess(pts, stamps, icp.last_delta)
         source, frame_downsample = self._voxelize(frame, ground)
         self.source_points.append(len(source))
@@ -536,6 +580,7 @@ class KissOdometry:
             new_pose = self._checked(new_pose, guess, source, 3 * sigma)
         else:
             self.registrations.append(None)
+        self._track_yaw(odometry, invert(icp.last_pose) @ new_pose)
         icp.adaptive_threshold.update_model_deviation(np.linalg.inv(guess) @ new_pose)
         icp.local_map.update(frame_downsample, new_pose)
         icp.last_delta = np.linalg.inv(icp.last_pose) @ new_pose
@@ -604,6 +649,28 @@ def odometry_notes(odo: KissOdometry) -> dict[str, object]:
     }
 
 
+def kiss_estimate(
+    name: str,
+    odo: KissOdometry,
+    times: Sequence[float],
+    T_lidar0_lidar: Array,
+    q0: Array,
+    T_base_lidar: Array,
+    runtime_s: float,
+) -> Estimate:
+    """A KISS-ICP run as an Estimate: rover poses from q0 (``rover_poses``) and its notes."""
+    poses = rover_poses(np.asarray(T_lidar0_lidar).reshape(-1, 4, 4), q0, T_base_lidar)
+    return Estimate(
+        name=name,
+        times=np.asarray(times, dtype=np.float64),
+        poses=poses,
+        online=poses,
+        runtime_s=runtime_s,
+        n_steps=len(poses),
+        notes=odometry_notes(odo),
+    )
+
+
 def run_kiss_icp(
     frames: Iterable[Frame],
     q0: Array,
@@ -614,34 +681,11 @@ def run_kiss_icp(
 ) -> Estimate:
     """KISS-ICP over the frames' scans, as rover poses from the initial pose q0 (with
     ``options.guess`` "odometry" or "wheel", seeded by each frame's odometry samples)."""
-    frames = list(frames)
-    interval = float(np.median(np.diff([f.t for f in frames]))) if len(frames) > 1 else 0.0
-    odo: KissOdometry | None = None
-    Ts, times = [], []
-    runtime = 0.0
-    for f in frames:
-        if f.scan is None:
-            continue
-        if odo is None:
-            odo = KissOdometry(
-                options,
-                deskew=needs_deskew(f.scan, interval),
-                ground_mask=ground_mask,
-                T_base_lidar=T_base_lidar,
-            )
-        t0 = time.perf_counter()
-        guess = odo.odometry_guess(f.odometry) if options.guess != "velocity" else None
-        rp = (f.odometry[-1].roll, f.odometry[-1].pitch) if f.odometry else None
-        Ts.append(odo.register(f.scan.points, f.scan.time_offset, f.t, guess, rp))
-        runtime += time.perf_counter() - t0
-        times.append(f.t)
-    poses = rover_poses(np.array(Ts).reshape(-1, 4, 4), q0, T_base_lidar)
-    return Estimate(
-        name=name,
-        times=np.array(times),
-        poses=poses,
-        online=poses,
-        runtime_s=runtime,
-        n_steps=len(poses),
-        notes=odometry_notes(odo) if odo else {},
-    )
+    frames = [f for f in frames if f.scan is not None]
+    t = [f.t for f in frames]
+    interval = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    deskew = bool(frames) and needs_deskew(frames[0].scan, interval)  # type: ignore[arg-type]
+    odo = KissOdometry(options, deskew, ground_mask=ground_mask, T_base_lidar=T_base_lidar)
+    t0 = time.perf_counter()
+    Ts = [odo.register_frame(f) for f in frames]
+    return kiss_estimate(name, odo, t, np.array(Ts), q0, T_base_lidar, time.perf_counter() - t0)

@@ -288,7 +288,9 @@ VARIANTS = {
     "kiss-icp": lambda: KissOptions(),
     "kiss-icp-noground": lambda: KissOptions(no_ground=True),
     "kiss-icp-odom": lambda: KissOptions(guess="odometry"),
-    "kiss-icp-wheel": lambda: KissOptions(guess="wheel"),
+    "kiss-icp-wheel": lambda: KissOptions(
+        guess="wheel", max_deviation_m=0.15, max_deviation_deg=4.0
+    ),
 }
 
 
@@ -421,7 +423,7 @@ def main() -> int:
     for s in scenes:
         for v in a.variants:
             opt = VARIANTS[v]()
-            gm = perception_ground_mask() if opt.no_ground or opt.ground_source_voxel_m else None
+            gm = perception_ground_mask() if opt.no_ground else None
             r = run(s, opt, gm)
             results[v].append(r)
             print(f"{s.name} {v:18s} " + json.dumps({k: round(x, 4) for k, x in r.items()}))

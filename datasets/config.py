@@ -322,9 +322,6 @@ class LidarOdometry(_Model):
     max_points_per_voxel: int | None = Field(None, ge=1)
     max_iterations: int | None = Field(None, ge=1, description="ICP iterations per scan")
     min_constraint: float | None = Field(None, ge=0.0, description="degeneracy gate")
-    ground_source_voxel_m: float | None = Field(
-        None, gt=0.0, description="the source's ground thinned to one return per this voxel"
-    )
     yaw_memory: float | None = Field(
         None, ge=0.0, lt=1.0, description="forgetting of the seed's yaw discrepancy sum"
     )

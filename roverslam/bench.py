@@ -57,7 +57,10 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     "kiss-icp-car": ("kiss", {"preset": "car"}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
     "kiss-icp-odom": ("kiss", {"guess": "odometry"}),
-    "kiss-icp-wheel": ("kiss", {"guess": "wheel"}),
+    "kiss-icp-wheel": (
+        "kiss",
+        {"guess": "wheel", "max_deviation_m": 0.15, "max_deviation_deg": 4.0},
+    ),
     # the EKF with kiss-icp-odom's increments fused with the wheel's as its motion input
     # (slam/increment.py); the wheel odometry alone where the registration fell back
     "ekf-lo": ("ekf", {"update": "random", "motion": "fuse"}),
@@ -535,7 +538,7 @@ def _read_epochs(
                 odos[n] = KissOdometry(
                     opt,
                     deskew=needs_deskew(f.scan, interval),
-                    ground_mask=_ground_mask() if _needs_ground(opt) else None,
+                    ground_mask=_ground_mask() if opt.no_ground else None,
                     T_base_lidar=dataset.T_base_lidar,
                 )
             t0 = time.perf_counter()
@@ -555,10 +558,6 @@ def _read_epochs(
         times = [t for t, _ in poses[n]]
         runs[n] = kiss_estimate(n, odo, times, Ts, q0, dataset.T_base_lidar, runtime[n])
     return epochs, runs, skipped, lidar
-
-
-def _needs_ground(opt: Any) -> bool:
-    return bool(opt.no_ground or opt.ground_source_voxel_m)
 
 
 def _ground_mask():

@@ -22,15 +22,22 @@ threshold, point-to-point registration) are driven one scan at a time, configure
 
 Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
 
-- ``no_ground``: the ground is removed before registration by an injected ``ground_mask``
-  callable (perception's local-plane segmentation; ``slam`` never imports ``perception``).
-  Points are handed to it in a level frame (z up). A scan left with fewer than ``MIN_POINTS``
-  is registered whole (counted in ``notes["no_ground_fallbacks"]``).
+- ``no_ground``: the ground is removed before registration, from the source and the map, by
+  an injected ``ground_mask`` callable (perception's local-plane segmentation; ``slam`` never
+  imports ``perception``). Points are handed to it in a level frame (z up). On the paper's
+  scene a scan keeps ~40-180 rock returns of ~50k, and ICP on them alone converges in a few
+  iterations where the ground-dominated scan takes tens (point-to-point ICP weighs every
+  source point alike in the translation, and the ground's, matched to a sampled surface,
+  hold the pose near the guess). A scan left with fewer than ``MIN_POINTS`` is not
+  registered: the pose follows the prediction (counted in ``notes["no_ground_fallbacks"]``;
+  registering it whole against a map without ground would match ground to rocks).
 - ``guess="odometry"`` (``kiss-icp-odom``): the registration starts from KISS-ICP's
   constant-velocity prediction corrected by the rover's own sensors (``seeded_increment``):
-  its rotation is the IMU's (``odometry_motion``) where the two part by more than
-  ``turn_deg`` (a turn begins or ends: the scene's one turn yaws ~5 deg a scan, and the
-  constant-velocity model loses it), its translation the wheels' where their distance parts
+  its rotation is the IMU's (``odometry_motion``) where their yaws part by more than 3
+  sigma of the IMU's yaw increment (``imu_yaw_sigma_deg``: a turn begins or ends; the
+  scene's one turn yaws ~5 deg a scan, and the constant-velocity model loses it) or where the
+  registrations' yaw has drifted from the IMU's (``KissOdometry._seed``), its translation
+  the wheels' where their distance parts
   from the prediction's by more than ``speed_change`` (the rover starts, stops or changes
   speed). Elsewhere the prediction is kept: it is the LIDAR's own last motion, so it carries
   the slip the wheels are blind to, and on this scene's straight legs it is closer to the
@@ -43,14 +50,6 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
   direction unconstrained (``Registration.constraint``), or the result strays from the
   guess by more than ``max_deviation_m`` or ``max_deviation_deg``, the guess is kept
   (counted in ``notes["odometry_fallbacks"]``).
-- ``ground_source_voxel_m``: the registration's source keeps the scan's non-ground returns
-  at the map's resolution (half a voxel) and thins its ground returns to one per
-  ``ground_source_voxel_m`` (KISS-ICP thins every return to 1.5 voxels). On this scene
-  ~99.7 % of the returns are ground; point-to-point ICP gives every source point the same
-  weight in the translation, so the few hundred rock returns that fix the horizontal motion
-  are diluted, each iteration moves a small fraction of the way and ICP runs tens of
-  iterations. Thinned ground still fixes height, roll and pitch. The map is KISS-ICP's (every
-  return at half a voxel). Needs the ``ground_mask`` callable.
 
 KISS-ICP returns T_lidar0_lidark; the rover's estimate is
 T_world_base_k = T_world_base_0 T_base_lidar T_lidar0_lidark T_lidar_base (planar view), with
@@ -108,14 +107,15 @@ class KissOptions:
     imu_yaw_sigma_deg: float = 0.8  # "odometry": the IMU's yaw increment noise per scan
     yaw_memory: float = 0.8  # "odometry": forgetting factor of the yaw discrepancy's sum
     speed_change: float = 0.5  # "odometry": the wheels' translation past this relative change
-    ground_source_voxel_m: float | None = None  # thinned ground in the source (module notes)
     # the checks of a seeded registration (``bench_kiss.py --gate`` measured them against the
     # truth: the constraint does not tell good from bad registrations on this scene, so it
-    # only flags the degenerate; registrations part from a good guess by ~0.1-0.3 m, 0.4-1.5
-    # deg of roll and pitch on rolling ground, so the deviation only flags gross failures)
+    # only flags the degenerate). The deviation from the guess is off by default: from the
+    # constant-velocity seed, good registrations part from it by up to ~1 m and ~6 deg (roll
+    # and pitch on rolling ground, the first scans); ``kiss-icp-wheel`` sets the limits it
+    # was measured with (0.15 m, 4 deg: 5 sigma of the IMU's 0.8 deg)
     min_constraint: float = 1e-4  # degenerate below: see ``Registration.constraint``
-    max_deviation_m: float = 1.0  # registration this far from the guess: rejected
-    max_deviation_deg: float = 4.0  # or turned this far from it (5 sigma of the IMU's 0.8 deg)
+    max_deviation_m: float = math.inf  # registration this far from the guess: rejected
+    max_deviation_deg: float = math.inf  # or turned this far from it
 
     @classmethod
     def rover(cls, **changes: object) -> KissOptions:
@@ -370,6 +370,14 @@ def lidar_increments(
     return out
 
 
+def _orthonormal(T: Array) -> Array:
+    """T (4, 4) with its rotation replaced by the nearest rotation matrix (SVD, polar)."""
+    U, _, Vt = np.linalg.svd(T[:3, :3])
+    out = np.array(T, dtype=np.float64, copy=True)
+    out[:3, :3] = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return out
+
+
 def _skew(v: Array) -> Array:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -398,7 +406,7 @@ class KissOdometry:
     spans (most of) the scan interval; see ``needs_deskew``.
     """
 
-    MIN_POINTS = 100
+    MIN_POINTS = 30  # 5 returns per degree of freedom
 
     def __init__(
         self,
@@ -408,8 +416,8 @@ class KissOdometry:
         ground_mask: GroundMask | None = None,
         T_base_lidar: Array | None = None,
     ) -> None:
-        if (options.no_ground or options.ground_source_voxel_m) and ground_mask is None:
-            raise ValueError("no_ground and ground_source_voxel_m need a ground_mask callable")
+        if options.no_ground and ground_mask is None:
+            raise ValueError("no_ground needs a ground_mask callable")
         self.opt = options
         self.deskew = deskew
         self.ground_mask = ground_mask
@@ -476,22 +484,15 @@ class KissOdometry:
             near = rng2 <= self.opt.max_range_m**2  # KISS-ICP drops the rest anyway
             pts, ts = pts[near], None if ts is None else ts[near]
             keep = ~np.asarray(self.ground_mask(pts @ self.level(roll_pitch).T), bool)
-            if keep.sum() >= self.MIN_POINTS:
-                pts = pts[keep]
-                ts = None if ts is None else ts[keep]
-            else:
+            pts, ts = pts[keep], None if ts is None else ts[keep]
+            if len(pts) < self.MIN_POINTS:  # nothing to register on: the prediction stands
                 self.fallbacks += 1
-        ground = None
-        if self.opt.ground_source_voxel_m and not self.opt.no_ground:
-            assert self.ground_mask is not None
-            rng2 = np.einsum("ij,ij->i", pts, pts)
-            keep = (rng2 <= self.opt.max_range_m**2) & (rng2 >= self.opt.min_range_m**2)
-            pts, ts = pts[keep], None if ts is None else ts[keep]  # as KISS-ICP crops
-            ground = np.asarray(self.ground_mask(pts @ self.level(roll_pitch).T), bool)
+                self._predict(initial_guess)
+                return self.icp.last_pose.copy()
         stamps = np.array([])
         if self.deskew and ts is not None and len(ts) and ts.max() > ts.min():
             stamps = ts  # KISS-ICP normalises them to [0, 1] itself (equal times give NaN)
-        self._register_frame(pts, stamps, initial_guess, ground)
+        self._register_frame(pts, stamps, initial_guess)
         return self.icp.last_pose.copy()
 
     def register_frame(self, frame: Frame) -> Array:
@@ -505,6 +506,18 @@ class KissOdometry:
         guess = self.odometry_guess(frame.odometry) if self.opt.guess != "velocity" else None
         scan = frame.scan
         return self.register(scan.points, scan.time_offset, float(frame.t), guess, rp)
+
+    def _predict(self, increment: Array | None) -> None:
+        """A scan left unregistered: the pose moves by the seed (KISS-ICP's prediction where
+        none is given); the map and the adaptive threshold stay as they were."""
+        icp = self.icp
+        odometry, increment = increment, self._seed(increment)
+        step = icp.last_delta if increment is None else _orthonormal(increment)
+        self.source_points.append(0)
+        self.registrations.append(None)
+        self._track_yaw(odometry, step)
+        icp.last_delta = step
+        icp.last_pose = _orthonormal(icp.last_pose @ step)
 
     def _seed(self, increment: Array | None) -> Array | None:
         """The initial increment of the guess mode (None: KISS-ICP's constant velocity).
@@ -540,35 +553,17 @@ class KissOdometry:
         d = float(wrap_angle(base_yaw(odometry, M) - base_yaw(registered, M)))
         self._yaw_drift = self.opt.yaw_memory * self._yaw_drift + d
 
-    def _voxelize(self, frame: Array, ground: NDArray[np.bool_] | None) -> tuple[Array, Array]:
-        """(source, map points) of a frame: KISS-ICP's ``voxelize``, or with
-        ``ground_source_voxel_m`` the ground thinned in the source (module notes)."""
-        if ground is None or len(ground) != len(frame):
-            return self.icp.voxelize(frame)
-        from kiss_icp.voxelization import voxel_down_sample
-
-        half = 0.5 * self.icp.config.mapping.voxel_size
-        low = voxel_down_sample(frame[ground], half) if ground.any() else np.zeros((0, 3))
-        high = voxel_down_sample(frame[~ground], half) if (~ground).any() else np.zeros((0, 3))
-        assert self.opt.ground_source_voxel_m is not None
-        thin = voxel_down_sample(low, self.opt.ground_source_voxel_m) if len(low) else low
-        return np.vstack([high, thin]), np.vstack([low, high])
-
-    def _register_frame(
-        self,
-        pts: Array,
-        stamps: Array,
-        increment: Array | None,
-        ground: NDArray[np.bool_] | None = None,
-    ) -> None:
+    def _register_frame(self, pts: Array, stamps: Array, increment: Array | None) -> None:
         """KissICP.register_frame with an optional initial increment (see the class notes)."""
         icp = self.icp
         odometry, increment = increment, self._seed(increment)
         frame = icp.preprocessor.preprocess(pts, stamps, icp.last_delta)
-        source, frame_downsample = self._voxelize(frame, ground)
+        source, frame_downsample = icp.voxelize(frame)
         self.source_points.append(len(source))
         sigma = icp.adaptive_threshold.get_threshold()
         guess = icp.last_pose @ (icp.last_delta if increment is None else increment)
+        if increment is not None:  # products of IMU rotations drift off SO(3) by ~1e-11,
+            guess = _orthonormal(guess)  # past what KISS-ICP's Sophus accepts
         new_pose = icp.registration.align_points_to_map(
             points=source,
             voxel_map=icp.local_map,

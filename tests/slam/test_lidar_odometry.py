@@ -142,34 +142,6 @@ def test_the_seed_keeps_constant_velocity_unless_the_imu_turns_or_the_speed_chan
     assert np.array_equal(seeded_increment(v_l, o_small, 2.4, 0.5, pitched), v_l)
 
 
-def test_the_ground_is_thinned_in_the_source_and_kept_in_the_map() -> None:
-    from kiss_icp.voxelization import voxel_down_sample
-
-    room = _box_room(np.random.default_rng(6))
-    ground = _level_ground_mask(room)
-    opt = KissOptions(max_range_m=30.0, voxel_size_m=0.5, ground_source_voxel_m=4.0)
-    with pytest.raises(ValueError, match="ground_mask"):
-        KissOdometry(opt)
-    odo = KissOdometry(opt, ground_mask=_level_ground_mask)
-    source, mapped = odo._voxelize(room, ground)
-    walls, floor = (voxel_down_sample(room[m], 0.25) for m in (~ground, ground))
-    assert len(mapped) == len(walls) + len(floor)  # the map: every return at half a voxel
-    assert len(source) == len(walls) + len(voxel_down_sample(floor, 4.0))
-    assert np.sum(source[:, 2] < -1.6) <= 36  # a 20 m square floor spans 6 x 6 cells of 4 m
-    # without the option it is KISS-ICP's own voxelisation (the floor at 1.5 voxels)
-    plain = KissOdometry(KissOptions(max_range_m=30.0, voxel_size_m=0.5))
-    src, down = plain._voxelize(room, None)
-    ref_src, ref_down = plain.icp.voxelize(room)
-    assert np.array_equal(src, ref_src) and np.array_equal(down, ref_down)
-    assert np.sum(src[:, 2] < -1.6) > 100
-    # the registration runs on it and records what the seed did
-    T = np.eye(4)
-    for k in range(3):
-        odo.register((room - T[:3, 3]) @ T[:3, :3])
-        T = T @ se3_from_planar(-0.3, 0.1, 0.02)
-    assert_allclose(planar_from_se3(odo.icp.last_pose), [-0.6, 0.2, 0.04], atol=0.03)
-
-
 def _step(t: float, dt: float, d: float, yaw: float) -> OdometryStep:
     return OdometryStep(t=t, dt=dt, distance=d, yaw=yaw)
 

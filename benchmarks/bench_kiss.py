@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import report  # noqa: E402
+from common import readme_figures, report  # noqa: E402
 from roverslam.datasets.geometry import invert, planar_from_se3  # noqa: E402
 from roverslam.datasets.records import OdometryStep  # noqa: E402
 from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config  # noqa: E402
@@ -398,6 +398,7 @@ def main() -> int:
     ap.add_argument("--scans", type=int, default=0, help="only N scans (screening)")
     ap.add_argument("--first", type=int, default=0, help="starting at this scan (screening)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--readme", action="store_true", help="check the README's kiss figures")
     a = ap.parse_args()
     t0 = time.perf_counter()
     scenes = [dataset_scene(p) for p in a.datasets] or [render_scene(s) for s in a.seeds]
@@ -444,6 +445,12 @@ def main() -> int:
             ok &= bool(hit)
             line += f"  (target <= {TARGET_MS:.0f} ms: {'OK' if hit else 'MISSED'})"
         print(line)
+    if a.readme:  # drift within 10 %; CPU time per scan within 50 % (a shared machine)
+        drift = {
+            f"{v}.drift_pct": 100 * np.median([r["drift"] for r in rs]) for v, rs in results.items()
+        }
+        cpu = {f"{v}.cpu_ms": np.median([r["cpu_ms"] for r in rs]) for v, rs in results.items()}
+        ok &= not (readme_figures("kiss", drift) + readme_figures("kisstime", cpu, 0.5))
     if a.speed_scans > 0:
         print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
         sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scenes[0]

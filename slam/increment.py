@@ -87,21 +87,42 @@ def fuse(u_a: Array, C_a: Array, u_b: Array, C_b: Array) -> tuple[Array, Array]:
     return u, 0.5 * (C + C.T)
 
 
+def consistency_d2(u_a: Array, C_a: Array, u_b: Array, C_b: Array) -> float:
+    """The squared Mahalanobis distance of two estimates of one increment, over b's finite
+    directions (yaw difference wrapped): d^T (C_a + C_b)^-1 d, chi-square with as many degrees
+    of freedom as those directions when both are right (the test of two sensors' agreement
+    before fusing them; Bar-Shalom, Li & Kirubarajan 2001, Sec. 5.4)."""
+    ok = np.isfinite(np.diag(np.asarray(C_b, float)))
+    if not ok.any():
+        return 0.0
+    d = (np.asarray(u_b, float) - np.asarray(u_a, float))[ok]
+    d[-1] = wrap_angle(d[-1]) if ok[2] else d[-1]
+    S = (np.asarray(C_a, float) + np.asarray(C_b, float))[np.ix_(ok, ok)]
+    return float(d @ np.linalg.lstsq(S, d, rcond=None)[0])
+
+
+# chi-square 0.999 quantile with 3 degrees of freedom: the agreement gate of LIDAR and wheels
+AGREEMENT_D2 = 16.27
+
+
 def lidar_motion_inputs(
     epochs: Sequence[Epoch],
     lidar: Sequence[tuple[Array, Array] | None],
     noise: OdometryNoise,
     prev_yaw: float,
     fusion: Literal["replace", "fuse"] = "fuse",
+    gate_d2: float = AGREEMENT_D2,
 ) -> list[tuple[Array, Array] | None]:
     """Per epoch, the motion input of an EKF on LIDAR odometry: the LIDAR increment (u, C)
     (``replace``) or its fusion with the epoch's wheel increment (``fuse``); None (the
-    wheel odometry's Eqs. 6-7) where there is no LIDAR increment. ``prev_yaw``: the filter's
-    initial yaw reference (q0's heading; an IMU reference sample replaces it)."""
+    wheel odometry's Eqs. 6-7) where there is no LIDAR increment, or where it disagrees with
+    the wheel increment beyond ``gate_d2`` (``consistency_d2``: a registration that failed).
+    ``prev_yaw``: the filter's initial yaw reference (q0's heading; an IMU reference sample
+    replaces it)."""
     out: list[tuple[Array, Array] | None] = []
     for ep, lo in zip(epochs, lidar, strict=True):
         u_w, C_w, prev_yaw = wheel_increment(ep.odometry, prev_yaw, noise)
-        if lo is None:
+        if lo is None or consistency_d2(u_w, C_w, *lo) > gate_d2:
             out.append(None)
         else:
             out.append(lo if fusion == "replace" else fuse(u_w, C_w, *lo))

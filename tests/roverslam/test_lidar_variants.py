@@ -36,10 +36,11 @@ def test_ekf_lo_runs_on_the_lidar_increments(dataset) -> None:
     v = m["variants"]
     assert set(v) == {"ekf-jcbb", "ekf-lo-jcbb", "kiss-icp-odom"}
     lo, ekf = v["ekf-lo-jcbb"], v["ekf-jcbb"]
-    # the increments it used are the checked registrations of kiss-icp-odom (the first scan
-    # has none), and they changed the estimate
-    used = lo["notes"]["lidar_increments"]
-    assert used == len(dataset) - 1 - v["kiss-icp-odom"]["notes"]["odometry_fallbacks"] > 0
+    # the increments it took are the checked registrations of kiss-icp-odom (the first scan
+    # has none) that agree with the wheels (the chi-square gate), and they changed the estimate
+    registered, used = lo["notes"]["lidar_registered"], lo["notes"]["lidar_increments"]
+    assert registered == len(dataset) - 1 - v["kiss-icp-odom"]["notes"]["odometry_fallbacks"]
+    assert registered >= used > 0
     assert lo["final_error_m"] != ekf["final_error_m"]
     assert np.isfinite(lo["nees_mean"])
 

@@ -106,3 +106,29 @@ def test_fuse_with_one_wheel_sample_and_the_information_form() -> None:
     Ia, Ib = np.linalg.inv(Ca), np.linalg.inv(Cb)
     assert_allclose(C, np.linalg.inv(Ia + Ib), atol=1e-12)
     assert_allclose(u, C @ (Ia @ a + Ib @ b), atol=1e-12)
+
+
+def test_a_lidar_increment_that_disagrees_with_the_wheels_is_not_fused() -> None:
+    from roverslam.slam.estimate import Epoch
+    from roverslam.slam.increment import AGREEMENT_D2, consistency_d2, lidar_motion_inputs
+
+    Ca, Cb = np.diag([0.04, 0.09, 0.01]), np.diag([0.01, 0.01, 0.04])
+    a, b = np.array([1.0, 0.5, 0.1]), np.array([0.8, 0.7, 0.2])
+    d = b - a
+    assert consistency_d2(a, Ca, b, Cb) == pytest.approx(d @ np.linalg.solve(Ca + Cb, d))
+    # an unconstrained direction of b does not count; the yaw difference wraps
+    Cb_inf = np.diag([0.01, np.inf, 0.04])
+    assert consistency_d2(a, Ca, b, Cb_inf) == pytest.approx(0.2**2 / 0.05 + 0.1**2 / 0.05)
+    wrapped = np.array([1.0, 0.5, 0.1 + 2 * np.pi])
+    assert consistency_d2(a, Ca, wrapped, Cb) == pytest.approx(0.0, abs=1e-12)
+    # one wheel sample of 0.7 m at a 0.02 rad heading; the LIDAR agrees, then turns 20 deg
+    noise = OdometryNoise()
+    steps = (OdometryStep(t=60.0, dt=60.0, distance=0.7, yaw=0.02),)
+    ep = Epoch(t=60.0, odometry=steps, observations=())
+    C_l = np.diag([0.03, 0.03, 0.002]) ** 2
+    good = (np.array([0.68, 0.01, 0.02]), C_l)
+    bad = (np.array([0.68, 0.01, 0.02 + np.radians(20.0)]), C_l)
+    u_w, C_w, _ = wheel_increment(steps, 0.0, noise)
+    assert consistency_d2(u_w, C_w, *bad) > AGREEMENT_D2 > consistency_d2(u_w, C_w, *good)
+    out = lidar_motion_inputs([ep, ep, ep], [good, bad, None], noise, 0.0)
+    assert out[0] is not None and out[1] is None and out[2] is None

@@ -11,7 +11,9 @@ Targets (median over seeds): rover-preset ``kiss-icp`` median time per scan <= 6
 CPU time of the registering thread: KISS-ICP runs single-threaded here, and on a shared machine
 wall time counts the other processes too; both are printed); final drift ``kiss-icp`` <= 2 %,
 ``kiss-icp-odom`` <= 1 % of the distance travelled; our driver within 1.2x of KISS-ICP's own
-pipeline. Exits 1 when one is missed.
+pipeline. Exits 1 when one is missed. ``--readme``: the README's ``kiss`` figures (median
+drift per variant, within 10 %) and ``kisstime`` figures (median CPU ms per scan, within 50 %)
+against this run, a miss exits 1; ``--speed-scans 0`` skips the speed comparison.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2] \
         [--speed-dataset runs/data/seed0]        # a ``roverslam generate`` folder

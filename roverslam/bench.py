@@ -67,12 +67,12 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
 }
 LO_STREAM = "kiss-icp-odom"  # the KISS-ICP stream whose increments ekf-lo takes
 # ekf-lo's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]): the
-# Gauss-Newton covariance of a registration (planar_motion) is far below what kiss-icp-odom's
-# increments err by against the truth (``benchmarks/bench_kiss.py`` prints their per-scan
-# errors). Those errors are anchored to the map, so they do not add up like white noise
-# (consecutive ones cancel); the floor is below their RMS: 3 cm, 3 cm, 0.1 deg (chosen on two
-# benchmark seeds among 2-5 cm and 0.07-0.7 deg, by ATE)
-LO_FLOOR = (0.03, 0.03, float(np.deg2rad(0.1)))
+# Gauss-Newton covariance of a registration (planar_motion) is far below what the registrations
+# of this scene err by against the truth (``benchmarks/bench_kiss.py --gate`` prints their error
+# quantiles), so the floor carries that error: 5 cm, 5 cm, 0.7 deg. Tighter floors (3 cm,
+# 0.1-0.3 deg) fit the scans where KISS-ICP holds and follow it where it drifts a few degrees
+# over a few scans, which no single-scan agreement test with a 0.8 deg IMU can see
+LO_FLOOR = (0.05, 0.05, float(np.deg2rad(0.7)))
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
 DEFAULT_VARIANTS = (

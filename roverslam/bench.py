@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -351,13 +352,7 @@ def run_bench(
     gt = dataset.groundtruth
     truth = gt.planar if gt is not None else None
     ss_start, ss_choice = np.random.SeedSequence(seed).spawn(2)
-    if truth is None:
-        sc0 = sc or Scenario()
-        q0 = np.array([*sc0.mission.start_m, np.deg2rad(sc0.mission.start_heading_deg)])
-    elif start == "truth":
-        q0 = truth[0].copy()
-    else:
-        q0 = truth[0] + np.random.default_rng(ss_start).multivariate_normal(np.zeros(3), P0)
+    q0 = _start_pose(truth, start, sc, P0, ss_start)
     kiss = [n for n in names if variant_family(n) == "kiss"]
     lo = [n for n in names if "motion" in BASES[split_variant(n)[0]][1]]
     streams = kiss + [LO_STREAM] * (bool(lo) and LO_STREAM not in kiss)
@@ -370,61 +365,44 @@ def run_bench(
     true_ids, true_slip = truth_stream(dataset, observations)
     rocks = dataset.landmarks
     rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
+    run = _Run(
+        epochs=epochs,
+        q0=q0,
+        P0=P0,
+        noise=noise,
+        gating=gating or Gating(),
+        ekf_options={"order": order, "joseph": joseph},
+        choice_seed=int(ss_choice.generate_state(1)[0]),
+        kiss_runs=kiss_runs,
+        lidar=lidar,
+    )
     estimates: dict[str, Estimate] = {}
-    choice_seed = int(ss_choice.generate_state(1)[0])
     for n in names:
-        base, assoc = split_variant(n)
-        fam, opts = BASES[base]
-        ids = true_ids if assoc == "oracle" else None  # only oracle variants see the truth
         t0 = time.perf_counter()
-        if fam == "dr":
-            est = run_dead_reckoning(epochs, q0, P0, noise)
-        elif fam == "ekf" and "motion" in opts and LO_STREAM not in kiss_runs:
-            continue
-        elif fam == "ekf":
-            o = {"order": order, "joseph": joseph} | opts | {"association": assoc}
-            fusion = o.pop("motion", None)
-            increments = None
-            if fusion is not None:  # LIDAR odometry as the motion input (ekf-lo)
-                from roverslam.slam.increment import lidar_motion_inputs
-
-                increments = lidar_motion_inputs(epochs, lidar, noise, float(q0[2]), fusion)
-            est = run_ekf(
-                epochs,
-                q0,
-                P0,
-                noise,
-                EkfOptions(gating=gating or Gating(), **o),
-                seed=choice_seed,
-                name=n,
-                ids=ids,
-                increments=increments,
-            )
-            if increments is not None:  # registered, and agreeing with the wheels
-                est.notes["lidar_increments"] = sum(i is not None for i in increments)
-                est.notes["lidar_registered"] = sum(i is not None for i in lidar)
-        elif fam == "graph":
-            from roverslam.slam.graph import run_graph
-
-            est = run_graph(
-                epochs,
-                q0,
-                P0,
-                noise,
-                opts["solver"],
-                name=n,
-                lm_init=opts.get("lm_init", "dead-reckoning"),
-                association=assoc,
-                gating=gating or Gating(),
-                ids=ids,
-            )
-        elif n in kiss_runs and n in kiss:
-            est = kiss_runs[n]
-        else:
+        # only oracle variants see the truth's ids
+        est = run.variant(n, true_ids if split_variant(n)[1] == "oracle" else None)
+        if est is None:
             continue
         est.name = n
         estimates[n] = est
         log.info("%s: %.3f s", n, time.perf_counter() - t0)
+    options = {
+        "setting": setting_label(observations, association, slip_model),
+        "seed": seed,
+        "observations": observations,
+        "association": association,
+        "start": start,
+        "order": order,
+        "joseph": joseph,
+        "initial_pose": q0.tolist(),
+        "noise": _noise_json(noise),
+    }
+    scored = {
+        n: {"observations": observations if variant_family(n) != "kiss" else "scans"}
+        | score(e, truth, rocks_xy, true_ids, true_slip)
+        | {"association": _used_association(e)}
+        for n, e in estimates.items()
+    }
     metrics: dict[str, Any] = {
         "dataset": {
             "frames": len(epochs),
@@ -432,44 +410,124 @@ def run_bench(
             "has_truth": truth is not None,
             "n_rocks": len(rocks),
         },
-        "options": {
-            "setting": setting_label(observations, association, slip_model),
-            "seed": seed,
-            "observations": observations,
-            "association": association,
-            "start": start,
-            "order": order,
-            "joseph": joseph,
-            "initial_pose": q0.tolist(),
-            "noise": {
-                "sigma_d_m": noise.sigma_d_m,
-                "sigma_yaw_rad": noise.sigma_yaw_rad,
-                "yaw_mode": noise.yaw_mode,
-                "slip_mean": noise.slip_mean,
-                "slip_sigma": noise.slip_sigma,
-            },
-        },
-        "variants": {
-            n: {"observations": observations if variant_family(n) != "kiss" else "scans"}
-            | score(e, truth, rocks_xy, true_ids, true_slip)
-            | {"association": _used_association(e)}
-            for n, e in estimates.items()
-        },
+        "options": options,
+        "variants": scored,
         "skipped": skipped,
     }
-    dr = metrics["variants"].get("dr")
-    ekf = metrics["variants"].get(f"ekf-{association}")
-    if dr and ekf and truth is not None:
-        metrics["ratios"] = {
+    metrics = clean_json(metrics | _ratios(metrics["variants"], association, truth))
+    if out is not None:
+        _write_outputs(Path(out), metrics, estimates, truth, rocks_xy, figures)
+    return metrics
+
+
+def _noise_json(noise: OdometryNoise) -> dict[str, Any]:
+    """The odometry noise model a run used, as metrics.json records it."""
+    return {
+        "sigma_d_m": noise.sigma_d_m,
+        "sigma_yaw_rad": noise.sigma_yaw_rad,
+        "yaw_mode": noise.yaw_mode,
+        "slip_mean": noise.slip_mean,
+        "slip_sigma": noise.slip_sigma,
+    }
+
+
+def _start_pose(
+    truth: np.ndarray | None,
+    start: str,
+    sc: Scenario | None,
+    P0: np.ndarray,
+    ss: np.random.SeedSequence,
+) -> np.ndarray:
+    """q0: the mission's start without a truth stream, else the true first pose or a draw from
+    P0 around it (the truth read for the start, as the paper's P0 says it is known)."""
+    if truth is None:
+        sc0 = sc or Scenario()
+        return np.array([*sc0.mission.start_m, np.deg2rad(sc0.mission.start_heading_deg)])
+    if start == "truth":
+        return truth[0].copy()
+    return truth[0] + np.random.default_rng(ss).multivariate_normal(np.zeros(3), P0)
+
+
+@dataclass
+class _Run:
+    """What every variant of one bench run shares: the sensor stream and the settings."""
+
+    epochs: list[Epoch]
+    q0: np.ndarray
+    P0: np.ndarray
+    noise: Any
+    gating: Gating
+    ekf_options: dict[str, Any]
+    choice_seed: int
+    kiss_runs: dict[str, Estimate]
+    lidar: list
+
+    def variant(self, n: str, ids: Any) -> Estimate | None:
+        """The estimate of variant ``n`` (None: it cannot run on this dataset)."""
+        base, assoc = split_variant(n)
+        fam, opts = BASES[base]
+        if fam == "dr":
+            return run_dead_reckoning(self.epochs, self.q0, self.P0, self.noise)
+        if fam == "ekf":
+            return self._ekf(n, opts, assoc, ids)
+        if fam == "graph":
+            from roverslam.slam.graph import run_graph
+
+            return run_graph(
+                self.epochs,
+                self.q0,
+                self.P0,
+                self.noise,
+                opts["solver"],
+                name=n,
+                lm_init=opts.get("lm_init", "dead-reckoning"),
+                association=assoc,
+                gating=self.gating,
+                ids=ids,
+            )
+        return self.kiss_runs.get(n)
+
+    def _ekf(self, n: str, opts: dict, assoc: str | None, ids: Any) -> Estimate | None:
+        o = self.ekf_options | opts | {"association": assoc}
+        fusion = o.pop("motion", None)
+        increments = None
+        if fusion is not None:  # LIDAR odometry as the motion input (ekf-lo)
+            if LO_STREAM not in self.kiss_runs:
+                return None
+            from roverslam.slam.increment import lidar_motion_inputs
+
+            q_yaw = float(self.q0[2])
+            increments = lidar_motion_inputs(self.epochs, self.lidar, self.noise, q_yaw, fusion)
+        est = run_ekf(
+            self.epochs,
+            self.q0,
+            self.P0,
+            self.noise,
+            EkfOptions(gating=self.gating, **o),
+            seed=self.choice_seed,
+            name=n,
+            ids=ids,
+            increments=increments,
+        )
+        if increments is not None:  # registered, and agreeing with the wheels
+            est.notes["lidar_increments"] = sum(i is not None for i in increments)
+            est.notes["lidar_registered"] = sum(i is not None for i in self.lidar)
+        return est
+
+
+def _ratios(variants: dict, association: str, truth: np.ndarray | None) -> dict[str, Any]:
+    """Dead reckoning's final error over the EKF's (the paper's order-of-magnitude claim)."""
+    dr, ekf = variants.get("dr"), variants.get(f"ekf-{association}")
+    if not (dr and ekf and truth is not None):
+        return {}
+    return {
+        "ratios": {
             "reference": f"ekf-{association}",
             "dr_over_ekf_final_error": dr["final_error_m"] / max(ekf["final_error_m"], 1e-12),
             "dr_over_ekf_final_error_origin": dr["final_error_origin_m"]
             / max(ekf["final_error_origin_m"], 1e-12),
         }
-    metrics = clean_json(metrics)
-    if out is not None:
-        _write_outputs(Path(out), metrics, estimates, truth, rocks_xy, figures)
-    return metrics
+    }
 
 
 def _used_association(est: Estimate) -> str | None:

@@ -289,7 +289,7 @@ VARIANTS = {
     "kiss-icp-car": lambda: KissOptions.car_default(),
     "kiss-icp": lambda: KissOptions(),
     "kiss-icp-noground": lambda: KissOptions(no_ground=True),
-    "kiss-icp-odom": lambda: KissOptions(guess="odometry"),
+    "kiss-icp-odom": lambda: KissOptions(guess="odometry", max_points_per_voxel=2),
     "kiss-icp-wheel": lambda: KissOptions(
         guess="wheel", max_deviation_m=0.15, max_deviation_deg=4.0
     ),

@@ -52,12 +52,13 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     # the paper's traverse) it can stop in a local minimum
     "lm": ("graph", {"solver": "lm", "lm_init": "isam2"}),
     # LIDAR odometry: KISS-ICP with the rover preset, its car default (what tuning buys),
-    # without the ground, its constant velocity corrected by the odometry and IMU, seeded by
-    # the odometry alone (slam/lidar_odometry.py)
+    # without the ground, its constant velocity corrected by the odometry and IMU (2 map
+    # points a voxel, for the demo's time budget: ``bench_kiss.py`` compares), seeded by the
+    # odometry alone (slam/lidar_odometry.py)
     "kiss-icp": ("kiss", {"no_ground": False}),
     "kiss-icp-car": ("kiss", {"preset": "car"}),
     "kiss-icp-noground": ("kiss", {"no_ground": True}),
-    "kiss-icp-odom": ("kiss", {"guess": "odometry"}),
+    "kiss-icp-odom": ("kiss", {"guess": "odometry", "max_points_per_voxel": 2}),
     "kiss-icp-wheel": (
         "kiss",
         {"guess": "wheel", "max_deviation_m": 0.15, "max_deviation_deg": 4.0},
@@ -552,8 +553,8 @@ def truth_stream(
 
 def kiss_options(base: str, sc: Scenario | None) -> Any:
     """The KissOptions of a KISS-ICP base name: its preset (the rover's unless the entry says
-    ``car``) with the scenario's ``estimation.lidar_odometry`` settings (rover preset only)
-    and the entry's switches."""
+    ``car``) with the entry's switches and the scenario's ``estimation.lidar_odometry``
+    settings (rover preset only; a setting the scenario gives overrides the entry's)."""
     from roverslam.slam.lidar_odometry import KissOptions
 
     opts = dict(BASES[base][1])
@@ -562,7 +563,7 @@ def kiss_options(base: str, sc: Scenario | None) -> Any:
     sc = sc or Scenario()
     imu = {"imu_yaw_sigma_deg": sc.sensors.imu.sigma_yaw_deg}  # the IMU's stated noise
     lo = sc.estimation.lidar_odometry.model_dump(exclude_none=True)
-    return KissOptions.rover(**(imu | lo | opts))
+    return KissOptions.rover(**(imu | opts | lo))  # the scenario's settings win
 
 
 def _read_epochs(

@@ -74,3 +74,5 @@ def test_scenario_options_reach_kiss_icp_through_the_bench() -> None:
     # the car default is KISS-ICP's, whatever the scenario says
     assert kiss_options("kiss-icp-car", sc) == KissOptions.car_default()
     assert kiss_options("kiss-icp", None) == KissOptions.rover()
+    # the variant's own map density, unless the scenario gives one (above: 6)
+    assert kiss_options("kiss-icp-odom", None).max_points_per_voxel == 2

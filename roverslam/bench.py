@@ -85,11 +85,11 @@ DEFAULT_VARIANTS = (
     "ekf-all-fej",
     "isam2",
     "lm",
-    "kiss-icp-noground",
     "kiss-icp-odom",
     "ekf-lo",
 )  # one whole-scan KISS-ICP stream (kiss-icp-odom, which ekf-lo takes), for the demo's time;
-# kiss-icp, kiss-icp-car and kiss-icp-wheel beside it: ``benchmarks/bench_kiss.py``
+# kiss-icp, kiss-icp-car, kiss-icp-wheel and kiss-icp-noground (which diverges on some seeds)
+# beside it: ``benchmarks/bench_kiss.py``
 PAPER_SETTING = {"observations": "ideal", "association": "oracle", "slip_model": False}
 FULL_CHAIN = {"observations": "extracted", "association": "jcbb", "slip_model": True}
 

@@ -432,8 +432,10 @@ def main() -> int:
             print(f"{s.name} {v:18s} " + json.dumps({k: round(x, 4) for k, x in r.items()}))
     ok = True
     print("\n== medians over scenes ==")
+    drift_pct, cpu_ms = {}, {}  # the README's kiss and kisstime figures
     for v, rs in results.items():
         ms, drift = np.median([r["cpu_ms"] for r in rs]), np.median([r["drift"] for r in rs])
+        drift_pct[f"{v}.drift_pct"], cpu_ms[f"{v}.cpu_ms"] = 100 * drift, ms
         wall = np.median([r["ms"] for r in rs])
         fb = sum(r["odometry_fallbacks"] + r["ground_fallbacks"] for r in rs)
         line = f"{v:18s} {ms:7.1f} ms/scan cpu ({wall:7.1f} wall)  drift {drift * 100:6.2f} %"
@@ -448,11 +450,7 @@ def main() -> int:
             line += f"  (target <= {TARGET_MS:.0f} ms: {'OK' if hit else 'MISSED'})"
         print(line)
     if a.readme:  # drift within 10 %; CPU time per scan within 50 % (a shared machine)
-        drift = {
-            f"{v}.drift_pct": 100 * np.median([r["drift"] for r in rs]) for v, rs in results.items()
-        }
-        cpu = {f"{v}.cpu_ms": np.median([r["cpu_ms"] for r in rs]) for v, rs in results.items()}
-        ok &= not (readme_figures("kiss", drift) + readme_figures("kisstime", cpu, 0.5))
+        ok &= not (readme_figures("kiss", drift_pct) + readme_figures("kisstime", cpu_ms, 0.5))
     if a.speed_scans > 0:
         print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
         sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scenes[0]

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +26,9 @@ from pathlib import Path
 from roverslam.datasets.gtsam_data import PLAZA, open_plaza
 
 from roverslam import realdata as R
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import readme_figures  # noqa: E402
 
 COLS = [
     ("ate_m", "ATE [m]"),
@@ -37,7 +39,6 @@ COLS = [
     ("runtime_s", "time [s]"),
 ]
 GATED = ("isam2", "lm")  # each below dr on both ATEs
-README = Path(__file__).resolve().parents[1] / "README.md"
 README_TOLERANCE = 0.10
 
 
@@ -66,19 +67,9 @@ def _misses(label: str, rep: dict) -> list[str]:
 def readme_check(measured: dict[str, float], sets: list[str]) -> list[str]:
     """Each ``<!-- figure: plaza SET.VARIANT.METRIC VALUE -->`` of the README whose set ran,
     against ``measured``."""
-    flat = " ".join(README.read_text().split())
-    out = []
-    for key, text in re.findall(r"<!-- figure: plaza ([\w.-]+) ([0-9.]+) -->", flat):
-        if key.partition(".")[0] not in sets:
-            continue
-        claim, got = float(text), measured.get(key)
-        half = 0.5 * 10.0 ** -len(text.partition(".")[2])  # half the last printed digit
-        good = got is not None and abs(got - claim) <= README_TOLERANCE * claim + half
-        shown = "-" if got is None else f"{got:.4g}"
-        print(f"  README plaza {key:28s} {shown} vs {claim:g}  {'OK' if good else 'MISSED'}")
-        if not good:
-            out.append(f"README plaza {key} = {claim:g}, this run {got}")
-    return out
+    return readme_figures(
+        "plaza", measured, README_TOLERANCE, skip=lambda key: key.partition(".")[0] not in sets
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -33,6 +32,9 @@ from roverslam.datasets.gtsam_data import open_gtsam
 
 from roverslam import realdata as R
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import readme_figures  # noqa: E402
+
 TARGETS = [  # (variant, metric, comparison, bound); association against the joined file
     ("ekf-jcbb", "pair_precision_joined", ">=", 0.98),
     ("ekf-jcbb", "pair_recall_joined", ">=", 0.95),
@@ -41,7 +43,6 @@ TARGETS = [  # (variant, metric, comparison, bound); association against the joi
     ("isam2-oracle", "runtime_s", "<=", 30.0),
 ]
 FAR_M = 3.0  # a measurement this far from its landmark in the reference: a file mislabel
-README = Path(__file__).resolve().parents[1] / "README.md"
 README_TOLERANCE = 0.10  # relative
 
 
@@ -105,18 +106,8 @@ def file_association_faults(ds, ref, joins) -> dict:
 def readme_check(rows: dict[str, dict]) -> list[str]:
     """Each ``<!-- figure: victoria VARIANT.METRIC VALUE -->`` of the README against this run's
     table (within README_TOLERANCE, plus half the last printed digit)."""
-    flat = " ".join(README.read_text().split())
-    out = []
-    for key, text in re.findall(r"<!-- figure: victoria ([\w.-]+) ([0-9.]+) -->", flat):
-        name, _, metric = key.rpartition(".")
-        got, claim = rows.get(name, {}).get(metric), float(text)
-        half = 0.5 * 10.0 ** -len(text.partition(".")[2])
-        good = got is not None and abs(got - claim) <= README_TOLERANCE * claim + half
-        shown = "-" if got is None else f"{got:.4g}"
-        print(f"  README victoria {key:36s} {shown} vs {claim:g}  {'OK' if good else 'MISSED'}")
-        if not good:
-            out.append(f"README victoria {key} = {claim:g}, this run {got}")
-    return out
+    flat = {f"{n}.{m}": v for n, row in rows.items() for m, v in row.items()}
+    return readme_figures("victoria", flat, README_TOLERANCE)
 
 
 def main(argv: list[str] | None = None) -> int:

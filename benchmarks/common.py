@@ -21,10 +21,15 @@ def report(name: str, t: float, baseline_name: str, t_base: float) -> None:
     print(f"{name:48s} {t * 1e3:10.3f} ms   {t / t_base:6.2f}x {baseline_name}", flush=True)
 
 
-def readme_figures(kind: str, measured: dict[str, float], tolerance: float = 0.10) -> list[str]:
+def readme_figures(
+    kind: str,
+    measured: dict[str, float],
+    tolerance: float = 0.10,
+    skip: Callable[[str], bool] | None = None,
+) -> list[str]:
     """Each ``<!-- figure: KIND KEY VALUE -->`` of the README against ``measured[KEY]``, within
-    ``tolerance`` of the claim plus half its last printed digit; prints a line per figure and
-    returns the misses."""
+    ``tolerance`` of the claim plus half its last printed digit (keys for which ``skip`` is
+    true are not checked); prints a line per figure and returns the misses."""
     import re
     from pathlib import Path
 
@@ -32,6 +37,8 @@ def readme_figures(kind: str, measured: dict[str, float], tolerance: float = 0.1
     flat = " ".join(readme.read_text().split())
     misses = []
     for key, text in re.findall(rf"<!-- figure: {kind} ([\w.-]+) ([0-9.]+) -->", flat):
+        if skip is not None and skip(key):
+            continue
         got, claim = measured.get(key), float(text)
         half = 0.5 * 10.0 ** -len(text.partition(".")[2])
         good = got is not None and abs(got - claim) <= tolerance * claim + half

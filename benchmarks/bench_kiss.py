@@ -10,10 +10,11 @@ is one) with the same config, interleaved; ratio target < 1.2x.
 Targets (median over seeds): rover-preset ``kiss-icp`` median time per scan <= 60 ms (the
 CPU time of the registering thread: KISS-ICP runs single-threaded here, and on a shared machine
 wall time counts the other processes too; both are printed); final drift ``kiss-icp`` <= 2 %,
-``kiss-icp-odom`` <= 1 % of the distance travelled; our driver within 1.2x of KISS-ICP's own
-pipeline. Exits 1 when one is missed. ``--readme``: the README's ``kiss`` figures (median
-drift per variant, within 10 %) and ``kisstime`` figures (median CPU ms per scan, within 50 %)
-against this run, a miss exits 1; ``--speed-scans 0`` skips the speed comparison.
+``kiss-icp-odom`` and ``kiss-icp-noground-odom`` <= 1 % of the distance travelled; our
+driver within 1.2x of KISS-ICP's own pipeline. Exits 1 when one is missed. ``--readme``: the
+README's ``kiss`` figures (median drift per variant, within 10 %) and ``kisstime`` figures
+(median CPU ms per scan, within 50 %) against this run, a miss exits 1; ``--speed-scans 0``
+skips the speed comparison.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2] \
         [--speed-dataset runs/data/seed0]        # a ``roverslam generate`` folder
@@ -22,7 +23,8 @@ against this run, a miss exits 1; ``--speed-scans 0`` skips the speed comparison
         [--first 430 --scans 150]                # a slice: the traverse's turn
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --diagnose \
         --variants kiss-icp-car kiss-icp         # iterations, points, time per step
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --gate   # the degeneracy gate
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py --gate \
+        [--gate-variant kiss-icp-noground-odom]   # the degeneracy gate, the errors per scan
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "runs" / "bench_kiss"
 TARGET_MS = 60.0
-TARGET_DRIFT = {"kiss-icp": 0.02, "kiss-icp-odom": 0.01}
+TARGET_DRIFT = {"kiss-icp": 0.02, "kiss-icp-odom": 0.01, "kiss-icp-noground-odom": 0.01}
 SWEEP = {  # the default grid of --sweep, from KISS-ICP's car default (--base kiss-icp-car);
     # voxel, range and threshold screens: --grid max_range_m=80,40, fixed_threshold_m=none,1,0.5
     "max_points_per_voxel": (20, 5, 3, 2),
@@ -251,7 +253,7 @@ def gate(scenes: list[Scene], opt: KissOptions, out: Path | None) -> None:
     deviation from the guess per label, and what each constraint threshold would reject."""
     rows: list[dict] = []
     for s in scenes:
-        r = run(s, opt, per_scan=rows)
+        r = run(s, opt, perception_ground_mask() if opt.no_ground else None, per_scan=rows)
         print(f"{s.name}: gates open, drift {r['drift'] * 100:.2f} %", flush=True)
     good = np.array(
         [
@@ -293,6 +295,7 @@ VARIANTS = {
     "kiss-icp-wheel": lambda: KissOptions(
         guess="wheel", max_deviation_m=0.15, max_deviation_deg=4.0
     ),
+    "kiss-icp-noground-odom": lambda: KissOptions(no_ground=True, guess="odometry"),
 }
 
 
@@ -393,6 +396,9 @@ def main() -> int:
     ap.add_argument("--base", default="kiss-icp-car", help="the variant the sweep starts from")
     ap.add_argument("--diagnose", action="store_true", help="where the time goes (scene 0)")
     ap.add_argument("--gate", action="store_true", help="constraint values, good against bad")
+    ap.add_argument(
+        "--gate-variant", default="kiss-icp-odom", help="the seeded variant --gate opens"
+    )
     ap.add_argument("--speed-scans", type=int, default=150)
     ap.add_argument(
         "--speed-dataset", type=Path, default=None, help="a generated dataset: its velodyne/"
@@ -417,7 +423,7 @@ def main() -> int:
         return 0
     if a.gate:
         opened = dict(min_constraint=0.0, max_deviation_m=1e9, max_deviation_deg=1e9)
-        gate(scenes, dataclasses.replace(VARIANTS["kiss-icp-odom"](), **opened), a.json)
+        gate(scenes, dataclasses.replace(VARIANTS[a.gate_variant](), **opened), a.json)
         return 0
     if a.sweep:
         sweep(scenes, parse_grid(a.grid) if a.grid else SWEEP, base, a.json)

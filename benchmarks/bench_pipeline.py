@@ -2,7 +2,7 @@
 
 Runs (or resumes) the same Monte Carlo as
 
-    roverslam sweep SCENARIO --seeds 0:N --variants dr,ekf,ekf-all,isam2 --paper-beside
+    roverslam sweep SCENARIO --seeds 0:N --variants dr,ekf,ekf-all,isam2,... --paper-beside
 
 (extracted observations and JCBB by default; the paper's ideal observations with the oracle
 beside them, on the same datasets) and checks, on the medians over the seeds:
@@ -11,6 +11,8 @@ beside them, on the same datasets) and checks, on the medians over the seeds:
 - spurious map landmarks <= 2 % of the map (Hungarian assignment within slam/metrics.py's gate);
 - ekf-jcbb origin-aligned final error <= 2x ekf-oracle's on ideal observations, same seed;
 - isam2-jcbb origin-aligned ATE <= ekf-jcbb's (and, reported, <= ekf-all-jcbb's);
+- ekf-lo-jcbb (LIDAR odometry fused into the motion input) origin-aligned final error <=
+  ekf-jcbb's (the wheels alone) on the median seed; the seeds it wins are reported;
 - extraction recall >= 0.9 for rocks >= 0.4 m within 20 m of the mast, over the traverse;
 - every variant ran on every seed;
 - every figure of the README's results tables, within 10 % (README_TOLERANCE).
@@ -33,7 +35,16 @@ from roverslam.datasets.config import load_scenario
 
 from roverslam.sweep import make_executor, sweep
 
-VARIANTS = ["dr", "ekf", "ekf-all", "ekf-fej", "ekf-all-fej", "isam2"]
+VARIANTS = [
+    "dr",
+    "ekf",
+    "ekf-all",
+    "ekf-fej",
+    "ekf-all-fej",
+    "isam2",
+    "kiss-icp-noground-odom",
+    "ekf-lo",
+]
 PAPER = ["ekf-oracle", "ekf-all-oracle", "ekf-fej-oracle", "ekf-all-fej-oracle", "isam2-oracle"]
 
 
@@ -119,7 +130,7 @@ def main() -> int:
                 json.loads((rd / "coverage.json").read_text()),
             )
         )
-    want = {"dr", "ekf-jcbb", "ekf-all-jcbb", "isam2-jcbb"}
+    want = {"dr", "ekf-jcbb", "ekf-all-jcbb", "isam2-jcbb", "ekf-lo-jcbb"}
     ran = all(want <= set(v) and set(PAPER) <= set(p) for v, p, _ in runs)
 
     def col(name: str, key: str, paper: bool = False) -> list[float]:
@@ -152,6 +163,11 @@ def main() -> int:
             "<=",
             _med(col("ekf-jcbb", "ate_origin_rmse_m")),
         ),
+        "ekf-lo-jcbb final origin [m]": (
+            _med(col("ekf-lo-jcbb", "final_error_origin_m")),
+            "<=",
+            _med(col("ekf-jcbb", "final_error_origin_m")),
+        ),
         "extraction recall, >= 0.4 m within 20 m": (
             _med([c["recall_near_big"] for _, _, c in runs]),
             ">=",
@@ -167,6 +183,19 @@ def main() -> int:
         f"{_med(col('ekf-jcbb', 'final_error_origin_m')):.3f} m, ekf-oracle(ideal) "
         f"{_med(col('ekf-oracle', 'final_error_origin_m', True)):.3f} m, dr "
         f"{_med(col('dr', 'final_error_origin_m')):.2f} m"
+    )
+    lo_wins = [
+        a <= b
+        for a, b in zip(
+            col("ekf-lo-jcbb", "final_error_origin_m"),
+            col("ekf-jcbb", "final_error_origin_m"),
+            strict=True,
+        )
+        if a is not None and b is not None
+    ]
+    print(
+        f"reported: ekf-lo-jcbb final origin <= ekf-jcbb's on {sum(lo_wins)} of {len(lo_wins)}"
+        " seeds"
     )
     for setting, variant, metric, claim in readme_tables(README.read_text()):
         got = _med(col(variant, metric, paper=setting == "paper"))

@@ -63,18 +63,22 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
         "kiss",
         {"guess": "wheel", "max_deviation_m": 0.15, "max_deviation_deg": 4.0},
     ),
-    # the EKF with kiss-icp-odom's increments fused with the wheel's as its motion input
+    # the rocks alone, seeded like kiss-icp-odom: ~30 registration points a scan, ~10 ms
+    "kiss-icp-noground-odom": ("kiss", {"no_ground": True, "guess": "odometry"}),
+    # the EKF with kiss-icp-noground-odom's increments fused with the wheel's as its motion input
     # (slam/increment.py); the wheel odometry alone where the registration fell back
     "ekf-lo": ("ekf", {"update": "random", "motion": "fuse"}),
 }
-LO_STREAM = "kiss-icp-odom"  # the KISS-ICP stream whose increments ekf-lo takes
-# ekf-lo's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]): the
-# Gauss-Newton covariance of a registration (planar_motion) is far below what the registrations
-# of this scene err by against the truth (``benchmarks/bench_kiss.py --gate`` prints their error
-# quantiles), so the floor carries that error: 5 cm, 5 cm, 0.7 deg. Tighter floors (3 cm,
-# 0.1-0.3 deg) fit the scans where KISS-ICP holds and follow it where it drifts a few degrees
-# over a few scans, which no single-scan agreement test with a 0.8 deg IMU can see
-LO_FLOOR = (0.05, 0.05, float(np.deg2rad(0.7)))
+LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream whose increments ekf-lo takes
+# ekf-lo's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]), added
+# to the registration's Gauss-Newton covariance (planar_motion; point-to-point on the rocks,
+# median 4 cm and 0.06 deg a scan on the paper's scene). Against the truth the rock
+# registrations' increments err by ~7 cm and ~0.1 deg rms a scan (``benchmarks/bench_kiss.py
+# --gate`` prints their error quantiles); the floor brings the sum there: 3 cm, 3 cm, 0.1 deg.
+# Chosen on calibration seeds (1001-1004, not the benchmark's): 2-5 cm and 0.05-0.15 deg moved
+# ekf-lo's median final error by ~15 %; the 5 cm / 0.7 deg floor of the whole-scan stream
+# (which drifted a few degrees over a few scans on some seeds) threw the yaw away
+LO_FLOOR = (0.03, 0.03, float(np.deg2rad(0.1)))
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
 DEFAULT_VARIANTS = (
@@ -85,11 +89,11 @@ DEFAULT_VARIANTS = (
     "ekf-all-fej",
     "isam2",
     "lm",
-    "kiss-icp-odom",
+    "kiss-icp-noground-odom",
     "ekf-lo",
-)  # one whole-scan KISS-ICP stream (kiss-icp-odom, which ekf-lo takes), for the demo's time;
-# kiss-icp, kiss-icp-car, kiss-icp-wheel and kiss-icp-noground (which diverges on some seeds)
-# beside it: ``benchmarks/bench_kiss.py``
+)  # one KISS-ICP stream (kiss-icp-noground-odom, which ekf-lo takes: ~10 ms a scan);
+# kiss-icp, kiss-icp-car, kiss-icp-odom, kiss-icp-wheel and kiss-icp-noground (which diverges
+# on some seeds) beside it: ``benchmarks/bench_kiss.py``
 PAPER_SETTING = {"observations": "ideal", "association": "oracle", "slip_model": False}
 FULL_CHAIN = {"observations": "extracted", "association": "jcbb", "slip_model": True}
 

@@ -30,7 +30,12 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
   source point alike in the translation, and the ground's, matched to a sampled surface,
   hold the pose near the guess). A scan left with fewer than ``MIN_POINTS`` is not
   registered: the pose follows the prediction (counted in ``notes["no_ground_fallbacks"]``;
-  registering it whole against a map without ground would match ground to rocks).
+  registering it whole against a map without ground would match ground to rocks). From
+  KISS-ICP's constant-velocity guess alone the rocks are fragile: a standing start into a
+  turn, with ~20 registration points and the 2 m initial threshold, matches the wrong rocks,
+  and the model deviation (80 m times the rotation) then opens the threshold to tens of
+  metres. Seeded like ``kiss-icp-odom`` (``kiss-icp-noground-odom``, below), the same
+  registration holds: its checks use point-to-point residuals (``registration_quality``).
 - ``guess="odometry"`` (``kiss-icp-odom``): the registration starts from KISS-ICP's
   constant-velocity prediction corrected by the rover's own sensors (``seeded_increment``):
   its rotation is the IMU's (``odometry_motion``) where their yaws part by more than 3
@@ -249,13 +254,15 @@ def lidar_motion(T_base_motion: Array, T_base_lidar: Array) -> Array:
 class Registration:
     """What one scan's registration tells about its own quality.
 
-    ``H`` is the point-to-plane normal matrix JᵀJ at the solution, for a right perturbation
-    xi = (v [m], w [rad]) of the scan's pose (lidar frame of the scan), summed over the
-    ``n`` correspondences with the previous scan; ``sigma2_m2`` the robust variance of their
-    point-to-plane residuals. ``constraint`` is the smallest eigenvalue of ``H`` scaled to unit
-    length (rotations times the correspondences' RMS range) over the number of
-    correspondences: the fraction of points that constrain the worst direction (0 for sliding
-    along a plane, 1/3 for points spread evenly over three orthogonal planes).
+    ``H`` is the normal matrix JᵀJ at the solution (point-to-plane, or point-to-point for
+    the rocks alone: ``registration_quality``), for a right perturbation xi = (v [m],
+    w [rad]) of the scan's pose (lidar frame of the scan), summed over the ``n``
+    correspondences with the previous scan; ``sigma2_m2`` the robust variance of their
+    residuals. ``constraint`` is the smallest eigenvalue of ``H`` scaled to unit length
+    (rotations times the correspondences' RMS range) over the number of residual rows: the
+    fraction of them that constrain the worst direction (point-to-plane: 0 for sliding along
+    a plane, 1/3 for points spread evenly over three orthogonal planes; point-to-point: 1/3
+    in translation, 0 in a rotation about the one line all points lie on).
     """
 
     n: int
@@ -278,28 +285,65 @@ def _normals(target: Array, tree, query: Array, k: int = 8) -> tuple[Array, Arra
     return nb[:, 0], V[:, :, 0], planar
 
 
+def residual_jacobian(points: Array, normals: Array | None) -> Array:
+    """d r / d xi of the registration residuals at the scan's points ``points`` (M, 3), for
+    the right perturbation xi = (v [m], w [rad]) of its pose T = (R, t): T exp(xi) moves a
+    point to R (p + w x p + v) + t. Point-to-plane (``normals`` (M, 3), in the scan's frame):
+    r = n . (T p - q), rows (n, p x n), (M, 6). Point-to-point (``normals`` None): the
+    residual T p - q in the scan's frame, blocks (I, -[p]x), (M, 3, 6)."""
+    p = np.asarray(points, dtype=np.float64)
+    if normals is not None:
+        return np.hstack([normals, np.cross(p, normals)])
+    J = np.zeros((len(p), 3, 6))
+    J[:, :, :3] = np.eye(3)
+    J[:, 0, 4], J[:, 0, 5] = p[:, 2], -p[:, 1]  # -[p]x
+    J[:, 1, 3], J[:, 1, 5] = -p[:, 2], p[:, 0]
+    J[:, 2, 3], J[:, 2, 4] = p[:, 1], -p[:, 0]
+    return J
+
+
 def registration_quality(
-    source: Array, T_prev_cur: Array, target: Array, tree, max_distance_m: float
+    source: Array,
+    T_prev_cur: Array,
+    target: Array,
+    tree,
+    max_distance_m: float,
+    metric: Literal["plane", "point"] = "plane",
 ) -> Registration:
-    """The point-to-plane normal matrix, residual and constraint of ``source`` (M, 3) (the
-    scan's registration points, its own frame) placed by T_prev_cur on ``target`` (K, 3)
-    (the previous scan's points, its frame; ``tree`` a scipy cKDTree of them)."""
+    """The normal matrix, residual and constraint of ``source`` (M, 3) (the scan's
+    registration points, its own frame) placed by T_prev_cur on ``target`` (K, 3) (the
+    previous scan's points, its frame; ``tree`` a scipy cKDTree of them).
+
+    ``metric="plane"``: point-to-plane residuals on the target's local planes (PCA normals of
+    8 neighbours; only planar neighbourhoods count), for scans of surfaces. ``"point"``:
+    point-to-point residuals to the nearest target point, the metric KISS-ICP minimises,
+    for sparse clouds without local planes (the rocks alone: ~30 registration points a scan
+    after voxelising, an 8-neighbourhood spanning a whole rock). The residual variance is
+    robust (MAD) over the residuals (point: over their components)."""
     R, t = T_prev_cur[:3, :3], T_prev_cur[:3, 3]
     q = source @ R.T + t
-    nearest, normal, planar = _normals(target, tree, q)
-    r = np.einsum("mi,mi->m", q - nearest, normal)
-    ok = (np.linalg.norm(q - nearest, axis=1) < max_distance_m) & (planar > 0.5)
+    if metric == "point":
+        d, idx = tree.query(q, k=1)
+        ok = d < max_distance_m
+        r = ((q - target[idx]) @ R)[ok].ravel()  # in the scan's frame
+        J = residual_jacobian(source[ok], None).reshape(-1, 6)
+        p = source[ok]
+    else:
+        nearest, normal, planar = _normals(target, tree, q)
+        r = np.einsum("mi,mi->m", q - nearest, normal)
+        ok = (np.linalg.norm(q - nearest, axis=1) < max_distance_m) & (planar > 0.5)
+        p, r = source[ok], r[ok]
+        J = residual_jacobian(p, normal[ok] @ R)  # normals in the scan's own frame
     if ok.sum() < 6:
         return Registration(int(ok.sum()), np.zeros((6, 6)), float("inf"), 0.0)
-    p, n_l, r = source[ok], normal[ok] @ R, r[ok]  # normals in the scan's own frame
-    J = np.hstack([n_l, np.cross(p, n_l)])  # d r / d (v, w): n.(R (p + w x p + v) + t - q)
     H = J.T @ J
     mad = float(np.median(np.abs(r - np.median(r))))
     sigma2 = (1.4826 * mad) ** 2 + 1e-8
     L = float(np.sqrt(np.mean(np.sum(p**2, axis=1))))
     S = np.diag([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
     lam = np.linalg.eigvalsh(S @ H @ S)
-    return Registration(int(ok.sum()), H, sigma2, float(lam[0] / ok.sum()))
+    rows = len(r) / int(ok.sum())  # residual rows per point: 1 (plane) or 3 (point)
+    return Registration(int(ok.sum()), H, sigma2, float(lam[0] / (rows * ok.sum())))
 
 
 def planar_motion(
@@ -592,7 +636,8 @@ class KissOdometry:
             self.registrations.append(None)
             return pose
         inc = invert(self.icp.last_pose) @ pose
-        reg = registration_quality(source, inc, *self._target, max_distance_m=max_d)
+        metric = "point" if self.opt.no_ground else "plane"
+        reg = registration_quality(source, inc, *self._target, max_d, metric)
         dev = invert(guess) @ pose
         angle = rotation_angle(dev[:3, :3])
         reg = dataclasses.replace(

@@ -1,6 +1,6 @@
 """The LIDAR-odometry variants in the bench: scenario options reach KISS-ICP; ekf-lo (the EKF
-on kiss-icp-odom's increments, from the same pass over the scans) is scored like every variant,
-and skipped without scans, naming why."""
+on kiss-icp-noground-odom's increments, from the same pass over the scans) is scored like
+every variant, and skipped without scans, naming why."""
 
 from __future__ import annotations
 
@@ -32,14 +32,19 @@ def dataset():
 
 
 def test_ekf_lo_runs_on_the_lidar_increments(dataset) -> None:
-    m = run_bench(dataset, ["ekf", "ekf-lo", "kiss-icp-odom"], association="jcbb", figures=False)
+    m = run_bench(
+        dataset, ["ekf", "ekf-lo", "kiss-icp-noground-odom"], association="jcbb", figures=False
+    )
     v = m["variants"]
-    assert set(v) == {"ekf-jcbb", "ekf-lo-jcbb", "kiss-icp-odom"}
+    assert set(v) == {"ekf-jcbb", "ekf-lo-jcbb", "kiss-icp-noground-odom"}
     lo, ekf = v["ekf-lo-jcbb"], v["ekf-jcbb"]
-    # the increments it took are the checked registrations of kiss-icp-odom (the first scan
-    # has none) that agree with the wheels (the chi-square gate), and they changed the estimate
+    # the increments it took are the checked registrations of kiss-icp-noground-odom (the
+    # first scan has none; nor have scans with too few rock returns) that agree with the
+    # wheels (the chi-square gate), and they changed the estimate
     registered, used = lo["notes"]["lidar_registered"], lo["notes"]["lidar_increments"]
-    assert registered == len(dataset) - 1 - v["kiss-icp-odom"]["notes"]["odometry_fallbacks"]
+    notes = v["kiss-icp-noground-odom"]["notes"]
+    unregistered = notes["odometry_fallbacks"] + notes["no_ground_fallbacks"]
+    assert registered == len(dataset) - 1 - unregistered
     assert registered >= used > 0
     assert lo["final_error_m"] != ekf["final_error_m"]
     assert np.isfinite(lo["nees_mean"])

@@ -8,7 +8,7 @@ import pytest
 from kiss_icp.kiss_icp import KissICP
 from numpy.testing import assert_allclose
 from roverslam.datasets.config import Scenario
-from roverslam.datasets.geometry import planar_from_se3, se3, se3_from_planar
+from roverslam.datasets.geometry import planar_from_se3, rpy_to_matrix, se3, se3_from_planar
 from roverslam.datasets.records import OdometryStep, Scan
 from roverslam.sim.kinematic import Relief
 from roverslam.slam import metrics as M
@@ -21,6 +21,7 @@ from roverslam.slam.lidar_odometry import (
     odometry_motion,
     planar_motion,
     registration_quality,
+    residual_jacobian,
     run_kiss_icp,
     seeded_increment,
 )
@@ -186,6 +187,59 @@ def test_the_degeneracy_check_sees_sliding_on_a_plane() -> None:
         assert reg.sigma2_m2 < 0.01**2
 
 
+def _exp_right(T: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    """T exp(xi) for xi = (v, w), exactly (Rodrigues), the perturbation ``residual_jacobian``
+    differentiates."""
+    from scipy.spatial.transform import Rotation
+
+    out = T.copy()
+    out[:3, :3] = T[:3, :3] @ Rotation.from_rotvec(xi[3:]).as_matrix()
+    out[:3, 3] = T[:3, 3] + T[:3, :3] @ xi[:3]
+    return out
+
+
+@pytest.mark.parametrize("metric", ["plane", "point"])
+def test_residual_jacobian_against_central_differences(metric: str) -> None:
+    rng = np.random.default_rng(5)
+    p = rng.uniform(-20.0, 20.0, (7, 3))
+    q = rng.uniform(-20.0, 20.0, (7, 3))  # fixed correspondences
+    n_w = rng.standard_normal((7, 3))
+    n_w /= np.linalg.norm(n_w, axis=1, keepdims=True)  # world-frame normals
+    T = se3(rpy_to_matrix(0.1, -0.2, 0.7), [1.0, -2.0, 0.5])
+    R = T[:3, :3]
+
+    def residual(xi: np.ndarray) -> np.ndarray:
+        Tx = _exp_right(T, xi)
+        e = p @ Tx[:3, :3].T + Tx[:3, 3] - q
+        if metric == "plane":
+            return np.einsum("mi,mi->m", e, n_w)
+        return (e @ R).ravel()  # in the scan's frame at T (what registration_quality uses)
+
+    J = residual_jacobian(p, n_w @ R if metric == "plane" else None).reshape(-1, 6)
+    h = 1e-6
+    num = np.column_stack([(residual(h * e) - residual(-h * e)) / (2 * h) for e in np.eye(6)])
+    assert_allclose(J, num, atol=1e-6)
+
+
+def test_point_to_point_quality_sees_points_on_one_line() -> None:
+    """The rocks alone: point-to-point residuals; spread rocks constrain every direction,
+    returns on one line through the sensor leave the rotation about it free."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(6)
+    rocks = np.vstack(  # eight 1 m rocks at 8-40 m, 12 returns each
+        [c + 0.4 * rng.standard_normal((12, 3)) for c in rng.uniform(-40, 40, (8, 3))]
+    )
+    line = np.outer(np.linspace(5.0, 40.0, 60), [0.6, 0.8, 0.0])
+    for pts, constrained in ((rocks, True), (line, False)):
+        target = pts + 0.01 * rng.standard_normal(pts.shape)
+        reg = registration_quality(pts, np.eye(4), target, cKDTree(target), 1.0, "point")
+        assert (reg.constraint > KissOptions().min_constraint) == constrained, reg.constraint
+        assert reg.n == len(pts)
+    # point-to-point: 1/3 of the rows constrain each translation
+    assert reg.H[0, 0] == pytest.approx(reg.n)
+
+
 def test_planar_motion_and_its_covariance() -> None:
     from scipy.spatial import cKDTree
 
@@ -245,8 +299,9 @@ SCENE = dict(
         KissOptions(**SCENE, no_ground=True),
         KissOptions(**SCENE, guess="odometry"),
         KissOptions(**SCENE, guess="wheel", max_deviation_m=0.15),
+        KissOptions(**SCENE, no_ground=True, guess="odometry"),
     ],
-    ids=["kiss-icp", "noground", "odom", "wheel"],
+    ids=["kiss-icp", "noground", "odom", "wheel", "noground-odom"],
 )
 def test_kiss_icp_drift_on_a_short_scene_with_relief(scene, options: KissOptions) -> None:
     truth = scene.groundtruth.planar

@@ -12,9 +12,9 @@ CPU time of the registering thread: KISS-ICP runs single-threaded here, and on a
 wall time counts the other processes too; both are printed); final drift ``kiss-icp`` <= 2 %,
 ``kiss-icp-odom`` and ``kiss-icp-noground-odom`` <= 1 % of the distance travelled; our
 driver within 1.2x of KISS-ICP's own pipeline. Exits 1 when one is missed. ``--readme``: the
-README's ``kiss`` figures (median drift per variant, within 10 %) and ``kisstime`` figures
-(median CPU ms per scan, within 50 %) against this run, a miss exits 1; ``--speed-scans 0``
-skips the speed comparison.
+README's ``kiss`` figures (median and worst drift, seeds over 1 %, per variant, within
+10 %) and ``kisstime`` figures (median CPU ms per scan, within 50 %) against this run, a miss
+exits 1; ``--speed-scans 0`` skips the speed comparison.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2] \
         [--speed-dataset runs/data/seed0]        # a ``roverslam generate`` folder
@@ -438,14 +438,16 @@ def main() -> int:
             print(f"{s.name} {v:18s} " + json.dumps({k: round(x, 4) for k, x in r.items()}))
     ok = True
     print("\n== medians over scenes ==")
-    drift_pct, cpu_ms = {}, {}  # the README's kiss and kisstime figures
+    drift_pct, cpu_ms = {}, {}  # the README's kiss (median, worst) and kisstime figures
     for v, rs in results.items():
         ms, drift = np.median([r["cpu_ms"] for r in rs]), np.median([r["drift"] for r in rs])
         drift_pct[f"{v}.drift_pct"], cpu_ms[f"{v}.cpu_ms"] = 100 * drift, ms
+        drift_pct[f"{v}.worst_pct"] = 100 * max(r["drift"] for r in rs)
+        drift_pct[f"{v}.over_1pct"] = sum(r["drift"] > 0.01 for r in rs)
         wall = np.median([r["ms"] for r in rs])
         fb = sum(r["odometry_fallbacks"] + r["ground_fallbacks"] for r in rs)
         line = f"{v:18s} {ms:7.1f} ms/scan cpu ({wall:7.1f} wall)  drift {drift * 100:6.2f} %"
-        line += f"  fallbacks {fb}"
+        line += f"  (worst {drift_pct[f'{v}.worst_pct']:.2f} %)  fallbacks {fb}"
         if v in TARGET_DRIFT:
             hit = drift <= TARGET_DRIFT[v]
             ok &= bool(hit)

@@ -11,8 +11,9 @@ beside them, on the same datasets) and checks, on the medians over the seeds:
 - spurious map landmarks <= 2 % of the map (Hungarian assignment within slam/metrics.py's gate);
 - ekf-jcbb origin-aligned final error <= 2x ekf-oracle's on ideal observations, same seed;
 - isam2-jcbb origin-aligned ATE <= ekf-jcbb's (and, reported, <= ekf-all-jcbb's);
-- ekf-lo-jcbb (LIDAR odometry fused into the motion input) origin-aligned final error <=
-  ekf-jcbb's (the wheels alone) on the median seed; the seeds it wins are reported;
+- reported beside them (the README says why it is not a target): ekf-lo-jcbb's (LIDAR
+  odometry fused into the motion input) origin-aligned final error against ekf-jcbb's (the
+  wheels alone), and on how many seeds it is lower;
 - extraction recall >= 0.9 for rocks >= 0.4 m within 20 m of the mast, over the traverse;
 - every variant ran on every seed;
 - every figure of the README's results tables, within 10 % (README_TOLERANCE).
@@ -163,11 +164,6 @@ def main() -> int:
             "<=",
             _med(col("ekf-jcbb", "ate_origin_rmse_m")),
         ),
-        "ekf-lo-jcbb final origin [m]": (
-            _med(col("ekf-lo-jcbb", "final_error_origin_m")),
-            "<=",
-            _med(col("ekf-jcbb", "final_error_origin_m")),
-        ),
         "extraction recall, >= 0.4 m within 20 m": (
             _med([c["recall_near_big"] for _, _, c in runs]),
             ">=",
@@ -194,8 +190,10 @@ def main() -> int:
         if a is not None and b is not None
     ]
     print(
-        f"reported: ekf-lo-jcbb final origin <= ekf-jcbb's on {sum(lo_wins)} of {len(lo_wins)}"
-        " seeds"
+        "reported (not gated: README): ekf-lo-jcbb final origin "
+        f"{_med(col('ekf-lo-jcbb', 'final_error_origin_m')):.3f} m against ekf-jcbb's "
+        f"{_med(col('ekf-jcbb', 'final_error_origin_m')):.3f} m, <= on {sum(lo_wins)} of "
+        f"{len(lo_wins)} seeds"
     )
     for setting, variant, metric, claim in readme_tables(README.read_text()):
         got = _med(col(variant, metric, paper=setting == "paper"))

@@ -552,11 +552,14 @@ class KissOdometry:
         return self.register(scan.points, scan.time_offset, float(frame.t), guess, rp)
 
     def _predict(self, increment: Array | None) -> None:
-        """A scan left unregistered: the pose moves by the seed (KISS-ICP's prediction where
-        none is given); the map and the adaptive threshold stay as they were."""
+        """A scan left unregistered: the pose moves by the odometry increment (wheels and IMU:
+        with no LIDAR measurement, the rover dead-reckons), or by KISS-ICP's prediction where
+        none is given; the map and the adaptive threshold stay as they were. Not the seed:
+        its constant velocity repeats the last increment's error on every scan left
+        unregistered (on the paper's scene, up to ten rockless scans in a row)."""
         icp = self.icp
-        odometry, increment = increment, self._seed(increment)
-        step = icp.last_delta if increment is None else _orthonormal(increment)
+        odometry = increment
+        step = icp.last_delta if odometry is None else _orthonormal(odometry)
         self.source_points.append(0)
         self.registrations.append(None)
         self._track_yaw(odometry, step)

@@ -259,6 +259,24 @@ def test_planar_motion_and_its_covariance() -> None:
     assert np.all(np.isinf(np.diag(P_none)))
 
 
+def test_a_scan_without_rocks_dead_reckons_on_the_odometry() -> None:
+    """No rock left after the ground filter: the pose moves by this scan's odometry increment
+    (not the constant velocity, which would repeat the last increment)."""
+    pts = _box_room(np.random.default_rng(7))
+    odo = KissOdometry(
+        KissOptions(no_ground=True, guess="odometry"), ground_mask=lambda p: np.ones(len(p), bool)
+    )
+    a, b = se3_from_planar(0.6, 0.01, 0.05), se3_from_planar(0.5, -0.02, -0.03)
+    assert_allclose(odo.register(pts), np.eye(4))
+    assert_allclose(odo.register(pts, initial_guess=a), a, atol=1e-12)
+    assert_allclose(odo.register(pts, initial_guess=b), a @ b, atol=1e-12)
+    assert odo.fallbacks == 3 and odo.registrations == [None, None, None]
+    # without a guess (KISS-ICP's own mode) the prediction is its constant velocity
+    cv = KissOdometry(KissOptions(no_ground=True), ground_mask=lambda p: np.ones(len(p), bool))
+    cv.icp.last_delta = a.copy()
+    assert_allclose(cv.register(pts), a, atol=1e-12)
+
+
 def test_the_ground_filter_is_injected_and_sees_level_points() -> None:
     with pytest.raises(ValueError, match="ground_mask"):
         KissOdometry(KissOptions(no_ground=True))

@@ -278,7 +278,7 @@ def gate(scenes: list[Scene], opt: KissOptions, out: Path | None) -> None:
             f"(good {rej[good].mean() * 100:5.1f} %, bad {bad:5.1f} %)"
         )
     if out:
-        out.write_text(json.dumps(rows))
+        _write_json(out, rows)
 
 
 def perception_ground_mask():
@@ -383,7 +383,7 @@ def sweep(scenes: list[Scene], grid: dict[str, tuple], base: KissOptions, out: P
         ]
         print(" | ".join(cells), flush=True)
         if out:
-            out.write_text(json.dumps(rows, indent=1))
+            _write_json(out, rows)
 
 
 def main() -> int:
@@ -407,7 +407,17 @@ def main() -> int:
     ap.add_argument("--first", type=int, default=0, help="starting at this scan (screening)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--readme", action="store_true", help="check the README's kiss figures")
+    ap.add_argument(
+        "--load",
+        nargs="*",
+        type=Path,
+        default=[],
+        help="the --json files of earlier runs (e.g. halves of the seeds run side by side): "
+        "their rows, merged, are checked instead of running",
+    )
     a = ap.parse_args()
+    if a.load:
+        return check(_load(a.load), a)
     t0 = time.perf_counter()
     scenes = [dataset_scene(p) for p in a.datasets] or [render_scene(s) for s in a.seeds]
     if a.scans or a.first:  # a screening run on scans first .. first + scans of each scene
@@ -436,8 +446,37 @@ def main() -> int:
             r = run(s, opt, gm)
             results[v].append(r)
             print(f"{s.name} {v:18s} " + json.dumps({k: round(x, 4) for k, x in r.items()}))
+    if a.json:
+        _write_json(a.json, results)
+    return check(results, a, scenes[0])
+
+
+def _write_json(path: Path, obj: object) -> None:
+    """``obj`` as JSON at ``path`` (its folder made), whole or not at all."""
+    from roverslam.datasets.io import atomic_write_bytes
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, json.dumps(obj, indent=1).encode())
+
+
+def _load(paths: list[Path]) -> dict[str, list[dict]]:
+    """The rows of ``--json`` files, per variant, in the order given."""
+    results: dict[str, list[dict]] = {}
+    for path in paths:
+        try:
+            for v, rows in json.loads(path.read_text()).items():
+                results.setdefault(v, []).extend(rows)
+        except (OSError, ValueError, AttributeError) as err:
+            raise SystemExit(f"{path}: not a bench_kiss --json file ({err})") from None
+    return results
+
+
+def check(results: dict[str, list[dict]], a: argparse.Namespace, scene: Scene | None = None) -> int:
+    """Medians over the scenes per variant against the targets (and the README's figures with
+    ``--readme``; the speed comparison on ``scene`` or ``--speed-dataset``); 1 on a miss."""
     ok = True
-    print("\n== medians over scenes ==")
+    n = max((len(rs) for rs in results.values()), default=0)
+    print(f"\n== medians over {n} scenes ==")
     drift_pct, cpu_ms = {}, {}  # the README's kiss (median, worst) and kisstime figures
     for v, rs in results.items():
         ms, drift = np.median([r["cpu_ms"] for r in rs]), np.median([r["drift"] for r in rs])
@@ -461,15 +500,15 @@ def main() -> int:
         ok &= not (readme_figures("kiss", drift_pct) + readme_figures("kisstime", cpu_ms, 0.5))
     if a.speed_scans > 0:
         print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
-        sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scenes[0]
+        sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scene
+        if sp is None:
+            raise SystemExit("--load: the speed comparison needs --speed-dataset")
         if sp.velodyne is None:
             print("(no velodyne/ folder: KISS-ICP's pipeline reads the same scans from memory)")
         ratio = speed(sp, KissOptions(), a.speed_scans)
         hit = ratio < 1.2
         ok &= hit
         print(f"{'':48s} ratio {ratio:.2f}, target < 1.2x: {'OK' if hit else 'MISSED'}")
-    if a.json:
-        a.json.write_text(json.dumps(results, indent=1))
     return 0 if ok else 1
 
 

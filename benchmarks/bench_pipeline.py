@@ -79,7 +79,7 @@ def readme_tables(text: str) -> list[tuple[str, str, str, float]]:
 def readme_figures(text: str) -> list[tuple[str, str, str, float]]:
     """(kind, key, text, value) of every ``<!-- figure: KIND KEY VALUE -->`` in the README
     (kind: ``coverage`` median recall by range, ``anees`` fraction of epochs in band, ``anis``
-    pooled ANIS; other kinds belong to other benchmarks)."""
+    pooled ANIS, ``lowins`` the seeds ekf-lo wins; other kinds belong to other benchmarks)."""
     import re
 
     flat = " ".join(text.split())
@@ -211,6 +211,8 @@ def main() -> int:
             got = cons[key]["anees_pose"]["fraction_inside"]
         elif kind == "anis":
             got = cons[key]["anis"]["pooled"]
+        elif kind == "lowins":  # seeds on which ekf-lo-jcbb's final error <= ekf-jcbb's
+            got = float(sum(lo_wins))
         else:  # another benchmark's figure (e.g. bench_side_slip.py's ``sideslip``)
             continue
         tol = README_TOLERANCE * abs(claim) + 0.005

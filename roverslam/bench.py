@@ -73,8 +73,10 @@ LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream whose increments ekf
 # ekf-lo's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]), added
 # to the registration's Gauss-Newton covariance (planar_motion; point-to-point on the rocks,
 # median 4 cm and 0.06 deg a scan on the paper's scene). Against the truth the rock
-# registrations' increments err by ~7 cm and ~0.1 deg rms a scan (``benchmarks/bench_kiss.py
-# --gate`` prints their error quantiles); the floor brings the sum there: 3 cm, 3 cm, 0.1 deg.
+# registrations' increments err by a median 8 cm (3-D) and 0.1 deg a scan, more than the
+# wheels' translation and far less than the IMU's 0.8 deg yaw (``benchmarks/bench_kiss.py
+# --gate --gate-variant kiss-icp-noground-odom`` prints the quantiles); the floor brings the
+# sum there: 3 cm, 3 cm, 0.1 deg, so the fusion takes its yaw from the LIDAR.
 # Chosen on calibration seeds (1001-1004, not the benchmark's): 2-5 cm and 0.05-0.15 deg moved
 # ekf-lo's median final error by ~15 %; the 5 cm / 0.7 deg floor of the whole-scan stream
 # (which drifted a few degrees over a few scans on some seeds) threw the yaw away
@@ -515,8 +517,17 @@ class _Run:
             increments=increments,
         )
         if increments is not None:  # registered, and agreeing with the wheels
+            from roverslam.slam.increment import AGREEMENT_D2
+
             est.notes["lidar_increments"] = sum(i is not None for i in increments)
             est.notes["lidar_registered"] = sum(i is not None for i in self.lidar)
+            est.notes["lidar_odometry"] = {  # what the motion input was made of
+                "stream": LO_STREAM,
+                "fusion": fusion,
+                "floor": [LO_FLOOR[0], LO_FLOOR[1], float(np.rad2deg(LO_FLOOR[2]))],
+                "floor_units": ["m", "m", "deg"],
+                "agreement_d2": AGREEMENT_D2,
+            }
         return est
 
 

@@ -46,6 +46,9 @@ def test_ekf_lo_runs_on_the_lidar_increments(dataset) -> None:
     unregistered = notes["odometry_fallbacks"] + notes["no_ground_fallbacks"]
     assert registered == len(dataset) - 1 - unregistered
     assert registered >= used > 0
+    used_lo = lo["notes"]["lidar_odometry"]  # metrics.json says what the input was made of
+    assert used_lo["stream"] == "kiss-icp-noground-odom" and used_lo["fusion"] == "fuse"
+    assert used_lo["floor"] == pytest.approx([0.03, 0.03, 0.1])
     assert lo["final_error_m"] != ekf["final_error_m"]
     assert np.isfinite(lo["nees_mean"])
 

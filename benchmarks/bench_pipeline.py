@@ -190,7 +190,7 @@ def main() -> int:
         if a is not None and b is not None
     ]
     print(
-        "reported (not gated: README): ekf-lo-jcbb final origin "
+        "reported (the count is a README figure, lowins): ekf-lo-jcbb final origin "
         f"{_med(col('ekf-lo-jcbb', 'final_error_origin_m')):.3f} m against ekf-jcbb's "
         f"{_med(col('ekf-jcbb', 'final_error_origin_m')):.3f} m, <= on {sum(lo_wins)} of "
         f"{len(lo_wins)} seeds"

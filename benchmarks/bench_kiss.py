@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import itertools
 import json
 import sys
@@ -45,6 +46,8 @@ from common import readme_figures, report  # noqa: E402
 from roverslam.datasets.geometry import invert, planar_from_se3  # noqa: E402
 from roverslam.datasets.records import OdometryStep  # noqa: E402
 from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config  # noqa: E402
+
+from roverslam.bench import BASES, kiss_options  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "runs" / "bench_kiss"
@@ -287,15 +290,9 @@ def perception_ground_mask():
     return ground_mask
 
 
+# the bench's KISS-ICP variants (roverslam/bench.py: BASES), with the default scenario's settings
 VARIANTS = {
-    "kiss-icp-car": lambda: KissOptions.car_default(),
-    "kiss-icp": lambda: KissOptions(),
-    "kiss-icp-noground": lambda: KissOptions(no_ground=True),
-    "kiss-icp-odom": lambda: KissOptions(guess="odometry", max_points_per_voxel=2),
-    "kiss-icp-wheel": lambda: KissOptions(
-        guess="wheel", max_deviation_m=0.15, max_deviation_deg=4.0
-    ),
-    "kiss-icp-noground-odom": lambda: KissOptions(no_ground=True, guess="odometry"),
+    n: functools.partial(kiss_options, n, None) for n, (fam, _) in BASES.items() if fam == "kiss"
 }
 
 

@@ -34,18 +34,11 @@ from pathlib import Path
 import numpy as np
 from roverslam.datasets.config import load_scenario
 
+from roverslam.bench import DEFAULT_VARIANTS
 from roverslam.sweep import make_executor, sweep
 
-VARIANTS = [
-    "dr",
-    "ekf",
-    "ekf-all",
-    "ekf-fej",
-    "ekf-all-fej",
-    "isam2",
-    "kiss-icp-noground-odom",
-    "ekf-lo",
-]
+# the bench's default variants but lm: none of this benchmark's checks or README rows name it
+VARIANTS = [v for v in DEFAULT_VARIANTS if v != "lm"]
 PAPER = ["ekf-oracle", "ekf-all-oracle", "ekf-fej-oracle", "ekf-all-fej-oracle", "isam2-oracle"]
 
 

@@ -501,7 +501,7 @@ class _Run:
         if fusion is not None:  # LIDAR odometry as the motion input (ekf-lo)
             if LO_STREAM not in self.kiss_runs:
                 return None
-            from roverslam.slam.increment import lidar_motion_inputs
+            from roverslam.slam.increment import AGREEMENT_D2, lidar_motion_inputs
 
             q_yaw = float(self.q0[2])
             increments = lidar_motion_inputs(self.epochs, self.lidar, self.noise, q_yaw, fusion)
@@ -517,8 +517,6 @@ class _Run:
             increments=increments,
         )
         if increments is not None:  # registered, and agreeing with the wheels
-            from roverslam.slam.increment import AGREEMENT_D2
-
             est.notes["lidar_increments"] = sum(i is not None for i in increments)
             est.notes["lidar_registered"] = sum(i is not None for i in self.lidar)
             est.notes["lidar_odometry"] = {  # what the motion input was made of

@@ -342,7 +342,7 @@ def registration_quality(
     L = float(np.sqrt(np.mean(np.sum(p**2, axis=1))))
     S = np.diag([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
     lam = np.linalg.eigvalsh(S @ H @ S)
-    rows = len(r) / int(ok.sum())  # residual rows per point: 1 (plane) or 3 (point)
+    rows = 3 if metric == "point" else 1  # residual rows per point
     return Registration(int(ok.sum()), H, sigma2, float(lam[0] / (rows * ok.sum())))
 
 
@@ -558,11 +558,10 @@ class KissOdometry:
         its constant velocity repeats the last increment's error on every scan left
         unregistered (on the paper's scene, up to ten rockless scans in a row)."""
         icp = self.icp
-        odometry = increment
-        step = icp.last_delta if odometry is None else _orthonormal(odometry)
+        step = icp.last_delta if increment is None else _orthonormal(increment)
         self.source_points.append(0)
         self.registrations.append(None)
-        self._track_yaw(odometry, step)
+        self._track_yaw(increment, step)
         icp.last_delta = step
         icp.last_pose = _orthonormal(icp.last_pose @ step)
 

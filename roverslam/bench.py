@@ -31,6 +31,7 @@ from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.ekf import EkfOptions, run_ekf
 from roverslam.slam.estimate import Epoch, Estimate, epoch_from_frame
+from roverslam.slam.lo_pose import LoPoseModel
 from roverslam.slam.motion import OdometryNoise
 
 log = logging.getLogger(__name__)
@@ -65,9 +66,13 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     # the rocks alone, seeded like kiss-icp-odom: ~30 registration points a scan, ~10 ms
     "kiss-icp-noground-odom": ("kiss", {"no_ground": True, "guess": "odometry"}),
-    # the EKF with kiss-icp-noground-odom's increments fused with the wheel's as its motion input
-    # (slam/increment.py); the wheel odometry alone where the registration fell back
-    "ekf-lo": ("ekf", {"update": "random", "motion": "fuse"}),
+    # the EKF with kiss-icp-noground-odom's poses as measurements in their drifting map frame
+    # (slam/lo_pose.py), on the wheels' motion; the map frame jumps where a registration fell
+    # back or disagreed with the wheels
+    "ekf-lo": ("ekf", {"update": "random", "motion": "pose"}),
+    # the same increments fused with the wheel's as the motion input (slam/increment.py):
+    # independent increments, so the heading's uncertainty grows ~5x too fast (lo_pose.py)
+    "ekf-lo-inc": ("ekf", {"update": "random", "motion": "fuse"}),
 }
 LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream whose increments ekf-lo takes
 # ekf-lo's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]), added
@@ -81,6 +86,7 @@ LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream whose increments ekf
 # ekf-lo's median final error by ~15 %; the 5 cm / 0.7 deg floor of the whole-scan stream
 # (which drifted a few degrees over a few scans on some seeds) threw the yaw away
 LO_FLOOR = (0.03, 0.03, float(np.deg2rad(0.1)))
+LO_POSE = LoPoseModel()  # ekf-lo's pose noise and map drift (slam/lo_pose.py)
 ASSOCIATIONS = ("oracle", "nn", "jcbb")
 LANDMARK_FAMILIES = ("ekf", "graph")
 DEFAULT_VARIANTS = (
@@ -363,7 +369,7 @@ def run_bench(
     kiss = [n for n in names if variant_family(n) == "kiss"]
     lo = [n for n in names if "motion" in BASES[split_variant(n)[0]][1]]
     streams = kiss + [LO_STREAM] * (bool(lo) and LO_STREAM not in kiss)
-    epochs, kiss_runs, skipped, lidar = _read_epochs(
+    epochs, kiss_runs, skipped, (lidar, lidar_poses) = _read_epochs(
         dataset, observations, streams, q0, progress, sc
     )
     for n in kiss + lo:
@@ -382,6 +388,7 @@ def run_bench(
         choice_seed=int(ss_choice.generate_state(1)[0]),
         kiss_runs=kiss_runs,
         lidar=lidar,
+        lidar_poses=lidar_poses,
     )
     estimates: dict[str, Estimate] = {}
     for n in names:
@@ -468,6 +475,7 @@ class _Run:
     choice_seed: int
     kiss_runs: dict[str, Estimate]
     lidar: list
+    lidar_poses: np.ndarray | None = None  # LO_STREAM's base poses in its map frame
 
     def variant(self, n: str, ids: Any) -> Estimate | None:
         """The estimate of variant ``n`` (None: it cannot run on this dataset)."""
@@ -497,14 +505,24 @@ class _Run:
     def _ekf(self, n: str, opts: dict, assoc: str | None, ids: Any) -> Estimate | None:
         o = self.ekf_options | opts | {"association": assoc}
         fusion = o.pop("motion", None)
-        increments = None
-        if fusion is not None:  # LIDAR odometry as the motion input (ekf-lo)
+        increments = lo_poses = None
+        if fusion is not None:  # LIDAR odometry: a pose measurement or the motion input
             if LO_STREAM not in self.kiss_runs:
                 return None
-            from roverslam.slam.increment import AGREEMENT_D2, lidar_motion_inputs
+            from roverslam.slam.increment import (
+                AGREEMENT_D2,
+                lidar_motion_inputs,
+                lidar_pose_inputs,
+            )
 
             q_yaw = float(self.q0[2])
-            increments = lidar_motion_inputs(self.epochs, self.lidar, self.noise, q_yaw, fusion)
+            if fusion == "pose":
+                o["lo_frame"] = True
+                lo_poses = lidar_pose_inputs(
+                    self.epochs, self.lidar, self.lidar_poses, self.noise, q_yaw, LO_POSE
+                )
+            else:
+                increments = lidar_motion_inputs(self.epochs, self.lidar, self.noise, q_yaw, fusion)
         est = run_ekf(
             self.epochs,
             self.q0,
@@ -515,15 +533,26 @@ class _Run:
             name=n,
             ids=ids,
             increments=increments,
+            lo_poses=lo_poses,
         )
-        if increments is not None:  # registered, and agreeing with the wheels
-            est.notes["lidar_increments"] = sum(i is not None for i in increments)
+        if fusion is not None:  # what the LIDAR input was made of
             est.notes["lidar_registered"] = sum(i is not None for i in self.lidar)
-            est.notes["lidar_odometry"] = {  # what the motion input was made of
+            used = increments if increments is not None else lo_poses or []
+            est.notes["lidar_increments" if lo_poses is None else "lidar_poses"] = sum(
+                (i is not None) if lo_poses is None else (i.y is not None) for i in used
+            )
+            model = (
+                LO_POSE.notes()
+                if lo_poses is not None
+                else {
+                    "floor": [LO_FLOOR[0], LO_FLOOR[1], float(np.rad2deg(LO_FLOOR[2]))],
+                    "floor_units": ["m", "m", "deg"],
+                }
+            )
+            est.notes["lidar_odometry"] = {
                 "stream": LO_STREAM,
                 "fusion": fusion,
-                "floor": [LO_FLOOR[0], LO_FLOOR[1], float(np.rad2deg(LO_FLOOR[2]))],
-                "floor_units": ["m", "m", "deg"],
+                **model,
                 "agreement_d2": AGREEMENT_D2,
             }
         return est
@@ -586,7 +615,7 @@ def _read_epochs(
     q0: np.ndarray,
     progress: bool,
     sc: Scenario | None = None,
-) -> tuple[list[Epoch], dict[str, Estimate], dict[str, str], list]:
+) -> tuple[list[Epoch], dict[str, Estimate], dict[str, str], tuple[list, np.ndarray | None]]:
     """One pass over the frames: epochs for the filters, scans streamed into every KISS-ICP
     variant (each scan read once). The no-ground variant gets perception's ground
     segmentation (the one landmark extraction uses), levelled with the IMU's attitude; the
@@ -622,19 +651,30 @@ def _read_epochs(
             T = odos[n].register_frame(f)
             runtime[n] += time.perf_counter() - t0
             poses[n].append((float(f.t), T))
-    runs, lidar = {}, []
+    runs, lidar, lidar_poses = {}, [], None
     for n, odo in odos.items():
         if len(poses[n]) != len(epochs):
             skipped[n] = f"only {len(poses[n])} of {len(epochs)} frames have scans"
             continue
-        from roverslam.slam.lidar_odometry import kiss_estimate, lidar_increments
+        from roverslam.slam.lidar_odometry import (
+            kiss_estimate,
+            lidar_increments,
+            map_frame_poses,
+        )
 
         Ts = np.array([T for _, T in poses[n]])
         if n == LO_STREAM:
             lidar = lidar_increments(Ts, odo.registrations, dataset.T_base_lidar, LO_FLOOR)
+            lidar_poses = map_frame_poses(Ts, dataset.T_base_lidar, _roll_pitch0(epochs))
         times = [t for t, _ in poses[n]]
         runs[n] = kiss_estimate(n, odo, times, Ts, q0, dataset.T_base_lidar, runtime[n])
-    return epochs, runs, skipped, lidar
+    return epochs, runs, skipped, (lidar, lidar_poses)
+
+
+def _roll_pitch0(epochs: list[Epoch]) -> tuple[float, float] | None:
+    """The IMU's roll and pitch at the first epoch (None without a sample)."""
+    steps = epochs[0].odometry if epochs else ()
+    return (float(steps[-1].roll), float(steps[-1].pitch)) if steps else None
 
 
 def _ground_mask():

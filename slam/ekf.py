@@ -57,6 +57,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from roverslam.datasets.geometry import wrap_angle
 from roverslam.datasets.records import OdometryStep, RangeBearing
 
 from .association import (
@@ -80,6 +81,7 @@ from .estimate import (
     finite_observations,
 )
 from .increment import compose, compose_jacobians
+from .lo_pose import LoPose, offset_jump_jacobian, pose_in_frame, pose_in_frame_jacobians
 from .motion import (
     OdometryNoise,
     insert,
@@ -106,6 +108,7 @@ class EkfOptions:
     fej: bool = False  # first-estimates Jacobians (Huang, Mourikis & Roumeliotis 2010)
     slip_state: bool = False  # the slip ratio in the state (ekf-slip)
     slip_prior_sigma: float = 0.05  # its initial sigma around the noise model's slip_mean
+    lo_frame: bool = False  # the LIDAR odometry's map frame in the state (ekf-lo, lo_pose.py)
 
 
 class EkfSlam:
@@ -121,10 +124,20 @@ class EkfSlam:
     ) -> None:
         self.noise, self.opt = noise, options
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.nr = 4 if options.slip_state else 3  # vehicle state: (x, y, psi[, s])
+        self.nm = 4 if options.slip_state else 3  # moving state: (x, y, psi[, s])
+        # vehicle block: the moving state, then the LIDAR map frame o (``lo_pose``): it starts
+        # as the first pose, error and all (the map's origin is the first base pose)
+        self.io = self.nm if options.lo_frame else -1
+        self.nr = self.nm + 3 * options.lo_frame
         cap = self.nr + 2 * 64
         self._x, self._P = np.zeros(cap), np.zeros((cap, cap))
         self._x[:3], self._P[:3, :3] = q0, P0
+        if options.lo_frame:
+            o = slice(self.io, self.io + 3)
+            self._x[o] = q0
+            self._P[o, o] = self._P[:3, o] = self._P[o, :3] = P0
+        self.lo_nis: list[float] = []  # NIS of the LIDAR pose updates (3 dof)
+        self.lo_counts = {"updates": 0, "frame_jumps": 0}
         if options.slip_state:  # the slip starts at the expected slip, with its own sigma
             self._x[3], self._P[3, 3] = noise.slip_mean, options.slip_prior_sigma**2
         self.n = self.nr
@@ -165,7 +178,7 @@ class EkfSlam:
 
     def predict(self, steps: Sequence[OdometryStep]) -> None:
         """Eqs. (6)-(7) for each odometry sample; only the vehicle rows and columns change."""
-        n, mode, nr = self.n, self.noise.yaw_mode, self.nr
+        n, mode, nr = self.n, self.noise.yaw_mode, self.nm
         P = self._P
         # with a slip state the state carries the slip; else the noise model's expected slip
         s_bar = 0.0 if self.opt.slip_state else self.noise.slip_mean
@@ -198,7 +211,7 @@ class EkfSlam:
         """The vehicle moved by a measured increment u = (dx, dy, dpsi) in its own frame with
         covariance C (3, 3), LIDAR odometry (increment.py), in place of Eqs. (6)-(7);
         ``steps`` (the epoch's odometry samples) only move the IMU's yaw reference on."""
-        if self.nr != 3:
+        if self.nm != 3:
             raise ValueError("an increment motion input needs the (x, y, psi) vehicle state")
         _, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, self.noise.yaw_mode)
         n, P = self.n, self._P
@@ -213,11 +226,42 @@ class EkfSlam:
             P[:3, 3:n] = F_q @ P[:3, 3:n]
             P[3:n, :3] = P[:3, 3:n].T
 
+    def lidar_pose(self, inp: LoPose) -> None:
+        """The LIDAR odometry's epoch (``lo_pose``): its map frame o walks by J_e C_e J_e^T,
+        then, where there is a pose y in that frame, the update on y = o^-1 (+) q."""
+        if not self.opt.lo_frame:
+            raise ValueError("a LIDAR pose input needs EkfOptions(lo_frame=True)")
+        n, x, P, io = self.n, self._x, self._P, self.io
+        o = slice(io, io + 3)
+        if np.any(inp.C_e):
+            J = offset_jump_jacobian(x[:3], x[o])
+            P[o, o] += J @ inp.C_e @ J.T
+            self.lo_counts["frame_jumps"] += int(inp.y is None)
+        if inp.y is None or inp.R is None:
+            return
+        H_q, H_o = pose_in_frame_jacobians(x[:3], x[o])
+        H = np.zeros((3, n))
+        H[:, :3], H[:, o] = H_q, H_o
+        nu = np.asarray(inp.y, dtype=np.float64) - pose_in_frame(x[:3], x[o])
+        nu[2] = wrap_angle(nu[2])
+        PHt = P[:n, :n] @ H.T
+        S = H @ PHt + inp.R
+        K = np.linalg.solve(S, PHt.T).T
+        self.lo_nis.append(float(nu @ np.linalg.solve(S, nu)))
+        self.lo_counts["updates"] += 1
+        p_prior = x[:2].copy()
+        x[:n] += K @ nu
+        self._dp += x[:2] - p_prior
+        x[2] = wrap_angle(x[2])
+        x[io + 2] = wrap_angle(x[io + 2])
+        P[:n, :n] -= K @ S @ K.T
+        P[:n, :n] = 0.5 * (P[:n, :n] + P[:n, :n].T)
+
     def _pose_and_map(self) -> tuple[Array, Array]:
         """The state and covariance without the slip entry (what observations see)."""
         if self.nr == 3:
             return self.x, self.P
-        keep = np.r_[0, 1, 2, np.arange(self.nr, self.n)]
+        keep = np.r_[0, 1, 2, np.arange(self.nr, self.n)]  # without the slip and the frame
         return self.x[keep], self.P[np.ix_(keep, keep)]
 
     def associate(self, Z: Array, R: Array) -> Array:
@@ -270,7 +314,7 @@ class EkfSlam:
         x[:n] += K @ nu  # Eq. (11)
         self._dp += x[:2] - p_prior
         x[2] = (x[2] + np.pi) % (2 * np.pi) - np.pi
-        if nr == 4:  # the slip ratio is bounded: [0, 1) in driving (Eq. 5)
+        if self.opt.slip_state:  # the slip ratio is bounded: [0, 1) in driving (Eq. 5)
             x[3] = min(max(x[3], 0.0), 0.95)
         KS = K @ S
         if self.opt.joseph:
@@ -309,15 +353,19 @@ class EkfSlam:
         epoch: Epoch,
         ids: Sequence[int | None] | None = None,
         increment: tuple[Array, Array] | None = None,
+        lo_pose: LoPose | None = None,
     ) -> None:
         """predict / associate / update / augment for one LIDAR epoch (``ids``: the true
         landmark ids of its observations, oracle association only; ``increment``: a measured
-        motion (u, C) replacing the odometry's, see ``predict_increment``)."""
+        motion (u, C) replacing the odometry's, see ``predict_increment``; ``lo_pose``: the
+        LIDAR odometry's pose in its map frame, see ``lidar_pose``, after the prediction)."""
         k = len(self.associations)
         if increment is None:
             self.predict(epoch.odometry)
         else:
             self.predict_increment(*increment, epoch.odometry)
+        if lo_pose is not None:
+            self.lidar_pose(lo_pose)
         self._expire(k)
         obs = epoch.observations
         out = np.full(len(obs), -1, dtype=np.int64)  # uids, turned into indices at the end
@@ -421,12 +469,15 @@ def run_ekf(
     name: str = "ekf",
     ids: Ids | None = None,
     increments: Sequence[tuple[Array, Array] | None] | None = None,
+    lo_poses: Sequence[LoPose] | None = None,
 ) -> Estimate:
     """The EKF over every epoch; the random landmark choice is seeded by ``seed``.
 
     ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
     for, and only read by, ``options.association == "oracle"``. ``increments`` (per epoch: a
-    measured motion (u, C), or None for the odometry's) replace the odometry prediction.
+    measured motion (u, C), or None for the odometry's) replace the odometry prediction;
+    ``lo_poses`` (per epoch, ``lo_pose.LoPose``) are LIDAR-odometry pose measurements in their
+    map frame, which ``options.lo_frame`` puts in the state.
     """
     check_ids(ids, epochs, options.association)
     oracle = options.association == "oracle"
@@ -438,7 +489,8 @@ def run_ekf(
     for k, ep in enumerate(epochs):
         try:
             inc = increments[k] if increments is not None else None
-            ekf.step(ep, ids[k] if oracle and ids is not None else None, inc)
+            lop = lo_poses[k] if lo_poses is not None else None
+            ekf.step(ep, ids[k] if oracle and ids is not None else None, inc, lop)
         except np.linalg.LinAlgError as e:
             raise epoch_error("singular innovation covariance", k, ep.t) from e
         poses[k], covs[k] = ekf.x[:3], ekf.P[:3, :3]
@@ -475,8 +527,18 @@ def run_ekf(
                 "order": options.order,
                 "fej": options.fej,
                 "slip_state": options.slip_state,
+                "lo_frame": options.lo_frame,
             },
             **association_notes(options.association, g, ekf.counts, ekf.tentative_counts),
+            **_lo_notes(ekf),
             "landmarks": M,
         },
     )
+
+
+def _lo_notes(ekf: EkfSlam) -> dict[str, object]:
+    """What the LIDAR pose input did (``lidar_pose``): updates, frame jumps, their mean NIS."""
+    if not ekf.opt.lo_frame:
+        return {}
+    nis = float(np.mean(ekf.lo_nis)) if ekf.lo_nis else None
+    return {"lidar_pose": {**ekf.lo_counts, "nis_mean": nis, "nis_dof": 3}}

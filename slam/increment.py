@@ -29,6 +29,7 @@ from roverslam.datasets.geometry import wrap_angle
 from roverslam.datasets.records import OdometryStep
 
 from .estimate import Array, Epoch
+from .lo_pose import LoPose, LoPoseModel, lo_pose_inputs
 from .motion import OdometryNoise, compose_odometry, odometry_inputs
 
 
@@ -127,3 +128,27 @@ def lidar_motion_inputs(
         else:
             out.append(lo if fusion == "replace" else fuse(u_w, C_w, *lo))
     return out
+
+
+def lidar_pose_inputs(
+    epochs: Sequence[Epoch],
+    lidar: Sequence[tuple[Array, Array] | None],
+    y: Array,
+    noise: OdometryNoise,
+    prev_yaw: float,
+    model: LoPoseModel | None = None,
+    gate_d2: float = AGREEMENT_D2,
+) -> list[LoPose]:
+    """Per epoch, the LIDAR odometry as a pose measurement in its map frame (``lo_pose``):
+    ``y`` (N, 3) the registration's planar base poses, ``lidar`` its increments (None where
+    it was not registered or checked). A registration is accepted where its increment agrees
+    with the wheel increment within ``gate_d2`` (``consistency_d2``), as in
+    ``lidar_motion_inputs``; elsewhere the map frame takes the wheels' increment error."""
+    accepted, C_wheel, disagreement = [], [], []
+    for ep, lo in zip(epochs, lidar, strict=True):
+        u_w, C_w, prev_yaw = wheel_increment(ep.odometry, prev_yaw, noise)
+        ok = lo is not None and consistency_d2(u_w, C_w, *lo) <= gate_d2
+        accepted.append(ok)
+        C_wheel.append(C_w)
+        disagreement.append(None if lo is None or ok else np.asarray(lo[0]) - u_w)
+    return lo_pose_inputs(np.asarray(y), accepted, C_wheel, disagreement, model or LoPoseModel())

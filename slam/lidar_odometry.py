@@ -670,6 +670,17 @@ def needs_deskew(scan: Scan, scan_interval_s: float) -> bool:
     return sweep >= 0.5 * scan_interval_s
 
 
+def map_frame_poses(
+    T_lidar0_lidar: Array, T_base_lidar: Array, roll_pitch0: tuple[float, float] | None = None
+) -> Array:
+    """Planar base poses (N, 3) in the registration's map frame (the first base pose, levelled
+    by its IMU roll and pitch where given): ekf-lo's pose measurements (``lo_pose``)."""
+    T = T_base_lidar @ np.asarray(T_lidar0_lidar).reshape(-1, 4, 4) @ invert(T_base_lidar)
+    if roll_pitch0 is not None and all(math.isfinite(a) for a in roll_pitch0):
+        T = se3(rpy_to_matrix(roll_pitch0[0], roll_pitch0[1], 0.0)) @ T
+    return planar_from_se3(T)
+
+
 def rover_poses(T_lidar0_lidar: Array, q0: Array, T_base_lidar: Array) -> Array:
     """Planar rover poses (N, 3) from KISS-ICP's (N, 4, 4) poses and the initial pose q0."""
     T0 = se3_from_planar(q0[0], q0[1], q0[2]) @ T_base_lidar

@@ -1,6 +1,7 @@
 """The LIDAR-odometry variants in the bench: scenario options reach KISS-ICP; ekf-lo (the EKF
-on kiss-icp-noground-odom's increments, from the same pass over the scans) is scored like
-every variant, and skipped without scans, naming why."""
+with kiss-icp-noground-odom's poses as measurements) and ekf-lo-inc (its increments as the
+motion input), from the same pass over the scans, are scored like every variant, and
+skipped without scans, naming why."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from roverslam.datasets.config import Scenario
 from roverslam.sim.kinematic import Relief
 from roverslam.slam.lidar_odometry import KissOdometry, KissOptions
 
-from roverslam.bench import kiss_options, run_bench
+from roverslam.bench import LO_POSE, kiss_options, run_bench
 from roverslam.synthetic import synthetic_dataset
 
 
@@ -31,26 +32,33 @@ def dataset():
     )
 
 
-def test_ekf_lo_runs_on_the_lidar_increments(dataset) -> None:
-    m = run_bench(
-        dataset, ["ekf", "ekf-lo", "kiss-icp-noground-odom"], association="jcbb", figures=False
-    )
-    v = m["variants"]
-    assert set(v) == {"ekf-jcbb", "ekf-lo-jcbb", "kiss-icp-noground-odom"}
-    lo, ekf = v["ekf-lo-jcbb"], v["ekf-jcbb"]
-    # the increments it took are the checked registrations of kiss-icp-noground-odom (the
+def test_ekf_lo_runs_on_the_lidar_poses_and_ekf_lo_inc_on_the_increments(dataset) -> None:
+    names = ["ekf", "ekf-lo", "ekf-lo-inc", "kiss-icp-noground-odom"]
+    v = run_bench(dataset, names, association="jcbb", figures=False)["variants"]
+    assert set(v) == {"ekf-jcbb", "ekf-lo-jcbb", "ekf-lo-inc-jcbb", "kiss-icp-noground-odom"}
+    lo, inc, ekf = v["ekf-lo-jcbb"], v["ekf-lo-inc-jcbb"], v["ekf-jcbb"]
+    # the inputs they took are the checked registrations of kiss-icp-noground-odom (the
     # first scan has none; nor have scans with too few rock returns) that agree with the
     # wheels (the chi-square gate), and they changed the estimate
-    registered, used = lo["notes"]["lidar_registered"], lo["notes"]["lidar_increments"]
     notes = v["kiss-icp-noground-odom"]["notes"]
     unregistered = notes["odometry_fallbacks"] + notes["no_ground_fallbacks"]
-    assert registered == len(dataset) - 1 - unregistered
-    assert registered >= used > 0
-    used_lo = lo["notes"]["lidar_odometry"]  # metrics.json says what the input was made of
-    assert used_lo["stream"] == "kiss-icp-noground-odom" and used_lo["fusion"] == "fuse"
-    assert used_lo["floor"] == pytest.approx([0.03, 0.03, 0.1])
-    assert lo["final_error_m"] != ekf["final_error_m"]
-    assert np.isfinite(lo["nees_mean"])
+    for est, used in ((lo, "lidar_poses"), (inc, "lidar_increments")):
+        registered = est["notes"]["lidar_registered"]
+        assert registered == len(dataset) - 1 - unregistered
+        assert registered >= est["notes"][used] > 0
+        assert est["final_error_m"] != ekf["final_error_m"]
+        assert np.isfinite(est["nees_mean"])
+    # metrics.json says what each input was made of
+    used_lo, used_inc = lo["notes"]["lidar_odometry"], inc["notes"]["lidar_odometry"]
+    assert used_lo["stream"] == used_inc["stream"] == "kiss-icp-noground-odom"
+    assert used_lo["fusion"] == "pose" and used_inc["fusion"] == "fuse"
+    assert used_lo["measurement_sigma"] == pytest.approx(
+        [*LO_POSE.measurement_sigma[:2], np.rad2deg(LO_POSE.measurement_sigma[2])]
+    )
+    assert used_inc["floor"] == pytest.approx([0.03, 0.03, 0.1])
+    pose = lo["notes"]["lidar_pose"]  # the filter's own count: every accepted pose updated
+    assert pose["updates"] == lo["notes"]["lidar_poses"] and pose["nis_dof"] == 3
+    assert lo["notes"]["options"]["lo_frame"] and not inc["notes"]["options"]["lo_frame"]
 
 
 def test_ekf_lo_alone_streams_the_scans_and_is_skipped_without_them() -> None:

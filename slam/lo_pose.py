@@ -1,0 +1,141 @@
+"""LIDAR odometry as a measurement of the pose in its own drifting frame (ekf-lo's input).
+
+A scan-to-map registration (KISS-ICP) reports the base's pose y_k in the frame of its map,
+whose origin is the base at the first scan. Its errors against the truth are not independent
+increments: each scan is registered against the same local map, so the error of y_k stays
+within a few centimetres and ~0.15 deg of the map while the map itself drifts slowly. Measured
+on the calibration datasets (kiss-icp-noground-odom): the yaw error changes by 0.12-0.14 deg sd
+from one scan to the next and by 0.18-0.22 deg over 100 scans, where independent increments
+of the same one-scan spread would part by 1.1-1.4 deg. A filter that takes the increments as
+independent motion inputs therefore grows its heading uncertainty ~5x too fast over twenty
+scans (its landmark NIS falls to ~0.6).
+
+The model here (colour in the measurement noise by state augmentation: Bryson & Henrikson
+1968; Bar-Shalom, Li & Kirubarajan 2001, Sec. 8.3): the state holds the map frame's planar
+pose in the world, o = (ox, oy, opsi), and each registered scan measures
+
+    y = o^-1 (+) q,  i.e.  y_xy = R(-opsi) (q_xy - o_xy),  y_psi = psi - opsi,
+
+with white noise of ``LoPoseModel.measurement_sigma``. o starts as the filter's initial pose
+(the map's origin is the first base pose: y_0 = 0 exactly), with the initial covariance and
+fully correlated with it. o walks: at each registered scan by ``drift_sigma`` (the map's
+drift), and wherever the registration is missing, failed or disagrees with the wheels, by the
+error the map frame took from that scan. That error e (base frame, covariance C_e) enters the
+pose y as y' = y (+) e while the rover moved by the true increment, so the frame becomes
+
+    o' = q (+) e^-1 (+) q^-1 (+) o,  to first order
+    o'_xy = o_xy - R(psi) e_xy - e_psi J (o_xy - q_xy),  o'_psi = o_psi - e_psi,
+    J = [[0, -1], [1, 0]],
+
+and o's covariance grows by J_e C_e J_e^T (``offset_jump_jacobian``). A scan whose
+registration was not kept carries the wheels' own increment error (the registration then
+dead-reckons on the wheels and IMU), one that disagreed with the wheels that error plus the
+disagreement.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from roverslam.datasets.geometry import wrap_angle
+
+from .estimate import Array
+
+_J = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+@dataclass(frozen=True, slots=True)
+class LoPoseModel:
+    """The noise of a scan-to-map LIDAR odometry as a pose measurement (``LoPose``)."""
+
+    # chosen on the calibration datasets (not the benchmark's) from the registration's errors
+    # against the truth (white part 5-6 cm and 0.10-0.15 deg, the map drifting ~0.2 % of the
+    # distance) and then by the updates' NIS: 2.95 at these values (3 dof), 2.2 at 6 cm /
+    # 0.15 deg / 2 cm drift, 3.5 at 4 cm / 0.1 deg / 1 cm; ekf-lo's median final error moved
+    # within 0.33-0.52 m over those (ekf-jcbb 0.91 m on the same draws)
+    measurement_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(0.12)))
+    drift_sigma: tuple[float, float, float] = (0.005, 0.005, float(np.deg2rad(0.005)))  # a scan
+
+    def notes(self) -> dict[str, object]:
+        s, d = self.measurement_sigma, self.drift_sigma
+        return {
+            "measurement_sigma": [s[0], s[1], float(np.rad2deg(s[2]))],
+            "drift_sigma_per_scan": [d[0], d[1], float(np.rad2deg(d[2]))],
+            "units": ["m", "m", "deg"],
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class LoPose:
+    """One epoch's LIDAR-odometry input: the pose y (3,) in the map frame with covariance
+    R (3, 3), or None (no update), and the covariance C_e (3, 3) of the error the map frame
+    took at this scan (base frame: along, across, yaw)."""
+
+    y: Array | None
+    R: Array | None
+    C_e: Array
+
+
+def pose_in_frame(q: Array, o: Array) -> Array:
+    """y = o^-1 (+) q: the pose q (3,) seen from the frame o (3,)."""
+    c, s = np.cos(o[2]), np.sin(o[2])
+    dx, dy = q[0] - o[0], q[1] - o[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(q[2] - o[2])])
+
+
+def pose_in_frame_jacobians(q: Array, o: Array) -> tuple[Array, Array]:
+    """H_q = dy/dq (3, 3) and H_o = dy/do (3, 3) of ``pose_in_frame``."""
+    c, s = np.cos(o[2]), np.sin(o[2])
+    dx, dy = q[0] - o[0], q[1] - o[1]
+    H_q = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    H_o = np.array(
+        [
+            [-c, -s, -s * dx + c * dy],
+            [s, -c, -c * dx - s * dy],
+            [0.0, 0.0, -1.0],
+        ]
+    )
+    return H_q, H_o
+
+
+def offset_jump_jacobian(q: Array, o: Array) -> Array:
+    """J_e (3, 3) = do'/de at e = 0: the map frame o moved by an error e of the scan's pose
+    (base frame at q), see the module notes."""
+    c, s = np.cos(q[2]), np.sin(q[2])
+    J = np.zeros((3, 3))
+    J[:2, :2] = -np.array([[c, -s], [s, c]])
+    J[:2, 2] = -_J @ (np.asarray(o[:2]) - np.asarray(q[:2]))
+    J[2, 2] = -1.0
+    return J
+
+
+def lo_pose_inputs(
+    y: Array,
+    accepted: Sequence[bool],
+    C_wheel: Sequence[Array],
+    disagreement: Sequence[Array | None],
+    model: LoPoseModel = LoPoseModel(),
+) -> list[LoPose]:
+    """Per epoch, ekf-lo's LIDAR input from the registration's planar poses ``y`` (N, 3) in
+    its map frame: an update with ``model.measurement_sigma`` where ``accepted`` (registered,
+    checked, agreeing with the wheels), the frame drifting by ``model.drift_sigma``; elsewhere
+    no update and a frame jump of the wheel increment's covariance ``C_wheel[k]`` plus the
+    outer product of ``disagreement[k]`` (the registered minus the wheel increment; None where
+    nothing was registered). Epoch 0 is the frame's origin: no update, no jump."""
+    R = np.diag(np.square(model.measurement_sigma))
+    D = np.diag(np.square(model.drift_sigma))
+    out = [LoPose(None, None, np.zeros((3, 3)))]
+    for k in range(1, len(y)):
+        if accepted[k]:
+            out.append(LoPose(np.asarray(y[k], dtype=np.float64), R, D))
+            continue
+        C_e = np.array(C_wheel[k], dtype=np.float64, copy=True)
+        d = disagreement[k]
+        if d is not None:
+            d = np.asarray(d, dtype=np.float64).copy()
+            d[2] = wrap_angle(d[2])
+            C_e += np.outer(d, d)
+        out.append(LoPose(None, None, C_e))
+    return out

@@ -11,9 +11,9 @@ beside them, on the same datasets) and checks, on the medians over the seeds:
 - spurious map landmarks <= 2 % of the map (Hungarian assignment within slam/metrics.py's gate);
 - ekf-jcbb origin-aligned final error <= 2x ekf-oracle's on ideal observations, same seed;
 - isam2-jcbb origin-aligned ATE <= ekf-jcbb's (and, reported, <= ekf-all-jcbb's);
-- reported beside them (the README says why it is not a target): ekf-lo-jcbb's (LIDAR
-  odometry fused into the motion input) origin-aligned final error against ekf-jcbb's (the
-  wheels alone), and on how many seeds it is lower;
+- ekf-lo-jcbb (the LIDAR odometry's heading measured in its map frame) against ekf-jcbb (the
+  wheels alone), seed by seed: the median of the ratio of their origin-aligned final errors
+  <= 1 (the medians over the seeds and the seeds it wins reported beside it);
 - extraction recall >= 0.9 for rocks >= 0.4 m within 20 m of the mast, over the traverse;
 - every variant ran on every seed;
 - every figure of the README's results tables, within 10 % (README_TOLERANCE).
@@ -72,7 +72,8 @@ def readme_tables(text: str) -> list[tuple[str, str, str, float]]:
 def readme_figures(text: str) -> list[tuple[str, str, str, float]]:
     """(kind, key, text, value) of every ``<!-- figure: KIND KEY VALUE -->`` in the README
     (kind: ``coverage`` median recall by range, ``anees`` fraction of epochs in band, ``anis``
-    pooled ANIS, ``lowins`` the seeds ekf-lo wins; other kinds belong to other benchmarks)."""
+    pooled ANIS, ``lowins`` the seeds ekf-lo wins, ``loratio`` the median of its per-seed ratio;
+    other kinds belong to other benchmarks)."""
     import re
 
     flat = " ".join(text.split())
@@ -182,11 +183,21 @@ def main() -> int:
         )
         if a is not None and b is not None
     ]
+    lo_ratio = [
+        a / b
+        for a, b in zip(
+            col("ekf-lo-jcbb", "final_error_origin_m"),
+            col("ekf-jcbb", "final_error_origin_m"),
+            strict=True,
+        )
+        if a is not None and b
+    ]
+    figures["ekf-lo-jcbb / ekf-jcbb final origin, per seed"] = (_med(lo_ratio), "<=", 1.0)
     print(
-        "reported (the count is a README figure, lowins): ekf-lo-jcbb final origin "
+        "reported (README figures lowins, loratio): ekf-lo-jcbb final origin "
         f"{_med(col('ekf-lo-jcbb', 'final_error_origin_m')):.3f} m against ekf-jcbb's "
-        f"{_med(col('ekf-jcbb', 'final_error_origin_m')):.3f} m, <= on {sum(lo_wins)} of "
-        f"{len(lo_wins)} seeds"
+        f"{_med(col('ekf-jcbb', 'final_error_origin_m')):.3f} m (medians over the seeds), "
+        f"<= on {sum(lo_wins)} of {len(lo_wins)} seeds, median ratio {_med(lo_ratio):.3f}"
     )
     for setting, variant, metric, claim in readme_tables(README.read_text()):
         got = _med(col(variant, metric, paper=setting == "paper"))
@@ -206,6 +217,8 @@ def main() -> int:
             got = cons[key]["anis"]["pooled"]
         elif kind == "lowins":  # seeds on which ekf-lo-jcbb's final error <= ekf-jcbb's
             got = float(sum(lo_wins))
+        elif kind == "loratio":  # the median of their per-seed ratio
+            got = _med(lo_ratio)
         else:  # another benchmark's figure (e.g. bench_side_slip.py's ``sideslip``)
             continue
         tol = README_TOLERANCE * abs(claim) + 0.005

@@ -136,7 +136,8 @@ class EkfSlam:
             o = slice(self.io, self.io + 3)
             self._x[o] = q0
             self._P[o, o] = self._P[:3, o] = self._P[o, :3] = P0
-        self.lo_nis: list[float] = []  # NIS of the LIDAR pose updates (3 dof)
+        self.lo_nis: list[float] = []  # NIS of the LIDAR pose updates
+        self.lo_dof = 0  # their degrees of freedom (the measured components)
         self.lo_counts = {"updates": 0, "frame_jumps": 0}
         if options.slip_state:  # the slip starts at the expected slip, with its own sigma
             self._x[3], self._P[3, 3] = noise.slip_mean, options.slip_prior_sigma**2
@@ -244,10 +245,13 @@ class EkfSlam:
         H[:, :3], H[:, o] = H_q, H_o
         nu = np.asarray(inp.y, dtype=np.float64) - pose_in_frame(x[:3], x[o])
         nu[2] = wrap_angle(nu[2])
+        rows = list(inp.rows)  # the measured components
+        H, nu = H[rows], nu[rows]
         PHt = P[:n, :n] @ H.T
-        S = H @ PHt + inp.R
+        S = H @ PHt + np.asarray(inp.R)[np.ix_(rows, rows)]
         K = np.linalg.solve(S, PHt.T).T
         self.lo_nis.append(float(nu @ np.linalg.solve(S, nu)))
+        self.lo_dof = len(rows)
         self.lo_counts["updates"] += 1
         p_prior = x[:2].copy()
         x[:n] += K @ nu
@@ -541,4 +545,4 @@ def _lo_notes(ekf: EkfSlam) -> dict[str, object]:
     if not ekf.opt.lo_frame:
         return {}
     nis = float(np.mean(ekf.lo_nis)) if ekf.lo_nis else None
-    return {"lidar_pose": {**ekf.lo_counts, "nis_mean": nis, "nis_dof": 3}}
+    return {"lidar_pose": {**ekf.lo_counts, "nis_mean": nis, "nis_dof": ekf.lo_dof}}

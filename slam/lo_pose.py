@@ -16,7 +16,10 @@ pose in the world, o = (ox, oy, opsi), and each registered scan measures
 
     y = o^-1 (+) q,  i.e.  y_xy = R(-opsi) (q_xy - o_xy),  y_psi = psi - opsi,
 
-with white noise of ``LoPoseModel.measurement_sigma``. o starts as the filter's initial pose
+with white noise of ``LoPoseModel.measurement_sigma``; by default only its yaw is taken
+(``LoPoseModel.components``): the registrations' translation drifts as a bias of scale (~0.25 %
+of the distance on the paper's scene), which neither white noise nor a walk of the frame
+describes, and the wheels with the landmarks do better there. o starts as the filter's initial pose
 (the map's origin is the first base pose: y_0 = 0 exactly), with the initial covariance and
 fully correlated with it. o walks: at each registered scan by ``drift_sigma`` (the map's
 drift), and wherever the registration is missing, failed or disagrees with the wheels, by the
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from roverslam.datasets.geometry import wrap_angle
@@ -48,19 +52,30 @@ _J = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 @dataclass(frozen=True, slots=True)
 class LoPoseModel:
-    """The noise of a scan-to-map LIDAR odometry as a pose measurement (``LoPose``)."""
+    """The noise of a scan-to-map LIDAR odometry as a pose measurement (``LoPose``), and which
+    of the pose's components are measured: ``"yaw"`` (the default) or the whole ``"pose"``."""
 
-    # chosen on the calibration datasets (not the benchmark's) from the registration's errors
-    # against the truth (white part 5-6 cm and 0.10-0.15 deg, the map drifting ~0.2 % of the
-    # distance) and then by the updates' NIS: 2.95 at these values (3 dof), 2.2 at 6 cm /
-    # 0.15 deg / 2 cm drift, 3.5 at 4 cm / 0.1 deg / 1 cm; ekf-lo's median final error moved
-    # within 0.33-0.52 m over those (ekf-jcbb 0.91 m on the same draws)
-    measurement_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(0.12)))
-    drift_sigma: tuple[float, float, float] = (0.005, 0.005, float(np.deg2rad(0.005)))  # a scan
+    # From the registration's errors against the truth on calibration datasets (not the
+    # benchmark's): a white part of 5-6 cm and 0.10-0.15 deg, the map drifting ~0.25 % of the
+    # distance in translation (a bias of scale, not a walk) and little in yaw. Measuring the
+    # yaw alone (ten calibration datasets, one draw each): ekf-lo's median final error 0.235 m
+    # against ekf-jcbb's 0.458 m, lower on 9 of 10, update NIS 0.91 (1 dof); at 0.2 deg:
+    # 0.238 m, 8 of 10; at 0.25 deg: 0.275 m; 0.02 deg of drift a scan: 0.287 m, 10 of 10.
+    # The whole pose (5 cm, 0.12 deg, 0.5-4 cm of drift a scan): 0.31-0.34 m, 5-6 of 10, the
+    # map's translation drift pulling the estimate (update NIS 2.2-3.0 of 3)
+    measurement_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(0.15)))
+    drift_sigma: tuple[float, float, float] = (0.005, 0.005, float(np.deg2rad(0.01)))  # a scan
+    components: Literal["yaw", "pose"] = "yaw"
+
+    @property
+    def rows(self) -> tuple[int, ...]:
+        """The measured components of y = (x, y, psi)."""
+        return (2,) if self.components == "yaw" else (0, 1, 2)
 
     def notes(self) -> dict[str, object]:
         s, d = self.measurement_sigma, self.drift_sigma
         return {
+            "components": self.components,
             "measurement_sigma": [s[0], s[1], float(np.rad2deg(s[2]))],
             "drift_sigma_per_scan": [d[0], d[1], float(np.rad2deg(d[2]))],
             "units": ["m", "m", "deg"],
@@ -70,12 +85,14 @@ class LoPoseModel:
 @dataclass(frozen=True, slots=True)
 class LoPose:
     """One epoch's LIDAR-odometry input: the pose y (3,) in the map frame with covariance
-    R (3, 3), or None (no update), and the covariance C_e (3, 3) of the error the map frame
-    took at this scan (base frame: along, across, yaw)."""
+    R (3, 3), or None (no update), of which the components ``rows`` are measured, and the
+    covariance C_e (3, 3) of the error the map frame took at this scan (base frame: along,
+    across, yaw)."""
 
     y: Array | None
     R: Array | None
     C_e: Array
+    rows: tuple[int, ...] = (0, 1, 2)
 
 
 def pose_in_frame(q: Array, o: Array) -> Array:
@@ -126,10 +143,10 @@ def lo_pose_inputs(
     nothing was registered). Epoch 0 is the frame's origin: no update, no jump."""
     R = np.diag(np.square(model.measurement_sigma))
     D = np.diag(np.square(model.drift_sigma))
-    out = [LoPose(None, None, np.zeros((3, 3)))]
+    out = [LoPose(None, None, np.zeros((3, 3)), model.rows)]
     for k in range(1, len(y)):
         if accepted[k]:
-            out.append(LoPose(np.asarray(y[k], dtype=np.float64), R, D))
+            out.append(LoPose(np.asarray(y[k], dtype=np.float64), R, D, model.rows))
             continue
         C_e = np.array(C_wheel[k], dtype=np.float64, copy=True)
         d = disagreement[k]
@@ -137,5 +154,5 @@ def lo_pose_inputs(
             d = np.asarray(d, dtype=np.float64).copy()
             d[2] = wrap_angle(d[2])
             C_e += np.outer(d, d)
-        out.append(LoPose(None, None, C_e))
+        out.append(LoPose(None, None, C_e, model.rows))
     return out

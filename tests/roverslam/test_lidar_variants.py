@@ -55,9 +55,10 @@ def test_ekf_lo_runs_on_the_lidar_poses_and_ekf_lo_inc_on_the_increments(dataset
     assert used_lo["measurement_sigma"] == pytest.approx(
         [*LO_POSE.measurement_sigma[:2], np.rad2deg(LO_POSE.measurement_sigma[2])]
     )
+    assert used_lo["components"] == LO_POSE.components == "yaw"
     assert used_inc["floor"] == pytest.approx([0.03, 0.03, 0.1])
     pose = lo["notes"]["lidar_pose"]  # the filter's own count: every accepted pose updated
-    assert pose["updates"] == lo["notes"]["lidar_poses"] and pose["nis_dof"] == 3
+    assert pose["updates"] == lo["notes"]["lidar_poses"] and pose["nis_dof"] == 1  # the yaw
     assert lo["notes"]["options"]["lo_frame"] and not inc["notes"]["options"]["lo_frame"]
 
 

@@ -78,6 +78,7 @@ def test_inputs_update_where_accepted_and_jump_elsewhere() -> None:
     d = np.array([0.3, 0.0, 2 * np.pi + 0.1])  # a yaw difference across the cut
     out = lo_pose_inputs(y, [False, True, False, False], Cw, [None, None, d, None], m)
     assert out[0].y is None and not np.any(out[0].C_e)  # the origin
+    assert all(o.rows == (2,) for o in out)  # the yaw alone, by default
     assert_allclose(out[1].y, y[1])
     assert_allclose(out[1].R, np.diag(np.square(m.measurement_sigma)))
     assert_allclose(out[1].C_e, np.diag(np.square(m.drift_sigma)))
@@ -137,3 +138,20 @@ def test_the_map_frame_filter_is_consistent_over_monte_carlo_runs() -> None:
     a[2], a[ekf.io + 2] = 1.0, -1.0
     assert np.rad2deg(np.sqrt(a @ ekf.P @ a)) < 0.2
     assert ekf.lo_counts == {"updates": 58, "frame_jumps": 1}
+
+
+def test_a_yaw_only_update_measures_the_heading_against_the_frame() -> None:
+    P0 = np.diag([1.0, 1.0, np.deg2rad(1.0) ** 2])
+    ekf = EkfSlam(np.zeros(3), P0, OdometryNoise(), EkfOptions(lo_frame=True))
+    C = np.diag([0.02**2, 0.02**2, np.deg2rad(2.0) ** 2])
+    ekf.predict_increment(np.array([1.0, 0.0, 0.0]), C)
+    R = np.diag([1e-4, 1e-4, np.deg2rad(0.1) ** 2])
+    x_before = ekf.x.copy()
+    ekf.lidar_pose(LoPose(np.array([5.0, 5.0, np.deg2rad(1.0)]), R, np.zeros((3, 3)), (2,)))
+    # the heading relative to the frame moved towards 1 deg; the measured (x, y) were ignored
+    rel = np.rad2deg(ekf.x[2] - ekf.x[ekf.io + 2])
+    assert 0.9 < rel < 1.0
+    assert abs(ekf.x[0] - x_before[0]) < 0.05 and abs(ekf.x[1] - x_before[1]) < 0.05
+    assert ekf.lo_dof == 1 and ekf.lo_nis[-1] == pytest.approx(
+        np.deg2rad(1.0) ** 2 / (np.deg2rad(2.0) ** 2 + np.deg2rad(0.1) ** 2), rel=1e-6
+    )

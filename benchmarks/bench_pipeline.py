@@ -37,8 +37,9 @@ from roverslam.datasets.config import load_scenario
 from roverslam.bench import DEFAULT_VARIANTS
 from roverslam.sweep import make_executor, sweep
 
-# the bench's default variants but lm: none of this benchmark's checks or README rows name it
-VARIANTS = [v for v in DEFAULT_VARIANTS if v != "lm"]
+# the bench's default variants but lm (none of this benchmark's checks or README rows name
+# it), and ekf-lo-inc beside ekf-lo: the same registrations as independent increments
+VARIANTS = [v for v in DEFAULT_VARIANTS if v != "lm"] + ["ekf-lo-inc"]
 PAPER = ["ekf-oracle", "ekf-all-oracle", "ekf-fej-oracle", "ekf-all-fej-oracle", "isam2-oracle"]
 
 

@@ -74,8 +74,8 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
     # independent increments, so the heading's uncertainty grows ~5x too fast (lo_pose.py)
     "ekf-lo-inc": ("ekf", {"update": "random", "motion": "fuse"}),
 }
-LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream whose increments ekf-lo takes
-# ekf-lo's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]), added
+LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream ekf-lo and ekf-lo-inc take
+# ekf-lo-inc's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]), added
 # to the registration's Gauss-Newton covariance (planar_motion; point-to-point on the rocks,
 # median 4 cm and 0.06 deg a scan on the paper's scene). Against the truth the rock
 # registrations' increments err by a median 8 cm (3-D) and 0.1 deg a scan, more than the
@@ -83,7 +83,7 @@ LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream whose increments ekf
 # --gate --gate-variant kiss-icp-noground-odom`` prints the quantiles); the floor brings the
 # sum there: 3 cm, 3 cm, 0.1 deg, so the fusion takes its yaw from the LIDAR.
 # Chosen on calibration seeds (1001-1004, not the benchmark's): 2-5 cm and 0.05-0.15 deg moved
-# ekf-lo's median final error by ~15 %; the 5 cm / 0.7 deg floor of the whole-scan stream
+# its median final error by ~15 %; the 5 cm / 0.7 deg floor of the whole-scan stream
 # (which drifted a few degrees over a few scans on some seeds) threw the yaw away
 LO_FLOOR = (0.03, 0.03, float(np.deg2rad(0.1)))
 LO_POSE = LoPoseModel()  # ekf-lo's pose noise and map drift (slam/lo_pose.py)

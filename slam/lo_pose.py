@@ -4,7 +4,7 @@ A scan-to-map registration (KISS-ICP) reports the base's pose y_k in the frame o
 whose origin is the base at the first scan. Its errors against the truth are not independent
 increments: each scan is registered against the same local map, so the error of y_k stays
 within a few centimetres and ~0.15 deg of the map while the map itself drifts slowly. Measured
-on the calibration datasets (kiss-icp-noground-odom): the yaw error changes by 0.12-0.14 deg sd
+on two calibration datasets (kiss-icp-noground-odom): the yaw error changes by 0.12-0.14 deg sd
 from one scan to the next and by 0.18-0.22 deg over 100 scans, where independent increments
 of the same one-scan spread would part by 1.1-1.4 deg. A filter that takes the increments as
 independent motion inputs therefore grows its heading uncertainty ~5x too fast over twenty

@@ -84,7 +84,9 @@ LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream ekf-lo and ekf-lo-in
 # sum there: 3 cm, 3 cm, 0.1 deg, so the fusion takes its yaw from the LIDAR.
 # Chosen on calibration seeds (1001-1004, not the benchmark's): 2-5 cm and 0.05-0.15 deg moved
 # its median final error by ~15 %; the 5 cm / 0.7 deg floor of the whole-scan stream
-# (which drifted a few degrees over a few scans on some seeds) threw the yaw away
+# (which drifted a few degrees over a few scans on some seeds) threw the yaw away. Checked
+# again on ten calibration datasets of the current extractor (seeds 2001-2010, one draw each):
+# 0.345 m median (ekf-jcbb 0.458), 0.32-0.35 m over 2-5 cm and 0.05-0.15 deg
 LO_FLOOR = (0.03, 0.03, float(np.deg2rad(0.1)))
 LO_POSE = LoPoseModel()  # ekf-lo's pose noise and map drift (slam/lo_pose.py)
 ASSOCIATIONS = ("oracle", "nn", "jcbb")

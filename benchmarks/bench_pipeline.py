@@ -175,8 +175,8 @@ def main() -> int:
         f"{_med(col('ekf-oracle', 'final_error_origin_m', True)):.3f} m, dr "
         f"{_med(col('dr', 'final_error_origin_m')):.2f} m"
     )
-    lo_wins = [
-        a <= b
+    lo_pairs = [  # ekf-lo-jcbb's and ekf-jcbb's final origin error, seed by seed
+        (a, b)
         for a, b in zip(
             col("ekf-lo-jcbb", "final_error_origin_m"),
             col("ekf-jcbb", "final_error_origin_m"),
@@ -184,15 +184,8 @@ def main() -> int:
         )
         if a is not None and b is not None
     ]
-    lo_ratio = [
-        a / b
-        for a, b in zip(
-            col("ekf-lo-jcbb", "final_error_origin_m"),
-            col("ekf-jcbb", "final_error_origin_m"),
-            strict=True,
-        )
-        if a is not None and b
-    ]
+    lo_wins = [a <= b for a, b in lo_pairs]
+    lo_ratio = [a / b for a, b in lo_pairs if b]
     figures["ekf-lo-jcbb / ekf-jcbb final origin, per seed"] = (_med(lo_ratio), "<=", 1.0)
     print(
         "reported (README figures lowins, loratio): ekf-lo-jcbb final origin "

@@ -523,8 +523,15 @@ class _Run:
                 lo_poses = lidar_pose_inputs(
                     self.epochs, self.lidar, self.lidar_poses, self.noise, q_yaw, LO_POSE
                 )
+                used = {"lidar_poses": sum(p.y is not None for p in lo_poses)}
+                model = LO_POSE.notes()
             else:
                 increments = lidar_motion_inputs(self.epochs, self.lidar, self.noise, q_yaw, fusion)
+                used = {"lidar_increments": sum(i is not None for i in increments)}
+                model = {
+                    "floor": [LO_FLOOR[0], LO_FLOOR[1], float(np.rad2deg(LO_FLOOR[2]))],
+                    "floor_units": ["m", "m", "deg"],
+                }
         est = run_ekf(
             self.epochs,
             self.q0,
@@ -539,18 +546,7 @@ class _Run:
         )
         if fusion is not None:  # what the LIDAR input was made of
             est.notes["lidar_registered"] = sum(i is not None for i in self.lidar)
-            used = increments if increments is not None else lo_poses or []
-            est.notes["lidar_increments" if lo_poses is None else "lidar_poses"] = sum(
-                (i is not None) if lo_poses is None else (i.y is not None) for i in used
-            )
-            model = (
-                LO_POSE.notes()
-                if lo_poses is not None
-                else {
-                    "floor": [LO_FLOOR[0], LO_FLOOR[1], float(np.rad2deg(LO_FLOOR[2]))],
-                    "floor_units": ["m", "m", "deg"],
-                }
-            )
+            est.notes.update(used)
             est.notes["lidar_odometry"] = {
                 "stream": LO_STREAM,
                 "fusion": fusion,

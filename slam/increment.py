@@ -106,6 +106,24 @@ def consistency_d2(u_a: Array, C_a: Array, u_b: Array, C_b: Array) -> float:
 AGREEMENT_D2 = 16.27
 
 
+def wheel_agreement(
+    epochs: Sequence[Epoch],
+    lidar: Sequence[tuple[Array, Array] | None],
+    noise: OdometryNoise,
+    prev_yaw: float,
+    gate_d2: float = AGREEMENT_D2,
+) -> list[tuple[Array, Array, bool]]:
+    """Per epoch, the wheel increment (u, C) (``wheel_increment``) and whether the LIDAR
+    increment agrees with it within ``gate_d2`` (``consistency_d2``; False where there is no
+    LIDAR increment, or a registration failed). ``prev_yaw``: the filter's initial yaw
+    reference (q0's heading; an IMU reference sample replaces it)."""
+    out = []
+    for ep, lo in zip(epochs, lidar, strict=True):
+        u_w, C_w, prev_yaw = wheel_increment(ep.odometry, prev_yaw, noise)
+        out.append((u_w, C_w, lo is not None and consistency_d2(u_w, C_w, *lo) <= gate_d2))
+    return out
+
+
 def lidar_motion_inputs(
     epochs: Sequence[Epoch],
     lidar: Sequence[tuple[Array, Array] | None],
@@ -117,13 +135,11 @@ def lidar_motion_inputs(
     """Per epoch, the motion input of an EKF on LIDAR odometry: the LIDAR increment (u, C)
     (``replace``) or its fusion with the epoch's wheel increment (``fuse``); None (the
     wheel odometry's Eqs. 6-7) where there is no LIDAR increment, or where it disagrees with
-    the wheel increment beyond ``gate_d2`` (``consistency_d2``: a registration that failed).
-    ``prev_yaw``: the filter's initial yaw reference (q0's heading; an IMU reference sample
-    replaces it)."""
+    the wheel increment beyond ``gate_d2`` (``wheel_agreement``: a registration that failed)."""
+    agree = wheel_agreement(epochs, lidar, noise, prev_yaw, gate_d2)
     out: list[tuple[Array, Array] | None] = []
-    for ep, lo in zip(epochs, lidar, strict=True):
-        u_w, C_w, prev_yaw = wheel_increment(ep.odometry, prev_yaw, noise)
-        if lo is None or consistency_d2(u_w, C_w, *lo) > gate_d2:
+    for lo, (u_w, C_w, ok) in zip(lidar, agree, strict=True):
+        if not ok or lo is None:
             out.append(None)
         else:
             out.append(lo if fusion == "replace" else fuse(u_w, C_w, *lo))
@@ -142,13 +158,13 @@ def lidar_pose_inputs(
     """Per epoch, the LIDAR odometry as a pose measurement in its map frame (``lo_pose``):
     ``y`` (N, 3) the registration's planar base poses, ``lidar`` its increments (None where
     it was not registered or checked). A registration is accepted where its increment agrees
-    with the wheel increment within ``gate_d2`` (``consistency_d2``), as in
-    ``lidar_motion_inputs``; elsewhere the map frame takes the wheels' increment error."""
-    accepted, C_wheel, disagreement = [], [], []
-    for ep, lo in zip(epochs, lidar, strict=True):
-        u_w, C_w, prev_yaw = wheel_increment(ep.odometry, prev_yaw, noise)
-        ok = lo is not None and consistency_d2(u_w, C_w, *lo) <= gate_d2
-        accepted.append(ok)
-        C_wheel.append(C_w)
-        disagreement.append(None if lo is None or ok else np.asarray(lo[0]) - u_w)
+    with the wheel increment (``wheel_agreement``), as in ``lidar_motion_inputs``; elsewhere
+    the map frame takes the wheels' increment error."""
+    agree = wheel_agreement(epochs, lidar, noise, prev_yaw, gate_d2)
+    accepted = [ok for _, _, ok in agree]
+    C_wheel = [C_w for _, C_w, _ in agree]
+    disagreement = [
+        None if lo is None or ok else np.asarray(lo[0]) - u_w
+        for lo, (u_w, _, ok) in zip(lidar, agree, strict=True)
+    ]
     return lo_pose_inputs(np.asarray(y), accepted, C_wheel, disagreement, model or LoPoseModel())

@@ -196,7 +196,7 @@ def main() -> int:
     for setting, variant, metric, claim in readme_tables(README.read_text()):
         got = _med(col(variant, metric, paper=setting == "paper"))
         tol = README_TOLERANCE * abs(claim) + 0.0015  # plus half the last printed digit
-        figures[f"README {setting} {variant} {metric}"] = (
+        figures[f"README {setting} {variant} {metric} {got:.4g} vs {claim:g}"] = (
             abs(got - claim),
             "<=",
             tol,
@@ -216,12 +216,12 @@ def main() -> int:
         else:  # another benchmark's figure (e.g. bench_side_slip.py's ``sideslip``)
             continue
         tol = README_TOLERANCE * abs(claim) + 0.005
-        figures[f"README {kind} {key}"] = (abs(got - claim), "<=", tol)
+        figures[f"README {kind} {key} {got:.4g} vs {claim:g}"] = (abs(got - claim), "<=", tol)
     missed = 0
     for name, (value, op, bound) in figures.items():
         ok = value >= bound if op == ">=" else value <= bound
         missed += not ok
-        print(f"  {name:44s} {value:10.4g} {op} {bound:<10.4g} {'OK' if ok else 'MISSED'}")
+        print(f"  {name:60s} {value:10.4g} {op} {bound:<10.4g} {'OK' if ok else 'MISSED'}")
     return 1 if missed else 0
 
 

@@ -444,6 +444,7 @@ def _noise_json(noise: OdometryNoise) -> dict[str, Any]:
         "yaw_mode": noise.yaw_mode,
         "slip_mean": noise.slip_mean,
         "slip_sigma": noise.slip_sigma,
+        "slip_lateral_sigma": noise.slip_lateral_sigma,
     }
 
 

@@ -81,7 +81,13 @@ from .estimate import (
     finite_observations,
 )
 from .increment import compose, compose_jacobians
-from .lo_pose import LoPose, offset_jump_jacobian, pose_in_frame, pose_in_frame_jacobians
+from .lo_pose import (
+    LoPose,
+    innovation_error,
+    offset_jump_jacobian,
+    pose_in_frame,
+    pose_in_frame_jacobians,
+)
 from .motion import (
     OdometryNoise,
     insert,
@@ -138,7 +144,7 @@ class EkfSlam:
             self._P[o, o] = self._P[:3, o] = self._P[o, :3] = P0
         self.lo_nis: list[float] = []  # NIS of the LIDAR pose updates
         self.lo_dof = 0  # their degrees of freedom (the measured components)
-        self.lo_counts = {"updates": 0, "frame_jumps": 0}
+        self.lo_counts = {"updates": 0, "frame_jumps": 0, "gated": 0}
         if options.slip_state:  # the slip starts at the expected slip, with its own sigma
             self._x[3], self._P[3, 3] = noise.slip_mean, options.slip_prior_sigma**2
         self.n = self.nr
@@ -246,11 +252,22 @@ class EkfSlam:
         nu = np.asarray(inp.y, dtype=np.float64) - pose_in_frame(x[:3], x[o])
         nu[2] = wrap_angle(nu[2])
         rows = list(inp.rows)  # the measured components
-        H, nu = H[rows], nu[rows]
+        H, nu_r = H[rows], nu[rows]
         PHt = P[:n, :n] @ H.T
         S = H @ PHt + np.asarray(inp.R)[np.ix_(rows, rows)]
+        d2 = float(nu_r @ np.linalg.solve(S, nu_r))
+        if d2 > inp.gate_d2:  # the registration jumped: the frame takes the innovation
+            M = np.zeros((3, 3))  # its covariance, the disagreement's outer product plus S
+            M[np.ix_(rows, rows)] = np.outer(nu_r, nu_r) + S
+            T = innovation_error(np.eye(3), inp.y)  # y-frame innovation -> base-frame error
+            J = offset_jump_jacobian(x[:3], x[o])
+            P[o, o] += J @ T @ M @ T.T @ J.T
+            self.lo_counts["gated"] += 1
+            self.lo_counts["frame_jumps"] += 1
+            return
+        nu = nu_r
         K = np.linalg.solve(S, PHt.T).T
-        self.lo_nis.append(float(nu @ np.linalg.solve(S, nu)))
+        self.lo_nis.append(d2)
         self.lo_dof = len(rows)
         self.lo_counts["updates"] += 1
         p_prior = x[:2].copy()
@@ -362,14 +379,19 @@ class EkfSlam:
         """predict / associate / update / augment for one LIDAR epoch (``ids``: the true
         landmark ids of its observations, oracle association only; ``increment``: a measured
         motion (u, C) replacing the odometry's, see ``predict_increment``; ``lo_pose``: the
-        LIDAR odometry's pose in its map frame, see ``lidar_pose``, after the prediction)."""
+        LIDAR odometry's pose in its map frame, see ``lidar_pose``, after the landmarks: the
+        filter then knows its heading well enough to gate the registration's jumps)."""
         k = len(self.associations)
         if increment is None:
             self.predict(epoch.odometry)
         else:
             self.predict_increment(*increment, epoch.odometry)
+        self._landmarks(k, epoch, ids)
         if lo_pose is not None:
             self.lidar_pose(lo_pose)
+
+    def _landmarks(self, k: int, epoch: Epoch, ids: Sequence[int | None] | None) -> None:
+        """associate / update / augment with the epoch's observations."""
         self._expire(k)
         obs = epoch.observations
         out = np.full(len(obs), -1, dtype=np.int64)  # uids, turned into indices at the end

@@ -44,6 +44,7 @@ from typing import Literal
 
 import numpy as np
 from roverslam.datasets.geometry import wrap_angle
+from scipy.stats import chi2
 
 from .estimate import Array
 
@@ -66,6 +67,17 @@ class LoPoseModel:
     measurement_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(0.15)))
     drift_sigma: tuple[float, float, float] = (0.005, 0.005, float(np.deg2rad(0.01)))  # a scan
     components: Literal["yaw", "pose"] = "yaw"
+    # the innovation gate of the pose update (chi^2 quantile of the measured components): a
+    # registration that jumped at one scan (a yaw step of 2 deg on a start with few rocks has
+    # been seen) is a jump of the map frame, not a turn of the rover. The wheel agreement test
+    # cannot see it (the IMU's 0.8 deg a sample); the filter, after the epoch's landmark
+    # update, knows its heading to a few tenths of a degree
+    gate_probability: float = 0.999
+
+    @property
+    def gate_d2(self) -> float:
+        """The gate on the update's NIS: chi^2 of ``len(rows)`` dof at ``gate_probability``."""
+        return float(chi2.ppf(self.gate_probability, len(self.rows)))
 
     @property
     def rows(self) -> tuple[int, ...]:
@@ -79,6 +91,7 @@ class LoPoseModel:
             "measurement_sigma": [s[0], s[1], float(np.rad2deg(s[2]))],
             "drift_sigma_per_scan": [d[0], d[1], float(np.rad2deg(d[2]))],
             "units": ["m", "m", "deg"],
+            "gate_probability": self.gate_probability,
         }
 
 
@@ -87,12 +100,14 @@ class LoPose:
     """One epoch's LIDAR-odometry input: the pose y (3,) in the map frame with covariance
     R (3, 3), or None (no update), of which the components ``rows`` are measured, and the
     covariance C_e (3, 3) of the error the map frame took at this scan (base frame: along,
-    across, yaw)."""
+    across, yaw). An update whose NIS exceeds ``gate_d2`` is not made: the frame jumps by the
+    innovation instead (``EkfSlam.lidar_pose``)."""
 
     y: Array | None
     R: Array | None
     C_e: Array
     rows: tuple[int, ...] = (0, 1, 2)
+    gate_d2: float = float("inf")
 
 
 def pose_in_frame(q: Array, o: Array) -> Array:
@@ -115,6 +130,15 @@ def pose_in_frame_jacobians(q: Array, o: Array) -> tuple[Array, Array]:
         ]
     )
     return H_q, H_o
+
+
+def innovation_error(nu: Array, y: Array) -> Array:
+    """The scan's pose error e in the base frame that makes the innovation nu of
+    y = o^-1 (+) q: y' = y (+) e, so nu_xy = R(y_psi) e_xy and nu_psi = e_psi. ``nu`` (3,)
+    or (3, k): each column is mapped (the identity gives the linear map itself)."""
+    c, s = np.cos(y[2]), np.sin(y[2])
+    T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return T @ np.asarray(nu, dtype=np.float64)
 
 
 def offset_jump_jacobian(q: Array, o: Array) -> Array:
@@ -146,7 +170,7 @@ def lo_pose_inputs(
     out = [LoPose(None, None, np.zeros((3, 3)), model.rows)]
     for k in range(1, len(y)):
         if accepted[k]:
-            out.append(LoPose(np.asarray(y[k], dtype=np.float64), R, D, model.rows))
+            out.append(LoPose(np.asarray(y[k], dtype=np.float64), R, D, model.rows, model.gate_d2))
             continue
         C_e = np.array(C_wheel[k], dtype=np.float64, copy=True)
         d = disagreement[k]

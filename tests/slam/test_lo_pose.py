@@ -137,7 +137,7 @@ def test_the_map_frame_filter_is_consistent_over_monte_carlo_runs() -> None:
     a = np.zeros(ekf.n)
     a[2], a[ekf.io + 2] = 1.0, -1.0
     assert np.rad2deg(np.sqrt(a @ ekf.P @ a)) < 0.2
-    assert ekf.lo_counts == {"updates": 58, "frame_jumps": 1}
+    assert ekf.lo_counts == {"updates": 58, "frame_jumps": 1, "gated": 0}
 
 
 def test_a_yaw_only_update_measures_the_heading_against_the_frame() -> None:
@@ -155,3 +155,40 @@ def test_a_yaw_only_update_measures_the_heading_against_the_frame() -> None:
     assert ekf.lo_dof == 1 and ekf.lo_nis[-1] == pytest.approx(
         np.deg2rad(1.0) ** 2 / (np.deg2rad(2.0) ** 2 + np.deg2rad(0.1) ** 2), rel=1e-6
     )
+
+
+def _settled_filter() -> EkfSlam:
+    """A map-frame filter that knows its heading to 0.1 deg and the frame's to 0.05 deg
+    relative to it (as after a landmark update), 10 m from the frame's origin."""
+    ekf = EkfSlam(
+        np.zeros(3), np.diag([1e-4, 1e-4, 1e-12]), OdometryNoise(), EkfOptions(lo_frame=True)
+    )
+    ekf.predict_increment(np.array([10.0, 0.0, 0.0]), np.diag([1e-4, 1e-4, np.deg2rad(0.1) ** 2]))
+    return ekf
+
+
+def test_a_registration_that_jumps_moves_the_frame_not_the_heading() -> None:
+    """A yaw step of 2 deg at one scan (a registration that slipped on a start with few
+    rocks) fails the innovation gate (chi^2 1 dof at 0.999): the heading stays, the frame's
+    yaw variance takes the step, and the next scans' same offset moves the frame, not the
+    rover. Without the gate the filter turns the rover by a third of the step at once."""
+    model = LoPoseModel()
+    R = np.diag(np.square(model.measurement_sigma))
+    step = np.deg2rad(2.0)
+    y = np.array([10.0, 0.0, step])
+    gated = _settled_filter()
+    psi0, var_o = gated.x[2], gated.P[gated.io + 2, gated.io + 2]
+    gated.lidar_pose(LoPose(y, R, np.zeros((3, 3)), model.rows, model.gate_d2))
+    assert model.gate_d2 == pytest.approx(chi2.ppf(0.999, 1))
+    assert gated.lo_counts == {"updates": 0, "frame_jumps": 1, "gated": 1}
+    assert gated.x[2] == psi0
+    assert gated.P[gated.io + 2, gated.io + 2] - var_o > step**2
+    for _ in range(5):  # the registration keeps its offset: accepted, absorbed by the frame
+        gated.lidar_pose(LoPose(y, R, np.zeros((3, 3)), model.rows, model.gate_d2))
+    assert gated.lo_counts["updates"] == 5 and gated.lo_counts["gated"] == 1
+    assert abs(np.rad2deg(gated.x[2] - psi0)) < 0.2
+    rel = np.rad2deg(wrap_angle(gated.x[2] - gated.x[gated.io + 2]))
+    assert rel == pytest.approx(2.0, abs=0.2)
+    free = _settled_filter()
+    free.lidar_pose(LoPose(y, R, np.zeros((3, 3)), model.rows))  # no gate
+    assert np.rad2deg(free.x[2] - psi0) > 0.5  # a third of the step in one update

@@ -14,6 +14,8 @@ beside them, on the same datasets) and checks, on the medians over the seeds:
 - ekf-lo-jcbb (the LIDAR odometry's heading measured in its map frame) against ekf-jcbb (the
   wheels alone), seed by seed: the median of the ratio of their origin-aligned final errors
   <= 1 (the medians over the seeds and the seeds it wins reported beside it);
+- ekf-lo-jcbb's mean landmark NIS on the median seed (of the NIS means) inside that seed's
+  95 % chi^2 band;
 - extraction recall >= 0.9 for rocks >= 0.4 m within 20 m of the mast, over the traverse;
 - every variant ran on every seed;
 - every figure of the README's results tables, within 10 % (README_TOLERANCE).
@@ -33,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 from roverslam.datasets.config import load_scenario
+from scipy.stats import chi2
 
 from roverslam.bench import DEFAULT_VARIANTS
 from roverslam.sweep import make_executor, sweep
@@ -187,6 +190,30 @@ def main() -> int:
     lo_wins = [a <= b for a, b in lo_pairs]
     lo_ratio = [a / b for a, b in lo_pairs if b]
     figures["ekf-lo-jcbb / ekf-jcbb final origin, per seed"] = (_med(lo_ratio), "<=", 1.0)
+    # ekf-lo-jcbb's landmark NIS on the median seed, inside that seed's 95 % band: the mean of
+    # its N NIS (2 dof each) is chi^2(2N) / N when the filter is consistent (Bar-Shalom, Li &
+    # Kirubarajan 2001, Sec. 5.4.2)
+    nis = sorted(
+        (m, c)
+        for m, c in zip(
+            col("ekf-lo-jcbb", "nis_mean"), col("ekf-lo-jcbb", "nis_count"), strict=True
+        )
+        if m is not None and c
+    )
+    if nis:
+        m, c = nis[(len(nis) - 1) // 2]
+        lo, hi = chi2.ppf([0.025, 0.975], 2 * c) / c
+        figures[f"ekf-lo-jcbb NIS, median seed, in [{lo:.3f}, {hi:.3f}]"] = (
+            float(lo <= m <= hi),
+            ">=",
+            1.0,
+        )
+        print(
+            f"reported: ekf-lo-jcbb NIS on the median seed {m:.3f} ({c} updates), "
+            f"band [{lo:.3f}, {hi:.3f}]"
+        )
+    else:
+        figures["ekf-lo-jcbb NIS, median seed"] = (0.0, ">=", 1.0)
     print(
         "reported (README figures lowins, loratio): ekf-lo-jcbb final origin "
         f"{_med(col('ekf-lo-jcbb', 'final_error_origin_m')):.3f} m against ekf-jcbb's "

@@ -348,12 +348,28 @@ class Estimation(_Model):
     spreads like a sum of four white ones of 1.9 times the spread): at the bare spread the
     filters' pose NEES stayed above its band on calibration seeds. Without the term the
     EKF's joint innovations on noise-free landmark observations ran at twice their chi^2 dof
-    and JCBB refused one true pairing in fourteen."""
+    and JCBB refused one true pairing in fourteen.
+
+    An extracted rock's centre errs partly by a share that repeats from scan to scan (the fit
+    sees the rock's near side); the EKF takes it as a walk of the rock's apparent centre by
+    ``landmark_walk_m`` at each re-observation (slam/ekf.py). Chosen on calibration datasets
+    (seeds 2001-2010, two start draws each, not the benchmark's) with the extractor's
+    calibrated covariance (perception/landmarks.py ``ExtractParams``): mean pose NEES (3 dof)
+    of ekf-jcbb / ekf-all-jcbb / ekf-lo-jcbb 3.10 / 4.94 / 2.86 without the walk, 2.95 / 2.91 /
+    2.71 at 5 mm, 2.75 / 2.44 / 2.62 at 1 cm; their mean landmark NIS (2 dof) 1.90 / 1.79 /
+    1.85 at 5 mm."""
 
     slip_mean: float = Field(0.024, ge=0.0, lt=1.0, description="expected longitudinal slip")
     slip_sigma: float = Field(0.03, ge=0.0, lt=1.0, description="slip spread per sample")
     slip_lateral_sigma: float = Field(
         0.015, ge=0.0, lt=1.0, description="side slip spread per sample (lateral m per m)"
+    )
+    landmark_walk_m: float = Field(
+        0.005,
+        ge=0.0,
+        lt=1.0,
+        description="EKF: random walk of a rock's apparent centre per re-observation [m], "
+        "on extracted observations (slam/ekf.py)",
     )
     lidar_odometry: LidarOdometry = Field(default_factory=lambda: LidarOdometry())
 

@@ -13,7 +13,8 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    poorly is split in two (two touching rocks) when two spheres explain it much better.
 4. z = (r, beta): horizontal range and bearing (counter-clockwise from the heading) of the
    centre, covariance from the fit's (J^T J)^-1 sigma_r^2 plus a floor for shape error,
-   propagated through the polar Jacobian (paper Sec. IV, z_j = (r_j, beta_j)).
+   calibrated against the truth (``ExtractParams.covariance_scale``), propagated through the
+   polar Jacobian (paper Sec. IV, z_j = (r_j, beta_j)).
 
 The true rock id (majority label of the cluster's points) rides along for oracle association
 only; nothing above uses it.
@@ -50,18 +51,25 @@ class ExtractParams:
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
     shape_floor_m: float = 0.01  # centre covariance floor for shape/model error [m]
-    # floors of the reported (r, beta) covariance. Against the truth the sphere fit's own
-    # covariance is conservative (benchmarks/bench_extraction_noise.py: NIS 0.2-0.5 inside
-    # 40 m) but its errors are not white: each rock's fitted centre is offset by a share that
-    # changes slowly with the viewpoint (1.3 cm rms in range per rock beside 4 cm of scatter
-    # between scans), which a filter re-observing the rock 70 times cannot average away. The
-    # floors absorb that share. Chosen over calibration seeds (not the benchmark's) with the
-    # side-slip model in the odometry noise (datasets/config.py ``Estimation``): smaller floors
-    # bring the EKF's NIS towards 2 and its pose NEES above its band, larger ones the reverse
-    # (at 0.03 m / 0.2 deg: ANEES 2.9, ANIS 1.4; at 0.02 m / 0.08 deg: 3.3 and 1.6; at
-    # 0.01 m / 0.03 deg with half the fit's covariance: 4.4 and 2.0; ten seeds)
-    range_floor_m: float = 0.02
-    bearing_floor_deg: float = 0.08
+    # Calibration of the reported covariance against the truth (the fit's own is conservative:
+    # its residuals are not white across a rock's returns). The centre covariance is the fit's
+    # plus the shape floor, times ``covariance_scale``; the (r, beta) covariance adds the floors
+    # below. Chosen on calibration datasets (``roverslam generate --seed 2001..2004``, not the
+    # benchmark's) so that the observations' NIS against the true rocks, inside the chi^2_2
+    # 0.999 gate, is 2 with its range and bearing parts about equal
+    # (benchmarks/bench_extraction_noise.py): 1.92 (range 1.04, bearing 0.88) at 0.35, 1 cm
+    # and 0 deg, against 0.49 (range 0.43, bearing 0.08) at the earlier 1, 2 cm and 0.08 deg.
+    # Those earlier floors were meant to absorb the share of each rock's error that repeats
+    # from scan to scan, which a filter re-observing the rock cannot average away. On ten
+    # calibration datasets (one start draw each) the calibrated covariance made the filters
+    # both more accurate and consistent: median origin-aligned final error of ekf-jcbb 0.61 ->
+    # 0.35 m and of ekf-lo-jcbb 0.32 -> 0.28 m; their mean landmark NIS 1.47 -> 1.96 and
+    # 1.44 -> 1.91 (2 dof); their mean pose NEES 1.1 -> 1.5 and 1.0 -> 1.2 (3 dof). The tails
+    # are heavier than Gaussian: 3.7 % of the observations beyond chi^2_2 0.99 (JCBB's gate
+    # and the graph's robust range loss take those)
+    covariance_scale: float = 0.35
+    range_floor_m: float = 0.01
+    bearing_floor_deg: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,7 +231,7 @@ def _detect_cluster(
         return []  # a flat patch of terrain: no sphere as small as the returns' spread
     if rms > p.max_rms_over_radius * R + 3.0 * sigma_r:
         return []  # nothing like a rock
-    cov_xy = cov[:2, :2] + np.eye(2) * p.shape_floor_m**2
+    cov_xy = p.covariance_scale * (cov[:2, :2] + np.eye(2) * p.shape_floor_m**2)
     return [
         Detection(
             c,

@@ -278,6 +278,7 @@ def score(
     if est.online_covariances is not None and np.all(np.isfinite(est.online_covariances)):
         out["sqrt_det_P_final"] = float(M.sqrt_det(est.online_covariances[-1:])[0])
     out["nis_mean"] = float(est.nis.mean()) if len(est.nis) else None
+    out["nis_count"] = len(est.nis)  # the band of nis_mean: chi^2 of 2 nis_count dof
     return out | {"notes": est.notes}
 
 
@@ -364,6 +365,9 @@ def run_bench(
     names = parse_variants(variants, association)
     sc = dataset.scenario
     noise, P0 = noise_from_scenario(sc, slip_model), initial_covariance(sc)
+    # the extracted observations' per-rock share of error (slam/ekf.py, landmark_walk_m); the
+    # ideal sensor's errors are white
+    walk = (sc or Scenario()).estimation.landmark_walk_m if observations == "extracted" else 0.0
     gt = dataset.groundtruth
     truth = gt.planar if gt is not None else None
     ss_start, ss_choice = np.random.SeedSequence(seed).spawn(2)
@@ -386,7 +390,7 @@ def run_bench(
         P0=P0,
         noise=noise,
         gating=gating or Gating(),
-        ekf_options={"order": order, "joseph": joseph},
+        ekf_options={"order": order, "joseph": joseph, "landmark_walk_m": walk},
         choice_seed=int(ss_choice.generate_state(1)[0]),
         kiss_runs=kiss_runs,
         lidar=lidar,

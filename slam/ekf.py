@@ -40,6 +40,17 @@ Options (``EkfOptions``):
   of the same landmarks; with sparse landmarks updated every epoch (``update="all"`` on
   extracted observations) that made its NEES reach the hundreds. Increment yaw mode only.
 
+- ``landmark_walk_m``: before each update, every re-observed landmark's covariance grows by
+  sigma_w^2 I: its apparent centre has walked since it was last seen. An extracted rock's
+  centre is fitted to the side the LIDAR sees, so part of its error repeats from scan to scan
+  and changes only with the viewpoint; white observation noise lets the filter average that
+  part away, and updating with every landmark of an epoch then made it overconfident. The
+  walk bounds how well a landmark can be known (scalar steady state
+  P = (-Q + sqrt(Q^2 + 4 Q R)) / 2 after the update, Q = sigma_w^2, for a rock seen again and
+  again from a known pose), a stabilising process noise (Bar-Shalom, Li & Kirubarajan 2001,
+  Sec. 6.2 and 8.2). Set from the scenario (``estimation.landmark_walk_m``) on extracted
+  observations; zero on the ideal sensor.
+
 Bad input: observations with a non-finite range, bearing or covariance are dropped (counted),
 an epoch without observations only predicts, and a singular innovation covariance raises
 ``EstimationError`` naming the epoch.
@@ -115,6 +126,7 @@ class EkfOptions:
     slip_state: bool = False  # the slip ratio in the state (ekf-slip)
     slip_prior_sigma: float = 0.05  # its initial sigma around the noise model's slip_mean
     lo_frame: bool = False  # the LIDAR odometry's map frame in the state (ekf-lo, lo_pose.py)
+    landmark_walk_m: float = 0.0  # [m] random walk of a landmark per re-observation (see notes)
 
 
 class EkfSlam:
@@ -306,6 +318,9 @@ class EkfSlam:
         n, x, P, nr = self.n, self._x, self._P, self.nr
         lms = sorted({j for _, j in pairs})
         c = nr + 2 * np.asarray(lms, dtype=np.int64)
+        if self.opt.landmark_walk_m > 0.0:  # each re-observed rock's apparent centre walked
+            P[c, c] += self.opt.landmark_walk_m**2
+            P[c + 1, c + 1] += self.opt.landmark_walk_m**2
         cols = np.concatenate([np.arange(nr), np.column_stack([c, c + 1]).ravel()])
         where = {j: nr + 2 * k for k, j in enumerate(lms)}
         k2 = 2 * len(pairs)
@@ -554,6 +569,7 @@ def run_ekf(
                 "fej": options.fej,
                 "slip_state": options.slip_state,
                 "lo_frame": options.lo_frame,
+                "landmark_walk_m": options.landmark_walk_m,
             },
             **association_notes(options.association, g, ekf.counts, ekf.tentative_counts),
             **_lo_notes(ekf),

@@ -210,3 +210,29 @@ def test_ekf_slip_estimates_a_constant_slip_through_the_landmarks() -> None:
     assert err.mean() < err_blind.mean()
     assert est.notes["options"]["slip_state"] is True
     assert M.nees(est.poses, est.covariances, truth).mean() < 3 * 3  # not overconfident
+
+
+def test_landmark_walk_bounds_how_well_a_landmark_is_known() -> None:
+    """``EkfOptions.landmark_walk_m``: a rock seen again and again from a known pose. Without
+    the walk its variance along the line of sight falls as R / N; with it, it settles at the
+    scalar Kalman steady state P = (-Q + sqrt(Q^2 + 4 Q R)) / 2 (Q = sigma_w^2, after the
+    update; Bar-Shalom, Li & Kirubarajan 2001, Sec. 6.2), whatever the number of looks."""
+    from roverslam.datasets.records import RangeBearing
+
+    R = np.diag([0.03**2, np.deg2rad(0.5) ** 2])
+    z = RangeBearing(t=0.0, range=10.0, bearing=0.0, covariance=R)
+    P0 = np.diag([1e-12, 1e-12, 1e-14])  # the pose is known
+
+    def looks(walk: float, n: int) -> EkfSlam:
+        ekf = EkfSlam(np.zeros(3), P0, OdometryNoise(), EkfOptions(landmark_walk_m=walk))
+        ekf.augment([z])
+        for _ in range(n):
+            ekf.update([(z, 0)])
+        return ekf
+
+    Q = 0.005**2
+    steady = (-Q + np.sqrt(Q * Q + 4.0 * Q * R[0, 0])) / 2.0
+    for n in (200, 400):
+        assert looks(0.005, n).P[3, 3] == pytest.approx(steady, rel=1e-3)  # along the range
+    assert looks(0.0, 400).P[3, 3] == pytest.approx(R[0, 0] / 401, rel=1e-3)
+    assert looks(0.0, 400).P[3, 3] < 0.1 * steady

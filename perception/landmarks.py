@@ -60,13 +60,14 @@ class ExtractParams:
     # (benchmarks/bench_extraction_noise.py): 1.92 (range 1.04, bearing 0.88) at 0.35, 1 cm
     # and 0 deg, against 0.49 (range 0.43, bearing 0.08) at the earlier 1, 2 cm and 0.08 deg.
     # Those earlier floors were meant to absorb the share of each rock's error that repeats
-    # from scan to scan, which a filter re-observing the rock cannot average away. On ten
-    # calibration datasets (one start draw each) the calibrated covariance made the filters
-    # both more accurate and consistent: median origin-aligned final error of ekf-jcbb 0.61 ->
-    # 0.35 m and of ekf-lo-jcbb 0.32 -> 0.28 m; their mean landmark NIS 1.47 -> 1.96 and
-    # 1.44 -> 1.91 (2 dof); their mean pose NEES 1.1 -> 1.5 and 1.0 -> 1.2 (3 dof). The tails
-    # are heavier than Gaussian: 3.7 % of the observations beyond chi^2_2 0.99 (JCBB's gate
-    # and the graph's robust range loss take those)
+    # from scan to scan, which a filter re-observing the rock cannot average away; the EKF now
+    # models that share itself (datasets/config.py ``Estimation.landmark_walk_m``). On ten
+    # calibration datasets (two start draws each), the calibrated covariance moved the median
+    # origin-aligned final error of ekf-jcbb from 0.60 to 0.34 m and of ekf-all-jcbb from 0.26
+    # to 0.25 m, and their mean landmark NIS from 1.46 and 1.39 to 1.93 and 1.82 (2 dof); the
+    # mean pose NEES of ekf-all-jcbb rose from 2.3 to 4.9 (3 dof) without the walk, 2.9 with it.
+    # The tails are heavier than Gaussian: 3.7 % of the observations beyond chi^2_2 0.99 (JCBB's
+    # gate and the graph's robust range loss take those)
     covariance_scale: float = 0.35
     range_floor_m: float = 0.01
     bearing_floor_deg: float = 0.0

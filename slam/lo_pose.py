@@ -3,7 +3,7 @@
 A scan-to-map registration (KISS-ICP) reports the base's pose y_k in the frame of its map,
 whose origin is the base at the first scan. Its errors against the truth are not independent
 increments: each scan is registered against the same local map, so the error of y_k stays
-within a few centimetres and ~0.15 deg of the map while the map itself drifts slowly. Measured
+within a few centimetres and ~0.1 deg of the map while the map itself drifts slowly. Measured
 on two calibration datasets (kiss-icp-noground-odom): the yaw error changes by 0.12-0.14 deg sd
 from one scan to the next and by 0.18-0.22 deg over 100 scans, where independent increments
 of the same one-scan spread would part by 1.1-1.4 deg. A filter that takes the increments as
@@ -57,14 +57,16 @@ class LoPoseModel:
     of the pose's components are measured: ``"yaw"`` (the default) or the whole ``"pose"``."""
 
     # From the registration's errors against the truth on calibration datasets (not the
-    # benchmark's): a white part of 5-6 cm and 0.10-0.15 deg, the map drifting ~0.25 % of the
-    # distance in translation (a bias of scale, not a walk) and little in yaw. Measuring the
-    # yaw alone (ten calibration datasets, one draw each): ekf-lo's median final error 0.235 m
-    # against ekf-jcbb's 0.458 m, lower on 9 of 10, update NIS 0.91 (1 dof); at 0.2 deg:
-    # 0.238 m, 8 of 10; at 0.25 deg: 0.275 m; 0.02 deg of drift a scan: 0.287 m, 10 of 10.
-    # The whole pose (5 cm, 0.12 deg, 0.5-4 cm of drift a scan): 0.31-0.34 m, 5-6 of 10, the
-    # map's translation drift pulling the estimate (update NIS 2.2-3.0 of 3)
-    measurement_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(0.15)))
+    # benchmark's): a white part of 5-6 cm and ~0.1 deg (the yaw error's spread from one scan
+    # to the next, 0.12-0.14 deg, is sqrt(2) times the white part plus the map's walk), the
+    # map drifting ~0.25 % of the distance in translation (a bias of scale, not a walk) and
+    # little in yaw. Measuring the yaw alone, on ten calibration datasets (seeds 2001-2010, two
+    # start draws each, the extractor's calibrated covariance and the landmark walk): ekf-lo's
+    # median final error 0.272 m against ekf-jcbb's 0.336 m, lower on 12 of 20, landmark NIS
+    # 1.86; at 0.15 deg 0.336 m (12 of 20), at 0.25 deg 0.391 m. Earlier, the whole pose (5 cm,
+    # 0.12 deg, 0.5-4 cm of drift a scan) did worse than the yaw alone, the map's translation
+    # drift pulling the estimate (update NIS 2.2-3.0 of 3)
+    measurement_sigma: tuple[float, float, float] = (0.05, 0.05, float(np.deg2rad(0.10)))
     drift_sigma: tuple[float, float, float] = (0.005, 0.005, float(np.deg2rad(0.01)))  # a scan
     components: Literal["yaw", "pose"] = "yaw"
     # the innovation gate of the pose update (chi^2 quantile of the measured components): a

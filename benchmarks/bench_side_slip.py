@@ -87,7 +87,8 @@ def exact_observations(ds, rng: np.random.Generator, lateral: float) -> InMemory
         frames.append(dataclasses.replace(f, observations=tuple(obs), scan=None))
         truths.append(dataclasses.replace(tr, observation_ids=tuple(ids)))
     sc = ds.scenario
-    est = sc.estimation.model_copy(update={"slip_lateral_sigma": lateral})
+    # these observations' errors are white: no walk of the rocks' apparent centres
+    est = sc.estimation.model_copy(update={"slip_lateral_sigma": lateral, "landmark_walk_m": 0.0})
     return InMemoryDataset(
         frames=tuple(frames),
         odometry_steps=ds.odometry,

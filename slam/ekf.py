@@ -94,7 +94,7 @@ from .estimate import (
 from .increment import compose, compose_jacobians
 from .lo_pose import (
     LoPose,
-    innovation_error,
+    innovation_to_error,
     offset_jump_jacobian,
     pose_in_frame,
     pose_in_frame_jacobians,
@@ -252,8 +252,8 @@ class EkfSlam:
             raise ValueError("a LIDAR pose input needs EkfOptions(lo_frame=True)")
         n, x, P, io = self.n, self._x, self._P, self.io
         o = slice(io, io + 3)
+        J = offset_jump_jacobian(x[:3], x[o])  # a frame jump by a base-frame error C_e
         if np.any(inp.C_e):
-            J = offset_jump_jacobian(x[:3], x[o])
             P[o, o] += J @ inp.C_e @ J.T
             self.lo_counts["frame_jumps"] += int(inp.y is None)
         if inp.y is None or inp.R is None:
@@ -264,20 +264,18 @@ class EkfSlam:
         nu = np.asarray(inp.y, dtype=np.float64) - pose_in_frame(x[:3], x[o])
         nu[2] = wrap_angle(nu[2])
         rows = list(inp.rows)  # the measured components
-        H, nu_r = H[rows], nu[rows]
+        H, nu = H[rows], nu[rows]
         PHt = P[:n, :n] @ H.T
         S = H @ PHt + np.asarray(inp.R)[np.ix_(rows, rows)]
-        d2 = float(nu_r @ np.linalg.solve(S, nu_r))
+        d2 = float(nu @ np.linalg.solve(S, nu))
         if d2 > inp.gate_d2:  # the registration jumped: the frame takes the innovation
             M = np.zeros((3, 3))  # its covariance, the disagreement's outer product plus S
-            M[np.ix_(rows, rows)] = np.outer(nu_r, nu_r) + S
-            T = innovation_error(np.eye(3), inp.y)  # y-frame innovation -> base-frame error
-            J = offset_jump_jacobian(x[:3], x[o])
+            M[np.ix_(rows, rows)] = np.outer(nu, nu) + S
+            T = innovation_to_error(inp.y)
             P[o, o] += J @ T @ M @ T.T @ J.T
             self.lo_counts["gated"] += 1
             self.lo_counts["frame_jumps"] += 1
             return
-        nu = nu_r
         K = np.linalg.solve(S, PHt.T).T
         self.lo_nis.append(d2)
         self.lo_dof = len(rows)

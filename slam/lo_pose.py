@@ -134,13 +134,11 @@ def pose_in_frame_jacobians(q: Array, o: Array) -> tuple[Array, Array]:
     return H_q, H_o
 
 
-def innovation_error(nu: Array, y: Array) -> Array:
-    """The scan's pose error e in the base frame that makes the innovation nu of
-    y = o^-1 (+) q: y' = y (+) e, so nu_xy = R(y_psi) e_xy and nu_psi = e_psi. ``nu`` (3,)
-    or (3, k): each column is mapped (the identity gives the linear map itself)."""
+def innovation_to_error(y: Array) -> Array:
+    """T (3, 3): the scan's pose error e in the base frame that makes an innovation nu of
+    y = o^-1 (+) q, e = T nu: y' = y (+) e, so nu_xy = R(y_psi) e_xy and nu_psi = e_psi."""
     c, s = np.cos(y[2]), np.sin(y[2])
-    T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    return T @ np.asarray(nu, dtype=np.float64)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def offset_jump_jacobian(q: Array, o: Array) -> Array:

@@ -506,6 +506,7 @@ class _Run:
                 association=assoc,
                 gating=self.gating,
                 ids=ids,
+                landmark_walk_m=self.ekf_options["landmark_walk_m"],
             )
         return self.kiss_runs.get(n)
 

@@ -10,6 +10,15 @@ a BearingRangeFactor2D per observation. Two solvers:
   pose and its first observation (Eq. 8); the filtered pose and its marginal are kept per epoch;
 - ``"lm"``: Levenberg-Marquardt over the whole graph, initialised from dead reckoning.
 
+Landmark walk (``landmark_walk_m``, as the EKF's: slam/ekf.py). An extracted rock's fitted
+centre moves with the side the LIDAR sees, so part of its error repeats from scan to scan. With
+a walk, each re-observation of a landmark goes on a new Point2 W(n), joined to the landmark's
+previous variable by a BetweenFactorPoint2 of zero mean and sigma_w per axis: the apparent
+centre's random walk, the smoothing counterpart of the EKF's sigma_w^2 I added to a re-observed
+landmark's covariance (a stabilising process noise, Bar-Shalom, Li & Kirubarajan 2001,
+Sec. 6.2). The landmark's current variable is its latest; association gates on it and the map
+reports it. Zero (the default): one L(id) per landmark, as above.
+
 Covariances: GTSAM's Pose2 tangent space is the body frame (retraction x * Exp(xi)), so a
 marginal Sigma_body becomes J Sigma_body J^T in the world frame with J = diag(R(psi), 1); the
 prior's P0 and each odometry covariance (given in the start pose's frame) go the other way.
@@ -73,7 +82,7 @@ from typing import Literal
 
 import gtsam
 import numpy as np
-from gtsam.symbol_shorthand import L, X
+from gtsam.symbol_shorthand import L, W, X
 from numpy.typing import NDArray
 
 from .association import (
@@ -188,10 +197,10 @@ class _GraphBuilder:
         return q_now, rel, C_tent
 
 
-def _bearing_range(k: int, j: int, o) -> gtsam.BearingRangeFactor2D:
+def _bearing_range(k: int, key: int, o) -> gtsam.BearingRangeFactor2D:
     # GTSAM's BearingRange measurement is ordered (bearing, range)
     model = gtsam.noiseModel.Gaussian.Covariance(np.asarray(o.covariance)[::-1, ::-1].copy())
-    return gtsam.BearingRangeFactor2D(X(k), L(j), gtsam.Rot2.fromAngle(o.bearing), o.range, model)
+    return gtsam.BearingRangeFactor2D(X(k), key, gtsam.Rot2.fromAngle(o.bearing), o.range, model)
 
 
 @dataclass
@@ -204,6 +213,8 @@ class _Frontend:
     tentatives: TentativeMap
     associations: list = field(default_factory=list)  # per epoch (m_k,) int64
     landmarks: int = 0
+    keys: list = field(default_factory=list)  # per landmark: its current variable (module doc)
+    seen: list = field(default_factory=list)  # per landmark: the epoch of its latest factor
     id_to_index: dict = field(default_factory=dict)
     counts: dict = field(
         default_factory=lambda: {
@@ -262,13 +273,13 @@ class _Frontend:
         R = np.array([obs[i].covariance for i in keep])
         cand: list[int] = []
         if self.landmarks:
-            xy = np.array([isam.calculateEstimatePoint2(L(j)) for j in range(self.landmarks)])
+            xy = np.array([isam.calculateEstimatePoint2(key) for key in self.keys])
             near = np.hypot(*(xy - q_k[:2]).T) <= Z[:, 0].max() + self.margin_m
             cand = [int(j) for j in np.flatnonzero(near)]
         a = np.full(len(keep), NEW, dtype=np.int64)
         if cand:
             tm = time.perf_counter()
-            keys = gtsam.KeyVector([X(k), *(L(j) for j in cand)])
+            keys = gtsam.KeyVector([X(k), *(self.keys[j] for j in cand)])
             P = isam.jointMarginalCovariance(keys).fullMatrix()
             self.marginal_s += time.perf_counter() - tm
             T = np.eye(len(P))
@@ -300,9 +311,10 @@ class _Frontend:
         return factors
 
 
-def _landmarks(values: gtsam.Values, M: int, marg) -> tuple[Array, Array]:
-    xy = np.array([values.atPoint2(L(j)) for j in range(M)]).reshape(-1, 2)
-    cov = np.array([marg(L(j)) for j in range(M)]).reshape(-1, 2, 2)
+def _landmarks(values: gtsam.Values, keys: Sequence[int], marg) -> tuple[Array, Array]:
+    """Each landmark's current variable: its estimate (M, 2) and marginal (M, 2, 2)."""
+    xy = np.array([values.atPoint2(key) for key in keys]).reshape(-1, 2)
+    cov = np.array([marg(key) for key in keys]).reshape(-1, 2, 2)
     return xy, cov
 
 
@@ -333,8 +345,11 @@ class _Chain:
         oracle: bool,
         update_every: int,
         online_marginals: bool,
+        walk_m: float = 0.0,
     ) -> None:
         self.epochs, self.b, self.fe, self.isam, self.solver = epochs, b, fe, isam, solver
+        self.walk_m, self.walks = walk_m, 0  # the landmark walk [m] and its variables so far
+        self.walk_model = gtsam.noiseModel.Isotropic.Sigma(2, max(walk_m, 1e-9))
         self.oracle, self.update_every, self.online_marginals = (
             oracle,
             update_every,
@@ -395,20 +410,50 @@ class _Chain:
         return gtsam.NonlinearFactorGraph(), gtsam.Values(), q_now, facs
 
     def _observe(self, k: int, ep: Epoch, facs, before: int, graph, values, q_now: Array) -> None:
-        """Bearing-range factors of ``facs``; each landmark confirmed this epoch initialised
-        from its confirming detection (Eq. 8)."""
-        for kk, i, j in facs:
-            f = _bearing_range(kk, j, self.epochs[kk].observations[i])
-            graph.add(f)
-            if self.lm:
-                self.full_graph.add(f)
+        """Bearing-range factors of ``facs``, in time order; each landmark confirmed this epoch
+        initialised from its confirming detection (Eq. 8); a re-observation of a walking
+        landmark on its next variable (``_walk``)."""
         obs = ep.observations
         for j in range(before, self.fe.landmarks):  # new: from the confirming detection
             i = next(i for kk, i, jj in reversed(facs) if jj == j and kk == k)
             z = np.array([obs[i].range, obs[i].bearing])
+            self.fe.keys.append(L(j))
+            self.fe.seen.append(-1)
             values.insert(L(j), insert(q_now, z))
             if self.lm:
                 self.dr_values.insert(L(j), insert(self.q_dr, z))
+        for kk, i, j in sorted(facs):  # a confirmed landmark's earlier hits first
+            key = self._walk(j, kk, graph, values)
+            f = _bearing_range(kk, key, self.epochs[kk].observations[i])
+            graph.add(f)
+            if self.lm:
+                self.full_graph.add(f)
+
+    def _walk(self, j: int, k: int, graph, values) -> int:
+        """The variable that landmark ``j``'s factor of epoch ``k`` goes on: with a walk, a
+        re-observation starts the landmark's next variable, joined to the last by a
+        BetweenFactorPoint2 of zero mean and ``walk_m`` per axis, initialised at its value."""
+        fe = self.fe
+        last = fe.keys[j]
+        if self.walk_m <= 0.0 or fe.seen[j] < 0 or fe.seen[j] == k:
+            fe.seen[j] = k
+            return last
+        key = W(self.walks)
+        self.walks += 1
+        if values.exists(last):
+            start = values.atPoint2(last)
+        elif self.isam is not None:
+            start = self.isam.calculateEstimatePoint2(last)
+        else:  # LM from dead reckoning with the oracle: no incremental estimate
+            start = self.dr_values.atPoint2(last)
+        values.insert(key, start)
+        f = gtsam.BetweenFactorPoint2(last, key, gtsam.Point2(0.0, 0.0), self.walk_model)
+        graph.add(f)
+        if self.lm:
+            self.full_graph.add(f)
+            self.dr_values.insert(key, self.dr_values.atPoint2(last))
+        fe.keys[j], fe.seen[j] = key, k
+        return key
 
     def _update(self, k: int, facs, graph, values, q_now: Array, q_pred: Array) -> None:
         """iSAM2's update with the epoch's factors, or their hold for a later one; the online
@@ -438,7 +483,7 @@ def _isam2_solve(run: _Chain, lm_init: str, t0: float):
     result = run.isam.calculateEstimate()  # type: ignore[union-attr]
     runtime = time.perf_counter() - t0 - run.marg_s
     tm = time.perf_counter()
-    lxy, lcov = _landmarks(result, run.fe.landmarks, run.isam.marginalCovariance)  # type: ignore[union-attr]
+    lxy, lcov = _landmarks(result, run.fe.keys, run.isam.marginalCovariance)  # type: ignore[union-attr]
     return result, runtime, lxy, lcov, time.perf_counter() - tm
 
 
@@ -464,7 +509,7 @@ def _lm_solve(run: _Chain, lm_init: str, t0: float):
         run.online[k] = _q(result.atPose2(X(k)))
         if run.online_marginals:
             run.online_cov[k] = body_to_world(marg.marginalCovariance(X(k)), run.online[k, 2])
-    lxy, lcov = _landmarks(result, run.fe.landmarks, marg.marginalCovariance)
+    lxy, lcov = _landmarks(result, run.fe.keys, marg.marginalCovariance)
     return result, runtime, lxy, lcov, time.perf_counter() - tm
 
 
@@ -484,6 +529,7 @@ def run_graph(
     lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning",
     update_every: int = 1,
     relinearize_skip: int = 1,
+    landmark_walk_m: float = 0.0,
 ) -> Estimate:
     """iSAM2 or LM over every epoch (see module doc). ``lm_init``: LM starts from dead
     reckoning, or from the iSAM2 solution of the same graph (for long runs, where dead
@@ -497,6 +543,8 @@ def run_graph(
     """
     if update_every < 1 or relinearize_skip < 1:
         raise ValueError("update_every and relinearize_skip must be >= 1")
+    if not landmark_walk_m >= 0.0:
+        raise ValueError(f"landmark_walk_m must be >= 0, got {landmark_walk_m}")
     check_ids(ids, epochs, association)
     oracle = association == "oracle"
     t0 = time.perf_counter()
@@ -506,7 +554,9 @@ def run_graph(
     incremental = solver == "isam2" or not oracle or lm_init == "isam2"
     isam = _isam2(relinearize_skip) if incremental else None
     b = _GraphBuilder(q0, P0, noise)
-    run = _Chain(epochs, q0, b, fe, isam, solver, oracle, update_every, online_marginals)
+    run = _Chain(
+        epochs, q0, b, fe, isam, solver, oracle, update_every, online_marginals, landmark_walk_m
+    )
     for k, ep in enumerate(epochs):
         try:
             run.epoch(k, ids[k] if oracle else None)  # type: ignore[index]
@@ -545,6 +595,8 @@ def run_graph(
             "candidate_margin_m": candidate_margin_m,
             "lm_init": lm_init if solver == "lm" else None,
             "landmarks": M,
+            "landmark_walk_m": landmark_walk_m,
+            "walk_variables": run.walks,
         },
     )
 

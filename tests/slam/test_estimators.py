@@ -9,7 +9,7 @@ from roverslam.datasets.config import Scenario
 from roverslam.slam import metrics as M
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.ekf import EkfOptions, EkfSlam, run_ekf
-from roverslam.slam.estimate import epochs_from_frames
+from roverslam.slam.estimate import Epoch, epochs_from_frames
 from roverslam.slam.graph import body_to_world, run_graph, world_to_body
 from roverslam.slam.motion import OdometryNoise
 from scipy.stats import chi2
@@ -236,3 +236,52 @@ def test_landmark_walk_bounds_how_well_a_landmark_is_known() -> None:
         assert looks(0.005, n).P[3, 3] == pytest.approx(steady, rel=1e-3)  # along the range
     assert looks(0.0, 400).P[3, 3] == pytest.approx(R[0, 0] / 401, rel=1e-3)
     assert looks(0.0, 400).P[3, 3] < 0.1 * steady
+
+
+@pytest.mark.parametrize("solver", ["isam2", "lm"])
+def test_graph_landmark_walk_is_a_chain_with_the_linear_smoothers_marginal(solver: str) -> None:
+    """``run_graph(landmark_walk_m=...)``: a rock dead ahead (bearing 0), seen from a rover
+    that stands still. Along x the problem is linear: poses x_k (prior sigma_0, between
+    factors of ODOMETRY_FLOOR's 1 mm), the rock's variables l_k (a walk of sigma_w per
+    re-observation) and ranges z_k = l_k - x_k. The last variable's x-variance is the
+    information matrix's inverse there, built here by hand; without the walk, one variable."""
+    from roverslam.datasets.records import RangeBearing
+    from roverslam.slam.graph import ODOMETRY_FLOOR
+
+    s0, sf, sr, sw = 0.01, float(np.sqrt(ODOMETRY_FLOOR[0, 0])), 0.03, 0.005
+    R = np.diag([sr**2, np.deg2rad(0.5) ** 2])
+    n = 30
+    epochs = [
+        Epoch(t=float(k), odometry=(), observations=(RangeBearing(float(k), 10.0, 0.0, R),))
+        for k in range(n)
+    ]
+    P0 = np.diag([s0**2, s0**2, 1e-8])
+    ids = [[7]] * n
+
+    def linear_variance(walk: float) -> float:
+        m = n if walk > 0 else 1  # rock variables
+        A = np.zeros((n + m, n + m))  # information: x_0..x_{n-1}, then l_0..l_{m-1}
+        A[0, 0] += s0**-2
+        for k in range(1, n):
+            d = np.zeros(n + m)
+            d[k], d[k - 1] = 1.0, -1.0
+            A += np.outer(d, d) / sf**2
+        for k in range(n):
+            d = np.zeros(n + m)
+            d[n + min(k, m - 1)], d[k] = 1.0, -1.0
+            A += np.outer(d, d) / sr**2
+            if walk > 0 and k:
+                d = np.zeros(n + m)
+                d[n + k], d[n + k - 1] = 1.0, -1.0
+                A += np.outer(d, d) / walk**2
+        return float(np.linalg.inv(A)[-1, -1])
+
+    for walk in (sw, 0.0):
+        est = run_graph(
+            epochs, np.zeros(3), P0, NOISE, solver, association="oracle", ids=ids,
+            landmark_walk_m=walk,
+        )  # fmt: skip
+        assert est.notes["walk_variables"] == (n - 1 if walk else 0)
+        assert_allclose(est.landmark_xy, [[10.0, 0.0]], atol=1e-9)
+        assert est.landmark_cov[0, 0, 0] == pytest.approx(linear_variance(walk), rel=1e-4)
+    assert linear_variance(sw) > 1.5 * linear_variance(0.0)  # the walk bounds what is known

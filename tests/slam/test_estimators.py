@@ -238,13 +238,16 @@ def test_landmark_walk_bounds_how_well_a_landmark_is_known() -> None:
     assert looks(0.0, 400).P[3, 3] < 0.1 * steady
 
 
-@pytest.mark.parametrize("solver", ["isam2", "lm"])
-def test_graph_landmark_walk_is_a_chain_with_the_linear_smoothers_marginal(solver: str) -> None:
+@pytest.mark.parametrize(("solver", "update_every"), [("isam2", 1), ("isam2", 3), ("lm", 1)])
+def test_graph_landmark_walk_is_a_chain_with_the_linear_smoothers_marginal(
+    solver: str, update_every: int
+) -> None:
     """``run_graph(landmark_walk_m=...)``: a rock dead ahead (bearing 0), seen from a rover
     that stands still. Along x the problem is linear: poses x_k (prior sigma_0, between
     factors of ODOMETRY_FLOOR's 1 mm), the rock's variables l_k (a walk of sigma_w per
     re-observation) and ranges z_k = l_k - x_k. The last variable's x-variance is the
-    information matrix's inverse there, built here by hand; without the walk, one variable."""
+    information matrix's inverse there, built here by hand; without the walk, one variable.
+    Held-back updates (``update_every``) change nothing on a linear problem."""
     from roverslam.datasets.records import RangeBearing
     from roverslam.slam.graph import ODOMETRY_FLOOR
 
@@ -279,7 +282,7 @@ def test_graph_landmark_walk_is_a_chain_with_the_linear_smoothers_marginal(solve
     for walk in (sw, 0.0):
         est = run_graph(
             epochs, np.zeros(3), P0, NOISE, solver, association="oracle", ids=ids,
-            landmark_walk_m=walk,
+            landmark_walk_m=walk, update_every=update_every,
         )  # fmt: skip
         assert est.notes["walk_variables"] == (n - 1 if walk else 0)
         assert_allclose(est.landmark_xy, [[10.0, 0.0]], atol=1e-9)

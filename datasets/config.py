@@ -352,7 +352,8 @@ class Estimation(_Model):
 
     An extracted rock's centre errs partly by a share that repeats from scan to scan (the fit
     sees the rock's near side); the EKF takes it as a walk of the rock's apparent centre by
-    ``landmark_walk_m`` at each re-observation (slam/ekf.py). Chosen on calibration datasets
+    ``landmark_walk_m`` at each re-observation (slam/ekf.py), and the factor graphs as a chain
+    of the rock's variables (slam/graph.py). Chosen on calibration datasets
     (seeds 2001-2010, two start draws each, not the benchmark's) with the extractor's
     calibrated covariance (perception/landmarks.py ``ExtractParams``): mean pose NEES (3 dof)
     of ekf-jcbb / ekf-all-jcbb / ekf-lo-jcbb 3.10 / 4.94 / 2.86 without the walk, 2.95 / 2.91 /
@@ -368,8 +369,8 @@ class Estimation(_Model):
         0.005,
         ge=0.0,
         lt=1.0,
-        description="EKF: random walk of a rock's apparent centre per re-observation [m], "
-        "on extracted observations (slam/ekf.py)",
+        description="EKF and graphs: random walk of a rock's apparent centre per "
+        "re-observation [m], on extracted observations (slam/ekf.py, slam/graph.py)",
     )
     lidar_odometry: LidarOdometry = Field(default_factory=lambda: LidarOdometry())
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -395,6 +395,7 @@ def run_bench(
         kiss_runs=kiss_runs,
         lidar=lidar,
         lidar_poses=lidar_poses,
+        names=tuple(names),
     )
     estimates: dict[str, Estimate] = {}
     for n in names:
@@ -483,6 +484,8 @@ class _Run:
     kiss_runs: dict[str, Estimate]
     lidar: list
     lidar_poses: np.ndarray | None = None  # LO_STREAM's base poses in its map frame
+    names: tuple[str, ...] = ()  # the run's variants
+    graph_pair: dict[str, Estimate] = field(default_factory=dict)  # the pair's other estimate
 
     def variant(self, n: str, ids: Any) -> Estimate | None:
         """The estimate of variant ``n`` (None: it cannot run on this dataset)."""
@@ -493,22 +496,35 @@ class _Run:
         if fam == "ekf":
             return self._ekf(n, opts, assoc, ids)
         if fam == "graph":
-            from roverslam.slam.graph import run_graph
-
-            return run_graph(
-                self.epochs,
-                self.q0,
-                self.P0,
-                self.noise,
-                opts["solver"],
-                name=n,
-                lm_init=opts.get("lm_init", "dead-reckoning"),
-                association=assoc,
-                gating=self.gating,
-                ids=ids,
-                landmark_walk_m=self.ekf_options["landmark_walk_m"],
-            )
+            return self._graph(n, base, opts, assoc, ids)
         return self.kiss_runs.get(n)
+
+    def _graph(self, n: str, base: str, opts: dict, assoc: str | None, ids: Any) -> Estimate:
+        """A graph variant; ``isam2`` and ``lm`` in one run share one front-end pass
+        (``run_isam2_and_lm``: each estimate as its own run would give it)."""
+        from roverslam.slam.graph import run_graph, run_isam2_and_lm
+
+        if n in self.graph_pair:
+            return self.graph_pair.pop(n)
+        kw = {
+            "association": assoc,
+            "gating": self.gating,
+            "ids": ids,
+            "landmark_walk_m": self.ekf_options["landmark_walk_m"],
+        }
+        pair = {"isam2": f"lm-{assoc}", "lm": f"isam2-{assoc}"}.get(base)
+        lm_init = BASES["lm"][1]["lm_init"]
+        if pair in self.names and opts.get("lm_init", lm_init) == lm_init:
+            isam2, lm = run_isam2_and_lm(
+                self.epochs, self.q0, self.P0, self.noise, lm_init=lm_init, **kw
+            )
+            mine, other = (isam2, lm) if base == "isam2" else (lm, isam2)
+            self.graph_pair[pair] = other
+            return mine
+        lm_init = opts.get("lm_init", "dead-reckoning")
+        return run_graph(
+            self.epochs, self.q0, self.P0, self.noise, opts["solver"], name=n, lm_init=lm_init, **kw
+        )
 
     def _ekf(self, n: str, opts: dict, assoc: str | None, ids: Any) -> Estimate | None:
         o = self.ekf_options | opts | {"association": assoc}

@@ -346,6 +346,7 @@ class _Chain:
         update_every: int,
         online_marginals: bool,
         walk_m: float = 0.0,
+        mirror_lm: bool = False,
     ) -> None:
         self.epochs, self.b, self.fe, self.isam, self.solver = epochs, b, fe, isam, solver
         self.walk_m, self.walks = walk_m, 0  # the landmark walk [m] and its variables so far
@@ -355,7 +356,7 @@ class _Chain:
             update_every,
             online_marginals,
         )
-        self.lm = solver == "lm"
+        self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
         N = len(epochs)
         self.online = np.zeros((N, 3))
         self.online_cov = np.full((N, 3, 3), np.nan)
@@ -541,45 +542,105 @@ def run_graph(
     Speed (module doc, "Batching"): ``update_every`` epochs per iSAM2 update (1: every
     epoch), ``relinearize_skip``: iSAM2's relinearisation check every that many updates.
     """
+    opts = _Options(association, gating, candidate_margin_m, lm_init, landmark_walk_m)
+    run, front_s = _pass(
+        epochs, q0, P0, noise, solver, online_marginals, ids, opts, update_every,
+        relinearize_skip, mirror_lm=False,
+    )  # fmt: skip
+    return _estimate(run, solver, name or solver, opts, time.perf_counter() - front_s)
+
+
+def run_isam2_and_lm(
+    epochs: Sequence[Epoch],
+    q0: Array,
+    P0: Array,
+    noise: OdometryNoise,
+    online_marginals: bool = True,
+    *,
+    association: Association = "jcbb",
+    gating: Gating = DEFAULT_GATING,
+    ids: Ids | None = None,
+    candidate_margin_m: float = 10.0,
+    lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning",
+    landmark_walk_m: float = 0.0,
+) -> tuple[Estimate, Estimate]:
+    """``run_graph``'s iSAM2 and LM estimates from one pass of the iSAM2 front end: the LM
+    variant associates with that same front end (module doc), so one pass builds both graphs
+    and gives both estimates, each what its own ``run_graph`` call gives. The run times: the
+    pass (less iSAM2's online marginals for LM) plus each solver's own."""
+    opts = _Options(association, gating, candidate_margin_m, lm_init, landmark_walk_m)
+    run, front_s = _pass(
+        epochs, q0, P0, noise, "isam2", online_marginals, ids, opts, 1, 1, mirror_lm=True
+    )
+    isam2 = _estimate(run, "isam2", "isam2", opts, time.perf_counter() - front_s)
+    online_marg_s = isam2.notes["online_s"]  # iSAM2's online marginals, in the pass
+    run.marg_s = 0.0  # LM has none of its own
+    lm = _estimate(run, "lm", "lm", opts, time.perf_counter() - (front_s - online_marg_s))
+    return isam2, lm
+
+
+@dataclass(frozen=True)
+class _Options:
+    association: str
+    gating: Gating
+    candidate_margin_m: float
+    lm_init: str
+    landmark_walk_m: float
+
+
+def _pass(
+    epochs, q0, P0, noise, solver, online_marginals, ids, o: _Options, update_every: int,
+    relinearize_skip: int, mirror_lm: bool,
+) -> tuple[_Chain, float]:  # fmt: skip
+    """The pass over the epochs; returns the chain and its time [s]."""
     if update_every < 1 or relinearize_skip < 1:
         raise ValueError("update_every and relinearize_skip must be >= 1")
-    if not landmark_walk_m >= 0.0:
-        raise ValueError(f"landmark_walk_m must be >= 0, got {landmark_walk_m}")
-    check_ids(ids, epochs, association)
-    oracle = association == "oracle"
+    if not o.landmark_walk_m >= 0.0:
+        raise ValueError(f"landmark_walk_m must be >= 0, got {o.landmark_walk_m}")
+    check_ids(ids, epochs, o.association)
+    oracle = o.association == "oracle"
     t0 = time.perf_counter()
     q0, P0 = np.asarray(q0, float), np.asarray(P0, float)
-    tentatives = TentativeMap(gating.confirm_hits, gating.confirm_window, gating.gate_prob)
-    fe = _Frontend(association, gating, candidate_margin_m, tentatives)
-    incremental = solver == "isam2" or not oracle or lm_init == "isam2"
+    g = o.gating
+    tentatives = TentativeMap(g.confirm_hits, g.confirm_window, g.gate_prob)
+    fe = _Frontend(o.association, g, o.candidate_margin_m, tentatives)
+    incremental = solver == "isam2" or not oracle or o.lm_init == "isam2"
     isam = _isam2(relinearize_skip) if incremental else None
     b = _GraphBuilder(q0, P0, noise)
     run = _Chain(
-        epochs, q0, b, fe, isam, solver, oracle, update_every, online_marginals, landmark_walk_m
-    )
+        epochs, q0, b, fe, isam, solver, oracle, update_every, online_marginals,
+        o.landmark_walk_m, mirror_lm,
+    )  # fmt: skip
     for k, ep in enumerate(epochs):
         try:
             run.epoch(k, ids[k] if oracle else None)  # type: ignore[index]
         except (RuntimeError, np.linalg.LinAlgError) as e:
             raise epoch_error(f"singular or indeterminate system ({e})", k, ep.t) from e
+    return run, time.perf_counter() - t0
+
+
+def _estimate(run: _Chain, solver: Solver, name: str, o: _Options, t0: float) -> Estimate:
+    """Solve ``run``'s graph with ``solver``; the Estimate (run time since ``t0``)."""
+    epochs, fe, isam = run.epochs, run.fe, run.isam
+    online_marginals = run.online_marginals
     N, M, times = len(epochs), fe.landmarks, np.array([e.t for e in epochs])
+    online_s = run.marg_s
     try:
         solve = _isam2_solve if solver == "isam2" else _lm_solve
-        result, runtime, lxy, lcov, solve_marg_s = solve(run, lm_init, t0)
-        run.marg_s += solve_marg_s
+        result, runtime, lxy, lcov, solve_marg_s = solve(run, o.lm_init, t0)
     except RuntimeError as e:
         raise epoch_error(f"indeterminate system ({e})", N - 1, float(times[-1])) from e
     poses = np.array([_q(result.atPose2(X(k))) for k in range(N)])
-    online_cov = run.online_cov
+    online, online_cov = run.online.copy(), run.online_cov.copy()
     covs = online_cov.copy()
     if solver == "isam2" and online_marginals:  # the smoothed last pose's marginal
         covs[-1] = body_to_world(isam.marginalCovariance(X(N - 1)), poses[-1, 2])  # type: ignore[union-attr]
     return Estimate(
-        name=name or solver,
+        name=name,
         times=times,
         poses=poses,
         covariances=covs if online_marginals else None,
-        online=run.online,
+        online=online,
         online_covariances=online_cov if online_marginals else None,
         landmark_xy=lxy,
         landmark_cov=lcov,
@@ -588,14 +649,15 @@ def run_graph(
         n_steps=N,
         notes={
             "solver": solver,
-            "marginals_s": run.marg_s,
+            "marginals_s": online_s + solve_marg_s,
+            "online_s": online_s,
             "association_s": fe.marginal_s,
             "factors": "prior+between+bearing-range",
-            **association_notes(association, gating, fe.counts, fe.tentatives.counts),
-            "candidate_margin_m": candidate_margin_m,
-            "lm_init": lm_init if solver == "lm" else None,
+            **association_notes(o.association, o.gating, fe.counts, fe.tentatives.counts),
+            "candidate_margin_m": o.candidate_margin_m,
+            "lm_init": o.lm_init if solver == "lm" else None,
             "landmarks": M,
-            "landmark_walk_m": landmark_walk_m,
+            "landmark_walk_m": o.landmark_walk_m,
             "walk_variables": run.walks,
         },
     )

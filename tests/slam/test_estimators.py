@@ -288,3 +288,23 @@ def test_graph_landmark_walk_is_a_chain_with_the_linear_smoothers_marginal(
         assert_allclose(est.landmark_xy, [[10.0, 0.0]], atol=1e-9)
         assert est.landmark_cov[0, 0, 0] == pytest.approx(linear_variance(walk), rel=1e-4)
     assert linear_variance(sw) > 1.5 * linear_variance(0.0)  # the walk bounds what is known
+
+
+@pytest.mark.parametrize("walk", [0.0, 0.005])
+def test_one_front_end_pass_gives_isam2_and_lm_as_their_own_runs(loop, walk: float) -> None:
+    """``run_isam2_and_lm``: LM associates with the iSAM2 front end, so one pass serves both;
+    each estimate is bit for bit what its own ``run_graph`` gives."""
+    from roverslam.slam.graph import run_isam2_and_lm
+
+    ds, epochs, truth = loop
+    kw = {"association": "jcbb", "lm_init": "isam2", "landmark_walk_m": walk}
+    both = run_isam2_and_lm(epochs, truth[0], P0, NOISE, **kw)
+    for solver, est in zip(("isam2", "lm"), both, strict=True):
+        alone = run_graph(epochs, truth[0], P0, NOISE, solver, **kw)
+        assert est.notes["solver"] == solver
+        assert np.array_equal(est.poses, alone.poses)
+        assert np.array_equal(est.covariances, alone.covariances)
+        assert np.array_equal(est.online, alone.online)
+        assert np.array_equal(est.landmark_xy, alone.landmark_xy)
+        assert np.array_equal(est.landmark_cov, alone.landmark_cov)
+        assert all(map(np.array_equal, est.associations, alone.associations))

@@ -113,6 +113,7 @@ Solver = Literal["isam2", "lm"]
 Association = Literal["oracle", "nn", "jcbb"]
 DEFAULT_GATING = Gating()  # frozen: safe as a default
 ODOMETRY_FLOOR = np.diag([1e-3, 1e-3, 1e-5]) ** 2  # added to each between factor's covariance
+REACH_SLACK_M = 5.0  # [m] beyond the gate's candidate radius: the pose moves in the update
 
 
 def _J(psi: float) -> Array:
@@ -403,7 +404,20 @@ class _Chain:
             return graph, values, q_pred, fe.oracle(k, ep, ids_k)
         if self.update_every > 1 and len(finite_observations(ep.observations)) == 0:
             return graph, values, q_pred, fe.gated(k, ep, isam, q_pred)  # type: ignore[arg-type]
-        isam.update(graph, values)  # type: ignore[union-attr]
+        if self.walk_m > 0.0 and fe.keys and len(ep.observations):
+            # the walk's chains leave a rock's current variable deep in the Bayes tree, where
+            # the gate's joint marginal is slow: re-eliminate the rocks in reach last
+            xy = np.array([isam.calculateEstimatePoint2(key) for key in fe.keys])  # type: ignore[union-attr]
+            reach = max(o.range for o in ep.observations) + fe.margin_m + REACH_SLACK_M
+            near = [fe.keys[j] for j in np.flatnonzero(np.hypot(*(xy - q_pred[:2]).T) <= reach)]
+            last, again = gtsam.KeyGroupMap(), gtsam.KeyList()
+            for key in near:
+                last.insert2(key, 1)
+                again.push_back(key)
+            last.insert2(X(k), 1)
+            isam.update(graph, values, [], last, None, again)  # type: ignore[union-attr]
+        else:
+            isam.update(graph, values)  # type: ignore[union-attr]
         # batched: the new pose's estimate is the prediction (a chain extension moves nothing
         # else but for relinearisation), without another back-substitution
         q_now = q_pred if self.update_every > 1 else _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]

@@ -17,7 +17,11 @@ previous variable by a BetweenFactorPoint2 of zero mean and sigma_w per axis: th
 centre's random walk, the smoothing counterpart of the EKF's sigma_w^2 I added to a re-observed
 landmark's covariance (a stabilising process noise, Bar-Shalom, Li & Kirubarajan 2001,
 Sec. 6.2). The landmark's current variable is its latest; association gates on it and the map
-reports it. Zero (the default): one L(id) per landmark, as above.
+reports it. The chains leave a rock's current variable deep in the Bayes tree, where the
+gate's joint marginal is slow (seed 0 of the benchmark: 6.6 s of a 12.5 s run): before each
+gate, the rocks within reach and the new pose are re-eliminated last (iSAM2's
+``constrainedKeys`` and ``extraReelimKeys``), so their marginal comes from the root (0.26 s
+of 2.9 s). Zero (the default): one L(id) per landmark, as above.
 
 Covariances: GTSAM's Pose2 tangent space is the body frame (retraction x * Exp(xi)), so a
 marginal Sigma_body becomes J Sigma_body J^T in the world frame with J = diag(R(psi), 1); the

@@ -512,9 +512,9 @@ class _Run:
             "ids": ids,
             "landmark_walk_m": self.ekf_options["landmark_walk_m"],
         }
-        pair = {"isam2": f"lm-{assoc}", "lm": f"isam2-{assoc}"}.get(base)
-        lm_init = BASES["lm"][1]["lm_init"]
-        if pair in self.names and opts.get("lm_init", lm_init) == lm_init:
+        pair = {"isam2": f"lm-{assoc}", "lm": f"isam2-{assoc}"}[base]
+        if pair in self.names:
+            lm_init = BASES["lm"][1]["lm_init"]
             isam2, lm = run_isam2_and_lm(
                 self.epochs, self.q0, self.P0, self.noise, lm_init=lm_init, **kw
             )

@@ -267,6 +267,14 @@ class _Frontend:
         self.counts["dropped_nonfinite"] += len(ep.observations) - len(keep)
         return out, keep
 
+    def in_reach(self, isam: gtsam.ISAM2, q: Array, radius: float) -> tuple[Array, list[int]]:
+        """The landmarks' current estimates (M, 2) and the indices of those within ``radius``
+        of the pose ``q``."""
+        if not self.landmarks:
+            return np.zeros((0, 2)), []
+        xy = np.array([isam.calculateEstimatePoint2(key) for key in self.keys])
+        return xy, [int(j) for j in np.flatnonzero(np.hypot(*(xy - q[:2]).T) <= radius)]
+
     def gated(self, k: int, ep: Epoch, isam: gtsam.ISAM2, q_k: Array) -> list[tuple[int, int, int]]:
         """NN or JCBB on iSAM2's joint marginal of X(k) and the candidate landmarks, then the
         tentatives; returns the factors to add as in ``oracle``."""
@@ -276,11 +284,7 @@ class _Frontend:
         obs = ep.observations
         Z = np.array([[obs[i].range, obs[i].bearing] for i in keep])
         R = np.array([obs[i].covariance for i in keep])
-        cand: list[int] = []
-        if self.landmarks:
-            xy = np.array([isam.calculateEstimatePoint2(key) for key in self.keys])
-            near = np.hypot(*(xy - q_k[:2]).T) <= Z[:, 0].max() + self.margin_m
-            cand = [int(j) for j in np.flatnonzero(near)]
+        xy, cand = self.in_reach(isam, q_k, Z[:, 0].max() + self.margin_m)
         a = np.full(len(keep), NEW, dtype=np.int64)
         if cand:
             tm = time.perf_counter()
@@ -408,16 +412,15 @@ class _Chain:
             return graph, values, q_pred, fe.oracle(k, ep, ids_k)
         if self.update_every > 1 and len(finite_observations(ep.observations)) == 0:
             return graph, values, q_pred, fe.gated(k, ep, isam, q_pred)  # type: ignore[arg-type]
-        if self.walk_m > 0.0 and fe.keys and len(ep.observations):
+        keep = finite_observations(ep.observations)
+        if self.walk_m > 0.0 and fe.landmarks and len(keep):
             # the walk's chains leave a rock's current variable deep in the Bayes tree, where
             # the gate's joint marginal is slow: re-eliminate the rocks in reach last
-            xy = np.array([isam.calculateEstimatePoint2(key) for key in fe.keys])  # type: ignore[union-attr]
-            reach = max(o.range for o in ep.observations) + fe.margin_m + REACH_SLACK_M
-            near = [fe.keys[j] for j in np.flatnonzero(np.hypot(*(xy - q_pred[:2]).T) <= reach)]
+            reach = max(ep.observations[i].range for i in keep) + fe.margin_m + REACH_SLACK_M
             last, again = gtsam.KeyGroupMap(), gtsam.KeyList()
-            for key in near:
-                last.insert2(key, 1)
-                again.push_back(key)
+            for j in fe.in_reach(isam, q_pred, reach)[1]:  # type: ignore[arg-type]
+                last.insert2(fe.keys[j], 1)
+                again.push_back(fe.keys[j])
             last.insert2(X(k), 1)
             isam.update(graph, values, [], last, None, again)  # type: ignore[union-attr]
         else:

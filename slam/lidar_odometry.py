@@ -18,7 +18,9 @@ threshold, point-to-point registration) are driven one scan at a time, configure
   distance), fewer points per voxel (2, 3: the traverse's turn lost), a fixed threshold
   (0.5 m, 1 m: the estimate stops moving; the first registration, from a standing start,
   finds no motion and the constant-velocity model never recovers), a 40 m range with its
-  0.4 m voxel (the turn lost).
+  0.4 m voxel (the turn lost), a 12 or 20 m range (voxel 0.25 or 0.5 m: the estimate never
+  leaves the start, the ground rings holding it), and, for the seeded variant, a 1.2 or
+  1.6 m voxel with 10 or 30 iterations a scan (36-120 ms, but 2-53 % drift on seeds 0, 1).
 
 Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
 
@@ -34,8 +36,9 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
   KISS-ICP's constant-velocity guess alone the rocks are fragile: a standing start into a
   turn, with ~20 registration points and the 2 m initial threshold, matches the wrong rocks,
   and the model deviation (80 m times the rotation) then opens the threshold to tens of
-  metres. Seeded like ``kiss-icp-odom`` (``kiss-icp-noground-odom``, below), the same
-  registration holds: its checks use point-to-point residuals (``registration_quality``).
+  metres; a fixed threshold (0.3-1.5 m) diverges as often. Seeded like ``kiss-icp-odom``
+  (``kiss-icp-noground-odom``, below), the same registration holds: its checks use point-to-point
+  residuals (``registration_quality``).
 - ``guess="odometry"`` (``kiss-icp-odom``): the registration starts from KISS-ICP's
   constant-velocity prediction corrected by the rover's own sensors (``seeded_increment``):
   its rotation is the IMU's (``odometry_motion``) where their yaws part by more than 3

@@ -325,6 +325,9 @@ class LidarOdometry(_Model):
     yaw_memory: float | None = Field(
         None, ge=0.0, lt=1.0, description="forgetting of the seed's yaw discrepancy sum"
     )
+    tilt_gate_sigma: float | None = Field(
+        None, gt=0.0, description="a pose's tilt past this many IMU sigma takes the IMU's"
+    )
 
 
 class Estimation(_Model):

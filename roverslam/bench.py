@@ -65,7 +65,11 @@ BASES: dict[str, tuple[str, dict[str, Any]]] = {
         {"guess": "wheel", "max_deviation_m": 0.15, "max_deviation_deg": 4.0},
     ),
     # the rocks alone, seeded like kiss-icp-odom: ~30 registration points a scan, ~10 ms
-    "kiss-icp-noground-odom": ("kiss", {"no_ground": True, "guess": "odometry"}),
+    # (its tilt held within 3 sigma of the IMU's: ~20 rock returns hardly constrain it)
+    "kiss-icp-noground-odom": (
+        "kiss",
+        {"no_ground": True, "guess": "odometry", "tilt_gate_sigma": 3.0},
+    ),
     # the EKF with kiss-icp-noground-odom's poses as measurements in their drifting map frame
     # (slam/lo_pose.py), on the wheels' motion; the map frame jumps where a registration fell
     # back or disagreed with the wheels
@@ -623,7 +627,10 @@ def kiss_options(base: str, sc: Scenario | None) -> Any:
     if opts.pop("preset", "rover") == "car":
         return KissOptions.car_default(**opts)
     sc = sc or Scenario()
-    imu = {"imu_yaw_sigma_deg": sc.sensors.imu.sigma_yaw_deg}  # the IMU's stated noise
+    imu = {  # the IMU's stated noise
+        "imu_yaw_sigma_deg": sc.sensors.imu.sigma_yaw_deg,
+        "imu_tilt_sigma_deg": sc.sensors.imu.sigma_tilt_deg,
+    }
     lo = sc.estimation.lidar_odometry.model_dump(exclude_none=True)
     return KissOptions.rover(**(imu | opts | lo))  # the scenario's settings win
 

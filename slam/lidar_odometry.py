@@ -56,8 +56,14 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
   first seeded variant: the IMU's yaw noise then stays in every registration).
   A seeded result is checked: if the point-to-plane normal matrix at the solution leaves a
   direction unconstrained (``Registration.constraint``), or the result strays from the
-  guess by more than ``max_deviation_m`` or ``max_deviation_deg``, the guess is kept
-  (counted in ``notes["odometry_fallbacks"]``).
+  guess by more than ``max_deviation_m`` or ``max_deviation_deg``, the pose dead-reckons on
+  the scan's odometry increment instead (counted in ``notes["odometry_fallbacks"]``).
+  ``tilt_gate_sigma`` (``kiss-icp-noground-odom``: 3) gives a pose whose roll or pitch
+  parts from the IMU's gravity-referenced tilt by more than that many of the IMU's sigma
+  the IMU's (``KissOdometry._levelled``; counted in ``notes["tilt_resets"]``). Measured over
+  the ten seeds of ``benchmarks/bench_pipeline.py`` (``kiss-icp-noground-odom``, median /
+  worst drift): neither 0.37 / 4.47 %; dead reckoning on fallbacks alone 0.37 / 4.26 %;
+  with the gate at 0, 3 and 5 sigma 0.41 / 2.26, 0.33 / 2.28 and 0.47 / 2.39 %.
 
 KISS-ICP returns T_lidar0_lidark; the rover's estimate is
 T_world_base_k = T_world_base_0 T_base_lidar T_lidar0_lidark T_lidar_base (planar view), with
@@ -124,6 +130,10 @@ class KissOptions:
     min_constraint: float = 1e-4  # degenerate below: see ``Registration.constraint``
     max_deviation_m: float = math.inf  # registration this far from the guess: rejected
     max_deviation_deg: float = math.inf  # or turned this far from it
+    # a pose whose roll or pitch (the base's, gravity-referenced) parts from the IMU's by more
+    # than tilt_gate_sigma times the IMU's tilt noise takes the IMU's (``KissOdometry._levelled``)
+    imu_tilt_sigma_deg: float = 0.2  # the IMU's roll and pitch noise per sample
+    tilt_gate_sigma: float = math.inf  # off by default; kiss-icp-noground-odom: 3
 
     @classmethod
     def rover(cls, **changes: object) -> KissOptions:
@@ -478,6 +488,8 @@ class KissOdometry:
         self.source_points: list[int] = []  # registration points per scan (after voxelising)
         self._target: tuple[Array, object] | None = None  # previous scan's points and tree
         self._last_step: OdometryStep | None = None
+        self.tilt_resets = 0  # registered poses given the IMU's roll and pitch
+        self._T_level_lidar0: Array | None = None  # the first scan's level frame (tilt gate)
 
     @property
     def last_registration(self) -> Registration | None:
@@ -534,12 +546,12 @@ class KissOdometry:
             pts, ts = pts[keep], None if ts is None else ts[keep]
             if len(pts) < self.MIN_POINTS:  # nothing to register on: the prediction stands
                 self.fallbacks += 1
-                self._predict(initial_guess)
+                self._predict(initial_guess, roll_pitch)
                 return self.icp.last_pose.copy()
         stamps = np.array([])
         if self.deskew and ts is not None and len(ts) and ts.max() > ts.min():
             stamps = ts  # KISS-ICP normalises them to [0, 1] itself (equal times give NaN)
-        self._register_frame(pts, stamps, initial_guess)
+        self._register_frame(pts, stamps, initial_guess, roll_pitch)
         return self.icp.last_pose.copy()
 
     def register_frame(self, frame: Frame) -> Array:
@@ -554,7 +566,9 @@ class KissOdometry:
         scan = frame.scan
         return self.register(scan.points, scan.time_offset, float(frame.t), guess, rp)
 
-    def _predict(self, increment: Array | None) -> None:
+    def _predict(
+        self, increment: Array | None, roll_pitch: tuple[float, float] | None = None
+    ) -> None:
         """A scan left unregistered: the pose moves by the odometry increment (wheels and IMU:
         with no LIDAR measurement, the rover dead-reckons), or by KISS-ICP's prediction where
         none is given; the map and the adaptive threshold stay as they were. Not the seed:
@@ -565,8 +579,12 @@ class KissOdometry:
         self.source_points.append(0)
         self.registrations.append(None)
         self._track_yaw(increment, step)
+        pose = _orthonormal(icp.last_pose @ step)
+        levelled = self._levelled(pose, roll_pitch)
+        if levelled is not pose:
+            step, pose = invert(icp.last_pose) @ levelled, levelled
         icp.last_delta = step
-        icp.last_pose = _orthonormal(icp.last_pose @ step)
+        icp.last_pose = pose
 
     def _seed(self, increment: Array | None) -> Array | None:
         """The initial increment of the guess mode (None: KISS-ICP's constant velocity).
@@ -602,7 +620,13 @@ class KissOdometry:
         d = float(wrap_angle(base_yaw(odometry, M) - base_yaw(registered, M)))
         self._yaw_drift = self.opt.yaw_memory * self._yaw_drift + d
 
-    def _register_frame(self, pts: Array, stamps: Array, increment: Array | None) -> None:
+    def _register_frame(
+        self,
+        pts: Array,
+        stamps: Array,
+        increment: Array | None,
+        roll_pitch: tuple[float, float] | None = None,
+    ) -> None:
         """KissICP.register_frame with an optional initial increment (see the class notes)."""
         icp = self.icp
         odometry, increment = increment, self._seed(increment)
@@ -621,9 +645,11 @@ class KissOdometry:
             kernel=sigma,
         )
         if increment is not None:
-            new_pose = self._checked(new_pose, guess, source, 3 * sigma)
+            assert odometry is not None
+            new_pose = self._checked(new_pose, guess, source, 3 * sigma, odometry)
         else:
             self.registrations.append(None)
+        new_pose = self._levelled(new_pose, roll_pitch)
         self._track_yaw(odometry, invert(icp.last_pose) @ new_pose)
         icp.adaptive_threshold.update_model_deviation(np.linalg.inv(guess) @ new_pose)
         icp.local_map.update(frame_downsample, new_pose)
@@ -634,9 +660,48 @@ class KissOdometry:
 
             self._target = (frame_downsample, cKDTree(frame_downsample))
 
-    def _checked(self, pose: Array, guess: Array, source: Array, max_d: float) -> Array:
-        """The registered pose, or the guess where the registration is unconstrained or
-        strays from it."""
+    def _levelled(self, pose: Array, roll_pitch: tuple[float, float] | None) -> Array:
+        """``pose`` (T_lidar0_lidark) with the IMU's roll and pitch where its own part from
+        them by more than ``tilt_gate_sigma`` times ``imu_tilt_sigma_deg``; its yaw and
+        position kept (counted in ``tilt_resets``).
+
+        The IMU's tilt is gravity-referenced (the accelerometers) and does not drift, as on
+        the MER rovers, whose attitude estimator took roll and pitch from the accelerometers
+        and heading from the gyros (Ali et al. 2005, "Attitude and position estimation on the
+        Mars Exploration Rovers", IEEE SMC). A registration's tilt is only as good as its
+        points constrain it, and ~20 rock returns without the ground hardly do: on the paper's
+        scene a rock registration at a standing start into a turn tipped 7 deg in pitch, the
+        map was built tipped, and every later scan inherited it (seed 4 of
+        ``benchmarks/bench_pipeline.py``: 8 deg of pitch and 2.6 deg of yaw to the end, 4.3 %
+        drift; 0.42 % with the gate). The tilt is compared in the first scan's level frame
+        (its IMU roll and pitch, yaw zero)."""
+        if roll_pitch is None or not all(math.isfinite(a) for a in roll_pitch):
+            return pose
+        M = self.T_base_lidar
+        if self._T_level_lidar0 is None:  # the first scan defines the level frame
+            self._T_level_lidar0 = se3(rpy_to_matrix(*roll_pitch, 0.0)) @ M
+        if not math.isfinite(self.opt.tilt_gate_sigma):
+            return pose
+        T = self._T_level_lidar0 @ pose @ invert(M)  # T_level_base_k
+        R = T[:3, :3]
+        roll, pitch = math.atan2(R[2, 1], R[2, 2]), math.asin(max(-1.0, min(1.0, -R[2, 0])))
+        gate = math.radians(self.opt.tilt_gate_sigma * self.opt.imu_tilt_sigma_deg)
+        if max(abs(roll - roll_pitch[0]), abs(pitch - roll_pitch[1])) <= gate:
+            return pose
+        self.tilt_resets += 1
+        yaw = math.atan2(R[1, 0], R[0, 0])
+        T_new = se3(rpy_to_matrix(*roll_pitch, yaw), T[:3, 3])
+        return invert(self._T_level_lidar0) @ T_new @ M
+
+    def _checked(
+        self, pose: Array, guess: Array, source: Array, max_d: float, odometry: Array
+    ) -> Array:
+        """The registered pose, or, where the registration is unconstrained or strays from
+        the guess, the pose dead-reckoned on this scan's ``odometry`` increment (wheels and
+        IMU, as on a scan without rocks: ``_predict``). Not the guess: where the seed kept the
+        constant velocity, it would repeat the last increment (on the paper's scene a rock
+        registration left with 9 points at the end of the starting turn kept the turn's
+        rate: 2.1 deg of yaw error for good)."""
         if self._target is None:
             self.registrations.append(None)
             return pose
@@ -655,7 +720,7 @@ class KissOdometry:
         if reg.constraint < self.opt.min_constraint or strays:
             self.odometry_fallbacks += 1
             self.registrations.append(dataclasses.replace(reg, fallback=True))
-            return guess
+            return _orthonormal(self.icp.last_pose @ odometry)
         self.registrations.append(reg)
         return pose
 
@@ -700,6 +765,7 @@ def odometry_notes(odo: KissOdometry) -> dict[str, object]:
         "no_ground_fallbacks": odo.fallbacks,
         "odometry_fallbacks": odo.odometry_fallbacks,
         "seed_switches": dict(odo.seed_switches),
+        "tilt_resets": odo.tilt_resets,
         "scans": n,
         "source_points_median": float(np.median(odo.source_points)) if n else 0.0,
     }

@@ -3,6 +3,8 @@ degeneracy check, the planar motion covariance, and drift on a short synthetic s
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from kiss_icp.kiss_icp import KissICP
@@ -119,6 +121,63 @@ def test_a_guessed_registration_is_checked_and_kept_when_constrained() -> None:
     # a guess 1 m off along the wall is more than the registration may move: rejected
     odo.register((room - T[:3, 3]) @ T[:3, :3], initial_guess=step @ se3(t=[0.0, 1.0, 0.0]))
     assert odo.odometry_fallbacks == 1 and odo.last_registration.fallback
+
+
+def test_a_rejected_registration_dead_reckons_on_the_odometry_not_the_seed() -> None:
+    """Every registration rejected (a deviation limit nothing meets): each pose moves by its
+    own scan's odometry increment, although the seed kept the constant velocity."""
+    room = _box_room(np.random.default_rng(6))
+    odo = KissOdometry(KissOptions(max_range_m=30.0, guess="odometry", max_deviation_m=1e-12))
+    a, b = se3_from_planar(-0.3, 0.1, 0.02), se3_from_planar(-0.28, 0.12, 0.025)
+    T = np.eye(4)
+    for inc in (None, a, b):
+        T = T if inc is None else T @ inc
+        odo.register((room - T[:3, 3]) @ T[:3, :3], initial_guess=inc)
+    assert odo.odometry_fallbacks == 2 and odo.seed_switches["rotation"] == 0
+    assert_allclose(odo.icp.last_pose, a @ b, atol=1e-9)  # the seed would give a @ a
+
+
+def _tilted_mount() -> np.ndarray:
+    return se3(rpy_to_matrix(0.1, -0.3, 0.4), [0.4, -0.1, 1.8])
+
+
+def test_the_tilt_gate_gives_the_imus_roll_and_pitch_keeping_yaw_and_position() -> None:
+    M = _tilted_mount()
+    opt = KissOptions(tilt_gate_sigma=3.0, imu_tilt_sigma_deg=0.2)  # gate: 0.6 deg
+    odo = KissOdometry(opt, T_base_lidar=M)
+    level0 = se3(rpy_to_matrix(0.02, -0.01, 0.0)) @ M  # the first scan's IMU tilt
+    assert odo._levelled(np.eye(4), (0.02, -0.01)) is not None
+    t, yaw = np.array([3.0, -1.0, 0.2]), 0.7
+
+    def pose(roll: float, pitch: float) -> np.ndarray:  # T_lidar0_lidark of a base attitude
+        return np.linalg.inv(level0) @ se3(rpy_to_matrix(roll, pitch, yaw), t) @ M
+
+    inside = pose(0.03, 0.05)
+    imu = (0.03 + np.radians(0.5), 0.05 - np.radians(0.5))  # 0.5 deg off: inside the gate
+    assert odo._levelled(inside, imu) is inside and odo.tilt_resets == 0
+    imu = (0.03, 0.05 + np.radians(1.0))  # pitch 1 deg off: the IMU's tilt taken
+    assert_allclose(odo._levelled(inside, imu), pose(*imu), atol=1e-12)
+    assert odo.tilt_resets == 1
+    off = KissOdometry(KissOptions(), T_base_lidar=M)  # the default: no gate
+    off._levelled(np.eye(4), (0.02, -0.01))
+    assert off._levelled(inside, imu) is inside
+
+
+def test_a_registration_that_tips_is_levelled_by_the_imu() -> None:
+    """The box room registers level, the IMU says the base pitched 2 deg: the pose takes
+    the IMU's pitch (the room's points cannot tell, the pose's yaw and position stay)."""
+    room = _box_room(np.random.default_rng(8))
+    opt = KissOptions(max_range_m=30.0, guess="odometry", tilt_gate_sigma=3.0)
+    odo, free = KissOdometry(opt), KissOdometry(dataclasses.replace(opt, tilt_gate_sigma=np.inf))
+    step = se3_from_planar(-0.3, 0.1, 0.02)
+    for o in (odo, free):
+        o.register(room, initial_guess=None, roll_pitch=(0.0, 0.0))
+        o.register((room - step[:3, 3]) @ step[:3, :3], None, None, step, (0.0, np.radians(2)))
+    assert odo.tilt_resets == 1 and free.tilt_resets == 0
+    pitch = float(np.arcsin(-odo.icp.last_pose[2, 0]))
+    assert pitch == pytest.approx(np.radians(2.0), abs=1e-9)
+    assert_allclose(planar_from_se3(odo.icp.last_pose), planar_from_se3(free.icp.last_pose))
+    assert_allclose(odo.icp.last_pose[:3, 3], free.icp.last_pose[:3, 3])
 
 
 def test_the_seed_keeps_constant_velocity_unless_the_imu_turns_or_the_speed_changes() -> None:

@@ -59,11 +59,15 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
   guess by more than ``max_deviation_m`` or ``max_deviation_deg``, the pose dead-reckons on
   the scan's odometry increment instead (counted in ``notes["odometry_fallbacks"]``).
   ``tilt_gate_sigma`` (``kiss-icp-noground-odom``: 3) gives a pose whose roll or pitch
-  parts from the IMU's gravity-referenced tilt by more than that many of the IMU's sigma
-  the IMU's (``KissOdometry._levelled``; counted in ``notes["tilt_resets"]``). Measured over
-  the ten seeds of ``benchmarks/bench_pipeline.py`` (``kiss-icp-noground-odom``, median /
-  worst drift): neither 0.37 / 4.47 %; dead reckoning on fallbacks alone 0.37 / 4.26 %;
-  with the gate at 0, 3 and 5 sigma 0.41 / 2.26, 0.33 / 2.28 and 0.47 / 2.39 %.
+  jumps from the IMU's gravity-referenced tilt by more than that many sigma the IMU's
+  (``KissOdometry._levelled``; counted in ``notes["tilt_resets"]``). Measured on 30 seeds
+  of the paper's scenario (``roverslam sweep --seeds 0:30 --keep-data``, then ``roverslam
+  bench`` of each with ``ekf,kiss-icp-noground-odom,ekf-lo,ekf-lo-inc``; origin-aligned
+  final error, median / mean / worst [m]): ``kiss-icp-noground-odom`` 1.15 / 2.32 / 17.2
+  before, 1.22 / 1.93 / 8.5 with both (better on 20 seeds of 30); ``ekf-lo`` 0.268 / 0.434 /
+  3.51 before, 0.256 / 0.419 / 2.73 (better on 18); ``ekf-lo-inc`` 0.340 / 0.514 / 3.48
+  before, 0.381 / 0.556 / 4.60 (better on 19). The dead reckoning alone changed 6 seeds,
+  3 each way.
 
 KISS-ICP returns T_lidar0_lidark; the rover's estimate is
 T_world_base_k = T_world_base_0 T_base_lidar T_lidar0_lidark T_lidar_base (planar view), with
@@ -464,6 +468,7 @@ class KissOdometry:
     """
 
     MIN_POINTS = 30  # 5 returns per degree of freedom
+    TILT_WINDOW = 20  # scans in the running mean of the map frame's tilt (tilt gate)
 
     def __init__(
         self,
@@ -490,6 +495,8 @@ class KissOdometry:
         self._last_step: OdometryStep | None = None
         self.tilt_resets = 0  # registered poses given the IMU's roll and pitch
         self._T_level_lidar0: Array | None = None  # the first scan's level frame (tilt gate)
+        self._tilt_offset = np.zeros(2)  # the map frame's roll and pitch against the IMU's
+        self._tilt_n = 0  # the scans in that mean
 
     @property
     def last_registration(self) -> Registration | None:
@@ -661,9 +668,18 @@ class KissOdometry:
             self._target = (frame_downsample, cKDTree(frame_downsample))
 
     def _levelled(self, pose: Array, roll_pitch: tuple[float, float] | None) -> Array:
-        """``pose`` (T_lidar0_lidark) with the IMU's roll and pitch where its own part from
-        them by more than ``tilt_gate_sigma`` times ``imu_tilt_sigma_deg``; its yaw and
-        position kept (counted in ``tilt_resets``).
+        """``pose`` (T_lidar0_lidark), or, where its roll or pitch jumps from the IMU's, the
+        pose with the IMU's (counted in ``tilt_resets``); its yaw and position kept.
+
+        The test is on d = registered tilt - IMU tilt (roll and pitch of the base). While the
+        registrations hold, d is the map frame's own tilt against gravity (a constant: the
+        first scan's level frame rests on one IMU sample) plus the IMU's noise; its running
+        mean over the last ``TILT_WINDOW`` accepted scans estimates that constant. A scan
+        whose d parts from the mean by more than ``tilt_gate_sigma`` sigma (the IMU's tilt
+        noise, and the mean's) has tipped: its tilt becomes the IMU's plus the mean, the
+        map frame's tilt, so the map stays one frame. (Against the IMU alone, the first
+        sample's error held the test off-centre and a 3-sigma gate fired on 2-19 % of the
+        scans.)
 
         The IMU's tilt is gravity-referenced (the accelerometers) and does not drift, as on
         the MER rovers, whose attitude estimator took roll and pitch from the accelerometers
@@ -673,8 +689,8 @@ class KissOdometry:
         scene a rock registration at a standing start into a turn tipped 7 deg in pitch, the
         map was built tipped, and every later scan inherited it (seed 4 of
         ``benchmarks/bench_pipeline.py``: 8 deg of pitch and 2.6 deg of yaw to the end, 4.3 %
-        drift; 0.42 % with the gate). The tilt is compared in the first scan's level frame
-        (its IMU roll and pitch, yaw zero)."""
+        drift). The tilt is compared in the first scan's level frame (its IMU roll and pitch,
+        yaw zero)."""
         if roll_pitch is None or not all(math.isfinite(a) for a in roll_pitch):
             return pose
         M = self.T_base_lidar
@@ -685,13 +701,20 @@ class KissOdometry:
         T = self._T_level_lidar0 @ pose @ invert(M)  # T_level_base_k
         R = T[:3, :3]
         roll, pitch = math.atan2(R[2, 1], R[2, 2]), math.asin(max(-1.0, min(1.0, -R[2, 0])))
-        gate = math.radians(self.opt.tilt_gate_sigma * self.opt.imu_tilt_sigma_deg)
-        if max(abs(roll - roll_pitch[0]), abs(pitch - roll_pitch[1])) <= gate:
-            return pose
-        self.tilt_resets += 1
-        yaw = math.atan2(R[1, 0], R[0, 0])
-        T_new = se3(rpy_to_matrix(*roll_pitch, yaw), T[:3, 3])
-        return invert(self._T_level_lidar0) @ T_new @ M
+        imu = np.asarray(roll_pitch, dtype=np.float64)
+        d = np.array([roll, pitch]) - imu  # the map frame's tilt, plus the IMU's noise
+        n = min(self._tilt_n, self.TILT_WINDOW)
+        sigma = math.radians(self.opt.imu_tilt_sigma_deg) * math.sqrt(1.0 + 1.0 / max(n, 1))
+        if n and np.max(np.abs(d - self._tilt_offset)) > self.opt.tilt_gate_sigma * sigma:
+            self.tilt_resets += 1
+            yaw = math.atan2(R[1, 0], R[0, 0])
+            T_new = se3(rpy_to_matrix(*(imu + self._tilt_offset), yaw), T[:3, 3])
+            return invert(self._T_level_lidar0) @ T_new @ M
+        self._tilt_n += 1
+        self._tilt_offset = self._tilt_offset + (d - self._tilt_offset) / min(
+            self._tilt_n, self.TILT_WINDOW
+        )
+        return pose
 
     def _checked(
         self, pose: Array, guess: Array, source: Array, max_d: float, odometry: Array

@@ -141,26 +141,34 @@ def _tilted_mount() -> np.ndarray:
     return se3(rpy_to_matrix(0.1, -0.3, 0.4), [0.4, -0.1, 1.8])
 
 
-def test_the_tilt_gate_gives_the_imus_roll_and_pitch_keeping_yaw_and_position() -> None:
+def test_the_tilt_gate_holds_a_tipped_pose_to_the_imu_and_the_map_frames_tilt() -> None:
+    """Poses tilted a constant c off the IMU (the map frame's own tilt) pass the gate; a
+    pose tipped 2 deg more takes the IMU's tilt plus the running mean of c, its yaw and
+    position kept."""
     M = _tilted_mount()
-    opt = KissOptions(tilt_gate_sigma=3.0, imu_tilt_sigma_deg=0.2)  # gate: 0.6 deg
+    opt = KissOptions(tilt_gate_sigma=3.0, imu_tilt_sigma_deg=0.2)
     odo = KissOdometry(opt, T_base_lidar=M)
-    level0 = se3(rpy_to_matrix(0.02, -0.01, 0.0)) @ M  # the first scan's IMU tilt
-    assert odo._levelled(np.eye(4), (0.02, -0.01)) is not None
-    t, yaw = np.array([3.0, -1.0, 0.2]), 0.7
+    imu0 = (0.02, -0.01)  # the first scan's IMU tilt: its level frame
+    level0 = se3(rpy_to_matrix(*imu0, 0.0)) @ M
+    assert odo._levelled(np.eye(4), imu0) is not None
+    t, yaw, c = np.array([3.0, -1.0, 0.2]), 0.7, np.radians([0.3, -0.2])
 
     def pose(roll: float, pitch: float) -> np.ndarray:  # T_lidar0_lidark of a base attitude
         return np.linalg.inv(level0) @ se3(rpy_to_matrix(roll, pitch, yaw), t) @ M
 
-    inside = pose(0.03, 0.05)
-    imu = (0.03 + np.radians(0.5), 0.05 - np.radians(0.5))  # 0.5 deg off: inside the gate
-    assert odo._levelled(inside, imu) is inside and odo.tilt_resets == 0
-    imu = (0.03, 0.05 + np.radians(1.0))  # pitch 1 deg off: the IMU's tilt taken
-    assert_allclose(odo._levelled(inside, imu), pose(*imu), atol=1e-12)
+    for k in range(5):
+        imu = np.array([0.03, 0.05]) + 0.01 * k
+        p = pose(*(imu + c))
+        assert odo._levelled(p, tuple(imu)) is p
+    assert odo.tilt_resets == 0
+    mean = 5 * c / 6  # the first scan's d (zero) and five of c
+    imu = np.array([0.08, 0.10])
+    tipped = pose(*(imu + c + np.radians([0.0, 2.0])))
+    assert_allclose(odo._levelled(tipped, tuple(imu)), pose(*(imu + mean)), atol=1e-12)
     assert odo.tilt_resets == 1
     off = KissOdometry(KissOptions(), T_base_lidar=M)  # the default: no gate
-    off._levelled(np.eye(4), (0.02, -0.01))
-    assert off._levelled(inside, imu) is inside
+    off._levelled(np.eye(4), imu0)
+    assert off._levelled(tipped, tuple(imu)) is tipped and off.tilt_resets == 0
 
 
 def test_a_registration_that_tips_is_levelled_by_the_imu() -> None:

@@ -56,18 +56,19 @@ Variants (``KissOptions.no_ground``, ``KissOptions.guess``):
   first seeded variant: the IMU's yaw noise then stays in every registration).
   A seeded result is checked: if the point-to-plane normal matrix at the solution leaves a
   direction unconstrained (``Registration.constraint``), or the result strays from the
-  guess by more than ``max_deviation_m`` or ``max_deviation_deg``, the pose dead-reckons on
-  the scan's odometry increment instead (counted in ``notes["odometry_fallbacks"]``).
-  ``tilt_gate_sigma`` (``kiss-icp-noground-odom``: 3) gives a pose whose roll or pitch
-  jumps from the IMU's gravity-referenced tilt by more than that many sigma the IMU's
-  (``KissOdometry._levelled``; counted in ``notes["tilt_resets"]``). Measured on 30 seeds
-  of the paper's scenario (``roverslam sweep --seeds 0:30 --keep-data``, then ``roverslam
-  bench`` of each with ``ekf,kiss-icp-noground-odom,ekf-lo,ekf-lo-inc``; origin-aligned
-  final error, median / mean / worst [m]): ``kiss-icp-noground-odom`` 1.15 / 2.32 / 17.2
-  before, 1.22 / 1.93 / 8.5 with both (better on 20 seeds of 30); ``ekf-lo`` 0.268 / 0.434 /
-  3.51 before, 0.256 / 0.419 / 2.73 (better on 18); ``ekf-lo-inc`` 0.340 / 0.514 / 3.48
-  before, 0.381 / 0.556 / 4.60 (better on 19). The dead reckoning alone changed 6 seeds,
-  3 each way.
+  guess by more than ``max_deviation_m`` or ``max_deviation_deg``, the guess is kept
+  (counted in ``notes["odometry_fallbacks"]``).
+- ``tilt_gate_sigma`` (``kiss-icp-noground-odom``: 3; off by default): a pose whose roll or
+  pitch jumps from the IMU's gravity-referenced tilt by more than that many sigma takes the
+  IMU's (``KissOdometry._levelled``; counted in ``notes["tilt_resets"]``). It targets one
+  failure of the rock registration, a map built tipped. On 30 seeds of the paper's scenario
+  (``roverslam sweep --seeds 0:30 --keep-data``, then ``roverslam bench`` of each with
+  ``ekf,kiss-icp-noground-odom,ekf-lo,ekf-lo-inc``; origin-aligned final error, median /
+  mean / 90th percentile [m], without the gate -> with it): ``kiss-icp-noground-odom``
+  1.15 / 2.32 / 3.79 -> 1.20 / 2.01 / 2.73 (better on 21 seeds); ``ekf-lo`` 0.268 / 0.434 /
+  0.676 -> 0.225 / 0.402 / 0.601 (better on 20); ``ekf-lo-inc`` 0.340 / 0.514 / 0.797 ->
+  0.383 / 0.527 / 0.778 (better on 19). Dead reckoning on a rejected registration as well
+  (instead of keeping the guess) did worse: ``ekf-lo`` 0.256 / 0.419 / 0.604.
 
 KISS-ICP returns T_lidar0_lidark; the rover's estimate is
 T_world_base_k = T_world_base_0 T_base_lidar T_lidar0_lidark T_lidar_base (planar view), with
@@ -137,7 +138,7 @@ class KissOptions:
     # a pose whose roll or pitch (the base's, gravity-referenced) parts from the IMU's by more
     # than tilt_gate_sigma times the IMU's tilt noise takes the IMU's (``KissOdometry._levelled``)
     imu_tilt_sigma_deg: float = 0.2  # the IMU's roll and pitch noise per sample
-    tilt_gate_sigma: float = math.inf  # off by default; kiss-icp-noground-odom: 3
+    tilt_gate_sigma: float = math.inf  # off by default; kiss-icp-noground-odom: 3 (module notes)
 
     @classmethod
     def rover(cls, **changes: object) -> KissOptions:
@@ -652,8 +653,7 @@ class KissOdometry:
             kernel=sigma,
         )
         if increment is not None:
-            assert odometry is not None
-            new_pose = self._checked(new_pose, guess, source, 3 * sigma, odometry)
+            new_pose = self._checked(new_pose, guess, source, 3 * sigma)
         else:
             self.registrations.append(None)
         new_pose = self._levelled(new_pose, roll_pitch)
@@ -716,15 +716,12 @@ class KissOdometry:
         )
         return pose
 
-    def _checked(
-        self, pose: Array, guess: Array, source: Array, max_d: float, odometry: Array
-    ) -> Array:
-        """The registered pose, or, where the registration is unconstrained or strays from
-        the guess, the pose dead-reckoned on this scan's ``odometry`` increment (wheels and
-        IMU, as on a scan without rocks: ``_predict``). Not the guess: where the seed kept the
-        constant velocity, it would repeat the last increment (on the paper's scene a rock
-        registration left with 9 points at the end of the starting turn kept the turn's
-        rate: 2.1 deg of yaw error for good)."""
+    def _checked(self, pose: Array, guess: Array, source: Array, max_d: float) -> Array:
+        """The registered pose, or the guess where the registration is unconstrained or
+        strays from it. (Dead reckoning on the odometry instead, as a scan without rocks
+        does, was measured on 30 seeds of the paper's scenario: alone it changed 6 of
+        ``kiss-icp-noground-odom``'s runs, 3 each way; with the tilt gate it did worse than
+        the gate alone. See the module notes.)"""
         if self._target is None:
             self.registrations.append(None)
             return pose
@@ -743,7 +740,7 @@ class KissOdometry:
         if reg.constraint < self.opt.min_constraint or strays:
             self.odometry_fallbacks += 1
             self.registrations.append(dataclasses.replace(reg, fallback=True))
-            return _orthonormal(self.icp.last_pose @ odometry)
+            return guess
         self.registrations.append(reg)
         return pose
 

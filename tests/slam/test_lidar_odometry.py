@@ -123,20 +123,6 @@ def test_a_guessed_registration_is_checked_and_kept_when_constrained() -> None:
     assert odo.odometry_fallbacks == 1 and odo.last_registration.fallback
 
 
-def test_a_rejected_registration_dead_reckons_on_the_odometry_not_the_seed() -> None:
-    """Every registration rejected (a deviation limit nothing meets): each pose moves by its
-    own scan's odometry increment, although the seed kept the constant velocity."""
-    room = _box_room(np.random.default_rng(6))
-    odo = KissOdometry(KissOptions(max_range_m=30.0, guess="odometry", max_deviation_m=1e-12))
-    a, b = se3_from_planar(-0.3, 0.1, 0.02), se3_from_planar(-0.28, 0.12, 0.025)
-    T = np.eye(4)
-    for inc in (None, a, b):
-        T = T if inc is None else T @ inc
-        odo.register((room - T[:3, 3]) @ T[:3, :3], initial_guess=inc)
-    assert odo.odometry_fallbacks == 2 and odo.seed_switches["rotation"] == 0
-    assert_allclose(odo.icp.last_pose, a @ b, atol=1e-9)  # the seed would give a @ a
-
-
 def _tilted_mount() -> np.ndarray:
     return se3(rpy_to_matrix(0.1, -0.3, 0.4), [0.4, -0.1, 1.8])
 

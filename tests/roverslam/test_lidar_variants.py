@@ -93,3 +93,12 @@ def test_scenario_options_reach_kiss_icp_through_the_bench() -> None:
     assert kiss_options("kiss-icp", None) == KissOptions.rover()
     # the variant's own map density, unless the scenario gives one (above: 6)
     assert kiss_options("kiss-icp-odom", None).max_points_per_voxel == 2
+
+
+def test_the_rock_registrations_tilt_gate_takes_the_scenarios_imu_noise() -> None:
+    sc = Scenario.model_validate({"sensors": {"imu": {"sigma_tilt_deg": 0.5}}})
+    opt = kiss_options("kiss-icp-noground-odom", sc)
+    assert (opt.tilt_gate_sigma, opt.imu_tilt_sigma_deg) == (3.0, 0.5)
+    assert kiss_options("kiss-icp-odom", sc).tilt_gate_sigma == float("inf")  # whole scans
+    lo = {"estimation": {"lidar_odometry": {"tilt_gate_sigma": 4.0}}}
+    assert kiss_options("kiss-icp-noground-odom", Scenario.model_validate(lo)).tilt_gate_sigma == 4

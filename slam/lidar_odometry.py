@@ -681,16 +681,15 @@ class KissOdometry:
         sample's error held the test off-centre and a 3-sigma gate fired on 2-19 % of the
         scans.)
 
-        The IMU's tilt is gravity-referenced (the accelerometers) and does not drift, as on
-        the MER rovers, whose attitude estimator took roll and pitch from the accelerometers
-        and heading from the gyros (Ali et al. 2005, "Attitude and position estimation on the
-        Mars Exploration Rovers", IEEE SMC). A registration's tilt is only as good as its
-        points constrain it, and ~20 rock returns without the ground hardly do: on the paper's
-        scene a rock registration at a standing start into a turn tipped 7 deg in pitch, the
-        map was built tipped, and every later scan inherited it (seed 4 of
-        ``benchmarks/bench_pipeline.py``: 8 deg of pitch and 2.6 deg of yaw to the end, 4.3 %
-        drift). The tilt is compared in the first scan's level frame (its IMU roll and pitch,
-        yaw zero)."""
+        The IMU's tilt is gravity-referenced (the accelerometers) and does not drift, as on the MER
+        rovers, which acquire their tilt from the accelerometers (heading from sun images) and
+        propagate it with the gyros (Ali et al. 2005, "Attitude and position estimation on the Mars
+        Exploration Rovers", IEEE SMC). A registration's tilt is only as good as its points
+        constrain it, and ~20 rock returns without the ground hardly do: on the paper's scene a rock
+        registration at a standing start into a turn tipped 7 deg in pitch, the map was built
+        tipped, and every later scan inherited it (seed 4 of ``benchmarks/bench_pipeline.py``: 8 deg
+        of pitch and 2.6 deg of yaw to the end, 4.3 % drift). The tilt is compared in the first
+        scan's level frame (its IMU roll and pitch, yaw zero)."""
         if roll_pitch is None or not all(math.isfinite(a) for a in roll_pitch):
             return pose
         M = self.T_base_lidar

@@ -63,7 +63,12 @@ def bench(
         False, "--synthetic-scans", help="With --synthetic: also render point clouds (slow)."
     ),
     epochs: int | None = typer.Option(None, "--epochs", help="With --synthetic: at most N epochs."),
-    seed: int = typer.Option(0, "--seed", help="Start draw and EKF landmark choice (and data)."),
+    seed: int = typer.Option(
+        0,
+        "--seed",
+        help="Start draw and EKF landmark choice (and the synthetic data). A sweep's run used "
+        "the seed in its dataset's manifest.json: pass it to repeat that run.",
+    ),
     observations: str = OBSERVATIONS_OPT,
     association: str = ASSOCIATION_OPT,
     slip_model: bool = SLIP_MODEL_OPT,

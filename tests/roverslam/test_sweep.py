@@ -154,3 +154,23 @@ def test_a_run_keeps_scans_only_where_they_are_needed(tmp_path: Path) -> None:
     kiss = run_one(sc, 0, seed, ["dr", "kiss-icp"], tmp_path / "kiss", {}, keep_data=False)
     assert "kiss-icp" in kiss["metrics"]["variants"] and not kiss["metrics"]["skipped"]
     assert not (tmp_path / "kiss" / "seed-0000" / "dataset").exists()
+
+
+def test_a_kept_run_is_repeated_by_bench_with_its_manifests_seed(tmp_path: Path) -> None:
+    sc = Scenario.model_validate(TINY)
+    sweep(sc, range(1), ["ekf"], tmp_path / "mc", keep_data=True)
+    run = tmp_path / "mc" / "seed-0000"
+    want = json.loads((run / "metrics.json").read_text())["variants"]["ekf-jcbb"]
+    seed = json.loads((run / "dataset" / "manifest.json").read_text())["seed"]
+
+    def bench(*extra: str) -> dict:
+        out = tmp_path / f"bench{len(extra)}"
+        args = ["bench", str(run / "dataset"), "--variants", "ekf", "--no-figures", "-o", str(out)]
+        res = runner.invoke(app, [*args, *extra])
+        assert res.exit_code == 0, res.output
+        return json.loads((out / "metrics.json").read_text())["variants"]["ekf-jcbb"]
+
+    got = bench("--seed", str(seed))
+    for key in ("final_error_m", "final_error_origin_m", "ate_rmse_m"):
+        assert got[key] == want[key]  # the same bits
+    assert bench()["final_error_origin_m"] != want["final_error_origin_m"]  # --seed 0: another

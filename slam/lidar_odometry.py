@@ -135,8 +135,8 @@ class KissOptions:
     min_constraint: float = 1e-4  # degenerate below: see ``Registration.constraint``
     max_deviation_m: float = math.inf  # registration this far from the guess: rejected
     max_deviation_deg: float = math.inf  # or turned this far from it
-    # a pose whose roll or pitch (the base's, gravity-referenced) parts from the IMU's by more
-    # than tilt_gate_sigma times the IMU's tilt noise takes the IMU's (``KissOdometry._levelled``)
+    # a pose whose roll or pitch (the base's) jumps from the IMU's gravity-referenced tilt, less
+    # the map frame's own, by more than tilt_gate_sigma sigma takes it (``KissOdometry._levelled``)
     imu_tilt_sigma_deg: float = 0.2  # the IMU's roll and pitch noise per sample
     tilt_gate_sigma: float = math.inf  # off by default; kiss-icp-noground-odom: 3 (module notes)
 
@@ -681,22 +681,23 @@ class KissOdometry:
         sample's error held the test off-centre and a 3-sigma gate fired on 2-19 % of the
         scans.)
 
-        The IMU's tilt is gravity-referenced (the accelerometers) and does not drift, as on the MER
-        rovers, which acquire their tilt from the accelerometers (heading from sun images) and
-        propagate it with the gyros (Ali et al. 2005, "Attitude and position estimation on the Mars
-        Exploration Rovers", IEEE SMC). A registration's tilt is only as good as its points
-        constrain it, and ~20 rock returns without the ground hardly do: on the paper's scene a rock
-        registration at a standing start into a turn tipped 7 deg in pitch, the map was built
-        tipped, and every later scan inherited it (seed 4 of ``benchmarks/bench_pipeline.py``: 8 deg
-        of pitch and 2.6 deg of yaw to the end, 4.3 % drift). The tilt is compared in the first
-        scan's level frame (its IMU roll and pitch, yaw zero)."""
+        The IMU's tilt is gravity-referenced (the accelerometers) and does not drift, as on
+        the MER rovers, which acquire their tilt from the accelerometers (heading from sun
+        images) and propagate it with the gyros (Ali et al. 2005, "Attitude and position
+        estimation on the Mars Exploration Rovers", IEEE SMC). A registration's tilt is only
+        as good as its points constrain it, and ~20 rock returns without the ground hardly
+        do: on the paper's scene a rock registration at a standing start into a turn tipped
+        7 deg in pitch, the map was built tipped, and every later scan inherited it (seed 4
+        of ``benchmarks/bench_pipeline.py``: 8 deg of pitch and 2.6 deg of yaw to the end,
+        4.3 % drift). The tilt is compared in the first scan's level frame (its IMU roll and
+        pitch, yaw zero)."""
+        if not math.isfinite(self.opt.tilt_gate_sigma):
+            return pose
         if roll_pitch is None or not all(math.isfinite(a) for a in roll_pitch):
             return pose
         M = self.T_base_lidar
         if self._T_level_lidar0 is None:  # the first scan defines the level frame
             self._T_level_lidar0 = se3(rpy_to_matrix(*roll_pitch, 0.0)) @ M
-        if not math.isfinite(self.opt.tilt_gate_sigma):
-            return pose
         T = self._T_level_lidar0 @ pose @ invert(M)  # T_level_base_k
         R = T[:3, :3]
         roll, pitch = math.atan2(R[2, 1], R[2, 2]), math.asin(max(-1.0, min(1.0, -R[2, 0])))

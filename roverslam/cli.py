@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from roverslam import cmd_data, cmd_demo, cmd_dynamics, cmd_perception, cmd_site, cmd_slam  # noqa: F401
+from roverslam import (  # noqa: F401
+    cmd_data,
+    cmd_demo,
+    cmd_dynamics,
+    cmd_perception,
+    cmd_score,
+    cmd_site,
+    cmd_slam,
+)
 from roverslam.app import app
 
 

@@ -38,7 +38,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
+import logging
+import re
 from collections.abc import Iterable
 from importlib import metadata
 from pathlib import Path
@@ -46,16 +47,26 @@ from typing import Any
 
 import numpy as np
 
-from . import tables
+from . import tables, validate
 from .config import Scenario, dump_yaml
 from .dataset import Frame
 from .errors import DatasetError
 from .geometry import invert
-from .io import atomic_write_bytes
+from .io import (
+    Marker,
+    atomic_write_bytes,
+    clear_output,
+    foreign_entries,
+    inspect_output,
+    names_of,
+    path_inside,
+    prepare_output,
+)
 from .records import FrameTruth, Landmark, OdometryStep, RangeBearing, Scan, Trajectory
 from .scan_io import labels_bytes, rings_bytes, velodyne_bytes
 from .site_io import landmarks_csv
 
+log = logging.getLogger(__name__)
 FORMAT_NAME = "roverslam-dataset"
 FORMAT_VERSION = "2.0"  # 2.0: the truth stream apart (observation_ids.csv), IMU roll/pitch
 MANIFEST = "manifest.json"
@@ -76,6 +87,25 @@ TEXT_FILES = (
     "slip.csv",
     "README.md",
 )
+_NNNNNN = "[0-9]" * 6
+# what a dataset folder holds: all ``DatasetWriter`` writes, and all ``--force`` may remove
+DATASET_ENTRIES = (
+    MANIFEST,
+    *TEXT_FILES,
+    *(p for d, ext in FRAME_DIRS.items() for p in (f"{d}/", f"{d}/{_NNNNNN}{ext}")),
+    f"{PARTIAL}/",
+    f"{PARTIAL}/{_NNNNNN}.json",
+)
+PARTIAL_ENTRIES = (f"{_NNNNNN}.json",)
+
+
+def _is_our_manifest(data: bytes) -> bool:
+    head = json.loads(data)
+    return isinstance(head, dict) and head.get("format") == FORMAT_NAME
+
+
+DATASET_MARKER = Marker(MANIFEST, _is_our_manifest)  # proves roverslam wrote the folder
+
 # Every installed package that shapes what a dataset or a result holds, its version recorded in
 # each manifest: the arrays (numpy, scipy), the ray casting (open3d), the meshes (trimesh), the
 # terramechanics kernels (numba), the config (pydantic, pyyaml), the rosbag export (rosbags),
@@ -151,8 +181,8 @@ class DatasetWriter:
 
     ``begin()`` returns the frames already on disk from an interrupted run of the same scenario
     and seed; ``write_frame`` stores one frame atomically; ``finish`` writes the streams, the
-    card and the manifest. An existing complete dataset (or a folder holding other files) is
-    never overwritten unless ``force``; ``force`` removes only dataset entries.
+    card and the manifest. An existing dataset is never overwritten unless ``force``, and
+    ``force`` removes only what a dataset folder of ours holds (see ``begin``).
     ``point_files`` False writes no velodyne/labels/rings files (the manifest says so).
     """
 
@@ -191,58 +221,68 @@ class DatasetWriter:
             "point_files": self.point_files,
         }
 
-    def _clear(self) -> None:
-        for name in (MANIFEST, *TEXT_FILES):
-            (self.out / name).unlink(missing_ok=True)
-        for d in (*FRAME_DIRS, PARTIAL):
-            shutil.rmtree(self.out / d, ignore_errors=True)
-
     def begin(self) -> set[int]:
-        """Prepare the folder; returns the indices of frames an interrupted run already wrote."""
+        """Prepare the folder; returns the indices of frames an interrupted run already wrote.
+
+        Resumes an unfinished dataset of the same scenario, seed and mode. ``force`` replaces
+        a dataset folder roverslam wrote (``DATASET_MARKER``), removing only its own entries
+        (``DATASET_ENTRIES``); a folder holding anything else is refused, naming it, with
+        nothing removed (``io.prepare_output``). Symbolic links in the folder are refused."""
         out = self.out
+        entries = inspect_output(out)
+        done: set[int] = set()
+        if entries and self.force:
+            prepare_output(out, force=True, ours=DATASET_ENTRIES, marker=DATASET_MARKER)
+        elif entries:
+            done = self._resume(entries)
         try:
             out.mkdir(parents=True, exist_ok=True)
-            entries = sorted(p.name for p in out.iterdir())
-        except OSError as err:
-            raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
-        done: set[int] = set()
-        if entries:
-            old = self._read_head()
-            resumable = (
-                old is not None
-                and not old.get("complete")
-                and old.get("config_hash") == self.scenario.digest()
-                and old.get("seed") == self.seed
-                and old.get("format_version") == FORMAT_VERSION
-            )
-            other_mode = old is not None and old.get("point_files", True) != self.point_files
-            if self.force:
-                self._clear()
-            elif resumable and other_mode:
-                with_ = "with" if old.get("point_files", True) else "without"
-                raise DatasetError(
-                    f"{out}: holds an unfinished dataset started {with_} point files; resume it "
-                    "the same way (or use --force to start over)"
-                )
-            elif resumable:
-                done = self._done_frames()
-            elif old is not None and old.get("complete"):
-                raise DatasetError(f"{out}: a dataset exists already (use --force to overwrite)")
-            elif old is not None:
-                raise DatasetError(
-                    f"{out}: holds an unfinished dataset of another scenario or seed "
-                    "(use --force to start over)"
-                )
-            else:
-                raise DatasetError(f"{out}: folder is not empty (use --force to write into it)")
-        try:
             for d in (*(FRAME_DIRS if self.point_files else ()), PARTIAL):
                 (out / d).mkdir(exist_ok=True)
         except OSError as err:
-            raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
+            raise DatasetError(f"{out}: cannot create folder: {err.strerror or err}") from None
         atomic_write_bytes(out / "scenario.yaml", dump_yaml(self.scenario).encode())
         atomic_write_bytes(out / MANIFEST, _json(self._head(complete=False)))
         return done
+
+    def _resume(self, entries: list[tuple[str, bool]]) -> set[int]:
+        """The frames done in a non-empty ``out`` without ``force``: an unfinished dataset of
+        this run resumes; anything else is refused (``--force`` advised only where it would
+        replace the folder)."""
+        out = self.out
+        old = self._read_head()
+        foreign = foreign_entries(entries, DATASET_ENTRIES)
+        if old is None:
+            names = foreign or [r + ("/" if d else "") for r, d in entries if "/" not in r]
+            raise DatasetError(
+                f"{out}: holds files roverslam did not write ({names_of(names)}); choose a new or "
+                "empty folder"
+            )
+        resumable = (
+            not old.get("complete")
+            and old.get("config_hash") == self.scenario.digest()
+            and old.get("seed") == self.seed
+            and old.get("format_version") == FORMAT_VERSION
+        )
+        if resumable and old.get("point_files", True) != self.point_files:
+            with_ = "with" if old.get("point_files", True) else "without"
+            raise DatasetError(
+                f"{out}: holds an unfinished dataset started {with_} point files; resume it "
+                "the same way (or use --force to start over)"
+            )
+        if resumable:
+            return self._done_frames()  # other files in the folder are left as they are
+        if foreign:
+            raise DatasetError(
+                f"{out}: holds a dataset and files roverslam did not write ({names_of(foreign)}); "
+                "move them away or choose another folder"
+            )
+        if old.get("complete"):
+            raise DatasetError(f"{out}: a dataset exists already (use --force to overwrite)")
+        raise DatasetError(
+            f"{out}: holds an unfinished dataset of another scenario or seed "
+            "(use --force to start over)"
+        )
 
     def _read_head(self) -> dict[str, Any] | None:
         path = self.out / MANIFEST
@@ -255,11 +295,10 @@ class DatasetWriter:
     def _done_frames(self) -> set[int]:
         done = set()
         for marker in sorted((self.out / PARTIAL).glob("*.json")):
-            try:
-                index = int(marker.stem)
-                rec = json.loads(marker.read_text())
-            except (ValueError, OSError):
+            rec = read_marker(marker)
+            if rec is None:
                 continue  # a marker is renamed into place complete; anything else is redone
+            index = rec["index"]
             files = frame_files(index) if self.point_files else []
             if all((self.out / f).is_file() for f in files):
                 points = rec.get("points")  # markers of older runs: from the scan's size
@@ -358,7 +397,9 @@ class DatasetWriter:
             "files": file_table(self.out, [*TEXT_FILES, *scans]),
         }
         atomic_write_bytes(self.out / MANIFEST, _json(manifest))
-        shutil.rmtree(self.out / PARTIAL, ignore_errors=True)
+        left = clear_output(self.out / PARTIAL, PARTIAL_ENTRIES)
+        if left:
+            log.warning("%s: left in place, not written by roverslam: %s", self.out / PARTIAL, left)
         return manifest
 
 
@@ -465,20 +506,14 @@ def write_dataset(
 
 
 def read_manifest(root: Path) -> dict[str, Any]:
-    """The manifest of a complete dataset; DatasetError naming the file otherwise."""
+    """The manifest of a complete dataset; DatasetError naming the file otherwise, and naming
+    any file entry that leaves ``root`` (``io.path_inside``)."""
     path = Path(root) / MANIFEST
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing (not a roverslam dataset folder?)") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DatasetError(
-            f"{path}: cannot read: {getattr(err, 'strerror', None) or err}"
-        ) from None
-    try:
-        manifest = json.loads(text)
-    except ValueError:
-        raise DatasetError(f"{path}: corrupt (not valid JSON)") from None
+    if path.is_symlink():
+        path_inside(root, MANIFEST, source=path)  # a link within the folder is read
+    if not path.exists() and not path.is_symlink():
+        raise DatasetError(f"{path}: missing (not a roverslam dataset folder?)")
+    manifest = _read_json(path)
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_NAME:
         raise DatasetError(f"{path}: not a {FORMAT_NAME} manifest")
     major = str(manifest.get("format_version", "0")).split(".")[0]
@@ -497,12 +532,96 @@ def read_manifest(root: Path) -> dict[str, Any]:
         isinstance(v, dict) and {"bytes", "sha256"} <= v.keys() for v in files.values()
     ):
         raise DatasetError(f"{path}: corrupt (no valid file table)")
+    for name, entry in files.items():
+        if not validate.is_count(entry["bytes"]):
+            raise DatasetError(
+                f"{path}: corrupt (files.{name[:80]}.bytes is {_short(entry['bytes'])}, not a "
+                "byte count)"
+            )
+        if not (isinstance(entry["sha256"], str) and _SHA256.fullmatch(entry["sha256"])):
+            raise DatasetError(
+                f"{path}: corrupt (files.{name[:80]}.sha256 is not 64 hexadecimal digits)"
+            )
+    if "n_frames" in manifest and not validate.is_count(manifest["n_frames"]):
+        raise DatasetError(
+            f"{path}: corrupt (n_frames is {_short(manifest['n_frames'])}, not a count)"
+        )
+    for name in files:
+        path_inside(root, name, source=path)
     absent = [name for name in TEXT_FILES if name not in files and name not in OPTIONAL_FILES]
     if absent:
         raise DatasetError(f"{path}: lists no entry for {', '.join(absent)}")
     if not isinstance(manifest.get("point_files", True), bool):
         raise DatasetError(f"{path}: corrupt (point_files is not true or false)")
     return manifest
+
+
+_SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+def _short(value: object) -> str:
+    """``repr(value)`` cut to 40 characters (a corrupt file's value in a message)."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _read_json(path: Path) -> Any:
+    """A JSON file of at most ``validate.MAX_JSON_BYTES`` (a regular file, UTF-8) nested at
+    most 64 deep; DatasetError naming it otherwise."""
+    text = validate.read_text_file(path, validate.MAX_JSON_BYTES)
+    try:
+        data = json.loads(text)
+    except ValueError as err:
+        raise DatasetError(f"{path}: corrupt (not valid JSON: {str(err)[:80]})") from None
+    except RecursionError:
+        raise DatasetError(f"{path}: corrupt (JSON nested too deeply)") from None
+    if not validate.json_depth_ok(data):
+        raise DatasetError(f"{path}: corrupt (JSON nested too deeply)")
+    return data
+
+
+def _marker_rows(rows: Any) -> bool:
+    return isinstance(rows, list) and all(
+        isinstance(r, list) and len(r) == 7 and all(validate.finite_number(v) for v in r)
+        for r in rows
+    )
+
+
+def _marker_ids(ids: Any, n: int) -> bool:
+    return (
+        isinstance(ids, list)
+        and len(ids) == n
+        and all(i is None or validate.is_count(i) for i in ids)
+    )
+
+
+def read_marker(path: Path) -> dict[str, Any] | None:
+    """A frame's resume marker ``.partial/NNNNNN.json``, checked whole: its ``index`` that of
+    its name, its observations rows of 7 finite numbers (t, range, bearing, covariance), their
+    ids as many as they (ints or null), ``points`` a count or null, ``slip`` a number or null.
+    A damaged marker gives None with a warning naming it (the frame is then made again)."""
+    path = Path(path)
+    try:
+        index = int(path.stem) if re.fullmatch(r"\d{6}", path.stem) else None
+        rec = _read_json(path) if index is not None else None
+    except DatasetError as err:
+        log.warning("%s; the frame is made again", err)
+        return None
+    ok = (
+        isinstance(rec, dict)
+        and validate.is_count(rec.get("index"))
+        and rec["index"] == index
+        and _marker_rows(rec.get("observations"))
+        and _marker_rows(rec.get("ideal_observations"))
+        and _marker_ids(rec.get("observation_ids"), len(rec["observations"]))
+        and _marker_ids(rec.get("ideal_observation_ids"), len(rec["ideal_observations"]))
+        and (rec.get("points") is None or validate.is_count(rec.get("points")))
+        and (rec.get("slip") is None or validate.finite_number(rec.get("slip")))
+    )
+    if not ok:
+        log.warning("%s: damaged resume marker; the frame is made again", path)
+        return None
+    return rec
 
 
 def started_with_point_files(root: Path) -> bool:
@@ -522,8 +641,9 @@ def has_point_files(manifest: dict[str, Any]) -> bool:
 
 
 def check_file(root: Path, name: str, entry: dict[str, Any], *, hash_it: bool) -> None:
-    """Missing, truncated or corrupt (checksum mismatch) files raise DatasetError naming them."""
-    path = Path(root) / name
+    """Missing, truncated or corrupt (checksum mismatch) files raise DatasetError naming them;
+    so does ``name`` leaving ``root`` (absolute, ``..``, a link out: ``io.path_inside``)."""
+    path = path_inside(root, name, source=Path(root) / MANIFEST)
     try:
         size = path.stat().st_size
     except FileNotFoundError:

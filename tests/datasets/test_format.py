@@ -150,13 +150,17 @@ def test_an_existing_dataset_is_never_overwritten_without_force(
         write_dataset(make_tiny_dataset(seed=8), out, tiny_scenario)
     assert _files(out) == before
     (out / "mine.txt").write_text("user file")
+    # --force replaces a dataset folder of ours only while it holds nothing else
+    with pytest.raises(rd.DatasetError, match="did not write") as err:
+        write_dataset(make_tiny_dataset(seed=8), out, tiny_scenario, force=True)
+    assert "mine.txt" in str(err.value) and _files(out) == before | {"mine.txt": b"user file"}
+    (out / "mine.txt").unlink()
     write_dataset(make_tiny_dataset(seed=8), out, tiny_scenario, force=True)
-    assert (out / "mine.txt").read_text() == "user file"  # --force removes dataset files only
     assert _files(out)["velodyne/000000.bin"] != before["velodyne/000000.bin"]
     other = tmp_path / "other"
     other.mkdir()
     (other / "notes.txt").write_text("x")
-    with pytest.raises(rd.DatasetError, match="not empty"):
+    with pytest.raises(rd.DatasetError, match=r"did not write \(notes.txt\)"):
         write_dataset(tiny_dataset, other, tiny_scenario)
     # an unfinished run of another seed is not resumed silently
     part = tmp_path / "part"

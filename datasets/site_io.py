@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import validate
 from .errors import DatasetError
 from .io import atomic_write_bytes
 from .ply import write_mesh_ply
@@ -25,22 +26,29 @@ def landmarks_csv(rocks: tuple[Landmark, ...]) -> str:
 
 
 def read_landmarks_csv(path: Path) -> tuple[Landmark, ...]:
+    """The landmark table -> Landmarks; DatasetError naming the line of a malformed row, a
+    non-finite centre or radius, or a radius not above 0 (datasets/validate.py)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise DatasetError(f"{path}: cannot read: {err.strerror}") from None
-    lines = text.splitlines()
+    lines = validate.read_text_file(path, validate.MAX_TABLE_BYTES).splitlines()
     if not lines or tuple(lines[0].split(",")) != LANDMARK_COLUMNS:
         raise DatasetError(f"{path}: expected header {','.join(LANDMARK_COLUMNS)}")
-    try:
-        rows = [line.split(",") for line in lines[1:] if line]
-        return tuple(
-            Landmark(int(r[0]), np.array([float(r[1]), float(r[2]), float(r[3])]), float(r[4]))
-            for r in rows
-        )
-    except (ValueError, IndexError):
-        raise DatasetError(f"{path}: malformed row") from None
+    numbers, ids = [], []
+    for n, line in enumerate(lines[1:], start=2):
+        if not line:
+            continue
+        r = line.split(",")
+        try:
+            if len(r) != len(LANDMARK_COLUMNS):
+                raise ValueError
+            ids.append(int(r[0]))
+            numbers.append((n, [float(v) for v in r[1:]]))
+        except ValueError:
+            raise DatasetError(f"{path}: line {n}: malformed row") from None
+    rows = [n for n, _ in numbers]
+    values = np.array([v for _, v in numbers], dtype=np.float64).reshape(-1, 4)
+    validate.finite(path, rows, values, LANDMARK_COLUMNS[1:])
+    validate.positive(path, rows, values[:, 3], "radius_m")
+    return tuple(Landmark(i, v[:3].copy(), float(v[3])) for i, v in zip(ids, values, strict=True))
 
 
 def write_site(site: Site, out: Path) -> dict[str, Path]:

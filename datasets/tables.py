@@ -1,7 +1,11 @@
 """The text tables of a dataset: KITTI poses, TUM trajectories, calib, times, and CSV streams.
 
 Floats are written with ``repr`` (the shortest string that reads back to the same double), so a
-write-read round trip is exact. Readers raise ``DatasetError`` naming the file and the line.
+write-read round trip is exact. Readers raise ``DatasetError`` naming the file and the line, and
+check what they read (datasets/validate.py): a regular file of at most ``MAX_TABLE_BYTES`` in
+UTF-8; finite numbers (NaN only where a column says it means "not measured"); times strictly
+increasing; rotations orthonormal and quaternions of unit norm within the stated tolerances;
+ranges positive and covariances positive semi-definite.
 
 - KITTI odometry (Geiger et al. 2012, devkit ``readme.txt``): ``poses.txt`` one row-major 3x4
   matrix per line; ``times.txt`` one time [s] per line; ``calib.txt`` ``KEY: v1 v2 ...`` lines.
@@ -17,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from . import validate
 from .errors import DatasetError
 from .records import OdometryStep, RangeBearing
 
@@ -44,15 +49,9 @@ def _f(x: float) -> str:
 
 
 def read_text(path: Path) -> str:
-    """The file's text; a missing or unreadable file is a DatasetError naming it."""
-    try:
-        return Path(path).read_text()
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DatasetError(
-            f"{path}: cannot read: {getattr(err, 'strerror', None) or err}"
-        ) from None
+    """The file's text; a missing, unreadable, non-regular, oversized (``MAX_TABLE_BYTES``) or
+    non-UTF-8 file is a DatasetError naming it."""
+    return validate.read_text_file(path, validate.MAX_TABLE_BYTES)
 
 
 # --- rotations -------------------------------------------------------------------------------
@@ -121,27 +120,17 @@ def kitti_poses_text(poses: Array) -> str:
     return "".join(" ".join(_f(v) for v in T[:3, :4].ravel()) + "\n" for T in poses)
 
 
-def _numbers(path: Path, text: str, width: int | None) -> list[list[float]]:
-    rows = []
-    for n, line in enumerate(text.splitlines(), start=1):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        try:
-            row = [float(v) for v in line.split()]
-        except ValueError:
-            raise DatasetError(f"{path}: line {n}: not numbers: {line[:60]!r}") from None
-        if width is not None and len(row) != width:
-            raise DatasetError(f"{path}: line {n}: expected {width} numbers, got {len(row)}")
-        rows.append(row)
-    return rows
+KITTI_POSE_FIELDS = tuple(f"{'r' if c < 3 else 't'}{r}{c}" for r in range(3) for c in range(4))
 
 
 def read_kitti_poses(path: Path) -> Array:
-    """KITTI ``poses.txt`` -> (N, 4, 4)."""
-    rows = _numbers(path, read_text(path), 12)
+    """KITTI ``poses.txt`` -> (N, 4, 4). DatasetError naming the line of a non-finite entry or
+    a rotation that is not orthonormal (``validate.ORTHONORMAL_TOL``)."""
+    lines, rows = validate.number_rows(path, read_text(path), 12)
+    validate.finite(path, lines, rows, KITTI_POSE_FIELDS)
     T = np.tile(np.eye(4), (len(rows), 1, 1))
-    if rows:
-        T[:, :3, :4] = np.asarray(rows).reshape(-1, 3, 4)
+    T[:, :3, :4] = rows.reshape(-1, 3, 4)
+    validate.rotations(path, lines, T[:, :3, :3])
     return T
 
 
@@ -150,8 +139,14 @@ def times_text(times: Array) -> str:
 
 
 def read_times(path: Path) -> Array:
-    """KITTI ``times.txt`` -> (N,) [s]."""
-    return np.array([r[0] for r in _numbers(path, read_text(path), 1)], dtype=np.float64)
+    """KITTI ``times.txt`` -> (N,) [s]: finite, non-negative, strictly increasing (DatasetError
+    naming the line otherwise)."""
+    lines, rows = validate.number_rows(path, read_text(path), 1)
+    t = rows[:, 0].copy()
+    validate.finite(path, lines, rows, ("time",))
+    validate.non_negative(path, lines, t, "time")
+    validate.increasing(path, lines, t)
+    return t
 
 
 def calib_text(entries: dict[str, Array]) -> str:
@@ -172,20 +167,31 @@ def read_calib(path: Path) -> dict[str, Array]:
         if not line.strip() or line.startswith("calib_time"):
             continue
         key, sep, rest = line.partition(":")
-        try:
-            entries[key.strip()] = np.array([float(v) for v in rest.split()], dtype=np.float64)
-        except ValueError:
-            raise DatasetError(f"{path}: line {n}: not numbers after {key!r}") from None
         if not sep:
             raise DatasetError(f"{path}: line {n}: expected 'KEY: values'")
+        try:
+            values = np.array([float(v) for v in rest.split()], dtype=np.float64)
+        except ValueError:
+            raise DatasetError(f"{path}: line {n}: not numbers after {key[:40]!r}") from None
+        if not np.isfinite(values).all():
+            raise DatasetError(f"{path}: line {n}: {key.strip()[:40]} holds a non-finite number")
+        entries[key.strip()] = values
     return entries
 
 
 def se3_from_3x4(values: Array, path: Path, key: str) -> Array:
+    """A calib.txt transform (12 finite numbers, a rotation within ``ORTHONORMAL_TOL``) as
+    (4, 4); DatasetError naming the file and the key otherwise."""
     if np.asarray(values).size != 12:
         raise DatasetError(f"{path}: {key} must have 12 numbers, got {np.asarray(values).size}")
     T = np.eye(4)
     T[:3, :4] = np.asarray(values, dtype=np.float64).reshape(3, 4)
+    if not np.isfinite(T).all():
+        raise DatasetError(f"{path}: {key} holds a non-finite number")
+    try:
+        validate.rotations(path, [0], T[:3, :3])
+    except DatasetError as err:
+        raise DatasetError(str(err).replace("line 0:", f"{key}:")) from None
     return T
 
 
@@ -243,9 +249,17 @@ def tum_text(times: Array, poses: Array) -> str:
     return "".join(lines)
 
 
+TUM_FIELDS = ("timestamp", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
+
+
 def read_tum(path: Path) -> tuple[Array, Array]:
-    """TUM file -> times (N,) [s], poses (N, 4, 4)."""
-    rows = np.asarray(_numbers(path, read_text(path), 8), dtype=np.float64).reshape(-1, 8)
+    """TUM file -> times (N,) [s], poses (N, 4, 4). DatasetError naming the line of a
+    non-finite number, a time not after the previous one, or a quaternion whose norm is not 1
+    within ``validate.QUATERNION_NORM_TOL`` (what passes is normalised)."""
+    lines, rows = validate.number_rows(path, read_text(path), 8)
+    validate.finite(path, lines, rows, TUM_FIELDS)
+    validate.unit_quaternions(path, lines, rows[:, 4:8])
+    validate.increasing(path, lines, rows[:, 0], "timestamp")
     T = np.tile(np.eye(4), (len(rows), 1, 1))
     T[:, :3, :3] = matrix_from_quat_xyzw(rows[:, 4:8]) if len(rows) else T[:, :3, :3]
     T[:, :3, 3] = rows[:, 1:4]
@@ -255,7 +269,8 @@ def read_tum(path: Path) -> tuple[Array, Array]:
 # --- CSV streams -----------------------------------------------------------------------------
 
 
-def _csv_rows(path: Path, columns: tuple[str, ...]) -> list[list[str]]:
+def _csv_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, list[str]]]:
+    """(line number, fields) of each non-empty row after the header."""
     lines = read_text(path).splitlines()
     if not lines or tuple(lines[0].split(",")) != columns:
         raise DatasetError(f"{path}: expected header {','.join(columns)}")
@@ -266,8 +281,19 @@ def _csv_rows(path: Path, columns: tuple[str, ...]) -> list[list[str]]:
         row = line.split(",")
         if len(row) != len(columns):
             raise DatasetError(f"{path}: line {n}: expected {len(columns)} fields, got {len(row)}")
-        rows.append(row)
+        rows.append((n, row))
     return rows
+
+
+def _csv_numbers(path: Path, rows: list[tuple[int, list[str]]], width: int) -> Array:
+    """(N, width) floats of ``rows``; DatasetError naming the line of a field that is not."""
+    out = np.empty((len(rows), width), dtype=np.float64)
+    for k, (n, row) in enumerate(rows):
+        try:
+            out[k] = [float(v) for v in row]
+        except ValueError:
+            raise DatasetError(f"{path}: line {n}: not numbers") from None
+    return out
 
 
 def odometry_csv(steps: tuple[OdometryStep, ...]) -> str:
@@ -290,25 +316,36 @@ def imu_csv(steps: tuple[OdometryStep, ...]) -> str:
 
 
 def read_odometry(odometry_path: Path, imu_path: Path) -> tuple[OdometryStep, ...]:
-    """Join ``odometry.csv`` and ``imu.csv`` row by row into OdometryStep records."""
-    odo = _csv_rows(odometry_path, ODOMETRY_COLUMNS)
-    imu = _csv_rows(imu_path, IMU_COLUMNS)
-    if len(odo) != len(imu):
-        raise DatasetError(f"{imu_path}: {len(imu)} rows but {odometry_path} has {len(odo)}")
-    steps = []
-    for n, (o, i) in enumerate(zip(odo, imu, strict=True), start=2):
-        try:
-            t, dt, d = float(o[0]), float(o[1]), float(o[2])
-        except ValueError:
-            raise DatasetError(f"{odometry_path}: line {n}: not numbers") from None
-        try:
-            ti, yaw, roll, pitch = (float(v) for v in i)
-        except ValueError:
-            raise DatasetError(f"{imu_path}: line {n}: not numbers") from None
-        if t != ti:
-            raise DatasetError(f"{imu_path}: line {n}: time {ti!r} != odometry time {t!r}")
-        steps.append(OdometryStep(t=t, dt=dt, distance=d, yaw=yaw, roll=roll, pitch=pitch))
-    return tuple(steps)
+    """Join ``odometry.csv`` and ``imu.csv`` row by row into OdometryStep records.
+
+    DatasetError naming the file and line of a non-finite number (roll and pitch may be NaN:
+    not measured; never infinite), a negative ``dt_s``, a time not after the previous row's,
+    or an IMU time that differs from the odometry's."""
+    odo_rows = _csv_rows(odometry_path, ODOMETRY_COLUMNS)
+    imu_rows = _csv_rows(imu_path, IMU_COLUMNS)
+    if len(odo_rows) != len(imu_rows):
+        raise DatasetError(
+            f"{imu_path}: {len(imu_rows)} rows but {odometry_path} has {len(odo_rows)}"
+        )
+    odo = _csv_numbers(odometry_path, odo_rows, len(ODOMETRY_COLUMNS))
+    imu = _csv_numbers(imu_path, imu_rows, len(IMU_COLUMNS))
+    odo_lines, imu_lines = [n for n, _ in odo_rows], [n for n, _ in imu_rows]
+    validate.finite(odometry_path, odo_lines, odo, ODOMETRY_COLUMNS)
+    validate.non_negative(odometry_path, odo_lines, odo[:, 1], "dt_s")
+    validate.increasing(odometry_path, odo_lines, odo[:, 0], "t_s")
+    validate.finite(imu_path, imu_lines, imu[:, :2], IMU_COLUMNS[:2])
+    tilt = imu[:, 2:4]
+    validate.finite(imu_path, imu_lines, np.where(np.isnan(tilt), 0.0, tilt), IMU_COLUMNS[2:])
+    mismatch = np.flatnonzero(odo[:, 0] != imu[:, 0])
+    if len(mismatch):
+        k = int(mismatch[0])
+        raise DatasetError(
+            f"{imu_path}: line {imu_lines[k]}: time {imu[k, 0]!r} != odometry time {odo[k, 0]!r}"
+        )
+    return tuple(
+        OdometryStep(t=t, dt=dt, distance=d, yaw=yaw, roll=roll, pitch=pitch)
+        for (t, dt, d), (_, yaw, roll, pitch) in zip(odo.tolist(), imu.tolist(), strict=True)
+    )
 
 
 def observation_row(frame: int, source: str, z: RangeBearing) -> str:
@@ -336,10 +373,12 @@ def read_slip(path: Path, n_frames: int) -> Array:
     rows = _csv_rows(path, SLIP_COLUMNS)
     if len(rows) != n_frames:
         raise DatasetError(f"{path}: {len(rows)} rows for {n_frames} frames")
-    try:
-        return np.array([float(r[1]) for r in rows])
-    except ValueError:
-        raise DatasetError(f"{path}: not numbers") from None
+    values = _csv_numbers(path, rows, len(SLIP_COLUMNS))
+    lines = [n for n, _ in rows]
+    validate.finite(path, lines, values[:, :1], SLIP_COLUMNS[:1])
+    slip = values[:, 1]  # NaN: not driving forward; never infinite
+    validate.finite(path, lines, np.where(np.isnan(slip), 0.0, slip), SLIP_COLUMNS[1:])
+    return slip.copy()
 
 
 def observation_ids_csv(rows: list[tuple[int, str, int | None]]) -> str:
@@ -354,7 +393,7 @@ def read_observation_ids(path: Path, n_frames: int) -> list[dict[str, list[int |
     out: list[dict[str, list[int | None]]] = [
         {s: [] for s in OBSERVATION_SOURCES} for _ in range(n_frames)
     ]
-    for n, row in enumerate(_csv_rows(path, OBSERVATION_ID_COLUMNS), start=2):
+    for n, row in _csv_rows(path, OBSERVATION_ID_COLUMNS):
         try:
             frame, source, lid = int(row[0]), row[1], (int(row[2]) if row[2] else None)
         except ValueError:
@@ -366,18 +405,30 @@ def read_observation_ids(path: Path, n_frames: int) -> list[dict[str, list[int |
 
 
 def read_observations(path: Path, n_frames: int) -> list[dict[str, list[RangeBearing]]]:
-    """``observations.csv`` -> per frame {"extracted": [...], "ideal": [...]}, in file order."""
+    """``observations.csv`` -> per frame {"extracted": [...], "ideal": [...]}, in file order.
+
+    DatasetError naming the line of a bad frame index or source, a non-finite time, range or
+    bearing, a range not above 0, or a covariance that is not finite and positive
+    semi-definite."""
     out: list[dict[str, list[RangeBearing]]] = [
         {s: [] for s in OBSERVATION_SOURCES} for _ in range(n_frames)
     ]
-    for n, row in enumerate(_csv_rows(path, OBSERVATION_COLUMNS), start=2):
+    rows = _csv_rows(path, OBSERVATION_COLUMNS)
+    lines = [n for n, _ in rows]
+    keys = []
+    for n, row in rows:
         try:
             frame, source = int(row[0]), row[1]
-            t, r, b, crr, crb, cbb = (float(v) for v in row[2:8])
         except ValueError:
             raise DatasetError(f"{path}: line {n}: malformed row") from None
         if not 0 <= frame < n_frames or source not in OBSERVATION_SOURCES:
-            raise DatasetError(f"{path}: line {n}: bad frame {frame} or source {source!r}")
+            raise DatasetError(f"{path}: line {n}: bad frame {frame} or source {source[:20]!r}")
+        keys.append((frame, source))
+    v = _csv_numbers(path, [(n, row[2:]) for n, row in rows], 6)
+    validate.finite(path, lines, v[:, :3], OBSERVATION_COLUMNS[2:5])
+    validate.positive(path, lines, v[:, 1], "range_m")
+    validate.covariances_2x2(path, lines, v[:, 3], v[:, 4], v[:, 5])
+    for (frame, source), (t, r, b, crr, crb, cbb) in zip(keys, v.tolist(), strict=True):
         cov = np.array([[crr, crb], [crb, cbb]])
         out[frame][source].append(RangeBearing(t, r, b, cov))
     return out

@@ -12,13 +12,19 @@ from roverslam.app import (
     OBSERVATIONS_OPT,
     OUT_OPT,
     PAPER_OPT,
+    PLUGIN_OPT,
     SCENARIO_ARG,
     SLIP_MODEL_OPT,
     app,
     emit_json,
 )
 
-FORCE_OPT = typer.Option(False, "--force", help="Overwrite an existing dataset or export.")
+FORCE_OPT = typer.Option(
+    False,
+    "--force",
+    help="Replace a dataset or export roverslam wrote there (refused if the folder holds "
+    "anything else; nothing else is ever removed).",
+)
 DATASET_ARG = typer.Argument(..., help="A dataset folder (ours, KITTI, or scans).")
 
 
@@ -71,14 +77,23 @@ def export_cmd(
     format: str = typer.Option("rosbag2", "--format", "-f", help="rosbag2 or ply."),
     out: Path = OUT_OPT,
     storage: str = typer.Option("mcap", "--storage", help="rosbag2 storage: mcap or sqlite3."),
+    labels: bool = typer.Option(
+        False,
+        "--labels/--no-labels",
+        help="rosbag2: also write the truth's point labels on /groundtruth/labels (default: "
+        "no per-point truth in the bag).",
+    ),
     force: bool = FORCE_OPT,
     json_: bool = JSON_OPT,
 ) -> None:
     """Export a dataset as a ROS 2 bag (MCAP or sqlite3) or a folder of PLY scans."""
+    from roverslam.datasets.errors import ConfigError
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.export import export_dataset
 
-    options = {"storage": storage} if format == "rosbag2" else {}
+    if labels and format != "rosbag2":
+        raise ConfigError("--labels: only the rosbag2 export takes it")
+    options = {"storage": storage, "labels": labels} if format == "rosbag2" else {}
     summary = export_dataset(open_dataset(dataset), out, format, force=force, **options)
     if json_:
         emit_json(summary)
@@ -118,6 +133,7 @@ def sweep_cmd(
         help="Also bench the landmark variants in the paper's setting (ideal observations, "
         "oracle association) on the same data: a second table beside the first.",
     ),
+    plugins: list[str] = PLUGIN_OPT,
     json_: bool = JSON_OPT,
 ) -> None:
     """Monte Carlo: generate and bench one run per seed; table of mean/median/spread."""
@@ -127,8 +143,10 @@ def sweep_cmd(
 
     if scheduler and local_cluster:
         raise ConfigError("--scheduler and --local-cluster: name one, not both")
-    from roverslam.bench import paper_variants, parse_variants, resolve_setting
+    from roverslam.bench import resolve_setting
+    from roverslam.variants import load_plugins, paper_variants, parse_variants
 
+    load_plugins(plugins)
     setting = resolve_setting(observations, association, slip_model, paper)
     # names before any run starts: a typo costs nothing
     names = parse_variants(variants, setting["association"])
@@ -147,6 +165,7 @@ def sweep_cmd(
             keep_data=keep_data,
             progress=True,
             paper_variants=paper_names or None,
+            plugins=plugins,
         )
     if json_:
         emit_json(summary)

@@ -1,9 +1,11 @@
-"""Exports as the composition root runs them: the ROS 2 bag's /odom is slam's dead reckoning.
+"""Exports as the composition root runs them: the ROS 2 bag's /odom and /tf are slam's dead
+reckoning.
 
 ``datasets/exporters.py`` writes files and estimates nothing; here the bag gets the ``dr``
 variant's odometry (slam/dead_reckoning.py, paper Eqs. 6-7, with the scenario's noise and slip
 model as ``bench`` runs it), propagated sample by sample from the scenario's nominal start pose
-(the mission's start and heading: no truth) with the scenario's P0.
+(the mission's start and heading: no truth) with the scenario's P0. It reads the sensor stream
+only, so every topic but ``/groundtruth*`` is the same bytes whatever the truth stream holds.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ def bag_odometry(dataset: Dataset) -> BagOdometry:
 
 
 def export_dataset(dataset: Dataset, out: Path, format: str = "rosbag2", **options: Any) -> dict:
-    """``roverslam export``: ``datasets.exporters.export``, the bag with ``bag_odometry``. A
+    """``roverslam export``: ``datasets.exporters.export``, the bag with ``bag_odometry``
+    (``labels=True`` adds the truth's point labels on /groundtruth/labels). A
     dataset written without its point files (``generate --no-point-files``) has nothing to
     export: refused, naming it, rather than written as a bag or sequence without scans."""
     if getattr(dataset, "has_scans", True) is False:

@@ -48,3 +48,79 @@ def test_export_command_writes_the_dead_reckoning(tmp_path: Path) -> None:
     want = bag_odometry(ds).poses
     xy = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for m in got])
     assert_allclose(xy, want[:, :2], atol=1e-9)
+
+
+def _topics(path: Path) -> dict[str, list[bytes]]:
+    """Each topic's raw CDR messages, in order."""
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, list[bytes]] = {}
+    with AnyReader([path]) as reader:
+        for conn, _, raw in reader.messages():
+            out.setdefault(conn.topic, []).append(bytes(raw))
+    return out
+
+
+def _truth_scrambled(ds):
+    """The truth wall's scramble (ids permuted, point labels shuffled) with the true poses
+    moved too: the sensor stream untouched."""
+    from dataclasses import replace
+
+    from roverslam.datasets.geometry import rpy_to_matrix, se3
+    from roverslam.datasets.records import Trajectory
+
+    from tests.roverslam.test_truth_wall import _scrambled
+
+    s = _scrambled(ds, 11)
+    kick = se3(rpy_to_matrix(0.0, 0.0, 0.3), [1.5, -2.0, 0.1])
+    gt = Trajectory(ds.groundtruth.times, kick @ ds.groundtruth.poses)
+    truths = tuple(replace(t, T_world_base=kick @ t.T_world_base) for t in s.truths)
+    return replace(s, groundtruth=gt, truths=truths)
+
+
+def test_no_topic_but_the_truths_depends_on_the_truth_stream(tmp_path: Path) -> None:
+    from roverslam.datasets.exporters import TRUTH_TOPICS
+
+    from roverslam.export import export_dataset
+
+    ds = synthetic_dataset(seed=3, n_epochs=6, scans=True, scan_kwargs={"n_azimuth": 90})
+    scrambled = _truth_scrambled(ds)
+    export_dataset(ds, tmp_path / "a", labels=True)
+    export_dataset(scrambled, tmp_path / "b", labels=True)
+    a, b = _topics(tmp_path / "a"), _topics(tmp_path / "b")
+    assert (
+        a.keys()
+        == b.keys()
+        == {
+            "/lidar/points",
+            "/odom",
+            "/imu",
+            "/tf",
+            "/tf_static",
+            "/groundtruth",
+            "/groundtruth/labels",
+        }
+    )
+    sensors = sorted(a.keys() - set(TRUTH_TOPICS))
+    assert [k for k in sensors if a[k] != b[k]] == []
+    # the scramble reached the bag: the truth topics, and only they, changed
+    assert all(a[k] != b[k] for k in TRUTH_TOPICS)
+
+
+def test_export_command_writes_labels_only_when_asked(tmp_path: Path) -> None:
+    ds = synthetic_dataset(seed=3, n_epochs=4, scans=True, scan_kwargs={"n_azimuth": 60})
+    write_dataset(ds, tmp_path / "data", ds.scenario)
+    runner = CliRunner()
+    for flag, name in (([], "plain"), (["--labels"], "labelled")):
+        res = runner.invoke(
+            app, ["export", str(tmp_path / "data"), "--out", str(tmp_path / name), *flag]
+        )
+        assert res.exit_code == 0, res.output
+    assert "/groundtruth/labels" not in _topics(tmp_path / "plain")
+    assert len(_topics(tmp_path / "labelled")["/groundtruth/labels"]) == len(ds)
+    assert (tmp_path / "plain" / "plain.mcap").is_file()  # Foxglove on plain/*.mcap finds it
+    res = runner.invoke(
+        app,
+        ["export", str(tmp_path / "data"), "-f", "ply", "--labels", "--out", str(tmp_path / "p")],
+    )
+    assert res.exit_code == 2 and "--labels" in res.stderr

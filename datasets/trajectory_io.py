@@ -147,7 +147,8 @@ def _check_times(path: Path, t: Array, where: list[str]) -> None:
         k = int(bad[0]) + 1
         how = "repeats" if d[k - 1] == 0.0 else "is before"
         raise DatasetError(
-            f"{path}: {where[k]}: time {t[k]!r} s {how} {where[k - 1]}'s {t[k - 1]!r} s "
+            f"{path}: {where[k]}: time {float(t[k])!r} s {how} {where[k - 1]}'s "
+            f"{float(t[k - 1])!r} s "
             "(times must be strictly increasing)"
         )
 

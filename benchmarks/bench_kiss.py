@@ -50,7 +50,8 @@ from roverslam.datasets.geometry import invert, planar_from_se3  # noqa: E402
 from roverslam.datasets.records import OdometryStep  # noqa: E402
 from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config  # noqa: E402
 
-from roverslam.bench import BASES, kiss_options  # noqa: E402
+from roverslam.bench import kiss_options  # noqa: E402
+from roverslam.variants import BUILTINS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "runs" / "bench_kiss"
@@ -297,9 +298,9 @@ def perception_ground_mask():
     return ground_mask
 
 
-# the bench's KISS-ICP variants (roverslam/bench.py: BASES), with the default scenario's settings
+# the bench's KISS-ICP variants (roverslam/variants.py), with the default scenario's settings
 VARIANTS = {
-    n: functools.partial(kiss_options, n, None) for n, (fam, _) in BASES.items() if fam == "kiss"
+    s.name: functools.partial(kiss_options, s.name, None) for s in BUILTINS if s.family == "kiss"
 }
 
 

@@ -36,10 +36,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import readme_figures  # noqa: E402
 
 TARGETS = [  # (variant, metric, comparison, bound); association against the joined file
-    ("ekf-jcbb", "pair_precision_joined", ">=", 0.98),
-    ("ekf-jcbb", "pair_recall_joined", ">=", 0.95),
+    ("ekf-all-fej-jcbb", "pair_precision_joined", ">=", 0.98),
+    ("ekf-all-fej-jcbb", "pair_recall_joined", ">=", 0.95),
     ("isam2-oracle", "ate_origin_m", "<=", 0.05),
-    ("ekf-jcbb", "runtime_s", "<=", 5.0),
+    ("ekf-all-fej-jcbb", "runtime_s", "<=", 5.0),
     ("isam2-oracle", "runtime_s", "<=", 30.0),
 ]
 FAR_M = 3.0  # a measurement this far from its landmark in the reference: a file mislabel
@@ -124,13 +124,17 @@ def main(argv: list[str] | None = None) -> int:
         variants.insert(0, "dr")  # the baseline of the run times
     rep = R.benchmark(ds, variants)
     ref, ids, n_lm = rep.reference, R.file_ids(ds), ds.n_landmarks
-    if not args.no_ablations and "ekf-jcbb" in variants:
+    if not args.no_ablations and "ekf-all-fej-jcbb" in variants:
         file_noise = R.run_variant(
-            ds, "ekf-jcbb", noise=R.noise_for(ds, (1.0, 1.0)), measurement_scale=1.0
+            ds, "ekf-all-fej-jcbb", noise=R.noise_for(ds, (1.0, 1.0)), measurement_scale=1.0
         )
-        rep.rows["ekf-jcbb (file's noise)"] = R.score(file_noise, ref, ids, n_lm, rep.joins)
-        no_amb = R.run_variant(ds, "ekf-jcbb", gating=replace(R.REAL_GATING, ambiguity_d2=None))
-        rep.rows["ekf-jcbb (no ambiguity rule)"] = R.score(no_amb, ref, ids, n_lm, rep.joins)
+        rep.rows["ekf-all-fej-jcbb (file's noise)"] = R.score(file_noise, ref, ids, n_lm, rep.joins)
+        no_amb = R.run_variant(
+            ds, "ekf-all-fej-jcbb", gating=replace(R.REAL_GATING, ambiguity_d2=None)
+        )
+        rep.rows["ekf-all-fej-jcbb (no ambiguity rule)"] = R.score(
+            no_amb, ref, ids, n_lm, rep.joins
+        )
     t_dr = rep.rows["dr"]["runtime_s"]
     for row in rep.rows.values():
         row["runtime_over_dr"] = row["runtime_s"] / t_dr if t_dr > 0 else float("nan")
@@ -152,19 +156,19 @@ def main(argv: list[str] | None = None) -> int:
         f"{faults['precision_cap']:.4f}; measurements > {FAR_M} m from their landmark (pose, "
         f"id, line): {faults['far_measurements']}"
     )
-    row = rep.rows.get("ekf-jcbb")
+    row = rep.rows.get("ekf-all-fej-jcbb")
     if row is not None:
         print(
-            f"ekf-jcbb pairwise precision / recall: {row['pair_precision']:.4f} / "
+            f"ekf-all-fej-jcbb pairwise precision / recall: {row['pair_precision']:.4f} / "
             f"{row['pair_recall']:.4f} against the raw file, "
             f"{row.get('pair_precision_joined', float('nan')):.4f} / "
             f"{row.get('pair_recall_joined', float('nan')):.4f} against the joined file (gated)"
         )
     print(f"conversion: {ds.conversion}")
     failed = []
-    row = rep.rows.get("ekf-jcbb")
+    row = rep.rows.get("ekf-all-fej-jcbb")
     if row is not None and abs(row["landmarks"] - n_lm) > 0.1 * n_lm:
-        failed.append(f"ekf-jcbb.landmarks = {row['landmarks']} not within 10 % of {n_lm}")
+        failed.append(f"ekf-all-fej-jcbb.landmarks = {row['landmarks']} not within 10 % of {n_lm}")
     for name, metric, op, bound in TARGETS:
         if name not in rep.rows:
             continue

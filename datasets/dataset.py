@@ -81,6 +81,19 @@ class Dataset(ABC, Sequence[Frame]):
         """(N,) [s] frame times."""
         return np.array([self[i].t for i in range(len(self))], dtype=np.float64)
 
+    @property
+    def sensor_streams(self) -> frozenset[str]:
+        """The sensor inputs the dataset carries, of ``odometry``, ``observations`` (the
+        frames' range/bearing lists, empty ones included) and ``scans``: what a variant may
+        need. Here: odometry when there are samples, observations, scans when the first frame
+        has one; loaders that know better say so."""
+        have = {"observations"}
+        if len(self.odometry):
+            have.add("odometry")
+        if len(self) and self[0].scan is not None:
+            have.add("scans")
+        return frozenset(have)
+
 
 @dataclass(frozen=True)
 class InMemoryDataset(Dataset):

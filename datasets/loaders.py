@@ -169,6 +169,11 @@ class RoverslamDataset(Dataset):
         return self._odometry
 
     @property
+    def sensor_streams(self) -> frozenset[str]:
+        have = {"observations"} | ({"odometry"} if self._odometry else set())
+        return frozenset(have | ({"scans"} if self._load_scans else set()))
+
+    @property
     def groundtruth(self) -> Trajectory:
         return self._truth
 
@@ -269,6 +274,10 @@ class ScanFolderDataset(Dataset):
     @property
     def T_base_lidar(self) -> np.ndarray:
         return np.eye(4) if self.mount is None else self.mount
+
+    @property
+    def sensor_streams(self) -> frozenset[str]:
+        return frozenset({"scans"})  # no proprioception, no observations
 
     @property
     def times(self) -> np.ndarray:

@@ -107,3 +107,10 @@ PAPER_OPT = typer.Option(
     help="The paper's idealised setting: --observations ideal --association oracle "
     "--no-slip-model (labelled so in every table).",
 )
+PLUGIN_OPT = typer.Option(
+    [],
+    "--plugin",
+    help="A plug-in estimator, module:attr (a roverslam.variants.VariantSpec or a list of "
+    "them); repeatable. Installed packages' 'roverslam.variants' entry points load by "
+    "themselves.",
+)

@@ -15,7 +15,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -33,51 +34,20 @@ from roverslam.slam.ekf import EkfOptions, run_ekf
 from roverslam.slam.estimate import Epoch, Estimate, epoch_from_frame
 from roverslam.slam.lo_pose import LoPoseModel
 from roverslam.slam.motion import OdometryNoise
+from roverslam.variants import (  # noqa: F401  (the registry's names, as bench users know them)
+    ASSOCIATIONS,
+    DEFAULT_VARIANTS,
+    known_variants,
+    missing_inputs,
+    paper_variants,
+    parse_variants,
+    spec,
+    split_variant,
+    variant_family,
+)
 
 log = logging.getLogger(__name__)
 
-# base name -> (family, options). Landmark back ends (ekf*, isam2, lm) are named with their
-# association: ``ekf-jcbb``, ``isam2-oracle``, ...; a bare base name takes the run's association
-# and is resolved to the suffixed name before anything runs (so every table says what ran).
-BASES: dict[str, tuple[str, dict[str, Any]]] = {
-    "dr": ("dr", {}),
-    "ekf": ("ekf", {"update": "random"}),
-    "ekf-all": ("ekf", {"update": "all"}),
-    "ekf-fej": ("ekf", {"update": "random", "fej": True}),
-    "ekf-all-fej": ("ekf", {"update": "all", "fej": True}),
-    "ekf-slip": ("ekf", {"update": "all", "fej": True, "slip_state": True}),
-    "ekf-joseph": ("ekf", {"update": "random", "joseph": True}),
-    "ekf-update-first": ("ekf", {"update": "random", "order": "update-first"}),
-    "isam2": ("graph", {"solver": "isam2"}),
-    # LM starts from iSAM2's solution of the same graph: from dead reckoning (~100 m off on
-    # the paper's traverse) it can stop in a local minimum
-    "lm": ("graph", {"solver": "lm", "lm_init": "isam2"}),
-    # LIDAR odometry: KISS-ICP with the rover preset, its car default (what tuning buys),
-    # without the ground, its constant velocity corrected by the odometry and IMU (2 map
-    # points a voxel, for the demo's time budget: ``bench_kiss.py`` compares), seeded by the
-    # odometry alone (slam/lidar_odometry.py)
-    "kiss-icp": ("kiss", {"no_ground": False}),
-    "kiss-icp-car": ("kiss", {"preset": "car"}),
-    "kiss-icp-noground": ("kiss", {"no_ground": True}),
-    "kiss-icp-odom": ("kiss", {"guess": "odometry", "max_points_per_voxel": 2}),
-    "kiss-icp-wheel": (
-        "kiss",
-        {"guess": "wheel", "max_deviation_m": 0.15, "max_deviation_deg": 4.0},
-    ),
-    # the rocks alone, seeded like kiss-icp-odom: ~30 registration points a scan, ~10 ms
-    # (its tilt held within 3 sigma of the IMU's: ~20 rock returns hardly constrain it)
-    "kiss-icp-noground-odom": (
-        "kiss",
-        {"no_ground": True, "guess": "odometry", "tilt_gate_sigma": 3.0},
-    ),
-    # the EKF with kiss-icp-noground-odom's poses as measurements in their drifting map frame
-    # (slam/lo_pose.py), on the wheels' motion; the map frame jumps where a registration fell
-    # back or disagreed with the wheels
-    "ekf-lo": ("ekf", {"update": "random", "motion": "pose"}),
-    # the same increments fused with the wheel's as the motion input (slam/increment.py):
-    # independent increments, so the heading's uncertainty grows ~5x too fast (lo_pose.py)
-    "ekf-lo-inc": ("ekf", {"update": "random", "motion": "fuse"}),
-}
 LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream ekf-lo and ekf-lo-inc take
 # ekf-lo-inc's floor on the LIDAR increment's standard deviations (x [m], y [m], yaw [rad]), added
 # to the registration's Gauss-Newton covariance (planar_motion; point-to-point on the rocks,
@@ -93,46 +63,8 @@ LO_STREAM = "kiss-icp-noground-odom"  # the KISS-ICP stream ekf-lo and ekf-lo-in
 # 0.345 m median (ekf-jcbb 0.458), 0.32-0.35 m over 2-5 cm and 0.05-0.15 deg
 LO_FLOOR = (0.03, 0.03, float(np.deg2rad(0.1)))
 LO_POSE = LoPoseModel()  # ekf-lo's pose noise and map drift (slam/lo_pose.py)
-ASSOCIATIONS = ("oracle", "nn", "jcbb")
-LANDMARK_FAMILIES = ("ekf", "graph")
-DEFAULT_VARIANTS = (
-    "dr",
-    "ekf",
-    "ekf-all",
-    "ekf-fej",
-    "ekf-all-fej",
-    "isam2",
-    "lm",
-    "kiss-icp-noground-odom",
-    "ekf-lo",
-)  # one KISS-ICP stream (kiss-icp-noground-odom, which ekf-lo takes: ~10 ms a scan);
-# kiss-icp, kiss-icp-car, kiss-icp-odom, kiss-icp-wheel and kiss-icp-noground (which diverges
-# on some seeds) beside it: ``benchmarks/bench_kiss.py``
 PAPER_SETTING = {"observations": "ideal", "association": "oracle", "slip_model": False}
 FULL_CHAIN = {"observations": "extracted", "association": "jcbb", "slip_model": True}
-
-
-def split_variant(name: str) -> tuple[str, str | None]:
-    """(base, association) of a resolved or bare variant name; KeyError if unknown."""
-    for assoc in ASSOCIATIONS:
-        base = name.removesuffix(f"-{assoc}")
-        if base != name and base in BASES and BASES[base][0] in LANDMARK_FAMILIES:
-            return base, assoc
-    if name in BASES:
-        return name, None
-    raise KeyError(name)
-
-
-def variant_family(name: str) -> str:
-    """The family (dr, ekf, graph, kiss) of a variant name."""
-    return BASES[split_variant(name)[0]][0]
-
-
-def known_variants() -> list[str]:
-    out = []
-    for base, (fam, _) in BASES.items():
-        out += [f"{base}-{a}" for a in ASSOCIATIONS] if fam in LANDMARK_FAMILIES else [base]
-    return out
 
 
 def noise_from_scenario(sc: Scenario | None, slip: bool = True) -> OdometryNoise:
@@ -156,29 +88,6 @@ def initial_covariance(sc: Scenario | None) -> np.ndarray:
     return np.diag([ic.sigma_x_m**2, ic.sigma_y_m**2, np.deg2rad(ic.sigma_yaw_deg) ** 2])
 
 
-def parse_variants(text: str | list[str], association: str = "jcbb") -> list[str]:
-    """Variant names, resolved: a bare landmark back end (``ekf``) takes ``association``
-    (``ekf-jcbb``); unknown names are a ConfigError listing the known ones."""
-    if association not in ASSOCIATIONS:
-        raise ConfigError(f"--association: {association!r} is not one of {', '.join(ASSOCIATIONS)}")
-    names = [v.strip() for v in (text.split(",") if isinstance(text, str) else text) if v.strip()]
-    out, bad = [], []
-    for v in names:
-        try:
-            base, assoc = split_variant(v)
-        except KeyError:
-            bad.append(v)
-            continue
-        lm = BASES[base][0] in LANDMARK_FAMILIES
-        out.append(f"{base}-{assoc or association}" if lm else base)
-    if bad or not names:
-        raise ConfigError(
-            f"--variants: unknown {', '.join(bad) or '(none given)'} "
-            f"(known: {', '.join(BASES)}, each landmark back end also as NAME-oracle|nn|jcbb)"
-        )
-    return list(dict.fromkeys(out))
-
-
 def resolve_setting(
     observations: str, association: str, slip_model: bool, paper: bool = False
 ) -> dict[str, Any]:
@@ -193,19 +102,6 @@ def resolve_setting(
         if setting[key] not in allowed:
             raise ConfigError(f"--{key}: {setting[key]!r} is not one of {', '.join(allowed)}")
     return setting
-
-
-def paper_variants(names: list[str] | tuple[str, ...]) -> list[str]:
-    """The variants of ``names`` to run in the paper's setting beside them: every landmark
-    back end with the oracle, dead reckoning as it is, the LIDAR-odometry variants (KISS-ICP,
-    ekf-lo) left out (the paper's EKF has wheel odometry)."""
-    out = []
-    for n in names:
-        base, _ = split_variant(n)
-        fam, opts = BASES[base]
-        if fam != "kiss" and "motion" not in opts:
-            out.append(f"{base}-oracle" if fam in LANDMARK_FAMILIES else base)
-    return list(dict.fromkeys(out))
 
 
 def setting_label(observations: str, association: str, slip_model: bool = True) -> str:
@@ -340,6 +236,8 @@ def markdown_table(metrics: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     for name, why in metrics.get("skipped", {}).items():
         lines.append(f"\n*{name}*: skipped ({why})")
+    for name, why in metrics.get("failed", {}).items():
+        lines.append(f"\n*{name}*: FAILED ({why})")
     return "\n".join(lines) + "\n"
 
 
@@ -376,15 +274,24 @@ def run_bench(
     truth = gt.planar if gt is not None else None
     ss_start, ss_choice = np.random.SeedSequence(seed).spawn(2)
     q0 = _start_pose(truth, start, sc, P0, ss_start)
-    kiss = [n for n in names if variant_family(n) == "kiss"]
-    lo = [n for n in names if "motion" in BASES[split_variant(n)[0]][1]]
+    specs = {n: spec(n) for n in names}
+    kiss = [n for n in names if specs[n].family == "kiss"]
+    lo = [n for n in names if getattr(specs[n].options, "motion", None) is not None]
     streams = kiss + [LO_STREAM] * (bool(lo) and LO_STREAM not in kiss)
     epochs, kiss_runs, skipped, (lidar, lidar_poses) = _read_epochs(
         dataset, observations, streams, q0, progress, sc
     )
-    for n in kiss + lo:
-        if n not in kiss_runs and (n in kiss or LO_STREAM not in kiss_runs):
-            skipped[n] = "the dataset has no scans"
+    available = dataset_inputs(dataset, epochs)
+    # the shared LIDAR stream's reason when only ekf-lo asked for it
+    lo_why = skipped.get(LO_STREAM) if LO_STREAM in names else skipped.pop(LO_STREAM, None)
+    for n in names:  # a variant whose inputs the dataset lacks is skipped, with the reason
+        why = missing_inputs(n, available)
+        if why is None and n in kiss and n not in kiss_runs:
+            why = skipped.get(n, "the dataset has no scans")
+        if why is None and n in lo and LO_STREAM not in kiss_runs:
+            why = lo_why or "the dataset has no scans"
+        if why is not None:
+            skipped[n] = why
     true_ids, true_slip = truth_stream(dataset, observations)
     rocks = dataset.landmarks
     rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
@@ -400,13 +307,28 @@ def run_bench(
         lidar=lidar,
         lidar_poses=lidar_poses,
         names=tuple(names),
+        dataset=dataset,
+        association=association,
     )
     estimates: dict[str, Estimate] = {}
+    failed: dict[str, str] = {}
     for n in names:
+        if n in skipped:
+            continue
         t0 = time.perf_counter()
-        # only oracle variants see the truth's ids
-        est = run.variant(n, true_ids if split_variant(n)[1] == "oracle" else None)
-        if est is None:
+        try:
+            # only oracle variants see the truth's ids
+            est = run.variant(n, true_ids if split_variant(n)[1] == "oracle" else None)
+        except Exception as err:  # one variant's failure must not take the others' results
+            log.warning("%s failed: %s: %s", n, type(err).__name__, err)
+            failed[n] = f"{type(err).__name__}: {err}"
+            continue
+        if not isinstance(est, Estimate):
+            failed[n] = f"returned {type(est).__name__}, not an Estimate"
+            continue
+        bad = _estimate_problem(est, len(epochs))
+        if bad is not None:
+            failed[n] = bad
             continue
         est.name = n
         estimates[n] = est
@@ -423,9 +345,13 @@ def run_bench(
         "noise": _noise_json(noise),
     }
     scored = {
-        n: {"observations": observations if variant_family(n) != "kiss" else "scans"}
+        n: {"observations": _observations_used(specs[n], observations)}
         | score(e, truth, rocks_xy, true_ids, true_slip)
-        | {"association": _used_association(e)}
+        | {
+            "association": _used_association(e),
+            "variant": {"base": specs[n].name, "source": specs[n].source},
+            "variant_options": specs[n].options_json(),
+        }
         for n, e in estimates.items()
     }
     metrics: dict[str, Any] = {
@@ -439,6 +365,8 @@ def run_bench(
         "variants": scored,
         "skipped": skipped,
     }
+    if failed:
+        metrics["failed"] = failed
     metrics = clean_json(metrics | _ratios(metrics["variants"], association, truth))
     if out is not None:
         _write_outputs(Path(out), metrics, estimates, truth, rocks_xy, figures)
@@ -489,21 +417,52 @@ class _Run:
     lidar: list
     lidar_poses: np.ndarray | None = None  # LO_STREAM's base poses in its map frame
     names: tuple[str, ...] = ()  # the run's variants
+    dataset: Dataset | None = None  # for the scans a plug-in asks for (read lazily)
+    association: str = "jcbb"  # the run's association setting
     graph_pair: dict[str, Estimate] = field(default_factory=dict)  # the pair's other estimate
 
     def variant(self, n: str, ids: Any) -> Estimate | None:
         """The estimate of variant ``n`` (None: it cannot run on this dataset)."""
         base, assoc = split_variant(n)
-        fam, opts = BASES[base]
-        if fam == "dr":
+        s = spec(n)
+        if s.family == "dr":
             return run_dead_reckoning(self.epochs, self.q0, self.P0, self.noise)
-        if fam == "ekf":
+        if s.family == "ekf":
+            opts = {k: v for k, v in asdict(s.options).items() if v is not None}
             return self._ekf(n, opts, assoc, ids)
-        if fam == "graph":
-            return self._graph(n, base, opts, assoc, ids)
+        if s.family == "graph":
+            return self._graph(n, base, s.options, assoc, ids)
+        if s.family == "plugin":
+            return self._plugin(n, s)
         return self.kiss_runs.get(n)
 
-    def _graph(self, n: str, base: str, opts: dict, assoc: str | None, ids: Any) -> Estimate:
+    def _plugin(self, n: str, s: Any) -> Estimate:
+        """A plug-in's estimate from the sensor stream (``EstimatorInputs``), never the truth."""
+        from roverslam.slam.estimate import EstimatorInputs
+
+        sc = self.dataset.scenario if self.dataset is not None else None
+        inputs = EstimatorInputs(
+            name=n,
+            epochs=tuple(self.epochs),
+            q0=self.q0.copy(),
+            P0=self.P0.copy(),
+            noise=self.noise,
+            association=self.association,
+            seed=self.choice_seed,
+            T_base_lidar=np.array(self.dataset.T_base_lidar) if self.dataset else np.eye(4),
+            scans=_LazyScans(self.dataset) if "scans" in s.needs and self.dataset else None,
+            options=s.options,
+            sensors=sc.sensors.model_copy(deep=True) if sc is not None else None,
+        )
+        t0 = time.perf_counter()
+        est = s.load()(inputs)
+        if isinstance(est, Estimate) and not est.runtime_s:
+            est.runtime_s = time.perf_counter() - t0
+        if isinstance(est, Estimate) and not est.n_steps:
+            est.n_steps = len(self.epochs)
+        return est
+
+    def _graph(self, n: str, base: str, opts: Any, assoc: str | None, ids: Any) -> Estimate:
         """A graph variant; ``isam2`` and ``lm`` in one run share one front-end pass
         (``run_isam2_and_lm``: each estimate as its own run would give it)."""
         from roverslam.slam.graph import run_graph, run_isam2_and_lm
@@ -516,18 +475,24 @@ class _Run:
             "ids": ids,
             "landmark_walk_m": self.ekf_options["landmark_walk_m"],
         }
-        pair = {"isam2": f"lm-{assoc}", "lm": f"isam2-{assoc}"}[base]
+        pair = {"isam2": f"lm-{assoc}", "lm": f"isam2-{assoc}"}.get(base)
         if pair in self.names:
-            lm_init = BASES["lm"][1]["lm_init"]
+            lm_init = spec("lm").options.lm_init
             isam2, lm = run_isam2_and_lm(
                 self.epochs, self.q0, self.P0, self.noise, lm_init=lm_init, **kw
             )
             mine, other = (isam2, lm) if base == "isam2" else (lm, isam2)
             self.graph_pair[pair] = other
             return mine
-        lm_init = opts.get("lm_init", "dead-reckoning")
         return run_graph(
-            self.epochs, self.q0, self.P0, self.noise, opts["solver"], name=n, lm_init=lm_init, **kw
+            self.epochs,
+            self.q0,
+            self.P0,
+            self.noise,
+            opts.solver,
+            name=n,
+            lm_init=opts.lm_init,
+            **kw,
         )
 
     def _ekf(self, n: str, opts: dict, assoc: str | None, ids: Any) -> Estimate | None:
@@ -582,6 +547,21 @@ class _Run:
         return est
 
 
+class _LazyScans(Sequence):
+    """A dataset's point clouds, read one at a time when a plug-in asks (no truth in a Scan)."""
+
+    def __init__(self, dataset: Dataset) -> None:
+        self._ds = dataset
+
+    def __len__(self) -> int:
+        return len(self._ds)
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        return self._ds[i].scan
+
+
 def _ratios(variants: dict, association: str, truth: np.ndarray | None) -> dict[str, Any]:
     """Dead reckoning's final error over the EKF's (the paper's order-of-magnitude claim)."""
     dr, ekf = variants.get("dr"), variants.get(f"ekf-{association}")
@@ -595,6 +575,33 @@ def _ratios(variants: dict, association: str, truth: np.ndarray | None) -> dict[
             / max(ekf["final_error_origin_m"], 1e-12),
         }
     }
+
+
+def dataset_inputs(dataset: Dataset, epochs: list[Epoch]) -> frozenset[str]:
+    """The sensor inputs (variants.INPUTS) of a run: the dataset's streams
+    (``Dataset.sensor_streams``), odometry only where the epochs hold samples."""
+    have = set(dataset.sensor_streams)
+    if not any(e.odometry for e in epochs):
+        have.discard("odometry")
+    return frozenset(have)
+
+
+def _observations_used(s: Any, observations: str) -> str:
+    """What metrics.json records as the variant's observations."""
+    if "observations" in s.needs:
+        return observations
+    return "scans" if "scans" in s.needs else "none"
+
+
+def _estimate_problem(est: Estimate, n_epochs: int) -> str | None:
+    """Why an estimate cannot be scored (a plug-in's contract: one finite pose per epoch)."""
+    poses = np.asarray(est.poses, dtype=float) if est.poses is not None else np.zeros((0, 3))
+    if poses.shape != (n_epochs, 3):
+        return f"poses of shape {poses.shape}, expected ({n_epochs}, 3): one (x, y, psi) an epoch"
+    if not np.all(np.isfinite(poses)):
+        k = int(np.argmin(np.all(np.isfinite(poses), axis=1)))
+        return f"a non-finite pose at epoch {k}"
+    return None
 
 
 def _used_association(est: Estimate) -> str | None:
@@ -623,8 +630,9 @@ def kiss_options(base: str, sc: Scenario | None) -> Any:
     settings (rover preset only; a setting the scenario gives overrides the entry's)."""
     from roverslam.slam.lidar_odometry import KissOptions
 
-    opts = dict(BASES[base][1])
-    if opts.pop("preset", "rover") == "car":
+    kv = spec(base).options
+    opts = kv.switches()
+    if kv.preset == "car":
         return KissOptions.car_default(**opts)
     sc = sc or Scenario()
     imu = {  # the IMU's stated noise

@@ -14,6 +14,7 @@ from roverslam.app import (
     OBSERVATIONS_OPT,
     OUT_OPT,
     PAPER_OPT,
+    PLUGIN_OPT,
     SLIP_MODEL_OPT,
     app,
     emit_json,
@@ -29,7 +30,7 @@ ASSERT_OPT = typer.Option([], "--assert", help="Gate, e.g. 'ekf.final_error_m < 
 BASELINE_OPT = typer.Option(None, "--baseline", help="An earlier metrics.json to compare with.")
 
 
-# the names are the registry's (roverslam.bench.BASES), filled in when the help is shown
+# the names are the registry's (roverslam/variants.py), filled in when the help is shown
 VARIANTS_HELP = (
     "Comma-separated: {names}. A landmark back end takes --association unless named with its "
     "own: ekf-oracle, ekf-all-nn, isam2-jcbb, ... KISS-ICP's settings: the scenario's "
@@ -42,11 +43,11 @@ class _BenchCommand(TyperCommand):
     is shown, so that starting the CLI does not import the estimators."""
 
     def format_help(self, ctx: typer.Context, formatter: Any) -> None:
-        from roverslam.bench import BASES, DEFAULT_VARIANTS
+        from roverslam.variants import DEFAULT_VARIANTS, registry
 
         for p in self.params:
             if p.name == "variants" and isinstance(p, TyperOption):
-                p.help = VARIANTS_HELP.format(names=", ".join(BASES))
+                p.help = VARIANTS_HELP.format(names=", ".join(registry()))
                 p.show_default = ",".join(DEFAULT_VARIANTS)
         return super().format_help(ctx, formatter)
 
@@ -82,30 +83,37 @@ def bench(
     gates: list[str] = ASSERT_OPT,
     baseline: Path | None = BASELINE_OPT,
     tolerance: str = typer.Option("10%", "--tolerance", help="Baseline tolerance (10% or 0.1)."),
+    plugins: list[str] = PLUGIN_OPT,
     json_: bool = JSON_OPT,
 ) -> None:
     """Run SLAM variants, write metrics.json/.md, poses (TUM, KITTI) and Figs. 5, 6, 7a, 7b.
 
-    Exit 1 when a gate fails (each failed gate named with its figures), 2 on bad input.
+    Exit 1 when a gate fails (each failed gate named with its figures) or a variant failed
+    (its error in metrics.json, the others' results written), 2 on bad input.
     """
-    from roverslam.bench import DEFAULT_VARIANTS, parse_variants, resolve_setting, run_bench
+    from roverslam.bench import resolve_setting, run_bench
     from roverslam.datasets.errors import ConfigError
-    from roverslam.slam.gates import (
-        check_assertions,
-        check_baseline,
-        parse_assertion,
-        parse_tolerance,
-        read_metrics,
+    from roverslam.slam.gates import check_assertions, check_baseline, parse_tolerance, read_metrics
+    from roverslam.variants import (
+        DEFAULT_VARIANTS,
+        load_plugins,
+        parse_variants,
+        resolve_gates,
+        resolve_metrics_names,
     )
 
+    load_plugins(plugins)
     setting = resolve_setting(observations, association, slip_model, paper)
     names = parse_variants(
         list(DEFAULT_VARIANTS) if variants is None else variants, setting["association"]
     )
-    for g in gates:  # malformed gates fail before any work
-        parse_assertion(g)
+    # gates and the baseline name variants as the user typed them (ekf for ekf-jcbb): resolved,
+    # and checked against the run's variants, before any work
+    gates = resolve_gates(gates, setting["association"], names)
     tol = parse_tolerance(tolerance)
     base = read_metrics(baseline) if baseline is not None else None
+    if base is not None:
+        base = resolve_metrics_names(base, setting["association"])
     for field, value, allowed in (
         ("--start", start, ("sampled", "truth")),
         ("--order", order, ("update-first", "insert-first")),
@@ -115,7 +123,8 @@ def bench(
     if synthetic == (dataset is not None):
         raise ConfigError("give a DATASET folder or --synthetic (one of them)")
     if dataset is not None and str(dataset).startswith("gtsam:"):
-        _bench_real(str(dataset), out, json_)
+        real = None if variants is None else parse_variants(variants, setting["association"])
+        _bench_real(str(dataset), out, json_, real)
         return
     ds = _bench_dataset(dataset, names, seed, synthetic_scans, epochs)
     metrics = run_bench(
@@ -133,6 +142,7 @@ def bench(
     failures = check_assertions(gates, metrics)
     if base is not None:
         failures += check_baseline(metrics, base, tol)
+    failures += [f"FAILED variant {n}: {why}" for n, why in metrics.get("failed", {}).items()]
     _report(metrics, out, base, failures, json_)
 
 
@@ -145,10 +155,10 @@ def _bench_dataset(
         from roverslam.synthetic import synthetic_dataset
 
         return synthetic_dataset(seed=seed, scans=scans, n_epochs=epochs)
-    from roverslam.bench import variant_family
     from roverslam.datasets import open as open_dataset
+    from roverslam.variants import spec
 
-    wants_scans = any(variant_family(n) == "kiss" for n in names)
+    wants_scans = any("scans" in spec(n).needs for n in names)
     try:
         return open_dataset(dataset) if wants_scans else open_dataset(dataset, scans=False)
     except TypeError:
@@ -176,7 +186,7 @@ def _report(metrics: dict, out: Path, base: dict | None, failures: list[str], js
         raise typer.Exit(1)
 
 
-def _bench_real(name: str, out: Path, json_: bool) -> None:
+def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = None) -> None:
     """``roverslam bench gtsam:victoria_park``: real data, scored against batch LM with the
     file's association (roverslam/realdata.py); metrics.json, metrics.md, poses (TUM, the pose
     index as the time stamp) and the map figure."""
@@ -187,7 +197,7 @@ def _bench_real(name: str, out: Path, json_: bool) -> None:
     from roverslam.datasets.io import atomic_write_bytes
 
     ds = open_dataset(name)
-    report = R.benchmark(ds)
+    report = R.benchmark(ds, R.VARIANTS if variants is None else variants)
     out = ensure_out(out)
     (out / "poses").mkdir(exist_ok=True)
     files = {n: _write_poses(e, out / "poses") for n, e in report.estimates.items()}
@@ -196,7 +206,10 @@ def _bench_real(name: str, out: Path, json_: bool) -> None:
     ref = report.reference
     files["map"] = str(
         viz.plot_slam(
-            report.estimates.get("ekf-jcbb", ref), ref.poses, ref.landmark_xy, out / "map.png"
+            report.estimates.get("ekf-all-fej-jcbb", ref),
+            ref.poses,
+            ref.landmark_xy,
+            out / "map.png",
         )
     )
     metrics = report.to_dict() | {"files": files}
@@ -206,3 +219,26 @@ def _bench_real(name: str, out: Path, json_: bool) -> None:
         emit_json(metrics)
     else:
         typer.echo(R.format_table(report))
+
+
+@app.command("variants")
+def variants_(plugins: list[str] = PLUGIN_OPT, json_: bool = JSON_OPT) -> None:
+    """List every SLAM variant, built-in and plug-in: what it is and which inputs it needs.
+
+    A landmark back end runs as NAME-oracle, NAME-nn or NAME-jcbb; its bare name takes the
+    run's --association. (*) marks the bench's defaults.
+    """
+    from roverslam.variants import describe, load_plugins
+
+    load_plugins(plugins)
+    rows = describe()
+    if json_:
+        emit_json({"variants": rows})
+        return
+    width = max(len(r["name"]) for r in rows) + 2
+    for r in rows:
+        mark = "*" if r["default"] else " "
+        typer.echo(f"{mark} {r['name']:<{width}}{r['description']}")
+        assoc = "; runs as NAME-oracle|nn|jcbb" if len(r["runs_as"]) > 1 else ""
+        src = "" if r["source"] == "built-in" else f"; from {r['source']}"
+        typer.echo(f"  {'':<{width}}needs {', '.join(r['needs'])}{assoc}{src}")

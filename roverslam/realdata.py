@@ -21,9 +21,12 @@ is scored against it:
   joined ids are a fact of the report (``reference_ids_joined``); the estimators never see
   them.
 
-Variants (``VARIANTS``): ``dr``; ``ekf-nn``, ``ekf-jcbb``, ``ekf-oracle`` (EKF with every
-re-observed landmark per epoch, ``update="all"``, and first-estimates Jacobians, ``fej=True``);
-``isam2-oracle``, ``isam2-jcbb``, ``isam2-nn``; ``lm-oracle`` (the reference) and ``lm-jcbb``.
+Variants (``VARIANTS``; the names and options are the registry's, roverslam/variants.py):
+``dr``; ``ekf-all-fej-nn``, ``ekf-all-fej-jcbb``, ``ekf-all-fej-oracle`` (EKF with every
+re-observed landmark per epoch and first-estimates Jacobians); ``isam2-oracle``,
+``isam2-jcbb``, ``isam2-nn``; ``lm-oracle`` (the reference) and ``lm-jcbb``. Any other EKF
+without slip state or LIDAR odometry runs too (``--variants``), with the same real-data
+settings (gates, noise, iSAM2 batching), which ``metrics.json`` records.
 The odometry noise comes from the file (``noise_for``) and so do the measurement
 covariances, scaled by ``NOISE_SCALE`` and ``MEASUREMENT_SCALE`` except for the graphs with the
 file's association (see there); the start is the file's first pose (the origin) with a
@@ -41,6 +44,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from roverslam.datasets.dataset import Dataset
+from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.gtsam_data import GtsamDataset, RangeOnlyData
 from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
@@ -58,9 +62,9 @@ from roverslam.slam.motion import OdometryNoise
 
 VARIANTS = (
     "dr",
-    "ekf-nn",
-    "ekf-jcbb",
-    "ekf-oracle",
+    "ekf-all-fej-nn",
+    "ekf-all-fej-jcbb",
+    "ekf-all-fej-oracle",
     "isam2-oracle",
     "isam2-jcbb",
     "lm-oracle",
@@ -298,10 +302,12 @@ def run_variant(
     file gives them (``epochs_for``), ``noise`` and ``measurement_scale`` override the
     defaults of the module doc."""
     from roverslam.slam.ekf import EkfOptions, run_ekf
+    from roverslam.variants import spec, split_variant
 
     epochs = epochs_for(dataset) if epochs is None else epochs
-    back, _, assoc = name.partition("-")
-    file_graph = back in ("isam2", "lm") and assoc == "oracle"  # the reference and its twin
+    base, assoc = split_variant(name)
+    s = spec(name)
+    file_graph = s.family == "graph" and assoc == "oracle"  # the reference and its twin
     if noise is None:
         noise = noise_for(dataset, (1.0, 1.0) if file_graph else None)
     if measurement_scale is None:
@@ -309,12 +315,20 @@ def run_variant(
     epochs = scale_measurements(epochs, measurement_scale)
     q0, P0 = start_for(dataset)
     ids = file_ids(dataset) if assoc == "oracle" else None
-    if name == "dr":
+    if s.family == "dr":
         return run_dead_reckoning(epochs, q0, P0, noise)
-    if back == "ekf" and assoc in ("nn", "jcbb", "oracle"):
-        opts = EkfOptions(update="all", association=assoc, gating=gating, fej=True)  # type: ignore[arg-type]
+    if s.family == "ekf" and s.options.motion is None and not s.options.slip_state:
+        o = s.options
+        opts = EkfOptions(
+            update=o.update,
+            fej=o.fej,
+            joseph=bool(o.joseph),
+            order=o.order or "insert-first",
+            association=assoc,  # type: ignore[arg-type]
+            gating=gating,
+        )
         return run_ekf(epochs, q0, P0, noise, opts, name=name, ids=ids)
-    if back in ("isam2", "lm") and assoc in ("nn", "jcbb", "oracle"):
+    if s.family == "graph":
         from roverslam.slam.graph import run_graph
 
         return run_graph(
@@ -322,7 +336,7 @@ def run_variant(
             q0,
             P0,
             noise,
-            back,  # type: ignore[arg-type]
+            s.options.solver,
             name=name,
             online_marginals=False,
             association=assoc,  # type: ignore[arg-type]
@@ -330,11 +344,14 @@ def run_variant(
             ids=ids,
             # LM from dead reckoning (over 100 m off on Victoria Park) converges to a local
             # minimum; started from iSAM2's solution of the same graph it reaches the optimum
-            lm_init="isam2" if back == "lm" else "dead-reckoning",
+            lm_init=s.options.lm_init,
             update_every=ISAM2_UPDATE_EVERY,
             relinearize_skip=ISAM2_RELINEARIZE_SKIP,
         )
-    raise ValueError(f"unknown variant {name!r} (known: {', '.join(VARIANTS + OPTIONAL_VARIANTS)})")
+    raise ConfigError(
+        f"variant {name!r} does not run on real data (it needs "
+        f"{', '.join(s.needs)}; the EKFs without slip state or LIDAR odometry, isam2, lm and dr do)"
+    )
 
 
 def score(
@@ -436,8 +453,30 @@ def benchmark(
     for name in variants:
         est = ref if name == REFERENCE else run_variant(dataset, name, epochs=epochs, gating=gating)
         report.estimates[name] = est
-        report.rows[name] = score(est, ref, ids, n_lm, joins)
+        report.rows[name] = score(est, ref, ids, n_lm, joins) | _options_record(name)
     return report
+
+
+def _options_record(name: str) -> dict:
+    """What metrics.json records of the options a variant ran with on real data."""
+    from roverslam.variants import spec, split_variant
+
+    s, (_, assoc) = spec(name), split_variant(name)
+    out: dict = {"variant_options": s.options_json()}
+    if s.family == "graph":
+        file_graph = assoc == "oracle"
+        out["real_data_options"] = {
+            "update_every": ISAM2_UPDATE_EVERY,
+            "relinearize_skip": ISAM2_RELINEARIZE_SKIP,
+            "noise_scale": [1.0, 1.0] if file_graph else list(NOISE_SCALE),
+            "measurement_scale": 1.0 if file_graph else MEASUREMENT_SCALE,
+        }
+    elif s.family == "ekf":
+        out["real_data_options"] = {
+            "noise_scale": list(NOISE_SCALE),
+            "measurement_scale": MEASUREMENT_SCALE,
+        }
+    return out
 
 
 def _fmt(v: object, digits: int = 3) -> str:

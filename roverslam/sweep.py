@@ -73,18 +73,23 @@ def run_one(
     bench_options: dict[str, Any],
     keep_data: bool = False,
     paper_variants: list[str] | None = None,
+    plugins: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """One Monte Carlo run: generate the dataset, bench the variants, write metrics.json and
     coverage.json (the extraction's recall against the ideal sensor, perception/evaluation.py);
     with ``paper_variants``, also bench those in the paper's setting into ``paper/``. The
     dataset is written without its scans (``generate(point_files=False)``: the same
-    observations) unless it is kept or a variant registers scans (KISS-ICP)."""
-    from roverslam.bench import PAPER_SETTING, run_bench, variant_family
+    observations) unless it is kept or a variant registers scans (KISS-ICP). ``plugins``:
+    the ``--plugin module:attr`` references, loaded in this process (a pool's or Dask's
+    worker) before the variants are looked up; entry-point plug-ins load by themselves."""
+    from roverslam.bench import PAPER_SETTING, run_bench
     from roverslam.datasets.format import has_point_files, read_manifest, started_with_point_files
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.generate import generate
     from roverslam.perception.evaluation import dataset_coverage
+    from roverslam.variants import load_plugins, spec
 
+    load_plugins(plugins)
     rd = run_dir(out, index)
     done = read_metrics(rd / "metrics.json")
     paper = read_metrics(rd / "paper" / "metrics.json") if paper_variants else None
@@ -92,7 +97,7 @@ def run_one(
     if done is not None and (paper is not None or not paper_variants) and coverage is not None:
         return _result(index, seed, done, paper, coverage, skipped=True)
     data = rd / "dataset"
-    scans = any(variant_family(n) == "kiss" for n in variants)
+    scans = any("scans" in spec(n).needs for n in variants)
     try:
         manifest = read_manifest(data)
     except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
@@ -231,14 +236,19 @@ def sweep(
     keep_data: bool = False,
     progress: bool = False,
     paper_variants: list[str] | None = None,
+    plugins: tuple[str, ...] | list[str] = (),
 ) -> dict[str, Any]:
     """Run every seed (skipping finished ones), then write ``summary.json``/``summary.csv``
     and the error-against-distance plot; returns the summary. ``paper_variants``: also bench
     these in the paper's setting (ideal observations, oracle association) on the same data,
-    summarised apart (``table_paper``)."""
+    summarised apart (``table_paper``). ``plugins``: ``--plugin module:attr`` references,
+    loaded here and in every worker."""
     from tqdm import tqdm
 
-    from roverslam.bench import parse_variants
+    from roverslam.variants import load_plugins, parse_variants
+
+    plugins = tuple(plugins)
+    load_plugins(plugins)
 
     out = Path(out)
     try:
@@ -259,7 +269,7 @@ def sweep(
         if todo:
             with contextlib.ExitStack() as stack:
                 ex = executor or stack.enter_context(make_executor(1))
-                args = (variants, out, opts, keep_data, paper_variants)
+                args = (variants, out, opts, keep_data, paper_variants, plugins)
                 futs = [ex.submit(run_one, scenario, i, s, *args) for i, s in todo]
                 for fut in as_completed(futs):
                     results.append(fut.result())
@@ -272,6 +282,7 @@ def sweep(
         "root_seed": root,
         "runs": [runs.start, runs.stop],
         "variants": variants,
+        "plugins": list(plugins),
         "seeds": {f"seed-{r['index']:04d}": r["seed"] for r in results},
         "skipped": sum(r["skipped"] for r in results),
         "setting": results[0]["metrics"]["options"].get("setting") if results else None,

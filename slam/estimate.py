@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.dataset import Frame
-from roverslam.datasets.records import OdometryStep, RangeBearing
+from roverslam.datasets.records import OdometryStep, RangeBearing, Scan
 
 Array = NDArray[np.float64]
 ObservationKind = Literal["ideal", "extracted"]
@@ -27,6 +27,27 @@ class Epoch:
     t: float  # [s] mission time of the epoch
     odometry: tuple[OdometryStep, ...]  # samples in (t_previous, t]
     observations: tuple[RangeBearing, ...]  # range/bearing, lidar at the rover's planar pose
+
+
+@dataclass(frozen=True)
+class EstimatorInputs:
+    """What a plug-in estimator is given (``estimate(inputs) -> Estimate``): the sensor stream
+    and the run's settings, the same that the built-ins get; never the truth.
+
+    The start ``q0`` is the run's (a draw from ``P0`` around the mission's start, seeded), so
+    every variant of a run starts from the same pose."""
+
+    name: str  # the variant's name, for ``Estimate.name``
+    epochs: tuple[Epoch, ...]  # odometry, IMU and range/bearing observations per LIDAR epoch
+    q0: Array  # (3,) start pose (x [m], y [m], psi [rad]), world frame
+    P0: Array  # (3, 3) its covariance
+    noise: Any  # slam/motion.py OdometryNoise: the odometry and IMU noise (and slip) model
+    association: str  # the run's association setting (nn | jcbb); plug-ins associate themselves
+    seed: int  # for any random choice (numpy.random.default_rng(seed))
+    T_base_lidar: Array  # (4, 4) the LIDAR's mount on the rover base
+    scans: Sequence[Scan] | None = None  # aligned with ``epochs``; None unless the spec needs
+    options: Any = None  # the variant's options (its VariantSpec.options)
+    sensors: Any = None  # the scenario's sensor settings (datasets/config.py), None if unknown
 
 
 def epoch_from_frame(frame: Frame, observations: ObservationKind = "ideal") -> Epoch:

@@ -71,12 +71,12 @@ def test_bench_help_names_the_registrys_variants_without_importing_it_at_start()
     import subprocess
     import sys
 
-    from roverslam.bench import BASES, DEFAULT_VARIANTS
+    from roverslam.variants import BUILTINS, DEFAULT_VARIANTS
 
     res = runner.invoke(app, ["bench", "--help"], env={"COLUMNS": "2000"})
     assert res.exit_code == 0
     text = " ".join(res.output.replace("│", " ").split())
-    assert ", ".join(BASES) in text and ",".join(DEFAULT_VARIANTS) in text
+    assert ", ".join(s.name for s in BUILTINS) in text and ",".join(DEFAULT_VARIANTS) in text
     # the names are read when the help is shown: starting the CLI imports no estimator
     probe = "import sys, roverslam.cli; print('roverslam.bench' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)

@@ -85,7 +85,7 @@ def test_joined_ids_raise_precision_of_an_associator_that_merges_the_double_name
 @pytest.fixture(scope="module")
 def prefix_report() -> R.RealDataReport:
     ds = open_gtsam("victoria_park", max_poses=PREFIX)
-    return R.benchmark(ds, ["ekf-jcbb", "isam2-oracle", "lm-oracle"])
+    return R.benchmark(ds, ["ekf-all-fej-jcbb", "isam2-oracle", "lm-oracle"])
 
 
 def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
@@ -103,7 +103,7 @@ def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
     # full run's reference, never seen in the same epoch), which any associator with a 0.3 m
     # measurement noise joins, and labels a measurement of pose 413 with a tree 7 m from it
     # (bench_victoria.py lists both)
-    ekf = rows["ekf-jcbb"]
+    ekf = rows["ekf-all-fej-jcbb"]
     assert ekf["pair_precision"] > 0.9 and ekf["pair_recall"] > 0.98
     # the scoring's own test for a double name: on this prefix's reference only 108/756 lies
     # within 1 m (measured 0.56 m; 34/189 1.2 m and 41/179 1.5 m, from fewer sightings)
@@ -115,7 +115,7 @@ def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
     assert abs(ekf["landmarks"] - n_ids) <= 0.1 * n_ids
     assert ekf["ate_origin_m"] < 4.0
     table = R.format_table(prefix_report)
-    assert "| ekf-jcbb |" in table and "pair precision" in table
+    assert "| ekf-all-fej-jcbb |" in table and "pair precision" in table
 
 
 def test_estimates_do_not_read_the_files_ids() -> None:
@@ -127,8 +127,8 @@ def test_estimates_do_not_read_the_files_ids() -> None:
             for t in ds.truths
         ),
     )
-    a = R.run_variant(ds, "ekf-jcbb")
-    b = R.run_variant(scrambled, "ekf-jcbb")
+    a = R.run_variant(ds, "ekf-all-fej-jcbb")
+    b = R.run_variant(scrambled, "ekf-all-fej-jcbb")
     assert_array_equal(a.poses, b.poses)
     assert_array_equal(a.landmark_xy, b.landmark_xy)
 
@@ -140,8 +140,12 @@ def test_noise_comes_from_the_file() -> None:
     tuned = R.noise_for(ds)  # the variants that associate (realdata.NOISE_SCALE)
     assert tuned.sigma_d_m == pytest.approx(R.NOISE_SCALE[0] * raw.sigma_d_m)
     assert tuned.sigma_yaw_rad == pytest.approx(R.NOISE_SCALE[1] * raw.sigma_yaw_rad)
-    with pytest.raises(ValueError, match="unknown variant"):
+    from roverslam.datasets.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown variant 'ekf-magic'"):
         R.run_variant(ds, "ekf-magic")
+    with pytest.raises(ConfigError, match="does not run on real data"):
+        R.run_variant(ds, "kiss-icp")
 
 
 def test_measurement_covariances_are_scaled_for_the_variants_that_associate() -> None:

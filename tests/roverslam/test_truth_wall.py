@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from roverslam.datasets.dataset import InMemoryDataset
 
-from roverslam.bench import BASES, LANDMARK_FAMILIES, run_bench
+from roverslam.bench import run_bench
 from roverslam.synthetic import synthetic_dataset
+from roverslam.variants import BUILTINS
 
 
 def _scrambled(ds: InMemoryDataset, seed: int) -> InMemoryDataset:
@@ -57,11 +58,11 @@ def _poses(ds: InMemoryDataset, variants: list[str], out: Path) -> dict[str, byt
 
 def _all(assoc: tuple[str, ...]) -> list[str]:
     names = []
-    for base, (fam, _) in BASES.items():
-        if fam in LANDMARK_FAMILIES:
-            names += [f"{base}-{a}" for a in assoc]
+    for s in BUILTINS:
+        if s.associates:
+            names += [f"{s.name}-{a}" for a in assoc]
         elif "oracle" not in assoc:
-            names.append(base)
+            names.append(s.name)
     return names
 
 

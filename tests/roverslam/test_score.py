@@ -267,3 +267,23 @@ def test_a_foreign_out_folder_is_refused_naming_its_files(folder, tmp_path) -> N
     (out / "metrics.json").write_text('{"variants": {}}')  # a bench run's, not a score run's
     code, _, err = _score(str(folder), "--traj", f"t={good}", "--out", str(out))
     assert code == 2 and "metrics.json" in err, err
+
+
+def test_lidar_covariance_carried_to_the_base_matches_central_differences() -> None:
+    from roverslam.datasets.geometry import invert, planar_from_se3
+
+    from roverslam.score import planar_base
+    from tests.conftest import numerical_jacobian
+
+    mount = se3_from_planar(0.4, -0.3, 0.7, 1.1)  # level: the first-order map is exact
+    q_l = np.array([3.0, -2.0, 0.9])
+    cov6 = np.zeros((1, 6, 6))
+    P_l = np.array([[0.04, 0.01, 0.002], [0.01, 0.09, -0.001], [0.002, -0.001, 0.0004]])
+    cov6[np.ix_([0], [0, 1, 5], [0, 1, 5])] = P_l
+    T_l = se3_from_planar(*q_l)[None]
+    tr = tio.TrajectoryFile(Path("x"), "bag", np.zeros(1), T_l, cov6, ("message 1",), "stamps")
+    _, P_b = planar_base(tr, "lidar", mount)
+    J = numerical_jacobian(
+        lambda q: planar_from_se3(se3_from_planar(*q) @ invert(mount)), q_l, eps=1e-6
+    )
+    assert_allclose(P_b[0], J @ P_l @ J.T, atol=1e-10)

@@ -127,6 +127,12 @@ def test_cli_generate_refuses_to_overwrite_and_exports(
     assert (tmp_path / "cli" / "velodyne" / "000000.bin").read_bytes() == (
         ref / "velodyne" / "000000.bin"
     ).read_bytes()
+    # --force replaces its own dataset: the same bytes again
+    res = runner.invoke(
+        app, ["generate", str(sc), "--out", str(tmp_path / "cli"), "-j", "1", "--force"]
+    )
+    assert res.exit_code == 0, res.output
+    assert _files(tmp_path / "cli") == _files(ref)
     res = runner.invoke(app, ["export", str(ref), "--out", str(tmp_path / "bag"), "--json"])
     assert res.exit_code == 0, res.output
     msgs = json.loads(res.stdout)["messages"]

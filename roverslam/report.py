@@ -124,12 +124,14 @@ def render_report(
             '<section id="leaderboard"><h2>Leaderboard</h2><p>No variant ran.</p></section>'
         )
     body.append(_skipped_section(metrics.get("skipped")))
-    for label, table in stat_tables:
-        body.append(_stats_section(page, label, table))
-    body.append(_pairs_section(page, list(_find_pairs(metrics))))
+    for path, table in stat_tables:
+        body.append(_stats_section(page, _table_label(path), table))
+    pairs = list(_find_pairs(metrics))
+    body.append(_pairs_section(page, pairs))
     if boxes:
         body.append(_figures_section("boxplots", "Box plots", boxes, []))
-    body.append(_run_section(metrics, stat_tables))
+    # the top-level keys holding tables or pairs are shown above, not again under "Run"
+    body.append(_run_section(metrics, {p[0] for p, _ in stat_tables + pairs}))
     if isinstance(variants, Mapping) and variants:
         body.append(_notes_section(variants))
     body.append(_figures_section("figures", "Figures", plain, missing or []))
@@ -197,7 +199,8 @@ def _png_paths(obj: Any, keys: tuple[str, ...] = ()) -> Iterator[tuple[str, str]
         return
     if isinstance(obj, str):
         if obj.lower().endswith(".png"):
-            yield ".".join(keys) or "figure", obj
+            shown = keys[1:] if keys[:1] == ("files",) and len(keys) > 1 else keys
+            yield ".".join(shown) or "figure", obj
     elif isinstance(obj, Mapping):
         for k, v in obj.items():
             yield from _png_paths(v, (*keys, str(k)))
@@ -426,25 +429,37 @@ def _is_stat_table(d: Any) -> bool:
     )
 
 
+def _children(obj: Any) -> Iterator[tuple[str, Any]]:
+    """(label, value) of a dict's items or a list's items (an item named by its ``name``)."""
+    if isinstance(obj, Mapping):
+        for k, v in obj.items():
+            yield str(k), v
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            name = v.get("name") if isinstance(v, Mapping) else None
+            yield (name if isinstance(name, str) and name else str(i)), v
+
+
 def _find_stat_tables(
     obj: Any, keys: tuple[str, ...] = ()
-) -> Iterator[tuple[str, Mapping[str, Any]]]:
-    if len(keys) > MAX_DEPTH or not isinstance(obj, Mapping):
+) -> Iterator[tuple[tuple[str, ...], Mapping[str, Any]]]:
+    """(key path, table) of every statistics table in ``obj``, outside bench's own keys."""
+    if len(keys) > MAX_DEPTH:
         return
-    for k, v in obj.items():
+    for k, v in _children(obj):
         if keys == () and k in ("variants", "files", "options", "dataset"):
             continue
-        path = (*keys, str(k))
+        path = (*keys, k)
         if _is_stat_table(v):
-            yield _table_label(path), v
-        elif isinstance(v, Mapping):
+            yield path, v
+        elif isinstance(v, (Mapping, list, tuple)):
             yield from _find_stat_tables(v, path)
 
 
 def _table_label(path: tuple[str, ...]) -> str:
     names = {"table": "all runs", "table_paper": "the paper's setting"}
     shown = [names.get(p, p) for p in path]
-    if len(shown) > 1 and path[-1] in ("table", "stats", "summary"):
+    if len(shown) > 1 and path[-1] in ("table", "stats", "summary", "variants"):
         shown = shown[:-1]
     return " / ".join(shown)
 
@@ -521,23 +536,27 @@ def _stats_rows(page: _Page, table: Mapping[str, Any], metrics: list[str], stats
     )
 
 
-def _find_pairs(obj: Any, keys: tuple[str, ...] = ()) -> Iterator[tuple[str, list[Mapping]]]:
-    if len(keys) > MAX_DEPTH or not isinstance(obj, Mapping):
+def _find_pairs(
+    obj: Any, keys: tuple[str, ...] = ()
+) -> Iterator[tuple[tuple[str, ...], list[Mapping]]]:
+    """(key path, pairs) of every ``pairs`` list of dicts in ``obj``."""
+    if len(keys) > MAX_DEPTH:
         return
-    for k, v in obj.items():
-        path = (*keys, str(k))
+    for k, v in _children(obj):
+        path = (*keys, k)
         if k == "pairs" and isinstance(v, list) and v and all(isinstance(p, Mapping) for p in v):
-            yield " / ".join(keys), v
-        elif isinstance(v, Mapping):
+            yield path, v
+        elif isinstance(v, (Mapping, list, tuple)) and not (keys == () and k == "variants"):
             yield from _find_pairs(v, path)
 
 
-def _pairs_section(page: _Page, found: list[tuple[str, list[Mapping]]]) -> str:
+def _pairs_section(page: _Page, found: list[tuple[tuple[str, ...], list[Mapping]]]) -> str:
     if not found:
         return ""
     first = ["a", "b", "metric", "wins_a", "wins_b", "p_value"]
     parts = ['<section id="pairs"><h2>Pairwise comparisons</h2>']
-    for where, pairs in found:
+    for path, pairs in found:
+        where = " / ".join(path[:-1])
         cols = first + [
             str(k) for k in dict.fromkeys(k for p in pairs for k in p) if k not in first
         ]
@@ -594,13 +613,12 @@ def _skipped_section(skipped: Any) -> str:
     return f'<section id="skipped"><h2>Skipped</h2><p>{_e(fmt(skipped))} skipped.</p></section>'
 
 
-def _run_section(metrics: Mapping[str, Any], stat_tables: list) -> str:
-    tables = {id(t) for _, t in stat_tables}
-    shown = {"variants", "skipped", "files", "pairs"}
+def _run_section(metrics: Mapping[str, Any], shown: set[str]) -> str:
+    shown = shown | {"skipped"}
     rest = {
         str(k): v
         for k, v in metrics.items()
-        if k not in shown and id(v) not in tables and not _is_stat_table(v)
+        if str(k) not in shown and not (k == "variants" and isinstance(v, Mapping))
     }
     if not rest:
         return ""
@@ -632,12 +650,11 @@ def _notes_section(variants: Mapping[str, Any]) -> str:
         if extra:
             body += "<h4>Other fields</h4>" + _kv_table(extra, depth=1)
         count = len(notes) if isinstance(notes, Mapping) else int(bool(notes))
-        what = f"{count} note{'s' * (count != 1)}"
-        if extra:
-            what += f", {len(extra)} other field{'s' * (len(extra) != 1)}"
+        what = [f"{count} note{'s' * (count != 1)}"] * bool(count)
+        what += [f"{len(extra)} other field{'s' * (len(extra) != 1)}"] * bool(extra)
         parts.append(
             f'<details data-variant="{_e(str(n))}"><summary><b>{_e(str(n))}</b> '
-            f'<span class="note">{what}</span></summary>{body}</details>'
+            f'<span class="note">{", ".join(what)}</span></summary>{body}</details>'
         )
     if not parts:
         return ""
@@ -674,7 +691,10 @@ def _value(v: Any, depth: int, open_: bool = False) -> str:
 
 
 def _json(v: Any) -> str:
-    text = json.dumps(v, default=str, allow_nan=True)
+    try:
+        text = json.dumps(v, default=str, allow_nan=True)
+    except (TypeError, ValueError):  # keys JSON cannot hold, a cycle
+        text = repr(v)
     return text if len(text) <= MAX_TEXT else text[:MAX_TEXT] + f" … ({len(text)} characters)"
 
 

@@ -200,6 +200,7 @@ def test_column_order_puts_the_ranking_metric_first() -> None:
         {"variants": None, "skipped": 3, "options": None},
         {"variants": {"a": None, "b": {"ate_se2_rmse_m": None, "notes": None}}},
         {"variants": {"a": {"x": [1, {"y": NAN}], "notes": "text"}}, "extra": {"k": object()}},
+        {"variants": {"a": {"notes": {"deep": {"deeper": {"deepest": {(1, 2): 3}}}}}}},
         {"table": {"a": {"ate_se2_rmse_m": {"median": None, "n": 0}}}, "pairs": [{"a": "x"}]},
         [],  # not even a dict
     ],
@@ -267,6 +268,23 @@ def test_a_suite_summary_shows_iqr_bootstrap_interval_and_pairs() -> None:
     assert "Statistics: entries / paper" in page and "Statistics: entries / dense" in page
     assert "0.15 – 0.23" in page and ">IQR<" in page and ">95 % CI<" in page
     assert "Pairwise comparisons" in page and ">0.0039<" in page
+
+
+def test_a_suite_of_listed_entries_is_found_at_any_depth() -> None:
+    st = {"median": 0.19, "iqr": 0.04, "ci95": [0.15, 0.23], "n": 3}
+    suite = {
+        "name": "lidars",
+        "variants": ["dr", "ekf"],  # a sweep's or suite's list of names: shown under "Run"
+        "entries": [
+            {"name": "vlp16", "variants": {"dr": {"ate_se2_rmse_m": st}}, "pairs": [{"a": 1}]},
+            {"name": "os1-128", "variants": {"ekf": {"ate_se2_rmse_m": st}}},
+        ],
+    }
+    page = render_report(suite, title="suite", kind="suite")
+    assert "Statistics: entries / vlp16<" in page and "Statistics: entries / os1-128<" in page
+    assert "<h3>entries / vlp16</h3>" in page  # its pairs
+    run = page[page.index('<section id="run">') :]
+    assert "[dr, ekf]" in run and "vlp16" not in run  # the entries are not shown twice
 
 
 def test_only_a_page_roverslam_wrote_is_replaced(tmp_path: Path) -> None:

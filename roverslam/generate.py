@@ -341,7 +341,10 @@ def generate(
     (``complete`` False in the result); running again resumes. ``traverse``: a
     ``TraverseResult`` of this scenario and seed already simulated (the demo reuses its own).
     ``point_files`` False: no velodyne/labels/rings files (the manifest and card say so); the
-    observations, ids and truth files are the same bytes as with them.
+    observations, ids and truth files are the same bytes as with them. ``force``: replace a
+    dataset roverslam wrote at ``out``, removing only its own entries; a folder holding
+    anything else, the current folder and symbolic links are refused with a DatasetError
+    naming them (``DatasetWriter.begin``, ``datasets.io.prepare_output``).
     """
     from roverslam.perception.lidar import mount_from_config
 

@@ -10,6 +10,7 @@ from roverslam import (  # noqa: F401
     cmd_score,
     cmd_site,
     cmd_slam,
+    cmd_suite,
 )
 from roverslam.app import app
 

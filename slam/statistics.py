@@ -167,6 +167,7 @@ def seeds_for_precision(
     rng: np.random.Generator,
     resamples: int = BOOTSTRAP_RESAMPLES,
     confidence: float = CONFIDENCE,
+    min_pilot: int = 5,
 ) -> int | None:
     """How many seeds pin the median of ``values`` (a pilot set, one value per seed) to a
     bootstrap interval of half-width ``rel_half_width`` times the median.
@@ -174,11 +175,14 @@ def seeds_for_precision(
     The half-width of the pilot's interval, h over n seeds, shrinks as 1/sqrt(n) (the sample
     median's standard error, module notes), so ``ceil(n (h / rel_half_width)^2)`` seeds
     reach the target; the answer may be below n when the pilot is already tighter. An
-    extrapolation: a pilot of a few seeds estimates h coarsely. None when it cannot be said
-    (fewer than two finite values, a zero median, or a zero-width pilot interval). Raises
-    ValueError when ``rel_half_width`` is not positive."""
+    extrapolation: a pilot of a few seeds estimates h coarsely, and one of fewer than
+    ``min_pilot`` finite values is not used. None when it cannot be said (a pilot too small,
+    a zero median, or a zero-width pilot interval). Raises ValueError when
+    ``rel_half_width`` is not positive."""
     if not rel_half_width > 0.0:
         raise ValueError(f"seeds_for_precision: rel_half_width must be > 0, got {rel_half_width}")
+    if finite(values).size < max(2, min_pilot):
+        return None
     s = median_summary(values, rng, resamples, confidence)
     h = relative_half_width(s)
     if not math.isfinite(h) or h == 0.0:

@@ -125,7 +125,9 @@ def test_seeds_for_precision_follow_the_medians_standard_error() -> None:
     assert seeds_for_precision(x, 0.01, np.random.default_rng(1), 2000) == math.ceil(
         400 * (h / 0.01) ** 2
     )  # half the width, four times the seeds
-    assert seeds_for_precision([1.0], 0.1, np.random.default_rng(0)) is None
-    assert seeds_for_precision([0.0, 0.0, 0.0], 0.1, np.random.default_rng(0)) is None
+    pilot = [1.0, 1.2, 0.9, 1.1]
+    assert seeds_for_precision(pilot, 0.1, np.random.default_rng(0)) is None  # under 5
+    assert seeds_for_precision(pilot, 0.1, np.random.default_rng(0), min_pilot=4) is not None
+    assert seeds_for_precision([0.0] * 6, 0.1, np.random.default_rng(0)) is None  # median 0
     with pytest.raises(ValueError, match="rel_half_width"):
         seeds_for_precision(x, 0.0, np.random.default_rng(0))

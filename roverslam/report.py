@@ -125,7 +125,7 @@ def render_report(
         )
     body.append(_skipped_section(metrics.get("skipped")))
     for path, table in stat_tables:
-        body.append(_stats_section(page, _table_label(path), table))
+        body.append(_stats_section(page, _table_label(path), table, _context(metrics, path)))
     pairs = list(_find_pairs(metrics))
     body.append(_pairs_section(page, pairs))
     if boxes:
@@ -456,8 +456,26 @@ def _find_stat_tables(
             yield from _find_stat_tables(v, path)
 
 
+def _context(metrics: Mapping[str, Any], path: tuple[str, ...]) -> dict[str, Any]:
+    """What sits beside a nested statistics table (a suite entry's scenario, runs, resources),
+    less other tables and pairs (shown in their own sections); nothing for a top-level one,
+    whose neighbours the "Run" section shows."""
+    parent: Any = metrics
+    for key in path[:-1]:
+        parent = dict(_children(parent)).get(key)
+    if len(path) < 2:
+        return {}
+    return {
+        k: v
+        for k, v in _children(parent)
+        if k != path[-1] and k != "pairs" and not _is_stat_table(v)
+    }
+
+
 def _table_label(path: tuple[str, ...]) -> str:
     names = {"table": "all runs", "table_paper": "the paper's setting"}
+    if len(path) > 1 and path[0] == "entries":
+        path = path[1:]
     shown = [names.get(p, p) for p in path]
     if len(shown) > 1 and path[-1] in ("table", "stats", "summary", "variants"):
         shown = shown[:-1]
@@ -473,7 +491,9 @@ def _stat_text(v: Any) -> tuple[str, str]:
     return fmt(v), repr(f) if f is not None else ""
 
 
-def _stats_section(page: _Page, label: str, table: Mapping[str, Any]) -> str:
+def _stats_section(
+    page: _Page, label: str, table: Mapping[str, Any], context: Mapping[str, Any]
+) -> str:
     table = {str(n): per for n, per in table.items()}
     metrics = column_order([str(k) for per in table.values() for k in per])
     medians = {
@@ -506,7 +526,13 @@ def _stats_section(page: _Page, label: str, table: Mapping[str, Any]) -> str:
         + _stats_rows(page, table, lead, stats_present + extra)
         + "<details><summary>Every metric's statistics</summary>"
         + _stats_rows(page, table, metrics, stats_present + extra)
-        + "</details></section>"
+        + "</details>"
+        + (
+            f"<details><summary>About {_e(label)}</summary>{_kv_table(context, depth=1)}</details>"
+            if context
+            else ""
+        )
+        + "</section>"
     )
 
 
@@ -556,7 +582,7 @@ def _pairs_section(page: _Page, found: list[tuple[tuple[str, ...], list[Mapping]
     first = ["a", "b", "metric", "wins_a", "wins_b", "p_value"]
     parts = ['<section id="pairs"><h2>Pairwise comparisons</h2>']
     for path, pairs in found:
-        where = " / ".join(path[:-1])
+        where = " / ".join(path[1:-1] if path[:1] == ("entries",) else path[:-1])
         cols = first + [
             str(k) for k in dict.fromkeys(k for p in pairs for k in p) if k not in first
         ]
@@ -676,6 +702,8 @@ def _kv_table(d: Mapping[str, Any], depth: int, open_keys: set[str] = frozenset(
 
 
 def _value(v: Any, depth: int, open_: bool = False) -> str:
+    if isinstance(v, (Mapping, list, tuple)) and not v:
+        return '<span class="na">–</span>'
     if _scalar(v):
         return f'<span class="{"na" if v is None else "v"}">{_e(fmt(v))}</span>'
     if isinstance(v, (list, tuple)) and all(_scalar(x) for x in v):
@@ -780,7 +808,7 @@ font-weight:600;border-bottom:2px solid var(--line)}
 table.sortable thead th:hover,table.sortable thead th:focus{color:var(--acc);outline:none}
 table.sortable thead th[aria-sort=ascending]::after{content:" \\25B2";font-size:.7em}
 table.sortable thead th[aria-sort=descending]::after{content:" \\25BC";font-size:.7em}
-table.sortable tbody th,table.sortable td.t{text-align:left}
+table.sortable tbody th,table.sortable td.t,table.sortable th[data-type=text]{text-align:left}
 table.sortable tbody th{font-weight:600}
 table.sortable .name{position:sticky;left:0;background:var(--card);z-index:1}
 table.sortable thead th.name{z-index:2;text-align:left}

@@ -255,8 +255,11 @@ def test_a_suite_summary_shows_iqr_bootstrap_interval_and_pairs() -> None:
     st = {"median": 0.19, "iqr": 0.04, "ci95": [0.15, 0.23], "n": 10}
     suite = {
         "name": "paper",
-        "entries": {
-            "paper": {"table": {"dr": {"ate_se2_rmse_m": st}, "ekf": {"ate_se2_rmse_m": st}}},
+        "entries": {  # as roverslam/suite.py writes suite.json
+            "paper": {
+                "scenario": "paper-scenario",
+                "stats": {"dr": {"ate_se2_rmse_m": st}, "ekf": {"ate_se2_rmse_m": st}},
+            },
             "dense": {"dr": {"ate_se2_rmse_m": st}},
         },
         "pairs": [
@@ -265,7 +268,8 @@ def test_a_suite_summary_shows_iqr_bootstrap_interval_and_pairs() -> None:
         ],
     }  # fmt: skip
     page = render_report(suite, title="suite", kind="suite")
-    assert "Statistics: entries / paper" in page and "Statistics: entries / dense" in page
+    assert "Statistics: paper<" in page and "Statistics: dense<" in page
+    assert "About paper" in page and "paper-scenario" in page  # the entry's other fields
     assert "0.15 – 0.23" in page and ">IQR<" in page and ">95 % CI<" in page
     assert "Pairwise comparisons" in page and ">0.0039<" in page
 
@@ -281,8 +285,8 @@ def test_a_suite_of_listed_entries_is_found_at_any_depth() -> None:
         ],
     }
     page = render_report(suite, title="suite", kind="suite")
-    assert "Statistics: entries / vlp16<" in page and "Statistics: entries / os1-128<" in page
-    assert "<h3>entries / vlp16</h3>" in page  # its pairs
+    assert "Statistics: vlp16<" in page and "Statistics: os1-128<" in page
+    assert "<h3>vlp16</h3>" in page  # its pairs
     run = page[page.index('<section id="run">') :]
     assert "[dr, ekf]" in run and "vlp16" not in run  # the entries are not shown twice
 

@@ -4,12 +4,24 @@ The defaults are the seed paper's scenario ("Numerical Simulations for Planetary
 Navigation and LIDAR Based Localization"): Table I (rover), Table II (soils), Sec. III (mission)
 and Sec. IV (sensors, initial covariance). The scenario lives in ``datasets`` because every
 domain package reads it and ``datasets`` is the only package they all may import.
+
+Reading is strict (``load_yaml``): a regular UTF-8 file of at most ``MAX_YAML_BYTES``, one
+non-empty document, no key twice in a mapping, aliases expanding to at most
+``MAX_YAML_VALUES`` values nested at most ``MAX_YAML_DEPTH`` deep. Numbers are numbers (a
+``true`` is not 1), and the models check what would break the run before it starts: the
+samples a traverse takes, the planner's grid, the mission on the site, the rocks that fit,
+the LIDAR preset's name. ``soils`` extends the presets, and a preset's entry may give only
+the fields it changes.
 """
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import math
+import reprlib
+import types
+import typing
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Literal
@@ -20,33 +32,67 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
 
-from .errors import ConfigError
+from . import validate
+from .errors import ConfigError, RoverslamError
+
+
+def _allows_bool(tp: Any) -> bool:
+    """Whether annotation ``tp`` names ``bool`` anywhere (``bool``, ``bool | None``, ...)."""
+    if tp is bool:
+        return True
+    return any(_allows_bool(a) for a in typing.get_args(tp))
+
+
+def _holds_bool(value: Any, depth: int = 0) -> bool:
+    """Whether ``value`` is a bool or a list/tuple holding one (mappings are the nested
+    models' to check)."""
+    if isinstance(value, bool):
+        return True
+    if isinstance(value, (list, tuple)) and depth < 4:
+        return any(_holds_bool(v, depth + 1) for v in value)
+    return False
 
 
 class _Model(BaseModel):
     """Base of every scenario model: unknown keys are errors, and so is any float that is NaN
-    or infinite (YAML's ``.nan``, ``.inf``, ``-.inf``), in plain, optional and tuple fields."""
+    or infinite (YAML's ``.nan``, ``.inf``, ``-.inf``), in plain, optional and tuple fields,
+    and a boolean where a number belongs (pydantic would take ``true`` as 1)."""
 
     model_config = ConfigDict(
         extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False
     )
 
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        field = cls.model_fields.get(info.field_name or "")
+        if field is not None and _holds_bool(value) and not _allows_bool(field.annotation):
+            raise ValueError("expected a number, got a boolean (true/false)")
+        return value
+
 
 class Soil(_Model):
-    """Bekker/Janosi-Hanamoto soil parameters (paper Table II units)."""
+    """Bekker/Janosi-Hanamoto soil parameters (paper Table II units). The upper bounds keep the
+    terramechanics in floating point, far beyond any soil: Wong's ("Theory of Ground
+    Vehicles", Table 2.3) heavy clay has c = 69 kPa, k_c = 13 kN/m^(n+1), k_phi = 1.6 MN/m^(n+2),
+    LETE sand k_phi = 5.3 MN/m^(n+2); a bulk density past 10^4 kg/m^3 is denser than any rock;
+    shear moduli K are centimetres (Wong: 1-5 cm), at most 10 m here."""
 
-    c_Pa: float = Field(ge=0.0, description="cohesion c [Pa]")
+    c_Pa: float = Field(ge=0.0, le=1e6, description="cohesion c [Pa]")
     phi_deg: float = Field(gt=0.0, lt=90.0, description="internal friction angle [deg]")
     n: float = Field(gt=0.0, le=3.0, description="sinkage exponent n [-]")
-    k_c: float = Field(ge=0.0, description="cohesive modulus k_c [N/m^(n+1)]")
-    k_phi: float = Field(gt=0.0, description="frictional modulus k_phi [N/m^(n+2)]")
-    K_x_m: float = Field(gt=0.0, description="longitudinal shear deformation modulus K_x [m]")
-    K_y_m: float = Field(gt=0.0, description="lateral shear deformation modulus K_y [m]")
-    rho_kg_m3: float = Field(gt=0.0, description="bulk density rho [kg/m^3]")
+    k_c: float = Field(ge=0.0, le=1e10, description="cohesive modulus k_c [N/m^(n+1)]")
+    k_phi: float = Field(gt=0.0, le=1e12, description="frictional modulus k_phi [N/m^(n+2)]")
+    K_x_m: float = Field(
+        gt=0.0, le=10.0, description="longitudinal shear deformation modulus K_x [m]"
+    )
+    K_y_m: float = Field(gt=0.0, le=10.0, description="lateral shear deformation modulus K_y [m]")
+    rho_kg_m3: float = Field(gt=0.0, le=1e4, description="bulk density rho [kg/m^3]")
 
 
 # Paper Table II ("Terrain parameters"): Martian soil simulants after Patel et al. (2010) [21]
@@ -75,14 +121,18 @@ def canonical_name(name: str, known: Iterable[str]) -> str | None:
 
 
 class Rover(_Model):
-    """ExoMars-class rover, paper Table I (and the ExoMars mast for the LIDAR height)."""
+    """ExoMars-class rover, paper Table I (and the ExoMars mast for the LIDAR height). The
+    upper bounds keep the model's forces finite, ten times past the heaviest planetary rover
+    (Perseverance, 1,025 kg, NASA JPL's mission facts) and its dimensions."""
 
-    mass_kg: float = Field(310.0, gt=0.0, description="m, Table I")
-    p_gr_Pa: float = Field(14600.0, gt=0.0, description="tyre ground pressure p_gr, Table I")
-    wheel_radius_m: float = Field(0.1425, gt=0.0, description="R_w, Table I")
-    wheel_width_m: float = Field(0.12, gt=0.0, description="b, Table I")
-    wheelbase_m: float = Field(1.35, gt=0.0, description="L, Table I")
-    track_m: float = Field(1.2, gt=0.0, description="t, Table I")
+    mass_kg: float = Field(310.0, gt=0.0, le=1e4, description="m, Table I")
+    p_gr_Pa: float = Field(
+        14600.0, gt=0.0, le=1e7, description="tyre ground pressure p_gr, Table I"
+    )
+    wheel_radius_m: float = Field(0.1425, gt=0.0, le=5.0, description="R_w, Table I")
+    wheel_width_m: float = Field(0.12, gt=0.0, le=5.0, description="b, Table I")
+    wheelbase_m: float = Field(1.35, gt=0.0, le=20.0, description="L, Table I")
+    track_m: float = Field(1.2, gt=0.0, le=20.0, description="t, Table I")
     v_max_m_per_h: float = Field(100.0, gt=0.0, description="v_max, Table I")
     v_c_m_per_h: float = Field(40.0, gt=0.0, description="nominal speed v_c, Table I")
     n_wheels: int = Field(6, ge=4, le=8, description="ExoMars has 6 wheels")
@@ -231,8 +281,8 @@ class LidarBeam(_Model):
 
 # The names of the beam tables in ``roverslam.perception.lidar.PRESETS`` (which holds the tables;
 # a test keeps the two lists equal). A scenario's ``sensors.lidar.preset`` is stored under its
-# canonical spelling whatever case the user typed; an unknown name is left for the renderer to
-# refuse.
+# canonical spelling whatever case the user typed; an unknown name is refused here, listing
+# these (so ``config check`` catches it, not ``generate``).
 LIDAR_PRESET_NAMES: tuple[str, ...] = ("paper", "VLP-16", "HDL-32E", "HDL-64E", "OS1-64", "OS1-128")
 
 
@@ -270,7 +320,11 @@ class Lidar(_Model):
     @field_validator("preset", mode="after")
     @classmethod
     def _canonical_preset(cls, name: str) -> str:
-        return canonical_name(name, LIDAR_PRESET_NAMES) or name
+        canonical = canonical_name(name, LIDAR_PRESET_NAMES)
+        if canonical is None:
+            known = ", ".join(LIDAR_PRESET_NAMES)
+            raise ValueError(f"unknown LIDAR preset {name[:40]!r} (known: {known})")
+        return canonical
 
     @model_validator(mode="after")
     def _ranges(self) -> Lidar:
@@ -413,6 +467,43 @@ class Dynamics(_Model):
     max_time_s: float = Field(60000.0, gt=0.0, description="traverse time limit")
 
 
+# Samples a traverse may take over ``dynamics.max_time_s``: each is a Python-level step (the
+# integration) or a record kept in memory and on disk (scans, odometry). Past these a run
+# would not finish (the paper's traverse: 60,000 steps, 1,000 scans, 1,000 odometry samples).
+MAX_DYNAMICS_STEPS = 10_000_000
+MAX_SCANS = 100_000
+MAX_ODOMETRY_SAMPLES = 10_000_000
+# The planner's grid (sim/planner.py ``plan_path``) spans a leg's end points (start, via points,
+# target, lap after lap) plus 40 m each side at ``dynamics.planner_resolution_m``; its arrays
+# (the free mask, the node index, four edge directions of two int64 indices and a float64
+# weight, the sparse graph) come to about 240 bytes a node by their sizes, not measured.
+# Refused past the heightfield's 4 GiB.
+PLANNER_MARGIN_M = 40.0
+PLANNER_BYTES_PER_NODE = 240
+# Random sequential addition of disks jams at a covered fraction of 0.547 (Hinrichsen, Feder
+# and Jossang 1986, J. Stat. Phys. 44, "Geometry of random sequential adsorption"): the rock
+# placer (sim/terrain.py ``place_rocks``) is such a process, so past it the rocks asked for
+# cannot all be placed.
+RSA_JAMMING_COVERAGE = 0.547
+
+
+def rock_footprint_m2(rocks: Rocks) -> float:
+    """Expected area [m^2] one rock keeps to itself: pi (D/2 + clearance/2)^2 averaged over the
+    Golombek-Rapp size law on [min, max] diameter (the law sim/terrain.py draws from)."""
+    n = 2049
+    lo, hi = rocks.min_diameter_m, rocks.max_diameter_m
+    D = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+    q = 1.79 + 0.152 / rocks.abundance_k
+    w = [math.exp(-q * (d - lo)) / (d * d) for d in D]  # density up to a constant factor
+    area = [math.pi * (d / 2 + rocks.clearance_m / 2) ** 2 for d in D]
+    total = sum(w)
+    return sum(a * x for a, x in zip(area, w, strict=True)) / total if total else area[0]
+
+
+def _count(n: float) -> str:
+    return f"{n:,.0f}" if n < 1e15 else f"{n:.3g}"
+
+
 class Scenario(_Model):
     """A whole scenario. ``Scenario()`` is the seed paper's."""
 
@@ -431,9 +522,17 @@ class Scenario(_Model):
     @model_validator(mode="before")
     @classmethod
     def _canonical_soil(cls, data: Any) -> Any:
-        """``site.soil`` under the spelling of its entry in ``soils``, ignoring case."""
+        """``soils`` over the presets (an entry named like a preset changes only the fields it
+        gives), then ``site.soil`` under the spelling of its entry in ``soils``, ignoring
+        case."""
         if not isinstance(data, dict):
             return data
+        if isinstance(data.get("soils"), dict):
+            merged: dict[Any, Any] = {k: v.model_dump() for k, v in SOIL_PRESETS.items()}
+            for k, v in data["soils"].items():
+                preset = merged.get(k) if k in SOIL_PRESETS else None
+                merged[k] = {**preset, **v} if preset and isinstance(v, dict) else v
+            data = {**data, "soils": merged}
         site, soils = data.get("site"), data.get("soils", SOIL_PRESETS)
         if isinstance(site, dict) and isinstance(site.get("soil"), str) and isinstance(soils, dict):
             name = canonical_name(site["soil"], [k for k in soils if isinstance(k, str)])
@@ -446,6 +545,81 @@ class Scenario(_Model):
         if self.site.soil not in self.soils:
             known = ", ".join(sorted(self.soils))
             raise ValueError(f"site.soil: unknown soil {self.site.soil!r} (known: {known})")
+        return self
+
+    @model_validator(mode="after")
+    def _mission_on_site(self) -> Scenario:
+        x0, x1, y0, y1 = self.site.extent_m
+        m = self.mission
+        points = [("mission.start_m", m.start_m), ("mission.target_m", m.target_m)]
+        points += [(f"mission.via_m.{i}", p) for i, p in enumerate(m.via_m)]
+        for field, (x, y) in points:
+            if not (x0 <= x <= x1 and y0 <= y <= y1):
+                raise ValueError(
+                    f"{field}: ({x:g}, {y:g}) m is off the site (site.extent_m: x {x0:g} to "
+                    f"{x1:g} m, y {y0:g} to {y1:g} m)"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _bounded_samples(self) -> Scenario:
+        T = self.dynamics.max_time_s
+        for field, period, limit, what in (
+            ("dynamics.dt_s", self.dynamics.dt_s, MAX_DYNAMICS_STEPS, "integration steps"),
+            ("sensors.lidar.period_s", self.sensors.lidar.period_s, MAX_SCANS, "scans"),
+            (
+                "sensors.odometry.period_s",
+                self.sensors.odometry.period_s,
+                MAX_ODOMETRY_SAMPLES,
+                "odometry samples",
+            ),
+        ):
+            n = T / period
+            if n > limit:
+                raise ValueError(
+                    f"{field}: {period:g} s over dynamics.max_time_s {T:g} s is {_count(n)} "
+                    f"{what}; the limit is {limit:,}: lengthen {field.rsplit('.', 1)[1]} or "
+                    "shorten dynamics.max_time_s"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _planner_grid(self) -> Scenario:
+        m, res = self.mission, self.dynamics.planner_resolution_m
+        pts = [m.start_m] + ([*m.via_m, m.target_m] * min(m.laps, 2))
+        worst = (0, 0)
+        for (ax, ay), (bx, by) in zip(pts[:-1], pts[1:], strict=True):
+            nx = math.ceil((abs(bx - ax) + 2 * PLANNER_MARGIN_M) / res) + 1
+            ny = math.ceil((abs(by - ay) + 2 * PLANNER_MARGIN_M) / res) + 1
+            worst = max(worst, (nx, ny), key=lambda s: float(s[0]) * float(s[1]))
+        nx, ny = worst
+        need = float(nx) * float(ny) * PLANNER_BYTES_PER_NODE
+        if need > HEIGHTFIELD_MEMORY_LIMIT_BYTES:
+            raise ValueError(
+                f"dynamics.planner_resolution_m: {res:g} m over the mission's longest leg (plus "
+                f"{PLANNER_MARGIN_M:g} m each side) is a {nx:,} x {ny:,} planner grid, about "
+                f"{_bytes(need)}; the limit is {_bytes(HEIGHTFIELD_MEMORY_LIMIT_BYTES)}: coarsen "
+                "planner_resolution_m or split the leg with mission.via_m"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _rocks_fit(self) -> Scenario:
+        rocks = self.site.rocks
+        if rocks.model != "count":  # Golombek-Rapp covers a fraction k < 0.5 of the site
+            return self
+        x0, x1, y0, y1 = self.site.extent_m
+        n = rocks.count + rocks.on_path
+        footprint = rock_footprint_m2(rocks)
+        area = (x1 - x0) * (y1 - y0)
+        if n * footprint > RSA_JAMMING_COVERAGE * area:
+            fit = int(RSA_JAMMING_COVERAGE * area / footprint)
+            raise ValueError(
+                f"site.rocks.count: {rocks.count:,} rocks (plus on_path {rocks.on_path}) with "
+                f"their clearance_m would cover {n * footprint / area:.0%} of the site; random "
+                f"placement jams at {RSA_JAMMING_COVERAGE:.1%}: at most about {fit:,} fit on "
+                f"{x1 - x0:g} m x {y1 - y0:g} m"
+            )
         return self
 
     def soil_name(self, name: str, field: str = "soil") -> str:
@@ -469,17 +643,56 @@ class Scenario(_Model):
         return hashlib.sha256(self.to_yaml().encode()).hexdigest()
 
 
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 40
+_REPR.maxlist = _REPR.maxtuple = 4
+_REPR.maxlevel = 2
+MAX_ERRORS_SHOWN = 20
+
+
+def _field_names(tp: Any, seen: set[Any] | None = None) -> set[str]:
+    """Every field name of the models under annotation ``tp``."""
+    seen = set() if seen is None else seen
+    if tp in seen:
+        return set()
+    seen.add(tp)
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        names = set(tp.model_fields)
+        for f in tp.model_fields.values():
+            names |= _field_names(f.annotation, seen)
+        return names
+    if isinstance(tp, types.UnionType) or typing.get_origin(tp) is not None:
+        return {n for a in typing.get_args(tp) for n in _field_names(a, seen)}
+    return set()
+
+
+def _suggest(name: object) -> str:
+    """`` (did you mean X?)`` for a misspelled key, from every scenario field name."""
+    if not isinstance(name, str):
+        return ""
+    known = sorted(_field_names(Scenario))
+    same = [k for k in known if k.casefold() == name.casefold()]
+    close = same or difflib.get_close_matches(name, known, n=1, cutoff=0.8)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
 def _format_errors(err: ValidationError, source: str) -> str:
+    """One line per error: the source, the dotted field, the reason, and the value given (cut
+    short: never the whole input, which an alias may have expanded)."""
     lines = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"])
+    errors = err.errors()
+    for e in errors[:MAX_ERRORS_SHOWN]:
+        loc = ".".join(str(p)[:40] for p in e["loc"])
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
-            msg = "unknown field (misspelled key?)"
+            msg = "unknown field (misspelled key?)" + _suggest(e["loc"][-1] if e["loc"] else None)
         inp = e.get("input")
-        got = "" if e["type"] == "extra_forbidden" or isinstance(inp, dict) else f" (got {inp!r})"
+        shown = e["type"] == "extra_forbidden" or isinstance(inp, (dict, list, tuple))
+        got = "" if shown else f" (got {_REPR.repr(inp)})"
         where = f"{loc}: " if e["loc"] else ""
         lines.append(f"{source}: {where}{msg}{got}")
+    if len(errors) > MAX_ERRORS_SHOWN:
+        lines.append(f"{source}: ... and {len(errors) - MAX_ERRORS_SHOWN} more errors")
     return "\n".join(lines)
 
 
@@ -495,19 +708,112 @@ def scenario_from_dict(data: object, source: str = "scenario") -> Scenario:
         raise ConfigError(_format_errors(err, source)) from None
 
 
+MAX_YAML_BYTES = validate.MAX_YAML_BYTES
+MAX_YAML_VALUES = 100_000  # a scenario holds a few hundred; a 128-beam table about 500
+MAX_YAML_DEPTH = 32  # a scenario nests 4 deep
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader refusing a key given twice in one mapping (merge keys ``<<``
+    excepted: what they bring in may be overridden, as YAML defines)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.get(key)
+            except TypeError:
+                continue  # unhashable: the base class reports it
+            if first is not None:
+                raise _DuplicateKey(key, key_node.start_mark.line + 1, first)
+            seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key: object, line: int, first: int) -> None:
+        super().__init__(key, line, first)
+        self.key, self.line, self.first = key, line, first
+
+
+def _expanded_size(root: yaml.Node, source: str, error: type[RoverslamError]) -> None:
+    """Refuse a document whose aliases expand to more than ``MAX_YAML_VALUES`` values, nest
+    deeper than ``MAX_YAML_DEPTH``, or refer to themselves (counted on the node graph, whose
+    aliases are shared nodes, so a billion-laughs document costs its own size to check)."""
+    size: dict[int, int] = {}
+    open_: set[int] = set()
+
+    def walk(node: yaml.Node, depth: int) -> int:
+        key = id(node)
+        if key in size:
+            return size[key]
+        line = node.start_mark.line + 1
+        if depth > MAX_YAML_DEPTH:
+            raise error(f"{source}: line {line}: nested deeper than {MAX_YAML_DEPTH} levels")
+        if key in open_:
+            raise error(f"{source}: line {line}: an alias refers to its own anchor")
+        open_.add(key)
+        total = 1
+        if isinstance(node, yaml.SequenceNode):
+            total += sum(walk(child, depth + 1) for child in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            total += sum(walk(k, depth + 1) + walk(v, depth + 1) for k, v in node.value)
+        open_.discard(key)
+        if total > MAX_YAML_VALUES:
+            raise error(
+                f"{source}: line {line}: expands to more than {MAX_YAML_VALUES:,} values "
+                "(aliases repeating anchors: refused)"
+            )
+        size[key] = total
+        return total
+
+    walk(root, 1)
+
+
+def load_yaml(text: str, source: str, error: type[RoverslamError] = ConfigError) -> Any:
+    """One YAML document, strictly (the module's rules); ``error`` naming ``source`` and, where
+    known, the line: not YAML, empty, a key twice, aliases expanding past the limits."""
+    loader = _StrictLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            raise error(f"{source}: empty (no scenario in it; write {{}} for the paper's scenario)")
+        _expanded_size(node, source, error)
+        return loader.construct_document(node)
+    except _DuplicateKey as dup:
+        raise error(
+            f"{source}: line {dup.line}: duplicate key {_REPR.repr(dup.key)} (first on line "
+            f"{dup.first})"
+        ) from None
+    except yaml.YAMLError as err:
+        raise error(f"{source}: not valid YAML: {str(err)[:300]}") from None
+    except RecursionError:
+        raise error(f"{source}: nested too deeply") from None
+    finally:
+        loader.dispose()
+
+
+def read_yaml_file(path: Path, error: type[RoverslamError] = ConfigError) -> Any:
+    """``load_yaml`` of the file ``path`` (regular, UTF-8, at most ``MAX_YAML_BYTES``)."""
+    path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        raise error(f"{path}: cannot read: No such file or directory")
+    return load_yaml(validate.read_text_file(path, MAX_YAML_BYTES, error), str(path), error)
+
+
 def load_scenario(path: str | Path | None = None) -> Scenario:
-    """Read and validate a scenario YAML; ``None`` gives the paper's scenario."""
+    """Read and validate a scenario YAML; ``None`` gives the paper's scenario. ConfigError
+    naming the file, and the line or the field, on anything ``read_yaml_file`` or the models
+    refuse (an empty file included: write ``{}`` for the paper's scenario)."""
     if path is None:
         return Scenario()
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read: {err.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML: {err}") from None
+    data = read_yaml_file(path)
+    if data is None:
+        raise ConfigError(f"{path}: holds no scenario (null); write {{}} for the paper's")
     return scenario_from_dict(data, str(path))
 
 

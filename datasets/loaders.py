@@ -25,11 +25,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydantic import ValidationError
 
 from . import tables
-from .config import Scenario, scenario_from_dict
+from .config import Scenario, read_yaml_file, scenario_from_dict
 from .dataset import Dataset, Frame
 from .errors import ConfigError, DatasetError
 from .format import FRAME_DIRS, MANIFEST, check_file, frame_files, has_point_files, read_manifest
@@ -197,10 +196,9 @@ class RoverslamDataset(Dataset):
 def _read_scenario(path: Path) -> Scenario:
     """The dataset's scenario. Fields this roverslam does not know (a dataset written by another
     version) are dropped with a warning naming them; any other invalid value is an error."""
-    try:
-        data = yaml.safe_load(tables.read_text(path))
-    except yaml.YAMLError:
-        raise DatasetError(f"{path}: corrupt (not valid YAML)") from None
+    data = read_yaml_file(path, DatasetError)  # strict: see datasets/config.py
+    if not isinstance(data, dict):
+        raise DatasetError(f"{path}: corrupt (the scenario is not a mapping)")
     try:
         return Scenario.model_validate(data)
     except ValidationError as err:
@@ -213,9 +211,13 @@ def _read_scenario(path: Path) -> Scenario:
             raise  # unreachable: the same data failed above
     for e in errors:
         node = data
-        for key in e["loc"][:-1]:
-            node = node[key]
-        node.pop(e["loc"][-1], None)
+        try:
+            for key in e["loc"][:-1]:
+                node = node[key]
+            node.pop(e["loc"][-1], None)
+        except (KeyError, IndexError, TypeError, AttributeError):
+            loc = ".".join(map(str, e["loc"]))
+            raise DatasetError(f"{path}: {loc}: unknown field (misspelled key?)") from None
     log.warning(
         "%s: ignoring fields this roverslam does not know: %s",
         path,

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numba as nb
@@ -22,6 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 from roverslam.datasets.config import Rocks, Scenario, SiteConfig, heightfield_too_large
 from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.records import Heightfield, Landmark, Mesh, Site, SoilMap
+
+log = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
 
@@ -231,6 +234,9 @@ def place_rocks(
             if fits(p, r):
                 add(p, r)
                 break
+    if len(kept) < len(radii):  # the config refuses only what cannot fit (config.py _rocks_fit)
+        log.warning("site.rocks: placed %d of the %d rocks asked for (no room left for the rest "
+                    "at clearance_m %g m)", len(kept), len(radii), rc.clearance_m)  # fmt: skip
     return np.array(centres, dtype=np.float64).reshape(-1, 2), np.array(kept, dtype=np.float64)
 
 

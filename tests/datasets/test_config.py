@@ -218,8 +218,9 @@ def test_lidar_preset_names_ignore_case_and_are_stored_canonical() -> None:
     assert sc.digest() == lidar("OS1-128").digest()
     assert lidar("vlp-16").sensors.lidar.preset == "VLP-16"
     assert lidar("Paper").sensors.lidar.preset == "paper"
-    # unknown names stay as given: the renderer refuses them, listing the presets
-    assert lidar("VLP-32").sensors.lidar.preset == "VLP-32"
+    # an unknown name is refused at check time, listing the presets
+    with pytest.raises(ConfigError, match=r"sensors.lidar.preset: unknown LIDAR preset 'VLP-32' "):
+        lidar("VLP-32")
 
 
 # --- the CLI: exit 2, the field named, no traceback -------------------------------------------

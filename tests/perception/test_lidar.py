@@ -82,9 +82,8 @@ def test_config_overrides_and_custom_beams() -> None:
 
 
 def test_unknown_preset_is_a_config_error_naming_the_field() -> None:
-    sc = scenario_from_dict({"sensors": {"lidar": {"preset": "VLP-32"}}})
     with pytest.raises(ConfigError, match="sensors.lidar.preset"):
-        lidar_model(sc.sensors.lidar)
+        scenario_from_dict({"sensors": {"lidar": {"preset": "VLP-32"}}})  # at check time
     with pytest.raises(ConfigError, match="beams"):
         scenario_from_dict({"sensors": {"lidar": {"beams": []}}})
 

@@ -6,6 +6,14 @@ A baseline gate fails a variant's error metric that grew by more than the tolera
 baseline's (lower is better; NEES/NIS, which are two-sided, and run times, which are machine
 noise, are not compared). Malformed gates raise ConfigError (the CLI's exit 2); each failed gate
 yields one message naming the gate and its figures (the CLI's exit 1).
+
+A baseline is read strictly (``read_metrics``): a regular UTF-8 file of at most
+``MAX_JSON_BYTES`` holding a JSON object whose ``variants`` maps at least one name to an object
+of metrics, each compared metric a finite number or null (null: not measured, so not
+compared). A NaN or infinite baseline figure, a metric given as a string, a variant given as
+a number are refused naming the file and the field. ``--tolerance``: a fraction in [0, 1]
+(``0.1``) or a percentage (``10%``, any finite value >= 0, ``150%`` included); a bare number
+above 1 is refused, since ``10`` would be read as 1000 %.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ import operator
 import re
 from pathlib import Path
 
+from roverslam.datasets import validate
 from roverslam.datasets.errors import ConfigError, DatasetError
 
 OPS = {
@@ -82,27 +91,68 @@ def check_assertions(gates: list[str], metrics: dict) -> list[str]:
 
 
 def parse_tolerance(text: str) -> float:
-    """'10%' -> 0.10, '0.1' -> 0.1; ConfigError when not a non-negative number."""
+    """'10%' -> 0.10, '0.1' -> 0.1; ConfigError unless a finite fraction in [0, 1] or a finite
+    percentage >= 0 ('150%' for more than 1)."""
     t = text.strip()
+    percent = t.endswith("%")
     try:
-        v = float(t[:-1]) / 100.0 if t.endswith("%") else float(t)
+        v = float(t[:-1]) / 100.0 if percent else float(t)
     except ValueError:
-        raise ConfigError(f"--tolerance {text!r}: expected a fraction or a percentage") from None
-    if v < 0 or math.isnan(v):
-        raise ConfigError(f"--tolerance {text!r}: must be >= 0")
+        raise ConfigError(
+            f"--tolerance {text[:40]!r}: expected a fraction or a percentage"
+        ) from None
+    if not math.isfinite(v):
+        raise ConfigError(f"--tolerance {text[:40]!r}: must be a finite number")
+    if v < 0:
+        raise ConfigError(f"--tolerance {text[:40]!r}: must be >= 0")
+    if not percent and v > 1.0:
+        raise ConfigError(
+            f"--tolerance {text[:40]!r}: a bare number is a fraction and must be at most 1 "
+            f"(100 %); write {v:g}% for {v:g} percent, or {v * 100:g}% if you meant that"
+        )
     return v
 
 
+MAX_JSON_BYTES = validate.MAX_JSON_BYTES
+
+
 def read_metrics(path: Path) -> dict:
+    """A metrics.json used as a baseline, checked as the module says; ConfigError naming the
+    file and the field (DatasetError when it cannot be read at all)."""
+    text = validate.read_text_file(path, MAX_JSON_BYTES, DatasetError, "baseline")
     try:
-        data = json.loads(Path(path).read_text())
-    except OSError as err:
-        raise DatasetError(f"{path}: cannot read baseline: {err.strerror}") from None
+        data = json.loads(text)
     except json.JSONDecodeError as err:
         raise ConfigError(f"{path}: baseline is not valid JSON: {err}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: baseline is nested too deeply") from None
+    if not validate.json_depth_ok(data):
+        raise ConfigError(f"{path}: baseline is nested too deeply")
     if not isinstance(data, dict) or not isinstance(data.get("variants"), dict):
         raise ConfigError(f"{path}: baseline has no 'variants' mapping")
+    if not data["variants"]:
+        raise ConfigError(f"{path}: baseline lists no variants (nothing to compare against)")
+    for name, figures in data["variants"].items():
+        where = f"{path}: variants.{name[:60]}"
+        if not isinstance(figures, dict):
+            raise ConfigError(f"{where}: expected an object of metrics, got {_kind(figures)}")
+        for key in BASELINE_METRICS:
+            v = figures.get(key)
+            if v is None:
+                continue
+            if not validate.is_number(v):
+                raise ConfigError(f"{where}.{key}: expected a number or null, got {_kind(v)}")
+            if not math.isfinite(v):
+                raise ConfigError(
+                    f"{where}.{key}: {v} is not a finite figure (a baseline must hold what it "
+                    "guards; null marks a metric not measured)"
+                )
     return data
+
+
+def _kind(v: object) -> str:
+    names = {bool: "a boolean", str: "a string", list: "a list", dict: "an object"}
+    return names.get(type(v), "a number" if validate.is_number(v) else type(v).__name__)
 
 
 def baseline_changes(
@@ -134,6 +184,15 @@ def check_baseline(
         for name in baseline["variants"]
         if name not in ran
     ]
+    for name, old in baseline["variants"].items():
+        new = ran.get(name)
+        if isinstance(new, dict):
+            failures += [
+                f"FAILED baseline {name}.{key}: {old[key]:.6g} in the baseline, not measured "
+                "in this run"
+                for key in BASELINE_METRICS
+                if old.get(key) is not None and new.get(key) is None
+            ]
     for name, key, b, a in baseline_changes(metrics, baseline, abs_tol_m):
         limit = b * (1.0 + tolerance) + abs_tol_m
         if math.isnan(a) or a > limit:

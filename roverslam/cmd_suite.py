@@ -96,10 +96,15 @@ def suite_run(
     setting = resolve_setting(observations, association, slip_model, paper)
     path = find_suite(suite, dir or SUITES_DIR)
     spec = load_suite(path)
-    names = parse_variants(
-        variants if variants is not None else (spec.variants or DEFAULT_VARIANTS),
-        setting["association"],
-    )
+    try:
+        names = parse_variants(
+            variants if variants is not None else (spec.variants or DEFAULT_VARIANTS),
+            setting["association"],
+        )
+    except ConfigError as err:
+        if variants is not None or not spec.variants:
+            raise
+        raise ConfigError(f"{path}: variants: {err}") from None
     with make_executor(workers, scheduler, local_cluster) as ex:
         result = run_suite(
             path,

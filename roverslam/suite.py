@@ -57,6 +57,7 @@ PAIR_METRICS = (RANKING_METRIC, "final_error_origin_m")
 BOX_METRICS = (RANKING_METRIC, "final_error_origin_m", "runtime_s")
 PRECISION = 0.10  # relative half-width of the median's interval the seed count aims at
 RESOURCES = "resources.json"  # per run, beside its metrics.json: peak RSS and CPU time
+ENTRY_RECORD = "suite-entry.json"  # per entry folder: what its runs were made with
 MARKER = "roverslam suite"  # suite.json's "kind": a file this module wrote
 DEFAULT_VARIANTS = "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2"  # as ``roverslam sweep``
 _NAME = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"  # a folder name: no separators, no dot-dot
@@ -548,7 +549,12 @@ def run_suite(
     resamples = resamples or BOOTSTRAP_RESAMPLES
     opts = dict(bench_options or {})
     names = parse_variants(variants, opts.get("association", "jcbb"))
-    pair_list = parse_pairs(list(pairs or suite.pairs), names, opts.get("association", "jcbb"))
+    try:
+        pair_list = parse_pairs(list(pairs or suite.pairs), names, opts.get("association", "jcbb"))
+    except ConfigError as err:
+        if pairs:
+            raise
+        raise ConfigError(f"{suite_file}: pairs: {err}") from None
     plan = [
         (e.label, entry_scenario(suite_file, suite, i), entry_runs(suite, e, seeds), e)
         for i, e in enumerate(suite.entries)
@@ -559,6 +565,20 @@ def run_suite(
     except OSError as err:
         raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
     _check_outputs(out, [p[0] for p in plan])
+    records = {
+        label: {
+            "kind": MARKER,
+            "scenario_digest": sc.digest(),
+            "root_seed": sc.seed if e.root_seed is None else e.root_seed,
+            "setting": opts,
+            "variants": names,
+        }
+        for label, sc, _, e in plan
+    }
+    for label, rec in records.items():
+        _check_entry(out / label, rec)
+    for label, rec in records.items():
+        _write_json_file(out / label / ENTRY_RECORD, rec)
     entries: dict[str, Any] = {}
     box: dict[str, dict[str, dict[str, np.ndarray]]] = {m: {} for m in BOX_METRICS}
     setting = None
@@ -581,7 +601,7 @@ def run_suite(
             setting = setting or summary.get("setting")
             dirs = [run_dir(out / label, i) for i in runs]
             metrics = [read_metrics(d / "metrics.json") for d in dirs]
-            records = [_read_record(d / RESOURCES) for d in dirs]
+            usage = [_read_record(d / RESOURCES) for d in dirs]
             values = run_values(metrics, summary["variants"])
             table = entry_statistics(label, values, bootstrap_seed, resamples)
             entries[label] = {
@@ -596,7 +616,7 @@ def run_suite(
                 "stats": table,
                 "pairs": entry_pairs(values, pair_list, len(runs)),
                 "precision": precision_table(label, values, bootstrap_seed, resamples),
-                "resources": resources(values, records),
+                "resources": resources(values, usage),
             }
             for m in BOX_METRICS:
                 box[m][label] = {v: per[m] for v, per in values.items() if m in per}
@@ -632,6 +652,38 @@ def run_suite(
     }
     _write_outputs(out, result, box)
     return result
+
+
+def _check_entry(folder: Path, record: dict[str, Any]) -> None:
+    """An entry's folder holds only runs of this scenario, setting, root seed and variants
+    (sweep resumes any finished run it finds, whatever made it): its ``suite-entry.json``
+    must match ``record``; a folder with runs and no record is refused."""
+    path = folder / ENTRY_RECORD
+    if path.is_symlink():
+        raise DatasetError(f"{path}: a symlink; refusing to follow it")
+    previous = _read_record(path)
+    if previous is None:
+        if path.exists() or (folder.is_dir() and any(folder.glob("seed-*"))):
+            raise DatasetError(
+                f"{folder}: holds runs this suite did not record ({ENTRY_RECORD}); "
+                "write the suite into another --out"
+            )
+        return
+    plain = json.loads(json.dumps(record))
+    for key, want in plain.items():
+        if previous.get(key) != want:
+            raise DatasetError(
+                f"{path}: {key} was {previous.get(key)!r}, now {want!r}: its finished runs "
+                "would be reused as they are; write the suite into another --out"
+            )
+
+
+def _write_json_file(path: Path, obj: Any) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DatasetError(f"{path.parent}: cannot create folder: {err.strerror}") from None
+    atomic_write_bytes(path, (json.dumps(obj, indent=1) + "\n").encode())
 
 
 def _read_record(path: Path) -> dict[str, Any] | None:

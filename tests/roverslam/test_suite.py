@@ -107,6 +107,14 @@ def test_bad_pairs_and_foreign_outputs_stop_before_any_run(tmp_path: Path) -> No
     assert res.exit_code == 2 and "refusing to overwrite" in res.stderr
     assert (out / "suite.json").read_text() == '{"mine": true}\n'
     assert not (out / "ci-small").exists()
+    # a sweep's folder where an entry's would go: runs the suite did not record
+    (out / "suite.json").unlink()
+    (out / "ci-small" / "seed-0000").mkdir(parents=True)
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2 and "holds runs this suite did not record" in res.stderr
+    bad = _suite(tmp_path, "name: s\nversion: 1\nvariants: [dr, foo]\nentries: [{}]\n", "v.yaml")
+    res = runner.invoke(app, ["suite", "run", str(bad), "-o", str(tmp_path / "v")])
+    assert res.exit_code == 2 and f"{bad}: variants: --variants: unknown foo" in res.stderr
 
 
 def _run_values(out: Path, variant: str, metric: str) -> np.ndarray:
@@ -187,4 +195,12 @@ def test_a_tiny_suite_runs_scores_and_resumes(tmp_path: Path) -> None:
     )
     res = runner.invoke(app, args[:-1])  # text: the table, nothing rerun
     assert res.exit_code == 0 and "2 runs (2 already done)" in res.stdout
+    assert first.stat().st_mtime_ns == stamp
+    # the entry changed (a denser site) or another setting: its finished runs are not reused
+    _suite(tmp_path, TINY + "      site.rocks.count: 60\n")
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2 and "suite-entry.json: scenario_digest was" in res.stderr
+    _suite(tmp_path, TINY)
+    res = runner.invoke(app, [*args, "--association", "nn"])
+    assert res.exit_code == 2 and "suite-entry.json: setting was" in res.stderr
     assert first.stat().st_mtime_ns == stamp

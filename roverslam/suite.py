@@ -267,21 +267,33 @@ def entry_runs(suite: Suite, entry: SuiteEntry, override: str | None = None) -> 
 
 def _reset_peak_rss() -> bool:
     """Reset this process's peak RSS (Linux >= 4.0: ``5`` to /proc/self/clear_refs resets
-    VmHWM, which getrusage's ru_maxrss reads); False where it cannot."""
+    VmHWM, the high-water mark in /proc/self/status); False where it cannot."""
     try:
         with open("/proc/self/clear_refs", "w") as f:
             f.write("5")
     except OSError:
         return False
-    return True
+    return _vm_hwm_kib() is not None
+
+
+def _vm_hwm_kib() -> int | None:
+    """VmHWM [KiB] of this process (Linux), or None."""
+    try:
+        text = Path("/proc/self/status").read_text()
+    except OSError:
+        return None
+    m = re.search(r"^VmHWM:\s+(\d+)\s+kB", text, re.M)
+    return int(m.group(1)) if m else None
 
 
 def measure_call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     """``fn(*args, **kwargs)`` in the worker, measured: when ``fn`` is a sweep run (it takes
     ``out`` and ``index``) that was not already finished, ``resources.json`` is written beside
-    its metrics.json with the process's peak RSS during the run [MiB] (``peak_rss_method``
-    says whether the peak was reset first; where it was not, the figure is the process's
-    peak so far, an upper bound) and its CPU time [s] (getrusage deltas, this process only)."""
+    its metrics.json with the process's peak RSS during the run [MiB] and its CPU time [s]
+    (getrusage deltas). The peak is VmHWM after resetting it (Linux); elsewhere getrusage's
+    ru_maxrss, the process's peak so far (an upper bound: an earlier run in the same worker
+    counts), as ``peak_rss_method`` says. One process's figures: a worker running several
+    runs in threads at once shares its peak among them."""
     import resource
 
     from roverslam.sweep import run_dir
@@ -299,9 +311,12 @@ def measure_call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     if existed or (isinstance(result, dict) and result.get("skipped")):
         return result
     unit = 1.0 if sys.platform == "darwin" else 1024.0  # ru_maxrss: bytes on macOS, else KiB
+    hwm = _vm_hwm_kib() if reset else None
     record = {
-        "peak_rss_mib": r1.ru_maxrss * unit / 2**20,
-        "peak_rss_method": "reset before the run" if reset else "process peak (upper bound)",
+        "peak_rss_mib": hwm / 1024.0 if hwm is not None else r1.ru_maxrss * unit / 2**20,
+        "peak_rss_method": "VmHWM reset before the run"
+        if hwm is not None
+        else "ru_maxrss, process peak (upper bound)",
         "cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime),
         "wall_s": wall,
     }
@@ -751,7 +766,8 @@ def _lines(result: dict[str, Any]) -> Iterator[str]:
         f"Ranked by `{result['ranking_metric']}` (median over the seeds, lower is better). "
         f"Intervals: {100 * b['confidence']:g} % percentile bootstrap of the median "
         f"({b['resamples']} resamples, seed {b['seed']}). Pairs: wins over the same runs and "
-        "the two-sided Wilcoxon signed-rank p-value (ties dropped, counted).\n"
+        "the two-sided Wilcoxon signed-rank p-value (ties dropped, counted; k differing runs "
+        "cannot give a p below 2 / 2^k).\n"
     )
     cols = (RANKING_METRIC, "final_error_origin_m")
     for name, e in result["entries"].items():

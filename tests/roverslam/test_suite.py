@@ -4,6 +4,7 @@ scenarios/ci.yaml through the CLI (statistics, pairs, box plots, resuming a kill
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,12 +14,14 @@ from typer.testing import CliRunner
 
 from roverslam.cli import app
 from roverslam.suite import (
+    RESOURCES,
     SUITES_DIR,
     apply_overrides,
     entry_runs,
     entry_scenario,
     list_suites,
     load_suite,
+    measure_call,
 )
 
 runner = CliRunner()
@@ -117,6 +120,30 @@ def test_bad_pairs_and_foreign_outputs_stop_before_any_run(tmp_path: Path) -> No
     assert res.exit_code == 2 and f"{bad}: variants: --variants: unknown foo" in res.stderr
 
 
+def _fake_run(out: Path, index: int, mib: int) -> dict:
+    block = np.ones(mib * 2**20 // 8)  # touched: resident
+    return {"index": index, "skipped": False, "sum": float(block[:10].sum())}
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="the peak is reset through /proc")
+def test_each_runs_peak_memory_is_its_own(tmp_path: Path) -> None:
+    # a 300 MiB run, then a 1 MiB run in the same process: the second's peak is not the first's
+    peaks = []
+    for i, mib in enumerate((300, 1)):
+        (tmp_path / f"seed-{i:04d}").mkdir()
+        measure_call(_fake_run, tmp_path, i, mib=mib)
+        rec = json.loads((tmp_path / f"seed-{i:04d}" / RESOURCES).read_text())
+        assert rec["peak_rss_method"] == "VmHWM reset before the run" and rec["cpu_s"] >= 0.0
+        peaks.append(rec["peak_rss_mib"])
+    assert peaks[0] - peaks[1] > 250.0
+    # a run already finished (its metrics.json there) is not measured again
+    (tmp_path / "seed-0001" / "metrics.json").write_text("{}")
+    before = (tmp_path / "seed-0001" / RESOURCES).read_bytes()
+    measure_call(_fake_run, tmp_path, 1, mib=50)
+    assert (tmp_path / "seed-0001" / RESOURCES).read_bytes() == before
+    assert measure_call(pow, 2, 5) == 32  # anything else passes through unmeasured
+
+
 def _run_values(out: Path, variant: str, metric: str) -> np.ndarray:
     return np.array(
         [
@@ -175,6 +202,7 @@ def test_a_tiny_suite_runs_scores_and_resumes(tmp_path: Path) -> None:
     assert e["resources"]["runtime_s"]["ekf-jcbb"]["total"] > 0.0
     rss = e["resources"]["peak_rss_mib"]
     assert rss["n"] == 2 and 10.0 < rss["median"] <= rss["max"] < 64_000.0
+    assert rss["method"] == "VmHWM reset before the run" or sys.platform != "linux"
     for m in ("ate_se2_rmse_m", "final_error_origin_m", "runtime_s"):
         assert (out / f"box_{m}.png").read_bytes().startswith(PNG)
     assert (out / "report.html").read_text().count("ci-small") >= 1  # roverslam/report.py

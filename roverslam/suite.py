@@ -21,7 +21,10 @@ run is skipped), then every run's metrics.json is read back and ``DIR/suite.json
 per entry, variant and metric the median, interquartile range and percentile-bootstrap 95 %
 interval of the median; the variants ranked by ``ate_se2_rmse_m``; paired comparisons (wins
 and the Wilcoxon signed-rank p-value) on ``PAIR_METRICS``; each run's peak resident memory,
-measured around ``run_one`` in its worker process (``measure_call``).
+measured around ``run_one`` in its worker process (``measure_call``: ``resources.json``).
+Each entry folder records what its runs were made with (``suite-entry.json``: scenario
+digest, setting, root seed, variants); a rerun that differs is refused, since the sweep would
+reuse the finished runs as they are.
 """
 
 from __future__ import annotations

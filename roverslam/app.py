@@ -1,7 +1,10 @@
 """The Typer application and the conventions every command shares.
 
 - Library errors (``RoverslamError``: ``ConfigError``, ``DatasetError``) print one clean
-  message on stderr and exit 2, never a traceback.
+  message on stderr and exit 2, never a traceback. Anything else that escapes a command is
+  an internal error: ``error: <type>: <message>`` and exit 1 (``-v`` prints the traceback);
+  Ctrl-C exits 130 with one line.
+- Help texts are plain text (no Rich markup), so units in brackets (``[deg]``) show.
 - ``--json`` prints the command's figures as one JSON object on stdout; logs go to stderr.
 - Heavy imports (Open3D, GTSAM, KISS-ICP, matplotlib) happen inside the commands.
 """
@@ -10,7 +13,9 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import sys
+import traceback
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +29,31 @@ from roverslam.datasets.errors import RoverslamError
 log = logging.getLogger("roverslam")
 
 
+VERBOSE_KEY = "roverslam.verbose"
+try:  # Typer >= 0.20 carries its own copy of click
+    from typer._click.exceptions import ClickException as _TyperClickException
+except ImportError:  # pragma: no cover - older Typer runs on click itself
+    _TyperClickException = click.exceptions.ClickException
+# what click raises to end a command on purpose: usage errors, --help, typer.Exit, Ctrl-C's Abort
+_CLICK_FLOW = (
+    typer.Exit,
+    typer.Abort,
+    _TyperClickException,
+    click.exceptions.ClickException,
+    click.exceptions.Exit,
+    click.exceptions.Abort,
+)
+
+
 class _ErrorMappingGroup(TyperGroup):
-    """Maps library errors to exit code 2 with the message only (also under CliRunner)."""
+    """Maps library errors to exit code 2 with the message only, and any other exception to
+    exit 1 with its type and message (the traceback with ``-v``); also under CliRunner."""
+
+    def make_context(self, info_name: Any, args: Any, parent: Any = None, **extra: Any) -> Any:
+        # help as wide as the terminal (COLUMNS, else the tty's), as Rich's was
+        extra.setdefault("terminal_width", shutil.get_terminal_size().columns)
+        extra.setdefault("max_content_width", 1000)
+        return super().make_context(info_name, args, parent=parent, **extra)
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
@@ -33,6 +61,21 @@ class _ErrorMappingGroup(TyperGroup):
         except RoverslamError as err:
             click.echo(f"error: {err}", err=True)
             ctx.exit(2)
+        except _CLICK_FLOW:
+            raise  # click's own: usage errors (exit 2), typer.Exit, --help
+        except KeyboardInterrupt:
+            click.echo("error: interrupted", err=True)
+            ctx.exit(130)
+        except Exception as err:  # noqa: BLE001 - the last resort: no traceback for users
+            if ctx.meta.get(VERBOSE_KEY):
+                traceback.print_exc(file=sys.stderr)
+            message = str(err)
+            message = message if len(message) <= 500 else message[:500] + " ..."
+            click.echo(
+                f"error: {type(err).__name__}: {message} (an internal error; -v shows where)",
+                err=True,
+            )
+            ctx.exit(1)
 
 
 app = typer.Typer(
@@ -40,12 +83,19 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
     help="roverslam: simulate planetary rovers, render LIDAR, run and benchmark SLAM.",
 )
 
 
 @app.callback()
-def _setup(verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logs on stderr.")):
+def _setup(
+    ctx: typer.Context,
+    verbose: bool = typer.Option(
+        False, "--verbose", "-v", help="Debug logs on stderr, and an internal error's traceback."
+    ),
+):
+    ctx.meta[VERBOSE_KEY] = verbose
     logging.basicConfig(
         level=logging.DEBUG if verbose else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",

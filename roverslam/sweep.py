@@ -35,16 +35,19 @@ STATS = ("mean", "median", "std", "min", "max", "n")
 
 
 def parse_seeds(spec: str) -> range:
-    """``"A:B"`` -> runs A..B-1; ``"N"`` -> runs 0..N-1."""
-    try:
-        if ":" in spec:
-            a, b = (int(v) for v in spec.split(":", 1))
-        else:
-            a, b = 0, int(spec)
-    except ValueError:
-        raise ConfigError(f"--seeds: expected A:B or N, got {spec!r}") from None
-    if not 0 <= a < b:
+    """``"A:B"`` -> runs A..B-1; ``"N"`` -> runs 0..N-1; ConfigError unless
+    ``0 <= A < B <= 100,000`` (run i's seed is child i of ``SeedSequence(root).spawn(B)``,
+    B children made whatever A is)."""
+    max_runs = 100_000
+    spec = str(spec).strip()
+    parts = spec.split(":", 1) if ":" in spec else ["0", spec]
+    if not all(p.strip().isascii() and p.strip().isdigit() for p in parts):
+        raise ConfigError(f"--seeds: expected A:B or N (whole numbers), got {spec[:40]!r}")
+    a, b = (int(p) for p in parts)
+    if not a < b:
         raise ConfigError(f"--seeds: need 0 <= A < B, got {spec!r}")
+    if b > max_runs:
+        raise ConfigError(f"--seeds: B is {b:,}; at most {max_runs:,} runs in a sweep")
     return range(a, b)
 
 
@@ -163,14 +166,46 @@ def make_executor(
     local_cluster: int | None = None,
     processes: bool = True,
 ) -> Iterator[Executor]:
-    """A process pool, or Dask's executor on ``scheduler`` (``tcp://HOST:8786``) or on a
-    ``LocalCluster`` of ``local_cluster`` single-threaded workers."""
+    """A process pool, or Dask's executor on ``scheduler`` (``[tcp://]HOST:PORT``, also
+    ``tls://``, ``ws://``, ``wss://``, ``ucx://``; ``inproc://`` for one in this process) or
+    on a ``LocalCluster`` of ``local_cluster`` single-threaded workers. ConfigError on a
+    malformed address or a scheduler that does not answer within 5 s. ``workers`` (and
+    ``local_cluster``) above the CPUs this process may use are capped there, with a warning."""
+    import os
+    import re
+
+    connect_timeout_s = 5
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    if workers > cpus:
+        log.warning("--workers %d: more than the %d CPUs here; capped at %d", workers, cpus, cpus)
+        workers = cpus
+    if local_cluster is not None and local_cluster > cpus:
+        log.warning("--local-cluster %d: more than the %d CPUs here; capped", local_cluster, cpus)
+        local_cluster = cpus
+    if scheduler is not None:
+        address = r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[\w.-]+):(\d{1,5})"
+        m = re.fullmatch(address, scheduler)
+        inproc = re.fullmatch(r"inproc://\S+", scheduler)  # a scheduler in this process
+        if not inproc and (m is None or not 1 <= int(m.group(3)) <= 65535):
+            raise ConfigError(
+                f"--scheduler {scheduler[:80]!r}: expected a Dask scheduler address "
+                "[tcp://]HOST:PORT (e.g. tcp://127.0.0.1:8786)"
+            )
     if scheduler is not None or local_cluster is not None:
         from distributed import Client, LocalCluster
 
         with contextlib.ExitStack() as stack:
             if scheduler is not None:
-                client = stack.enter_context(Client(scheduler))
+                try:
+                    client = stack.enter_context(Client(scheduler, timeout=connect_timeout_s))
+                except (OSError, TimeoutError) as err:
+                    raise ConfigError(
+                        f"--scheduler {scheduler}: no Dask scheduler answered within "
+                        f"{connect_timeout_s} s ({type(err).__name__}: {str(err)[:120]})"
+                    ) from None
             else:
                 cluster = stack.enter_context(
                     LocalCluster(

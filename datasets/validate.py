@@ -135,7 +135,9 @@ def finite(path: Path | str, lines: Sequence[int], values: Array, names: Sequenc
     i = _first(~ok.all(axis=1))
     if i is not None:
         j = int(np.flatnonzero(~ok[i])[0])
-        raise DatasetError(f"{path}: line {lines[i]}: {names[j]} is {values[i, j]!r} (not finite)")
+        raise DatasetError(
+            f"{path}: line {lines[i]}: {names[j]} is {float(values[i, j])!r} (not finite)"
+        )
 
 
 def non_negative(path: Path | str, lines: Sequence[int], values: Array, name: str) -> None:
@@ -143,7 +145,9 @@ def non_negative(path: Path | str, lines: Sequence[int], values: Array, name: st
     values = np.asarray(values, dtype=np.float64)
     i = _first(~(values >= 0.0))
     if i is not None:
-        raise DatasetError(f"{path}: line {lines[i]}: {name} is {values[i]!r} (must be >= 0)")
+        raise DatasetError(
+            f"{path}: line {lines[i]}: {name} is {float(values[i])!r} (must be >= 0)"
+        )
 
 
 def positive(path: Path | str, lines: Sequence[int], values: Array, name: str) -> None:
@@ -151,7 +155,7 @@ def positive(path: Path | str, lines: Sequence[int], values: Array, name: str) -
     values = np.asarray(values, dtype=np.float64)
     i = _first(~(values > 0.0))
     if i is not None:
-        raise DatasetError(f"{path}: line {lines[i]}: {name} is {values[i]!r} (must be > 0)")
+        raise DatasetError(f"{path}: line {lines[i]}: {name} is {float(values[i])!r} (must be > 0)")
 
 
 def increasing(path: Path | str, lines: Sequence[int], t: Array, name: str = "time") -> None:
@@ -162,8 +166,8 @@ def increasing(path: Path | str, lines: Sequence[int], t: Array, name: str = "ti
     i = _first(~(np.diff(t) > 0.0))
     if i is not None:
         raise DatasetError(
-            f"{path}: line {lines[i + 1]}: {name} {t[i + 1]!r} is not after the previous "
-            f"row's {t[i]!r} (times must increase strictly)"
+            f"{path}: line {lines[i + 1]}: {name} {float(t[i + 1])!r} is not after the previous "
+            f"row's {float(t[i])!r} (times must increase strictly)"
         )
 
 

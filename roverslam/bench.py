@@ -12,6 +12,7 @@ choice "see" the noise).
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import time
@@ -717,6 +718,36 @@ def _ground_mask():
     from roverslam.perception.ground import ground_mask
 
     return ground_mask
+
+
+# what ``bench`` and ``score`` write into their --out folder: the only entries --force removes
+RESULT_ENTRIES = (
+    "metrics.json",
+    "metrics.md",
+    "consistency.json",
+    "report.html",
+    "*.png",
+    "poses/",
+    "poses/*_tum.txt",
+    "poses/*_kitti.txt",
+)
+
+
+def _is_metrics(data: bytes) -> bool:
+    m = json.loads(data)
+    return isinstance(m, dict) and isinstance(m.get("variants"), dict)
+
+
+def prepare_results(out: Path, force: bool) -> Path:
+    """The --out folder of ``bench`` or ``score``, checked before any work: new or empty, or
+    (with ``force``) an earlier results folder of ours (its metrics.json) holding nothing but
+    ``RESULT_ENTRIES``, which are removed; anything else is a DatasetError naming the foreign
+    entries, nothing removed (``datasets.io.prepare_output``)."""
+    from roverslam.datasets.io import Marker, prepare_output
+
+    return prepare_output(
+        Path(out), force=force, ours=RESULT_ENTRIES, marker=Marker("metrics.json", _is_metrics)
+    )
 
 
 def _write_outputs(

@@ -167,6 +167,9 @@ def sweep_cmd(
             paper_variants=paper_names or None,
             plugins=plugins,
         )
+    from roverslam.report import write_report
+
+    summary["report"] = str(write_report(out, summary, title=f"sweep: {sc.name}", kind="sweep"))
     if json_:
         emit_json(summary)
         return
@@ -185,4 +188,7 @@ def sweep_cmd(
     if "table_paper" in summary:
         typer.echo("paper (ideal observations, oracle association), same runs:")
         typer.echo(format_table(summary["table_paper"]))
-    typer.echo(f"{len(runs)} runs ({summary['skipped']} already done) -> {out}")
+    typer.echo(
+        f"{len(runs)} runs ({summary['skipped']} already done) -> {out / 'summary.json'}, "
+        f"{summary['report']}"
+    )

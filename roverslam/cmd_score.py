@@ -83,19 +83,24 @@ def score_cmd(
     t_max_diff: float = T_MAX_DIFF_OPT,
     out: Path = OUT_OPT,
     figures: bool = FIGURES_OPT,
+    force: bool = typer.Option(
+        False, "--force", help="Replace an earlier bench or score output in --out."
+    ),
     json_: bool = JSON_OPT,
 ) -> None:
     """Score trajectories of any SLAM system with bench's metrics: metrics.json/.md, the scored
     poses (TUM) and Fig. 7a. Exit 2 on bad input, naming the file and line (or message)."""
+    from roverslam.bench import prepare_results
     from roverslam.datasets import open as open_dataset
     from roverslam.datasets.errors import ConfigError
-    from roverslam.score import check_out, score_trajectories
+    from roverslam.report import write_report
+    from roverslam.score import score_trajectories
 
     if format_ not in ("tum", "kitti", "auto"):
         raise ConfigError(f"--format: {format_!r} is not one of tum, kitti, auto")
     sources = {n: parse_source(v, format_) for n, v in parse_named(traj, "--traj").items()}
     maps = {n: Path(v) for n, v in parse_named(map_, "--map").items()}
-    check_out(out)  # before any work: refuse a folder of someone else's
+    prepare_results(out, force)  # before any work: refuse a folder of someone else's
     try:
         ds = open_dataset(dataset, scans=False)
     except TypeError:
@@ -109,6 +114,7 @@ def score_cmd(
         out=out,
         figures=figures,
     )
+    write_report(out, metrics, title=f"score: {dataset}", kind="score")
     if json_:
         emit_json(metrics)
         return

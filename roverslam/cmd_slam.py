@@ -18,7 +18,6 @@ from roverslam.app import (
     SLIP_MODEL_OPT,
     app,
     emit_json,
-    ensure_out,
 )
 
 DATASET_ARG = typer.Argument(
@@ -84,6 +83,7 @@ def bench(
     baseline: Path | None = BASELINE_OPT,
     tolerance: str = typer.Option("10%", "--tolerance", help="Baseline tolerance (10% or 0.1)."),
     plugins: list[str] = PLUGIN_OPT,
+    force: bool = typer.Option(False, "--force", help="Replace an earlier bench output in --out."),
     json_: bool = JSON_OPT,
 ) -> None:
     """Run SLAM variants, write metrics.json/.md, poses (TUM, KITTI) and Figs. 5, 6, 7a, 7b.
@@ -91,8 +91,9 @@ def bench(
     Exit 1 when a gate fails (each failed gate named with its figures) or a variant failed
     (its error in metrics.json, the others' results written), 2 on bad input.
     """
-    from roverslam.bench import resolve_setting, run_bench
+    from roverslam.bench import prepare_results, resolve_setting, run_bench
     from roverslam.datasets.errors import ConfigError
+    from roverslam.report import write_report
     from roverslam.slam.gates import check_assertions, check_baseline, parse_tolerance, read_metrics
     from roverslam.variants import (
         DEFAULT_VARIANTS,
@@ -122,6 +123,7 @@ def bench(
             raise ConfigError(f"{field}: {value!r} is not one of {', '.join(allowed)}")
     if synthetic == (dataset is not None):
         raise ConfigError("give a DATASET folder or --synthetic (one of them)")
+    prepare_results(out, force)  # before any work: never into a folder of someone else's
     if dataset is not None and str(dataset).startswith("gtsam:"):
         real = None if variants is None else parse_variants(variants, setting["association"])
         _bench_real(str(dataset), out, json_, real)
@@ -130,7 +132,7 @@ def bench(
     metrics = run_bench(
         ds,
         names,
-        ensure_out(out),
+        out,
         seed=seed,
         start=start,  # type: ignore[arg-type]
         order=order,  # type: ignore[arg-type]
@@ -139,6 +141,8 @@ def bench(
         progress=not json_,
         **setting,
     )
+    title = f"bench: {dataset if dataset is not None else f'synthetic, seed {seed}'}"
+    write_report(out, metrics, title=title, kind="bench")
     failures = check_assertions(gates, metrics)
     if base is not None:
         failures += check_baseline(metrics, base, tol)
@@ -198,7 +202,6 @@ def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = 
 
     ds = open_dataset(name)
     report = R.benchmark(ds, R.VARIANTS if variants is None else variants)
-    out = ensure_out(out)
     (out / "poses").mkdir(exist_ok=True)
     files = {n: _write_poses(e, out / "poses") for n, e in report.estimates.items()}
     from roverslam.slam import viz
@@ -215,6 +218,9 @@ def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = 
     metrics = report.to_dict() | {"files": files}
     atomic_write_bytes(out / "metrics.json", to_json(metrics).encode())
     atomic_write_bytes(out / "metrics.md", (R.format_table(report) + "\n").encode())
+    from roverslam.report import write_report
+
+    write_report(out, metrics, title=f"bench: {name} (against {R.REFERENCE})", kind="bench")
     if json_:
         emit_json(metrics)
     else:

@@ -12,6 +12,7 @@ from roverslam.app import (
     OBSERVATIONS_OPT,
     OUT_OPT,
     PAPER_OPT,
+    PLUGIN_OPT,
     SLIP_MODEL_OPT,
     app,
     emit_json,
@@ -79,20 +80,24 @@ def suite_run(
         0, "--bootstrap-seed", min=0, help="Seed of the bootstrap intervals."
     ),
     dir: Path | None = DIR_OPT,
+    plugins: list[str] = PLUGIN_OPT,
     json_: bool = JSON_OPT,
 ) -> None:
     """Sweep every entry of a suite into OUT/<entry>/ (resumable), then write suite.json
     (median, IQR and bootstrap 95 % interval per entry, variant and metric; paired wins and
     Wilcoxon p-values), suite.md and box plots."""
-    from roverslam.bench import parse_variants, resolve_setting
+    from roverslam.bench import resolve_setting
     from roverslam.datasets.errors import ConfigError
+    from roverslam.report import write_report
     from roverslam.suite import DEFAULT_VARIANTS, SUITES_DIR, find_suite, load_suite, run_suite
     from roverslam.sweep import make_executor, parse_seeds
+    from roverslam.variants import load_plugins, parse_variants
 
     if scheduler and local_cluster:
         raise ConfigError("--scheduler and --local-cluster: name one, not both")
     if seeds is not None:
         parse_seeds(seeds)
+    load_plugins(plugins)
     setting = resolve_setting(observations, association, slip_model, paper)
     path = find_suite(suite, dir or SUITES_DIR)
     spec = load_suite(path)
@@ -117,15 +122,10 @@ def suite_run(
             keep_data=keep_data,
             progress=True,
             bootstrap_seed=bootstrap_seed,
+            plugins=plugins,
         )
-    report = None
-    try:
-        from roverslam.report import write_report
-    except ImportError:
-        write_report = None
-    if write_report is not None:
-        title = f"Suite {result['suite']['name']} (version {result['suite']['version']})"
-        report = write_report(out, result, title=title, kind="suite")
+    title = f"Suite {result['suite']['name']} (version {result['suite']['version']})"
+    report = write_report(out, result, title=title, kind="suite")
     if json_:
         emit_json(result)
         return
@@ -134,7 +134,4 @@ def suite_run(
     typer.echo(markdown(result), nl=False)
     skipped = sum(e["skipped"] for e in result["entries"].values())
     runs = sum(e["runs"][1] - e["runs"][0] for e in result["entries"].values())
-    typer.echo(
-        f"{runs} runs ({skipped} already done) -> {out / 'suite.json'}"
-        + (f", {report}" if report else "")
-    )
+    typer.echo(f"{runs} runs ({skipped} already done) -> {out / 'suite.json'}" + f", {report}")

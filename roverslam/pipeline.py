@@ -148,6 +148,10 @@ def _demo_benches(
         metrics_paper = run_bench(
             ds, paper, out / "bench_paper", seed=seed, figures=False, **PAPER_SETTING
         )
+    from roverslam.report import write_report
+
+    write_report(out / "bench", metrics, title="demo: the full chain", kind="bench")
+    write_report(out / "bench_paper", metrics_paper, title="demo: the paper's setting")
     return metrics, metrics_paper
 
 

@@ -22,7 +22,6 @@ metrics.json are those of ``roverslam bench``.
 
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +46,7 @@ from roverslam.slam.estimate import Estimate
 log = logging.getLogger(__name__)
 
 T_MAX_DIFF_S = 0.01  # evo's default --t_max_diff [s]
-COMMAND = "score"  # metrics.json's "command": how a later run knows the folder is a score run
+COMMAND = "score"  # metrics.json's "command": what wrote it
 FRAMES = ("base", "lidar")
 
 
@@ -211,55 +210,17 @@ def score_trajectories(
 # --- the output folder -----------------------------------------------------------------------
 
 
-def _is_score_run(out: Path) -> bool:
-    """Whether ``out`` holds a metrics.json that a score run wrote."""
-    p = out / "metrics.json"
-    if p.is_symlink() or not p.is_file():
-        return False
-    try:
-        m = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
-        return False
-    return isinstance(m, dict) and m.get("command") == COMMAND
-
-
-def check_out(out: Path) -> Path:
-    """Refuse an output folder that is not ours, before any work: a DatasetError names its
-    foreign entries unless it is new, empty (an empty ``poses/`` counts as empty) or holds an
-    earlier score run (whose files are then replaced by name, nothing else touched), or a
-    symlink in the way."""
-    out = Path(out)
-    if out.is_symlink():
-        raise DatasetError(f"{out}: a symlink; not writing through it")
-    if out.exists() and not out.is_dir():
-        raise DatasetError(f"{out}: not a folder")
-    if out.is_dir():
-        entries = sorted(p.name for p in out.iterdir())
-        if entries == ["poses"] and (out / "poses").is_dir() and not (out / "poses").is_symlink():
-            entries = [f"poses/{p.name}" for p in sorted((out / "poses").iterdir())]
-        if entries and not _is_score_run(out):
-            shown = ", ".join(entries[:8]) + (
-                f" (+{len(entries) - 8} more)" if len(entries) > 8 else ""
-            )
-            raise DatasetError(
-                f"{out}: not empty and not an earlier roverslam score output (holds {shown}); "
-                "give an empty or new folder"
-            )
-    poses = out / "poses"
+def prepare_out(out: Path) -> Path:
+    """The output folder, created with its ``poses/`` (the CLI checked it first:
+    ``roverslam.bench.prepare_results``)."""
+    poses = Path(out) / "poses"
     if poses.is_symlink() or (poses.exists() and not poses.is_dir()):
         raise DatasetError(f"{poses}: not a folder of ours (a symlink or a file)")
-    return out
-
-
-def prepare_out(out: Path) -> Path:
-    """The output folder (``check_out``), created with its ``poses/``."""
-    out = check_out(out)
-    poses = out / "poses"
     try:
         poses.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise DatasetError(f"{out}: cannot create output folder: {err.strerror}") from None
-    return out
+    return Path(out)
 
 
 def _write_outputs(

@@ -551,17 +551,20 @@ def run_suite(
     progress: bool = False,
     bootstrap_seed: int = 0,
     resamples: int | None = None,
+    plugins: tuple[str, ...] | list[str] = (),
 ) -> dict[str, Any]:
     """Sweep every entry of the suite in ``suite_file`` into ``out/<entry>/`` (finished runs
     skipped), then write ``out/suite.json``, ``out/suite.md`` and the box plots; returns the
     suite.json dict. ``seeds`` replaces every entry's; ``pairs``: ``"A:B"`` (default: each
     variant against the first). Every entry's scenario, the variants and the pairs are
     checked before the first run: a ConfigError names the file, entry and field.
-    ``bootstrap_seed`` seeds the intervals (same seed, same bits)."""
-    from roverslam.bench import parse_variants
+    ``bootstrap_seed`` seeds the intervals (same seed, same bits). ``plugins``: ``--plugin
+    module:attr`` references, loaded here and in every worker (``sweep``)."""
     from roverslam.slam.statistics import BOOTSTRAP_RESAMPLES, CONFIDENCE
     from roverslam.sweep import make_executor, read_metrics, run_dir, sweep
+    from roverslam.variants import load_plugins, parse_variants
 
+    load_plugins(plugins)
     suite_file = Path(suite_file)
     suite = load_suite(suite_file)
     resamples = resamples or BOOTSTRAP_RESAMPLES
@@ -615,6 +618,7 @@ def run_suite(
                 bench_options=opts,
                 keep_data=keep_data,
                 progress=progress,
+                plugins=tuple(plugins),
             )
             setting = setting or summary.get("setting")
             dirs = [run_dir(out / label, i) for i in runs]

@@ -102,7 +102,7 @@ def test_baseline_gate(run_dir: Path, tmp_path: Path) -> None:
     args = [
         *BASE,
         "--out",
-        str(tmp_path),
+        str(tmp_path / "out"),
         "--no-figures",
         "--baseline",
         str(run_dir / "metrics.json"),
@@ -112,6 +112,8 @@ def test_baseline_gate(run_dir: Path, tmp_path: Path) -> None:
     worse["variants"]["ekf-jcbb"]["ate_rmse_m"] /= 2.0
     (tmp_path / "old.json").write_text(json.dumps(worse))
     res = runner.invoke(app, [*args[:-1], str(tmp_path / "old.json")])
+    assert res.exit_code == 2 and "--force" in res.stderr  # an earlier output: not replaced
+    res = runner.invoke(app, [*args[:-1], str(tmp_path / "old.json"), "--force"])
     assert res.exit_code == 1 and "FAILED baseline ekf-jcbb.ate_rmse_m" in res.stderr
 
 

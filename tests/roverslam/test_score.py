@@ -97,9 +97,14 @@ def test_bench_poses_scored_again_give_bench_figures(folder, bench_run, tmp_path
     assert "| ekf-kitti |" in (s / "metrics.md").read_text()
     scored, given = (tio.read_tum_trajectory(d / "dr_tum.txt") for d in (s / "poses", poses))
     assert_allclose(scored.poses, given.poses, atol=1e-12)  # the poses scored are written
-    # a second run into its own folder is allowed; the file's header says it is a score run
+    # a second run into its own folder takes --force; the file's header says it is a score run
     assert json.loads((s / "metrics.json").read_text())["command"] == "score"
+    assert (s / "report.html").stat().st_size > 0
     code, _, err = _score(str(folder), "--traj", f"dr={poses / 'dr_tum.txt'}", "--out", str(s))
+    assert code == 2 and "--force" in err, err
+    code, _, err = _score(
+        str(folder), "--traj", f"dr={poses / 'dr_tum.txt'}", "--out", str(s), "--force"
+    )
     assert code == 0, err
 
 
@@ -262,11 +267,12 @@ def test_a_foreign_out_folder_is_refused_naming_its_files(folder, tmp_path) -> N
     out.mkdir()
     (out / "thesis.tex").write_text("mine")
     code, _, err = _score(str(folder), "--traj", f"t={good}", "--out", str(out))
-    assert code == 2 and "thesis.tex" in err and "not empty" in err, err
+    assert code == 2 and "thesis.tex" in err and "did not write" in err, err
     assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]  # nothing written
-    (out / "metrics.json").write_text('{"variants": {}}')  # a bench run's, not a score run's
-    code, _, err = _score(str(folder), "--traj", f"t={good}", "--out", str(out))
-    assert code == 2 and "metrics.json" in err, err
+    (out / "metrics.json").write_text('{"variants": {}}')  # with a results file beside it
+    code, _, err = _score(str(folder), "--traj", f"t={good}", "--out", str(out), "--force")
+    assert code == 2 and "thesis.tex" in err, err
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "thesis.tex"]
 
 
 def test_lidar_covariance_carried_to_the_base_matches_central_differences() -> None:

@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= runs/demo
 
-.PHONY: setup demo test bench lint lock
+.PHONY: setup demo test fuzz bench lint lock
 
 setup:
 	@bash scripts/bootstrap.sh
@@ -13,6 +13,9 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+fuzz: setup  # every reader on 2,000 random, truncated and mutated files (CI runs 200)
+	ROVERSLAM_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q tests/datasets/test_fuzz_readers.py
 
 bench: setup
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/run.py

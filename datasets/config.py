@@ -776,8 +776,9 @@ def _expanded_size(root: yaml.Node, source: str, error: type[RoverslamError]) ->
 def load_yaml(text: str, source: str, error: type[RoverslamError] = ConfigError) -> Any:
     """One YAML document, strictly (the module's rules); ``error`` naming ``source`` and, where
     known, the line: not YAML, empty, a key twice, aliases expanding past the limits."""
-    loader = _StrictLoader(text)
+    loader = None
     try:
+        loader = _StrictLoader(text)  # its reader refuses control characters here
         node = loader.get_single_node()
         if node is None:
             raise error(f"{source}: empty (no scenario in it; write {{}} for the paper's scenario)")
@@ -793,7 +794,8 @@ def load_yaml(text: str, source: str, error: type[RoverslamError] = ConfigError)
     except RecursionError:
         raise error(f"{source}: nested too deeply") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_yaml_file(path: Path, error: type[RoverslamError] = ConfigError) -> Any:

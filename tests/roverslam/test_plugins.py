@@ -106,33 +106,39 @@ def test_an_installed_entry_point_is_found(tmp_path, monkeypatch) -> None:
     assert V.registry()["ekf-indep"].source == "plug-in roverslam-example-plugin"
 
 
-def test_the_plugin_gives_the_same_metrics_through_bench_a_pool_and_dask(tmp_path) -> None:
+def test_the_plugin_gives_the_same_metrics_through_bench_a_suite_a_pool_and_dask(
+    tmp_path,
+) -> None:
+    import yaml
     from roverslam.datasets import open as open_dataset
 
+    from roverslam.suite import run_suite
     from roverslam.sweep import make_executor, sweep
 
-    sc = Scenario.model_validate(tiny_scenario("plugin-sweep", seed=8, columns=180))
+    scenario = tiny_scenario("plugin-sweep", seed=8, columns=180)
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(scenario))
+    suite = {"name": "plug", "version": 1, "seeds": "0:1", "entries": [{"file": "tiny.yaml"}]}
+    (tmp_path / "plug.yaml").write_text(yaml.safe_dump(suite))
     names, opts = ["dr", "ekf-indep"], {"observations": "ideal"}
-    out = {}
-    # one run each: what is tested is the plug-in's import in a spawned worker of each kind
-    with make_executor(1) as pool:
-        out["pool"] = sweep(sc, range(1), names, tmp_path / "pool", executor=pool,
-                            bench_options=opts, plugins=[PLUGIN], keep_data=True)  # fmt: skip
-    # the Dask run finds the pool run's dataset (a sweep reuses a finished dataset folder)
-    shutil.copytree(
-        tmp_path / "pool" / "seed-0000" / "dataset", tmp_path / "dask" / "seed-0000" / "dataset"
-    )
-    with make_executor(local_cluster=1, processes=True) as dask:
-        out["dask"] = sweep(sc, range(1), names, tmp_path / "dask", executor=dask,
+    # one run each: what is tested is the plug-in's import in a spawned worker of each kind;
+    # the suite's dataset is kept and found by the sweeps (a sweep reuses a finished dataset)
+    run_suite(tmp_path / "plug.yaml", names, tmp_path / "suite", bench_options=opts,
+              plugins=[PLUGIN], keep_data=True)  # fmt: skip
+    rd = {"suite": tmp_path / "suite" / "tiny" / "seed-0000"}
+    sc = Scenario.model_validate(scenario)
+    for kind, executor in (("pool", {"workers": 1}), ("dask", {"local_cluster": 1})):
+        rd[kind] = tmp_path / kind / "seed-0000"
+        shutil.copytree(rd["suite"] / "dataset", rd[kind] / "dataset")
+        with make_executor(**executor) as ex:
+            summary = sweep(sc, range(1), names, tmp_path / kind, executor=ex,
                             bench_options=opts, plugins=[PLUGIN])  # fmt: skip
-    for i, seed in enumerate(out["pool"]["seeds"].values()):
-        rd = [tmp_path / k / f"seed-{i:04d}" for k in ("pool", "dask")]
-        runs = [json.loads((d / "metrics.json").read_text())["variants"] for d in rd]
-        direct = run_bench(open_dataset(rd[0] / "dataset"), names, seed=seed, **opts)
-        for m in (*runs, direct["variants"]):
-            assert m["ekf-indep"]["n_landmarks"] > 0
-            for key in ("final_error_m", "ate_se2_rmse_m", "map_rmse_m", "nis_mean"):
-                assert m["ekf-indep"][key] == runs[0]["ekf-indep"][key], key
+    seed = next(iter(summary["seeds"].values()))
+    runs = [json.loads((d / "metrics.json").read_text())["variants"] for d in rd.values()]
+    direct = run_bench(open_dataset(rd["suite"] / "dataset"), names, seed=seed, **opts)
+    for m in (*runs, direct["variants"]):
+        assert m["ekf-indep"]["n_landmarks"] > 0
+        for key in ("final_error_m", "ate_se2_rmse_m", "map_rmse_m", "nis_mean"):
+            assert m["ekf-indep"][key] == runs[0]["ekf-indep"][key], key
 
 
 def test_names_typed_as_aliases_work_in_assert_and_baseline(ds, tmp_path) -> None:

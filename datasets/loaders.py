@@ -28,7 +28,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from . import tables
-from .config import Scenario, read_yaml_file, scenario_from_dict
+from .config import Scenario, read_yaml_file, run_refusal, scenario_from_dict
 from .dataset import Dataset, Frame
 from .errors import ConfigError, DatasetError
 from .format import FRAME_DIRS, MANIFEST, check_file, frame_files, has_point_files, read_manifest
@@ -200,7 +200,11 @@ def _read_scenario(path: Path) -> Scenario:
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: corrupt (the scenario is not a mapping)")
     try:
-        return Scenario.model_validate(data)
+        scenario = Scenario.model_validate(data)
+        why = run_refusal(scenario)
+        if why:
+            raise DatasetError(f"{path}: {why}")
+        return scenario
     except ValidationError as err:
         errors = err.errors()
         if not isinstance(data, dict) or any(e["type"] != "extra_forbidden" for e in errors):

@@ -359,6 +359,9 @@ def generate(
     site, trav, sim_s = _simulate(scenario, seed, traverse, progress)
     times, truth, slips = _frame_truth(scenario, trav)
     todo = _todo(len(times), done, stop_after)
+    if workers and workers > (os.cpu_count() or 1):  # more processes than CPUs: no faster
+        log.warning("--workers %d: more than the %d CPUs; capped", workers, os.cpu_count() or 1)
+        workers = os.cpu_count() or 1
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     tally = _Tally(writer, _progress(len(times), len(done), progress))
     try:

@@ -31,19 +31,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import report  # noqa: E402
 
+from roverslam.report import CHROMIUM as CHROMIUM_PATH  # noqa: E402
+from roverslam.report import CHROMIUM_FLAGS  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "report.json"
-CHROMIUM = Path("/usr/bin/chromium")
-FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-)
+CHROMIUM = Path(CHROMIUM_PATH)
+FLAGS = CHROMIUM_FLAGS
 GOAL_S = 5.0
 N_VARIANTS = 10
 FIGURES = ("fig5", "fig6", "fig7a", "fig7a_origin", "fig7b", "error_vs_distance")

@@ -9,12 +9,16 @@ import typer
 from roverslam.app import (
     ASSOCIATION_OPT,
     JSON_OPT,
+    KEEP_DATA_OPT,
+    LOCAL_CLUSTER_OPT,
     OBSERVATIONS_OPT,
     OUT_OPT,
     PAPER_OPT,
     PLUGIN_OPT,
     SCENARIO_ARG,
+    SCHEDULER_OPT,
     SLIP_MODEL_OPT,
+    WORKERS_OPT,
     app,
     emit_json,
 )
@@ -115,18 +119,14 @@ def sweep_cmd(
         help="Comma-separated bench variants (a bare landmark back end takes --association).",
     ),
     root_seed: int | None = typer.Option(None, "--root-seed", help="Default: the scenario's."),
-    workers: int = typer.Option(1, "--workers", "-j", min=1, help="Process-pool size."),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786."
-    ),
-    local_cluster: int | None = typer.Option(
-        None, "--local-cluster", min=1, help="Start a Dask LocalCluster of N workers."
-    ),
+    workers: int = WORKERS_OPT,
+    scheduler: str | None = SCHEDULER_OPT,
+    local_cluster: int | None = LOCAL_CLUSTER_OPT,
     observations: str = OBSERVATIONS_OPT,
     association: str = ASSOCIATION_OPT,
     slip_model: bool = SLIP_MODEL_OPT,
     paper: bool = PAPER_OPT,
-    keep_data: bool = typer.Option(False, "--keep-data", help="Keep each run's dataset."),
+    keep_data: bool = KEEP_DATA_OPT,
     paper_beside: bool = typer.Option(
         False,
         "--paper-beside",

@@ -9,11 +9,15 @@ import typer
 from roverslam.app import (
     ASSOCIATION_OPT,
     JSON_OPT,
+    KEEP_DATA_OPT,
+    LOCAL_CLUSTER_OPT,
     OBSERVATIONS_OPT,
     OUT_OPT,
     PAPER_OPT,
     PLUGIN_OPT,
+    SCHEDULER_OPT,
     SLIP_MODEL_OPT,
+    WORKERS_OPT,
     app,
     emit_json,
 )
@@ -64,18 +68,14 @@ def suite_run(
     seeds: str | None = typer.Option(
         None, "--seeds", help="Runs A:B (or N) for every entry, replacing the suite's."
     ),
-    workers: int = typer.Option(1, "--workers", "-j", min=1, help="Process-pool size."),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786."
-    ),
-    local_cluster: int | None = typer.Option(
-        None, "--local-cluster", min=1, help="Start a Dask LocalCluster of N workers."
-    ),
+    workers: int = WORKERS_OPT,
+    scheduler: str | None = SCHEDULER_OPT,
+    local_cluster: int | None = LOCAL_CLUSTER_OPT,
     observations: str = OBSERVATIONS_OPT,
     association: str = ASSOCIATION_OPT,
     slip_model: bool = SLIP_MODEL_OPT,
     paper: bool = PAPER_OPT,
-    keep_data: bool = typer.Option(False, "--keep-data", help="Keep each run's dataset."),
+    keep_data: bool = KEEP_DATA_OPT,
     bootstrap_seed: int = typer.Option(
         0, "--bootstrap-seed", min=0, help="Seed of the bootstrap intervals."
     ),

@@ -859,3 +859,18 @@ e.preventDefault();sortBy(t,i,th);}});})(hs[i],i);
 t.setAttribute('data-ready','1');})(ts[n]);
 })();
 """
+
+
+# Debian's headless Chromium as the tests and benchmarks/bench_report.py load a page: no GPU,
+# no network of its own (the closed network refuses its background connections)
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)

@@ -18,9 +18,10 @@ from pathlib import Path
 import pytest
 from roverslam.datasets.errors import ConfigError, DatasetError
 
-from roverslam.report import column_order, fmt, render_report, write_report
+from roverslam.report import CHROMIUM as CHROMIUM_PATH
+from roverslam.report import CHROMIUM_FLAGS, column_order, fmt, render_report, write_report
 
-CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM = Path(CHROMIUM_PATH)
 EVIL = "<script>alert('x')</script>"
 NAN = float("nan")
 
@@ -315,16 +316,7 @@ needs_chromium = pytest.mark.skipif(
     reason="no /usr/bin/chromium: install Debian's browser with `sudo apt-get install -y "
     "chromium` to run the rendered-page test",
 )
-FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-)
+FLAGS = CHROMIUM_FLAGS
 # appended to a copy of the page: records any script error, then clicks the ranking metric's
 # header twice and the name header once, writing each resulting row order onto <html>
 CLICKS = """<script>

@@ -126,3 +126,53 @@ def plot_coverage(cov: dict, path: Path) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return Path(path)
+
+
+def plot_perception_scores(methods: dict, path: Path) -> Path:
+    """Three panels from ``roverslam perceive``'s per-method figures (``methods``: name ->
+    its metrics.json entry): ground F1 by range (ground methods), and rock detection recall
+    by range and by the number of returns a rock received (rock methods; rocks with any
+    return)."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), dpi=110)
+    for name, m in methods.items():
+        if "ground" in m:
+            rows = [r for r in m["ground"]["by_range"] if r["f1"] is not None]
+            axes[0].plot(
+                [0.5 * (r["lo"] + r["hi"]) for r in rows], [r["f1"] for r in rows], "o-", label=name
+            )
+        if "detection" in m:
+            d = m["detection"]
+            rows = [r for r in d["by_range"] if r["recall_any_return"] is not None]
+            axes[1].plot(
+                [0.5 * (r["lo"] + r["hi"]) for r in rows],
+                [r["recall_any_return"] for r in rows],
+                "o-",
+                label=name,
+            )
+            rows = d["by_returns"]
+            labels = [
+                f"{r['lo']:g}-{r['hi'] - 1:g}" if r["hi"] is not None else f">={r['lo']:g}"
+                for r in rows
+            ]
+            axes[2].plot(
+                labels,
+                [np.nan if r["recall"] is None else r["recall"] for r in rows],
+                "o-",
+                label=name,
+            )
+    for ax, title, xlabel in zip(
+        axes,
+        ("ground F1 by range", "rock recall by range", "rock recall by returns"),
+        ("horizontal range [m]", "horizontal range [m]", "returns on the rock"),
+        strict=True,
+    ):
+        ax.set_title(title)
+        ax.set_xlabel(xlabel)
+        ax.set_ylim(0.0, 1.02)
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

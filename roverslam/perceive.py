@@ -298,13 +298,15 @@ def perceive(
     out: Path | None = None,
     *,
     dataset: str = "",
+    extra: dict[str, Any] | None = None,
     report: bool = True,
     figure: bool = True,
 ) -> dict[str, Any]:
     """Run and score ``methods`` on ``scans``; with ``out`` write metrics.json, metrics.md,
-    perception.png (recall by range and by returns) and report.html there."""
+    perception.png (recall by range and by returns) and report.html there; ``extra``: keys
+    recorded beside the figures (e.g. the frames drawn from)."""
     scores, skipped = run_methods(scans, methods)
-    metrics = {"dataset": dataset} | summarise_methods(scores, skipped, methods)
+    metrics = {"dataset": dataset} | (extra or {}) | summarise_methods(scores, skipped, methods)
     metrics["scans"] = max((m["scans"] for m in metrics["methods"].values()), default=0)
     if out is None:
         return metrics

@@ -40,7 +40,12 @@ def render(
     ``--at`` must lie in the traverse: [0, arrival] on the straight line, [0, end] with
     ``--traverse``."""
     from roverslam.datasets.config import load_scenario
+    from roverslam.datasets.errors import DatasetError
 
+    if scenario is not None and scenario.is_dir():  # a dataset folder: the scenario that made it
+        if not (scenario / "scenario.yaml").is_file():
+            raise DatasetError(f"{scenario}: a folder without scenario.yaml (not a dataset)")
+        scenario = scenario / "scenario.yaml"
     sc = load_scenario(scenario)
     check_at(
         at, None if traverse else straight_line_end_s(sc), "the straight line at mission.v0_m_per_h"

@@ -160,3 +160,19 @@ def test_render_with_a_lowercase_preset_reports_the_canonical_name(
     )
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["preset"] == "VLP-16"
+
+
+def test_render_takes_a_dataset_folder_as_its_help_says(tmp_path: Path, small_scenario) -> None:
+    # a dataset folder's scenario.yaml is the scenario that made it: the same scan
+    (tmp_path / "ds").mkdir()
+    _yaml(tmp_path / "ds", small_scenario).rename(tmp_path / "ds" / "scenario.yaml")
+    args = ["--at", "600", "--preset", "VLP-16", "--json"]
+    a = runner.invoke(app, ["render", str(tmp_path / "ds"), *args, "--out", str(tmp_path / "a")])
+    b = runner.invoke(
+        app, ["render", str(tmp_path / "ds" / "scenario.yaml"), *args, "--out", str(tmp_path / "b")]
+    )
+    assert a.exit_code == 0 and b.exit_code == 0, a.stderr
+    assert (tmp_path / "a" / "scan.ply").read_bytes() == (tmp_path / "b" / "scan.ply").read_bytes()
+    (tmp_path / "empty").mkdir()
+    res = runner.invoke(app, ["render", str(tmp_path / "empty"), *args, "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "without scenario.yaml" in res.stderr

@@ -174,7 +174,10 @@ def traverse(
     seed: int | None = typer.Option(None, "--seed", help="Sensor-noise seed (default: scenario)."),
     json_: bool = JSON_OPT,
 ) -> None:
-    """The paper's mission to the target: truth, odometry, summary.json, Figs. 3 and 4."""
+    """The paper's mission to the target: truth, odometry, summary.json, Figs. 3 and 4.
+
+    Stops early once the rover is immobilised (summary: immobilized); summary.json carries the
+    steady slip (steady_slip: comparable to ``slope``'s steady uphill slip)."""
     from roverslam.datasets.config import load_scenario
     from roverslam.pipeline import plot_traverse_figures
     from roverslam.sim.terrain import build_site
@@ -227,8 +230,11 @@ def traverse(
         emit_json(summary)
     else:
         s = res.summary
+        slip = "n/a" if s["steady_slip"] is None else f"{s['steady_slip']:.3f}"
+        verdict = "IMMOBILISED, " if s["immobilized"] else ""
         typer.echo(
-            f"final position ({s['final_position_m'][0]:.3f}, {s['final_position_m'][1]:.3f}) m, "
-            f"speed {s['final_speed_m_s']:.2e} m/s, min clearance {s['min_clearance_m']:.2f} m, "
+            f"{verdict}final position ({s['final_position_m'][0]:.3f}, "
+            f"{s['final_position_m'][1]:.3f}) m, speed {s['final_speed_m_s']:.2e} m/s, "
+            f"steady slip {slip}, min clearance {s['min_clearance_m']:.2f} m, "
             f"{s['sim_time_s']:.0f} s simulated in {s['wall_time_s']:.1f} s -> {out}"
         )

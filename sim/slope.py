@@ -3,7 +3,8 @@
 The rover starts head-on up the slope (heading configurable) at V_0 = 38 m/h, the PD speed
 control holds v_c = 40 m/h, and the wheels keep a constant steering delta (front +delta, rear
 -delta, middle straight). The run stops early once the rover is immobilised (mean slip >= 0.95
-or sliding back down the slope for 60 s).
+or sliding back down the slope for 60 s: ``vehicle.ImmobilityWatch``, the traverse's verdict
+too).
 """
 
 from __future__ import annotations
@@ -17,10 +18,17 @@ from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
 
 from .control import M_PER_H, SpeedController, steer_pattern, wheel_rim_speeds
-from .vehicle import PlaneGround, Vehicle
+from .vehicle import IMMOBILE_SLIP, IMMOBILE_WINDOW_S, ImmobilityWatch, PlaneGround, Vehicle
 
 Array = NDArray[np.float64]
-IMMOBILE_SLIP = 0.95
+__all__ = [
+    "IMMOBILE_SLIP",
+    "IMMOBILE_WINDOW_S",
+    "PAPER_CASES",
+    "SlopeRun",
+    "run_slope",
+    "steady_uphill_slip",
+]
 PAPER_CASES = (
     (21.0, "cloddy"),
     (21.0, "mixed"),
@@ -92,7 +100,7 @@ def run_slope(
     n = int(math.ceil(duration_s / dt))
     t, xy, yaw = [0.0], [(st.x, st.y)], [st.yaw]
     speed, slip = [st.u], [0.0]
-    stuck_s = 0.0
+    watch = ImmobilityWatch()
     immobilized = False
     for _ in range(n):
         rims = wheel_rim_speeds(ctl.rim, d, veh.layout, dyn.wheel_speed_policy)
@@ -103,8 +111,7 @@ def run_slope(
         yaw.append(st.yaw)
         speed.append(st.u)
         slip.append(float(st.slip.mean()))
-        stuck_s = stuck_s + dt if (st.u <= 0.0 or slip[-1] >= IMMOBILE_SLIP) else 0.0
-        if stuck_s >= 60.0:
+        if watch.update(st, dt):
             immobilized = True
             break
     t_a, xy_a, yaw_a = np.array(t), np.array(xy), np.array(yaw)

@@ -4,6 +4,11 @@
 the paper's guidance and speed control (``control``), integrates the rover on the site's ground
 (``vehicle``, wheel forces of ``terramechanics``), and samples the proprioception
 (``sensors``); the truth and the sensor streams come back apart in a ``TraverseResult``.
+
+The run ends at the target, at ``dynamics.max_time_s``, or once the rover is immobilised (the
+slope study's verdict, ``vehicle.ImmobilityWatch``: mean slip >= 0.95 or no forward speed for
+60 s while driven). The summary's ``steady_slip`` is the slope study's steady uphill slip
+measured on the traverse (``steady_slip``), so the two can be compared.
 """
 
 from __future__ import annotations
@@ -29,11 +34,12 @@ from .control import (
 )
 from .planner import plan_route
 from .sensors import odometry_stream, roll_pitch
-from .vehicle import HeightfieldGround, Vehicle
+from .vehicle import HeightfieldGround, ImmobilityWatch, Vehicle
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 STOP_SPEED_M_S = 1e-4  # the run ends once the rover has arrived and rolls slower than this
+STEADY_AFTER_S = 300.0  # [s] start transient left out of the steady slip (as sim/slope.py)
 
 
 @dataclass(frozen=True)
@@ -44,7 +50,7 @@ class TraverseResult:
     speed_m_s: Array  # (N,) [m/s] true forward speed at the truth times
     slip: Array  # (N, 6) longitudinal slip per wheel (Eq. 5)
     odometry: tuple[OdometryStep, ...]  # wheel odometry + IMU yaw every odometry.period_s
-    summary: dict  # final_position_m, final_speed_m_s, min_clearance_m, sim_time_s, wall_time_s
+    summary: dict  # final_position_m, ..., sim_time_s, wall_time_s, immobilized, steady_slip
     speed_ref_m_s: Array = field(default_factory=lambda: np.zeros(0))  # (N,) commanded speed
     waypoints: Array = field(default_factory=lambda: np.zeros((0, 2)))  # (M, 2) planned legs
 
@@ -115,6 +121,23 @@ def _truth_every(truth_period_s: float, dt: float) -> int:
     return every
 
 
+def steady_slip(
+    times: Array, slip: Array, speed_ref: Array, v_c: float, immobilized: bool
+) -> float | None:
+    """The traverse's steady slip: the median over the samples from ``STEADY_AFTER_S`` on
+    where the guidance commands the nominal speed ``v_c`` [m/s] (on the legs: no turn on the
+    spot, not slowing down for the target) of the mean slip of the wheels (Eq. 5), as
+    ``slope.steady_uphill_slip`` takes it on a plane; 1.0 when the rover was immobilised (the
+    slope study's convention), None without such samples. ``times`` (N,) [s], ``slip`` (N, n),
+    ``speed_ref`` (N,) [m/s]."""
+    if immobilized:
+        return 1.0
+    cruise = (times >= STEADY_AFTER_S) & (speed_ref >= v_c * (1.0 - 1e-9))
+    if not cruise.any():
+        return None
+    return float(np.median(slip[cruise].mean(axis=1)))
+
+
 def _summary(st, truth: Trajectory, clear: Array, target, arrived: bool, n_wp: int, t_wall):
     final = np.array([st.x, st.y])
     summary = {
@@ -143,7 +166,8 @@ def simulate_traverse(
     """Drive the scenario's rover from ``mission.start_m`` to ``mission.target_m`` on ``site``.
 
     Deterministic for a given scenario, site and seed (``seed`` defaults to ``scenario.seed``;
-    it draws only the sensor noise).
+    it draws only the sensor noise). Stops early, with ``summary["immobilized"]`` true, once
+    the rover is immobilised (``vehicle.ImmobilityWatch``).
     """
     t_wall = time.perf_counter()
     dyn, ms, rv = scenario.dynamics, scenario.mission, scenario.rover
@@ -167,6 +191,8 @@ def simulate_traverse(
             total=int(dyn.max_time_s), unit="s", desc="traverse", leave=False, mininterval=1.0
         )
     v_ref = v0
+    watch = ImmobilityWatch()
+    immobilized = False
     for k in range(1, int(math.ceil(dyn.max_time_s / dt)) + 1):
         v_ref, rim, rims = _drive(guide, ctl, veh, st, dt, dyn.wheel_speed_policy)
         rec.step(st, rims, dt)
@@ -176,9 +202,17 @@ def simulate_traverse(
                 bar.update(int(500 * every * dt))
         if guide.arrived and abs(st.u) < STOP_SPEED_M_S and rim == 0.0:
             break
+        if watch.update(st, dt, driving=guide.turn_rate == 0.0 and not guide.arrived):
+            immobilized = True
+            break
     if bar is not None:
         bar.close()
-    if not guide.arrived:
+    if immobilized:
+        log.warning(
+            "traverse: immobilised at (%.2f, %.2f) m after %.0f s (mean slip %.3f)",
+            st.x, st.y, st.t, float(st.slip.mean()),
+        )  # fmt: skip
+    elif not guide.arrived:
         log.warning("traverse: not at the target after %.0f s", st.t)
     if rec.tt[-1] != st.t:  # keep the final state in the truth
         rec.sample(veh, st, v_ref)
@@ -192,6 +226,8 @@ def simulate_traverse(
         [truth.positions_xyz[:, :2], np.array([math.atan2(P[1, 0], P[0, 0]) for P in truth.poses])]
     )
     clear = footprint_clearance(planar, veh.half_extent, centres, radii)
-    summary = _summary(st, truth, clear, ms.target_m, guide.arrived, len(wp), t_wall)
     speed, slip, vref = np.array(rec.speed), np.array(rec.slip), np.array(rec.vref)
+    summary = _summary(st, truth, clear, ms.target_m, guide.arrived, len(wp), t_wall)
+    summary["immobilized"] = immobilized
+    summary["steady_slip"] = steady_slip(truth.times, slip, vref, v_c, immobilized)
     return TraverseResult(truth, speed, slip, odo, summary, vref, wp)

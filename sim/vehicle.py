@@ -50,7 +50,10 @@ from .ground import HeightfieldGround, PlaneGround, fit_plane_normal, ground_fra
 from .terramechanics import MODEL_CODES, soil_array, wheel_array, wheel_force
 
 __all__ = [
+    "IMMOBILE_SLIP",
+    "IMMOBILE_WINDOW_S",
     "HeightfieldGround",
+    "ImmobilityWatch",
     "PlaneGround",
     "Vehicle",
     "VehicleState",
@@ -61,6 +64,8 @@ __all__ = [
 ]
 Array = NDArray[np.float64]
 V_EPS = 1e-6  # [m/s] regularises the slip of Eq. (5) near standstill
+IMMOBILE_SLIP = 0.95  # mean slip (Eq. 5) of the wheels at and above which the rover is stuck
+IMMOBILE_WINDOW_S = 60.0  # [s] stuck this long without a break: immobilised
 
 
 def wheel_layout(wheelbase_m: float, track_m: float, n_wheels: int = 6) -> Array:
@@ -317,6 +322,23 @@ class VehicleState:
     n_eval: int = 0  # residual evaluations of the last implicit solve
     J: Array = field(default_factory=lambda: np.zeros((3, 3)))  # kept Newton Jacobian
     have_J: bool = False
+
+
+class ImmobilityWatch:
+    """The one immobilisation verdict of the slope study and the traverse: while driven, the
+    rover has had a mean wheel slip >= ``IMMOBILE_SLIP`` or a forward speed <= 0 (held or
+    sliding back) for ``window_s`` [s] without a break. Steps not driven (a turn on the spot,
+    the stop at the target) break the count."""
+
+    def __init__(self, window_s: float = IMMOBILE_WINDOW_S):
+        self.window_s = window_s
+        self.stuck_s = 0.0  # [s] of the current unbroken stall
+
+    def update(self, st: VehicleState, dt: float, driving: bool = True) -> bool:
+        """Account the step of ``dt`` [s] that led to ``st``; True once immobilised."""
+        stuck = driving and (st.u <= 0.0 or float(st.slip.mean()) >= IMMOBILE_SLIP)
+        self.stuck_s = self.stuck_s + dt if stuck else 0.0
+        return self.stuck_s >= self.window_s
 
 
 class Vehicle:

@@ -1,9 +1,12 @@
 # The paper's hardest traversable case (Sec. II-B, Fig. 2b): a 21 deg slope of drift soil,
-# where the paper's steady slip is ~0.71 (`roverslam slope --soil drift` gives ours). The
-# mission drives straight up 30 m among rocks with the paper's sensors; in roverslam's traverse
-# the rover stalls near the start (wheels turning, slip near 1, the whole 40,000 s), so this
-# scores the slip-estimating EKF (ekf-slip) where wheel odometry overstates the motion by
-# three orders of magnitude.
+# where the paper's steady slip is ~0.71. The site is the paper's uniform slope (no relief):
+# the mission drives up 30 m among rocks with the paper's sensors at a steady slip of 0.74
+# (`roverslam traverse` reports it as steady_slip; `roverslam slope --soil drift --slope 21`
+# gives 0.746 on a plane), so this scores the slip-estimating EKF (ekf-slip) where wheel
+# odometry overstates the motion about fourfold. With the default relief (roughness_m 0.1)
+# the rover stalls: the model climbs drift up to about 21.7 deg, and the relief tilts the
+# six-wheel contact plane by 1.35 deg (sd) about 21 deg, past 21.65 deg on 40 % of the path;
+# the traverse stops immobilised at y = 0.2 m (docs/design/slope_traverse.md).
 #   roverslam generate scenarios/slope21_drift.yaml --out runs/slope21
 #   roverslam bench runs/slope21 --variants dr,ekf,ekf-all-fej,ekf-slip --out runs/slope21-bench
 name: slope21-drift
@@ -12,6 +15,7 @@ site:
   slope_deg: 21.0
   slope_azimuth_deg: 90.0
   soil: drift
+  roughness_m: 0.0
   rocks:
     count: 80
     on_path: 0

@@ -28,6 +28,7 @@ from roverslam.datasets.dataset import Dataset
 from roverslam.datasets.errors import ConfigError, DatasetError
 from roverslam.datasets.geometry import se3_from_planar
 from roverslam.datasets.io import atomic_write_bytes
+from roverslam.resources import measured
 from roverslam.slam import metrics as M
 from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
@@ -279,9 +280,10 @@ def run_bench(
     kiss = [n for n in names if specs[n].family == "kiss"]
     lo = [n for n in names if getattr(specs[n].options, "motion", None) is not None]
     streams = kiss + [LO_STREAM] * (bool(lo) and LO_STREAM not in kiss)
-    epochs, kiss_runs, skipped, (lidar, lidar_poses) = _read_epochs(
-        dataset, observations, streams, q0, progress, sc
-    )
+    with measured() as pass_cost:  # the frame pass, KISS-ICP's registrations in it
+        epochs, kiss_runs, skipped, (lidar, lidar_poses) = _read_epochs(
+            dataset, observations, streams, q0, progress, sc
+        )
     available = dataset_inputs(dataset, epochs)
     # the shared LIDAR stream's reason when only ekf-lo asked for it
     lo_why = skipped.get(LO_STREAM) if LO_STREAM in names else skipped.pop(LO_STREAM, None)
@@ -313,13 +315,15 @@ def run_bench(
     )
     estimates: dict[str, Estimate] = {}
     failed: dict[str, str] = {}
+    costs: dict[str, dict[str, Any]] = {}  # time and peak memory of each variant's run
     for n in names:
         if n in skipped:
             continue
         t0 = time.perf_counter()
         try:
-            # only oracle variants see the truth's ids
-            est = run.variant(n, true_ids if split_variant(n)[1] == "oracle" else None)
+            with measured() as costs[n]:
+                # only oracle variants see the truth's ids
+                est = run.variant(n, true_ids if split_variant(n)[1] == "oracle" else None)
         except Exception as err:  # one variant's failure must not take the others' results
             log.warning("%s failed: %s: %s", n, type(err).__name__, err)
             failed[n] = f"{type(err).__name__}: {err}"
@@ -353,6 +357,7 @@ def run_bench(
             "variant": {"base": specs[n].name, "source": specs[n].source},
             "variant_options": specs[n].options_json(),
         }
+        | _memory(pass_cost if specs[n].family == "kiss" else costs.get(n, {}))
         for n, e in estimates.items()
     }
     metrics: dict[str, Any] = {
@@ -585,6 +590,19 @@ def dataset_inputs(dataset: Dataset, epochs: list[Epoch]) -> frozenset[str]:
     if not any(e.odometry for e in epochs):
         have.discard("odometry")
     return frozenset(have)
+
+
+def _memory(cost: dict[str, Any]) -> dict[str, Any]:
+    """A variant's peak memory as metrics.json records it (roverslam/resources.py): the
+    process's peak while it ran and what the process held before [MiB]; KISS-ICP's are those
+    of the frame pass it registers in."""
+    if "peak_rss_mib" not in cost:
+        return {}
+    return {
+        "peak_rss_mib": cost["peak_rss_mib"],
+        "rss_before_mib": cost["rss_before_mib"],
+        "cpu_s": cost["cpu_s"],
+    }
 
 
 def _observations_used(s: Any, observations: str) -> str:

@@ -35,8 +35,6 @@ import json
 import logging
 import math
 import re
-import sys
-import time
 import zlib
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Executor, Future
@@ -268,27 +266,6 @@ def entry_runs(suite: Suite, entry: SuiteEntry, override: str | None = None) -> 
 # -- peak memory around each run ------------------------------------------------------------
 
 
-def _reset_peak_rss() -> bool:
-    """Reset this process's peak RSS (Linux >= 4.0: ``5`` to /proc/self/clear_refs resets
-    VmHWM, the high-water mark in /proc/self/status); False where it cannot."""
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-    except OSError:
-        return False
-    return _vm_hwm_kib() is not None
-
-
-def _vm_hwm_kib() -> int | None:
-    """VmHWM [KiB] of this process (Linux), or None."""
-    try:
-        text = Path("/proc/self/status").read_text()
-    except OSError:
-        return None
-    m = re.search(r"^VmHWM:\s+(\d+)\s+kB", text, re.M)
-    return int(m.group(1)) if m else None
-
-
 def measure_call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     """``fn(*args, **kwargs)`` in the worker, measured: when ``fn`` is a sweep run (it takes
     ``out`` and ``index``) that was not already finished, ``resources.json`` is written beside
@@ -297,8 +274,7 @@ def measure_call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     ru_maxrss, the process's peak so far (an upper bound: an earlier run in the same worker
     counts), as ``peak_rss_method`` says. One process's figures: a worker running several
     runs in threads at once shares its peak among them."""
-    import resource
-
+    from roverslam.resources import measured
     from roverslam.sweep import run_dir
 
     try:
@@ -307,22 +283,11 @@ def measure_call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     except (TypeError, KeyError, ValueError):
         return fn(*args, **kwargs)
     existed = (rd / "metrics.json").exists()
-    reset = _reset_peak_rss()
-    r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
-    result = fn(*args, **kwargs)
-    r1, wall = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter() - t0
+    with measured() as cost:
+        result = fn(*args, **kwargs)
     if existed or (isinstance(result, dict) and result.get("skipped")):
         return result
-    unit = 1.0 if sys.platform == "darwin" else 1024.0  # ru_maxrss: bytes on macOS, else KiB
-    hwm = _vm_hwm_kib() if reset else None
-    record = {
-        "peak_rss_mib": hwm / 1024.0 if hwm is not None else r1.ru_maxrss * unit / 2**20,
-        "peak_rss_method": "VmHWM reset before the run"
-        if hwm is not None
-        else "ru_maxrss, process peak (upper bound)",
-        "cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime),
-        "wall_s": wall,
-    }
+    record = {k: cost[k] for k in ("peak_rss_mib", "peak_rss_method", "cpu_s", "wall_s")}
     try:
         atomic_write_bytes(rd / RESOURCES, (json.dumps(record, indent=1) + "\n").encode())
     except DatasetError as err:  # the run's figures stand without it

@@ -87,6 +87,8 @@ def test_the_plugin_runs_beside_the_builtins_and_never_sees_the_truth(ds, tmp_pa
     assert m["variant"] == {"base": "ekf-indep", "source": f"--plugin {PLUGIN}"}
     assert m["variant_options"] == {"gate_d2": 9.21, "new_d2": 25.0}
     assert m["association_precision"] > 0.9 and m["n_landmarks"] > 0
+    for v in a["variants"].values():  # time and peak memory beside accuracy, every variant
+        assert v["peak_rss_mib"] >= v["rss_before_mib"] > 0 and v["cpu_s"] >= 0
     assert m["ate_se2_rmse_m"] < a["variants"]["dr"]["ate_se2_rmse_m"]  # the map helps
     pa = (tmp_path / "a" / "poses" / "ekf-indep_tum.txt").read_bytes()
     assert pa == (tmp_path / "b" / "poses" / "ekf-indep_tum.txt").read_bytes()

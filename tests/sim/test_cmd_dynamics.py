@@ -88,8 +88,12 @@ def test_traverse_writes_truth_odometry_summary_and_figures(tmp_path: Path) -> N
         "min_clearance_m",
         "sim_time_s",
         "wall_time_s",
+        "immobilized",
+        "steady_slip",
     ):
         assert key in s
+    # the whole 13 m route lies inside the 20 m approach radius: never a cruise at v_c
+    assert not s["immobilized"] and s["steady_slip"] is None
     assert json.loads((out / "summary.json").read_text())["sim_time_s"] == s["sim_time_s"]
     head = (out / "truth.csv").read_text().splitlines()[0]
     assert head.startswith("t_s,x_m,y_m,z_m,roll_deg,pitch_deg,yaw_deg,speed_m_s")

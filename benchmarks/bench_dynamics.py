@@ -1,15 +1,18 @@
 """Dynamics: the paper traverse's real-time factor, and the cost of one wheel-force evaluation
-and one vehicle step, each against a pure-numpy reference of the same kernel (baseline)."""
+and one vehicle step, each against a pure-numpy reference of the same kernel (baseline); the
+21 deg drift scenario's steady slip against the slope study's, on a plane and on relief."""
 
 from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 from common import best_time, report
-from roverslam.datasets.config import Scenario
+from roverslam.datasets.config import Scenario, load_scenario
 from roverslam.sim.control import M_PER_H
+from roverslam.sim.slope import steady_uphill_slip
 from roverslam.sim.terrain import build_site
 from roverslam.sim.terramechanics import soil_array, wheel_array, wheel_force
 from roverslam.sim.traverse import simulate_traverse
@@ -96,3 +99,18 @@ print(
     flush=True,
 )
 report("real time per simulated second (baseline)", 1.0, "paper traverse", wall / s["sim_time_s"])
+
+# the 21 deg drift slope both ways (docs/design/slope_traverse.md): the traverse of
+# scenarios/slope21_drift.yaml against the slope study on a plane, then on the default relief
+sc21 = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "slope21_drift.yaml")
+plane = steady_uphill_slip(sc21, "drift", 21.0)
+for relief in (0.0, Scenario().site.roughness_m):
+    sc_r = sc21.model_copy(update={"site": sc21.site.model_copy(update={"roughness_m": relief})})
+    t0 = time.perf_counter()
+    r = simulate_traverse(sc_r, build_site(sc_r)).summary
+    print(
+        f"slope21_drift traverse, relief {relief:g} m rms: steady slip {r['steady_slip']:.3f} "
+        f"(slope study {plane:.3f}, paper 0.71), immobilized {r['immobilized']}, "
+        f"{r['sim_time_s']:.0f} s simulated in {time.perf_counter() - t0:.1f} s",
+        flush=True,
+    )

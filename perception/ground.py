@@ -237,7 +237,11 @@ def segment_ground(
     classified by their cell like the others, clipped to the grid's edge."""
     p = params or GroundParams()
     pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    half = int(np.ceil(p.max_range_m / p.cell_m))
+    # the grid spans the returns, up to max_range_m: empty cells outside them add nothing to
+    # the window sums, so a sparse short-range scan costs its own extent, not 85 m of grid
+    reach = float(np.abs(pts[:, :2]).max()) if len(pts) else 0.0
+    reach = reach if np.isfinite(reach) else p.max_range_m
+    half = int(np.ceil(min(p.max_range_m, reach) / p.cell_m))
     return _segment(
         pts,
         float(p.cell_m),

@@ -134,16 +134,22 @@ def scenario_scans(
 
 
 def run_methods(
-    scans: Iterable[ScoredScan], methods: Sequence[PerceptionMethodSpec]
+    scans: Iterable[ScoredScan], methods: Sequence[PerceptionMethodSpec], warm_up: bool = True
 ) -> tuple[dict[str, MethodScores], dict[str, str]]:
-    """Every runnable method on every scan: (scores by method name, {skipped name: why})."""
+    """Every runnable method on every scan: (scores by method name, {skipped name: why}).
+
+    With ``warm_up`` each method first runs once, untimed and unscored, on the first scan (a
+    JIT compile or a library's set-up is not a scan's cost)."""
     skipped = {s.name: why for s in methods if (why := s.missing()) is not None}
     runs = {s.name: (s, s.make()) for s in methods if s.name not in skipped}
     scores = {n: MethodScores(s.kind) for n, (s, _) in runs.items()}
-    for sc in scans:
+    for k, sc in enumerate(scans):
         pts = sc.scan.points.astype(np.float64) @ np.asarray(sc.T_level_lidar)[:3, :3].T
         inputs = PerceptionInputs(sc.scan, sc.T_level_lidar, pts, sc.model, sc.sensor_height_m)
         rng_m = np.hypot(pts[:, 0], pts[:, 1])
+        if warm_up and k == 0:
+            for _, method in runs.values():
+                method(inputs)
         for name, (s, method) in runs.items():
             t0 = time.perf_counter()
             result = method(inputs)

@@ -177,7 +177,7 @@ def traverse(
     """The paper's mission to the target: truth, odometry, summary.json, Figs. 3 and 4.
 
     Stops early once the rover is immobilised (summary: immobilized); summary.json carries the
-    steady slip (steady_slip: comparable to ``slope``'s steady uphill slip)."""
+    steady slip (steady_slip, comparable to the slope command's steady uphill slip)."""
     from roverslam.datasets.config import load_scenario
     from roverslam.pipeline import plot_traverse_figures
     from roverslam.sim.terrain import build_site

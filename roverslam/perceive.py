@@ -134,12 +134,17 @@ def scenario_scans(
 
 
 def run_methods(
-    scans: Iterable[ScoredScan], methods: Sequence[PerceptionMethodSpec], warm_up: bool = True
+    scans: Iterable[ScoredScan],
+    methods: Sequence[PerceptionMethodSpec],
+    warm_up: bool = True,
+    repeat: int = 1,
 ) -> tuple[dict[str, MethodScores], dict[str, str]]:
     """Every runnable method on every scan: (scores by method name, {skipped name: why}).
 
     With ``warm_up`` each method first runs once, untimed and unscored, on the first scan (a
-    JIT compile or a library's set-up is not a scan's cost)."""
+    JIT compile or a library's set-up is not a scan's cost). A scan's time is the best of
+    ``repeat`` runs (on a shared machine the best is the least disturbed); the last is
+    scored."""
     skipped = {s.name: why for s in methods if (why := s.missing()) is not None}
     runs = {s.name: (s, s.make()) for s in methods if s.name not in skipped}
     scores = {n: MethodScores(s.kind) for n, (s, _) in runs.items()}
@@ -151,9 +156,11 @@ def run_methods(
             for _, method in runs.values():
                 method(inputs)
         for name, (s, method) in runs.items():
-            t0 = time.perf_counter()
-            result = method(inputs)
-            ms = (time.perf_counter() - t0) * 1e3
+            ms = math.inf
+            for _ in range(max(1, repeat)):
+                t0 = time.perf_counter()
+                result = method(inputs)
+                ms = min(ms, (time.perf_counter() - t0) * 1e3)
             acc = scores[name]
             acc.times_ms.append(ms)
             row: dict[str, Any] = {"index": sc.index, "points": len(pts), "time_ms": ms}

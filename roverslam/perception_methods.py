@@ -138,6 +138,15 @@ BUILTINS: tuple[PerceptionMethodSpec, ...] = (
         f"{_HERE}:_ours_ground",
         GroundParams(),
     ),
+    # the same on a 0.5 m grid: follows rough relief (site.roughness_m 0.4) that 1 m cells
+    # cut off, at about four times the cells (benchmarks/bench_perception.py compares)
+    PerceptionMethodSpec(
+        "ours-ground-fine",
+        "ours-ground on a 0.5 m grid (rough terrain)",
+        "ground",
+        f"{_HERE}:_ours_ground",
+        GroundParams(cell_m=0.5),
+    ),
     PerceptionMethodSpec(
         "patchworkpp",
         "Patchwork++ (Lee et al. 2022), its defaults with the mount's sensor height",
@@ -161,7 +170,7 @@ BUILTINS: tuple[PerceptionMethodSpec, ...] = (
         EuclideanParams(),
     ),
 )
-DEFAULT_METHODS = tuple(s.name for s in BUILTINS)
+DEFAULT_METHODS = ("ours-ground", "patchworkpp", "ours-rocks", "euclidean")
 
 _REGISTRY: dict[str, PerceptionMethodSpec] = {s.name: s for s in BUILTINS}
 _entry_points_loaded = False

@@ -1,17 +1,23 @@
 """Victoria Park (GTSAM's example file, ~6,969 poses, 151 trees) through every back end.
 
-No ground truth: every variant is scored against batch LM with the file's association
-(roverslam/realdata.py). Prints the table (with each run time's ratio to dead reckoning, timed
-in the same run: the machine is shared), two ablations of EKF-JCBB (the file's own noise; no
-ambiguity rule), the evidence behind realdata's noise scales (the reference's residuals), what
-caps the pairwise precision against the file (ids the file gives twice to one tree, and its
-measurements far from their tree), and the targets; exits 1 when one is missed:
+No ground truth: every variant is scored against the reference, the lowest-error solution of
+the file's own graph (the factors gtsam.load2D reads, the file's association, a tight prior on
+the first pose) found by several strategies (roverslam/realdata.py ``best_optimum``). Prints
+the reference's total error, every strategy's error (and which land in another, worse minimum),
+the table with every variant's total error on the file's graph beside its ATE (with each run
+time's ratio to dead reckoning, timed in the same run: the machine is shared), two ablations
+of EKF-JCBB (the file's own noise; no ambiguity rule), the evidence behind realdata's noise
+scales (the reference's residuals), what caps the pairwise precision against the file (ids
+the file gives twice to one tree, and its measurements far from their tree), and the targets;
+exits 1 when one is missed:
 
   EKF-JCBB (update all, FEJ): pairwise association precision >= 0.98, recall >= 0.95, against
   the file's association with the ids it gives one tree twice joined
   (realdata.same_landmark_ids: within 1 m in the reference, never observed in the same epoch;
   the figures against the raw file are printed beside them); landmarks within 10 % of 151.
-  iSAM2 with the file's association: ATE against the reference <= 0.05 m. Whole-run time:
+  iSAM2 and LM with the file's association: ATE against the reference <= 0.05 m (origin- and
+  SE(2)-aligned) and a total error on the file's graph at most 1 % above the reference's; the
+  default iSAM2 setting (realdata.FILE_ISAM2) ends within 1 % of it too. Whole-run time:
   EKF <= 5 s, iSAM2 <= 30 s. ``--readme`` also holds the README's
   ``<!-- figure: victoria VARIANT.METRIC VALUE -->`` figures to this run (within 10 %).
 
@@ -39,9 +45,16 @@ TARGETS = [  # (variant, metric, comparison, bound); association against the joi
     ("ekf-all-fej-jcbb", "pair_precision_joined", ">=", 0.98),
     ("ekf-all-fej-jcbb", "pair_recall_joined", ">=", 0.95),
     ("isam2-oracle", "ate_origin_m", "<=", 0.05),
+    ("isam2-oracle", "ate_se2_m", "<=", 0.05),
+    ("lm-oracle", "ate_se2_m", "<=", 0.05),
+    ("isam2-oracle", "graph_error_over_reference", "<=", 1.01),
+    ("lm-oracle", "graph_error_over_reference", "<=", 1.01),
     ("ekf-all-fej-jcbb", "runtime_s", "<=", 5.0),
     ("isam2-oracle", "runtime_s", "<=", 30.0),
 ]
+# The full file's best optimum known, total error (GTSAM's graph error): measured by this
+# script (the reference line it prints; every strategy but the two fastest batchings reaches it)
+REFERENCE_ERROR = 2339.22
 FAR_M = 3.0  # a measurement this far from its landmark in the reference: a file mislabel
 README_TOLERANCE = 0.10  # relative
 
@@ -124,20 +137,38 @@ def main(argv: list[str] | None = None) -> int:
         variants.insert(0, "dr")  # the baseline of the run times
     rep = R.benchmark(ds, variants)
     ref, ids, n_lm = rep.reference, R.file_ids(ds), ds.n_landmarks
+    g, ref_err = ds.graph, ref.notes["graph_error"]
     if not args.no_ablations and "ekf-all-fej-jcbb" in variants:
         file_noise = R.run_variant(
             ds, "ekf-all-fej-jcbb", noise=R.noise_for(ds, (1.0, 1.0)), measurement_scale=1.0
         )
-        rep.rows["ekf-all-fej-jcbb (file's noise)"] = R.score(file_noise, ref, ids, n_lm, rep.joins)
+        rep.rows["ekf-all-fej-jcbb (file's noise)"] = R.score(
+            file_noise, ref, ids, n_lm, rep.joins, g, ref_err
+        )
         no_amb = R.run_variant(
             ds, "ekf-all-fej-jcbb", gating=replace(R.REAL_GATING, ambiguity_d2=None)
         )
         rep.rows["ekf-all-fej-jcbb (no ambiguity rule)"] = R.score(
-            no_amb, ref, ids, n_lm, rep.joins
+            no_amb, ref, ids, n_lm, rep.joins, g, ref_err
         )
     t_dr = rep.rows["dr"]["runtime_s"]
     for row in rep.rows.values():
         row["runtime_over_dr"] = row["runtime_s"] / t_dr if t_dr > 0 else float("nan")
+    opt = rep.facts["reference_optimum"]
+    print(f"reference: total error {ref_err:.1f} on the file's graph, found by {opt['strategy']}")
+    print("every strategy's total error (wall time):")
+    for name, err in opt["errors"].items():
+        worse = "  <- another, worse minimum" if name in opt["worse_minima"] else ""
+        print(
+            f"  {name}: {err:.1f} ({err / ref_err:.4f} x, {opt['runtimes_s'][name]:.1f} s){worse}"
+        )
+    default = rep.facts["file_isam2"]
+    default_ratio = opt["errors"][default] / ref_err if default in opt["errors"] else None
+    print(f"default iSAM2 setting (isam2-oracle, lm-oracle's start): {default}")
+    slow = [n for n in opt["worse_minima"] if not n.startswith(default)]
+    if slow:
+        print(f"settings landing in a worse minimum (LM and Dogleg stay there): {slow}")
+    print()
     print(R.format_table(rep))
     print(f"\nrun time / dead reckoning's ({t_dr:.3f} s in this run):")
     for name, row in rep.rows.items():
@@ -169,6 +200,18 @@ def main(argv: list[str] | None = None) -> int:
     row = rep.rows.get("ekf-all-fej-jcbb")
     if row is not None and abs(row["landmarks"] - n_lm) > 0.1 * n_lm:
         failed.append(f"ekf-all-fej-jcbb.landmarks = {row['landmarks']} not within 10 % of {n_lm}")
+    if default_ratio is not None:
+        ok = default_ratio <= 1.01
+        print(
+            f"{'ok  ' if ok else 'MISS'} {default} error / reference = {default_ratio:.4f} <= 1.01"
+        )
+        if not ok:
+            failed.append(f"the default iSAM2 setting ends {default_ratio:.4f} x the reference")
+    if args.poses is None:
+        ok = abs(ref_err - REFERENCE_ERROR) <= 1e-4 * REFERENCE_ERROR
+        print(f"{'ok  ' if ok else 'MISS'} reference error = {ref_err:.2f} == {REFERENCE_ERROR}")
+        if not ok:
+            failed.append(f"reference error {ref_err:.2f}, pinned {REFERENCE_ERROR}")
     for name, metric, op, bound in TARGETS:
         if name not in rep.rows:
             continue

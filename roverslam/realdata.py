@@ -1,10 +1,15 @@
 """SLAM back ends on real data without ground truth (GTSAM's Victoria Park, gtsam_data.py);
 at the end, the range-only Plaza sets, which have a GPS truth (``range_only_benchmark``).
 
-There is no true trajectory. The reference is batch Levenberg-Marquardt on the full graph with
-the file's own association (``lm-oracle``: ``run_graph(..., "lm", association="oracle")`` with
-the file's landmark ids from the truth stream), the best estimate the data allow; every variant
-is scored against it:
+There is no true trajectory. The reference (``REFERENCE``) is the lowest-error solution of the
+file's own graph (the factors ``gtsam.load2D`` reads, with the file's association, and a tight
+prior on the first pose: slam/graph.py ``file_graph``) found by several strategies
+(``graph.best_reference``): incremental iSAM2 in pose order at the batch sizes and
+relinearisation settings of ``REFERENCE_SETTINGS``, batch LM and Dogleg from each, from the
+file's odometry and from every graph variant's solution. Its total error and every strategy's
+are reported (``facts["reference_optimum"]``, metrics.json), and so is every variant's total
+error on that graph (``graph_error``: its poses with the landmarks re-solved, held fixed,
+beside its ATE). Every variant is scored against the reference:
 
 - ATE against the reference, origin-aligned (the first poses put on each other; all variants
   start from the same pose) and SE(2)-aligned (Umeyama, no scale); final-pose error;
@@ -24,7 +29,9 @@ is scored against it:
 Variants (``VARIANTS``; the names and options are the registry's, roverslam/variants.py):
 ``dr``; ``ekf-all-fej-nn``, ``ekf-all-fej-jcbb``, ``ekf-all-fej-oracle`` (EKF with every
 re-observed landmark per epoch and first-estimates Jacobians); ``isam2-oracle``,
-``isam2-jcbb``, ``isam2-nn``; ``lm-oracle`` (the reference) and ``lm-jcbb``. Any other EKF
+``isam2-jcbb``, ``isam2-nn``; ``lm-oracle`` and ``lm-jcbb``. With the file's association
+(``isam2-oracle``, ``lm-oracle``) a graph variant solves the file's own graph
+(``graph.run_file_graph``: iSAM2 with ``FILE_ISAM2``, LM from its solution). Any other EKF
 without slip state or LIDAR odometry runs too (``--variants``), with the same real-data
 settings (gates, noise, iSAM2 batching), which ``metrics.json`` records.
 The odometry noise comes from the file (``noise_for``) and so do the measurement
@@ -70,7 +77,7 @@ VARIANTS = (
     "lm-oracle",
 )
 OPTIONAL_VARIANTS = ("isam2-nn", "lm-jcbb")
-REFERENCE = "lm-oracle"
+REFERENCE = "reference"  # the best optimum of the file's graph (module doc)
 MAP_GATE_M = 2.0  # [m] a landmark matches a reference landmark only this close
 # Two ids of the file's association closer than this in the reference, and never observed in
 # the same epoch, are taken for one tree named twice (``same_landmark_ids``): the measurements
@@ -102,17 +109,32 @@ REAL_GATING = Gating(confirm_hits=1, confirm_window=1, ambiguity_d2=4.0)
 #   0.002) on the full run; 1x and 2x diverged, as did the file's own noise (recall 0.22);
 # - the distance: the file's sigma_d is kept (the reference's along-track residuals are a
 #   tenth of it).
-# The reference and iSAM2 with the file's association solve the file's own graph, with its
-# sigmas (they reproduce the reference every paper on this dataset uses)
+# The graphs with the file's association (isam2-oracle, lm-oracle) and the reference solve the
+# file's own graph, load2D's factors and sigmas (graph.py file_graph)
 NOISE_SCALE = (1.0, 4.0)
 MEASUREMENT_SCALE = 0.25  # the file's measurement covariance is multiplied by this
-# iSAM2's batching (graph.py): with the file's association an update every 5 epochs and a
-# relinearisation check every 10th update took the full run from 40 s to 16 s on a loaded
-# machine (dead reckoning 0.38 s in the same runs) and moved the smoothed trajectory by 4 mm
-# (ATE against the reference 0.005 m -> 0.0015 m); update_every 10 cost 0.04 m on the first
-# 3,000 poses, 20 cost 0.2 m (benchmarks/bench_victoria.py reports the run's own figure)
+# iSAM2's batching of the associating graphs (graph.py run_graph). Measured when the file's
+# association still ran through run_graph too (against the LM of that graph, not the reference
+# of today): an update every 5 epochs and a relinearisation check every 10th update took the
+# full run from 40 s to 16 s on a loaded machine (dead reckoning 0.38 s in the same runs) and
+# moved the smoothed trajectory by 4 mm; update_every 10 cost 0.04 m on the first 3,000 poses,
+# 20 cost 0.2 m
 ISAM2_UPDATE_EVERY = 5
 ISAM2_RELINEARIZE_SKIP = 10
+# iSAM2 on the file's own graph (isam2-oracle, and lm-oracle's start; graph.py
+# isam2_file_graph): an update every 25 poses, relinearisation threshold 0.01 checked every 10th
+# update, then up to 20 updates forcing the check. Measured on the full run
+# (benchmarks/bench_victoria.py prints every setting's error beside the reference's): this
+# setting ends at the best optimum known (total error 2,339.2, 0.0001 m ATE) in about 13 s;
+# every 10 poses at GTSAM's defaults (0.1, skip 10) ends at 2,454 (LM from it: 2,339.2); every
+# 50 or 100 poses is faster (9 s, 6 s) but lands in worse minima that LM and Dogleg do not
+# leave (3,736 and 4,200, 0.43 m and 0.78 m from the reference)
+# (keyword arguments of graph.IncrementalSetting: graph.py imports gtsam, loaded when used)
+FILE_ISAM2 = {"update_every": 25, "relinearize_threshold": 0.01, "final_updates": 20}
+# The reference's incremental runs (``graph.best_reference``): the default, GTSAM's defaults at
+# an update every 10 poses, and the two faster batchings that fall short
+REFERENCE_SETTINGS = (FILE_ISAM2, {"update_every": 10}, {"update_every": 50}, {"update_every": 100})
+WORSE_MINIMUM = 0.01  # a solution this far above the reference's error (relative) is another
 P0_DEFAULT = np.diag([1e-3, 1e-3, 1e-4]) ** 2  # the origin is the first pose: near-certain
 
 
@@ -307,7 +329,17 @@ def run_variant(
     epochs = epochs_for(dataset) if epochs is None else epochs
     base, assoc = split_variant(name)
     s = spec(name)
-    file_graph = s.family == "graph" and assoc == "oracle"  # the reference and its twin
+    file_graph = s.family == "graph" and assoc == "oracle"  # the file's own graph
+    if file_graph and getattr(dataset, "graph", None) is not None:
+        from roverslam.slam.graph import IncrementalSetting, run_file_graph
+
+        return run_file_graph(
+            dataset.graph,  # type: ignore[attr-defined]
+            s.options.solver,
+            IncrementalSetting(**FILE_ISAM2),
+            name=name,
+            lm_init=s.options.lm_init,
+        )
     if noise is None:
         noise = noise_for(dataset, (1.0, 1.0) if file_graph else None)
     if measurement_scale is None:
@@ -360,10 +392,15 @@ def score(
     ids: Sequence[Sequence[int | None]],
     n_landmarks: int,
     joins: Sequence[tuple[int, int, float]] = (),
+    graph: object | None = None,
+    reference_error: float | None = None,
 ) -> dict[str, float | int | None]:
     """One variant against the reference and the file's association (module doc); with
     ``joins`` (``same_landmark_ids``) the pairwise figures also against the file's association
-    with each joined group as one landmark (``pair_precision_joined``, ``pair_recall_joined``)."""
+    with each joined group as one landmark (``pair_precision_joined``, ``pair_recall_joined``);
+    with ``graph`` (the dataset's ``PlanarGraph``) the estimate's total error on the file's
+    graph (``graph_error``, its poses with the landmarks re-solved) and its ratio to
+    ``reference_error`` (``graph_error_over_reference``)."""
     T0 = origin_alignment(est.poses, ref.poses)
     e0 = position_errors(apply_se2(T0, est.poses), ref.poses)
     Ts = umeyama_se2(est.poses[:, :2], ref.poses[:, :2])
@@ -378,6 +415,12 @@ def score(
         "landmarks_file": int(n_landmarks),
         "runtime_s": float(est.runtime_s),
     }
+    if graph is not None:
+        from roverslam.slam.graph import graph_error
+
+        out["graph_error"] = graph_error(graph, est.poses)
+        if reference_error:
+            out["graph_error_over_reference"] = out["graph_error"] / reference_error
     if est.associations:
         true, labels = flat_association(est, ids)
         out.update(pairwise_association(true, labels))
@@ -417,13 +460,22 @@ def benchmark(
     gating: Gating = REAL_GATING,
     reference: Estimate | None = None,
 ) -> RealDataReport:
-    """Run ``variants`` on the dataset and score each against the LM reference (module doc);
-    ``reference`` reuses one computed before (e.g. by ``run_variant(ds, REFERENCE)``)."""
+    """Run ``variants`` on the dataset and score each against the reference, the best optimum
+    of the file's graph (module doc: ``best_optimum``); ``reference`` reuses one computed
+    before (``best_optimum``'s estimate)."""
     epochs = epochs_for(dataset)
     ids = file_ids(dataset)
     noise = noise_for(dataset)
+    estimates = {
+        name: run_variant(dataset, name, epochs=epochs, gating=gating) for name in variants
+    }
     t0 = time.perf_counter()
-    ref = reference if reference is not None else run_variant(dataset, REFERENCE, epochs=epochs)
+    if reference is None:
+        from roverslam.variants import spec
+
+        starts = {n: e.poses for n, e in estimates.items() if spec(n).family == "graph"}
+        reference = best_optimum(dataset, starts=starts)
+    ref = reference
     ref_s = time.perf_counter() - t0
     report = RealDataReport(
         dataset=getattr(dataset, "name", "") or "gtsam",
@@ -443,6 +495,12 @@ def benchmark(
             "measurement_covariance": getattr(dataset, "measurement_covariance", None),
             "conversion": getattr(dataset, "conversion", {}),
             "reference_wall_s": ref_s,
+            "reference_optimum": {
+                k: ref.notes[k]
+                for k in ("graph_error", "strategy", "errors", "runtimes_s", "worse_minima")
+                if k in ref.notes
+            },
+            "file_isam2": _setting_name(FILE_ISAM2),
         },
     )
     joins = same_landmark_ids(ids, reference_positions(ref, ids))
@@ -450,11 +508,52 @@ def benchmark(
     report.facts["same_landmark_m"] = SAME_LANDMARK_M
     report.facts["reference_ids_joined"] = [[a, b, round(d, 3)] for a, b, d in joins]
     n_lm = int(getattr(dataset, "n_landmarks", 0))
-    for name in variants:
-        est = ref if name == REFERENCE else run_variant(dataset, name, epochs=epochs, gating=gating)
+    g, ref_error = getattr(dataset, "graph", None), ref.notes.get("graph_error")
+    report.estimates[REFERENCE] = ref
+    for name, est in estimates.items():
         report.estimates[name] = est
-        report.rows[name] = score(est, ref, ids, n_lm, joins) | _options_record(name)
+        report.rows[name] = score(est, ref, ids, n_lm, joins, g, ref_error) | _options_record(name)
     return report
+
+
+def _setting_name(kw: dict) -> str:
+    """The name graph.IncrementalSetting gives a setting (``FILE_ISAM2``'s keywords)."""
+    from roverslam.slam.graph import IncrementalSetting
+
+    return IncrementalSetting(**kw).name
+
+
+def best_optimum(
+    dataset: GtsamDataset,
+    settings: Sequence[dict] = REFERENCE_SETTINGS,
+    starts: dict[str, np.ndarray] | None = None,
+) -> Estimate:
+    """The reference: ``graph.best_reference`` on the dataset's file graph with the
+    incremental ``settings`` (``graph.IncrementalSetting`` keywords) and extra ``starts``
+    (name -> poses (N, 3)), as an Estimate of the file's association. ``notes``: its total
+    error (``graph_error``), the strategy that found it, every strategy's error and wall time,
+    and ``worse_minima``, the strategies polished by LM or Dogleg whose error stays more than
+    ``WORSE_MINIMUM`` above the reference's (another local minimum, not an unfinished run)."""
+    from roverslam.slam.graph import IncrementalSetting, best_reference, file_estimate
+
+    g = getattr(dataset, "graph", None)
+    if g is None:
+        raise ConfigError("the reference needs a GTSAM dataset (gtsam:NAME): its file's graph")
+    t0 = time.perf_counter()
+    opt = best_reference(g, [IncrementalSetting(**kw) for kw in settings], starts)
+    worse = {
+        k: v
+        for k, v in opt.errors.items()
+        if k.endswith((" + lm", " + dogleg")) and v > (1.0 + WORSE_MINIMUM) * opt.error
+    }
+    notes = {
+        "graph_error": opt.error,
+        "strategy": opt.strategy,
+        "errors": opt.errors,
+        "runtimes_s": opt.runtimes_s,
+        "worse_minima": worse,
+    }
+    return file_estimate(g, opt.poses, opt.landmarks, REFERENCE, time.perf_counter() - t0, notes)
 
 
 def _options_record(name: str) -> dict:
@@ -463,13 +562,14 @@ def _options_record(name: str) -> dict:
 
     s, (_, assoc) = spec(name), split_variant(name)
     out: dict = {"variant_options": s.options_json()}
-    if s.family == "graph":
-        file_graph = assoc == "oracle"
+    if s.family == "graph" and assoc == "oracle":
+        out["real_data_options"] = {"graph": "the file's (load2D)", "isam2": dict(FILE_ISAM2)}
+    elif s.family == "graph":
         out["real_data_options"] = {
             "update_every": ISAM2_UPDATE_EVERY,
             "relinearize_skip": ISAM2_RELINEARIZE_SKIP,
-            "noise_scale": [1.0, 1.0] if file_graph else list(NOISE_SCALE),
-            "measurement_scale": 1.0 if file_graph else MEASUREMENT_SCALE,
+            "noise_scale": list(NOISE_SCALE),
+            "measurement_scale": MEASUREMENT_SCALE,
         }
     elif s.family == "ekf":
         out["real_data_options"] = {
@@ -499,11 +599,16 @@ def format_table(report: RealDataReport) -> str:
         ("pair_precision_joined", "precision (joined)"),
         ("pair_recall_joined", "recall (joined)"),
         ("map_rmse_m", "map vs ref [m]"),
+        ("graph_error", "graph error"),
+        ("graph_error_over_reference", "error / ref"),
         ("runtime_s", "time [s]"),
     ]
     joined = report.facts.get("reference_ids_joined") or []
+    opt = report.facts.get("reference_optimum") or {}
     lines = [
-        f"{report.dataset}: against {REFERENCE} (batch LM, the file's association); "
+        f"{report.dataset}: against the {REFERENCE}, the best optimum of the file's graph "
+        f"(load2D's factors, the file's association): total error "
+        f"{_fmt(opt.get('graph_error'), 1)} by {opt.get('strategy', '-')}; "
         f"{report.facts.get('poses')} poses, {report.facts.get('measurements')} measurements",
         "pair precision/recall against the file's association; (joined): with the file's ids "
         f"{', '.join(f'{a}/{b}' for a, b, _ in joined) or '(none)'} taken for one landmark each "

@@ -1,5 +1,6 @@
-"""Real data without ground truth (roverslam/realdata.py): the pairwise association metric, and
-the first 1,000 poses of Victoria Park through EKF-JCBB and iSAM2 against the LM reference."""
+"""Real data without ground truth (roverslam/realdata.py): the pairwise association metric, the
+file's own graph and its best optimum (slam/graph.py), and the first 1,000 poses of Victoria Park
+through EKF-JCBB, iSAM2 and LM against that reference."""
 
 from __future__ import annotations
 
@@ -90,12 +91,14 @@ def prefix_report() -> R.RealDataReport:
 
 def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
     rows = prefix_report.rows
-    assert rows["lm-oracle"]["ate_origin_m"] == 0.0
     n_ids = rows["lm-oracle"]["landmarks"]
     assert n_ids == 55  # distinct ids the file gives over the first 1,000 poses
     assert rows["lm-oracle"]["pair_precision"] == rows["lm-oracle"]["pair_recall"] == 1.0
-    # iSAM2 with the file's association: the same factors as the reference, solved online
-    assert rows["isam2-oracle"]["ate_origin_m"] < 0.05
+    # iSAM2 and LM with the file's association solve the reference's graph: within 0.05 m and
+    # 1 % of its error (measured: 0.0004 m and 1.0005 x for iSAM2, LM at the reference)
+    for name in ("isam2-oracle", "lm-oracle"):
+        assert rows[name]["ate_origin_m"] < 0.05 and rows[name]["ate_se2_m"] < 0.05
+        assert 1.0 - 1e-6 <= rows[name]["graph_error_over_reference"] <= 1.01
     assert rows["isam2-oracle"]["landmarks"] == n_ids
     # EKF-JCBB on its own association (measured precision 0.933, recall 0.997, 52 landmarks,
     # ATE 2.2 m). The precision's ceiling on this prefix is below 1: the file gives two ids to
@@ -105,11 +108,12 @@ def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
     # (bench_victoria.py lists both)
     ekf = rows["ekf-all-fej-jcbb"]
     assert ekf["pair_precision"] > 0.9 and ekf["pair_recall"] > 0.98
-    # the scoring's own test for a double name: on this prefix's reference only 108/756 lies
-    # within 1 m (measured 0.56 m; 34/189 1.2 m and 41/179 1.5 m, from fewer sightings)
+    # the scoring's own test for a double name: on this prefix's reference only 34/189 lies
+    # within 1 m (measured 0.96 m; 41/179 1.6 m and 108/756 2.2 m, from fewer sightings)
     joined = {(a, b) for a, b, _ in prefix_report.facts["reference_ids_joined"]}
-    assert joined == {(108, 756)}
-    assert ekf["pair_precision_joined"] > ekf["pair_precision"]  # measured 0.938 vs 0.933
+    assert joined == {(34, 189)}
+    assert ekf["pair_precision_joined"] > ekf["pair_precision"]  # measured 0.962 vs 0.933
+    assert ekf["graph_error_over_reference"] > 10.0  # its own graph, not the file's: 750 x
     assert rows["lm-oracle"]["pair_precision_joined"] == 1.0  # it keeps them apart
     assert rows["lm-oracle"]["pair_recall_joined"] < 1.0
     assert abs(ekf["landmarks"] - n_ids) <= 0.1 * n_ids
@@ -256,3 +260,100 @@ def test_grid_start_finds_a_beacon_from_exact_ranges() -> None:
     values.insert(L(3), gtsam.Point2(0.0, 0.0))
     _grid_start(graph, values, 0.5, 0.5, 15.0)
     assert np.hypot(*(values.atPoint2(L(3)) - beacon)) <= 0.5 * np.sqrt(2)
+
+
+# --- the file's own graph and its best optimum (slam/graph.py) --------------------------------
+
+# The best optimum known of the first 1,000 poses' graph (load2D's factors, the prior of
+# graph.FILE_PRIOR_SIGMAS), measured: every strategy of realdata.REFERENCE_SETTINGS polished by
+# LM or Dogleg reaches it (``realdata.best_optimum(open_gtsam("victoria_park",
+# max_poses=1000)).notes["graph_error"]``, or ``bench_victoria.py --poses 1000``)
+PREFIX_REFERENCE_ERROR = 677.0362
+
+
+def test_file_graph_is_the_graph_load2d_reads() -> None:
+    # GTSAM's own reader of the same file: the same factors, the same error at the same values
+    import gtsam
+    from gtsam.symbol_shorthand import L, X
+    from roverslam.slam.graph import FILE_PRIOR_SIGMAS, file_graph
+
+    ds = open_gtsam("victoria_park")
+    g = ds.graph
+    graph, values = file_graph(g)
+    theirs, _ = gtsam.load2D(str(g.path))
+    prior = gtsam.noiseModel.Diagonal.Sigmas(FILE_PRIOR_SIGMAS)
+    theirs.add(gtsam.PriorFactorPose2(int(g.pose_ids[0]), gtsam.Pose2(), prior))
+    same = gtsam.Values()
+    for k, pid in enumerate(g.pose_ids):
+        same.insert(int(pid), values.atPose2(X(k)))
+    for i in np.unique(g.meas_landmark):
+        same.insert(L(int(i)), values.atPoint2(L(int(i))))
+    assert graph.size() == theirs.size()
+    assert graph.error(values) == pytest.approx(theirs.error(same), rel=1e-12)
+    assert graph.error(values) > 1e6  # odometry alone: far from any optimum
+
+
+def _planted_file(tmp_path) -> tuple[object, np.ndarray, dict[int, np.ndarray]]:
+    """Exact geometry: 40 poses on an arc, 3 trees, every measurement exact (LANDMARK lines)."""
+    from roverslam.datasets.gtsam_data import parse_planar_graph
+
+    trees = {3: np.array([5.0, 8.0]), 7: np.array([12.0, -2.0]), 9: np.array([-3.0, 6.0])}
+    q = np.array([[10 * np.sin(a), 10 * (1 - np.cos(a)), a] for a in np.linspace(0, 1.2, 40)])
+    lines = []
+    for k in range(len(q)):
+        if k:
+            c, s_ = np.cos(q[k - 1, 2]), np.sin(q[k - 1, 2])
+            d = q[k, :2] - q[k - 1, :2]
+            step = (c * d[0] + s_ * d[1], -s_ * d[0] + c * d[1], q[k, 2] - q[k - 1, 2])
+            values = " ".join(repr(float(v)) for v in step)
+            lines.append(f"ODOMETRY {k - 1} {k} {values} 1e-4 0 0 4e-6 0 4e-6")
+        c, s_ = np.cos(q[k, 2]), np.sin(q[k, 2])
+        for i, p in trees.items():
+            d = p - q[k, :2]
+            x, y = c * d[0] + s_ * d[1], -s_ * d[0] + c * d[1]
+            lines.append(f"LANDMARK {k} {i} {float(x)!r} {float(y)!r} 0.4 0 0.4")
+    path = tmp_path / "planted.txt"
+    path.write_text("\n".join(lines) + "\n")
+    return parse_planar_graph(path), q, trees
+
+
+def test_graph_error_is_zero_at_the_truth_and_re_solves_the_landmarks(tmp_path) -> None:
+    from roverslam.slam.graph import graph_error, solve_landmarks
+
+    g, q, trees = _planted_file(tmp_path)
+    assert graph_error(g, q) == pytest.approx(0.0, abs=1e-12)  # exact data, exact poses
+    got = solve_landmarks(g, q)  # started from the measurements' mean: already exact
+    far = {i: p + 3.0 for i, p in trees.items()}
+    moved = solve_landmarks(g, q, start=far)  # 4.2 m off: Gauss-Newton comes back
+    for i, p in trees.items():
+        assert_allclose(got[i], p, atol=1e-9)
+        assert_allclose(moved[i], p, atol=1e-6)
+    assert graph_error(g, q, far) > 100.0  # the landmarks as given
+    bent = q + np.array([0.0, 0.0, 0.01])  # every heading 10 mrad off: the prior and bearings
+    assert graph_error(g, bent) > graph_error(g, q)
+    with pytest.raises(ValueError, match="poses"):
+        graph_error(g, q[:-1])
+
+
+def test_best_optimum_of_a_prefix_is_pinned_and_lowest(prefix_report) -> None:
+    from roverslam.slam.graph import graph_error
+
+    ref = prefix_report.reference
+    opt = prefix_report.facts["reference_optimum"]
+    assert opt["graph_error"] == pytest.approx(PREFIX_REFERENCE_ERROR, rel=1e-6)
+    assert all(e >= opt["graph_error"] * (1 - 1e-9) for e in opt["errors"].values())
+    ds = open_gtsam("victoria_park", max_poses=PREFIX)
+    # its poses alone (landmarks re-solved) give its error: graph_error and GTSAM agree
+    assert graph_error(ds.graph, ref.poses) == pytest.approx(opt["graph_error"], rel=1e-7)
+    # every strategy is listed: each incremental setting, LM and Dogleg from each, and from the
+    # graph variants' solutions
+    names = set(opt["errors"])
+    assert prefix_report.facts["file_isam2"] in names
+    assert {
+        "odometry + lm",
+        "odometry + dogleg",
+        "lm-oracle + lm",
+        "isam2-oracle + dogleg",
+    } <= names
+    assert opt["worse_minima"] == {}  # on this prefix every polish reaches it
+    assert "total error 677.0" in R.format_table(prefix_report)

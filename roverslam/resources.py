@@ -18,6 +18,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+# the figures of a metrics.json entry that measure the machine, not the estimate: they differ
+# from run to run and between executors, and no accuracy gate compares them
+COST_METRICS = ("runtime_s", "runtime_per_step_ms", "cpu_s", "peak_rss_mib", "rss_before_mib")
+
 
 def reset_peak_rss() -> bool:
     """Reset this process's peak RSS; False where it cannot (then the peak is an upper bound)."""

@@ -15,13 +15,14 @@ from scipy.stats import chi2
 from typer.testing import CliRunner
 
 from roverslam.cli import app
+from roverslam.resources import COST_METRICS
 from roverslam.sweep import make_executor, parse_seeds, run_one, run_seeds, summarise, sweep
 from tests.roverslam.conftest import tiny_scenario
 
 runner = CliRunner()
 TINY = tiny_scenario("tiny-sweep", seed=21, columns=180)
 VARIANTS = ["dr", "ekf"]
-TIMING = ("runtime_s", "runtime_per_step_ms")
+TIMING = COST_METRICS
 
 
 def _without_timing(table: dict) -> dict:

@@ -96,7 +96,10 @@ SAME_LANDMARK_M = 1.0
 # 223 landmarks (benchmarks/bench_victoria.py, "no ambiguity rule")
 REAL_GATING = Gating(confirm_hits=1, confirm_window=1, ambiguity_d2=4.0)
 # The noise of the variants that associate, and of the EKFs, against the file's own values
-# (benchmarks/bench_victoria.py prints the evidence, the residuals of the reference):
+# (benchmarks/bench_victoria.py prints the residuals of the reference; the figures below were
+# measured on the earlier reference, LM on the paper's odometry model with the file's polar
+# covariance: the best optimum of load2D's graph, with its 0.2 rad bearing sigma, leaves
+# range 0.24 m and cross-range 0.58 m RMS, half the file's variance):
 # - the measurements: the file's 0.4 m^2 isotropic covariance is about 4x the variance the
 #   reference leaves (range 0.23 m, cross-range 0.39 m RMS: 0.10 m^2 on average), so the
 #   gates were twice as wide as the scatter and swallowed neighbouring trees;

@@ -101,7 +101,7 @@ def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
         assert 1.0 - 1e-6 <= rows[name]["graph_error_over_reference"] <= 1.01
     assert rows["isam2-oracle"]["landmarks"] == n_ids
     # EKF-JCBB on its own association (measured precision 0.933, recall 0.997, 52 landmarks,
-    # ATE 2.2 m). The precision's ceiling on this prefix is below 1: the file gives two ids to
+    # ATE 3.5 m). The precision's ceiling on this prefix is below 1: the file gives two ids to
     # each of three trees seen here (34/189, 41/179, 108/756: 0.6, 0.8 and 0.15 m apart in the
     # full run's reference, never seen in the same epoch), which any associator with a 0.3 m
     # measurement noise joins, and labels a measurement of pose 413 with a tree 7 m from it

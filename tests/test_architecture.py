@@ -22,12 +22,12 @@ ALLOWED = {
     "slam": {"slam", "datasets"},
     "roverslam": DOMAIN | {"roverslam"},
 }
-# third-party libraries confined to one place (Open3D only in perception/, GTSAM and
-# KISS-ICP only in their own slam/ module, plotting only in viz modules)
+# third-party libraries confined to one place (Open3D only in perception/, GTSAM only in its
+# own slam/ module, KISS-ICP only in its own slam/ package, plotting only in viz modules)
 CONFINED = {
     "open3d": lambda rel: rel.parts[0] == "perception",
     "gtsam": lambda rel: rel.as_posix() == "slam/graph.py",
-    "kiss_icp": lambda rel: rel.as_posix() == "slam/lidar_odometry.py",
+    "kiss_icp": lambda rel: rel.parts[:2] == ("slam", "lidar_odometry") and len(rel.parts) == 3,
     "matplotlib": lambda rel: rel.stem == "viz" or rel.stem.endswith("_viz"),
 }
 
@@ -146,6 +146,16 @@ def test_the_checker_catches_forbidden_edges(tmp_path: Path) -> None:
     assert violations(src, Path("roverslam/pipeline.py")) == [
         "roverslam/pipeline.py:5: imports sim.vehicle by its folder name; use roverslam.*"
     ]
+
+
+def test_kiss_icp_stays_inside_its_own_slam_package(tmp_path: Path) -> None:
+    src = tmp_path / "m.py"
+    src.write_text("from kiss_icp.kiss_icp import KissICP\n")
+    assert violations(src, Path("slam/lidar_odometry/driver.py")) == []
+    for elsewhere in ("slam/ekf.py", "slam/lidar_odometry.py", "slam/lidar_odometry/x/y.py"):
+        assert violations(src, Path(elsewhere)) == [
+            f"{elsewhere}:1: imports kiss_icp.kiss_icp outside its allowed module"
+        ]
 
 
 def test_datasets_is_only_the_floor() -> None:

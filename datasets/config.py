@@ -364,7 +364,7 @@ class InitialCovariance(_Model):
 
 
 class LidarOdometry(_Model):
-    """KISS-ICP's settings for the LIDAR-odometry variants (``slam/lidar_odometry.py``,
+    """KISS-ICP's settings for the LIDAR-odometry variants (``slam/lidar_odometry/``,
     ``KissOptions``; the ``kiss-icp-car`` variant keeps KISS-ICP's car default). Unset: the
     rover preset's value."""
 

@@ -64,7 +64,7 @@ class GraphVariant:
 
 @dataclass(frozen=True)
 class KissVariant:
-    """A KISS-ICP stream's switches over its preset (slam/lidar_odometry.py ``KissOptions``);
+    """A KISS-ICP stream's switches over its preset (slam/lidar_odometry/ ``KissOptions``);
     None keeps the preset's value (and the scenario's ``estimation.lidar_odometry``)."""
 
     preset: Literal["rover", "car"] = "rover"
@@ -190,7 +190,7 @@ BUILTINS: tuple[VariantSpec, ...] = (
     # LIDAR odometry: KISS-ICP with the rover preset, its car default (what tuning buys),
     # without the ground, its constant velocity corrected by the odometry and IMU (2 map
     # points a voxel, for the demo's time budget: ``bench_kiss.py`` compares), seeded by the
-    # odometry alone (slam/lidar_odometry.py)
+    # odometry alone (slam/lidar_odometry/)
     VariantSpec(
         "kiss-icp",
         "KISS-ICP on whole scans, rover preset, constant velocity",

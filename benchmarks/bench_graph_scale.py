@@ -48,9 +48,14 @@ def run_variant(data: Path, variant: str, extra: list[str], limit_s: float, max_
         cmd = [ROVERSLAM, "bench", str(data), "--variants", variant, "--no-figures"]
         cmd += ["--out", str(out), *extra]
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        why, peak = None, 0
-        while proc.poll() is None:
+        log = open(Path(tmp) / "stderr.txt", "w+b")  # a file, not a pipe: progress bars
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log)
+        why, peak, status, usage = None, 0, None, None
+        while True:  # os.wait4 reaps the child with its own rusage (Popen.poll would not)
+            pid, st, ru = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                status, usage = st, ru
+                break
             peak = max(peak, _rss_kb(proc.pid))
             if peak > max_kb:
                 why = f"peak RSS past {max_kb / 2**20:.1f} GiB"
@@ -58,11 +63,14 @@ def run_variant(data: Path, variant: str, extra: list[str], limit_s: float, max_
                 why = f"past its time limit of {limit_s:.1f} s"
             if why:
                 proc.send_signal(signal.SIGKILL)
+                _, status, usage = os.wait4(proc.pid, 0)
                 break
             time.sleep(0.2)
-        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
         wall = time.perf_counter() - t0
-        err = proc.stderr.read().decode(errors="replace").strip().splitlines() if proc.stderr else []
+        log.seek(0)
+        err = log.read().decode(errors="replace").strip().splitlines()
+        log.close()
         peak = max(peak, usage.ru_maxrss)  # [KiB] on Linux
         row = {"variant": variant, "wall_s": wall, "peak_rss_mib": peak / 1024}
         if why is None and os.waitstatus_to_exitcode(status) != 0:

@@ -6,6 +6,7 @@ from roverslam import (  # noqa: F401
     cmd_data,
     cmd_demo,
     cmd_dynamics,
+    cmd_navigate,
     cmd_perceive,
     cmd_perception,
     cmd_score,

@@ -33,6 +33,16 @@ def segment_clear(a: Array, b: Array, centres: Array, radii: Array) -> bool:
     return bool(np.all(d > radii))
 
 
+def release_start(start: Array, centres: Array, grown: Array, resolution_m: float) -> Array:
+    """(K,) the grown radii [m] with each circle that holds ``start`` shrunk to pass one grid
+    cell (``resolution_m``) inside it: a rover already within a rock's margin (a corner cut
+    by the guidance) can plan its way out, never closer to the rock than it stands."""
+    if len(grown) == 0:
+        return grown
+    d = np.hypot(*(centres - start).T)
+    return np.where(d <= grown, np.maximum(d - resolution_m, 0.0), grown)
+
+
 def plan_path(
     start: Array,
     target: Array,
@@ -41,11 +51,18 @@ def plan_path(
     inflate_m: float,
     resolution_m: float = 0.5,
     margin_m: float = 40.0,
+    *,
+    from_inside: bool = False,
 ) -> Array:
-    """(M, 2) waypoints [m] from ``start`` to ``target`` avoiding rocks grown by ``inflate_m``."""
+    """(M, 2) waypoints [m] from ``start`` to ``target`` avoiding rocks grown by ``inflate_m``.
+
+    ``from_inside``: a start inside grown rocks shrinks them to it (``release_start``) instead
+    of finding no path. Raises ConfigError when no rock-free path exists."""
     start, target = np.asarray(start, float), np.asarray(target, float)
     grown = np.asarray(radii, float) + inflate_m
     centres = np.asarray(centres, float).reshape(-1, 2)
+    if from_inside:
+        grown = release_start(start, centres, grown, resolution_m)
     if segment_clear(start, target, centres, grown):
         return np.array([start, target])
     lo = np.minimum(start, target) - margin_m
@@ -102,18 +119,59 @@ def plan_path(
     return np.array(out)
 
 
-def plan_route(mission, centres: Array, radii: Array, inflate: float, resolution: float) -> Array:
-    """The waypoints of the whole route: start, then ``mission.via_m`` and the target,
-    ``mission.laps`` times (a closed loop when the target is the start), each stretch planned
-    by ``plan_path`` and joined without repeating the joints."""
+def route_stops(mission) -> list[Array]:
+    """The points a route passes through after ``mission.start_m``, in order: the via points
+    and the target, ``mission.laps`` times."""
     stops = [np.array(p, dtype=np.float64) for p in mission.via_m] + [
         np.array(mission.target_m, dtype=np.float64)
     ]
-    pts = [np.array(mission.start_m, dtype=np.float64)]
-    for _ in range(mission.laps):
-        pts += stops
-    out = [pts[0][None]]
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
-        leg = plan_path(a, b, centres, radii, inflate, resolution)
+    return stops * mission.laps
+
+
+def plan_through(
+    start: Array,
+    stops: list[Array],
+    centres: Array,
+    radii: Array,
+    inflate: float,
+    resolution: float,
+    *,
+    from_inside: bool = False,
+) -> tuple[Array, list[int]]:
+    """(M, 2) waypoints [m] from ``start`` through each of ``stops`` in turn, each stretch
+    planned by ``plan_path`` and joined without repeating the joints, and the index in the
+    waypoints of each stop; ``from_inside`` applies to the first stretch (``plan_path``).
+    Raises ConfigError when a stretch has no rock-free path."""
+    pts = [np.asarray(start, dtype=np.float64)] + [np.asarray(p, np.float64) for p in stops]
+    out, joints, n = [pts[0][None]], [], 1
+    for k, (a, b) in enumerate(zip(pts[:-1], pts[1:], strict=True)):
+        inside = from_inside and k == 0
+        leg = plan_path(a, b, centres, radii, inflate, resolution, from_inside=inside)
         out.append(leg[1:])
-    return np.concatenate(out, axis=0)
+        n += len(leg) - 1
+        joints.append(n - 1)
+    return np.concatenate(out, axis=0), joints
+
+
+def plan_route(mission, centres: Array, radii: Array, inflate: float, resolution: float) -> Array:
+    """The waypoints of the whole route: start, then ``mission.via_m`` and the target,
+    ``mission.laps`` times (a closed loop when the target is the start), each stretch planned
+    by ``plan_path`` and joined without repeating the joints (``plan_through``)."""
+    start = np.array(mission.start_m, dtype=np.float64)
+    return plan_through(start, route_stops(mission), centres, radii, inflate, resolution)[0]
+
+
+def path_length(waypoints: Array) -> float:
+    """[m] length of the polyline through ``waypoints`` (M, 2)."""
+    wp = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+    return float(np.sum(np.hypot(*np.diff(wp, axis=0).T))) if len(wp) > 1 else 0.0
+
+
+def legs_clear(waypoints: Array, centres: Array, radii: Array) -> Array:
+    """(M - 1,) bool: whether each leg of ``waypoints`` (M, 2) stays outside every circle
+    (``segment_clear``; ``radii`` already grown)."""
+    wp = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+    return np.array(
+        [segment_clear(a, b, centres, radii) for a, b in zip(wp[:-1], wp[1:], strict=True)],
+        dtype=bool,
+    )

@@ -2,8 +2,10 @@
 
 ``simulate_traverse`` plans a safe path around the known rocks (``planner``), follows it with
 the paper's guidance and speed control (``control``), integrates the rover on the site's ground
-(``vehicle``, wheel forces of ``terramechanics``), and samples the proprioception
-(``sensors``); the truth and the sensor streams come back apart in a ``TraverseResult``.
+(``vehicle``, wheel forces of ``terramechanics``) through the stepping interface
+(``stepping.RoverStepper``: one advance to the end; a closed loop advances it epoch by epoch),
+and samples the proprioception (``sensors``); the truth and the sensor streams come back apart
+in a ``TraverseResult`` (``traverse_result``, shared with the closed loop).
 
 The run ends at the target, at ``dynamics.max_time_s``, or once the rover is immobilised (the
 slope study's verdict, ``vehicle.ImmobilityWatch``: mean slip >= 0.95 or no forward speed for
@@ -13,7 +15,6 @@ measured on the traverse (``steady_slip``), so the two can be compared.
 
 from __future__ import annotations
 
-import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -21,24 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.config import Scenario
-from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.records import OdometryStep, Site, Trajectory
 
-from .control import (
-    M_PER_H,
-    Guidance,
-    SpeedController,
-    point_turn,
-    steer_pattern,
-    wheel_rim_speeds,
-)
 from .planner import plan_route
 from .sensors import odometry_stream, roll_pitch
-from .vehicle import HeightfieldGround, ImmobilityWatch, Vehicle
+from .stepping import RoverStepper
 
-log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
-STOP_SPEED_M_S = 1e-4  # the run ends once the rover has arrived and rolls slower than this
 STEADY_AFTER_S = 300.0  # [s] start transient left out of the steady slip (as sim/slope.py)
 
 
@@ -72,53 +62,6 @@ def footprint_clearance(planar: Array, half_extent: Array, centres: Array, radii
         )
         out[k0 : k0 + 4096] = (dist - radii[None, :]).min(axis=1)
     return out
-
-
-class _Record:
-    """What a traverse keeps: the truth every ``every`` steps, the dense wheel distance and
-    heading of every step (the odometry is sampled from them afterwards)."""
-
-    def __init__(self, veh: Vehicle, st, v0: float) -> None:
-        self.T, self.speed, self.slip, self.vref = [veh.pose(st)], [st.u], [st.slip.copy()], [v0]
-        self.tt, self.times, self.dist, self.yaw = [0.0], [0.0], [0.0], [st.yaw]
-
-    def step(self, st, rims: Array, dt: float) -> None:
-        self.times.append(st.t)
-        self.dist.append(self.dist[-1] + float(rims.mean()) * dt)
-        self.yaw.append(st.yaw)
-
-    def sample(self, veh: Vehicle, st, v_ref: float) -> None:
-        self.T.append(veh.pose(st))
-        self.speed.append(st.u)
-        self.slip.append(st.slip.copy())
-        self.vref.append(v_ref)
-        self.tt.append(st.t)
-
-
-def _drive(guide: Guidance, ctl: SpeedController, veh: Vehicle, st, dt: float, policy: str):
-    """One control step: guidance, then a turn on the spot or speed control with steering;
-    advances ``st`` and returns (v_ref, rim speed command, wheel rim speeds)."""
-    v_ref, delta = guide.command(st.x, st.y, st.yaw)
-    if guide.turn_rate != 0.0:
-        steer, rims = point_turn(guide.turn_rate, veh.layout)
-        rim = float(np.abs(rims).max())
-        ctl.e_prev = None
-    else:
-        rim = ctl.update(st.u, v_ref, dt, stop=guide.arrived)
-        rims = wheel_rim_speeds(rim, delta, veh.layout, policy)
-        steer = steer_pattern(delta, veh.layout)
-    veh.step(st, rims, steer, dt)
-    return v_ref, rim, rims
-
-
-def _truth_every(truth_period_s: float, dt: float) -> int:
-    """Steps between truth samples; ConfigError unless ``truth_period_s`` is a multiple of dt."""
-    every = max(1, int(round(truth_period_s / dt)))
-    if abs(every * dt - truth_period_s) > 1e-9 * truth_period_s:
-        raise ConfigError(
-            f"truth_period_s: {truth_period_s} s is not a multiple of dynamics.dt_s = {dt} s"
-        )
-    return every
 
 
 def steady_slip(
@@ -155,67 +98,18 @@ def _summary(st, truth: Trajectory, clear: Array, target, arrived: bool, n_wp: i
     return summary
 
 
-def simulate_traverse(
-    scenario: Scenario,
+def traverse_result(
+    stepper: RoverStepper,
     site: Site,
-    *,
-    seed: int | None = None,
-    truth_period_s: float = 1.0,
-    progress: bool = False,
+    waypoints: Array,
+    rng: np.random.Generator,
+    t_wall: float,
 ) -> TraverseResult:
-    """Drive the scenario's rover from ``mission.start_m`` to ``mission.target_m`` on ``site``.
-
-    Deterministic for a given scenario, site and seed (``seed`` defaults to ``scenario.seed``;
-    it draws only the sensor noise). Stops early, with ``summary["immobilized"]`` true, once
-    the rover is immobilised (``vehicle.ImmobilityWatch``).
-    """
-    t_wall = time.perf_counter()
-    dyn, ms, rv = scenario.dynamics, scenario.mission, scenario.rover
-    rng = np.random.default_rng(np.random.SeedSequence(scenario.seed if seed is None else seed))
-    veh = Vehicle(scenario, HeightfieldGround(site.heightfield))
-    centres, radii = site.rock_centres[:, :2], site.rock_radii
-    inflate = float(np.hypot(*veh.half_extent)) + dyn.planner_clearance_m
-    wp = plan_route(ms, centres, radii, inflate, dyn.planner_resolution_m)
-    v_c, v0 = rv.v_c_m_per_h * M_PER_H, ms.v0_m_per_h * M_PER_H
-    guide = Guidance(wp, dyn, v_c, ms.approach_radius_m)
-    ctl = SpeedController(dyn, rv.v_max_m_per_h * M_PER_H, v0)
-    st = veh.initial_state(ms.start_m[0], ms.start_m[1], math.radians(ms.start_heading_deg), v0)
-    dt = dyn.dt_s
-    every = _truth_every(truth_period_s, dt)
-    rec = _Record(veh, st, v0)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=int(dyn.max_time_s), unit="s", desc="traverse", leave=False, mininterval=1.0
-        )
-    v_ref = v0
-    watch = ImmobilityWatch()
-    immobilized = False
-    for k in range(1, int(math.ceil(dyn.max_time_s / dt)) + 1):
-        v_ref, rim, rims = _drive(guide, ctl, veh, st, dt, dyn.wheel_speed_policy)
-        rec.step(st, rims, dt)
-        if k % every == 0:
-            rec.sample(veh, st, v_ref)
-            if bar is not None and k % (500 * every) == 0:
-                bar.update(int(500 * every * dt))
-        if guide.arrived and abs(st.u) < STOP_SPEED_M_S and rim == 0.0:
-            break
-        if watch.update(st, dt, driving=guide.turn_rate == 0.0 and not guide.arrived):
-            immobilized = True
-            break
-    if bar is not None:
-        bar.close()
-    if immobilized:
-        log.warning(
-            "traverse: immobilised at (%.2f, %.2f) m after %.0f s (mean slip %.3f)",
-            st.x, st.y, st.t, float(st.slip.mean()),
-        )  # fmt: skip
-    elif not guide.arrived:
-        log.warning("traverse: not at the target after %.0f s", st.t)
-    if rec.tt[-1] != st.t:  # keep the final state in the truth
-        rec.sample(veh, st, v_ref)
+    """The ``TraverseResult`` of a closed ``stepper`` run (``RoverStepper.close`` called) on
+    ``site``: the truth, the odometry drawn from its records with ``rng``, the clearance to the
+    rocks and the summary. ``waypoints`` (M, 2) [m] is the route reported (the plan the run
+    started from); ``t_wall`` the ``time.perf_counter()`` at the run's start."""
+    scenario, rec, st = stepper.scenario, stepper.record, stepper.state
     truth = Trajectory(np.array(rec.tt), np.array(rec.T))
     att = (truth.times, *roll_pitch(truth.poses))
     odo = odometry_stream(
@@ -225,9 +119,39 @@ def simulate_traverse(
     planar = np.column_stack(
         [truth.positions_xyz[:, :2], np.array([math.atan2(P[1, 0], P[0, 0]) for P in truth.poses])]
     )
-    clear = footprint_clearance(planar, veh.half_extent, centres, radii)
+    centres, radii = site.rock_centres[:, :2], site.rock_radii
+    clear = footprint_clearance(planar, stepper.vehicle.half_extent, centres, radii)
     speed, slip, vref = np.array(rec.speed), np.array(rec.slip), np.array(rec.vref)
-    summary = _summary(st, truth, clear, ms.target_m, guide.arrived, len(wp), t_wall)
-    summary["immobilized"] = immobilized
-    summary["steady_slip"] = steady_slip(truth.times, slip, vref, v_c, immobilized)
-    return TraverseResult(truth, speed, slip, odo, summary, vref, wp)
+    target = scenario.mission.target_m
+    summary = _summary(st, truth, clear, target, stepper.arrived, len(waypoints), t_wall)
+    summary["immobilized"] = stepper.immobilized
+    summary["steady_slip"] = steady_slip(truth.times, slip, vref, stepper.v_c, stepper.immobilized)
+    return TraverseResult(truth, speed, slip, odo, summary, vref, waypoints)
+
+
+def simulate_traverse(
+    scenario: Scenario,
+    site: Site,
+    *,
+    seed: int | None = None,
+    truth_period_s: float = 1.0,
+    progress: bool = False,
+) -> TraverseResult:
+    """Drive the scenario's rover from ``mission.start_m`` to ``mission.target_m`` on ``site``:
+    one plan on the known rocks (``planner.plan_route``), one ``RoverStepper.advance`` to the
+    end under its guidance.
+
+    Deterministic for a given scenario, site and seed (``seed`` defaults to ``scenario.seed``;
+    it draws only the sensor noise). Stops early, with ``summary["immobilized"]`` true, once
+    the rover is immobilised (``vehicle.ImmobilityWatch``). Raises ConfigError when
+    ``truth_period_s`` is not a multiple of ``dynamics.dt_s`` or no rock-free path exists.
+    """
+    t_wall = time.perf_counter()
+    rng = np.random.default_rng(np.random.SeedSequence(scenario.seed if seed is None else seed))
+    stepper = RoverStepper(scenario, site, truth_period_s=truth_period_s, progress=progress)
+    dyn = scenario.dynamics
+    centres, radii = site.rock_centres[:, :2], site.rock_radii
+    wp = plan_route(scenario.mission, centres, radii, stepper.inflate_m, dyn.planner_resolution_m)
+    stepper.advance(stepper.guidance(wp))
+    stepper.close()
+    return traverse_result(stepper, site, wp, rng, t_wall)

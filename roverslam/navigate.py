@@ -1,0 +1,351 @@
+"""Closed-loop navigation (``roverslam navigate``): the rover plans, drives and replans epoch by
+epoch, and the run is scored on the truth side.
+
+The loop, at each LIDAR epoch (every ``sensors.lidar.period_s`` from t = 0):
+
+    pose   <- what guidance steers on          (--pose truth: the simulator's true pose)
+    plan   <- plan from the pose to the stops   (--map known: the scenario's rocks, the paper's
+              left, on the map                   "in this phase"; sim.planner.plan_through)
+    keep or adopt the plan                      (``replan_reason``)
+    advance the simulator to the next epoch     (sim.stepping.RoverStepper.advance)
+              under the guidance of the plan
+
+A new plan replaces the one being driven only when that one is blocked on the map (a leg clear
+when planned is no longer clear), when the rover is more than ``REPLAN_OFF_PATH_M`` off its
+leg, or when the new plan is shorter by more than ``REPLAN_GAIN`` of what is left (at least
+``REPLAN_MIN_GAIN_M``): a route swapped every epoch for an equally good one restarts the
+guidance each time. On the known map nothing changes, so with the true pose the rover drives
+the first plan and the run is ``roverslam traverse`` (sim.traverse.simulate_traverse) step for
+step; the cycles still plan, so the planning time per cycle is what a replanning rover pays.
+
+Scoring reads the truth only (the driven truth trajectory, the site's rocks and terrain):
+``navigation_metrics``. The other modes (``--map perceived``, ``--pose VARIANT``) come in the
+next steps of docs/design/navigation.md; asked for now they raise ConfigError naming them.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.errors import ConfigError
+from roverslam.datasets.records import Site
+from roverslam.sim.clearance import body_clearance, rock_plan_radii
+from roverslam.sim.planner import legs_clear, path_length, plan_through, route_stops
+from roverslam.sim.stepping import RoverStepper
+from roverslam.sim.traverse import TraverseResult, footprint_clearance, traverse_result
+
+log = logging.getLogger(__name__)
+Array = NDArray[np.float64]
+
+# the modes of the loop: what this step accepts, and the step that brings each other one
+MAPS = {"known": None, "perceived": "step 2 (the hazard map from the point clouds)"}
+POSE_NOW = "truth"
+POSE_LATER = "step 2 (the estimator's incremental step interface)"
+# Success: within 1 m of the target, no collision, inside the time budget (the issue's
+# definition; Anderson et al. 2018, "On Evaluation of Embodied Navigation Agents", take a
+# radius of about the agent's size). ``mission.approach_radius_m`` is where guidance slows
+# down (20 m by default), not a goal tolerance, so it is not used here.
+SUCCESS_RADIUS_M = 1.0
+# the time budget: this many times the optimal path at the nominal speed v_c, plus the slow
+# approach (speed ~ sqrt(distance) inside approach_radius_m takes 2 R / v_c instead of R / v_c)
+TIME_BUDGET_FACTOR = 2.0
+REPLAN_GAIN = 0.05  # a new plan must be this fraction of the remaining route shorter ...
+REPLAN_MIN_GAIN_M = 1.0  # [m] ... and at least this much, to replace the driven one
+REPLAN_OFF_PATH_M = 5.0  # [m] farther than this from the current leg: take the new plan
+METRICS_NAME, CYCLES_NAME, FIGURE_NAME = "metrics.json", "cycles.csv", "navigate.png"
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One planning cycle at a LIDAR epoch."""
+
+    t_s: float  # [s] epoch time
+    pose_xy_yaw: tuple[float, float, float]  # what guidance steers on: [m], [m], [rad]
+    plan: Array  # (M, 2) [m] the plan made this cycle (empty: none made)
+    plan_time_s: float  # [s] wall time of the planning and the decision
+    adopted: bool  # the plan replaced the one being driven
+    reason: str  # start | kept | blocked | off-path | shorter | arrived | no-path
+
+
+@dataclass(frozen=True)
+class Navigation:
+    """A closed-loop run: the driven traverse (truth and odometry), its cycles, the known-map
+    optimal route from the start and the truth-side metrics."""
+
+    traverse: TraverseResult
+    cycles: tuple[Cycle, ...]
+    optimal_path: Array  # (M, 2) [m] the planner's route from the start on the known map
+    metrics: dict[str, Any]
+
+
+def check_modes(map_: str, pose: str) -> None:
+    """ConfigError unless ``map_`` and ``pose`` are modes this step runs, naming the step
+    that brings the others."""
+    if map_ not in MAPS:
+        raise ConfigError(f"--map {map_}: unknown; one of {', '.join(MAPS)}")
+    if MAPS[map_] is not None:
+        raise ConfigError(f"--map {map_}: not yet available; it comes with {MAPS[map_]}")
+    if pose != POSE_NOW:
+        raise ConfigError(
+            f"--pose {pose}: not yet available; the estimated pose (a variant of the registry) "
+            f"comes with {POSE_LATER}; this step runs --pose {POSE_NOW}"
+        )
+
+
+def replan_reason(
+    blocked: bool, off_path_m: float, remaining_m: float, candidate_m: float
+) -> str | None:
+    """Why a new plan of length ``candidate_m`` [m] replaces the driven one (``remaining_m``
+    [m] left of it, the rover ``off_path_m`` [m] from its leg, ``blocked`` on the map), or
+    None to keep the driven plan."""
+    if blocked:
+        return "blocked"
+    if off_path_m > REPLAN_OFF_PATH_M:
+        return "off-path"
+    if remaining_m - candidate_m > max(REPLAN_GAIN * remaining_m, REPLAN_MIN_GAIN_M):
+        return "shorter"
+    return None
+
+
+def _dist_to_segment(p: Array, a: Array, b: Array) -> float:
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.hypot(*(a + t * ab - p)))
+
+
+class _Route:
+    """The plan being driven: waypoints, the index of each stop in them, which legs were clear
+    on the map when it was planned, and its guidance."""
+
+    def __init__(self, stepper: RoverStepper, wp: Array, joints: list[int], grown: tuple) -> None:
+        self.wp, self.joints = wp, joints
+        self.clear = legs_clear(wp, *grown)
+        self.guide = stepper.guidance(wp)
+
+    def stops_left(self, stops: list[Array]) -> list[Array]:
+        """The stops not yet reached: those past the leg being driven."""
+        return [s for s, j in zip(stops, self.joints, strict=True) if j > self.guide.leg]
+
+    def remaining_m(self, p: Array) -> float:
+        leg = self.guide.leg
+        return float(np.hypot(*(self.wp[leg + 1] - p))) + path_length(self.wp[leg + 1 :])
+
+    def off_path_m(self, p: Array) -> float:
+        leg = self.guide.leg
+        return _dist_to_segment(p, self.wp[leg], self.wp[leg + 1])
+
+    def blocked(self, grown: tuple) -> bool:
+        leg = self.guide.leg
+        now = legs_clear(self.wp[leg:], *grown)
+        return bool(np.any(self.clear[leg:] & ~now))
+
+
+def _plan_cycle(
+    route: _Route, stepper: RoverStepper, stops: list[Array], rocks: tuple, res: float
+) -> tuple[Cycle, _Route | None]:
+    """One cycle: plan from the pose through the stops left, keep or adopt."""
+    t0 = time.perf_counter()
+    x, y, yaw = stepper.planar
+    p = np.array([x, y])
+    pose = (float(x), float(y), float(yaw))
+    if route.guide.arrived:
+        return Cycle(stepper.t_s, pose, np.zeros((0, 2)), 0.0, False, "arrived"), None
+    centres, radii, inflate = rocks
+    grown = (centres, radii + inflate)
+    try:
+        wp, joints = plan_through(
+            p, route.stops_left(stops), centres, radii, inflate, res, from_inside=True
+        )
+    except ConfigError as err:  # no way through on the map: drive on
+        log.info("navigate: no plan at t = %.0f s (%s); keeping the route", stepper.t_s, err)
+        dt = time.perf_counter() - t0
+        return Cycle(stepper.t_s, pose, np.zeros((0, 2)), dt, False, "no-path"), None
+    why = replan_reason(
+        route.blocked(grown), route.off_path_m(p), route.remaining_m(p), path_length(wp)
+    )
+    new = None if why is None else _Route(stepper, wp, joints, grown)
+    dt = time.perf_counter() - t0
+    return Cycle(stepper.t_s, pose, wp, dt, new is not None, why or "kept"), new
+
+
+def time_budget(scenario: Scenario, optimal_m: float) -> float:
+    """[s] the run's time budget: ``TIME_BUDGET_FACTOR`` x (the optimal path ``optimal_m`` [m]
+    plus the approach radius) at the nominal speed ``rover.v_c_m_per_h``."""
+    v_c = scenario.rover.v_c_m_per_h / 3600.0
+    return TIME_BUDGET_FACTOR * (optimal_m + scenario.mission.approach_radius_m) / v_c
+
+
+def navigation_metrics(
+    scenario: Scenario,
+    site: Site,
+    trav: TraverseResult,
+    cycles: tuple[Cycle, ...],
+    optimal_path: Array,
+    half_extent: Array,
+    *,
+    success_radius_m: float = SUCCESS_RADIUS_M,
+    time_budget_s: float | None = None,
+    belly_height_m: float | None = None,
+) -> dict[str, Any]:
+    """The truth-side figures of a run: success (within ``success_radius_m`` [m] of the
+    target, no collision, inside the time budget, ``time_budget`` by default), collisions
+    (the footprint of ``half_extent`` (2,) [m] against the rock meshes' enclosing circles;
+    the body's underside, ``belly_height_m`` above the contact plane, by default the wheel
+    radius, against the terrain: ``sim.clearance``), the smallest clearances, the arrival
+    error, the driven path against the optimal one, SPL (Anderson et al. 2018: S l / max(p,
+    l)), the drive rate and the planning time per cycle."""
+    truth = trav.truth
+    xy = truth.positions_xyz[:, :2]
+    yaw = np.arctan2(truth.poses[:, 1, 0], truth.poses[:, 0, 0])
+    rocks_c = site.rock_centres[:, :2]
+    rock_clear = footprint_clearance(
+        np.column_stack([xy, yaw]), half_extent, rocks_c, rock_plan_radii(site)
+    )
+    belly = scenario.rover.wheel_radius_m if belly_height_m is None else belly_height_m
+    body = body_clearance(truth.poses, site.heightfield, half_extent, belly)
+    target = np.asarray(scenario.mission.target_m, dtype=np.float64)
+    arrival = float(np.hypot(*(xy[-1] - target)))
+    driven, optimal = path_length(xy), path_length(optimal_path)
+    budget = time_budget(scenario, optimal) if time_budget_s is None else float(time_budget_s)
+    sim_t = float(truth.times[-1] - truth.times[0])
+    min_rock = float(rock_clear.min()) if len(rock_clear) else math.inf
+    collision = bool(min_rock < 0.0 or body.min() < 0.0)
+    success = bool(arrival <= success_radius_m and not collision and sim_t <= budget)
+    times = np.array([c.plan_time_s for c in cycles if c.reason != "arrived"])
+    return {
+        "success": success,
+        "success_radius_m": float(success_radius_m),
+        "arrival_error_m": arrival,
+        "collision": collision,
+        "min_clearance_m": min(min_rock, float(body.min())),
+        "min_rock_clearance_m": min_rock,
+        "min_body_clearance_m": float(body.min()),
+        "belly_height_m": float(belly),
+        "time_budget_s": budget,
+        "sim_time_s": sim_t,
+        "within_time_budget": bool(sim_t <= budget),
+        "arrived": bool(trav.summary["arrived"]),
+        "immobilized": bool(trav.summary["immobilized"]),
+        "final_position_m": xy[-1].tolist(),
+        "path_length_m": driven,
+        "optimal_path_length_m": optimal,
+        "path_length_ratio": driven / optimal if optimal > 0 else math.nan,
+        "spl": float(success) * optimal / max(driven, optimal) if optimal > 0 else float(success),
+        "drive_rate_m_per_h": driven / sim_t * 3600.0 if sim_t > 0 else 0.0,
+        "cycles": len(cycles),
+        "replans": sum(c.adopted and c.reason != "start" for c in cycles),
+        "plan_failures": sum(c.reason == "no-path" for c in cycles),
+        "planning_time_s_mean": float(times.mean()) if len(times) else 0.0,
+        "planning_time_s_median": float(np.median(times)) if len(times) else 0.0,
+        "planning_time_s_max": float(times.max()) if len(times) else 0.0,
+    }
+
+
+def navigate(
+    scenario: Scenario,
+    out: Path | None = None,
+    *,
+    map: str = "known",  # noqa: A002 - the command's option name
+    pose: str = "truth",
+    seed: int | None = None,
+    site: Site | None = None,
+    success_radius_m: float = SUCCESS_RADIUS_M,
+    time_budget_s: float | None = None,
+    progress: bool = False,
+    figure: bool = True,
+) -> Navigation:
+    """Drive the scenario's mission in the closed loop (the module's docstring) and score it.
+
+    ``seed`` (default ``scenario.seed``) draws the site (when ``site`` is not given) and the
+    sensor noise, as ``roverslam traverse`` and ``generate`` do. With ``out`` (a folder made
+    ready by the caller) writes metrics.json, cycles.csv and, with ``figure``, navigate.png.
+    Raises ConfigError for a mode this step does not run (``check_modes``) and when there is
+    no rock-free path from the start."""
+    check_modes(map, pose)
+    t_wall = time.perf_counter()
+    seed = scenario.seed if seed is None else seed
+    if site is None:
+        from roverslam.sim.terrain import build_site
+
+        site = build_site(scenario, seed=seed)
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    stepper = RoverStepper(scenario, site, progress=progress)
+    res = scenario.dynamics.planner_resolution_m
+    rocks = (site.rock_centres[:, :2], site.rock_radii, stepper.inflate_m)
+    grown = (rocks[0], rocks[1] + rocks[2])
+    stops = route_stops(scenario.mission)
+    t0 = time.perf_counter()
+    start = np.array(stepper.planar[:2])
+    wp0, joints = plan_through(start, stops, *rocks, res)
+    route = _Route(stepper, wp0, joints, grown)
+    pose0 = tuple(float(v) for v in stepper.planar)
+    cycles = [Cycle(0.0, pose0, wp0, time.perf_counter() - t0, True, "start")]
+    period = scenario.sensors.lidar.period_s
+    epoch = 0
+    while not stepper.advance(route.guide, until_s=(epoch + 1) * period):
+        epoch += 1
+        cycle, new = _plan_cycle(route, stepper, stops, rocks, res)
+        cycles.append(cycle)
+        route = new or route
+    stepper.close()
+    trav = traverse_result(stepper, site, wp0, rng, t_wall)
+    metrics = {"mode": {"map": map, "pose": pose}, "seed": seed} | navigation_metrics(
+        scenario,
+        site,
+        trav,
+        tuple(cycles),
+        wp0,
+        stepper.vehicle.half_extent,
+        success_radius_m=success_radius_m,
+        time_budget_s=time_budget_s,
+    )
+    metrics["wall_time_s"] = time.perf_counter() - t_wall
+    nav = Navigation(trav, tuple(cycles), wp0, metrics)
+    if out is not None:
+        write_navigation(nav, scenario, site, Path(out), figure=figure)
+    return nav
+
+
+def write_navigation(
+    nav: Navigation, scenario: Scenario, site: Site, out: Path, *, figure: bool = True
+) -> dict[str, Path]:
+    """metrics.json, cycles.csv (one row per cycle) and navigate.png (``figure``) into
+    ``out``, each through a temporary name and ``os.replace``; returns their paths."""
+    from roverslam.app import to_json
+    from roverslam.datasets.io import atomic_write_bytes
+
+    files = {"metrics": out / METRICS_NAME, "cycles": out / CYCLES_NAME}
+    rows = ["t_s,x_m,y_m,yaw_rad,plan_time_s,plan_waypoints,plan_length_m,adopted,reason"]
+    for c in nav.cycles:
+        x, y, yaw = c.pose_xy_yaw
+        rows.append(
+            f"{c.t_s:.9g},{x:.9g},{y:.9g},{yaw:.9g},{c.plan_time_s:.6g},{len(c.plan)},"
+            f"{path_length(c.plan):.6g},{int(c.adopted)},{c.reason}"
+        )
+    atomic_write_bytes(files["cycles"], ("\n".join(rows) + "\n").encode())
+    if figure:
+        from roverslam.navigate_viz import plot_navigation
+
+        plans = [c.plan for c in nav.cycles if c.adopted]
+        files["figure"] = plot_navigation(
+            site,
+            nav.traverse.truth.positions_xyz[:, :2],
+            plans,
+            scenario.mission.start_m,
+            scenario.mission.target_m,
+            out / FIGURE_NAME,
+            title=f"navigate --map {nav.metrics['mode']['map']} --pose "
+            f"{nav.metrics['mode']['pose']}",
+        )
+    nav.metrics["files"] = {k: str(v) for k, v in files.items()}
+    atomic_write_bytes(files["metrics"], to_json(nav.metrics).encode())
+    return files

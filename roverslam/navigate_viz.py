@@ -28,7 +28,7 @@ def plot_navigation(
     title: str = "Closed-loop navigation",
 ) -> Path:
     """Top view of the site (shaded heights, rocks to scale) around the mission, the plans
-    the rover adopted (the first one dashed orange, later ones thin) and the driven path
+    the rover adopted (the first one dashed orange, later ones thin) over the driven path
     (blue, truth); ``driven_xy`` (N, 2) [m], each plan (M, 2) [m]. Written to ``path``."""
     hf = site.heightfield
     pts = np.vstack([driven_xy, *[p for p in plans if len(p)], [start], [target]])
@@ -39,7 +39,8 @@ def plot_navigation(
     fig.colorbar(im, ax=ax, shrink=0.75, label="height [m]")
     circles = [Circle((r.centre[0], r.centre[1]), r.radius) for r in site.rocks]
     ax.add_collection(PatchCollection(circles, facecolor="black", edgecolor="white", lw=0.3))
-    for k, p in enumerate(plans):
+    ax.plot(driven_xy[:, 0], driven_xy[:, 1], "b-", lw=2.2, alpha=0.6, label="driven (truth)")
+    for k, p in enumerate(plans):  # over the driven path: the plan shows where they part
         if len(p) == 0:
             continue
         first = k == 0
@@ -47,7 +48,6 @@ def plot_navigation(
             p[:, 0], p[:, 1], "--" if first else "-", color="orange", lw=1.4 if first else 0.6,
             label="planned (start)" if first else ("replanned" if k == 1 else None),
         )  # fmt: skip
-    ax.plot(driven_xy[:, 0], driven_xy[:, 1], "b-", lw=1.2, label="driven (truth)")
     ax.plot(*start, "o", color="red", ms=7, label="start")
     ax.plot(*target, "o", color="lime", mec="k", ms=7, label="target")
     ax.set_xlim(max(lo[0], x0), min(hi[0], x1))

@@ -51,7 +51,12 @@ def demo(
 
     names = [v.strip() for v in variants.split(",") if v.strip()] if variants else None
     summary = run_demo(
-        load_scenario(scenario), ensure_out(out), workers=workers, force=force, variants=names
+        load_scenario(scenario),
+        ensure_out(out),
+        workers=workers,
+        force=force,
+        variants=names,
+        slope_duration_s=slope_duration,
     )
     if json_:
         emit_json(summary)

@@ -69,3 +69,24 @@ def test_demo_runs_end_to_end_and_names_its_folder(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["dataset"]["reused"] is True
     assert (out / "dataset" / "manifest.json").stat().st_mtime_ns == before
+
+
+def test_the_slope_duration_reaches_the_slope_runs(tmp_path: Path, monkeypatch) -> None:
+    # the option the test above passes to keep its Fig. 2 runs short: run_demo must receive it
+    import roverslam.pipeline as P
+
+    seen = {}
+
+    def fake_run_demo(scenario, out, **kwargs):
+        seen.update(kwargs)
+        return {"fake": True}
+
+    monkeypatch.setattr(P, "run_demo", fake_run_demo)
+    res = runner.invoke(
+        app, ["demo", "--out", str(tmp_path / "d"), "--slope-duration", "120", "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    assert seen["slope_duration_s"] == 120.0
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path / "e"), "--json"])
+    assert res.exit_code == 0, res.output
+    assert seen["slope_duration_s"] == 20000.0  # the paper's, by default

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import types
 import typing
@@ -122,11 +124,19 @@ def _float_paths(tp: object, path: tuple) -> list[tuple]:
 FLOAT_PATHS = _float_paths(Scenario, ())
 
 
-def _with(path: tuple, value: float) -> tuple[dict, str]:
-    """The paper's scenario as plain data with ``value`` at ``path``; the field's dotted name."""
+@functools.cache
+def _base_data() -> dict:
+    """The paper's scenario as plain data (through YAML), with one beam and one via point so
+    that every kind of float field is present; copied, never edited, by ``_with``."""
     data = yaml.safe_load(dump_yaml(Scenario()))
     data["sensors"]["lidar"]["beams"] = [{"elevation_deg": 0.0}]
     data["mission"]["via_m"] = [[10.0, 20.0]]
+    return data
+
+
+def _with(path: tuple, value: float) -> tuple[dict, str]:
+    """The paper's scenario as plain data with ``value`` at ``path``; the field's dotted name."""
+    data = copy.deepcopy(_base_data())  # a fresh copy: the YAML round trip once, not per field
     path = tuple("cloddy" if p == "<key>" else p for p in path)
     node = data
     for p in path[:-1]:

@@ -117,7 +117,9 @@ def test_the_plugin_gives_the_same_metrics_through_bench_a_suite_a_pool_and_dask
     from roverslam.suite import run_suite
     from roverslam.sweep import make_executor, sweep
 
-    scenario = tiny_scenario("plugin-sweep", seed=8, columns=180)
+    # seed 9: its run 0 reaches the target in ~3,000 s (seed 8's run 0 drives the whole
+    # 60,000 s limit without arriving, 20 times the frames for the same check)
+    scenario = tiny_scenario("plugin-sweep", seed=9, columns=180)
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(scenario))
     suite = {"name": "plug", "version": 1, "seeds": "0:1", "entries": [{"file": "tiny.yaml"}]}
     (tmp_path / "plug.yaml").write_text(yaml.safe_dump(suite))

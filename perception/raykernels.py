@@ -7,6 +7,12 @@ counter-based splitmix64 streams (Steele, Lea & Flood 2014, "Fast splittable pse
 number generators") whose keys the renderer draws from the caller's
 ``numpy.random.Generator``, so the same seed gives the same bits; each word gives two
 Gaussians by Box-Muller (Box & Muller 1958) from two 24-bit uniforms (tails cut at 5.8 sigma).
+
+The renderer splits each kernel's work into contiguous parts run on its own threads (the
+kernels release the GIL): ``make_rays`` by columns, the returns in two passes, ``select_returns``
+(which rays return, per part) then ``write_returns`` (each part from its first place in the scan
+on). Every random word is indexed by the ray (dropout) or by the return's place in the scan
+(noise), never by the order of evaluation, so any split gives the same bits.
 """
 
 from __future__ import annotations
@@ -16,6 +22,8 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.extending import intrinsic
 
 _TWO_PI = 2.0 * math.pi
 _U24 = 1.0 / (1 << 24)
@@ -65,21 +73,47 @@ class Returns(NamedTuple):
     ring: np.ndarray  # (R,) uint16
     time_offset: np.ndarray  # (R,) float32 [s]
     label: np.ndarray  # (R,) uint32 truth label
-    truth_ref: np.ndarray  # (R or 0, 3) float64 [m] surface point from the reference pose's
-    # position, world axes: the scene-local point (float32) plus ``truth_offset``
+    undistorted: np.ndarray  # (R or 0, 3) float32 [m] surface point in the lidar frame at the
+    # sweep start (the reference pose)
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):  # pragma: no cover - numba
+    """a * b + c rounded once (IEEE 754 fusedMultiplyAdd), on any CPU (``llvm.fma``)."""
+    f64 = nb.types.float64
+    sig = f64(f64, f64, f64)
+
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType()] * 3)
+        fn = builder.module.declare_intrinsic("llvm.fma", [ir.DoubleType()], fnty)
+        return builder.call(fn, args)
+
+    return sig, codegen
 
 
 @nb.njit(cache=True)
-def make_rays(cos_az, sin_az, ce, se, cd, sd, R, o, rays):  # pragma: no cover - numba
-    """Fill ``rays`` (C*B, 6) float32 with local-frame origins and world directions.
+def rotate_rows(x, R, out):  # pragma: no cover - numba
+    """out = x @ R for x (N, 3) and R (3, 3) float64, each entry summed as
+    fma(x2, R2j, fma(x1, R1j, x0 * R0j)): the order of OpenBLAS's dgemm kernels on FMA
+    hardware, so it has the bits numpy's ``x @ R`` gives there, on any CPU. The renderer's
+    undistorted points are this product, written in ``scan_returns``."""
+    for i in range(x.shape[0]):
+        for j in range(3):
+            out[i, j] = _fma(x[i, 2], R[2, j], _fma(x[i, 1], R[1, j], x[i, 0] * R[0, j]))
+
+
+@nb.njit(cache=True, nogil=True)
+def make_rays(cos_az, sin_az, ce, se, cd, sd, R, o, rays, c0, c1):  # pragma: no cover - numba
+    """Fill rows ``c0 * B`` to ``c1 * B`` of ``rays`` (C*B, 6) float32 (columns c0 to c1) with
+    local-frame origins and world directions.
 
     cos_az, sin_az: (C, B) nominal beam azimuths; ce, se: (B,) cos/sin of the (jittered)
     elevations; cd, sd: (B,) cos/sin of the azimuth jitter; R: (K, 3, 3) and o: (K, 3) the
     pose of each column (K = C, moving) or of all (K = 1, static).
     """
-    C, B = cos_az.shape
+    B = cos_az.shape[1]
     K = R.shape[0]
-    for c in range(C):
+    for c in range(c0, c1):
         k = c if K > 1 else c - c
         # the column's pose in locals: the compiler cannot tell that ``rays`` does not alias
         # ``R`` and ``o``, and would reload them after every store
@@ -112,62 +146,138 @@ def _splitmix(key, i):  # pragma: no cover - numba
     return z ^ (z >> np.uint64(31))
 
 
-@nb.njit(cache=True)
-def scan_returns(hits, tables, fx, want_truth, truth_offset, out):  # pragma: no cover - numba
+@nb.njit(cache=True, inline="always")
+def _kept(i, hits, tables, fx):  # pragma: no cover - numba
+    """Whether ray ``i`` returns (range gate, grazing and intensity cuts, random dropout: see
+    ``scan_returns``), and its intensity."""
+    t_hit, normals, rays, geometry, _ = hits
+    albedo = tables[0]
+    rmin, rmax, cos_graze, min_intensity, r_ref2 = fx[0], fx[1], fx[2], fx[3], fx[4]
+    drop_thr, drop_key = fx[5], fx[6]
+    r = t_hit[i]
+    if not (r >= rmin and r <= rmax):
+        return False, np.float32(0.0)
+    c = abs(normals[i, 0] * rays[i, 3] + normals[i, 1] * rays[i, 4] + normals[i, 2] * rays[i, 5])
+    inten = min(albedo[geometry[i]] * c * r_ref2 / (r * r), np.float32(1.0))
+    if c < cos_graze or inten < min_intensity:
+        return False, inten
+    if drop_thr > 0 and (_splitmix(drop_key, i) >> np.uint64(40)) < drop_thr:
+        return False, inten
+    return True, inten
+
+
+@nb.njit(cache=True, inline="always")
+def _gaussians(key, j, sigma_r):  # pragma: no cover - numba
+    """sigma_r times the two Gaussians of word ``j`` of stream ``key`` (Box-Muller)."""
+    w = _splitmix(key, j)
+    u1 = np.float32((w >> np.uint64(40)) + np.uint64(1)) * np.float32(_U24)
+    u2 = np.float32(w & np.uint64(0xFFFFFF)) * np.float32(_U24)
+    rho = sigma_r * np.sqrt(np.float32(-2.0) * np.log(u1))
+    ang = np.float32(_TWO_PI) * u2
+    return rho * np.cos(ang), rho * np.sin(ang)
+
+
+@nb.njit(cache=True, inline="always")
+def _noisy(r, n, c0, s0, sigma_r, noise_key):  # pragma: no cover - numba
+    """Measured range of return ``n`` at true range ``r``: r + the Gaussian of return n (the
+    first of word n // 2 for even n, computed then; the second, ``s0``, for odd n), with the
+    pair (c0, s0) to carry to the next return."""
+    if sigma_r > 0:
+        if (n & 1) == 0:
+            c0, s0 = _gaussians(noise_key, n >> 1, sigma_r)
+            return r + c0, c0, s0
+        return r + s0, c0, s0
+    return r, c0, s0
+
+
+@nb.njit(cache=True, nogil=True)
+def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pragma: no cover
     """One pass over the cast rays (``Hits``): keep a ray if it hit within [rmin, rmax],
     passes the grazing-angle (|cos incidence| >= cos_graze) and intensity (>= min_intensity)
     cuts and survives random dropout (its word of stream ``drop_key`` >= drop_thr of 2^24), and
     write it to the front of ``out`` (``Returns``); returns the count. ``fx``: ``Effects``.
 
     intensity = albedo * |cos| * r_ref^2 / r^2 clipped to 1 (renderer module docstring);
-    points = nominal direction * (r + sigma_r * z), z by Box-Muller from word j // 2 of stream
-    ``noise_key`` (two Gaussians per word, 24-bit uniforms); truth_ref = the local-frame
-    surface point (origin + world direction * r, float32) + ``truth_offset`` ((3,) float64
-    [m]: the scene origin from the reference position), written if ``want_truth``.
+    points = nominal direction * (r + sigma_r * z), z by Box-Muller from word n // 2 of stream
+    ``noise_key`` for return n (two Gaussians per word, 24-bit uniforms); if ``want_truth``,
+    undistorted = (the local-frame surface point, origin + world direction * r in float32, +
+    ``truth_offset`` ((3,) float64 [m]: the scene origin from the reference position)) @
+    ``R_ref`` ((3, 3) float64: the reference pose's rotation), summed as ``rotate_rows``.
+    ``select_returns`` then ``write_returns`` over any split of the rays give the same bits.
     """
-    t_hit, normals, rays, geometry, primitive = hits
-    albedo, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
-    rmin, rmax, cos_graze, min_intensity, r_ref2 = fx[0], fx[1], fx[2], fx[3], fx[4]
-    drop_thr, drop_key, sigma_r, noise_key = fx[5], fx[6], fx[7], fx[8]
-    points, r_true, intensity, ring, time_offset, label, truth_ref = out
+    t_hit, _, rays, geometry, primitive = hits
+    _, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
+    sigma_r, noise_key = fx[7], fx[8]
+    points, r_true, intensity, ring, time_offset, label, undistorted = out
     n = 0
-    c0 = np.float32(0.0)
-    s0 = np.float32(0.0)
+    c0 = s0 = np.float32(0.0)
     for i in range(t_hit.shape[0]):
+        keep, inten = _kept(i, hits, tables, fx)
+        if not keep:
+            continue
         r = t_hit[i]
-        if not (r >= rmin and r <= rmax):
-            continue
-        c = abs(
-            normals[i, 0] * rays[i, 3] + normals[i, 1] * rays[i, 4] + normals[i, 2] * rays[i, 5]
-        )
-        g = geometry[i]
-        inten = min(albedo[g] * c * r_ref2 / (r * r), np.float32(1.0))
-        if c < cos_graze or inten < min_intensity:
-            continue
-        if drop_thr > 0 and (_splitmix(drop_key, i) >> np.uint64(40)) < drop_thr:
-            continue
-        rm = r
-        if sigma_r > 0:
-            if (n & 1) == 0:
-                w = _splitmix(noise_key, n >> 1)
-                u1 = np.float32((w >> np.uint64(40)) + np.uint64(1)) * np.float32(_U24)
-                u2 = np.float32(w & np.uint64(0xFFFFFF)) * np.float32(_U24)
-                rho = sigma_r * np.sqrt(np.float32(-2.0) * np.log(u1))
-                ang = np.float32(_TWO_PI) * u2
-                c0 = rho * np.cos(ang)
-                s0 = rho * np.sin(ang)
-                rm = r + c0
-            else:
-                rm = r + s0
+        rm, c0, s0 = _noisy(r, n, c0, s0, sigma_r, noise_key)
+        # from here to the end of the loop as in write_returns, line for line
         for k in range(3):
             points[n, k] = dirs_nominal[i, k] * rm
         if want_truth:
-            for k in range(3):
-                truth_ref[n, k] = np.float64(rays[i, k] + rays[i, 3 + k] * r) + truth_offset[k]
+            x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
+            x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
+            x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
+            for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
+                undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
         r_true[n] = r
         intensity[n] = inten
         ring[n] = ring_all[i]
         time_offset[n] = time_all[i]
-        label[n] = label_table[label_offset[g] + primitive[i]]
+        label[n] = label_table[label_offset[geometry[i]] + primitive[i]]
         n += 1
     return n
+
+
+@nb.njit(cache=True, nogil=True)
+def select_returns(hits, tables, fx, i0, i1, ray, intensity):  # pragma: no cover - numba
+    """Rays ``i0`` to ``i1`` of the cast that return (as ``scan_returns`` keeps them): their
+    indices into ``ray`` (int32) and intensities into ``intensity`` (float32), from 0; returns
+    the count."""
+    m = 0
+    for i in range(i0, i1):
+        keep, inten = _kept(i, hits, tables, fx)
+        if keep:
+            ray[m] = i
+            intensity[m] = inten
+            m += 1
+    return m
+
+
+@nb.njit(cache=True, nogil=True)
+def write_returns(
+    hits, tables, fx, want_truth, truth_offset, R_ref, ray, intensity, n0, out
+):  # pragma: no cover - numba
+    """Returns ``n0`` to ``n0 + len(ray)`` of the scan into ``out``, from the rays ``ray`` that
+    ``select_returns`` kept with their ``intensity``: what ``scan_returns`` writes there."""
+    t_hit, _, rays, geometry, primitive = hits
+    _, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
+    sigma_r, noise_key = fx[7], fx[8]
+    points, r_true, intensity_out, ring, time_offset, label, undistorted = out
+    c0 = s0 = np.float32(0.0)
+    if sigma_r > 0 and (n0 & 1) == 1:  # starts on the second Gaussian of a word
+        c0, s0 = _gaussians(noise_key, n0 >> 1, sigma_r)
+    for q in range(ray.shape[0]):
+        i, n, inten = ray[q], n0 + q, intensity[q]
+        r = t_hit[i]
+        rm, c0, s0 = _noisy(r, n, c0, s0, sigma_r, noise_key)
+        # from here to the end of the loop as in scan_returns, line for line
+        for k in range(3):
+            points[n, k] = dirs_nominal[i, k] * rm
+        if want_truth:
+            x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
+            x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
+            x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
+            for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
+                undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
+        r_true[n] = r
+        intensity_out[n] = inten
+        ring[n] = ring_all[i]
+        time_offset[n] = time_all[i]
+        label[n] = label_table[label_offset[geometry[i]] + primitive[i]]

@@ -21,6 +21,9 @@ Per sweep (every effect seeded through ``rng`` and switchable on the model):
 from __future__ import annotations
 
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,6 +107,9 @@ class LidarRenderer:
         self._rays = np.empty((C * B, 6), dtype=np.float32)
         self._cos_graze = math.cos(math.radians(model.grazing_max_incidence_deg))
         self._beam_tables = (self._dirs_flat, self._ring, self._time)
+        # the kept rays and their intensities, each part's packed from the part's first ray
+        self._kept = (np.empty(C * B, np.int32), np.empty(C * B, np.float32))
+        self._parts = min(nthreads, _cores()) if nthreads > 0 else _cores()
 
     def _beam_factors(self, rng: np.random.Generator | None):
         """cos/sin of each beam's elevation and of its azimuth error, with this sweep's jitter
@@ -168,34 +174,44 @@ class LidarRenderer:
     ) -> RenderResult:
         """``render`` plus the undistorted points and the noise-free ranges (truth; the
         undistorted points are left empty when ``truth`` is False)."""
-        scene = self.scene
+        scene, P = self.scene, self._parts
         T_cols, T_ref = self._poses(pose, t)
         R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
         o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
         rays = self._rays
-        rk.make_rays(self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
+        beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
+        _in_parts(rk.make_rays, [(*beams, c0, c1) for c0, c1 in _split(self.model.columns, P)])
         hit = scene.cast_local(rays, self.nthreads)
         hits = rk.Hits(
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
         )
         fx = self._effects(rng)
-        R_all = len(hits.t_hit)  # outputs sized for every ray, cut to the first n after
-        out = rk.Returns(
-            points=np.empty((R_all, 3), np.float32),
-            r_true=np.empty(R_all, np.float32),
-            intensity=np.empty(R_all, np.float32),
-            ring=np.empty(R_all, np.uint16),
-            time_offset=np.empty(R_all, np.float32),
-            label=np.empty(R_all, np.uint32),
-            truth_ref=np.empty((R_all if truth else 0, 3), np.float64),
-        )
         tables = rk.Tables(  # the scene's from the scene in use (SceneTiles swaps it)
             scene.albedo_table, scene.label_table, scene.label_offsets, *self._beam_tables
         )
-        n = rk.scan_returns(hits, tables, fx, truth, scene.origin - T_ref[:3, 3], out)
-        for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released
-            if len(a):
-                a.resize((n, *a.shape[1:]), refcheck=False)
+        head = (hits, tables, fx, truth, scene.origin - T_ref[:3, 3], T_ref[:3, :3])
+        if P == 1:
+            out = _returns(len(rays), truth)  # sized for every ray, cut to the first n after
+            n = rk.scan_returns(*head, out)
+            for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released
+                if len(a):
+                    a.resize((n, *a.shape[1:]), refcheck=False)
+        else:  # which rays return, per part; then each part's returns from its first place on
+            ray, inten = self._kept
+            parts = _split(len(rays), P)
+            counts = _in_parts(
+                rk.select_returns,
+                [(hits, tables, fx, i0, i1, ray[i0:i1], inten[i0:i1]) for i0, i1 in parts],
+            )
+            starts = np.concatenate([[0], np.cumsum(counts)])
+            out = _returns(int(starts[-1]), truth)
+            _in_parts(
+                rk.write_returns,
+                [
+                    (*head, ray[i0 : i0 + m], inten[i0 : i0 + m], n0, out)
+                    for (i0, _), m, n0 in zip(parts, counts, starts, strict=False)
+                ],
+            )
         scan = Scan(
             t=float(t),
             points=out.points,
@@ -203,7 +219,52 @@ class LidarRenderer:
             ring=out.ring,
             time_offset=out.time_offset,
         )
-        undist = np.zeros((0, 3), np.float32)
-        if truth:  # the surface points in the lidar frame at the sweep start
-            undist = (out.truth_ref @ T_ref[:3, :3]).astype(np.float32)
+        undist = out.undistorted if truth else np.zeros((0, 3), np.float32)
         return RenderResult(scan, out.label, undist, out.r_true)
+
+
+def _returns(n: int, truth: bool) -> rk.Returns:
+    """Output buffers for ``n`` returns (the undistorted points only with ``truth``)."""
+    return rk.Returns(
+        points=np.empty((n, 3), np.float32),
+        r_true=np.empty(n, np.float32),
+        intensity=np.empty(n, np.float32),
+        ring=np.empty(n, np.uint16),
+        time_offset=np.empty(n, np.float32),
+        label=np.empty(n, np.uint32),
+        undistorted=np.empty((n if truth else 0, 3), np.float32),
+    )
+
+
+def _cores() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _split(n: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` contiguous ranges [start, stop) covering 0 to ``n``, as equal as can be."""
+    edges = [n * k // parts for k in range(parts + 1)]
+    return list(zip(edges[:-1], edges[1:], strict=True))
+
+
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _in_parts(kernel, args: list[tuple]) -> list:
+    """``kernel(*a)`` for every ``a`` in ``args``, the first on this thread and the others on a
+    shared pool of threads (one fewer than the cores; the kernels release the GIL); the results
+    in order. Threads that wait sleep (no spinning that would take a core from Open3D)."""
+    if len(args) == 1:
+        return [kernel(*args[0])]
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            workers = max(1, _cores() - 1)
+            _POOL = ThreadPoolExecutor(workers, thread_name_prefix="roverslam-render")
+    futures = [_POOL.submit(kernel, *a) for a in args[1:]]
+    first = kernel(*args[0])
+    return [first, *(f.result() for f in futures)]

@@ -10,6 +10,7 @@ Per sweep (every effect seeded through ``rng`` and switchable on the model):
    moving sensor's cloud is skewed; ``RenderResult.undistorted`` is the same returns expressed
    in the frame at the sweep start ``t`` (the truth a deskewing method should recover).
 3. Open3D ``cast_rays``; misses and returns outside [min_range, max_range] are dropped.
+   Steps 1 and 4-5 run on as many threads as the cast (``nthreads``), with the same bits.
 4. Intensity, a Lambertian return over range squared (the LIDAR equation, e.g. Jelalian 1992,
    "Laser Radar Systems"): I = albedo * cos(incidence) * (r_ref / r)^2, clipped to [0, 1],
    with r_ref = 10 m. Returns below ``min_intensity``, steeper than
@@ -86,7 +87,13 @@ def interpolate_poses(traj: Trajectory, times: Array) -> Array:
 
 
 class LidarRenderer:
-    """Renders sweeps of ``model`` in ``scene``; precomputes the beam geometry once."""
+    """Renders sweeps of ``model`` in ``scene``; precomputes the beam geometry once.
+
+    ``nthreads``: Open3D's casting threads, and the parts the ray generation and the returns
+    are split into, run at once on a shared pool of threads (0: every core this process may
+    run on; 1: this thread alone, the one-pass kernel). The scan's bits do not depend on it.
+    A renderer renders one sweep at a time (its ray buffers are its own): one per thread.
+    """
 
     def __init__(self, scene: LidarScene, model: LidarModel, nthreads: int = 0) -> None:
         self.scene, self.model, self.nthreads = scene, model, nthreads
@@ -109,7 +116,7 @@ class LidarRenderer:
         self._beam_tables = (self._dirs_flat, self._ring, self._time)
         # the kept rays and their intensities, each part's packed from the part's first ray
         self._kept = (np.empty(C * B, np.int32), np.empty(C * B, np.float32))
-        self._parts = min(nthreads, _cores()) if nthreads > 0 else _cores()
+        self._parts = nthreads if nthreads > 0 else _cores()
 
     def _beam_factors(self, rng: np.random.Generator | None):
         """cos/sin of each beam's elevation and of its azimuth error, with this sweep's jitter
@@ -251,20 +258,25 @@ def _split(n: int, parts: int) -> list[tuple[int, int]]:
 
 
 _POOL: ThreadPoolExecutor | None = None
+_POOL_WORKERS = 0
 _POOL_LOCK = threading.Lock()
 
 
 def _in_parts(kernel, args: list[tuple]) -> list:
     """``kernel(*a)`` for every ``a`` in ``args``, the first on this thread and the others on a
-    shared pool of threads (one fewer than the cores; the kernels release the GIL); the results
-    in order. Threads that wait sleep (no spinning that would take a core from Open3D)."""
+    shared pool of threads (the kernels release the GIL); the results in order. The pool's
+    threads sleep while they wait: numba's OpenMP threads spin after each parallel region,
+    which took a core from the next ``cast_rays``."""
     if len(args) == 1:
         return [kernel(*args[0])]
-    global _POOL
+    global _POOL, _POOL_WORKERS
     with _POOL_LOCK:
-        if _POOL is None:
-            workers = max(1, _cores() - 1)
-            _POOL = ThreadPoolExecutor(workers, thread_name_prefix="roverslam-render")
-    futures = [_POOL.submit(kernel, *a) for a in args[1:]]
+        if _POOL is None or _POOL_WORKERS < len(args) - 1:
+            if _POOL is not None:
+                _POOL.shutdown(wait=False)  # its threads finish what they hold, then exit
+            _POOL_WORKERS = max(len(args), _cores()) - 1
+            _POOL = ThreadPoolExecutor(_POOL_WORKERS, thread_name_prefix="roverslam-render")
+        pool = _POOL
+    futures = [pool.submit(kernel, *a) for a in args[1:]]
     first = kernel(*args[0])
     return [first, *(f.result() for f in futures)]

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 import pytest
 from roverslam.datasets.geometry import se3
 from roverslam.datasets.records import Trajectory
+from roverslam.perception import raykernels as rk
 from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer, interpolate_poses
 from roverslam.perception.scene import LidarScene
+from scipy.spatial.transform import Rotation
 
 from tests.perception.conftest import fan_model, plane_mesh, sphere_mesh, wall_mesh
 
@@ -182,3 +185,225 @@ def test_a_tile_scene_renders_what_the_whole_site_renders(small_scenario) -> Non
     assert len(a) == len(b) > 500
     np.testing.assert_array_equal(ra.labels, rb.labels)
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
+
+
+# --- same bits on every thread count, and as the renderer before its kernels were split ---
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@nb.njit(cache=True)
+def _old_splitmix(key, i):  # pragma: no cover - numba
+    z = key + (np.uint64(i) + np.uint64(1)) * _GOLDEN
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@nb.njit(cache=True)
+def _old_scan_returns(hits, tables, fx, want_truth, truth_offset, out):  # pragma: no cover
+    """The return kernel as it stood before the split (commit 8361565), kept as the reference."""
+    t_hit, normals, rays, geometry, primitive = hits
+    albedo, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
+    rmin, rmax, cos_graze, min_intensity, r_ref2 = fx[0], fx[1], fx[2], fx[3], fx[4]
+    drop_thr, drop_key, sigma_r, noise_key = fx[5], fx[6], fx[7], fx[8]
+    points, r_true, intensity, ring, time_offset, label, truth_ref = out
+    n = 0
+    c0 = np.float32(0.0)
+    s0 = np.float32(0.0)
+    for i in range(t_hit.shape[0]):
+        r = t_hit[i]
+        if not (r >= rmin and r <= rmax):
+            continue
+        c = abs(
+            normals[i, 0] * rays[i, 3] + normals[i, 1] * rays[i, 4] + normals[i, 2] * rays[i, 5]
+        )
+        g = geometry[i]
+        inten = min(albedo[g] * c * r_ref2 / (r * r), np.float32(1.0))
+        if c < cos_graze or inten < min_intensity:
+            continue
+        if drop_thr > 0 and (_old_splitmix(drop_key, i) >> np.uint64(40)) < drop_thr:
+            continue
+        rm = r
+        if sigma_r > 0:
+            if (n & 1) == 0:
+                w = _old_splitmix(noise_key, n >> 1)
+                u1 = np.float32((w >> np.uint64(40)) + np.uint64(1)) * np.float32(1.0 / (1 << 24))
+                u2 = np.float32(w & np.uint64(0xFFFFFF)) * np.float32(1.0 / (1 << 24))
+                rho = sigma_r * np.sqrt(np.float32(-2.0) * np.log(u1))
+                ang = np.float32(2.0 * np.pi) * u2
+                c0 = rho * np.cos(ang)
+                s0 = rho * np.sin(ang)
+                rm = r + c0
+            else:
+                rm = r + s0
+        for k in range(3):
+            points[n, k] = dirs_nominal[i, k] * rm
+        if want_truth:
+            for k in range(3):
+                truth_ref[n, k] = np.float64(rays[i, k] + rays[i, 3 + k] * r) + truth_offset[k]
+        r_true[n] = r
+        intensity[n] = inten
+        ring[n] = ring_all[i]
+        time_offset[n] = time_all[i]
+        label[n] = label_table[label_offset[g] + primitive[i]]
+        n += 1
+    return n
+
+
+def _old_render_full(renderer: LidarRenderer, pose, t: float, rng) -> dict[str, np.ndarray]:
+    """``render_full`` as it stood before the split: the same draws in the same order, the
+    one-pass kernel above, the undistorted points by numpy's float64 matmul."""
+    scene = renderer.scene
+    T_cols, T_ref = renderer._poses(pose, t)
+    R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
+    o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
+    rays = np.empty_like(renderer._rays)
+    C = renderer.model.columns
+    rk.make_rays(renderer._cos_az, renderer._sin_az, *renderer._beam_factors(rng), R, o, rays, 0, C)
+    hit = scene.cast_local(rays, 1)
+    hits = rk.Hits(
+        hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
+    )
+    fx = renderer._effects(rng)
+    n_rays = len(rays)
+    out = (
+        np.empty((n_rays, 3), np.float32),
+        *(np.empty(n_rays, d) for d in (np.float32, np.float32, np.uint16, np.float32, np.uint32)),
+        np.empty((n_rays, 3), np.float64),
+    )
+    tables = rk.Tables(
+        scene.albedo_table, scene.label_table, scene.label_offsets, *renderer._beam_tables
+    )
+    n = _old_scan_returns(hits, tables, fx, True, scene.origin - T_ref[:3, 3], out)
+    points, r_true, intensity, ring, time_offset, label, truth_ref = (a[:n] for a in out)
+    undistorted = (truth_ref @ T_ref[:3, :3]).astype(np.float32)
+    return dict(
+        points=points,
+        intensity=intensity,
+        ring=ring,
+        time_offset=time_offset,
+        labels=label,
+        undistorted=undistorted,
+        range_true_m=r_true,
+    )
+
+
+def _fields(res) -> dict[str, np.ndarray]:
+    s = res.scan
+    return dict(
+        points=s.points,
+        intensity=s.intensity,
+        ring=s.ring,
+        time_offset=s.time_offset,
+        labels=res.labels,
+        undistorted=res.undistorted,
+        range_true_m=res.range_true_m,
+    )
+
+
+def _assert_same_bits(a: dict, b: dict) -> None:
+    for k in a:
+        assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
+        assert a[k].tobytes() == b[k].tobytes(), k
+
+
+def _rocky_scene() -> LidarScene:
+    rocks = [
+        sphere_mesh([6.0 * np.cos(a), 6.0 * np.sin(a), 0.8], 1.0, k + 1)
+        for k, a in enumerate(np.linspace(0.0, 2 * np.pi, 7)[:-1])
+    ]
+    return LidarScene([plane_mesh(0.0), wall_mesh(40.0), *rocks])
+
+
+@pytest.mark.parametrize("name", ["VLP-16", "OS1-64", "paper"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_every_thread_count_renders_the_bits_of_the_renderer_before_the_split(
+    name: str, moving: bool
+) -> None:
+    # a high dropout rate puts odd return counts at the part boundaries (a part that starts
+    # on the second Gaussian of a noise word)
+    model = PRESETS[name].with_(dropout_prob=0.2)
+    scene = _rocky_scene()
+    T = se3(Rotation.from_rotvec([0.01, -0.02, 0.7]).as_matrix(), [0.5, -0.3, H_M])
+    pose = (
+        Trajectory(
+            np.array([0.0, 1.0]),
+            np.stack(
+                [T, T @ se3(Rotation.from_rotvec([0.0, 0.02, 0.3]).as_matrix(), [2.0, 0.5, 0.1])]
+            ),
+        )
+        if moving
+        else T
+    )
+    renderers = {k: LidarRenderer(scene, model, nthreads=k) for k in (1, 2, 3, 5)}
+    for seed in (None, 11):
+
+        def rng(seed=seed):
+            return None if seed is None else np.random.default_rng(seed)
+
+        ref_rng = rng()
+        ref = _old_render_full(renderers[1], pose, 0.25, ref_rng)
+        assert len(ref["points"]) > 1000
+        for renderer in renderers.values():
+            g = rng()
+            _assert_same_bits(ref, _fields(renderer.render_full(pose, 0.25, g)))
+            if seed is not None:  # the same draws from the caller's generator, no more
+                assert g.bit_generator.state == ref_rng.bit_generator.state
+        plain = renderers[3].render(pose, 0.25, rng())
+        assert plain.points.tobytes() == ref["points"].tobytes()
+
+
+def test_a_part_starting_on_an_odd_return_writes_what_the_one_pass_kernel_wrote() -> None:
+    model = PRESETS["VLP-16"].with_(dropout_prob=0.2)
+    renderer = LidarRenderer(_rocky_scene(), model, nthreads=1)
+    one = _fields(renderer.render_full(se3(t=[0.0, 0.0, H_M]), 0.0, np.random.default_rng(5)))
+    # the same rays (left in the renderer) and effects (the same draws, in render's order)
+    g = np.random.default_rng(5)
+    renderer._beam_factors(g)
+    fx = renderer._effects(g)
+    rays, scene = renderer._rays, renderer.scene
+    hit = scene.cast_local(rays, 1)
+    hits = rk.Hits(
+        hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
+    )
+    tables = rk.Tables(
+        scene.albedo_table, scene.label_table, scene.label_offsets, *renderer._beam_tables
+    )
+    kept, inten = np.empty(len(rays), np.int32), np.empty(len(rays), np.float32)
+    n = rk.select_returns(hits, tables, fx, 0, len(rays), kept, inten)
+    assert n == len(one["points"])
+    split = int(kept[100]) + 1  # 101 returns before it: the second part starts on an odd one
+    m0 = rk.select_returns(hits, tables, fx, 0, split, kept, inten)
+    m1 = rk.select_returns(hits, tables, fx, split, len(rays), kept[split:], inten[split:])
+    assert (m0, m0 + m1) == (101, n)
+    out = rk.Returns(
+        np.empty((n, 3), np.float32),
+        *(np.empty(n, d) for d in (np.float32, np.float32, np.uint16, np.float32, np.uint32)),
+        np.empty((n, 3), np.float32),
+    )
+    head = (hits, tables, fx, True, scene.origin - scene.origin, np.eye(3))
+    rk.write_returns(*head, kept[split : split + m1], inten[split : split + m1], m0, out)
+    rk.write_returns(*head, kept[:m0], inten[:m0], 0, out)
+    got = dict(
+        points=out.points,
+        intensity=out.intensity,
+        ring=out.ring,
+        time_offset=out.time_offset,
+        labels=out.label,
+        range_true_m=out.r_true,
+    )
+    _assert_same_bits({k: one[k] for k in got}, got)
+
+
+def test_rotate_rows_has_the_bits_of_numpys_matmul() -> None:
+    # what ``truth_ref @ R_ref`` gave before the undistortion moved into the kernel (numpy on
+    # OpenBLAS sums each entry with fused multiply-adds, in the order rotate_rows writes out)
+    rng = np.random.default_rng(3)
+    x = rng.normal(0.0, 80.0, (5000, 3))
+    R = Rotation.random(random_state=4).as_matrix()
+    out = np.empty_like(x)
+    rk.rotate_rows(x, R, out)
+    assert out.tobytes() == (x @ R).tobytes()

@@ -38,6 +38,8 @@ from .scene import LidarScene
 
 Array = NDArray[np.float64]
 R_REF_M = 10.0  # intensity normalisation range [m]
+# the fewest rays worth a part of their own: handing a part to another thread costs a wake-up
+MIN_PART_RAYS = 8192
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,6 +119,7 @@ class LidarRenderer:
         # the kept rays and their intensities, each part's packed from the part's first ray
         self._kept = (np.empty(C * B, np.int32), np.empty(C * B, np.float32))
         self._parts = nthreads if nthreads > 0 else _cores()
+        self._fx = {random: self._effects_template(random) for random in (False, True)}
 
     def _beam_factors(self, rng: np.random.Generator | None):
         """cos/sin of each beam's elevation and of its azimuth error, with this sweep's jitter
@@ -156,10 +159,16 @@ class LidarRenderer:
     def _effects(self, rng: np.random.Generator | None) -> rk.Effects:
         """The sweep's return effects; the random ones keyed from ``rng`` (same seed, same
         bits), off without it."""
+        if rng is None:
+            return self._fx[False]
+        keys = rng.integers(0, 2**63, size=2, dtype=np.uint64)
+        return self._fx[True]._replace(drop_key=keys[0], noise_key=keys[1])
+
+    def _effects_template(self, random: bool) -> rk.Effects:
+        """The sweep's effects, typed for the kernels, with or without a generator (keys 0)."""
         m = self.model
-        drop = m.dropout and m.dropout_prob > 0 and rng is not None
-        noisy = m.range_noise and m.sigma_r_m > 0 and rng is not None
-        keys = rng.integers(0, 2**63, size=2, dtype=np.uint64) if rng is not None else (0, 0)
+        drop = m.dropout and m.dropout_prob > 0 and random
+        noisy = m.range_noise and m.sigma_r_m > 0 and random
         return rk.Effects(
             rmin=np.float32(m.min_range_m),
             rmax=np.float32(m.max_range_m),
@@ -167,9 +176,9 @@ class LidarRenderer:
             min_intensity=np.float32(m.min_intensity if m.intensity_dropout else 0.0),
             r_ref2=np.float32(R_REF_M**2),
             drop_thr=np.uint64(int(m.dropout_prob * 2**24) if drop else 0),
-            drop_key=np.uint64(keys[0]),
+            drop_key=np.uint64(0),
             sigma_r=np.float32(m.sigma_r_m if noisy else 0.0),
-            noise_key=np.uint64(keys[1]),
+            noise_key=np.uint64(0),
         )
 
     def render_full(
@@ -187,7 +196,9 @@ class LidarRenderer:
         o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
         rays = self._rays
         beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
-        _in_parts(rk.make_rays, [(*beams, c0, c1) for c0, c1 in _split(self.model.columns, P)])
+        C, B = self.model.columns, self.model.n_beams
+        columns = _split(C, min(P, max(1, C * B // MIN_PART_RAYS)))
+        _in_parts(rk.make_rays, [(*beams, c0, c1) for c0, c1 in columns])
         hit = scene.cast_local(rays, self.nthreads)
         hits = rk.Hits(
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
@@ -197,28 +208,15 @@ class LidarRenderer:
             scene.albedo_table, scene.label_table, scene.label_offsets, *self._beam_tables
         )
         head = (hits, tables, fx, truth, scene.origin - T_ref[:3, 3], T_ref[:3, :3])
+        out = _returns(len(rays), truth)  # sized for every ray, cut to the first n after
+        P = min(P, max(1, len(rays) // MIN_PART_RAYS))
         if P == 1:
-            out = _returns(len(rays), truth)  # sized for every ray, cut to the first n after
             n = rk.scan_returns(*head, out)
-            for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released
-                if len(a):
-                    a.resize((n, *a.shape[1:]), refcheck=False)
-        else:  # which rays return, per part; then each part's returns from its first place on
-            ray, inten = self._kept
-            parts = _split(len(rays), P)
-            counts = _in_parts(
-                rk.select_returns,
-                [(hits, tables, fx, i0, i1, ray[i0:i1], inten[i0:i1]) for i0, i1 in parts],
-            )
-            starts = np.concatenate([[0], np.cumsum(counts)])
-            out = _returns(int(starts[-1]), truth)
-            _in_parts(
-                rk.write_returns,
-                [
-                    (*head, ray[i0 : i0 + m], inten[i0 : i0 + m], n0, out)
-                    for (i0, _), m, n0 in zip(parts, counts, starts, strict=False)
-                ],
-            )
+        else:
+            n = _returns_in_parts(head, _split(len(rays), P), self._kept, out)
+        for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released
+            if len(a):
+                a.resize((n, *a.shape[1:]), refcheck=False)
         scan = Scan(
             t=float(t),
             points=out.points,
@@ -241,6 +239,33 @@ def _returns(n: int, truth: bool) -> rk.Returns:
         label=np.empty(n, np.uint32),
         undistorted=np.empty((n if truth else 0, 3), np.float32),
     )
+
+
+def _returns_in_parts(head: tuple, parts: list, kept: tuple, out: rk.Returns) -> int:
+    """The returns of the rays split into ``parts`` (see ``LidarRenderer``), written to ``out``
+    as ``scan_returns`` writes them; the count. Part p selects its returns, waits for the
+    counts of the parts before it and writes its returns from there on (part 0 at once)."""
+    hits, tables, fx = head[:3]
+    ray, inten = kept
+    counts: list[int | None] = [None] * len(parts)
+    counted = threading.Condition()
+
+    def part(p: int) -> int:
+        i0, i1 = parts[p]
+        m = 0
+        try:
+            m = rk.select_returns(hits, tables, fx, i0, i1, ray[i0:i1], inten[i0:i1])
+        finally:  # counted even on an error, so that no later part waits for ever
+            with counted:
+                counts[p] = m
+                counted.notify_all()
+        with counted:
+            counted.wait_for(lambda: None not in counts[:p])
+            n0 = sum(counts[:p])  # type: ignore[arg-type]
+        rk.write_returns(*head, ray[i0 : i0 + m], inten[i0 : i0 + m], n0, out)
+        return m
+
+    return sum(_in_parts(part, [(p,) for p in range(len(parts))]))
 
 
 def _cores() -> int:

@@ -11,8 +11,18 @@ setup:
 demo: setup
 	$(BIN)/roverslam demo --out $(OUT)
 
+# Two pytest-xdist workers, each test file on one worker (its module fixtures built once), in
+# the order tests/conftest.py gives (files with slow tests first); one process without xdist.
+# `pytest -m "not slow"` leaves out the tests of more than about a second.
+XDIST := -n 2 --dist loadfile --no-loadscope-reorder
+
 test: setup
-	$(BIN)/python -m pytest -q
+	@if $(BIN)/python -c 'import xdist' 2>/dev/null; then \
+		echo "$(BIN)/python -m pytest -q $(XDIST)"; $(BIN)/python -m pytest -q $(XDIST); \
+	else \
+		echo "pytest-xdist is not installed: the tests run in one process"; \
+		$(BIN)/python -m pytest -q; \
+	fi
 
 fuzz: setup  # every reader on 2,000 random, truncated and mutated files (CI runs 200)
 	ROVERSLAM_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q tests/datasets/test_fuzz_readers.py

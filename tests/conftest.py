@@ -1,4 +1,12 @@
-"""Shared fixtures: small scenarios that build in well under a second."""
+"""Shared fixtures: small scenarios that build in well under a second. The ``slow`` marker.
+
+``slow`` marks the tests that take more than about a second on one core of the 2-core
+development machine (whole pipelines, process pools and Dask clusters, Monte Carlo runs, the
+fuzzing, real-data prefixes): ``pytest -m "not slow"`` leaves them out; ``make test`` runs
+everything, on two pytest-xdist workers with whole files kept together (module fixtures are
+built once). Files holding slow tests are collected first (more of them first), so the two
+workers do not end on one long file each.
+"""
 
 from __future__ import annotations
 
@@ -35,3 +43,41 @@ def small_scenario() -> Scenario:
             "seed": 3,
         }
     )
+
+
+# Slow tests in files this conftest does not mark itself (each file's own ``@pytest.mark.slow``
+# is the rule; these wait for their files' owners to carry the mark).
+SLOW_ELSEWHERE = frozenset(
+    {
+        "tests/sim/test_cmd_dynamics.py::test_traverse_writes_truth_odometry_summary_and_figures",
+        "tests/sim/test_traverse.py::test_same_seed_same_bits_other_seed_other_noise",
+        "tests/sim/test_traverse.py::test_a_closed_route_is_driven_lap_after_lap",
+        "tests/sim/test_traverse.py::test_a_rover_facing_away_turns_on_the_spot_and_touches_no_rock",
+        "tests/sim/test_traverse.py::test_arrives_slowly_and_touches_no_rock",
+        "tests/sim/test_vehicle.py::test_heading_shapes_with_constant_steering",
+        "tests/roverslam/test_navigate.py::test_a_via_point_survives_the_replanning",
+        "tests/roverslam/test_navigate.py::test_known_map_and_true_pose_end_where_the_traverse_ends",
+        "tests/roverslam/test_navigate.py::test_the_command_writes_metrics_cycles_and_the_figure",
+        "tests/slam/test_lidar_odometry.py::test_kiss_icp_drift_on_a_short_scene_with_relief",
+    }
+)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "slow: more than about a second on one core (pipelines, pools, Monte Carlo, fuzzing); "
+        "deselect with -m 'not slow'",
+    )
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark ``SLOW_ELSEWHERE``; then put the files with the most slow tests first, keeping the
+    order inside each file (a stable sort), so that xdist hands the long files out first."""
+    slow_in: dict[str, int] = {}
+    for item in items:
+        if item.nodeid.split("[")[0] in SLOW_ELSEWHERE:
+            item.add_marker(pytest.mark.slow)
+        path = item.nodeid.split("::")[0]
+        slow_in[path] = slow_in.get(path, 0) + (item.get_closest_marker("slow") is not None)
+    items.sort(key=lambda item: -slow_in[item.nodeid.split("::")[0]])

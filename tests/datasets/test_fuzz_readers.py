@@ -31,6 +31,7 @@ from roverslam.slam.gates import read_metrics
 
 from .conftest import make_tiny_dataset
 
+pytestmark = pytest.mark.slow  # 200 examples a reader, 1-5 s each
 EXAMPLES = int(os.environ.get("ROVERSLAM_FUZZ_EXAMPLES", "200"))
 FUZZ = settings(
     max_examples=EXAMPLES,

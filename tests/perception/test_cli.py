@@ -31,6 +31,7 @@ def _yaml(tmp_path: Path, sc: Scenario) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_render_writes_ply_pcd_and_a_range_image(tmp_path: Path, small_scenario) -> None:
     out = tmp_path / "scan"
     res = runner.invoke(

@@ -39,6 +39,7 @@ def run_dir(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_bench_writes_metrics_table_poses_and_figures(run_dir: Path) -> None:
     m = json.loads((run_dir / "metrics.json").read_text())
     assert set(m["variants"]) == {"dr", "ekf-jcbb", "lm-jcbb"} and "kiss-icp" in m["skipped"]
@@ -98,6 +99,7 @@ def test_a_malformed_gate_exits_2(tmp_path: Path, gate: str) -> None:
     assert "Traceback" not in res.output and gate.split()[0] in res.stderr
 
 
+@pytest.mark.slow
 def test_baseline_gate(run_dir: Path, tmp_path: Path) -> None:
     args = [
         *BASE,

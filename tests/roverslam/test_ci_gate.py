@@ -19,6 +19,7 @@ BASELINE = ROOT / "scenarios" / "ci_baseline.json"
 VARIANTS = "dr,ekf,ekf-all-fej,isam2,lm"  # the README's gate command
 TOLERANCE = "10%"
 runner = CliRunner()
+pytestmark = pytest.mark.slow  # the module's fixture generates the whole CI scenario
 
 
 @pytest.fixture(scope="module")

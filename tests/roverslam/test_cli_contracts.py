@@ -186,6 +186,7 @@ def test_a_malformed_scheduler_is_refused_at_once(tmp_path: Path) -> None:
     assert "--scheduler 'garbage': expected a Dask scheduler address" in res.stderr
 
 
+@pytest.mark.slow
 def test_a_scheduler_that_does_not_answer_times_out_in_seconds(tmp_path: Path) -> None:
     t0 = time.perf_counter()
     res = _run(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 import roverslam.datasets as rd
 from roverslam.datasets.config import Scenario
 from typer.testing import CliRunner
@@ -29,6 +30,7 @@ FIGURES = (
 )
 
 
+@pytest.mark.slow
 def test_demo_runs_end_to_end_and_names_its_folder(tmp_path: Path) -> None:
     sc = tmp_path / "tiny.yaml"
     sc.write_text(Scenario.model_validate(TINY).to_yaml())

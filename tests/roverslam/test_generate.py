@@ -94,6 +94,7 @@ def test_frame_streams_are_independent_and_reproducible() -> None:
     assert_allclose(frame_times(np.array([0.0, 1.0, 650.0]), 300.0), [0.0, 300.0, 600.0])
 
 
+@pytest.mark.slow
 def test_interrupted_generation_resumes_to_identical_bytes(
     tmp_path: Path, whole, tiny: Scenario
 ) -> None:
@@ -111,6 +112,7 @@ def test_interrupted_generation_resumes_to_identical_bytes(
     assert [k for k in want if got[k] != want[k]] == []
 
 
+@pytest.mark.slow
 def test_cli_generate_refuses_to_overwrite_and_exports(
     tmp_path: Path, whole, tiny: Scenario
 ) -> None:
@@ -145,6 +147,7 @@ def test_cli_generate_refuses_to_overwrite_and_exports(
     assert res.exit_code == 2 and "no such dataset folder" in res.stderr
 
 
+@pytest.mark.slow
 def test_without_point_files_the_same_observations_and_truth(
     tmp_path: Path, whole, tiny: Scenario
 ) -> None:

@@ -32,6 +32,7 @@ def dataset():
     )
 
 
+@pytest.mark.slow
 def test_ekf_lo_runs_on_the_lidar_poses_and_ekf_lo_inc_on_the_increments(dataset) -> None:
     names = ["ekf", "ekf-lo", "ekf-lo-inc", "kiss-icp-noground-odom"]
     v = run_bench(dataset, names, association="jcbb", figures=False)["variants"]

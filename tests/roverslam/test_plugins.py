@@ -108,6 +108,7 @@ def test_an_installed_entry_point_is_found(tmp_path, monkeypatch) -> None:
     assert V.registry()["ekf-indep"].source == "plug-in roverslam-example-plugin"
 
 
+@pytest.mark.slow
 def test_the_plugin_gives_the_same_metrics_through_bench_a_suite_a_pool_and_dask(
     tmp_path,
 ) -> None:

@@ -68,6 +68,7 @@ def _record_odometry(runs: Path) -> None:
     write_bag(runs / "recorded", "/my_slam/odom", "nav_msgs/msg/Odometry", rows[:, 0], T)
 
 
+@pytest.mark.slow
 def test_the_readmes_three_ways_in_run_as_written(runs: Path, monkeypatch) -> None:
     saved = dict(V._REGISTRY)
     monkeypatch.setattr(V, "_REGISTRY", saved)

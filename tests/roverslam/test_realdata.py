@@ -89,6 +89,7 @@ def prefix_report() -> R.RealDataReport:
     return R.benchmark(ds, ["ekf-all-fej-jcbb", "isam2-oracle", "lm-oracle"])
 
 
+@pytest.mark.slow
 def test_victoria_park_prefix_through_ekf_jcbb_and_isam2(prefix_report) -> None:
     rows = prefix_report.rows
     n_ids = rows["lm-oracle"]["landmarks"]
@@ -335,6 +336,7 @@ def test_graph_error_is_zero_at_the_truth_and_re_solves_the_landmarks(tmp_path) 
         graph_error(g, q[:-1])
 
 
+@pytest.mark.slow
 def test_best_optimum_of_a_prefix_is_pinned_and_lowest(prefix_report) -> None:
     from roverslam.slam.graph import graph_error
 

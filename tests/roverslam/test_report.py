@@ -356,6 +356,7 @@ def png_size(path: Path) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_the_rendered_page_has_every_row_and_sorts(tmp_path: Path) -> None:
     out = tmp_path / "run"

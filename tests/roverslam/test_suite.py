@@ -155,6 +155,7 @@ def _run_values(out: Path, variant: str, metric: str) -> np.ndarray:
     )
 
 
+@pytest.mark.slow
 def test_a_tiny_suite_runs_scores_and_resumes(tmp_path: Path) -> None:
     path = _suite(tmp_path, TINY)
     out = tmp_path / "out"

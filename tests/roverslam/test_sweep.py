@@ -57,6 +57,7 @@ def test_summary_statistics_by_hand() -> None:
     assert set(summarise(runs)["ekf"]) == {"final_error_m"}  # dicts and booleans left out
 
 
+@pytest.mark.slow
 def test_two_seeds_give_the_same_table_on_the_pool_and_on_dask(tmp_path: Path) -> None:
     sc = Scenario.model_validate(TINY)
     with make_executor(2) as pool:
@@ -115,6 +116,7 @@ def test_a_named_scheduler_is_used_through_its_executor() -> None:
             assert ex.submit(pow, 2, 5).result() == 32
 
 
+@pytest.mark.slow
 def test_cli_sweep_runs_and_prints_the_table(tmp_path: Path) -> None:
     sc = tmp_path / "tiny.yaml"
     sc.write_text(Scenario.model_validate(TINY).to_yaml())
@@ -139,6 +141,7 @@ def test_sweep_rejects_a_bad_variant_before_any_run(tmp_path) -> None:
     assert not (tmp_path / "mc" / "seed-0000").exists()
 
 
+@pytest.mark.slow
 def test_a_run_keeps_scans_only_where_they_are_needed(tmp_path: Path) -> None:
     from roverslam.datasets.format import read_manifest
 
@@ -157,6 +160,7 @@ def test_a_run_keeps_scans_only_where_they_are_needed(tmp_path: Path) -> None:
     assert not (tmp_path / "kiss" / "seed-0000" / "dataset").exists()
 
 
+@pytest.mark.slow
 def test_a_kept_run_is_repeated_by_bench_with_its_manifests_seed(tmp_path: Path) -> None:
     sc = Scenario.model_validate(TINY)
     sweep(sc, range(1), ["ekf"], tmp_path / "mc", keep_data=True)

@@ -66,6 +66,7 @@ def _all(assoc: tuple[str, ...]) -> list[str]:
     return names
 
 
+@pytest.mark.slow
 def test_non_oracle_estimates_ignore_the_truth_stream(data, tmp_path: Path) -> None:
     ds, scrambled = data
     names = _all(("nn", "jcbb"))
@@ -75,6 +76,7 @@ def test_non_oracle_estimates_ignore_the_truth_stream(data, tmp_path: Path) -> N
     assert a == b
 
 
+@pytest.mark.slow
 def test_oracle_variants_do_read_the_truth_stream(data, tmp_path: Path) -> None:
     ds, scrambled = data
     names = _all(("oracle",))

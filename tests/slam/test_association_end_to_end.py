@@ -75,6 +75,7 @@ def test_association_with_clutter_is_precise_and_maps_no_clutter(cluttered, name
     assert c["expired"] >= 0.9 * old
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ekf-jcbb", "ekf-nn", "isam2-jcbb", "lm-jcbb", "isam2-nn"])
 def test_the_truth_stream_cannot_reach_a_non_oracle_estimator(cluttered, name) -> None:
     ds, epochs, ids, q0, _ = cluttered

@@ -92,6 +92,7 @@ def test_same_seed_same_bits() -> None:
     assert d1.odometry == d2.odometry
 
 
+@pytest.mark.slow
 def test_ekf_nis_stays_inside_its_chi2_bounds_in_a_small_monte_carlo() -> None:
     # 8 short runs of the paper's sensors (60 epochs each); the NIS mean over all updates of the
     # paper's EKF must sit inside the two-sided 99 % bounds of a chi^2_2 mean.

@@ -119,6 +119,7 @@ def _run(rng: np.random.Generator, n: int = 60, jump_at: int = 30):
     return np.array(nees), np.array(nis), ekf
 
 
+@pytest.mark.slow
 def test_the_map_frame_filter_is_consistent_over_monte_carlo_runs() -> None:
     rng = np.random.default_rng(7)
     runs = [_run(rng) for _ in range(40)]

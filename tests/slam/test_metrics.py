@@ -148,6 +148,7 @@ def _kalman_nees(rng: np.random.Generator, runs: int, epochs: int, q_model: floa
     return out
 
 
+@pytest.mark.slow
 def test_monte_carlo_anees_of_a_consistent_linear_gaussian_filter_is_in_its_band() -> None:
     # Bar-Shalom, Li & Kirubarajan (2001), Sec. 5.4.2: ANEES_k ~ chi^2_{nM} / M
     rng = np.random.default_rng(4)

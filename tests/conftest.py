@@ -59,6 +59,12 @@ SLOW_ELSEWHERE = frozenset(
         "tests/roverslam/test_navigate.py::test_known_map_and_true_pose_end_where_the_traverse_ends",
         "tests/roverslam/test_navigate.py::test_the_command_writes_metrics_cycles_and_the_figure",
         "tests/slam/test_lidar_odometry.py::test_kiss_icp_drift_on_a_short_scene_with_relief",
+        "tests/sim/test_slope_traverse.py::test_the_scenario_climbs_at_the_slope_studys_steady_slip",
+        "tests/sim/test_vehicle.py::test_rigid_wheel_immobilises_the_rover_on_a_few_degrees_of_drift",
+        "tests/sim/test_vehicle.py::test_load_transfer_is_what_settles_the_drift_heading",
+        "tests/sim/test_vehicle.py::test_kinematic_policy_loops_every_soil",
+        "tests/sim/test_cmd_dynamics.py::test_slope_paper_writes_all_panels_and_the_table",
+        "tests/sim/test_stepping.py::test_advance_stops_at_the_first_step_boundary_at_or_after_the_time",
     }
 )
 

@@ -62,6 +62,7 @@ def test_a_datasets_scenario_yaml_takes_the_same_path(tmp_path: Path) -> None:
         _read_scenario(tmp_path / "scenario.yaml")
 
 
+@pytest.mark.slow
 def test_a_self_referring_alias_and_deep_nesting_are_refused(tmp_path: Path) -> None:
     assert "refers to its own anchor" in _refusal(tmp_path, "seed: &a [*a]\n")
     assert "nested" in _refusal(tmp_path, "seed: " + "[" * 50 + "]" * 50 + "\n")

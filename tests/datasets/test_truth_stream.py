@@ -88,6 +88,7 @@ def _bearing_errors(ds: rd.Dataset) -> np.ndarray:
     return np.array(err)
 
 
+@pytest.mark.slow
 def test_a_written_dataset_holds_the_scenarios_sigma_beta(tmp_path: Path) -> None:
     spreads = {}
     for sigma_deg in (0.3, 3.0):

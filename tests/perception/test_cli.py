@@ -101,6 +101,7 @@ def test_landmarks_on_a_scenario_reports_recall_precision_and_error(
     assert json.loads((out / "landmarks.json").read_text())["recall"] == s["recall"]
 
 
+@pytest.mark.slow
 def test_landmarks_on_a_dataset_folder(tmp_path: Path, small_scenario) -> None:
     site = build_site(small_scenario)
     model = lidar_model(small_scenario.sensors.lidar)

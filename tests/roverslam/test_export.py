@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 from roverslam.datasets.format import write_dataset
 from roverslam.slam.dead_reckoning import run_dead_reckoning
@@ -78,6 +79,7 @@ def _truth_scrambled(ds):
     return replace(s, groundtruth=gt, truths=truths)
 
 
+@pytest.mark.slow
 def test_no_topic_but_the_truths_depends_on_the_truth_stream(tmp_path: Path) -> None:
     from roverslam.datasets.exporters import TRUTH_TOPICS
 
@@ -107,6 +109,7 @@ def test_no_topic_but_the_truths_depends_on_the_truth_stream(tmp_path: Path) -> 
     assert all(a[k] != b[k] for k in TRUTH_TOPICS)
 
 
+@pytest.mark.slow
 def test_export_command_writes_labels_only_when_asked(tmp_path: Path) -> None:
     ds = synthetic_dataset(seed=3, n_epochs=4, scans=True, scan_kwargs={"n_azimuth": 60})
     write_dataset(ds, tmp_path / "data", ds.scenario)

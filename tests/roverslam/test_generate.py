@@ -70,6 +70,7 @@ def test_generate_writes_a_complete_dataset(whole, tiny: Scenario) -> None:
     assert "kiss_icp_pipeline" in card and f"| frames (LIDAR scans) | {len(ds)} |" in card
 
 
+@pytest.mark.slow
 def test_sigma_beta_of_the_scenario_reaches_the_stored_covariance(
     tmp_path: Path, tiny: Scenario
 ) -> None:

@@ -187,6 +187,7 @@ def test_isam2_batching_solves_the_same_graph() -> None:
         run_graph(epochs, q0, P0, noise, "isam2", update_every=0, **kw)
 
 
+@pytest.mark.slow
 def test_range_only_plaza2_beats_dead_reckoning() -> None:
     # full Plaza2 (4,091 poses, 1,816 ranges; about 1 s) with the model fitted on Plaza1
     # (held out): measured ATE 1.02 m (dead reckoning 31.6 m, GTSAM's example values 2.68 m),

@@ -73,6 +73,7 @@ def _same(a, b, where: str) -> None:
         assert abs(a - b) <= TOL, f"{where}: {a!r} != {b!r}"
 
 
+@pytest.mark.slow
 def test_bench_poses_scored_again_give_bench_figures(folder, bench_run, tmp_path) -> None:
     bench, out = bench_run
     poses = out / "poses"

@@ -11,6 +11,7 @@ from roverslam.synthetic import synthetic_dataset
 from tests.slam.loops import square_loop_dataset
 
 
+@pytest.mark.slow
 def test_paper_like_path_and_observations() -> None:
     ds = synthetic_dataset(seed=1)
     truth = ds.groundtruth.planar
@@ -30,6 +31,7 @@ def test_paper_like_path_and_observations() -> None:
     assert ds.odometry[0].dt == 0.0 and ds.odometry[0].distance == 0.0
 
 
+@pytest.mark.slow
 def test_odometry_noise_follows_the_yaw_mode() -> None:
     inc = synthetic_dataset(seed=3, n_epochs=300)
     ab = synthetic_dataset(

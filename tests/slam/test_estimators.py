@@ -158,6 +158,7 @@ def test_fej_propagation_takes_the_update_correction_into_the_displacement() -> 
             assert_allclose(ekf.P[:3, 3:5], F_q @ Pb[:3, 3:5], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_fej_keeps_the_all_landmark_ekf_consistent_where_the_standard_one_is_not() -> None:
     """Sparse landmarks re-observed every epoch: the standard EKF's heading variance shrinks
     spuriously (Huang et al. 2010; Bailey et al. 2006), FEJ's does not."""

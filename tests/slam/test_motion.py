@@ -111,6 +111,7 @@ def test_slip_state_jacobians_match_central_differences(yaw: float, slip: float)
     assert_allclose(motion_slip(np.r_[q[:3], 0.0], u)[:3], motion(q[:3], u))
 
 
+@pytest.mark.slow
 def test_side_slip_covariance_matches_a_monte_carlo_of_sideways_motion() -> None:
     """A rover that slips sideways by n_lat ~ N(0, (sigma_lat d)^2) per sample across its
     mid-sample heading (datasets/config.py ``Estimation.slip_lateral_sigma``), beside the wheel

@@ -45,6 +45,8 @@ class Tables(NamedTuple):
     albedo: np.ndarray  # (G,) float32 reflectance of each geometry
     label_table: np.ndarray  # (T,) uint32 label of every triangle, geometries concatenated
     label_offset: np.ndarray  # (G,) uint32 start of each geometry in ``label_table``
+    label_uniform: np.ndarray  # (G,) int64 the label of every triangle of a geometry, -1 if
+    # they differ (the terrain: one label, so its returns skip the look-up, a cache miss each)
     dirs_nominal: np.ndarray  # (R, 3) float32 un-jittered beam directions, lidar frame
     ring: np.ndarray  # (R,) uint16 beam index of each ray
     time: np.ndarray  # (R,) float32 [s] firing time of each ray after the sweep start
@@ -206,7 +208,7 @@ def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pra
     ``select_returns`` then ``write_returns`` over any split of the rays give the same bits.
     """
     t_hit, _, rays, geometry, primitive = hits
-    _, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
+    _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
     sigma_r, noise_key = fx[7], fx[8]
     points, r_true, intensity, ring, time_offset, label, undistorted = out
     n = 0
@@ -230,7 +232,8 @@ def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pra
         intensity[n] = inten
         ring[n] = ring_all[i]
         time_offset[n] = time_all[i]
-        label[n] = label_table[label_offset[geometry[i]] + primitive[i]]
+        g, u = geometry[i], label_uniform[geometry[i]]
+        label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]
         n += 1
     return n
 
@@ -257,7 +260,7 @@ def write_returns(
     """Returns ``n0`` to ``n0 + len(ray)`` of the scan into ``out``, from the rays ``ray`` that
     ``select_returns`` kept with their ``intensity``: what ``scan_returns`` writes there."""
     t_hit, _, rays, geometry, primitive = hits
-    _, label_table, label_offset, dirs_nominal, ring_all, time_all = tables
+    _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
     sigma_r, noise_key = fx[7], fx[8]
     points, r_true, intensity_out, ring, time_offset, label, undistorted = out
     c0 = s0 = np.float32(0.0)
@@ -280,4 +283,5 @@ def write_returns(
         intensity_out[n] = inten
         ring[n] = ring_all[i]
         time_offset[n] = time_all[i]
-        label[n] = label_table[label_offset[geometry[i]] + primitive[i]]
+        g, u = geometry[i], label_uniform[geometry[i]]
+        label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -120,6 +121,7 @@ class LidarRenderer:
         self._kept = (np.empty(C * B, np.int32), np.empty(C * B, np.float32))
         self._parts = nthreads if nthreads > 0 else _cores()
         self._fx = {random: self._effects_template(random) for random in (False, True)}
+        self._uniform: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     def _beam_factors(self, rng: np.random.Generator | None):
         """cos/sin of each beam's elevation and of its azimuth error, with this sweep's jitter
@@ -181,6 +183,20 @@ class LidarRenderer:
             noise_key=np.uint64(0),
         )
 
+    def _tables(self, scene: LidarScene) -> rk.Tables:
+        """The kernels' tables: the scene's (the scene in use: SceneTiles swaps it) and the
+        beams'."""
+        uniform = self._uniform.get(scene)
+        if uniform is None:
+            uniform = self._uniform[scene] = uniform_labels(scene)
+        return rk.Tables(
+            scene.albedo_table,
+            scene.label_table,
+            scene.label_offsets,
+            uniform,
+            *self._beam_tables,
+        )
+
     def render_full(
         self,
         pose: Array | Trajectory,
@@ -204,9 +220,7 @@ class LidarRenderer:
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
         )
         fx = self._effects(rng)
-        tables = rk.Tables(  # the scene's from the scene in use (SceneTiles swaps it)
-            scene.albedo_table, scene.label_table, scene.label_offsets, *self._beam_tables
-        )
+        tables = self._tables(scene)
         head = (hits, tables, fx, truth, scene.origin - T_ref[:3, 3], T_ref[:3, :3])
         out = _returns(len(rays), truth)  # sized for every ray, cut to the first n after
         P = min(P, max(1, len(rays) // MIN_PART_RAYS))
@@ -226,6 +240,18 @@ class LidarRenderer:
         )
         undist = out.undistorted if truth else np.zeros((0, 3), np.float32)
         return RenderResult(scan, out.label, undist, out.r_true)
+
+
+def uniform_labels(scene: LidarScene) -> NDArray[np.int64]:
+    """(G,) int64 per geometry of ``scene``: the label all its triangles carry, or -1 where
+    they differ (or it has none)."""
+    out = np.full(len(scene.label_offsets), -1, np.int64)
+    ends = [*scene.label_offsets[1:], len(scene.label_table) - 1]  # the table ends in a pad
+    for g, (a, b) in enumerate(zip(scene.label_offsets, ends, strict=True)):
+        labels = scene.label_table[a:b]
+        if len(labels) and np.all(labels == labels[0]):
+            out[g] = labels[0]
+    return out
 
 
 def _returns(n: int, truth: bool) -> rk.Returns:

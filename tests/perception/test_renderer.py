@@ -6,10 +6,10 @@ import numba as nb
 import numpy as np
 import pytest
 from roverslam.datasets.geometry import se3
-from roverslam.datasets.records import Trajectory
+from roverslam.datasets.records import Mesh, Trajectory
 from roverslam.perception import raykernels as rk
 from roverslam.perception.lidar import PRESETS
-from roverslam.perception.renderer import LidarRenderer, interpolate_poses
+from roverslam.perception.renderer import LidarRenderer, interpolate_poses, uniform_labels
 from roverslam.perception.scene import LidarScene
 from scipy.spatial.transform import Rotation
 
@@ -274,9 +274,7 @@ def _old_render_full(renderer: LidarRenderer, pose, t: float, rng) -> dict[str, 
         *(np.empty(n_rays, d) for d in (np.float32, np.float32, np.uint16, np.float32, np.uint32)),
         np.empty((n_rays, 3), np.float64),
     )
-    tables = rk.Tables(
-        scene.albedo_table, scene.label_table, scene.label_offsets, *renderer._beam_tables
-    )
+    tables = (scene.albedo_table, scene.label_table, scene.label_offsets, *renderer._beam_tables)
     n = _old_scan_returns(hits, tables, fx, True, scene.origin - T_ref[:3, 3], out)
     points, r_true, intensity, ring, time_offset, label, truth_ref = (a[:n] for a in out)
     undistorted = (truth_ref @ T_ref[:3, :3]).astype(np.float32)
@@ -311,11 +309,24 @@ def _assert_same_bits(a: dict, b: dict) -> None:
 
 
 def _rocky_scene() -> LidarScene:
+    """A plane, a wall, six rocks of their own and two rocks in one mesh (labels 7 and 8, as
+    a site's rock mesh holds them: the label looked up per triangle)."""
     rocks = [
         sphere_mesh([6.0 * np.cos(a), 6.0 * np.sin(a), 0.8], 1.0, k + 1)
         for k, a in enumerate(np.linspace(0.0, 2 * np.pi, 7)[:-1])
     ]
-    return LidarScene([plane_mesh(0.0), wall_mesh(40.0), *rocks])
+    a, b = sphere_mesh([12.0, 3.0, 1.0], 1.5, 7), sphere_mesh([-3.0, 12.0, 1.0], 1.5, 8)
+    pair = Mesh(
+        np.concatenate([a.vertices, b.vertices]),
+        np.concatenate([a.triangles, b.triangles + len(a.vertices)]),
+        np.concatenate([a.labels, b.labels]),
+    )
+    return LidarScene([plane_mesh(0.0), wall_mesh(40.0), *rocks, pair])
+
+
+def test_uniform_labels_name_a_geometry_of_one_label_and_flag_a_mixed_one() -> None:
+    scene = _rocky_scene()
+    np.testing.assert_array_equal(uniform_labels(scene), [0, 0, 1, 2, 3, 4, 5, 6, -1])
 
 
 @pytest.mark.parametrize("name", ["VLP-16", "OS1-64", "paper"])
@@ -369,9 +380,7 @@ def test_a_part_starting_on_an_odd_return_writes_what_the_one_pass_kernel_wrote(
     hits = rk.Hits(
         hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
     )
-    tables = rk.Tables(
-        scene.albedo_table, scene.label_table, scene.label_offsets, *renderer._beam_tables
-    )
+    tables = renderer._tables(scene)
     kept, inten = np.empty(len(rays), np.int32), np.empty(len(rays), np.float32)
     n = rk.select_returns(hits, tables, fx, 0, len(rays), kept, inten)
     assert n == len(one["points"])

@@ -72,7 +72,7 @@ def interpolate_poses(traj: Trajectory, times: Array) -> Array:
         return out
     # slerp: R_j exp(f [w_j]x) with w_j the rotation vector from key j to key j + 1 (Rodrigues)
     R = poses_k[:, :3, :3]
-    w = Rotation.from_matrix(np.swapaxes(R[:-1], 1, 2) @ R[1:]).as_rotvec()  # (K-1, 3)
+    w = _rotvecs(np.swapaxes(R[:-1], 1, 2) @ R[1:])  # (K-1, 3)
     j = np.clip(np.searchsorted(times_k, tt, side="right") - 1, 0, len(times_k) - 2)
     f = (tt - times_k[j]) / (times_k[j + 1] - times_k[j])
     theta = np.linalg.norm(w, axis=1)
@@ -87,6 +87,17 @@ def interpolate_poses(traj: Trajectory, times: Array) -> Array:
     R9, RK9, RK29 = (A.reshape(len(A), 9).T[:, j] for A in (R[:-1], RK, RK2))
     out[:, :3, :3] = (R9 + np.sin(ang) * RK9 + (1.0 - np.cos(ang)) * RK29).T.reshape(-1, 3, 3)
     return out
+
+
+def _rotvecs(M: Array) -> Array:
+    """(K, 3) rotation vectors of the (K, 3, 3) rotation matrices ``M``, as scipy's
+    ``Rotation.from_matrix(M).as_rotvec()``. scipy checks that each matrix is orthogonal (and
+    re-orthogonalises one that is not) unless told they are valid, and the check is most of the
+    call; it is made here instead, stricter than scipy's (|M M^T - I| <= 1e-13 against its
+    1e-12, and det > 0), and scipy's skipped when it passes: the same result."""
+    dev = np.abs(M @ np.swapaxes(M, 1, 2) - np.eye(3)).max(initial=0.0)
+    valid = dev <= 1e-13 and bool(np.all(np.linalg.det(M) > 0))
+    return Rotation.from_matrix(M, assume_valid=valid).as_rotvec()
 
 
 class LidarRenderer:

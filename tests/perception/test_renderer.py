@@ -416,3 +416,15 @@ def test_rotate_rows_has_the_bits_of_numpys_matmul() -> None:
     out = np.empty_like(x)
     rk.rotate_rows(x, R, out)
     assert out.tobytes() == (x @ R).tobytes()
+
+
+def test_rotvecs_are_scipys_on_rotations_and_on_a_matrix_off_orthogonal() -> None:
+    from roverslam.perception.renderer import _rotvecs
+
+    A = Rotation.random(2000, random_state=1).as_matrix()
+    small = Rotation.from_rotvec(np.random.default_rng(2).normal(0.0, 0.01, (2000, 3)))
+    M = np.swapaxes(A, 1, 2) @ (A @ small.as_matrix())  # key-to-key rotations, rounded
+    assert _rotvecs(M).tobytes() == Rotation.from_matrix(M).as_rotvec().tobytes()
+    skewed = M[:3].copy()
+    skewed[1, 0, 1] += 1e-9  # past scipy's tolerance: scipy re-orthogonalises it
+    assert _rotvecs(skewed).tobytes() == Rotation.from_matrix(skewed).as_rotvec().tobytes()

@@ -69,6 +69,19 @@ SLOW_ELSEWHERE = frozenset(
 )
 
 
+# The files that take longest (each 10-30 s; `pytest --durations=0`), handed out first, longest
+# first, ahead of the files ordered by their count of slow tests. Order only: no test depends on
+# it, and a file missing from it is only scheduled later.
+LONGEST_FILES = (
+    "tests/roverslam/test_suite.py",
+    "tests/roverslam/test_sweep.py",
+    "tests/roverslam/test_plugins.py",
+    "tests/roverslam/test_generate.py",
+    "tests/datasets/test_fuzz_readers.py",
+    "tests/roverslam/test_demo.py",
+)
+
+
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
         "markers",
@@ -78,12 +91,19 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark ``SLOW_ELSEWHERE``; then put the files with the most slow tests first, keeping the
-    order inside each file (a stable sort), so that xdist hands the long files out first."""
+    """Mark ``SLOW_ELSEWHERE``; then put ``LONGEST_FILES`` first and the other files by their
+    count of slow tests, keeping the order inside each file (a stable sort), so that xdist
+    hands the long files out first."""
     slow_in: dict[str, int] = {}
     for item in items:
         if item.nodeid.split("[")[0] in SLOW_ELSEWHERE:
             item.add_marker(pytest.mark.slow)
         path = item.nodeid.split("::")[0]
         slow_in[path] = slow_in.get(path, 0) + (item.get_closest_marker("slow") is not None)
-    items.sort(key=lambda item: -slow_in[item.nodeid.split("::")[0]])
+    rank = {path: -len(LONGEST_FILES) + k for k, path in enumerate(LONGEST_FILES)}
+
+    def key(item: pytest.Item) -> tuple[int, int]:
+        path = item.nodeid.split("::")[0]
+        return rank.get(path, 0), -slow_in[path]
+
+    items.sort(key=key)

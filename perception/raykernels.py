@@ -134,6 +134,53 @@ def make_rays(cos_az, sin_az, ce, se, cd, sd, R, o, rays, c0, c1):  # pragma: no
             rays[i, 5] = r20 * x + r21 * y + r22 * z
 
 
+@nb.njit(cache=True, nogil=True)
+def column_poses(
+    tt, times_k, pos_k, R_k, R9k, RK9k, RK29k, theta, origin, T, R, o, c0, c1
+):  # pragma: no cover - numba
+    """Poses of columns ``c0`` to ``c1`` at times ``tt`` (C,) [s] (clipped to the keys' span),
+    as ``renderer.interpolate_poses`` computes them (the same arithmetic, in the same order,
+    so the same bits): into T (C, 4, 4) float64 (its [:3] rows), R (C, 3, 3) float32 and
+    o (C, 3) float32 = position - ``origin``. Keys: times_k (K,), pos_k (K, 3), R_k
+    (K, 3, 3); slerp terms per key interval (K-1, 9) and theta (K-1,), as
+    ``renderer._slerp_keys`` gives them (R9k unused, and K >= 1, with one key).
+    Positions as ``numpy.interp`` (its key interval, slope * (t - t_j) + y_j)."""
+    K = times_k.shape[0]
+    for c in range(c0, c1):
+        x = tt[c]
+        j = np.searchsorted(times_k, x, side="right") - 1
+        for k in range(3):
+            if j < 0:
+                v = pos_k[0, k]
+            elif j >= K - 1:
+                v = pos_k[K - 1, k]
+            elif times_k[j] == x:
+                v = pos_k[j, k]
+            else:
+                slope = (pos_k[j + 1, k] - pos_k[j, k]) / (times_k[j + 1] - times_k[j])
+                v = slope * (x - times_k[j]) + pos_k[j, k]
+                if np.isnan(v):  # numpy.interp's retry from the other end
+                    v = slope * (x - times_k[j + 1]) + pos_k[j + 1, k]
+                    if np.isnan(v) and pos_k[j, k] == pos_k[j + 1, k]:
+                        v = pos_k[j, k]
+            T[c, k, 3] = v
+            o[c, k] = v - origin[k]
+        if K == 1:
+            for a in range(3):
+                for b in range(3):
+                    T[c, a, b] = R_k[0, a, b]
+                    R[c, a, b] = R_k[0, a, b]
+            continue
+        jr = min(max(j, 0), K - 2)
+        f = (x - times_k[jr]) / (times_k[jr + 1] - times_k[jr])
+        ang = f * theta[jr]
+        sa, ca = np.sin(ang), 1.0 - np.cos(ang)
+        for e in range(9):
+            v = R9k[jr, e] + sa * RK9k[jr, e] + ca * RK29k[jr, e]
+            T[c, e // 3, e % 3] = v
+            R[c, e // 3, e % 3] = v
+
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)

@@ -61,32 +61,44 @@ def interpolate_poses(traj: Trajectory, times: Array) -> Array:
     out[:, 3, 3] = 1.0
     if len(tt) == 0:
         return out
+    times_k, pos_k, R_k, terms = _slerp_keys(traj, tt)
+    for k in range(3):
+        out[:, k, 3] = np.interp(tt, times_k, pos_k[:, k])
+    if terms is None:
+        out[:, :3, :3] = R_k[0]
+        return out
+    R9k, RK9k, RK29k, theta = terms
+    j = np.clip(np.searchsorted(times_k, tt, side="right") - 1, 0, len(times_k) - 2)
+    f = (tt - times_k[j]) / (times_k[j + 1] - times_k[j])
+    ang = f * theta[j]
+    # R_j + sin * RK_j + (1 - cos) * RK2_j, laid out (9, M) so that numpy's inner loops run
+    # over the M poses (over a 3 x 3 block each, they cost more than the arithmetic)
+    R9, RK9, RK29 = (A.T[:, j] for A in (R9k, RK9k, RK29k))
+    out[:, :3, :3] = (R9 + np.sin(ang) * RK9 + (1.0 - np.cos(ang)) * RK29).T.reshape(-1, 3, 3)
+    return out
+
+
+def _slerp_keys(traj: Trajectory, tt: Array) -> tuple:
+    """The key poses of ``traj`` around the (clipped, non-empty) times ``tt``: their times
+    (K,), positions (K, 3) and rotations (K, 3, 3), and the slerp's terms per key interval, None
+    for one key: R_j, R_j [w_j]x and R_j [w_j]x^2 as (K-1, 9) rows and |w_j| (K-1,), w_j the
+    rotation vector from key j to key j + 1 (Rodrigues: R_j exp(f [w_j]x) at fraction f)."""
     # only the key poses around the queried span (a sweep is short, trajectories are long)
     lo = max(int(np.searchsorted(traj.times, tt.min(), side="right")) - 1, 0)
     hi = min(int(np.searchsorted(traj.times, tt.max(), side="left")) + 1, len(traj))
     times_k, poses_k = traj.times[lo:hi], traj.poses[lo:hi]
-    for k in range(3):
-        out[:, k, 3] = np.interp(tt, times_k, poses_k[:, k, 3])
-    if len(times_k) == 1:
-        out[:, :3, :3] = poses_k[0, :3, :3]
-        return out
-    # slerp: R_j exp(f [w_j]x) with w_j the rotation vector from key j to key j + 1 (Rodrigues)
     R = poses_k[:, :3, :3]
+    if len(times_k) == 1:
+        return times_k, poses_k[:, :3, 3], R, None
     w = _rotvecs(np.swapaxes(R[:-1], 1, 2) @ R[1:])  # (K-1, 3)
-    j = np.clip(np.searchsorted(times_k, tt, side="right") - 1, 0, len(times_k) - 2)
-    f = (tt - times_k[j]) / (times_k[j + 1] - times_k[j])
     theta = np.linalg.norm(w, axis=1)
     axis = w / np.where(theta > 0, theta, 1.0)[:, None]
     K = np.zeros((len(w), 3, 3))  # [axis]x per key interval (a sweep spans one or two)
     K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
     K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
     RK, RK2 = R[:-1] @ K, R[:-1] @ K @ K
-    ang = f * theta[j]
-    # R_j + sin * RK_j + (1 - cos) * RK2_j, laid out (9, M) so that numpy's inner loops run
-    # over the M poses (over a 3 x 3 block each, they cost more than the arithmetic)
-    R9, RK9, RK29 = (A.reshape(len(A), 9).T[:, j] for A in (R[:-1], RK, RK2))
-    out[:, :3, :3] = (R9 + np.sin(ang) * RK9 + (1.0 - np.cos(ang)) * RK29).T.reshape(-1, 3, 3)
-    return out
+    terms = tuple(np.ascontiguousarray(A.reshape(len(A), 9)) for A in (R[:-1], RK, RK2))
+    return times_k, poses_k[:, :3, 3], R, (*terms, theta)
 
 
 def _rotvecs(M: Array) -> Array:
@@ -217,15 +229,27 @@ class LidarRenderer:
     ) -> RenderResult:
         """``render`` plus the undistorted points and the noise-free ranges (truth; the
         undistorted points are left empty when ``truth`` is False)."""
-        scene, P = self.scene, self._parts
-        T_cols, T_ref = self._poses(pose, t)
-        R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
-        o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
-        rays = self._rays
-        beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
+        scene, P, rays = self.scene, self._parts, self._rays
         C, B = self.model.columns, self.model.n_beams
         columns = _split(C, min(P, max(1, C * B // MIN_PART_RAYS)))
-        _in_parts(rk.make_rays, [(*beams, c0, c1) for c0, c1 in columns])
+        if isinstance(pose, Trajectory) and self.model.motion_distortion:
+            # a pose per column, each part interpolating its own columns' (as _poses would)
+            tt = np.clip(t + self.model.column_times(), pose.times[0], pose.times[-1])
+            times_k, pos_k, R_k, terms = _slerp_keys(pose, tt)
+            terms = terms or (np.zeros((0, 9)),) * 3 + (np.zeros(0),)
+            T_cols = np.zeros((C, 4, 4))
+            T_cols[:, 3, 3] = 1.0
+            R, o = np.empty((C, 3, 3), np.float32), np.empty((C, 3), np.float32)
+            keys = (tt, times_k, pos_k, R_k, *terms, scene.origin, T_cols, R, o)
+            beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
+            _in_parts(_posed_rays, [(keys, beams, c0, c1) for c0, c1 in columns])
+            T_ref = T_cols[0]
+        else:
+            T_cols, T_ref = self._poses(pose, t)
+            R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
+            o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
+            beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
+            _in_parts(rk.make_rays, [(*beams, c0, c1) for c0, c1 in columns])
         hit = scene.cast_local(rays, self.nthreads)
         hits = rk.Hits(
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
@@ -251,6 +275,12 @@ class LidarRenderer:
         )
         undist = out.undistorted if truth else np.zeros((0, 3), np.float32)
         return RenderResult(scan, out.label, undist, out.r_true)
+
+
+def _posed_rays(keys: tuple, beams: tuple, c0: int, c1: int) -> None:
+    """Columns ``c0`` to ``c1``: their poses (``rk.column_poses``), then their rays."""
+    rk.column_poses(*keys, c0, c1)
+    rk.make_rays(*beams, c0, c1)
 
 
 def uniform_labels(scene: LidarScene) -> NDArray[np.int64]:

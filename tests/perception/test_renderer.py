@@ -428,3 +428,29 @@ def test_rotvecs_are_scipys_on_rotations_and_on_a_matrix_off_orthogonal() -> Non
     skewed = M[:3].copy()
     skewed[1, 0, 1] += 1e-9  # past scipy's tolerance: scipy re-orthogonalises it
     assert _rotvecs(skewed).tobytes() == Rotation.from_matrix(skewed).as_rotvec().tobytes()
+
+
+@pytest.mark.parametrize("n_keys", [1, 2, 7])
+def test_column_poses_have_the_bits_of_interpolate_poses(n_keys: int) -> None:
+    from roverslam.perception.renderer import _slerp_keys
+
+    rng = np.random.default_rng(n_keys)
+    times = np.cumsum(rng.uniform(0.05, 0.3, n_keys))
+    rots = Rotation.from_rotvec(rng.normal(0.0, 0.4, (n_keys, 3))).as_matrix()
+    poses = np.stack([se3(r, rng.normal(0.0, 30.0, 3)) for r in rots])
+    traj = Trajectory(times, poses)
+    # inside, on and outside the keys' span
+    q = np.sort(np.concatenate([rng.uniform(times[0] - 0.1, times[-1] + 0.1, 300), times]))
+    ref = interpolate_poses(traj, q)
+    tt = np.clip(q, times[0], times[-1])
+    times_k, pos_k, R_k, terms = _slerp_keys(traj, tt)
+    terms = terms or (np.zeros((0, 9)),) * 3 + (np.zeros(0),)
+    origin = np.array([3.0, -2.0, 1.0])
+    T = np.zeros((len(q), 4, 4))
+    T[:, 3, 3] = 1.0
+    R, o = np.empty((len(q), 3, 3), np.float32), np.empty((len(q), 3), np.float32)
+    for c0, c1 in ((0, 100), (100, len(q))):  # in two parts, as the renderer splits them
+        rk.column_poses(tt, times_k, pos_k, R_k, *terms, origin, T, R, o, c0, c1)
+    assert T.tobytes() == ref.tobytes()
+    assert R.tobytes() == ref[:, :3, :3].astype(np.float32).tobytes()
+    assert o.tobytes() == (ref[:, :3, 3] - origin).astype(np.float32).tobytes()

@@ -263,9 +263,12 @@ def run_bench(
     ``out`` (nothing written when None); return the metrics.json content. ``slip_model``
     False: the paper's odometry noise (no slip expected), else the scenario's ``estimation``.
 
-    Estimators get the sensor stream only (``_read_epochs``). The truth stream is read here for
-    three things, each named: the start pose (a draw from P0 around the true first pose, or
-    the truth itself), the ids handed to ``*-oracle`` variants, and the scoring."""
+    Estimators get the sensor stream only (``_read_epochs``; plug-ins an ``EstimatorInputs``).
+    The truth stream is read here for three things, each named: the start pose (a draw from P0
+    around the true first pose, or the truth itself), the ids handed to ``*-oracle`` variants,
+    and the scoring. A variant whose inputs (``VariantSpec.needs``) the dataset lacks is listed
+    under ``skipped`` with the reason; one that raises, or returns no finite pose per epoch,
+    under ``failed`` with its error, the others' results written all the same."""
     names = parse_variants(variants, association)
     sc = dataset.scenario
     noise, P0 = noise_from_scenario(sc, slip_model), initial_covariance(sc)

@@ -231,7 +231,7 @@ class LidarRenderer:
         undistorted points are left empty when ``truth`` is False)."""
         scene, P, rays = self.scene, self._parts, self._rays
         C, B = self.model.columns, self.model.n_beams
-        columns = _split(C, min(4 * P, max(1, C * B // MIN_PART_RAYS)))
+        columns = _split(C, min(P, max(1, C * B // MIN_PART_RAYS)))
         if isinstance(pose, Trajectory) and self.model.motion_distortion:
             # a pose per column, each part interpolating its own columns' (as _poses would)
             tt = np.clip(t + self.model.column_times(), pose.times[0], pose.times[-1])
@@ -242,14 +242,14 @@ class LidarRenderer:
             R, o = np.empty((C, 3, 3), np.float32), np.empty((C, 3), np.float32)
             keys = (tt, times_k, pos_k, R_k, *terms, scene.origin, T_cols, R, o)
             beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
-            _shared(_posed_rays, [(keys, beams, c0, c1) for c0, c1 in columns], P)
+            _in_parts(_posed_rays, [(keys, beams, c0, c1) for c0, c1 in columns])
             T_ref = T_cols[0]
         else:
             T_cols, T_ref = self._poses(pose, t)
             R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
             o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
             beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
-            _shared(rk.make_rays, [(*beams, c0, c1) for c0, c1 in columns], P)
+            _in_parts(rk.make_rays, [(*beams, c0, c1) for c0, c1 in columns])
         hit = scene.cast_local(rays, self.nthreads)
         hits = rk.Hits(
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
@@ -262,8 +262,7 @@ class LidarRenderer:
         if P == 1:
             n = rk.scan_returns(*head, out)
         else:
-            parts = _split(len(rays), min(4 * P, max(1, len(rays) // MIN_PART_RAYS)))
-            n = _returns_in_parts(head, parts, P, self._kept, out)
+            n = _returns_in_parts(head, _split(len(rays), P), self._kept, out)
         for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released
             if len(a):
                 a.resize((n, *a.shape[1:]), refcheck=False)
@@ -309,58 +308,31 @@ def _returns(n: int, truth: bool) -> rk.Returns:
     )
 
 
-def _returns_in_parts(head: tuple, parts: list, threads: int, kept: tuple, out: rk.Returns) -> int:
+def _returns_in_parts(head: tuple, parts: list, kept: tuple, out: rk.Returns) -> int:
     """The returns of the rays split into ``parts`` (see ``LidarRenderer``), written to ``out``
-    by ``threads`` threads as ``scan_returns`` writes them; the count. Each thread takes the
-    next part not taken, selects its returns, waits for the counts of the parts before it and
-    writes its returns from there on, until none is left (so a thread that started late or
-    met more returns takes fewer parts). A part waits only for parts taken before it, which
-    never wait to select: no thread waits for ever."""
+    as ``scan_returns`` writes them; the count. Part p selects its returns, waits for the
+    counts of the parts before it and writes its returns from there on (part 0 at once)."""
     hits, tables, fx = head[:3]
     ray, inten = kept
     counts: list[int | None] = [None] * len(parts)
-    taken = [0]
-    lock = threading.Condition()
+    counted = threading.Condition()
 
-    def work() -> int:
-        total = 0
-        while True:
-            with lock:
-                p = taken[0]
-                if p == len(parts):
-                    return total
-                taken[0] += 1
-            i0, i1 = parts[p]
-            m = 0
-            try:
-                m = rk.select_returns(hits, tables, fx, i0, i1, ray[i0:i1], inten[i0:i1])
-            finally:  # counted even on an error, so that no later part waits for ever
-                with lock:
-                    counts[p] = m
-                    lock.notify_all()
-            with lock:
-                lock.wait_for(lambda p=p: None not in counts[:p])
-                n0 = sum(counts[:p])  # type: ignore[arg-type]
-            rk.write_returns(*head, ray[i0 : i0 + m], inten[i0 : i0 + m], n0, out)
-            total += m
+    def part(p: int) -> int:
+        i0, i1 = parts[p]
+        m = 0
+        try:
+            m = rk.select_returns(hits, tables, fx, i0, i1, ray[i0:i1], inten[i0:i1])
+        finally:  # counted even on an error, so that no later part waits for ever
+            with counted:
+                counts[p] = m
+                counted.notify_all()
+        with counted:
+            counted.wait_for(lambda: None not in counts[:p])
+            n0 = sum(counts[:p])  # type: ignore[arg-type]
+        rk.write_returns(*head, ray[i0 : i0 + m], inten[i0 : i0 + m], n0, out)
+        return m
 
-    return sum(_in_parts(work, [()] * threads))
-
-
-def _shared(kernel, args: list[tuple], threads: int) -> None:
-    """``kernel(*a)`` for every ``a`` in ``args``, on ``threads`` threads, each taking the next
-    ``a`` not taken until none is left (a thread that started late takes fewer)."""
-    todo, lock = iter(args), threading.Lock()
-
-    def work() -> None:
-        while True:
-            with lock:
-                a = next(todo, None)
-            if a is None:
-                return
-            kernel(*a)
-
-    _in_parts(work, [()] * min(threads, len(args)))
+    return sum(_in_parts(part, [(p,) for p in range(len(parts))]))
 
 
 def _cores() -> int:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import importlib.util
 import logging
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field, is_dataclass, replace
+from dataclasses import asdict, dataclass, field, is_dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -39,7 +39,8 @@ from roverslam.perception.ground import GroundParams
 from roverslam.perception.landmarks import ExtractParams
 from roverslam.perception.lidar import LidarModel
 from roverslam.perception.patchwork import PatchworkParams
-from roverslam.variants import NoOptions, _import_attr
+from roverslam.plugins import import_attr, load_entry_points, load_refs
+from roverslam.variants import NoOptions
 
 log = logging.getLogger(__name__)
 
@@ -86,7 +87,7 @@ class PerceptionMethodSpec:
     def make(self) -> Callable[[PerceptionInputs], Any]:
         """The method: the factory imported and called with the options (ConfigError naming
         the entry point when it cannot be imported)."""
-        return _import_attr(self.entry_point, f"perception method {self.name!r}")(self.options)
+        return import_attr(self.entry_point, f"perception method {self.name!r}")(self.options)
 
 
 # -- the built-ins' factories (each imports its module when called) ---------------------------
@@ -198,46 +199,20 @@ def register(spec: PerceptionMethodSpec, *, replace_: bool = False) -> Perceptio
     return spec
 
 
-def _specs_of(obj: Any, where: str) -> list[PerceptionMethodSpec]:
-    specs = [obj] if isinstance(obj, PerceptionMethodSpec) else obj
-    if callable(specs) and not isinstance(specs, PerceptionMethodSpec):
-        specs = specs()
-    if not isinstance(specs, (list, tuple)) or not all(
-        isinstance(s, PerceptionMethodSpec) for s in specs
-    ):
-        raise ConfigError(f"{where}: expected a PerceptionMethodSpec or a list of them")
-    return list(specs)
-
-
 def load_plugins(refs: Iterable[str]) -> list[str]:
     """Register the specs of each ``module:attr`` (a spec, a sequence of them, or a function
-    returning either); returns the names registered."""
-    names = []
-    for ref in refs:
-        for s in _specs_of(_import_attr(ref, f"--plugin {ref}"), f"--plugin {ref}"):
-            src = s.source if s.source != "built-in" else f"--plugin {ref}"
-            names.append(register(replace(s, source=src), replace_=True).name)
-    return names
+    returning either: roverslam/plugins.py); returns the names registered."""
+    return load_refs(refs, PerceptionMethodSpec, lambda s: register(s, replace_=True))
 
 
 def _load_entry_points() -> None:
-    """Register the installed packages' ``roverslam.perception`` entry points, once; a broken
-    plug-in is logged and left out."""
+    """Register the installed packages' ``roverslam.perception`` entry points, once."""
     global _entry_points_loaded
-    if _entry_points_loaded:
-        return
-    _entry_points_loaded = True
-    from importlib.metadata import entry_points
-
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        where = f"entry point {ep.name} = {ep.value}"
-        try:
-            dist = getattr(ep, "dist", None)
-            src = f"plug-in {dist.name}" if dist is not None else "plug-in"
-            for s in _specs_of(ep.load(), where):
-                register(replace(s, source=src), replace_=True)
-        except Exception as err:  # a user's package must not stop the built-ins
-            log.warning("%s: not loaded (%s: %s)", where, type(err).__name__, err)
+    if not _entry_points_loaded:
+        _entry_points_loaded = True
+        load_entry_points(
+            ENTRY_POINT_GROUP, PerceptionMethodSpec, lambda s: register(s, replace_=True)
+        )
 
 
 def registry() -> dict[str, PerceptionMethodSpec]:

@@ -21,13 +21,13 @@ settings, never the truth.
 
 from __future__ import annotations
 
-import importlib
 import logging
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from typing import Any, Literal
 
 from roverslam.datasets.errors import ConfigError
+from roverslam.plugins import import_attr, load_entry_points, load_refs
 
 log = logging.getLogger(__name__)
 
@@ -105,7 +105,7 @@ class VariantSpec:
         """The plug-in's estimator callable (ConfigError naming the entry point)."""
         if self.entry_point is None:
             raise ConfigError(f"variant {self.name!r} has no entry point")
-        return _import_attr(self.entry_point, f"variant {self.name!r}")
+        return import_attr(self.entry_point, f"variant {self.name!r}")
 
 
 _LM = "landmarks (range/bearing to rocks)"
@@ -272,22 +272,6 @@ _REGISTRY: dict[str, VariantSpec] = {s.name: s for s in BUILTINS}
 _entry_points_loaded = False
 
 
-def _import_attr(ref: str, what: str) -> Any:
-    """``module:attr`` imported (ConfigError naming ``what`` and the reference)."""
-    mod, sep, attr = ref.partition(":")
-    if not sep or not mod or not attr:
-        raise ConfigError(f"{what}: {ref!r} is not of the form module:attr")
-    try:
-        obj: Any = importlib.import_module(mod)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except ImportError as err:
-        raise ConfigError(f"{what}: cannot import {mod!r} ({err})") from None
-    except AttributeError:
-        raise ConfigError(f"{what}: {mod!r} has no attribute {attr!r}") from None
-    return obj
-
-
 def register(spec: VariantSpec, *, replace: bool = False) -> VariantSpec:
     """Add a plug-in's spec; a name already taken (a built-in or another plug-in) is a
     ConfigError unless ``replace`` (the same plug-in loaded again)."""
@@ -313,51 +297,18 @@ def register(spec: VariantSpec, *, replace: bool = False) -> VariantSpec:
     return spec
 
 
-def _specs_of(obj: Any, where: str) -> list[VariantSpec]:
-    specs = [obj] if isinstance(obj, VariantSpec) else obj
-    if callable(specs) and not isinstance(specs, VariantSpec):
-        specs = specs()
-    if not isinstance(specs, (list, tuple)) or not all(isinstance(s, VariantSpec) for s in specs):
-        raise ConfigError(f"{where}: expected a VariantSpec or a list of them")
-    return list(specs)
-
-
 def load_plugins(refs: Iterable[str]) -> list[str]:
     """Register the specs of each ``--plugin module:attr`` (a VariantSpec, a sequence of them,
-    or a function returning either); returns the names registered."""
-    names = []
-    for ref in refs:
-        for spec in _specs_of(_import_attr(ref, f"--plugin {ref}"), f"--plugin {ref}"):
-            src = spec.source if spec.source != "built-in" else f"--plugin {ref}"
-            names.append(register(_with_source(spec, src), replace=True).name)
-    return names
-
-
-def _with_source(spec: VariantSpec, source: str) -> VariantSpec:
-    from dataclasses import replace
-
-    return replace(spec, source=source)
+    or a function returning either: roverslam/plugins.py); returns the names registered."""
+    return load_refs(refs, VariantSpec, lambda s: register(s, replace=True))
 
 
 def _load_entry_points() -> None:
-    """Register the installed packages' ``roverslam.variants`` entry points, once; a broken
-    plug-in is logged and left out (the built-ins still run)."""
+    """Register the installed packages' ``roverslam.variants`` entry points, once."""
     global _entry_points_loaded
-    if _entry_points_loaded:
-        return
-    _entry_points_loaded = True
-    from importlib.metadata import entry_points
-
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        where = f"entry point {ep.name} = {ep.value}"
-        try:
-            specs = _specs_of(ep.load(), where)
-            dist = getattr(ep, "dist", None)
-            src = f"plug-in {dist.name}" if dist is not None else "plug-in"
-            for spec in specs:
-                register(_with_source(spec, src), replace=True)
-        except Exception as err:  # a user's package must not stop the built-ins
-            log.warning("%s: not loaded (%s: %s)", where, type(err).__name__, err)
+    if not _entry_points_loaded:
+        _entry_points_loaded = True
+        load_entry_points(ENTRY_POINT_GROUP, VariantSpec, lambda s: register(s, replace=True))
 
 
 def registry() -> dict[str, VariantSpec]:

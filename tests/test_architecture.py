@@ -22,11 +22,11 @@ ALLOWED = {
     "slam": {"slam", "datasets"},
     "roverslam": DOMAIN | {"roverslam"},
 }
-# third-party libraries confined to one place (Open3D only in perception/, GTSAM only in its
-# own slam/ module, KISS-ICP only in its own slam/ package, plotting only in viz modules)
+# third-party libraries confined to one place (Open3D only in perception/, GTSAM and KISS-ICP
+# each only in its own slam/ package, plotting only in viz modules)
 CONFINED = {
     "open3d": lambda rel: rel.parts[0] == "perception",
-    "gtsam": lambda rel: rel.as_posix() == "slam/graph.py",
+    "gtsam": lambda rel: rel.parts[:2] == ("slam", "graph") and len(rel.parts) == 3,
     "kiss_icp": lambda rel: rel.parts[:2] == ("slam", "lidar_odometry") and len(rel.parts) == 3,
     "matplotlib": lambda rel: rel.stem == "viz" or rel.stem.endswith("_viz"),
 }
@@ -155,6 +155,16 @@ def test_kiss_icp_stays_inside_its_own_slam_package(tmp_path: Path) -> None:
     for elsewhere in ("slam/ekf.py", "slam/lidar_odometry.py", "slam/lidar_odometry/x/y.py"):
         assert violations(src, Path(elsewhere)) == [
             f"{elsewhere}:1: imports kiss_icp.kiss_icp outside its allowed module"
+        ]
+
+
+def test_gtsam_stays_inside_its_own_slam_package(tmp_path: Path) -> None:
+    src = tmp_path / "m.py"
+    src.write_text("from gtsam.symbol_shorthand import X\n")
+    assert violations(src, Path("slam/graph/landmark.py")) == []
+    for elsewhere in ("slam/ekf.py", "slam/graph.py", "slam/graph/x/y.py", "sim/graph/m.py"):
+        assert violations(src, Path(elsewhere)) == [
+            f"{elsewhere}:1: imports gtsam.symbol_shorthand outside its allowed module"
         ]
 
 

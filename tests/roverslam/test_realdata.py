@@ -250,7 +250,7 @@ def test_grid_start_finds_a_beacon_from_exact_ranges() -> None:
     # cell lies within one pitch of it, on the right side of the path
     import gtsam
     from gtsam.symbol_shorthand import L, X
-    from roverslam.slam.graph import _grid_start
+    from roverslam.slam.graph.range_only import _grid_start
 
     beacon = np.array([7.3, -4.2])
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()

@@ -1,0 +1,277 @@
+"""The landmark graphs' pass over the epochs (``run_graph`` in landmark.py): the factors of
+each epoch (``_GraphBuilder``) and their way into iSAM2 and the LM graph (``_Chain``), with
+the front end's association (frontend.py) in between.
+
+The odometry: a PriorFactorPose2 from the initial pose and P0, a BetweenFactorPose2 per epoch
+from the odometry samples composed with Eqs. (6)-(7) (``motion.compose_odometry``). In
+``"absolute"`` IMU yaw mode the between factors carry the composed translation with an
+uninformative rotation (sigma 10 rad) and each pose gets a heading prior from the IMU yaw
+(sigma_psi): an approximation that ignores the correlation of consecutive headings' noise.
+An odometry sample with dt == 0 (the IMU's reference reading at t = 0) moves nothing and sets
+the yaw the increments are taken from (``motion.odometry_inputs``).
+
+Landmark walk (``landmark_walk_m``, as the EKF's: slam/ekf.py). An extracted rock's fitted
+centre moves with the side the LIDAR sees, so part of its error repeats from scan to scan. With
+a walk, each re-observation of a landmark goes on a new Point2 W(n), joined to the landmark's
+previous variable by a BetweenFactorPoint2 of zero mean and sigma_w per axis: the apparent
+centre's random walk, the smoothing counterpart of the EKF's sigma_w^2 I added to a re-observed
+landmark's covariance (a stabilising process noise, Bar-Shalom, Li & Kirubarajan 2001,
+Sec. 6.2). The landmark's current variable is its latest; association gates on it and the map
+reports it. The chains leave a rock's current variable deep in the Bayes tree, where the
+gate's joint marginal is slow (seed 0 of the benchmark: 6.6 s of a 12.5 s run): before each
+gate, the rocks within reach and the new pose are re-eliminated last (iSAM2's
+``constrainedKeys`` and ``extraReelimKeys``), so their marginal comes from the root (0.26 s
+of 2.9 s). Zero (the default): one L(id) per landmark.
+
+Batching (``update_every``, ``relinearize_skip``; both 1 by default, one update and one
+relinearisation check per epoch). With ``update_every`` > 1 an epoch that brings no landmark
+factor holds its pose and odometry factor back for the next update (its pose's estimate is the
+previous one composed with the odometry, which is how it is initialised, so waiting changes
+only when relinearisation happens), and with the oracle the factors of up to ``update_every``
+epochs go in one update (the oracle needs no estimate to associate; new poses and landmarks
+are initialised from the latest estimate composed with the odometry since). The gated front
+end still updates twice at every epoch with observations (the pose before its gate, the
+landmark factors after; folding the second into the next epoch's first cost as much, the
+update's cost being the re-elimination, not the call). Online marginals need an update per
+epoch and turn holding off. ``relinearize_skip`` k checks the linearisation point every k-th
+update instead of at each (Kaess et al. 2012, Alg. 6: the fluid relinearisation's check,
+skipped in between).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import L, W, X
+
+from ..estimate import Array, Epoch, finite_observations
+from ..motion import OdometryNoise, compose_odometry, insert, odometry_inputs
+from ..tentative import increment_noise
+from .common import Solver, _bearing_range, _pose, _q, body_to_world, world_to_body
+from .frontend import _Frontend
+
+ODOMETRY_FLOOR = np.diag([1e-3, 1e-3, 1e-5]) ** 2  # added to each between factor's covariance
+REACH_SLACK_M = 5.0  # [m] beyond the gate's candidate radius: the pose moves in the update
+
+
+class _GraphBuilder:
+    """Turns epochs into factors; shared by both solvers."""
+
+    def __init__(self, q0: Array, P0: Array, noise: OdometryNoise) -> None:
+        self.noise = noise
+        self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
+        floor = np.diag([1e-12, 1e-12, 1e-14])
+        self.prior = gtsam.PriorFactorPose2(
+            X(0), _pose(q0), gtsam.noiseModel.Gaussian.Covariance(world_to_body(P0, q0[2]) + floor)
+        )
+
+    def odometry(self, k: int, ep: Epoch) -> tuple[list, Array, Array]:
+        """Factors linking X(k-1) to X(k), the relative motion (3,) and its covariance (3, 3)
+        in X(k-1)'s frame (for the tentative landmarks)."""
+        mode = self.noise.yaw_mode
+        us, self.prev_yaw = odometry_inputs(
+            ep.odometry, self.prev_yaw, "increment", self.noise.slip_mean
+        )
+        rel, C_start = compose_odometry(us, self.noise)
+        C_tent = (
+            C_start if mode == "increment" else compose_odometry(us, increment_noise(self.noise))[1]
+        )
+        # one sample's covariance has rank 2 (two noise sources, three coordinates): a floor of
+        # 1 mm and 1e-5 rad keeps the information matrix well conditioned
+        C = world_to_body(C_start, rel[2]) + ODOMETRY_FLOOR
+        factors = []
+        if mode == "absolute":
+            C[2, :2] = C[:2, 2] = 0.0
+            C[2, 2] = 100.0
+            moving = [s for s in ep.odometry if s.dt != 0.0]
+            if moving:
+                sig = gtsam.noiseModel.Diagonal.Sigmas(
+                    np.array([1e4, 1e4, max(self.noise.sigma_yaw_rad, 1e-6)])
+                )
+                factors.append(
+                    gtsam.PriorFactorPose2(X(k), gtsam.Pose2(0.0, 0.0, moving[-1].yaw), sig)
+                )
+        model = gtsam.noiseModel.Gaussian.Covariance(C)
+        factors.append(gtsam.BetweenFactorPose2(X(k - 1), X(k), _pose(rel), model))
+        return factors, rel, C_tent
+
+    def pose(self, k: int, ep: Epoch, q_prev: Array, graph, values) -> tuple[Array, Array, Array]:
+        """Add X(k) (initialised from ``q_prev`` composed with the odometry) with its prior or
+        odometry factors; returns its initial value, the relative motion and its covariance."""
+        if k == 0:
+            graph.add(self.prior)
+            q_now, rel, C_tent = q_prev, np.zeros(3), np.zeros((3, 3))
+            # the IMU's reference sample, if any, sets the yaw the next increments start from
+            self.prev_yaw = odometry_inputs(ep.odometry, self.prev_yaw, "increment")[1]
+        else:
+            fs, rel, C_tent = self.odometry(k, ep)
+            for f in fs:
+                graph.add(f)
+            q_now = _q(_pose(q_prev).compose(_pose(rel)))
+        values.insert(X(k), _pose(q_now))
+        return q_now, rel, C_tent
+
+
+class _Chain:
+    """``run_graph``'s pass over the epochs: the factor builder and front end, the iSAM2 solver
+    (None for LM from dead reckoning with the oracle), the LM graph and its dead-reckoning
+    start, the factors held back for a later update (module doc, "Batching"), and the online
+    poses and marginals."""
+
+    def __init__(
+        self,
+        epochs: Sequence[Epoch],
+        q0: Array,
+        b: _GraphBuilder,
+        fe: _Frontend,
+        isam: gtsam.ISAM2 | None,
+        solver: Solver,
+        oracle: bool,
+        update_every: int,
+        online_marginals: bool,
+        walk_m: float = 0.0,
+        mirror_lm: bool = False,
+    ) -> None:
+        self.epochs, self.b, self.fe, self.isam, self.solver = epochs, b, fe, isam, solver
+        self.walk_m, self.walks = walk_m, 0  # the landmark walk [m] and its variables so far
+        self.walk_model = gtsam.noiseModel.Isotropic.Sigma(2, max(walk_m, 1e-9))
+        self.oracle, self.update_every, self.online_marginals = (
+            oracle,
+            update_every,
+            online_marginals,
+        )
+        self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
+        N = len(epochs)
+        self.online = np.zeros((N, 3))
+        self.online_cov = np.full((N, 3, 3), np.nan)
+        self.marg_s = 0.0  # [s] in the online marginals
+        self.full_graph, self.dr_values = gtsam.NonlinearFactorGraph(), gtsam.Values()  # for LM
+        self.q_prev = self.q_dr = q0
+        # update_every > 1: the factors of an epoch may wait for a later update (module doc)
+        self.held, self.held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+
+    def epoch(self, k: int, ids_k) -> None:
+        """Add epoch ``k``: its pose and odometry, its associated observations, an update."""
+        ep = self.epochs[k]
+        graph, values, q_pred = self._extend(k, ep)
+        before = self.fe.landmarks
+        graph, values, q_now, facs = self._associate(k, ep, ids_k, graph, values, q_pred)
+        self._observe(k, ep, facs, before, graph, values, q_now)
+        self._update(k, facs, graph, values, q_now, q_pred)
+
+    def _extend(self, k: int, ep: Epoch):
+        """The new pose and its odometry factors (mirrored into the LM graph), with the
+        held-back chain in front; the tentative landmarks moved by the odometry."""
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        q_pred, rel, C_tent = self.b.pose(k, ep, self.q_prev, graph, values)
+        if self.lm:
+            self.q_dr = q_pred if k == 0 else _q(_pose(self.q_dr).compose(_pose(rel)))
+            self.dr_values.insert(X(k), _pose(self.q_dr))
+            for f in range(graph.size()):
+                self.full_graph.add(graph.at(f))
+        if k and self.fe.tentatives.items:
+            self.fe.tentatives.move(rel, C_tent)
+        if self.held.size():  # the held-back chain goes in with this epoch's factors
+            self.held.push_back(graph)
+            self.held_values.insert(values)
+            graph, values = self.held, self.held_values
+            self.held, self.held_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        return graph, values, q_pred
+
+    def _associate(self, k: int, ep: Epoch, ids_k, graph, values, q_pred: Array):
+        """(graph, values, q_now, facs): the observations' (epoch, index, landmark) factors to
+        add, and the pose they are gated from; the gated front end first updates with the new
+        pose (then graph and values come back empty)."""
+        fe, isam = self.fe, self.isam
+        if self.oracle:
+            return graph, values, q_pred, fe.oracle(k, ep, ids_k)
+        if self.update_every > 1 and len(finite_observations(ep.observations)) == 0:
+            return graph, values, q_pred, fe.gated(k, ep, isam, q_pred)  # type: ignore[arg-type]
+        keep = finite_observations(ep.observations)
+        if self.walk_m > 0.0 and fe.landmarks and len(keep):
+            # the walk's chains leave a rock's current variable deep in the Bayes tree, where
+            # the gate's joint marginal is slow: re-eliminate the rocks in reach last
+            reach = max(ep.observations[i].range for i in keep) + fe.margin_m + REACH_SLACK_M
+            last, again = gtsam.KeyGroupMap(), gtsam.KeyList()
+            for j in fe.in_reach(isam, q_pred, reach)[1]:  # type: ignore[arg-type]
+                last.insert2(fe.keys[j], 1)
+                again.push_back(fe.keys[j])
+            last.insert2(X(k), 1)
+            isam.update(graph, values, [], last, None, again)  # type: ignore[union-attr]
+        else:
+            isam.update(graph, values)  # type: ignore[union-attr]
+        # batched: the new pose's estimate is the prediction (a chain extension moves nothing
+        # else but for relinearisation), without another back-substitution
+        q_now = q_pred if self.update_every > 1 else _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
+        facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
+        return gtsam.NonlinearFactorGraph(), gtsam.Values(), q_now, facs
+
+    def _observe(self, k: int, ep: Epoch, facs, before: int, graph, values, q_now: Array) -> None:
+        """Bearing-range factors of ``facs``, in time order; each landmark confirmed this epoch
+        initialised from its confirming detection (Eq. 8); a re-observation of a walking
+        landmark on its next variable (``_walk``)."""
+        obs = ep.observations
+        for j in range(before, self.fe.landmarks):  # new: from the confirming detection
+            i = next(i for kk, i, jj in reversed(facs) if jj == j and kk == k)
+            z = np.array([obs[i].range, obs[i].bearing])
+            self.fe.keys.append(L(j))
+            self.fe.seen.append(-1)
+            values.insert(L(j), insert(q_now, z))
+            if self.lm:
+                self.dr_values.insert(L(j), insert(self.q_dr, z))
+        for kk, i, j in sorted(facs):  # a confirmed landmark's earlier hits first
+            key = self._walk(j, kk, graph, values)
+            f = _bearing_range(kk, key, self.epochs[kk].observations[i])
+            graph.add(f)
+            if self.lm:
+                self.full_graph.add(f)
+
+    def _walk(self, j: int, k: int, graph, values) -> int:
+        """The variable that landmark ``j``'s factor of epoch ``k`` goes on: with a walk, a
+        re-observation starts the landmark's next variable, joined to the last by a
+        BetweenFactorPoint2 of zero mean and ``walk_m`` per axis, initialised at its value."""
+        fe = self.fe
+        last = fe.keys[j]
+        if self.walk_m <= 0.0 or fe.seen[j] < 0 or fe.seen[j] == k:
+            fe.seen[j] = k
+            return last
+        key = W(self.walks)
+        self.walks += 1
+        if values.exists(last):
+            start = values.atPoint2(last)
+        elif self.isam is not None:
+            start = self.isam.calculateEstimatePoint2(last)
+        else:  # LM from dead reckoning with the oracle: no incremental estimate
+            start = self.dr_values.atPoint2(last)
+        values.insert(key, start)
+        f = gtsam.BetweenFactorPoint2(last, key, gtsam.Point2(0.0, 0.0), self.walk_model)
+        graph.add(f)
+        if self.lm:
+            self.full_graph.add(f)
+            self.dr_values.insert(key, self.dr_values.atPoint2(last))
+        fe.keys[j], fe.seen[j] = key, k
+        return key
+
+    def _update(self, k: int, facs, graph, values, q_now: Array, q_pred: Array) -> None:
+        """iSAM2's update with the epoch's factors, or their hold for a later one; the online
+        pose (and its marginal)."""
+        isam, N = self.isam, len(self.epochs)
+        online_isam2 = self.online_marginals and self.solver == "isam2"
+        hold = self.update_every > 1 and k < N - 1 and not online_isam2
+        hold = hold and (not facs or (self.oracle and (k + 1) % self.update_every != 0))
+        if isam is not None and hold:
+            self.held, self.held_values = graph, values
+            self.q_prev = self.online[k] = q_now
+        elif isam is not None:
+            isam.update(graph, values)
+            self.q_prev = _q(isam.calculateEstimatePose2(X(k)))
+            self.online[k] = self.q_prev
+            if online_isam2:
+                tm = time.perf_counter()
+                self.online_cov[k] = body_to_world(isam.marginalCovariance(X(k)), self.q_prev[2])
+                self.marg_s += time.perf_counter() - tm
+        else:
+            self.q_prev = q_pred

@@ -1,0 +1,61 @@
+"""What the graphs of this package share: Pose2 conversions, the tangent-frame rotation of
+covariances, the bearing-range factor of an observation, and the QR iSAM2 they solve with.
+
+Covariances: GTSAM's Pose2 tangent space is the body frame (retraction x * Exp(xi)), so a
+marginal Sigma_body becomes J Sigma_body J^T in the world frame with J = diag(R(psi), 1); the
+prior's P0 and each odometry covariance (given in the start pose's frame) go the other way.
+Keys: X(k) a pose, L(id) a landmark or beacon, W(n) a walking landmark's n-th later variable
+(``gtsam.symbol_shorthand``, as GTSAM's examples).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import X
+
+from ..estimate import Array
+
+Solver = Literal["isam2", "lm"]
+
+
+def _J(psi: float) -> Array:
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def body_to_world(cov_body: Array, psi: float) -> Array:
+    """Pose2 marginal (3, 3) from GTSAM's body frame into the world frame."""
+    J = _J(psi)
+    return J @ cov_body @ J.T
+
+
+def world_to_body(cov_world: Array, psi: float) -> Array:
+    J = _J(psi)
+    return J.T @ cov_world @ J
+
+
+def _pose(q: Array) -> gtsam.Pose2:
+    return gtsam.Pose2(float(q[0]), float(q[1]), float(q[2]))
+
+
+def _q(p: gtsam.Pose2) -> Array:
+    return np.array([p.x(), p.y(), p.theta()])
+
+
+def _bearing_range(k: int, key: int, o) -> gtsam.BearingRangeFactor2D:
+    # GTSAM's BearingRange measurement is ordered (bearing, range)
+    model = gtsam.noiseModel.Gaussian.Covariance(np.asarray(o.covariance)[::-1, ::-1].copy())
+    return gtsam.BearingRangeFactor2D(X(k), key, gtsam.Rot2.fromAngle(o.bearing), o.range, model)
+
+
+def _isam2(relinearize_skip: int = 1) -> gtsam.ISAM2:
+    params = gtsam.ISAM2Params()
+    # QR: Cholesky of this information matrix (5 m prior against mm-level relative
+    # constraints and a 1e-5 rad heading prior) is declared indeterminate
+    params.setFactorization("QR")
+    params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
+    params.relinearizeSkip = relinearize_skip
+    return gtsam.ISAM2(params)

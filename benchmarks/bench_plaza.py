@@ -1,5 +1,5 @@
 """Range-only SLAM on the CMU Plaza sets shipped with GTSAM (Plaza1, Plaza2): dead reckoning,
-iSAM2 and LM through GTSAM's range factors (slam/graph.py ``run_range_only``, after GTSAM's
+iSAM2 and LM through GTSAM's range factors (slam/graph/ ``run_range_only``, after GTSAM's
 ``RangeISAMExample_plaza2.cpp``), scored against the GPS truth and the surveyed beacons
 (roverslam/realdata.py ``range_only_benchmark``).
 

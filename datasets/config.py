@@ -410,7 +410,7 @@ class Estimation(_Model):
     An extracted rock's centre errs partly by a share that repeats from scan to scan (the fit
     sees the rock's near side); the EKF takes it as a walk of the rock's apparent centre by
     ``landmark_walk_m`` at each re-observation (slam/ekf.py), and the factor graphs as a chain
-    of the rock's variables (slam/graph.py). Chosen on calibration datasets
+    of the rock's variables (slam/graph/). Chosen on calibration datasets
     (seeds 2001-2010, two start draws each, not the benchmark's) with the extractor's
     calibrated covariance (perception/landmarks.py ``ExtractParams``): mean pose NEES (3 dof)
     of ekf-jcbb / ekf-all-jcbb / ekf-lo-jcbb 3.10 / 4.94 / 2.86 without the walk, 2.95 / 2.91 /
@@ -427,7 +427,7 @@ class Estimation(_Model):
         ge=0.0,
         lt=1.0,
         description="EKF and graphs: random walk of a rock's apparent centre per "
-        "re-observation [m], on extracted observations (slam/ekf.py, slam/graph.py)",
+        "re-observation [m], on extracted observations (slam/ekf.py, slam/graph/)",
     )
     lidar_odometry: LidarOdometry = Field(default_factory=lambda: LidarOdometry())
 

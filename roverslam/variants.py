@@ -56,7 +56,7 @@ class EkfVariant:
 
 @dataclass(frozen=True)
 class GraphVariant:
-    """A GTSAM factor-graph variant (slam/graph.py ``run_graph``)."""
+    """A GTSAM factor-graph variant (slam/graph/ ``run_graph``)."""
 
     solver: Literal["isam2", "lm"] = "isam2"
     lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning"  # LM's initial values

@@ -20,9 +20,14 @@ Poses are planar (N, 3) (x [m], y [m], psi [rad]) at matching times.
 - Map: ``map_assignment`` (geometry: Hungarian assignment to the rocks within a stated gate)
   and ``association_scores`` (observation-level precision and recall against the truth
   stream's ids). Both are read at scoring time only; no estimator sees an id.
+- Association agreement between two labellings whose label names are arbitrary (a file's ids
+  against an estimator's landmarks): ``pairwise_association``, precision and recall over the
+  pairs of measurements both call "the same landmark", counted from label histograms.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from roverslam.datasets.geometry import wrap_angle
@@ -314,6 +319,41 @@ def association_scores(
         "observations_of_rocks": n_rock,
         "landmarks_clutter": int(clutter),
         "rocks_split": int((split >= 2).sum()),
+    }
+
+
+def _joined_pairs(labels: Array) -> int:
+    """Pairs of entries sharing a label, labels < 0 excepted (each such entry stands alone)."""
+    labels = labels[labels >= 0] if labels.ndim == 1 else labels
+    if len(labels) == 0:
+        return 0
+    _, counts = np.unique(labels, axis=0, return_counts=True)
+    return int(np.sum(counts * (counts - 1) // 2))
+
+
+def pairwise_association(true_ids: Sequence[int], labels: Sequence[int]) -> dict[str, float]:
+    """Pairwise "same landmark" precision and recall of ``labels`` against ``true_ids``.
+
+    Both are per measurement (n,), ints; a label < 0 (unassociated) joins no pair, true ids are
+    all real landmarks. Counts by sorting: O(n log n). Precision: the pairs both join / the
+    pairs ``labels`` joins; recall: the same / the pairs ``true_ids`` joins (NaN without any
+    such pair). Raises ValueError when the two differ in length.
+    """
+    a = np.asarray(true_ids, dtype=np.int64)
+    b = np.asarray(labels, dtype=np.int64)
+    if a.shape != b.shape:
+        raise ValueError(f"true_ids {a.shape} and labels {b.shape} differ in length")
+    true_pairs = _joined_pairs(a)
+    est_pairs = _joined_pairs(b)
+    keep = b >= 0
+    both = _joined_pairs(np.stack([a[keep], b[keep]], axis=1)) if keep.any() else 0
+    return {
+        "pair_precision": both / est_pairs if est_pairs else float("nan"),
+        "pair_recall": both / true_pairs if true_pairs else float("nan"),
+        "pairs_true": true_pairs,
+        "pairs_estimated": est_pairs,
+        "pairs_agreed": both,
+        "unassociated": int(np.sum(~keep)),
     }
 
 

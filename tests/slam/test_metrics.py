@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -171,3 +173,43 @@ def test_monte_carlo_anis_pools_each_epochs_observations() -> None:
     assert 0.9 <= r["fraction_inside"] <= 0.99
     assert r["pooled_lo"] < r["pooled"] < r["pooled_hi"]
     assert r["pooled"] == pytest.approx(sums.sum() / count.sum())
+
+
+def _pairs_by_brute_force(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Pairwise precision and recall counted over every one of the n (n - 1) / 2 pairs."""
+    both = est = true = 0
+    for i, j in itertools.combinations(range(len(a)), 2):
+        t = a[i] == a[j]
+        e = b[i] >= 0 and b[i] == b[j]
+        true += t
+        est += e
+        both += t and e
+    return both / est, both / true
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pairwise_association_matches_counting_every_pair(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    a = rng.integers(0, 8, 120)
+    b = np.where(rng.random(120) < 0.8, a + 10, rng.integers(-1, 12, 120))  # relabelled, noisy
+    got = M.pairwise_association(a, b)
+    p, r = _pairs_by_brute_force(a, b)
+    assert got["pair_precision"] == pytest.approx(p, abs=1e-12)
+    assert got["pair_recall"] == pytest.approx(r, abs=1e-12)
+    assert got["unassociated"] == int(np.sum(b < 0))
+
+
+def test_pairwise_association_by_hand() -> None:
+    # five measurements of two landmarks: 3 + 1 = 4 true pairs
+    a = np.array([5, 5, 5, 7, 7])
+    same = M.pairwise_association(a, np.array([1, 1, 1, 0, 0]))  # relabelled only
+    assert same["pair_precision"] == same["pair_recall"] == 1.0 and same["pairs_true"] == 4
+    split = M.pairwise_association(a, np.array([1, 1, 2, 0, 0]))  # one landmark mapped twice
+    assert split["pair_precision"] == 1.0 and split["pair_recall"] == pytest.approx(2 / 4)
+    merged = M.pairwise_association(a, np.array([1, 1, 1, 1, 1]))  # two merged: 10 pairs
+    assert merged["pair_recall"] == 1.0 and merged["pair_precision"] == pytest.approx(4 / 10)
+    none = M.pairwise_association(a, np.full(5, -1))  # nothing associated: no pair joined
+    assert none["pair_recall"] == 0.0 and none["unassociated"] == 5
+    assert np.isnan(none["pair_precision"])
+    with pytest.raises(ValueError, match="differ in length"):
+        M.pairwise_association(a, np.zeros(4, dtype=int))

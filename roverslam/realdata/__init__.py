@@ -1,0 +1,102 @@
+"""SLAM back ends on real data: GTSAM's Victoria Park against the best optimum of the file's own
+graph (victoria.py, its scores scoring.py; no ground truth), and the range-only Plaza sets
+against their GPS truth (plaza.py). The pairwise association metric is slam/metrics.py's
+``pairwise_association``, re-exported here. Every public name of the modules is read as
+``roverslam.realdata.X``."""
+
+from __future__ import annotations
+
+from roverslam.slam.metrics import pairwise_association
+
+from .plaza import (
+    FIT_WINDOW_ROWS,
+    PLAZA_EXAMPLE,
+    PLAZA_FITTED,
+    RANGE_VARIANTS,
+    STANDSTILL_M,
+    RangeNoise,
+    fit_range_noise,
+    range_dead_reckoning,
+    range_odometry,
+    range_only_benchmark,
+    run_range_variant,
+    standstill_heading_rate,
+)
+from .scoring import (
+    MAP_GATE_M,
+    SAME_LANDMARK_M,
+    flat_association,
+    join_ids,
+    reference_positions,
+    same_landmark_ids,
+    score,
+)
+from .victoria import (
+    FILE_ISAM2,
+    ISAM2_RELINEARIZE_SKIP,
+    ISAM2_UPDATE_EVERY,
+    MEASUREMENT_SCALE,
+    NOISE_SCALE,
+    OPTIONAL_VARIANTS,
+    P0_DEFAULT,
+    REAL_GATING,
+    REFERENCE,
+    REFERENCE_SETTINGS,
+    VARIANTS,
+    WORSE_MINIMUM,
+    RealDataReport,
+    benchmark,
+    best_optimum,
+    epochs_for,
+    file_ids,
+    format_table,
+    noise_for,
+    run_variant,
+    scale_measurements,
+    start_for,
+)
+
+__all__ = [
+    "FILE_ISAM2",
+    "FIT_WINDOW_ROWS",
+    "ISAM2_RELINEARIZE_SKIP",
+    "ISAM2_UPDATE_EVERY",
+    "MAP_GATE_M",
+    "MEASUREMENT_SCALE",
+    "NOISE_SCALE",
+    "OPTIONAL_VARIANTS",
+    "P0_DEFAULT",
+    "PLAZA_EXAMPLE",
+    "PLAZA_FITTED",
+    "RANGE_VARIANTS",
+    "REAL_GATING",
+    "REFERENCE",
+    "REFERENCE_SETTINGS",
+    "SAME_LANDMARK_M",
+    "STANDSTILL_M",
+    "VARIANTS",
+    "WORSE_MINIMUM",
+    "RangeNoise",
+    "RealDataReport",
+    "benchmark",
+    "best_optimum",
+    "epochs_for",
+    "file_ids",
+    "fit_range_noise",
+    "flat_association",
+    "format_table",
+    "join_ids",
+    "noise_for",
+    "pairwise_association",
+    "range_dead_reckoning",
+    "range_odometry",
+    "range_only_benchmark",
+    "reference_positions",
+    "run_range_variant",
+    "run_variant",
+    "same_landmark_ids",
+    "scale_measurements",
+    "score",
+    "standstill_heading_rate",
+    "start_for",
+]

@@ -1,7 +1,7 @@
 """Range-only SLAM on the CMU Plaza sets shipped with GTSAM (Plaza1, Plaza2): dead reckoning,
 iSAM2 and LM through GTSAM's range factors (slam/graph/ ``run_range_only``, after GTSAM's
 ``RangeISAMExample_plaza2.cpp``), scored against the GPS truth and the surveyed beacons
-(roverslam/realdata.py ``range_only_benchmark``).
+(roverslam/realdata/ ``range_only_benchmark``).
 
 The graphs run with realdata's ``PLAZA_FITTED``, the sensor model fitted on Plaza1 against its
 truth (``fit_range_noise``): Plaza2 is held out, Plaza1 in-sample. Printed beside them: the fit

@@ -2,7 +2,7 @@
 
 No ground truth: every variant is scored against the reference, the lowest-error solution of
 the file's own graph (the factors gtsam.load2D reads, the file's association, a tight prior on
-the first pose) found by several strategies (roverslam/realdata.py ``best_optimum``). Prints
+the first pose) found by several strategies (roverslam/realdata/ ``best_optimum``). Prints
 the reference's total error, every strategy's error (and which land in another, worse minimum),
 the table with every variant's total error on the file's graph beside its ATE (with each run
 time's ratio to dead reckoning, timed in the same run: the machine is shared), two ablations

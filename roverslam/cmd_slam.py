@@ -192,7 +192,7 @@ def _report(metrics: dict, out: Path, base: dict | None, failures: list[str], js
 
 def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = None) -> None:
     """``roverslam bench gtsam:victoria_park``: real data, scored against the best optimum
-    of the file's graph (roverslam/realdata.py); metrics.json, metrics.md, poses (TUM, the pose
+    of the file's graph (roverslam/realdata/); metrics.json, metrics.md, poses (TUM, the pose
     index as the time stamp) and the map figure."""
     from roverslam import realdata as R
     from roverslam.app import to_json

@@ -18,7 +18,7 @@ from roverslam.slam.metrics import apply_se2, apply_se2_points, position_errors,
 
 @dataclass(frozen=True)
 class RangeNoise:
-    """The range-only graph's sensor model (slam/graph.py ``run_range_only``): a measured range
+    """The range-only graph's sensor model (slam/graph/ ``run_range_only``): a measured range
     is ``range_scale`` x the true one + ``range_offset_m``, with Gaussian scatter
     ``range_sigma_m`` (in measured units) under a Tukey loss at ``range_tukey`` sigma; the
     odometry rows' sigmas (distance, lateral [m], heading [rad]); the batch bootstrap after

@@ -3,7 +3,7 @@ The range-only Plaza sets, which have a GPS truth, are plaza.py's (``range_only_
 
 There is no true trajectory. The reference (``REFERENCE``) is the lowest-error solution of the
 file's own graph (the factors ``gtsam.load2D`` reads, with the file's association, and a tight
-prior on the first pose: slam/graph.py ``file_graph``) found by several strategies
+prior on the first pose: slam/graph/ ``file_graph``) found by several strategies
 (``graph.best_reference``): incremental iSAM2 in pose order at the batch sizes and
 relinearisation settings of ``REFERENCE_SETTINGS``, batch LM and Dogleg from each, from the
 file's odometry and from every graph variant's solution. Its total error and every strategy's

@@ -1,5 +1,5 @@
-"""Real data without ground truth (roverslam/realdata.py): the pairwise association metric, the
-file's own graph and its best optimum (slam/graph.py), and the first 1,000 poses of Victoria Park
+"""Real data without ground truth (roverslam/realdata/): the pairwise association metric, the
+file's own graph and its best optimum (slam/graph/), and the first 1,000 poses of Victoria Park
 through EKF-JCBB, iSAM2 and LM against that reference."""
 
 from __future__ import annotations
@@ -264,7 +264,7 @@ def test_grid_start_finds_a_beacon_from_exact_ranges() -> None:
     assert np.hypot(*(values.atPoint2(L(3)) - beacon)) <= 0.5 * np.sqrt(2)
 
 
-# --- the file's own graph and its best optimum (slam/graph.py) --------------------------------
+# --- the file's own graph and its best optimum (slam/graph/) --------------------------------
 
 # The best optimum known of the first 1,000 poses' graph (load2D's factors, the prior of
 # graph.FILE_PRIOR_SIGMAS), measured: every strategy of realdata.REFERENCE_SETTINGS polished by

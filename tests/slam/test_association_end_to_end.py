@@ -190,7 +190,7 @@ def test_the_start_heading_from_p0_survives_the_imu_reference_sample(name) -> No
 @pytest.mark.parametrize("name", ["ekf-jcbb", "isam2-jcbb"])
 def test_the_ambiguity_rule_keeps_the_synthetic_association(cluttered, name) -> None:
     # the synthetic rocks lie metres apart against centimetres of noise: an observation is
-    # never inside two gates, and the rule (on for Victoria Park, roverslam/realdata.py) pairs
+    # never inside two gates, and the rule (on for Victoria Park, roverslam/realdata/) pairs
     # exactly what the default does, clutter included
     _, epochs, ids, q0, _ = cluttered
     off = _estimate(name, epochs, q0)

@@ -18,7 +18,6 @@ import json
 import logging
 import math
 import multiprocessing
-import shutil
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -128,8 +127,13 @@ def run_one(
             figures=False,
             **PAPER_SETTING,
         )
-    if not keep_data:
-        shutil.rmtree(data, ignore_errors=True)
+    if not keep_data:  # the files generate wrote, nothing else (a foreign file stays, named)
+        from roverslam.datasets.format import DATASET_ENTRIES
+        from roverslam.datasets.io import clear_output
+
+        left = clear_output(data, DATASET_ENTRIES)
+        if left:
+            log.warning("%s: kept, it holds files roverslam did not write: %s", data, left)
     return _result(index, seed, done, paper, coverage, skipped=False)
 
 

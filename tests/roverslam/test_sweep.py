@@ -158,6 +158,13 @@ def test_a_run_keeps_scans_only_where_they_are_needed(tmp_path: Path) -> None:
     kiss = run_one(sc, 0, seed, ["dr", "kiss-icp"], tmp_path / "kiss", {}, keep_data=False)
     assert "kiss-icp" in kiss["metrics"]["variants"] and not kiss["metrics"]["skipped"]
     assert not (tmp_path / "kiss" / "seed-0000" / "dataset").exists()
+    # the deletion takes only what generate wrote: a file of the user's in the folder stays
+    rd = tmp_path / "kept" / "seed-0000"
+    for done in ("metrics.json", "coverage.json"):
+        (rd / done).unlink()  # the run is redone on its finished dataset, this time not kept
+    (rd / "dataset" / "notes.txt").write_text("mine")
+    run_one(sc, 0, seed, ["dr"], tmp_path / "kept", {}, keep_data=False)
+    assert sorted(p.name for p in (rd / "dataset").iterdir()) == ["notes.txt"]
 
 
 @pytest.mark.slow

@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -32,12 +30,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import report  # noqa: E402
 
 from roverslam.report import CHROMIUM as CHROMIUM_PATH  # noqa: E402
-from roverslam.report import CHROMIUM_FLAGS  # noqa: E402
+from roverslam.report import run_chromium  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "report.json"
 CHROMIUM = Path(CHROMIUM_PATH)
-FLAGS = CHROMIUM_FLAGS
 GOAL_S = 5.0
 N_VARIANTS = 10
 FIGURES = ("fig5", "fig6", "fig7a", "fig7a_origin", "fig7b", "error_vs_distance")
@@ -122,19 +119,7 @@ def demo_figures(out: Path, rng: np.random.Generator) -> dict[str, str]:
 
 def chromium(url: str, *extra: str) -> tuple[str, float]:
     """Headless Chromium on ``url``, a fresh profile: (stdout, wall time [s])."""
-    profile = tempfile.mkdtemp(prefix="roverslam-chromium-")
-    try:
-        t0 = time.perf_counter()
-        res = subprocess.run(
-            [str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}", *extra, url],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            env={**os.environ, "HOME": profile},
-        )
-        wall = time.perf_counter() - t0
-    finally:
-        shutil.rmtree(profile, ignore_errors=True)
+    res, wall = run_chromium(url, *extra, timeout_s=120.0)
     if res.returncode != 0:
         raise SystemExit(f"chromium failed on {url}: {res.stderr[-1000:]}")
     return res.stdout, wall

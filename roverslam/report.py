@@ -874,3 +874,28 @@ CHROMIUM_FLAGS = (
     "--disable-component-update",
     "--disable-sync",
 )
+
+
+def run_chromium(url: str, *extra: str, timeout_s: float = 60.0) -> tuple[Any, float]:
+    """Headless Chromium (``CHROMIUM``, ``CHROMIUM_FLAGS``) on ``url`` with a fresh profile,
+    removed afterwards: (the finished ``subprocess.CompletedProcess``, wall time [s])."""
+    import os
+    import shutil
+    import subprocess
+    import tempfile
+    import time
+
+    profile = tempfile.mkdtemp(prefix="roverslam-chromium-")
+    try:
+        t0 = time.perf_counter()
+        res = subprocess.run(
+            [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *extra, url],
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            env={**os.environ, "HOME": profile},
+        )
+        wall = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(profile, ignore_errors=True)
+    return res, wall

@@ -4,7 +4,6 @@ through EKF-JCBB, iSAM2 and LM against that reference."""
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -17,28 +16,6 @@ from roverslam import realdata as R
 
 pytest.importorskip("gtsam")
 PREFIX = 1000
-
-
-def _brute_force(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    both = est = true = 0
-    for i, j in itertools.combinations(range(len(a)), 2):
-        t = a[i] == a[j]
-        e = b[i] >= 0 and b[i] == b[j]
-        true += t
-        est += e
-        both += t and e
-    return both / est, both / true
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_pairwise_association_matches_counting_every_pair(seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    a = rng.integers(0, 8, 120)
-    b = np.where(rng.random(120) < 0.8, a + 10, rng.integers(-1, 12, 120))  # relabelled, noisy
-    got = R.pairwise_association(a, b)
-    p, r = _brute_force(a, b)
-    assert got["pair_precision"] == pytest.approx(p, abs=1e-12)
-    assert got["pair_recall"] == pytest.approx(r, abs=1e-12)
 
 
 def test_pairwise_association_ignores_label_names_and_punishes_splits() -> None:

@@ -6,12 +6,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import struct
-import subprocess
-import tempfile
-import time
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -19,7 +14,13 @@ import pytest
 from roverslam.datasets.errors import ConfigError, DatasetError
 
 from roverslam.report import CHROMIUM as CHROMIUM_PATH
-from roverslam.report import CHROMIUM_FLAGS, column_order, fmt, render_report, write_report
+from roverslam.report import (
+    column_order,
+    fmt,
+    render_report,
+    run_chromium,
+    write_report,
+)
 
 CHROMIUM = Path(CHROMIUM_PATH)
 EVIL = "<script>alert('x')</script>"
@@ -316,7 +317,6 @@ needs_chromium = pytest.mark.skipif(
     reason="no /usr/bin/chromium: install Debian's browser with `sudo apt-get install -y "
     "chromium` to run the rendered-page test",
 )
-FLAGS = CHROMIUM_FLAGS
 # appended to a copy of the page: records any script error, then clicks the ranking metric's
 # header twice and the name header once, writing each resulting row order onto <html>
 CLICKS = """<script>
@@ -333,19 +333,7 @@ TRAP = "<script>window.addEventListener('error',function(e){window.__err=e.messa
 
 def chromium(url: str, *extra: str, timeout_s: float = 60.0) -> tuple[str, float]:
     """Run headless Chromium on ``url`` with a fresh profile: (stdout, wall time [s])."""
-    profile = tempfile.mkdtemp(prefix="roverslam-chromium-")
-    try:
-        t0 = time.perf_counter()
-        res = subprocess.run(
-            [str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}", *extra, url],
-            capture_output=True,
-            text=True,
-            timeout=timeout_s,
-            env={**os.environ, "HOME": profile},
-        )
-        wall = time.perf_counter() - t0
-    finally:
-        shutil.rmtree(profile, ignore_errors=True)
+    res, wall = run_chromium(url, *extra, timeout_s=timeout_s)
     assert res.returncode == 0, res.stderr[-2000:]
     return res.stdout, wall
 

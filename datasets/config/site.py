@@ -1,0 +1,158 @@
+"""The site: soils (paper Table II), rocks, the heightfield's extent and its memory limit."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from .base import _bytes, _Model
+
+
+class Soil(_Model):
+    """Bekker/Janosi-Hanamoto soil parameters (paper Table II units). The upper bounds keep the
+    terramechanics in floating point, far beyond any soil: Wong's ("Theory of Ground
+    Vehicles", Table 2.3) heavy clay has c = 69 kPa, k_c = 13 kN/m^(n+1), k_phi = 1.6 MN/m^(n+2),
+    LETE sand k_phi = 5.3 MN/m^(n+2); a bulk density past 10^4 kg/m^3 is denser than any rock;
+    shear moduli K are centimetres (Wong: 1-5 cm), at most 10 m here."""
+
+    c_Pa: float = Field(ge=0.0, le=1e6, description="cohesion c [Pa]")
+    phi_deg: float = Field(gt=0.0, lt=90.0, description="internal friction angle [deg]")
+    n: float = Field(gt=0.0, le=3.0, description="sinkage exponent n [-]")
+    k_c: float = Field(ge=0.0, le=1e10, description="cohesive modulus k_c [N/m^(n+1)]")
+    k_phi: float = Field(gt=0.0, le=1e12, description="frictional modulus k_phi [N/m^(n+2)]")
+    K_x_m: float = Field(
+        gt=0.0, le=10.0, description="longitudinal shear deformation modulus K_x [m]"
+    )
+    K_y_m: float = Field(gt=0.0, le=10.0, description="lateral shear deformation modulus K_y [m]")
+    rho_kg_m3: float = Field(gt=0.0, le=1e4, description="bulk density rho [kg/m^3]")
+
+
+# Paper Table II ("Terrain parameters"): Martian soil simulants after Patel et al. (2010) [21]
+# and Bauer et al. (2005) [22]. "mixed" is the paper's mixed drift-cloddy soil.
+# fmt: off
+SOIL_PRESETS: dict[str, Soil] = {
+    "cloddy": Soil(c_Pa=170, phi_deg=37.0, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
+                   K_y_m=0.016, rho_kg_m3=1550),
+    "mixed": Soil(c_Pa=220, phi_deg=33.1, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
+                  K_y_m=0.016, rho_kg_m3=1350),
+    "drift": Soil(c_Pa=530, phi_deg=26.4, n=1, k_c=1400, k_phi=820000, K_x_m=0.016,
+                  K_y_m=0.016, rho_kg_m3=1150),
+}
+# fmt: on
+
+
+class Planet(_Model):
+    name: str = "Mars"
+    gravity_m_s2: float = Field(3.71, gt=0.0, le=30.0, description="Mars: 3.71 m/s^2")
+
+
+class Rocks(_Model):
+    """Rock population. ``golombek``: Golombek & Rapp (1997) cumulative fractional area
+    F_k(D) = k exp(-q(k) D), q(k) = 1.79 + 0.152 / k, giving the count from the abundance k;
+    ``count``: exactly ``count`` rocks with diameters drawn from the same size-frequency law."""
+
+    model: Literal["golombek", "count"] = "count"
+    count: int = Field(200, ge=0, le=100000)
+    abundance_k: float = Field(0.05, gt=0.0, lt=0.5, description="Golombek-Rapp k")
+    min_diameter_m: float = Field(0.4, gt=0.0)
+    max_diameter_m: float = Field(2.0, gt=0.0)
+    on_path: int = Field(3, ge=0, description="rocks placed on the straight start-target line")
+    clearance_m: float = Field(0.3, ge=0.0, description="minimum gap between rocks")
+    burial_fraction: float = Field(0.25, ge=0.0, lt=0.9, description="diameter fraction buried")
+    keep_clear_m: float = Field(4.0, ge=0.0, description="rock-free radius at start and target")
+    irregularity: float = Field(0.0, ge=0.0, lt=0.5, description="radial noise of rock shape")
+
+    @model_validator(mode="after")
+    def _diameters(self) -> Rocks:
+        if self.max_diameter_m < self.min_diameter_m:
+            raise ValueError("max_diameter_m must be >= min_diameter_m")
+        return self
+
+
+# The heightfield's memory: building a site (sim/terrain.py: the relief's FFT, the heights, the
+# terrain mesh's vertices and two triangles per cell) peaks at about 220 bytes per grid node,
+# measured on a 2001 x 2001 grid. A site whose estimate passes the limit is refused before
+# anything is allocated (4 GiB: about 19.5 M nodes, a 2.2 km square at 0.5 m or 440 m at 0.1 m;
+# the paper's site is 0.64 M nodes, 0.14 GB).
+HEIGHTFIELD_BYTES_PER_NODE = 220
+HEIGHTFIELD_MEMORY_LIMIT_BYTES = 4 * 1024**3
+
+
+def heightfield_shape(
+    extent_m: tuple[float, float, float, float], resolution_m: float
+) -> tuple[int, int]:
+    """(ny, nx) nodes of the heightfield grid over ``extent_m`` at ``resolution_m``."""
+    x0, x1, y0, y1 = extent_m
+    nx = int(math.floor((x1 - x0) / resolution_m + 1e-9)) + 1
+    ny = int(math.floor((y1 - y0) / resolution_m + 1e-9)) + 1
+    return ny, nx
+
+
+def heightfield_too_large(
+    extent_m: tuple[float, float, float, float], resolution_m: float
+) -> str | None:
+    """Why a heightfield over ``extent_m`` at ``resolution_m`` is refused (its grid, its
+    estimated memory and the limit, naming the two fields), or ``None`` when it fits."""
+    ny, nx = heightfield_shape(extent_m, resolution_m)
+    nodes = float(nx) * float(ny)
+    need = nodes * HEIGHTFIELD_BYTES_PER_NODE
+    if need <= HEIGHTFIELD_MEMORY_LIMIT_BYTES:
+        return None
+    x0, x1, y0, y1 = extent_m
+    return (
+        f"extent_m {x1 - x0:g} m x {y1 - y0:g} m at resolution_m {resolution_m:g} m is a "
+        f"{nx:,} x {ny:,} heightfield grid ({nodes:.3g} nodes), about {_bytes(need)} to build; "
+        f"the limit is {_bytes(HEIGHTFIELD_MEMORY_LIMIT_BYTES)} "
+        f"({HEIGHTFIELD_MEMORY_LIMIT_BYTES // HEIGHTFIELD_BYTES_PER_NODE:,} nodes): shrink "
+        "extent_m or coarsen resolution_m"
+    )
+
+
+class SiteConfig(_Model):
+    """The terrain: a heightfield over ``extent_m`` with optional slope and fractal relief."""
+
+    extent_m: tuple[float, float, float, float] = Field(
+        (-150.0, 250.0, -25.0, 375.0), description="(x_min, x_max, y_min, y_max), 400 m x 400 m"
+    )
+    resolution_m: float = Field(0.5, gt=0.0, le=10.0)
+    slope_deg: float = Field(0.0, ge=0.0, lt=60.0, description="uniform slope angle")
+    slope_azimuth_deg: float = Field(
+        90.0, description="direction the slope rises towards, from +x counter-clockwise"
+    )
+    roughness_m: float = Field(0.1, ge=0.0, description="rms height of the fractal relief")
+    hurst: float = Field(0.8, gt=0.0, lt=1.0, description="Hurst exponent of the relief")
+    roughness_wavelength_m: float = Field(40.0, gt=0.0, description="longest relief wavelength")
+    soil: str = "cloddy"
+    rocks: Rocks = Rocks()
+
+    @model_validator(mode="after")
+    def _extent(self) -> SiteConfig:
+        x0, x1, y0, y1 = self.extent_m
+        if not (x1 > x0 and y1 > y0):
+            raise ValueError("extent_m must be (x_min, x_max, y_min, y_max) with max > min")
+        too_large = heightfield_too_large(self.extent_m, self.resolution_m)
+        if too_large:
+            raise ValueError(too_large)
+        return self
+
+
+# Random sequential addition of disks jams at a covered fraction of 0.547 (Hinrichsen, Feder
+# and Jossang 1986, J. Stat. Phys. 44, "Geometry of random sequential adsorption"): the rock
+# placer (sim/terrain.py ``place_rocks``) is such a process, so past it the rocks asked for
+# cannot all be placed.
+RSA_JAMMING_COVERAGE = 0.547
+
+
+def rock_footprint_m2(rocks: Rocks) -> float:
+    """Expected area [m^2] one rock keeps to itself: pi (D/2 + clearance/2)^2 averaged over the
+    Golombek-Rapp size law on [min, max] diameter (the law sim/terrain.py draws from)."""
+    n = 2049
+    lo, hi = rocks.min_diameter_m, rocks.max_diameter_m
+    D = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+    q = 1.79 + 0.152 / rocks.abundance_k
+    w = [math.exp(-q * (d - lo)) / (d * d) for d in D]  # density up to a constant factor
+    area = [math.pi * (d / 2 + rocks.clearance_m / 2) ** 2 for d in D]
+    total = sum(w)
+    return sum(a * x for a, x in zip(area, w, strict=True)) / total if total else area[0]

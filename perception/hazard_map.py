@@ -1,0 +1,328 @@
+"""A 2.5-D hazard map from LIDAR scans: a grid of cells rated by planar-patch fits (GESTALT).
+
+GESTALT (Goldberg, Maimone & Matthies 2002, "Stereo vision and rover navigation software for
+planetary exploration", IEEE Aerospace Conf.; the MER rovers' hazard avoidance) fits a plane
+to the range points inside a rover-sized patch around each grid cell and rates the cell by
+three figures: **step** (the largest height of a point off the plane: a rock or ledge the body
+cannot clear), **slope** (the plane's tilt) and **roughness** (the residual of the fit). Here:
+
+- Each scan's points are levelled with the IMU's roll and pitch (``level_from_attitude``: the
+  rover's own attitude, never the true pose) and placed with the pose the rover believes
+  (x, y, heading: its estimate) and a base height aligned to the map (``vertical_offset``);
+  points beyond ``HazardParams.max_range_m`` are left out (sparse rings, grazing returns).
+- A scan replaces the cells it hits (their point moments, highest and lowest return): the
+  newest view wins, so the map near the rover is the one its current pose estimate placed.
+- Per cell, the moments of the points over the (2 w + 1)^2 cells of the patch give the least
+  squares plane z = a X + b Y + c in one batched 3 x 3 solve (the patch sums are separable
+  correlations of the cells' moments, ``patch_moments``); slope = atan(|(a, b)|), roughness =
+  the residual rms, step = the largest distance of a cell's highest or lowest return from its
+  own plane, over the patch.
+- A cell is *known* once its patch holds ``min_patch_points`` returns; unknown cells are a
+  cost (``unknown_cost``), not free space. Known cells whose step exceeds the rover's
+  clearance, whose slope exceeds its climbing limit or whose roughness exceeds
+  ``max_roughness_m`` are hazards, and so are the discs of the rocks the extractor found
+  (``perception.landmarks``), placed with the same pose.
+
+Kernels (``cell_moments``, ``patch_moments``, ``rate_patches``, ``stamp_discs``,
+``points_to_map``) are pure functions of arrays; ``HazardGrid`` holds the map's state.
+Frames: the map frame is the world's x, y (east, north) [m] and z up; grid cell (j, i) has its
+centre at ``origin + cell_m * (i + 1/2, j + 1/2)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import correlate1d, maximum_filter
+
+from .landmarks import level_from_attitude
+
+Array = NDArray[np.float64]
+# the moments of a cell's points, x and y relative to the cell's centre
+N, SX, SY, SZ, SXX, SXY, SYY, SXZ, SYZ, SZZ = range(10)
+N_MOMENTS = 10
+
+
+@dataclass(frozen=True, slots=True)
+class HazardParams:
+    """The map's cells and the rover's limits (GESTALT's step, slope and roughness)."""
+
+    cell_m: float = 0.25  # [m] cell size
+    patch_cells: int = 3  # w: the plane is fitted over (2 w + 1)^2 cells (1.75 m at 0.25 m)
+    max_step_m: float = 0.1425  # [m] the body's clearance (default: the wheel radius)
+    max_slope_deg: float = 20.0  # [deg] climbing limit (the seed paper: immobile past 21 deg
+    # on drift soil, Sec. II-B)
+    max_roughness_m: float = 0.06  # [m] residual rms of the patch plane (3 x sigma_r)
+    min_patch_points: int = 8  # returns a patch needs before its cell counts as known
+    max_range_m: float = 30.0  # [m] horizontal range of the returns mapped
+    unknown_cost: float = 1.25  # cost per metre of an unknown cell (a known free cell: 1)
+
+
+def points_to_map(
+    points_lidar: Array,
+    roll: float,
+    pitch: float,
+    T_base_lidar: Array,
+    pose_xy_yaw: Array,
+    z_base: float = 0.0,
+) -> Array:
+    """(N, 3) [m] LIDAR points (sensor frame) in the map frame: levelled with the IMU's
+    ``roll`` and ``pitch`` [rad] (``level_from_attitude``; the mount's lever arm tilted with
+    them), turned by the heading and moved to the base position ``pose_xy_yaw`` (x [m], y [m],
+    yaw [rad]), the base at height ``z_base`` [m]."""
+    R_lev = level_from_attitude(roll, pitch, T_base_lidar)[:3, :3]  # lidar -> level
+    R_ll = level_from_attitude(roll, pitch, np.eye(4))[:3, :3]  # base -> level
+    lever = R_ll @ np.asarray(T_base_lidar, dtype=np.float64)[:3, 3]
+    c, s = math.cos(pose_xy_yaw[2]), math.sin(pose_xy_yaw[2])
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    t = np.array([pose_xy_yaw[0], pose_xy_yaw[1], z_base]) + Rz @ lever
+    return np.asarray(points_lidar, dtype=np.float64) @ (Rz @ R_lev).T + t
+
+
+def cell_moments(
+    points: Array, origin: Array, cell_m: float, shape: tuple[int, int]
+) -> tuple[NDArray[np.int64], Array, Array, Array]:
+    """The cells ``points`` (N, 3) [m, map frame] fall in and their moments: (C,) flat cell
+    indices into a grid of ``shape`` (ny, nx) with corner ``origin`` (2,) [m] and cells of
+    ``cell_m`` [m], (C, 10) moments (count, sums of x, y, z and of their products; x and y
+    relative to the cell's centre), (C,) highest and (C,) lowest z [m]. Points outside the
+    grid are dropped."""
+    ny, nx = shape
+    ij = np.floor((points[:, :2] - origin) / cell_m).astype(np.int64)
+    ok = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
+    ij, p = ij[ok], points[ok]
+    flat = ij[:, 1] * nx + ij[:, 0]
+    cells, inv = np.unique(flat, return_inverse=True)
+    x = p[:, 0] - (origin[0] + cell_m * (ij[:, 0] + 0.5))
+    y = p[:, 1] - (origin[1] + cell_m * (ij[:, 1] + 0.5))
+    z = p[:, 2]
+    terms = (np.ones_like(x), x, y, z, x * x, x * y, y * y, x * z, y * z, z * z)
+    m = np.column_stack([np.bincount(inv, w, len(cells)) for w in terms])
+    order = np.argsort(inv, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(inv[order]) != 0])
+    zmax = np.maximum.reduceat(z[order], starts) if len(z) else np.zeros(0)
+    zmin = np.minimum.reduceat(z[order], starts) if len(z) else np.zeros(0)
+    return cells, m, zmax, zmin
+
+
+def patch_moments(m: Array, w: int, cell_m: float) -> Array:
+    """(ny, nx, 10) the moments of the points over each cell's patch of (2 w + 1)^2 cells,
+    x and y relative to the patch's centre cell, from per-cell moments ``m`` (ny, nx, 10)
+    relative to each cell's own centre. A neighbour at offset (o_x, o_y) shifts its points
+    by o: sum x -> sum x + o_x n, sum x^2 -> sum x^2 + 2 o_x sum x + o_x^2 n, ...; every
+    kernel is separable, so each sum is two 1-D correlations (zero outside the grid)."""
+    o = cell_m * np.arange(-w, w + 1, dtype=np.float64)
+    one = np.ones(2 * w + 1)
+
+    def corr(a: Array, kx: Array, ky: Array) -> Array:
+        return correlate1d(correlate1d(a, kx, axis=1, mode="constant"), ky, axis=0, mode="constant")
+
+    n, sx, sy, sz = m[..., N], m[..., SX], m[..., SY], m[..., SZ]
+    out = np.empty_like(m)
+    out[..., N] = corr(n, one, one)
+    out[..., SX] = corr(sx, one, one) + corr(n, o, one)
+    out[..., SY] = corr(sy, one, one) + corr(n, one, o)
+    out[..., SZ] = corr(sz, one, one)
+    out[..., SXX] = corr(m[..., SXX], one, one) + 2 * corr(sx, o, one) + corr(n, o * o, one)
+    out[..., SXY] = (
+        corr(m[..., SXY], one, one) + corr(sy, o, one) + corr(sx, one, o) + corr(n, o, o)
+    )
+    out[..., SYY] = corr(m[..., SYY], one, one) + 2 * corr(sy, one, o) + corr(n, one, o * o)
+    out[..., SXZ] = corr(m[..., SXZ], one, one) + corr(sz, o, one)
+    out[..., SYZ] = corr(m[..., SYZ], one, one) + corr(sz, one, o)
+    out[..., SZZ] = corr(m[..., SZZ], one, one)
+    return out
+
+
+def fit_planes(pm: Array, min_points: int) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """Least-squares planes z = a X + b Y + c from patch moments ``pm`` (..., 10): (..., 3)
+    (a, b, c) and (...,) residual rms [m], NaN where the patch has fewer than ``min_points``
+    returns or its points do not span a plane; and the (...,) mask of the fitted patches."""
+    shape = pm.shape[:-1]
+    flat = pm.reshape(-1, N_MOMENTS)
+    A = np.empty((len(flat), 3, 3))
+    A[:, 0] = flat[:, [SXX, SXY, SX]]
+    A[:, 1] = flat[:, [SXY, SYY, SY]]
+    A[:, 2] = flat[:, [SX, SY, N]]
+    rhs = flat[:, [SXZ, SYZ, SZ]]
+    n = flat[:, N]
+    # the (X, Y) scatter's determinant: a line of points (one ring, one row) fits no plane
+    cxx = A[:, 0, 0] - A[:, 0, 2] ** 2 / np.maximum(n, 1)
+    cyy = A[:, 1, 1] - A[:, 1, 2] ** 2 / np.maximum(n, 1)
+    cxy = A[:, 0, 1] - A[:, 0, 2] * A[:, 1, 2] / np.maximum(n, 1)
+    det = cxx * cyy - cxy**2
+    ok = (n >= min_points) & (det > 1e-6 * np.maximum(n, 1) ** 2)
+    theta = np.full((len(flat), 3), np.nan)
+    rms = np.full(len(flat), np.nan)
+    if ok.any():
+        th = np.linalg.solve(A[ok], rhs[ok][..., None])[..., 0]
+        sse = flat[ok, SZZ] - np.einsum("ij,ij->i", th, rhs[ok])  # SSE = z'z - theta' A'z
+        theta[ok], rms[ok] = th, np.sqrt(np.maximum(sse, 0.0) / n[ok])
+    return theta.reshape(*shape, 3), rms.reshape(shape), ok.reshape(shape)
+
+
+def rate_patches(
+    m: Array, zmax: Array, zmin: Array, params: HazardParams
+) -> tuple[Array, Array, Array, NDArray[np.bool_]]:
+    """GESTALT's figures per cell of a window: (ny, nx) slope [rad], roughness [m] and step
+    [m] (NaN where unknown), and the (ny, nx) known mask, from per-cell moments ``m`` (ny, nx,
+    10) and the highest and lowest return ``zmax``, ``zmin`` (ny, nx) [m] (NaN: empty cell).
+    Step: the largest distance of a cell's highest or lowest return from the plane fitted at
+    that cell, over the patch (the plane at a cell's centre is its fit's c)."""
+    w = params.patch_cells
+    pm = patch_moments(m, w, params.cell_m)
+    theta, rms, known = fit_planes(pm, params.min_patch_points)
+    slope = np.arctan(np.hypot(theta[..., 0], theta[..., 1]))
+    up = np.where(known & np.isfinite(zmax), zmax - theta[..., 2], -np.inf)
+    down = np.where(known & np.isfinite(zmin), theta[..., 2] - zmin, -np.inf)
+    size = 2 * w + 1
+    step = np.maximum(
+        maximum_filter(up, size, mode="constant", cval=-np.inf),
+        maximum_filter(down, size, mode="constant", cval=-np.inf),
+    )
+    step = np.where(known, np.maximum(step, 0.0), np.nan)
+    return slope, rms, step, known
+
+
+def stamp_discs(
+    shape: tuple[int, int], origin: Array, cell_m: float, centres: Array, radii: Array
+) -> NDArray[np.bool_]:
+    """(ny, nx) mask of the cells whose centre lies inside any disc (centres (K, 2) [m], radii
+    (K,) [m]) on the grid of ``shape``, corner ``origin``, cells of ``cell_m``."""
+    ny, nx = shape
+    out = np.zeros(shape, dtype=bool)
+    for c, r in zip(np.asarray(centres).reshape(-1, 2), np.asarray(radii).ravel(), strict=True):
+        i0 = max(int(math.floor((c[0] - r - origin[0]) / cell_m)), 0)
+        i1 = min(int(math.ceil((c[0] + r - origin[0]) / cell_m)) + 1, nx)
+        j0 = max(int(math.floor((c[1] - r - origin[1]) / cell_m)), 0)
+        j1 = min(int(math.ceil((c[1] + r - origin[1]) / cell_m)) + 1, ny)
+        if i1 <= i0 or j1 <= j0:
+            continue
+        xs = origin[0] + cell_m * (np.arange(i0, i1) + 0.5)
+        ys = origin[1] + cell_m * (np.arange(j0, j1) + 0.5)
+        out[j0:j1, i0:i1] |= np.hypot(xs[None, :] - c[0], ys[:, None] - c[1]) <= r
+    return out
+
+
+def vertical_offset(map_mean_z: Array, scan_mean_z: Array, min_cells: int = 20) -> float:
+    """[m] the height to add to a scan placed with its base at z = 0 so that it meets the map:
+    the median of (map - scan) mean height over the cells both have (finite in both), 0 with
+    fewer than ``min_cells`` of them (the first scan, a new area)."""
+    d = np.asarray(map_mean_z) - np.asarray(scan_mean_z)
+    d = d[np.isfinite(d)]
+    return float(np.median(d)) if len(d) >= min_cells else 0.0
+
+
+class HazardGrid:
+    """The map over the rectangle ``lo`` .. ``hi`` (2,) [m] (the mission's area), grown scan
+    by scan (``add_scan``); read by ``cost`` (the planner's grid) and the rated arrays."""
+
+    def __init__(self, lo: Array, hi: Array, params: HazardParams = HazardParams()) -> None:
+        self.params = p = params
+        self.origin = np.asarray(lo, dtype=np.float64)
+        nx, ny = np.ceil((np.asarray(hi, float) - self.origin) / p.cell_m).astype(int)
+        self.shape = (int(ny), int(nx))
+        self.moments = np.zeros((*self.shape, N_MOMENTS))
+        self.zmax = np.full(self.shape, np.nan)
+        self.zmin = np.full(self.shape, np.nan)
+        self.rock = np.zeros(self.shape, dtype=bool)
+        self.slope = np.full(self.shape, np.nan)  # [rad]
+        self.roughness = np.full(self.shape, np.nan)  # [m]
+        self.step = np.full(self.shape, np.nan)  # [m]
+        self.known = np.zeros(self.shape, dtype=bool)
+        self.scans = 0
+
+    def mean_z(self, flat: NDArray[np.int64]) -> Array:
+        """(C,) [m] mean height of the map's cells ``flat`` (NaN: empty)."""
+        m = self.moments.reshape(-1, N_MOMENTS)[flat]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(m[:, N] > 0, m[:, SZ] / m[:, N], np.nan)
+
+    def add_scan(
+        self,
+        points_lidar: Array,
+        roll: float,
+        pitch: float,
+        T_base_lidar: Array,
+        pose_xy_yaw: Array,
+        rocks_xy: Array | None = None,
+        rocks_r: Array | None = None,
+    ) -> float:
+        """Map one scan (``points_to_map``; only returns within ``max_range_m`` of the base)
+        placed at ``pose_xy_yaw``, its base height aligned to the map (``vertical_offset``);
+        its cells replace the map's and the cells around them are rated again; the rocks
+        (map-frame centres (K, 2) [m], radii (K,) [m]) join the hazards. Returns the base
+        height used [m]."""
+        p = self.params
+        pose = np.asarray(pose_xy_yaw, dtype=np.float64)
+        pts = points_to_map(points_lidar, roll, pitch, T_base_lidar, pose, 0.0)
+        near = np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) <= p.max_range_m
+        cells, m, zmax, zmin = cell_moments(pts[near], self.origin, p.cell_m, self.shape)
+        if len(cells) == 0:
+            self.scans += 1
+            return 0.0
+        dz = vertical_offset(self.mean_z(cells), m[:, SZ] / m[:, N])
+        m = _lift(m, dz)
+        flat = self.moments.reshape(-1, N_MOMENTS)
+        flat[cells] = m
+        self.zmax.reshape(-1)[cells] = zmax + dz
+        self.zmin.reshape(-1)[cells] = zmin + dz
+        if rocks_xy is not None and len(rocks_xy):
+            self.rock |= stamp_discs(self.shape, self.origin, p.cell_m, rocks_xy, rocks_r)
+        self._rate(cells)
+        self.scans += 1
+        return dz
+
+    def _rate(self, cells: NDArray[np.int64]) -> None:
+        """Rate the cells within two patch widths of the changed ``cells`` again."""
+        ny, nx = self.shape
+        w = self.params.patch_cells
+        j, i = np.divmod(cells, nx)
+        j0, j1 = max(int(j.min()) - 2 * w, 0), min(int(j.max()) + 2 * w + 1, ny)
+        i0, i1 = max(int(i.min()) - 2 * w, 0), min(int(i.max()) + 2 * w + 1, nx)
+        win = (slice(j0, j1), slice(i0, i1))
+        slope, rough, step, known = rate_patches(
+            self.moments[win], self.zmax[win], self.zmin[win], self.params
+        )
+        # the window's border cells lack part of their patch: keep their earlier rating
+        a0, a1 = (w if j0 > 0 else 0), (j1 - j0) - (w if j1 < ny else 0)
+        b0, b1 = (w if i0 > 0 else 0), (i1 - i0) - (w if i1 < nx else 0)
+        inner = (slice(j0 + a0, j0 + a1), slice(i0 + b0, i0 + b1))
+        sub = (slice(a0, a1), slice(b0, b1))
+        self.slope[inner], self.roughness[inner] = slope[sub], rough[sub]
+        self.step[inner], self.known[inner] = step[sub], known[sub]
+
+    @property
+    def hazard(self) -> NDArray[np.bool_]:
+        """(ny, nx) cells the rover must not enter: the extractor's rocks, and known cells
+        past the step, slope or roughness limit."""
+        p = self.params
+        with np.errstate(invalid="ignore"):
+            bad = (
+                (self.step > p.max_step_m)
+                | (self.slope > math.radians(p.max_slope_deg))
+                | (self.roughness > p.max_roughness_m)
+            )
+        return self.rock | (self.known & bad)
+
+    def cost(self) -> Array:
+        """(ny, nx) cost per metre: 1 on known free cells, ``unknown_cost`` on unknown ones,
+        inf on hazards (``hazard``)."""
+        c = np.where(self.known, 1.0, self.params.unknown_cost)
+        return np.where(self.hazard, np.inf, c)
+
+
+def _lift(m: Array, dz: float) -> Array:
+    """Moments (C, 10) of the same points raised by ``dz`` [m]."""
+    if dz == 0.0:
+        return m
+    out = m.copy()
+    n, sx, sy, sz = m[:, N], m[:, SX], m[:, SY], m[:, SZ]
+    out[:, SZ] = sz + dz * n
+    out[:, SXZ] = m[:, SXZ] + dz * sx
+    out[:, SYZ] = m[:, SYZ] + dz * sy
+    out[:, SZZ] = m[:, SZZ] + 2 * dz * sz + dz * dz * n
+    return out

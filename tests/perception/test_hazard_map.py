@@ -1,0 +1,160 @@
+"""The hazard map (perception/hazard_map.py) on exact geometry: planes of known tilt, a step of
+known height, points placed by a known pose."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from roverslam.perception.hazard_map import (
+    N_MOMENTS,
+    HazardGrid,
+    HazardParams,
+    cell_moments,
+    fit_planes,
+    patch_moments,
+    points_to_map,
+    stamp_discs,
+    vertical_offset,
+)
+
+MOUNT = np.eye(4)
+MOUNT[2, 3] = 1.8  # the paper's mast: the LIDAR 1.8 m above the base
+
+
+def _grid_points(lo, hi, step, z_of_xy, rng=None, sigma=0.0):
+    x, y = np.meshgrid(np.arange(lo, hi, step), np.arange(lo, hi, step))
+    x, y = x.ravel(), y.ravel()
+    z = z_of_xy(x, y)
+    if rng is not None:
+        z = z + rng.normal(0.0, sigma, len(z))
+    return np.column_stack([x, y, z])
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5])
+def test_points_to_map_places_a_level_scan_with_the_pose(yaw: float) -> None:
+    # a return 3 m ahead of a level LIDAR, on the ground (1.8 m below it)
+    p = np.array([[3.0, 0.0, -1.8]])
+    out = points_to_map(p, 0.0, 0.0, MOUNT, np.array([10.0, -4.0, yaw]), z_base=0.5)
+    assert_allclose(out[0], [10.0 + 3 * math.cos(yaw), -4.0 + 3 * math.sin(yaw), 0.5], atol=1e-12)
+
+
+def test_points_to_map_levels_a_pitched_scan() -> None:
+    # the rover pitched nose-up by 10 deg on a 10 deg ramp: a ground point seen in the tilted
+    # sensor frame comes back on the ramp z = tan(10 deg) x once levelled by the IMU pitch
+    th = math.radians(10.0)
+    R_wb = np.array([[math.cos(th), 0, -math.sin(th)], [0, 1, 0], [math.sin(th), 0, math.cos(th)]])
+    R_wb = R_wb.T  # pitch up: x axis tilted up (ZYX pitch is about +y, nose down positive)
+    pitch = math.asin(-R_wb[2, 0])
+    world = np.array([[5.0, 1.0, 5.0 * math.tan(th)]])
+    lidar_w = R_wb @ MOUNT[:3, 3]
+    p_lidar = (world - lidar_w) @ R_wb  # R_wb^T (p - t), sensor axes = base axes
+    out = points_to_map(p_lidar, 0.0, pitch, MOUNT, np.zeros(3))
+    assert_allclose(out, world, atol=1e-12)
+
+
+def test_patch_moments_match_the_points_of_the_patch() -> None:
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(0, 4, 500), rng.uniform(0, 3, 500), rng.normal(0, 1, 500)])
+    cell, shape, origin = 0.25, (12, 16), np.zeros(2)
+    cells, m, _, _ = cell_moments(pts, origin, cell, shape)
+    grid = np.zeros((*shape, N_MOMENTS))
+    grid.reshape(-1, N_MOMENTS)[cells] = m
+    w = 2
+    pm = patch_moments(grid, w, cell)
+    for j, i in [(5, 7), (0, 0), (11, 15), (3, 12)]:
+        cx, cy = cell * (i + 0.5), cell * (j + 0.5)
+        ci, cj = np.floor(pts[:, 0] / cell), np.floor(pts[:, 1] / cell)
+        sel = (np.abs(ci - i) <= w) & (np.abs(cj - j) <= w)
+        x, y, z = pts[sel, 0] - cx, pts[sel, 1] - cy, pts[sel, 2]
+        want = [len(x), x.sum(), y.sum(), z.sum(), (x * x).sum(), (x * y).sum(), (y * y).sum()]
+        want += [(x * z).sum(), (y * z).sum(), (z * z).sum()]
+        assert_allclose(pm[j, i], want, atol=1e-9)
+
+
+@pytest.mark.parametrize("slope_deg", [0.0, 8.0, 25.0])
+def test_a_tilted_plane_gives_its_slope_and_no_roughness(slope_deg: float) -> None:
+    t = math.tan(math.radians(slope_deg))
+    pts = _grid_points(0.0, 5.0, 0.05, lambda x, y: 0.3 + t * (0.6 * x + 0.8 * y))
+    cell, shape = 0.25, (20, 20)
+    cells, m, _, _ = cell_moments(pts, np.zeros(2), cell, shape)
+    grid = np.zeros((*shape, N_MOMENTS))
+    grid.reshape(-1, N_MOMENTS)[cells] = m
+    theta, rms, ok = fit_planes(patch_moments(grid, 3, cell), 8)
+    assert ok.all()
+    assert_allclose(np.degrees(np.arctan(np.hypot(theta[..., 0], theta[..., 1]))), slope_deg,
+                    atol=1e-6)  # fmt: skip
+    assert_allclose(rms, 0.0, atol=1e-6)
+
+
+def _flat_scan_grid(z_fn, params=None, rng=None, sigma=0.0) -> HazardGrid:
+    """A map of 20 m x 20 m with one 'scan': points given in a level sensor 1.8 m above a
+    base at (10, 10), heading 0 (so the map frame is the points' frame shifted)."""
+    g = HazardGrid(np.zeros(2), np.array([20.0, 20.0]), params or HazardParams())
+    pts = _grid_points(1.0, 19.0, 0.05, z_fn, rng, sigma)
+    g.add_scan(pts - [10.0, 10.0, 1.8], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
+    return g
+
+
+def test_a_step_taller_than_the_clearance_is_a_hazard_and_flat_ground_is_not() -> None:
+    # a 0.3 m high box (x in [12, 13], y in [9, 11]) on flat ground with 1 cm noise
+    def z(x, y):
+        return np.where((x >= 12) & (x < 13) & (y >= 9) & (y < 11), 0.3, 0.0)
+
+    g = _flat_scan_grid(z, rng=np.random.default_rng(0), sigma=0.01)
+    hz, cell = g.hazard, g.params.cell_m
+
+    def at(x, y):
+        return hz[int(y / cell), int(x / cell)]
+
+    assert at(12.5, 10.0) and at(11.9, 10.0)  # on the box and just beside it
+    assert not at(5.0, 5.0) and not at(16.0, 15.0)  # flat ground, away from it
+    assert np.nanmax(g.step[:20, :20]) < 0.06  # a corner of flat noisy ground: no step
+    # ... and a 0.1 m step, under the 0.1425 m clearance, is none
+    g2 = _flat_scan_grid(lambda x, y: np.where(x >= 12, 0.1, 0.0))
+    assert not g2.hazard[g2.known].any()
+
+
+def test_slope_beyond_the_climbing_limit_is_a_hazard() -> None:
+    p = HazardParams(max_slope_deg=20.0)
+    steep = _flat_scan_grid(lambda x, y: math.tan(math.radians(24.0)) * x, p)
+    gentle = _flat_scan_grid(lambda x, y: math.tan(math.radians(15.0)) * x, p)
+    inner = (slice(20, 60), slice(20, 60))
+    assert steep.hazard[inner].all()
+    assert not gentle.hazard[inner].any()
+
+
+def test_unknown_cells_are_a_cost_and_rocks_are_impassable() -> None:
+    p = HazardParams(unknown_cost=1.5)
+    g = HazardGrid(np.zeros(2), np.array([20.0, 20.0]), p)
+    pts = _grid_points(8.0, 12.0, 0.05, lambda x, y: 0.0 * x)  # a 4 m square seen
+    rock = np.array([[10.0, 10.0]])
+    g.add_scan(pts - [10, 10, 1.8], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]), rock, [0.5])
+    c = g.cost()
+    assert c[4, 4] == 1.5  # never seen: unknown
+    assert c[int(9 / 0.25), int(9 / 0.25)] == 1.0  # seen and flat
+    assert np.isinf(c[int(10 / 0.25), int(10 / 0.25)])  # the extractor's rock
+
+
+def test_stamp_discs_marks_cells_inside_the_disc() -> None:
+    m = stamp_discs((8, 8), np.zeros(2), 1.0, np.array([[4.0, 4.0]]), np.array([1.0]))
+    # centres at (3.5, 3.5), (4.5, 3.5), (3.5, 4.5), (4.5, 4.5) lie within 0.71 m
+    assert m.sum() == 4 and m[3:5, 3:5].all()
+
+
+def test_a_second_scan_is_lifted_to_meet_the_map() -> None:
+    # the same flat ground at z = 2 seen twice; the second scan's base believed at z = 0
+    # while the first one was aligned by nothing (z = 0): both are the same points, so the
+    # offset found is 0, and a scan of ground 0.4 m higher (the rover climbed) lands on the
+    # map's heights once lifted by the median difference
+    assert vertical_offset(np.array([1.0, 1.1, np.nan] * 10), np.array([0.5, 0.6, 0.0] * 10)) \
+        == pytest.approx(0.5)  # fmt: skip
+    assert vertical_offset(np.array([1.0]), np.array([0.0])) == 0.0  # too few cells
+    g = HazardGrid(np.zeros(2), np.array([20.0, 20.0]))
+    pts = _grid_points(1.0, 19.0, 0.1, lambda x, y: 0.0 * x)
+    g.add_scan(pts - [10, 10, 1.8], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
+    dz = g.add_scan(pts - [10, 10, 2.2], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
+    assert dz == pytest.approx(0.4, abs=1e-9)
+    assert not g.hazard[g.known].any()  # no false step where the two scans meet

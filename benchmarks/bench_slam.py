@@ -116,7 +116,7 @@ def speed(quick: bool) -> None:
     from roverslam.slam.dead_reckoning import run_dead_reckoning
     from roverslam.slam.ekf import EkfOptions, run_ekf
     from roverslam.slam.estimate import epochs_from_frames
-    from roverslam.slam.graph import run_graph
+    from roverslam.slam.graph import GraphOptions, run_graph
 
     ds = synthetic_dataset(seed=0)
     ep = epochs_from_frames(ds)
@@ -134,12 +134,12 @@ def speed(quick: bool) -> None:
         ("ekf-all", lambda: run_ekf(ep, q0, P0, noise, EkfOptions(update="all")), None),
         (
             "isam2 (no per-epoch marginals)",
-            lambda: run_graph(ep, q0, P0, noise, "isam2", online_marginals=False),
+            lambda: run_graph(ep, q0, P0, noise, GraphOptions("isam2", online_marginals=False)),
             5.0,
         ),
         (
             "lm (no marginals)",
-            lambda: run_graph(ep, q0, P0, noise, "lm", online_marginals=False),
+            lambda: run_graph(ep, q0, P0, noise, GraphOptions("lm", online_marginals=False)),
             2.0,
         ),
     ):

@@ -200,12 +200,22 @@ def consistency_series(est: Estimate, truth: np.ndarray | None) -> dict[str, lis
 
 
 def _write_poses(est: Estimate, out: Path) -> dict[str, str]:
+    """The poses as TUM and KITTI, their covariances and the map (datasets/estimate_io.py)
+    where the variant has them."""
+    from roverslam.datasets.estimate_io import covariance_csv, map_csv
     from roverslam.datasets.tables import kitti_poses_text, tum_text
 
     T = se3_from_planar(est.poses[:, 0], est.poses[:, 1], est.poses[:, 2])
     files = {"tum": out / f"{est.name}_tum.txt", "kitti": out / f"{est.name}_kitti.txt"}
     atomic_write_bytes(files["tum"], tum_text(est.times, T).encode())
     atomic_write_bytes(files["kitti"], kitti_poses_text(T).encode())
+    if est.covariances is not None and np.all(np.isfinite(est.covariances)):
+        files["cov"] = out / f"{est.name}_cov.csv"
+        atomic_write_bytes(files["cov"], covariance_csv(est.times, est.covariances).encode())
+    if len(est.landmark_xy):
+        cov = est.landmark_cov if len(est.landmark_cov) == len(est.landmark_xy) else None
+        files["map"] = out / f"{est.name}_map.csv"
+        atomic_write_bytes(files["map"], map_csv(est.landmark_xy, cov).encode())
     return {k: str(v) for k, v in files.items()}
 
 
@@ -474,35 +484,26 @@ class _Run:
     def _graph(self, n: str, base: str, opts: Any, assoc: str | None, ids: Any) -> Estimate:
         """A graph variant; ``isam2`` and ``lm`` in one run share one front-end pass
         (``run_isam2_and_lm``: each estimate as its own run would give it)."""
-        from roverslam.slam.graph import run_graph, run_isam2_and_lm
+        from roverslam.slam.graph import GraphOptions, run_graph, run_isam2_and_lm
 
         if n in self.graph_pair:
             return self.graph_pair.pop(n)
         kw = {
             "association": assoc,
             "gating": self.gating,
-            "ids": ids,
             "landmark_walk_m": self.ekf_options["landmark_walk_m"],
         }
         pair = {"isam2": f"lm-{assoc}", "lm": f"isam2-{assoc}"}.get(base)
         if pair in self.names:
             lm_init = spec("lm").options.lm_init
             isam2, lm = run_isam2_and_lm(
-                self.epochs, self.q0, self.P0, self.noise, lm_init=lm_init, **kw
+                self.epochs, self.q0, self.P0, self.noise, GraphOptions(lm_init=lm_init, **kw), ids
             )
             mine, other = (isam2, lm) if base == "isam2" else (lm, isam2)
             self.graph_pair[pair] = other
             return mine
-        return run_graph(
-            self.epochs,
-            self.q0,
-            self.P0,
-            self.noise,
-            opts.solver,
-            name=n,
-            lm_init=opts.lm_init,
-            **kw,
-        )
+        o = GraphOptions(opts.solver, lm_init=opts.lm_init, **kw)
+        return run_graph(self.epochs, self.q0, self.P0, self.noise, o, name=n, ids=ids)
 
     def _ekf(self, n: str, opts: dict, assoc: str | None, ids: Any) -> Estimate | None:
         o = self.ekf_options | opts | {"association": assoc}
@@ -751,6 +752,8 @@ RESULT_ENTRIES = (
     "poses/",
     "poses/*_tum.txt",
     "poses/*_kitti.txt",
+    "poses/*_cov.csv",
+    "poses/*_map.csv",
 )
 
 

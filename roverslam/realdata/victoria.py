@@ -223,25 +223,20 @@ def run_variant(
         )
         return run_ekf(epochs, q0, P0, noise, opts, name=name, ids=ids)
     if s.family == "graph":
-        from roverslam.slam.graph import run_graph
+        from roverslam.slam.graph import GraphOptions, run_graph
 
-        return run_graph(
-            epochs,
-            q0,
-            P0,
-            noise,
+        o = GraphOptions(
             s.options.solver,
-            name=name,
-            online_marginals=False,
             association=assoc,  # type: ignore[arg-type]
             gating=gating,
-            ids=ids,
             # LM from dead reckoning (over 100 m off on Victoria Park) converges to a local
             # minimum; started from iSAM2's solution of the same graph it reaches the optimum
             lm_init=s.options.lm_init,
             update_every=ISAM2_UPDATE_EVERY,
             relinearize_skip=ISAM2_RELINEARIZE_SKIP,
+            online_marginals=False,
         )
+        return run_graph(epochs, q0, P0, noise, o, name=name, ids=ids)
     raise ConfigError(
         f"variant {name!r} does not run on real data (it needs "
         f"{', '.join(s.needs)}; the EKFs without slip state or LIDAR odometry, isam2, lm and dr do)"

@@ -2,7 +2,7 @@
 as GTSAM's own examples keep planar SLAM and range-only SLAM apart:
 
 - ``landmark``: landmark SLAM over a dataset's epochs, iSAM2 or LM (``run_graph``,
-  ``run_isam2_and_lm``);
+  ``run_isam2_and_lm``), configured by one ``GraphOptions`` (``options``);
 - ``chain``: that pass's factors per epoch, the landmark walk and the batching of updates;
 - ``frontend``: its association (oracle, NN, JCBB gated on iSAM2's marginals) and the
   landmarks' bookkeeping;
@@ -31,6 +31,7 @@ from .file_graph import (
 )
 from .frontend import DEFAULT_GATING, Association
 from .landmark import run_graph, run_isam2_and_lm
+from .options import GraphOptions
 from .range_only import RANGE_ODOMETRY_SIGMAS, RANGE_SIGMA_M, RANGE_TUKEY, run_range_only
 
 __all__ = [
@@ -46,6 +47,7 @@ __all__ = [
     "TIE_REL",
     "Association",
     "FileOptimum",
+    "GraphOptions",
     "IncrementalSetting",
     "Solver",
     "best_reference",

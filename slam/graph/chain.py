@@ -52,6 +52,7 @@ from ..motion import OdometryNoise, compose_odometry, insert, odometry_inputs
 from ..tentative import increment_noise
 from .common import Solver, _bearing_range, _pose, _q, body_to_world, world_to_body
 from .frontend import _Frontend
+from .options import GraphOptions
 
 ODOMETRY_FLOOR = np.diag([1e-3, 1e-3, 1e-5]) ** 2  # added to each between factor's covariance
 REACH_SLACK_M = 5.0  # [m] beyond the gate's candidate radius: the pose moves in the update
@@ -129,20 +130,15 @@ class _Chain:
         fe: _Frontend,
         isam: gtsam.ISAM2 | None,
         solver: Solver,
-        oracle: bool,
-        update_every: int,
-        online_marginals: bool,
-        walk_m: float = 0.0,
+        o: GraphOptions,
         mirror_lm: bool = False,
     ) -> None:
         self.epochs, self.b, self.fe, self.isam, self.solver = epochs, b, fe, isam, solver
+        walk_m = o.landmark_walk_m
         self.walk_m, self.walks = walk_m, 0  # the landmark walk [m] and its variables so far
         self.walk_model = gtsam.noiseModel.Isotropic.Sigma(2, max(walk_m, 1e-9))
-        self.oracle, self.update_every, self.online_marginals = (
-            oracle,
-            update_every,
-            online_marginals,
-        )
+        self.oracle = o.association == "oracle"
+        self.update_every, self.online_marginals = o.update_every, o.online_marginals
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
         N = len(epochs)
         self.online = np.zeros((N, 3))

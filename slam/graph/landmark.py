@@ -23,20 +23,21 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
 
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
 
-from ..association import Gating, association_notes
+from ..association import association_notes
 from ..estimate import Array, Epoch, Estimate, Ids, check_ids, epoch_error
 from ..motion import OdometryNoise
 from ..tentative import TentativeMap
 from .chain import _Chain, _GraphBuilder
 from .common import Solver, _isam2, _q, body_to_world
-from .frontend import DEFAULT_GATING, Association, _Frontend
+from .frontend import _Frontend
+from .options import GraphOptions
+
+DEFAULT_OPTIONS = GraphOptions()  # frozen: safe as a default
 
 
 def _landmarks(values: gtsam.Values, keys: Sequence[int], marg) -> tuple[Array, Array]:
@@ -87,35 +88,19 @@ def run_graph(
     q0: Array,
     P0: Array,
     noise: OdometryNoise,
-    solver: Solver = "isam2",
+    options: GraphOptions = DEFAULT_OPTIONS,
     name: str | None = None,
-    online_marginals: bool = True,
-    *,
-    association: Association = "jcbb",
-    gating: Gating = DEFAULT_GATING,
     ids: Ids | None = None,
-    candidate_margin_m: float = 10.0,
-    lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning",
-    update_every: int = 1,
-    relinearize_skip: int = 1,
-    landmark_walk_m: float = 0.0,
 ) -> Estimate:
-    """iSAM2 or LM over every epoch (module doc). ``lm_init``: LM starts from dead
-    reckoning, or from the iSAM2 solution of the same graph (for long runs, where dead
-    reckoning is too far off for LM's local convergence).
+    """iSAM2 or LM (``options.solver``) over every epoch (module doc), started at ``q0``
+    (x [m], y [m], yaw [rad], world frame) with covariance ``P0`` (3, 3).
 
     ``ids`` (per epoch, per observation: the true landmark id, None for clutter) is required
-    for, and only read by, ``association == "oracle"``.
-
-    Speed (chain.py, "Batching"): ``update_every`` epochs per iSAM2 update (1: every
-    epoch), ``relinearize_skip``: iSAM2's relinearisation check every that many updates.
+    for, and only read by, ``options.association == "oracle"``.
     """
-    opts = _Options(
-        association, gating, candidate_margin_m, lm_init, landmark_walk_m, update_every,
-        relinearize_skip,
-    )  # fmt: skip
-    run, front_s = _pass(epochs, q0, P0, noise, solver, online_marginals, ids, opts)
-    return _estimate(run, solver, name or solver, opts, time.perf_counter() - front_s)
+    run, front_s = _pass(epochs, q0, P0, noise, options.solver, ids, options)
+    name = name or options.solver
+    return _estimate(run, options.solver, name, options, time.perf_counter() - front_s)
 
 
 def run_isam2_and_lm(
@@ -123,51 +108,28 @@ def run_isam2_and_lm(
     q0: Array,
     P0: Array,
     noise: OdometryNoise,
-    online_marginals: bool = True,
-    *,
-    association: Association = "jcbb",
-    gating: Gating = DEFAULT_GATING,
+    options: GraphOptions = DEFAULT_OPTIONS,
     ids: Ids | None = None,
-    candidate_margin_m: float = 10.0,
-    lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning",
-    landmark_walk_m: float = 0.0,
 ) -> tuple[Estimate, Estimate]:
     """``run_graph``'s iSAM2 and LM estimates from one pass of the iSAM2 front end: the LM
     variant associates with that same front end (frontend.py), so one pass builds both graphs
-    and gives both estimates, each what its own ``run_graph`` call gives. The run times: the
-    pass (less iSAM2's online marginals for LM) plus each solver's own."""
-    opts = _Options(association, gating, candidate_margin_m, lm_init, landmark_walk_m)
-    run, front_s = _pass(epochs, q0, P0, noise, "isam2", online_marginals, ids, opts, True)
-    isam2 = _estimate(run, "isam2", "isam2", opts, time.perf_counter() - front_s)
+    and gives both estimates (``options.solver`` is not read). With an update per epoch
+    (``update_every`` 1), each is what its own ``run_graph`` call with these options gives.
+    The run times: the pass (less iSAM2's online marginals for LM) plus each solver's own."""
+    o = options
+    run, front_s = _pass(epochs, q0, P0, noise, "isam2", ids, o, True)
+    isam2 = _estimate(run, "isam2", "isam2", o, time.perf_counter() - front_s)
     online_marg_s = isam2.notes["online_s"]  # iSAM2's online marginals, in the pass
     run.marg_s = 0.0  # LM has none of its own
-    lm = _estimate(run, "lm", "lm", opts, time.perf_counter() - (front_s - online_marg_s))
+    lm = _estimate(run, "lm", "lm", o, time.perf_counter() - (front_s - online_marg_s))
     return isam2, lm
 
 
-@dataclass(frozen=True)
-class _Options:
-    """The keyword options of ``run_graph`` that the pass and the estimate read."""
-
-    association: str
-    gating: Gating
-    candidate_margin_m: float
-    lm_init: str
-    landmark_walk_m: float
-    update_every: int = 1  # run_isam2_and_lm: one update per epoch
-    relinearize_skip: int = 1
-
-
 def _pass(
-    epochs, q0, P0, noise, solver, online_marginals, ids, o: _Options, mirror_lm: bool = False
+    epochs, q0, P0, noise, solver, ids, o: GraphOptions, mirror_lm: bool = False
 ) -> tuple[_Chain, float]:
-    """The pass over the epochs (LM's graph mirrored with ``mirror_lm``); returns the chain
-    and its time [s]."""
-    update_every, relinearize_skip = o.update_every, o.relinearize_skip
-    if update_every < 1 or relinearize_skip < 1:
-        raise ValueError("update_every and relinearize_skip must be >= 1")
-    if not o.landmark_walk_m >= 0.0:
-        raise ValueError(f"landmark_walk_m must be >= 0, got {o.landmark_walk_m}")
+    """The pass over the epochs with ``solver`` (LM's graph mirrored with ``mirror_lm``);
+    returns the chain and its time [s]."""
     check_ids(ids, epochs, o.association)
     oracle = o.association == "oracle"
     t0 = time.perf_counter()
@@ -176,12 +138,9 @@ def _pass(
     tentatives = TentativeMap(g.confirm_hits, g.confirm_window, g.gate_prob)
     fe = _Frontend(o.association, g, o.candidate_margin_m, tentatives)
     incremental = solver == "isam2" or not oracle or o.lm_init == "isam2"
-    isam = _isam2(relinearize_skip) if incremental else None
+    isam = _isam2(o.relinearize_skip) if incremental else None
     b = _GraphBuilder(q0, P0, noise)
-    run = _Chain(
-        epochs, q0, b, fe, isam, solver, oracle, update_every, online_marginals,
-        o.landmark_walk_m, mirror_lm,
-    )  # fmt: skip
+    run = _Chain(epochs, q0, b, fe, isam, solver, o, mirror_lm)
     for k, ep in enumerate(epochs):
         try:
             run.epoch(k, ids[k] if oracle else None)  # type: ignore[index]
@@ -190,7 +149,7 @@ def _pass(
     return run, time.perf_counter() - t0
 
 
-def _estimate(run: _Chain, solver: Solver, name: str, o: _Options, t0: float) -> Estimate:
+def _estimate(run: _Chain, solver: Solver, name: str, o: GraphOptions, t0: float) -> Estimate:
     """Solve ``run``'s graph with ``solver``; the Estimate (run time since ``t0``)."""
     epochs, fe, isam = run.epochs, run.fe, run.isam
     online_marginals = run.online_marginals

@@ -147,21 +147,24 @@ def test_measurement_covariances_are_scaled_for_the_variants_that_associate() ->
 def test_isam2_batching_solves_the_same_graph() -> None:
     # graph.py's update_every / relinearize_skip: fewer iSAM2 updates, the same factors; the
     # smoothed poses agree with the update-per-epoch solution to well under the 0.05 m target
-    from roverslam.slam.graph import run_graph
+    from roverslam.slam.graph import GraphOptions, run_graph
 
     ds = open_gtsam("victoria_park", max_poses=600)
     epochs, ids = R.epochs_for(ds), R.file_ids(ds)
     q0, P0 = R.start_for(ds)
     noise = R.noise_for(ds, (1.0, 1.0))
-    kw = dict(online_marginals=False, association="oracle", ids=ids)
-    each = run_graph(epochs, q0, P0, noise, "isam2", **kw)
-    batched = run_graph(epochs, q0, P0, noise, "isam2", update_every=5, relinearize_skip=10, **kw)
+    o = GraphOptions("isam2", "oracle", online_marginals=False)
+    each = run_graph(epochs, q0, P0, noise, o, ids=ids)
+    o5 = GraphOptions(
+        "isam2", "oracle", online_marginals=False, update_every=5, relinearize_skip=10
+    )
+    batched = run_graph(epochs, q0, P0, noise, o5, ids=ids)
     assert np.max(np.hypot(*(each.poses[:, :2] - batched.poses[:, :2]).T)) < 0.03  # 0.013 m
     assert len(batched.landmark_xy) == len(each.landmark_xy) == ds.n_landmarks
     for a, b in zip(each.associations, batched.associations, strict=True):
         assert_array_equal(a, b)
     with pytest.raises(ValueError, match="update_every"):
-        run_graph(epochs, q0, P0, noise, "isam2", update_every=0, **kw)
+        GraphOptions(update_every=0)
 
 
 @pytest.mark.slow

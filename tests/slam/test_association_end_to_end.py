@@ -12,7 +12,7 @@ from roverslam.slam.association import Gating
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.ekf import EkfOptions, run_ekf
 from roverslam.slam.estimate import Epoch, EstimationError, epochs_from_frames
-from roverslam.slam.graph import run_graph
+from roverslam.slam.graph import GraphOptions, run_graph
 from roverslam.slam.motion import OdometryNoise
 
 from roverslam.synthetic import synthetic_dataset
@@ -29,10 +29,8 @@ def _estimate(name: str, epochs, q0, ids=None, gating: Gating | None = None):
     if family == "ekf":
         opt = EkfOptions(association=assoc, gating=gating)  # type: ignore[arg-type]
         return run_ekf(epochs, q0, P0, NOISE, opt, seed=3, ids=ids)
-    return run_graph(
-        epochs, q0, P0, NOISE, family, association=assoc, gating=gating, ids=ids,
-        online_marginals=False,
-    )  # fmt: skip
+    o = GraphOptions(family, assoc, gating, online_marginals=False)  # type: ignore[arg-type]
+    return run_graph(epochs, q0, P0, NOISE, o, ids=ids)
 
 
 @pytest.fixture(scope="module")
@@ -164,7 +162,7 @@ def test_a_singular_innovation_covariance_names_the_epoch(name) -> None:
         if name.startswith("ekf"):
             run_ekf(epochs, q0, np.zeros((3, 3)), noise, opt, ids=truth_ids(ds))
         else:
-            run_graph(epochs, q0, P0, noise, association="oracle", ids=truth_ids(ds))
+            run_graph(epochs, q0, P0, noise, GraphOptions(association="oracle"), ids=truth_ids(ds))
     if name == "ekf-oracle":  # inserted at epoch 0, first re-observed at epoch 1
         assert "epoch 1 (t = 60.000 s)" in str(e.value)
 

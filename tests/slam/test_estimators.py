@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -10,7 +12,7 @@ from roverslam.slam import metrics as M
 from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.ekf import EkfOptions, EkfSlam, run_ekf
 from roverslam.slam.estimate import Epoch, epochs_from_frames
-from roverslam.slam.graph import body_to_world, run_graph, world_to_body
+from roverslam.slam.graph import GraphOptions, body_to_world, run_graph, world_to_body
 from roverslam.slam.motion import OdometryNoise
 from scipy.stats import chi2
 
@@ -45,7 +47,7 @@ def _run(name: str, epochs, q0, ids):
         return run_dead_reckoning(epochs, q0, P0, NOISE)
     if name.startswith(("isam2", "lm")):
         solver, _, assoc = name.partition("-")
-        return run_graph(epochs, q0, P0, NOISE, solver, association=assoc or "jcbb", ids=ids)
+        return run_graph(epochs, q0, P0, NOISE, GraphOptions(solver, assoc or "jcbb"), ids=ids)
     return run_ekf(epochs, q0, P0, NOISE, EKF_OPTIONS[name], seed=1, ids=ids)
 
 
@@ -244,7 +246,7 @@ def test_landmark_walk_bounds_how_well_a_landmark_is_known() -> None:
 def test_graph_landmark_walk_is_a_chain_with_the_linear_smoothers_marginal(
     solver: str, update_every: int
 ) -> None:
-    """``run_graph(landmark_walk_m=...)``: a rock dead ahead (bearing 0), seen from a rover
+    """``GraphOptions(landmark_walk_m=...)``: a rock dead ahead (bearing 0), seen from a rover
     that stands still. Along x the problem is linear: poses x_k (prior sigma_0, between
     factors of ODOMETRY_FLOOR's 1 mm), the rock's variables l_k (a walk of sigma_w per
     re-observation) and ranges z_k = l_k - x_k. The last variable's x-variance is the
@@ -282,10 +284,8 @@ def test_graph_landmark_walk_is_a_chain_with_the_linear_smoothers_marginal(
         return float(np.linalg.inv(A)[-1, -1])
 
     for walk in (sw, 0.0):
-        est = run_graph(
-            epochs, np.zeros(3), P0, NOISE, solver, association="oracle", ids=ids,
-            landmark_walk_m=walk, update_every=update_every,
-        )  # fmt: skip
+        o = GraphOptions(solver, "oracle", landmark_walk_m=walk, update_every=update_every)
+        est = run_graph(epochs, np.zeros(3), P0, NOISE, o, ids=ids)
         assert est.notes["walk_variables"] == (n - 1 if walk else 0)
         assert_allclose(est.landmark_xy, [[10.0, 0.0]], atol=1e-9)
         assert est.landmark_cov[0, 0, 0] == pytest.approx(linear_variance(walk), rel=1e-4)
@@ -299,10 +299,10 @@ def test_one_front_end_pass_gives_isam2_and_lm_as_their_own_runs(loop, walk: flo
     from roverslam.slam.graph import run_isam2_and_lm
 
     ds, epochs, truth = loop
-    kw = {"association": "jcbb", "lm_init": "isam2", "landmark_walk_m": walk}
-    both = run_isam2_and_lm(epochs, truth[0], P0, NOISE, **kw)
+    o = GraphOptions(association="jcbb", lm_init="isam2", landmark_walk_m=walk)
+    both = run_isam2_and_lm(epochs, truth[0], P0, NOISE, o)
     for solver, est in zip(("isam2", "lm"), both, strict=True):
-        alone = run_graph(epochs, truth[0], P0, NOISE, solver, **kw)
+        alone = run_graph(epochs, truth[0], P0, NOISE, dataclasses.replace(o, solver=solver))
         assert est.notes["solver"] == solver
         assert np.array_equal(est.poses, alone.poses)
         assert np.array_equal(est.covariances, alone.covariances)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from roverslam.slam.estimate import epochs_from_frames
-from roverslam.slam.graph import run_graph
+from roverslam.slam.graph import GraphOptions, run_graph
 from roverslam.slam.motion import OdometryNoise
 
 from roverslam.synthetic import synthetic_dataset
@@ -27,10 +27,8 @@ def test_walk_variables_are_one_per_re_observation(short_traverse, walk_m: float
     first epoch goes on a new walk variable (none without the walk)."""
     ds, epochs, ids = short_traverse
     q0 = ds.groundtruth.planar[0]
-    est = run_graph(
-        epochs, q0, P0, OdometryNoise(), "isam2", association="oracle", ids=ids,
-        online_marginals=False, landmark_walk_m=walk_m,
-    )  # fmt: skip
+    o = GraphOptions("isam2", "oracle", online_marginals=False, landmark_walk_m=walk_m)
+    est = run_graph(epochs, q0, P0, OdometryNoise(), o, ids=ids)
     first: dict[int, int] = {}
     re_observations = 0
     for k, e in enumerate(ids):

@@ -1,0 +1,36 @@
+"""The landmark graphs' options (``run_graph`` in landmark.py), one object as ``EkfOptions``
+is the EKF's."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from ..association import Gating
+from .common import Solver
+from .frontend import DEFAULT_GATING, Association
+
+
+@dataclass(frozen=True)
+class GraphOptions:
+    """``run_graph``'s options, as ``EkfOptions`` are ``run_ekf``'s (module doc; chain.py for
+    the walk and the batching, frontend.py for the association). Raises ``ValueError`` on an
+    ``update_every`` or ``relinearize_skip`` below 1 or a negative ``landmark_walk_m``."""
+
+    solver: Solver = "isam2"  # run_isam2_and_lm runs both and ignores it
+    association: Association = "jcbb"
+    gating: Gating = DEFAULT_GATING
+    candidate_margin_m: float = 10.0  # [m] beyond the epoch's largest range: gate candidates
+    # LM's start: dead reckoning, or the iSAM2 solution of the same graph (for long runs,
+    # where dead reckoning is too far off for LM's local convergence)
+    lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning"
+    update_every: int = 1  # epochs per iSAM2 update (chain.py, "Batching")
+    relinearize_skip: int = 1  # iSAM2's relinearisation check every that many updates
+    landmark_walk_m: float = 0.0  # [m] per axis and re-observation (chain.py)
+    online_marginals: bool = True  # the online pose's marginal at every epoch
+
+    def __post_init__(self) -> None:
+        if self.update_every < 1 or self.relinearize_skip < 1:
+            raise ValueError("update_every and relinearize_skip must be >= 1")
+        if not self.landmark_walk_m >= 0.0:
+            raise ValueError(f"landmark_walk_m must be >= 0, got {self.landmark_walk_m}")

@@ -1,0 +1,98 @@
+"""A slip table: the rover's expected longitudinal slip, and its spread, against slope angle.
+
+A plain record, so that the estimators and the planner can take a slip prediction without
+knowing where it came from (``sim/slip_prediction.py`` computes one from the rover's own
+terramechanics on a soil). The slope angle is the ground's inclination along the direction of
+travel, positive uphill; the slip is the paper's Eq. (5) in driving, s = 1 - V / (Omega R_w),
+negative when braking downhill.
+
+Between grid points the mean and the spread are interpolated linearly; outside the grid they
+take the end values. Past ``immobile_rad`` uphill the rover cannot climb: ``predict`` gives the
+table's last climbable mean there (a planner reads ``climbable`` instead).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import DatasetError
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class SlipTable:
+    """Steady slip against slope angle on one soil, for one vehicle."""
+
+    slope_rad: Array  # (K,) [rad] grid of slope angles along the travel, increasing, uphill > 0
+    mean: Array  # (K,) expected steady slip at each angle (Eq. 5, fraction of wheel distance)
+    std: Array  # (K,) its spread (one sigma, fraction)
+    immobile_rad: float  # [rad] the smallest uphill angle the rover cannot climb (inf: none)
+    soil: str = ""  # the soil's name
+    source: str = ""  # how the table was made (model, parameters)
+    meta: dict[str, Any] = field(default_factory=dict, compare=False)  # build parameters
+
+    def __post_init__(self) -> None:
+        s, m, d = (np.asarray(a, dtype=np.float64) for a in (self.slope_rad, self.mean, self.std))
+        if s.ndim != 1 or len(s) < 2 or m.shape != s.shape or d.shape != s.shape:
+            raise DatasetError("slip table: slope_rad, mean and std must be (K,), K >= 2")
+        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(m)) and np.all(np.isfinite(d))):
+            raise DatasetError("slip table: non-finite slope, mean or std")
+        if np.any(np.diff(s) <= 0.0):
+            raise DatasetError("slip table: slope_rad must increase strictly")
+        if np.any(d < 0.0):
+            raise DatasetError("slip table: std must be >= 0")
+        if math.isnan(self.immobile_rad):
+            raise DatasetError("slip table: immobile_rad is NaN")
+        for name, a in (("slope_rad", s), ("mean", m), ("std", d)):
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    def predict(self, slope_rad: float | Array) -> tuple[Any, Any]:
+        """Expected slip and its spread (one sigma) at ``slope_rad`` [rad] (scalar or array),
+        linear between grid points, the end values outside the grid."""
+        x = np.asarray(slope_rad, dtype=np.float64)
+        mean = np.interp(x, self.slope_rad, self.mean)
+        std = np.interp(x, self.slope_rad, self.std)
+        if mean.ndim == 0:
+            return float(mean), float(std)
+        return mean, std
+
+    def climbable(self, slope_rad: float | Array) -> Any:
+        """True where the rover can climb ``slope_rad`` [rad] (below ``immobile_rad``)."""
+        return np.asarray(slope_rad) < self.immobile_rad
+
+    def to_json(self) -> dict[str, Any]:
+        """The table as JSON-ready data (angles in degrees, the inverse of ``from_json``)."""
+        return {
+            "soil": self.soil,
+            "source": self.source,
+            "slope_deg": np.rad2deg(self.slope_rad).tolist(),
+            "mean": self.mean.tolist(),
+            "std": self.std.tolist(),
+            "immobile_deg": float(np.rad2deg(self.immobile_rad)),
+            "meta": dict(self.meta),
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> SlipTable:
+        """A table from ``to_json``'s data; DatasetError naming the key that is missing."""
+        try:
+            return cls(
+                slope_rad=np.deg2rad(np.asarray(data["slope_deg"], dtype=np.float64)),
+                mean=np.asarray(data["mean"], dtype=np.float64),
+                std=np.asarray(data["std"], dtype=np.float64),
+                immobile_rad=float(np.deg2rad(float(data["immobile_deg"]))),
+                soil=str(data.get("soil", "")),
+                source=str(data.get("source", "")),
+                meta=dict(data.get("meta", {})),
+            )
+        except KeyError as e:
+            raise DatasetError(f"slip table: missing key {e.args[0]!r}") from e
+        except (TypeError, ValueError) as e:
+            raise DatasetError(f"slip table: {e}") from e

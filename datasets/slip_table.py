@@ -7,7 +7,7 @@ travel, positive uphill; the slip is the paper's Eq. (5) in driving, s = 1 - V /
 negative when braking downhill.
 
 Between grid points the mean and the spread are interpolated linearly; outside the grid they
-take the end values. Past ``immobile_rad`` uphill the rover cannot climb: ``predict`` gives the
+take the end values. Past ``immobile_rad`` uphill the rover cannot climb: ``lookup`` gives the
 table's last climbable mean there (a planner reads ``climbable`` instead).
 """
 
@@ -53,7 +53,7 @@ class SlipTable:
             a.setflags(write=False)
             object.__setattr__(self, name, a)
 
-    def predict(self, slope_rad: float | Array) -> tuple[Any, Any]:
+    def lookup(self, slope_rad: float | Array) -> tuple[Any, Any]:
         """Expected slip and its spread (one sigma) at ``slope_rad`` [rad] (scalar or array),
         linear between grid points, the end values outside the grid."""
         x = np.asarray(slope_rad, dtype=np.float64)

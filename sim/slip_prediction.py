@@ -18,7 +18,7 @@ quadrature (``_spread``):
   turns' transients, the relief under the six wheels, rocks), a constant.
 
 A table is computed once per soil, vehicle and parameters and memoised (``slip_table``); a
-query is an interpolation (``datasets.slip_table.SlipTable.predict``), never a simulation.
+query is an interpolation (``datasets.slip_table.SlipTable.lookup``), never a simulation.
 """
 
 from __future__ import annotations
@@ -164,6 +164,10 @@ def slip_table(
     key = (json.dumps(models, sort_keys=True), tuple(grid_deg), tilt_sigma_deg, floor_sigma)
     if key not in _CACHE:
         _CACHE[key] = build_slip_table(
-            scenario, soil, grid_deg=grid_deg, tilt_sigma_deg=tilt_sigma_deg, floor_sigma=floor_sigma
+            scenario,
+            soil,
+            grid_deg=grid_deg,
+            tilt_sigma_deg=tilt_sigma_deg,
+            floor_sigma=floor_sigma,
         )
     return _CACHE[key]

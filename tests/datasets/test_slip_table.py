@@ -21,12 +21,12 @@ def _table() -> SlipTable:
     )
 
 
-def test_predict_interpolates_linearly_and_holds_the_ends() -> None:
+def test_lookup_interpolates_linearly_and_holds_the_ends() -> None:
     t = _table()
-    assert t.predict(np.deg2rad(5.0)) == pytest.approx((0.09, 0.035), abs=1e-12)
-    assert t.predict(np.deg2rad(-40.0)) == pytest.approx((-0.05, 0.03), abs=1e-12)
-    assert t.predict(np.deg2rad(40.0)) == pytest.approx((1.0, 0.05), abs=1e-12)
-    m, s = t.predict(np.deg2rad([0.0, 10.0]))
+    assert t.lookup(np.deg2rad(5.0)) == pytest.approx((0.09, 0.035), abs=1e-12)
+    assert t.lookup(np.deg2rad(-40.0)) == pytest.approx((-0.05, 0.03), abs=1e-12)
+    assert t.lookup(np.deg2rad(40.0)) == pytest.approx((1.0, 0.05), abs=1e-12)
+    m, s = t.lookup(np.deg2rad([0.0, 10.0]))
     assert_allclose(m, [0.03, 0.15], atol=1e-12)
     assert_allclose(s, [0.03, 0.04], atol=1e-12)
 

@@ -27,12 +27,12 @@ def drift():
 @pytest.mark.slow
 def test_drift_table_gives_the_slope_commands_slip_and_the_papers(drift) -> None:
     # paper Sec. II.B, Fig. 2(b): slip 0.71 on the 21 deg drift slope, immobilised above it
-    mean, std = drift.predict(math.radians(21.0))
+    mean, std = drift.lookup(math.radians(21.0))
     assert mean == pytest.approx(0.71, abs=0.08)
     # our model's own value, as `roverslam slope --soil drift --slope 21 --steer 0` gives it
     assert mean == pytest.approx(steady_uphill_slip(SC, "drift", 21.0), abs=1e-12)
     assert 21.0 < math.degrees(drift.immobile_rad) < 23.0  # test_vehicle: climbs 20, stalls 23
-    assert drift.predict(math.radians(25.0))[0] == STALLED
+    assert drift.lookup(math.radians(25.0))[0] == STALLED
     assert not drift.climbable(math.radians(22.0))
 
 
@@ -40,7 +40,7 @@ def test_drift_table_gives_the_slope_commands_slip_and_the_papers(drift) -> None
 def test_mixed_table_at_26_deg() -> None:
     # paper Fig. 2(d): slip 0.70 on the 26 deg mixed slope; stalls before 28 deg
     t = slip_table(SC, "mixed")
-    assert t.predict(math.radians(26.0))[0] == pytest.approx(0.70, abs=0.08)
+    assert t.lookup(math.radians(26.0))[0] == pytest.approx(0.70, abs=0.08)
     assert 26.0 < math.degrees(t.immobile_rad) < 28.0
 
 
@@ -49,8 +49,8 @@ def test_slip_rises_with_slope_and_brakes_downhill(drift) -> None:
     deg = np.rad2deg(drift.slope_rad)
     climb = drift.mean[(deg >= -20.0) & (deg < 20.0)]
     assert np.all(np.diff(climb) > 0.0)  # monotone over the climbable range
-    assert drift.predict(math.radians(-10.0))[0] < 0.0  # braking slip downhill
-    assert drift.predict(0.0)[0] == pytest.approx(steady_slip(SC, "drift", 0.0), abs=1e-12)
+    assert drift.lookup(math.radians(-10.0))[0] < 0.0  # braking slip downhill
+    assert drift.lookup(0.0)[0] == pytest.approx(steady_slip(SC, "drift", 0.0), abs=1e-12)
 
 
 @pytest.mark.slow

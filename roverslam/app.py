@@ -4,7 +4,8 @@
   message on stderr and exit 2, never a traceback. Anything else that escapes a command is
   an internal error: ``error: <type>: <message>`` and exit 1 (``-v`` prints the traceback);
   Ctrl-C exits 130 with one line.
-- Help texts are plain text (no Rich markup), so units in brackets (``[deg]``) show.
+- Help texts are plain text (no Rich markup, no RST), so units in brackets (``[deg]``) show;
+  at any width the help column stays readable (roverslam/help_text.py).
 - ``--json`` prints the command's figures as one JSON object on stdout; logs go to stderr.
 - Heavy imports (Open3D, GTSAM, KISS-ICP, matplotlib) happen inside the commands.
 """
@@ -22,9 +23,9 @@ from typing import Any
 import click
 import numpy as np
 import typer
-from typer.core import TyperGroup
 
 from roverslam.datasets.errors import RoverslamError
+from roverslam.help_text import HelpGroup, install
 
 log = logging.getLogger("roverslam")
 
@@ -45,9 +46,14 @@ _CLICK_FLOW = (
 )
 
 
-class _ErrorMappingGroup(TyperGroup):
+class _ErrorMappingGroup(HelpGroup):
     """Maps library errors to exit code 2 with the message only, and any other exception to
-    exit 1 with its type and message (the traceback with ``-v``); also under CliRunner."""
+    exit 1 with its type and message (the traceback with ``-v``); also under CliRunner. Every
+    command under it formats its help as roverslam/help_text.py says."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        install(self)
 
     def make_context(self, info_name: Any, args: Any, parent: Any = None, **extra: Any) -> Any:
         # help as wide as the terminal (COLUMNS, else the tty's), as Rich's was

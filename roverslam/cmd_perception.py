@@ -37,8 +37,8 @@ def render(
     json_: bool = JSON_OPT,
 ) -> None:
     """Render one LIDAR scan; write scan.ply, scan.pcd, undistorted.ply and range_image.png.
-    ``--at`` must lie in the traverse: [0, arrival] on the straight line, [0, end] with
-    ``--traverse``."""
+    --at must lie in the traverse: [0, arrival] on the straight line, [0, end] with
+    --traverse."""
     from roverslam.datasets.config import load_scenario
     from roverslam.datasets.errors import DatasetError
 

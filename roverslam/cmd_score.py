@@ -54,7 +54,7 @@ MAP_OPT = typer.Option(
     [],
     "--map",
     help="NAME=FILE: the map of trajectory NAME, CSV with a header x,y or x,y,z "
-    "(optionally then cxx,cxy,cyy, in m^2); gives map_rmse_m.",
+    "(optionally then cxx,cxy,cyy, in m^2); gives map_rmse_m. Repeatable.",
 )
 FORMAT_OPT = typer.Option(
     "auto", "--format", help="tum | kitti | auto (by the column count); bags are found alone."

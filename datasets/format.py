@@ -1,28 +1,4 @@
-"""The roverslam dataset folder: a layout a user can read without our code.
-
-    scenario.yaml          the resolved, validated scenario (datasets/config.py)
-    manifest.json          format version, package versions, root seed, config hash, and the
-                           size and SHA-256 of every other file; ``complete`` is false while
-                           ``generate`` runs; ``point_files`` false for a folder written
-                           without the three point files below (no scans, no point labels:
-                           what a Monte Carlo sweep that only reads observations needs)
-    velodyne/NNNNNN.bin    KITTI scans: float32 x, y, z [m], intensity, LIDAR frame
-    labels/NNNNNN.label    truth: SemanticKITTI labels, 72 ground, 99 rock | rock id << 16
-    rings/NNNNNN.bin       per point uint16 beam index, float32 firing time after the scan [s]
-    poses.txt              KITTI 3x4 LIDAR poses T_lidar0_lidar(k), relative to the first scan
-    calib.txt              KITTI devkit keys, the LIDAR as camera 0: ``P0:``-``P3:`` a nominal
-                           stereo pair (no camera is simulated), ``Tr:`` the identity (so
-                           poses.txt are the LIDAR poses to every KITTI reader), and
-                           ``Tr_base_lidar:`` the mount T_base_lidar (3x4); see datasets/tables.py
-    times.txt              scan times [s], one per frame
-    groundtruth.tum        true T_world_base at the scan times, TUM format, seconds
-    odometry.csv, imu.csv  wheel odometry (t, dt, distance) and IMU yaw, roll, pitch, every
-                           sample (the first, dt = 0 at t = 0, is the IMU's reference reading)
-    landmarks.csv          true rock centres and radii (datasets/site_io.py)
-    observations.csv       extracted and ideal range/bearing with covariances, per frame
-    observation_ids.csv    truth: the rock id of each observations.csv row (empty: clutter)
-    slip.csv               truth: the wheels' mean longitudinal slip per frame (Eq. 5)
-    README.md              the dataset card (datasets/card.py)
+"""Writing a roverslam dataset folder (its layout: ``datasets/layout.py``).
 
 Writing is crash-safe: each file goes to a temporary name and is renamed when complete
 (``io.atomic_write_bytes``); a frame is done when its marker ``.partial/NNNNNN.json`` (its
@@ -36,125 +12,57 @@ frames finish in.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
-import re
 from collections.abc import Iterable
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import tables, validate
+from . import tables
 from .config import Scenario, dump_yaml
 from .dataset import Frame
 from .errors import DatasetError
 from .geometry import invert
 from .io import (
-    Marker,
     atomic_write_bytes,
     clear_output,
     foreign_entries,
     inspect_output,
     names_of,
-    path_inside,
     prepare_output,
+)
+from .layout import (
+    DATASET_ENTRIES,
+    DATASET_MARKER,
+    DEPENDENCIES,
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    FRAME_DIRS,
+    MANIFEST,
+    OPTIONAL_FILES,
+    PARTIAL,
+    PARTIAL_ENTRIES,
+    TEXT_FILES,
+    frame_files,
+    frame_name,
+    versions,
+)
+from .manifest import (
+    check_file,
+    file_table,
+    has_point_files,
+    read_manifest,
+    read_marker,
+    sha256_file,
+    started_with_point_files,
 )
 from .records import FrameTruth, Landmark, OdometryStep, RangeBearing, Scan, Trajectory
 from .scan_io import labels_bytes, rings_bytes, velodyne_bytes
 from .site_io import landmarks_csv
 
 log = logging.getLogger(__name__)
-FORMAT_NAME = "roverslam-dataset"
-FORMAT_VERSION = "2.0"  # 2.0: the truth stream apart (observation_ids.csv), IMU roll/pitch
-MANIFEST = "manifest.json"
-PARTIAL = ".partial"
-FRAME_DIRS = {"velodyne": ".bin", "labels": ".label", "rings": ".bin"}
-OPTIONAL_FILES = ("slip.csv",)  # written always; read when listed (2.0 folders made before it)
-TEXT_FILES = (
-    "scenario.yaml",
-    "poses.txt",
-    "calib.txt",
-    "times.txt",
-    "groundtruth.tum",
-    "odometry.csv",
-    "imu.csv",
-    "landmarks.csv",
-    "observations.csv",
-    "observation_ids.csv",
-    "slip.csv",
-    "README.md",
-)
-_NNNNNN = "[0-9]" * 6
-# what a dataset folder holds: all ``DatasetWriter`` writes, and all ``--force`` may remove
-DATASET_ENTRIES = (
-    MANIFEST,
-    *TEXT_FILES,
-    *(p for d, ext in FRAME_DIRS.items() for p in (f"{d}/", f"{d}/{_NNNNNN}{ext}")),
-    f"{PARTIAL}/",
-    f"{PARTIAL}/{_NNNNNN}.json",
-)
-PARTIAL_ENTRIES = (f"{_NNNNNN}.json",)
-
-
-def _is_our_manifest(data: bytes) -> bool:
-    head = json.loads(data)
-    return isinstance(head, dict) and head.get("format") == FORMAT_NAME
-
-
-DATASET_MARKER = Marker(MANIFEST, _is_our_manifest)  # proves roverslam wrote the folder
-
-# Every installed package that shapes what a dataset or a result holds, its version recorded in
-# each manifest: the arrays (numpy, scipy), the ray casting (open3d), the meshes (trimesh), the
-# terramechanics kernels (numba), the config (pydantic, pyyaml), the rosbag export (rosbags),
-# and the estimators whose output the bench writes beside it (gtsam, kiss-icp).
-DEPENDENCIES = (
-    "numpy",
-    "scipy",
-    "open3d",
-    "trimesh",
-    "numba",
-    "pydantic",
-    "pyyaml",
-    "rosbags",
-    "gtsam",
-    "kiss-icp",
-)
-
-
-def frame_name(index: int) -> str:
-    return f"{index:06d}"
-
-
-def frame_files(index: int) -> list[str]:
-    """Relative paths of frame ``index``'s point files."""
-    return [f"{d}/{frame_name(index)}{ext}" for d, ext in FRAME_DIRS.items()]
-
-
-def versions() -> dict[str, str]:
-    """Installed versions of roverslam and the libraries that shape its output."""
-    out = {}
-    for pkg in ("roverslam", *DEPENDENCIES):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    try:
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing") from None
-    except OSError as err:
-        raise DatasetError(f"{path}: cannot read: {err.strerror}") from None
-    return h.hexdigest()
 
 
 def _rb_list(zs: Iterable[RangeBearing]) -> list[list[Any]]:
@@ -451,15 +359,6 @@ def write_scan_files(out: Path, index: int, scan: Scan, labels: np.ndarray) -> N
         atomic_write_bytes(Path(out) / rel, data)
 
 
-def file_table(root: Path, names: list[str]) -> dict[str, dict[str, Any]]:
-    """{relative path: {"bytes", "sha256"}} for the named files under ``root``."""
-    out = {}
-    for name in names:
-        path = Path(root) / name
-        out[name] = {"bytes": path.stat().st_size, "sha256": sha256_file(path)}
-    return out
-
-
 def _json(obj: Any) -> bytes:
     return (json.dumps(obj, indent=1, sort_keys=False) + "\n").encode()
 
@@ -505,152 +404,30 @@ def write_dataset(
 # --- reading ---------------------------------------------------------------------------------
 
 
-def read_manifest(root: Path) -> dict[str, Any]:
-    """The manifest of a complete dataset; DatasetError naming the file otherwise, and naming
-    any file entry that leaves ``root`` (``io.path_inside``)."""
-    path = Path(root) / MANIFEST
-    if path.is_symlink():
-        path_inside(root, MANIFEST, source=path)  # a link within the folder is read
-    if not path.exists() and not path.is_symlink():
-        raise DatasetError(f"{path}: missing (not a roverslam dataset folder?)")
-    manifest = _read_json(path)
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_NAME:
-        raise DatasetError(f"{path}: not a {FORMAT_NAME} manifest")
-    major = str(manifest.get("format_version", "0")).split(".")[0]
-    if major != FORMAT_VERSION.split(".")[0]:
-        raise DatasetError(
-            f"{path}: format version {manifest.get('format_version')} is not readable by this "
-            f"roverslam (reads {FORMAT_VERSION})"
-        )
-    if not manifest.get("complete"):
-        raise DatasetError(
-            f"{path}: the dataset is incomplete (generation was interrupted); run the same "
-            "`roverslam generate` again to resume it"
-        )
-    files = manifest.get("files")
-    if not isinstance(files, dict) or not all(
-        isinstance(v, dict) and {"bytes", "sha256"} <= v.keys() for v in files.values()
-    ):
-        raise DatasetError(f"{path}: corrupt (no valid file table)")
-    for name, entry in files.items():
-        if not validate.is_count(entry["bytes"]):
-            raise DatasetError(
-                f"{path}: corrupt (files.{name[:80]}.bytes is {_short(entry['bytes'])}, not a "
-                "byte count)"
-            )
-        if not (isinstance(entry["sha256"], str) and _SHA256.fullmatch(entry["sha256"])):
-            raise DatasetError(
-                f"{path}: corrupt (files.{name[:80]}.sha256 is not 64 hexadecimal digits)"
-            )
-    if "n_frames" in manifest and not validate.is_count(manifest["n_frames"]):
-        raise DatasetError(
-            f"{path}: corrupt (n_frames is {_short(manifest['n_frames'])}, not a count)"
-        )
-    for name in files:
-        path_inside(root, name, source=path)
-    absent = [name for name in TEXT_FILES if name not in files and name not in OPTIONAL_FILES]
-    if absent:
-        raise DatasetError(f"{path}: lists no entry for {', '.join(absent)}")
-    if not isinstance(manifest.get("point_files", True), bool):
-        raise DatasetError(f"{path}: corrupt (point_files is not true or false)")
-    return manifest
-
-
-_SHA256 = re.compile(r"[0-9a-f]{64}")
-
-
-def _short(value: object) -> str:
-    """``repr(value)`` cut to 40 characters (a corrupt file's value in a message)."""
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _read_json(path: Path) -> Any:
-    """A JSON file of at most ``validate.MAX_JSON_BYTES`` (a regular file, UTF-8) nested at
-    most 64 deep; DatasetError naming it otherwise."""
-    text = validate.read_text_file(path, validate.MAX_JSON_BYTES)
-    try:
-        data = json.loads(text)
-    except ValueError as err:
-        raise DatasetError(f"{path}: corrupt (not valid JSON: {str(err)[:80]})") from None
-    except RecursionError:
-        raise DatasetError(f"{path}: corrupt (JSON nested too deeply)") from None
-    if not validate.json_depth_ok(data):
-        raise DatasetError(f"{path}: corrupt (JSON nested too deeply)")
-    return data
-
-
-def _marker_rows(rows: Any) -> bool:
-    return isinstance(rows, list) and all(
-        isinstance(r, list) and len(r) == 7 and all(validate.finite_number(v) for v in r)
-        for r in rows
-    )
-
-
-def _marker_ids(ids: Any, n: int) -> bool:
-    return (
-        isinstance(ids, list)
-        and len(ids) == n
-        and all(i is None or validate.is_count(i) for i in ids)
-    )
-
-
-def read_marker(path: Path) -> dict[str, Any] | None:
-    """A frame's resume marker ``.partial/NNNNNN.json``, checked whole: its ``index`` that of
-    its name, its observations rows of 7 finite numbers (t, range, bearing, covariance), their
-    ids as many as they (ints or null), ``points`` a count or null, ``slip`` a number or null.
-    A damaged marker gives None with a warning naming it (the frame is then made again)."""
-    path = Path(path)
-    try:
-        index = int(path.stem) if re.fullmatch(r"\d{6}", path.stem) else None
-        rec = _read_json(path) if index is not None else None
-    except DatasetError as err:
-        log.warning("%s; the frame is made again", err)
-        return None
-    ok = (
-        isinstance(rec, dict)
-        and validate.is_count(rec.get("index"))
-        and rec["index"] == index
-        and _marker_rows(rec.get("observations"))
-        and _marker_rows(rec.get("ideal_observations"))
-        and _marker_ids(rec.get("observation_ids"), len(rec["observations"]))
-        and _marker_ids(rec.get("ideal_observation_ids"), len(rec["ideal_observations"]))
-        and (rec.get("points") is None or validate.is_count(rec.get("points")))
-        and (rec.get("slip") is None or validate.finite_number(rec.get("slip")))
-    )
-    if not ok:
-        log.warning("%s: damaged resume marker; the frame is made again", path)
-        return None
-    return rec
-
-
-def started_with_point_files(root: Path) -> bool:
-    """Whether ``root`` holds an unfinished dataset whose run writes point files (a resumed
-    run must keep to that); False when it holds none."""
-    try:
-        head = json.loads((Path(root) / MANIFEST).read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(head, dict) and not head.get("complete") and has_point_files(head)
-
-
-def has_point_files(manifest: dict[str, Any]) -> bool:
-    """Whether the dataset holds its scans (velodyne/labels/rings); absent in folders written
-    before the key existed, which always do."""
-    return bool(manifest.get("point_files", True))
-
-
-def check_file(root: Path, name: str, entry: dict[str, Any], *, hash_it: bool) -> None:
-    """Missing, truncated or corrupt (checksum mismatch) files raise DatasetError naming them;
-    so does ``name`` leaving ``root`` (absolute, ``..``, a link out: ``io.path_inside``)."""
-    path = path_inside(root, name, source=Path(root) / MANIFEST)
-    try:
-        size = path.stat().st_size
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing (listed in {MANIFEST})") from None
-    if size < entry["bytes"]:
-        raise DatasetError(f"{path}: truncated ({size} bytes, expected {entry['bytes']})")
-    if size != entry["bytes"]:
-        raise DatasetError(f"{path}: corrupt ({size} bytes, expected {entry['bytes']})")
-    if hash_it and sha256_file(path) != entry["sha256"]:
-        raise DatasetError(f"{path}: corrupt (SHA-256 does not match {MANIFEST})")
+__all__ = [
+    "DATASET_ENTRIES",
+    "DATASET_MARKER",
+    "DEPENDENCIES",
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "FRAME_DIRS",
+    "MANIFEST",
+    "OPTIONAL_FILES",
+    "PARTIAL",
+    "PARTIAL_ENTRIES",
+    "TEXT_FILES",
+    "DatasetWriter",
+    "check_file",
+    "file_table",
+    "frame_files",
+    "frame_name",
+    "has_point_files",
+    "read_manifest",
+    "read_marker",
+    "sha256_file",
+    "started_with_point_files",
+    "versions",
+    "write_dataset",
+    "write_frame_files",
+    "write_scan_files",
+]

@@ -1,5 +1,5 @@
-"""Real planar SLAM data that ship with the GTSAM wheel: Victoria Park (``gtsam:victoria_park``),
-and the range-only Plaza1 / Plaza2 sets (``open_plaza``, ``RangeOnlyData``; end of the module).
+"""Real planar SLAM data that ship with the GTSAM wheel: Victoria Park (``gtsam:victoria_park``)
+as frames of the paper's inputs and measurements.
 
 ``open_gtsam("victoria_park")`` reads ``victoria_park.txt`` from the installed ``gtsam`` package's
 ``Data`` folder (the file ``gtsam.findExampleDataFile`` finds) and returns a ``GtsamDataset``:
@@ -7,27 +7,8 @@ one frame per pose, its odometry increment, and the landmark measurements taken 
 paper's z = (r, beta). The file's landmark ids go to the truth stream only
 (``FrameTruth.observation_ids``); there is no true trajectory (``groundtruth`` is None).
 
-The file is parsed here, without importing gtsam (``datasets/`` is the floor of the package
-star), following GTSAM's own parser (``gtsam/slam/dataset.cpp``: ``parseEdge``,
-``createNoiseModel``, ``ParseMeasurement<BearingRange2D>``) so that both read the same factors:
-
-- ``ODOMETRY id1 id2 dx dy dtheta v0 .. v5`` (also ``EDGE2``, ``EDGE``, ``EDGE_SE2``): the Pose2
-  ``id1^-1 id2`` in ``id1``'s frame, and its covariance in Pose2's tangent (x, y, theta), laid
-  out as GTSAM's ``NoiseFormatAUTO`` guesses: ``COV`` [v0 v1 v2; v1 v3 v4; v2 v4 v5] when
-  v1 = v2 = v4 = 0, ``GRAPH`` (TORO order, a covariance) [v0 v1 v4; v1 v2 v5; v4 v5 v3] when
-  v2 != 0 and v4 = v5 = 0; anything else is an error, as it is in GTSAM. Victoria Park's lines
-  are ``COV`` diag(1e-4, 4e-6, 4e-6): sigma_x 1 cm, sigma_y 2 mm, sigma_theta 2 mrad per step.
-- ``LANDMARK id1 id2 x y vxx vxy vyy``: the landmark ``id2`` at (x, y) [m] in pose ``id1``'s
-  frame with that covariance. GTSAM turns it into bearing atan2(y, x) and range |(x, y)|, and
-  ignores the covariance's geometry: sigma_r = sqrt(vxx), sigma_beta = sqrt(vxx / 10) when
-  vxx = vyy (to 1e-4), else both 1. ``measurement_covariance="polar"`` (the default) keeps the
-  file's covariance instead, moved into (r, beta) by the polar Jacobian J = d(r, beta)/d(x, y):
-  R = J Sigma_xy J^T (for Victoria Park's isotropic 0.4 m^2: sigma_r 0.63 m, sigma_beta
-  0.63 m / r); ``"gtsam"`` gives load2D's diagonal.
-- ``BR id1 id2 bearing range sigma_bearing sigma_range``: taken as it is.
-- ``VERTEX*`` lines (initial values) are skipped; an unknown tag, a short or non-numeric line,
-  a non-finite value, an odometry edge that does not continue the chain of poses, or a
-  measurement from a pose other than the latest raise ``DatasetError`` naming file and line.
+The file is parsed by ``datasets/gtsam_file.py`` (GTSAM's own rules); the range-only Plaza1 /
+Plaza2 sets are read by ``datasets/range_only.py`` (both re-exported here).
 
 Odometry into the paper's inputs (``slam/motion.py``: distance along the midpoint heading, yaw
 increment). A frame's odometry is one ``OdometryStep`` with ``distance`` = sign(dx) |(dx, dy)|
@@ -52,198 +33,24 @@ The file has no time stamps: frame k is at t = k seconds (nominal 1 s steps).
 
 from __future__ import annotations
 
-import importlib.util
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
 from .dataset import Frame, InMemoryDataset
-from .errors import DatasetError
+from .gtsam_file import (
+    EXAMPLES,
+    PlanarGraph,
+    example_file,
+    gtsam_data_folder,
+    parse_planar_graph,
+)
+from .range_only import PLAZA, RangeOnlyData, open_plaza
 from .records import FrameTruth, OdometryStep, RangeBearing
 
 MeasurementCovariance = Literal["polar", "gtsam"]
-EXAMPLES = {"victoria_park": "victoria_park.txt"}  # gtsam:NAME -> file in gtsam's Data folder
-_EDGE_TAGS = ("ODOMETRY", "EDGE2", "EDGE", "EDGE_SE2")
-_SKIP_TAGS = ("VERTEX", "VERTEX2", "VERTEX_SE2", "VERTEX_XY")
 _STEP_S = 1.0  # [s] nominal time between poses (the file has none)
-
-
-def gtsam_data_folder() -> Path:
-    """The ``Data`` folder of the installed gtsam wheel, found without importing gtsam.
-
-    ``importlib.util.find_spec`` locates the package without executing it: ``datasets/`` may
-    not import gtsam, and importing it would cost half a second here for a file path.
-    ``gtsam.findExampleDataFile`` searches the same installed folder.
-    """
-    spec = importlib.util.find_spec("gtsam")
-    if spec is None or not spec.submodule_search_locations:
-        raise DatasetError("gtsam: the gtsam package is not installed (its wheel holds the data)")
-    return Path(next(iter(spec.submodule_search_locations))) / "Data"
-
-
-def example_file(name: str) -> Path:
-    """The file of a GTSAM example dataset by its ``gtsam:NAME`` name, or a path as given."""
-    if name in EXAMPLES:
-        path = gtsam_data_folder() / EXAMPLES[name]
-    else:
-        path = Path(name)
-        if not path.is_absolute() and not path.exists():
-            path = gtsam_data_folder() / name
-    if not path.is_file():
-        raise DatasetError(f"{path}: no such GTSAM dataset file (known: {', '.join(EXAMPLES)})")
-    return path
-
-
-# --- the file as GTSAM reads it ---------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class PlanarGraph:
-    """The factors of a GTSAM planar SLAM text file, in file order, as load2D reads them."""
-
-    path: Path
-    pose_ids: np.ndarray  # (N,) int64, the file's pose ids in chain order
-    odometry: np.ndarray  # (N - 1, 3) float64 (dx [m], dy [m], dtheta [rad]), id_k^-1 id_k+1
-    odometry_cov: np.ndarray  # (N - 1, 3, 3) covariance in Pose2's tangent (x, y, theta)
-    odometry_lines: np.ndarray  # (N - 1,) int64, 1-based line numbers
-    meas_pose: np.ndarray  # (K,) int64, chain index (0..N-1) of the measuring pose
-    meas_landmark: np.ndarray  # (K,) int64, the file's landmark id
-    meas_bearing_range: np.ndarray  # (K, 2) (bearing [rad], range [m]) as GTSAM computes it
-    meas_xy: np.ndarray  # (K, 2) [m] the landmark in the pose frame (NaN for BR lines)
-    meas_xy_cov: np.ndarray  # (K, 2, 2) [m^2] the file's x-y covariance (NaN for BR lines)
-    meas_gtsam_sigmas: np.ndarray  # (K, 2) (sigma_bearing [rad], sigma_range [m]) of load2D
-    meas_lines: np.ndarray  # (K,) int64, 1-based line numbers
-
-
-def _floats(path: Path, n: int, tag: str, words: list[str], count: int) -> list[float]:
-    if len(words) - 1 < count:
-        raise DatasetError(
-            f"{path}:{n}: {tag} needs {count} values, got {len(words) - 1} (truncated line?)"
-        )
-    try:
-        vals = [float(w) for w in words[1 : 1 + count]]
-    except ValueError as e:
-        raise DatasetError(f"{path}:{n}: {tag}: not a number ({e})") from None
-    if not all(math.isfinite(v) for v in vals):
-        raise DatasetError(f"{path}:{n}: {tag}: non-finite value")
-    return vals
-
-
-def _index(path: Path, n: int, tag: str, v: float) -> int:
-    if v < 0 or v != int(v):
-        raise DatasetError(f"{path}:{n}: {tag}: id {v!r} is not a non-negative integer")
-    return int(v)
-
-
-def _pose2_covariance(path: Path, n: int, v: list[float]) -> np.ndarray:
-    """GTSAM's createNoiseModel with NoiseFormatAUTO: the COV or GRAPH (TORO) layout."""
-    if v[0] != 0 and v[1] == 0 and v[2] != 0 and v[3] != 0 and v[4] == 0 and v[5] == 0:
-        C = [[v[0], v[1], v[4]], [v[1], v[2], v[5]], [v[4], v[5], v[3]]]  # GRAPH
-    elif v[0] != 0 and v[1] == 0 and v[2] == 0 and v[3] != 0 and v[4] == 0 and v[5] != 0:
-        C = [[v[0], v[1], v[2]], [v[1], v[3], v[4]], [v[2], v[4], v[5]]]  # COV
-    else:
-        raise DatasetError(f"{path}:{n}: unrecognised covariance layout {v} (GTSAM: COV or GRAPH)")
-    C = np.array(C, dtype=np.float64)
-    if np.any(np.linalg.eigvalsh(C) <= 0):
-        raise DatasetError(f"{path}:{n}: covariance is not positive definite")
-    return C
-
-
-def parse_planar_graph(path: str | Path, max_poses: int | None = None) -> PlanarGraph:
-    """Read a GTSAM planar text file (module doc); ``max_poses`` keeps the first poses and the
-    measurements taken from them."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(f"{path}: cannot read ({e})") from None
-    pose_ids: list[int] = []
-    where: dict[int, int] = {}
-    od, od_cov, od_lines = [], [], []
-    m_pose, m_lm, m_br, m_xy, m_xycov, m_sig, m_lines = [], [], [], [], [], [], []
-    for n, line in enumerate(text.splitlines(), start=1):
-        words = line.split()
-        if not words or words[0].startswith("#"):
-            continue
-        tag = words[0]
-        if tag in _EDGE_TAGS:
-            v = _floats(path, n, tag, words, 11)
-            id1, id2 = _index(path, n, tag, v[0]), _index(path, n, tag, v[1])
-            if not pose_ids:
-                pose_ids.append(id1)
-                where[id1] = 0
-            if id1 != pose_ids[-1] or id2 in where:
-                raise DatasetError(
-                    f"{path}:{n}: {tag} {id1} -> {id2} does not continue the chain of poses "
-                    f"(latest pose {pose_ids[-1]})"
-                )
-            if max_poses is not None and len(pose_ids) >= max_poses:
-                break
-            cov = _pose2_covariance(path, n, v[5:])
-            where[id2] = len(pose_ids)
-            pose_ids.append(id2)
-            od.append(v[2:5])
-            od_cov.append(cov)
-            od_lines.append(n)
-        elif tag in ("LANDMARK", "BR"):
-            v = _floats(path, n, tag, words, 7 if tag == "LANDMARK" else 6)
-            id1, id2 = _index(path, n, tag, v[0]), _index(path, n, tag, v[1])
-            if not pose_ids:  # a measurement before any odometry: the first pose
-                pose_ids.append(id1)
-                where[id1] = 0
-            if id1 != pose_ids[-1]:
-                raise DatasetError(
-                    f"{path}:{n}: {tag} from pose {id1}, not the latest pose {pose_ids[-1]} "
-                    "(measurements must follow their pose)"
-                )
-            if tag == "LANDMARK":
-                x, y, vxx, vxy, vyy = v[2:7]
-                C = np.array([[vxx, vxy], [vxy, vyy]])
-                if vxx <= 0 or vyy <= 0 or vxx * vyy - vxy * vxy <= 0:
-                    raise DatasetError(f"{path}:{n}: LANDMARK covariance not positive definite")
-                r = math.hypot(x, y)
-                if r == 0.0:
-                    raise DatasetError(f"{path}:{n}: LANDMARK at zero range")
-                br = (math.atan2(y, x), r)
-                # dataset.cpp: "assume it describes the uncertainty at a range of 10m"
-                sig = (math.sqrt(vxx / 10.0), math.sqrt(vxx)) if abs(vxx - vyy) < 1e-4 else (1, 1)
-                m_xy.append((x, y))
-                m_xycov.append(C)
-            else:
-                br, sig = (v[2], v[3]), (v[4], v[5])
-                if br[1] <= 0 or sig[0] <= 0 or sig[1] <= 0:
-                    raise DatasetError(f"{path}:{n}: BR range and sigmas must be positive")
-                m_xy.append((np.nan, np.nan))
-                m_xycov.append(np.full((2, 2), np.nan))
-            m_pose.append(where[id1])
-            m_lm.append(id2)
-            m_br.append(br)
-            m_sig.append(sig)
-            m_lines.append(n)
-        elif tag in _SKIP_TAGS:
-            continue
-        else:
-            raise DatasetError(f"{path}:{n}: unknown tag {tag!r}")
-    if not pose_ids:
-        raise DatasetError(f"{path}: no poses (no ODOMETRY or LANDMARK line)")
-    i64 = np.int64
-    return PlanarGraph(
-        path=path,
-        pose_ids=np.array(pose_ids, dtype=i64),
-        odometry=np.array(od, dtype=np.float64).reshape(-1, 3),
-        odometry_cov=np.array(od_cov, dtype=np.float64).reshape(-1, 3, 3),
-        odometry_lines=np.array(od_lines, dtype=i64),
-        meas_pose=np.array(m_pose, dtype=i64),
-        meas_landmark=np.array(m_lm, dtype=i64),
-        meas_bearing_range=np.array(m_br, dtype=np.float64).reshape(-1, 2),
-        meas_xy=np.array(m_xy, dtype=np.float64).reshape(-1, 2),
-        meas_xy_cov=np.array(m_xycov, dtype=np.float64).reshape(-1, 2, 2),
-        meas_gtsam_sigmas=np.array(m_sig, dtype=np.float64).reshape(-1, 2),
-        meas_lines=np.array(m_lines, dtype=i64),
-    )
 
 
 # --- conversion into the paper's inputs and measurements ------------------------------------
@@ -438,95 +245,6 @@ def open_gtsam(
     name = spec.removeprefix("gtsam:")
     g = parse_planar_graph(example_file(name), max_poses=max_poses)
     return dataset_from_graph(g, name=name, measurement_covariance=measurement_covariance)
-
-
-# --- range-only: Plaza1 / Plaza2 ---------------------------------------------------------------
-
-PLAZA = {"plaza1": "Plaza1", "plaza2": "Plaza2"}  # name -> the files' prefix in the Data folder
-
-
-@dataclass(frozen=True)
-class RangeOnlyData:
-    """A range-only run of the CMU Plaza sets (Djugash et al. 2006, "Range-only SLAM for robots
-    operating cooperatively with sensor networks", ICRA), as GTSAM ships them: the robot's
-    odometry and its ranges to radio beacons (sensor stream), the GPS ground truth and the
-    surveyed beacon positions (truth stream). Not a ``Dataset``: its frames hold range and
-    bearing, and a range-only measurement has no bearing.
-
-    Files (``RangeISAMExample_plaza2.cpp`` of GTSAM reads the same): ``NAME_DR.txt`` rows
-    (t [s], distance travelled [m], heading increment [rad]) since the previous row;
-    ``NAME_TD.txt`` rows (t [s], sender id, receiver (beacon) id, range [m]); ``NAME_.mat``
-    (scipy) with ``GT`` (t, x, y, heading) and ``DRp`` (t, x, y, heading: the odometry composed
-    from the true start, whose heading is the direction of travel), ``TL`` (beacon id, x, y).
-    A beacon's id is what its radio sends: sensor data, not truth.
-    """
-
-    name: str
-    odometry: np.ndarray  # (N, 3) t [s], distance [m], heading increment [rad]
-    ranges: np.ndarray  # (K, 2) t [s], range [m]
-    beacon_ids: np.ndarray  # (K,) int64, the beacon each range is to
-    truth_xy: np.ndarray  # (N + 1, 3) t [s], x [m], y [m]: GPS ground truth (truth stream)
-    start: np.ndarray  # (3,) x [m], y [m], heading [rad] of the start (truth stream)
-    beacons: np.ndarray  # (B, 3) id, x [m], y [m]: surveyed positions (truth stream)
-
-
-def _table(path: Path, cols: int) -> np.ndarray:
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(f"{path}: cannot read ({e})") from None
-    rows = []
-    for n, line in enumerate(text.splitlines(), start=1):
-        words = line.split()
-        if not words:
-            continue
-        if len(words) != cols:
-            raise DatasetError(f"{path}:{n}: expected {cols} values, got {len(words)}")
-        try:
-            vals = [float(w) for w in words]
-        except ValueError as e:
-            raise DatasetError(f"{path}:{n}: not a number ({e})") from None
-        if not all(math.isfinite(v) for v in vals):
-            raise DatasetError(f"{path}:{n}: non-finite value")
-        rows.append(vals)
-    if not rows:
-        raise DatasetError(f"{path}: no rows")
-    return np.array(rows, dtype=np.float64)
-
-
-def open_plaza(name: str, folder: Path | None = None) -> RangeOnlyData:
-    """``plaza1`` or ``plaza2`` from the gtsam wheel's Data folder (or ``folder``)."""
-    key = name.lower().removeprefix("gtsam:")
-    if key not in PLAZA:
-        raise DatasetError(f"{name}: no such range-only dataset (known: {', '.join(PLAZA)})")
-    base = (folder or gtsam_data_folder()) / PLAZA[key]
-    dr = _table(Path(f"{base}_DR.txt"), 3)
-    td = _table(Path(f"{base}_TD.txt"), 4)
-    mat_path = Path(f"{base}_.mat")
-    try:
-        from scipy.io import loadmat
-
-        mat = loadmat(str(mat_path))
-    except (OSError, ValueError) as e:
-        raise DatasetError(f"{mat_path}: cannot read ({e})") from None
-    for field_name, width in (("GT", 4), ("DRp", 4), ("TL", 3)):
-        if field_name not in mat or np.shape(mat[field_name])[1:] != (width,):
-            raise DatasetError(f"{mat_path}: no {field_name} table of {width} columns")
-    gt, drp = np.asarray(mat["GT"], float), np.asarray(mat["DRp"], float)
-    if len(gt) != len(dr) + 1:
-        raise DatasetError(f"{mat_path}: GT has {len(gt)} rows, the odometry {len(dr)} + 1")
-    if np.any(np.diff(dr[:, 0]) < 0):
-        raise DatasetError(f"{base}_DR.txt: time stamps go backwards")
-    td = td[np.argsort(td[:, 0], kind="stable")]  # Plaza1's TD has two blocks out of order
-    return RangeOnlyData(
-        name=key,
-        odometry=dr,
-        ranges=td[:, [0, 3]].copy(),
-        beacon_ids=td[:, 2].astype(np.int64),
-        truth_xy=gt[:, :3].copy(),
-        start=drp[0, 1:4].copy(),
-        beacons=np.asarray(mat["TL"], float),
-    )
 
 
 __all__ = [

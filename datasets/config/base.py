@@ -9,6 +9,26 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
+# Where the defaults come from, named in each field's ``json_schema_extra["source"]`` (``cite``)
+# and printed by ``roverslam config dump --comments``. "The paper" is the seed paper,
+# "Numerical Simulations for Planetary Rovers Safe Navigation and LIDAR Based Localization".
+PAPER_TABLE_I = "paper Table I (ExoMars-class rover)"
+PAPER_TABLE_II = "paper Table II (Martian soil simulants: Patel et al. 2010, Bauer et al. 2005)"
+PAPER_SEC_III = "paper Sec. III (mission)"
+PAPER_SEC_IV = "paper Sec. IV (sensors and initial covariance)"
+OURS = "roverslam's choice, not in the paper"
+
+
+def cite(source: str) -> dict[str, str]:
+    """``json_schema_extra`` of a scenario field naming where its default comes from."""
+    return {"source": source}
+
+
+def field_source(model: type[BaseModel], name: str) -> str | None:
+    """The ``source`` that field ``name`` of ``model`` cites (``cite``), or None."""
+    extra = model.model_fields[name].json_schema_extra
+    return extra.get("source") if isinstance(extra, dict) else None  # type: ignore[return-value]
+
 
 def _allows_bool(tp: Any) -> bool:
     """Whether annotation ``tp`` names ``bool`` anywhere (``bool``, ``bool | None``, ...)."""

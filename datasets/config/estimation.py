@@ -1,79 +1,107 @@
 """What the estimators assume: the initial covariance (paper Sec. IV), the slip and
-landmark-walk terms beyond the paper's noise model, KISS-ICP's settings."""
+landmark-walk terms beyond the paper's noise model, KISS-ICP's settings. How the defaults
+were chosen: docs/design/scenario_defaults.md."""
 
 from __future__ import annotations
 
 from pydantic import Field
 
-from .base import _Model
+from .base import PAPER_SEC_IV, _Model, cite
+
+_CALIBRATED = "calibrated on datasets of seeds 2001-2010 (docs/design/scenario_defaults.md)"
+_KISS_PRESET = "unset: the rover preset of slam/lidar_odometry (KissOptions)"
 
 
 class InitialCovariance(_Model):
-    """Paper Sec. IV: P_0 = diag(sigma_x, sigma_y, sigma_yaw)^2."""
+    """Paper Sec. IV: P_0 = diag(sigma_x, sigma_y, sigma_yaw)^2 of the start pose."""
 
-    sigma_x_m: float = Field(5.0, ge=0.0)
-    sigma_y_m: float = Field(5.0, ge=0.0)
-    sigma_yaw_deg: float = Field(0.001, ge=0.0)
+    sigma_x_m: float = Field(5.0, ge=0.0, json_schema_extra=cite(PAPER_SEC_IV))
+    sigma_y_m: float = Field(5.0, ge=0.0, json_schema_extra=cite(PAPER_SEC_IV))
+    sigma_yaw_deg: float = Field(0.001, ge=0.0, json_schema_extra=cite(PAPER_SEC_IV))
 
 
 class LidarOdometry(_Model):
     """KISS-ICP's settings for the LIDAR-odometry variants (``slam/lidar_odometry/``,
-    ``KissOptions``; the ``kiss-icp-car`` variant keeps KISS-ICP's car default). Unset: the
-    rover preset's value."""
+    ``KissOptions``; the ``kiss-icp-car`` variant keeps KISS-ICP's car default). Unset (None):
+    the rover preset's value."""
 
-    voxel_size_m: float | None = Field(None, gt=0.0, description="map voxel size")
-    max_range_m: float | None = Field(None, gt=0.0, description="returns beyond are dropped")
-    initial_threshold_m: float | None = Field(None, gt=0.0, description="adaptive threshold")
-    fixed_threshold_m: float | None = Field(None, gt=0.0, description="fixed threshold")
-    min_motion_m: float | None = Field(None, ge=0.0, description="threshold update gate")
-    max_points_per_voxel: int | None = Field(None, ge=1)
-    max_iterations: int | None = Field(None, ge=1, description="ICP iterations per scan")
-    min_constraint: float | None = Field(None, ge=0.0, description="degeneracy gate")
+    voxel_size_m: float | None = Field(
+        None, gt=0.0, description="map voxel size", json_schema_extra=cite(_KISS_PRESET)
+    )
+    max_range_m: float | None = Field(
+        None, gt=0.0, description="returns beyond are dropped", json_schema_extra=cite(_KISS_PRESET)
+    )
+    initial_threshold_m: float | None = Field(
+        None, gt=0.0, description="adaptive threshold", json_schema_extra=cite(_KISS_PRESET)
+    )
+    fixed_threshold_m: float | None = Field(
+        None, gt=0.0, description="fixed threshold", json_schema_extra=cite(_KISS_PRESET)
+    )
+    min_motion_m: float | None = Field(
+        None, ge=0.0, description="threshold update gate", json_schema_extra=cite(_KISS_PRESET)
+    )
+    max_points_per_voxel: int | None = Field(None, ge=1, json_schema_extra=cite(_KISS_PRESET))
+    max_iterations: int | None = Field(
+        None, ge=1, description="ICP iterations per scan", json_schema_extra=cite(_KISS_PRESET)
+    )
+    min_constraint: float | None = Field(
+        None, ge=0.0, description="degeneracy gate", json_schema_extra=cite(_KISS_PRESET)
+    )
     yaw_memory: float | None = Field(
-        None, ge=0.0, lt=1.0, description="forgetting of the seed's yaw discrepancy sum"
+        None,
+        ge=0.0,
+        lt=1.0,
+        description="forgetting of the seed's yaw discrepancy sum",
+        json_schema_extra=cite(_KISS_PRESET),
     )
     tilt_gate_sigma: float | None = Field(
-        None, gt=0.0, description="a pose's tilt past this many IMU sigma takes the IMU's"
+        None,
+        gt=0.0,
+        description="a pose's tilt past this many IMU sigma takes the IMU's",
+        json_schema_extra=cite(_KISS_PRESET),
     )
 
 
 class Estimation(_Model):
     """What the estimators assume beyond the paper's noise model (slam/motion.py,
-    ``OdometryNoise``): wheel odometry is blind to slip (paper Sec. IV), so the estimators
-    expect a mean slip ``slip_mean`` and a spread ``slip_sigma`` per sample. Defaults from
-    roverslam's own terramechanics (sim/terramechanics.py; ``roverslam slope --soil cloddy
-    --steer 0 --slope S``): the steady slip on cloddy soil is 0.024 on level ground, 0.042 at
-    3 deg and 0.062 at 6 deg uphill, less downhill; on the paper's gently rolling site (slopes
-    of a few degrees either way) that is a mean of 0.024 and a spread of about 0.03. The
-    paper's own model is 0 and 0 (``roverslam bench --paper``, or set them here).
+    ``OdometryNoise``). Wheel odometry is blind to slip (paper Sec. IV): the estimators expect
+    a mean longitudinal slip ``slip_mean`` and a spread ``slip_sigma`` per sample, and a side
+    slip as white lateral noise of ``slip_lateral_sigma`` per metre (slam/motion.py
+    ``lateral_covariance``; Ishigami et al. 2007, "Terramechanics-based model for steering
+    maneuver of planetary exploration rovers on loose soil", J. Field Robotics 24(3)). The
+    paper's own model is 0 for all three (``roverslam bench --paper``). ``landmark_walk_m`` [m]
+    is the random walk of a rock's apparent centre per re-observation, on extracted
+    observations (slam/ekf.py; the factor graphs' chain of a rock's variables, slam/graph/)."""
 
-    The rover also slips sideways: lateral shear on side slopes (Ishigami et al. 2007,
-    "Terramechanics-based model for steering maneuver of planetary exploration rovers on loose
-    soil", J. Field Robotics 24(3)) turns its motion off its heading by a slowly varying angle.
-    On the paper's site the simulator's side slip is 0.0075 of the distance (std over 60 s
-    samples, three traverses; its mean is under 0.002), and it changes slowly (lag-one
-    correlation 0.94), while Eq. (6) has no input for it. ``slip_lateral_sigma`` adds it as
-    white lateral noise (slam/motion.py ``lateral_covariance``) at twice that spread, the
-    white equivalent over four samples (a sum of four samples of a slip correlated at 0.94
-    spreads like a sum of four white ones of 1.9 times the spread): at the bare spread the
-    filters' pose NEES stayed above its band on calibration seeds. Without the term the
-    EKF's joint innovations on noise-free landmark observations ran at twice their chi^2 dof
-    and JCBB refused one true pairing in fourteen.
-
-    An extracted rock's centre errs partly by a share that repeats from scan to scan (the fit
-    sees the rock's near side); the EKF takes it as a walk of the rock's apparent centre by
-    ``landmark_walk_m`` at each re-observation (slam/ekf.py), and the factor graphs as a chain
-    of the rock's variables (slam/graph/). Chosen on calibration datasets
-    (seeds 2001-2010, two start draws each, not the benchmark's) with the extractor's
-    calibrated covariance (perception/landmarks.py ``ExtractParams``): mean pose NEES (3 dof)
-    of ekf-jcbb / ekf-all-jcbb / ekf-lo-jcbb 3.10 / 4.94 / 2.86 without the walk, 2.95 / 2.91 /
-    2.71 at 5 mm, 2.75 / 2.44 / 2.62 at 1 cm; their mean landmark NIS (2 dof) 1.90 / 1.79 /
-    1.85 at 5 mm."""
-
-    slip_mean: float = Field(0.024, ge=0.0, lt=1.0, description="expected longitudinal slip")
-    slip_sigma: float = Field(0.03, ge=0.0, lt=1.0, description="slip spread per sample")
+    slip_mean: float = Field(
+        0.024,
+        ge=0.0,
+        lt=1.0,
+        description="expected longitudinal slip",
+        json_schema_extra=cite(
+            "roverslam's terramechanics: steady slip on cloddy soil, level ground "
+            "(roverslam slope --soil cloddy --steer 0 --slope 0); the paper's model: 0"
+        ),
+    )
+    slip_sigma: float = Field(
+        0.03,
+        ge=0.0,
+        lt=1.0,
+        description="slip spread per sample",
+        json_schema_extra=cite(
+            "roverslam's terramechanics: the steady slip's spread over slopes of a few degrees "
+            "either way on cloddy soil; the paper's model: 0"
+        ),
+    )
     slip_lateral_sigma: float = Field(
-        0.015, ge=0.0, lt=1.0, description="side slip spread per sample (lateral m per m)"
+        0.015,
+        ge=0.0,
+        lt=1.0,
+        description="side slip spread per sample (lateral m per m)",
+        json_schema_extra=cite(
+            "twice the simulator's side slip on the paper's site, its white equivalent "
+            "(docs/design/scenario_defaults.md); the paper's model: 0"
+        ),
     )
     landmark_walk_m: float = Field(
         0.005,
@@ -81,5 +109,9 @@ class Estimation(_Model):
         lt=1.0,
         description="EKF and graphs: random walk of a rock's apparent centre per "
         "re-observation [m], on extracted observations (slam/ekf.py, slam/graph/)",
+        json_schema_extra=cite(_CALIBRATED),
     )
-    lidar_odometry: LidarOdometry = Field(default_factory=lambda: LidarOdometry())
+    lidar_odometry: LidarOdometry = Field(
+        default_factory=lambda: LidarOdometry(),
+        json_schema_extra=cite("KISS-ICP (Vizzo et al. 2023, RA-L), rover preset"),
+    )

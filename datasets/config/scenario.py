@@ -13,7 +13,17 @@ from typing import Any
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from ..errors import ConfigError
-from .base import _REPR, _Model, canonical_name
+from .base import (
+    _REPR,
+    OURS,
+    PAPER_SEC_III,
+    PAPER_SEC_IV,
+    PAPER_TABLE_I,
+    PAPER_TABLE_II,
+    _Model,
+    canonical_name,
+    cite,
+)
 from .checks import run_refusal
 from .estimation import Estimation, InitialCovariance
 from .rover import Dynamics, Mission, Rover
@@ -36,17 +46,27 @@ def _count(n: float) -> str:
 class Scenario(_Model):
     """A whole scenario. ``Scenario()`` is the seed paper's."""
 
-    name: str = "paper"
-    rover: Rover = Rover()
-    planet: Planet = Planet()
-    soils: dict[str, Soil] = Field(default_factory=lambda: dict(SOIL_PRESETS))
-    site: SiteConfig = SiteConfig()
-    sensors: Sensors = Sensors()
-    mission: Mission = Mission()
-    initial_covariance: InitialCovariance = InitialCovariance()
-    estimation: Estimation = Estimation()
-    dynamics: Dynamics = Dynamics()
-    seed: int = Field(0, ge=0)
+    name: str = Field("paper", json_schema_extra=cite("the seed paper's scenario"))
+    rover: Rover = Field(Rover(), json_schema_extra=cite(PAPER_TABLE_I))
+    planet: Planet = Field(Planet(), json_schema_extra=cite("Mars, the paper's planet"))
+    soils: dict[str, Soil] = Field(
+        default_factory=lambda: dict(SOIL_PRESETS), json_schema_extra=cite(PAPER_TABLE_II)
+    )
+    site: SiteConfig = Field(
+        SiteConfig(), json_schema_extra=cite("roverslam's site about the traverse (Sec. III)")
+    )
+    sensors: Sensors = Field(Sensors(), json_schema_extra=cite(PAPER_SEC_IV))
+    mission: Mission = Field(Mission(), json_schema_extra=cite(PAPER_SEC_III))
+    initial_covariance: InitialCovariance = Field(
+        InitialCovariance(), json_schema_extra=cite(PAPER_SEC_IV)
+    )
+    estimation: Estimation = Field(
+        Estimation(), json_schema_extra=cite("roverslam's estimators beyond the paper's model")
+    )
+    dynamics: Dynamics = Field(
+        Dynamics(), json_schema_extra=cite("roverslam's simulator (sim/), after paper Sec. II")
+    )
+    seed: int = Field(0, ge=0, json_schema_extra=cite(OURS))
 
     @model_validator(mode="before")
     @classmethod

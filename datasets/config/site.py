@@ -7,15 +7,19 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from .base import _bytes, _Model
+from .base import OURS, PAPER_TABLE_II, _bytes, _Model, cite
+
+_GOLOMBEK = "Golombek & Rapp (1997), JGR 102(E2): Mars landing-site rock size-frequency law"
+_RELIEF = (
+    "roverslam's choice of a fractional-Brownian relief (Voss 1988; Shepard et al. 2001, "
+    "JGR 106(E12))"
+)
 
 
 class Soil(_Model):
-    """Bekker/Janosi-Hanamoto soil parameters (paper Table II units). The upper bounds keep the
-    terramechanics in floating point, far beyond any soil: Wong's ("Theory of Ground
-    Vehicles", Table 2.3) heavy clay has c = 69 kPa, k_c = 13 kN/m^(n+1), k_phi = 1.6 MN/m^(n+2),
-    LETE sand k_phi = 5.3 MN/m^(n+2); a bulk density past 10^4 kg/m^3 is denser than any rock;
-    shear moduli K are centimetres (Wong: 1-5 cm), at most 10 m here."""
+    """Bekker/Janosi-Hanamoto soil parameters (paper Table II units); every field is required
+    (the presets ``SOIL_PRESETS`` are paper Table II). The upper bounds keep the terramechanics
+    in floating point, far beyond any soil (docs/design/scenario_defaults.md)."""
 
     c_Pa: float = Field(ge=0.0, le=1e6, description="cohesion c [Pa]")
     phi_deg: float = Field(gt=0.0, lt=90.0, description="internal friction angle [deg]")
@@ -44,8 +48,16 @@ SOIL_PRESETS: dict[str, Soil] = {
 
 
 class Planet(_Model):
-    name: str = "Mars"
-    gravity_m_s2: float = Field(3.71, gt=0.0, le=30.0, description="Mars: 3.71 m/s^2")
+    """The planet the rover drives on: its name (in tables) and surface gravity [m/s^2]."""
+
+    name: str = Field("Mars", json_schema_extra=cite("the paper's planet"))
+    gravity_m_s2: float = Field(
+        3.71,
+        gt=0.0,
+        le=30.0,
+        description="Mars: 3.71 m/s^2",
+        json_schema_extra=cite("Mars surface gravity (NASA Mars fact sheet)"),
+    )
 
 
 class Rocks(_Model):
@@ -53,16 +65,38 @@ class Rocks(_Model):
     F_k(D) = k exp(-q(k) D), q(k) = 1.79 + 0.152 / k, giving the count from the abundance k;
     ``count``: exactly ``count`` rocks with diameters drawn from the same size-frequency law."""
 
-    model: Literal["golombek", "count"] = "count"
-    count: int = Field(200, ge=0, le=100000)
-    abundance_k: float = Field(0.05, gt=0.0, lt=0.5, description="Golombek-Rapp k")
-    min_diameter_m: float = Field(0.4, gt=0.0)
-    max_diameter_m: float = Field(2.0, gt=0.0)
-    on_path: int = Field(3, ge=0, description="rocks placed on the straight start-target line")
-    clearance_m: float = Field(0.3, ge=0.0, description="minimum gap between rocks")
-    burial_fraction: float = Field(0.25, ge=0.0, lt=0.9, description="diameter fraction buried")
-    keep_clear_m: float = Field(4.0, ge=0.0, description="rock-free radius at start and target")
-    irregularity: float = Field(0.0, ge=0.0, lt=0.5, description="radial noise of rock shape")
+    model: Literal["golombek", "count"] = Field("count", json_schema_extra=cite(OURS))
+    count: int = Field(200, ge=0, le=100000, json_schema_extra=cite(OURS))
+    abundance_k: float = Field(
+        0.05, gt=0.0, lt=0.5, description="Golombek-Rapp k", json_schema_extra=cite(_GOLOMBEK)
+    )
+    min_diameter_m: float = Field(0.4, gt=0.0, json_schema_extra=cite(OURS))
+    max_diameter_m: float = Field(2.0, gt=0.0, json_schema_extra=cite(OURS))
+    on_path: int = Field(
+        3,
+        ge=0,
+        description="rocks placed on the straight start-target line",
+        json_schema_extra=cite(OURS),
+    )
+    clearance_m: float = Field(
+        0.3, ge=0.0, description="minimum gap between rocks", json_schema_extra=cite(OURS)
+    )
+    burial_fraction: float = Field(
+        0.25, ge=0.0, lt=0.9, description="diameter fraction buried", json_schema_extra=cite(OURS)
+    )
+    keep_clear_m: float = Field(
+        4.0,
+        ge=0.0,
+        description="rock-free radius at start and target",
+        json_schema_extra=cite(OURS),
+    )
+    irregularity: float = Field(
+        0.0,
+        ge=0.0,
+        lt=0.5,
+        description="radial noise of rock shape (0: spheres)",
+        json_schema_extra=cite(OURS),
+    )
 
     @model_validator(mode="after")
     def _diameters(self) -> Rocks:
@@ -71,11 +105,8 @@ class Rocks(_Model):
         return self
 
 
-# The heightfield's memory: building a site (sim/terrain.py: the relief's FFT, the heights, the
-# terrain mesh's vertices and two triangles per cell) peaks at about 220 bytes per grid node,
-# measured on a 2001 x 2001 grid. A site whose estimate passes the limit is refused before
-# anything is allocated (4 GiB: about 19.5 M nodes, a 2.2 km square at 0.5 m or 440 m at 0.1 m;
-# the paper's site is 0.64 M nodes, 0.14 GB).
+# The heightfield's memory per grid node while a site is built (sim/terrain.py), and the limit
+# past which a site is refused before anything is allocated (docs/design/scenario_defaults.md).
 HEIGHTFIELD_BYTES_PER_NODE = 220
 HEIGHTFIELD_MEMORY_LIMIT_BYTES = 4 * 1024**3
 
@@ -114,18 +145,38 @@ class SiteConfig(_Model):
     """The terrain: a heightfield over ``extent_m`` with optional slope and fractal relief."""
 
     extent_m: tuple[float, float, float, float] = Field(
-        (-150.0, 250.0, -25.0, 375.0), description="(x_min, x_max, y_min, y_max), 400 m x 400 m"
+        (-150.0, 250.0, -25.0, 375.0),
+        description="(x_min, x_max, y_min, y_max), 400 m x 400 m",
+        json_schema_extra=cite("roverslam's choice: the paper's traverse (Sec. III) with margins"),
     )
-    resolution_m: float = Field(0.5, gt=0.0, le=10.0)
-    slope_deg: float = Field(0.0, ge=0.0, lt=60.0, description="uniform slope angle")
+    resolution_m: float = Field(0.5, gt=0.0, le=10.0, json_schema_extra=cite(OURS))
+    slope_deg: float = Field(
+        0.0,
+        ge=0.0,
+        lt=60.0,
+        description="uniform slope angle",
+        json_schema_extra=cite("level: the paper's traverse (Sec. III)"),
+    )
     slope_azimuth_deg: float = Field(
-        90.0, description="direction the slope rises towards, from +x counter-clockwise"
+        90.0,
+        description="direction the slope rises towards, from +x counter-clockwise",
+        json_schema_extra=cite(OURS),
     )
-    roughness_m: float = Field(0.1, ge=0.0, description="rms height of the fractal relief")
-    hurst: float = Field(0.8, gt=0.0, lt=1.0, description="Hurst exponent of the relief")
-    roughness_wavelength_m: float = Field(40.0, gt=0.0, description="longest relief wavelength")
-    soil: str = "cloddy"
-    rocks: Rocks = Rocks()
+    roughness_m: float = Field(
+        0.1, ge=0.0, description="rms height of the fractal relief", json_schema_extra=cite(_RELIEF)
+    )
+    hurst: float = Field(
+        0.8,
+        gt=0.0,
+        lt=1.0,
+        description="Hurst exponent of the relief",
+        json_schema_extra=cite(_RELIEF),
+    )
+    roughness_wavelength_m: float = Field(
+        40.0, gt=0.0, description="longest relief wavelength", json_schema_extra=cite(_RELIEF)
+    )
+    soil: str = Field("cloddy", json_schema_extra=cite(PAPER_TABLE_II))
+    rocks: Rocks = Field(Rocks(), json_schema_extra=cite(_GOLOMBEK))
 
     @model_validator(mode="after")
     def _extent(self) -> SiteConfig:
@@ -138,10 +189,9 @@ class SiteConfig(_Model):
         return self
 
 
-# Random sequential addition of disks jams at a covered fraction of 0.547 (Hinrichsen, Feder
-# and Jossang 1986, J. Stat. Phys. 44, "Geometry of random sequential adsorption"): the rock
-# placer (sim/terrain.py ``place_rocks``) is such a process, so past it the rocks asked for
-# cannot all be placed.
+# Random sequential addition of disks jams at this covered fraction (Hinrichsen, Feder and
+# Jossang 1986, J. Stat. Phys. 44, "Geometry of random sequential adsorption"): the rock placer
+# (sim/terrain.py ``place_rocks``) is such a process, so past it the rocks cannot all be placed.
 RSA_JAMMING_COVERAGE = 0.547
 
 

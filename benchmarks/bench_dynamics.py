@@ -1,18 +1,28 @@
 """Dynamics: the paper traverse's real-time factor, and the cost of one wheel-force evaluation
 and one vehicle step, each against a pure-numpy reference of the same kernel (baseline); the
-21 deg drift scenario's steady slip against the slope study's, on a plane and on relief."""
+21 deg drift scenario's steady slip against the slope study's, on a plane and on relief.
+
+Then the figures of ``benchmarks/results/dynamics.json`` that docs/dynamics.md quotes: the
+steady uphill slip per soil and slope (``slip.SOIL.DEG``; 1.0 when immobilised), the heading
+change over 20,000 s with 4 deg of steering on 21 deg (``turn.SOIL.*``) and the paper
+traverse's end (``traverse.*``), against the committed file (the simulation is deterministic:
+within 2 %); exits 1 on a miss. ``--update`` rewrites the file from this run.
+
+    python benchmarks/bench_dynamics.py [--update]
+"""
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from common import best_time, report
+from common import best_time, gate_figures, report, update_figures
 from roverslam.datasets.config import Scenario, load_scenario
 from roverslam.sim.control import M_PER_H
-from roverslam.sim.slope import steady_uphill_slip
+from roverslam.sim.slope import run_slope, steady_uphill_slip
 from roverslam.sim.terrain import build_site
 from roverslam.sim.terramechanics import soil_array, wheel_array, wheel_force
 from roverslam.sim.traverse import simulate_traverse
@@ -114,3 +124,23 @@ for relief in (0.0, Scenario().site.roughness_m):
         f"{r['sim_time_s']:.0f} s simulated in {time.perf_counter() - t0:.1f} s",
         flush=True,
     )
+
+# the figures docs/dynamics.md quotes (results/dynamics.json)
+figures = {f"traverse.{k}": float(s[k]) for k in ("sim_time_s", "final_speed_m_s")}
+figures["traverse.min_clearance_m"] = float(s["min_clearance_m"])
+figures["traverse.final_error_to_target_m"] = float(s["final_error_to_target_m"])
+for soil, slope in (("drift", 21), ("mixed", 26), ("cloddy", 21), ("mixed", 21)):
+    figures[f"slip.{soil}.{slope}"] = steady_uphill_slip(sc, soil, float(slope))
+for soil, slope in (("drift", 20), ("drift", 23), ("mixed", 25), ("mixed", 28)):
+    figures[f"slip.{soil}.{slope}"] = steady_uphill_slip(sc, soil, float(slope))
+for soil in ("cloddy", "drift"):  # Fig. 2's steering study: 4 deg for 20,000 s on 21 deg
+    turn = run_slope(sc, soil, 21.0, steer_deg=4.0, duration_s=20000.0).summary
+    figures[f"turn.{soil}.heading_change_deg"] = turn["heading_change_deg"]
+    figures[f"turn.{soil}.heading_change_late_deg"] = turn["heading_change_late_deg"]
+if "--update" in sys.argv[1:]:
+    update_figures("dynamics", figures)
+misses = gate_figures("dynamics", figures, 0.02, 0.005, lambda k: k.startswith("slip."))
+misses += gate_figures("dynamics", figures, 0.02, 0.5, lambda k: k.startswith("turn."))
+misses += gate_figures("dynamics", figures, 0.02, 1e-6, lambda k: k.startswith("traverse."))
+print("bench_dynamics: " + ("every figure as committed" if not misses else "FAILED"))
+sys.exit(1 if misses else 0)

@@ -14,10 +14,11 @@ processes too; both are printed); final drift ``kiss-icp-odom`` and ``kiss-icp-n
 <= 1 % of the distance travelled; our driver within 1.2x of KISS-ICP's own pipeline. Exits 1
 when one is missed. The first aim for KISS-ICP's constant-velocity model on whole scans
 (``kiss-icp`` <= 2 % and <= 60 ms) is printed, not gated: no setting reaches it on this scene
-(the README lists the screens), and its measured figures are gated with ``--readme``.
-``--readme``: the README's ``kiss`` figures (median and worst drift, seeds over 1 %, per variant,
-within 10 %) and ``kisstime`` figures (median CPU ms per scan, within 50 %) against this run, a miss
-exits 1; ``--speed-scans 0`` skips the speed comparison.
+(docs/results.md lists the screens), and its measured figures are gated with ``--figures``.
+``--figures``: the figures of ``benchmarks/results/kiss.json`` (per variant: median and worst
+drift and the seeds over 1 %, within 10 %; median CPU ms per scan, within 50 %) against this
+run, a miss exits 1; ``--update`` rewrites that file from this run; ``--speed-scans 0`` skips
+the speed comparison.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_kiss.py [--seeds 0 1 2] \
         [--speed-dataset runs/data/seed0]        # a ``roverslam generate`` folder
@@ -45,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import readme_figures, report  # noqa: E402
+from common import gate_figures, report, update_figures  # noqa: E402
 from roverslam.datasets.geometry import invert, planar_from_se3  # noqa: E402
 from roverslam.datasets.records import OdometryStep  # noqa: E402
 from roverslam.slam.lidar_odometry import KissOdometry, KissOptions, kiss_config  # noqa: E402
@@ -58,8 +59,8 @@ CACHE = ROOT / "runs" / "bench_kiss"
 TARGET_MS = {"kiss-icp-noground-odom": 60.0}  # the registration a rover uses (ekf-lo's stream)
 TARGET_DRIFT = {"kiss-icp-odom": 0.01, "kiss-icp-noground-odom": 0.01}
 # KISS-ICP's constant-velocity model on this scene (whole scans: <= 2 %, <= 60 ms, the first
-# aim): printed, not gated. No KISS-ICP setting reaches it (the README's "LIDAR odometry on the
-# same scans" lists the screens); its figures are gated with --readme like every other row.
+# aim): printed, not gated. No KISS-ICP setting reaches it (docs/results.md, "LIDAR odometry
+# on the same scans", lists the screens); its figures are gated with --figures like the others.
 REPORTED = {"kiss-icp": (0.02, 60.0)}
 SWEEP = {  # the default grid of --sweep, from KISS-ICP's car default (--base kiss-icp-car);
     # voxel, range and threshold screens: --grid max_range_m=80,40, fixed_threshold_m=none,1,0.5
@@ -412,7 +413,8 @@ def main() -> int:
     ap.add_argument("--scans", type=int, default=0, help="only N scans (screening)")
     ap.add_argument("--first", type=int, default=0, help="starting at this scan (screening)")
     ap.add_argument("--json", type=Path, default=None)
-    ap.add_argument("--readme", action="store_true", help="check the README's kiss figures")
+    ap.add_argument("--figures", action="store_true", help="check results/kiss.json's figures")
+    ap.add_argument("--update", action="store_true", help="rewrite results/kiss.json")
     ap.add_argument(
         "--load",
         nargs="*",
@@ -478,12 +480,12 @@ def _load(paths: list[Path]) -> dict[str, list[dict]]:
 
 
 def check(results: dict[str, list[dict]], a: argparse.Namespace, scene: Scene | None = None) -> int:
-    """Medians over the scenes per variant against the targets (and the README's figures with
-    ``--readme``; the speed comparison on ``scene`` or ``--speed-dataset``); 1 on a miss."""
+    """Medians over the scenes per variant against the targets (and results/kiss.json's figures
+    with ``--figures``; the speed comparison on ``scene`` or ``--speed-dataset``); 1 on a miss."""
     ok = True
     n = max((len(rs) for rs in results.values()), default=0)
     print(f"\n== medians over {n} scenes ==")
-    drift_pct, cpu_ms = {}, {}  # the README's kiss (median, worst) and kisstime figures
+    drift_pct, cpu_ms = {}, {}  # results/kiss.json's figures: drift (median, worst), CPU time
     for v, rs in results.items():
         ms, drift = np.median([r["cpu_ms"] for r in rs]), np.median([r["drift"] for r in rs])
         drift_pct[f"{v}.drift_pct"], cpu_ms[f"{v}.cpu_ms"] = 100 * drift, ms
@@ -506,8 +508,14 @@ def check(results: dict[str, list[dict]], a: argparse.Namespace, scene: Scene | 
             line += f"  (first aim <= {d * 100:.0f} %, <= {t:.0f} ms, not gated: "
             line += f"{'met' if drift <= d and ms <= t else 'not met'})"
         print(line)
-    if a.readme:  # drift within 10 %; CPU time per scan within 50 % (a shared machine)
-        ok &= not (readme_figures("kiss", drift_pct) + readme_figures("kisstime", cpu_ms, 0.5))
+    if a.update:
+        update_figures("kiss", drift_pct | cpu_ms, scenes=n)
+    if a.figures or a.update:  # drift within 10 %; CPU time per scan within 50 % (shared machine)
+        drift = ("drift_pct", "worst_pct")
+        misses = gate_figures("kiss", drift_pct, 0.10, 0.005, lambda k: k.endswith(drift))
+        misses += gate_figures("kiss", drift_pct, 0.10, 0.5, lambda k: k.endswith(".over_1pct"))
+        misses += gate_figures("kiss", cpu_ms, 0.5, 0.05, lambda k: k.endswith(".cpu_ms"))
+        ok &= not misses
     if a.speed_scans > 0:
         print("\n== speed: ours against KISS-ICP's pipeline, rover preset ==")
         sp = dataset_scene(a.speed_dataset) if a.speed_dataset else scene

@@ -175,6 +175,7 @@ def main() -> int:
         "targets": TARGETS,
         "presets": presets,
         "misses": misses,
+        "figures": lidar_figures(presets),
     }
     a.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = a.out.with_name(f".{a.out.name}.{os.getpid()}.tmp")
@@ -182,6 +183,20 @@ def main() -> int:
     os.replace(tmp, a.out)
     print(f"-> {a.out}")
     return 1 if misses else 0
+
+
+def lidar_figures(presets: dict) -> dict[str, float]:
+    """What the docs quote (``PRESET.CASE.every_core`` and ``.one_thread_cpu``: the full
+    scan's time over the bare cast's)."""
+    return {
+        f"{name}.{case}.{short}": row[key]
+        for name, p in presets.items()
+        for case, row in p["cases"].items()
+        for short, key in (
+            ("every_core", "every_core_wall_ratio"),
+            ("one_thread_cpu", "one_thread_cpu_ratio"),
+        )
+    }
 
 
 if __name__ == "__main__":

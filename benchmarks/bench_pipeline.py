@@ -18,11 +18,13 @@ beside them, on the same datasets) and checks, on the medians over the seeds:
   95 % chi^2 band;
 - extraction recall >= 0.9 for rocks >= 0.4 m within 20 m of the mast, over the traverse;
 - every variant ran on every seed;
-- every figure of the README's results tables, within 10 % (README_TOLERANCE).
+- every figure of ``benchmarks/results/pipeline.json`` (the docs' results tables and quoted
+  figures), within 10 % (FIGURE_TOLERANCE); ``--update`` rewrites that file from this run.
 Exits 1 when a target is missed.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_pipeline.py [--seeds 10]
         [--workers 2] [--out runs/bench_pipeline] [--scenario FILE] [--rebench] [--drop-data]
+        [--update]
 """
 
 from __future__ import annotations
@@ -40,54 +42,58 @@ from scipy.stats import chi2
 from roverslam.bench import DEFAULT_VARIANTS
 from roverslam.sweep import make_executor, sweep
 
-# the bench's default variants but lm (none of this benchmark's checks or README rows name
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import gate_figures, update_figures  # noqa: E402
+
+# the bench's default variants but lm (none of this benchmark's checks or docs rows name
 # it), and ekf-lo-inc beside ekf-lo: the same registrations as independent increments
 VARIANTS = [v for v in DEFAULT_VARIANTS if v != "lm"] + ["ekf-lo-inc"]
 PAPER = ["ekf-oracle", "ekf-all-oracle", "ekf-fej-oracle", "ekf-all-fej-oracle", "isam2-oracle"]
 
 
-README = Path(__file__).resolve().parents[1] / "README.md"
-README_TOLERANCE = 0.10  # relative; the runs are seeded, so the figures repeat unless code changes
+FIGURE_TOLERANCE = 0.10  # relative; the runs are seeded, so the figures repeat unless code changes
+SETTINGS = {  # the figures' settings: the metrics of the docs' tables, per variant
+    "full": (
+        "final_error_origin_m",
+        "ate_origin_rmse_m",
+        "association_precision",
+        "association_recall",
+    ),
+    "paper": ("final_error_origin_m", "ate_origin_rmse_m"),
+}
 
 
-def readme_tables(text: str) -> list[tuple[str, str, str, float]]:
-    """(setting, variant, metric, value) of every cell of the README's gated tables: a table
-    follows a ``<!-- gate: SETTING METRIC ... -->`` line; the variant is the first word of the
-    row's first cell; cells that are not numbers (``–``) are skipped."""
-    out = []
-    lines = text.splitlines()
-    for n, line in enumerate(lines):
-        if not line.startswith("<!-- gate:"):
-            continue
-        setting, *metrics = line.removeprefix("<!-- gate:").removesuffix("-->").split()
-        for row in lines[n + 3 :]:
-            if not row.startswith("|"):
-                break
-            cells = [c.strip() for c in row.strip("|").split("|")]
-            variant = cells[0].split()[0]
-            for metric, cell in zip(metrics, cells[1:], strict=False):
-                try:
-                    out.append((setting, variant, metric, float(cell)))
-                except ValueError:
-                    continue
-    return out
-
-
-def readme_figures(text: str) -> list[tuple[str, str, str, float]]:
-    """(kind, key, text, value) of every ``<!-- figure: KIND KEY VALUE -->`` in the README
-    (kind: ``coverage`` median recall by range, ``anees`` fraction of epochs in band, ``anis``
-    pooled ANIS, ``lowins`` the seeds ekf-lo wins, ``loratio`` the median of its per-seed ratio;
-    other kinds belong to other benchmarks)."""
-    import re
-
-    flat = " ".join(text.split())
-    found = re.findall(r"<!-- figure: (\w+) ([\w.-]+) ([0-9.]+) -->", flat)
-    return [(k, key, v, float(v)) for k, key, v in found]
+def _is_cell(key: str) -> bool:
+    """A figure of the docs' results tables (``SETTING.VARIANT.METRIC``)."""
+    return key.partition(".")[0] in SETTINGS
 
 
 def _med(values: list[float]) -> float:
     a = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
     return float(np.median(a)) if a.size else float("nan")
+
+
+def pipeline_figures(runs: list[tuple[dict, dict, dict]], summary: dict) -> dict[str, float]:
+    """What benchmarks/results/pipeline.json holds, but the ekf-lo figures: the medians over
+    the seeds of every table metric (``SETTING.VARIANT.METRIC``), the extraction recall by range
+    (``coverage.*``), the pose ANEES's fraction of epochs in band and the pooled ANIS."""
+    measured = {
+        f"{setting}.{variant}.{metric}": _med(
+            [(p if setting == "paper" else v).get(variant, {}).get(metric) for v, p, _ in runs]
+        )
+        for setting, metrics in SETTINGS.items()
+        for variant in sorted({n for v, p, _ in runs for n in (p if setting == "paper" else v)})
+        for metric in metrics
+    }
+    for k, c in summary.get("coverage", {}).items():
+        if isinstance(c, dict) and "median" in c:
+            measured[f"coverage.{k}"] = c["median"]
+    for name, c in summary.get("consistency", {}).items():
+        if "anees_pose" in c:
+            measured[f"anees.{name}"] = c["anees_pose"]["fraction_inside"]
+        if "anis" in c:
+            measured[f"anis.{name}"] = c["anis"]["pooled"]
+    return measured
 
 
 def main() -> int:
@@ -102,6 +108,9 @@ def main() -> int:
         help="bench the kept datasets again (after an estimator change); generate what is missing",
     )
     ap.add_argument("--drop-data", action="store_true", help="do not keep the datasets")
+    ap.add_argument(
+        "--update", action="store_true", help="rewrite results/pipeline.json from this run"
+    )
     args = ap.parse_args()
     if args.rebench:
         for f in args.out.glob("seed-*/**/metrics.json"):
@@ -215,36 +224,19 @@ def main() -> int:
     else:
         figures["ekf-lo-jcbb NIS, median seed"] = (0.0, ">=", 1.0)
     print(
-        "reported (README figures lowins, loratio): ekf-lo-jcbb final origin "
+        "reported (figures lowins, loratio): ekf-lo-jcbb final origin "
         f"{_med(col('ekf-lo-jcbb', 'final_error_origin_m')):.3f} m against ekf-jcbb's "
         f"{_med(col('ekf-jcbb', 'final_error_origin_m')):.3f} m (medians over the seeds), "
         f"<= on {sum(lo_wins)} of {len(lo_wins)} seeds, median ratio {_med(lo_ratio):.3f}"
     )
-    for setting, variant, metric, claim in readme_tables(README.read_text()):
-        got = _med(col(variant, metric, paper=setting == "paper"))
-        tol = README_TOLERANCE * abs(claim) + 0.0015  # plus half the last printed digit
-        figures[f"README {setting} {variant} {metric} {got:.4g} vs {claim:g}"] = (
-            abs(got - claim),
-            "<=",
-            tol,
-        )
-    cons = summary.get("consistency", {})
-    for kind, key, _, claim in readme_figures(README.read_text()):
-        if kind == "coverage":
-            got = summary["coverage"][key]["median"]
-        elif kind == "anees":
-            got = cons[key]["anees_pose"]["fraction_inside"]
-        elif kind == "anis":
-            got = cons[key]["anis"]["pooled"]
-        elif kind == "lowins":  # seeds on which ekf-lo-jcbb's final error <= ekf-jcbb's
-            got = float(sum(lo_wins))
-        elif kind == "loratio":  # the median of their per-seed ratio
-            got = _med(lo_ratio)
-        else:  # another benchmark's figure (e.g. bench_side_slip.py's ``sideslip``)
-            continue
-        tol = README_TOLERANCE * abs(claim) + 0.005
-        figures[f"README {kind} {key} {got:.4g} vs {claim:g}"] = (abs(got - claim), "<=", tol)
-    missed = 0
+    measured = pipeline_figures(runs, summary)
+    measured["lowins.ekf-lo-jcbb"] = float(sum(lo_wins))  # seeds its final error <= ekf-jcbb's
+    measured["loratio.ekf-lo-jcbb"] = _med(lo_ratio)  # the median of their per-seed ratio
+    if args.update:
+        update_figures("pipeline", measured, seeds=[0, args.seeds])
+    tables = gate_figures("pipeline", measured, FIGURE_TOLERANCE, 0.0015, _is_cell)
+    others = gate_figures("pipeline", measured, FIGURE_TOLERANCE, 0.005, lambda k: not _is_cell(k))
+    missed = len(tables) + len(others)
     for name, (value, op, bound) in figures.items():
         ok = value >= bound if op == ">=" else value <= bound
         missed += not ok

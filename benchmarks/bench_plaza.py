@@ -9,10 +9,11 @@ of each set, each set run with the other set's fit (both held out), ``isam2-exam
 example values, ``PLAZA_EXAMPLE``) and iSAM2 without the standstill heading bias. Run times
 beside dead reckoning's of the same run. Targets, on every set: with ``PLAZA_FITTED`` and with
 the other set's fit, iSAM2 and LM below dead reckoning's ATE, as run and SE(2)-aligned; exits 1
-on a miss. ``--readme`` also holds the README's ``<!-- figure: plaza KEY VALUE -->`` figures
-to this run (within 10 %).
+on a miss. ``--figures`` also holds the figures of ``benchmarks/results/plaza.json``
+(``SET.VARIANT.METRIC``) to this run (within 10 %); ``--update`` rewrites them from this run.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_plaza.py [--readme] [--json F]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_plaza.py [--figures] [--update]
+        [--json F]
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from roverslam.datasets.gtsam_data import PLAZA, open_plaza
 from roverslam import realdata as R
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import readme_figures  # noqa: E402
+from common import gate_figures, update_figures  # noqa: E402
 
 COLS = [
     ("ate_m", "ATE [m]"),
@@ -39,7 +40,7 @@ COLS = [
     ("runtime_s", "time [s]"),
 ]
 GATED = ("isam2", "lm")  # each below dr on both ATEs
-README_TOLERANCE = 0.10
+FIGURE_TOLERANCE = 0.10
 
 
 def _table(title: str, rep: dict) -> None:
@@ -64,21 +65,24 @@ def _misses(label: str, rep: dict) -> list[str]:
     return out
 
 
-def readme_check(measured: dict[str, float], sets: list[str]) -> list[str]:
-    """Each ``<!-- figure: plaza SET.VARIANT.METRIC VALUE -->`` of the README whose set ran,
-    against ``measured``."""
-    return readme_figures(
-        "plaza", measured, README_TOLERANCE, skip=lambda key: key.partition(".")[0] not in sets
+def figures_check(measured: dict[str, float], sets: list[str]) -> list[str]:
+    """Each figure of ``results/plaza.json`` (``SET.VARIANT.METRIC``) whose set ran, against
+    ``measured`` (within FIGURE_TOLERANCE, plus 5 mm)."""
+    return gate_figures(
+        "plaza", measured, FIGURE_TOLERANCE, 0.005, lambda key: key.partition(".")[0] in sets
     )
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sets", default=",".join(PLAZA))
-    ap.add_argument("--readme", action="store_true", help="check the README's figures too")
+    ap.add_argument("--figures", action="store_true", help="check results/plaza.json too")
+    ap.add_argument("--update", action="store_true", help="rewrite results/plaza.json")
     ap.add_argument("--json", default=None, help="write the reports here")
     args = ap.parse_args(argv)
     names = args.sets.split(",")
+    if args.update and set(names) != set(PLAZA):
+        ap.error(f"--update measures every set ({', '.join(PLAZA)}): drop --sets")
     data = {n: open_plaza(n) for n in names}
     fits = {n: R.fit_range_noise(d) for n, d in data.items()}
     print("fitted sensor models (realdata.fit_range_noise, against each set's truth):")
@@ -112,8 +116,10 @@ def main(argv: list[str] | None = None) -> int:
             _table(f"{n} with {other[0]}'s fit (held out)", cross)
             failed += _misses(f"{n} ({other[0]}'s fit)", cross)
             out.append(cross | {"fitted_on": other[0]})
-    if args.readme:
-        failed += readme_check(measured, names)
+    if args.update:
+        update_figures("plaza", measured, sets=names)
+    if args.figures or args.update:
+        failed += figures_check(measured, names)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

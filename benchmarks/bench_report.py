@@ -186,7 +186,7 @@ def main() -> int:
     result = {
         "chromium": version,
         "variants": N_VARIANTS,
-        "figures": len(FIGURES),
+        "n_figures": len(FIGURES),
         "file_bytes": size,
         "png_bytes": png_bytes,
         "write_s": write_s,
@@ -199,6 +199,9 @@ def main() -> int:
         "sort_ready": ready,
         "goal_s": GOAL_S,
         "fails": fails,
+    }
+    result["figures"] = {  # what the docs quote
+        k: float(result[k]) for k in ("load_s_best", "blank_page_s_best", "file_bytes")
     }
     from roverslam.datasets.io import atomic_write_bytes
 

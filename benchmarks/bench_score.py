@@ -130,6 +130,8 @@ def main() -> int:
         "bench_tolerance": TOL,
         "misses": misses,
     }
+    keys = ("score_wall_s", "score_with_outputs_wall_s", "bench_max_abs_difference")
+    results["figures"] = {k: float(results[k]) for k in keys}  # what the docs quote
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(args.out, (to_json(results) + "\n").encode())
     print(f"wrote {args.out}")

@@ -11,11 +11,12 @@ filter's mean NIS per observation is 2 (chi^2, 2 dof; Bar-Shalom, Li & Kirubaraj
 sec. 5.4), and JCBB then refuses few true pairings (``notes.counts.rejected``).
 
 Targets (with the side slip, over the datasets): mean NIS of ``ekf-all-oracle`` in [1.6, 2.4]
-and ``ekf-all-jcbb`` refusing under 2 % of the observations; with ``--readme``, the README's
-``<!-- figure: sideslip ... -->`` figures within 10 % (they are measured on the datasets the
-README names). Exits 1 otherwise.
+and ``ekf-all-jcbb`` refusing under 2 % of the observations; with ``--figures``, the figures
+of ``benchmarks/results/side_slip.json`` within 10 % (they are measured on the datasets its
+``command`` names; ``--update`` rewrites them from this run). Exits 1 otherwise.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_side_slip.py [--readme] DATASET...
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_side_slip.py [--figures] [--update]
+        DATASET...
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import re
 import sys
 import tempfile
 from pathlib import Path
@@ -36,22 +36,12 @@ from roverslam.slam.motion import observe
 
 from roverslam.bench import run_bench
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import gate_figures, update_figures  # noqa: E402
+
 NIS_BAND = (1.6, 2.4)
 MAX_REFUSED = 0.02
-README = Path(__file__).resolve().parents[1] / "README.md"
-README_TOLERANCE = 0.10
-
-
-def readme_check(measured: dict[str, float]) -> bool:
-    """Each ``<!-- figure: sideslip KEY VALUE -->`` of the README against ``measured``."""
-    flat = " ".join(README.read_text().split())
-    ok = True
-    for key, v in re.findall(r"<!-- figure: sideslip ([\w.-]+) ([0-9.]+) -->", flat):
-        claim, got = float(v), measured[key]
-        good = abs(got - claim) <= README_TOLERANCE * claim + 0.0015
-        ok &= good
-        print(f"  README sideslip {key:20s} {got:.4g} vs {claim:g}  {'OK' if good else 'MISSED'}")
-    return ok
+FIGURE_TOLERANCE = 0.10
 
 
 def side_slip(planar: np.ndarray, distances: np.ndarray) -> tuple[float, float]:
@@ -103,7 +93,8 @@ def exact_observations(ds, rng: np.random.Generator, lateral: float) -> InMemory
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("datasets", nargs="+", type=Path)
-    ap.add_argument("--readme", action="store_true", help="check the README's figures too")
+    ap.add_argument("--figures", action="store_true", help="check results/side_slip.json too")
+    ap.add_argument("--update", action="store_true", help="rewrite results/side_slip.json")
     args = ap.parse_args()
     out = Path(tempfile.mkdtemp(prefix="bench_side_slip-"))
     rows: dict[float, dict[str, list[float]]] = {}
@@ -138,16 +129,17 @@ def main() -> int:
         f"with side slip: NIS {np.mean(with_slip['nis']):.2f} in {NIS_BAND}, refused "
         f"{np.mean(with_slip['refused']):.3f} < {MAX_REFUSED}: {'OK' if ok else 'MISSED'}"
     )
-    if args.readme:
-        without = rows[0.0]
-        ok &= readme_check(
-            {
-                "nis_without": float(np.mean(without["nis"])),
-                "nis_with": float(np.mean(with_slip["nis"])),
-                "refused_without": float(np.mean(without["refused"])),
-                "refused_with": float(np.mean(with_slip["refused"])),
-            }
-        )
+    without = rows[0.0]
+    measured = {
+        "nis_without": float(np.mean(without["nis"])),
+        "nis_with": float(np.mean(with_slip["nis"])),
+        "refused_without": float(np.mean(without["refused"])),
+        "refused_with": float(np.mean(with_slip["refused"])),
+    }
+    if args.update:
+        update_figures("side_slip", measured, datasets=[str(p) for p in args.datasets])
+    if args.figures or args.update:
+        ok &= not gate_figures("side_slip", measured, FIGURE_TOLERANCE, 0.0015)
     return 0 if ok else 1
 
 

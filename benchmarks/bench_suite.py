@@ -1,16 +1,16 @@
 """The paper suite's headline: ten seeds of the paper's scenario, ranked on the SE(2)-aligned
 ATE, with bootstrap intervals and paired Wilcoxon tests; its figures are the README's
-headline table.
+headline table (``<!-- gen: suite suite_paper -->``, made by benchmarks/docs.py).
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_suite.py            # run (resumes), check
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_suite.py --update   # re-measure: write
-        benchmarks/results/suite_paper.json and the README table from this run
+        benchmarks/results/suite_paper.json from this run, then the docs' tables from it
 
 The command it runs is printed first (``roverslam suite run paper ...``). The gate: every
 variant's median of each reported metric lies inside the 95 % bootstrap interval that the
 committed results file holds (so a run on another machine passes when its figures fall
-inside the spread the suite measured, not within a fixed tolerance); the README table equals
-the one made from the results file; the pairs asked for are reported with their p-values.
+inside the spread the suite measured, not within a fixed tolerance); the docs' tables equal
+the ones made from the results files; the pairs asked for are reported with their p-values.
 Exit 1 on a miss.
 """
 
@@ -19,21 +19,21 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import docs  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "suite_paper.json"
-README = ROOT / "README.md"
 VARIANTS = "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2"
 PAIRS = ("ekf-all-fej:ekf", "isam2:ekf-all-fej", "ekf-all-fej:dr")
 METRICS = (  # the ranking metric first: no estimator's unobservable start gauge moves it
     ("ate_se2_rmse_m", "ATE, SE(2)-aligned [m]"),
     ("final_error_origin_m", "final error, origin-aligned [m]"),
 )
-BEGIN, END = "<!-- suite-table: begin (benchmarks/bench_suite.py) -->", "<!-- suite-table: end -->"
 
 
 def command(out: Path, workers: int) -> list[str]:
@@ -45,7 +45,9 @@ def command(out: Path, workers: int) -> list[str]:
 
 
 def figures(suite: dict) -> dict:
-    """What the results file keeps: per variant and metric median, IQR, interval; the pairs."""
+    """What the results file keeps: per variant and metric median, IQR, interval; the pairs;
+    and the ``"figures"`` the docs quote (``VARIANT.METRIC``: the median; ``.lo``, ``.hi``: its
+    interval; ``A:B.METRIC.p``: a pair's Wilcoxon p-value)."""
     entry = suite["entries"]["paper"]
     keep = {
         "suite": suite["suite"],
@@ -60,6 +62,13 @@ def figures(suite: dict) -> dict:
         "pairs": [p for p in entry["pairs"] if p["metric"] in dict(METRICS)],
         "precision": entry.get("precision"),
     }
+    figs = {}
+    for v, per in keep["variants"].items():
+        for m, st in per.items():
+            figs[f"{v}.{m}"], (figs[f"{v}.{m}.lo"], figs[f"{v}.{m}.hi"]) = st["median"], st["ci95"]
+    for p in keep["pairs"]:
+        figs[f"{p['a']}:{p['b']}.{p['metric']}.p"] = p["p_value"]
+    keep["figures"] = figs
     return json.loads(json.dumps(keep))
 
 
@@ -68,7 +77,8 @@ def _g(x: float) -> str:
 
 
 def table(res: dict) -> str:
-    """The README's headline table, made from the results file."""
+    """The headline table, made from the results file (benchmarks/docs.py puts it in the
+    pages)."""
     runs = res["runs"][1] - res["runs"][0]
     head = " | ".join(f"{label}: median [95 % CI]" for _, label in METRICS)
     lines = [
@@ -95,25 +105,6 @@ def table(res: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def readme_table() -> str | None:
-    text = README.read_text()
-    m = re.search(re.escape(BEGIN) + r"\n(.*?)" + re.escape(END), text, re.S)
-    return m.group(1) if m else None
-
-
-def write_readme(tab: str) -> None:
-    text = README.read_text()
-    new = re.sub(
-        re.escape(BEGIN) + r"\n.*?" + re.escape(END),
-        lambda _: f"{BEGIN}\n{tab}{END}",
-        text,
-        flags=re.S,
-    )
-    if new == text and readme_table() is None:
-        raise SystemExit(f"README.md has no {BEGIN} ... {END} block")
-    README.write_text(new)
-
-
 def check(now: dict, committed: dict) -> list[str]:
     misses = []
     for v, per in committed["variants"].items():
@@ -138,7 +129,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "suite-paper")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--update", action="store_true", help="write the results file and README")
+    ap.add_argument("--update", action="store_true", help="write the results file and docs")
     args = ap.parse_args()
     cmd = command(args.out, args.workers)
     print("$ roverslam " + " ".join(cmd[1:]), flush=True)
@@ -156,16 +147,15 @@ def main() -> int:
     if args.update:
         RESULTS.parent.mkdir(exist_ok=True)
         RESULTS.write_text(json.dumps(now, indent=1) + "\n")
-        write_readme(table(now))
-        print(f"wrote {RESULTS.relative_to(ROOT)} and the README table")
-        return 0
+        print(f"wrote {RESULTS.relative_to(ROOT)}")
+        return docs.run(check=False)
     if not RESULTS.exists():
         print(f"{RESULTS}: missing; run with --update", file=sys.stderr)
         return 1
     committed = json.loads(RESULTS.read_text())
     misses = check(now, committed)
-    if readme_table() != table(committed):
-        misses.append("README.md's suite table is not the one made from the results file")
+    if docs.run(check=True):
+        misses.append("the docs' tables are not the ones made from the results files")
     for m in misses:
         print("MISSED " + m)
     print("bench_suite: " + ("all figures inside their intervals" if not misses else "FAILED"))

@@ -18,11 +18,12 @@ exits 1 when one is missed:
   iSAM2 and LM with the file's association: ATE against the reference <= 0.05 m (origin- and
   SE(2)-aligned) and a total error on the file's graph at most 1 % above the reference's; the
   default iSAM2 setting (realdata.FILE_ISAM2) ends within 1 % of it too. Whole-run time:
-  EKF <= 5 s, iSAM2 <= 30 s. ``--readme`` also holds the README's
-  ``<!-- figure: victoria VARIANT.METRIC VALUE -->`` figures to this run (within 10 %).
+  EKF <= 5 s, iSAM2 <= 30 s. ``--figures`` also holds the figures of
+  ``benchmarks/results/victoria.json`` (``VARIANT.METRIC``) to this run (within 10 %);
+  ``--update`` rewrites them from this run.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_victoria.py [--poses N] [--json F]
-        [--readme]
+        [--figures] [--update]
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from roverslam.datasets.gtsam_data import open_gtsam
 from roverslam import realdata as R
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import readme_figures  # noqa: E402
+from common import gate_figures, update_figures  # noqa: E402
 
 TARGETS = [  # (variant, metric, comparison, bound); association against the joined file
     ("ekf-all-fej-jcbb", "pair_precision_joined", ">=", 0.98),
@@ -56,7 +57,7 @@ TARGETS = [  # (variant, metric, comparison, bound); association against the joi
 # script (the reference line it prints; every strategy but the two fastest batchings reaches it)
 REFERENCE_ERROR = 2339.22
 FAR_M = 3.0  # a measurement this far from its landmark in the reference: a file mislabel
-README_TOLERANCE = 0.10  # relative
+FIGURE_TOLERANCE = 0.10  # relative
 
 
 def _local(ref, ds) -> tuple[np.ndarray, np.ndarray]:
@@ -116,11 +117,20 @@ def file_association_faults(ds, ref, joins) -> dict:
     }
 
 
-def readme_check(rows: dict[str, dict]) -> list[str]:
-    """Each ``<!-- figure: victoria VARIANT.METRIC VALUE -->`` of the README against this run's
-    table (within README_TOLERANCE, plus half the last printed digit)."""
-    flat = {f"{n}.{m}": v for n, row in rows.items() for m, v in row.items()}
-    return readme_figures("victoria", flat, README_TOLERANCE)
+def figures_check(rows: dict[str, dict], update: bool) -> list[str]:
+    """Each figure of ``results/victoria.json`` (``VARIANT.METRIC``) against this run's table
+    (within FIGURE_TOLERANCE, plus 0.5 mm for the figures near zero); with ``update``, the file
+    rewritten from this run's table first (the numbers of the main variants' rows)."""
+    flat = {
+        f"{n}.{m}": float(v)
+        for n, row in rows.items()
+        if "(" not in n  # not the ablations
+        for m, v in row.items()
+        if isinstance(v, int | float) and not isinstance(v, bool)
+    }
+    if update:
+        update_figures("victoria", flat)
+    return gate_figures("victoria", flat, FIGURE_TOLERANCE, 0.0005)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,8 +139,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default=",".join(R.VARIANTS))
     ap.add_argument("--no-ablations", action="store_true", help="skip the two EKF ablations")
     ap.add_argument("--json", default=None, help="write the report here")
-    ap.add_argument("--readme", action="store_true", help="check the README's figures too")
+    ap.add_argument("--figures", action="store_true", help="check results/victoria.json too")
+    ap.add_argument("--update", action="store_true", help="rewrite results/victoria.json")
     args = ap.parse_args(argv)
+    if args.update and (args.poses is not None or args.variants != ",".join(R.VARIANTS)):
+        ap.error("--update measures the whole file with every variant: drop --poses, --variants")
     ds = open_gtsam("victoria_park", max_poses=args.poses)
     variants = args.variants.split(",")
     if "dr" not in variants:
@@ -220,8 +233,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'ok  ' if ok else 'MISS'} {name}.{metric} = {v:.4g} {op} {bound}")
         if not ok:
             failed.append(f"{name}.{metric} = {v:.4g}, target {op} {bound}")
-    if args.readme:
-        failed += readme_check(rep.rows)
+    if args.figures or args.update:
+        failed += figures_check(rep.rows, args.update)
     if args.json:
         with open(args.json, "w") as f:
             out = rep.to_dict()

@@ -1,9 +1,21 @@
-"""Helpers shared by the benchmarks: best-of-N wall time, a ratio line, the README check."""
+"""Helpers shared by the benchmarks: best-of-N wall time, a ratio line, and the figure gate.
+
+A benchmark's figures live in ``benchmarks/results/NAME.json`` under a top-level ``"figures"``
+mapping (key -> number); the docs quote them from there (``benchmarks/docs.py``). A run checks
+what it measured against the committed figures (``gate_figures``: exit 1 on a miss) and, with
+``--update``, rewrites them (``update_figures``).
+"""
 
 from __future__ import annotations
 
+import json
+import math
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def best_time(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float:
@@ -21,29 +33,67 @@ def report(name: str, t: float, baseline_name: str, t_base: float) -> None:
     print(f"{name:48s} {t * 1e3:10.3f} ms   {t / t_base:6.2f}x {baseline_name}", flush=True)
 
 
-def readme_figures(
-    kind: str,
-    measured: dict[str, float],
-    tolerance: float = 0.10,
-    skip: Callable[[str], bool] | None = None,
-) -> list[str]:
-    """Each ``<!-- figure: KIND KEY VALUE -->`` of the README against ``measured[KEY]``, within
-    ``tolerance`` of the claim plus half its last printed digit (keys for which ``skip`` is
-    true are not checked); prints a line per figure and returns the misses."""
-    import re
-    from pathlib import Path
+def results_path(name: str) -> Path:
+    """``benchmarks/results/NAME.json``."""
+    return RESULTS / f"{name}.json"
 
-    readme = Path(__file__).resolve().parents[1] / "README.md"
-    flat = " ".join(readme.read_text().split())
+
+def committed_figures(name: str) -> dict[str, float]:
+    """The ``"figures"`` mapping of ``results/NAME.json``; empty when the file or the mapping
+    is missing. Raises ``SystemExit`` naming the file when it is not JSON."""
+    path = results_path(name)
+    if not path.exists():
+        return {}
+    try:
+        figures = json.loads(path.read_text()).get("figures", {})
+    except (ValueError, AttributeError) as err:
+        raise SystemExit(f"{path}: not a results file ({err})") from None
+    return {k: float(v) for k, v in figures.items()}
+
+
+def gate_figures(
+    name: str,
+    measured: Mapping[str, float],
+    tolerance: float = 0.10,
+    atol: float = 0.0,
+    select: Callable[[str], bool] | None = None,
+) -> list[str]:
+    """Each committed figure of ``results/NAME.json`` (those whose key ``select`` accepts)
+    against ``measured[KEY]``: a hit when ``|got - committed| <= tolerance * |committed| +
+    atol``. Prints a line per figure; returns the misses (a figure not measured is one)."""
     misses = []
-    for key, text in re.findall(rf"<!-- figure: {kind} ([\w.-]+) ([0-9.]+) -->", flat):
-        if skip is not None and skip(key):
+    for key, claim in committed_figures(name).items():
+        if select is not None and not select(key):
             continue
-        got, claim = measured.get(key), float(text)
-        half = 0.5 * 10.0 ** -len(text.partition(".")[2])
-        good = got is not None and abs(got - claim) <= tolerance * claim + half
+        got = measured.get(key)
+        good = got is not None and math.isfinite(got)
+        good = good and abs(got - claim) <= tolerance * abs(claim) + atol
         shown = "-" if got is None else f"{got:.4g}"
-        print(f"  README {kind} {key:36s} {shown} vs {claim:g}  {'OK' if good else 'MISSED'}")
+        print(f"  results/{name}.json {key:40s} {shown:>9s} vs {claim:<9.4g} {_verdict(good)}")
         if not good:
-            misses.append(f"README {kind} {key} = {claim:g}, this run {got}")
+            misses.append(f"results/{name}.json {key} = {claim:.4g}, this run {shown}")
     return misses
+
+
+def _verdict(good: bool) -> str:
+    return "OK" if good else "MISSED"
+
+
+def update_figures(name: str, measured: Mapping[str, float], **extra: object) -> Path:
+    """Rewrite ``results/NAME.json`` with ``measured`` as its ``"figures"`` (all of them: the
+    old figures go; non-finite values are left out), ``extra`` and the run's ``source`` beside
+    them; the file's other keys are kept. Returns the path."""
+    from roverslam.datasets.io import atomic_write_bytes
+
+    path = results_path(name)
+    old = json.loads(path.read_text()) if path.exists() else {}
+    old.update(extra)
+    when = time.strftime("%Y-%m-%d", time.gmtime())
+    old["source"] = f"measured by {Path(sys.argv[0]).name} --update on {when} (UTC)"
+    old["figures"] = {
+        k: float(v) for k, v in sorted(measured.items()) if v is not None and math.isfinite(v)
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, (json.dumps(old, indent=1) + "\n").encode())
+    print(f"wrote {path.relative_to(RESULTS.parents[1])} ({len(old['figures'])} figures)")
+    return path

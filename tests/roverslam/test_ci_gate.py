@@ -1,5 +1,5 @@
-"""The CI scenario gate, as the README tells users to run it: ``scenarios/ci.yaml`` generated,
-benched, and its metrics.json held to the committed ``scenarios/ci_baseline.json``."""
+"""The CI scenario gate, as docs/your-slam.md tells users to run it: ``scenarios/ci.yaml``
+generated, benched, and its metrics.json held to the committed ``scenarios/ci_baseline.json``."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from roverslam.cli import app
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "ci.yaml"
 BASELINE = ROOT / "scenarios" / "ci_baseline.json"
-VARIANTS = "dr,ekf,ekf-all-fej,isam2,lm"  # the README's gate command
+VARIANTS = "dr,ekf,ekf-all-fej,isam2,lm"  # the gate command of docs/your-slam.md
 TOLERANCE = "10%"
 runner = CliRunner()
 pytestmark = pytest.mark.slow  # the module's fixture generates the whole CI scenario

@@ -1,6 +1,6 @@
-"""The README's "Benchmark your own SLAM" commands, run as written (``runs/`` a temporary
-folder): a plug-in beside the built-ins, a trajectory file scored, a bag exported and the
-topic that a user's ROS system recorded from it scored."""
+"""The "Benchmark your own SLAM" commands of docs/your-slam.md, run as written (``runs/``
+a temporary folder): a plug-in beside the built-ins, a trajectory file scored, a bag exported
+and the topic that a user's ROS system recorded from it scored."""
 
 from __future__ import annotations
 
@@ -21,15 +21,16 @@ from roverslam.synthetic import synthetic_dataset
 from tests.datasets.test_trajectory_io import write_bag
 
 ROOT = Path(__file__).resolve().parents[2]
+PAGE = ROOT / "docs" / "your-slam.md"
 runner = CliRunner()
 
 
-def readme_commands(tag: str) -> list[str]:
-    """The ``roverslam`` commands of the README's ``<!-- example: TAG -->`` block, with their
+def page_commands(tag: str) -> list[str]:
+    """The ``roverslam`` commands of the page's ``<!-- example: TAG -->`` block, with their
     continuation lines joined and comments dropped."""
-    text = (ROOT / "README.md").read_text()
+    text = PAGE.read_text()
     block = re.search(rf"<!-- example: {tag} -->\s*```sh\n(.*?)```", text, re.S)
-    assert block, f"README.md has no example block {tag!r}"
+    assert block, f"{PAGE.name} has no example block {tag!r}"
     lines = block.group(1).replace("\\\n", " ").splitlines()
     return [ln.strip() for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
 
@@ -69,10 +70,10 @@ def _record_odometry(runs: Path) -> None:
 
 
 @pytest.mark.slow
-def test_the_readmes_three_ways_in_run_as_written(runs: Path, monkeypatch) -> None:
+def test_the_three_ways_in_run_as_written(runs: Path, monkeypatch) -> None:
     saved = dict(V._REGISTRY)
     monkeypatch.setattr(V, "_REGISTRY", saved)
-    cmds = readme_commands("byo")
+    cmds = page_commands("byo")
     assert [c.split()[1] if c.startswith("roverslam") else "bench" for c in cmds] == [
         "bench",
         "score",

@@ -23,9 +23,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import docs  # noqa: E402
-
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "suite_paper.json"
 VARIANTS = "dr,ekf,ekf-all,ekf-fej,ekf-all-fej,isam2"
@@ -126,6 +123,9 @@ def check(now: dict, committed: dict) -> list[str]:
 
 
 def main() -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import docs  # benchmarks/docs.py: the pages' tables from the results files
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "suite-paper")
     ap.add_argument("--workers", type=int, default=2)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -122,3 +123,27 @@ def test_the_gate_reads_the_committed_figures(tmp_path: Path, monkeypatch, capsy
     assert got["figures"] == {"a": 1.2} and got["keep"] == 1 and got["seeds"] == [0, 3]
     assert "bench_x.py --update" in got["source"]
     assert common.gate_figures("x", {"a": 1.2}) == []
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation dropped, spaces as hyphens."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return text.replace(" ", "-")
+
+
+def test_every_relative_link_of_the_pages_resolves() -> None:
+    bad = []
+    for page in docs.pages():
+        text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if "://" in target:
+                continue
+            path, _, anchor = target.partition("#")
+            dest = (page.parent / path).resolve() if path else page
+            if not dest.exists():
+                bad.append(f"{page.relative_to(ROOT)}: {target} (no file)")
+            elif anchor and dest.suffix == ".md":
+                heads = re.findall(r"^#+ (.*)$", dest.read_text(), re.M)
+                if anchor not in {_slug(h) for h in heads}:
+                    bad.append(f"{page.relative_to(ROOT)}: {target} (no heading)")
+    assert not bad, "\n".join(bad)

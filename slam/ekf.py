@@ -1,62 +1,36 @@
 """The seed paper's EKF-SLAM (Eqs. 6-13), after Bailey & Durrant-Whyte (2006) [25].
 
-State q' = (x, y, psi, x_1, y_1, ..., x_M, y_M) and its covariance P. Each epoch reads as
-predict (Eqs. 6-7, from every odometry sample) / associate / update (Eqs. 11-13) / augment
-(Eqs. 8-10, a landmark inserted at first sight with the insertion Jacobian Y).
+State q' = (vehicle block, x_1, y_1, ..., x_M, y_M) and its covariance P; the vehicle block is
+the moving state (x, y, psi[, s]) and, with ``lo_frame``, the LIDAR map frame, each a model
+object of ekf_models.py. Each epoch reads as predict (Eqs. 6-7, from every odometry sample) /
+associate / update (Eqs. 11-13) / augment (Eqs. 8-10, a landmark inserted at first sight with
+the insertion Jacobian Y). The reasoning behind the options is in docs/design/ekf.md.
 
 Options (``EkfOptions``):
-- ``update="random"`` (the paper: one randomly selected re-observed landmark per LIDAR epoch,
-  seeded) or ``"all"`` (every re-observed landmark of the epoch in one batch update);
+- ``update``: ``"random"`` (the paper: one randomly selected re-observed landmark per LIDAR
+  epoch, seeded) or ``"all"`` (every re-observed landmark of the epoch in one batch update);
 - ``joseph``: the Joseph form (I-KH) P (I-KH)^T + K W K^T, evaluated in O(n^2 k) as
-  P - K(HP) - (K(HP))^T + K S K^T; otherwise Eq. (12) as P - K S K^T (equal for the optimal
-  gain, and symmetric);
-- ``order="insert-first"`` (the default, the paper's order): insert the new landmarks, then
-  update with a re-observed one. ``"update-first"``: update with the re-observed landmarks,
-  then insert the new ones from the corrected pose. In a re-run with large odometry noise only
-  update-first stayed consistent (an insertion from the uncorrected pose carries the pose error
-  into the new landmark as if it were independent); on the paper's scenario both are
-  consistent (benchmarks/bench_slam.py) and insert-first is kept as the paper's EKF;
-- ``association``: ``"jcbb"`` (the default), ``"nn"`` (association.py, gated on this P) or
-  ``"oracle"`` (true ids passed to ``run_ekf(..., ids=...)`` by the caller; the paper's insert
-  at first sight). With NN and JCBB a new detection enters the state at once as a
-  *provisional* landmark (Eqs. 8-10, so it stays correlated with the pose it was seen from) but
-  updates nothing until it is confirmed: associated (with this filter's P, like every
-  landmark) ``gating.confirm_hits`` times within ``gating.confirm_window`` epochs of its first
-  sighting (the M-of-N rule of tentative.py). The confirming observation is the first update
-  it takes part in; a provisional landmark that is not confirmed in time is marginalised out
-  (its rows and columns dropped, exact for a Gaussian). Inserting only at confirmation instead
-  would anchor the map to the pose of the confirming epoch, whose heading error (two epochs of
-  IMU drift, sigma_psi sqrt(2)) no later observation can remove: on the paper's traverse that
-  costs metres of final error (Bailey & Durrant-Whyte 2006, part II, on provisional features).
-  ``Estimate.associations`` maps every sighting of a confirmed landmark to it; sightings of
-  landmarks never confirmed are -1 and those landmarks are not in the output map.
+  P - K(HP) - (K(HP))^T + K S K^T; otherwise Eq. (12) as P - K S K^T;
+- ``order``: ``"insert-first"`` (the paper's) or ``"update-first"``;
+- ``association``: ``"jcbb"``, ``"nn"`` (association.py, gated on this P) or ``"oracle"``
+  (true ids passed to ``run_ekf(..., ids=...)`` by the caller). With NN and JCBB a new
+  detection enters the state as a provisional landmark that updates nothing until it is
+  associated ``gating.confirm_hits`` times within ``gating.confirm_window`` epochs; one not
+  confirmed in time is marginalised out. ``Estimate.associations`` maps every sighting of a
+  confirmed landmark to it, others -1;
+- ``fej``: first-estimates Jacobians (Huang, Mourikis & Roumeliotis 2010), increment yaw only;
+- ``slip_state``: the slip ratio in the state (``ekf_models.SlipMotion``);
+- ``lo_frame``: the LIDAR odometry's map frame in the state (``ekf_models.MapFrame``);
+- ``landmark_walk_m``: each re-observed landmark's covariance grows by sigma_w^2 I before the
+  update (its apparent centre walked).
 
-- ``fej``: first-estimates Jacobians (Huang, Mourikis & Roumeliotis 2010, "Observability-based
-  rules for designing consistent EKF SLAM estimators", IJRR 29(5)): H at the predicted pose
-  and each landmark's first estimate, and the propagation Jacobian Phi(k+1, k) from the prior
-  estimates p_{k+1|k} - p_{k|k-1} (the update's position correction joins the next
-  displacement), so the filter's unobservable directions (global x, y, heading) stay
-  unobservable. The standard EKF gains spurious heading information with every re-observation
-  of the same landmarks; with sparse landmarks updated every epoch (``update="all"`` on
-  extracted observations) that made its NEES reach the hundreds. Increment yaw mode only.
-
-- ``landmark_walk_m``: before each update, every re-observed landmark's covariance grows by
-  sigma_w^2 I: its apparent centre has walked since it was last seen. An extracted rock's
-  centre is fitted to the side the LIDAR sees, so part of its error repeats from scan to scan
-  and changes only with the viewpoint; white observation noise lets the filter average that
-  part away, and updating with every landmark of an epoch then made it overconfident. The
-  walk bounds how well a landmark can be known (scalar steady state
-  P = (-Q + sqrt(Q^2 + 4 Q R)) / 2 after the update, Q = sigma_w^2, for a rock seen again and
-  again from a known pose), a stabilising process noise (Bar-Shalom, Li & Kirubarajan 2001,
-  Sec. 6.2 and 8.2). Set from the scenario (``estimation.landmark_walk_m``) on extracted
-  observations; zero on the ideal sensor.
+The expected slip per odometry sample is the noise model's (motion.py ``OdometryNoise``:
+constant, or a slip table read at the IMU's pitch, ``expected_slips``).
 
 Bad input: observations with a non-finite range, bearing or covariance are dropped (counted),
 an epoch without observations only predicts, and a singular innovation covariance raises
-``EstimationError`` naming the epoch.
-
-Only the vehicle blocks move in the prediction: P_rr = F_q P_rr F_q^T + F_v V F_v^T and
-P_rm = F_q P_rm, O(n) per sample; an update touches P in O(n^2).
+``EstimationError`` naming the epoch. Only the vehicle blocks move in the prediction, O(n) per
+sample; an update touches P in O(n^2).
 """
 
 from __future__ import annotations
@@ -82,6 +56,8 @@ from .association import (
     mahalanobis_table,
     predicted_landmarks,
 )
+from .ekf_landmarks import LandmarkBook
+from .ekf_models import MapFrame, PoseMotion, SlipMotion
 from .estimate import (
     Array,
     Epoch,
@@ -92,23 +68,11 @@ from .estimate import (
     finite_observations,
 )
 from .increment import compose, compose_jacobians
-from .lo_pose import (
-    LoPose,
-    innovation_to_error,
-    offset_jump_jacobian,
-    pose_in_frame,
-    pose_in_frame_jacobians,
-)
+from .lo_pose import LoPose
 from .motion import (
     OdometryNoise,
     insert,
     insertion_jacobians,
-    lateral_covariance,
-    motion,
-    motion_covariance,
-    motion_jacobians,
-    motion_slip,
-    motion_slip_jacobians,
     observation_jacobians,
     observe,
     odometry_inputs,
@@ -142,46 +106,34 @@ class EkfSlam:
     ) -> None:
         self.noise, self.opt = noise, options
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.nm = 4 if options.slip_state else 3  # moving state: (x, y, psi[, s])
-        # vehicle block: the moving state, then the LIDAR map frame o (``lo_pose``): it starts
-        # as the first pose, error and all (the map's origin is the first base pose)
-        self.io = self.nm if options.lo_frame else -1
-        self.nr = self.nm + 3 * options.lo_frame
+        # vehicle block (ekf_models.py): the moving state, then the LIDAR map frame o
+        slip = SlipMotion(options.slip_prior_sigma) if options.slip_state else None
+        self.motion: PoseMotion | SlipMotion = slip or PoseMotion(noise.yaw_mode)
+        self.frame = MapFrame() if options.lo_frame else None
+        self.nm = self.motion.size  # moving state: (x, y, psi[, s])
+        self.io = self.nm if self.frame is not None else -1
+        self.nr = self.nm + (self.frame.size if self.frame is not None else 0)
         cap = self.nr + 2 * 64
         self._x, self._P = np.zeros(cap), np.zeros((cap, cap))
         self._x[:3], self._P[:3, :3] = q0, P0
-        if options.lo_frame:
+        if self.frame is not None:  # it starts as the first pose, error and all
             o = slice(self.io, self.io + 3)
-            self._x[o] = q0
-            self._P[o, o] = self._P[:3, o] = self._P[o, :3] = P0
+            self._x[o], P_o = self.frame.start(q0, P0)
+            self._P[o, o] = self._P[:3, o] = self._P[o, :3] = P_o
         self.lo_nis: list[float] = []  # NIS of the LIDAR pose updates
         self.lo_dof = 0  # their degrees of freedom (the measured components)
         self.lo_counts = {"updates": 0, "frame_jumps": 0, "gated": 0}
-        if options.slip_state:  # the slip starts at the expected slip, with its own sigma
-            self._x[3], self._P[3, 3] = noise.slip_mean, options.slip_prior_sigma**2
+        self.motion.start(self._x, self._P, noise)
         self.n = self.nr
         self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
         self.id_to_index: dict[int, int] = {}  # oracle association only
         self.nis: list[float] = []
         self.nis_epoch: list[int] = []  # the epoch of each NIS
         self.associations: list[NDArray[np.int64]] = []  # per epoch: the landmarks' uids
-        # per landmark in the state, in state order: a stable uid, confirmed or provisional,
-        # the epoch of its first sighting and how often it was associated
-        self.uid: list[int] = []
-        self.confirmed: list[bool] = []
-        self.first: list[int] = []
-        self.hits: list[int] = []
-        self.l_fe: list[Array] = []  # each landmark's first estimate (FEJ linearisation point)
+        self.book = LandmarkBook(options.gating.confirm_hits, options.gating.confirm_window)
         self._dp = np.zeros(2)  # position correction of the updates since the last sample
-        self._next_uid = 0
-        self.tentative_counts = {"tentative_started": 0, "confirmed": 0, "expired": 0}
-        self.counts = {
-            "paired": 0,
-            "rejected": 0,
-            "dropped_nonfinite": 0,
-            "jcbb_fallbacks": 0,
-            "jcbb_max_nodes": 0,
-        }
+        counted = ("paired", "rejected", "dropped_nonfinite", "jcbb_fallbacks", "jcbb_max_nodes")
+        self.counts = dict.fromkeys(counted, 0)
 
     @property
     def x(self) -> Array:
@@ -197,23 +149,15 @@ class EkfSlam:
 
     def predict(self, steps: Sequence[OdometryStep]) -> None:
         """Eqs. (6)-(7) for each odometry sample; only the vehicle rows and columns change."""
-        n, mode, nr = self.n, self.noise.yaw_mode, self.nm
+        n, mode, nr, model = self.n, self.noise.yaw_mode, self.nm, self.motion
         P = self._P
-        # with a slip state the state carries the slip; else the noise model's expected slip
-        s_bar = 0.0 if self.opt.slip_state else self.noise.slip_mean
+        s_bar = model.expected_slip(self.noise)  # 0 where the state carries the slip
         us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, mode, s_bar)
         for u in us:
             q = self._x[:nr]
-            if self.opt.slip_state:
-                F_q, F_v = motion_slip_jacobians(q, u)
-                V = np.diag([*np.diag(self.noise.V), self.noise.slip_walk**2 * abs(u[0])])
-                Q = F_v @ V @ F_v.T
-                Q[:3, :3] += lateral_covariance(q[:3], u, self.noise, "increment")
-                x_new = motion_slip(q, u)
-            else:
-                F_q, F_v = motion_jacobians(q, u, mode)
-                Q = motion_covariance(q, u, self.noise, mode, F_v)
-                x_new = motion(q, u, mode)
+            F_q, F_v = model.F(q, u)
+            Q = model.Q(q, u, self.noise, F_v)
+            x_new = model.f(q, u)
             if self.opt.fej and mode == "increment":
                 # FEJ: Phi from the propagated (prior) estimates, p_{k+1|k} - p_{k|k-1}, so the
                 # update's correction joins the displacement and the products of Phi telescope
@@ -248,43 +192,35 @@ class EkfSlam:
     def lidar_pose(self, inp: LoPose) -> None:
         """The LIDAR odometry's epoch (``lo_pose``): its map frame o walks by J_e C_e J_e^T,
         then, where there is a pose y in that frame, the update on y = o^-1 (+) q."""
-        if not self.opt.lo_frame:
+        frame = self.frame
+        if frame is None:
             raise ValueError("a LIDAR pose input needs EkfOptions(lo_frame=True)")
         n, x, P, io = self.n, self._x, self._P, self.io
         o = slice(io, io + 3)
-        J = offset_jump_jacobian(x[:3], x[o])  # a frame jump by a base-frame error C_e
+        J = frame.G(x[:3], x[o])  # a frame jump by a base-frame error C_e
         if np.any(inp.C_e):
             P[o, o] += J @ inp.C_e @ J.T
             self.lo_counts["frame_jumps"] += int(inp.y is None)
         if inp.y is None or inp.R is None:
             return
-        H_q, H_o = pose_in_frame_jacobians(x[:3], x[o])
-        H = np.zeros((3, n))
-        H[:, :3], H[:, o] = H_q, H_o
-        nu = np.asarray(inp.y, dtype=np.float64) - pose_in_frame(x[:3], x[o])
-        nu[2] = wrap_angle(nu[2])
-        rows = list(inp.rows)  # the measured components
-        H, nu = H[rows], nu[rows]
+        H, nu, R = frame.measurement(x, n, io, inp.y, inp.R, inp.rows)
         PHt = P[:n, :n] @ H.T
-        S = H @ PHt + np.asarray(inp.R)[np.ix_(rows, rows)]
+        S = H @ PHt + R
         d2 = float(nu @ np.linalg.solve(S, nu))
         if d2 > inp.gate_d2:  # the registration jumped: the frame takes the innovation
-            M = np.zeros((3, 3))  # its covariance, the disagreement's outer product plus S
-            M[np.ix_(rows, rows)] = np.outer(nu, nu) + S
-            T = innovation_to_error(inp.y)
-            P[o, o] += J @ T @ M @ T.T @ J.T
+            P[o, o] += frame.jump_covariance(J, inp.y, nu, S, inp.rows)
             self.lo_counts["gated"] += 1
             self.lo_counts["frame_jumps"] += 1
             return
         K = np.linalg.solve(S, PHt.T).T
         self.lo_nis.append(d2)
-        self.lo_dof = len(rows)
+        self.lo_dof = len(inp.rows)
         self.lo_counts["updates"] += 1
         p_prior = x[:2].copy()
         x[:n] += K @ nu
         self._dp += x[:2] - p_prior
         x[2] = wrap_angle(x[2])
-        x[io + 2] = wrap_angle(x[io + 2])
+        frame.constrain(x[o])
         P[:n, :n] -= K @ S @ K.T
         P[:n, :n] = 0.5 * (P[:n, :n] + P[:n, :n].T)
 
@@ -329,7 +265,7 @@ class EkfSlam:
         for r, (o, j) in enumerate(pairs):
             l = x[nr + 2 * j : nr + 2 + 2 * j]
             # FEJ: H at the predicted pose and the landmark's first estimate
-            H_q, H_l = observation_jacobians(q, self.l_fe[j] if self.opt.fej else l)
+            H_q, H_l = observation_jacobians(q, self.book.l_fe[j] if self.opt.fej else l)
             H[2 * r : 2 * r + 2, :3] = H_q
             H[2 * r : 2 * r + 2, where[j] : where[j] + 2] = H_l
             z_hat = observe(q, l)
@@ -348,8 +284,7 @@ class EkfSlam:
         x[:n] += K @ nu  # Eq. (11)
         self._dp += x[:2] - p_prior
         x[2] = (x[2] + np.pi) % (2 * np.pi) - np.pi
-        if self.opt.slip_state:  # the slip ratio is bounded: [0, 1) in driving (Eq. 5)
-            x[3] = min(max(x[3], 0.0), 0.95)
+        self.motion.constrain(x)  # e.g. the slip ratio's bounds
         KS = K @ S
         if self.opt.joseph:
             KHP = K @ PHt.T
@@ -437,12 +372,8 @@ class EkfSlam:
             if j == NEW:
                 new.append(int(i))
             elif j >= 0:
-                out[i] = self.uid[j]
-                self.hits[j] += 1
-                if not self.confirmed[j] and self.hits[j] >= self.opt.gating.confirm_hits:
-                    self.confirmed[j] = True
-                    self.tentative_counts["confirmed"] += 1
-                if self.confirmed[j]:  # provisional landmarks update nothing
+                out[i] = self.book.uid[j]
+                if self.book.hit(j):  # provisional landmarks update nothing
                     seen.append((obs[i], j))
         self.counts["paired"] += int(np.sum(a >= 0))
         self.counts["rejected"] += int(np.sum(a == REJECT))
@@ -461,41 +392,23 @@ class EkfSlam:
         at_once = self.opt.association == "oracle" or self.opt.gating.confirm_hits <= 1
         for i in new:
             self.augment([obs[i]])
-            self.uid.append(self._next_uid)
-            self.confirmed.append(at_once)
-            self.first.append(k)
-            self.hits.append(1)
-            self.l_fe.append(self.x[-2:].copy())
-            out[i] = self._next_uid
-            self._next_uid += 1
-            self.tentative_counts["tentative_started"] += int(not at_once)
-            self.tentative_counts["confirmed"] += int(at_once)
+            out[i] = self.book.add(k, at_once, self.x[-2:].copy())
 
     def _expire(self, k: int) -> None:
         """Marginalise out the provisional landmarks not confirmed within the window."""
-        window = self.opt.gating.confirm_window
-        gone = [j for j in range(self.M) if not self.confirmed[j] and k - self.first[j] >= window]
+        gone = self.book.expired(k)
         if not gone:
             return
-        self.tentative_counts["expired"] += len(gone)
         rows = np.ravel([[self.nr + 2 * j, self.nr + 1 + 2 * j] for j in gone])
         live = np.setdiff1d(np.arange(self.n), rows)
         x, P = self.x[live].copy(), self.P[np.ix_(live, live)].copy()
         self.n = len(live)
         self._x[: self.n], self._P[: self.n, : self.n] = x, P
-        drop = set(gone)
-        for lst in (self.uid, self.confirmed, self.first, self.hits, self.l_fe):
-            lst[:] = [v for j, v in enumerate(lst) if j not in drop]
 
     def landmark_indices(self) -> tuple[NDArray[np.int64], list[NDArray[np.int64]]]:
         """The confirmed landmarks' state slots, and the associations as indices into them
         (-1 for sightings of landmarks never confirmed)."""
-        slots = np.array([j for j in range(self.M) if self.confirmed[j]], dtype=np.int64)
-        index = {self.uid[j]: n for n, j in enumerate(slots)}
-        assoc = [
-            np.array([index.get(int(u), -1) for u in a], dtype=np.int64) for a in self.associations
-        ]
-        return slots, assoc
+        return self.book.indices(self.associations)
 
 
 def run_ekf(
@@ -569,7 +482,7 @@ def run_ekf(
                 "lo_frame": options.lo_frame,
                 "landmark_walk_m": options.landmark_walk_m,
             },
-            **association_notes(options.association, g, ekf.counts, ekf.tentative_counts),
+            **association_notes(options.association, g, ekf.counts, ekf.book.counts),
             **_lo_notes(ekf),
             "landmarks": M,
         },

@@ -65,12 +65,11 @@ class OdometryNoise:
         """(2, 2) input noise covariance diag(sigma_d^2, sigma_psi^2), without slip."""
         return np.diag([self.sigma_d_m**2, self.sigma_yaw_rad**2])
 
-    def V_at(self, distance_m: float) -> Array:
+    def V_at(self, distance_m: float, slip_sigma: float | None = None) -> Array:
         """(2, 2) input noise of a sample of ``distance_m``: diag(sigma_d^2 + (sigma_s d)^2,
-        sigma_psi^2)."""
-        return np.diag(
-            [self.sigma_d_m**2 + (self.slip_sigma * distance_m) ** 2, self.sigma_yaw_rad**2]
-        )
+        sigma_psi^2), sigma_s ``slip_sigma`` (None: ``self.slip_sigma``)."""
+        sigma_s = self.slip_sigma if slip_sigma is None else slip_sigma
+        return np.diag([self.sigma_d_m**2 + (sigma_s * distance_m) ** 2, self.sigma_yaw_rad**2])
 
 
 def lateral_covariance(q: Array, u: Array, noise: OdometryNoise, mode: YawMode) -> Array:
@@ -85,10 +84,18 @@ def lateral_covariance(q: Array, u: Array, noise: OdometryNoise, mode: YawMode) 
     return (noise.slip_lateral_sigma * u[0]) ** 2 * np.outer(n, n)
 
 
-def motion_covariance(q: Array, u: Array, noise: OdometryNoise, mode: YawMode, F_v: Array) -> Array:
-    """(3, 3) noise added to the pose covariance by one sample: F_v V F_v^T (Eq. 7, ``V_at``)
-    plus the side slip (``lateral_covariance``)."""
-    return F_v @ noise.V_at(u[0]) @ F_v.T + lateral_covariance(q, u, noise, mode)
+def motion_covariance(
+    q: Array,
+    u: Array,
+    noise: OdometryNoise,
+    mode: YawMode,
+    F_v: Array,
+    slip_sigma: float | None = None,
+) -> Array:
+    """(3, 3) noise added to the pose covariance by one sample: F_v V F_v^T (Eq. 7, ``V_at``
+    with the sample's slip spread ``slip_sigma``, None: the noise model's) plus the side slip
+    (``lateral_covariance``)."""
+    return F_v @ noise.V_at(u[0], slip_sigma) @ F_v.T + lateral_covariance(q, u, noise, mode)
 
 
 def _mid_heading(q: Array, u: Array, mode: YawMode) -> tuple[float, float]:

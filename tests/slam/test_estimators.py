@@ -142,7 +142,7 @@ def test_fej_propagation_takes_the_update_correction_into_the_displacement() -> 
         ekf = EkfSlam(q0, P, NOISE, EkfOptions(association="oracle", update="all", fej=fej))
         z = RangeBearing(0.0, 10.0, 0.2, np.diag([1e-4, 1e-5]))
         ekf.augment([z])
-        ekf.l_fe.append(ekf.x[3:5].copy())
+        ekf.book.l_fe.append(ekf.x[3:5].copy())
         ekf._P[3:5, :3] = ekf._P[:3, 3:5] = 0.0  # a landmark known apart from the pose
         ekf._P[3:5, 3:5] = np.eye(2) * 1e-4
         ekf.update([(RangeBearing(0.0, 10.3, 0.21, np.diag([1e-4, 1e-5])), 0)])

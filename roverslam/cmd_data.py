@@ -139,7 +139,7 @@ def sweep_cmd(
     """Monte Carlo: generate and bench one run per seed; table of mean/median/spread."""
     from roverslam.datasets.config import load_scenario
     from roverslam.datasets.errors import ConfigError
-    from roverslam.sweep import format_table, make_executor, parse_seeds, sweep
+    from roverslam.sweep import make_executor, parse_seeds, sweep
 
     if scheduler and local_cluster:
         raise ConfigError("--scheduler and --local-cluster: name one, not both")
@@ -173,8 +173,16 @@ def sweep_cmd(
     if json_:
         emit_json(summary)
         return
-    typer.echo(f"{summary['setting']}:")
-    typer.echo(format_table(summary["table"]))
+    _print_sweep(summary, out, len(runs))
+
+
+def _print_sweep(summary: dict, out: Path, n_runs: int) -> None:
+    """The ranking table over the runs (the full one is summary.csv), each variant's Monte
+    Carlo consistency on one line, the paper-setting table beside, and where it all went."""
+    from roverslam.console import sweep_table, wrote_line
+
+    typer.echo(f"{summary['setting']}: {n_runs} runs ({summary['skipped']} already done)")
+    typer.echo(sweep_table(summary["table"]))
     for name, c in summary.get("consistency", {}).items():
         parts = []
         for key, label in (("anees_pose", "ANEES pose"), ("anees_position", "ANEES position")):
@@ -184,11 +192,10 @@ def sweep_cmd(
         if "anis" in c:
             a = c["anis"]
             parts.append(f"ANIS {a['pooled']:.2f} (band {a['pooled_lo']:.2f}-{a['pooled_hi']:.2f})")
-        typer.echo(f"{name}: " + ", ".join(parts) + f" over {c['runs']} runs")
+        typer.echo(f"consistency {name}: " + ", ".join(parts) + f" over {c['runs']} runs")
     if "table_paper" in summary:
         typer.echo("paper (ideal observations, oracle association), same runs:")
-        typer.echo(format_table(summary["table_paper"]))
-    typer.echo(
-        f"{len(runs)} runs ({summary['skipped']} already done) -> {out / 'summary.json'}, "
-        f"{summary['report']}"
-    )
+        typer.echo(sweep_table(summary["table_paper"]))
+    files = ["summary.json", "summary.csv (every metric)", Path(summary["report"]).name]
+    files += [Path(summary[k]).name for k in ("plot", "consistency_plot") if summary.get(k)]
+    typer.echo(wrote_line(out, files))

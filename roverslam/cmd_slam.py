@@ -94,7 +94,13 @@ def bench(
     from roverslam.bench import prepare_results, resolve_setting, run_bench
     from roverslam.datasets.errors import ConfigError
     from roverslam.report import write_report
-    from roverslam.slam.gates import check_assertions, check_baseline, parse_tolerance, read_metrics
+    from roverslam.slam.gates import (
+        assertion_verdicts,
+        baseline_report,
+        check_baseline,
+        parse_tolerance,
+        read_metrics,
+    )
     from roverslam.variants import (
         DEFAULT_VARIANTS,
         load_plugins,
@@ -143,11 +149,15 @@ def bench(
     )
     title = f"bench: {dataset if dataset is not None else f'synthetic, seed {seed}'}"
     write_report(out, metrics, title=title, kind="bench")
-    failures = check_assertions(gates, metrics)
+    verdicts = assertion_verdicts(gates, metrics)
+    failures = [line for ok, line in verdicts if not ok]
+    lines = [line for _, line in verdicts]
     if base is not None:
+        moved, verdict = baseline_report(metrics, base, tol)
         failures += check_baseline(metrics, base, tol)
-    failures += [f"FAILED variant {n}: {why}" for n, why in metrics.get("failed", {}).items()]
-    _report(metrics, out, base, failures, json_)
+        lines += [*moved, verdict]
+    failed = [f"FAILED variant {n}: {why}" for n, why in metrics.get("failed", {}).items()]
+    _report(metrics, out, lines + failed, failures + failed, json_)
 
 
 def _bench_dataset(
@@ -169,23 +179,23 @@ def _bench_dataset(
         return open_dataset(dataset)
 
 
-def _report(metrics: dict, out: Path, base: dict | None, failures: list[str], json_: bool):
-    """The table (or the JSON), the skipped variants, every metric that moved against the
-    baseline and the failed gates; exit 1 on a failure."""
-    from roverslam.slam.gates import baseline_changes
+def _report(metrics: dict, out: Path, verdicts: list[str], failures: list[str], json_: bool):
+    """The table that ranks (or the JSON) and where the results went on stdout; the skipped
+    variants, then one verdict line per gate on stderr (a baseline: the figures that moved
+    beyond the tolerance and a closing line), a failed variant last; exit 1 on a failure."""
+    from roverslam.console import bench_table, wrote_line
 
     if json_:
         emit_json(metrics | {"gates_failed": failures})
     else:
-        typer.echo((out / "metrics.md").read_text(), nl=False)
+        typer.echo(bench_table(metrics))
+        figures = sorted(p.name for p in out.glob("*.png"))
+        typer.echo(f"full table: {(out / 'metrics.md').resolve()}")
+        typer.echo(wrote_line(out, ["metrics.json", "report.html", "poses/", *figures]))
         for name, why in metrics.get("skipped", {}).items():
             typer.echo(f"note: {name} skipped: {why}", err=True)
-    if base is not None and not json_:
-        for name, key, b, a in baseline_changes(metrics, base):
-            rel = (a - b) / b if b else float("inf")
-            typer.echo(f"baseline {name}.{key}: {b:.6g} -> {a:.6g} ({rel:+.1%})", err=True)
-    for f in failures:
-        typer.echo(f, err=True)
+    for line in verdicts if not json_ else failures:
+        typer.echo(line, err=True)
     if failures:
         raise typer.Exit(1)
 

@@ -79,15 +79,22 @@ def _value(operand: str, metrics: dict, gate: str) -> float:
     return float("nan") if v is None else float(v)
 
 
-def check_assertions(gates: list[str], metrics: dict) -> list[str]:
-    """Messages for the failed gates (a NaN figure fails its gate)."""
+def assertion_verdicts(gates: list[str], metrics: dict) -> list[tuple[bool, str]]:
+    """(passed, one line naming the gate and its figures) per gate, in order (a NaN figure
+    fails its gate); every gate is parsed before any is checked."""
     parsed = [(g, *parse_assertion(g)) for g in gates]  # all malformed ones fail before any check
-    failures = []
+    verdicts = []
     for g, left, op, right in parsed:
         a, b = _value(left, metrics, g), _value(right, metrics, g)
-        if math.isnan(a) or math.isnan(b) or not OPS[op](a, b):
-            failures.append(f"FAILED --assert '{g}': {left} = {a:.6g}, {right} = {b:.6g}")
-    return failures
+        ok = not (math.isnan(a) or math.isnan(b)) and OPS[op](a, b)
+        word = "ok" if ok else "FAILED"
+        verdicts.append((ok, f"{word} --assert '{g}': {left} = {a:.6g}, {right} = {b:.6g}"))
+    return verdicts
+
+
+def check_assertions(gates: list[str], metrics: dict) -> list[str]:
+    """Messages for the failed gates (a NaN figure fails its gate)."""
+    return [line for ok, line in assertion_verdicts(gates, metrics) if not ok]
 
 
 def parse_tolerance(text: str) -> float:
@@ -201,3 +208,33 @@ def check_baseline(
                 f"= {limit:.6g}"
             )
     return failures
+
+
+def baseline_report(
+    metrics: dict, baseline: dict, tolerance: float, abs_tol_m: float = 1e-9
+) -> tuple[list[str], str]:
+    """What a person reads of the baseline gate: a line for each compared figure that moved
+    by more than ``tolerance`` either way (``check_baseline``'s failures for the worse ones,
+    ``improved`` lines for the better), and one closing verdict line."""
+    failures = check_baseline(metrics, baseline, tolerance, abs_tol_m)
+    compared = sum(
+        1
+        for name, old in baseline["variants"].items()
+        for key in BASELINE_METRICS
+        if old.get(key) is not None
+        and (metrics.get("variants", {}).get(name) or {}).get(key) is not None
+    )
+    worse, improved = 0, []
+    for name, key, b, a in baseline_changes(metrics, baseline, abs_tol_m):
+        if math.isnan(a) or a > b * (1.0 + tolerance) + abs_tol_m:
+            worse += 1
+        elif a < b * (1.0 - tolerance) - abs_tol_m:
+            rel = (a - b) / b if b else float("-inf")
+            improved.append(f"improved baseline {name}.{key}: {b:.6g} -> {a:.6g} ({rel:+.1%})")
+    head = "FAILED" if failures else "ok"
+    verdict = (
+        f"{head} baseline: {compared - worse - len(improved)} of {compared} figures within "
+        f"{tolerance * 100:g}%, {len(improved)} improved beyond it, "
+        f"{len(failures)} failed"
+    )
+    return failures + improved, verdict

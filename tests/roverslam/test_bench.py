@@ -85,7 +85,10 @@ def test_a_failed_gate_exits_1_naming_it_and_its_figures(tmp_path: Path) -> None
     )
     assert res.exit_code == 1, res.output
     assert "FAILED --assert 'ekf-jcbb.final_error_m < 1e-6'" in res.stderr
-    assert "ekf-jcbb.final_error_m = " in res.stderr and "dr.ate_se2" not in res.stderr
+    assert "ekf-jcbb.final_error_m = " in res.stderr
+    # the gate that held: one line that says so, not a failure
+    assert "ok --assert 'ekf-jcbb.ate_se2_rmse_m <= dr.ate_se2_rmse_m'" in res.stderr
+    assert "FAILED --assert 'ekf-jcbb.ate_se2" not in res.stderr
 
 
 @pytest.mark.parametrize(

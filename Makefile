@@ -39,5 +39,5 @@ lint: setup
 # `make test` (the bootstrap re-installs from the new lock) and commit both files.
 lock: setup
 	@test -x $(BIN)/uv || $(BIN)/python -m pip install -q 'uv>=0.5'
-	$(BIN)/uv pip compile pyproject.toml --extra dev --python-version 3.11 \
+	$(BIN)/uv pip compile pyproject.toml --extra dev --extra viz --python-version 3.11 \
 		--custom-compile-command "make lock" $(if $(UPGRADE),--upgrade,) -o requirements.lock

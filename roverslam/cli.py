@@ -13,6 +13,7 @@ from roverslam import (  # noqa: F401
     cmd_site,
     cmd_slam,
     cmd_suite,
+    cmd_view,
 )
 from roverslam.app import app
 

@@ -70,3 +70,6 @@ def demo(
     for name, path in summary["folders"].items():
         typer.echo(f"  {name + '/':10s} {path}")
     typer.echo(f"  figures: {', '.join(Path(f).name for f in summary['figures'])}")
+    rec = summary.get("recording")
+    if rec is not None:
+        typer.echo(f"  3-D view: {rec['out']} ({rec['bytes'] / 1e6:.0f} MB; rerun {rec['out']})")

@@ -155,6 +155,20 @@ def _demo_benches(
     return metrics, metrics_paper
 
 
+def _demo_recording(data: Path, out: Path, site: Any) -> dict[str, Any] | None:
+    """``out/recording.rrd`` (``roverslam view``) of the dataset and the full-chain bench;
+    None, with a warning, where rerun-sdk (the ``viz`` extra) is not installed."""
+    import importlib.util
+
+    from roverslam.rrd import INSTALL_HINT
+    from roverslam.view import write_recording
+
+    if importlib.util.find_spec("rerun") is None:
+        log.warning("no recording.rrd: rerun-sdk is not installed (%s)", INSTALL_HINT)
+        return None
+    return write_recording(data, out / "recording.rrd", run=out / "bench", site=site)
+
+
 def run_demo(
     scenario: Scenario,
     out: Path,
@@ -171,8 +185,9 @@ def run_demo(
     complete dataset of the same scenario and seed is there), ``out/figures`` (Figs. 2-4 from
     the dynamics, Figs. 5-7 from the bench), ``out/bench`` (``metrics.json`` of every variant
     on the full chain: extracted observations, JCBB), ``out/bench_paper`` (the paper's setting:
-    ideal observations, oracle association, no slip model) and ``out/demo.json`` (this
-    summary, with wall times per stage).
+    ideal observations, oracle association, no slip model), ``out/recording.rrd`` (the rerun
+    recording of the dataset and the full-chain bench: roverslam/view.py) and
+    ``out/demo.json`` (this summary, with wall times per stage).
     """
     import json
     import shutil
@@ -194,6 +209,8 @@ def run_demo(
         files = paper_figures_dynamics(scenario, site, trav, figures, slope_duration_s)
     names = parse_variants(list(variants or DEFAULT_VARIANTS), FULL_CHAIN["association"])
     metrics, metrics_paper = _demo_benches(data, names, out, scenario.seed, progress, wall)
+    with _stage(wall, "recording"):
+        summary["recording"] = _demo_recording(data, out, site)
     for fig in sorted((out / "bench").rglob("fig*.png")):  # Figs. 5-7 beside Figs. 2-4
         shutil.copyfile(fig, figures / fig.name)
         files.append(figures / fig.name)

@@ -1,0 +1,74 @@
+"""Command: ``view``, a 3-D recording of a dataset and a run for the rerun viewer (the
+pipeline: roverslam/view.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from roverslam.app import JSON_OPT, app, emit_json
+from roverslam.view import DEFAULT_MAX_POINTS
+
+PATH_ARG = typer.Argument(
+    ...,
+    metavar="DATASET_OR_RUN",
+    help="A dataset folder, the demo's folder (its dataset/ and bench/), or a bench or score "
+    "output folder beside its dataset.",
+    show_default=False,
+)
+RUN_OPT = typer.Option(
+    None, "--run", help="A bench or score output folder on that dataset (its variants)."
+)
+RECORDING_OPT = typer.Option(..., "--out", "-o", help="The recording to write (.rrd).")
+
+
+@app.command("view")
+def view(
+    path: Path = PATH_ARG,
+    run: Path | None = RUN_OPT,
+    out: Path = RECORDING_OPT,
+    labels: bool = typer.Option(
+        False, "--labels", help="Colour the points by their truth label, not by height."
+    ),
+    spawn: bool = typer.Option(
+        False, "--spawn", help="Open the rerun viewer on the recording where there is a display."
+    ),
+    every: int = typer.Option(1, "--every", min=1, help="Log every N-th frame's scan and rays."),
+    max_points: int = typer.Option(
+        DEFAULT_MAX_POINTS,
+        "--max-points",
+        min=0,
+        help="Points per scan at most (every k-th); 0: no scans.",
+    ),
+    json_: bool = JSON_OPT,
+) -> None:
+    """Write a rerun recording (.rrd) on the mission_time timeline: terrain and rocks, each
+    scan's points coloured by height (by truth label with --labels), the true trajectory, each
+    variant's trajectory with its 95 % position ellipse, its map's landmarks with theirs, the
+    observations as rays from the rover. Needs rerun-sdk (pip install 'roverslam[viz]');
+    open the file with: rerun FILE.rrd. Replaces only a recording roverslam wrote."""
+    from roverslam.rrd import spawn_viewer
+    from roverslam.view import ViewOptions, resolve_inputs, write_recording
+
+    if out.suffix != ".rrd":
+        from roverslam.datasets.errors import ConfigError
+
+        raise ConfigError(f"--out: {out} (a recording is a .rrd file)")
+    dataset, run = resolve_inputs(path, run)
+    options = ViewOptions(every=every, max_points=max_points, labels=labels)
+    summary = write_recording(dataset, out, run=run, options=options)
+    opened = spawn_viewer(out) if spawn else False
+    if json_:
+        emit_json(summary | {"spawned": opened})
+        return
+    size_mb = summary["bytes"] / 1e6
+    typer.echo(
+        f"{out}: {size_mb:.1f} MB, {summary['frames']} frames, {summary['points']} points, "
+        f"{summary['rays']} rays, {len(summary['variants'])} variants "
+        f"({summary['wall_s']:.1f} s)"
+    )
+    if spawn and not opened:
+        typer.echo(f"no display to open the viewer on: run `rerun {out}` where there is one")
+    elif not spawn:
+        typer.echo(f"open it with: rerun {out}")

@@ -12,14 +12,18 @@ config_app = typer.Typer(help="Show or validate scenario configurations.", no_ar
 app.add_typer(config_app, name="config")
 
 CONFIG_FILE_ARG = typer.Argument(..., help="Scenario YAML to validate.")
+COMMENTS_OPT = typer.Option(
+    False, "--comments", help="Name each default's source (paper table or section) in a comment."
+)
 
 
 @config_app.command("dump")
-def config_dump() -> None:
+def config_dump(comments: bool = COMMENTS_OPT) -> None:
     """Print the seed paper's scenario as YAML (a starting point for your own)."""
-    from roverslam.datasets.config import Scenario, dump_yaml
+    from roverslam.datasets.config import Scenario, dump_commented_yaml, dump_yaml
 
-    typer.echo(dump_yaml(Scenario()), nl=False)
+    dump = dump_commented_yaml if comments else dump_yaml
+    typer.echo(dump(Scenario()), nl=False)
 
 
 @config_app.command("check")

@@ -14,13 +14,14 @@ also checks the mission lies on the site, the planner's grid and that the rocks 
 extends the presets, and a preset's entry may give only the fields it changes.
 """
 
-from .base import canonical_name
+from .base import canonical_name, field_source
 from .checks import (
     PLANNER_BYTES_PER_NODE,
     PLANNER_MARGIN_M,
     mission_off_site,
     run_refusal,
 )
+from .commented import dump_commented_yaml
 from .estimation import Estimation, InitialCovariance, LidarOdometry
 from .rover import Dynamics, Mission, Rover
 from .scenario import (
@@ -87,7 +88,9 @@ __all__ = [
     "SiteConfig",
     "Soil",
     "canonical_name",
+    "dump_commented_yaml",
     "dump_yaml",
+    "field_source",
     "heightfield_shape",
     "heightfield_too_large",
     "load_scenario",

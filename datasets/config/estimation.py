@@ -4,11 +4,13 @@ were chosen: docs/design/scenario_defaults.md."""
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
-from .base import PAPER_SEC_IV, _Model, cite
+from .base import OURS, PAPER_SEC_IV, _Model, cite
 
-_CALIBRATED = "calibrated on datasets of seeds 2001-2010 (docs/design/scenario_defaults.md)"
+_CALIBRATED = "calibrated on seeds 2001-2010 (docs/design/scenario_defaults.md)"
 _KISS_PRESET = "unset: the rover preset of slam/lidar_odometry (KissOptions)"
 
 
@@ -79,8 +81,7 @@ class Estimation(_Model):
         lt=1.0,
         description="expected longitudinal slip",
         json_schema_extra=cite(
-            "roverslam's terramechanics: steady slip on cloddy soil, level ground "
-            "(roverslam slope --soil cloddy --steer 0 --slope 0); the paper's model: 0"
+            "roverslam slope --soil cloddy --slope 0: the steady slip (paper's model: 0)"
         ),
     )
     slip_sigma: float = Field(
@@ -89,8 +90,7 @@ class Estimation(_Model):
         lt=1.0,
         description="slip spread per sample",
         json_schema_extra=cite(
-            "roverslam's terramechanics: the steady slip's spread over slopes of a few degrees "
-            "either way on cloddy soil; the paper's model: 0"
+            "roverslam slope: the slip's spread over gentle slopes (paper's model: 0)"
         ),
     )
     slip_lateral_sigma: float = Field(
@@ -99,9 +99,15 @@ class Estimation(_Model):
         lt=1.0,
         description="side slip spread per sample (lateral m per m)",
         json_schema_extra=cite(
-            "twice the simulator's side slip on the paper's site, its white equivalent "
-            "(docs/design/scenario_defaults.md); the paper's model: 0"
+            "2x the simulator's side slip, its white equivalent (paper's model: 0)"
         ),
+    )
+    slip_prior: Literal["constant", "predicted"] = Field(
+        "predicted",
+        description="the expected slip per sample: constant (slip_mean, slip_sigma) or "
+        "predicted (the rover's terramechanics on the site's soil at the IMU's pitch, "
+        "its spread floored at slip_sigma; docs/design/ekf.md)",
+        json_schema_extra=cite(OURS),
     )
     landmark_walk_m: float = Field(
         0.005,

@@ -8,7 +8,7 @@ from pydantic import Field, field_validator, model_validator
 
 from .base import OURS, PAPER_SEC_IV, _Model, canonical_name, cite
 
-_ALI = "order of the MER rovers' accelerometer tilt knowledge (Ali et al. 2005, IEEE SMC)"
+_ALI = "MER accelerometer tilt knowledge (Ali et al. 2005, IEEE SMC)"
 _PRESET = "unset: the preset's value (perception/lidar.py PRESETS)"
 _SWITCH = "roverslam's renderer: the effect on (perception/lidar.py)"
 

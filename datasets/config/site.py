@@ -9,11 +9,8 @@ from pydantic import Field, model_validator
 
 from .base import OURS, PAPER_TABLE_II, _bytes, _Model, cite
 
-_GOLOMBEK = "Golombek & Rapp (1997), JGR 102(E2): Mars landing-site rock size-frequency law"
-_RELIEF = (
-    "roverslam's choice of a fractional-Brownian relief (Voss 1988; Shepard et al. 2001, "
-    "JGR 106(E12))"
-)
+_GOLOMBEK = "Golombek & Rapp 1997 (JGR 102(E2)): Mars rock size-frequency law"
+_RELIEF = "roverslam's choice; fBm relief (Shepard et al. 2001, JGR 106(E12))"
 
 
 class Soil(_Model):
@@ -147,7 +144,7 @@ class SiteConfig(_Model):
     extent_m: tuple[float, float, float, float] = Field(
         (-150.0, 250.0, -25.0, 375.0),
         description="(x_min, x_max, y_min, y_max), 400 m x 400 m",
-        json_schema_extra=cite("roverslam's choice: the paper's traverse (Sec. III) with margins"),
+        json_schema_extra=cite("roverslam's choice: about the paper's traverse (Sec. III)"),
     )
     resolution_m: float = Field(0.5, gt=0.0, le=10.0, json_schema_extra=cite(OURS))
     slope_deg: float = Field(

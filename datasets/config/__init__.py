@@ -11,7 +11,13 @@ non-empty document, no key twice in a mapping, aliases expanding to at most
 ``true`` is not 1), and the models check what would break the run before it starts: the
 samples a traverse takes and the LIDAR preset's name; every read (``scenario_from_dict``)
 also checks the mission lies on the site, the planner's grid and that the rocks fit. ``soils``
-extends the presets, and a preset's entry may give only the fields it changes.
+extends the presets, and a preset's entry may give only the fields it changes. Every field
+names where its default comes from (``field_source``; ``dump_commented_yaml`` prints them).
+
+The sections: ``site`` (soils, rocks, terrain), ``rover`` (rover, mission, dynamics),
+``sensors``, ``estimation``; ``scenario`` (the whole, its reading), ``checks`` (what a valid
+scenario may still not run), ``yaml_io`` (strict YAML), ``commented`` (the dump with sources),
+``base`` (the models' base and the sources' names). Every public name is importable from here.
 """
 
 from .base import canonical_name, field_source

@@ -1,5 +1,5 @@
 """Scenario YAML read strictly and checked for what would break a run, each refusal naming the
-file and the line or the field (datasets/config.py)."""
+file and the line or the field (datasets/config/)."""
 
 from __future__ import annotations
 

@@ -36,7 +36,7 @@ from roverslam.perception_methods import registry
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "perception.json"
 GROUND_F1_MIN = 0.98
-METHODS = ("ours-ground", "ours-ground-fine", "patchworkpp", "ours-rocks", "euclidean")
+METHODS = ("ours-ground", "ours-ground-coarse", "patchworkpp", "ours-rocks", "euclidean")
 
 
 def settings() -> dict[str, Scenario]:

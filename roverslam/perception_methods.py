@@ -139,14 +139,14 @@ BUILTINS: tuple[PerceptionMethodSpec, ...] = (
         f"{_HERE}:_ours_ground",
         GroundParams(),
     ),
-    # the same on a 0.5 m grid: follows rough relief (site.roughness_m 0.4) that 1 m cells
-    # cut off, at about four times the cells (benchmarks/bench_perception.py compares)
+    # the same pyramid from 1 m cells (1, 2, 4 m): a quarter of the fine cells, but planes too
+    # wide for rough relief (benchmarks/bench_perception.py shows what the 0.5 m level buys)
     PerceptionMethodSpec(
-        "ours-ground-fine",
-        "ours-ground on a 0.5 m grid (rough terrain)",
+        "ours-ground-coarse",
+        "ours-ground from 1 m cells (no 0.5 m level)",
         "ground",
         f"{_HERE}:_ours_ground",
-        GroundParams(cell_m=0.5),
+        GroundParams(cell_m=1.0, levels=3),
     ),
     PerceptionMethodSpec(
         "patchworkpp",

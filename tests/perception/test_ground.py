@@ -1,18 +1,18 @@
-"""Ground segmentation: the fused kernel against the plain reference it replaced, bit for bit.
+"""Ground segmentation: the sparse pyramid kernel against a plain dense reference, and the
+method on exact geometry (planes, slopes, relief, rocks).
 
-``_reference`` is the straightforward version of perception/ground.py's method (numpy for the
-grid and the classification, one box filter per moment channel over the whole grid), kept here
-as the specification the fused kernel must reproduce exactly: same mask and same heights, to
-the last bit, on rendered scans and on clouds built to hit the edge cases (ties for the lowest
-return, empty rows, returns beyond the grid, rejected cells, every iteration count).
+``_reference`` is the straightforward version of perception/ground.py's method (numpy, dense
+grids per level, every window summed from scratch, the outlier cells' weights set to zero and
+everything refitted), kept here as the specification the kernel must reproduce: the same mask
+and the same heights to rounding, on rendered scans and on clouds built to hit the edge cases
+(ties for the lowest return, returns beyond the grid, rejected cells, iteration counts).
 """
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 import pytest
-from numpy.testing import assert_array_equal
+from numpy.testing import assert_allclose, assert_array_equal
 from roverslam.datasets.geometry import se3_from_planar
 from roverslam.perception.ground import GroundParams, ground_mask, segment_ground
 from roverslam.perception.landmarks import level_from_pose
@@ -21,129 +21,89 @@ from roverslam.perception.renderer import LidarRenderer
 from roverslam.perception.scene import LidarScene
 from roverslam.sim.terrain import build_site, terrain_height
 
+ATOL_M = 1e-9  # summation order differs between the kernel and the reference
 
-@nb.njit(cache=True)
-def _ref_box_sum(a, size):  # pragma: no cover - numba
-    C, H, W = a.shape
-    h = size // 2
-    tmp = np.empty((C, H, W))
-    out = np.empty((C, H, W))
-    for c in range(C):
-        for i in range(H):
-            s = 0.0
-            for j in range(min(h, W)):
-                s += a[c, i, j]
-            for j in range(W):
-                if j + h < W:
-                    s += a[c, i, j + h]
-                if j - h - 1 >= 0:
-                    s -= a[c, i, j - h - 1]
-                tmp[c, i, j] = s
-        acc = np.zeros(W)
-        for i in range(min(h, H)):
-            acc += tmp[c, i]
-        for i in range(H):
-            if i + h < H:
-                acc += tmp[c, i + h]
-            if i - h - 1 >= 0:
-                acc -= tmp[c, i - h - 1]
-            out[c, i] = acc
+
+def _box(a: np.ndarray, h: int) -> np.ndarray:
+    """Sum of ``a`` (C, n, n) over the (2h+1)^2 window around each cell, zero outside."""
+    C, n, _ = a.shape
+    pad = np.zeros((C, n + 2 * h, n + 2 * h))
+    pad[:, h : h + n, h : h + n] = a
+    out = np.zeros_like(a)
+    for dy in range(2 * h + 1):
+        for dx in range(2 * h + 1):
+            out += pad[:, dy : dy + n, dx : dx + n]
     return out
 
 
-@nb.njit(cache=True)
-def _ref_planes(xm, ym, zm, w, size):  # pragma: no cover - numba
-    H, W = xm.shape
-    st = np.empty((9, H, W))
-    for i in range(H):
-        for j in range(W):
-            x, y, z, v = xm[i, j], ym[i, j], zm[i, j], w[i, j]
-            st[0, i, j] = v
-            st[1, i, j] = v * x
-            st[2, i, j] = v * y
-            st[3, i, j] = v * z
-            st[4, i, j] = v * x * x
-            st[5, i, j] = v * x * y
-            st[6, i, j] = v * y * y
-            st[7, i, j] = v * x * z
-            st[8, i, j] = v * y * z
-    S = _ref_box_sum(st, size)
-    out = np.full((7, H, W), np.nan)
-    for i in range(H):
-        for j in range(W):
-            n = S[0, i, j]
-            out[5, i, j] = n
-            if n < 0.5:
-                continue
-            mx, my, mz = S[1, i, j] / n, S[2, i, j] / n, S[3, i, j] / n
-            cxx = S[4, i, j] - S[1, i, j] * mx
-            cxy = S[5, i, j] - S[1, i, j] * my
-            cyy = S[6, i, j] - S[2, i, j] * my
-            cxz = S[7, i, j] - S[1, i, j] * mz
-            cyz = S[8, i, j] - S[2, i, j] * mz
+def _planes(low: np.ndarray, w: np.ndarray, ij: np.ndarray, nc: int, p: GroundParams):
+    """Per occupied fine cell: (z_mean, x_mean, y_mean, b, c) at the finest well-posed level."""
+    x, y, z = low.T
+    mom = np.stack([w, w * x, w * y, w * z, w * x * x, w * x * y, w * y * y, w * x * z, w * y * z])
+    M = len(low)
+    out = np.full((M, 5), np.nan)
+    found = np.zeros(M, bool)
+    last = np.zeros((M, 9))
+    for lv in range(p.levels):
+        ncl = ((nc - 1) >> lv) + 1
+        gi, gj = ij[:, 1] >> lv, ij[:, 0] >> lv
+        grid = np.zeros((9, ncl, ncl))
+        np.add.at(grid, (slice(None), gi, gj), mom)
+        S = _box(grid, p.window // 2)[:, gi, gj].T  # (M, 9)
+        n = S[:, 0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mx, my, mz = S[:, 1] / n, S[:, 2] / n, S[:, 3] / n
+            cxx, cxy = S[:, 4] - S[:, 1] * mx, S[:, 5] - S[:, 1] * my
+            cyy, cxz = S[:, 6] - S[:, 2] * my, S[:, 7] - S[:, 1] * mz
+            cyz = S[:, 8] - S[:, 2] * mz
             det = cxx * cyy - cxy * cxy
-            out[0, i, j], out[1, i, j], out[2, i, j], out[6, i, j] = mz, mx, my, det
-            if det != 0.0:
-                out[3, i, j] = (cxz * cyy - cyz * cxy) / det
-                out[4, i, j] = (cyz * cxx - cxz * cxy) / det
+            cl = p.cell_m * 2**lv
+            ok = (n >= 3.5) & (det > (p.min_spread * cl * cl * n) ** 2) & ~found
+            b = (cxz * cyy - cyz * cxy) / det
+            c = (cyz * cxx - cxz * cxy) / det
+        out[ok] = np.column_stack([mz, mx, my, b, c])[ok]
+        found |= ok
+        last = S
+    rest = ~found
+    n = last[rest, 0]
+    mz = np.where(n > 0.5, last[rest, 3] / np.maximum(n, 1e-300), low[rest, 2])
+    out[rest] = np.column_stack([mz, low[rest, 0], low[rest, 1], 0 * mz, 0 * mz])
     return out
 
 
-def _ref_choose(small, wide, xm, ym, zm, cell_m):
-    ok = lambda P: (P[5] >= 3.5) & (P[6] > (0.5 * cell_m * cell_m * P[5]) ** 2)  # noqa: E731
-    use_wide = ~ok(small)
-    out = np.where(use_wide, wide[:5], small[:5])
-    level = use_wide & ~ok(wide)
-    out[3:5, level] = 0.0
-    bad = ~np.isfinite(out[0])
-    out[0, bad], out[1, bad], out[2, bad] = zm[bad], xm[bad], ym[bad]
-    out[3:5, bad] = 0.0
-    res = zm - (out[0] + out[3] * (xm - out[1]) + out[4] * (ym - out[2]))
-    return np.concatenate([out, res[None]])
-
-
-def _reference(points, p: GroundParams):
+def _reference(points: np.ndarray, p: GroundParams):
     pts = np.asarray(points, dtype=np.float64)
-    half = int(np.ceil(p.max_range_m / p.cell_m))
+    half = int(np.ceil(min(p.max_range_m, np.abs(pts[:, :2]).max()) / p.cell_m))
     nc = 2 * half + 1
     ix = np.clip(np.floor(pts[:, 0] / p.cell_m + 0.5).astype(np.intp) + half, 0, nc - 1)
     iy = np.clip(np.floor(pts[:, 1] / p.cell_m + 0.5).astype(np.intp) + half, 0, nc - 1)
-    k = iy * nc + ix
-    z = pts[:, 2]
-    zmin = np.full(nc * nc, np.inf)
-    np.minimum.at(zmin, k, z)
-    at_min = z == zmin[k]
-    xm, ym = np.zeros(nc * nc), np.zeros(nc * nc)
-    xm[k[at_min]], ym[k[at_min]] = pts[at_min, 0], pts[at_min, 1]
-    valid = np.isfinite(zmin)
-    zm = np.where(valid, zmin, 0.0)
-    shape = (nc, nc)
-    xm, ym, zm = xm.reshape(shape), ym.reshape(shape), zm.reshape(shape)
-    w = valid.reshape(shape).astype(np.float64)
-    occupied = w > 0
-    wide = None
-    for it in range(p.iterations + 1):
-        small = _ref_planes(xm, ym, zm, w, p.window)
-        if wide is None or it == p.iterations:
-            wide = _ref_planes(xm, ym, zm, w, p.fallback_window)
-        plane = _ref_choose(small, wide, xm, ym, zm, p.cell_m)
-        if it < p.iterations:
-            w = (occupied & ~(plane[5] > p.cell_outlier_m)).astype(np.float64)
-    mz, mx, my, b, c = (a.ravel()[k] for a in plane[:5])
-    height = z - (mz + b * (pts[:, 0] - mx) + c * (pts[:, 1] - my))
+    key, cell = np.unique(iy * nc + ix, return_inverse=True)
+    order = np.lexsort((np.arange(len(pts)), pts[:, 2], cell))  # lowest z, first of ties
+    first = order[np.r_[0, np.flatnonzero(np.diff(cell[order])) + 1]]
+    low = pts[first]
+    ij = np.column_stack([key % nc, key // nc])
+    w = np.ones(len(low))
+    plane = _planes(low, w, ij, nc, p)
+    for _ in range(p.iterations):
+        res = low[:, 2] - (plane[:, 0] + plane[:, 3] * (low[:, 0] - plane[:, 1]))
+        res -= plane[:, 4] * (low[:, 1] - plane[:, 2])
+        w = np.where(res > p.cell_outlier_m, 0.0, w)
+        plane = _planes(low, w, ij, nc, p)
+    mz, mx, my, b, c = plane[cell].T
+    height = pts[:, 2] - (mz + b * (pts[:, 0] - mx) + c * (pts[:, 1] - my))
     cand = height < p.height_m
-    cnt = np.bincount(k[cand], minlength=nc * nc)
-    tot = np.bincount(k[cand], weights=height[cand], minlength=nc * nc)
-    lift = np.where(cnt >= 3, tot / np.maximum(cnt, 1), 0.0)
-    height = height - lift[k]
+    cnt = np.bincount(cell[cand], minlength=len(low))
+    tot = np.bincount(cell[cand], weights=height[cand], minlength=len(low))
+    height = height - np.where(cnt >= 3, tot / np.maximum(cnt, 1), 0.0)[cell]
     return height < p.refined_height_m, height
 
 
-def _assert_same_bits(points, params: GroundParams) -> None:
+def _assert_matches_reference(points, params: GroundParams) -> None:
     mask, height = segment_ground(points, params)
     want_mask, want_height = _reference(points, params)
-    assert_array_equal(mask, want_mask)
-    assert_array_equal(height.view(np.uint64), want_height.view(np.uint64))
+    assert_allclose(height, want_height, rtol=0.0, atol=ATOL_M)
+    edge = np.abs(want_height - params.refined_height_m) < 10 * ATOL_M
+    assert_array_equal(mask[~edge], want_mask[~edge])
 
 
 @pytest.fixture
@@ -157,16 +117,16 @@ def rendered(small_scenario) -> np.ndarray:
     return scan.points.astype(np.float64) @ level_from_pose(T)[:3, :3].T
 
 
-def test_rendered_scan_gives_the_reference_mask_and_heights(rendered) -> None:
+def test_rendered_scan_matches_the_reference(rendered) -> None:
     for iterations in (0, 1, 2):
-        p = GroundParams(iterations=iterations)
-        _assert_same_bits(rendered, p)
+        _assert_matches_reference(rendered, GroundParams(iterations=iterations))
+    _assert_matches_reference(rendered, GroundParams(cell_m=1.0, levels=2))
     mask = segment_ground(rendered)[0]
     assert 0.3 < mask.mean() < 1.0  # mostly ground, some rock
     assert_array_equal(ground_mask(rendered), mask)
 
 
-def test_edge_cases_give_the_reference_bits() -> None:
+def test_edge_cases_match_the_reference() -> None:
     rng = np.random.default_rng(7)
     xy = rng.uniform(-30.0, 30.0, (4000, 2))
     z = 0.05 * xy[:, 0] + rng.normal(0.0, 0.02, len(xy))
@@ -175,6 +135,63 @@ def test_edge_cases_give_the_reference_bits() -> None:
     far = np.array([[120.0, 0.0, 1.0], [-200.0, 40.0, -2.0], [0.0, -95.0, 0.3]])  # off the grid
     ties = np.array([[10.2, 10.1, -0.5], [10.4, 9.8, -0.5], [10.0, 10.3, -0.5]])  # one cell
     cloud = np.concatenate([pts, rocks, far, ties])
-    for p in (GroundParams(), GroundParams(iterations=3), GroundParams(cell_m=0.5, window=3)):
-        _assert_same_bits(cloud, p)
-    _assert_same_bits(cloud[:2], GroundParams())  # almost empty: fallback planes everywhere
+    for p in (GroundParams(), GroundParams(iterations=3), GroundParams(window=3, levels=2)):
+        _assert_matches_reference(cloud, p)
+    _assert_matches_reference(cloud[:2], GroundParams())  # almost empty: level planes
+
+
+def _ring_cloud(surface, rng: np.random.Generator, sigma_m: float = 0.02) -> np.ndarray:
+    """A 64-ring, 1,024-column fan from 1.8 m above z = surface(x, y) at the origin, cast on
+    the surface by damped fixed-point iteration of the range; rays that do not meet it within
+    60 m (downhill beyond a slope steeper than the ray) are left out."""
+    el = -np.arctan2(1.8, np.geomspace(2.5, 60.0, 64))
+    az = np.linspace(-np.pi, np.pi, 1024, endpoint=False)
+    E, A = np.meshgrid(el, az, indexing="ij")
+    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
+    z0 = surface(np.zeros(1), np.zeros(1))[0] + 1.8
+    t = 1.8 / -d[:, 2]
+    for _ in range(60):
+        p = d * t[:, None]
+        gap = z0 + p[:, 2] - surface(p[:, 0], p[:, 1])
+        t = np.clip(t + gap / -d[:, 2] * 0.5, 0.0, 1e3)
+    p = d * t[:, None] + np.array([0.0, 0.0, z0])
+    hit = (np.abs(p[:, 2] - surface(p[:, 0], p[:, 1])) < 1e-3) & (t < 60.0)
+    return (p + rng.normal(0.0, sigma_m, p.shape) * d)[hit]
+
+
+def test_a_tilted_plane_is_all_ground() -> None:
+    # 20 deg slope rising along x: every return lies on the ground
+    grade = np.tan(np.radians(20.0))
+    pts = _ring_cloud(lambda x, y: grade * x, np.random.default_rng(1))
+    assert ground_mask(pts).mean() > 0.999
+
+
+def test_rolling_relief_is_ground_and_a_boulder_is_not() -> None:
+    # relief of 0.4 m amplitude at a 12 m wavelength (a gradient of up to 12 deg), plus a 0.8 m
+    # box-shaped rock at (8, 3): its top and flanks stand >= 0.2 m above the relief
+    def relief(x, y):
+        return 0.4 * np.sin(2 * np.pi * x / 12.0) * np.cos(2 * np.pi * y / 12.0)
+
+    pts = _ring_cloud(relief, np.random.default_rng(2))
+    truth_ground = np.ones(len(pts), bool)
+    rock = (np.abs(pts[:, 0] - 8.0) < 0.8) & (np.abs(pts[:, 1] - 3.0) < 0.8)
+    top = relief(pts[rock, 0], pts[rock, 1]) + 0.8
+    pts[rock, 2] = np.maximum(pts[rock, 2], top)  # returns on the rock's top
+    truth_ground[rock] = False
+    mask = ground_mask(pts)
+    assert mask[truth_ground].mean() > 0.99
+    assert not mask[~truth_ground].any()
+
+
+def test_bad_params_raise() -> None:
+    with pytest.raises(ValueError, match="window"):
+        segment_ground(np.zeros((3, 3)), GroundParams(window=4))
+
+
+def test_non_finite_returns_are_not_ground() -> None:
+    pts = _ring_cloud(lambda x, y: 0.0 * x, np.random.default_rng(3))
+    pts[0] = np.nan
+    pts[1, 2] = np.inf
+    mask, _ = segment_ground(pts)
+    assert not mask[0] and not mask[1]
+    assert mask[2:].mean() > 0.999

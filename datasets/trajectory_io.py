@@ -266,6 +266,63 @@ def _pose_matrix(pose, bag: Path, where: str) -> Array:
     return T
 
 
+def _bag_connections(reader, bag: Path, topic: str) -> tuple[list, str]:
+    """The connections of ``topic`` and their one message type, checked: a known type, and
+    (but for a Path) at most ``MAX_BAG_POSES`` messages."""
+    conns = [c for c in reader.connections if c.topic == topic]
+    if not conns:
+        known = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+        raise DatasetError(f"{bag}: no topic {topic!r} (topics: {known})")
+    msgtype = conns[0].msgtype
+    if msgtype not in BAG_TYPES or any(c.msgtype != msgtype for c in conns):
+        raise DatasetError(
+            f"{bag}: topic {topic}: type {msgtype} is not supported "
+            f"(supported: {', '.join(BAG_TYPES)})"
+        )
+    count = sum(c.msgcount for c in conns)
+    if msgtype != "nav_msgs/msg/Path" and count > MAX_BAG_POSES:
+        raise DatasetError(
+            f"{bag}: topic {topic}: {count} messages, over the cap of {MAX_BAG_POSES}"
+        )
+    return conns, msgtype
+
+
+def _bag_rows(reader, conns: list, msgtype: str, bag: Path, topic: str) -> tuple[list, ...]:
+    """(times, poses, covariances or None, where) of the topic's messages; of a Path topic,
+    the poses of its last message (the trajectory)."""
+    times: list[float] = []
+    poses: list[Array] = []
+    covs: list[Array | None] = []
+    where: list[str] = []
+    last = None
+    for k, (conn, _, raw) in enumerate(reader.messages(connections=conns), start=1):
+        if msgtype == "nav_msgs/msg/Path":
+            last = (k, raw, conn)  # only the last Path is the trajectory
+            continue
+        msg = reader.deserialize(raw, conn.msgtype)
+        w = f"topic {topic}: message {k}"
+        pose = msg.pose.pose if hasattr(msg.pose, "covariance") else msg.pose
+        times.append(_stamp(msg.header))
+        poses.append(_pose_matrix(pose, bag, w))
+        covs.append(_covariance(msg.pose, bag, w))
+        where.append(w)
+    if last is not None:
+        k, raw, conn = last
+        msg = reader.deserialize(raw, conn.msgtype)
+        if len(msg.poses) > MAX_BAG_POSES:
+            raise DatasetError(
+                f"{bag}: topic {topic}: message {k}: {len(msg.poses)} poses, over the "
+                f"cap of {MAX_BAG_POSES}"
+            )
+        for j, ps in enumerate(msg.poses, start=1):
+            w = f"topic {topic}: message {k}, pose {j}"
+            times.append(_stamp(ps.header))
+            poses.append(_pose_matrix(ps.pose, bag, w))
+            covs.append(None)
+            where.append(w)
+    return times, poses, covs, where
+
+
 def read_bag_trajectory(bag: Path, topic: str) -> TrajectoryFile:
     """The poses of one topic of a ROS 2 bag folder (see the module doc for the types)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
@@ -277,53 +334,10 @@ def read_bag_trajectory(bag: Path, topic: str) -> TrajectoryFile:
         bag = bag.parent
     if not (bag / "metadata.yaml").is_file():
         raise DatasetError(f"{bag}: not a ROS 2 bag folder (no metadata.yaml)")
-    times: list[float] = []
-    poses: list[Array] = []
-    covs: list[Array | None] = []
-    where: list[str] = []
     try:
         with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-            conns = [c for c in reader.connections if c.topic == topic]
-            if not conns:
-                known = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
-                raise DatasetError(f"{bag}: no topic {topic!r} (topics: {known})")
-            msgtype = conns[0].msgtype
-            if msgtype not in BAG_TYPES or any(c.msgtype != msgtype for c in conns):
-                raise DatasetError(
-                    f"{bag}: topic {topic}: type {msgtype} is not supported "
-                    f"(supported: {', '.join(BAG_TYPES)})"
-                )
-            count = sum(c.msgcount for c in conns)
-            if msgtype != "nav_msgs/msg/Path" and count > MAX_BAG_POSES:
-                raise DatasetError(
-                    f"{bag}: topic {topic}: {count} messages, over the cap of {MAX_BAG_POSES}"
-                )
-            last = None
-            for k, (conn, _, raw) in enumerate(reader.messages(connections=conns), start=1):
-                if msgtype == "nav_msgs/msg/Path":
-                    last = (k, raw, conn)  # only the last Path is the trajectory
-                    continue
-                msg = reader.deserialize(raw, conn.msgtype)
-                w = f"topic {topic}: message {k}"
-                pose = msg.pose.pose if hasattr(msg.pose, "covariance") else msg.pose
-                times.append(_stamp(msg.header))
-                poses.append(_pose_matrix(pose, bag, w))
-                covs.append(_covariance(msg.pose, bag, w))
-                where.append(w)
-            if last is not None:
-                k, raw, conn = last
-                msg = reader.deserialize(raw, conn.msgtype)
-                if len(msg.poses) > MAX_BAG_POSES:
-                    raise DatasetError(
-                        f"{bag}: topic {topic}: message {k}: {len(msg.poses)} poses, over the "
-                        f"cap of {MAX_BAG_POSES}"
-                    )
-                for j, ps in enumerate(msg.poses, start=1):
-                    w = f"topic {topic}: message {k}, pose {j}"
-                    times.append(_stamp(ps.header))
-                    poses.append(_pose_matrix(ps.pose, bag, w))
-                    covs.append(None)
-                    where.append(w)
+            conns, msgtype = _bag_connections(reader, bag, topic)
+            times, poses, covs, where = _bag_rows(reader, conns, msgtype, bag, topic)
     except DatasetError:
         raise
     except (AnyReaderError, ReaderError, OSError, KeyError, ValueError, TypeError) as err:

@@ -101,6 +101,19 @@ def plot_landmark_metrics(summary: dict, errors_m: np.ndarray, path: Path) -> Pa
     return Path(path)
 
 
+LABEL_COLOR = "black"  # the counts above the bars: readable on an empty bar too
+
+
+def count_labels(rows: list[dict]) -> list[tuple[int, float, str]]:
+    """(bar index, height, text) of each bar's count of visible sightings: just above the
+    bar's top, or above the axis where the bar is empty (no recall: nothing visible)."""
+    out = []
+    for k, r in enumerate(rows):
+        top = r["recall"] if r["recall"] is not None and np.isfinite(r["recall"]) else 0.0
+        out.append((k, float(top) + 0.01, str(r["visible"])))
+    return out
+
+
 def plot_coverage(cov: dict, path: Path) -> Path:
     """Extraction recall against the ideal sensor's visible rocks, by range and by size."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=120)
@@ -112,13 +125,13 @@ def plot_coverage(cov: dict, path: Path) -> Path:
         labels = [f"{r['lo']:g}-{r['hi']:g}" for r in rows]
         rec = [np.nan if r["recall"] is None else r["recall"] for r in rows]
         ax.bar(labels, rec, color="C0")
-        for k, r in enumerate(rows):
-            ax.annotate(str(r["visible"]), (k, 0.02), ha="center", fontsize=7, color="white")
-        ax.set_ylim(0, 1.05)
+        for x, y, text in count_labels(rows):
+            ax.annotate(text, (x, y), ha="center", va="bottom", fontsize=7, color=LABEL_COLOR)
+        ax.set_ylim(0, 1.12)
         ax.set(xlabel=xlabel, ylabel="recall (of rock sightings)", title=title)
         ax.grid(alpha=0.3, axis="y")
     fig.suptitle(
-        f"extraction coverage over {cov['frames']} scans (white: visible sightings); "
+        f"extraction coverage over {cov['frames']} scans (above each bar: visible sightings); "
         f"clutter {cov['clutter']}",
         fontsize=9,
     )

@@ -81,13 +81,10 @@ def landmarks(
     if json_:
         emit_json(summary)
         return
+    from roverslam.console import landmarks_line, wrote_line
+
     f = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
-    typer.echo(
-        f"{summary['scans']} scans, {summary['population']['rocks']} rock sightings: "
-        f"recall {f(summary['recall'])}, precision {f(summary['precision'])}, "
-        f"centre error median {f(summary['centre_error_median_m'])} m, "
-        f"p95 {f(summary['centre_error_p95_m'])} m -> {out}"
-    )
+    typer.echo(landmarks_line(summary))
     cov = summary.get("coverage")
     if cov:
         bins = ", ".join(f"{r['lo']:g}-{r['hi']:g} m {f(r['recall'])}" for r in cov["by_range"])
@@ -95,3 +92,5 @@ def landmarks(
             f"coverage against the ideal sensor's visible rocks: {bins}; rocks >= "
             f"{cov['min_diameter_m']:g} m within {cov['near_m']:g} m {f(cov['recall_near_big'])}"
         )
+    names = [Path(str(p)).name for p in summary.get("files", {}).values()]
+    typer.echo(wrote_line(out, names or ["landmarks.json"]))

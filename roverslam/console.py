@@ -117,3 +117,33 @@ def sweep_table(table: Mapping[str, Mapping[str, Mapping[str, Any]]], width: int
 def wrote_line(out: Path, names: Sequence[str]) -> str:
     """``wrote OUT: a, b, c`` (the folder resolved, so it can be pasted from anywhere)."""
     return f"wrote {Path(out).resolve()}: " + ", ".join(names)
+
+
+def _f3(v: Any) -> str:
+    return "n/a" if v is None else f"{v:.3f}"
+
+
+def landmarks_line(summary: Mapping[str, Any]) -> str:
+    """``landmarks``' summary in two lines: the scored population named with its rule and its
+    recall; when the rule leaves no sighting (a sparse LIDAR whose rocks never get
+    ``min_returns`` returns), the recall of the sightings with any return instead of a bare
+    "n/a" beside the detections; then the detections' precision and the centre error."""
+    pop = summary["population"]
+    rule = (
+        f"rocks >= {pop['min_diameter_m']:g} m within {pop['max_range_m']:g} m with >= "
+        f"{pop['min_returns']} returns"
+    )
+    head = f"{summary['scans']} scans; {pop['rocks']} rock sightings scored ({rule})"
+    if pop["rocks"]:
+        head += f": recall {_f3(summary['recall'])}"
+    else:
+        rows = [r for r in summary.get("by_range", []) if r["hi"] <= pop["max_range_m"]]
+        seen = sum(r["rocks_any_return"] for r in rows)
+        found = sum((r["recall_any_return"] or 0.0) * r["rocks_any_return"] for r in rows)
+        recall = _f3(found / seen if seen else None)
+        head += f": none; of the {seen} sightings with any return, recall {recall}"
+    return (
+        f"{head}\n{pop['detections']} detections within {pop['max_range_m']:g} m: precision "
+        f"{_f3(summary['precision'])}; centre error median "
+        f"{_f3(summary['centre_error_median_m'])} m, p95 {_f3(summary['centre_error_p95_m'])} m"
+    )

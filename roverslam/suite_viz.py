@@ -11,11 +11,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from roverslam.slam.colors import variant_color  # noqa: E402
+
 
 def plot_boxes(per_entry: dict[str, dict[str, np.ndarray]], metric: str, path: Path) -> Path:
     """``path``: for each entry a panel, in it one box per variant of ``metric`` over the runs
     (median line, quartile box, whiskers to 1.5 IQR, every run a point; non-finite values left
-    out, the count under each box). Written through a temporary name."""
+    out, the count under each box; the points in the variant's colour of slam/colors.py).
+    Written through a temporary name."""
     entries = [e for e, per in per_entry.items() if per]
     fig, axes = plt.subplots(
         1,
@@ -32,8 +35,8 @@ def plot_boxes(per_entry: dict[str, dict[str, np.ndarray]], metric: str, path: P
         data = [np.asarray(per_entry[entry][v], float) for v in names]
         data = [x[np.isfinite(x)] for x in data]
         ax.boxplot(data, showfliers=False)
-        for j, x in enumerate(data, 1):  # every run, so a box of few seeds shows them
-            ax.plot(np.full(x.size, j), x, "o", color="C0", ms=3, alpha=0.6)
+        for j, (v, x) in enumerate(zip(names, data, strict=True), 1):  # every run, in its colour
+            ax.plot(np.full(x.size, j), x, "o", color=variant_color(v), ms=3, alpha=0.6)
         ax.set_xticks(range(1, len(names) + 1))
         ax.set_xticklabels(
             [f"{v}\n(n={len(x)})" for v, x in zip(names, data, strict=True)],

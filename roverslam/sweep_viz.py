@@ -1,4 +1,9 @@
-"""Sweep plots: position error against distance travelled, over every seed of a sweep."""
+"""Sweep plots: position error against distance travelled, over every seed of a sweep.
+
+Each variant in its colour from slam/colors.py (the same as in bench's figures). The errors
+are origin-aligned, so zero at the start by construction: values below slam/viz.py's
+``FLOOR_M`` are left out (not drawn, not interpolated), so the log axis is not spent on
+1e-16 and no line dives from the first sample to it."""
 
 from __future__ import annotations
 
@@ -10,39 +15,56 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from roverslam.slam.colors import variant_style  # noqa: E402
+from roverslam.slam.viz import FLOOR_M  # noqa: E402
+
 
 def plot_error_vs_distance(
     series: dict[str, list[tuple[np.ndarray, np.ndarray]]], path: Path, grid_points: int = 200
 ) -> Path:
     """Per variant: each run thin, the median over runs thick, the 5-95 % band shaded, on a
-    common distance grid (runs interpolated, each only over the distance it covered)."""
+    common distance grid (runs interpolated, each only over the distance it covered, from
+    its first error at or above ``FLOOR_M``)."""
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
-    for k, (variant, runs) in enumerate(sorted(series.items())):
-        colour = f"C{k}"
-        top = max(float(d[-1]) for d, _ in runs if len(d))
-        grid = np.linspace(0.0, top, grid_points)
-        stack = np.full((len(runs), grid_points), np.nan)
-        for j, (d, e) in enumerate(runs):
-            if len(d) < 2:
-                continue
-            ax.plot(d, e, color=colour, lw=0.5, alpha=0.25)
-            inside = grid <= d[-1]
+    n_runs = 0
+    for variant, runs in sorted(series.items()):
+        style = variant_style(variant)
+        kept = [_above(d, e) for d, e in runs]
+        kept = [(d, e) for d, e in kept if len(d) >= 2]
+        if not kept:
+            continue
+        n_runs = max(n_runs, len(runs))
+        start = min(float(d[0]) for d, _ in kept)
+        grid = np.linspace(start, max(float(d[-1]) for d, _ in kept), grid_points)
+        stack = np.full((len(kept), grid_points), np.nan)
+        for j, (d, e) in enumerate(kept):
+            ax.plot(d, e, color=style["color"], lw=0.5, alpha=0.25)
+            inside = (grid >= d[0]) & (grid <= d[-1])
             stack[j, inside] = np.interp(grid[inside], d, e)
         counted = np.isfinite(stack).sum(axis=0) > 0
         with np.errstate(all="ignore"):
             med = np.nanmedian(stack[:, counted], axis=0)
             lo, hi = np.nanpercentile(stack[:, counted], [5, 95], axis=0)
-        ax.fill_between(grid[counted], lo, hi, color=colour, alpha=0.15, lw=0)
-        ax.plot(grid[counted], med, color=colour, lw=2, label=f"{variant} (median of {len(runs)})")
+        ax.fill_between(grid[counted], lo, hi, color=style["color"], alpha=0.15, lw=0)
+        ax.plot(grid[counted], med, lw=2, label=f"{variant} (median of {len(runs)})", **style)
     ax.set_xlabel("distance travelled [m]")
-    ax.set_ylabel("position error [m]")
+    ax.set_ylabel("position error, origin-aligned [m]")
+    ax.set_title(f"Position error against distance travelled ({n_runs} runs per variant)")
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     path = Path(path)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _above(d: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of one run whose error is finite and at least ``FLOOR_M``."""
+    d, e = np.asarray(d, float), np.asarray(e, float)
+    ok = np.isfinite(d) & np.isfinite(e) & (e >= FLOOR_M)
+    return d[ok], e[ok]
 
 
 def plot_anees(consistency: dict[str, dict], path: Path) -> Path:
@@ -55,7 +77,7 @@ def plot_anees(consistency: dict[str, dict], path: Path) -> Path:
         c = consistency[name]["anees_pose"]
         k = np.arange(len(c["mean"]))
         ax.fill_between(k, c["lo"], c["hi"], color="C2", alpha=0.25, lw=0, label="95 % band")
-        ax.plot(k, c["mean"], color="C0", lw=1.0, label="ANEES (pose, 3 dof)")
+        ax.plot(k, c["mean"], lw=1.0, label="ANEES (pose, 3 dof)", **variant_style(name))
         ax.set_yscale("log")
         ax.set_ylabel(name, fontsize=8)
         ax.set_title(

@@ -9,27 +9,6 @@ import typer
 from roverslam.app import JSON_OPT, SCENARIO_ARG, app, emit_json, ensure_out
 
 DEMO_OUT = typer.Option(Path("runs/demo"), "--out", "-o", help="Folder for everything.")
-TABLE_METRICS = (
-    "final_error_m",
-    "final_error_origin_m",
-    "ate_se2_rmse_m",
-    "map_rmse_m",
-    "nees_mean",
-    "runtime_s",
-)
-
-
-def results_table(metrics: dict) -> str:
-    """The bench's headline figures, one row per variant."""
-    head = f"{'variant':20s}" + "".join(f"{m:>22s}" for m in TABLE_METRICS)
-    rows = [head]
-    for name, vals in metrics.get("variants", {}).items():
-        cells = []
-        for m in TABLE_METRICS:
-            v = vals.get(m)
-            cells.append(f"{v:22.4g}" if isinstance(v, (int, float)) else f"{'-':>22s}")
-        rows.append(f"{name:20s}" + "".join(cells))
-    return "\n".join(rows)
 
 
 @app.command("demo")
@@ -61,10 +40,10 @@ def demo(
     if json_:
         emit_json(summary)
         return
-    for key in ("metrics", "metrics_paper"):
-        m = summary[key]
-        typer.echo(f"{m['options']['setting']}:")
-        typer.echo(results_table(m))
+    from roverslam.console import bench_table
+
+    for key in ("metrics", "metrics_paper"):  # the ranking metrics first, within 100 columns
+        typer.echo(bench_table(summary[key]))
     root = out.resolve()
     typer.echo(f"\nresults in {root} ({summary['wall_s']['total']:.0f} s):")
     for name, path in summary["folders"].items():

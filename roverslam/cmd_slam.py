@@ -234,7 +234,10 @@ def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = 
     if json_:
         emit_json(metrics)
     else:
+        from roverslam.console import wrote_line
+
         typer.echo(R.format_table(report))
+        typer.echo(wrote_line(out, ["metrics.json", "metrics.md", "report.html", "poses/", "map.png"]))
 
 
 @app.command("variants")

@@ -49,7 +49,7 @@ def test_demo_runs_end_to_end_and_names_its_folder(tmp_path: Path) -> None:
     ]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
-    for word in ("variant", "dr", "ekf-jcbb", "ekf-oracle", "kiss-icp", "final_error_m"):
+    for word in ("variant", "dr", "ekf-jcbb", "ekf-oracle", "kiss-icp", "ate-se2"):
         assert word in res.stdout
     assert "full chain" in res.stdout and "paper (ideal" in res.stdout
     assert str(out.resolve()) in res.stdout

@@ -237,7 +237,8 @@ def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = 
         from roverslam.console import wrote_line
 
         typer.echo(R.format_table(report))
-        typer.echo(wrote_line(out, ["metrics.json", "metrics.md", "report.html", "poses/", "map.png"]))
+        names = ["metrics.json", "metrics.md", "report.html", "poses/", "map.png"]
+        typer.echo(wrote_line(out, names))
 
 
 @app.command("variants")

@@ -167,6 +167,16 @@ def test_it_replaces_its_own_recording_and_nothing_else(run_folder: Path, record
     assert not list(run_folder.glob(".*.tmp"))  # no temporary file left
 
 
+@pytest.mark.slow
+def test_the_demo_writes_its_recording_of_the_full_chain_bench(run_folder: Path) -> None:
+    from roverslam.pipeline import _demo_recording
+
+    summary = _demo_recording(run_folder / "dataset", run_folder, site=None)
+    out = run_folder / "recording.rrd"
+    assert summary["out"] == str(out) and summary["variants"] == ["dr", "ekf-jcbb"]
+    assert f"{ENTITIES['variants']}/ekf-jcbb/map" in read_recording(out)
+
+
 def test_a_bad_path_or_option_exits_2_naming_it(tmp_path: Path) -> None:
     missing = tmp_path / "nowhere"
     code, _, err = _view(str(missing), "--out", str(tmp_path / "r.rrd"))

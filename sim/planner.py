@@ -175,3 +175,144 @@ def legs_clear(waypoints: Array, centres: Array, radii: Array) -> Array:
         [segment_clear(a, b, centres, radii) for a, b in zip(wp[:-1], wp[1:], strict=True)],
         dtype=bool,
     )
+
+
+# --- planning on a cost grid (a perceived hazard map) ----------------------------------------
+
+
+def pool_max(cost: Array, factor: int) -> Array:
+    """(ceil(ny / f), ceil(nx / f)) the largest cost of each ``factor`` x ``factor`` block of
+    ``cost`` (ny, nx): a coarser grid that is never cheaper or freer than the fine one."""
+    if factor <= 1:
+        return np.asarray(cost, dtype=np.float64)
+    ny, nx = cost.shape
+    py, px = -ny % factor, -nx % factor
+    c = np.pad(cost, ((0, py), (0, px)), constant_values=-np.inf)
+    return c.reshape(c.shape[0] // factor, factor, c.shape[1] // factor, factor).max(axis=(1, 3))
+
+
+def hazard_distance(cost: Array, cell_m: float) -> Array:
+    """(ny, nx) [m] distance from each cell's centre to the nearest impassable (inf) cell's
+    centre (inf when there is none): the configuration space of a round rover is the cells
+    farther than its radius."""
+    from scipy.ndimage import distance_transform_edt
+
+    bad = ~np.isfinite(cost)
+    if not bad.any():
+        return np.full(cost.shape, np.inf)
+    return distance_transform_edt(~bad) * cell_m
+
+
+def _cell(p: Array, origin: Array, cell_m: float, shape: tuple[int, int]) -> tuple[int, int]:
+    i = int(np.clip(np.floor((p[0] - origin[0]) / cell_m), 0, shape[1] - 1))
+    j = int(np.clip(np.floor((p[1] - origin[1]) / cell_m), 0, shape[0] - 1))
+    return j, i
+
+
+def segment_cells(a: Array, b: Array, origin: Array, cell_m: float, shape) -> tuple:
+    """The (rows, cols) of the grid cells the segment a-b passes, sampled every quarter cell."""
+    n = max(2, int(np.ceil(np.hypot(*(b - a)) / (0.25 * cell_m))) + 1)
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    p = a + t * (b - a)
+    i = np.clip(np.floor((p[:, 0] - origin[0]) / cell_m).astype(int), 0, shape[1] - 1)
+    j = np.clip(np.floor((p[:, 1] - origin[1]) / cell_m).astype(int), 0, shape[0] - 1)
+    return j, i
+
+
+def legs_clear_grid(
+    waypoints: Array, free: NDArray[np.bool_], origin: Array, cell_m: float
+) -> Array:
+    """(M - 1,) bool: whether each leg of ``waypoints`` (M, 2) [m] crosses only ``free``
+    cells (a grid with corner ``origin`` and cells of ``cell_m``)."""
+    wp = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+    out = []
+    for a, b in zip(wp[:-1], wp[1:], strict=True):
+        j, i = segment_cells(a, b, origin, cell_m, free.shape)
+        out.append(bool(free[j, i].all()))
+    return np.array(out, dtype=bool)
+
+
+def grid_space(
+    cost: Array, cell_m: float, inflate_m: float, start: Array, origin: Array
+) -> tuple[Array, NDArray[np.bool_]]:
+    """The configuration space of a cost grid: the cost (ny, nx), inf on the cells within
+    ``inflate_m`` [m] of an impassable one, and the mask of the others. A ``start`` [m]
+    already inside that margin (a corner cut by the guidance) keeps its way out: within
+    2 ``inflate_m`` of it the margin shrinks to one cell less than its own distance (the grid
+    counterpart of ``release_start``), never closer to the hazard than it stands."""
+    dist = hazard_distance(cost, cell_m)
+    thr = np.full(cost.shape, float(inflate_m))
+    j, i = _cell(start, origin, cell_m, cost.shape)
+    if dist[j, i] <= inflate_m:
+        ny, nx = cost.shape
+        xs = origin[0] + cell_m * (np.arange(nx) + 0.5)
+        ys = origin[1] + cell_m * (np.arange(ny) + 0.5)
+        near = np.hypot(xs[None, :] - start[0], ys[:, None] - start[1]) <= 2.0 * inflate_m
+        thr[near] = max(float(dist[j, i]) - cell_m, 0.0)
+    free = (dist > thr) & np.isfinite(cost)
+    return np.where(free, cost, np.inf), free
+
+
+def plan_on_grid(
+    start: Array, target: Array, cost: Array, free: NDArray[np.bool_], origin: Array, cell_m: float
+) -> Array:
+    """(M, 2) waypoints [m] from ``start`` to ``target`` over a cost grid (cost per metre
+    (ny, nx), ``free`` the cells the rover may enter: ``grid_space``), corner ``origin`` (2,)
+    [m], cells of ``cell_m``: Dijkstra on the 8-connected free cells, each move weighed by its
+    length times the mean cost of its two cells, then string pulling that keeps a shortcut
+    only when it crosses free cells no costlier than the stretch it replaces (an unknown cell
+    stays a cost). Raises ConfigError when no free path exists."""
+    start, target = np.asarray(start, float), np.asarray(target, float)
+    ny, nx = cost.shape
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    c = np.where(free, cost, np.inf).ravel()
+    rows, cols, w = [], [], []
+    for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = idx[max(0, -dj) : ny - max(0, dj), max(0, -di) : nx - max(0, di)].ravel()
+        b = idx[max(0, dj) : ny - max(0, -dj) or None, max(0, di) : nx - max(0, -di) or None]
+        b = b.ravel()
+        ok = np.isfinite(c[a]) & np.isfinite(c[b])
+        rows.append(a[ok])
+        cols.append(b[ok])
+        w.append(cell_m * math.hypot(di, dj) * 0.5 * (c[a[ok]] + c[b[ok]]))
+    G = coo_matrix(
+        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny)
+    ).tocsr()
+    js, is_ = _cell(start, origin, cell_m, cost.shape)
+    jg, ig = _cell(target, origin, cell_m, cost.shape)
+    s, g = int(idx[js, is_]), int(idx[jg, ig])
+    if not (np.isfinite(c[s]) and np.isfinite(c[g])):
+        raise ConfigError("planner: the start or the target is on a hazard of the map")
+    dist, pred = dijkstra(G, directed=False, indices=s, return_predecessors=True)
+    if not np.isfinite(dist[g]):
+        raise ConfigError("planner: no hazard-free path from the start to the target")
+    chain = [g]
+    while chain[-1] != s:
+        chain.append(int(pred[chain[-1]]))
+    chain = np.array(chain[::-1])
+    pts = np.column_stack(
+        [origin[0] + cell_m * (chain % nx + 0.5), origin[1] + cell_m * (chain // nx + 0.5)]
+    )
+    pts[0], pts[-1] = start, target
+    return _pull_strings(pts, c[chain], c.reshape(ny, nx), origin, cell_m)
+
+
+def _pull_strings(
+    pts: Array, chain_cost: Array, cost: Array, origin: Array, cell_m: float
+) -> Array:
+    """From each kept corner, jump to the farthest chain point whose segment crosses only
+    finite cells no costlier than the chain's costliest cell between them."""
+    run_max = np.maximum.accumulate
+    out, k = [pts[0]], 0
+    while k < len(pts) - 1:
+        far = k + 1
+        worst = run_max(chain_cost[k:])  # the chain's costliest cell from k to each m
+        for m in range(len(pts) - 1, k + 1, -1):
+            j, i = segment_cells(pts[k], pts[m], origin, cell_m, cost.shape)
+            seg = cost[j, i]
+            if np.all(np.isfinite(seg)) and seg.max() <= worst[m - k]:
+                far = m
+                break
+        out.append(pts[far])
+        k = far
+    return np.array(out)

@@ -3,14 +3,21 @@
 Per scan, in the level frame (LIDAR at the origin, z up, x along the rover heading):
 
 1. Ground removal by local planes (``ground.segment_ground``), robust to slopes and hills.
-2. Clustering of the remaining returns on the range image: neighbours (same ring, next
-   columns; next rings, same column) join when their 3-D gap is below a threshold that grows
-   with range and the local beam spacing (after Bogoslavskyi & Stachniss 2016, "Fast range
-   image-based segmentation of sparse 3D laser scans"), then connected components.
+2. Clustering on the range image of the non-ground returns and of those standing at least
+   ``grow_height_m`` above the ground (a rock's foot, which a beam grazing a small far rock
+   often is most of its returns): neighbours (same ring, next columns; next rings, same
+   column) join when their 3-D gap is below a threshold that grows with range and the local
+   beam spacing (after Bogoslavskyi & Stachniss 2016, "Fast range image-based segmentation of
+   sparse 3D laser scans"), then connected components. A cluster is a rock candidate when it
+   has ``min_points`` returns, ``min_core`` of them non-ground, and its top stands
+   ``min_height_m`` above the ground (clusters of ground noise alone have no core).
 3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a weak prior on R from
    the cluster's lateral extent): a LIDAR sees only a rock's near side, so the centroid sits
    ~R/2 too close; the sphere centre removes that bias. A cluster that one sphere explains
    poorly is split in two (two touching rocks) when two spheres explain it much better.
+   Fits too wide for the returns' spread, too far from them, or whose top return stands
+   lower than ``min_top_over_radius`` R (a rock buried by a quarter of its diameter stands
+   1.5 R: ``Rocks.burial_fraction``) are terrain swells, not rocks.
 4. z = (r, beta): horizontal range and bearing (counter-clockwise from the heading) of the
    centre, covariance from the fit's (J^T J)^-1 sigma_r^2 plus a floor for shape error,
    calibrated against the truth (``ExtractParams.covariance_scale``), propagated through the
@@ -44,9 +51,12 @@ class ExtractParams:
     gap_beams: float = 2.5
     min_points: int = 5
     min_height_m: float = 0.2  # the cluster's top must stand this far above the ground
+    grow_height_m: float = 0.04  # returns this far above the ground join a rock's cluster...
+    min_core: int = 2  # ...whose cluster holds this many non-ground returns
     max_radius_m: float = 3.0  # larger fits are terrain, not rocks
     max_radius_over_extent: float = 1.6  # so are fits much wider than the returns' spread
     max_rms_over_radius: float = 0.25  # and fits that miss the returns by a quarter radius
+    min_top_over_radius: float = 0.5  # and spheres whose top return is this low for their size
     fit_iterations: int = 8
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
@@ -232,6 +242,8 @@ def _detect_cluster(
         return []  # a flat patch of terrain: no sphere as small as the returns' spread
     if rms > p.max_rms_over_radius * R + 3.0 * sigma_r:
         return []  # nothing like a rock
+    if top.max() < p.min_top_over_radius * R:
+        return []  # a wide, low swell: a rock that size stands higher
     cov_xy = p.covariance_scale * (cov[:2, :2] + np.eye(2) * p.shape_floor_m**2)
     return [
         Detection(
@@ -271,7 +283,7 @@ def detect_rocks(
     R = np.eye(3) if T_level_lidar is None else np.asarray(T_level_lidar)[:3, :3]
     pts = pts_s @ R.T
     ground, height = segment_ground(pts, p.ground)
-    keep = np.flatnonzero(~ground)
+    keep = np.flatnonzero(~ground | (height >= p.grow_height_m))
     if len(keep) < p.min_points:
         return []
     ring = scan_rings(scan, model)
@@ -286,7 +298,7 @@ def detect_rocks(
         if len(members) < p.min_points:
             continue
         sel = keep[members]
-        if height[sel].max() < p.min_height_m:
+        if height[sel].max() < p.min_height_m or (~ground[sel]).sum() < p.min_core:
             continue
         out += _detect_cluster(pts[sel], sel, height[sel], d_az, model.sigma_r_m, p)
     return out

@@ -12,6 +12,7 @@ from roverslam.datasets.records import Landmark, Mesh
 from roverslam.perception.evaluation import observation_ids
 from roverslam.perception.ideal import ideal_observations, visible_rocks
 from roverslam.perception.landmarks import (
+    ExtractParams,
     detect_rocks,
     extract_landmarks,
     extract_observations,
@@ -59,6 +60,20 @@ def test_a_single_sphere_on_a_plane_is_found_once_at_its_centre() -> None:
     assert z.bearing == pytest.approx(math.atan2(3.0, 8.0), abs=0.005)
     (det,) = detect_rocks(scan, MODEL)
     assert det.radius == pytest.approx(0.5, abs=0.05)
+
+
+@pytest.mark.parametrize(("x_m", "r_m"), [(28.0, 0.2), (35.0, 0.25)])
+def test_a_rock_of_few_returns_is_found_with_its_foot(x_m: float, r_m: float) -> None:
+    # a small rock far out takes 5-8 returns, a few of them at its foot, lower above the
+    # ground than the ground threshold: they join the rock's cluster (grow_height_m), so
+    # the cluster reaches min_points; without them it does not
+    mesh, rock = _rock(1, x_m, 2.0, r_m)
+    scan, labels = _render([mesh])
+    assert 5 <= (labels == 1).sum() < 10
+    (det,) = detect_rocks(scan, MODEL)
+    assert np.hypot(*(det.centre[:2] - rock.centre[:2])) < 0.1  # [m]
+    assert (labels[det.support] == 1).all()
+    assert detect_rocks(scan, MODEL, ExtractParams(grow_height_m=np.inf)) == []
 
 
 def test_two_touching_rocks_are_two_clusters() -> None:

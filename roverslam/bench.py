@@ -36,6 +36,7 @@ from roverslam.slam.ekf import EkfOptions, run_ekf
 from roverslam.slam.estimate import Epoch, Estimate, epoch_from_frame
 from roverslam.slam.lo_pose import LoPoseModel
 from roverslam.slam.motion import OdometryNoise
+from roverslam.slip_prior import with_slip_prior
 from roverslam.variants import (  # noqa: F401  (the registry's names, as bench users know them)
     ASSOCIATIONS,
     DEFAULT_VARIANTS,
@@ -298,6 +299,8 @@ def run_bench(
             dataset, observations, streams, q0, progress, sc
         )
     available = dataset_inputs(dataset, epochs)
+    if slip_model:  # estimation.slip_prior: the constant, or the slip table at the IMU's pitch
+        noise = with_slip_prior(noise, sc, epochs)
     # the shared LIDAR stream's reason when only ekf-lo asked for it
     lo_why = skipped.get(LO_STREAM) if LO_STREAM in names else skipped.pop(LO_STREAM, None)
     for n in names:  # a variant whose inputs the dataset lacks is skipped, with the reason
@@ -401,6 +404,7 @@ def _noise_json(noise: OdometryNoise) -> dict[str, Any]:
         "slip_mean": noise.slip_mean,
         "slip_sigma": noise.slip_sigma,
         "slip_lateral_sigma": noise.slip_lateral_sigma,
+        "slip_prior": "constant" if noise.slip_table is None else "predicted",
     }
 
 

@@ -126,6 +126,7 @@ class EkfSlam:
         self.motion.start(self._x, self._P, noise)
         self.n = self.nr
         self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
+        self.prev_pitch = float("nan")  # the IMU's last pitch reading (a predicted slip prior)
         self.id_to_index: dict[int, int] = {}  # oracle association only
         self.nis: list[float] = []
         self.nis_epoch: list[int] = []  # the epoch of each NIS
@@ -151,12 +152,13 @@ class EkfSlam:
         """Eqs. (6)-(7) for each odometry sample; only the vehicle rows and columns change."""
         n, mode, nr, model = self.n, self.noise.yaw_mode, self.nm, self.motion
         P = self._P
-        s_bar = model.expected_slip(self.noise)  # 0 where the state carries the slip
+        # the expected slip: constant, per sample at the IMU's pitch, or 0 (a slip state)
+        s_bar, sigma, self.prev_pitch = model.expected_slip(steps, self.noise, self.prev_pitch)
         us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, mode, s_bar)
-        for u in us:
+        for i, u in enumerate(us):
             q = self._x[:nr]
             F_q, F_v = model.F(q, u)
-            Q = model.Q(q, u, self.noise, F_v)
+            Q = model.Q(q, u, self.noise, F_v, None if sigma is None else sigma[i])
             x_new = model.f(q, u)
             if self.opt.fej and mode == "increment":
                 # FEJ: Phi from the propagated (prior) estimates, p_{k+1|k} - p_{k|k-1}, so the
@@ -177,6 +179,7 @@ class EkfSlam:
         if self.nm != 3:
             raise ValueError("an increment motion input needs the (x, y, psi) vehicle state")
         _, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, self.noise.yaw_mode)
+        self.prev_pitch = float(steps[-1].pitch) if steps else self.prev_pitch
         n, P = self.n, self._P
         F_q, F_u = compose_jacobians(self._x[:3], u)
         if self.opt.fej:  # as in ``predict``: Phi from the prior estimates

@@ -24,6 +24,7 @@ from typing import ClassVar
 
 import numpy as np
 from roverslam.datasets.geometry import wrap_angle
+from roverslam.datasets.records import OdometryStep
 
 from .estimate import Array
 from .lo_pose import (
@@ -35,6 +36,7 @@ from .lo_pose import (
 from .motion import (
     OdometryNoise,
     YawMode,
+    expected_slips,
     lateral_covariance,
     motion,
     motion_covariance,
@@ -56,9 +58,15 @@ class PoseMotion:
     def start(self, x: Array, P: Array, noise: OdometryNoise) -> None:
         """Nothing beyond the pose: q0 and P0 are already in ``x`` and ``P``."""
 
-    def expected_slip(self, noise: OdometryNoise) -> float:
-        """s_bar the wheel distances are scaled by (1 - s_bar): the noise model's."""
-        return noise.slip_mean
+    def expected_slip(
+        self, steps: Sequence[OdometryStep], noise: OdometryNoise, prev_pitch: float
+    ) -> tuple[float | list[float], list[float] | None, float]:
+        """s_bar the wheel distances are scaled by (1 - s_bar), the samples' slip spreads
+        (None: the noise model's) and the pitch reading after the samples: the constant
+        prior, or with a slip table one per sample (``motion.expected_slips``)."""
+        if noise.slip_table is None:
+            return noise.slip_mean, None, prev_pitch
+        return expected_slips(steps, noise, prev_pitch)
 
     def f(self, q: Array, u: Array) -> Array:
         """Eq. (6): the next q (3,) from q (3,) and u = (d [m], yaw input [rad])."""
@@ -91,9 +99,11 @@ class SlipMotion:
         """s_0 = the expected slip, var(s_0) = ``prior_sigma``^2, uncorrelated with the pose."""
         x[3], P[3, 3] = noise.slip_mean, self.prior_sigma**2
 
-    def expected_slip(self, noise: OdometryNoise) -> float:
+    def expected_slip(
+        self, steps: Sequence[OdometryStep], noise: OdometryNoise, prev_pitch: float
+    ) -> tuple[float, None, float]:
         """0: the state carries the slip, the wheel distances enter unscaled."""
-        return 0.0
+        return 0.0, None, prev_pitch
 
     def f(self, q: Array, u: Array) -> Array:
         """The next (x, y, psi, s) (4,): Eq. (6) over (1 - s) d, s unchanged."""

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.geometry import wrap_angle
 from roverslam.datasets.records import OdometryStep
+from roverslam.datasets.slip_table import SlipTable
 
 Array = NDArray[np.float64]
 YawMode = Literal["increment", "absolute"]
@@ -59,6 +60,9 @@ class OdometryNoise:
     slip_sigma: float = 0.0  # its spread sigma_s over samples (fraction)
     slip_walk: float = 0.005  # [1/sqrt(m)] random walk of a slip state (ekf-slip) per metre
     slip_lateral_sigma: float = 0.0  # spread of the side slip (lateral motion per distance)
+    # the predicted prior: expected slip and spread per sample at the IMU's pitch
+    # (``expected_slips``); None: the constant slip_mean and slip_sigma
+    slip_table: SlipTable | None = None
 
     @property
     def V(self) -> Array:
@@ -215,22 +219,57 @@ def compose_odometry(steps_u: list[Array], noise: OdometryNoise) -> tuple[Array,
     return q, P
 
 
+def expected_slips(
+    steps: Sequence[OdometryStep], noise: OdometryNoise, prev_pitch: float
+) -> tuple[list[float], list[float], float]:
+    """Per sample after the reference (the samples ``odometry_inputs`` turns into inputs): the
+    expected slip and its spread from ``noise.slip_table`` at the slope the rover sensed, and
+    the pitch reading after them (``prev_pitch``: the one before, NaN for none).
+
+    The slope along the travel (uphill > 0) is minus the IMU's pitch (ZYX angles of a base
+    with x forward, z up: nose up is a negative pitch), the mean of the sample's start and end
+    readings where both are finite, else the end's; a sample without a finite pitch, or a
+    noise model without a table, takes the constant ``slip_mean`` and ``slip_sigma``.
+    """
+    means, sigmas = [], []
+    table = noise.slip_table
+    for s in steps:
+        end = float(s.pitch)
+        if s.dt == 0.0:
+            prev_pitch = end
+            continue
+        pitch = 0.5 * (prev_pitch + end) if np.isfinite(prev_pitch) else end
+        if table is not None and np.isfinite(pitch):
+            mean, sigma = table.lookup(-pitch)
+        else:
+            mean, sigma = noise.slip_mean, noise.slip_sigma
+        means.append(float(mean))
+        sigmas.append(float(sigma))
+        prev_pitch = end
+    return means, sigmas, prev_pitch
+
+
 def odometry_inputs(
-    steps: Sequence[OdometryStep], prev_yaw: float, mode: YawMode, slip_mean: float = 0.0
+    steps: Sequence[OdometryStep],
+    prev_yaw: float,
+    mode: YawMode,
+    slip_mean: float | Sequence[float] = 0.0,
 ) -> tuple[list[Array], float]:
     """Inputs u (2,) of the samples and the yaw reference after them; distances scaled by
-    (1 - ``slip_mean``), the expected slip (``OdometryNoise``).
+    (1 - ``slip_mean``), the expected slip (``OdometryNoise``): one for all samples, or one
+    per sample after the reference (``expected_slips``).
 
     A sample with ``dt == 0`` is the IMU's reference reading (at t = 0): it moves nothing and
     only sets the reference the following increments are taken from, so the start heading
     (q0, drawn from P0) is kept instead of being replaced by the IMU's own heading. Data without
     a reference sample keep ``prev_yaw`` (the caller's q0[2]).
     """
-    us = []
+    us: list[Array] = []
     for s in steps:
         if s.dt == 0.0:
             prev_yaw = float(s.yaw)
             continue
-        us.append(odometry_input((1.0 - slip_mean) * s.distance, s.yaw, prev_yaw, mode))
+        s_bar = slip_mean if isinstance(slip_mean, float | int) else slip_mean[len(us)]
+        us.append(odometry_input((1.0 - s_bar) * s.distance, s.yaw, prev_yaw, mode))
         prev_yaw = float(s.yaw)
     return us, prev_yaw

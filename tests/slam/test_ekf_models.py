@@ -46,7 +46,8 @@ def test_slip_motion_starts_at_the_expected_slip_and_stays_in_bounds() -> None:
     x, P = np.zeros(4), np.zeros((4, 4))
     m.start(x, P, NOISE)
     assert x[3] == NOISE.slip_mean and P[3, 3] == pytest.approx(0.07**2, rel=1e-15)
-    assert m.expected_slip(NOISE) == 0.0 and PoseMotion().expected_slip(NOISE) == 0.1
+    assert m.expected_slip((), NOISE, 0.0) == (0.0, None, 0.0)
+    assert PoseMotion().expected_slip((), NOISE, 0.0) == (0.1, None, 0.0)
     for s, want in ((-0.2, SLIP_BOUNDS[0]), (1.3, SLIP_BOUNDS[1]), (0.4, 0.4)):
         x[3] = s
         m.constrain(x)

@@ -1,0 +1,166 @@
+"""Slip prediction for the estimators: the default EKF on drift soil tilted 5 deg
+(scenarios/drift5.yaml) with the constant slip prior against the predicted one, beside
+ekf-slip (the slip in the state), over seeds.
+
+For each seed, the dataset is made as a user makes it (reused when there already):
+
+    roverslam generate scenarios/drift5.yaml --seed S --no-point-files --out DIR/sS
+
+and the bench runs on the full chain (extracted observations, JCBB, slip model), the same
+sensor stream and start draw for every variant: ``ekf-jcbb`` with
+``estimation.slip_prior: predicted`` (the default) and with ``constant``, and ``ekf-slip-jcbb``
+(which reads no slip prior beyond its start). Like for like: the three differ only in the slip
+prior they are given.
+
+Targets (exit 1 on a miss): the predicted-prior ekf-jcbb is consistent, its pose ANEES over
+the seeds (3 dof, per epoch, slam/metrics.py ``mc_consistency``) averaged over the epochs
+inside the per-epoch 95 % band; and its median final error (origin-aligned) at most twice
+ekf-slip-jcbb's. Also written: the constant prior's figures, the fraction of epochs inside
+the band, the per-seed final errors. Writes ``benchmarks/results/slip_prediction.json``.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_slip_prediction.py \
+        [--seeds 10] [--data DIR] [--workers 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "slip_prediction.json"
+SCENARIO = ROOT / "scenarios" / "drift5.yaml"
+ERROR_RATIO_MAX = 2.0  # predicted ekf-jcbb's median final error against ekf-slip-jcbb's
+SETTINGS = {  # run name -> (estimation.slip_prior, variants)
+    "predicted": ("predicted", ["ekf-jcbb", "ekf-slip-jcbb"]),
+    "constant": ("constant", ["ekf-jcbb"]),
+}
+
+
+def _generate(seed: int, out: Path, workers: int) -> None:
+    """The seed's dataset, unless a complete one is there (``generate`` resumes)."""
+    if (out / "manifest.json").exists():
+        return
+    args = ["generate", str(SCENARIO), "--seed", str(seed), "--no-point-files"]
+    args += ["-j", str(workers), "--out", str(out)]
+    print("  $ roverslam " + " ".join(args), flush=True)
+    cmd = [sys.executable, "-m", "roverslam.cli", *args]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if done.returncode != 0:
+        raise SystemExit(f"roverslam {' '.join(args)}: exit {done.returncode}\n{done.stderr}")
+
+
+class _Prior:
+    """A dataset whose scenario takes another ``estimation.slip_prior`` (all else delegated)."""
+
+    def __init__(self, ds, prior: str) -> None:
+        sc = ds.scenario
+        est = sc.estimation.model_copy(update={"slip_prior": prior})
+        self._ds, self.scenario = ds, sc.model_copy(update={"estimation": est})
+
+    def __len__(self) -> int:
+        return len(self._ds)
+
+    def __getitem__(self, i):
+        return self._ds[i]
+
+    def __iter__(self):
+        return iter(self._ds)
+
+    def __getattr__(self, name: str):
+        return getattr(self._ds, name)
+
+
+def _bench(data: Path, seed: int, out: Path) -> dict[str, dict]:
+    """Each setting's bench on one seed's dataset; its metrics per setting."""
+    from roverslam.datasets.loaders import open as open_dataset
+
+    from roverslam.bench import FULL_CHAIN, run_bench
+
+    ds = open_dataset(data, verify="sizes", scans=False)
+    got = {}
+    for name, (prior, variants) in SETTINGS.items():
+        got[name] = run_bench(
+            _Prior(ds, prior), variants, out / name, seed=seed, figures=False, **FULL_CHAIN
+        )
+    return got
+
+
+def _consistency(dirs: list[Path], variant: str) -> dict:
+    """Pose ANEES over the runs in ``dirs`` (``sweep.mc_consistency_table``)."""
+    from roverslam.sweep import mc_consistency_table
+
+    c = mc_consistency_table(dirs).get(variant, {}).get("anees_pose")
+    if c is None:
+        return {"average": float("nan"), "fraction_inside": float("nan")}
+    lo, hi = float(c["lo"][0]), float(c["hi"][0])  # the band (every epoch has every run)
+    return {"average": c["average"], "fraction_inside": c["fraction_inside"], "lo": lo, "hi": hi}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=10, help="Seeds 0..N-1 (default 10).")
+    ap.add_argument("--data", default=None, help="Datasets here (default: a temp folder).")
+    ap.add_argument("--workers", type=int, default=1, help="generate's -j (default 1).")
+    args = ap.parse_args()
+    root = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="slip_prediction_"))
+    t0 = time.perf_counter()
+    finals: dict[str, list[float]] = {"predicted": [], "constant": [], "ekf-slip": []}
+    for seed in range(args.seeds):
+        data = root / f"s{seed}"
+        _generate(seed, data, args.workers)
+        got = _bench(data, seed, root / f"bench{seed}")
+        v_p, v_c = got["predicted"]["variants"], got["constant"]["variants"]
+        finals["predicted"].append(v_p["ekf-jcbb"]["final_error_origin_m"])
+        finals["ekf-slip"].append(v_p["ekf-slip-jcbb"]["final_error_origin_m"])
+        finals["constant"].append(v_c["ekf-jcbb"]["final_error_origin_m"])
+        print(
+            f"seed {seed}: final error (origin) predicted {finals['predicted'][-1]:.3f} m, "
+            f"constant {finals['constant'][-1]:.3f} m, ekf-slip {finals['ekf-slip'][-1]:.3f} m",
+            flush=True,
+        )
+    runs = {s: [root / f"bench{k}" / s for k in range(args.seeds)] for s in SETTINGS}
+    cons = {
+        "predicted": _consistency(runs["predicted"], "ekf-jcbb"),
+        "constant": _consistency(runs["constant"], "ekf-jcbb"),
+        "ekf-slip": _consistency(runs["predicted"], "ekf-slip-jcbb"),
+    }
+    med = {k: statistics.median(v) for k, v in finals.items()}
+    ratio = med["predicted"] / med["ekf-slip"]
+    p = cons["predicted"]
+    in_band = p["lo"] <= p["average"] <= p["hi"] if "lo" in p else False
+    figures = {f"final_error_origin_m.{k}": v for k, v in med.items()}
+    figures |= {f"anees_pose.{k}": c["average"] for k, c in cons.items()}
+    figures |= {f"anees_pose_fraction_inside.{k}": c["fraction_inside"] for k, c in cons.items()}
+    figures["final_error_ratio.predicted_to_ekf_slip"] = ratio
+    result = {
+        "figures": figures,
+        "seeds": args.seeds,
+        "scenario": str(SCENARIO.relative_to(ROOT)),
+        "setting": "full chain (extracted observations, JCBB, slip model)",
+        "anees_band": [p.get("lo"), p.get("hi")],
+        "final_error_origin_m_per_seed": finals,
+        "consistency": cons,
+        "wall_s": time.perf_counter() - t0,
+    }
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(figures, indent=1))
+    band = result["anees_band"]
+    checks = [
+        (f"predicted ekf-jcbb pose ANEES {p['average']:.3f} in band {band}", in_band),
+        (f"final error ratio to ekf-slip {ratio:.3f} <= {ERROR_RATIO_MAX}", ratio <= ERROR_RATIO_MAX),
+    ]
+    for what, ok in checks:
+        print(f"  {what}: {'OK' if ok else 'MISSED'}")
+    return 0 if all(ok for _, ok in checks) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""The estimators' slip prior, composed from the simulator's terramechanics (sim) for the
+estimators (slam): ``estimation.slip_prior`` constant (``slip_mean``, ``slip_sigma``) or
+predicted (a slip table of the site's soil, read at the IMU's pitch; docs/design/ekf.md)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from roverslam.datasets.config import Scenario
+
+
+def senses_pitch(epochs: Sequence[Any]) -> bool:
+    """Whether any odometry sample of the epochs carries a finite IMU pitch."""
+    return any(math.isfinite(s.pitch) for e in epochs for s in e.odometry)
+
+
+def with_slip_prior(noise: Any, scenario: Scenario | None, epochs: Sequence[Any]) -> Any:
+    """``noise`` (slam/motion.py ``OdometryNoise``) with the scenario's predicted slip table
+    where ``estimation.slip_prior`` is ``predicted``, the noise model expects slip at all
+    (``slip_sigma`` > 0 or ``slip_mean`` > 0: not the paper's model) and the data sense a
+    pitch; else ``noise`` itself. The table's spread: the floor ``estimation.slip_sigma`` and
+    the IMU's ``sigma_tilt_deg`` (sim/slip_prediction.py)."""
+    from roverslam.sim.slip_prediction import slip_table
+
+    sc = scenario or Scenario()
+    if sc.estimation.slip_prior != "predicted":
+        return noise
+    if (noise.slip_mean == 0.0 and noise.slip_sigma == 0.0) or not senses_pitch(epochs):
+        return noise
+    table = slip_table(
+        sc,
+        tilt_sigma_deg=sc.sensors.imu.sigma_tilt_deg,
+        floor_sigma=sc.estimation.slip_sigma,
+    )
+    return dataclasses.replace(noise, slip_table=table)

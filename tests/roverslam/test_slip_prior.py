@@ -1,0 +1,132 @@
+"""The estimators' slip prior (roverslam/slip_prior.py, slam/motion.py ``expected_slips``):
+the predicted prior reads the IMU's pitch, never the truth; the constant one is unchanged."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from roverslam.datasets.config import Scenario
+from roverslam.datasets.dataset import InMemoryDataset
+from roverslam.datasets.records import OdometryStep
+from roverslam.datasets.slip_table import SlipTable
+from roverslam.slam.ekf import EkfOptions, run_ekf
+from roverslam.slam.estimate import epochs_from_frames
+from roverslam.slam.motion import OdometryNoise, expected_slips, odometry_inputs
+
+from roverslam.bench import run_bench
+from roverslam.slip_prior import with_slip_prior
+from roverslam.synthetic import synthetic_dataset
+
+SLOPE_RAD = math.radians(5.0)
+
+
+def _flat(mean: float, std: float) -> SlipTable:
+    return SlipTable(np.array([-1.0, 1.0]), np.full(2, mean), np.full(2, std), math.inf)
+
+
+def _step(t: float, pitch: float, dt: float = 60.0) -> OdometryStep:
+    return OdometryStep(t=t, dt=dt, distance=0.6, yaw=0.0, pitch=pitch)
+
+
+def test_expected_slips_read_the_table_at_minus_the_mean_pitch() -> None:
+    table = SlipTable(np.array([-0.2, 0.0, 0.2]), np.array([-0.1, 0.0, 0.1]),
+                      np.array([0.01, 0.02, 0.03]), math.inf)  # fmt: skip
+    noise = OdometryNoise(slip_mean=0.024, slip_sigma=0.03, slip_table=table)
+    steps = [_step(0.0, -0.1, dt=0.0), _step(60.0, -0.1), _step(120.0, -0.06), _step(180.0, np.nan)]
+    means, sigmas, last = expected_slips(steps, noise, float("nan"))
+    # the reference sample sets the pitch; slope = -(mean of the start and end pitch), uphill
+    assert means[0] == pytest.approx(0.05, abs=1e-12) and sigmas[0] == pytest.approx(0.025)
+    assert means[1] == pytest.approx(0.04, abs=1e-12)
+    assert (means[2], sigmas[2]) == (0.024, 0.03)  # no pitch: the constant prior
+    assert math.isnan(last)
+    us, _ = odometry_inputs(steps, 0.0, "increment", means)
+    assert [u[0] for u in us] == pytest.approx([0.6 * 0.95, 0.6 * 0.96, 0.6 * 0.976], abs=1e-12)
+    plain = OdometryNoise(slip_mean=0.024, slip_sigma=0.03)
+    assert expected_slips(steps, plain, float("nan"))[0] == [0.024] * 3
+
+
+@pytest.fixture(scope="module")
+def sloped() -> InMemoryDataset:
+    """A synthetic run whose IMU senses a 5 deg climb, on drift soil, the predicted prior."""
+    ds = synthetic_dataset(seed=5, n_epochs=25, scans=False)
+    rng = np.random.default_rng(1)
+
+    def tilt(steps: tuple) -> tuple:
+        return tuple(replace(s, pitch=-SLOPE_RAD + rng.normal(0.0, 0.003)) for s in steps)
+
+    frames = tuple(replace(f, odometry=tilt(f.odometry)) for f in ds.frames)
+    odometry = tuple(s for f in frames for s in f.odometry)
+    sc = Scenario.model_validate(
+        {"site": {"soil": "drift"}, "estimation": {"slip_prior": "predicted"}}
+    )
+    return replace(ds, frames=frames, odometry_steps=odometry, source_scenario=sc)
+
+
+def test_a_flat_table_is_the_constant_prior_bit_for_bit(sloped: InMemoryDataset) -> None:
+    epochs = epochs_from_frames(sloped.frames)
+    q0, P0 = np.array([0.0, 0.0, 0.0]), np.diag([1.0, 1.0, 1e-6])
+    constant = OdometryNoise(slip_mean=0.08, slip_sigma=0.02)
+    a = run_ekf(epochs, q0, P0, constant, EkfOptions(association="jcbb"))
+    b = run_ekf(epochs, q0, P0, replace(constant, slip_mean=0.0, slip_table=_flat(0.08, 0.02)))
+    assert a.poses.tobytes() == b.poses.tobytes()
+    assert a.covariances.tobytes() == b.covariances.tobytes()
+
+
+def test_the_prior_follows_the_setting(sloped: InMemoryDataset) -> None:
+    epochs = epochs_from_frames(sloped.frames)
+    noise = OdometryNoise(slip_mean=0.024, slip_sigma=0.03)
+    table = with_slip_prior(noise, sloped.scenario, epochs).slip_table
+    assert table is not None and table.soil == "drift"
+    assert table.lookup(SLOPE_RAD)[0] > 2 * noise.slip_mean  # drift at 5 deg slips far more
+    constant = sloped.scenario.model_copy(
+        update={
+            "estimation": sloped.scenario.estimation.model_copy(update={"slip_prior": "constant"})
+        }
+    )
+    assert with_slip_prior(noise, constant, epochs) is noise
+    paper = OdometryNoise()  # the paper's model expects no slip: it stays so
+    assert with_slip_prior(paper, sloped.scenario, epochs) is paper
+    no_pitch = epochs_from_frames(synthetic_dataset(seed=5, n_epochs=3, scans=False).frames)
+    assert with_slip_prior(noise, sloped.scenario, no_pitch) is noise
+
+
+def _scrambled(ds: InMemoryDataset, seed: int) -> InMemoryDataset:
+    """The same sensor stream; the truth's ids permuted and its slip replaced by noise."""
+    rng = np.random.default_rng(seed)
+    truths = tuple(
+        replace(
+            tr,
+            observation_ids=tuple(rng.permutation(np.array(tr.observation_ids, dtype=object))),
+            ideal_observation_ids=tuple(
+                rng.permutation(np.array(tr.ideal_observation_ids, dtype=object))
+            ),
+            slip=float(rng.uniform(0.0, 0.9)),
+        )
+        for tr in ds.truths
+    )
+    return replace(ds, truths=truths)
+
+
+@pytest.mark.slow
+def test_predicted_prior_reads_no_truth(sloped: InMemoryDataset, tmp_path: Path) -> None:
+    variants = ["ekf-jcbb", "ekf-all-fej-jcbb"]
+
+    def poses(ds: InMemoryDataset, out: Path) -> tuple[dict[str, bytes], dict]:
+        m = run_bench(ds, variants, out, seed=3, figures=False)
+        return {p.name: p.read_bytes() for p in sorted((out / "poses").glob("*_tum.txt"))}, m
+
+    a, m = poses(sloped, tmp_path / "a")
+    b, _ = poses(_scrambled(sloped, 11), tmp_path / "b")
+    assert m["options"]["noise"]["slip_prior"] == "predicted"
+    assert a and a == b
+    est = sloped.scenario.estimation.model_copy(update={"slip_prior": "constant"})
+    c, mc = poses(
+        replace(sloped, source_scenario=sloped.scenario.model_copy(update={"estimation": est})),
+        tmp_path / "c",
+    )
+    assert mc["options"]["noise"]["slip_prior"] == "constant"
+    assert c != a  # the prior is in effect: the constant one gives other poses

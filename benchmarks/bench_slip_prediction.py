@@ -152,10 +152,10 @@ def main() -> int:
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(figures, indent=1))
-    band = result["anees_band"]
+    band, ok_ratio = result["anees_band"], ratio <= ERROR_RATIO_MAX
     checks = [
         (f"predicted ekf-jcbb pose ANEES {p['average']:.3f} in band {band}", in_band),
-        (f"final error ratio to ekf-slip {ratio:.3f} <= {ERROR_RATIO_MAX}", ratio <= ERROR_RATIO_MAX),
+        (f"final error ratio to ekf-slip {ratio:.3f} <= {ERROR_RATIO_MAX}", ok_ratio),
     ]
     for what, ok in checks:
         print(f"  {what}: {'OK' if ok else 'MISSED'}")

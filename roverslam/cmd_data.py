@@ -177,22 +177,14 @@ def sweep_cmd(
 
 
 def _print_sweep(summary: dict, out: Path, n_runs: int) -> None:
-    """The ranking table over the runs (the full one is summary.csv), each variant's Monte
-    Carlo consistency on one line, the paper-setting table beside, and where it all went."""
-    from roverslam.console import sweep_table, wrote_line
+    """The ranking table over the runs (the full one is summary.csv), the Monte Carlo
+    consistency table, the paper-setting table beside, and where it all went."""
+    from roverslam.console import consistency_table, sweep_table, wrote_line
 
     typer.echo(f"{summary['setting']}: {n_runs} runs ({summary['skipped']} already done)")
     typer.echo(sweep_table(summary["table"]))
-    for name, c in summary.get("consistency", {}).items():
-        parts = []
-        for key, label in (("anees_pose", "ANEES pose"), ("anees_position", "ANEES position")):
-            if key in c:
-                frac = 100 * c[key]["fraction_inside"]
-                parts.append(f"{label} {c[key]['average']:.2f} ({frac:.0f} % of epochs in band)")
-        if "anis" in c:
-            a = c["anis"]
-            parts.append(f"ANIS {a['pooled']:.2f} (band {a['pooled_lo']:.2f}-{a['pooled_hi']:.2f})")
-        typer.echo(f"consistency {name}: " + ", ".join(parts) + f" over {c['runs']} runs")
+    if summary.get("consistency"):
+        typer.echo(consistency_table(summary["consistency"]))
     if "table_paper" in summary:
         typer.echo("paper (ideal observations, oracle association), same runs:")
         typer.echo(sweep_table(summary["table_paper"]))

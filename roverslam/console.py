@@ -147,3 +147,21 @@ def landmarks_line(summary: Mapping[str, Any]) -> str:
         f"{_f3(summary['precision'])}; centre error median "
         f"{_f3(summary['centre_error_median_m'])} m, p95 {_f3(summary['centre_error_p95_m'])} m"
     )
+
+
+def consistency_table(consistency: Mapping[str, Mapping[str, Any]], width: int = WIDTH) -> str:
+    """The sweep's Monte Carlo consistency, one row per variant: the pose and position ANEES
+    with the share of epochs inside their 95 % band, the pooled ANIS with its band."""
+    rows = []
+    for name, c in consistency.items():
+        row = [name, str(c.get("runs", "-"))]
+        for key in ("anees_pose", "anees_position"):
+            a = c.get(key)
+            row += [cell(a["average"]), f"{100 * a['fraction_inside']:.0f}%"] if a else ["-", "-"]
+        a = c.get("anis")
+        row += [cell(a["pooled"]), f"{a['pooled_lo']:.2f}-{a['pooled_hi']:.2f}"] if a else ["-"] * 2
+        rows.append(row)
+    header = ["consistency", "runs", "anees-pose", "in-band", "anees-pos", "in-band"]
+    header += ["anis", "band"]
+    legend = "in-band: epochs inside the 95 % band; band: of the pooled ANIS"
+    return "\n".join([*fit_table(header, rows, width), legend]) if rows else ""

@@ -12,7 +12,14 @@ from roverslam.slam.gates import BASELINE_METRICS, baseline_report
 from typer.testing import CliRunner
 
 from roverslam.cli import app
-from roverslam.console import COLUMNS, WIDTH, bench_table, fit_table, sweep_table
+from roverslam.console import (
+    COLUMNS,
+    WIDTH,
+    bench_table,
+    consistency_table,
+    fit_table,
+    sweep_table,
+)
 
 runner = CliRunner()
 BENCH = ["bench", "--synthetic", "--epochs", "30", "--variants", "dr,ekf", "--no-figures"]
@@ -76,6 +83,16 @@ def test_the_sweep_table_gives_one_row_per_variant_without_constants() -> None:
     rows = [line for line in lines if line.split()[0] in table]
     assert len(rows) == 3 and all(r.split()[1:4] == ["6", "0.048", "0.0048"] for r in rows)
     assert "map_gate" not in "\n".join(lines)
+
+
+def test_the_consistency_table_gives_one_row_per_variant() -> None:
+    band = {"average": 3.1, "fraction_inside": 0.82}
+    anis = {"pooled": 1.82, "pooled_lo": 1.7, "pooled_hi": 2.3}
+    c = {LONG: {"runs": 10, "anees_pose": band, "anis": anis}, "dr": {"runs": 10}}
+    lines = consistency_table(c).splitlines()
+    assert max(map(len, lines)) <= WIDTH
+    assert lines[1].split() == [LONG, "10", "3.1", "82%", "-", "-", "1.82", "1.70-2.30"]
+    assert lines[2].split() == ["dr", "10", *["-"] * 6]
 
 
 def test_the_baseline_report_names_only_what_moved_beyond_the_tolerance() -> None:

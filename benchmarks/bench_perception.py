@@ -1,28 +1,39 @@
 """Perception against the point labels: ground segmentation (ours beside Patchwork++) and rock
-detection (ours beside Euclidean clustering), with time per scan, on three settings:
+detection (ours beside Euclidean clustering), with time per scan, on four settings:
 
 - ``paper``: the seed paper's scenario and LIDAR preset (``Scenario()``);
 - ``ci``: ``scenarios/ci.yaml`` (VLP-16, 720 columns);
-- ``rough``: ``ci`` with ``site.roughness_m`` 0.4 and ``site.slope_deg`` 12.
+- ``rough``: ``ci`` with ``site.roughness_m`` 0.4 and ``site.slope_deg`` 12;
+- ``rocky``: ``scenarios/rocky_slope.yaml`` (18 deg, 0.3 m relief, 150 rocks, HDL-64E).
 
 Scans are rendered along each scenario's straight start -> target line (``--scans`` of them,
 ends included; ``roverslam.perceive.scenario_scans``), levelled by the rover's true roll and
 pitch. Every method gets the same scans, one after the other, each timed per scan (the best
-of 3 runs, after one warm-up run).
+of 3 runs, after one warm-up run; wall clock, default threads).
 
-Targets (exit 1 on a miss): our ground F1 >= 0.98 on each setting (``ours-ground``, the
-chain's; ``ours-ground-fine``, the same on a 0.5 m grid, is printed beside); its
-median time per scan no more than Patchwork++'s on the same scans (printed always, gated only
-when ``pypatchworkpp`` is installed). Rock recall by the number of returns a rock received is
-printed and written, not gated. Writes ``benchmarks/results/perception.json``.
+Targets on every setting (exit 1 on a miss):
+- ground: ``ours-ground`` F1 >= 0.98, its median time per scan no more than Patchwork++'s on
+  the same scans (gated when ``pypatchworkpp`` is installed; ``ours-ground-coarse``, the same
+  pyramid from 1 m cells, is printed beside);
+- rocks (``ours-rocks``): recall >= 0.9 of the rocks with >= 10 returns and >= 0.6 of those
+  with 5-9, precision >= 0.99 (detections within 80 m matched to a rock), and the mean NEES
+  of the matched detections' covariance inside the chi^2_2 0.999 gate in [1.7, 2.3] (the
+  calibration band of bench_extraction_noise.py). A target on fewer than 5 rocks is printed,
+  not gated.
 
-    .venv/bin/python benchmarks/bench_perception.py [--scans 12] [--settings paper,ci,rough]
+Writes ``benchmarks/results/perception.json``: per setting every method's pooled figures,
+recall by the number of returns (1-4, 5-9, 10-19, >= 20), and a top-level ``figures``
+mapping (``SETTING.METHOD.FIGURE`` -> number).
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_perception.py [--scans 12] \
+        [--settings paper,ci,rough,rocky]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -36,6 +47,9 @@ from roverslam.perception_methods import registry
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "perception.json"
 GROUND_F1_MIN = 0.98
+RECALL_10PLUS_MIN, RECALL_5_9_MIN, PRECISION_MIN = 0.9, 0.6, 0.99
+NEES_BAND = (1.7, 2.3)
+MIN_ROCKS_GATED = 5
 METHODS = ("ours-ground", "ours-ground-coarse", "patchworkpp", "ours-rocks", "euclidean")
 
 
@@ -44,18 +58,147 @@ def settings() -> dict[str, Scenario]:
     data = ci.model_dump(mode="json")
     data["site"] |= {"roughness_m": 0.4, "slope_deg": 12.0}
     data["name"] = "ci-rough"
-    return {"paper": Scenario(), "ci": ci, "rough": scenario_from_dict(data, "ci-rough")}
+    return {
+        "paper": Scenario(),
+        "ci": ci,
+        "rough": scenario_from_dict(data, "ci-rough"),
+        "rocky": load_scenario(ROOT / "scenarios" / "rocky_slope.yaml"),
+    }
+
+
+def _fmt(v: float | None, digits: int = 2) -> str:
+    return "n/a" if v is None else f"{v:.{digits}f}"
+
+
+def print_setting(name: str, res: dict) -> None:
+    print(
+        f"{name} ({res['scenario']}, {res['preset']}, {res['scans']} scans, "
+        f"{res['points_per_scan']:,.0f} returns/scan)",
+        flush=True,
+    )
+    for n, row in res["variants"].items():
+        if row["kind"] == "ground":
+            print(
+                f"  {n:18s} ground F1 {row['ground_f1']:.4f}  precision "
+                f"{row['ground_precision']:.4f}  recall {row['ground_recall']:.4f}  "
+                f"{row['time_ms_median']:7.2f} ms/scan"
+            )
+            continue
+        cells = "  ".join(
+            f"{r['lo']}{'-' + str(r['hi'] - 1) if r['hi'] else '+'}: {_fmt(r['recall'])}"
+            f" ({r['rocks']})"
+            for r in res["rock_recall_by_returns"][n]
+        )
+        print(
+            f"  {n:18s} rock recall by returns {cells}; precision "
+            f"{_fmt(row['rock_precision'], 3)}; NEES in gate {_fmt(row['nees_mean_in_gate'])}"
+            f"  {row['time_ms_median']:7.2f} ms/scan"
+        )
+    for n, why in res["skipped"].items():
+        print(f"  {n:18s} skipped: {why}")
+
+
+def _gate(misses: list[str], what: str, got: float | None, ok: bool, rocks: int | None) -> None:
+    """Record a miss unless ``ok``; a figure over fewer than MIN_ROCKS_GATED rocks is shown."""
+    if rocks is not None and rocks < MIN_ROCKS_GATED:
+        print(f"  (not gated: {what} over {rocks} rocks)")
+    elif got is None or not ok:
+        misses.append(f"{what}: {_fmt(got, 4)}")
+
+
+def check(name: str, res: dict) -> list[str]:
+    """The targets of the module doc on one setting's results: the misses, named."""
+    misses: list[str] = []
+    flat = res["variants"]
+    ours = flat["ours-ground"]
+    f1 = ours["ground_f1"]
+    _gate(
+        misses,
+        f"{name}: ground F1 (>= {GROUND_F1_MIN})",
+        f1,
+        f1 is not None and f1 >= GROUND_F1_MIN,
+        None,
+    )
+    pw = flat.get("patchworkpp")
+    if pw is not None:
+        ratio = ours["time_ms_median"] / pw["time_ms_median"]
+        res["ground_time_ratio_vs_patchworkpp"] = ratio
+        print(f"  ground time per scan, ours / Patchwork++: {ratio:.2f}")
+        _gate(
+            misses, f"{name}: ground ms/scan ours / Patchwork++ (<= 1)", ratio, ratio <= 1.0, None
+        )
+    rocks = flat["ours-rocks"]
+    by = {r["lo"]: r for r in res["rock_recall_by_returns"]["ours-rocks"]}
+    n10 = by[10]["rocks"] + by[20]["rocks"]
+    r10 = rocks["rock_recall_10plus_returns"]
+    _gate(
+        misses,
+        f"{name}: rock recall, >= 10 returns (>= {RECALL_10PLUS_MIN})",
+        r10,
+        r10 is not None and r10 >= RECALL_10PLUS_MIN,
+        n10,
+    )
+    r5 = by[5]["recall"]
+    _gate(
+        misses,
+        f"{name}: rock recall, 5-9 returns (>= {RECALL_5_9_MIN})",
+        r5,
+        r5 is not None and r5 >= RECALL_5_9_MIN,
+        by[5]["rocks"],
+    )
+    p = rocks["rock_precision"]
+    _gate(
+        misses,
+        f"{name}: rock precision (>= {PRECISION_MIN})",
+        p,
+        p is not None and p >= PRECISION_MIN,
+        None,
+    )
+    nees = rocks["nees_mean_in_gate"]
+    ok = nees is not None and NEES_BAND[0] <= nees <= NEES_BAND[1]
+    _gate(misses, f"{name}: rock NEES in the gate (in {NEES_BAND})", nees, ok, None)
+    return misses
+
+
+def figures(results: dict) -> dict[str, float]:
+    """``SETTING.METHOD.FIGURE`` -> number for the docs (finite numbers only)."""
+    keys = (
+        "ground_f1",
+        "ground_precision",
+        "ground_recall",
+        "time_ms_median",
+        "rock_recall",
+        "rock_precision",
+        "rock_recall_5_9_returns",
+        "rock_recall_10plus_returns",
+        "nees_mean_in_gate",
+        "centre_error_median_m",
+    )
+    out = {}
+    for s, res in results.items():
+        for m, row in res["variants"].items():
+            for k in keys:
+                v = row.get(k)
+                if isinstance(v, (int, float)) and math.isfinite(v):
+                    out[f"{s}.{m}.{k}"] = float(v)
+        if "ground_time_ratio_vs_patchworkpp" in res:
+            out[f"{s}.ground_time_ratio_vs_patchworkpp"] = res["ground_time_ratio_vs_patchworkpp"]
+    return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scans", type=int, default=12, help="scans per setting")
-    ap.add_argument("--settings", default="paper,ci,rough")
+    ap.add_argument("--settings", default="paper,ci,rough,rocky")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     reg = registry()
     specs = [reg[n] for n in METHODS]
     chosen = settings()
+    bad = [n for n in args.settings.split(",") if n not in chosen]
+    if bad:
+        print(f"--settings: unknown {', '.join(bad)} (known: {', '.join(chosen)})")
+        return 2
     results, misses = {}, []
     for name in args.settings.split(","):
         sc = chosen[name]
@@ -64,14 +207,13 @@ def main() -> int:
         render_s = time.perf_counter() - t0
         scores, skipped = run(scans, specs, repeat=3)
         m = summarise_methods(scores, skipped, specs)
-        flat = m["variants"]
         results[name] = {
             "scenario": sc.name,
             "preset": scans[0].model.name,
             "scans": len(scans),
             "points_per_scan": sum(len(s.scan) for s in scans) / len(scans),
             "render_s": render_s,
-            "variants": flat,
+            "variants": m["variants"],
             "skipped": skipped,
             "rock_recall_by_returns": {
                 n: m["methods"][n]["detection"]["by_returns"]
@@ -79,53 +221,16 @@ def main() -> int:
                 if n in m["methods"] and "detection" in m["methods"][n]
             },
         }
-        print(
-            f"{name} ({sc.name}, {scans[0].model.name}, {len(scans)} scans, "
-            f"{results[name]['points_per_scan']:,.0f} returns/scan)",
-            flush=True,
-        )
-        for n, row in flat.items():
-            if row["kind"] == "ground":
-                print(
-                    f"  {n:12s} ground F1 {row['ground_f1']:.4f}  precision "
-                    f"{row['ground_precision']:.4f}  recall {row['ground_recall']:.4f}  "
-                    f"{row['time_ms_median']:7.2f} ms/scan"
-                )
-            else:
-                by = results[name]["rock_recall_by_returns"][n]
-                cells = "  ".join(
-                    f"{r['lo']}{'-' + str(r['hi'] - 1) if r['hi'] else '+'}: "
-                    + ("n/a" if r["recall"] is None else f"{r['recall']:.2f}")
-                    + f" ({r['rocks']})"
-                    for r in by
-                )
-                prec = row["rock_precision"]
-                print(
-                    f"  {n:12s} rock recall by returns {cells}; precision "
-                    f"{'n/a' if prec is None else f'{prec:.3f}'}  "
-                    f"{row['time_ms_median']:7.2f} ms/scan"
-                )
-        for n, why in skipped.items():
-            print(f"  {n:12s} skipped: {why}")
-        ours = flat["ours-ground"]
-        if ours["ground_f1"] is None or ours["ground_f1"] < GROUND_F1_MIN:
-            misses.append(f"{name}: ground F1 {ours['ground_f1']} < {GROUND_F1_MIN}")
-        pw = flat.get("patchworkpp")
-        if pw is not None:
-            ratio = ours["time_ms_median"] / pw["time_ms_median"]
-            print(f"  time per scan, ours / Patchwork++: {ratio:.2f}")
-            if ratio > 1.0:
-                misses.append(
-                    f"{name}: ours {ours['time_ms_median']:.2f} ms/scan > Patchwork++ "
-                    f"{pw['time_ms_median']:.2f} ms/scan"
-                )
+        print_setting(name, results[name])
+        misses += check(name, results[name])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_name(f".{args.out.name}.tmp")
-    tmp.write_text(json.dumps({"settings": results, "misses": misses}, indent=2) + "\n")
+    body = {"figures": figures(results), "settings": results, "misses": misses}
+    tmp.write_text(json.dumps(body, indent=2) + "\n")
     tmp.replace(args.out)
     print(f"-> {args.out}")
-    for m in misses:
-        print(f"MISSED {m}")
+    for miss in misses:
+        print(f"MISSED {miss}")
     return 1 if misses else 0
 
 

@@ -38,6 +38,7 @@ Array = NDArray[np.float64]
 RETURN_BINS = (1, 5, 10, 20)  # rows 1-4, 5-9, 10-19, >= 20 returns
 INSTANCE_IOU = 0.5  # a predicted and a true instance match above this point IoU
 CHI2_2DOF_95 = 5.991464547107979  # chi^2_2 0.95 quantile: -2 ln(0.05)
+CHI2_2DOF_999 = 13.815510557964274  # chi^2_2 0.999 quantile: -2 ln(0.001), the gate's region
 
 
 def from_semantic_kitti(raw: NDArray[np.uint32]) -> NDArray[np.uint32]:
@@ -217,7 +218,8 @@ def detection_summary(scores: list[ScanTruth], max_range_m: float = 80.0) -> dic
     centre error and tables by range and size, plus ``by_returns`` (recall per
     ``RETURN_BINS`` row), ``recall_min_returns`` (recall of the rocks with at least 5, 10 and
     20 returns) and the NEES of the matched detections' reported covariance (mean, its 95 %
-    band, the share under chi^2_2 0.95)."""
+    band, the share under chi^2_2 0.95, and the mean inside chi^2_2 0.999: the gate's region,
+    where a filter uses the covariance, 2 when it is right there)."""
     out = summarise(scores, Population(min_diameter_m=0.0, max_range_m=max_range_m, min_returns=1))
     cat = {
         f: np.concatenate([getattr(s, f) for s in scores]) if scores else np.zeros(0)
@@ -237,6 +239,8 @@ def detection_summary(scores: list[ScanTruth], max_range_m: float = 80.0) -> dic
     out["nees_n"] = int(len(nees))
     out["nees_band95"] = nees_band(len(nees))
     out["nees_within_chi2_95"] = float(np.mean(nees <= CHI2_2DOF_95)) if len(nees) else None
+    gated = nees[nees < CHI2_2DOF_999]
+    out["nees_mean_in_gate"] = float(np.mean(gated)) if len(gated) else None
     return out
 
 

@@ -219,10 +219,12 @@ def summarise_methods(
             row |= {
                 "rock_recall": d["recall"],
                 "rock_precision": d["precision"],
+                "rock_recall_5_9_returns": d["by_returns"][1]["recall"],
                 "rock_recall_5plus_returns": d["recall_min_returns"]["5"],
                 "rock_recall_10plus_returns": d["recall_min_returns"]["10"],
                 "centre_error_median_m": d["centre_error_median_m"],
                 "nees_mean": d["nees_mean"],
+                "nees_mean_in_gate": d["nees_mean_in_gate"],
                 "rock_point_iou": m["rock_points"]["iou"],
                 "instance_recall": m["instances"]["recall"],
                 "instance_precision": m["instances"]["precision"],

@@ -810,16 +810,16 @@ def _write_outputs(
         if slam is not None:
             files["fig6"] = str(viz.plot_slam(slam, truth, rocks_xy, out / "fig6_slam.png"))
         curves = {n: M.error_vs_distance(e.poses, truth) for n, e in estimates.items()}
-        errs = {n: c["error_m"] for n, c in curves.items()}
-        files["fig7a"] = str(viz.plot_error_vs_distance(dist, errs, out / "fig7a_error.png"))
+        # Fig. 7a origin-aligned: the unaligned error is dominated by the sampled start's offset
         errs_o = {n: c["error_origin_m"] for n, c in curves.items()}
-        files["fig7a_origin"] = str(
-            viz.plot_error_vs_distance(
-                dist,
-                errs_o,
-                out / "fig7a_error_origin.png",
-                title="Position error, origin-aligned (Fig. 7a)",
-            )
+        title = "Position error, origin-aligned (Fig. 7a)"
+        files["fig7a"] = str(
+            viz.plot_error_vs_distance(dist, errs_o, out / "fig7a_error.png", title=title)
+        )
+        errs = {n: c["error_m"] for n, c in curves.items()}
+        title = "Position error, unaligned: the start's offset included (Fig. 7a)"
+        files["fig7a_unaligned"] = str(
+            viz.plot_error_vs_distance(dist, errs, out / "fig7a_error_unaligned.png", title=title)
         )
         dets = {
             n: M.sqrt_det(e.online_covariances)

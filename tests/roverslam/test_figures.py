@@ -93,3 +93,26 @@ def test_the_landmarks_summary_names_an_empty_population() -> None:
     assert "0 rock sightings scored (rocks >= 0.3 m within 40 m with >= 20 returns)" in first
     assert "of the 100 sightings with any return, recall 0.130" in first
     assert "n/a" not in first and second.startswith("13 detections within 40 m: precision 1.000")
+
+
+def test_bench_fig_7a_is_origin_aligned_by_default(monkeypatch, tmp_path: Path) -> None:
+    from roverslam.slam import viz
+
+    from roverslam.bench import run_bench
+    from roverslam.synthetic import synthetic_dataset
+
+    calls = {}
+    plot = viz.plot_error_vs_distance
+
+    def record(distance, errors, path, **kw):
+        calls[Path(path).name] = (errors, kw.get("title", ""))
+        return plot(distance, errors, path, **kw)
+
+    monkeypatch.setattr(viz, "plot_error_vs_distance", record)
+    ds = synthetic_dataset(seed=0, n_epochs=20)
+    run_bench(ds, ["dr"], tmp_path, seed=0)
+    errors, title = calls["fig7a_error.png"]
+    assert errors["dr"][0] == pytest.approx(0.0, abs=1e-9)  # moved onto the true start
+    assert "origin-aligned" in title
+    unaligned, _ = calls["fig7a_error_unaligned.png"]
+    assert unaligned["dr"][0] > 0.01  # the sampled start's offset

@@ -9,7 +9,9 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    column) join when their 3-D gap is below a threshold that grows with range and the local
    beam spacing (after Bogoslavskyi & Stachniss 2016, "Fast range image-based segmentation of
    sparse 3D laser scans"), then connected components. A cluster is a rock candidate when it
-   has ``min_points`` returns, ``min_core`` of them non-ground, and its top stands
+   has ``min_points`` returns (``min_points_rings`` when they span two rings or more: a
+   multi-ring cluster is a body standing up, not a streak along one ring), ``min_core`` of
+   them non-ground, and its top stands
    ``min_height_m`` above the ground (clusters of ground noise alone have no core).
 3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a weak prior on R from
    the cluster's lateral extent): a LIDAR sees only a rock's near side, so the centroid sits
@@ -49,7 +51,8 @@ class ExtractParams:
     ground: GroundParams = GroundParams()
     gap_m: float = 0.15  # base neighbour gap, plus gap_beams * range * angular spacing
     gap_beams: float = 2.5
-    min_points: int = 5
+    min_points: int = 5  # returns of a rock seen by one ring...
+    min_points_rings: int = 3  # ...or by two rings or more (multi-ring clusters)
     min_height_m: float = 0.2  # the cluster's top must stand this far above the ground
     grow_height_m: float = 0.04  # returns this far above the ground join a rock's cluster...
     min_core: int = 2  # ...whose cluster holds this many non-ground returns
@@ -284,7 +287,7 @@ def detect_rocks(
     pts = pts_s @ R.T
     ground, height = segment_ground(pts, p.ground)
     keep = np.flatnonzero(~ground | (height >= p.grow_height_m))
-    if len(keep) < p.min_points:
+    if len(keep) < min(p.min_points, p.min_points_rings):
         return []
     ring = scan_rings(scan, model)
     ids = cluster_range_image(
@@ -295,9 +298,11 @@ def detect_rocks(
     d_az = 2.0 * np.pi / model.columns
     out: list[Detection] = []
     for members in np.split(order, bounds):
-        if len(members) < p.min_points:
+        if len(members) < min(p.min_points, p.min_points_rings):
             continue
         sel = keep[members]
+        if len(sel) < (p.min_points if len(np.unique(ring[sel])) < 2 else p.min_points_rings):
+            continue
         if height[sel].max() < p.min_height_m or (~ground[sel]).sum() < p.min_core:
             continue
         out += _detect_cluster(pts[sel], sel, height[sel], d_az, model.sigma_r_m, p)

@@ -66,14 +66,28 @@ def test_a_single_sphere_on_a_plane_is_found_once_at_its_centre() -> None:
 def test_a_rock_of_few_returns_is_found_with_its_foot(x_m: float, r_m: float) -> None:
     # a small rock far out takes 5-8 returns, a few of them at its foot, lower above the
     # ground than the ground threshold: they join the rock's cluster (grow_height_m), so
-    # the cluster reaches min_points; without them it does not
+    # the cluster holds them and reaches min_points; without them it does not
     mesh, rock = _rock(1, x_m, 2.0, r_m)
     scan, labels = _render([mesh])
     assert 5 <= (labels == 1).sum() < 10
     (det,) = detect_rocks(scan, MODEL)
     assert np.hypot(*(det.centre[:2] - rock.centre[:2])) < 0.1  # [m]
-    assert (labels[det.support] == 1).all()
-    assert detect_rocks(scan, MODEL, ExtractParams(grow_height_m=np.inf)) == []
+    assert (labels[det.support] == 1).all() and len(det.support) >= 5
+    footless = ExtractParams(grow_height_m=np.inf)
+    assert all(len(d.support) < len(det.support) for d in detect_rocks(scan, MODEL, footless))
+    footless = ExtractParams(grow_height_m=np.inf, min_points_rings=5)
+    assert detect_rocks(scan, MODEL, footless) == []
+
+
+def test_three_returns_on_two_rings_make_a_rock_one_ring_does_not() -> None:
+    # a 0.5 m rock at 55 m leaves 3 returns above its foot over several rings: a multi-ring
+    # cluster (min_points_rings); asking five returns of it drops it
+    mesh, rock = _rock(1, 55.0, 2.0, 0.25)
+    scan, labels = _render([mesh])
+    (det,) = detect_rocks(scan, MODEL)
+    assert len(det.support) < 5 and len(np.unique(scan.ring[det.support])) >= 2
+    assert np.hypot(*(det.centre[:2] - rock.centre[:2])) < 0.2  # [m]
+    assert detect_rocks(scan, MODEL, ExtractParams(min_points_rings=5)) == []
 
 
 def test_two_touching_rocks_are_two_clusters() -> None:

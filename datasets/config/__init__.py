@@ -36,6 +36,7 @@ from .scenario import (
     MAX_ODOMETRY_SAMPLES,
     MAX_SCANS,
     Scenario,
+    format_errors,
     load_scenario,
     scenario_from_dict,
 )
@@ -97,6 +98,7 @@ __all__ = [
     "dump_commented_yaml",
     "dump_yaml",
     "field_source",
+    "format_errors",
     "heightfield_shape",
     "heightfield_too_large",
     "load_scenario",

@@ -158,26 +158,28 @@ def _field_names(tp: Any, seen: set[Any] | None = None) -> set[str]:
     return set()
 
 
-def _suggest(name: object) -> str:
-    """`` (did you mean X?)`` for a misspelled key, from every scenario field name."""
+def _suggest(name: object, model: type[BaseModel]) -> str:
+    """`` (did you mean X?)`` for a misspelled key, from every field name under ``model``."""
     if not isinstance(name, str):
         return ""
-    known = sorted(_field_names(Scenario))
+    known = sorted(_field_names(model))
     same = [k for k in known if k.casefold() == name.casefold()]
     close = same or difflib.get_close_matches(name, known, n=1, cutoff=0.8)
     return f" (did you mean {close[0]}?)" if close else ""
 
 
-def _format_errors(err: ValidationError, source: str) -> str:
+def format_errors(err: ValidationError, source: str, model: type[BaseModel] | None = None) -> str:
     """One line per error: the source, the dotted field, the reason, and the value given (cut
-    short: never the whole input, which an alias may have expanded)."""
+    short: never the whole input, which an alias may have expanded); a misspelled key gets the
+    closest field name under ``model`` (default: ``Scenario``)."""
     lines = []
     errors = err.errors()
     for e in errors[:MAX_ERRORS_SHOWN]:
         loc = ".".join(str(p)[:40] for p in e["loc"])
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
-            msg = "unknown field (misspelled key?)" + _suggest(e["loc"][-1] if e["loc"] else None)
+            key = e["loc"][-1] if e["loc"] else None
+            msg = "unknown field (misspelled key?)" + _suggest(key, model or Scenario)
         inp = e.get("input")
         shown = e["type"] == "extra_forbidden" or isinstance(inp, (dict, list, tuple))
         got = "" if shown else f" (got {_REPR.repr(inp)})"
@@ -197,7 +199,7 @@ def scenario_from_dict(data: object, source: str = "scenario") -> Scenario:
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_format_errors(err, source)) from None
+        raise ConfigError(format_errors(err, source)) from None
     why = run_refusal(scenario)
     if why:
         raise ConfigError(f"{source}: {why}")

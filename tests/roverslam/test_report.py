@@ -257,7 +257,7 @@ def test_a_suite_summary_shows_iqr_bootstrap_interval_and_pairs() -> None:
     st = {"median": 0.19, "iqr": 0.04, "ci95": [0.15, 0.23], "n": 10}
     suite = {
         "name": "paper",
-        "entries": {  # as roverslam/suite.py writes suite.json
+        "entries": {  # as roverslam/suite/run.py writes suite.json
             "paper": {
                 "scenario": "paper-scenario",
                 "stats": {"dr": {"ate_se2_rmse_m": st}, "ekf": {"ate_se2_rmse_m": st}},

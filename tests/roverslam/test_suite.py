@@ -80,7 +80,10 @@ def test_seeds_overrides_and_names_in_the_file(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "field"),
     [
-        ("name: s\nversion: 1\nentries:\n  - {sedes: 2}\n", "entries.0.sedes: unknown field"),
+        (
+            "name: s\nversion: 1\nentries:\n  - {sedes: 2}\n",
+            "entries.0.sedes: unknown field (misspelled key?) (did you mean seeds?)",
+        ),
         ("name: s\nversion: 1\nentries:\n  - {seeds: '5:2'}\n", "entries.0.seeds"),
         ("name: s\nversion: 1\nentries: []\n", "entries"),
         ("version: 1\nentries: [{}]\n", "name"),
@@ -206,7 +209,7 @@ def test_a_tiny_suite_runs_scores_and_resumes(tmp_path: Path) -> None:
     assert rss["method"] == "VmHWM reset before the run" or sys.platform != "linux"
     for m in ("ate_se2_rmse_m", "final_error_origin_m", "runtime_s"):
         assert (out / f"box_{m}.png").read_bytes().startswith(PNG)
-    assert (out / "report.html").read_text().count("ci-small") >= 1  # roverslam/report.py
+    assert (out / "report.html").read_text().count("ci-small") >= 1  # roverslam/report/
     md = (out / "suite.md").read_text()
     assert "Ranked by `ate_se2_rmse_m`" in md and "| 1 | " + want + " |" in md
     # a killed suite: one run's results lost; the rerun redoes that run only

@@ -228,8 +228,10 @@ def expected_slips(
 
     The slope along the travel (uphill > 0) is minus the IMU's pitch (ZYX angles of a base
     with x forward, z up: nose up is a negative pitch), the mean of the sample's start and end
-    readings where both are finite, else the end's; a sample without a finite pitch, or a
-    noise model without a table, takes the constant ``slip_mean`` and ``slip_sigma``.
+    readings where both are finite, else the end's. The wheels roll along the slope, so the
+    planar distance Eq. (6) takes is (1 - s) d cos(slope): the expected shortfall returned is
+    1 - (1 - s) cos(slope). A sample without a finite pitch, or a noise model without a
+    table, takes the constant ``slip_mean`` and ``slip_sigma``.
     """
     means, sigmas = [], []
     table = noise.slip_table
@@ -241,6 +243,8 @@ def expected_slips(
         pitch = 0.5 * (prev_pitch + end) if np.isfinite(prev_pitch) else end
         if table is not None and np.isfinite(pitch):
             mean, sigma = table.lookup(-pitch)
+            # the wheels roll along the slope: the planar distance is (1 - s) d cos(slope)
+            mean = 1.0 - (1.0 - mean) * np.cos(pitch)
         else:
             mean, sigma = noise.slip_mean, noise.slip_sigma
         means.append(float(mean))

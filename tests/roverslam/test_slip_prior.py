@@ -38,13 +38,16 @@ def test_expected_slips_read_the_table_at_minus_the_mean_pitch() -> None:
     noise = OdometryNoise(slip_mean=0.024, slip_sigma=0.03, slip_table=table)
     steps = [_step(0.0, -0.1, dt=0.0), _step(60.0, -0.1), _step(120.0, -0.06), _step(180.0, np.nan)]
     means, sigmas, last = expected_slips(steps, noise, float("nan"))
-    # the reference sample sets the pitch; slope = -(mean of the start and end pitch), uphill
-    assert means[0] == pytest.approx(0.05, abs=1e-12) and sigmas[0] == pytest.approx(0.025)
-    assert means[1] == pytest.approx(0.04, abs=1e-12)
+    # the reference sample sets the pitch; slope = -(mean of the start and end pitch), uphill;
+    # the wheels roll along the slope, so the planar shortfall is 1 - (1 - s) cos(slope)
+    assert means[0] == pytest.approx(1.0 - 0.95 * math.cos(0.1), abs=1e-12)
+    assert sigmas[0] == pytest.approx(0.025, abs=1e-12)
+    assert means[1] == pytest.approx(1.0 - 0.96 * math.cos(0.08), abs=1e-12)
     assert (means[2], sigmas[2]) == (0.024, 0.03)  # no pitch: the constant prior
     assert math.isnan(last)
     us, _ = odometry_inputs(steps, 0.0, "increment", means)
-    assert [u[0] for u in us] == pytest.approx([0.6 * 0.95, 0.6 * 0.96, 0.6 * 0.976], abs=1e-12)
+    want = [0.6 * 0.95 * math.cos(0.1), 0.6 * 0.96 * math.cos(0.08), 0.6 * 0.976]
+    assert [u[0] for u in us] == pytest.approx(want, abs=1e-12)
     plain = OdometryNoise(slip_mean=0.024, slip_sigma=0.03)
     assert expected_slips(steps, plain, float("nan"))[0] == [0.024] * 3
 
@@ -66,10 +69,15 @@ def sloped() -> InMemoryDataset:
     return replace(ds, frames=frames, odometry_steps=odometry, source_scenario=sc)
 
 
-def test_a_flat_table_is_the_constant_prior_bit_for_bit(sloped: InMemoryDataset) -> None:
-    epochs = epochs_from_frames(sloped.frames)
+def test_a_flat_table_on_a_plane_is_a_constant_prior_bit_for_bit(sloped: InMemoryDataset) -> None:
+    pitch = -SLOPE_RAD  # one pitch throughout: the constant prior of the same planar shortfall
+    frames = [
+        replace(f, odometry=tuple(replace(s, pitch=pitch) for s in f.odometry))
+        for f in sloped.frames
+    ]
+    epochs = epochs_from_frames(frames)
     q0, P0 = np.array([0.0, 0.0, 0.0]), np.diag([1.0, 1.0, 1e-6])
-    constant = OdometryNoise(slip_mean=0.08, slip_sigma=0.02)
+    constant = OdometryNoise(slip_mean=1.0 - (1.0 - 0.08) * np.cos(pitch), slip_sigma=0.02)
     a = run_ekf(epochs, q0, P0, constant, EkfOptions(association="jcbb"))
     b = run_ekf(epochs, q0, P0, replace(constant, slip_mean=0.0, slip_table=_flat(0.08, 0.02)))
     assert a.poses.tobytes() == b.poses.tobytes()

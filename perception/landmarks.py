@@ -48,7 +48,9 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class ExtractParams:
-    ground: GroundParams = GroundParams()
+    # stiffer than the segmenter's planes: a plane through one ring's arc can follow the foot
+    # of a small rock that only that ring hits (docs/design/perception.md)
+    ground: GroundParams = GroundParams(min_spread=0.75)
     gap_m: float = 0.15  # base neighbour gap, plus gap_beams * range * angular spacing
     gap_beams: float = 2.5
     min_points: int = 5  # returns of a rock seen by one ring...

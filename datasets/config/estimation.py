@@ -103,7 +103,7 @@ class Estimation(_Model):
         ),
     )
     slip_prior: Literal["constant", "predicted"] = Field(
-        "constant",
+        "predicted",
         description="the expected slip per sample: constant (slip_mean, slip_sigma) or "
         "predicted (the rover's terramechanics on the site's soil at the IMU's pitch, "
         "its spread floored at slip_sigma; docs/design/ekf.md)",

@@ -1,16 +1,26 @@
-"""The graphs and filters at scale: every variant run to the end on long and dense datasets,
-with its wall time and peak memory.
+"""The graphs and filters at scale: every variant run to the end on the paper traverse and on
+long and dense datasets, with its time, peak memory, ATE and pose NEES.
 
 Each variant runs alone in its own ``roverslam bench`` process (so its peak RSS is its own:
 ``os.wait4``'s ru_maxrss of that child, and VmRSS polled every 0.2 s to stop a runaway), on
-each dataset given (``roverslam generate scenarios/long_1km.yaml`` and
-``scenarios/dense_rocks.yaml`` write them; ``--no-point-files`` is enough). The filters run
-first; on a dataset whose scenario is ``dense_rocks`` a variant may take at most
-``--time-ratio`` (3) times the slowest filter's wall time. Exits 1 when a variant fails (a
-non-zero exit, an estimate that did not reach the last epoch), passes ``--max-rss-gb`` (4), or
-runs out of time; a JSON of the figures with ``--json``.
+each dataset given (``roverslam generate`` with the paper's scenario,
+``scenarios/long_1km.yaml`` and ``scenarios/dense_rocks.yaml`` write them;
+``--no-point-files`` is enough). The filters run first: they are the baseline of the same run.
+Targets, by the dataset's scenario name:
 
-    .venv/bin/python benchmarks/bench_graph_scale.py --data runs/long_1km runs/dense_rocks
+- every variant runs to the end and stays under ``--max-rss-gb`` (4) of peak RSS;
+- ``paper``: ``isam2-jcbb`` at most ``--paper-cpu-s`` (3) CPU seconds in the estimator
+  (metrics.json ``cpu_s``: the machine is shared, so CPU time is gated and wall time printed);
+- ``long_1km``: each graph's SE(2)-aligned ATE no worse than the best filter's;
+- ``dense_rocks``: each graph within ``--time-ratio`` (3) times the slowest filter's wall
+  time (a variant past it is stopped).
+
+Writes ``benchmarks/results/graph_scale.json`` (``--json`` elsewhere): ``figures``
+(``SCENARIO.VARIANT.KEY`` -> number), the rows and the targets with their verdicts; exits 1 on
+a failed variant or a missed target.
+
+    .venv/bin/python benchmarks/bench_graph_scale.py --data runs/paper runs/long_1km \
+        runs/dense_rocks
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ from pathlib import Path
 FILTERS = ["ekf-jcbb", "ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
 GRAPHS = ["isam2-jcbb", "lm-jcbb", "isam2-oracle", "lm-oracle"]
 ROVERSLAM = str(Path(sys.executable).with_name("roverslam"))
+RESULTS = Path(__file__).resolve().parent / "results" / "graph_scale.json"
 
 
 def _rss_kb(pid: int) -> int:
@@ -82,9 +93,37 @@ def run_variant(data: Path, variant: str, extra: list[str], limit_s: float, max_
             if v is None or v.get("n_steps") != m["dataset"]["frames"]:
                 why = f"did not run to the end ({m.get('failed') or m.get('skipped')})"
             else:
-                row |= {k: v.get(k) for k in ("runtime_s", "final_error_m", "nees_mean")}
+                keys = ("runtime_s", "cpu_s", "final_error_m", "ate_se2_rmse_m", "nees_mean")
+                row |= {k: v.get(k) for k in keys}
         row["failed"] = why
         return row
+
+
+def targets(rows: list[dict], a: argparse.Namespace) -> list[dict]:
+    """The scenario targets (module doc) over ``rows``: each with its figures and verdict."""
+    out = []
+    for name in dict.fromkeys(r["scenario"] for r in rows):
+        ok = [r for r in rows if r["scenario"] == name and not r["failed"]]
+        filt = [r for r in ok if r["kind"] == "filter"]
+        graphs = [r for r in ok if r["kind"] == "graph"]
+        if name == "paper":
+            for r in (r for r in graphs if r["variant"] == "isam2-jcbb"):
+                t = f"paper isam2-jcbb cpu_s <= {a.paper_cpu_s}"
+                out.append({"target": t, "value": r["cpu_s"], "met": r["cpu_s"] <= a.paper_cpu_s})
+        if name == "long_1km" and filt:
+            best = min(r["ate_se2_rmse_m"] for r in filt)
+            for r in graphs:
+                t = f"long_1km {r['variant']} ATE SE(2) <= best filter's {best:.3f} m"
+                out.append(
+                    {"target": t, "value": r["ate_se2_rmse_m"], "met": r["ate_se2_rmse_m"] <= best}
+                )
+        if name == "dense_rocks" and filt:
+            slowest = max(r["wall_s"] for r in filt)
+            for r in graphs:
+                t = f"dense_rocks {r['variant']} wall <= {a.time_ratio} x slowest filter"
+                ratio = r["wall_s"] / slowest
+                out.append({"target": t, "value": ratio, "met": ratio <= a.time_ratio})
+    return out
 
 
 def main() -> int:
@@ -94,9 +133,10 @@ def main() -> int:
     ap.add_argument("--graphs", default=",".join(GRAPHS))
     ap.add_argument("--max-rss-gb", type=float, default=4.0)
     ap.add_argument("--time-ratio", type=float, default=3.0, help="dense: x the slowest filter")
+    ap.add_argument("--paper-cpu-s", type=float, default=3.0, help="paper: isam2-jcbb cpu_s")
     ap.add_argument("--limit-s", type=float, default=3600.0, help="any variant's time limit")
     ap.add_argument("--no-slip-model", action="store_true", help="bench --no-slip-model")
-    ap.add_argument("--json", type=Path, help="write the figures here")
+    ap.add_argument("--json", type=Path, default=RESULTS, help="write the figures here")
     a = ap.parse_args()
     import roverslam.datasets as rd
 
@@ -113,20 +153,38 @@ def main() -> int:
                 if dense and kind == "graph" and slowest > 0.0:
                     limit = min(limit, a.time_ratio * slowest)
                 r = run_variant(data, v, extra, limit, max_kb) | {"dataset": str(data)}
-                r["scenario"] = name
+                r["scenario"], r["kind"] = name, kind
                 if kind == "filter" and not r["failed"]:
                     slowest = max(slowest, r["wall_s"])
                 rows.append(r)
                 bad += bool(r["failed"])
                 status = "ok" if not r["failed"] else f"FAILED: {r['failed']}"
                 print(
-                    f"{name:12s} {v:18s} {r['wall_s']:8.1f} s  {r['peak_rss_mib']:8.0f} MiB  "
-                    f"final {r.get('final_error_m') or float('nan'):8.3f} m  {status}",
+                    f"{name:12s} {v:18s} {r['wall_s']:7.1f} s wall {r.get('cpu_s') or 0:7.1f} "
+                    f"s cpu {r['peak_rss_mib']:7.0f} MiB  ATE {_num(r, 'ate_se2_rmse_m'):7.3f} m"
+                    f"  NEES {_num(r, 'nees_mean'):6.2f}  {status}",
                     flush=True,
                 )
-    if a.json:
-        a.json.write_text(json.dumps(rows, indent=1))
-    return 1 if bad else 0
+    verdicts = targets(rows, a)
+    for t in verdicts:
+        print(f"{'met' if t['met'] else 'MISSED':6s} {t['target']}: {t['value']:.3f}")
+    figures = {
+        f"{r['scenario']}.{r['variant']}.{k}": float(r[k])
+        for r in rows
+        for k in ("wall_s", "cpu_s", "peak_rss_mib", "ate_se2_rmse_m", "nees_mean")
+        if isinstance(r.get(k), int | float)
+    }
+    doc = {"figures": figures, "rows": rows, "targets": verdicts, "load_avg": os.getloadavg()}
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    tmp = a.json.with_name(f".{a.json.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, a.json)
+    return 1 if bad or not all(t["met"] for t in verdicts) else 0
+
+
+def _num(r: dict, key: str) -> float:
+    v = r.get(key)
+    return float(v) if isinstance(v, int | float) else float("nan")
 
 
 if __name__ == "__main__":

@@ -235,6 +235,10 @@ def run_variant(
             update_every=ISAM2_UPDATE_EVERY,
             relinearize_skip=ISAM2_RELINEARIZE_SKIP,
             online_marginals=False,
+            # the reference strategies' iSAM2: full relinearisation check, GTSAM's wildfire
+            partial_relinearization=False,
+            wildfire=0.001,
+            gate_reorder=False,
         )
         return run_graph(epochs, q0, P0, noise, o, name=name, ids=ids)
     raise ConfigError(

@@ -17,11 +17,17 @@ previous variable by a BetweenFactorPoint2 of zero mean and sigma_w per axis: th
 centre's random walk, the smoothing counterpart of the EKF's sigma_w^2 I added to a re-observed
 landmark's covariance (a stabilising process noise, Bar-Shalom, Li & Kirubarajan 2001,
 Sec. 6.2). The landmark's current variable is its latest; association gates on it and the map
-reports it. The chains leave a rock's current variable deep in the Bayes tree, where the
-gate's joint marginal is slow (seed 0 of the benchmark: 6.6 s of a 12.5 s run): before each
-gate, the rocks within reach and the new pose are re-eliminated last (iSAM2's
-``constrainedKeys`` and ``extraReelimKeys``), so their marginal comes from the root (0.26 s
-of 2.9 s). Zero (the default): one L(id) per landmark.
+reports it. Zero (the default): one L(id) per landmark.
+
+Cost (``GraphOptions.gate_reorder``, ``partial_relinearization``, ``wildfire``; the
+measurements in docs/design/graph_walk.md). A rock's current variable can sit deep in the
+Bayes tree (behind its walk chain, or under the poses that saw it), where the gate's joint
+marginal is slow: before each gate the rocks within reach and the new pose are re-eliminated
+last (iSAM2's ``constrainedKeys`` and ``extraReelimKeys``), so their marginal comes from the
+root. The relinearisation check descends only into the cliques an update touched (Kaess et
+al. 2012, Sec. 4.3), and the back-substitution stops where a variable changes by less than
+``wildfire`` (Alg. 7): both trade exactness of the online estimate below those thresholds
+for time, as iSAM2's relinearisation threshold already does.
 
 Batching (``update_every``, ``relinearize_skip``; both 1 by default, one update and one
 relinearisation check per epoch). With ``update_every`` > 1 an epoch that brings no landmark
@@ -139,6 +145,7 @@ class _Chain:
         self.walk_model = gtsam.noiseModel.Isotropic.Sigma(2, max(walk_m, 1e-9))
         self.oracle = o.association == "oracle"
         self.update_every, self.online_marginals = o.update_every, o.online_marginals
+        self.gate_reorder = o.gate_reorder
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
         N = len(epochs)
         self.online = np.zeros((N, 3))
@@ -187,9 +194,10 @@ class _Chain:
         if self.update_every > 1 and len(finite_observations(ep.observations)) == 0:
             return graph, values, q_pred, fe.gated(k, ep, isam, q_pred)  # type: ignore[arg-type]
         keep = finite_observations(ep.observations)
-        if self.walk_m > 0.0 and fe.landmarks and len(keep):
-            # the walk's chains leave a rock's current variable deep in the Bayes tree, where
-            # the gate's joint marginal is slow: re-eliminate the rocks in reach last
+        if self.gate_reorder and fe.landmarks and len(keep):
+            # a rock's current variable may sit deep in the Bayes tree (behind its walk chain,
+            # or under many poses), where the gate's joint marginal is slow: re-eliminate the
+            # rocks in reach last (module doc, "Cost")
             reach = max(ep.observations[i].range for i in keep) + fe.margin_m + REACH_SLACK_M
             last, again = gtsam.KeyGroupMap(), gtsam.KeyList()
             for j in fe.in_reach(isam, q_pred, reach)[1]:  # type: ignore[arg-type]

@@ -51,11 +51,21 @@ def _bearing_range(k: int, key: int, o) -> gtsam.BearingRangeFactor2D:
     return gtsam.BearingRangeFactor2D(X(k), key, gtsam.Rot2.fromAngle(o.bearing), o.range, model)
 
 
-def _isam2(relinearize_skip: int = 1) -> gtsam.ISAM2:
+def _isam2(
+    relinearize_skip: int = 1, partial_check: bool = False, wildfire: float = 0.001
+) -> gtsam.ISAM2:
+    """The QR iSAM2 of these graphs. ``partial_check``: the relinearisation check descends
+    only into the cliques the update touched (Kaess et al. 2012, Sec. 4.3, "partial
+    relinearization check"); ``wildfire``: back-substitution stops below a change of that
+    many tangent units (m, rad) a variable (Kaess et al. 2012, Alg. 7; GTSAM's default 0.001)."""
     params = gtsam.ISAM2Params()
     # QR: Cholesky of this information matrix (5 m prior against mm-level relative
     # constraints and a 1e-5 rad heading prior) is declared indeterminate
     params.setFactorization("QR")
     params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
     params.relinearizeSkip = relinearize_skip
+    params.enablePartialRelinearizationCheck = partial_check
+    gn = gtsam.ISAM2GaussNewtonParams()
+    gn.setWildfireThreshold(wildfire)
+    params.setOptimizationParams(gn)
     return gtsam.ISAM2(params)

@@ -138,7 +138,9 @@ def _pass(
     tentatives = TentativeMap(g.confirm_hits, g.confirm_window, g.gate_prob)
     fe = _Frontend(o.association, g, o.candidate_margin_m, tentatives)
     incremental = solver == "isam2" or not oracle or o.lm_init == "isam2"
-    isam = _isam2(o.relinearize_skip) if incremental else None
+    isam = (
+        _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire) if incremental else None
+    )
     b = _GraphBuilder(q0, P0, noise)
     run = _Chain(epochs, q0, b, fe, isam, solver, o, mirror_lm)
     for k, ep in enumerate(epochs):

@@ -15,7 +15,8 @@ from .frontend import DEFAULT_GATING, Association
 class GraphOptions:
     """``run_graph``'s options, as ``EkfOptions`` are ``run_ekf``'s (module doc; chain.py for
     the walk and the batching, frontend.py for the association). Raises ``ValueError`` on an
-    ``update_every`` or ``relinearize_skip`` below 1 or a negative ``landmark_walk_m``."""
+    ``update_every`` or ``relinearize_skip`` below 1, a negative ``landmark_walk_m`` or
+    ``wildfire``."""
 
     solver: Solver = "isam2"  # run_isam2_and_lm runs both and ignores it
     association: Association = "jcbb"
@@ -28,9 +29,17 @@ class GraphOptions:
     relinearize_skip: int = 1  # iSAM2's relinearisation check every that many updates
     landmark_walk_m: float = 0.0  # [m] per axis and re-observation (chain.py)
     online_marginals: bool = True  # the online pose's marginal at every epoch
+    # iSAM2's cost (common._isam2, chain.py "Cost"): the partial relinearisation check, the
+    # back-substitution's wildfire threshold [m, rad], and the rocks in reach eliminated last
+    # before each gate (with or without the walk)
+    partial_relinearization: bool = True
+    wildfire: float = 0.01
+    gate_reorder: bool = True
 
     def __post_init__(self) -> None:
         if self.update_every < 1 or self.relinearize_skip < 1:
             raise ValueError("update_every and relinearize_skip must be >= 1")
         if not self.landmark_walk_m >= 0.0:
             raise ValueError(f"landmark_walk_m must be >= 0, got {self.landmark_walk_m}")
+        if not self.wildfire >= 0.0:
+            raise ValueError(f"wildfire must be >= 0, got {self.wildfire}")

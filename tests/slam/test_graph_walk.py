@@ -41,3 +41,27 @@ def test_walk_variables_are_one_per_re_observation(short_traverse, walk_m: float
     assert est.notes["landmarks"] == len(first)
     assert est.notes["walk_variables"] == (re_observations if walk_m > 0.0 else 0)
     assert len(est.poses) == len(epochs)
+
+
+def test_isam2_cost_settings_move_the_estimate_less_than_their_thresholds(short_traverse) -> None:
+    """The partial relinearisation check and the 1 cm wildfire (GraphOptions, chain.py
+    "Cost") give the online and smoothed poses of the exact settings (full check, GTSAM's
+    1 mm wildfire) within a few times the wildfire threshold, with the walk and JCBB."""
+    import dataclasses
+
+    ds, epochs, _ = short_traverse
+    q0 = ds.groundtruth.planar[0]
+    fast = GraphOptions("isam2", "jcbb", landmark_walk_m=0.005)
+    exact = dataclasses.replace(fast, partial_relinearization=False, wildfire=0.001)
+    a = run_graph(epochs, q0, P0, OdometryNoise(), fast)
+    b = run_graph(epochs, q0, P0, OdometryNoise(), exact)
+    assert all(map(np.array_equal, a.associations, b.associations))
+    atol_m = 0.03  # 3x the 1 cm wildfire threshold
+    assert np.max(np.hypot(*(a.poses[:, :2] - b.poses[:, :2]).T)) < atol_m
+    assert np.max(np.hypot(*(a.online[:, :2] - b.online[:, :2]).T)) < atol_m
+
+
+@pytest.mark.parametrize("field", ["update_every", "relinearize_skip", "wildfire"])
+def test_graph_options_refuse_values_out_of_range(field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        GraphOptions(**{field: 0 if field != "wildfire" else -1.0})

@@ -435,11 +435,9 @@ def run_ekf(
     map frame, which ``options.lo_frame`` puts in the state.
     """
     check_ids(ids, epochs, options.association)
-    oracle = options.association == "oracle"
-    t0 = time.perf_counter()
+    oracle, t0 = options.association == "oracle", time.perf_counter()
     ekf = EkfSlam(q0, P0, noise, options, np.random.default_rng(seed))
-    poses = np.zeros((len(epochs), 3))
-    covs = np.zeros((len(epochs), 3, 3))
+    poses, covs = np.zeros((len(epochs), 3)), np.zeros((len(epochs), 3, 3))
     slip = np.zeros((len(epochs), 2)) if options.slip_state else None
     for k, ep in enumerate(epochs):
         try:
@@ -452,13 +450,7 @@ def run_ekf(
         if slip is not None:
             slip[k] = ekf.x[3], np.sqrt(ekf.P[3, 3])
     runtime = time.perf_counter() - t0
-    slots, associations = ekf.landmark_indices()
-    M = len(slots)
-    P, nr = ekf.P, ekf.nr
-    xy = ekf.x[nr:].reshape(-1, 2)[slots]
-    L = P[nr:, nr:].reshape(ekf.M, 2, ekf.M, 2) if ekf.M else np.zeros((0, 2, 0, 2))
-    lcov = L[slots, :, slots, :] if M else np.zeros((0, 2, 2))
-    g = options.gating
+    xy, lcov, associations = _landmark_map(ekf)
     return Estimate(
         name=name,
         times=np.array([e.t for e in epochs]),
@@ -466,8 +458,8 @@ def run_ekf(
         covariances=covs,
         online=poses,
         online_covariances=covs,
-        landmark_xy=xy.copy(),
-        landmark_cov=lcov.copy(),
+        landmark_xy=xy,
+        landmark_cov=lcov,
         associations=associations,
         nis=np.array(ekf.nis),
         nis_dof=np.full(len(ekf.nis), 2, dtype=np.int64),
@@ -476,20 +468,26 @@ def run_ekf(
         runtime_s=runtime,
         n_steps=len(epochs),
         notes={
-            "options": {
-                "update": options.update,
-                "joseph": options.joseph,
-                "order": options.order,
-                "fej": options.fej,
-                "slip_state": options.slip_state,
-                "lo_frame": options.lo_frame,
-                "landmark_walk_m": options.landmark_walk_m,
-            },
-            **association_notes(options.association, g, ekf.counts, ekf.book.counts),
+            "options": {k: getattr(options, k) for k in _NOTED_OPTIONS},
+            **association_notes(options.association, options.gating, ekf.counts, ekf.book.counts),
             **_lo_notes(ekf),
-            "landmarks": M,
+            "landmarks": len(xy),
         },
     )
+
+
+_NOTED_OPTIONS = ("update", "joseph", "order", "fej", "slip_state", "lo_frame", "landmark_walk_m")
+
+
+def _landmark_map(ekf: EkfSlam) -> tuple[Array, Array, list[NDArray[np.int64]]]:
+    """The confirmed landmarks' positions (M, 2) [m] and covariances (M, 2, 2), and the
+    associations as indices into them (``EkfSlam.landmark_indices``)."""
+    slots, associations = ekf.landmark_indices()
+    P, nr = ekf.P, ekf.nr
+    xy = ekf.x[nr:].reshape(-1, 2)[slots]
+    L = P[nr:, nr:].reshape(ekf.M, 2, ekf.M, 2) if ekf.M else np.zeros((0, 2, 0, 2))
+    lcov = L[slots, :, slots, :] if len(slots) else np.zeros((0, 2, 2))
+    return xy.copy(), lcov.copy(), associations
 
 
 def _lo_notes(ekf: EkfSlam) -> dict[str, object]:

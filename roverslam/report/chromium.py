@@ -1,4 +1,5 @@
-"""Debian's headless Chromium, as the tests and benchmarks load and render a page."""
+"""Loading a written page in a real browser: Debian's Chromium, headless, its flags, and a
+runner with a fresh profile (the tests and benchmarks/bench_report.py use it)."""
 
 from __future__ import annotations
 

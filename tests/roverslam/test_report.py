@@ -136,6 +136,16 @@ def dom(text: str) -> _Dom:
 # -- pure Python ----------------------------------------------------------------------------
 
 
+def test_every_public_name_is_importable_from_the_package() -> None:
+    # the writer, the sections and the assets live in their own modules under roverslam/report/
+    import roverslam.report as report
+
+    assert {"write_report", "render_report", "fmt", "column_order", "KINDS"} <= set(report.__all__)
+    for name in report.__all__:
+        assert getattr(report, name) is not None, name
+    assert report.render_report.__module__ == "roverslam.report.page"
+
+
 def test_a_script_in_a_variant_name_note_or_reason_is_escaped(tmp_path: Path) -> None:
     m = bench_metrics()
     m["variants"][EVIL] = _variant(0.5, 0.5, notes={EVIL: EVIL, "nested": {"x": EVIL}})

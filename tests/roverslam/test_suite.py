@@ -51,6 +51,16 @@ def _suite(tmp_path: Path, text: str, name: str = "tiny.yaml") -> Path:
     return path
 
 
+def test_every_public_name_is_importable_from_the_package() -> None:
+    # the file, the run, the statistics and the outputs live in modules under roverslam/suite/
+    import roverslam.suite as suite
+
+    assert {"run_suite", "load_suite", "markdown", "measure_call"} <= set(suite.__all__)
+    for name in suite.__all__:
+        assert getattr(suite, name) is not None, name
+    assert SUITES_DIR == ROOT / "scenarios" / "suites" and SUITES_DIR.is_dir()
+
+
 def test_every_shipped_suite_validates_with_its_scenarios() -> None:
     rows = list_suites(SUITES_DIR)
     assert {r.get("name") for r in rows} >= {"paper", "ci", "lidars", "dense", "slope"}

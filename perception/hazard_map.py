@@ -8,7 +8,7 @@ cannot clear), **slope** (the plane's tilt) and **roughness** (the residual of t
 
 - Each scan's points are levelled with the IMU's roll and pitch (``level_from_attitude``: the
   rover's own attitude, never the true pose) and placed with the pose the rover believes
-  (x, y, heading: its estimate) and a base height aligned to the map (``vertical_offset``);
+  (x, y, heading: its estimate), then lifted and tilted onto the map (``align_to_map``);
   points beyond ``HazardParams.max_range_m`` are left out (sparse rings, grazing returns).
 - A scan replaces the cells it hits (their point moments, highest and lowest return): the
   newest view wins, so the map near the rover is the one its current pose estimate placed.
@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import correlate1d, maximum_filter
+from scipy.ndimage import correlate1d, maximum_filter, minimum_filter
 
 from .landmarks import level_from_attitude
 
@@ -57,7 +57,10 @@ class HazardParams:
     # on drift soil, Sec. II-B)
     max_roughness_m: float = 0.06  # [m] residual rms of the patch plane (3 x sigma_r)
     min_patch_points: int = 8  # returns a patch needs before its cell counts as known
-    max_range_m: float = 30.0  # [m] horizontal range of the returns mapped
+    max_range_m: float = 15.0  # [m] horizontal range of the returns mapped (a 0.2 deg tilt
+    # error lifts the ground by 5 cm at 15 m)
+    min_spread_m: float = 0.2  # [m] the patch's returns must spread this much (standard
+    # deviation) across their narrowest direction: one ring's arc fits no plane
     unknown_cost: float = 1.25  # cost per metre of an unknown cell (a known free cell: 1)
 
 
@@ -137,10 +140,14 @@ def patch_moments(m: Array, w: int, cell_m: float) -> Array:
     return out
 
 
-def fit_planes(pm: Array, min_points: int) -> tuple[Array, Array, NDArray[np.bool_]]:
+def fit_planes(
+    pm: Array, min_points: int, min_spread_m: float = 0.0
+) -> tuple[Array, Array, NDArray[np.bool_]]:
     """Least-squares planes z = a X + b Y + c from patch moments ``pm`` (..., 10): (..., 3)
     (a, b, c) and (...,) residual rms [m], NaN where the patch has fewer than ``min_points``
-    returns or its points do not span a plane; and the (...,) mask of the fitted patches."""
+    returns or its points do not span a plane (their (X, Y) standard deviation across the
+    narrowest direction under ``min_spread_m`` [m]); and the (...,) mask of the fitted
+    patches."""
     shape = pm.shape[:-1]
     flat = pm.reshape(-1, N_MOMENTS)
     A = np.empty((len(flat), 3, 3))
@@ -149,12 +156,13 @@ def fit_planes(pm: Array, min_points: int) -> tuple[Array, Array, NDArray[np.boo
     A[:, 2] = flat[:, [SX, SY, N]]
     rhs = flat[:, [SXZ, SYZ, SZ]]
     n = flat[:, N]
-    # the (X, Y) scatter's determinant: a line of points (one ring, one row) fits no plane
-    cxx = A[:, 0, 0] - A[:, 0, 2] ** 2 / np.maximum(n, 1)
-    cyy = A[:, 1, 1] - A[:, 1, 2] ** 2 / np.maximum(n, 1)
-    cxy = A[:, 0, 1] - A[:, 0, 2] * A[:, 1, 2] / np.maximum(n, 1)
-    det = cxx * cyy - cxy**2
-    ok = (n >= min_points) & (det > 1e-6 * np.maximum(n, 1) ** 2)
+    # the (X, Y) scatter's smaller eigenvalue: a line of points (one ring) fits no plane
+    n1 = np.maximum(n, 1)
+    cxx = (A[:, 0, 0] - A[:, 0, 2] ** 2 / n1) / n1
+    cyy = (A[:, 1, 1] - A[:, 1, 2] ** 2 / n1) / n1
+    cxy = (A[:, 0, 1] - A[:, 0, 2] * A[:, 1, 2] / n1) / n1
+    lam = 0.5 * (cxx + cyy) - np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy**2)
+    ok = (n >= min_points) & (lam > max(min_spread_m**2, 1e-12))
     theta = np.full((len(flat), 3), np.nan)
     rms = np.full(len(flat), np.nan)
     if ok.any():
@@ -170,20 +178,34 @@ def rate_patches(
     """GESTALT's figures per cell of a window: (ny, nx) slope [rad], roughness [m] and step
     [m] (NaN where unknown), and the (ny, nx) known mask, from per-cell moments ``m`` (ny, nx,
     10) and the highest and lowest return ``zmax``, ``zmin`` (ny, nx) [m] (NaN: empty cell).
-    Step: the largest distance of a cell's highest or lowest return from the plane fitted at
-    that cell, over the patch (the plane at a cell's centre is its fit's c)."""
+
+    Step: the larger of (1) the largest distance of a cell's highest or lowest return from the
+    plane fitted at that cell, over the patch (the plane at a cell's centre is its fit's c),
+    and (2) the highest return in the 3 x 3 cells around the cell above the lowest of their
+    mean heights (a mean, not the lowest return: the range noise of one return would read as
+    a step), less what the patch's slope accounts for over their diagonal. A small rock lifts
+    the patch's plane towards its own top, which (1) alone misses; (2) sees it against the
+    ground beside it."""
     w = params.patch_cells
     pm = patch_moments(m, w, params.cell_m)
-    theta, rms, known = fit_planes(pm, params.min_patch_points)
+    theta, rms, known = fit_planes(pm, params.min_patch_points, params.min_spread_m)
     slope = np.arctan(np.hypot(theta[..., 0], theta[..., 1]))
     up = np.where(known & np.isfinite(zmax), zmax - theta[..., 2], -np.inf)
     down = np.where(known & np.isfinite(zmin), theta[..., 2] - zmin, -np.inf)
     size = 2 * w + 1
-    step = np.maximum(
+    off_plane = np.maximum(
         maximum_filter(up, size, mode="constant", cval=-np.inf),
         maximum_filter(down, size, mode="constant", cval=-np.inf),
     )
-    step = np.where(known, np.maximum(step, 0.0), np.nan)
+    hi = maximum_filter(np.where(np.isfinite(zmax), zmax, -np.inf), 3, mode="constant",
+                        cval=-np.inf)  # fmt: skip
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(m[..., N] > 0, m[..., SZ] / m[..., N], np.inf)
+    lo = minimum_filter(mean, 3, mode="constant", cval=np.inf)
+    with np.errstate(invalid="ignore"):
+        local = hi - lo - np.tan(slope) * 3.0 * math.sqrt(2.0) * params.cell_m
+    local = np.where(np.isfinite(local), local, -np.inf)
+    step = np.where(known, np.maximum(np.maximum(off_plane, local), 0.0), np.nan)
     return slope, rms, step, known
 
 
@@ -207,13 +229,29 @@ def stamp_discs(
     return out
 
 
-def vertical_offset(map_mean_z: Array, scan_mean_z: Array, min_cells: int = 20) -> float:
-    """[m] the height to add to a scan placed with its base at z = 0 so that it meets the map:
-    the median of (map - scan) mean height over the cells both have (finite in both), 0 with
-    fewer than ``min_cells`` of them (the first scan, a new area)."""
-    d = np.asarray(map_mean_z) - np.asarray(scan_mean_z)
-    d = d[np.isfinite(d)]
-    return float(np.median(d)) if len(d) >= min_cells else 0.0
+def align_to_map(
+    xy: Array, map_z: Array, scan_z: Array, weights: Array, min_cells: int = 20
+) -> Array:
+    """(3,) the correction (dz [m], a, b) that lifts and tilts a scan onto the map, z' = z +
+    dz + a X + b Y for a point at (X, Y) [m] from the rover: the weighted least-squares plane
+    through the (map - scan) mean heights of the cells both have (``xy`` (C, 2) [m] from the
+    rover, heights (C,) [m], NaN where one is empty; ``weights`` (C,) the scan's returns per
+    cell), refitted once without the cells off it by more than 3 median deviations (a rock
+    seen from two sides). The IMU's tilt noise (0.2 deg) would otherwise lift a scan's far
+    cells off the last scan's by centimetres and draw false steps where they meet. Zero with
+    fewer than ``min_cells`` shared cells (the first scan, a new area)."""
+    d = np.asarray(map_z) - np.asarray(scan_z)
+    ok = np.isfinite(d)
+    if ok.sum() < min_cells:
+        return np.zeros(3)
+    A = np.column_stack([np.ones(int(ok.sum())), xy[ok]])
+    w = np.sqrt(np.asarray(weights, dtype=np.float64)[ok])
+    theta = np.linalg.lstsq(A * w[:, None], d[ok] * w, rcond=None)[0]
+    r = np.abs(d[ok] - A @ theta)
+    keep = r <= 3.0 * max(float(np.median(r)) * 1.4826, 1e-3)
+    if keep.sum() >= min_cells:
+        theta = np.linalg.lstsq(A[keep] * w[keep, None], d[ok][keep] * w[keep], rcond=None)[0]
+    return theta
 
 
 class HazardGrid:
@@ -234,6 +272,7 @@ class HazardGrid:
         self.step = np.full(self.shape, np.nan)  # [m]
         self.known = np.zeros(self.shape, dtype=bool)
         self.scans = 0
+        self.changed = (0, 0, 0, 0)  # (j0, j1, i0, i1): the cells the last scan re-rated
 
     def mean_z(self, flat: NDArray[np.int64]) -> Array:
         """(C,) [m] mean height of the map's cells ``flat`` (NaN: empty)."""
@@ -252,29 +291,44 @@ class HazardGrid:
         rocks_r: Array | None = None,
     ) -> float:
         """Map one scan (``points_to_map``; only returns within ``max_range_m`` of the base)
-        placed at ``pose_xy_yaw``, its base height aligned to the map (``vertical_offset``);
-        its cells replace the map's and the cells around them are rated again; the rocks
-        (map-frame centres (K, 2) [m], radii (K,) [m]) join the hazards. Returns the base
-        height used [m]."""
+        placed at ``pose_xy_yaw`` with its base at z = 0, then
+        lifted and tilted onto the map (``align_to_map``); its cells replace the map's and the
+        cells around them are rated again; the rocks (map-frame centres (K, 2) [m], radii
+        (K,) [m]) join the hazards. Returns the correction (dz [m], a, b) applied."""
         p = self.params
         pose = np.asarray(pose_xy_yaw, dtype=np.float64)
         pts = points_to_map(points_lidar, roll, pitch, T_base_lidar, pose, 0.0)
-        near = np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) <= p.max_range_m
-        cells, m, zmax, zmin = cell_moments(pts[near], self.origin, p.cell_m, self.shape)
+        pts = pts[np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) <= p.max_range_m]
+        cells, m, _, _ = cell_moments(pts, self.origin, p.cell_m, self.shape)
         if len(cells) == 0:
             self.scans += 1
-            return 0.0
-        dz = vertical_offset(self.mean_z(cells), m[:, SZ] / m[:, N])
-        m = _lift(m, dz)
-        flat = self.moments.reshape(-1, N_MOMENTS)
-        flat[cells] = m
-        self.zmax.reshape(-1)[cells] = zmax + dz
-        self.zmin.reshape(-1)[cells] = zmin + dz
+            return np.zeros(3)
+        j, i = np.divmod(cells, self.shape[1])
+        xy = self.origin + p.cell_m * (np.column_stack([i, j]) + 0.5) - pose[:2]
+        fix = align_to_map(xy, self.mean_z(cells), m[:, SZ] / m[:, N], m[:, N])
+        pts[:, 2] += fix[0] + (pts[:, :2] - pose[:2]) @ fix[1:]
+        cells, m, zmax, zmin = cell_moments(pts, self.origin, p.cell_m, self.shape)
+        self.moments.reshape(-1, N_MOMENTS)[cells] = m
+        self.zmax.reshape(-1)[cells] = zmax
+        self.zmin.reshape(-1)[cells] = zmin
+        self._rate(cells)
         if rocks_xy is not None and len(rocks_xy):
             self.rock |= stamp_discs(self.shape, self.origin, p.cell_m, rocks_xy, rocks_r)
-        self._rate(cells)
+            self._grow_changed(np.asarray(rocks_xy), np.asarray(rocks_r))
         self.scans += 1
-        return dz
+        return fix
+
+    def _grow_changed(self, centres: Array, radii: Array) -> None:
+        """Widen ``changed`` to the rocks' discs."""
+        ny, nx = self.shape
+        c = self.params.cell_m
+        lo = np.floor((centres - radii[:, None] - self.origin) / c).min(axis=0).astype(int)
+        hi = np.ceil((centres + radii[:, None] - self.origin) / c).max(axis=0).astype(int) + 1
+        j0, j1, i0, i1 = self.changed
+        self.changed = (
+            max(min(j0, lo[1]), 0), min(max(j1, hi[1]), ny),
+            max(min(i0, lo[0]), 0), min(max(i1, hi[0]), nx),
+        )  # fmt: skip
 
     def _rate(self, cells: NDArray[np.int64]) -> None:
         """Rate the cells within two patch widths of the changed ``cells`` again."""
@@ -294,35 +348,22 @@ class HazardGrid:
         sub = (slice(a0, a1), slice(b0, b1))
         self.slope[inner], self.roughness[inner] = slope[sub], rough[sub]
         self.step[inner], self.known[inner] = step[sub], known[sub]
+        self.changed = (j0 + a0, j0 + a1, i0 + b0, i0 + b1)
 
-    @property
-    def hazard(self) -> NDArray[np.bool_]:
-        """(ny, nx) cells the rover must not enter: the extractor's rocks, and known cells
-        past the step, slope or roughness limit."""
+    def hazard(self, win: tuple[slice, slice] = (slice(None), slice(None))) -> NDArray[np.bool_]:
+        """(ny, nx) cells (of the window ``win``) the rover must not enter: the extractor's
+        rocks, and known cells past the step, slope or roughness limit."""
         p = self.params
         with np.errstate(invalid="ignore"):
             bad = (
-                (self.step > p.max_step_m)
-                | (self.slope > math.radians(p.max_slope_deg))
-                | (self.roughness > p.max_roughness_m)
+                (self.step[win] > p.max_step_m)
+                | (self.slope[win] > math.radians(p.max_slope_deg))
+                | (self.roughness[win] > p.max_roughness_m)
             )
-        return self.rock | (self.known & bad)
+        return self.rock[win] | (self.known[win] & bad)
 
-    def cost(self) -> Array:
-        """(ny, nx) cost per metre: 1 on known free cells, ``unknown_cost`` on unknown ones,
-        inf on hazards (``hazard``)."""
-        c = np.where(self.known, 1.0, self.params.unknown_cost)
-        return np.where(self.hazard, np.inf, c)
-
-
-def _lift(m: Array, dz: float) -> Array:
-    """Moments (C, 10) of the same points raised by ``dz`` [m]."""
-    if dz == 0.0:
-        return m
-    out = m.copy()
-    n, sx, sy, sz = m[:, N], m[:, SX], m[:, SY], m[:, SZ]
-    out[:, SZ] = sz + dz * n
-    out[:, SXZ] = m[:, SXZ] + dz * sx
-    out[:, SYZ] = m[:, SYZ] + dz * sy
-    out[:, SZZ] = m[:, SZZ] + 2 * dz * sz + dz * dz * n
-    return out
+    def cost(self, win: tuple[slice, slice] = (slice(None), slice(None))) -> Array:
+        """(ny, nx) cost per metre (of the window ``win``): 1 on known free cells,
+        ``unknown_cost`` on unknown ones, inf on hazards (``hazard``)."""
+        c = np.where(self.known[win], 1.0, self.params.unknown_cost)
+        return np.where(self.hazard(win), np.inf, c)

@@ -26,14 +26,14 @@ def navigate(
     map_: str = typer.Option(
         "known",
         "--map",
-        help="What the planner plans on: known (the scenario's rocks, the paper's phase); "
-        "perceived comes with step 2.",
+        help="What the planner plans on: known (the scenario's rocks, the paper's phase) or "
+        "perceived (the rover's hazard map from its own scans).",
     ),
     pose: str = typer.Option(
         "truth",
         "--pose",
-        help="What guidance steers on: truth (the simulator's pose); an estimator variant "
-        "comes with step 2.",
+        help="What guidance steers on: truth (the simulator's pose), dr or an EKF variant of "
+        "the registry (ekf-all-fej, ...; `roverslam variants`).",
     ),
     seed: int | None = typer.Option(
         None, "--seed", help="Site and sensor-noise seed (default: the scenario's)."
@@ -42,15 +42,16 @@ def navigate(
     force: bool = typer.Option(False, "--force", help="Replace an earlier navigate output."),
     json_: bool = JSON_OPT,
 ) -> None:
-    """Drive the mission in the closed loop: at each LIDAR epoch plan from the pose to the
-    target on the map, then advance the simulator to the next epoch under the guidance.
+    """Drive the mission in the closed loop: at each LIDAR epoch sense (scan, odometry),
+    update the pose estimate and the map, plan from the pose to the target on the map, then
+    advance the simulator to the next epoch under the guidance.
     Scored on the truth: success (within 1 m, no collision, inside the time budget), the
     smallest clearance to the rocks and terrain, arrival error, path length against the
     known-map optimal path, SPL, drive rate [m/h], planning time per cycle. Writes
     metrics.json, cycles.csv and navigate.png."""
     from roverslam.datasets.config import load_scenario
     from roverslam.datasets.io import Marker, prepare_output
-    from roverslam.navigate import check_modes
+    from roverslam.navigate_modes import check_modes
     from roverslam.navigate import navigate as run
 
     check_modes(map_, pose)

@@ -18,9 +18,16 @@ guidance each time. On the known map nothing changes, so with the true pose the 
 the first plan and the run is ``roverslam traverse`` (sim.traverse.simulate_traverse) step for
 step; the cycles still plan, so the planning time per cycle is what a replanning rover pays.
 
+The modes (roverslam/navigate_modes.py): ``--map perceived`` plans on the rover's own hazard
+map, grown from each epoch's scan (rendered at the true pose, levelled with the IMU, placed with
+the pose the rover believes); on it a cycle plans only when the driven route is blocked on the
+map, the rover is off its leg, or every ``REPLAN_EVERY`` epochs (for a shorter route through
+what has been seen since). ``--pose dr`` or an EKF variant steers on the estimate, stepped once
+per epoch with the epoch's odometry and extracted observations.
+
 Scoring reads the truth only (the driven truth trajectory, the site's rocks and terrain):
-``navigation_metrics``. The other modes (``--map perceived``, ``--pose VARIANT``) come in the
-next steps of docs/design/navigation.md; asked for now they raise ConfigError naming them.
+``navigation_metrics``, and the estimate against the true pose at each epoch
+(``estimate_metrics``). Neither the perceived map nor an estimator reads the site's rock list.
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,18 +45,15 @@ from numpy.typing import NDArray
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.records import Site
+from roverslam.navigate_modes import KnownMap, PerceivedMap, Sensing, check_modes, make_pose
 from roverslam.sim.clearance import body_clearance, rock_plan_radii
-from roverslam.sim.planner import legs_clear, path_length, plan_through, route_stops
+from roverslam.sim.planner import path_length, route_stops
 from roverslam.sim.stepping import RoverStepper
 from roverslam.sim.traverse import TraverseResult, footprint_clearance, traverse_result
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
-# the modes of the loop: what this step accepts, and the step that brings each other one
-MAPS = {"known": None, "perceived": "step 2 (the hazard map from the point clouds)"}
-POSE_NOW = "truth"
-POSE_LATER = "step 2 (the estimator's incremental step interface)"
 # Success: within 1 m of the target, no collision, inside the time budget (the issue's
 # definition; Anderson et al. 2018, "On Evaluation of Embodied Navigation Agents", take a
 # radius of about the agent's size). ``mission.approach_radius_m`` is where guidance slows
@@ -61,6 +65,7 @@ TIME_BUDGET_FACTOR = 2.0
 REPLAN_GAIN = 0.05  # a new plan must be this fraction of the remaining route shorter ...
 REPLAN_MIN_GAIN_M = 1.0  # [m] ... and at least this much, to replace the driven one
 REPLAN_OFF_PATH_M = 5.0  # [m] farther than this from the current leg: take the new plan
+REPLAN_EVERY = 10  # perceived map: plan at least every this many epochs (else when blocked)
 METRICS_NAME, CYCLES_NAME, FIGURE_NAME = "metrics.json", "cycles.csv", "navigate.png"
 
 
@@ -85,20 +90,7 @@ class Navigation:
     cycles: tuple[Cycle, ...]
     optimal_path: Array  # (M, 2) [m] the planner's route from the start on the known map
     metrics: dict[str, Any]
-
-
-def check_modes(map_: str, pose: str) -> None:
-    """ConfigError unless ``map_`` and ``pose`` are modes this step runs, naming the step
-    that brings the others."""
-    if map_ not in MAPS:
-        raise ConfigError(f"--map {map_}: unknown; one of {', '.join(MAPS)}")
-    if MAPS[map_] is not None:
-        raise ConfigError(f"--map {map_}: not yet available; it comes with {MAPS[map_]}")
-    if pose != POSE_NOW:
-        raise ConfigError(
-            f"--pose {pose}: not yet available; the estimated pose (a variant of the registry) "
-            f"comes with {POSE_LATER}; this step runs --pose {POSE_NOW}"
-        )
+    hazard_map: Any = None  # perception.hazard_map.HazardGrid (--map perceived), else None
 
 
 def replan_reason(
@@ -126,9 +118,9 @@ class _Route:
     """The plan being driven: waypoints, the index of each stop in them, which legs were clear
     on the map when it was planned, and its guidance."""
 
-    def __init__(self, stepper: RoverStepper, wp: Array, joints: list[int], grown: tuple) -> None:
+    def __init__(self, stepper: RoverStepper, wp: Array, joints: list[int], world) -> None:
         self.wp, self.joints = wp, joints
-        self.clear = legs_clear(wp, *grown)
+        self.clear = world.legs_clear(wp)
         self.guide = stepper.guidance(wp)
 
     def stops_left(self, stops: list[Array]) -> list[Array]:
@@ -143,36 +135,40 @@ class _Route:
         leg = self.guide.leg
         return _dist_to_segment(p, self.wp[leg], self.wp[leg + 1])
 
-    def blocked(self, grown: tuple) -> bool:
+    def blocked(self, world) -> bool:
         leg = self.guide.leg
-        now = legs_clear(self.wp[leg:], *grown)
+        now = world.legs_clear(self.wp[leg:])
         return bool(np.any(self.clear[leg:] & ~now))
 
 
 def _plan_cycle(
-    route: _Route, stepper: RoverStepper, stops: list[Array], rocks: tuple, res: float
+    route: _Route, stepper: RoverStepper, stops: list[Array], world, q: Array, epoch: int
 ) -> tuple[Cycle, _Route | None]:
-    """One cycle: plan from the pose through the stops left, keep or adopt."""
+    """One cycle at the believed pose ``q`` (x, y, yaw): plan from it through the stops left
+    on the map ``world``, keep or adopt. On the perceived map a cycle plans only when the
+    route is blocked or the rover off its leg, or every ``REPLAN_EVERY`` epochs."""
     t0 = time.perf_counter()
-    x, y, yaw = stepper.planar
-    p = np.array([x, y])
-    pose = (float(x), float(y), float(yaw))
+    p = np.array(q[:2], dtype=np.float64)
+    pose = (float(q[0]), float(q[1]), float(q[2]))
     if route.guide.arrived:
         return Cycle(stepper.t_s, pose, np.zeros((0, 2)), 0.0, False, "arrived"), None
-    centres, radii, inflate = rocks
-    grown = (centres, radii + inflate)
+    blocked, off = route.blocked(world), route.off_path_m(p)
+    if (
+        world.name == "perceived"
+        and not blocked
+        and off <= REPLAN_OFF_PATH_M
+        and epoch % REPLAN_EVERY != 0
+    ):
+        dt = time.perf_counter() - t0
+        return Cycle(stepper.t_s, pose, np.zeros((0, 2)), dt, False, "kept"), None
     try:
-        wp, joints = plan_through(
-            p, route.stops_left(stops), centres, radii, inflate, res, from_inside=True
-        )
+        wp, joints = world.plan(p, route.stops_left(stops), True)
     except ConfigError as err:  # no way through on the map: drive on
         log.info("navigate: no plan at t = %.0f s (%s); keeping the route", stepper.t_s, err)
         dt = time.perf_counter() - t0
         return Cycle(stepper.t_s, pose, np.zeros((0, 2)), dt, False, "no-path"), None
-    why = replan_reason(
-        route.blocked(grown), route.off_path_m(p), route.remaining_m(p), path_length(wp)
-    )
-    new = None if why is None else _Route(stepper, wp, joints, grown)
+    why = replan_reason(blocked, off, route.remaining_m(p), path_length(wp))
+    new = None if why is None else _Route(stepper, wp, joints, world)
     dt = time.perf_counter() - t0
     return Cycle(stepper.t_s, pose, wp, dt, new is not None, why or "kept"), new
 
@@ -268,8 +264,8 @@ def navigate(
     ``seed`` (default ``scenario.seed``) draws the site (when ``site`` is not given) and the
     sensor noise, as ``roverslam traverse`` and ``generate`` do. With ``out`` (a folder made
     ready by the caller) writes metrics.json, cycles.csv and, with ``figure``, navigate.png.
-    Raises ConfigError for a mode this step does not run (``check_modes``) and when there is
-    no rock-free path from the start."""
+    Raises ConfigError for a mode the loop does not run (``check_modes``) and when there is
+    no rock-free path from the start on the known map (the optimal path scoring needs)."""
     check_modes(map, pose)
     t_wall = time.perf_counter()
     seed = scenario.seed if seed is None else seed
@@ -277,42 +273,103 @@ def navigate(
         from roverslam.sim.terrain import build_site
 
         site = build_site(scenario, seed=seed)
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
     stepper = RoverStepper(scenario, site, progress=progress)
     res = scenario.dynamics.planner_resolution_m
-    rocks = (site.rock_centres[:, :2], site.rock_radii, stepper.inflate_m)
-    grown = (rocks[0], rocks[1] + rocks[2])
+    known = KnownMap(site, stepper.inflate_m, res)
     stops = route_stops(scenario.mission)
-    t0 = time.perf_counter()
     start = np.array(stepper.planar[:2])
-    wp0, joints = plan_through(start, stops, *rocks, res)
-    route = _Route(stepper, wp0, joints, grown)
-    pose0 = tuple(float(v) for v in stepper.planar)
-    cycles = [Cycle(0.0, pose0, wp0, time.perf_counter() - t0, True, "start")]
-    period = scenario.sensors.lidar.period_s
-    epoch = 0
-    while not stepper.advance(route.guide, until_s=(epoch + 1) * period):
-        epoch += 1
-        cycle, new = _plan_cycle(route, stepper, stops, rocks, res)
-        cycles.append(cycle)
-        route = new or route
-    stepper.close()
-    trav = traverse_result(stepper, site, wp0, rng, t_wall)
-    metrics = {"mode": {"map": map, "pose": pose}, "seed": seed} | navigation_metrics(
+    t0 = time.perf_counter()
+    optimal, joints = known.plan(start, stops, False)  # scoring's, and --map known's first plan
+    t_known = time.perf_counter() - t0
+    if map == "known":
+        world = known
+    else:
+        from roverslam.perception.lidar import mount_from_config
+
+        world = PerceivedMap(scenario, mount_from_config(scenario), stepper.inflate_m, res)
+    sensing = Sensing(scenario, site, seed, scans=map == "perceived" or pose != "truth")
+    estimator = make_pose(pose, stepper, scenario, seed)
+    cycles, wp0 = _loop(stepper, world, sensing, estimator, stops, (optimal, joints, t_known))
+    trav = traverse_result(stepper, site, wp0, np.random.default_rng(np.random.SeedSequence(seed)),
+                           t_wall)  # fmt: skip
+    if estimator.name != "truth":  # the stream the estimator read, not one drawn afterwards
+        trav = replace(trav, odometry=tuple(sensing.steps))
+    metrics = {"mode": {"map": map, "pose": estimator.name}, "seed": seed} | navigation_metrics(
         scenario,
         site,
         trav,
         tuple(cycles),
-        wp0,
+        optimal,
         stepper.vehicle.half_extent,
         success_radius_m=success_radius_m,
         time_budget_s=time_budget_s,
     )
+    metrics |= estimate_metrics(estimator.history, trav.truth)
     metrics["wall_time_s"] = time.perf_counter() - t_wall
-    nav = Navigation(trav, tuple(cycles), wp0, metrics)
+    nav = Navigation(trav, tuple(cycles), optimal, metrics, getattr(world, "grid", None))
     if out is not None:
         write_navigation(nav, scenario, site, Path(out), figure=figure)
     return nav
+
+
+def _loop(stepper, world, sensing, estimator, stops, first) -> tuple[list[Cycle], Array]:
+    """Sense, estimate, map and plan at each LIDAR epoch; advance the simulator between them
+    under the guidance of the plan in force. ``first``: the known map's plan from the start
+    (its waypoints, stop indices and planning time), the first plan on the known map.
+    Returns the cycles and the first plan driven."""
+    t0 = time.perf_counter()
+    sensed = sensing.sense(stepper, 0)
+    estimator.step(sensed, 0.0)
+    q = np.array(estimator.q, dtype=np.float64)
+    world.update(sensed, q)
+    if world.name == "known":
+        wp0, joints, dt = first
+        dt += time.perf_counter() - t0
+    else:
+        wp0, joints = world.plan(q[:2], stops, True)
+        dt = time.perf_counter() - t0
+    route = _Route(stepper, wp0, joints, world)
+    cycles = [Cycle(0.0, (float(q[0]), float(q[1]), float(q[2])), wp0, dt, True, "start")]
+    period = stepper.scenario.sensors.lidar.period_s
+    epoch, source = 0, estimator.source()
+    while not stepper.advance(route.guide, until_s=(epoch + 1) * period, pose=source):
+        epoch += 1
+        sensed = sensing.sense(stepper, epoch)
+        estimator.step(sensed, stepper.t_s)
+        q = np.array(estimator.q, dtype=np.float64)
+        world.update(sensed, q)
+        cycle, new = _plan_cycle(route, stepper, stops, world, q, epoch)
+        cycles.append(cycle)
+        route = new or route
+    stepper.close()
+    return cycles, wp0
+
+
+def estimate_metrics(history: list[tuple[float, Array, Array]], truth) -> dict[str, Any]:
+    """The estimator's figures on the driven trajectory, against the true pose at each epoch
+    (the truth side): final and RMS planar position error [m], largest heading error [deg],
+    mean pose NEES (3 dof, Bar-Shalom et al. 2001, Sec. 5.4). Empty for ``--pose truth``."""
+    if not history or not np.any([np.any(P) for _, _, P in history]):
+        return {}
+    t = np.array([h[0] for h in history])
+    q = np.array([h[1] for h in history])
+    P = np.array([h[2] for h in history])
+    xy = np.column_stack([np.interp(t, truth.times, truth.positions_xyz[:, k]) for k in (0, 1)])
+    yaw_t = np.unwrap(np.arctan2(truth.poses[:, 1, 0], truth.poses[:, 0, 0]))
+    e = np.column_stack([q[:, :2] - xy, _wrap(q[:, 2] - np.interp(t, truth.times, yaw_t))])
+    nees = np.einsum("ni,ni->n", e, np.linalg.solve(P, e[..., None])[..., 0])
+    d = np.hypot(e[:, 0], e[:, 1])
+    return {
+        "estimate_final_error_m": float(d[-1]),
+        "estimate_rmse_m": float(np.sqrt(np.mean(d**2))),
+        "estimate_max_error_m": float(d.max()),
+        "estimate_max_heading_error_deg": float(np.degrees(np.abs(e[:, 2]).max())),
+        "estimate_nees_mean": float(np.mean(nees)),
+    }
+
+
+def _wrap(a: Array) -> Array:
+    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 def write_navigation(
@@ -336,6 +393,7 @@ def write_navigation(
         from roverslam.navigate_viz import plot_navigation
 
         plans = [c.plan for c in nav.cycles if c.adopted]
+        g = nav.hazard_map
         files["figure"] = plot_navigation(
             site,
             nav.traverse.truth.positions_xyz[:, :2],
@@ -345,6 +403,7 @@ def write_navigation(
             out / FIGURE_NAME,
             title=f"navigate --map {nav.metrics['mode']['map']} --pose "
             f"{nav.metrics['mode']['pose']}",
+            hazard=None if g is None else (g.cost(), g.origin, g.params.cell_m),
         )
     nav.metrics["files"] = {k: str(v) for k, v in files.items()}
     atomic_write_bytes(files["metrics"], to_json(nav.metrics).encode())

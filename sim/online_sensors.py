@@ -33,6 +33,7 @@ class OnlineOdometry:
         self.k = 0  # samples taken (the reference sample is k = 0)
         self.meas_yaw = math.nan  # the IMU's running heading (increment mode)
         self.prev_yaw = math.nan  # the true heading at the previous sample
+        self._i = self._j = 0  # where the record's dense and truth lists are still needed
 
     def samples_until(self, record: StepRecord, t_s: float) -> tuple[OdometryStep, ...]:
         """The samples with times in (last sample, ``t_s``] [s], from ``record`` (which must
@@ -41,14 +42,19 @@ class OnlineOdometry:
         n_end = int(math.floor(t_s / period + 1e-9))
         if n_end < self.k:
             return ()
-        times = np.array(record.times)
+        # only the record's tail since the previous sample (the lists grow all run long)
+        i, j = self._i, self._j
+        times = np.array(record.times[i:])
+        dist, yaw_true = np.array(record.dist[i:]), np.array(record.yaw[i:])
         ts = period * np.arange(self.k, n_end + 1, dtype=np.float64)
-        d_now = np.interp(ts, times, np.array(record.dist))
-        d_prev = np.interp(period * (self.k - 1), times, np.array(record.dist)) if self.k else 0.0
-        psi = np.interp(ts, times, np.array(record.yaw))
-        roll, pitch = roll_pitch(np.array(record.T))
-        tt = np.array(record.tt)
+        d_now = np.interp(ts, times, dist)
+        d_prev = np.interp(period * (self.k - 1), times, dist) if self.k else 0.0
+        psi = np.interp(ts, times, yaw_true)
+        tt = np.array(record.tt[j:])
+        roll, pitch = roll_pitch(np.array(record.T[j:]))
         roll_t, pitch_t = np.interp(ts, tt, roll), np.interp(ts, tt, pitch)
+        self._i = i + max(int(np.searchsorted(times, ts[-1], side="right")) - 2, 0)
+        self._j = j + max(int(np.searchsorted(tt, ts[-1], side="right")) - 2, 0)
         sig_d = self.cfg.odometry.sigma_d_m
         sig_y = math.radians(self.cfg.imu.sigma_yaw_deg)
         sig_t = math.radians(self.cfg.imu.sigma_tilt_deg)

@@ -12,12 +12,12 @@ from roverslam.perception.hazard_map import (
     N_MOMENTS,
     HazardGrid,
     HazardParams,
+    align_to_map,
     cell_moments,
     fit_planes,
     patch_moments,
     points_to_map,
     stamp_discs,
-    vertical_offset,
 )
 
 MOUNT = np.eye(4)
@@ -104,7 +104,7 @@ def test_a_step_taller_than_the_clearance_is_a_hazard_and_flat_ground_is_not() -
         return np.where((x >= 12) & (x < 13) & (y >= 9) & (y < 11), 0.3, 0.0)
 
     g = _flat_scan_grid(z, rng=np.random.default_rng(0), sigma=0.01)
-    hz, cell = g.hazard, g.params.cell_m
+    hz, cell = g.hazard(), g.params.cell_m
 
     def at(x, y):
         return hz[int(y / cell), int(x / cell)]
@@ -114,7 +114,7 @@ def test_a_step_taller_than_the_clearance_is_a_hazard_and_flat_ground_is_not() -
     assert np.nanmax(g.step[:20, :20]) < 0.06  # a corner of flat noisy ground: no step
     # ... and a 0.1 m step, under the 0.1425 m clearance, is none
     g2 = _flat_scan_grid(lambda x, y: np.where(x >= 12, 0.1, 0.0))
-    assert not g2.hazard[g2.known].any()
+    assert not g2.hazard()[g2.known].any()
 
 
 def test_slope_beyond_the_climbing_limit_is_a_hazard() -> None:
@@ -122,8 +122,8 @@ def test_slope_beyond_the_climbing_limit_is_a_hazard() -> None:
     steep = _flat_scan_grid(lambda x, y: math.tan(math.radians(24.0)) * x, p)
     gentle = _flat_scan_grid(lambda x, y: math.tan(math.radians(15.0)) * x, p)
     inner = (slice(20, 60), slice(20, 60))
-    assert steep.hazard[inner].all()
-    assert not gentle.hazard[inner].any()
+    assert steep.hazard()[inner].all()
+    assert not gentle.hazard()[inner].any()
 
 
 def test_unknown_cells_are_a_cost_and_rocks_are_impassable() -> None:
@@ -144,17 +144,26 @@ def test_stamp_discs_marks_cells_inside_the_disc() -> None:
     assert m.sum() == 4 and m[3:5, 3:5].all()
 
 
-def test_a_second_scan_is_lifted_to_meet_the_map() -> None:
-    # the same flat ground at z = 2 seen twice; the second scan's base believed at z = 0
-    # while the first one was aligned by nothing (z = 0): both are the same points, so the
-    # offset found is 0, and a scan of ground 0.4 m higher (the rover climbed) lands on the
-    # map's heights once lifted by the median difference
-    assert vertical_offset(np.array([1.0, 1.1, np.nan] * 10), np.array([0.5, 0.6, 0.0] * 10)) \
-        == pytest.approx(0.5)  # fmt: skip
-    assert vertical_offset(np.array([1.0]), np.array([0.0])) == 0.0  # too few cells
-    g = HazardGrid(np.zeros(2), np.array([20.0, 20.0]))
-    pts = _grid_points(1.0, 19.0, 0.1, lambda x, y: 0.0 * x)
-    g.add_scan(pts - [10, 10, 1.8], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
-    dz = g.add_scan(pts - [10, 10, 2.2], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
-    assert dz == pytest.approx(0.4, abs=1e-9)
-    assert not g.hazard[g.known].any()  # no false step where the two scans meet
+def test_align_to_map_finds_the_lift_and_tilt_and_ignores_a_rock() -> None:
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(-10, 10, (200, 2))
+    scan = rng.normal(0, 0.1, 200)
+    want = np.array([0.3, 0.004, -0.002])  # 0.3 m up, tilted by ~0.2 deg
+    map_z = scan + want[0] + xy @ want[1:]
+    map_z[:10] += 0.5  # a rock the map saw from the other side
+    map_z[10:20] = np.nan  # cells the map lacks
+    assert_allclose(align_to_map(xy, map_z, scan, np.ones(200)), want, atol=1e-9)
+    assert_allclose(align_to_map(xy[:5], map_z[:5], scan[:5], np.ones(5)), 0.0)  # too few
+
+
+def test_a_second_scan_is_lifted_and_tilted_onto_the_map() -> None:
+    # flat ground seen from a level sensor, then again from a sensor believed 0.4 m lower and
+    # with a 0.3 deg pitch error: the second scan lands on the first, no false step between
+    g = HazardGrid(np.zeros(2), np.array([30.0, 30.0]))
+    pts = _grid_points(1.0, 29.0, 0.1, lambda x, y: 0.0 * x)
+    g.add_scan(pts - [15, 15, 1.8], 0.0, 0.0, MOUNT, np.array([15.0, 15.0, 0.0]))
+    far = pts - [15, 15, 2.2]
+    fix = g.add_scan(far, 0.0, math.radians(0.3), MOUNT, np.array([13.0, 15.0, 0.0]))
+    assert fix[0] == pytest.approx(0.4, abs=0.05)  # the lift; the tilt error taken as a, b
+    assert math.degrees(math.hypot(fix[1], fix[2])) == pytest.approx(0.3, abs=0.05)
+    assert not g.hazard()[g.known].any()

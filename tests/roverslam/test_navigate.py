@@ -1,5 +1,7 @@
-"""The closed loop, known map and true pose: it ends where the open-loop traverse ends, its
-truth-side metrics are in range, its files are written, and the modes of later steps exit 2."""
+"""The closed loop: on the known map with the true pose it ends where the open-loop traverse
+ends; on the perceived map and an estimated pose it arrives without collision, and reads no
+truth (the scramble test); its truth-side metrics are in range, its files are written, and the
+modes without a step interface exit 2."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import pytest
 import yaml
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
+from roverslam.datasets.records import Landmark
 from roverslam.sim.terrain import build_site
 from roverslam.sim.traverse import simulate_traverse
 from typer.testing import CliRunner
@@ -104,14 +107,85 @@ def test_replan_reason() -> None:
 @pytest.mark.parametrize(
     ("map_", "pose", "named"),
     [
-        ("perceived", "truth", "--map perceived: not yet available; it comes with step 2"),
         ("nowhere", "truth", "--map nowhere: unknown"),
-        ("known", "ekf", "--pose ekf: not yet available"),
+        ("perceived", "isam2", "--pose isam2: the graph variants have no incremental step"),
+        ("known", "kiss-icp", "--pose kiss-icp: the kiss variants have no incremental step"),
+        ("known", "ekf-lo", "--pose ekf-lo: the LIDAR-odometry EKFs need a KISS-ICP stream"),
+        ("known", "ekf-oracle", "--pose ekf-oracle: the oracle association reads the truth"),
+        ("known", "nothing", "unknown variant 'nothing'"),
     ],
 )
-def test_modes_of_later_steps_are_config_errors(map_: str, pose: str, named: str) -> None:
+def test_modes_without_a_step_interface_are_config_errors(map_: str, pose: str, named: str) -> None:
     with pytest.raises(ConfigError, match=named):
         check_modes(map_, pose)
+
+
+def test_the_modes_that_run() -> None:
+    for pose in ("truth", "dr", "ekf", "ekf-all-fej", "ekf-slip-nn"):
+        check_modes("perceived", pose)
+
+
+# the tiny site with the paper's LIDAR (dense near the rover, where the hazard map is made),
+# a scan every 120 s: the perceived map sees the rock placed on the straight line
+PERCEIVED = tiny_scenario("tiny-perceived", seed=3) | {
+    "sensors": {"lidar": {"preset": "paper", "period_s": 120.0, "max_range_m": 40.0}}
+}
+
+
+def _scrambled(site):
+    """The site with its rock list (the truth stream: ids, centres, radii) scrambled; the
+    meshes the LIDAR sees and the terrain unchanged."""
+    rng = np.random.default_rng(0)
+    rocks = [
+        Landmark(id=r.id, centre=r.centre + rng.normal(0.0, 3.0, 3), radius=2.0 * r.radius)
+        for r in site.rocks
+    ]
+    rocks = [rocks[k] for k in rng.permutation(len(rocks))]
+    return type(site)(site.terrain, site.heightfield, tuple(rocks), site.rock_mesh,
+                      site.soil_map, site.extent)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def perceived():
+    sc = Scenario.model_validate(PERCEIVED)
+    site = build_site(sc)
+    nav = navigate(sc, site=site, map="perceived", pose="ekf-all-fej", figure=False)
+    return sc, site, nav
+
+
+@pytest.mark.slow
+def test_the_perceived_map_and_the_ekf_pose_arrive_without_collision(perceived) -> None:
+    sc, _, nav = perceived
+    m = nav.metrics
+    assert m["mode"] == {"map": "perceived", "pose": "ekf-all-fej-jcbb"}
+    assert m["success"] and not m["collision"] and m["arrived"]
+    assert m["min_rock_clearance_m"] > 0.5  # the hazards grown by the planner's margin
+    assert m["arrival_error_m"] <= 0.5 and m["path_length_ratio"] <= 1.25
+    # the estimator's own figures on the driven trajectory, and guidance steered on them
+    assert 0.0 < m["estimate_final_error_m"] < 0.5 and m["estimate_nees_mean"] > 0.0
+    truth = nav.traverse.truth
+    gaps = [
+        np.hypot(c.pose_xy_yaw[0] - np.interp(c.t_s, truth.times, truth.positions_xyz[:, 0]),
+                 c.pose_xy_yaw[1] - np.interp(c.t_s, truth.times, truth.positions_xyz[:, 1]))
+        for c in nav.cycles[1:]
+    ]  # fmt: skip
+    assert max(gaps) > 0.0  # the cycles' pose is the estimate, not the truth
+    g = nav.hazard_map
+    assert g.known.any() and g.hazard().any()  # the rock on the line, among others
+    assert len(nav.traverse.odometry) >= len(nav.cycles)  # the stream the EKF read
+
+
+@pytest.mark.slow
+def test_the_loop_reads_no_truth_scrambled_rocks_give_the_same_drive(perceived) -> None:
+    sc, site, nav = perceived
+    again = navigate(sc, site=_scrambled(site), map="perceived", pose="ekf-all-fej", figure=False)
+    assert len(again.cycles) == len(nav.cycles)
+    for a, b in zip(nav.cycles, again.cycles, strict=True):
+        assert a.pose_xy_yaw == b.pose_xy_yaw and a.reason == b.reason
+        np.testing.assert_array_equal(a.plan, b.plan)
+    np.testing.assert_array_equal(again.traverse.truth.poses, nav.traverse.truth.poses)
+    # ... while the scoring, which reads the rocks, sees the scrambled ones
+    assert again.metrics["min_rock_clearance_m"] != nav.metrics["min_rock_clearance_m"]
 
 
 @pytest.fixture(scope="module")
@@ -141,8 +215,7 @@ def test_the_command_writes_metrics_cycles_and_the_figure(
 @pytest.mark.parametrize(
     ("args", "named"),
     [
-        (["--map", "perceived"], "--map perceived"),
-        (["--pose", "ekf-all-fej"], "--pose ekf-all-fej"),
+        (["--pose", "isam2"], "--pose isam2"),
         (["--map", "hazard"], "--map hazard: unknown"),
     ],
 )
@@ -163,3 +236,13 @@ def test_a_foreign_folder_is_refused(tiny_yaml: Path, tmp_path: Path) -> None:
     res = runner.invoke(app, ["navigate", str(tiny_yaml), "--out", str(out), "--force"])
     assert res.exit_code == 2
     assert (out / "notes.txt").read_text() == "not roverslam's"
+
+
+def test_the_command_runs_an_estimated_pose(tiny_yaml: Path, tmp_path: Path) -> None:
+    out = tmp_path / "nav-dr"
+    args = ["navigate", str(tiny_yaml), "--out", str(out), "--pose", "dr", "--no-figure"]
+    res = runner.invoke(app, [*args, "--json"])
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.stdout)
+    assert m["mode"] == {"map": "known", "pose": "dr"} and "estimate_final_error_m" in m
+    assert json.loads((out / "metrics.json").read_text())["spl"] == m["spl"]

@@ -51,8 +51,8 @@ def navigate(
     metrics.json, cycles.csv and navigate.png."""
     from roverslam.datasets.config import load_scenario
     from roverslam.datasets.io import Marker, prepare_output
-    from roverslam.navigate_modes import check_modes
     from roverslam.navigate import navigate as run
+    from roverslam.navigate_modes import check_modes
 
     check_modes(map_, pose)
     sc = load_scenario(scenario)

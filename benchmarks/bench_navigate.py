@@ -1,18 +1,26 @@
-"""Closed-loop navigation, known map and true pose, on the seed paper's scenario: the loop
-ends where the open-loop traverse ends, in a bounded wall time.
+"""Closed-loop navigation on the seed paper's scenario: the known map and true pose end where
+the open-loop traverse ends; the perceived map, with the true pose and with an EKF's, gets the
+rover to the target safely, seed after seed.
 
-The two commands, each run as a user runs it (a fresh process, ``--json``):
+The commands, each run as a user runs it (a fresh process, ``--json``):
 
     roverslam traverse --out DIR/traverse --json
     roverslam navigate --map known --pose truth --out DIR/navigate --json
+    roverslam navigate --map perceived --pose truth --seed S --no-figure --out DIR/... --json
+    roverslam navigate --map perceived --pose ekf-all-fej --seed S --no-figure --out ... --json
 
-Targets (exit 1 on a miss): the closed loop's final position within 1 cm of the traverse's
-(``--map known --pose truth`` is the paper's phase, where the plan never changes); the closed
-loop's wall time (the command's, process start to exit) at most 3 min. Also printed and
-written: the loop's own time, the traverse's, the planning time per cycle, success, SPL, the
-smallest clearances. Writes ``benchmarks/results/navigate.json``.
+Targets (exit 1 on a miss): the known-map loop's final position within 1 cm of the
+traverse's (``--map known --pose truth`` is the paper's phase, where the plan never changes)
+and its wall time (the command's, process start to exit) at most 3 min; on the perceived map,
+over the seeds run (``--seeds``; the issue asks for 30): success (within 1 m of the target, no
+collision, inside the time budget) in at least 95 % of the runs, no collision, median path
+length ratio (driven over the known-map optimal path) at most 1.25, median arrival error at
+most 0.5 m, and every run's wall time at most 3 min. Printed and written per mode: the success
+rate and its Wilson 95 % interval, collisions, the medians, the wall times, the estimator's
+final error. Writes ``benchmarks/results/navigate.json`` ("figures": the docs' numbers).
 
-    .venv/bin/python benchmarks/bench_navigate.py [--scenario FILE] [--keep DIR]
+    .venv/bin/python benchmarks/bench_navigate.py [--scenario FILE] [--seeds N]
+        [--first-seed S] [--modes truth,ekf-all-fej] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -30,6 +38,26 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "navigate.json"
 ARRIVAL_ATOL_M = 0.01  # [m] closed loop against the open-loop traverse
 WALL_MAX_S = 180.0  # [s] the closed-loop command, process start to exit
+# the perceived map's targets (the issue's, for --pose ekf-all-fej; the same asked of truth)
+SUCCESS_MIN = 0.95
+PATH_RATIO_MAX = 1.25
+ARRIVAL_MEDIAN_MAX_M = 0.5
+KEEP = (
+    "success",
+    "collision",
+    "arrival_error_m",
+    "path_length_ratio",
+    "spl",
+    "replans",
+    "plan_failures",
+    "min_rock_clearance_m",
+    "min_body_clearance_m",
+    "cycles",
+    "estimate_final_error_m",
+    "estimate_nees_mean",
+    "sim_time_s",
+    "wall_time_s",
+)  # fmt: skip  (what a perceived run's record keeps of its metrics.json)
 
 
 def _run(args: list[str]) -> tuple[dict, float]:
@@ -44,17 +72,28 @@ def _run(args: list[str]) -> tuple[dict, float]:
     return json.loads(done.stdout), wall
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default=None, help="Scenario YAML (default: the paper's).")
-    ap.add_argument("--keep", default=None, help="Write the runs here (default: a temp folder).")
-    a = ap.parse_args()
-    scenario = [] if a.scenario is None else [a.scenario]
-    with tempfile.TemporaryDirectory(prefix="bench_navigate_") as tmp:
-        base = Path(a.keep or tmp)
-        trav, t_trav = _run(["traverse", *scenario, "--out", str(base / "traverse")])
-        nav_args = ["--map", "known", "--pose", "truth", "--out", str(base / "navigate")]
-        nav, t_nav = _run(["navigate", *scenario, *nav_args])
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a proportion k / n (Wilson 1927, JASA 22(158)), 95 % at z."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def _median(v: list[float]) -> float:
+    v = sorted(v)
+    n = len(v)
+    return float("nan") if n == 0 else (v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2]))
+
+
+def _known(scenario: list[str], base: Path) -> tuple[dict, list[str]]:
+    """The known-map loop against the traverse: its figures and its misses."""
+    trav, t_trav = _run(["traverse", *scenario, "--out", str(base / "traverse")])
+    nav_args = ["--map", "known", "--pose", "truth", "--out", str(base / "navigate")]
+    nav, t_nav = _run(["navigate", *scenario, *nav_args])
     p, q = trav["final_position_m"], nav["final_position_m"]
     gap = math.hypot(p[0] - q[0], p[1] - q[1])
     misses = []
@@ -70,14 +109,10 @@ def main() -> int:
         f" ms max, {nav['replans']} replans\n"
         f"  arrival gap {100 * gap:.3f} cm (target <= {100 * ARRIVAL_ATOL_M:.0f} cm); success "
         f"{nav['success']}, SPL {nav['spl']:.3f}, min clearance rocks "
-        f"{nav['min_rock_clearance_m']:.2f} m, body {nav['min_body_clearance_m']:.3f} m"
+        f"{nav['min_rock_clearance_m']:.2f} m, body {nav['min_body_clearance_m']:.3f} m",
+        flush=True,
     )
-    result = {
-        "scenario": a.scenario or "paper",
-        "commands": {
-            "traverse": "roverslam traverse --out DIR --json",
-            "navigate": "roverslam navigate --map known --pose truth --out DIR --json",
-        },
+    out = {
         "arrival_gap_m": gap,
         "arrival_atol_m": ARRIVAL_ATOL_M,
         "navigate_wall_s": t_nav,
@@ -85,8 +120,98 @@ def main() -> int:
         "traverse_wall_s": t_trav,
         "navigate": {k: v for k, v in nav.items() if k != "files"},
         "traverse_final_position_m": p,
-        "misses": misses,
     }
+    return out, misses
+
+
+def _perceived(scenario: list[str], base: Path, pose: str, seeds: list[int]) -> tuple[dict, list]:
+    """``--map perceived --pose POSE`` over ``seeds``: per-run figures, the summary, misses."""
+    runs = []
+    for s in seeds:
+        args = ["--map", "perceived", "--pose", pose, "--seed", str(s), "--no-figure"]
+        m, wall = _run(["navigate", *scenario, *args, "--out", str(base / f"{pose}-{s}")])
+        runs.append({"seed": s, "command_wall_s": wall} | {k: m.get(k) for k in KEEP})
+        r = runs[-1]
+        print(f"    seed {s}: success {r['success']}, collision {r['collision']}, arrival "
+              f"{r['arrival_error_m']:.3f} m, path x{r['path_length_ratio']:.3f}, "
+              f"{wall:.0f} s wall", flush=True)  # fmt: skip
+    n, k = len(runs), sum(bool(r["success"]) for r in runs)
+    walls = [r["command_wall_s"] for r in runs]
+    summary = {
+        "runs": n,
+        "success_rate": k / n if n else float("nan"),
+        "success_wilson95": list(wilson(k, n)),
+        "collisions": sum(bool(r["collision"]) for r in runs),
+        "path_length_ratio_median": _median([r["path_length_ratio"] for r in runs]),
+        "arrival_error_m_median": _median([r["arrival_error_m"] for r in runs]),
+        "wall_s_median": _median(walls),
+        "wall_s_max": max(walls) if walls else float("nan"),
+    }
+    est = [r["estimate_final_error_m"] for r in runs if r["estimate_final_error_m"] is not None]
+    if est:
+        summary["estimate_final_error_m_median"] = _median(est)
+    misses = []
+    tag = f"--map perceived --pose {pose}"
+    if not summary["success_rate"] >= SUCCESS_MIN:
+        misses.append(f"{tag}: success {k}/{n} (< {SUCCESS_MIN:.0%})")
+    if summary["collisions"]:
+        misses.append(f"{tag}: {summary['collisions']} collision(s)")
+    if not summary["path_length_ratio_median"] <= PATH_RATIO_MAX:
+        misses.append(f"{tag}: median path ratio {summary['path_length_ratio_median']:.3f}")
+    if not summary["arrival_error_m_median"] <= ARRIVAL_MEDIAN_MAX_M:
+        misses.append(f"{tag}: median arrival {summary['arrival_error_m_median']:.3f} m")
+    if not summary["wall_s_max"] <= WALL_MAX_S:
+        misses.append(f"{tag}: a run took {summary['wall_s_max']:.0f} s (> {WALL_MAX_S:.0f} s)")
+    return {"summary": summary, "runs": runs}, misses
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default=None, help="Scenario YAML (default: the paper's).")
+    ap.add_argument("--keep", default=None, help="Write the runs here (default: a temp folder).")
+    ap.add_argument("--seeds", type=int, default=30, help="Perceived-map runs per pose.")
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--modes", default="truth,ekf-all-fej", help="--pose of the perceived runs.")
+    ap.add_argument("--no-known", action="store_true", help="Skip the known-map reproduction.")
+    a = ap.parse_args()
+    scenario = [] if a.scenario is None else [a.scenario]
+    seeds = list(range(a.first_seed, a.first_seed + a.seeds))
+    poses = [p for p in a.modes.split(",") if p]
+    result: dict = {"scenario": a.scenario or "paper", "commands": {
+        "traverse": "roverslam traverse --out DIR --json",
+        "navigate": "roverslam navigate --map known --pose truth --out DIR --json",
+        "perceived": "roverslam navigate --map perceived --pose POSE --seed S --no-figure "
+                     "--out DIR --json",
+    }}  # fmt: skip
+    misses, figures = [], {}
+    with tempfile.TemporaryDirectory(prefix="bench_navigate_") as tmp:
+        base = Path(a.keep or tmp)
+        if not a.no_known:
+            known, miss = _known(scenario, base)
+            result |= known
+            misses += miss
+            figures["known_arrival_gap_m"] = known["arrival_gap_m"]
+            figures["known_wall_s"] = known["navigate_wall_s"]
+        result["perceived"] = {}
+        for pose in poses:
+            print(f"  --map perceived --pose {pose}, seeds {seeds[0]}..{seeds[-1]}:", flush=True)
+            res, miss = _perceived(scenario, base, pose, seeds)
+            result["perceived"][pose] = res
+            misses += miss
+            sm = res["summary"]
+            print(f"  {pose}: success {sm['success_rate']:.0%} (Wilson 95 % "
+                  f"{sm['success_wilson95'][0]:.2f}-{sm['success_wilson95'][1]:.2f}), "
+                  f"{sm['collisions']} collisions, median path x"
+                  f"{sm['path_length_ratio_median']:.3f}, median arrival "
+                  f"{sm['arrival_error_m_median']:.3f} m, wall median {sm['wall_s_median']:.0f}"
+                  f" s / max {sm['wall_s_max']:.0f} s", flush=True)  # fmt: skip
+            for key in ("runs", "success_rate", "collisions", "path_length_ratio_median",
+                        "arrival_error_m_median", "wall_s_median", "wall_s_max",
+                        "estimate_final_error_m_median"):  # fmt: skip
+                if key in sm:
+                    figures[f"perceived_{pose}_{key}"] = sm[key]
+    result["figures"] = figures
+    result["misses"] = misses
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     tmp_json = RESULTS.with_name(f".{RESULTS.name}.tmp")
     tmp_json.write_text(json.dumps(result, indent=2) + "\n")

@@ -10,7 +10,8 @@ and the bench runs on the full chain (extracted observations, JCBB, slip model),
 sensor stream and start draw for every variant: ``ekf-jcbb`` with
 ``estimation.slip_prior: predicted`` (the default) and with ``constant``, and ``ekf-slip-jcbb``
 (which reads no slip prior beyond its start). Like for like: the three differ only in the slip
-prior they are given.
+prior they are given; the rest of the estimators' settings are the scenario file's
+``estimation`` section (its calibrated side slip, ``slip_lateral_sigma``).
 
 Targets (exit 1 on a miss): the predicted-prior ekf-jcbb is consistent, its pose ANEES over
 the seeds (3 dof, per epoch, slam/metrics.py ``mc_consistency``) averaged over the epochs
@@ -57,11 +58,12 @@ def _generate(seed: int, out: Path, workers: int) -> None:
 
 
 class _Prior:
-    """A dataset whose scenario takes another ``estimation.slip_prior`` (all else delegated)."""
+    """A dataset whose scenario takes the estimation section ``estimation`` (default: its
+    own) with ``slip_prior`` set to ``prior``; all else delegated."""
 
-    def __init__(self, ds, prior: str) -> None:
+    def __init__(self, ds, prior: str, estimation=None) -> None:
         sc = ds.scenario
-        est = sc.estimation.model_copy(update={"slip_prior": prior})
+        est = (estimation or sc.estimation).model_copy(update={"slip_prior": prior})
         self._ds, self.scenario = ds, sc.model_copy(update={"estimation": est})
 
     def __len__(self) -> int:
@@ -78,17 +80,22 @@ class _Prior:
 
 
 def _bench(data: Path, seed: int, out: Path) -> dict[str, dict]:
-    """Each setting's bench on one seed's dataset; its metrics per setting."""
+    """Each setting's bench on one seed's dataset; its metrics per setting. The estimators'
+    settings are the scenario file's (``estimation``: it changes no data); a dataset made
+    from another scenario is refused."""
+    from roverslam.datasets.config import load_scenario
     from roverslam.datasets.loaders import open as open_dataset
 
     from roverslam.bench import FULL_CHAIN, run_bench
 
-    ds = open_dataset(data, verify="sizes", scans=False)
+    ds, sc = open_dataset(data, verify="sizes", scans=False), load_scenario(SCENARIO)
+    skip = {"estimation", "seed"}
+    if ds.scenario.model_dump(exclude=skip) != sc.model_dump(exclude=skip):
+        raise SystemExit(f"{data}: not a dataset of {SCENARIO.name}; remove it or pass --data")
     got = {}
     for name, (prior, variants) in SETTINGS.items():
-        got[name] = run_bench(
-            _Prior(ds, prior), variants, out / name, seed=seed, figures=False, **FULL_CHAIN
-        )
+        inp = _Prior(ds, prior, sc.estimation)
+        got[name] = run_bench(inp, variants, out / name, seed=seed, figures=False, **FULL_CHAIN)
     return got
 
 

@@ -117,7 +117,7 @@ def build_slip_table(
 ) -> SlipTable:
     """The slip table of the scenario's rover on ``soil`` (default: the site's) over
     ``grid_deg`` [deg] (increasing; uphill > 0), with the spread of the module docstring.
-    One steady run per grid angle (~0.2 s each) and a bisection for the immobilisation
+    One steady run per grid angle and a bisection for the immobilisation
     angle; use ``slip_table`` for the memoised one."""
     soil = scenario.soil_name(soil or scenario.site.soil, "soil")
     grid = np.asarray(grid_deg, dtype=np.float64)

@@ -281,12 +281,7 @@ def navigate(
     t0 = time.perf_counter()
     optimal, joints = known.plan(start, stops, False)  # scoring's, and --map known's first plan
     t_known = time.perf_counter() - t0
-    if map == "known":
-        world = known
-    else:
-        from roverslam.perception.lidar import mount_from_config
-
-        world = PerceivedMap(scenario, mount_from_config(scenario), stepper.inflate_m, res)
+    world = known if map == "known" else _perceived_map(scenario, stepper)
     sensing = Sensing(scenario, site, seed, scans=map == "perceived" or pose != "truth")
     estimator = make_pose(pose, stepper, scenario, seed)
     cycles, wp0 = _loop(stepper, world, sensing, estimator, stops, (optimal, joints, t_known))
@@ -310,6 +305,14 @@ def navigate(
     if out is not None:
         write_navigation(nav, scenario, site, Path(out), figure=figure)
     return nav
+
+
+def _perceived_map(scenario: Scenario, stepper: RoverStepper) -> PerceivedMap:
+    """``--map perceived``: the rover's hazard map over the mission's box, grown by its margin."""
+    from roverslam.perception.lidar import mount_from_config
+
+    res = scenario.dynamics.planner_resolution_m
+    return PerceivedMap(scenario, mount_from_config(scenario), stepper.inflate_m, res)
 
 
 def _loop(stepper, world, sensing, estimator, stops, first) -> tuple[list[Cycle], Array]:

@@ -246,3 +246,14 @@ def test_the_command_runs_an_estimated_pose(tiny_yaml: Path, tmp_path: Path) -> 
     m = json.loads(res.stdout)
     assert m["mode"] == {"map": "known", "pose": "dr"} and "estimate_final_error_m" in m
     assert json.loads((out / "metrics.json").read_text())["spl"] == m["spl"]
+
+
+@pytest.mark.slow
+def test_the_perceived_run_writes_its_hazard_map_figure(perceived, tmp_path: Path) -> None:
+    from roverslam.navigate import write_navigation
+
+    sc, site, nav = perceived
+    files = write_navigation(nav, sc, site, tmp_path, figure=True)
+    assert files["figure"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = files["cycles"].read_text().splitlines()
+    assert len(rows) == 1 + len(nav.cycles)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -85,7 +86,11 @@ def run_variant(data: Path, variant: str, extra: list[str], limit_s: float, max_
         peak = max(peak, usage.ru_maxrss)  # [KiB] on Linux
         row = {"variant": variant, "wall_s": wall, "peak_rss_mib": peak / 1024}
         if why is None and os.waitstatus_to_exitcode(status) != 0:
-            why = next((e for e in reversed(err) if e.startswith("error")), err[-1] if err else "")
+            mine = [e for e in err if e.startswith("error:") or "error (" in e]
+            why = mine[0] if mine else (err[-1] if err else "")
+            if (out / "metrics.json").exists():  # the variant's own error, as bench wrote it
+                failed = json.loads((out / "metrics.json").read_text()).get("failed") or {}
+                why = _short(" ".join(str(failed.get(variant, why)).split()))
             why = f"exit {os.waitstatus_to_exitcode(status)}: {why}"
         if why is None:
             m = json.loads((out / "metrics.json").read_text())
@@ -180,6 +185,14 @@ def main() -> int:
     tmp.write_text(json.dumps(doc, indent=1))
     os.replace(tmp, a.json)
     return 1 if bad or not all(t["met"] for t in verdicts) else 0
+
+
+def _short(why: str) -> str:
+    """GTSAM's indeterminate-system message cut to its variable and epoch."""
+    sym, at = re.search(r"\(Symbol: (\w+)\)", why), re.search(r"at epoch \d+[^)]*\)", why)
+    if sym and at:
+        return f"indeterminate system near {sym.group(1)} {at.group(0)}"
+    return why[:200]
 
 
 def _num(r: dict, key: str) -> float:

@@ -20,7 +20,10 @@ rate and its Wilson 95 % interval, collisions, the medians, the wall times, the 
 final error. Writes ``benchmarks/results/navigate.json`` ("figures": the docs' numbers).
 
     .venv/bin/python benchmarks/bench_navigate.py [--scenario FILE] [--seeds N]
-        [--first-seed S] [--modes truth,ekf-all-fej] [--keep DIR]
+        [--first-seed S] [--modes truth,ekf-all-fej] [--append] [--keep DIR]
+
+``--append`` keeps the results file's runs of other seeds (and its known-map run), so the 30
+seeds can be run in batches: ``--first-seed 3 --seeds 5 --append``.
 """
 
 from __future__ import annotations
@@ -124,9 +127,12 @@ def _known(scenario: list[str], base: Path) -> tuple[dict, list[str]]:
     return out, misses
 
 
-def _perceived(scenario: list[str], base: Path, pose: str, seeds: list[int]) -> tuple[dict, list]:
-    """``--map perceived --pose POSE`` over ``seeds``: per-run figures, the summary, misses."""
-    runs = []
+def _perceived(
+    scenario: list[str], base: Path, pose: str, seeds: list[int], earlier: list[dict]
+) -> tuple[dict, list]:
+    """``--map perceived --pose POSE`` over ``seeds``: per-run figures, the summary, misses;
+    ``earlier``: runs of other seeds kept from the results file (``--append``)."""
+    runs = [r for r in earlier if r["seed"] not in seeds]
     for s in seeds:
         args = ["--map", "perceived", "--pose", pose, "--seed", str(s), "--no-figure"]
         m, wall = _run(["navigate", *scenario, *args, "--out", str(base / f"{pose}-{s}")])
@@ -135,6 +141,7 @@ def _perceived(scenario: list[str], base: Path, pose: str, seeds: list[int]) -> 
         print(f"    seed {s}: success {r['success']}, collision {r['collision']}, arrival "
               f"{r['arrival_error_m']:.3f} m, path x{r['path_length_ratio']:.3f}, "
               f"{wall:.0f} s wall", flush=True)  # fmt: skip
+    runs.sort(key=lambda r: r["seed"])
     n, k = len(runs), sum(bool(r["success"]) for r in runs)
     walls = [r["command_wall_s"] for r in runs]
     summary = {
@@ -172,7 +179,12 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=30, help="Perceived-map runs per pose.")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--modes", default="truth,ekf-all-fej", help="--pose of the perceived runs.")
-    ap.add_argument("--no-known", action="store_true", help="Skip the known-map reproduction.")
+    ap.add_argument(
+        "--append",
+        action="store_true",
+        help="Keep the results file's perceived runs of other seeds (and its known-map "
+        "figures) and add these: a long sweep in batches.",
+    )
     a = ap.parse_args()
     scenario = [] if a.scenario is None else [a.scenario]
     seeds = list(range(a.first_seed, a.first_seed + a.seeds))
@@ -184,9 +196,18 @@ def main() -> int:
                      "--out DIR --json",
     }}  # fmt: skip
     misses, figures = [], {}
+    old = json.loads(RESULTS.read_text()) if a.append and RESULTS.exists() else {}
+    if old.get("scenario") != result["scenario"]:
+        old = {}
     with tempfile.TemporaryDirectory(prefix="bench_navigate_") as tmp:
         base = Path(a.keep or tmp)
-        if not a.no_known:
+        if a.append and "arrival_gap_m" in old:  # the known-map run of the earlier batch
+            result |= {k: old[k] for k in ("arrival_gap_m", "arrival_atol_m", "navigate_wall_s",
+                       "navigate_wall_max_s", "traverse_wall_s", "navigate",
+                       "traverse_final_position_m") if k in old}  # fmt: skip
+            figures = {k: v for k, v in old.get("figures", {}).items() if k.startswith("known")}
+            misses += [m for m in old.get("misses", []) if not m.startswith("--map perceived")]
+        else:
             known, miss = _known(scenario, base)
             result |= known
             misses += miss
@@ -195,7 +216,8 @@ def main() -> int:
         result["perceived"] = {}
         for pose in poses:
             print(f"  --map perceived --pose {pose}, seeds {seeds[0]}..{seeds[-1]}:", flush=True)
-            res, miss = _perceived(scenario, base, pose, seeds)
+            earlier = old.get("perceived", {}).get(pose, {}).get("runs", [])
+            res, miss = _perceived(scenario, base, pose, seeds, earlier)
             result["perceived"][pose] = res
             misses += miss
             sm = res["summary"]

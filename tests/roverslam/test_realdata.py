@@ -147,17 +147,19 @@ def test_measurement_covariances_are_scaled_for_the_variants_that_associate() ->
 def test_isam2_batching_solves_the_same_graph() -> None:
     # graph.py's update_every / relinearize_skip: fewer iSAM2 updates, the same factors; the
     # smoothed poses agree with the update-per-epoch solution to well under the 0.05 m target
+    import dataclasses
+
     from roverslam.slam.graph import GraphOptions, run_graph
 
     ds = open_gtsam("victoria_park", max_poses=600)
     epochs, ids = R.epochs_for(ds), R.file_ids(ds)
     q0, P0 = R.start_for(ds)
     noise = R.noise_for(ds, (1.0, 1.0))
-    o = GraphOptions("isam2", "oracle", online_marginals=False)
+    # the exact iSAM2 settings realdata/victoria.py runs the file with
+    o = GraphOptions("isam2", "oracle", online_marginals=False, partial_relinearization=False)
+    o = dataclasses.replace(o, wildfire=0.001, gate_reorder=False)
     each = run_graph(epochs, q0, P0, noise, o, ids=ids)
-    o5 = GraphOptions(
-        "isam2", "oracle", online_marginals=False, update_every=5, relinearize_skip=10
-    )
+    o5 = dataclasses.replace(o, update_every=5, relinearize_skip=10)
     batched = run_graph(epochs, q0, P0, noise, o5, ids=ids)
     assert np.max(np.hypot(*(each.poses[:, :2] - batched.poses[:, :2]).T)) < 0.03  # 0.013 m
     assert len(batched.landmark_xy) == len(each.landmark_xy) == ds.n_landmarks

@@ -16,8 +16,10 @@ prior they are given; the rest of the estimators' settings are the scenario file
 Targets (exit 1 on a miss): the predicted-prior ekf-jcbb is consistent, its pose ANEES over
 the seeds (3 dof, per epoch, slam/metrics.py ``mc_consistency``) averaged over the epochs
 inside the per-epoch 95 % band; and its median final error (origin-aligned) at most twice
-ekf-slip-jcbb's. Also written: the constant prior's figures, the fraction of epochs inside
-the band, the per-seed final errors. Writes ``benchmarks/results/slip_prediction.json``.
+ekf-slip-jcbb's. Also written: the constant prior's figures, ekf-all-fej-jcbb's with the
+predicted prior (ekf-slip's filter without the slip state: the prior against estimating the
+slip), the fraction of epochs inside the band, the per-seed final errors. Writes
+``benchmarks/results/slip_prediction.json``.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_slip_prediction.py \
         [--seeds 10] [--data DIR] [--workers 1]
@@ -39,7 +41,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "slip_prediction.json"
 SCENARIO = ROOT / "scenarios" / "drift5.yaml"
 ERROR_RATIO_MAX = 2.0  # predicted ekf-jcbb's median final error against ekf-slip-jcbb's
 SETTINGS = {  # run name -> (estimation.slip_prior, variants)
-    "predicted": ("predicted", ["ekf-jcbb", "ekf-slip-jcbb"]),
+    "predicted": ("predicted", ["ekf-jcbb", "ekf-slip-jcbb", "ekf-all-fej-jcbb"]),
     "constant": ("constant", ["ekf-jcbb"]),
 }
 
@@ -118,7 +120,8 @@ def main() -> int:
     args = ap.parse_args()
     root = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="slip_prediction_"))
     t0 = time.perf_counter()
-    finals: dict[str, list[float]] = {"predicted": [], "constant": [], "ekf-slip": []}
+    names = ("predicted", "constant", "ekf-slip", "all-fej")
+    finals: dict[str, list[float]] = {k: [] for k in names}
     for seed in range(args.seeds):
         data = root / f"s{seed}"
         _generate(seed, data, args.workers)
@@ -127,6 +130,7 @@ def main() -> int:
         finals["predicted"].append(v_p["ekf-jcbb"]["final_error_origin_m"])
         finals["ekf-slip"].append(v_p["ekf-slip-jcbb"]["final_error_origin_m"])
         finals["constant"].append(v_c["ekf-jcbb"]["final_error_origin_m"])
+        finals["all-fej"].append(v_p["ekf-all-fej-jcbb"]["final_error_origin_m"])
         print(
             f"seed {seed}: final error (origin) predicted {finals['predicted'][-1]:.3f} m, "
             f"constant {finals['constant'][-1]:.3f} m, ekf-slip {finals['ekf-slip'][-1]:.3f} m",
@@ -137,6 +141,7 @@ def main() -> int:
         "predicted": _consistency(runs["predicted"], "ekf-jcbb"),
         "constant": _consistency(runs["constant"], "ekf-jcbb"),
         "ekf-slip": _consistency(runs["predicted"], "ekf-slip-jcbb"),
+        "all-fej": _consistency(runs["predicted"], "ekf-all-fej-jcbb"),
     }
     med = {k: statistics.median(v) for k, v in finals.items()}
     ratio = med["predicted"] / med["ekf-slip"]

@@ -9,7 +9,13 @@ import numpy as np
 from roverslam.datasets.records import OdometryStep
 
 from .estimate import Array, Epoch, Estimate
-from .motion import OdometryNoise, motion, motion_covariance, motion_jacobians, odometry_inputs
+from .motion import (
+    OdometryNoise,
+    motion,
+    motion_covariance,
+    motion_jacobians,
+    slip_odometry_inputs,
+)
 
 
 class DeadReckoning:
@@ -22,13 +28,19 @@ class DeadReckoning:
         # the IMU's yaw before the first sample: its reference sample (dt == 0) when the data
         # have one, else the start heading
         self.prev_yaw = float(q0[2])
+        self.prev_pitch = float("nan")  # the IMU's pitch before the next sample (slip table)
 
     def predict(self, steps: Sequence[OdometryStep]) -> None:
         nz = self.noise
-        us, self.prev_yaw = odometry_inputs(steps, self.prev_yaw, nz.yaw_mode, nz.slip_mean)
-        for u in us:
+        # the expected slip: the constant, or the slip table at the IMU's pitch
+        us, sigmas, self.prev_yaw, self.prev_pitch = slip_odometry_inputs(
+            steps, self.prev_yaw, self.prev_pitch, nz.yaw_mode, nz
+        )
+        for i, u in enumerate(us):
             F_q, F_v = motion_jacobians(self.q, u, nz.yaw_mode)
-            Q = motion_covariance(self.q, u, nz, nz.yaw_mode, F_v)
+            Q = motion_covariance(
+                self.q, u, nz, nz.yaw_mode, F_v, None if sigmas is None else sigmas[i]
+            )
             self.q = motion(self.q, u, nz.yaw_mode)
             self.P = F_q @ self.P @ F_q.T + Q
 

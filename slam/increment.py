@@ -30,7 +30,7 @@ from roverslam.datasets.records import OdometryStep
 
 from .estimate import Array, Epoch
 from .lo_pose import LoPose, LoPoseModel, lo_pose_inputs
-from .motion import OdometryNoise, compose_odometry, odometry_inputs
+from .motion import OdometryNoise, compose_odometry, slip_odometry_inputs
 
 
 def compose(q: Array, u: Array) -> Array:
@@ -56,14 +56,18 @@ def compose_jacobians(q: Array, u: Array) -> tuple[Array, Array]:
 
 
 def wheel_increment(
-    steps: Sequence[OdometryStep], prev_yaw: float, noise: OdometryNoise
-) -> tuple[Array, Array, float]:
+    steps: Sequence[OdometryStep],
+    prev_yaw: float,
+    noise: OdometryNoise,
+    prev_pitch: float = float("nan"),
+) -> tuple[Array, Array, float, float]:
     """The wheel-odometry and IMU-yaw increment u (3,) of an epoch's samples, its covariance
-    (3, 3) and the yaw reference after them: Eqs. (6)-(7) from the origin in increment mode
-    (``motion.compose_odometry``), distances scaled by (1 - slip_mean)."""
-    us, yaw = odometry_inputs(steps, prev_yaw, "increment", noise.slip_mean)
-    u, C = compose_odometry(us, noise)
-    return u, C, yaw
+    (3, 3) and the yaw and pitch references after them: Eqs. (6)-(7) from the origin in
+    increment mode (``motion.compose_odometry``), distances scaled by (1 - s_bar), the noise
+    model's expected slip (``motion.slip_odometry_inputs``)."""
+    us, sigmas, yaw, pitch = slip_odometry_inputs(steps, prev_yaw, prev_pitch, "increment", noise)
+    u, C = compose_odometry(us, noise, sigmas)
+    return u, C, yaw, pitch
 
 
 def fuse(u_a: Array, C_a: Array, u_b: Array, C_b: Array) -> tuple[Array, Array]:
@@ -118,8 +122,9 @@ def wheel_agreement(
     LIDAR increment, or a registration failed). ``prev_yaw``: the filter's initial yaw
     reference (q0's heading; an IMU reference sample replaces it)."""
     out = []
+    prev_pitch = float("nan")
     for ep, lo in zip(epochs, lidar, strict=True):
-        u_w, C_w, prev_yaw = wheel_increment(ep.odometry, prev_yaw, noise)
+        u_w, C_w, prev_yaw, prev_pitch = wheel_increment(ep.odometry, prev_yaw, noise, prev_pitch)
         out.append((u_w, C_w, lo is not None and consistency_d2(u_w, C_w, *lo) <= gate_d2))
     return out
 

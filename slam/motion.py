@@ -205,15 +205,18 @@ def odometry_input(distance: float, yaw: float, prev_yaw: float, mode: YawMode) 
     return np.array([distance, yaw])
 
 
-def compose_odometry(steps_u: list[Array], noise: OdometryNoise) -> tuple[Array, Array]:
+def compose_odometry(
+    steps_u: list[Array], noise: OdometryNoise, slip_sigmas: Sequence[float] | None = None
+) -> tuple[Array, Array]:
     """Relative motion (dx, dy, dpsi) (3,) over a run of increment-mode inputs, seen from the
     start pose, and its covariance (3, 3) by Eq. (7) from P = 0 (used for the graph's
-    between factors)."""
+    between factors); ``slip_sigmas`` the inputs' slip spreads (None: the noise model's)."""
     q = np.zeros(3)
     P = np.zeros((3, 3))
-    for u in steps_u:
+    for i, u in enumerate(steps_u):
         F_q, F_v = motion_jacobians(q, u, "increment")
-        Q = motion_covariance(q, u, noise, "increment", F_v)
+        sigma = None if slip_sigmas is None else slip_sigmas[i]
+        Q = motion_covariance(q, u, noise, "increment", F_v, sigma)
         q = motion(q, u, "increment")
         P = F_q @ P @ F_q.T + Q
     return q, P
@@ -251,6 +254,25 @@ def expected_slips(
         sigmas.append(float(sigma))
         prev_pitch = end
     return means, sigmas, prev_pitch
+
+
+def slip_odometry_inputs(
+    steps: Sequence[OdometryStep],
+    prev_yaw: float,
+    prev_pitch: float,
+    mode: YawMode,
+    noise: OdometryNoise,
+) -> tuple[list[Array], list[float] | None, float, float]:
+    """``odometry_inputs`` with the noise model's expected slip: the constant ``slip_mean``
+    or, with a slip table, one per sample at the IMU's pitch (``expected_slips``). Returns the
+    inputs, their slip spreads (None: the noise model's constant), and the yaw and pitch
+    references after the samples (``prev_pitch``: NaN for none yet)."""
+    if noise.slip_table is None:
+        us, prev_yaw = odometry_inputs(steps, prev_yaw, mode, noise.slip_mean)
+        return us, None, prev_yaw, prev_pitch
+    means, sigmas, prev_pitch = expected_slips(steps, noise, prev_pitch)
+    us, prev_yaw = odometry_inputs(steps, prev_yaw, mode, means)
+    return us, sigmas, prev_yaw, prev_pitch
 
 
 def odometry_inputs(

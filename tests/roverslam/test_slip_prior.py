@@ -13,8 +13,10 @@ from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import InMemoryDataset
 from roverslam.datasets.records import OdometryStep
 from roverslam.datasets.slip_table import SlipTable
+from roverslam.slam.dead_reckoning import run_dead_reckoning
 from roverslam.slam.ekf import EkfOptions, run_ekf
 from roverslam.slam.estimate import epochs_from_frames
+from roverslam.slam.increment import wheel_increment
 from roverslam.slam.motion import OdometryNoise, expected_slips, odometry_inputs
 
 from roverslam.bench import run_bench
@@ -82,6 +84,33 @@ def test_a_flat_table_on_a_plane_is_a_constant_prior_bit_for_bit(sloped: InMemor
     b = run_ekf(epochs, q0, P0, replace(constant, slip_mean=0.0, slip_table=_flat(0.08, 0.02)))
     assert a.poses.tobytes() == b.poses.tobytes()
     assert a.covariances.tobytes() == b.covariances.tobytes()
+
+
+def test_every_odometry_consumer_takes_the_table(sloped: InMemoryDataset) -> None:
+    """Dead reckoning and the wheel increments (LIDAR-odometry fusion, the graphs' between
+    factors) read the same prior as the EKF: a flat table on a plane is the constant prior bit
+    for bit, and the predicted table moves them."""
+    pitch = -SLOPE_RAD
+    frames = [
+        replace(f, odometry=tuple(replace(s, pitch=pitch) for s in f.odometry))
+        for f in sloped.frames
+    ]
+    epochs = epochs_from_frames(frames)
+    q0, P0 = np.array([0.0, 0.0, 0.0]), np.diag([1.0, 1.0, 1e-6])
+    constant = OdometryNoise(slip_mean=1.0 - (1.0 - 0.08) * np.cos(pitch), slip_sigma=0.02)
+    flat = replace(constant, slip_mean=0.0, slip_table=_flat(0.08, 0.02))
+    a, b = (run_dead_reckoning(epochs, q0, P0, n) for n in (constant, flat))
+    assert a.poses.tobytes() == b.poses.tobytes()
+    assert a.covariances.tobytes() == b.covariances.tobytes()
+    steps = epochs[3].odometry
+    u_c, C_c, *_ = wheel_increment(steps, 0.0, constant, pitch)
+    u_f, C_f, *_ = wheel_increment(steps, 0.0, flat, pitch)
+    assert u_c.tobytes() == u_f.tobytes() and C_c.tobytes() == C_f.tobytes()
+    sloped_table = replace(constant, slip_mean=0.0, slip_table=_flat(0.3, 0.05))
+    c = run_dead_reckoning(epochs, q0, P0, sloped_table)
+    assert np.linalg.norm(c.poses[-1, :2]) < 0.9 * np.linalg.norm(a.poses[-1, :2])
+    wide = run_dead_reckoning(epochs, q0, P0, replace(flat, slip_table=_flat(0.08, 0.2)))
+    assert np.trace(wide.covariances[-1]) > np.trace(a.covariances[-1])
 
 
 def test_the_prior_follows_the_setting(sloped: InMemoryDataset) -> None:

@@ -62,7 +62,7 @@ def test_the_wheel_increment_through_the_hook_is_the_odometry_prediction() -> No
     for f in (a, b):  # one landmark in the state, correlated with the pose
         f.augment([_obs()])
     a.predict(_steps())
-    u, C, yaw = wheel_increment(_steps(), b.prev_yaw, noise)
+    u, C, yaw, _ = wheel_increment(_steps(), b.prev_yaw, noise)
     b.predict_increment(u, C, _steps())
     assert_allclose(b.x, a.x, atol=1e-12)
     assert_allclose(b.P, a.P, atol=1e-12)
@@ -93,7 +93,7 @@ def test_fuse_with_one_wheel_sample_and_the_information_form() -> None:
     # one wheel sample: a rank-2 covariance (two noise inputs, three outputs): still fused
     noise = OdometryNoise()
     steps = (OdometryStep(t=60.0, dt=60.0, distance=0.7, yaw=0.02),)
-    u_w, C_w, _ = wheel_increment(steps, 0.0, noise)
+    u_w, C_w, *_ = wheel_increment(steps, 0.0, noise)
     assert np.linalg.matrix_rank(C_w) == 2
     u_l, C_l = np.array([0.66, 0.01, 0.015]), np.diag([0.01, 0.01, 1e-3]) ** 2
     u, C = fuse(u_w, C_w, u_l, C_l)
@@ -128,7 +128,7 @@ def test_a_lidar_increment_that_disagrees_with_the_wheels_is_not_fused() -> None
     C_l = np.diag([0.03, 0.03, 0.002]) ** 2
     good = (np.array([0.68, 0.01, 0.02]), C_l)
     bad = (np.array([0.68, 0.01, 0.02 + np.radians(20.0)]), C_l)
-    u_w, C_w, _ = wheel_increment(steps, 0.0, noise)
+    u_w, C_w, *_ = wheel_increment(steps, 0.0, noise)
     assert consistency_d2(u_w, C_w, *bad) > AGREEMENT_D2 > consistency_d2(u_w, C_w, *good)
     out = lidar_motion_inputs([ep, ep, ep], [good, bad, None], noise, 0.0)
     assert out[0] is not None and out[1] is None and out[2] is None

@@ -206,7 +206,7 @@ def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = 
     index as the time stamp) and the map figure."""
     from roverslam import realdata as R
     from roverslam.app import to_json
-    from roverslam.bench import _write_poses
+    from roverslam.bench import write_poses as _write_poses
     from roverslam.datasets import open as open_dataset
     from roverslam.datasets.io import atomic_write_bytes
 

@@ -1,0 +1,233 @@
+"""``run_bench``, the library function behind ``roverslam bench`` (and the sweep's runs): read the
+dataset, run each variant (its time and peak memory measured; a failure kept apart from the
+others), score them and write the results.
+
+It is the only place that reads ground truth: to set the start (a draw from P0 around the true
+first pose, seeded, or the true pose itself), to hand the ids to ``*-oracle`` variants and to
+compute the metrics. Estimators see the epochs (odometry, IMU yaw, observations) and the scans.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from roverslam.bench.estimators import VariantRunner
+from roverslam.bench.inputs import BenchInputs, read_inputs, truth_stream
+from roverslam.bench.output import clean_json, write_outputs
+from roverslam.bench.scoring import observations_used, ratios, score, used_association
+from roverslam.bench.settings import noise_json, setting_label
+from roverslam.datasets.dataset import Dataset
+from roverslam.resources import measured
+from roverslam.slam.association import Gating
+from roverslam.slam.estimate import Estimate
+from roverslam.variants import DEFAULT_VARIANTS, parse_variants, split_variant
+
+log = logging.getLogger("roverslam.bench")  # the package's logger, as the CLI's log lines name it
+
+
+def run_bench(
+    dataset: Dataset,
+    variants: list[str] | str = DEFAULT_VARIANTS,
+    out: Path | None = None,
+    *,
+    seed: int = 0,
+    observations: Literal["ideal", "extracted"] = "extracted",
+    association: Literal["oracle", "nn", "jcbb"] = "jcbb",
+    start: Literal["sampled", "truth"] = "sampled",
+    order: Literal["update-first", "insert-first"] = "insert-first",
+    joseph: bool = False,
+    gating: Gating | None = None,
+    slip_model: bool = True,
+    figures: bool = True,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Run ``variants`` on ``dataset``; write metrics.json, metrics.md, poses and figures into
+    ``out`` (nothing written when None); return the metrics.json content. ``slip_model``
+    False: the paper's odometry noise (no slip expected), else the scenario's ``estimation``.
+
+    Estimators get the sensor stream only (``read_epochs``; plug-ins an ``EstimatorInputs``).
+    The truth stream is read here for three things, each named: the start pose (a draw from P0
+    around the true first pose, or the truth itself), the ids handed to ``*-oracle`` variants,
+    and the scoring. A variant whose inputs (``VariantSpec.needs``) the dataset lacks is listed
+    under ``skipped`` with the reason; one that raises, or returns no finite pose per epoch,
+    under ``failed`` with its error, the others' results written all the same."""
+    names = parse_variants(variants, association)
+    inp = read_inputs(
+        dataset,
+        names,
+        seed=seed,
+        observations=observations,
+        start=start,
+        slip_model=slip_model,
+        progress=progress,
+    )
+    true_ids, true_slip = truth_stream(dataset, observations)
+    rocks = dataset.landmarks
+    rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
+    runner = _runner(inp, dataset, names, gating or Gating(), order, joseph, association)
+    estimates, failed, costs = run_variants(runner, names, inp.skipped, true_ids)
+    options = {
+        "setting": setting_label(observations, association, slip_model),
+        "seed": seed,
+        "observations": observations,
+        "association": association,
+        "start": start,
+        "order": order,
+        "joseph": joseph,
+        "initial_pose": inp.q0.tolist(),
+        "noise": noise_json(inp.noise),
+    }
+    scored = {
+        n: _entry(inp, n, e, observations, rocks_xy, true_ids, true_slip, costs)
+        for n, e in estimates.items()
+    }
+    metrics = _metrics(dataset, len(rocks), inp, options, scored, failed, association)
+    if out is not None:
+        write_outputs(Path(out), metrics, estimates, inp.truth, rocks_xy, figures)
+    return metrics
+
+
+def _runner(
+    inp: BenchInputs,
+    dataset: Dataset,
+    names: list[str],
+    gating: Gating,
+    order: str,
+    joseph: bool,
+    association: str,
+) -> VariantRunner:
+    """What every variant of the run shares: the sensor stream, the start and the settings
+    (the EKF's ``order`` and ``joseph`` with the run's landmark walk)."""
+    return VariantRunner(
+        epochs=inp.epochs,
+        q0=inp.q0,
+        P0=inp.P0,
+        noise=inp.noise,
+        gating=gating,
+        ekf_options={"order": order, "joseph": joseph, "landmark_walk_m": inp.walk},
+        choice_seed=inp.choice_seed,
+        kiss_runs=inp.kiss_runs,
+        lidar=inp.lidar,
+        lidar_poses=inp.lidar_poses,
+        names=tuple(names),
+        dataset=dataset,
+        association=association,
+    )
+
+
+def _metrics(
+    dataset: Dataset,
+    n_rocks: int,
+    inp: BenchInputs,
+    options: dict[str, Any],
+    scored: dict[str, Any],
+    failed: dict[str, str],
+    association: str,
+) -> dict[str, Any]:
+    """The metrics.json content: the dataset (``n_rocks``: its rocks), the options, each
+    variant's entry, the skipped and failed variants and the ratios, made valid JSON
+    (``clean_json``)."""
+    sc = dataset.scenario
+    metrics: dict[str, Any] = {
+        "dataset": {
+            "frames": len(inp.epochs),
+            "scenario": sc.name if sc else None,
+            "has_truth": inp.truth is not None,
+            "n_rocks": n_rocks,
+        },
+        "options": options,
+        "variants": scored,
+        "skipped": inp.skipped,
+    }
+    if failed:
+        metrics["failed"] = failed
+    return clean_json(metrics | ratios(metrics["variants"], association, inp.truth))
+
+
+def run_variants(
+    runner: VariantRunner, names: list[str], skipped: dict[str, str], true_ids: list
+) -> tuple[dict[str, Estimate], dict[str, str], dict[str, dict[str, Any]]]:
+    """Each variant not ``skipped`` run in turn, its time and peak memory measured
+    (roverslam/resources.py); only ``*-oracle`` variants get ``true_ids``. Returns the
+    estimates, the failures (variant -> why: it raised, returned no Estimate, or not one
+    finite pose per epoch; the others run all the same) and the costs, by variant."""
+    estimates: dict[str, Estimate] = {}
+    failed: dict[str, str] = {}
+    costs: dict[str, dict[str, Any]] = {}  # time and peak memory of each variant's run
+    for n in names:
+        if n in skipped:
+            continue
+        t0 = time.perf_counter()
+        try:
+            with measured() as costs[n]:
+                # only oracle variants see the truth's ids
+                est = runner.variant(n, true_ids if split_variant(n)[1] == "oracle" else None)
+        except Exception as err:  # one variant's failure must not take the others' results
+            log.warning("%s failed: %s: %s", n, type(err).__name__, err)
+            failed[n] = f"{type(err).__name__}: {err}"
+            continue
+        if not isinstance(est, Estimate):
+            failed[n] = f"returned {type(est).__name__}, not an Estimate"
+            continue
+        bad = estimate_problem(est, len(runner.epochs))
+        if bad is not None:
+            failed[n] = bad
+            continue
+        est.name = n
+        estimates[n] = est
+        log.info("%s: %.3f s", n, time.perf_counter() - t0)
+    return estimates, failed, costs
+
+
+def _entry(
+    inp: BenchInputs,
+    n: str,
+    est: Estimate,
+    observations: str,
+    rocks_xy: np.ndarray,
+    true_ids: list,
+    true_slip: np.ndarray,
+    costs: dict[str, dict[str, Any]],
+) -> dict[str, Any]:
+    """Variant ``n``'s metrics.json entry: its observations, the scores, its association, its
+    registry entry and its peak memory (KISS-ICP's: the frame pass's)."""
+    s = inp.specs[n]
+    return (
+        {"observations": observations_used(s, observations)}
+        | score(est, inp.truth, rocks_xy, true_ids, true_slip)
+        | {
+            "association": used_association(est),
+            "variant": {"base": s.name, "source": s.source},
+            "variant_options": s.options_json(),
+        }
+        | memory(inp.pass_cost if s.family == "kiss" else costs.get(n, {}))
+    )
+
+
+def memory(cost: dict[str, Any]) -> dict[str, Any]:
+    """A variant's peak memory as metrics.json records it (roverslam/resources.py): the
+    process's peak while it ran and what the process held before [MiB]; KISS-ICP's are those
+    of the frame pass it registers in."""
+    if "peak_rss_mib" not in cost:
+        return {}
+    return {
+        "peak_rss_mib": cost["peak_rss_mib"],
+        "rss_before_mib": cost["rss_before_mib"],
+        "cpu_s": cost["cpu_s"],
+    }
+
+
+def estimate_problem(est: Estimate, n_epochs: int) -> str | None:
+    """Why an estimate cannot be scored (a plug-in's contract: one finite pose per epoch)."""
+    poses = np.asarray(est.poses, dtype=float) if est.poses is not None else np.zeros((0, 3))
+    if poses.shape != (n_epochs, 3):
+        return f"poses of shape {poses.shape}, expected ({n_epochs}, 3): one (x, y, psi) an epoch"
+    if not np.all(np.isfinite(poses)):
+        k = int(np.argmin(np.all(np.isfinite(poses), axis=1)))
+        return f"a non-finite pose at epoch {k}"
+    return None

@@ -54,7 +54,12 @@ import numpy as np
 from gtsam.symbol_shorthand import L, W, X
 
 from ..estimate import Array, Epoch, finite_observations
-from ..motion import OdometryNoise, compose_odometry, insert, odometry_inputs
+from ..motion import (
+    OdometryNoise,
+    compose_odometry,
+    insert,
+    slip_odometry_inputs,
+)
 from ..tentative import increment_noise
 from .common import Solver, _bearing_range, _pose, _q, body_to_world, world_to_body
 from .frontend import _Frontend
@@ -70,6 +75,7 @@ class _GraphBuilder:
     def __init__(self, q0: Array, P0: Array, noise: OdometryNoise) -> None:
         self.noise = noise
         self.prev_yaw = float(q0[2])  # replaced by the IMU's reference sample when there is one
+        self.prev_pitch = float("nan")  # the IMU's pitch before the next sample (slip table)
         floor = np.diag([1e-12, 1e-12, 1e-14])
         self.prior = gtsam.PriorFactorPose2(
             X(0), _pose(q0), gtsam.noiseModel.Gaussian.Covariance(world_to_body(P0, q0[2]) + floor)
@@ -79,12 +85,15 @@ class _GraphBuilder:
         """Factors linking X(k-1) to X(k), the relative motion (3,) and its covariance (3, 3)
         in X(k-1)'s frame (for the tentative landmarks)."""
         mode = self.noise.yaw_mode
-        us, self.prev_yaw = odometry_inputs(
-            ep.odometry, self.prev_yaw, "increment", self.noise.slip_mean
+        # the expected slip: the constant, or the slip table at the IMU's pitch
+        us, sigmas, self.prev_yaw, self.prev_pitch = slip_odometry_inputs(
+            ep.odometry, self.prev_yaw, self.prev_pitch, "increment", self.noise
         )
-        rel, C_start = compose_odometry(us, self.noise)
+        rel, C_start = compose_odometry(us, self.noise, sigmas)
         C_tent = (
-            C_start if mode == "increment" else compose_odometry(us, increment_noise(self.noise))[1]
+            C_start
+            if mode == "increment"
+            else compose_odometry(us, increment_noise(self.noise), sigmas)[1]
         )
         # one sample's covariance has rank 2 (two noise sources, three coordinates): a floor of
         # 1 mm and 1e-5 rad keeps the information matrix well conditioned
@@ -112,7 +121,9 @@ class _GraphBuilder:
             graph.add(self.prior)
             q_now, rel, C_tent = q_prev, np.zeros(3), np.zeros((3, 3))
             # the IMU's reference sample, if any, sets the yaw the next increments start from
-            self.prev_yaw = odometry_inputs(ep.odometry, self.prev_yaw, "increment")[1]
+            _, _, self.prev_yaw, self.prev_pitch = slip_odometry_inputs(
+                ep.odometry, self.prev_yaw, self.prev_pitch, "increment", self.noise
+            )
         else:
             fs, rel, C_tent = self.odometry(k, ep)
             for f in fs:

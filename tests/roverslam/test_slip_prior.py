@@ -150,7 +150,7 @@ def _scrambled(ds: InMemoryDataset, seed: int) -> InMemoryDataset:
 
 @pytest.mark.slow
 def test_predicted_prior_reads_no_truth(sloped: InMemoryDataset, tmp_path: Path) -> None:
-    variants = ["ekf-jcbb", "ekf-all-fej-jcbb"]
+    variants = ["dr", "ekf-jcbb", "ekf-all-fej-jcbb", "isam2-jcbb"]
 
     def poses(ds: InMemoryDataset, out: Path) -> tuple[dict[str, bytes], dict]:
         m = run_bench(ds, variants, out, seed=3, figures=False)

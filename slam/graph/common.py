@@ -19,6 +19,8 @@ from gtsam.symbol_shorthand import X
 from ..estimate import Array
 
 Solver = Literal["isam2", "lm"]
+Optimizer = Literal["gauss-newton", "dogleg"]
+OPTIMIZERS: tuple[str, ...] = ("gauss-newton", "dogleg")
 
 
 def _J(psi: float) -> Array:
@@ -52,12 +54,18 @@ def _bearing_range(k: int, key: int, o) -> gtsam.BearingRangeFactor2D:
 
 
 def _isam2(
-    relinearize_skip: int = 1, partial_check: bool = False, wildfire: float = 0.001
+    relinearize_skip: int = 1,
+    partial_check: bool = False,
+    wildfire: float = 0.001,
+    optimizer: Optimizer = "gauss-newton",
 ) -> gtsam.ISAM2:
     """The QR iSAM2 of these graphs. ``partial_check``: the relinearisation check descends
     only into the cliques the update touched (Kaess et al. 2012, Sec. 4.3, "partial
     relinearization check"); ``wildfire``: back-substitution stops below a change of that
-    many tangent units (m, rad) a variable (Kaess et al. 2012, Alg. 7; GTSAM's default 0.001)."""
+    many tangent units (m, rad) a variable (Kaess et al. 2012, Alg. 7; GTSAM's default 0.001).
+    ``optimizer``: each update's step, Gauss-Newton or Powell's dogleg (a trust region of
+    GTSAM's default initial radius, adapted each update: Rosen, Kaess & Leonard 2012, RISE;
+    it evaluates the whole graph's error and gradient at each update, so it costs more)."""
     params = gtsam.ISAM2Params()
     # QR: Cholesky of this information matrix (5 m prior against mm-level relative
     # constraints and a 1e-5 rad heading prior) is declared indeterminate
@@ -65,7 +73,10 @@ def _isam2(
     params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
     params.relinearizeSkip = relinearize_skip
     params.enablePartialRelinearizationCheck = partial_check
-    gn = gtsam.ISAM2GaussNewtonParams()
-    gn.setWildfireThreshold(wildfire)
-    params.setOptimizationParams(gn)
+    if optimizer == "dogleg":
+        step = gtsam.ISAM2DoglegParams()
+    else:
+        step = gtsam.ISAM2GaussNewtonParams()
+    step.setWildfireThreshold(wildfire)
+    params.setOptimizationParams(step)
     return gtsam.ISAM2(params)

@@ -139,7 +139,9 @@ def _pass(
     fe = _Frontend(o.association, g, o.candidate_margin_m, tentatives)
     incremental = solver == "isam2" or not oracle or o.lm_init == "isam2"
     isam = (
-        _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire) if incremental else None
+        _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, o.optimizer)
+        if incremental
+        else None
     )
     b = _GraphBuilder(q0, P0, noise)
     run = _Chain(epochs, q0, b, fe, isam, solver, o, mirror_lm)

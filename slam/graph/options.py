@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from ..association import Gating
-from .common import Solver
+from .common import OPTIMIZERS, Optimizer, Solver
 from .frontend import DEFAULT_GATING, Association
 
 
@@ -16,7 +16,7 @@ class GraphOptions:
     """``run_graph``'s options, as ``EkfOptions`` are ``run_ekf``'s (module doc; chain.py for
     the walk and the batching, frontend.py for the association). Raises ``ValueError`` on an
     ``update_every`` or ``relinearize_skip`` below 1, a negative ``landmark_walk_m`` or
-    ``wildfire``."""
+    ``wildfire``, an ``optimizer`` not in ``OPTIMIZERS``."""
 
     solver: Solver = "isam2"  # run_isam2_and_lm runs both and ignores it
     association: Association = "jcbb"
@@ -35,6 +35,9 @@ class GraphOptions:
     partial_relinearization: bool = True
     wildfire: float = 0.01
     gate_reorder: bool = True
+    # iSAM2's step (common._isam2): Gauss-Newton, or Powell's dogleg, a trust region that
+    # bounds the step along a weakly constrained, curved direction (graph_walk.md, "long_1km")
+    optimizer: Optimizer = "gauss-newton"
 
     def __post_init__(self) -> None:
         if self.update_every < 1 or self.relinearize_skip < 1:
@@ -43,3 +46,5 @@ class GraphOptions:
             raise ValueError(f"landmark_walk_m must be >= 0, got {self.landmark_walk_m}")
         if not self.wildfire >= 0.0:
             raise ValueError(f"wildfire must be >= 0, got {self.wildfire}")
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")

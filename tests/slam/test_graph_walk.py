@@ -68,22 +68,26 @@ def test_graph_options_refuse_values_out_of_range(field: str) -> None:
 
 
 def test_dogleg_step_is_the_isam2_optimizer_and_reaches_gauss_newtons_estimate(
-    short_traverse,
+    short_traverse, monkeypatch
 ) -> None:
     """``optimizer="dogleg"`` builds iSAM2 with Powell's dogleg (common._isam2) and, on a
     well-posed traverse where Gauss-Newton converges, gives its associations and poses within
     the 1 cm wildfire's few times (graph_walk.md, "long_1km": where the two part ways)."""
     import dataclasses
 
+    from roverslam.slam.graph import landmark
     from roverslam.slam.graph.common import _isam2
 
     assert "ISAM2DoglegParams" in repr(_isam2(optimizer="dogleg").params())
+    built: list[str] = []  # the optimizer run_graph builds its iSAM2 with
+    monkeypatch.setattr(landmark, "_isam2", lambda *a: built.append(a[3]) or _isam2(*a))
     assert "ISAM2GaussNewtonParams" in repr(_isam2().params())
     ds, epochs, _ = short_traverse
     q0 = ds.groundtruth.planar[0]
     gn = GraphOptions("isam2", "jcbb", landmark_walk_m=0.005)
     a = run_graph(epochs, q0, P0, OdometryNoise(), gn)
     b = run_graph(epochs, q0, P0, OdometryNoise(), dataclasses.replace(gn, optimizer="dogleg"))
+    assert built == ["gauss-newton", "dogleg"]
     assert all(map(np.array_equal, a.associations, b.associations))
     assert np.max(np.hypot(*(a.poses[:, :2] - b.poses[:, :2]).T)) < 0.03
 

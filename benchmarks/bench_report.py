@@ -48,7 +48,7 @@ TIMING = (
 
 
 def demo_metrics(rng: np.random.Generator) -> dict:
-    """metrics.json as bench writes it (roverslam/bench.py ``run_bench``), for 10 variants."""
+    """metrics.json as bench writes it (roverslam/bench/run.py ``run_bench``), for 10 variants."""
     names = ["dr", "ekf-jcbb", "ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
     names += ["isam2-jcbb", "lm-jcbb", "ekf-nn", "kiss-icp-odom", "ekf-lo-jcbb"]
     variants = {}

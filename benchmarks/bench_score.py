@@ -68,8 +68,8 @@ def main() -> int:
     from roverslam.datasets.tables import kitti_poses_text, tum_text
     from roverslam.slam import metrics as M
 
-    from roverslam.app import to_json
     from roverslam.bench import run_bench
+    from roverslam.jsonio import to_json
     from roverslam.score import TrajectorySource, score_trajectories
     from roverslam.synthetic import synthetic_dataset
 

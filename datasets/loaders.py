@@ -196,7 +196,7 @@ class RoverslamDataset(Dataset):
 def _read_scenario(path: Path) -> Scenario:
     """The dataset's scenario. Fields this roverslam does not know (a dataset written by another
     version) are dropped with a warning naming them; any other invalid value is an error."""
-    data = read_yaml_file(path, DatasetError)  # strict: see datasets/config.py
+    data = read_yaml_file(path, DatasetError)  # strict: see datasets/config/yaml_io.py
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: corrupt (the scenario is not a mapping)")
     try:

@@ -76,7 +76,7 @@ class ExtractParams:
     # and 0 deg, against 0.49 (range 0.43, bearing 0.08) at the earlier 1, 2 cm and 0.08 deg.
     # Those earlier floors were meant to absorb the share of each rock's error that repeats
     # from scan to scan, which a filter re-observing the rock cannot average away; the EKF now
-    # models that share itself (datasets/config.py ``Estimation.landmark_walk_m``). On ten
+    # models that share itself (``Estimation.landmark_walk_m``). On ten
     # calibration datasets (two start draws each), the calibrated covariance moved the median
     # origin-aligned final error of ekf-jcbb from 0.60 to 0.34 m and of ekf-all-jcbb from 0.26
     # to 0.25 m, and their mean landmark NIS from 1.46 and 1.39 to 1.93 and 1.82 (2 dof); the

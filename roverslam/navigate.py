@@ -380,8 +380,8 @@ def write_navigation(
 ) -> dict[str, Path]:
     """metrics.json, cycles.csv (one row per cycle) and navigate.png (``figure``) into
     ``out``, each through a temporary name and ``os.replace``; returns their paths."""
-    from roverslam.app import to_json
     from roverslam.datasets.io import atomic_write_bytes
+    from roverslam.jsonio import to_json
 
     files = {"metrics": out / METRICS_NAME, "cycles": out / CYCLES_NAME}
     rows = ["t_s,x_m,y_m,yaw_rad,plan_time_s,plan_waypoints,plan_length_m,adopted,reason"]

@@ -4,7 +4,7 @@ registry on the same scans, scored against the truth's point labels and rocks.
 Each scan reaches a method as the sensor stream (``PerceptionInputs``: the scan levelled by the
 IMU's roll and pitch, the sensor model, the mount height); the truth (point labels, rocks, the
 true LIDAR pose) reaches only the scoring (``roverslam.perception.scoring``). Library functions
-a notebook can call; the command (roverslam/cmd_perceive.py) prints.
+a notebook can call; the command (roverslam/cli/cmd_perceive.py) prints.
 """
 
 from __future__ import annotations
@@ -325,7 +325,7 @@ def perceive(
     metrics["scans"] = max((m["scans"] for m in metrics["methods"].values()), default=0)
     if out is None:
         return metrics
-    from roverslam.app import to_json
+    from roverslam.jsonio import to_json
 
     files = {"metrics": out / METRICS_NAME, "table": out / TABLE_NAME}
     if figure and metrics["methods"]:

@@ -3,7 +3,7 @@
 Before a traverse is simulated, a scan time ``t`` puts the rover on the straight start -> target
 line at the mission's nominal speed (``mission.v0_m_per_h``), on the terrain (height and tilt
 from ``roverslam.sim.terrain``); ``traverse`` takes the pose from ``simulate_traverse`` instead.
-Library functions a notebook can call; the commands (roverslam/cmd_perception.py) print.
+Library functions a notebook can call; the commands (roverslam/cli/cmd_perception.py) print.
 """
 
 from __future__ import annotations
@@ -246,8 +246,8 @@ def evaluate_landmarks(
     """Extract landmarks from every scan (a dataset's, or rendered along the scenario's
     straight line every ``spacing_m``) and measure them against the true rocks; writes
     landmarks.json, landmarks.png (and coverage.png for a dataset) into ``out``."""
-    from roverslam.app import to_json
     from roverslam.datasets.config import load_scenario
+    from roverslam.jsonio import to_json
     from roverslam.perception.evaluation import population_errors, summarise
     from roverslam.perception.viz import plot_coverage, plot_landmark_metrics
 

@@ -231,8 +231,8 @@ def _write_outputs(
     truth: np.ndarray,
     figures: bool,
 ) -> None:
-    from roverslam.app import to_json
     from roverslam.datasets.tables import tum_text
+    from roverslam.jsonio import to_json
 
     prepare_out(out)
     files: dict[str, Any] = {"poses": {}}

@@ -234,7 +234,8 @@ def place_rocks(
             if fits(p, r):
                 add(p, r)
                 break
-    if len(kept) < len(radii):  # the config refuses only what cannot fit (config.py _rocks_fit)
+    # the config refuses only what cannot fit (datasets/config/checks.py _rocks_do_not_fit)
+    if len(kept) < len(radii):
         log.warning("site.rocks: placed %d of the %d rocks asked for (no room left for the rest "
                     "at clearance_m %g m)", len(kept), len(radii), rc.clearance_m)  # fmt: skip
     return np.array(centres, dtype=np.float64).reshape(-1, 2), np.array(kept, dtype=np.float64)

@@ -47,7 +47,7 @@ class EstimatorInputs:
     T_base_lidar: Array  # (4, 4) the LIDAR's mount on the rover base
     scans: Sequence[Scan] | None = None  # aligned with ``epochs``; None unless the spec needs
     options: Any = None  # the variant's options (its VariantSpec.options)
-    sensors: Any = None  # the scenario's sensor settings (datasets/config.py), None if unknown
+    sensors: Any = None  # the scenario sensor settings (datasets/config/), None if unknown
 
 
 def epoch_from_frame(frame: Frame, observations: ObservationKind = "ideal") -> Epoch:

@@ -29,6 +29,9 @@ CONFINED = {
     "gtsam": lambda rel: rel.parts[:2] == ("slam", "graph") and len(rel.parts) == 3,
     "kiss_icp": lambda rel: rel.parts[:2] == ("slam", "lidar_odometry") and len(rel.parts) == 3,
     "matplotlib": lambda rel: rel.stem == "viz" or rel.stem.endswith("_viz"),
+    # the command line apart from the pipelines: Typer and click only in roverslam/cli/
+    "typer": lambda rel: rel.parts[:2] == ("roverslam", "cli"),
+    "click": lambda rel: rel.parts[:2] == ("roverslam", "cli"),
 }
 
 

@@ -132,7 +132,7 @@ def write_outputs(
     """Writes the run into ``out``: the poses of each estimate, the figures (``figures`` and a
     truth stream), consistency.json, then metrics.json (with its ``files``) and metrics.md.
     Raises DatasetError when the folder cannot be made."""
-    from roverslam.app import to_json
+    from roverslam.jsonio import to_json
 
     try:
         out.mkdir(parents=True, exist_ok=True)

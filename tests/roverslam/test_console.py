@@ -1,5 +1,5 @@
 """What ``bench`` prints, read as a person reads it: the ranking metrics first in a table of
-at most 100 columns, where it wrote, and one verdict line per gate (roverslam/console.py,
+at most 100 columns, where it wrote, and one verdict line per gate (roverslam/cli/console.py,
 slam/gates.py)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from roverslam.slam.gates import BASELINE_METRICS, baseline_report
 from typer.testing import CliRunner
 
 from roverslam.cli import app
-from roverslam.console import (
+from roverslam.cli.console import (
     COLUMNS,
     WIDTH,
     bench_table,

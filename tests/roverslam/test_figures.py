@@ -15,7 +15,7 @@ from roverslam.perception.viz import LABEL_COLOR, count_labels, plot_coverage
 from roverslam.slam.colors import variant_color
 from roverslam.slam.viz import FLOOR_M
 
-from roverslam.console import landmarks_line
+from roverslam.cli.console import landmarks_line
 from roverslam.sweep_viz import plot_error_vs_distance
 
 

@@ -1,6 +1,6 @@
 """``--help`` of every command read as a person reads it at 80 columns: a help column of at
 least 40 characters, every bracketed unit of the source texts shown, no type metavar for a
-flag or a list, no RST markup (roverslam/help_text.py)."""
+flag or a list, no RST markup (roverslam/cli/help_text.py)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from roverslam import help_text
-from roverslam.cli import app
+from roverslam.cli import app, help_text
 
 runner = CliRunner()
 SECTIONS = ("Arguments:", "Options:", "Commands:")

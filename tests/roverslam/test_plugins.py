@@ -147,7 +147,7 @@ def test_the_plugin_gives_the_same_metrics_through_bench_a_suite_a_pool_and_dask
 
 
 def test_names_typed_as_aliases_work_in_assert_and_baseline(ds, tmp_path) -> None:
-    from roverslam.app import to_json
+    from roverslam.jsonio import to_json
 
     base = tmp_path / "base.json"
     base.write_text(to_json({"variants": {"ekf": {"final_error_m": 1e9}}}))  # a bare name

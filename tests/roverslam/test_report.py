@@ -28,7 +28,7 @@ NAN = float("nan")
 
 
 def _variant(se2: float, origin: float, **extra) -> dict:
-    """One variant's metrics.json entry, in bench's shape (roverslam/bench.py ``score``)."""
+    """One variant's metrics.json entry, in bench's shape (roverslam/bench/scoring.py ``score``)."""
     return {
         "observations": "extracted",
         "runtime_s": 0.25,

@@ -20,8 +20,8 @@ from roverslam.slam import metrics as M
 from typer.testing import CliRunner
 
 import roverslam.cli  # noqa: F401  (registers the commands)
-from roverslam.app import app
 from roverslam.bench import run_bench
+from roverslam.cli.app import app
 from roverslam.score import TrajectorySource, match_times, score_trajectories
 from roverslam.synthetic import synthetic_dataset
 from tests.datasets.test_trajectory_io import write_bag

@@ -128,7 +128,9 @@ def test_cli_sweep_runs_and_prints_the_table(tmp_path: Path) -> None:
     res = runner.invoke(app, args)  # the finished run is skipped, the table printed
     assert res.exit_code == 0 and "ate-se2" in res.stdout and "1 already done" in res.stdout
     assert res.stdout.rstrip().splitlines()[-1].startswith(f"wrote {(tmp_path / 'mc').resolve()}")
-    assert max(map(len, res.stdout.splitlines()[:-1])) <= 100  # the table fits; the path is the path
+    assert (
+        max(map(len, res.stdout.splitlines()[:-1])) <= 100
+    )  # the table fits; the path is the path
 
 
 def test_sweep_rejects_a_bad_variant_before_any_run(tmp_path) -> None:

@@ -114,7 +114,7 @@ def test_slip_state_jacobians_match_central_differences(yaw: float, slip: float)
 @pytest.mark.slow
 def test_side_slip_covariance_matches_a_monte_carlo_of_sideways_motion() -> None:
     """A rover that slips sideways by n_lat ~ N(0, (sigma_lat d)^2) per sample across its
-    mid-sample heading (datasets/config.py ``Estimation.slip_lateral_sigma``), beside the wheel
+    mid-sample heading (``Estimation.slip_lateral_sigma``, datasets/config/), beside the wheel
     and IMU noise of Eq. (7): the propagated covariance (``compose_odometry``) matches the
     spread of 4000 simulated end poses, and leaving the side slip out underestimates it."""
     from roverslam.slam.motion import lateral_covariance

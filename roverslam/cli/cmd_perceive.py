@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, app, emit_json
+from roverslam.cli.app import JSON_OPT, OUT_OPT, app, emit_json
 
 # what ``perceive`` writes into its --out folder: the only entries --force removes
 RESULT_ENTRIES = ("metrics.json", "metrics.md", "report.html", "*.png")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from roverslam import (  # noqa: F401
+from roverslam.cli import (  # noqa: F401
     cmd_data,
     cmd_demo,
     cmd_dynamics,
@@ -15,7 +15,7 @@ from roverslam import (  # noqa: F401
     cmd_suite,
     cmd_view,
 )
-from roverslam.app import app
+from roverslam.cli.app import app
 
 
 def main() -> None:

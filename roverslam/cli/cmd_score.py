@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, app, emit_json
+from roverslam.cli.app import JSON_OPT, OUT_OPT, app, emit_json
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")  # a name is also a file name (poses/)
 TRAJ_HELP = (

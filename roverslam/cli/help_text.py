@@ -12,7 +12,7 @@
 - A command's line in a group's list is its first sentence (an abbreviation such as
   ``Fig.`` or ``e.g.`` does not end it), cut at a word with ``...`` only when it does not fit.
 
-Installed by ``install(command)`` on the application's click command tree (roverslam/app.py).
+Installed by ``install(command)`` on the application's click command tree (roverslam/cli/app.py).
 """
 
 from __future__ import annotations

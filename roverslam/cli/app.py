@@ -5,14 +5,13 @@
   an internal error: ``error: <type>: <message>`` and exit 1 (``-v`` prints the traceback);
   Ctrl-C exits 130 with one line.
 - Help texts are plain text (no Rich markup, no RST), so units in brackets (``[deg]``) show;
-  at any width the help column stays readable (roverslam/help_text.py).
+  at any width the help column stays readable (roverslam/cli/help_text.py).
 - ``--json`` prints the command's figures as one JSON object on stdout; logs go to stderr.
 - Heavy imports (Open3D, GTSAM, KISS-ICP, matplotlib) happen inside the commands.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import shutil
 import sys
@@ -21,11 +20,11 @@ from pathlib import Path
 from typing import Any
 
 import click
-import numpy as np
 import typer
 
+from roverslam.cli.help_text import HelpGroup, install
 from roverslam.datasets.errors import RoverslamError
-from roverslam.help_text import HelpGroup, install
+from roverslam.jsonio import to_json
 
 log = logging.getLogger("roverslam")
 
@@ -49,7 +48,7 @@ _CLICK_FLOW = (
 class _ErrorMappingGroup(HelpGroup):
     """Maps library errors to exit code 2 with the message only, and any other exception to
     exit 1 with its type and message (the traceback with ``-v``); also under CliRunner. Every
-    command under it formats its help as roverslam/help_text.py says."""
+    command under it formats its help as roverslam/cli/help_text.py says."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -110,20 +109,6 @@ def _setup(
     )
 
 
-def _default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def to_json(obj: Any) -> str:
-    return json.dumps(obj, indent=2, default=_default, allow_nan=True)
-
-
 def emit_json(obj: Any) -> None:
     """Print ``obj`` as one JSON object on stdout (numpy types converted)."""
     typer.echo(to_json(obj))
@@ -146,7 +131,7 @@ SCENARIO_ARG = typer.Argument(
 OUT_OPT = typer.Option(..., "--out", "-o", help="Folder to write results into.")
 JSON_OPT = typer.Option(False, "--json", help="Print the figures as one JSON object on stdout.")
 
-# the run's inputs, shared by ``bench`` and ``sweep`` (roverslam/bench.py: resolve_setting)
+# the run's inputs, shared by ``bench`` and ``sweep`` (roverslam/bench/settings.py: resolve_setting)
 OBSERVATIONS_OPT = typer.Option(
     "extracted", "--observations", help="extracted (from the scans) | ideal (the paper's sensor)"
 )

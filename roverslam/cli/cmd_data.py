@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import (
+from roverslam.cli.app import (
     ASSOCIATION_OPT,
     JSON_OPT,
     KEEP_DATA_OPT,
@@ -179,7 +179,7 @@ def sweep_cmd(
 def _print_sweep(summary: dict, out: Path, n_runs: int) -> None:
     """The ranking table over the runs (the full one is summary.csv), the Monte Carlo
     consistency table, the paper-setting table beside, and where it all went."""
-    from roverslam.console import consistency_table, sweep_table, wrote_line
+    from roverslam.cli.console import consistency_table, sweep_table, wrote_line
 
     typer.echo(f"{summary['setting']}: {n_runs} runs ({summary['skipped']} already done)")
     typer.echo(sweep_table(summary["table"]))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import (
+from roverslam.cli.app import (
     ASSOCIATION_OPT,
     JSON_OPT,
     KEEP_DATA_OPT,

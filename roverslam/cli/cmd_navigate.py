@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json
+from roverslam.cli.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json
 
 # what ``navigate`` writes into its --out folder: the only entries --force removes
 RESULT_ENTRIES = ("metrics.json", "cycles.csv", "navigate.png")

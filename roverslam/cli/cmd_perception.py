@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, app, emit_json, ensure_out
+from roverslam.cli.app import JSON_OPT, OUT_OPT, app, emit_json, ensure_out
 from roverslam.scan_pipeline import check_at, evaluate_landmarks, render_scan, straight_line_end_s
 
 SOURCE_ARG = typer.Argument(
@@ -81,7 +81,7 @@ def landmarks(
     if json_:
         emit_json(summary)
         return
-    from roverslam.console import landmarks_line, wrote_line
+    from roverslam.cli.console import landmarks_line, wrote_line
 
     f = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
     typer.echo(landmarks_line(summary))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json
+from roverslam.cli.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json
 
 config_app = typer.Typer(help="Show or validate scenario configurations.", no_args_is_help=True)
 app.add_typer(config_app, name="config")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, SCENARIO_ARG, app, emit_json, ensure_out
+from roverslam.cli.app import JSON_OPT, SCENARIO_ARG, app, emit_json, ensure_out
 
 DEMO_OUT = typer.Option(Path("runs/demo"), "--out", "-o", help="Folder for everything.")
 
@@ -40,7 +40,7 @@ def demo(
     if json_:
         emit_json(summary)
         return
-    from roverslam.console import bench_table
+    from roverslam.cli.console import bench_table
 
     for key in ("metrics", "metrics_paper"):  # the ranking metrics first, within 100 columns
         typer.echo(bench_table(summary[key]))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from roverslam.app import JSON_OPT, app, emit_json
+from roverslam.cli.app import JSON_OPT, app, emit_json
 from roverslam.view import DEFAULT_MAX_POINTS
 
 PATH_ARG = typer.Argument(

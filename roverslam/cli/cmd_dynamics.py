@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from roverslam.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json, ensure_out, to_json
+from roverslam.cli.app import JSON_OPT, OUT_OPT, SCENARIO_ARG, app, emit_json, ensure_out, to_json
 
 SOILS = "cloddy, mixed or drift (or a soil of the scenario)"
 SCENARIO_OPT = typer.Option(None, "--scenario", help="Scenario YAML (default: the paper's).")

@@ -8,7 +8,7 @@ from typing import Any
 import typer
 from typer.core import TyperCommand, TyperOption
 
-from roverslam.app import (
+from roverslam.cli.app import (
     ASSOCIATION_OPT,
     JSON_OPT,
     OBSERVATIONS_OPT,
@@ -183,7 +183,7 @@ def _report(metrics: dict, out: Path, verdicts: list[str], failures: list[str], 
     """The table that ranks (or the JSON) and where the results went on stdout; the skipped
     variants, then one verdict line per gate on stderr (a baseline: the figures that moved
     beyond the tolerance and a closing line), a failed variant last; exit 1 on a failure."""
-    from roverslam.console import bench_table, wrote_line
+    from roverslam.cli.console import bench_table, wrote_line
 
     if json_:
         emit_json(metrics | {"gates_failed": failures})
@@ -205,10 +205,10 @@ def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = 
     of the file's graph (roverslam/realdata/); metrics.json, metrics.md, poses (TUM, the pose
     index as the time stamp) and the map figure."""
     from roverslam import realdata as R
-    from roverslam.app import to_json
     from roverslam.bench import write_poses as _write_poses
     from roverslam.datasets import open as open_dataset
     from roverslam.datasets.io import atomic_write_bytes
+    from roverslam.jsonio import to_json
 
     ds = open_dataset(name)
     report = R.benchmark(ds, R.VARIANTS if variants is None else variants)
@@ -234,7 +234,7 @@ def _bench_real(name: str, out: Path, json_: bool, variants: list[str] | None = 
     if json_:
         emit_json(metrics)
     else:
-        from roverslam.console import wrote_line
+        from roverslam.cli.console import wrote_line
 
         typer.echo(R.format_table(report))
         names = ["metrics.json", "metrics.md", "report.html", "poses/", "map.png"]

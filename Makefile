@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= runs/demo
 
-.PHONY: setup demo test fuzz bench lint lock
+.PHONY: setup demo test fuzz bench docs lint lock
 
 setup:
 	@bash scripts/bootstrap.sh
@@ -29,6 +29,9 @@ fuzz: setup  # every reader on 2,000 random, truncated and mutated files (CI run
 
 bench: setup
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/run.py
+
+docs: setup  # the docs' quoted figures and tables, regenerated from benchmarks/results/*.json
+	$(BIN)/python benchmarks/docs.py
 
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

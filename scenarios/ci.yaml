@@ -2,7 +2,7 @@
 # generate and bench in under a minute, so a test can gate its metrics.json against the
 # committed baseline (scenarios/ci_baseline.json; tests/roverslam/test_ci_gate.py).
 #   roverslam generate scenarios/ci.yaml --out runs/ci
-#   roverslam bench runs/ci --variants dr,ekf,ekf-all-fej,isam2 --no-figures --out runs/ci-bench \
+#   roverslam bench runs/ci --variants dr,ekf,ekf-all-fej,isam2,lm --no-figures --out runs/ci-bench \
 #       --baseline scenarios/ci_baseline.json --tolerance 5%
 name: ci
 site:

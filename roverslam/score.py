@@ -120,15 +120,7 @@ def score_trajectories(
     unknown frame) and DatasetError for bad files (naming the file and line or message) or a
     trajectory with fewer than two stamps matching the dataset's frames."""
     maps = dict(maps or {})
-    if frame not in FRAMES:
-        raise ConfigError(f"--frame: {frame!r} is not one of {', '.join(FRAMES)}")
-    if not (np.isfinite(t_max_diff_s) and t_max_diff_s > 0):
-        raise ConfigError(f"--t-max-diff: {t_max_diff_s!r} must be a positive number of seconds")
-    if not trajectories:
-        raise ConfigError("--traj: no trajectory given")
-    extra = sorted(set(maps) - set(trajectories))
-    if extra:
-        raise ConfigError(f"--map: {', '.join(extra)} names no --traj")
+    _check_options(trajectories, maps, t_max_diff_s, frame)
     gt = dataset.groundtruth
     if gt is None or len(gt) == 0:
         raise DatasetError("the dataset has no ground truth (dataset.groundtruth) to score against")
@@ -139,58 +131,118 @@ def score_trajectories(
     matched: dict[str, np.ndarray] = {}
     variants: dict[str, Any] = {}
     for name, src in trajectories.items():
-        traj = read_trajectory(Path(src.path), src.format, src.topic, gt.times)
-        i_traj, i_truth = match_times(traj.times, gt.times, t_max_diff_s)
-        if len(i_traj) < 2:
-            raise DatasetError(
-                f"{traj.path}: {len(i_traj)} of its stamps ({traj.times[0]:.6g} to "
-                f"{traj.times[-1]:.6g} s) within {t_max_diff_s:g} s of the dataset's "
-                f"{len(gt)} frames ({gt.times[0]:.6g} to {gt.times[-1]:.6g} s): "
-                "no overlap in time to score"
-            )
-        q, P = planar_base(traj, frame, dataset.T_base_lidar)
-        est = Estimate(
-            name=name,
-            times=traj.times[i_traj],
-            poses=q[i_traj],
-            covariances=None if P is None else P[i_traj],
-            online_covariances=None if P is None else P[i_traj],
-            n_steps=len(i_traj),
+        est, i_truth, variants[name] = _score_one(
+            name, src, maps.get(name), dataset, truth, rocks_xy, t_max_diff_s, frame
         )
-        source: dict[str, Any] = {"path": str(traj.path), "format": traj.format}
-        if traj.topic is not None:
-            source["topic"] = traj.topic
-        source["times"] = traj.times_source
-        if name in maps:
-            lm = read_landmark_map(Path(maps[name]))
-            est.landmark_xy = lm.xy
-            est.landmark_cov = lm.covariances if lm.covariances is not None else np.zeros((0, 2, 2))
-            source["map"] = str(lm.path)
-        unmatched = np.setdiff1d(np.arange(len(gt)), i_truth)
-        entry = score(est, truth[i_truth], rocks_xy)
-        entry["runtime_s"] = entry["runtime_per_step_ms"] = None  # the other system's, unknown
-        variants[name] = {
-            "source": source,
-            "frame": frame,
-            "t_max_diff_s": float(t_max_diff_s),
-            "matched": int(len(i_traj)),
-            "trajectory_poses": int(len(traj.times)),
-            "unmatched_truth_frames": int(len(unmatched)),
-            "unmatched_truth_indices": unmatched.tolist(),
-            "covariance": P is not None,
-        } | entry
-        if len(unmatched):
-            log.warning("%s: %d truth frames unmatched", name, len(unmatched))
         estimates[name], matched[name] = est, i_truth
-    gt_n = len(gt)
-    metrics: dict[str, Any] = {
+    metrics = clean_json(_metrics_doc(dataset, len(gt), len(rocks), variants, t_max_diff_s, frame))
+    if out is not None:
+        _write_outputs(Path(out), metrics, estimates, matched, truth, figures)
+    return metrics
+
+
+def _check_options(
+    trajectories: dict[str, TrajectorySource],
+    maps: dict[str, Path],
+    t_max_diff_s: float,
+    frame: str,
+) -> None:
+    """Raise ConfigError naming the option that ``score_trajectories`` cannot take."""
+    if frame not in FRAMES:
+        raise ConfigError(f"--frame: {frame!r} is not one of {', '.join(FRAMES)}")
+    if not (np.isfinite(t_max_diff_s) and t_max_diff_s > 0):
+        raise ConfigError(f"--t-max-diff: {t_max_diff_s!r} must be a positive number of seconds")
+    if not trajectories:
+        raise ConfigError("--traj: no trajectory given")
+    extra = sorted(set(maps) - set(trajectories))
+    if extra:
+        raise ConfigError(f"--map: {', '.join(extra)} names no --traj")
+
+
+def _read_matched(
+    name: str, src: TrajectorySource, dataset: Dataset, t_max_diff_s: float, frame: str
+) -> tuple[TrajectoryFile, Estimate, np.ndarray, bool]:
+    """The trajectory file, its estimate at the matched stamps, the matched truth indices and
+    whether it carries covariances; DatasetError when fewer than two stamps match."""
+    gt = dataset.groundtruth
+    traj = read_trajectory(Path(src.path), src.format, src.topic, gt.times)
+    i_traj, i_truth = match_times(traj.times, gt.times, t_max_diff_s)
+    if len(i_traj) < 2:
+        raise DatasetError(
+            f"{traj.path}: {len(i_traj)} of its stamps ({traj.times[0]:.6g} to "
+            f"{traj.times[-1]:.6g} s) within {t_max_diff_s:g} s of the dataset's "
+            f"{len(gt)} frames ({gt.times[0]:.6g} to {gt.times[-1]:.6g} s): "
+            "no overlap in time to score"
+        )
+    q, P = planar_base(traj, frame, dataset.T_base_lidar)
+    est = Estimate(
+        name=name,
+        times=traj.times[i_traj],
+        poses=q[i_traj],
+        covariances=None if P is None else P[i_traj],
+        online_covariances=None if P is None else P[i_traj],
+        n_steps=len(i_traj),
+    )
+    return traj, est, i_truth, P is not None
+
+
+def _score_one(
+    name: str,
+    src: TrajectorySource,
+    map_path: Path | None,
+    dataset: Dataset,
+    truth: np.ndarray,
+    rocks_xy: np.ndarray,
+    t_max_diff_s: float,
+    frame: str,
+) -> tuple[Estimate, np.ndarray, dict[str, Any]]:
+    """One trajectory (and its map, if any) read, matched and scored: its estimate, the
+    matched truth indices and its metrics.json entry."""
+    traj, est, i_truth, has_cov = _read_matched(name, src, dataset, t_max_diff_s, frame)
+    source: dict[str, Any] = {"path": str(traj.path), "format": traj.format}
+    if traj.topic is not None:
+        source["topic"] = traj.topic
+    source["times"] = traj.times_source
+    if map_path is not None:
+        lm = read_landmark_map(Path(map_path))
+        est.landmark_xy = lm.xy
+        est.landmark_cov = lm.covariances if lm.covariances is not None else np.zeros((0, 2, 2))
+        source["map"] = str(lm.path)
+    unmatched = np.setdiff1d(np.arange(len(dataset.groundtruth)), i_truth)
+    entry = score(est, truth[i_truth], rocks_xy)
+    entry["runtime_s"] = entry["runtime_per_step_ms"] = None  # the other system's, unknown
+    variant = {
+        "source": source,
+        "frame": frame,
+        "t_max_diff_s": float(t_max_diff_s),
+        "matched": int(len(i_truth)),
+        "trajectory_poses": int(len(traj.times)),
+        "unmatched_truth_frames": int(len(unmatched)),
+        "unmatched_truth_indices": unmatched.tolist(),
+        "covariance": has_cov,
+    } | entry
+    if len(unmatched):
+        log.warning("%s: %d truth frames unmatched", name, len(unmatched))
+    return est, i_truth, variant
+
+
+def _metrics_doc(
+    dataset: Dataset,
+    gt_n: int,
+    n_rocks: int,
+    variants: dict[str, Any],
+    t_max_diff_s: float,
+    frame: str,
+) -> dict[str, Any]:
+    """metrics.json (before ``clean_json``) around the scored ``variants``."""
+    return {
         "command": COMMAND,
         "dataset": {
             "frames": len(dataset),
             "truth_frames": gt_n,
             "scenario": dataset.scenario.name if dataset.scenario else None,
             "has_truth": True,
-            "n_rocks": len(rocks),
+            "n_rocks": n_rocks,
         },
         "options": {
             "setting": f"trajectories scored by roverslam score ({frame} frame, "
@@ -201,10 +253,6 @@ def score_trajectories(
         "variants": variants,
         "skipped": {},
     }
-    metrics = clean_json(metrics)
-    if out is not None:
-        _write_outputs(Path(out), metrics, estimates, matched, truth, figures)
-    return metrics
 
 
 # --- the output folder -----------------------------------------------------------------------

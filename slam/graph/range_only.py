@@ -57,20 +57,9 @@ def run_range_only(
     """
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    odo_model = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(odometry_sigmas, dtype=float))
-    gauss = gtsam.noiseModel.Isotropic.Sigma(1, range_sigma_m)
-    range_model = gtsam.noiseModel.Robust.Create(
-        gtsam.noiseModel.mEstimator.Tukey.Create(range_tukey), gauss
-    )
+    odo_model, range_model = _noise_models(odometry_sigmas, range_sigma_m, range_tukey)
     ids = sorted({int(b) for b in beacon_ids})
-    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-    prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 1e-3, 1e-4]))
-    graph.add(gtsam.PriorFactorPose2(X(0), _pose(start), prior))
-    values.insert(X(0), _pose(start))
-    for b in ids:
-        values.insert(L(b), gtsam.Point2(*rng.normal(0.0, 1.0, 2)))
-    full = gtsam.NonlinearFactorGraph()
-    full.push_back(graph)
+    graph, values, full = _initial_graph(start, ids, rng)
     N = len(odometry)
     try:
         loop = _RangeLoop(
@@ -101,6 +90,37 @@ def run_range_only(
         n_steps=N + 1,
         notes={"beacons": ids, "range_sigma_m": range_sigma_m},
     )
+
+
+def _noise_models(
+    odometry_sigmas: Array, range_sigma_m: float, range_tukey: float
+) -> tuple[gtsam.noiseModel.Base, gtsam.noiseModel.Base]:
+    """The odometry model (diagonal, ``odometry_sigmas``) and the range model (isotropic
+    ``range_sigma_m`` [m] under a Tukey loss at ``range_tukey`` sigma), as
+    ``RangeISAMExample_plaza2.cpp``."""
+    odo_model = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(odometry_sigmas, dtype=float))
+    gauss = gtsam.noiseModel.Isotropic.Sigma(1, range_sigma_m)
+    range_model = gtsam.noiseModel.Robust.Create(
+        gtsam.noiseModel.mEstimator.Tukey.Create(range_tukey), gauss
+    )
+    return odo_model, range_model
+
+
+def _initial_graph(
+    start: Array, ids: list[int], rng: np.random.Generator
+) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values, gtsam.NonlinearFactorGraph]:
+    """The graph with its tight prior on X(0) at ``start``, the values (X(0) and each beacon
+    L(id) at an N(0, 1 m) draw from ``rng``, in ``ids`` order) and a copy of the graph that
+    collects every factor (for the final LM)."""
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 1e-3, 1e-4]))
+    graph.add(gtsam.PriorFactorPose2(X(0), _pose(start), prior))
+    values.insert(X(0), _pose(start))
+    for b in ids:
+        values.insert(L(b), gtsam.Point2(*rng.normal(0.0, 1.0, 2)))
+    full = gtsam.NonlinearFactorGraph()
+    full.push_back(graph)
+    return graph, values, full
 
 
 def _grid_start(

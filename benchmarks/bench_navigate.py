@@ -65,7 +65,8 @@ KEEP = (
 
 def _run(args: list[str]) -> tuple[dict, float]:
     """Run ``roverslam ARGS --json``; its printed figures and its wall time [s]."""
-    cmd = [sys.executable, "-m", "roverslam.cli", *args, "--json"]
+    # the console script's entry point (roverslam.cli:main), in this interpreter
+    cmd = [sys.executable, "-c", "from roverslam.cli import main; main()", *args, "--json"]
     print("  $ roverslam " + " ".join(args + ["--json"]), flush=True)
     t0 = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)

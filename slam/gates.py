@@ -2,9 +2,9 @@
 
 An assertion is ``OPERAND OP OPERAND`` with OP one of < <= > >= == != and each operand a number
 or ``VARIANT.METRIC`` (e.g. ``ekf.final_error_m < 0.5``, ``isam2.ate_rmse_m <= ekf.ate_rmse_m``).
-A baseline gate fails a variant's error metric that grew by more than the tolerance over the
-baseline's (lower is better; NEES/NIS, which are two-sided, and run times, which are machine
-noise, are not compared). Malformed gates raise ConfigError (the CLI's exit 2); each failed gate
+A baseline gate fails a variant's error metric (``metric_names.BASELINE_METRICS``) that grew
+by more than the tolerance over the baseline's (lower is better; NEES/NIS, which are two-sided,
+and run times, which are machine noise, are not compared). Malformed gates raise ConfigError (the CLI's exit 2); each failed gate
 yields one message naming the gate and its figures (the CLI's exit 1).
 
 A baseline is read strictly (``read_metrics``): a regular UTF-8 file of at most
@@ -27,6 +27,8 @@ from pathlib import Path
 from roverslam.datasets import validate
 from roverslam.datasets.errors import ConfigError, DatasetError
 
+from .metric_names import BASELINE_METRICS
+
 OPS = {
     "<=": operator.le,
     ">=": operator.ge,
@@ -37,17 +39,6 @@ OPS = {
 }
 _OPERAND = r"\s*([A-Za-z_][\w-]*\.[A-Za-z_]\w*|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*"
 _GATE = re.compile(rf"^{_OPERAND}(<=|>=|==|!=|<|>){_OPERAND}$")
-BASELINE_METRICS = (
-    "final_error_m",
-    "final_error_origin_m",
-    "ate_rmse_m",
-    "ate_origin_rmse_m",
-    "ate_se2_rmse_m",
-    "rpe_10m",
-    "rpe_100m",
-    "map_rmse_m",
-    "map_origin_rmse_m",
-)
 
 
 def parse_assertion(text: str) -> tuple[str, str, str]:

@@ -17,6 +17,7 @@ from roverslam.datasets.geometry import se3_from_planar
 from roverslam.datasets.io import atomic_write_bytes
 from roverslam.slam import metrics as M
 from roverslam.slam.estimate import Estimate
+from roverslam.slam.metric_names import MARKDOWN_COLUMNS
 from roverslam.variants import variant_family
 
 
@@ -57,22 +58,7 @@ def write_poses(est: Estimate, out: Path) -> dict[str, str]:
 
 def markdown_table(metrics: dict) -> str:
     """The variants as a Markdown table, headed by the run's setting."""
-    cols = [
-        "final_error_m",
-        "final_error_origin_m",
-        "ate_rmse_m",
-        "ate_origin_rmse_m",
-        "ate_se2_rmse_m",
-        "rpe_10m",
-        "rpe_100m",
-        "map_rmse_m",
-        "map_spurious",
-        "association_precision",
-        "association_recall",
-        "nees_mean",
-        "nis_mean",
-        "runtime_s",
-    ]
+    cols = MARKDOWN_COLUMNS
     setting = metrics.get("options", {}).get("setting")
     lines = [f"Setting: {setting}.\n"] if setting else []
     lines += ["| variant | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]

@@ -17,20 +17,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from roverslam.slam.metric_names import CONSOLE_COLUMNS, label
+
 WIDTH = 100  # characters a printed table fits
 # (metrics.json key, header), in the order they are shown while they fit
-COLUMNS: tuple[tuple[str, str], ...] = (
-    ("ate_se2_rmse_m", "ate-se2"),
-    ("ate_origin_rmse_m", "ate-orig"),
-    ("rpe_10m", "rpe-10m"),
-    ("rpe_100m", "rpe-100m"),
-    ("final_error_origin_m", "final-orig"),
-    ("map_rmse_m", "map"),
-    ("nees_mean", "nees"),
-    ("runtime_s", "time-s"),
-    ("association_precision", "assoc-P"),
-    ("association_recall", "assoc-R"),
-)
+COLUMNS: tuple[tuple[str, str], ...] = tuple((k, label(k)) for k in CONSOLE_COLUMNS)
 LEGEND = (
     "[m] except nees, time-s, assoc: ate-se2 / ate-orig: position RMSE after SE(2) / origin "
     "alignment; rpe-10m / rpe-100m: drift per 10 m / 100 m travelled; final-orig: final "

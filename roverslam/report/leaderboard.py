@@ -6,18 +6,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from .values import _cell, _e, _finite, _num, _Page, _scalar, _sort_value, _wrap
+from roverslam.slam.metric_names import DRIFT, RANKING
 
-# the ranking metric first, then what follows it in the leaderboard (aliases: roverslam score's
-# names for the same figures)
-RANKING = (
-    "ate_se2_rmse_m",
-    "ate_se2_m",
-    "final_error_origin_m",
-    "ate_origin_rmse_m",
-    "ate_origin_m",
-)
-DRIFT = ("drift_t_pct", "drift_r_deg_per_m")
+from .values import _cell, _e, _finite, _num, _Page, _scalar, _sort_value, _wrap
 
 
 def column_order(keys: list[str]) -> list[str]:

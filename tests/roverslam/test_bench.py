@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from roverslam.slam.metric_names import BENCH_METRICS, MARKDOWN_COLUMNS, NOT_METRICS
 from typer.testing import CliRunner
 
 from roverslam.bench import run_bench
@@ -14,18 +15,6 @@ from roverslam.cli import app
 from roverslam.synthetic import synthetic_dataset
 
 runner = CliRunner()
-SCHEMA = (
-    "final_error_m",
-    "final_error_origin_m",
-    "ate_rmse_m",
-    "ate_origin_rmse_m",
-    "ate_se2_rmse_m",
-    "rpe_10m",
-    "map_rmse_m",
-    "nees_mean",
-    "nis_mean",
-    "runtime_s",
-)
 BASE = ["bench", "--synthetic", "--epochs", "40", "--variants", "dr,ekf,lm,kiss-icp"]
 
 
@@ -50,8 +39,10 @@ def test_bench_writes_metrics_table_poses_and_figures(run_dir: Path) -> None:
         assert m["variants"][name]["observations"] == "extracted"
         assert m["variants"][name]["association_precision"] >= 0.99
         assert m["variants"][name]["map_spurious"] == 0
+    no_assoc = {"association_precision", "association_recall", "map_spurious"}  # dr: no map
     for name in ("dr", "ekf-jcbb", "lm-jcbb"):
-        assert set(SCHEMA) <= set(m["variants"][name])
+        skip = no_assoc if name == "dr" else set()
+        assert set(MARKDOWN_COLUMNS) - skip <= set(m["variants"][name])
         for fmt, cols in (("tum", 8), ("kitti", 12)):
             rows = np.loadtxt(run_dir / "poses" / f"{name}_{fmt}.txt", ndmin=2)
             assert rows.shape == (41, cols)
@@ -66,6 +57,46 @@ def test_bench_writes_metrics_table_poses_and_figures(run_dir: Path) -> None:
         "fig7b_sqrt_det_P.png",
     ):
         assert (run_dir / fig).stat().st_size > 10_000
+
+
+def test_bench_writes_exactly_the_registry_metrics(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every figure bench writes for a variant is in the metric registry, and every registry
+    metric said to be bench's is written by some variant (dr, the EKF with its slip state, a
+    graph), so a metric added on one side only fails here. The synthetic dataset has no
+    simulator slip; the truth stream gets one, as a generated dataset carries it."""
+    import roverslam.bench.run as bench_run
+
+    def with_slip(dataset, observations):
+        ids, slip = truth_stream(dataset, observations)
+        return ids, np.full(len(slip), 0.02)
+
+    truth_stream = bench_run.truth_stream
+    monkeypatch.setattr(bench_run, "truth_stream", with_slip)
+    ds = synthetic_dataset(seed=1, n_epochs=25)
+    m = run_bench(ds, ["dr", "ekf", "ekf-slip", "lm"], None, figures=False)
+    assert not m.get("failed") and len(m["variants"]) == 4
+    written: set[str] = set()
+    for name, figures in m["variants"].items():
+        unknown = set(figures) - set(BENCH_METRICS) - set(NOT_METRICS)
+        assert not unknown, f"{name} writes metrics the registry lacks: {sorted(unknown)}"
+        written |= set(figures) - set(NOT_METRICS)
+    assert written == set(BENCH_METRICS), sorted(set(BENCH_METRICS) ^ written)
+
+
+def test_the_tables_and_gates_read_the_registry() -> None:
+    from roverslam.slam import gates, metric_names
+
+    from roverslam.bench.output import markdown_table
+    from roverslam.cli import console
+    from roverslam.report import DRIFT, RANKING
+
+    head = markdown_table({"variants": {}}).splitlines()[0]
+    assert head == "| variant | " + " | ".join(MARKDOWN_COLUMNS) + " |"
+    assert console.COLUMNS == tuple(
+        (k, metric_names.label(k)) for k in metric_names.CONSOLE_COLUMNS
+    )
+    assert gates.BASELINE_METRICS == metric_names.BASELINE_METRICS
+    assert (RANKING, DRIFT) == (metric_names.RANKING, metric_names.DRIFT)
 
 
 def test_a_failed_gate_exits_1_naming_it_and_its_figures(tmp_path: Path) -> None:

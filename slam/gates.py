@@ -4,8 +4,9 @@ An assertion is ``OPERAND OP OPERAND`` with OP one of < <= > >= == != and each o
 or ``VARIANT.METRIC`` (e.g. ``ekf.final_error_m < 0.5``, ``isam2.ate_rmse_m <= ekf.ate_rmse_m``).
 A baseline gate fails a variant's error metric (``metric_names.BASELINE_METRICS``) that grew
 by more than the tolerance over the baseline's (lower is better; NEES/NIS, which are two-sided,
-and run times, which are machine noise, are not compared). Malformed gates raise ConfigError (the CLI's exit 2); each failed gate
-yields one message naming the gate and its figures (the CLI's exit 1).
+and run times, which are machine noise, are not compared). Malformed gates raise ConfigError
+(the CLI's exit 2); each failed gate yields one message naming the gate and its figures (the
+CLI's exit 1).
 
 A baseline is read strictly (``read_metrics``): a regular UTF-8 file of at most
 ``MAX_JSON_BYTES`` holding a JSON object whose ``variants`` maps at least one name to an object

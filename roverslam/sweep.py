@@ -17,9 +17,7 @@ import io
 import json
 import logging
 import math
-import multiprocessing
-from collections.abc import Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +26,7 @@ import numpy as np
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError, DatasetError
 from roverslam.datasets.io import atomic_write_bytes
+from roverslam.executor import make_executor  # the sweep's executor, also imported from here
 
 log = logging.getLogger(__name__)
 STATS = ("mean", "median", "std", "min", "max", "n")
@@ -85,9 +84,6 @@ def run_one(
     the ``--plugin module:attr`` references, loaded in this process (a pool's or Dask's
     worker) before the variants are looked up; entry-point plug-ins load by themselves."""
     from roverslam.bench import PAPER_SETTING, run_bench
-    from roverslam.datasets.format import has_point_files, read_manifest, started_with_point_files
-    from roverslam.datasets.loaders import open as open_dataset
-    from roverslam.generate import generate
     from roverslam.perception.evaluation import dataset_coverage
     from roverslam.variants import load_plugins, spec
 
@@ -100,18 +96,7 @@ def run_one(
         return _result(index, seed, done, paper, coverage, skipped=True)
     data = rd / "dataset"
     scans = any("scans" in spec(n).needs for n in variants)
-    try:
-        manifest = read_manifest(data)
-    except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
-        manifest = None
-    if manifest is None or (scans and not has_point_files(manifest)):
-        point_files = scans or keep_data or started_with_point_files(data)
-        # a complete dataset lacking the scans a variant needs is made again
-        generate(
-            scenario, data, seed=seed, workers=1, point_files=point_files, force=bool(manifest)
-        )
-    ds = open_dataset(data, verify="sizes", scans=scans)
-    light = open_dataset(data, verify="sizes", scans=False) if scans else ds  # observations only
+    ds, light = _open_generated(scenario, data, seed, scans, keep_data)
     if done is None:
         done = run_bench(ds, variants, rd, seed=seed, **({"figures": False} | bench_options))
         write_error_series(rd, done)
@@ -127,14 +112,42 @@ def run_one(
             figures=False,
             **PAPER_SETTING,
         )
-    if not keep_data:  # the files generate wrote, nothing else (a foreign file stays, named)
-        from roverslam.datasets.format import DATASET_ENTRIES
-        from roverslam.datasets.io import clear_output
-
-        left = clear_output(data, DATASET_ENTRIES)
-        if left:
-            log.warning("%s: kept, it holds files roverslam did not write: %s", data, left)
+    if not keep_data:
+        _clear_dataset(data)
     return _result(index, seed, done, paper, coverage, skipped=False)
+
+
+def _open_generated(scenario: Scenario, data: Path, seed: int, scans: bool, keep_data: bool):
+    """The run's dataset at ``data`` (generated, or resumed from what a killed run left) and
+    its observations-only view (the same object without ``scans``)."""
+    from roverslam.datasets.format import has_point_files, read_manifest, started_with_point_files
+    from roverslam.datasets.loaders import open as open_dataset
+    from roverslam.generate import generate
+
+    try:
+        manifest = read_manifest(data)
+    except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
+        manifest = None
+    if manifest is None or (scans and not has_point_files(manifest)):
+        point_files = scans or keep_data or started_with_point_files(data)
+        # a complete dataset lacking the scans a variant needs is made again
+        generate(
+            scenario, data, seed=seed, workers=1, point_files=point_files, force=bool(manifest)
+        )
+    ds = open_dataset(data, verify="sizes", scans=scans)
+    light = open_dataset(data, verify="sizes", scans=False) if scans else ds  # observations only
+    return ds, light
+
+
+def _clear_dataset(data: Path) -> None:
+    """The files generate wrote at ``data``, removed; nothing else (a foreign file stays,
+    named in a warning)."""
+    from roverslam.datasets.format import DATASET_ENTRIES
+    from roverslam.datasets.io import clear_output
+
+    left = clear_output(data, DATASET_ENTRIES)
+    if left:
+        log.warning("%s: kept, it holds files roverslam did not write: %s", data, left)
 
 
 def _write_json(path: Path, obj: Any) -> None:
@@ -161,70 +174,6 @@ def _result(index, seed, metrics, paper, coverage, skipped: bool) -> dict[str, A
         "coverage": coverage,
         "skipped": skipped,
     }
-
-
-@contextlib.contextmanager
-def make_executor(
-    workers: int = 1,
-    scheduler: str | None = None,
-    local_cluster: int | None = None,
-    processes: bool = True,
-) -> Iterator[Executor]:
-    """A process pool, or Dask's executor on ``scheduler`` (``[tcp://]HOST:PORT``, also
-    ``tls://``, ``ws://``, ``wss://``, ``ucx://``; ``inproc://`` for one in this process) or
-    on a ``LocalCluster`` of ``local_cluster`` single-threaded workers. ConfigError on a
-    malformed address or a scheduler that does not answer within 5 s. ``workers`` (and
-    ``local_cluster``) above the CPUs this process may use are capped there, with a warning."""
-    import os
-    import re
-
-    connect_timeout_s = 5
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
-    if workers > cpus:
-        log.warning("--workers %d: more than the %d CPUs here; capped at %d", workers, cpus, cpus)
-        workers = cpus
-    if local_cluster is not None and local_cluster > cpus:
-        log.warning("--local-cluster %d: more than the %d CPUs here; capped", local_cluster, cpus)
-        local_cluster = cpus
-    if scheduler is not None:
-        address = r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[\w.-]+):(\d{1,5})"
-        m = re.fullmatch(address, scheduler)
-        inproc = re.fullmatch(r"inproc://\S+", scheduler)  # a scheduler in this process
-        if not inproc and (m is None or not 1 <= int(m.group(3)) <= 65535):
-            raise ConfigError(
-                f"--scheduler {scheduler[:80]!r}: expected a Dask scheduler address "
-                "[tcp://]HOST:PORT (e.g. tcp://127.0.0.1:8786)"
-            )
-    if scheduler is not None or local_cluster is not None:
-        from distributed import Client, LocalCluster
-
-        with contextlib.ExitStack() as stack:
-            if scheduler is not None:
-                try:
-                    client = stack.enter_context(Client(scheduler, timeout=connect_timeout_s))
-                except (OSError, TimeoutError) as err:
-                    raise ConfigError(
-                        f"--scheduler {scheduler}: no Dask scheduler answered within "
-                        f"{connect_timeout_s} s ({type(err).__name__}: {str(err)[:120]})"
-                    ) from None
-            else:
-                cluster = stack.enter_context(
-                    LocalCluster(
-                        n_workers=local_cluster,
-                        threads_per_worker=1,
-                        processes=processes,
-                        dashboard_address=None,
-                    )
-                )
-                client = stack.enter_context(Client(cluster))
-            yield client.get_executor()
-        return
-    ctx = multiprocessing.get_context("spawn")  # Open3D/TBB threads do not survive fork
-    with ProcessPoolExecutor(max(1, workers), mp_context=ctx) as pool:
-        yield pool
 
 
 def _finished(out: Path, runs: range, seeds: list[int], paper_variants: list[str] | None):
@@ -282,8 +231,6 @@ def sweep(
     these in the paper's setting (ideal observations, oracle association) on the same data,
     summarised apart (``table_paper``). ``plugins``: ``--plugin module:attr`` references,
     loaded here and in every worker."""
-    from tqdm import tqdm
-
     from roverslam.variants import load_plugins, parse_variants
 
     plugins = tuple(plugins)
@@ -301,22 +248,39 @@ def sweep(
     if paper_variants:
         paper_variants = parse_variants(paper_variants, "oracle")
     results, todo = _finished(out, runs, seeds, paper_variants)
-    bar = tqdm(
-        total=len(seeds), initial=len(results), desc="sweep", unit="run", disable=not progress
-    )
+    args = (variants, out, opts, keep_data, paper_variants, plugins)
+    results += _run_todo(scenario, todo, args, executor, len(seeds), len(results), progress)
+    results.sort(key=lambda r: r["index"])
+    summary = _summary(results, root, runs, variants, plugins, paper_variants)
+    (out / "summary.csv").write_text(table_csv(summary["table"]))
+    _plots_and_consistency(out, results, summary)
+    _write_json(out / "summary.json", summary)
+    return summary
+
+
+def _run_todo(scenario, todo, args, executor, total, done, progress) -> list[dict[str, Any]]:
+    """``run_one`` of each (index, seed) in ``todo`` with ``args``, on ``executor`` (or a
+    one-process pool), in the order they finish; a progress bar over ``total`` runs, ``done``
+    of them already finished."""
+    from tqdm import tqdm
+
+    results: list[dict[str, Any]] = []
+    bar = tqdm(total=total, initial=done, desc="sweep", unit="run", disable=not progress)
     try:
         if todo:
             with contextlib.ExitStack() as stack:
                 ex = executor or stack.enter_context(make_executor(1))
-                args = (variants, out, opts, keep_data, paper_variants, plugins)
                 futs = [ex.submit(run_one, scenario, i, s, *args) for i, s in todo]
                 for fut in as_completed(futs):
                     results.append(fut.result())
                     bar.update(1)
     finally:
         bar.close()
-    results.sort(key=lambda r: r["index"])
-    table = summarise([r["metrics"] for r in results])
+    return results
+
+
+def _summary(results, root, runs, variants, plugins, paper_variants) -> dict[str, Any]:
+    """summary.json's content over the runs' ``results`` (sorted by index)."""
     summary = {
         "root_seed": root,
         "runs": [runs.start, runs.stop],
@@ -325,15 +289,12 @@ def sweep(
         "seeds": {f"seed-{r['index']:04d}": r["seed"] for r in results},
         "skipped": sum(r["skipped"] for r in results),
         "setting": results[0]["metrics"]["options"].get("setting") if results else None,
-        "table": table,
+        "table": summarise([r["metrics"] for r in results]),
         "coverage": summarise_coverage([r["coverage"] for r in results]),
     }
     if paper_variants:
         summary["paper_variants"] = paper_variants
         summary["table_paper"] = summarise([r["paper"] for r in results])
-    (out / "summary.csv").write_text(table_csv(table))
-    _plots_and_consistency(out, results, summary)
-    _write_json(out / "summary.json", summary)
     return summary
 
 

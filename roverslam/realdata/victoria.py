@@ -223,27 +223,35 @@ def run_variant(
         )
         return run_ekf(epochs, q0, P0, noise, opts, name=name, ids=ids)
     if s.family == "graph":
-        from roverslam.slam.graph import GraphOptions, run_graph
+        from roverslam.slam.graph import run_graph
 
-        o = GraphOptions(
-            s.options.solver,
-            association=assoc,  # type: ignore[arg-type]
-            gating=gating,
-            # LM from dead reckoning (over 100 m off on Victoria Park) converges to a local
-            # minimum; started from iSAM2's solution of the same graph it reaches the optimum
-            lm_init=s.options.lm_init,
-            update_every=ISAM2_UPDATE_EVERY,
-            relinearize_skip=ISAM2_RELINEARIZE_SKIP,
-            online_marginals=False,
-            # the reference strategies' iSAM2: full relinearisation check, GTSAM's wildfire
-            partial_relinearization=False,
-            wildfire=0.001,
-            gate_reorder=False,
-        )
+        o = _graph_options(s.options, assoc, gating)
         return run_graph(epochs, q0, P0, noise, o, name=name, ids=ids)
     raise ConfigError(
         f"variant {name!r} does not run on real data (it needs "
         f"{', '.join(s.needs)}; the EKFs without slip state or LIDAR odometry, isam2, lm and dr do)"
+    )
+
+
+def _graph_options(options, assoc: str, gating: Gating):
+    """The ``GraphOptions`` of a graph variant's spec ``options`` on real data: iSAM2 batched
+    by ``ISAM2_UPDATE_EVERY`` with the reference strategies' relinearisation."""
+    from roverslam.slam.graph import GraphOptions
+
+    return GraphOptions(
+        options.solver,
+        association=assoc,  # type: ignore[arg-type]
+        gating=gating,
+        # LM from dead reckoning (over 100 m off on Victoria Park) converges to a local
+        # minimum; started from iSAM2's solution of the same graph it reaches the optimum
+        lm_init=options.lm_init,
+        update_every=ISAM2_UPDATE_EVERY,
+        relinearize_skip=ISAM2_RELINEARIZE_SKIP,
+        online_marginals=False,
+        # the reference strategies' iSAM2: full relinearisation check, GTSAM's wildfire
+        partial_relinearization=False,
+        wildfire=0.001,
+        gate_reorder=False,
     )
 
 
@@ -294,28 +302,7 @@ def benchmark(
     report = RealDataReport(
         dataset=getattr(dataset, "name", "") or "gtsam",
         reference=ref,
-        facts={
-            "poses": len(dataset),
-            "measurements": int(sum(len(e.observations) for e in epochs)),
-            "noise": {"sigma_d_m": noise.sigma_d_m, "sigma_yaw_rad": noise.sigma_yaw_rad},
-            "measurement_scale": MEASUREMENT_SCALE,
-            "gating": {
-                "gate_prob": gating.gate_prob,
-                "ambiguity_d2": gating.ambiguity_d2,
-                "new_prob": gating.new_prob,
-                "confirm_hits": gating.confirm_hits,
-                "confirm_window": gating.confirm_window,
-            },
-            "measurement_covariance": getattr(dataset, "measurement_covariance", None),
-            "conversion": getattr(dataset, "conversion", {}),
-            "reference_wall_s": ref_s,
-            "reference_optimum": {
-                k: ref.notes[k]
-                for k in ("graph_error", "strategy", "errors", "runtimes_s", "worse_minima")
-                if k in ref.notes
-            },
-            "file_isam2": _setting_name(FILE_ISAM2),
-        },
+        facts=_facts(dataset, epochs, noise, gating, ref, ref_s),
     )
     joins = same_landmark_ids(ids, reference_positions(ref, ids))
     report.joins = joins
@@ -328,6 +315,33 @@ def benchmark(
         report.estimates[name] = est
         report.rows[name] = score(est, ref, ids, n_lm, joins, g, ref_error) | _options_record(name)
     return report
+
+
+def _facts(dataset, epochs, noise, gating: Gating, ref: Estimate, ref_s: float) -> dict:
+    """The report's facts: the data's size, noise, gating, conversion and the reference's
+    optimum found in ``ref_s`` [s] of wall time."""
+    return {
+        "poses": len(dataset),
+        "measurements": int(sum(len(e.observations) for e in epochs)),
+        "noise": {"sigma_d_m": noise.sigma_d_m, "sigma_yaw_rad": noise.sigma_yaw_rad},
+        "measurement_scale": MEASUREMENT_SCALE,
+        "gating": {
+            "gate_prob": gating.gate_prob,
+            "ambiguity_d2": gating.ambiguity_d2,
+            "new_prob": gating.new_prob,
+            "confirm_hits": gating.confirm_hits,
+            "confirm_window": gating.confirm_window,
+        },
+        "measurement_covariance": getattr(dataset, "measurement_covariance", None),
+        "conversion": getattr(dataset, "conversion", {}),
+        "reference_wall_s": ref_s,
+        "reference_optimum": {
+            k: ref.notes[k]
+            for k in ("graph_error", "strategy", "errors", "runtimes_s", "worse_minima")
+            if k in ref.notes
+        },
+        "file_isam2": _setting_name(FILE_ISAM2),
+    }
 
 
 def _setting_name(kw: dict) -> str:

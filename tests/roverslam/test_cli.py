@@ -81,3 +81,14 @@ def test_bench_help_names_the_registrys_variants_without_importing_it_at_start()
     probe = "import sys, roverslam.cli; print('roverslam.bench' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_python_dash_m_runs_the_command() -> None:
+    """``python -m roverslam.cli`` (what the benchmarks run) is the ``roverslam`` command."""
+    import subprocess
+    import sys
+
+    res = subprocess.run(
+        [sys.executable, "-m", "roverslam.cli", "--help"], capture_output=True, text=True
+    )
+    assert res.returncode == 0 and "benchmark SLAM" in res.stdout

@@ -1,0 +1,5 @@
+"""``python -m roverslam.cli``: the ``roverslam`` command."""
+
+from roverslam.cli import main
+
+main()

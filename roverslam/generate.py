@@ -322,6 +322,25 @@ def _finish(
     return figures, time.perf_counter() - t_w
 
 
+def _workers(workers: int | None, n_todo: int) -> int:
+    """The rendering processes: ``workers`` (default the CPU count) capped at the CPUs, with a
+    warning, and at the ``n_todo`` frames to render; at least 1."""
+    if workers and workers > (os.cpu_count() or 1):  # more processes than CPUs: no faster
+        log.warning("--workers %d: more than the %d CPUs; capped", workers, os.cpu_count() or 1)
+        workers = os.cpu_count() or 1
+    return max(1, min(workers or os.cpu_count() or 1, n_todo or 1))
+
+
+def _render(workers, scenario, seed, site, trav, slips, todo, times, out, point_files, tally):
+    """Render and write the ``todo`` frames, here (one worker) or in a pool of ``workers``."""
+    if workers == 1:
+        make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips, site)
+        _make_here(make, todo, times, out, point_files, tally)
+    elif todo:
+        initargs = (scenario, seed, trav.truth, 1, trav.odometry, slips, point_files)
+        _make_in_pool(workers, initargs, todo, times, out, tally)
+
+
 def generate(
     scenario: Scenario,
     out: Path,
@@ -359,18 +378,10 @@ def generate(
     site, trav, sim_s = _simulate(scenario, seed, traverse, progress)
     times, truth, slips = _frame_truth(scenario, trav)
     todo = _todo(len(times), done, stop_after)
-    if workers and workers > (os.cpu_count() or 1):  # more processes than CPUs: no faster
-        log.warning("--workers %d: more than the %d CPUs; capped", workers, os.cpu_count() or 1)
-        workers = os.cpu_count() or 1
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    workers = _workers(workers, len(todo))
     tally = _Tally(writer, _progress(len(times), len(done), progress))
     try:
-        if workers == 1:
-            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips, site)
-            _make_here(make, todo, times, out, point_files, tally)
-        elif todo:
-            initargs = (scenario, seed, trav.truth, 1, trav.odometry, slips, point_files)
-            _make_in_pool(workers, initargs, todo, times, out, tally)
+        _render(workers, scenario, seed, site, trav, slips, todo, times, out, point_files, tally)
     finally:
         tally.bar.close()
     complete = len(done) + len(todo) == len(times)

@@ -245,66 +245,85 @@ def metrics_table(metrics: dict[str, Any]) -> str:
     ground = {n: m for n, m in ms.items() if "ground" in m}
     rocks = {n: m for n, m in ms.items() if "detection" in m}
     if ground:
-        out += [
-            "| ground method | F1 | precision | recall | IoU | ms / scan (median) |",
-            "|---|---|---|---|---|---|",
-        ]
-        for n, m in ground.items():
-            g = m["ground"]
-            out.append(
-                f"| {n} | {_ratio_text(g['f1'])} | {_ratio_text(g['precision'])} | "
-                f"{_ratio_text(g['recall'])} | {_ratio_text(g['iou'])} | "
-                f"{_ratio_text(m['time_ms_median'], 2)} |"
-            )
-        out.append("")
+        out += _ground_table(ground)
     if rocks:
-        out += [
-            "| rock method | recall | precision | point IoU | instance recall | centre error "
-            "median [m] | NEES mean (2 dof) | ms / scan (median) |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for n, m in rocks.items():
-            d = m["detection"]
-            out.append(
-                f"| {n} | {_ratio_text(d['recall'], 3)} | {_ratio_text(d['precision'], 3)} | "
-                f"{_ratio_text(m['rock_points']['iou'], 3)} | "
-                f"{_ratio_text(m['instances']['recall'], 3)} | "
-                f"{_ratio_text(d['centre_error_median_m'], 3)} | "
-                f"{_ratio_text(d['nees_mean'], 2)} | {_ratio_text(m['time_ms_median'], 2)} |"
-            )
-        out.append("")
-        first = next(iter(rocks.values()))["detection"]
-        tables = (
-            ("range [m]", "by_range", [f"{r['lo']:g}-{r['hi']:g}" for r in first["by_range"]]),
-            (
-                "number of returns",
-                "by_returns",
-                [
-                    f"{r['lo']:g}-{r['hi'] - 1:g}" if r["hi"] is not None else f">= {r['lo']:g}"
-                    for r in first["by_returns"]
-                ],
-            ),
-        )
-        for what, key, heads in tables:
-            out += [
-                f"Recall by {what}, rocks with any return (rocks in brackets):",
-                "",
-                "| method | " + " | ".join(heads) + " |",
-                "|---|" + "---|" * len(heads),
-            ]
-            for n, m in rocks.items():
-                rows = m["detection"][key]
-                pairs = (
-                    [(r["recall_any_return"], r["rocks_any_return"]) for r in rows]
-                    if key == "by_range"
-                    else [(r["recall"], r["rocks"]) for r in rows]
-                )
-                cells = [f"{_ratio_text(v, 2)} ({k})" for v, k in pairs]
-                out.append(f"| {n} | " + " | ".join(cells) + " |")
-            out.append("")
+        out += _rock_table(rocks) + _recall_tables(rocks)
     if metrics.get("skipped"):
         out += ["Skipped: " + "; ".join(f"{n} ({w})" for n, w in metrics["skipped"].items()), ""]
     return "\n".join(out)
+
+
+def _ground_table(ground: dict[str, Any]) -> list[str]:
+    """The Markdown lines of the ground methods' table (and a blank line)."""
+    out = [
+        "| ground method | F1 | precision | recall | IoU | ms / scan (median) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for n, m in ground.items():
+        g = m["ground"]
+        out.append(
+            f"| {n} | {_ratio_text(g['f1'])} | {_ratio_text(g['precision'])} | "
+            f"{_ratio_text(g['recall'])} | {_ratio_text(g['iou'])} | "
+            f"{_ratio_text(m['time_ms_median'], 2)} |"
+        )
+    out.append("")
+    return out
+
+
+def _rock_table(rocks: dict[str, Any]) -> list[str]:
+    """The Markdown lines of the rock methods' table (and a blank line)."""
+    out = [
+        "| rock method | recall | precision | point IoU | instance recall | centre error "
+        "median [m] | NEES mean (2 dof) | ms / scan (median) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for n, m in rocks.items():
+        d = m["detection"]
+        out.append(
+            f"| {n} | {_ratio_text(d['recall'], 3)} | {_ratio_text(d['precision'], 3)} | "
+            f"{_ratio_text(m['rock_points']['iou'], 3)} | "
+            f"{_ratio_text(m['instances']['recall'], 3)} | "
+            f"{_ratio_text(d['centre_error_median_m'], 3)} | "
+            f"{_ratio_text(d['nees_mean'], 2)} | {_ratio_text(m['time_ms_median'], 2)} |"
+        )
+    out.append("")
+    return out
+
+
+def _recall_tables(rocks: dict[str, Any]) -> list[str]:
+    """The Markdown lines of the rock methods' recall by range and by number of returns, the
+    bins those of the first method."""
+    out: list[str] = []
+    first = next(iter(rocks.values()))["detection"]
+    tables = (
+        ("range [m]", "by_range", [f"{r['lo']:g}-{r['hi']:g}" for r in first["by_range"]]),
+        (
+            "number of returns",
+            "by_returns",
+            [
+                f"{r['lo']:g}-{r['hi'] - 1:g}" if r["hi"] is not None else f">= {r['lo']:g}"
+                for r in first["by_returns"]
+            ],
+        ),
+    )
+    for what, key, heads in tables:
+        out += [
+            f"Recall by {what}, rocks with any return (rocks in brackets):",
+            "",
+            "| method | " + " | ".join(heads) + " |",
+            "|---|" + "---|" * len(heads),
+        ]
+        for n, m in rocks.items():
+            rows = m["detection"][key]
+            pairs = (
+                [(r["recall_any_return"], r["rocks_any_return"]) for r in rows]
+                if key == "by_range"
+                else [(r["recall"], r["rocks"]) for r in rows]
+            )
+            cells = [f"{_ratio_text(v, 2)} ({k})" for v, k in pairs]
+            out.append(f"| {n} | " + " | ".join(cells) + " |")
+        out.append("")
+    return out
 
 
 def perceive(

@@ -143,32 +143,6 @@ def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
     matched = cat["det_matched"].astype(bool)
     nees = cat["det_nees"][dets_in & matched]
 
-    def table(
-        values: Array, bins: tuple[float, ...], cut: NDArray[np.bool_], det_values: Array | None
-    ) -> list[dict]:
-        """Rows per bin of ``values`` over the rocks passing ``cut``: recall of those with
-        >= min_returns returns (the population's rule) and of those with any return."""
-        rows = []
-        for lo, hi in zip(bins[:-1], bins[1:], strict=True):
-            inbin = cut & (values >= lo) & (values < hi)
-            sel, hit = inbin & seen, inbin & any_return
-            e = cat["rock_error_m"][sel & found]
-            row = {
-                "lo": lo,
-                "hi": hi,
-                "rocks": int(sel.sum()),
-                "recall": _ratio(int((sel & found).sum()), int(sel.sum())),
-                "rocks_any_return": int(hit.sum()),
-                "recall_any_return": _ratio(int((hit & found).sum()), int(hit.sum())),
-                "centre_error_median_m": float(np.median(e)) if len(e) else None,
-            }
-            if det_values is not None:
-                ds = (det_values >= lo) & (det_values < hi)
-                row["detections"] = int(ds.sum())
-                row["precision"] = _ratio(int((ds & matched).sum()), int(ds.sum()))
-            rows.append(row)
-        return rows
-
     return {
         "recall": _ratio(int((in_pop & found).sum()), int(in_pop.sum())),
         "precision": _ratio(
@@ -185,9 +159,61 @@ def summarise(scores: list[ScanTruth], pop: Population | None = None) -> dict:
             "rocks": int(in_pop.sum()),
             "detections": int(dets_in.sum()),
         },
-        "by_range": table(cat["rock_range_m"], RANGE_BINS_M, big, cat["det_range_m"]),
-        "by_size": table(cat["rock_diameter_m"], SIZE_BINS_M, near, None),
+        "by_range": _bin_rows(
+            cat,
+            cat["rock_range_m"],
+            RANGE_BINS_M,
+            big & seen,
+            big & any_return,
+            cat["det_range_m"],
+            matched,
+        ),
+        "by_size": _bin_rows(
+            cat,
+            cat["rock_diameter_m"],
+            SIZE_BINS_M,
+            near & seen,
+            near & any_return,
+            None,
+            matched,
+        ),
     }
+
+
+def _bin_rows(
+    cat: dict[str, Array],
+    values: Array,
+    bins: tuple[float, ...],
+    seen: NDArray[np.bool_],
+    hit_any: NDArray[np.bool_],
+    det_values: Array | None,
+    matched: NDArray[np.bool_],
+) -> list[dict]:
+    """Rows per bin of ``values`` (the rocks' ``cat`` fields concatenated over the scans):
+    recall of the rocks in ``seen`` (those passing the cut with >= min_returns returns, the
+    population's rule) and of those in ``hit_any`` (passing it with any return); with
+    ``det_values``, the detections per bin and their precision (``matched`` detections)."""
+    found = cat["rock_found"].astype(bool)
+    rows = []
+    for lo, hi in zip(bins[:-1], bins[1:], strict=True):
+        inbin = (values >= lo) & (values < hi)
+        sel, hit = inbin & seen, inbin & hit_any
+        e = cat["rock_error_m"][sel & found]
+        row = {
+            "lo": lo,
+            "hi": hi,
+            "rocks": int(sel.sum()),
+            "recall": _ratio(int((sel & found).sum()), int(sel.sum())),
+            "rocks_any_return": int(hit.sum()),
+            "recall_any_return": _ratio(int((hit & found).sum()), int(hit.sum())),
+            "centre_error_median_m": float(np.median(e)) if len(e) else None,
+        }
+        if det_values is not None:
+            ds = (det_values >= lo) & (det_values < hi)
+            row["detections"] = int(ds.sum())
+            row["precision"] = _ratio(int((ds & matched).sum()), int(ds.sum()))
+        rows.append(row)
+    return rows
 
 
 def population_errors(scores: list[ScanTruth], pop: Population | None = None) -> Array:

@@ -96,26 +96,8 @@ def run_slope(
     ctl = SpeedController(dyn, scenario.rover.v_max_m_per_h * M_PER_H, v0)
     v_c = scenario.rover.v_c_m_per_h * M_PER_H
     d = math.radians(steer_deg)
-    delta = steer_pattern(d, veh.layout)
     n = int(math.ceil(duration_s / dt))
-    t, xy, yaw = [0.0], [(st.x, st.y)], [st.yaw]
-    speed, slip = [st.u], [0.0]
-    watch = ImmobilityWatch()
-    immobilized = False
-    for _ in range(n):
-        rims = wheel_rim_speeds(ctl.rim, d, veh.layout, dyn.wheel_speed_policy)
-        veh.step(st, rims, delta, dt)
-        ctl.update(st.u, v_c, dt)
-        t.append(st.t)
-        xy.append((st.x, st.y))
-        yaw.append(st.yaw)
-        speed.append(st.u)
-        slip.append(float(st.slip.mean()))
-        if watch.update(st, dt):
-            immobilized = True
-            break
-    t_a, xy_a, yaw_a = np.array(t), np.array(xy), np.array(yaw)
-    sp, sl = np.array(speed), np.array(slip)
+    (t_a, xy_a, yaw_a, sp, sl), immobilized = _drive(veh, st, ctl, dyn, v_c, d, n, dt)
     half = t_a >= 0.5 * t_a[-1]
     summary = {
         "soil": soil,
@@ -136,3 +118,29 @@ def run_slope(
         "final_speed_m_per_h": float(sp[-1] / M_PER_H),
     }
     return SlopeRun(t_a, xy_a, yaw_a, sp, sl, summary)
+
+
+def _drive(veh, st, ctl, dyn, v_c: float, d: float, n: int, dt: float):
+    """``n`` steps of ``dt`` [s] of ``veh`` from state ``st`` (advanced in place) at steer
+    angle ``d`` [rad] under the speed controller ``ctl`` (target ``v_c`` [m/s]), stopping
+    once immobilised; returns the arrays (t [s], xy [m], yaw [rad], speed [m/s], mean slip),
+    the start included, and whether it was immobilised."""
+    delta = steer_pattern(d, veh.layout)
+    t, xy, yaw = [0.0], [(st.x, st.y)], [st.yaw]
+    speed, slip = [st.u], [0.0]
+    watch = ImmobilityWatch()
+    immobilized = False
+    for _ in range(n):
+        rims = wheel_rim_speeds(ctl.rim, d, veh.layout, dyn.wheel_speed_policy)
+        veh.step(st, rims, delta, dt)
+        ctl.update(st.u, v_c, dt)
+        t.append(st.t)
+        xy.append((st.x, st.y))
+        yaw.append(st.yaw)
+        speed.append(st.u)
+        slip.append(float(st.slip.mean()))
+        if watch.update(st, dt):
+            immobilized = True
+            break
+    arrays = (np.array(t), np.array(xy), np.array(yaw), np.array(speed), np.array(slip))
+    return arrays, immobilized

@@ -193,31 +193,9 @@ def place_rocks(
     n = rc.count if rc.model == "count" else golombek_rapp_count(rc, (x1 - x0) * (y1 - y0))
     radii = np.sort(sample_diameters(rc, n + rc.on_path, rng))[::-1] / 2.0  # big ones first
     cell = 2.0 * radii[0] + rc.clearance_m if len(radii) else 1.0
-    grid: dict[tuple[int, int], list[int]] = {}
-    centres: list[tuple[float, float]] = []
-    kept: list[float] = []
     s, g = np.asarray(start, float), np.asarray(target, float)
     clear = np.array([s, g, *[np.asarray(v, float) for v in via]])
-
-    def fits(p: Array, r: float) -> bool:
-        if not (x0 + r <= p[0] <= x1 - r and y0 + r <= p[1] <= y1 - r):
-            return False
-        if np.hypot(*(clear - p).T).min() < rc.keep_clear_m + r:
-            return False
-        ci, cj = int(p[0] // cell), int(p[1] // cell)
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                for k in grid.get((ci + di, cj + dj), ()):
-                    q = centres[k]
-                    if math.hypot(p[0] - q[0], p[1] - q[1]) < r + kept[k] + rc.clearance_m:
-                        return False
-        return True
-
-    def add(p: Array, r: float) -> None:
-        grid.setdefault((int(p[0] // cell), int(p[1] // cell)), []).append(len(centres))
-        centres.append((float(p[0]), float(p[1])))
-        kept.append(float(r))
-
+    placed = _Footprints(cfg.extent_m, cell, rc.clearance_m, clear, rc.keep_clear_m)
     path_idx = set(rng.choice(len(radii), size=min(rc.on_path, len(radii)), replace=False))
     fractions = iter(np.linspace(0.0, 1.0, rc.on_path + 2)[1:-1])
     for idx, r in enumerate(radii):
@@ -225,20 +203,58 @@ def place_rocks(
             f = next(fractions)
             for attempt in range(50):  # on the line; slide along it if the spot is taken
                 p = s + (f + (rng.normal(0.0, 0.02) if attempt else 0.0)) * (g - s)
-                if fits(p, r):
-                    add(p, r)
+                if placed.fits(p, r):
+                    placed.add(p, r)
                     break
             continue
         for _ in range(100):
             p = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
-            if fits(p, r):
-                add(p, r)
+            if placed.fits(p, r):
+                placed.add(p, r)
                 break
+    centres, kept = placed.centres, placed.kept
     # the config refuses only what cannot fit (datasets/config/checks.py _rocks_do_not_fit)
     if len(kept) < len(radii):
         log.warning("site.rocks: placed %d of the %d rocks asked for (no room left for the rest "
                     "at clearance_m %g m)", len(kept), len(radii), rc.clearance_m)  # fmt: skip
     return np.array(centres, dtype=np.float64).reshape(-1, 2), np.array(kept, dtype=np.float64)
+
+
+class _Footprints:
+    """The rock footprints placed so far, in a grid of ``cell`` [m] (at least the largest
+    footprint's diameter plus the clearance, so a neighbour can only be in the 3 x 3 cells
+    about a point)."""
+
+    def __init__(self, extent_m, cell: float, clearance_m: float, clear: Array, keep_clear_m):
+        self.extent_m, self.cell, self.clearance_m = extent_m, cell, clearance_m
+        self.clear, self.keep_clear_m = clear, keep_clear_m  # (M, 2) points kept clear [m]
+        self.grid: dict[tuple[int, int], list[int]] = {}
+        self.centres: list[tuple[float, float]] = []
+        self.kept: list[float] = []
+
+    def fits(self, p: Array, r: float) -> bool:
+        """Whether a footprint of radius ``r`` at ``p`` lies inside the extent, ``keep_clear_m``
+        from the clear points and ``clearance_m`` from every footprint placed."""
+        x0, x1, y0, y1 = self.extent_m
+        if not (x0 + r <= p[0] <= x1 - r and y0 + r <= p[1] <= y1 - r):
+            return False
+        if np.hypot(*(self.clear - p).T).min() < self.keep_clear_m + r:
+            return False
+        ci, cj = int(p[0] // self.cell), int(p[1] // self.cell)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                for k in self.grid.get((ci + di, cj + dj), ()):
+                    q = self.centres[k]
+                    if math.hypot(p[0] - q[0], p[1] - q[1]) < r + self.kept[k] + self.clearance_m:
+                        return False
+        return True
+
+    def add(self, p: Array, r: float) -> None:
+        """Place the footprint of radius ``r`` [m] at ``p``."""
+        key = (int(p[0] // self.cell), int(p[1] // self.cell))
+        self.grid.setdefault(key, []).append(len(self.centres))
+        self.centres.append((float(p[0]), float(p[1])))
+        self.kept.append(float(r))
 
 
 def rock_mesh(

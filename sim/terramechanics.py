@@ -129,31 +129,17 @@ def _bulldozing_coefficients(soil, g):
 
 
 @njit(cache=True)
-def flexible_contact(theta1, s, tanb, soil, wheel, g):
-    """Eqs. (1)-(4) for the flexible wheel with flat half-angle ``theta1``.
-
-    Returns (F_z, F_x, F_y, M_z, R_c): the vertical force, drawbar pull, lateral force, aligning
-    moment and the compaction part of the drawbar pull (-b int sigma dz).
-    """
-    R, b, p_gr = wheel[0], wheel[1], wheel[2]
-    c, tphi, n = soil[0], soil[1], soil[2]
-    k = soil[3] / b + soil[4]
-    Kx, Ky = soil[5], soil[6]
-    z0 = (p_gr / k) ** (1.0 / n)
-    ba, bb = _bulldozing_coefficients(soil, g)
-    cos0 = math.cos(theta1) - z0 / R
-    if cos0 < -1.0:
-        cos0 = -1.0
-    theta0 = math.acos(cos0)
-    ground = abs(1.0 - s) if s > 0.0 else 1.0  # ground length per tread length (lateral j)
+def _front_arc(theta0, theta1, cos0, R, k, n, ba, bb, sh):
+    """Eqs. (1)-(4)'s integrals over the front arc theta1..theta0 (Bekker pressure, Gauss-
+    Legendre), per unit R b: (F_z, F_x, F_y, M_z, R_c) and the bulldozing integral F_b.
+    ``sh`` = (s, tan beta, ground length per tread length, K_x, K_y, c, tan phi)."""
+    s, tanb, ground, Kx, Ky, c, tphi = sh
     Fz = 0.0
     Fx = 0.0
     Fy = 0.0
     Mz = 0.0
     Rc = 0.0
     Fb = 0.0
-    jy_max = 0.0
-    # front arc theta1..theta0 (Bekker pressure)
     half = 0.5 * (theta0 - theta1)
     mid = 0.5 * (theta0 + theta1)
     for q in range(GL_X.shape[0]):
@@ -174,6 +160,48 @@ def flexible_contact(theta1, s, tanb, soil, wheel, g):
         Fy += w * ty
         Mz += w * ty * st * R
         Fb += w * (ba * z + bb * z * z) * (R - z * ct)
+    return Fz, Fx, Fy, Mz, Rc, Fb
+
+
+@njit(cache=True)
+def _flat_section(xa, ell1, R, b, p_gr, z0, ba, bb, sh, Fx, Fy, Mz, Fb):
+    """The flat section's shear, x from +x_a to -x_a at pressure ``p_gr`` (Wong), added in
+    order to the running (F_x, F_y, M_z, F_b); ``sh`` as ``_front_arc``."""
+    s, tanb, ground, Kx, Ky, c, tphi = sh
+    for q in range(GL_X.shape[0]):
+        x = xa * GL_X[q]
+        w = xa * GL_W[q]
+        ell = ell1 + (xa - x)
+        tx = _shear(p_gr, s * ell, Kx, c, tphi)
+        jy = ell * ground * tanb
+        ty = _shear(p_gr, jy, Ky, c, tphi)
+        Fx += b * w * tx
+        Fy += b * w * ty
+        Mz += b * w * ty * x
+        Fb += w * (ba * z0 + bb * z0 * z0) * (R - z0) / R
+    return Fx, Fy, Mz, Fb
+
+
+@njit(cache=True)
+def flexible_contact(theta1, s, tanb, soil, wheel, g):
+    """Eqs. (1)-(4) for the flexible wheel with flat half-angle ``theta1``.
+
+    Returns (F_z, F_x, F_y, M_z, R_c): the vertical force, drawbar pull, lateral force, aligning
+    moment and the compaction part of the drawbar pull (-b int sigma dz).
+    """
+    R, b, p_gr = wheel[0], wheel[1], wheel[2]
+    c, tphi, n = soil[0], soil[1], soil[2]
+    k = soil[3] / b + soil[4]
+    Kx, Ky = soil[5], soil[6]
+    z0 = (p_gr / k) ** (1.0 / n)
+    ba, bb = _bulldozing_coefficients(soil, g)
+    cos0 = math.cos(theta1) - z0 / R
+    if cos0 < -1.0:
+        cos0 = -1.0
+    theta0 = math.acos(cos0)
+    ground = abs(1.0 - s) if s > 0.0 else 1.0  # ground length per tread length (lateral j)
+    sh = (s, tanb, ground, Kx, Ky, c, tphi)  # the shear's slips and soil
+    Fz, Fx, Fy, Mz, Rc, Fb = _front_arc(theta0, theta1, cos0, R, k, n, ba, bb, sh)
     Fz *= R * b
     Fx *= R * b
     Rc *= R * b
@@ -184,17 +212,7 @@ def flexible_contact(theta1, s, tanb, soil, wheel, g):
     ell1 = R * (theta0 - theta1)
     if xa > 0.0:
         Fz += 2.0 * b * xa * p_gr
-        for q in range(GL_X.shape[0]):
-            x = xa * GL_X[q]
-            w = xa * GL_W[q]
-            ell = ell1 + (xa - x)
-            tx = _shear(p_gr, s * ell, Kx, c, tphi)
-            jy = ell * ground * tanb
-            ty = _shear(p_gr, jy, Ky, c, tphi)
-            Fx += b * w * tx
-            Fy += b * w * ty
-            Mz += b * w * ty * x
-            Fb += w * (ba * z0 + bb * z0 * z0) * (R - z0) / R
+        Fx, Fy, Mz, Fb = _flat_section(xa, ell1, R, b, p_gr, z0, ba, bb, sh, Fx, Fy, Mz, Fb)
     jy_max = (ell1 + 2.0 * xa) * ground * abs(tanb)
     mob = 1.0 - math.exp(-jy_max / Ky)
     Fb *= mob

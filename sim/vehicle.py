@@ -232,6 +232,33 @@ def _jacobian(X, R0, P, scratch, J):
 
 
 @njit(cache=True)
+def _line_search(X, dX, R0, nrm, fresh, P, scratch):
+    """The Newton step ``dX`` limited to the problem's velocity scale, then halved until the
+    residual norm falls below ``nrm`` (only with a ``fresh`` Jacobian; a kept one takes the
+    full step). Returns (X, residual, its norm (inf for NaN or overflow), evaluations)."""
+    lim = 0.02
+    big = max(abs(dX[0]), abs(dX[1]), abs(dX[2]) * 0.7)
+    if big > lim:
+        dX *= lim / big
+    t = 1.0
+    Xn = X + dX
+    Rn = R0
+    nn = nrm
+    n_eval = 0
+    for _ in range(30):
+        Xn = X + t * dX
+        Rn = _residual(Xn, P, scratch)
+        n_eval += 1
+        nn = math.sqrt(Rn[0] ** 2 + Rn[1] ** 2 + Rn[2] ** 2)
+        if not nn < 1e300:  # NaN or overflow: treat as no progress
+            nn = math.inf
+        if nn < nrm or t < 1e-6 or not fresh:
+            break
+        t *= 0.5
+    return Xn, Rn, nn, n_eval
+
+
+@njit(cache=True)
 def solve_body_velocity(
     X0, rim, delta, W, gx, gy, m, Iz, dt, layout, soil, wheel, g, model, guess, forces, J, have_J
 ):
@@ -259,25 +286,8 @@ def solve_body_velocity(
         if nrm < 1e-6:
             break
         dX = np.linalg.solve(J, -R0)
-        # limit the step to the velocity scale of the problem
-        lim = 0.02
-        big = max(abs(dX[0]), abs(dX[1]), abs(dX[2]) * 0.7)
-        if big > lim:
-            dX *= lim / big
-        t = 1.0
-        Xn = X + dX
-        Rn = R0
-        nn = nrm
-        for _ in range(30):
-            Xn = X + t * dX
-            Rn = _residual(Xn, P, scratch)
-            n_eval += 1
-            nn = math.sqrt(Rn[0] ** 2 + Rn[1] ** 2 + Rn[2] ** 2)
-            if not nn < 1e300:  # NaN or overflow: treat as no progress
-                nn = math.inf
-            if nn < nrm or t < 1e-6 or not fresh:
-                break
-            t *= 0.5
+        Xn, Rn, nn, k = _line_search(X, dX, R0, nrm, fresh, P, scratch)
+        n_eval += k
         if nn > 0.2 * nrm and not fresh:
             # the kept Jacobian is stale: refresh it here and retry
             _jacobian(X, R0, P, scratch, J)

@@ -60,25 +60,33 @@ def run_range_only(
     odo_model, range_model = _noise_models(odometry_sigmas, range_sigma_m, range_tukey)
     ids = sorted({int(b) for b in beacon_ids})
     graph, values, full = _initial_graph(start, ids, rng)
+    loop = _RangeLoop(
+        odometry,
+        ranges,
+        beacon_ids,
+        odo_model,
+        range_model,
+        min_ranges,
+        ranges_per_update,
+        start,
+        beacon_grid_m,
+        (range_sigma_m, range_tukey),
+    )
+    result = _solve(loop, graph, values, full, solver)
+    return _estimate(result, odometry, ids, solver, t0, range_sigma_m)
+
+
+def _estimate(
+    result: gtsam.Values,
+    odometry: Array,
+    ids: list[int],
+    solver: Solver,
+    t0: float,
+    range_sigma_m: float,
+) -> Estimate:
+    """The N + 1 poses and the beacons (in ``ids`` order) of ``result``, the run timed from
+    ``t0`` (``time.perf_counter``)."""
     N = len(odometry)
-    try:
-        loop = _RangeLoop(
-            odometry,
-            ranges,
-            beacon_ids,
-            odo_model,
-            range_model,
-            min_ranges,
-            ranges_per_update,
-            start,
-            beacon_grid_m,
-            (range_sigma_m, range_tukey),
-        )
-        result = _range_only_loop(loop, graph, values, full)
-        if solver == "lm":
-            result = gtsam.LevenbergMarquardtOptimizer(full, result).optimize()
-    except RuntimeError as e:
-        raise EstimationError(f"range-only graph: indeterminate system ({e})") from e
     poses = np.array([_q(result.atPose2(X(i))) for i in range(N + 1)])
     beacons = np.array([result.atPoint2(L(b)) for b in ids]).reshape(-1, 2)
     return Estimate(
@@ -90,6 +98,24 @@ def run_range_only(
         n_steps=N + 1,
         notes={"beacons": ids, "range_sigma_m": range_sigma_m},
     )
+
+
+def _solve(
+    loop: _RangeLoop,
+    graph: gtsam.NonlinearFactorGraph,
+    values: gtsam.Values,
+    full: gtsam.NonlinearFactorGraph,
+    solver: Solver,
+) -> gtsam.Values:
+    """iSAM2's incremental solution (``_range_only_loop``), polished by LM over ``full`` when
+    ``solver`` is ``"lm"``; EstimationError when GTSAM finds the system indeterminate."""
+    try:
+        result = _range_only_loop(loop, graph, values, full)
+        if solver == "lm":
+            result = gtsam.LevenbergMarquardtOptimizer(full, result).optimize()
+    except RuntimeError as e:
+        raise EstimationError(f"range-only graph: indeterminate system ({e})") from e
+    return result
 
 
 def _noise_models(

@@ -332,13 +332,17 @@ def _workers(workers: int | None, n_todo: int) -> int:
 
 
 def _render(workers, scenario, seed, site, trav, slips, todo, times, out, point_files, tally):
-    """Render and write the ``todo`` frames, here (one worker) or in a pool of ``workers``."""
-    if workers == 1:
-        make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips, site)
-        _make_here(make, todo, times, out, point_files, tally)
-    elif todo:
-        initargs = (scenario, seed, trav.truth, 1, trav.odometry, slips, point_files)
-        _make_in_pool(workers, initargs, todo, times, out, tally)
+    """Render and write the ``todo`` frames, here (one worker) or in a pool of ``workers``;
+    the tally's progress bar is closed after, whatever happens."""
+    try:
+        if workers == 1:
+            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips, site)
+            _make_here(make, todo, times, out, point_files, tally)
+        elif todo:
+            initargs = (scenario, seed, trav.truth, 1, trav.odometry, slips, point_files)
+            _make_in_pool(workers, initargs, todo, times, out, tally)
+    finally:
+        tally.bar.close()
 
 
 def generate(
@@ -380,10 +384,7 @@ def generate(
     todo = _todo(len(times), done, stop_after)
     workers = _workers(workers, len(todo))
     tally = _Tally(writer, _progress(len(times), len(done), progress))
-    try:
-        _render(workers, scenario, seed, site, trav, slips, todo, times, out, point_files, tally)
-    finally:
-        tally.bar.close()
+    _render(workers, scenario, seed, site, trav, slips, todo, times, out, point_files, tally)
     complete = len(done) + len(todo) == len(times)
     summary: dict[str, Any] = {
         "out": str(out),

@@ -60,6 +60,8 @@ class GraphVariant:
 
     solver: Literal["isam2", "lm"] = "isam2"
     lm_init: Literal["dead-reckoning", "isam2"] = "dead-reckoning"  # LM's initial values
+    # iSAM2's step: Gauss-Newton, or Powell's dogleg (a trust region: RISE, Rosen et al. 2012)
+    optimizer: Literal["gauss-newton", "dogleg"] = "gauss-newton"
 
 
 @dataclass(frozen=True)
@@ -175,6 +177,17 @@ BUILTINS: tuple[VariantSpec, ...] = (
         "graph",
         ("odometry", "observations"),
         GraphVariant("isam2"),
+        True,
+    ),
+    # a trust-region step where Gauss-Newton's overshoots: a sparse rock field's weakly
+    # constrained directions (scenarios/long_1km.yaml; docs/design/graph_walk.md), at several
+    # times the cost
+    VariantSpec(
+        "isam2-dogleg",
+        "isam2 with Powell's dogleg steps (a trust region), for sparse landmarks",
+        "graph",
+        ("odometry", "observations"),
+        GraphVariant("isam2", optimizer="dogleg"),
         True,
     ),
     # LM starts from iSAM2's solution of the same graph: from dead reckoning (~100 m off on

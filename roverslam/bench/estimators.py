@@ -101,7 +101,7 @@ class VariantRunner:
             mine, other = (isam2, lm) if base == "isam2" else (lm, isam2)
             self.graph_pair[pair] = other
             return mine
-        o = GraphOptions(opts.solver, lm_init=opts.lm_init, **kw)
+        o = GraphOptions(opts.solver, lm_init=opts.lm_init, optimizer=opts.optimizer, **kw)
         return run_graph(self.epochs, self.q0, self.P0, self.noise, o, name=n, ids=ids)
 
     def _ekf(self, n: str, opts: dict, assoc: str | None, ids: Any) -> Estimate | None:

@@ -215,3 +215,22 @@ def test_plugin_module_stays_out_of_sys_modules_until_it_runs() -> None:
     sys.modules.pop("roverslam_example_plugin", None)
     V.load_plugins([PLUGIN])
     assert V.spec("ekf-indep").load().__name__ == "estimate"
+
+
+def test_the_dogleg_variant_reaches_the_graph_as_its_optimizer(tmp_path: Path, monkeypatch) -> None:
+    """``isam2-dogleg`` runs iSAM2 with Powell's dogleg (GraphOptions.optimizer), records the
+    option, and plain ``isam2`` keeps Gauss-Newton."""
+    import roverslam.slam.graph as G
+
+    seen: dict[str, str] = {}
+    real = G.run_graph
+
+    def spy(epochs, q0, P0, noise, options, name="", ids=None):
+        seen[name] = options.optimizer
+        return real(epochs, q0, P0, noise, options, name=name, ids=ids)
+
+    monkeypatch.setattr(G, "run_graph", spy)
+    ds = synthetic_dataset(seed=2, n_epochs=12, scans=False)
+    m = run_bench(ds, ["isam2-jcbb", "isam2-dogleg-jcbb"], tmp_path, seed=1, figures=False)
+    assert seen == {"isam2-jcbb": "gauss-newton", "isam2-dogleg-jcbb": "dogleg"}
+    assert m["variants"]["isam2-dogleg-jcbb"]["variant_options"]["optimizer"] == "dogleg"

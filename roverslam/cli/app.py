@@ -155,7 +155,7 @@ PLUGIN_OPT = typer.Option(
     "them); repeatable. Installed packages' 'roverslam.variants' entry points load by "
     "themselves.",
 )
-# the executor of ``sweep`` and ``suite run`` (roverslam/sweep.py: make_executor)
+# the executor of ``sweep`` and ``suite run`` (roverslam/executor.py: make_executor)
 WORKERS_OPT = typer.Option(1, "--workers", "-j", min=1, help="Process-pool size.")
 SCHEDULER_OPT = typer.Option(
     None, "--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786."

@@ -3,7 +3,6 @@ file and the line or the field (datasets/config/)."""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -46,9 +45,15 @@ def _refusal(tmp_path: Path, text: str | bytes) -> str:
 
 def test_an_alias_bomb_is_refused_at_once_without_its_expansion(tmp_path: Path) -> None:
     assert len(BOMB) < 600
-    t0 = time.perf_counter()
-    msg = _refusal(tmp_path, BOMB)
-    assert time.perf_counter() - t0 < 2.0  # 20 s and 1.6 GB before
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        msg = _refusal(tmp_path, BOMB)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6  # refused before expanding: 1.6 GB before
     assert "expands to more than 100,000 values" in msg and "line " in msg
     assert len(msg) < 300 and "lol" not in msg
 

@@ -201,22 +201,15 @@ def navigation_metrics(
     l)), the drive rate and the planning time per cycle."""
     truth = trav.truth
     xy = truth.positions_xyz[:, :2]
-    yaw = np.arctan2(truth.poses[:, 1, 0], truth.poses[:, 0, 0])
-    rocks_c = site.rock_centres[:, :2]
-    rock_clear = footprint_clearance(
-        np.column_stack([xy, yaw]), half_extent, rocks_c, rock_plan_radii(site)
-    )
     belly = scenario.rover.wheel_radius_m if belly_height_m is None else belly_height_m
-    body = body_clearance(truth.poses, site.heightfield, half_extent, belly)
+    min_rock, body = _clearances(site, truth, half_extent, belly)
     target = np.asarray(scenario.mission.target_m, dtype=np.float64)
     arrival = float(np.hypot(*(xy[-1] - target)))
     driven, optimal = path_length(xy), path_length(optimal_path)
     budget = time_budget(scenario, optimal) if time_budget_s is None else float(time_budget_s)
     sim_t = float(truth.times[-1] - truth.times[0])
-    min_rock = float(rock_clear.min()) if len(rock_clear) else math.inf
     collision = bool(min_rock < 0.0 or body.min() < 0.0)
     success = bool(arrival <= success_radius_m and not collision and sim_t <= budget)
-    times = np.array([c.plan_time_s for c in cycles if c.reason != "arrived"])
     return {
         "success": success,
         "success_radius_m": float(success_radius_m),
@@ -237,6 +230,26 @@ def navigation_metrics(
         "path_length_ratio": driven / optimal if optimal > 0 else math.nan,
         "spl": float(success) * optimal / max(driven, optimal) if optimal > 0 else float(success),
         "drive_rate_m_per_h": driven / sim_t * 3600.0 if sim_t > 0 else 0.0,
+        **_cycle_figures(cycles),
+    }
+
+
+def _clearances(site: Site, truth: Any, half_extent: Array, belly: float) -> tuple[float, Array]:
+    """The smallest clearance [m] of the footprint to the rocks' enclosing circles (inf
+    without rocks) and the body's clearance above the terrain per pose (``sim.clearance``)."""
+    xy = truth.positions_xyz[:, :2]
+    yaw = np.arctan2(truth.poses[:, 1, 0], truth.poses[:, 0, 0])
+    rock_clear = footprint_clearance(
+        np.column_stack([xy, yaw]), half_extent, site.rock_centres[:, :2], rock_plan_radii(site)
+    )
+    body = body_clearance(truth.poses, site.heightfield, half_extent, belly)
+    return (float(rock_clear.min()) if len(rock_clear) else math.inf), body
+
+
+def _cycle_figures(cycles: tuple[Cycle, ...]) -> dict[str, Any]:
+    """The planning cycles' counts and planning times [s] (the arrival cycle left out)."""
+    times = np.array([c.plan_time_s for c in cycles if c.reason != "arrived"])
+    return {
         "cycles": len(cycles),
         "replans": sum(c.adopted and c.reason != "start" for c in cycles),
         "plan_failures": sum(c.reason == "no-path" for c in cycles),

@@ -12,6 +12,7 @@ fixed direction and to move with constant steering angle").
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,31 +70,12 @@ def plan_path(
     hi = np.maximum(start, target) + margin_m
     nx, ny = np.ceil((hi - lo) / resolution_m).astype(int) + 1
     xs, ys = lo[0] + resolution_m * np.arange(nx), lo[1] + resolution_m * np.arange(ny)
-    free = np.ones((ny, nx), bool)
-    for c, r in zip(centres, grown, strict=True):
-        i0, i1 = np.searchsorted(xs, [c[0] - r, c[0] + r])
-        j0, j1 = np.searchsorted(ys, [c[1] - r, c[1] + r])
-        if i1 <= i0 or j1 <= j0:
-            continue
-        X, Y = np.meshgrid(xs[i0:i1], ys[j0:j1])
-        free[j0:j1, i0:i1] &= np.hypot(X - c[0], Y - c[1]) > r
-    idx = np.arange(nx * ny).reshape(ny, nx)
-    rows, cols, w = [], [], []
-    for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = idx[max(0, -dj) : ny - max(0, dj), max(0, -di) : nx - max(0, di)]
-        b = idx[max(0, dj) : ny - max(0, -dj) or None, max(0, di) : nx - max(0, -di) or None]
-        ok = free.ravel()[a.ravel()] & free.ravel()[b.ravel()]
-        rows.append(a.ravel()[ok])
-        cols.append(b.ravel()[ok])
-        w.append(np.full(int(ok.sum()), resolution_m * math.hypot(di, dj)))
-    G = coo_matrix(
-        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny)
-    ).tocsr()
+    G = _grid_graph(_free_cells(xs, ys, centres, grown), resolution_m)
 
     def node(p: Array) -> int:
         i = int(np.clip(round((p[0] - lo[0]) / resolution_m), 0, nx - 1))
         j = int(np.clip(round((p[1] - lo[1]) / resolution_m), 0, ny - 1))
-        return int(idx[j, i])
+        return j * nx + i
 
     s, g = node(start), node(target)
     dist, pred = dijkstra(G, directed=False, indices=s, return_predecessors=True)
@@ -105,7 +87,41 @@ def plan_path(
     chain = chain[::-1]
     pts = np.column_stack([xs[np.array(chain) % nx], ys[np.array(chain) // nx]])
     pts[0], pts[-1] = start, target
-    # string pulling: from each kept corner, jump to the farthest point still in sight
+    return _pull_string(pts, centres, grown)
+
+
+def _free_cells(xs: Array, ys: Array, centres: Array, grown: Array) -> Array:
+    """(ny, nx) bool: the grid's nodes outside every grown rock (circle ``grown`` [m])."""
+    free = np.ones((len(ys), len(xs)), bool)
+    for c, r in zip(centres, grown, strict=True):
+        i0, i1 = np.searchsorted(xs, [c[0] - r, c[0] + r])
+        j0, j1 = np.searchsorted(ys, [c[1] - r, c[1] + r])
+        if i1 <= i0 or j1 <= j0:
+            continue
+        X, Y = np.meshgrid(xs[i0:i1], ys[j0:j1])
+        free[j0:j1, i0:i1] &= np.hypot(X - c[0], Y - c[1]) > r
+    return free
+
+
+def _grid_graph(free: Array, resolution_m: float) -> Any:
+    """The 8-connected graph (CSR, node j nx + i) of the free nodes, edges weighed by length."""
+    ny, nx = free.shape
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    rows, cols, w = [], [], []
+    for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = idx[max(0, -dj) : ny - max(0, dj), max(0, -di) : nx - max(0, di)]
+        b = idx[max(0, dj) : ny - max(0, -dj) or None, max(0, di) : nx - max(0, -di) or None]
+        ok = free.ravel()[a.ravel()] & free.ravel()[b.ravel()]
+        rows.append(a.ravel()[ok])
+        cols.append(b.ravel()[ok])
+        w.append(np.full(int(ok.sum()), resolution_m * math.hypot(di, dj)))
+    return coo_matrix(
+        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny)
+    ).tocsr()
+
+
+def _pull_string(pts: Array, centres: Array, grown: Array) -> Array:
+    """String pulling: from each kept corner, jump to the farthest point still in sight."""
     out = [pts[0]]
     k = 0
     while k < len(pts) - 1:

@@ -26,6 +26,7 @@ VARIANT_COLORS: dict[str, str] = {
     "ekf-lo": "#843c39",
     "ekf-lo-inc": "#637939",
     "isam2": "#17becf",
+    "isam2-dogleg": "#9edae5",
     "lm": "#393b79",
     "kiss-icp": "#6b6ecf",
     "kiss-icp-car": "#ffbb78",

@@ -239,6 +239,33 @@ def _noisy(r, n, c0, s0, sigma_r, noise_key):  # pragma: no cover - numba
     return r, c0, s0
 
 
+@nb.njit(cache=True, inline="always")
+def _write_return(
+    hits, tables, want_truth, truth_offset, R_ref, out, n, i, rm, inten
+):  # pragma: no cover - numba
+    """Return ``n`` of ``out`` from ray ``i`` at measured range ``rm`` with ``inten``: the one
+    writer of ``scan_returns`` and ``write_returns``, so any split of the rays gives the same
+    bits."""
+    t_hit, _, rays, geometry, primitive = hits
+    _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
+    points, r_true, intensity, ring, time_offset, label, undistorted = out
+    r = t_hit[i]
+    for k in range(3):
+        points[n, k] = dirs_nominal[i, k] * rm
+    if want_truth:
+        x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
+        x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
+        x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
+        for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
+            undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
+    r_true[n] = r
+    intensity[n] = inten
+    ring[n] = ring_all[i]
+    time_offset[n] = time_all[i]
+    g, u = geometry[i], label_uniform[geometry[i]]
+    label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]
+
+
 @nb.njit(cache=True, nogil=True)
 def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pragma: no cover
     """One pass over the cast rays (``Hits``): keep a ray if it hit within [rmin, rmax],
@@ -254,10 +281,8 @@ def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pra
     ``R_ref`` ((3, 3) float64: the reference pose's rotation), summed as ``rotate_rows``.
     ``select_returns`` then ``write_returns`` over any split of the rays give the same bits.
     """
-    t_hit, _, rays, geometry, primitive = hits
-    _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
+    t_hit = hits[0]
     sigma_r, noise_key = fx[7], fx[8]
-    points, r_true, intensity, ring, time_offset, label, undistorted = out
     n = 0
     c0 = s0 = np.float32(0.0)
     for i in range(t_hit.shape[0]):
@@ -266,21 +291,7 @@ def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pra
             continue
         r = t_hit[i]
         rm, c0, s0 = _noisy(r, n, c0, s0, sigma_r, noise_key)
-        # from here to the end of the loop as in write_returns, line for line
-        for k in range(3):
-            points[n, k] = dirs_nominal[i, k] * rm
-        if want_truth:
-            x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
-            x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
-            x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
-            for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
-                undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
-        r_true[n] = r
-        intensity[n] = inten
-        ring[n] = ring_all[i]
-        time_offset[n] = time_all[i]
-        g, u = geometry[i], label_uniform[geometry[i]]
-        label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]
+        _write_return(hits, tables, want_truth, truth_offset, R_ref, out, n, i, rm, inten)
         n += 1
     return n
 
@@ -306,10 +317,8 @@ def write_returns(
 ):  # pragma: no cover - numba
     """Returns ``n0`` to ``n0 + len(ray)`` of the scan into ``out``, from the rays ``ray`` that
     ``select_returns`` kept with their ``intensity``: what ``scan_returns`` writes there."""
-    t_hit, _, rays, geometry, primitive = hits
-    _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
+    t_hit = hits[0]
     sigma_r, noise_key = fx[7], fx[8]
-    points, r_true, intensity_out, ring, time_offset, label, undistorted = out
     c0 = s0 = np.float32(0.0)
     if sigma_r > 0 and (n0 & 1) == 1:  # starts on the second Gaussian of a word
         c0, s0 = _gaussians(noise_key, n0 >> 1, sigma_r)
@@ -317,18 +326,4 @@ def write_returns(
         i, n, inten = ray[q], n0 + q, intensity[q]
         r = t_hit[i]
         rm, c0, s0 = _noisy(r, n, c0, s0, sigma_r, noise_key)
-        # from here to the end of the loop as in scan_returns, line for line
-        for k in range(3):
-            points[n, k] = dirs_nominal[i, k] * rm
-        if want_truth:
-            x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
-            x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
-            x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
-            for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
-                undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
-        r_true[n] = r
-        intensity_out[n] = inten
-        ring[n] = ring_all[i]
-        time_offset[n] = time_all[i]
-        g, u = geometry[i], label_uniform[geometry[i]]
-        label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]
+        _write_return(hits, tables, want_truth, truth_offset, R_ref, out, n, i, rm, inten)

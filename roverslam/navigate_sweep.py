@@ -81,7 +81,9 @@ class Setting:
 
 def parse_vary(specs: Sequence[str]) -> list[tuple[str, list[Any]]]:
     """``["FIELD=V1,V2", ...]`` as (dotted field, values) in the order given; each value read
-    as a YAML scalar (``0.05`` a number, ``golombek`` a string, ``true`` a boolean).
+    as a YAML scalar (``0.05`` a number, ``golombek`` a string, ``true`` a boolean) or a flow
+    list of them for a list field (``mission.target_m=[5,12],[8,20]``: commas inside brackets
+    belong to the value).
     ConfigError naming the ``--vary`` and the field for a malformed one, a field given twice
     or not to be varied, an empty or repeated value, or more than ``MAX_SETTINGS``
     combinations."""
@@ -98,15 +100,15 @@ def parse_vary(specs: Sequence[str]) -> list[tuple[str, list[Any]]]:
         if any(f == field for f, _ in out):
             raise ConfigError(f"--vary {field}: given twice; give its values in one --vary")
         values: list[Any] = []
-        for text in rest.split(","):
+        for text in _top_level_split(rest):
             try:
                 v = yaml.safe_load(text) if text.strip() else None
             except yaml.YAMLError:
                 v = None
-            if not isinstance(v, (bool, int, float, str)):
+            if not (_scalar(v) or (isinstance(v, list) and v and all(map(_scalar, v)))):
                 raise ConfigError(
-                    f"--vary {field}: {text.strip()!r} is not a value (a number, "
-                    "a word or true/false; values separated by commas)"
+                    f"--vary {field}: {text.strip()!r} is not a value (a number, a word, "
+                    "true/false or a [list] of them; values separated by commas)"
                 )
             if any(_same(v, u) for u in values):
                 raise ConfigError(f"--vary {field}: {text.strip()} given twice")
@@ -117,8 +119,28 @@ def parse_vary(specs: Sequence[str]) -> list[tuple[str, list[Any]]]:
     return out
 
 
+def _top_level_split(text: str) -> list[str]:
+    """``text`` split at the commas outside brackets: ``"[5,12],[8,20]"`` -> two values."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        depth += (ch == "[") - (ch == "]")
+        if ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    return [*parts, text[start:]]
+
+
+def _scalar(v: Any) -> bool:
+    return isinstance(v, (bool, int, float, str))
+
+
 def _same(a: Any, b: Any) -> bool:
-    """Equal values of one kind: 5 and 5.0 are, 1 and true are not."""
+    """Equal values of one kind: 5 and 5.0 are, 1 and true are not; lists element by element."""
+    if isinstance(a, list) or isinstance(b, list):
+        return (
+            isinstance(a, list) and isinstance(b, list) and len(a) == len(b)
+            and all(map(_same, a, b))
+        )  # fmt: skip
 
     def kind(v: Any) -> tuple[bool, bool]:
         return isinstance(v, bool), isinstance(v, str)
@@ -168,9 +190,18 @@ def short_names(fields: list[str]) -> list[str]:
 
 
 def _text(v: Any) -> str:
-    """A value as a folder name shows it: numbers as Python writes them, words with anything
-    but letters, digits, ``.``, ``+`` and ``-`` as ``_``."""
-    s = str(v).lower() if isinstance(v, bool) else str(v)
+    """A value as a folder name shows it: a number as Python writes it, a whole float as the
+    integer (``5`` and ``5.0``, one setting, one name), a list's items joined by ``x``
+    (``[5, 12]`` -> ``5x12``), words with anything but letters, digits, ``.``, ``+`` and ``-``
+    as ``_``."""
+    if isinstance(v, list):
+        return "x".join(map(_text, v))
+    if isinstance(v, bool):
+        s = str(v).lower()
+    elif isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
+        s = str(int(v))
+    else:
+        s = str(v)
     return re.sub(r"[^A-Za-z0-9.+-]", "_", s)
 
 
@@ -432,5 +463,8 @@ def summary_csv(summary: dict[str, Any]) -> str:
 
 
 def _csv_cell(v: Any) -> str:
-    """Floats as Python writes them (every bit), words as they are, None as nothing."""
+    """Floats as Python writes them (every bit), words as they are, a list as its YAML flow
+    form (``[5, 12.5]``), None as nothing."""
+    if isinstance(v, list):
+        return "[" + ", ".join(map(_csv_cell, v)) + "]"
     return "" if v is None else repr(v) if isinstance(v, float) else str(v)

@@ -6,6 +6,7 @@ and foreign files exit 2 naming them, with nothing run or written."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -158,6 +159,24 @@ def test_settings_are_the_product_with_short_unique_names() -> None:
     row = {"slug": "g", "values": {"site.rocks.model": "golombek"}, **summarise([])}
     csv_text = summary_csv({"vary": {"site.rocks.model": ["golombek"]}, "settings": [row]})
     assert csv_text.splitlines()[1].startswith("g,golombek,0,0,,0.0,1.0,")  # words unquoted
+
+
+def test_list_values_vary_list_fields_and_whole_floats_name_one_folder() -> None:
+    base = Scenario.model_validate(tiny_scenario("tiny", seed=3))
+    vary = parse_vary(["mission.target_m=[5,12],[8.5,20]", "site.slope_deg=5.0"])
+    assert vary == [("mission.target_m", [[5, 12], [8.5, 20]]), ("site.slope_deg", [5.0])]
+    settings = make_settings(base, vary)
+    slugs = ["target_m=5x12_slope_deg=5", "target_m=8.5x20_slope_deg=5"]
+    assert [s.slug for s in settings] == slugs
+    assert settings[1].scenario.mission.target_m == (8.5, 20.0)
+    row = {"slug": "g", "values": {"mission.target_m": [8.5, 20]}, **summarise([])}
+    csv_text = summary_csv({"vary": {"mission.target_m": [[8.5, 20]]}, "settings": [row]})
+    assert csv_text.splitlines()[1].startswith('g,"[8.5, 20]",0,')
+    for bad, named in (("mission.target_m=[5,12],[5.0,12]", "given twice"),
+                       ("mission.target_m=[5,[1]]", "is not a value"),
+                       ("mission.target_m=[]", "is not a value")):  # fmt: skip
+        with pytest.raises(ConfigError, match=re.escape(named)):
+            parse_vary([bad])
 
 
 def test_a_run_the_loop_cannot_run_is_counted_apart_and_not_rerun(

@@ -92,6 +92,8 @@ class DatasetWriter:
     card and the manifest. An existing dataset is never overwritten unless ``force``, and
     ``force`` removes only what a dataset folder of ours holds (see ``begin``).
     ``point_files`` False writes no velodyne/labels/rings files (the manifest says so).
+    ``drive`` (a closed-loop run's modes, ``roverslam generate --navigate``) goes into the
+    manifest as ``drive``; a run resumes only a dataset of the same drive.
     """
 
     def __init__(
@@ -103,8 +105,10 @@ class DatasetWriter:
         mount: np.ndarray,
         force: bool = False,
         point_files: bool = True,
+        drive: dict[str, Any] | None = None,
     ) -> None:
         self.out = Path(out)
+        self.drive = drive
         self.scenario = scenario
         self.seed = int(seed)
         self.mount = np.asarray(mount, dtype=np.float64)
@@ -118,7 +122,7 @@ class DatasetWriter:
     # -- set-up and resume ---------------------------------------------------------------
 
     def _head(self, complete: bool) -> dict[str, Any]:
-        return {
+        head = {
             "format": FORMAT_NAME,
             "format_version": FORMAT_VERSION,
             "complete": complete,
@@ -128,6 +132,7 @@ class DatasetWriter:
             "scenario": self.scenario.name,
             "point_files": self.point_files,
         }
+        return head if self.drive is None else head | {"drive": self.drive}
 
     def begin(self) -> set[int]:
         """Prepare the folder; returns the indices of frames an interrupted run already wrote.
@@ -171,6 +176,7 @@ class DatasetWriter:
             and old.get("config_hash") == self.scenario.digest()
             and old.get("seed") == self.seed
             and old.get("format_version") == FORMAT_VERSION
+            and old.get("drive") == self.drive
         )
         if resumable and old.get("point_files", True) != self.point_files:
             with_ = "with" if old.get("point_files", True) else "without"
@@ -188,7 +194,7 @@ class DatasetWriter:
         if old.get("complete"):
             raise DatasetError(f"{out}: a dataset exists already (use --force to overwrite)")
         raise DatasetError(
-            f"{out}: holds an unfinished dataset of another scenario or seed "
+            f"{out}: holds an unfinished dataset of another scenario or seed, or driven otherwise "
             "(use --force to start over)"
         )
 

@@ -35,6 +35,7 @@ import numpy as np
 from roverslam.datasets.card import card_figures, dataset_card
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.dataset import Frame
+from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.format import DatasetWriter, write_frame_files
 from roverslam.datasets.records import FrameTruth, OdometryStep, Trajectory
 
@@ -90,9 +91,40 @@ def frame_slips(trav: Any, times: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class LoopFrames:
+    """What the closed loop sensed at its epochs, for frames made from them (``--navigate``):
+    the IMU's roll and pitch [rad] that levelled each epoch's scan, (F, 2), and the
+    observations its estimator and map took, per epoch (None: the loop made no scan there)."""
+
+    attitude: np.ndarray
+    observations: tuple[tuple[Any, ...] | None, ...]
+
+    def check(self, index: int, obs: list[Any]) -> None:
+        """RuntimeError unless frame ``index``'s observations are the loop's, to the bit."""
+        want = self.observations[index]
+        if want is not None and not same_observations(want, obs):
+            raise RuntimeError(
+                f"frame {index}: the observations rendered again differ from the loop's"
+            )
+
+
+def same_observations(a: Any, b: Any) -> bool:
+    """Whether two sequences of ``RangeBearing`` hold the same bits (time, range, bearing,
+    covariance)."""
+    return len(a) == len(b) and all(
+        (x.t, x.range, x.bearing) == (y.t, y.range, y.bearing)
+        and np.array_equal(x.covariance, y.covariance)
+        for x, y in zip(a, b, strict=True)
+    )
+
+
 class FrameMaker:
-    """Renders, extracts and observes LIDAR epochs of one traverse. Builds the site, the
-    scene and the renderer once (Open3D scenes do not pickle, so each worker process makes its
+    """Renders, extracts and observes LIDAR epochs of one traverse: over the sweep along the
+    truth, or (``loop``, ``--navigate``) the closed loop's epochs, ``truth`` holding each
+    frame's pose, each scan rendered at its pose as the loop renders it (no motion during the
+    sweep) and levelled with the loop's IMU reading. Builds the site, the scene and the
+    renderer once (Open3D scenes do not pickle, so each worker process makes its
     own; the site is rebuilt from its seed, bit for bit, unless the caller hands it over)."""
 
     def __init__(
@@ -104,6 +136,7 @@ class FrameMaker:
         odometry: tuple[OdometryStep, ...] = (),
         slips: np.ndarray | None = None,
         site: Any = None,
+        loop: LoopFrames | None = None,
     ) -> None:
         from roverslam.perception.lidar import lidar_model, mount_from_config
         from roverslam.perception.renderer import LidarRenderer
@@ -113,6 +146,7 @@ class FrameMaker:
         self.scenario, self.seed, self.truth, self.odometry = scenario, seed, truth, odometry
         self._odometry_t = np.array([s.t for s in odometry])
         self.slips = slips  # per frame index (truth), or None
+        self.loop = loop  # the closed loop's epochs: ``truth`` holds the pose of each frame
         self.site = build_site(scenario, seed=seed) if site is None else site
         self.scene = LidarScene.from_site(self.site)
         self.model = lidar_model(scenario.sensors.lidar)
@@ -121,7 +155,8 @@ class FrameMaker:
         self.renderer = LidarRenderer(self.scene, self.model, nthreads=nthreads)
 
     def render(self, index: int, t: float) -> Any:
-        """The scan of epoch ``index`` alone (the renderer's own cost, for benchmarks)."""
+        """The scan of epoch ``index`` alone (the renderer's own cost, for benchmarks; the
+        open-loop frames')."""
         traj = _window(self.lidar_traj, t, self.model.sweep_s)
         return self.renderer.render(traj, t, frame_rng(self.seed, index))
 
@@ -139,17 +174,24 @@ class FrameMaker:
 
         t0 = time.perf_counter()
         rng = frame_rng(self.seed, index)
-        res = self.renderer.render_full(
-            _window(self.lidar_traj, t, self.model.sweep_s), t, rng, truth=False
-        )
-        roll, pitch = attitude_at(self.odometry, t, self._odometry_t)  # the IMU's, not the truth's
+        if self.loop is None:
+            res = self.renderer.render_full(
+                _window(self.lidar_traj, t, self.model.sweep_s), t, rng, truth=False
+            )
+            roll, pitch = attitude_at(self.odometry, t, self._odometry_t)  # the IMU's
+            T_wb = interpolate_poses(_window(self.truth, t, 0.0), np.array([t]))[0]
+        else:  # the loop's scan: rendered at the epoch's pose, levelled with its IMU reading
+            T_wb = self.truth.poses[index]
+            res = self.renderer.render_full(T_wb @ self.mount, t, rng, truth=False)
+            roll, pitch = self.loop.attitude[index]
         obs, support = extract_observations(
             res.scan,
             self.model,
             T_level_lidar=level_from_attitude(roll, pitch, self.mount),
             offset_xy=offset_from_attitude(roll, pitch, self.mount),
         )
-        T_wb = interpolate_poses(_window(self.truth, t, 0.0), np.array([t]))[0]
+        if self.loop is not None:
+            self.loop.check(index, obs)
         T_wl = T_wb @ self.mount
         ideal, ideal_ids = ideal_observations(
             self.scene,
@@ -180,9 +222,10 @@ def _init_worker(
     odometry: tuple[OdometryStep, ...],
     slips: np.ndarray,
     point_files: bool = True,
+    loop: LoopFrames | None = None,
 ) -> None:
     global _WORKER, _POINT_FILES
-    _WORKER = FrameMaker(scenario, seed, truth, nthreads, odometry, slips)
+    _WORKER = FrameMaker(scenario, seed, truth, nthreads, odometry, slips, loop=loop)
     _POINT_FILES = point_files
 
 
@@ -272,10 +315,33 @@ def _make_in_pool(
                 tally(*fut.result())
 
 
-def _simulate(
-    scenario: Scenario, seed: int, traverse: Any, progress: bool
-) -> tuple[Any, Any, float]:
-    """The scenario's site, its traverse (``traverse`` when given) and the simulation's time [s]."""
+@dataclass
+class _Drive:
+    """The traverse a dataset records: its site and ``TraverseResult``, the frame times (F,)
+    [s], the true base pose at each (``truth``), the truth's slip per frame, the
+    proprioception stream the dataset holds and the simulation's time [s]; for the closed
+    loop also its epochs (``loop``), its modes and its metrics (``roverslam navigate``'s)."""
+
+    site: Any
+    trav: Any
+    times: np.ndarray
+    truth: Trajectory
+    slips: np.ndarray
+    odometry: tuple[OdometryStep, ...]
+    sim_s: float
+    loop: LoopFrames | None = None
+    mode: dict[str, Any] | None = None
+    metrics: dict[str, Any] | None = None
+
+    @property
+    def render_truth(self) -> Trajectory:
+        """The poses a frame maker renders along: the traverse's truth, or the loop's epochs."""
+        return self.trav.truth if self.loop is None else self.truth
+
+
+def _simulate(scenario: Scenario, seed: int, traverse: Any, progress: bool) -> _Drive:
+    """The open-loop traverse (``traverse`` when given): planned on the known rocks, steered on
+    the true pose; frames every LIDAR period along it."""
     from roverslam.sim.terrain import build_site
     from roverslam.sim.traverse import simulate_traverse
 
@@ -283,7 +349,51 @@ def _simulate(
     t0 = time.perf_counter()
     if traverse is None:
         traverse = simulate_traverse(scenario, site, seed=seed, progress=progress)
-    return site, traverse, time.perf_counter() - t0
+    sim_s = time.perf_counter() - t0
+    times, truth, slips = _frame_truth(scenario, traverse)
+    return _Drive(site, traverse, times, truth, slips, traverse.odometry, sim_s)
+
+
+def drive_mode(map_: str, pose: str) -> dict[str, Any]:
+    """The manifest's ``drive`` record of a closed-loop dataset: the loop's map and pose modes
+    (the pose as run, ``navigate_modes.pose_variant``); ConfigError for a mode the loop does
+    not run (``navigate_modes.check_modes``, the messages of ``roverslam navigate``)."""
+    from roverslam.navigate_modes import check_modes, pose_variant
+
+    check_modes(map_, pose)
+    return {"closed_loop": True, "map": map_, "pose": pose_variant(pose)[0]}
+
+
+def _closed_loop(
+    scenario: Scenario, seed: int, pose: str, mode: dict[str, Any], progress: bool
+) -> _Drive:
+    """The closed loop (``roverslam navigate``, the same run bit for bit; ``pose`` the
+    ``--pose`` value, ``mode`` its ``drive_mode``): its frames are its LIDAR epochs, its
+    streams the odometry and IMU samples its estimator and map took. RuntimeError if the
+    dataset's split of that stream into frames (``datasets.tables.partition_odometry``)
+    would not give each epoch its own samples."""
+    from roverslam.datasets.tables import partition_odometry
+    from roverslam.navigate import navigate
+    from roverslam.sim.terrain import build_site
+
+    site = build_site(scenario, seed=seed)
+    t0 = time.perf_counter()
+    nav = navigate(scenario, None, map=mode["map"], pose=pose, seed=seed, site=site,
+                   progress=progress, figure=False)  # fmt: skip
+    sim_s = time.perf_counter() - t0
+    sensed = nav.sensed
+    times = np.array([e.t_s for e in sensed], dtype=np.float64)
+    truth = Trajectory(times, np.array([e.T_world_base for e in sensed], dtype=np.float64))
+    odometry = tuple(s for e in sensed for s in e.odometry)
+    if partition_odometry(odometry, times) != [e.odometry for e in sensed]:
+        raise RuntimeError("navigate: the epochs' odometry does not split at the frame times")
+    loop = LoopFrames(
+        np.array([[e.roll, e.pitch] for e in sensed], dtype=np.float64).reshape(-1, 2),
+        tuple(e.observations if e.scanned else None for e in sensed),
+    )
+    slips = frame_slips(nav.traverse, times)
+    metrics = {k: v for k, v in nav.metrics.items() if k != "files"}
+    return _Drive(site, nav.traverse, times, truth, slips, odometry, sim_s, loop, mode, metrics)
 
 
 def _todo(n_frames: int, done: set[int], stop_after: int | None) -> list[int]:
@@ -302,24 +412,36 @@ def _frame_truth(scenario: Scenario, trav: Any) -> tuple[np.ndarray, Trajectory,
 
 
 def _finish(
-    writer: DatasetWriter,
-    scenario: Scenario,
-    seed: int,
-    site: Any,
-    trav: Any,
-    truth: Trajectory,
-    point_files: bool,
+    writer: DatasetWriter, scenario: Scenario, seed: int, drive: _Drive, point_files: bool
 ) -> tuple[dict[str, Any], float]:
     """Write the streams, the card and the manifest of a complete dataset; returns the card's
     figures and the time [s] the writing took."""
-    times = truth.times
-    points = writer.points_per_scan(len(times))
+    truth, rocks = drive.truth, drive.site.rocks
+    points = writer.points_per_scan(len(truth))
     n_ext, n_ideal = writer.observation_counts()
-    figures = card_figures(truth, points, len(site.rocks), n_ext, n_ideal, len(trav.odometry))
-    card = dataset_card(scenario, seed, figures, site.rocks, point_files=point_files)
+    figures = card_figures(truth, points, len(rocks), n_ext, n_ideal, len(drive.odometry))
+    card = dataset_card(scenario, seed, figures, rocks, point_files=point_files)
+    if drive.mode is not None:
+        card += closed_loop_card(drive.mode, seed)
     t_w = time.perf_counter()
-    writer.finish(times, trav.odometry, truth, site.rocks, card)
+    writer.finish(truth.times, drive.odometry, truth, rocks, card)
     return figures, time.perf_counter() - t_w
+
+
+def closed_loop_card(mode: dict[str, Any], seed: int) -> str:
+    """The card's section on a dataset driven in the closed loop (``mode``: ``drive_mode``)."""
+    planned = "scenario's rocks" if mode["map"] == "known" else "hazard map of its own scans"
+    steered = "the true pose" if mode["pose"] == "truth" else f"its {mode['pose']} estimate"
+    return (
+        "\n## Driven in the closed loop\n\n"
+        f"This traverse is `roverslam navigate --map {mode['map']} --pose {mode['pose']} "
+        f"--seed {seed}` (manifest.json `drive`): the rover planned on the {planned} and "
+        f"steered on {steered}. The frames are the loop's LIDAR epochs; each scan is rendered "
+        "at the epoch's true pose (no motion during the sweep, as the loop renders it), and "
+        "the scans, extracted observations, odometry and IMU samples are the ones the loop's "
+        "estimator and map took. The ideal observations and the truth files are the "
+        "simulator's, as in any dataset.\n"
+    )
 
 
 def _workers(workers: int | None, n_todo: int) -> int:
@@ -331,16 +453,19 @@ def _workers(workers: int | None, n_todo: int) -> int:
     return max(1, min(workers or os.cpu_count() or 1, n_todo or 1))
 
 
-def _render(workers, scenario, seed, site, trav, slips, todo, times, out, point_files, tally):
+def _render(workers, scenario, seed, drive: _Drive, todo, out, point_files, tally) -> None:
     """Render and write the ``todo`` frames, here (one worker) or in a pool of ``workers``;
     the tally's progress bar is closed after, whatever happens."""
+    d = drive
     try:
         if workers == 1:
-            make = FrameMaker(scenario, seed, trav.truth, 0, trav.odometry, slips, site)
-            _make_here(make, todo, times, out, point_files, tally)
+            make = FrameMaker(scenario, seed, d.render_truth, 0, d.odometry, d.slips, d.site,
+                              d.loop)  # fmt: skip
+            _make_here(make, todo, d.times, out, point_files, tally)
         elif todo:
-            initargs = (scenario, seed, trav.truth, 1, trav.odometry, slips, point_files)
-            _make_in_pool(workers, initargs, todo, times, out, tally)
+            initargs = (scenario, seed, d.render_truth, 1, d.odometry, d.slips, point_files,
+                        d.loop)  # fmt: skip
+            _make_in_pool(workers, initargs, todo, d.times, out, tally)
     finally:
         tally.bar.close()
 
@@ -356,8 +481,19 @@ def generate(
     stop_after: int | None = None,
     traverse: Any = None,
     point_files: bool = True,
+    navigate: bool = False,
+    map: str = "known",  # noqa: A002 - the command's option name
+    pose: str = "truth",
 ) -> dict[str, Any]:
     """Generate the scenario's dataset into ``out``; returns its figures and timings.
+
+    ``navigate``: the traverse is the closed loop ``roverslam navigate --map MAP --pose POSE``
+    of this seed (roverslam/navigate.py, the same run bit for bit) instead of the open-loop
+    one; the frames are its LIDAR epochs, and the scans, extracted observations, odometry and
+    IMU those its estimator and map took (``_closed_loop``); the manifest's ``drive``, the
+    card and the result's ``drive`` and ``navigate`` (the loop's metrics) say so. A killed
+    run resumes only as the same drive. ConfigError for a mode the loop does not run (before
+    the folder is touched) and for a ``traverse`` given with it.
 
     ``workers``: processes rendering frames (default: the CPU count; 1 renders in this
     process). ``stop_after=k`` writes at most k new frames and stops as a killed run would
@@ -374,17 +510,23 @@ def generate(
     t_start = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)
     out = Path(out)
+    mode = drive_mode(map, pose) if navigate else None
+    if mode is not None and traverse is not None:
+        raise ConfigError("generate --navigate drives its own traverse; pass no traverse")
     mount = mount_from_config(scenario)
     writer = DatasetWriter(
-        out, scenario, seed=seed, mount=mount, force=force, point_files=point_files
+        out, scenario, seed=seed, mount=mount, force=force, point_files=point_files, drive=mode
     )
     done = writer.begin()
-    site, trav, sim_s = _simulate(scenario, seed, traverse, progress)
-    times, truth, slips = _frame_truth(scenario, trav)
+    if mode is None:
+        drive = _simulate(scenario, seed, traverse, progress)
+    else:
+        drive = _closed_loop(scenario, seed, pose, mode, progress)
+    times, trav = drive.times, drive.trav
     todo = _todo(len(times), done, stop_after)
     workers = _workers(workers, len(todo))
     tally = _Tally(writer, _progress(len(times), len(done), progress))
-    _render(workers, scenario, seed, site, trav, slips, todo, times, out, point_files, tally)
+    _render(workers, scenario, seed, drive, todo, out, point_files, tally)
     complete = len(done) + len(todo) == len(times)
     summary: dict[str, Any] = {
         "out": str(out),
@@ -396,12 +538,16 @@ def generate(
         "workers": workers,
         "point_files": point_files,
         "traverse": {k: v for k, v in trav.summary.items() if k != "wall_time_s"},
-        "timing_s": {"simulate": sim_s, "render_cpu": tally.render_s, "write": tally.write_s},
+        "timing_s": {
+            "simulate": drive.sim_s,
+            "render_cpu": tally.render_s,
+            "write": tally.write_s,
+        },
     }
+    if mode is not None:
+        summary["drive"], summary["navigate"] = mode, drive.metrics
     if complete:
-        summary["figures"], finish_s = _finish(
-            writer, scenario, seed, site, trav, truth, point_files
-        )
+        summary["figures"], finish_s = _finish(writer, scenario, seed, drive, point_files)
         summary["timing_s"]["write"] = tally.write_s + finish_s
     summary["timing_s"]["wall"] = time.perf_counter() - t_start
     return summary

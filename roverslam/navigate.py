@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
-from roverslam.datasets.records import Site
+from roverslam.datasets.records import OdometryStep, RangeBearing, Site
 from roverslam.navigate_io import write_navigation
 from roverslam.navigate_modes import KnownMap, PerceivedMap, Sensing, check_modes, make_pose
 from roverslam.navigate_scoring import SUCCESS_RADIUS_M, estimate_metrics, navigation_metrics
@@ -73,6 +73,20 @@ class Cycle:
 
 
 @dataclass(frozen=True)
+class EpochSensed:
+    """What the loop sensed at one LIDAR epoch, as its estimator and map took it (what
+    ``roverslam generate --navigate`` records as the dataset's frame)."""
+
+    t_s: float  # [s] the epoch's time (the step boundary the simulator reached)
+    T_world_base: Array  # (4, 4) the true base pose the scan was rendered at
+    odometry: tuple[OdometryStep, ...]  # the odometry/IMU samples since the last epoch
+    observations: tuple[RangeBearing, ...]  # extracted from the scan (empty: no scan made)
+    roll: float  # [rad] the IMU's roll and pitch that levelled the scan (the latest sample's)
+    pitch: float  # [rad]
+    scanned: bool  # the loop rendered the scan (--map perceived or an estimated pose)
+
+
+@dataclass(frozen=True)
 class Navigation:
     """A closed-loop run: the driven traverse (truth and odometry), its cycles, the known-map
     optimal route from the start and the truth-side metrics."""
@@ -84,6 +98,7 @@ class Navigation:
     hazard_map: Any = None  # perception.hazard_map.HazardGrid (--map perceived), else None
     estimate: tuple[tuple[float, Array, Array], ...] = ()  # per epoch: t [s], the believed
     # pose (x [m], y [m], yaw [rad]) and its (3, 3) covariance (zeros for --pose truth)
+    sensed: tuple[EpochSensed, ...] = ()  # per epoch: what the estimator and the map took
 
 
 def replan_reason(
@@ -203,7 +218,9 @@ def navigate(
     world = known if map == "known" else _perceived_map(scenario, stepper)
     sensing = Sensing(scenario, site, seed, scans=map == "perceived" or pose != "truth")
     estimator = make_pose(pose, stepper, sensing, scenario, seed)
-    cycles, wp0 = _loop(stepper, world, sensing, estimator, stops, (optimal, joints, t_known))
+    sensed: list[EpochSensed] = []
+    cycles, wp0 = _loop(stepper, world, sensing, estimator, stops, (optimal, joints, t_known),
+                        sensed)  # fmt: skip
     trav = traverse_result(stepper, site, wp0, np.random.default_rng(np.random.SeedSequence(seed)),
                            t_wall)  # fmt: skip
     if estimator.name != "truth":  # the stream the estimator read, not one drawn afterwards
@@ -221,7 +238,9 @@ def navigate(
     metrics |= estimate_metrics(estimator.history, trav.truth)
     metrics["wall_time_s"] = time.perf_counter() - t_wall
     grid = getattr(world, "grid", None)
-    nav = Navigation(trav, tuple(cycles), optimal, metrics, grid, tuple(estimator.history))
+    nav = Navigation(
+        trav, tuple(cycles), optimal, metrics, grid, tuple(estimator.history), tuple(sensed)
+    )
     if out is not None:
         write_navigation(nav, scenario, site, Path(out), figure=figure)
     return nav
@@ -235,13 +254,24 @@ def _perceived_map(scenario: Scenario, stepper: RoverStepper) -> PerceivedMap:
     return PerceivedMap(scenario, mount_from_config(scenario), stepper.inflate_m, res)
 
 
-def _loop(stepper, world, sensing, estimator, stops, first) -> tuple[list[Cycle], Array]:
+def _record(stepper: RoverStepper, sensing: Sensing, sensed: Any) -> EpochSensed:
+    """The epoch's record of what ``sensing`` sensed (``navigate_modes.Sensed``)."""
+    T = stepper.vehicle.pose(stepper.state)
+    obs, odo = tuple(sensed.observations), tuple(sensed.odometry)
+    return EpochSensed(stepper.t_s, T, odo, obs, float(sensed.roll), float(sensed.pitch),
+                       bool(sensing.scans))  # fmt: skip
+
+
+def _loop(
+    stepper, world, sensing, estimator, stops, first, record: list[EpochSensed]
+) -> tuple[list[Cycle], Array]:
     """Sense, estimate, map and plan at each LIDAR epoch; advance the simulator between them
     under the guidance of the plan in force. ``first``: the known map's plan from the start
-    (its waypoints, stop indices and planning time), the first plan on the known map.
-    Returns the cycles and the first plan driven."""
+    (its waypoints, stop indices and planning time), the first plan on the known map;
+    ``record`` gets each epoch's ``EpochSensed``. Returns the cycles and the first plan driven."""
     t0 = time.perf_counter()
     sensed = sensing.sense(stepper, 0)
+    record.append(_record(stepper, sensing, sensed))
     estimator.step(sensed, 0.0)
     q = np.array(estimator.q, dtype=np.float64)
     world.update(sensed, q)
@@ -258,6 +288,7 @@ def _loop(stepper, world, sensing, estimator, stops, first) -> tuple[list[Cycle]
     while not stepper.advance(route.guide, until_s=(epoch + 1) * period, pose=source):
         epoch += 1
         sensed = sensing.sense(stepper, epoch)
+        record.append(_record(stepper, sensing, sensed))
         estimator.step(sensed, stepper.t_s)
         if estimator.name != "truth":
             route.guide.pose_corrected()

@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Sequence
+from concurrent.futures import Future
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -26,9 +29,32 @@ from roverslam.datasets.dataset import Dataset
 from roverslam.resources import measured
 from roverslam.slam.association import Gating
 from roverslam.slam.estimate import Estimate
-from roverslam.variants import DEFAULT_VARIANTS, parse_variants, split_variant
+from roverslam.variants import DEFAULT_VARIANTS, parse_variants, spec, split_variant
 
 log = logging.getLogger("roverslam.bench")  # the package's logger, as the CLI's log lines name it
+
+
+@dataclass
+class BenchPart:
+    """The variants of a bench run that ran in another process (``run_part``): what the run
+    read for all its variants (the skips, the frame pass's cost) and what the part's variants
+    gave (estimates, failures, costs), for ``run_bench``'s ``beside`` to merge."""
+
+    skipped: dict[str, str]  # the whole run's, in its order
+    pass_cost: dict[str, Any]  # time and peak memory of the frame pass (KISS-ICP's)
+    estimates: dict[str, Estimate]
+    failed: dict[str, str]
+    costs: dict[str, dict[str, Any]]
+
+
+def scan_variants(names: Sequence[str]) -> list[str]:
+    """The variants of ``names`` that take the frame pass's scan registrations: KISS-ICP's
+    and those fusing LIDAR odometry (``LO_STREAM``); the others read no scan."""
+    return [
+        n
+        for n in names
+        if spec(n).family == "kiss" or getattr(spec(n).options, "motion", None) is not None
+    ]
 
 
 def run_bench(
@@ -46,6 +72,7 @@ def run_bench(
     slip_model: bool = True,
     figures: bool = True,
     progress: bool = False,
+    beside: tuple[Sequence[str], Future] | None = None,
 ) -> dict[str, Any]:
     """Run ``variants`` on ``dataset``; write metrics.json, metrics.md, poses and figures into
     ``out`` (nothing written when None); return the metrics.json content. ``slip_model``
@@ -57,11 +84,19 @@ def run_bench(
     around the true first pose, or the truth itself), the ids handed to ``*-oracle`` variants,
     and the scoring. A variant whose inputs (``VariantSpec.needs``) the dataset lacks is listed
     under ``skipped`` with the reason; one that raises, or returns no finite pose per epoch,
-    under ``failed`` with its error, the others' results written all the same."""
+    under ``failed`` with its error, the others' results written all the same.
+
+    ``beside`` (part, future): the variants ``part`` run elsewhere, the future's result their
+    ``BenchPart`` (``run_part`` on this dataset with the same variants and settings); the
+    others run here meanwhile, the frame pass left to the part when it holds every variant
+    that needs scans (``scan_variants``). Each result is the one a single run gives."""
     names = parse_variants(variants, association)
+    part = set(beside[0]) if beside is not None else set()
+    mine = [n for n in names if n not in part]
+    part_reads = _part_reads(names, part)
     inp = read_inputs(
         dataset,
-        names,
+        mine if part_reads else names,
         seed=seed,
         observations=observations,
         start=start,
@@ -71,8 +106,12 @@ def run_bench(
     true_ids, true_slip = _truth(dataset, observations, inp)
     rocks = dataset.landmarks
     rocks_xy = np.array([r.centre[:2] for r in rocks]).reshape(-1, 2)
-    runner = _runner(inp, dataset, names, gating or Gating(), order, joseph, association)
-    estimates, failed, costs = run_variants(runner, names, inp.skipped, true_ids)
+    runner = _runner(inp, dataset, mine, gating or Gating(), order, joseph, association)
+    estimates, failed, costs = run_variants(runner, mine, inp.skipped, true_ids)
+    if beside is not None:
+        done = beside[1].result()  # the part's variants, run meanwhile elsewhere
+        merged = _merged(names, inp, done, part_reads, estimates, failed, costs)
+        inp, estimates, failed, costs = merged
     options = {
         "setting": setting_label(observations, association, slip_model),
         "seed": seed,
@@ -90,6 +129,85 @@ def run_bench(
     if out is not None:
         write_outputs(Path(out), metrics, estimates, inp.truth, rocks_xy, figures)
     return metrics
+
+
+def run_part(
+    dataset: Dataset | Path,
+    variants: list[str],
+    part: Sequence[str],
+    *,
+    seed: int = 0,
+    observations: str = "extracted",
+    association: Literal["oracle", "nn", "jcbb"] = "jcbb",
+    start: Literal["sampled", "truth"] = "sampled",
+    order: Literal["update-first", "insert-first"] = "insert-first",
+    joseph: bool = False,
+    gating: Gating | None = None,
+    slip_model: bool = True,
+) -> BenchPart:
+    """The ``part`` of a ``run_bench`` of ``variants`` (same settings), for its ``beside``: the
+    inputs read for all ``variants`` (their skips; the frame pass's registrations where any
+    of ``part`` needs them), only ``part`` run. ``dataset`` a folder: opened here, sizes
+    checked (a process of its own)."""
+    if not isinstance(dataset, Dataset):
+        from roverslam.datasets.loaders import open as open_dataset
+
+        dataset = open_dataset(dataset, verify="sizes")
+    names = parse_variants(variants, association)
+    mine = [n for n in names if n in set(part)]
+    inp = read_inputs(
+        dataset,
+        names if _part_reads(names, set(part)) else mine,
+        seed=seed,
+        observations=observations,
+        start=start,
+        slip_model=slip_model,
+        progress=False,
+    )
+    true_ids, _ = _truth(dataset, observations, inp)
+    runner = _runner(inp, dataset, mine, gating or Gating(), order, joseph, association)
+    estimates, failed, costs = run_variants(runner, mine, inp.skipped, true_ids)
+    return BenchPart(inp.skipped, inp.pass_cost, estimates, failed, costs)
+
+
+def _part_reads(names: list[str], part: set[str]) -> bool:
+    """Whether a ``BenchPart`` of ``part`` reads the inputs of the whole run (its frame pass
+    and skips): it holds the run's variants that need scans (then the other side reads only
+    its own variants' inputs). ValueError when it holds some of them, not all."""
+    scans = [n in part for n in scan_variants(names)]
+    if any(scans) and not all(scans):
+        raise ValueError("a bench part holds every variant that needs scans, or none of them")
+    return any(scans)
+
+
+def _merged(
+    names: list[str],
+    inp: BenchInputs,
+    part: BenchPart,
+    part_reads: bool,
+    estimates: dict[str, Estimate],
+    failed: dict[str, str],
+    costs: dict[str, dict[str, Any]],
+) -> tuple[BenchInputs, dict[str, Estimate], dict[str, str], dict[str, dict[str, Any]]]:
+    """This process's inputs and results with a ``BenchPart``'s, in the run's order ``names``;
+    the whole run's skips and frame pass from the side that read them (``part_reads``)."""
+    if part_reads:
+        specs = {n: spec(n) for n in names}
+        inp = replace(
+            inp,
+            specs=specs,
+            kiss=[n for n in names if specs[n].family == "kiss"],
+            lo=[n for n in names if getattr(specs[n].options, "motion", None) is not None],
+            skipped=part.skipped,
+            pass_cost=part.pass_cost,
+        )
+    est, fail = estimates | part.estimates, failed | part.failed
+    return (
+        inp,
+        {n: est[n] for n in names if n in est},
+        {n: fail[n] for n in names if n in fail},
+        costs | part.costs,
+    )
 
 
 def _truth(
@@ -138,6 +256,13 @@ def _runner(
     )
 
 
+def _drive(dataset: Dataset) -> dict[str, Any]:
+    """``{"drive": ...}`` for a dataset driven in the closed loop (its manifest's ``drive``,
+    ``roverslam generate --navigate``: the loop's map and pose modes), else empty."""
+    drive = (getattr(dataset, "manifest", None) or {}).get("drive")
+    return {"drive": drive} if drive is not None else {}
+
+
 def _metrics(
     dataset: Dataset,
     n_rocks: int,
@@ -157,7 +282,8 @@ def _metrics(
             "scenario": sc.name if sc else None,
             "has_truth": inp.truth is not None,
             "n_rocks": n_rocks,
-        },
+        }
+        | _drive(dataset),
         "options": options,
         "variants": scored,
         "skipped": inp.skipped,

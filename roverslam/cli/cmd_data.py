@@ -47,12 +47,33 @@ def generate_cmd(
         help="Write the scans (velodyne, labels, rings); without them only observations, ids "
         "and truth (what the landmark estimators read).",
     ),
+    navigate: bool = typer.Option(
+        False,
+        "--navigate",
+        help="Record the closed loop (`roverslam navigate --map MAP --pose POSE`) instead of "
+        "the open-loop traverse: its LIDAR epochs are the frames, its scans, observations, "
+        "odometry and IMU the ones its estimator and map took.",
+    ),
+    map_: str = typer.Option(
+        "known", "--map", help="With --navigate: what the planner plans on (known, perceived)."
+    ),
+    pose: str = typer.Option(
+        "truth",
+        "--pose",
+        help="With --navigate: what guidance steers on (truth, dr or an EKF variant).",
+    ),
     json_: bool = JSON_OPT,
 ) -> None:
-    """Simulate the traverse, render its LIDAR scans and write a dataset (resumes if killed)."""
+    """Simulate the traverse, render its LIDAR scans and write a dataset (resumes if killed).
+    With --navigate the traverse is the closed loop's (`roverslam navigate`)."""
     from roverslam.datasets.config import load_scenario
-    from roverslam.generate import generate
+    from roverslam.datasets.errors import ConfigError
+    from roverslam.generate import drive_mode, generate
 
+    if navigate:
+        drive_mode(map_, pose)  # a bad mode exits 2 before the scenario is read
+    elif (map_, pose) != ("known", "truth"):
+        raise ConfigError("--map/--pose: only with --navigate (the closed loop's modes)")
     summary = generate(
         load_scenario(scenario),
         out,
@@ -61,14 +82,19 @@ def generate_cmd(
         force=force,
         progress=True,
         point_files=point_files,
+        navigate=navigate,
+        map=map_,
+        pose=pose,
     )
     if json_:
         emit_json(summary)
         return
     f = summary["figures"]
     resumed = f" ({summary['frames_resumed']} resumed)" if summary["frames_resumed"] else ""
+    d = summary.get("drive")
+    loop = f", closed loop --map {d['map']} --pose {d['pose']}" if d else ""
     typer.echo(
-        f"dataset: {f['frames']} frames{resumed}, {f['path_length_m']:.1f} m in "
+        f"dataset{loop}: {f['frames']} frames{resumed}, {f['path_length_m']:.1f} m in "
         f"{f['duration_s']:.0f} s, {f['points_per_scan_mean']:.0f} points per scan, "
         f"{f['extracted_observations']} extracted / {f['ideal_observations']} ideal "
         f"observations -> {out}"

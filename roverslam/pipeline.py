@@ -130,11 +130,13 @@ class _InProcess:
 
 
 @contextmanager
-def _stage(wall: dict[str, float], name: str) -> Iterator[None]:
-    """Time the block into ``wall[name]`` [s] (wall clock), when it completes."""
-    t0 = time.perf_counter()
+def _stage(wall: dict[str, float], name: str, cpu: dict[str, float]) -> Iterator[None]:
+    """Time the block into ``wall[name]`` (wall clock) and ``cpu[name]`` (this process's CPU
+    time, all its threads) [s], when it completes."""
+    t0, c0 = time.perf_counter(), time.process_time()
     yield
     wall[name] = time.perf_counter() - t0
+    cpu[name] = time.process_time() - c0
 
 
 def _demo_dataset(
@@ -150,33 +152,60 @@ def _demo_dataset(
     return generate(scenario, data, workers=workers, force=force, progress=progress, traverse=trav)
 
 
-def _demo_bench(data: Path, names: list[str], out: Path, seed: int, progress: bool) -> dict:
-    """The bench of ``names`` on the full chain into ``out/bench``, with its report."""
+def _demo_bench(
+    data: Path, names: list[str], out: Path, seed: int, progress: bool, beside: Any = None
+) -> dict:
+    """The bench of ``names`` on the full chain into ``out/bench``, with its report;
+    ``beside``: ``run_bench``'s (the part of the variants run in another process)."""
     from roverslam.bench import FULL_CHAIN, run_bench
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.report import write_report
 
     ds = open_dataset(data, verify="sizes")
-    metrics = run_bench(ds, names, out / "bench", seed=seed, progress=progress, **FULL_CHAIN)
+    metrics = run_bench(
+        ds, names, out / "bench", seed=seed, progress=progress, beside=beside, **FULL_CHAIN
+    )
     write_report(out / "bench", metrics, title="demo: the full chain", kind="bench")
     return metrics
 
 
-def demo_bench_paper(data: Path, names: list[str], out: Path, seed: int) -> tuple[dict, float]:
+def demo_bench_part(data: Path, names: list[str], part: list[str], seed: int) -> Any:
+    """``run_part`` of the full-chain bench of ``names`` (``_demo_bench``) on the dataset
+    folder ``data``: the variants ``part`` (those that need scans), for ``beside``."""
+    from roverslam.bench import FULL_CHAIN
+    from roverslam.bench.run import run_part
+
+    return run_part(data, names, part, seed=seed, **FULL_CHAIN)
+
+
+def demo_slope_figures(
+    scenario: Scenario, duration_s: float, out: Path
+) -> tuple[list[Path], float, float]:
+    """Fig. 2 (``plot_slope_figures``) of the slope study (``slope_study``) into ``out``;
+    (the figures' paths, wall time [s], CPU time [s])."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    out.mkdir(parents=True, exist_ok=True)
+    files = plot_slope_figures(slope_study(scenario, duration_s), out)
+    return files, time.perf_counter() - t0, time.process_time() - c0
+
+
+def demo_bench_paper(
+    data: Path, names: list[str], out: Path, seed: int
+) -> tuple[dict, float, float]:
     """The paper twins of ``names`` in the paper's idealised setting (no scans needed) into
-    ``out/bench_paper``, with its report; (metrics, wall time [s])."""
+    ``out/bench_paper``, with its report; (metrics, wall time [s], CPU time [s])."""
     from roverslam.bench import PAPER_SETTING, paper_variants, run_bench
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.report import write_report
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ds = open_dataset(data, verify="sizes", scans=False)
     metrics = run_bench(
         ds, paper_variants(names), out / "bench_paper", seed=seed, figures=False,
         progress=False, **PAPER_SETTING,
     )  # fmt: skip
     write_report(out / "bench_paper", metrics, title="demo: the paper's setting")
-    return metrics, time.perf_counter() - t0
+    return metrics, time.perf_counter() - t0, time.process_time() - c0
 
 
 def _demo_recording(data: Path, out: Path, site: Any) -> dict[str, Any] | None:
@@ -211,40 +240,51 @@ def run_demo(
     on the full chain: extracted observations, JCBB), ``out/bench_paper`` (the paper's setting:
     ideal observations, oracle association, no slip model), ``out/recording.rrd`` (the rerun
     recording of the dataset and the full-chain bench: roverslam/view.py) and
-    ``out/demo.json`` (this summary, with wall times per stage and in all; the slope study and
-    the paper bench run beside the full-chain bench, ``figures_2_4`` what is left after it)."""
+    ``out/demo.json`` (this summary, with wall times per stage and in all, and CPU times per
+    stage: the generate workers' not counted, the side process's per job). A second process
+    runs, in turn, the slope study of Fig. 2 (beside the site and the traverse), the
+    full-chain bench's variants that need scans (``run_part``: the frame pass, beside the
+    bench's other variants) and the paper bench (beside the rest of the bench and the
+    recording); ``figures_2_4`` is what is left of the slope study after the recording."""
     import json
     import shutil
 
     from roverslam.bench import DEFAULT_VARIANTS, FULL_CHAIN, parse_variants
+    from roverslam.bench.run import scan_variants
     from roverslam.executor import make_executor
     from roverslam.sim.terrain import build_site
     from roverslam.sim.traverse import simulate_traverse
 
     out = Path(out)
     wall: dict[str, float] = {}
+    cpu: dict[str, float] = {}  # this process's stages, and the side process's jobs
     t_start = time.perf_counter()
-    with _stage(wall, "site_and_traverse"):
-        site = build_site(scenario)
-        summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site", site)}
-        trav = simulate_traverse(scenario, site, seed=scenario.seed, progress=progress)
     data, figures = out / "dataset", out / "figures"
-    with _stage(wall, "generate"):
-        summary["dataset"] = _demo_dataset(scenario, data, trav, workers, force, progress)
-    names = parse_variants(list(variants or DEFAULT_VARIANTS), FULL_CHAIN["association"])
-    # the slope study of Fig. 2 and the paper-setting bench in a process of their own, beside
-    # the full-chain bench and the recording (a second core)
+    # a process of its own (a second core) for what needs neither the site nor the traverse
+    # (the slope study of Fig. 2, beside the site and the traverse) and, beside the bench and
+    # the recording, the full-chain bench's variants that need scans and the paper bench
     side = nullcontext(_InProcess()) if workers == 1 else make_executor(1)
     with side as pool:  # --workers 1: the whole demo in this process
-        slopes = pool.submit(slope_study, scenario, slope_duration_s)
+        slopes = pool.submit(demo_slope_figures, scenario, slope_duration_s, figures)
+        with _stage(wall, "site_and_traverse", cpu):
+            site = build_site(scenario)
+            summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site", site)}
+            trav = simulate_traverse(scenario, site, seed=scenario.seed, progress=progress)
+        with _stage(wall, "generate", cpu):
+            summary["dataset"] = _demo_dataset(scenario, data, trav, workers, force, progress)
+        names = parse_variants(list(variants or DEFAULT_VARIANTS), FULL_CHAIN["association"])
+        part = scan_variants(names)  # the frame pass's variants, in the side process
+        beside = (part, pool.submit(demo_bench_part, data, names, part, scenario.seed))
+        beside = beside if part else None
         paper = pool.submit(demo_bench_paper, data, names, out, scenario.seed)
-        with _stage(wall, "bench"):
-            metrics = _demo_bench(data, names, out, scenario.seed, progress)
-        with _stage(wall, "recording"):
+        with _stage(wall, "bench", cpu):
+            metrics = _demo_bench(data, names, out, scenario.seed, progress, beside)
+        with _stage(wall, "recording", cpu):
             summary["recording"] = _demo_recording(data, out, site)
-        with _stage(wall, "figures_2_4"):  # what is left of the slope study, and the plots
-            files = paper_figures_dynamics(scenario, site, trav, figures, runs=slopes.result())
-        metrics_paper, wall["bench_paper"] = paper.result()
+        with _stage(wall, "figures_2_4", cpu):  # what is left of the slope study, and the plots
+            files, wall["slope_study"], cpu["slope_study"] = slopes.result()
+            files += plot_traverse_figures(scenario, site, trav, figures)
+        metrics_paper, wall["bench_paper"], cpu["bench_paper"] = paper.result()
     for fig in sorted((out / "bench").rglob("fig*.png")):  # Figs. 5-7 beside Figs. 2-4
         shutil.copyfile(fig, figures / fig.name)
         files.append(figures / fig.name)
@@ -255,6 +295,7 @@ def run_demo(
         figures=sorted({str(f) for f in files}),
         folders={k: str(out / k) for k in ("site", "dataset", "figures", "bench")},
         wall_s=wall | {"total": time.perf_counter() - t_start},
+        cpu_s=cpu,
     )
     (out / "demo.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
     return summary

@@ -91,7 +91,7 @@ def run_bench(
     others run here meanwhile, the frame pass left to the part when it holds every variant
     that needs scans (``scan_variants``). Each result is the one a single run gives."""
     names = parse_variants(variants, association)
-    part = set(beside[0]) if beside is not None else set()
+    part = _resolved(beside[0], association) if beside is not None else set()
     mine = [n for n in names if n not in part]
     part_reads = _part_reads(names, part)
     inp = read_inputs(
@@ -154,10 +154,11 @@ def run_part(
 
         dataset = open_dataset(dataset, verify="sizes")
     names = parse_variants(variants, association)
-    mine = [n for n in names if n in set(part)]
+    part = _resolved(part, association)
+    mine = [n for n in names if n in part]
     inp = read_inputs(
         dataset,
-        names if _part_reads(names, set(part)) else mine,
+        names if _part_reads(names, part) else mine,
         seed=seed,
         observations=observations,
         start=start,
@@ -168,6 +169,11 @@ def run_part(
     runner = _runner(inp, dataset, mine, gating or Gating(), order, joseph, association)
     estimates, failed, costs = run_variants(runner, mine, inp.skipped, true_ids)
     return BenchPart(inp.skipped, inp.pass_cost, estimates, failed, costs)
+
+
+def _resolved(part: Sequence[str], association: str) -> set[str]:
+    """A part's variant names as the run resolves them (``parse_variants``; none: empty)."""
+    return set(parse_variants(list(part), association)) if part else set()
 
 
 def _part_reads(names: list[str], part: set[str]) -> bool:

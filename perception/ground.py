@@ -56,10 +56,12 @@ class GroundParams:
 
 
 @nb.njit(cache=True)
-def _bin(pts, cell_m, half):  # pragma: no cover - numba
+def _bin(pts, excl, cell_m, half):  # pragma: no cover - numba
     """Step 1: each point's compact cell, and per occupied cell its grid (ix, iy) (clipped to
-    the (2 half + 1)^2 grid) and its lowest return (x, y, z); non-finite xy go to cell (0, 0),
-    a non-finite z is never the lowest."""
+    the (2 half + 1)^2 grid), its lowest return (x, y, z) that is not in ``excl`` and whether
+    it has one (``usable``; a cell of excluded returns only keeps its lowest excluded return
+    and stays out of every plane); non-finite xy go to cell (0, 0), a non-finite z is never
+    the lowest."""
     nc = 2 * half + 1
     N = pts.shape[0]
     grid = np.full(nc * nc, -1, np.int32)
@@ -67,6 +69,7 @@ def _bin(pts, cell_m, half):  # pragma: no cover - numba
     cix = np.empty(N, np.int32)
     ciy = np.empty(N, np.int32)
     low = np.empty((N, 3))
+    low_x = np.empty((N, 3))
     m = 0
     for n in range(N):
         x, y, z = pts[n, 0], pts[n, 1], pts[n, 2]
@@ -81,11 +84,20 @@ def _bin(pts, cell_m, half):  # pragma: no cover - numba
             grid[g] = m
             cix[m], ciy[m] = ix, iy
             low[m, 0], low[m, 1], low[m, 2] = x, y, np.inf
+            low_x[m, 0], low_x[m, 1], low_x[m, 2] = x, y, np.inf
             m += 1
         cell[n] = c
-        if z < low[c, 2]:
+        if excl[n]:
+            if z < low_x[c, 2]:
+                low_x[c, 0], low_x[c, 1], low_x[c, 2] = x, y, z
+        elif z < low[c, 2]:
             low[c, 0], low[c, 1], low[c, 2] = x, y, z
-    return cell, cix[:m].copy(), ciy[:m].copy(), low[:m].copy()
+    usable = np.ones(m, np.bool_)
+    for c in range(m):
+        if low[c, 2] == np.inf and low_x[c, 2] < np.inf:
+            usable[c] = False
+            low[c, 0], low[c, 1], low[c, 2] = low_x[c, 0], low_x[c, 1], low_x[c, 2]
+    return cell, cix[:m].copy(), ciy[:m].copy(), low[:m].copy(), usable
 
 
 @nb.njit(cache=True)
@@ -115,11 +127,13 @@ def _pyramid(cix, ciy, nc, levels):  # pragma: no cover - numba
 
 
 @nb.njit(cache=True)
-def _moments(low, parents, K):  # pragma: no cover - numba
+def _moments(low, usable, parents, K):  # pragma: no cover - numba
     """(K, 9) moments of every pyramid cell: 1, x, y, z, x^2, xy, y^2, xz, yz summed over the
-    lowest returns of its fine cells."""
+    lowest returns of its ``usable`` fine cells."""
     mom = np.zeros((K, 9))
     for c in range(low.shape[0]):
+        if not usable[c]:
+            continue
         x, y, z = low[c, 0], low[c, 1], low[c, 2]
         for lv in range(parents.shape[0]):
             q = parents[lv, c]
@@ -244,20 +258,20 @@ def _classify(pts, cell, plane, height_m, refined_m):  # pragma: no cover - numb
 
 @nb.njit(cache=True)
 def _segment(
-    pts, cell_m, half, window, levels, spread, cell_outlier_m, height_m, refined_m, iterations
+    pts, excl, cell_m, half, window, levels, spread, cell_outlier_m, height_m, refined_m, iterations
 ):  # pragma: no cover - numba
     """Steps 1-5 of the module docstring on (N, 3) level-frame points: (mask, height)."""
     nc = 2 * half + 1
-    cell, cix, ciy, low = _bin(pts, cell_m, half)
+    cell, cix, ciy, low, usable = _bin(pts, excl, cell_m, half)
     M = low.shape[0]
     parents, grid, goff, pxy = _pyramid(cix, ciy, nc, levels)
     K, h = pxy.shape[0], window // 2
-    mom = _moments(low, parents, K)
+    mom = _moments(low, usable, parents, K)
     win = np.empty((K, 9))
     done = np.zeros(K, np.bool_)
     plane = np.empty((M, 6))
     _fit(low, parents, mom, win, done, grid, goff, pxy, nc, h, cell_m, spread, plane)
-    kept = np.ones(M, np.bool_)
+    kept = usable.copy()
     for _ in range(iterations):
         for c in range(M):
             if kept[c] and plane[c, 5] > cell_outlier_m:
@@ -268,12 +282,14 @@ def _segment(
 
 
 def segment_ground(
-    points: Array, params: GroundParams | None = None
+    points: Array, params: GroundParams | None = None, exclude: NDArray[np.bool_] | None = None
 ) -> tuple[NDArray[np.bool_], Array]:
     """Ground mask (N,) and height above the local ground plane (N,) [m] for ``points`` (N, 3)
     in a level frame (z up, any origin near the sensor). Returns beyond ``max_range_m`` are
     classified by their cell like the others, clipped to the grid's edge; a return with a
-    non-finite coordinate is not ground (height NaN where z is not finite)."""
+    non-finite coordinate is not ground (height NaN where z is not finite). Returns in
+    ``exclude`` (N,) (known to stand in front of the ground, e.g. ``landmarks.range_drop``)
+    are classified but fit no plane: a cell of them only takes its plane from its window."""
     p = params or GroundParams()
     if p.window < 1 or p.window % 2 == 0 or p.levels < 1 or p.cell_m <= 0.0:
         raise ValueError(f"GroundParams: window odd >= 1, levels >= 1, cell_m > 0 ({p})")
@@ -285,8 +301,12 @@ def segment_ground(
         xy = np.abs(pts[:, :2])
         reach = float(xy[np.isfinite(xy)].max(initial=0.0))
     half = int(np.ceil(min(p.max_range_m, reach) / p.cell_m))
+    excl = np.zeros(len(pts), np.bool_) if exclude is None else np.asarray(exclude, np.bool_)
+    if excl.shape != (len(pts),):
+        raise ValueError(f"segment_ground: exclude of shape {excl.shape} for {len(pts)} points")
     return _segment(
         pts,
+        np.ascontiguousarray(excl),
         float(p.cell_m),
         half,
         int(p.window),

@@ -3,6 +3,10 @@
 Per scan, in the level frame (LIDAR at the origin, z up, x along the rover heading):
 
 1. Ground removal by local planes (``ground.segment_ground``), robust to slopes and hills.
+   Returns whose range drops short of their ring's neighbours on both sides (``range_drop``:
+   a body in front of the ground, by the height the drop implies on the beam) fit no plane:
+   a plane through one ring's arc would otherwise follow a small rock that only that ring
+   hits, and its returns would stand nowhere above "ground".
 2. Clustering on the range image of the non-ground returns and of those standing at least
    ``grow_height_m`` above the ground (a rock's foot, which a beam grazing a small far rock
    often is most of its returns): neighbours (same ring, next columns; next rings, same
@@ -12,18 +16,28 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    has ``min_points`` returns (``min_points_rings`` when they span two rings or more: a
    multi-ring cluster is a body standing up, not a streak along one ring), ``min_core`` of
    them non-ground, and its top stands
-   ``min_height_m`` above the ground (clusters of ground noise alone have no core).
+   ``min_height_m`` above the ground (clusters of ground noise alone have no core). A cluster
+   of one ring also needs ``min_core`` returns in front by the range drop (``drop_gate_m``: a
+   swell of the terrain that the ring follows drops no range). Where ``min_core`` returns'
+   range drop implies ``min_height_m`` and agrees with their height above the plane (within
+   ``drop_over_height_max`` times it: a crest before a dip drops more than it stands), a body
+   stands there and ``min_points_tall`` returns suffice: far out a sparse sensor puts two or
+   three returns on a rock (0.35 deg rings at 45 m are 0.27 m apart).
 3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a weak prior on R from
    the cluster's lateral extent): a LIDAR sees only a rock's near side, so the centroid sits
    ~R/2 too close; the sphere centre removes that bias. A cluster that one sphere explains
    poorly is split in two (two touching rocks) when two spheres explain it much better.
+   With fewer returns than a sphere's four unknowns the centre is ``behind_centroid``: the
+   radius prior behind the returns along the ray, its width the depth variance.
    Fits too wide for the returns' spread, too far from them, or whose top return stands
    lower than ``min_top_over_radius`` R (a rock buried by a quarter of its diameter stands
    1.5 R: ``Rocks.burial_fraction``) are terrain swells, not rocks.
 4. z = (r, beta): horizontal range and bearing (counter-clockwise from the heading) of the
-   centre, covariance from the fit's (J^T J)^-1 sigma_r^2 plus a floor for shape error,
-   calibrated against the truth (``ExtractParams.covariance_scale``), propagated through the
-   polar Jacobian (paper Sec. IV, z_j = (r_j, beta_j)).
+   centre, covariance from the fit's: the returns' information calibrated against the truth
+   (divided by ``ExtractParams.covariance_scale``) plus the radius prior's as it is (where
+   one ring's arc leaves the depth to the prior, the prior's width is the depth's), plus a
+   floor for shape error, propagated through the polar Jacobian (paper Sec. IV,
+   z_j = (r_j, beta_j)).
 
 The true rock id (majority label of the cluster's points) rides along for oracle association
 only; nothing above uses it.
@@ -63,6 +77,11 @@ class ExtractParams:
     max_rms_over_radius: float = 0.25  # and fits that miss the returns by a quarter radius
     min_top_over_radius: float = 0.5  # and spheres whose top return is this low for their size
     fit_iterations: int = 8
+    # the radius prior: half the returns' lateral extent (plus half a column), 1 sigma
+    # ``radius_prior_rel`` of it plus ``radius_prior_m``; it alone places the centre behind
+    # one ring's arc, so its width is the depth variance reported there
+    radius_prior_rel: float = 0.3
+    radius_prior_m: float = 0.02
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
     shape_floor_m: float = 0.01  # centre covariance floor for shape/model error [m]
@@ -80,6 +99,16 @@ class ExtractParams:
     covariance_scale: float = 0.35
     range_floor_m: float = 0.01
     bearing_floor_deg: float = 0.0
+    # the range drop along a ring (``range_drop``, searched ``drop_width_m`` either side; 0
+    # switches it off): returns whose drop implies ``drop_height_m`` above flat ground stand
+    # in front of the ground and fit no ground plane; a cluster on one ring needs ``min_core``
+    # returns whose drop implies ``drop_gate_m`` (a swell of the terrain drops no range)
+    drop_height_m: float = 0.1
+    drop_width_m: float = 2.0
+    drop_gate_m: float = 0.05
+    drop_min_depression_deg: float = 2.0
+    min_points_tall: int = 2  # returns of a cluster whose range drop shows a body (module doc)
+    drop_over_height_max: float = 2.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +150,66 @@ def scan_columns(scan: Scan, model: LidarModel, ring: NDArray | None = None) -> 
     return np.rint(az * (model.columns / (2.0 * np.pi))).astype(np.intp) % model.columns
 
 
+def _window_max(image: Array, reach: NDArray[np.intp], ring: NDArray, col: NDArray[np.intp]):
+    """(2, N) the largest value of ``image`` (B, C) along each return's ring over the ``reach``
+    columns after its column and over those before it (circular; -inf where empty): a sparse
+    table of power-of-two windows, two lookups per return."""
+    C = image.shape[1]
+    levels = [np.where(np.isnan(image), -np.inf, image)]
+    while (1 << len(levels)) <= int(reach.max(initial=1)):
+        h = 1 << (len(levels) - 1)
+        prev = levels[-1]
+        levels.append(np.maximum(prev, np.roll(prev, -h, axis=1)))
+    j = np.floor(np.log2(np.maximum(reach, 1))).astype(np.intp)
+    w = 1 << j
+    out = np.empty((2, len(ring)))
+    table = np.stack(levels)
+    for side, start in enumerate((col + 1, col - reach)):
+        a = table[j, ring, start % C]
+        b = table[j, ring, (start + reach - w) % C]
+        out[side] = np.maximum(a, b)
+    return out
+
+
+def range_drop(
+    points: Array,
+    points_level: Array,
+    ring: NDArray,
+    col: NDArray[np.intp],
+    model: LidarModel,
+    params: ExtractParams,
+) -> Array:
+    """(N,) [m] the height above the ground that the range drop along its ring implies for each
+    return, 0 where there is none: a body between the sensor and the ground shortens the range
+    of the returns it catches against the ring's ground returns beyond it on both sides, a cue
+    that needs no ground fit. A beam at depression angle a below the level horizon (from the
+    return's own direction in ``points_level``) that meets a point h above flat ground falls
+    short of the ground by h / sin(a) along the beam. The drop taken is the smaller of the two
+    sides' largest range within ``drop_width_m`` of the return (converted to columns at its
+    range from ``model.columns``; a side without returns there, a shadow or the sky, takes the
+    other's), less the return's range and 3 sqrt(2) sigma_r (two returns' noise); a is floored
+    at ``drop_min_depression_deg`` (on an upslope a beam at the horizon still meets ground).
+    ``points`` (N, 3) sensor frame, ``ring``/``col`` the returns' range-image cells."""
+    n = len(points)
+    if n == 0 or params.drop_width_m <= 0.0:
+        return np.zeros(n)
+    B, C = model.n_beams, model.columns
+    rng_m = np.linalg.norm(points, axis=1)
+    image = np.full((B, C), np.nan)
+    image[ring, col] = rng_m
+    rho = np.hypot(points_level[:, 0], points_level[:, 1])
+    floor = math.sin(math.radians(params.drop_min_depression_deg))
+    sin_a = np.clip(-points_level[:, 2] / np.maximum(rng_m, 1e-9), floor, 1.0)
+    d_az = 2.0 * np.pi / C
+    reach = np.ceil(params.drop_width_m / np.maximum(rho * d_az, 1e-9))
+    reach = np.clip(reach, 1, C // 4).astype(np.intp)
+    sides = _window_max(image, reach, ring, col)
+    sides = np.where(np.isfinite(sides), sides, sides[::-1])  # a side with no return: the other
+    far = sides.min(axis=0)
+    drop = far - rng_m - 3.0 * math.sqrt(2.0) * model.sigma_r_m
+    return np.where(np.isfinite(drop), np.maximum(drop, 0.0), 0.0) * sin_a
+
+
 def cluster_range_image(
     points: Array, ring: NDArray, col: NDArray[np.intp], model: LidarModel, params: ExtractParams
 ) -> NDArray[np.intp]:
@@ -148,12 +237,21 @@ def cluster_range_image(
 
 
 def fit_sphere(
-    P: Array, r_prior: float, sigma_prior: float, sigma_pt: float, iterations: int = 8
+    P: Array,
+    r_prior: float,
+    sigma_prior: float,
+    sigma_pt: float,
+    iterations: int = 8,
+    data_scale: float = 1.0,
 ) -> tuple[Array, float, float, Array]:
     """Geometric sphere fit: minimise sum(|p - c| - R)^2 / s^2 + (R - r_prior)^2 / sigma_prior^2.
 
     Starts behind the points' centroid (seen from the origin, i.e. the sensor). Returns the
-    centre (3,), radius, residual rms and the (4, 4) covariance of (c, R).
+    centre (3,), radius, residual rms and the (4, 4) covariance of (c, R): the inverse of the
+    returns' information times ``1 / data_scale`` plus the prior's, both widened by the
+    residual rms where it exceeds ``sigma_pt``. ``data_scale`` < 1 calibrates the returns'
+    share alone (their residuals are not white), so where few returns leave the centre to the
+    radius prior (one ring's arc: the depth behind it), the prior's width stays as it is.
     """
     cen = P.mean(axis=0)
     u = cen[:2] / max(np.hypot(cen[0], cen[1]), 1e-9)
@@ -181,8 +279,11 @@ def fit_sphere(
     J = np.zeros((len(P) + 1, 4))
     J[:-1, :3] = -d / np.maximum(dist, 1e-9)[:, None] * w_pt
     J[:-1, 3] = -w_pt
-    J[-1, 3] = w_pr
-    cov = np.linalg.inv(J.T @ J + 1e-12 * np.eye(4)) * max(rms / sigma_pt, 1.0) ** 2
+    H_data = J[:-1].T @ J[:-1]
+    H_prior = np.zeros((4, 4))
+    H_prior[3, 3] = w_pr**2
+    info = (H_data / data_scale + H_prior) / max(rms / sigma_pt, 1.0) ** 2
+    cov = np.linalg.inv(info + 1e-12 * np.eye(4))
     return c, float(R), rms, cov
 
 
@@ -194,9 +295,41 @@ def _radius_prior(P: Array, d_az: float) -> float:
     return 0.5 * (np.ptp(lat) + rr * d_az)
 
 
+def behind_centroid(
+    P: Array, r_prior: float, sigma_prior: float, lateral_sigma_m: float
+) -> tuple[Array, float, float, Array]:
+    """The centre of a rock too sparsely hit for a sphere (fewer returns than its four
+    unknowns): ``r_prior`` behind the returns' horizontal centroid along the sensor's ray,
+    with ``sigma_prior`` along the ray and ``lateral_sigma_m`` across it (1 sigma, [m]).
+    Returns what ``fit_sphere`` does: centre (3,) (z: the returns' mean height), radius,
+    residual rms about the circle of the returns' horizontal spread (0: no shape tested) and
+    the (4, 4) covariance of (c, R) (z: 1e6 m^2, unobserved)."""
+    cen = P.mean(axis=0)
+    rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
+    u = cen[:2] / rho
+    v = np.array([-u[1], u[0]])
+    cov = np.zeros((4, 4))
+    cov[:2, :2] = sigma_prior**2 * np.outer(u, u) + lateral_sigma_m**2 * np.outer(v, v)
+    cov[2, 2] = 1e6
+    cov[3, 3] = sigma_prior**2
+    c = np.array([cen[0] + r_prior * u[0], cen[1] + r_prior * u[1], cen[2]])
+    return c, float(r_prior), 0.0, cov
+
+
 def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams):
     r0 = max(_radius_prior(P, d_az), 0.05)
-    return fit_sphere(P, r0, 0.3 * r0 + 0.02, max(sigma_r, 0.01), p.fit_iterations)
+    if len(P) < 4:  # fewer returns than a sphere's unknowns
+        rho = float(np.hypot(*P[:, :2].mean(axis=0)))
+        lateral = math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
+        return behind_centroid(P, r0, p.radius_prior_rel * r0 + p.radius_prior_m, lateral)
+    return fit_sphere(
+        P,
+        r0,
+        p.radius_prior_rel * r0 + p.radius_prior_m,
+        max(sigma_r, 0.01),
+        p.fit_iterations,
+        p.covariance_scale,
+    )
 
 
 def _split(P: Array) -> NDArray[np.bool_]:
@@ -218,6 +351,7 @@ def _detect_cluster(
     P: Array,
     index: NDArray,
     top: Array,
+    rings: NDArray,
     d_az: float,
     sigma_r: float,
     p: ExtractParams,
@@ -227,14 +361,14 @@ def _detect_cluster(
     if len(P) >= p.split_min_points and depth < 3 and rms > max(3.0 * sigma_r, 0.03):
         side = _split(P)
         if min(side.sum(), (~side).sum()) >= p.min_points:
-            parts = [(P[m], index[m], top[m]) for m in (~side, side)]
+            parts = [(P[m], index[m], top[m], rings[m]) for m in (~side, side)]
             fits = [_fit(q[0], d_az, sigma_r, p) for q in parts]
             var2 = sum(f[2] ** 2 * len(q[0]) for f, q in zip(fits, parts, strict=True))
             if var2 / len(P) < p.split_gain * rms**2:
                 return [
                     d
-                    for q, idx, h in parts
-                    for d in _detect_cluster(q, idx, h, d_az, sigma_r, p, depth + 1)
+                    for q, idx, h, rg in parts
+                    for d in _detect_cluster(q, idx, h, rg, d_az, sigma_r, p, depth + 1)
                 ]
     extent = 2.0 * _radius_prior(P, d_az)
     if R > p.max_radius_m or R > p.max_radius_over_extent * extent / 2.0 + 0.05:
@@ -243,7 +377,7 @@ def _detect_cluster(
         return []  # nothing like a rock
     if top.max() < p.min_top_over_radius * R:
         return []  # a wide, low swell: a rock that size stands higher
-    cov_xy = p.covariance_scale * (cov[:2, :2] + np.eye(2) * p.shape_floor_m**2)
+    cov_xy = cov[:2, :2] + p.covariance_scale * np.eye(2) * p.shape_floor_m**2
     return [
         Detection(
             c,
@@ -281,27 +415,33 @@ def detect_rocks(
     pts_s = scan.points.astype(np.float64)
     R = np.eye(3) if T_level_lidar is None else np.asarray(T_level_lidar)[:3, :3]
     pts = pts_s @ R.T
-    ground, height = segment_ground(pts, p.ground)
-    keep = np.flatnonzero(~ground | (height >= p.grow_height_m))
-    if len(keep) < min(p.min_points, p.min_points_rings):
-        return []
     ring = scan_rings(scan, model)
-    ids = cluster_range_image(
-        pts_s[keep], ring[keep], scan_columns(scan, model, ring)[keep], model, p
-    )
+    col = scan_columns(scan, model, ring)
+    drop = range_drop(pts_s, pts, ring, col, model, p)
+    ground, height = segment_ground(pts, p.ground, exclude=drop >= p.drop_height_m)
+    keep = np.flatnonzero(~ground | (height >= p.grow_height_m))
+    if len(keep) < min(p.min_points, p.min_points_rings, p.min_points_tall):
+        return []
+    ids = cluster_range_image(pts_s[keep], ring[keep], col[keep], model, p)
     order = np.argsort(ids, kind="stable")
     bounds = np.flatnonzero(np.diff(ids[order])) + 1
     d_az = 2.0 * np.pi / model.columns
     out: list[Detection] = []
     for members in np.split(order, bounds):
-        if len(members) < min(p.min_points, p.min_points_rings):
+        if len(members) < min(p.min_points, p.min_points_rings, p.min_points_tall):
             continue
         sel = keep[members]
-        if len(sel) < (p.min_points if len(np.unique(ring[sel])) < 2 else p.min_points_rings):
+        one_ring = len(np.unique(ring[sel])) < 2
+        d, h = drop[sel], height[sel]
+        tall = int(((d >= p.min_height_m) & (d <= p.drop_over_height_max * h)).sum()) >= p.min_core
+        need = p.min_points if one_ring else p.min_points_rings
+        if len(sel) < (min(need, p.min_points_tall) if tall else need):
             continue
         if height[sel].max() < p.min_height_m or (~ground[sel]).sum() < p.min_core:
             continue
-        out += _detect_cluster(pts[sel], sel, height[sel], d_az, model.sigma_r_m, p)
+        if one_ring and (drop[sel] >= p.drop_gate_m).sum() < p.min_core:
+            continue  # one ring's arc with no range drop: a swell of the terrain it follows
+        out += _detect_cluster(pts[sel], sel, height[sel], ring[sel], d_az, model.sigma_r_m, p)
     return out
 
 

@@ -81,13 +81,13 @@ def test_a_rock_of_few_returns_is_found_with_its_foot(x_m: float, r_m: float) ->
 
 def test_three_returns_on_two_rings_make_a_rock_one_ring_does_not() -> None:
     # a 0.5 m rock at 55 m leaves 3 returns above its foot over several rings: a multi-ring
-    # cluster (min_points_rings); asking five returns of it drops it
+    # cluster (min_points_rings); asking five returns of it (and of a tall one) drops it
     mesh, rock = _rock(1, 55.0, 2.0, 0.25)
     scan, labels = _render([mesh])
     (det,) = detect_rocks(scan, MODEL)
     assert len(det.support) < 5 and len(np.unique(scan.ring[det.support])) >= 2
     assert np.hypot(*(det.centre[:2] - rock.centre[:2])) < 0.2  # [m]
-    assert detect_rocks(scan, MODEL, ExtractParams(min_points_rings=5)) == []
+    assert detect_rocks(scan, MODEL, ExtractParams(min_points_rings=5, min_points_tall=5)) == []
 
 
 def test_two_touching_rocks_are_two_clusters() -> None:

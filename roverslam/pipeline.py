@@ -178,15 +178,27 @@ def demo_bench_part(data: Path, names: list[str], part: list[str], seed: int) ->
     return run_part(data, names, part, seed=seed, **FULL_CHAIN)
 
 
-def demo_slope_figures(
+def demo_side_start(
     scenario: Scenario, duration_s: float, out: Path
-) -> tuple[list[Path], float, float]:
-    """Fig. 2 (``plot_slope_figures``) of the slope study (``slope_study``) into ``out``;
-    (the figures' paths, wall time [s], CPU time [s])."""
+) -> tuple[list[Path], float, float, dict]:
+    """The side process's first job, beside the site and the traverse: Fig. 2
+    (``plot_slope_figures``) of the slope study (``slope_study``) into ``out``, then the
+    bench's slip table (``with_slip_prior``, memoised here for the bench part) and its
+    modules loaded. (The figures' paths, wall and CPU time [s], the slip-table memo for
+    the main process: ``sim.slip_prediction.remember_tables``.)"""
     t0, c0 = time.perf_counter(), time.process_time()
     out.mkdir(parents=True, exist_ok=True)
     files = plot_slope_figures(slope_study(scenario, duration_s), out)
-    return files, time.perf_counter() - t0, time.process_time() - c0
+    import roverslam.bench.run
+    import roverslam.report
+    import roverslam.slam.graph
+    import roverslam.slam.lidar_odometry  # noqa: F401  (loaded before the bench part needs it)
+    from roverslam.bench import noise_from_scenario
+    from roverslam.sim.slip_prediction import memoised_tables
+    from roverslam.slip_prior import with_slip_prior
+
+    with_slip_prior(noise_from_scenario(scenario, True), scenario, None)
+    return files, time.perf_counter() - t0, time.process_time() - c0, memoised_tables()
 
 
 def demo_bench_paper(
@@ -242,16 +254,17 @@ def run_demo(
     recording of the dataset and the full-chain bench: roverslam/view.py) and
     ``out/demo.json`` (this summary, with wall times per stage and in all, and CPU times per
     stage: the generate workers' not counted, the side process's per job). A second process
-    runs, in turn, the slope study of Fig. 2 (beside the site and the traverse), the
-    full-chain bench's variants that need scans (``run_part``: the frame pass, beside the
-    bench's other variants) and the paper bench (beside the rest of the bench and the
-    recording); ``figures_2_4`` is what is left of the slope study after the recording."""
+    runs, in turn, the slope study of Fig. 2 and the bench's slip table (beside the site and
+    the traverse: ``demo_side_start``), the full-chain bench's variants that need scans
+    (``run_part``: the frame pass, beside the bench's other variants) and the paper bench
+    (beside the rest of the bench and the recording)."""
     import json
     import shutil
 
     from roverslam.bench import DEFAULT_VARIANTS, FULL_CHAIN, parse_variants
     from roverslam.bench.run import scan_variants
     from roverslam.executor import make_executor
+    from roverslam.sim.slip_prediction import remember_tables
     from roverslam.sim.terrain import build_site
     from roverslam.sim.traverse import simulate_traverse
 
@@ -265,7 +278,7 @@ def run_demo(
     # the recording, the full-chain bench's variants that need scans and the paper bench
     side = nullcontext(_InProcess()) if workers == 1 else make_executor(1)
     with side as pool:  # --workers 1: the whole demo in this process
-        slopes = pool.submit(demo_slope_figures, scenario, slope_duration_s, figures)
+        slopes = pool.submit(demo_side_start, scenario, slope_duration_s, figures)
         with _stage(wall, "site_and_traverse", cpu):
             site = build_site(scenario)
             summary: dict[str, Any] = {"site": build_and_write_site(scenario, out / "site", site)}
@@ -273,6 +286,8 @@ def run_demo(
         with _stage(wall, "generate", cpu):
             summary["dataset"] = _demo_dataset(scenario, data, trav, workers, force, progress)
         names = parse_variants(list(variants or DEFAULT_VARIANTS), FULL_CHAIN["association"])
+        files, wall["side_start"], cpu["side_start"], tables = slopes.result()
+        remember_tables(tables)  # the bench's slip table, built beside the traverse
         part = scan_variants(names)  # the frame pass's variants, in the side process
         beside = (part, pool.submit(demo_bench_part, data, names, part, scenario.seed))
         beside = beside if part else None
@@ -281,8 +296,7 @@ def run_demo(
             metrics = _demo_bench(data, names, out, scenario.seed, progress, beside)
         with _stage(wall, "recording", cpu):
             summary["recording"] = _demo_recording(data, out, site)
-        with _stage(wall, "figures_2_4", cpu):  # what is left of the slope study, and the plots
-            files, wall["slope_study"], cpu["slope_study"] = slopes.result()
+        with _stage(wall, "figures_2_4", cpu):  # Figs. 3 and 4 (Fig. 2 beside the traverse)
             files += plot_traverse_figures(scenario, site, trav, figures)
         metrics_paper, wall["bench_paper"], cpu["bench_paper"] = paper.result()
     for fig in sorted((out / "bench").rglob("fig*.png")):  # Figs. 5-7 beside Figs. 2-4

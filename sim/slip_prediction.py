@@ -171,3 +171,14 @@ def slip_table(
             floor_sigma=floor_sigma,
         )
     return _CACHE[key]
+
+
+def memoised_tables() -> dict[tuple, SlipTable]:
+    """A copy of ``slip_table``'s memo of this process, to hand to another (``remember_tables``)."""
+    return dict(_CACHE)
+
+
+def remember_tables(tables: dict[tuple, SlipTable]) -> None:
+    """``slip_table``'s memo extended with ``tables`` (``memoised_tables`` of another process:
+    the same models and parameters give the same table, bit for bit)."""
+    _CACHE.update(tables)

@@ -59,3 +59,25 @@ def test_a_split_run_gives_the_single_runs_metrics_in_its_order(dataset, scans) 
 def test_a_part_holds_every_variant_that_needs_scans_or_none(dataset) -> None:
     with pytest.raises(ValueError, match="every variant that needs scans"):
         run_part(dataset, NAMES, ["kiss-icp-noground-odom"])
+
+
+def test_a_slip_table_built_in_one_process_serves_another(monkeypatch) -> None:
+    # demo_side_start builds the bench's slip table beside the traverse; the main process
+    # remembers it (sim.slip_prediction.remember_tables) instead of building it again
+    import roverslam.sim.slip_prediction as sp
+
+    monkeypatch.setattr(sp, "_CACHE", {})
+    monkeypatch.setattr(sp, "build_slip_table", lambda *a, **k: object())
+    sc = Scenario()
+    built = sp.slip_table(sc, tilt_sigma_deg=0.1)
+    tables = sp.memoised_tables()
+    monkeypatch.setattr(sp, "_CACHE", {})
+
+    def fail(*a, **k):
+        raise AssertionError("built again")
+
+    monkeypatch.setattr(sp, "build_slip_table", fail)
+    sp.remember_tables(tables)
+    assert sp.slip_table(sc, tilt_sigma_deg=0.1) is built
+    with pytest.raises(AssertionError, match="built again"):
+        sp.slip_table(sc, tilt_sigma_deg=0.2)  # other parameters: not that table

@@ -29,6 +29,23 @@ al. 2012, Sec. 4.3), and the back-substitution stops where a variable changes by
 ``wildfire`` (Alg. 7): both trade exactness of the online estimate below those thresholds
 for time, as iSAM2's relinearisation threshold already does.
 
+Run-off guard (``GraphOptions.runoff_guard_m``, ``runoff_guard_rad``, ``runoff_optimizer``;
+docs/design/graph_walk.md, "long_1km"). Where the rock field is sparse (one rock in view, long
+dead-reckoning stretches) the graph keeps a weak, curved direction (a rotation of the recent
+trajectory about the part that fixes it) along which iSAM2's undamped Gauss-Newton step of an
+update can land metres past the optimum and then diverge. After each update the newest pose's
+estimate is compared with its value before the update (its prediction for a new pose); a move
+past either bound is taken as a run-off: batch Levenberg-Marquardt over every factor, started
+from the lower-error of iSAM2's estimate and its linearisation point, and a fresh iSAM2 loaded
+with the factors at LM's solution, the periodic batch step of the original iSAM (Kaess,
+Ranganathan & Dellaert 2008, "iSAM: Incremental Smoothing and Mapping", IEEE T-RO 24(6)),
+which relinearises every variable and reorders. The fresh iSAM2 takes ``runoff_optimizer``'s
+steps: Powell's dogleg by default (a trust region, Rosen, Kaess & Leonard 2012, RISE), as the
+graph that ran off once runs off again under Gauss-Newton, so the guard's work is then done; with
+Gauss-Newton it keeps checking and re-solves at each run-off. An update within the bounds
+leaves everything as it was: a run where the guard never fires is the unguarded run, bit for
+bit. The guard reads only the estimates, never the truth.
+
 Batching (``update_every``, ``relinearize_skip``; both 1 by default, one update and one
 relinearisation check per epoch). With ``update_every`` > 1 an epoch that brings no landmark
 factor holds its pose and odometry factor back for the next update (its pose's estimate is the
@@ -61,7 +78,16 @@ from ..motion import (
     slip_odometry_inputs,
 )
 from ..tentative import increment_noise
-from .common import Solver, _bearing_range, _pose, _q, body_to_world, world_to_body
+from .common import (
+    Solver,
+    _bearing_range,
+    _isam2,
+    _lm_params,
+    _pose,
+    _q,
+    body_to_world,
+    world_to_body,
+)
 from .frontend import _Frontend
 from .options import GraphOptions
 
@@ -157,6 +183,10 @@ class _Chain:
         self.oracle = o.association == "oracle"
         self.update_every, self.online_marginals = o.update_every, o.online_marginals
         self.gate_reorder = o.gate_reorder
+        self.o = o  # for a re-seeded iSAM2 (``_reseed``)
+        self.guard_m, self.guard_rad = o.runoff_guard_m, o.runoff_guard_rad
+        self.reseeds: list[int] = []  # the epochs whose update the guard re-solved
+        self.reseed_s = 0.0  # [s] in the guard's LM and re-seeding
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
         N = len(epochs)
         self.online = np.zeros((N, 3))
@@ -220,8 +250,11 @@ class _Chain:
             isam.update(graph, values)  # type: ignore[union-attr]
         # batched: the new pose's estimate is the prediction (a chain extension moves nothing
         # else but for relinearisation), without another back-substitution
-        q_now = q_pred if self.update_every > 1 else _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
-        facs = fe.gated(k, ep, isam, q_now)  # type: ignore[arg-type]
+        if self.update_every > 1:
+            q_now = q_pred
+        else:
+            q_now = self._guard(k, q_pred)
+        facs = fe.gated(k, ep, self.isam, q_now)  # type: ignore[arg-type]
         return gtsam.NonlinearFactorGraph(), gtsam.Values(), q_now, facs
 
     def _observe(self, k: int, ep: Epoch, facs, before: int, graph, values, q_now: Array) -> None:
@@ -282,11 +315,56 @@ class _Chain:
             self.q_prev = self.online[k] = q_now
         elif isam is not None:
             isam.update(graph, values)
-            self.q_prev = _q(isam.calculateEstimatePose2(X(k)))
+            self.q_prev = self._guard(k, q_now)
             self.online[k] = self.q_prev
             if online_isam2:
                 tm = time.perf_counter()
-                self.online_cov[k] = body_to_world(isam.marginalCovariance(X(k)), self.q_prev[2])
+                cov = self.isam.marginalCovariance(X(k))  # type: ignore[union-attr]
+                self.online_cov[k] = body_to_world(cov, self.q_prev[2])
                 self.marg_s += time.perf_counter() - tm
         else:
             self.q_prev = q_pred
+
+    def _guard(self, k: int, q_before: Array) -> Array:
+        """The newest pose's estimate after an iSAM2 update; where the update moved it from
+        ``q_before`` (its estimate before the update, or its prediction) by more than
+        ``runoff_guard_m`` in position or ``runoff_guard_rad`` in heading, the update's
+        Gauss-Newton step is taken to have run off (module doc, "Run-off guard") and is
+        replaced by ``_reseed``'s damped batch solve."""
+        isam = self.isam
+        q = _q(isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
+        if self.guard_m <= 0.0 and self.guard_rad <= 0.0:
+            return q
+        d = q - q_before
+        d_psi = abs(np.arctan2(np.sin(d[2]), np.cos(d[2])))
+        far_m = self.guard_m > 0.0 and np.hypot(d[0], d[1]) > self.guard_m
+        far_rad = self.guard_rad > 0.0 and d_psi > self.guard_rad
+        if not (far_m or far_rad):
+            return q
+        self._reseed(k)
+        return _q(self.isam.calculateEstimatePose2(X(k)))  # type: ignore[union-attr]
+
+    def _reseed(self, k: int) -> None:
+        """Batch Levenberg-Marquardt over every factor in iSAM2, started from its estimate,
+        and a fresh iSAM2 loaded with those factors at LM's solution: the periodic batch step
+        of the original iSAM (Kaess, Ranganathan & Dellaert 2008, Sec. V-B), which
+        relinearises every variable and reorders, with LM's damping in place of the undamped
+        step (module doc, "Run-off guard")."""
+        t0 = time.perf_counter()
+        old = self.isam
+        factors = old.getFactorsUnsafe()  # type: ignore[union-attr]
+        # LM starts from the lower-error of iSAM2's estimate and its linearisation point (the
+        # values before the step, new variables at their prediction): after a run-off the
+        # latter is near the optimum and LM needs fewer iterations from it
+        starts = (old.calculateEstimate(), old.getLinearizationPoint())  # type: ignore[union-attr]
+        start = min(starts, key=factors.error)
+        result = gtsam.LevenbergMarquardtOptimizer(factors, start, _lm_params()).optimize()
+        o = self.o
+        step = o.runoff_optimizer
+        fresh = _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, step)
+        fresh.update(factors, result)
+        if step == "dogleg":  # a trust region bounds every step from here on: no more checks
+            self.guard_m = self.guard_rad = 0.0
+        self.isam = fresh
+        self.reseeds.append(k)
+        self.reseed_s += time.perf_counter() - t0

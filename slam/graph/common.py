@@ -80,3 +80,13 @@ def _isam2(
     step.setWildfireThreshold(wildfire)
     params.setOptimizationParams(step)
     return gtsam.ISAM2(params)
+
+
+def _lm_params() -> gtsam.LevenbergMarquardtParams:
+    """Batch Levenberg-Marquardt of these graphs: relative error tolerance 1e-6, at most 100
+    iterations, multifrontal QR (see ``_isam2``)."""
+    params = gtsam.LevenbergMarquardtParams()
+    params.setRelativeErrorTol(1e-6)
+    params.setMaxIterations(100)
+    params.setLinearSolverType("MULTIFRONTAL_QR")
+    return params

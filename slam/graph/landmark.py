@@ -33,7 +33,7 @@ from ..estimate import Array, Epoch, Estimate, Ids, check_ids, epoch_error
 from ..motion import OdometryNoise
 from ..tentative import TentativeMap
 from .chain import _Chain, _GraphBuilder
-from .common import Solver, _isam2, _q, body_to_world
+from .common import Solver, _isam2, _lm_params, _q, body_to_world
 from .frontend import _Frontend
 from .options import GraphOptions
 
@@ -61,10 +61,7 @@ def _lm_solve(run: _Chain, lm_init: str, t0: float):
     """LM over the whole graph from dead reckoning or from iSAM2's solution; returns the
     result, the run time [s] since ``t0``, the landmarks (xy, cov) and the time [s] in the
     marginals (the online arrays of ``run`` get the smoothed poses and marginals)."""
-    params = gtsam.LevenbergMarquardtParams()
-    params.setRelativeErrorTol(1e-6)
-    params.setMaxIterations(100)
-    params.setLinearSolverType("MULTIFRONTAL_QR")  # see _isam2
+    params = _lm_params()
     init = run.isam.calculateEstimate() if lm_init == "isam2" else run.dr_values  # type: ignore[union-attr]
     result = gtsam.LevenbergMarquardtOptimizer(run.full_graph, init, params).optimize()
     runtime = time.perf_counter() - t0
@@ -193,5 +190,8 @@ def _estimate(run: _Chain, solver: Solver, name: str, o: GraphOptions, t0: float
             "landmarks": M,
             "landmark_walk_m": o.landmark_walk_m,
             "walk_variables": run.walks,
+            "guard_reseeds": len(run.reseeds),
+            "guard_epochs": list(run.reseeds),
+            "guard_s": run.reseed_s,
         },
     )

@@ -15,8 +15,9 @@ from .frontend import DEFAULT_GATING, Association
 class GraphOptions:
     """``run_graph``'s options, as ``EkfOptions`` are ``run_ekf``'s (module doc; chain.py for
     the walk and the batching, frontend.py for the association). Raises ``ValueError`` on an
-    ``update_every`` or ``relinearize_skip`` below 1, a negative ``landmark_walk_m`` or
-    ``wildfire``, an ``optimizer`` not in ``OPTIMIZERS``."""
+    ``update_every`` or ``relinearize_skip`` below 1, a negative ``landmark_walk_m``,
+    ``wildfire`` or run-off bound, an ``optimizer`` or ``runoff_optimizer`` not in
+    ``OPTIMIZERS``."""
 
     solver: Solver = "isam2"  # run_isam2_and_lm runs both and ignores it
     association: Association = "jcbb"
@@ -38,6 +39,13 @@ class GraphOptions:
     # iSAM2's step (common._isam2): Gauss-Newton, or Powell's dogleg, a trust region that
     # bounds the step along a weakly constrained, curved direction (graph_walk.md, "long_1km")
     optimizer: Optimizer = "gauss-newton"
+    # the run-off guard (chain.py, "Run-off guard"): an update that moves the newest pose by
+    # more than this [m] or [rad] is re-solved by batch LM and iSAM2 re-seeded there, with
+    # ``runoff_optimizer``'s steps from then on (dogleg: the guard's work is done; Gauss-Newton:
+    # it keeps checking); 0 turns a bound off, both 0 the guard
+    runoff_guard_m: float = 2.0
+    runoff_guard_rad: float = 0.1
+    runoff_optimizer: Optimizer = "dogleg"
 
     def __post_init__(self) -> None:
         if self.update_every < 1 or self.relinearize_skip < 1:
@@ -46,5 +54,14 @@ class GraphOptions:
             raise ValueError(f"landmark_walk_m must be >= 0, got {self.landmark_walk_m}")
         if not self.wildfire >= 0.0:
             raise ValueError(f"wildfire must be >= 0, got {self.wildfire}")
+        if not (self.runoff_guard_m >= 0.0 and self.runoff_guard_rad >= 0.0):
+            raise ValueError(
+                f"runoff_guard_m and runoff_guard_rad must be >= 0, got {self.runoff_guard_m}, "
+                f"{self.runoff_guard_rad}"
+            )
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.runoff_optimizer not in OPTIMIZERS:
+            raise ValueError(
+                f"runoff_optimizer must be one of {OPTIMIZERS}, got {self.runoff_optimizer!r}"
+            )

@@ -95,3 +95,85 @@ def test_dogleg_step_is_the_isam2_optimizer_and_reaches_gauss_newtons_estimate(
 def test_graph_options_refuse_an_unknown_optimizer() -> None:
     with pytest.raises(ValueError, match="optimizer"):
         GraphOptions(optimizer="newton")  # type: ignore[arg-type]
+
+
+def test_runoff_guard_does_not_fire_on_a_benign_run(short_traverse) -> None:
+    """On a well-observed traverse no update moves the newest pose past the guard's bounds
+    (GraphOptions ``runoff_guard_m``/``_rad``): the default run is bit for bit the run
+    without the guard, with no re-seed."""
+    import dataclasses
+
+    ds, epochs, _ = short_traverse
+    q0 = ds.groundtruth.planar[0]
+    on = GraphOptions("isam2", "jcbb", landmark_walk_m=0.005)
+    off = dataclasses.replace(on, runoff_guard_m=0.0, runoff_guard_rad=0.0)
+    a = run_graph(epochs, q0, P0, OdometryNoise(), on)
+    b = run_graph(epochs, q0, P0, OdometryNoise(), off)
+    assert a.notes["guard_reseeds"] == 0 and a.notes["guard_epochs"] == []
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.online, b.online)
+
+
+def _loop_graph():
+    """A square loop of 8 poses with two landmarks, odometry of 1 mm / 1 mrad, and initial
+    headings 0.4 rad off the truth: one Gauss-Newton step from there is metres off the
+    optimum (the curved valley of chain.py's "Run-off guard", in small)."""
+    import gtsam
+    from gtsam.symbol_shorthand import L, X
+
+    graph, init, truth = gtsam.NonlinearFactorGraph(), gtsam.Values(), gtsam.Values()
+    tight = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 1e-3, 1e-3]))
+    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(), tight))
+    poses = [gtsam.Pose2(10.0 * (i in (2, 3, 4)), 10.0 * (i >= 4), 0.0) for i in range(8)]
+    poses = [gtsam.Pose2(p.x(), p.y(), 0.5 * np.pi * (i // 2)) for i, p in enumerate(poses)]
+    for i, p in enumerate(poses):
+        truth.insert(X(i), p)
+        init.insert(X(i), gtsam.Pose2(p.x(), p.y(), p.theta() + 0.4 * (i > 0)))
+        if i:
+            graph.add(gtsam.BetweenFactorPose2(X(i - 1), X(i), poses[i - 1].between(p), tight))
+    br = gtsam.noiseModel.Diagonal.Sigmas(np.array([0.01, 0.05]))
+    for j, xy in enumerate([(5.0, 5.0), (15.0, 5.0)]):
+        pt = gtsam.Point2(*xy)
+        truth.insert(L(j), pt)
+        init.insert(L(j), pt)
+        for i, p in enumerate(poses):
+            graph.add(gtsam.BearingRangeFactor2D(X(i), L(j), p.bearing(pt), p.range(pt), br))
+    return graph, init, truth
+
+
+def test_runoff_guard_fires_on_a_large_step_and_reseeds_to_the_lm_optimum() -> None:
+    """``_Chain._guard``: an update that moved the newest pose past the bound re-solves by
+    batch LM and re-seeds iSAM2 there (``_reseed``), with dogleg steps from then on: the fresh
+    iSAM2's estimate is LM's optimum, where the one Gauss-Newton step of the first update was
+    not; an update within the bound keeps iSAM2 as it is."""
+    import gtsam
+    from gtsam.symbol_shorthand import X
+    from roverslam.slam.graph.chain import _Chain
+    from roverslam.slam.graph.common import _isam2, _lm_params, _q
+
+    graph, init, truth = _loop_graph()
+    optimum = gtsam.LevenbergMarquardtOptimizer(graph, truth, _lm_params()).optimize()
+    isam = _isam2()
+    isam.update(graph, init)  # one Gauss-Newton step from the poor headings
+    gn = isam.calculateEstimate()
+    k = 7
+    gap = np.hypot(*(_q(gn.atPose2(X(k))) - _q(optimum.atPose2(X(k))))[:2])
+    assert gap > 0.5  # the undamped step is off: the case is not empty
+    run = _Chain.__new__(_Chain)
+    run.o, run.isam, run.reseeds, run.reseed_s = GraphOptions(), isam, [], 0.0
+    run.guard_m, run.guard_rad = 1.0, 0.05
+    q_gn = _q(gn.atPose2(X(k)))
+    assert np.array_equal(run._guard(k, q_gn), q_gn)  # within the bounds: no re-seed
+    assert run.isam is isam and run.reseeds == []
+    q = run._guard(k, q_gn + np.array([2.0, 0.0, 0.0]))  # as if the update moved it 2 m
+    assert run.isam is not isam and run.reseeds == [k]
+    assert "ISAM2DoglegParams" in repr(run.isam.params())  # runoff_optimizer's default
+    assert run.guard_m == run.guard_rad == 0.0  # a trust region from here on: no more checks
+    est = run.isam.calculateEstimate()
+    for i in range(8):
+        assert np.allclose(_q(est.atPose2(X(i))), _q(optimum.atPose2(X(i))), atol=1e-4)
+    assert np.allclose(q, _q(optimum.atPose2(X(k))), atol=1e-4)
+
+
+def test_graph_options_refuse_a_negative_runoff_guard() -> None:
+    with pytest.raises(ValueError, match="runoff_guard"):
+        GraphOptions(runoff_guard_m=-1.0)

@@ -161,7 +161,8 @@ def _demo_bench(
     from roverslam.datasets.loaders import open as open_dataset
     from roverslam.report import write_report
 
-    ds = open_dataset(data, verify="sizes")
+    # the scans are the bench part's (``beside``) alone: not read (nor hashed) here
+    ds = open_dataset(data, verify="sizes", scans=beside is None)
     metrics = run_bench(
         ds, names, out / "bench", seed=seed, progress=progress, beside=beside, **FULL_CHAIN
     )

@@ -48,13 +48,10 @@ class BenchPart:
 
 
 def scan_variants(names: Sequence[str]) -> list[str]:
-    """The variants of ``names`` that take the frame pass's scan registrations: KISS-ICP's
-    and those fusing LIDAR odometry (``LO_STREAM``); the others read no scan."""
-    return [
-        n
-        for n in names
-        if spec(n).family == "kiss" or getattr(spec(n).options, "motion", None) is not None
-    ]
+    """The variants of ``names`` that read scans (``VariantSpec.needs``): KISS-ICP's and those
+    fusing LIDAR odometry (``LO_STREAM``), from the frame pass, and plug-ins that ask for
+    them; the others read no scan."""
+    return [n for n in names if "scans" in spec(n).needs]
 
 
 def run_bench(
@@ -89,7 +86,8 @@ def run_bench(
     ``beside`` (part, future): the variants ``part`` run elsewhere, the future's result their
     ``BenchPart`` (``run_part`` on this dataset with the same variants and settings); the
     others run here meanwhile, the frame pass left to the part when it holds every variant
-    that needs scans (``scan_variants``). Each result is the one a single run gives."""
+    that needs scans (``scan_variants``: then ``dataset`` may come without its scans, opened
+    with ``scans=False``). Each result is the one a single run gives."""
     names = parse_variants(variants, association)
     part = _resolved(beside[0], association) if beside is not None else set()
     mine = [n for n in names if n not in part]

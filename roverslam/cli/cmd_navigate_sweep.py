@@ -29,8 +29,8 @@ VARY_OPT = typer.Option(
     "--vary",
     help="FIELD=V1,V2,...: a dotted scenario field and its values, e.g. "
     "site.rocks.abundance_k=0.05,0.10 (with site.rocks.model=golombek) or "
-    "site.slope_deg=0,10 [deg], lists in brackets: mission.target_m=[5,12],[8,20]; "
-    "repeatable: the settings are every combination.",
+    "site.slope_deg=0,10 [deg]; a list field's values in brackets, e.g. "
+    "mission.target_m=[5,12],[8,20]; repeatable: the settings are every combination.",
 )
 
 

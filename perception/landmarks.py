@@ -21,14 +21,17 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    swell of the terrain that the ring follows drops no range). Where ``min_core`` returns'
    range drop implies ``min_height_m`` and agrees with their height above the plane (within
    ``drop_over_height_max`` times it: a crest before a dip drops more than it stands), a body
-   stands there and ``min_points_tall`` returns suffice: far out a sparse sensor puts two or
-   three returns on a rock (0.35 deg rings at 45 m are 0.27 m apart).
+   stands there, and where the beam table spaces its rings so that a ``tall_rock_m`` body
+   spans fewer than two of them (``expected_rings``), ``min_points_tall`` returns suffice:
+   far out a sparse sensor puts two or three returns on a rock (0.35 deg rings at 45 m are
+   0.27 m apart), where a dense one puts more and keeps the stricter sizes.
 3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a weak prior on R from
    the cluster's lateral extent): a LIDAR sees only a rock's near side, so the centroid sits
    ~R/2 too close; the sphere centre removes that bias. A cluster that one sphere explains
    poorly is split in two (two touching rocks) when two spheres explain it much better.
-   With fewer returns than a sphere's four unknowns the centre is ``behind_centroid``: the
-   radius prior behind the returns along the ray, its width the depth variance.
+   With two returns (or three on one ring's arc) a sphere's four unknowns are not posed and
+   the centre is ``behind_centroid``: the radius prior behind the returns along the ray, its
+   width the depth variance.
    Fits too wide for the returns' spread, too far from them, or whose top return stands
    lower than ``min_top_over_radius`` R (a rock buried by a quarter of its diameter stands
    1.5 R: ``Rocks.burial_fraction``) are terrain swells, not rocks.
@@ -109,6 +112,7 @@ class ExtractParams:
     drop_min_depression_deg: float = 2.0
     min_points_tall: int = 2  # returns of a cluster whose range drop shows a body (module doc)
     drop_over_height_max: float = 2.5
+    tall_rock_m: float = 0.4  # ...where a body this tall spans fewer than two rings
 
 
 @dataclass(frozen=True, slots=True)
@@ -208,6 +212,20 @@ def range_drop(
     far = sides.min(axis=0)
     drop = far - rng_m - 3.0 * math.sqrt(2.0) * model.sigma_r_m
     return np.where(np.isfinite(drop), np.maximum(drop, 0.0), 0.0) * sin_a
+
+
+def expected_rings(model: LidarModel, ring: NDArray, rho_m: Array, height_m: float) -> Array:
+    """(N,) how many of ``model``'s rings a body ``height_m`` tall standing at horizontal range
+    ``rho_m`` [m] spans near each return's ``ring``: the height over the beam spacing there
+    (the mean of the gaps to the rings below and above, from the beam table) at that range."""
+    el = np.asarray(model.elevation_rad, np.float64)
+    if len(el) < 2:
+        return np.zeros(len(ring))
+    gaps = np.diff(el)
+    below = gaps[np.clip(ring - 1, 0, len(gaps) - 1)]
+    above = gaps[np.clip(ring, 0, len(gaps) - 1)]
+    step = np.where(ring <= 0, above, np.where(ring >= len(el) - 1, below, 0.5 * (below + above)))
+    return height_m / np.maximum(np.asarray(rho_m) * step, 1e-9)
 
 
 def cluster_range_image(
@@ -316,9 +334,11 @@ def behind_centroid(
     return c, float(r_prior), 0.0, cov
 
 
-def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams):
+def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, one_ring: bool = False):
     r0 = max(_radius_prior(P, d_az), 0.05)
-    if len(P) < 4:  # fewer returns than a sphere's unknowns
+    # a sphere's four unknowns: two returns and the prior leave it singular, three on one
+    # ring's arc (one height) barely posed
+    if len(P) < (4 if one_ring else 3):
         rho = float(np.hypot(*P[:, :2].mean(axis=0)))
         lateral = math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
         return behind_centroid(P, r0, p.radius_prior_rel * r0 + p.radius_prior_m, lateral)
@@ -357,7 +377,7 @@ def _detect_cluster(
     p: ExtractParams,
     depth: int = 0,
 ) -> list[Detection]:
-    c, R, rms, cov = _fit(P, d_az, sigma_r, p)
+    c, R, rms, cov = _fit(P, d_az, sigma_r, p, bool(np.all(rings == rings[0])))
     if len(P) >= p.split_min_points and depth < 3 and rms > max(3.0 * sigma_r, 0.03):
         side = _split(P)
         if min(side.sum(), (~side).sum()) >= p.min_points:
@@ -426,6 +446,7 @@ def detect_rocks(
     order = np.argsort(ids, kind="stable")
     bounds = np.flatnonzero(np.diff(ids[order])) + 1
     d_az = 2.0 * np.pi / model.columns
+    rho = np.hypot(pts[:, 0], pts[:, 1])
     out: list[Detection] = []
     for members in np.split(order, bounds):
         if len(members) < min(p.min_points, p.min_points_rings, p.min_points_tall):
@@ -433,7 +454,10 @@ def detect_rocks(
         sel = keep[members]
         one_ring = len(np.unique(ring[sel])) < 2
         d, h = drop[sel], height[sel]
-        tall = int(((d >= p.min_height_m) & (d <= p.drop_over_height_max * h)).sum()) >= p.min_core
+        # too few rings for a rock there (the beam table) and a range drop a body explains
+        sparse = np.median(expected_rings(model, ring[sel], rho[sel], p.tall_rock_m)) < 2.0
+        body = (d >= p.min_height_m) & (d <= p.drop_over_height_max * h)
+        tall = bool(sparse) and int(body.sum()) >= p.min_core
         need = p.min_points if one_ring else p.min_points_rings
         if len(sel) < (min(need, p.min_points_tall) if tall else need):
             continue

@@ -13,6 +13,7 @@ from roverslam.perception.landmarks import (
     ExtractParams,
     behind_centroid,
     detect_rocks,
+    expected_rings,
     range_drop,
 )
 from roverslam.perception.lidar import PRESETS
@@ -130,3 +131,25 @@ def test_a_far_rock_of_two_returns_is_found_on_its_range_drop() -> None:
     assert np.hypot(*(det.centre[:2] - c[:2])) < 0.2
     assert detect_rocks(res.scan, model, ExtractParams(min_points_tall=99)) == []
     assert detect_rocks(res.scan, model, ExtractParams(drop_width_m=0.0)) == []
+
+
+def _ring_at(model, rho_m: float, h_m: float = H_M) -> int:
+    """The ring whose beam meets flat ground ``h_m`` below the sensor nearest ``rho_m``."""
+    return int(np.argmin(np.abs(model.elevation_rad + math.atan2(h_m, rho_m))))
+
+
+@pytest.mark.parametrize(
+    ("preset", "rho_m", "sparse"),
+    [("paper", 45.0, False), ("paper", 70.0, False), ("OS1-128", 45.0, True),
+     ("OS1-128", 15.0, False), ("VLP-16", 10.0, True)],
+)  # fmt: skip
+def test_where_two_returns_may_make_a_rock_follows_the_beam_table(preset, rho_m, sparse) -> None:
+    # the paper preset's rings crowd toward the horizon (ground intercepts in a geometric
+    # series), so a 0.4 m body spans more than two of them at any range; the OS1-128's are
+    # uniform (0.35 deg) and thin out far away; the VLP-16's 2 deg are sparse already at 10 m
+    model = PRESETS[preset]
+    ring = np.array([_ring_at(model, rho_m)])
+    n = expected_rings(model, ring, np.array([rho_m]), ExtractParams().tall_rock_m)[0]
+    assert (n < 2.0) == sparse
+    step = np.diff(model.elevation_rad)[ring[0]]
+    assert n == pytest.approx(0.4 / (rho_m * step), rel=0.2)  # the local spacing, not a mean

@@ -239,33 +239,6 @@ def _noisy(r, n, c0, s0, sigma_r, noise_key):  # pragma: no cover - numba
     return r, c0, s0
 
 
-@nb.njit(cache=True, inline="always")
-def _write_return(
-    hits, tables, want_truth, truth_offset, R_ref, out, n, i, rm, inten
-):  # pragma: no cover - numba
-    """Return ``n`` of ``out`` from ray ``i`` at measured range ``rm`` with ``inten``: the one
-    writer of ``scan_returns`` and ``write_returns``, so any split of the rays gives the same
-    bits."""
-    t_hit, _, rays, geometry, primitive = hits
-    _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
-    points, r_true, intensity, ring, time_offset, label, undistorted = out
-    r = t_hit[i]
-    for k in range(3):
-        points[n, k] = dirs_nominal[i, k] * rm
-    if want_truth:
-        x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
-        x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
-        x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
-        for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
-            undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
-    r_true[n] = r
-    intensity[n] = inten
-    ring[n] = ring_all[i]
-    time_offset[n] = time_all[i]
-    g, u = geometry[i], label_uniform[geometry[i]]
-    label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]
-
-
 @nb.njit(cache=True, nogil=True)
 def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pragma: no cover
     """One pass over the cast rays (``Hits``): keep a ray if it hit within [rmin, rmax],
@@ -279,20 +252,13 @@ def scan_returns(hits, tables, fx, want_truth, truth_offset, R_ref, out):  # pra
     undistorted = (the local-frame surface point, origin + world direction * r in float32, +
     ``truth_offset`` ((3,) float64 [m]: the scene origin from the reference position)) @
     ``R_ref`` ((3, 3) float64: the reference pose's rotation), summed as ``rotate_rows``.
-    ``select_returns`` then ``write_returns`` over any split of the rays give the same bits.
+    ``select_returns`` then ``write_returns`` over any split of the rays give the same bits
+    (it is those two, over all the rays, in buffers of its own).
     """
-    t_hit = hits[0]
-    sigma_r, noise_key = fx[7], fx[8]
-    n = 0
-    c0 = s0 = np.float32(0.0)
-    for i in range(t_hit.shape[0]):
-        keep, inten = _kept(i, hits, tables, fx)
-        if not keep:
-            continue
-        r = t_hit[i]
-        rm, c0, s0 = _noisy(r, n, c0, s0, sigma_r, noise_key)
-        _write_return(hits, tables, want_truth, truth_offset, R_ref, out, n, i, rm, inten)
-        n += 1
+    R = hits[0].shape[0]
+    ray, intensity = np.empty(R, np.int32), np.empty(R, np.float32)
+    n = select_returns(hits, tables, fx, 0, R, ray, intensity)
+    write_returns(hits, tables, fx, want_truth, truth_offset, R_ref, ray[:n], intensity[:n], 0, out)
     return n
 
 
@@ -316,14 +282,32 @@ def write_returns(
     hits, tables, fx, want_truth, truth_offset, R_ref, ray, intensity, n0, out
 ):  # pragma: no cover - numba
     """Returns ``n0`` to ``n0 + len(ray)`` of the scan into ``out``, from the rays ``ray`` that
-    ``select_returns`` kept with their ``intensity``: what ``scan_returns`` writes there."""
-    t_hit = hits[0]
+    ``select_returns`` kept with their ``intensity``: what ``scan_returns`` writes there, the
+    one writer of the scan's returns. The arrays are taken out of ``Hits``, ``Tables`` and
+    ``Returns`` once, before the loop (taken out in it, each array's reference count went up
+    and down, atomically, at every return: most of the kernel's time)."""
+    t_hit, _, rays, geometry, primitive = hits
+    _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
+    points, r_true, intensity_out, ring, time_offset, label, undistorted = out
     sigma_r, noise_key = fx[7], fx[8]
     c0 = s0 = np.float32(0.0)
     if sigma_r > 0 and (n0 & 1) == 1:  # starts on the second Gaussian of a word
         c0, s0 = _gaussians(noise_key, n0 >> 1, sigma_r)
     for q in range(ray.shape[0]):
-        i, n, inten = ray[q], n0 + q, intensity[q]
+        i, n = ray[q], n0 + q
         r = t_hit[i]
         rm, c0, s0 = _noisy(r, n, c0, s0, sigma_r, noise_key)
-        _write_return(hits, tables, want_truth, truth_offset, R_ref, out, n, i, rm, inten)
+        for k in range(3):
+            points[n, k] = dirs_nominal[i, k] * rm
+        if want_truth:
+            x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
+            x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
+            x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
+            for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
+                undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
+        r_true[n] = r
+        intensity_out[n] = intensity[q]
+        ring[n] = ring_all[i]
+        time_offset[n] = time_all[i]
+        g, u = geometry[i], label_uniform[geometry[i]]
+        label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]

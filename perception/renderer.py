@@ -117,7 +117,7 @@ class LidarRenderer:
 
     ``nthreads``: Open3D's casting threads, and the parts the ray generation and the returns
     are split into, run at once on a shared pool of threads (0: every core this process may
-    run on; 1: this thread alone, the one-pass kernel). The scan's bits do not depend on it.
+    run on; 1: this thread alone, in one part). The scan's bits do not depend on it.
     A renderer renders one sweep at a time (its ray buffers are its own): one per thread.
     """
 
@@ -259,8 +259,10 @@ class LidarRenderer:
         head = (hits, tables, fx, truth, scene.origin - T_ref[:3, 3], T_ref[:3, :3])
         out = _returns(len(rays), truth)  # sized for every ray, cut to the first n after
         P = min(P, max(1, len(rays) // MIN_PART_RAYS))
-        if P == 1:
-            n = rk.scan_returns(*head, out)
+        if P == 1:  # the two passes on this thread, in the renderer's buffers
+            ray, inten = self._kept
+            n = rk.select_returns(hits, tables, fx, 0, len(rays), ray, inten)
+            rk.write_returns(*head, ray[:n], inten[:n], 0, out)
         else:
             n = _returns_in_parts(head, _split(len(rays), P), self._kept, out)
         for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released

@@ -3,6 +3,8 @@ as GTSAM's own examples keep planar SLAM and range-only SLAM apart:
 
 - ``landmark``: landmark SLAM over a dataset's epochs, iSAM2 or LM (``run_graph``,
   ``run_isam2_and_lm``), configured by one ``GraphOptions`` (``options``);
+- ``incremental``: that iSAM2 stepped one epoch at a time (``IncrementalGraph``), for the
+  closed loop;
 - ``chain``: that pass's factors per epoch, the landmark walk and the batching of updates;
 - ``frontend``: its association (oracle, NN, JCBB gated on iSAM2's marginals) and the
   landmarks' bookkeeping;
@@ -30,6 +32,7 @@ from .file_graph import (
     solve_landmarks,
 )
 from .frontend import DEFAULT_GATING, Association
+from .incremental import IncrementalGraph
 from .landmark import run_graph, run_isam2_and_lm
 from .options import GraphOptions
 from .range_only import RANGE_ODOMETRY_SIGMAS, RANGE_SIGMA_M, RANGE_TUKEY, run_range_only
@@ -48,6 +51,7 @@ __all__ = [
     "Association",
     "FileOptimum",
     "GraphOptions",
+    "IncrementalGraph",
     "IncrementalSetting",
     "Solver",
     "best_reference",

@@ -163,7 +163,9 @@ class _Chain:
     """``run_graph``'s pass over the epochs: the factor builder and front end, the iSAM2 solver
     (None for LM from dead reckoning with the oracle), the LM graph and its dead-reckoning
     start, the factors held back for a later update (module doc, "Batching"), and the online
-    poses and marginals."""
+    poses and marginals. ``epochs`` may grow between calls of ``epoch`` (the stepper of
+    incremental.py appends one per step; the online arrays grow with it), and ``epoch`` holds
+    nothing back at the last epoch of ``epochs`` as it stands."""
 
     def __init__(
         self,
@@ -200,6 +202,10 @@ class _Chain:
     def epoch(self, k: int, ids_k) -> None:
         """Add epoch ``k``: its pose and odometry, its associated observations, an update."""
         ep = self.epochs[k]
+        if k >= len(self.online):  # epochs appended since (incremental.py): room to double
+            n = max(k + 1 - len(self.online), len(self.online))
+            self.online = np.concatenate([self.online, np.zeros((n, 3))])
+            self.online_cov = np.concatenate([self.online_cov, np.full((n, 3, 3), np.nan)])
         graph, values, q_pred = self._extend(k, ep)
         before = self.fe.landmarks
         graph, values, q_now, facs = self._associate(k, ep, ids_k, graph, values, q_pred)

@@ -130,24 +130,31 @@ def _pass(
     check_ids(ids, epochs, o.association)
     oracle = o.association == "oracle"
     t0 = time.perf_counter()
-    q0, P0 = np.asarray(q0, float), np.asarray(P0, float)
-    g = o.gating
-    tentatives = TentativeMap(g.confirm_hits, g.confirm_window, g.gate_prob)
-    fe = _Frontend(o.association, g, o.candidate_margin_m, tentatives)
-    incremental = solver == "isam2" or not oracle or o.lm_init == "isam2"
-    isam = (
-        _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, o.optimizer)
-        if incremental
-        else None
-    )
-    b = _GraphBuilder(q0, P0, noise)
-    run = _Chain(epochs, q0, b, fe, isam, solver, o, mirror_lm)
+    run = _start(epochs, q0, P0, noise, solver, o, mirror_lm)
     for k, ep in enumerate(epochs):
         try:
             run.epoch(k, ids[k] if oracle else None)  # type: ignore[index]
         except (RuntimeError, np.linalg.LinAlgError) as e:
             raise epoch_error(f"singular or indeterminate system ({e})", k, ep.t) from e
     return run, time.perf_counter() - t0
+
+
+def _start(epochs, q0, P0, noise, solver, o: GraphOptions, mirror_lm: bool = False) -> _Chain:
+    """The chain before its first epoch: the front end, iSAM2 (none for LM from dead
+    reckoning with the oracle), the factor builder from ``q0`` and ``P0`` (shared by
+    ``_pass`` and incremental.py's stepper)."""
+    q0, P0 = np.asarray(q0, float), np.asarray(P0, float)
+    g = o.gating
+    tentatives = TentativeMap(g.confirm_hits, g.confirm_window, g.gate_prob)
+    fe = _Frontend(o.association, g, o.candidate_margin_m, tentatives)
+    incremental = solver == "isam2" or o.association != "oracle" or o.lm_init == "isam2"
+    isam = (
+        _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, o.optimizer)
+        if incremental
+        else None
+    )
+    b = _GraphBuilder(q0, P0, noise)
+    return _Chain(epochs, q0, b, fe, isam, solver, o, mirror_lm)
 
 
 def _estimate(run: _Chain, solver: Solver, name: str, o: GraphOptions, t0: float) -> Estimate:

@@ -12,7 +12,8 @@ the planner plans on, what the rover senses, and what guidance steers on.
   and pitch, and the epoch's odometry and IMU samples (sim/online_sensors.py).
 - Poses. ``TruthPose`` (``--pose truth``); ``DeadReckoningPose`` (``--pose dr``, paper Eqs.
   6-7) and ``EkfPose`` (``--pose`` any EKF variant of the registry, its public
-  predict/associate/update/augment ``EkfSlam.step`` driven one epoch at a time). Between
+  predict/associate/update/augment ``EkfSlam.step`` driven one epoch at a time), and
+  ``GraphPose`` (``--pose`` an iSAM2 variant: roverslam/navigate_graph.py). Between
   epochs guidance steers on the epoch's estimate moved on by the wheels' measured distance
   since then (less the slip the estimator expects) along the gyro's measured heading change
   (sim/online_sensors.py, the same sensors the estimator's samples come from): the dead
@@ -57,9 +58,9 @@ def check_modes(map_: str, pose: str) -> None:
 
 
 def pose_variant(pose: str) -> tuple[str, Any]:
-    """(name as run, options) of a ``--pose`` value: ``truth``, ``dr`` or an EKF variant
-    (``ekf-all-fej`` -> ``ekf-all-fej-jcbb``); ConfigError for a variant without a step
-    interface in the loop (the graphs, KISS-ICP, the LIDAR-odometry EKFs, plug-ins) or with the
+    """(name as run, options) of a ``--pose`` value: ``truth``, ``dr``, an EKF or an iSAM2
+    variant (``ekf-all-fej`` -> ``ekf-all-fej-jcbb``); ConfigError for a variant without a step
+    interface in the loop (LM, KISS-ICP, the LIDAR-odometry EKFs, plug-ins) or with the
     oracle association (the truth's ids stay out of the loop)."""
     if pose == "truth":
         return "truth", None
@@ -69,10 +70,13 @@ def pose_variant(pose: str) -> tuple[str, Any]:
     s = spec(name)
     if s.family == "dr":
         return name, None
-    if s.family != "ekf":
+    if s.family == "graph" and s.options.solver != "isam2":
+        raise ConfigError(f"--pose {pose}: LM is a batch smoother (all epochs solved at once), "
+                          "with no online pose to steer on; use an isam2 variant")  # fmt: skip
+    if s.family not in ("ekf", "graph"):
         raise ConfigError(
             f"--pose {pose}: the {s.family} variants have no incremental step interface in the "
-            "closed loop yet; use truth, dr or an EKF variant (`roverslam variants`)"
+            "closed loop yet; use truth, dr, an EKF or an isam2 variant (`roverslam variants`)"
         )
     if getattr(s.options, "motion", None) is not None:
         raise ConfigError(f"--pose {pose}: the LIDAR-odometry EKFs need a KISS-ICP stream, "
@@ -384,7 +388,8 @@ class EkfPose(_Estimated):
 def make_pose(
     pose: str, stepper: RoverStepper, sensing: Sensing, scenario: Scenario, seed: int
 ) -> Any:
-    """The pose source of ``--pose``: truth, dr or an EKF variant (``pose_variant``), started
+    """The pose source of ``--pose``: truth, dr, an EKF or an iSAM2 variant (``pose_variant``;
+    ``GraphPose``, roverslam/navigate_graph.py), started
     at the true start pose (the one truth read of an estimator here, as ``roverslam bench
     --start truth``: the rover knows where it sets off, the mission's frame) with the
     scenario's initial covariance, the scenario's odometry noise and slip prior
@@ -402,4 +407,8 @@ def make_pose(
     if name == "dr":
         return DeadReckoningPose(stepper, sensing, q0, P0, noise)
     walk = scenario.estimation.landmark_walk_m  # extracted observations (bench.py's rule)
+    if getattr(options, "solver", None) == "isam2":  # an iSAM2 variant (navigate_graph.py)
+        from roverslam.navigate_graph import GraphPose
+
+        return GraphPose(stepper, sensing, name, options, q0, P0, noise, walk)
     return EkfPose(stepper, sensing, name, options, q0, P0, noise, walk, seed)

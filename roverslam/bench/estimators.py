@@ -20,6 +20,22 @@ from roverslam.slam.estimate import Epoch, Estimate
 from roverslam.variants import spec, split_variant
 
 
+def graph_options(opts: Any, association: str | None, gating: Gating, landmark_walk_m: float):
+    """A graph variant's ``GraphOptions`` (slam/graph/options.py): its solver, LM start and
+    iSAM2 step (``variants.GraphVariant`` ``opts``) with the run's association, gating and
+    landmark walk [m] (what a bench run and the closed loop's ``--pose`` both build)."""
+    from roverslam.slam.graph import GraphOptions
+
+    return GraphOptions(
+        opts.solver,
+        association=association,  # type: ignore[arg-type]
+        gating=gating,
+        lm_init=opts.lm_init,
+        optimizer=opts.optimizer,
+        landmark_walk_m=landmark_walk_m,
+    )
+
+
 @dataclass
 class VariantRunner:
     """What every variant of one bench run shares: the sensor stream and the settings."""
@@ -101,7 +117,7 @@ class VariantRunner:
             mine, other = (isam2, lm) if base == "isam2" else (lm, isam2)
             self.graph_pair[pair] = other
             return mine
-        o = GraphOptions(opts.solver, lm_init=opts.lm_init, optimizer=opts.optimizer, **kw)
+        o = graph_options(opts, **kw)
         return run_graph(self.epochs, self.q0, self.P0, self.noise, o, name=n, ids=ids)
 
     def _ekf(self, n: str, opts: dict, assoc: str | None, ids: Any) -> Estimate | None:

@@ -118,8 +118,8 @@ def test_a_killed_run_resumes_to_the_same_bytes_and_only_as_the_same_drive(
 
 
 def test_a_bad_mode_is_refused_before_the_folder_is_touched(tiny: Scenario, tmp_path) -> None:
-    with pytest.raises(ConfigError, match="--pose isam2: the graph variants"):
-        generate(tiny, tmp_path / "x", navigate=True, pose="isam2")
+    with pytest.raises(ConfigError, match="--pose lm: LM is a batch smoother"):
+        generate(tiny, tmp_path / "x", navigate=True, pose="lm")
     with pytest.raises(ConfigError, match="pass no traverse"):
         generate(tiny, tmp_path / "x", navigate=True, traverse=object())
     assert not (tmp_path / "x").exists()
@@ -135,7 +135,7 @@ def tiny_yaml(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.parametrize(
     ("args", "named"),
     [
-        (["--navigate", "--pose", "isam2"], "--pose isam2: the graph variants"),
+        (["--navigate", "--pose", "lm"], "--pose lm: LM is a batch smoother"),
         (["--navigate", "--map", "hazard"], "--map hazard: unknown"),
         (["--navigate", "--pose", "ekf-oracle"], "--pose ekf-oracle: the oracle association"),
         (["--map", "perceived"], "--map/--pose: only with --navigate"),

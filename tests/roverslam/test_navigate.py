@@ -108,7 +108,8 @@ def test_replan_reason() -> None:
     ("map_", "pose", "named"),
     [
         ("nowhere", "truth", "--map nowhere: unknown"),
-        ("perceived", "isam2", "--pose isam2: the graph variants have no incremental step"),
+        ("perceived", "lm", "--pose lm: LM is a batch smoother"),
+        ("known", "isam2-oracle", "--pose isam2-oracle: the oracle association reads the truth"),
         ("known", "kiss-icp", "--pose kiss-icp: the kiss variants have no incremental step"),
         ("known", "ekf-lo", "--pose ekf-lo: the LIDAR-odometry EKFs need a KISS-ICP stream"),
         ("known", "ekf-oracle", "--pose ekf-oracle: the oracle association reads the truth"),
@@ -121,7 +122,7 @@ def test_modes_without_a_step_interface_are_config_errors(map_: str, pose: str, 
 
 
 def test_the_modes_that_run() -> None:
-    for pose in ("truth", "dr", "ekf", "ekf-all-fej", "ekf-slip-nn"):
+    for pose in ("truth", "dr", "ekf", "ekf-all-fej", "ekf-slip-nn", "isam2", "isam2-dogleg-nn"):
         check_modes("perceived", pose)
 
 
@@ -215,7 +216,7 @@ def test_the_command_writes_metrics_cycles_and_the_figure(
 @pytest.mark.parametrize(
     ("args", "named"),
     [
-        (["--pose", "isam2"], "--pose isam2"),
+        (["--pose", "lm"], "--pose lm: LM is a batch smoother"),
         (["--map", "hazard"], "--map hazard: unknown"),
     ],
 )
@@ -246,6 +247,21 @@ def test_the_command_runs_an_estimated_pose(tiny_yaml: Path, tmp_path: Path) -> 
     m = json.loads(res.stdout)
     assert m["mode"] == {"map": "known", "pose": "dr"} and "estimate_final_error_m" in m
     assert json.loads((out / "metrics.json").read_text())["spl"] == m["spl"]
+
+
+@pytest.mark.slow
+def test_the_command_runs_the_isam2_pose_to_the_end(tmp_path: Path) -> None:
+    """``--pose isam2`` (roverslam/navigate_graph.py): the graph stepped once per epoch steers
+    the rover to the target, and its online estimate is scored like the EKF's."""
+    out = tmp_path / "nav-isam2"
+    tiny = Path(__file__).resolve().parents[2] / "scenarios" / "tiny.yaml"
+    args = ["navigate", str(tiny), "--out", str(out), "--pose", "isam2", "--no-figure"]
+    res = runner.invoke(app, [*args, "--json"])
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.stdout)
+    assert m["mode"] == {"map": "known", "pose": "isam2-jcbb"} and m["arrived"]
+    assert 0.0 < m["estimate_final_error_m"] < 1.0 and m["estimate_nees_mean"] > 0.0
+    assert (out / "poses" / "isam2-jcbb_cov.csv").is_file()
 
 
 @pytest.mark.slow

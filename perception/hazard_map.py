@@ -30,6 +30,13 @@ cannot clear), **slope** (the plane's tilt) and **roughness** (the residual of t
   good; the patch's slope is unsigned, so uphill is the conservative reading). Without a
   table: the fixed ``max_slope_deg`` and a cost of 1.
 
+- For a dense rock field the planner may fall back to the swept half width of the rover
+  (sim/planner.py ``Clearance``); the patch's step and roughness are then the wrong input: they
+  rate the rover centred on a cell, a c-space of the 1.75 m patch, which the planner would grow
+  again. ``obstacles`` is the obstacle map it grows instead: the extractor's rocks, cells whose
+  own highest return stands above the lowest mean height of the 3 x 3 cells around by more
+  than the step (``cell_steps``), and known cells past the slope limit.
+
 Kernels (``cell_moments``, ``patch_moments``, ``rate_patches``, ``stamp_discs``,
 ``points_to_map``) are pure functions of arrays; ``HazardGrid`` holds the map's state.
 Frames: the map frame is the world's x, y (east, north) [m] and z up; grid cell (j, i) has its
@@ -253,6 +260,22 @@ def rate_patches(
     return slope, rms, step, known
 
 
+def cell_steps(m: Array, zmax: Array, slope: Array, cell_m: float) -> Array:
+    """(ny, nx) [m] each cell's own highest return above the lowest mean height of the 3 x 3
+    cells around it (itself included), less what the patch's ``slope`` [rad] accounts for
+    over 1.5 cell diagonals (a return at the cell's far corner from a neighbour's centre); NaN
+    where the cell is empty. Unlike ``rate_patches``' step it does not spread over the patch:
+    the cell is the obstacle, not the rover centred there. ``m`` (ny, nx, 10) per-cell
+    moments, ``zmax`` (ny, nx) [m]."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(m[..., N] > 0, m[..., SZ] / m[..., N], np.inf)
+    lo = minimum_filter(mean, 3, mode="constant", cval=np.inf)
+    tilt = np.tan(np.nan_to_num(slope)) * 1.5 * math.sqrt(2.0) * cell_m
+    with np.errstate(invalid="ignore"):
+        out = zmax - lo - tilt
+    return np.where(np.isfinite(out), np.maximum(out, 0.0), np.nan)
+
+
 def stamp_discs(
     shape: tuple[int, int], origin: Array, cell_m: float, centres: Array, radii: Array
 ) -> NDArray[np.bool_]:
@@ -314,6 +337,7 @@ class HazardGrid:
         self.slope = np.full(self.shape, np.nan)  # [rad]
         self.roughness = np.full(self.shape, np.nan)  # [m]
         self.step = np.full(self.shape, np.nan)  # [m]
+        self.cell_step = np.full(self.shape, np.nan)  # [m] ``cell_steps``
         self.known = np.zeros(self.shape, dtype=bool)
         self.scans = 0
         self.changed = (0, 0, 0, 0)  # (j0, j1, i0, i1): the cells the last scan re-rated
@@ -392,6 +416,8 @@ class HazardGrid:
         sub = (slice(a0, a1), slice(b0, b1))
         self.slope[inner], self.roughness[inner] = slope[sub], rough[sub]
         self.step[inner], self.known[inner] = step[sub], known[sub]
+        own = cell_steps(self.moments[win], self.zmax[win], slope, self.params.cell_m)
+        self.cell_step[inner] = own[sub]
         self.changed = (j0 + a0, j0 + a1, i0 + b0, i0 + b1)
 
     def hazard(self, win: tuple[slice, slice] = (slice(None), slice(None))) -> NDArray[np.bool_]:
@@ -406,14 +432,28 @@ class HazardGrid:
             )
         return self.rock[win] | (self.known[win] & bad)
 
-    def cost(self, win: tuple[slice, slice] = (slice(None), slice(None))) -> Array:
+    def obstacles(self, win: tuple[slice, slice] = (slice(None), slice(None))) -> NDArray[np.bool_]:
+        """(ny, nx) cells (of the window ``win``) that are obstacles themselves, for a planner
+        that grows them by the rover's own clearance: the extractor's rocks, cells whose own
+        step (``cell_steps``) exceeds ``max_step_m``, and known cells past the slope limit."""
+        p = self.params
+        with np.errstate(invalid="ignore"):
+            bad = (self.cell_step[win] > p.max_step_m) | (
+                self.known[win] & (self.slope[win] > p.slope_limit_rad())
+            )
+        return self.rock[win] | bad
+
+    def cost(
+        self, win: tuple[slice, slice] = (slice(None), slice(None)), *, obstacles: bool = False
+    ) -> Array:
         """(ny, nx) cost per metre (of the window ``win``): on known free cells 1, or with a
         slip table ``slip_cost`` of their slope; ``unknown_cost`` on unknown ones, inf on
-        hazards (``hazard``)."""
+        hazards (``hazard``), or with ``obstacles`` on the obstacle cells (``obstacles``)."""
         p = self.params
         free = 1.0
         if p.slip_table is not None:
             slope = np.where(self.known[win], self.slope[win], 0.0)
             free = slip_cost(p.slip_table, np.nan_to_num(slope), p.max_slip)
         c = np.where(self.known[win], free, p.unknown_cost)
-        return np.where(self.hazard(win), np.inf, c)
+        bad = self.obstacles(win) if obstacles else self.hazard(win)
+        return np.where(bad, np.inf, c)

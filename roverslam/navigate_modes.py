@@ -22,6 +22,7 @@ the planner plans on, what the rover senses, and what guidance steers on.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import asdict
 from typing import Any
@@ -42,6 +43,7 @@ from roverslam.sim.planner import (
 )
 from roverslam.sim.stepping import PoseSource, RoverStepper
 
+log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 MAPS = ("known", "perceived")
 MAP_MARGIN_M = 30.0  # [m] the perceived map's (and its planner's) reach beyond the mission's box
@@ -134,7 +136,13 @@ class PerceivedMap:
     (the hazard cells' largest cost, ``pool_max``), hazards grown by the rover's margin. With
     ``slip`` (the default) its slope limit and slip costs are the rover's slip table's
     (``planner_slip_table``, perception/hazard_map.py ``climb_limit_rad``, ``slip_cost``);
-    without, the fixed slope limit and unit costs of the slip-blind map."""
+    without, the fixed slope limit and unit costs of the slip-blind map.
+
+    Dense fields: an ``inflate_m`` with a ``lateral_m`` (sim/planner.py ``Clearance``) that
+    finds no path on the hazards grown by the disc switches the map, for the rest of the
+    run, to its obstacle cells (``HazardGrid.obstacles``) grown by ``lateral_m``
+    (``lateral`` True): the patch's hazards already rate the rover centred on a cell, and
+    growing them by the rover's clearance again closes such a field."""
 
     name = "perceived"
 
@@ -151,6 +159,9 @@ class PerceivedMap:
         self.grid = HazardGrid(lo, hi, params)
         self.pooled = pool_max(self.grid.cost(), f)  # the planner's cost grid, kept up to date
         self.mount, self.inflate = mount, inflate_m
+        self.lateral_m = getattr(inflate_m, "lateral_m", None)
+        self.lateral = False  # planning on the obstacles grown by ``lateral_m`` (for good)
+        self.pooled_obstacles: Array | None = None  # their cost grid, once ``lateral``
         self._space: tuple[Array, NDArray[np.bool_], Array] | None = None
         self._p = np.zeros(2)  # the believed position of the last update
 
@@ -172,16 +183,42 @@ class PerceivedMap:
         if J1 > J0 and I1 > I0:
             win = (slice(J0 * f, J1 * f), slice(I0 * f, I1 * f))
             self.pooled[J0:J1, I0:I1] = pool_max(g.cost(win), f)[: J1 - J0, : I1 - I0]
+            if self.pooled_obstacles is not None:
+                sub = pool_max(g.cost(win, obstacles=True), f)[: J1 - J0, : I1 - I0]
+                self.pooled_obstacles[J0:J1, I0:I1] = sub
         self._space, self._p = None, np.array(pose[:2], dtype=np.float64)
 
     def space(self, p: Array) -> tuple[Array, NDArray[np.bool_]]:
-        """The planner's cost and free cells around the rover at ``p`` (``grid_space``)."""
+        """The planner's cost and free cells around the rover at ``p`` (``grid_space``): the
+        hazards grown by the disc, or once ``lateral`` the obstacles grown by ``lateral_m``."""
         if self._space is None or not np.array_equal(self._space[2], p):
-            c, free = grid_space(self.pooled, self.cell, self.inflate, p, self.origin)
+            if self.lateral:
+                grid, grow = self.pooled_obstacles, self.lateral_m
+            else:
+                grid, grow = self.pooled, float(self.inflate)
+            c, free = grid_space(grid, self.cell, grow, p, self.origin,
+                                 tight_release=self.lateral)  # fmt: skip
             self._space = (c, free, np.array(p, dtype=np.float64))
         return self._space[0], self._space[1]
 
     def plan(self, p: Array, stops: list[Array], from_inside: bool) -> tuple[Array, list[int]]:
+        """Waypoints from ``p`` through ``stops`` and the index of each stop in them
+        (``plan_on_grid`` per stretch); the switch to ``lateral`` the first time the disc
+        finds none (the class's docstring). ConfigError when no free path exists."""
+        try:
+            return self._plan(p, stops)
+        except ConfigError:
+            if self.lateral or self.lateral_m is None or self.lateral_m >= float(self.inflate):
+                raise
+        log.info("navigate: no path on the hazards grown by %.2f m; planning on the obstacles "
+                 "grown by the swept half width, %.2f m", float(self.inflate),
+                 self.lateral_m)  # fmt: skip
+        self.lateral = True
+        self.pooled_obstacles = pool_max(self.grid.cost(obstacles=True), self.factor)
+        self._space = None
+        return self._plan(p, stops)
+
+    def _plan(self, p: Array, stops: list[Array]) -> tuple[Array, list[int]]:
         cost, free = self.space(p)
         pts = [p] + list(stops)
         out, joints, n = [p[None]], [], 1

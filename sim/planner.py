@@ -7,6 +7,15 @@ Dijkstra on an 8-connected grid (scipy.sparse.csgraph) finds the shortest free p
 pulling keeps only the corners that line of sight needs, giving the fixed-direction legs the
 guidance follows (paper: "a sequence of steering techniques that allows the rover to follow a
 fixed direction and to move with constant steering angle").
+
+Two clearances (``Clearance``): the disc of the footprint's half diagonal is the rover at any
+heading (a turn on the spot); driving along a leg, or on an arc at the steering limit, the
+footprint sweeps only ``swept_half_width``, less than the half diagonal. The planner takes the
+disc first; only where the disc closes the way (a dense rock field) does it plan with the
+swept half width, the orientation-dependent band of a costmap's circumscribed versus inscribed
+radius (Marder-Eppstein et al. 2010, "The Office Marathon", ICRA; GESTALT's disc c-space fails
+at about 10 % cumulative fractional area of rocks: Otsu et al. 2020, "Fast approximate
+clearance evaluation for rovers with articulated suspension systems", J. Field Robotics).
 """
 
 from __future__ import annotations
@@ -21,6 +30,39 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 Array = NDArray[np.float64]
+
+
+class Clearance(float):
+    """[m] what the planner grows each rock by: the float is the disc radius (the footprint's
+    half diagonal plus the margin: the rover at any heading), what every caller reads;
+    ``lateral_m`` [m] the swept half width plus the same margin, the fallback where the disc
+    finds no path (``plan_path``)."""
+
+    lateral_m: float
+
+    def __new__(cls, disc_m: float, lateral_m: float) -> Clearance:
+        if not lateral_m <= disc_m:
+            raise ValueError("Clearance: the lateral clearance exceeds the disc's")
+        out = super().__new__(cls, disc_m)
+        out.lateral_m = float(lateral_m)
+        return out
+
+    def __reduce__(self):  # pickles (process pools) keep the lateral clearance
+        return (Clearance, (float(self), self.lateral_m))
+
+
+def swept_half_width(half_extent: Array, x_front_m: float, steer_max_rad: float) -> float:
+    """[m] the largest lateral reach of the footprint rectangle (``half_extent`` (2,) [m]: half
+    length, half width) from the path of its centre, driving straight (the half width) or on
+    the tightest arc of the guidance's steering pattern (front pair +delta, rear pair -delta:
+    a turn about the middle axle of radius R = ``x_front_m`` / tan(``steer_max_rad``)): the
+    outer front corner's radius less R, hypot(R + w, l) - R; the inner side stays within w.
+    Zero steering: the half width."""
+    hl, hw = float(half_extent[0]), float(half_extent[1])
+    if steer_max_rad <= 0.0:
+        return hw
+    R = x_front_m / math.tan(steer_max_rad)
+    return max(hw, math.hypot(R + hw, hl) - R)
 
 
 def segment_clear(a: Array, b: Array, centres: Array, radii: Array) -> bool:
@@ -58,7 +100,20 @@ def plan_path(
     """(M, 2) waypoints [m] from ``start`` to ``target`` avoiding rocks grown by ``inflate_m``.
 
     ``from_inside``: a start inside grown rocks shrinks them to it (``release_start``) instead
-    of finding no path. Raises ConfigError when no rock-free path exists."""
+    of finding no path. A ``Clearance`` that finds no path grown by its disc radius plans
+    again grown by its ``lateral_m`` (the module's docstring). Raises ConfigError when no
+    rock-free path exists."""
+    try:
+        return _plan_path(start, target, centres, radii, float(inflate_m), resolution_m,
+                          margin_m, from_inside)  # fmt: skip
+    except ConfigError:
+        lateral = getattr(inflate_m, "lateral_m", None)
+        if lateral is None or lateral >= float(inflate_m):
+            raise
+    return _plan_path(start, target, centres, radii, lateral, resolution_m, margin_m, from_inside)
+
+
+def _plan_path(start, target, centres, radii, inflate_m, resolution_m, margin_m, from_inside):
     start, target = np.asarray(start, float), np.asarray(target, float)
     grown = np.asarray(radii, float) + inflate_m
     centres = np.asarray(centres, float).reshape(-1, 2)
@@ -249,13 +304,22 @@ def legs_clear_grid(
 
 
 def grid_space(
-    cost: Array, cell_m: float, inflate_m: float, start: Array, origin: Array
+    cost: Array,
+    cell_m: float,
+    inflate_m: float,
+    start: Array,
+    origin: Array,
+    *,
+    tight_release: bool = False,
 ) -> tuple[Array, NDArray[np.bool_]]:
     """The configuration space of a cost grid: the cost (ny, nx), inf on the cells within
     ``inflate_m`` [m] of an impassable one, and the mask of the others. A ``start`` [m]
     already inside that margin (a corner cut by the guidance) keeps its way out: within
     2 ``inflate_m`` of it the margin shrinks to one cell less than its own distance (the grid
-    counterpart of ``release_start``), never closer to the hazard than it stands."""
+    counterpart of ``release_start``), never closer to the hazard than it stands.
+    ``tight_release``: only within the depth the start stands inside the margin plus two
+    cells, the least that lets it out (in a dense field the wide release also shrinks the
+    margins of the neighbouring rocks, and each cycle's plan creeps a cell closer to them)."""
     dist = hazard_distance(cost, cell_m)
     thr = np.full(cost.shape, float(inflate_m))
     j, i = _cell(start, origin, cell_m, cost.shape)
@@ -263,7 +327,10 @@ def grid_space(
         ny, nx = cost.shape
         xs = origin[0] + cell_m * (np.arange(nx) + 0.5)
         ys = origin[1] + cell_m * (np.arange(ny) + 0.5)
-        near = np.hypot(xs[None, :] - start[0], ys[:, None] - start[1]) <= 2.0 * inflate_m
+        reach = 2.0 * inflate_m
+        if tight_release:
+            reach = float(inflate_m - dist[j, i]) + 2.0 * cell_m
+        near = np.hypot(xs[None, :] - start[0], ys[:, None] - start[1]) <= reach
         thr[near] = max(float(dist[j, i]) - cell_m, 0.0)
     free = (dist > thr) & np.isfinite(cost)
     return np.where(free, cost, np.inf), free

@@ -35,6 +35,7 @@ from .control import (
     steer_pattern,
     wheel_rim_speeds,
 )
+from .planner import Clearance, swept_half_width
 from .vehicle import HeightfieldGround, ImmobilityWatch, Vehicle, VehicleState
 
 log = logging.getLogger(__name__)
@@ -139,11 +140,15 @@ class RoverStepper:
             )
 
     @property
-    def inflate_m(self) -> float:
+    def inflate_m(self) -> Clearance:
         """[m] what the planner grows each rock by: the footprint's half diagonal plus
-        ``dynamics.planner_clearance_m``."""
-        dyn = self.scenario.dynamics
-        return float(np.hypot(*self.vehicle.half_extent)) + dyn.planner_clearance_m
+        ``dynamics.planner_clearance_m``, and as its ``lateral_m`` the footprint's swept half
+        width at the steering limit plus the same margin (sim/planner.py ``Clearance``)."""
+        dyn, veh = self.scenario.dynamics, self.vehicle
+        swept = swept_half_width(veh.half_extent, float(veh.layout[:, 0].max()),
+                                 math.radians(dyn.steer_max_deg))  # fmt: skip
+        disc = float(np.hypot(*veh.half_extent)) + dyn.planner_clearance_m
+        return Clearance(disc, swept + dyn.planner_clearance_m)
 
     def guidance(self, waypoints: Array) -> Guidance:
         """The scenario's guidance along ``waypoints`` (M, 2) [m]."""

@@ -22,8 +22,9 @@ The modes (roverslam/navigate_modes.py): ``--map perceived`` plans on the rover'
 map, grown from each epoch's scan (rendered at the true pose, levelled with the IMU, placed with
 the pose the rover believes); on it a cycle plans only when the driven route is blocked on the
 map, the rover is off its leg, or every ``REPLAN_EVERY`` epochs (for a shorter route through
-what has been seen since). ``--pose dr`` or an EKF variant steers on the estimate, stepped once
-per epoch with the epoch's odometry and extracted observations.
+what has been seen since). ``--pose dr``, an EKF or an iSAM2 variant steers on the estimate,
+stepped once per epoch with the epoch's odometry and extracted observations (its wall time per
+epoch in the metrics: ``estimator_time_s_mean``, ``_median``, ``_max``).
 
 Scoring reads the truth only (the driven truth trajectory, the site's rocks and terrain):
 ``navigation_metrics``, and the estimate against the true pose at each epoch
@@ -219,8 +220,9 @@ def navigate(
     sensing = Sensing(scenario, site, seed, scans=map == "perceived" or pose != "truth")
     estimator = make_pose(pose, stepper, sensing, scenario, seed)
     sensed: list[EpochSensed] = []
+    est_s: list[float] = []  # [s] each epoch's estimator step
     cycles, wp0 = _loop(stepper, world, sensing, estimator, stops, (optimal, joints, t_known),
-                        sensed)  # fmt: skip
+                        sensed, est_s)  # fmt: skip
     trav = traverse_result(stepper, site, wp0, np.random.default_rng(np.random.SeedSequence(seed)),
                            t_wall)  # fmt: skip
     if estimator.name != "truth":  # the stream the estimator read, not one drawn afterwards
@@ -236,6 +238,11 @@ def navigate(
         time_budget_s=time_budget_s,
     )
     metrics |= estimate_metrics(estimator.history, trav.truth)
+    if estimator.name != "truth":  # the estimator's wall time per epoch [s]
+        e = np.array(est_s)
+        metrics |= {"estimator_time_s_mean": float(e.mean()),
+                    "estimator_time_s_median": float(np.median(e)),
+                    "estimator_time_s_max": float(e.max())}  # fmt: skip
     metrics["wall_time_s"] = time.perf_counter() - t_wall
     grid = getattr(world, "grid", None)
     nav = Navigation(
@@ -262,17 +269,25 @@ def _record(stepper: RoverStepper, sensing: Sensing, sensed: Any) -> EpochSensed
                        bool(sensing.scans))  # fmt: skip
 
 
+def _step(estimator, sensed: Any, t: float, est_s: list[float]) -> None:
+    """``estimator.step(sensed, t)``, its wall time [s] appended to ``est_s``."""
+    t0 = time.perf_counter()
+    estimator.step(sensed, t)
+    est_s.append(time.perf_counter() - t0)
+
+
 def _loop(
-    stepper, world, sensing, estimator, stops, first, record: list[EpochSensed]
+    stepper, world, sensing, estimator, stops, first, record: list[EpochSensed], est_s: list
 ) -> tuple[list[Cycle], Array]:
     """Sense, estimate, map and plan at each LIDAR epoch; advance the simulator between them
     under the guidance of the plan in force. ``first``: the known map's plan from the start
     (its waypoints, stop indices and planning time), the first plan on the known map;
-    ``record`` gets each epoch's ``EpochSensed``. Returns the cycles and the first plan driven."""
+    ``record`` gets each epoch's ``EpochSensed``, ``est_s`` its estimator step's wall time
+    [s]. Returns the cycles and the first plan driven."""
     t0 = time.perf_counter()
     sensed = sensing.sense(stepper, 0)
     record.append(_record(stepper, sensing, sensed))
-    estimator.step(sensed, 0.0)
+    _step(estimator, sensed, 0.0, est_s)
     q = np.array(estimator.q, dtype=np.float64)
     world.update(sensed, q)
     if world.name == "known":
@@ -289,7 +304,7 @@ def _loop(
         epoch += 1
         sensed = sensing.sense(stepper, epoch)
         record.append(_record(stepper, sensing, sensed))
-        estimator.step(sensed, stepper.t_s)
+        _step(estimator, sensed, stepper.t_s, est_s)
         if estimator.name != "truth":
             route.guide.pose_corrected()
         q = np.array(estimator.q, dtype=np.float64)

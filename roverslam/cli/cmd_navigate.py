@@ -29,8 +29,9 @@ def navigate(
     pose: str = typer.Option(
         "truth",
         "--pose",
-        help="What guidance steers on: truth (the simulator's pose), dr or an EKF variant of "
-        "the registry (ekf-all-fej, ...; `roverslam variants`).",
+        help="What guidance steers on: truth (the simulator's pose), dr, an EKF variant of "
+        "the registry (ekf-all-fej, ...) or an iSAM2 variant (isam2, isam2-dogleg: the online "
+        "pose; not lm, a batch smoother); `roverslam variants`.",
     ),
     seed: int | None = typer.Option(
         None, "--seed", help="Site and sensor-noise seed (default: the scenario's)."
@@ -62,12 +63,15 @@ def navigate(
         emit_json(m)
         return
     verdict = "SUCCESS" if m["success"] else "FAILURE"
+    est = m.get("estimator_time_s_mean")
+    est = "" if est is None else f", {1e3 * est:.1f} ms estimating each"
     typer.echo(
         f"{verdict}: arrival error {m['arrival_error_m']:.3f} m, final position "
         f"({m['final_position_m'][0]:.3f}, {m['final_position_m'][1]:.3f}) m, "
         f"min clearance {m['min_clearance_m']:.2f} m, path {m['path_length_m']:.1f} m "
         f"({m['path_length_ratio']:.3f} x optimal), SPL {m['spl']:.3f}, "
         f"{m['drive_rate_m_per_h']:.1f} m/h, {m['cycles']} cycles "
-        f"({1e3 * m['planning_time_s_mean']:.1f} ms planning each, {m['replans']} replans), "
+        f"({1e3 * m['planning_time_s_mean']:.1f} ms planning each, {m['replans']} replans"
+        f"{est}), "
         f"{m['sim_time_s']:.0f} s simulated in {m['wall_time_s']:.1f} s -> {out}"
     )

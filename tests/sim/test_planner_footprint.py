@@ -59,3 +59,20 @@ def test_where_the_disc_finds_a_path_the_clearance_changes_nothing() -> None:
     a = plan_path(start, target, centres, radii, 1.3, margin_m=5.0)
     b = plan_path(start, target, centres, radii, Clearance(1.3, 1.0), margin_m=5.0)
     assert np.array_equal(a, b)
+
+
+def test_the_tight_release_frees_only_the_way_out_not_the_neighbours_margins() -> None:
+    from roverslam.sim.planner import grid_space
+
+    cost = np.ones((40, 40))  # 10 m square, cells of 0.25 m
+    cost[20, 20] = np.inf  # the hazard the start stands inside the margin of (1 m)
+    cost[20, 26] = np.inf  # a neighbour 1.5 m from it
+    start = np.array([5.125 - 0.6, 5.125])  # 0.6 m from the first, inside its margin
+    origin = np.zeros(2)
+    _, wide = grid_space(cost, 0.25, 1.0, start, origin)
+    _, tight = grid_space(cost, 0.25, 1.0, start, origin, tight_release=True)
+    j, i = 20, 26 - 3  # 0.75 m beside the neighbour, 2.2 m from the start
+    assert wide[j + 2, i] and not tight[j + 2, i]
+    jj, ii = int(start[1] / 0.25), int(start[0] / 0.25)
+    assert wide[jj, ii] and tight[jj, ii]  # both let the start out
+    assert tight[jj, ii - 2]  # ... away from the hazard

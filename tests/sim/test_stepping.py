@@ -184,3 +184,14 @@ def test_rock_plan_radii_enclose_the_mesh() -> None:
         (-5.0, 5.0, -5.0, 5.0),
     )  # fmt: skip
     assert rock_plan_radii(site) == pytest.approx([math.sqrt(2.0)])
+
+
+def test_inflate_m_is_the_half_diagonal_with_the_swept_half_width_beside(small, site) -> None:
+    from roverslam.sim.planner import swept_half_width
+
+    st = RoverStepper(small, site)
+    he, dyn = st.vehicle.half_extent, small.dynamics
+    assert float(st.inflate_m) == float(np.hypot(*he)) + dyn.planner_clearance_m
+    swept = swept_half_width(he, small.rover.wheelbase_m / 2.0, math.radians(dyn.steer_max_deg))
+    assert st.inflate_m.lateral_m == swept + dyn.planner_clearance_m
+    assert he[1] + dyn.planner_clearance_m < st.inflate_m.lateral_m < float(st.inflate_m)

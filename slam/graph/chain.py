@@ -42,7 +42,9 @@ Ranganathan & Dellaert 2008, "iSAM: Incremental Smoothing and Mapping", IEEE T-R
 which relinearises every variable and reorders. The fresh iSAM2 takes ``runoff_optimizer``'s
 steps: Powell's dogleg by default (a trust region, Rosen, Kaess & Leonard 2012, RISE), as the
 graph that ran off once runs off again under Gauss-Newton, so the guard's work is then done; with
-Gauss-Newton it keeps checking and re-solves at each run-off. An update within the bounds
+Gauss-Newton it keeps checking and re-solves at each run-off. A run where the guard fired ends
+with one more batch step (``landmark._pass``), so that its smoothed estimate is LM's optimum of
+the whole graph, not the last update's. An update within the bounds
 leaves everything as it was: a run where the guard never fires is the unguarded run, bit for
 bit. The guard reads only the estimates, never the truth.
 

@@ -136,6 +136,11 @@ def _pass(
             run.epoch(k, ids[k] if oracle else None)  # type: ignore[index]
         except (RuntimeError, np.linalg.LinAlgError) as e:
             raise epoch_error(f"singular or indeterminate system ({e})", k, ep.t) from e
+    if run.reseeds and run.isam is not None:  # the guard fired: end on a batch step too
+        try:
+            run._reseed(len(epochs) - 1)
+        except RuntimeError as e:
+            raise epoch_error(f"indeterminate system ({e})", len(epochs) - 1, epochs[-1].t) from e
     return run, time.perf_counter() - t0
 
 

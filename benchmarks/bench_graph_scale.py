@@ -11,12 +11,14 @@ Targets, by the dataset's scenario name:
 - every variant runs to the end and stays under ``--max-rss-gb`` (4) of peak RSS;
 - ``paper``: ``isam2-jcbb`` at most ``--paper-cpu-s`` (3) CPU seconds in the estimator
   (metrics.json ``cpu_s``: the machine is shared, so CPU time is gated and wall time printed);
-- ``long_1km``: each graph's SE(2)-aligned ATE no worse than the best filter's;
+- ``long_1km``: each graph runs to the end (the run-off guard of ``slam/graph/chain.py``), with
+  an SE(2)-aligned ATE no worse than the best filter's;
 - ``dense_rocks``: each graph within ``--time-ratio`` (3) times the slowest filter's wall
   time (a variant past it is stopped).
 
 Writes ``benchmarks/results/graph_scale.json`` (``--json`` elsewhere): ``figures``
-(``SCENARIO.VARIANT.KEY`` -> number), the rows and the targets with their verdicts; exits 1 on
+(``SCENARIO.VARIANT.KEY`` -> number; ``guard_reseeds``: how often a graph's run-off guard
+fired), the rows and the targets with their verdicts; exits 1 on
 a failed variant or a missed target.
 
     .venv/bin/python -m benchmarks.bench_graph_scale --data runs/paper runs/long_1km \
@@ -102,6 +104,10 @@ def run_variant(data: Path, variant: str, extra: list[str], limit_s: float, max_
             else:
                 keys = ("runtime_s", "cpu_s", "final_error_m", "ate_se2_rmse_m", "nees_mean")
                 row |= {k: v.get(k) for k in keys}
+                notes = v.get("notes") or {}
+                if "guard_reseeds" in notes:  # the graphs' run-off guard (slam/graph/chain.py)
+                    row["guard_reseeds"] = notes["guard_reseeds"]
+                    row["guard_epochs"] = notes.get("guard_epochs")
         row["failed"] = why
         return row
 
@@ -117,6 +123,10 @@ def targets(rows: list[dict], a: argparse.Namespace) -> list[dict]:
             for r in (r for r in graphs if r["variant"] == "isam2-jcbb"):
                 t = f"paper isam2-jcbb cpu_s <= {a.paper_cpu_s}"
                 out.append({"target": t, "value": r["cpu_s"], "met": r["cpu_s"] <= a.paper_cpu_s})
+        if name == "long_1km":
+            for r in (r for r in rows if r["scenario"] == name and r["kind"] == "graph"):
+                t = f"long_1km {r['variant']} runs to the end"
+                out.append({"target": t, "value": float(not r["failed"]), "met": not r["failed"]})
         if name == "long_1km" and filt:
             best = min(r["ate_se2_rmse_m"] for r in filt)
             for r in graphs:
@@ -180,7 +190,7 @@ def main() -> int:
     figures = {
         f"{r['scenario']}.{r['variant']}.{k}": float(r[k])
         for r in rows
-        for k in ("wall_s", "cpu_s", "peak_rss_mib", "ate_se2_rmse_m", "nees_mean")
+        for k in ("wall_s", "cpu_s", "peak_rss_mib", "ate_se2_rmse_m", "nees_mean", "guard_reseeds")
         if isinstance(r.get(k), int | float)
     }
     doc = {"figures": figures, "rows": rows, "targets": verdicts, "load_avg": os.getloadavg()}

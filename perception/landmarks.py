@@ -36,11 +36,10 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    lower than ``min_top_over_radius`` R (a rock buried by a quarter of its diameter stands
    1.5 R: ``Rocks.burial_fraction``) are terrain swells, not rocks.
 4. z = (r, beta): horizontal range and bearing (counter-clockwise from the heading) of the
-   centre, covariance from the fit's: the returns' information calibrated against the truth
-   (divided by ``ExtractParams.covariance_scale``) plus the radius prior's as it is (where
-   one ring's arc leaves the depth to the prior, the prior's width is the depth's), plus a
-   floor for shape error, propagated through the polar Jacobian (paper Sec. IV,
-   z_j = (r_j, beta_j)).
+   centre, covariance from the fit's (J^T J)^-1 sigma_r^2 plus a floor for shape error,
+   calibrated against the truth (``ExtractParams.covariance_scale``; on one ring's arc only
+   the returns' information is, the radius prior's width being the depth's there),
+   propagated through the polar Jacobian (paper Sec. IV, z_j = (r_j, beta_j)).
 
 The true rock id (majority label of the cluster's points) rides along for oracle association
 only; nothing above uses it.
@@ -297,6 +296,10 @@ def fit_sphere(
     J = np.zeros((len(P) + 1, 4))
     J[:-1, :3] = -d / np.maximum(dist, 1e-9)[:, None] * w_pt
     J[:-1, 3] = -w_pt
+    J[-1, 3] = w_pr
+    if data_scale == 1.0:
+        cov = np.linalg.inv(J.T @ J + 1e-12 * np.eye(4)) * max(rms / sigma_pt, 1.0) ** 2
+        return c, float(R), rms, cov
     H_data = J[:-1].T @ J[:-1]
     H_prior = np.zeros((4, 4))
     H_prior[3, 3] = w_pr**2
@@ -342,14 +345,18 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, one_ring: bool
         rho = float(np.hypot(*P[:, :2].mean(axis=0)))
         lateral = math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
         return behind_centroid(P, r0, p.radius_prior_rel * r0 + p.radius_prior_m, lateral)
-    return fit_sphere(
+    # the returns' covariance calibrated (``covariance_scale``): on one ring's arc the
+    # returns' share alone, the depth behind it being the radius prior's; elsewhere all of it
+    scale = p.covariance_scale
+    c, R, rms, cov = fit_sphere(
         P,
         r0,
         p.radius_prior_rel * r0 + p.radius_prior_m,
         max(sigma_r, 0.01),
         p.fit_iterations,
-        p.covariance_scale,
+        scale if one_ring else 1.0,
     )
+    return c, R, rms, (cov if one_ring else scale * cov)
 
 
 def _split(P: Array) -> NDArray[np.bool_]:

@@ -11,8 +11,6 @@ covariance. The options are the variant's as ``roverslam bench`` builds them
 
 from __future__ import annotations
 
-from typing import Any
-
 from roverslam.navigate_modes import Array, Sensed, _Estimated
 
 
@@ -43,8 +41,3 @@ class GraphPose(_Estimated):
 
         self.graph.step(Epoch(t, tuple(sensed.odometry), tuple(sensed.observations)))
         self._fix(t)
-
-    @property
-    def notes(self) -> dict[str, Any]:
-        """The graph's run-off guard re-seeds and landmarks so far (``IncrementalGraph``)."""
-        return self.graph.notes

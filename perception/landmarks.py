@@ -322,9 +322,9 @@ def behind_centroid(
     """The centre of a rock too sparsely hit for a sphere (fewer returns than its four
     unknowns): ``r_prior`` behind the returns' horizontal centroid along the sensor's ray,
     with ``sigma_prior`` along the ray and ``lateral_sigma_m`` across it (1 sigma, [m]).
-    Returns what ``fit_sphere`` does: centre (3,) (z: the returns' mean height), radius,
-    residual rms about the circle of the returns' horizontal spread (0: no shape tested) and
-    the (4, 4) covariance of (c, R) (z: 1e6 m^2, unobserved)."""
+    Returns what ``fit_sphere`` does: centre (3,) (z: the returns' mean height), radius
+    ``r_prior``, residual rms 0 (no shape is tested) and the (4, 4) covariance of (c, R)
+    (z: 1e6 m^2, unobserved)."""
     cen = P.mean(axis=0)
     rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
     u = cen[:2] / rho

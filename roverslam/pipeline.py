@@ -274,9 +274,7 @@ def run_demo(
     cpu: dict[str, float] = {}  # this process's stages, and the side process's jobs
     t_start = time.perf_counter()
     data, figures = out / "dataset", out / "figures"
-    # a process of its own (a second core) for what needs neither the site nor the traverse
-    # (the slope study of Fig. 2, beside the site and the traverse) and, beside the bench and
-    # the recording, the full-chain bench's variants that need scans and the paper bench
+    # the side process (a second core): its jobs run in the order submitted
     side = nullcontext(_InProcess()) if workers == 1 else make_executor(1)
     with side as pool:  # --workers 1: the whole demo in this process
         slopes = pool.submit(demo_side_start, scenario, slope_duration_s, figures)
@@ -290,8 +288,9 @@ def run_demo(
         files, wall["side_start"], cpu["side_start"], tables = slopes.result()
         remember_tables(tables)  # the bench's slip table, built beside the traverse
         part = scan_variants(names)  # the frame pass's variants, in the side process
-        beside = (part, pool.submit(demo_bench_part, data, names, part, scenario.seed))
-        beside = beside if part else None
+        beside = None
+        if part:
+            beside = (part, pool.submit(demo_bench_part, data, names, part, scenario.seed))
         paper = pool.submit(demo_bench_paper, data, names, out, scenario.seed)
         with _stage(wall, "bench", cpu):
             metrics = _demo_bench(data, names, out, scenario.seed, progress, beside)

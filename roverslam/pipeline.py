@@ -294,6 +294,9 @@ def run_demo(
         paper = pool.submit(demo_bench_paper, data, names, out, scenario.seed)
         with _stage(wall, "bench", cpu):
             metrics = _demo_bench(data, names, out, scenario.seed, progress, beside)
+        if beside is not None:  # the side process's part of it
+            done = beside[1].result()
+            wall["bench_part"], cpu["bench_part"] = done.wall_s, done.cpu_s
         with _stage(wall, "recording", cpu):
             summary["recording"] = _demo_recording(data, out, site)
         with _stage(wall, "figures_2_4", cpu):  # Figs. 3 and 4 (Fig. 2 beside the traverse)

@@ -45,6 +45,8 @@ class BenchPart:
     estimates: dict[str, Estimate]
     failed: dict[str, str]
     costs: dict[str, dict[str, Any]]
+    wall_s: float = 0.0  # [s] the part's run, opening the dataset included
+    cpu_s: float = 0.0  # [s] its process's CPU time meanwhile
 
 
 def scan_variants(names: Sequence[str]) -> list[str]:
@@ -147,6 +149,7 @@ def run_part(
     inputs read for all ``variants`` (their skips; the frame pass's registrations where any
     of ``part`` needs them), only ``part`` run. ``dataset`` a folder: opened here, sizes
     checked (a process of its own)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     if not isinstance(dataset, Dataset):
         from roverslam.datasets.loaders import open as open_dataset
 
@@ -166,7 +169,8 @@ def run_part(
     true_ids, _ = _truth(dataset, observations, inp)
     runner = _runner(inp, dataset, mine, gating or Gating(), order, joseph, association)
     estimates, failed, costs = run_variants(runner, mine, inp.skipped, true_ids)
-    return BenchPart(inp.skipped, inp.pass_cost, estimates, failed, costs)
+    took = (time.perf_counter() - t0, time.process_time() - c0)
+    return BenchPart(inp.skipped, inp.pass_cost, estimates, failed, costs, *took)
 
 
 def _resolved(part: Sequence[str], association: str) -> set[str]:

@@ -55,7 +55,8 @@ def build_and_write_site(scenario: Scenario, out: Path, site: Any | None = None)
 
 
 def _dataset_reusable(path: Path, scenario: Scenario) -> bool:
-    """A complete dataset of this very scenario and seed is there already."""
+    """A complete dataset of this very scenario and seed is there already, of the open-loop
+    traverse the demo drives (not a closed-loop one of ``generate --navigate``)."""
     from roverslam.datasets.errors import DatasetError
     from roverslam.datasets.format import read_manifest
 
@@ -63,7 +64,8 @@ def _dataset_reusable(path: Path, scenario: Scenario) -> bool:
         m = read_manifest(path)
     except DatasetError:
         return False
-    return m.get("config_hash") == scenario.digest() and m.get("seed") == scenario.seed
+    same = m.get("config_hash") == scenario.digest() and m.get("seed") == scenario.seed
+    return same and m.get("drive") is None
 
 
 def plot_slope_figures(runs: list, out: Path) -> list[Path]:

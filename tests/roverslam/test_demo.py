@@ -92,3 +92,24 @@ def test_the_slope_duration_reaches_the_slope_runs(tmp_path: Path, monkeypatch) 
     res = runner.invoke(app, ["demo", "--out", str(tmp_path / "e"), "--json"])
     assert res.exit_code == 0, res.output
     assert seen["slope_duration_s"] == 20000.0  # the paper's, by default
+
+
+def test_the_demo_reuses_only_an_open_loop_dataset_of_its_scenario(tmp_path: Path) -> None:
+    from roverslam.datasets.layout import FORMAT_NAME, FORMAT_VERSION, TEXT_FILES
+
+    from roverslam.pipeline import _dataset_reusable
+
+    sc = Scenario.model_validate(TINY)
+    files = {name: {"bytes": 0, "sha256": "0" * 64} for name in TEXT_FILES}
+    head = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "complete": True,
+            "files": files, "config_hash": sc.digest(), "seed": sc.seed}  # fmt: skip
+    cases = {
+        "open": (head, True),
+        "closed": (head | {"drive": {"map": "known", "pose": "ekf-all-fej-jcbb"}}, False),
+        "seed": (head | {"seed": sc.seed + 1}, False),
+        "other": (head | {"config_hash": "0" * 64}, False),
+    }
+    for name, (manifest, reusable) in cases.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "manifest.json").write_text(json.dumps(manifest))
+        assert _dataset_reusable(tmp_path / name, sc) is reusable, name

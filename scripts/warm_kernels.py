@@ -77,7 +77,7 @@ def _lidar() -> str:
     times = np.array([0.0, 1.0, 2.0])
     poses = np.stack([straight_line_pose(scenario, site.heightfield, t) for t in times])
     moving = Trajectory(times, poses @ mount)
-    for nthreads in (1, 2):  # one part (scan_returns), two (select_returns, write_returns)
+    for nthreads in (1, 2):  # select_returns and write_returns over one part, then two
         renderer = LidarRenderer(scene, model, nthreads=nthreads)
         for pose in (moving, moving.poses[0]):
             res = renderer.render_full(pose, 0.0, np.random.default_rng(0), truth=True)

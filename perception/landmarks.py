@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.records import RangeBearing, Scan
@@ -153,24 +154,44 @@ def scan_columns(scan: Scan, model: LidarModel, ring: NDArray | None = None) -> 
     return np.rint(az * (model.columns / (2.0 * np.pi))).astype(np.intp) % model.columns
 
 
+@nb.njit(cache=True)
 def _window_max(image: Array, reach: NDArray[np.intp], ring: NDArray, col: NDArray[np.intp]):
     """(2, N) the largest value of ``image`` (B, C) along each return's ring over the ``reach``
-    columns after its column and over those before it (circular; -inf where empty): a sparse
-    table of power-of-two windows, two lookups per return."""
-    C = image.shape[1]
-    levels = [np.where(np.isnan(image), -np.inf, image)]
-    while (1 << len(levels)) <= int(reach.max(initial=1)):
-        h = 1 << (len(levels) - 1)
-        prev = levels[-1]
-        levels.append(np.maximum(prev, np.roll(prev, -h, axis=1)))
-    j = np.floor(np.log2(np.maximum(reach, 1))).astype(np.intp)
-    w = 1 << j
-    out = np.empty((2, len(ring)))
-    table = np.stack(levels)
-    for side, start in enumerate((col + 1, col - reach)):
-        a = table[j, ring, start % C]
-        b = table[j, ring, (start + reach - w) % C]
-        out[side] = np.maximum(a, b)
+    columns after its column (row 0) and over those before it (row 1), circular; -inf where
+    every cell is empty (NaN): a sparse table of power-of-two windows (level j holds the
+    maximum of 2^j cells from each column), two lookups per return. The maximum is exact, so
+    the bits do not depend on how the windows overlap."""
+    B, C = image.shape
+    n = len(ring)
+    kmax = 1
+    for i in range(n):
+        kmax = max(kmax, reach[i])
+    L = 1
+    while (1 << L) <= kmax:
+        L += 1
+    table = np.empty((L, B, C))
+    for r in range(B):
+        for c in range(C):
+            v = image[r, c]
+            table[0, r, c] = v if v == v else -np.inf  # NaN: empty
+    for lv in range(1, L):
+        h = 1 << (lv - 1)
+        for r in range(B):
+            for c in range(C):
+                table[lv, r, c] = max(table[lv - 1, r, c], table[lv - 1, r, (c + h) % C])
+    out = np.empty((2, n))
+    for i in range(n):
+        k = reach[i]
+        j = 0
+        while (2 << j) <= k:
+            j += 1
+        w = 1 << j
+        r, c = ring[i], col[i]
+        for side in range(2):
+            start = c + 1 if side == 0 else c - k
+            a = table[j, r, start % C]
+            b = table[j, r, (start + k - w) % C]
+            out[side, i] = max(a, b)
     return out
 
 

@@ -13,9 +13,9 @@ Two processes, one per part, each on a 40 m x 40 m site with 12 rocks
 (``scenarios/tiny.yaml``, the test suite's): the traverse (terrain, terramechanics and
 vehicle kernels: the bogie statics on the way to the target, the load-transfer statics on a
 few metres more), and the LIDAR (rays, returns in one pass and in parts, posed from a
-trajectory and from a single pose) with the landmark extraction (ground kernels). The
-signatures are the ones the library's own calls give, so these are the entries the tests and
-the CLI load. Prints one line; exits 1 if a part fails.
+trajectory and from a single pose) with the landmark extraction (ground and range-drop
+kernels). The signatures are the ones the library's own calls give, so these are the entries
+the tests and the CLI load. Prints one line; exits 1 if a part fails.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ from roverslam.datasets.geometry import se3
 from roverslam.perception.ground import GroundParams, segment_ground
 from roverslam.perception.landmarks import (
     ExtractParams,
+    _window_max,
     behind_centroid,
     detect_rocks,
     expected_rings,
@@ -153,3 +154,21 @@ def test_where_two_returns_may_make_a_rock_follows_the_beam_table(preset, rho_m,
     assert (n < 2.0) == sparse
     step = np.diff(model.elevation_rad)[ring[0]]
     assert n == pytest.approx(0.4 / (rho_m * step), rel=0.2)  # the local spacing, not a mean
+
+
+def test_the_window_maximum_is_the_brute_force_maximum_around_the_ring() -> None:
+    rng = np.random.default_rng(7)
+    B, C, n = 5, 64, 200
+    image = np.full((B, C), np.nan)
+    ring, col = rng.integers(0, B, n), rng.integers(0, C, n).astype(np.intp)
+    image[ring, col] = rng.uniform(1.0, 80.0, n)
+    image[2] = np.nan  # a ring without returns: -inf on both sides
+    ring[:5] = 2
+    reach = rng.integers(1, C // 4 + 1, n).astype(np.intp)
+    got = _window_max(image, reach, ring, col)
+    filled = np.where(np.isnan(image), -np.inf, image)
+    for i in range(n):
+        after = filled[ring[i], (col[i] + np.arange(1, reach[i] + 1)) % C].max()
+        before = filled[ring[i], (col[i] - np.arange(1, reach[i] + 1)) % C].max()
+        assert (got[0, i], got[1, i]) == (after, before), i
+    assert np.all(got[:, :5] == -np.inf)

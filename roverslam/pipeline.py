@@ -107,21 +107,6 @@ def slope_study(scenario: Scenario, duration_s: float = 20000.0) -> list:
     return [run_slope(scenario, soil, slope, duration_s=duration_s) for slope, soil in PAPER_CASES]
 
 
-def paper_figures_dynamics(
-    scenario: Scenario,
-    site: Any,
-    trav: Any,
-    out: Path,
-    slope_duration_s: float = 20000.0,
-    runs: list | None = None,
-) -> list[Path]:
-    """Figs. 2-4: the slope study (``slope_study`` of ``slope_duration_s``, or its ``runs``
-    when the caller made them), the traverse, its speed."""
-    out.mkdir(parents=True, exist_ok=True)
-    runs = slope_study(scenario, slope_duration_s) if runs is None else runs
-    return plot_slope_figures(runs, out) + plot_traverse_figures(scenario, site, trav, out)
-
-
 class _InProcess:
     """An executor whose ``submit`` runs the call at once, in this process."""
 

@@ -19,9 +19,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..estimate import Array, Epoch, epoch_error
+from ..estimate import Array, Epoch, check_ids
 from ..motion import OdometryNoise
-from .landmark import DEFAULT_OPTIONS, _start
+from .landmark import DEFAULT_OPTIONS, _epoch, _start
 from .options import GraphOptions
 
 
@@ -67,14 +67,10 @@ class IncrementalGraph:
         indeterminate system (as ``run_graph``), ``ValueError`` for missing or misaligned
         ``ids`` with the oracle."""
         oracle = self.options.association == "oracle"
-        if oracle and (ids is None or len(ids) != len(epoch.observations)):
-            raise ValueError("association='oracle' needs ids aligned with the observations")
+        check_ids(None if ids is None else [ids], [epoch], self.options.association)
         k = len(self._epochs)
         self._epochs.append(epoch)
-        try:
-            self._run.epoch(k, ids if oracle else None)
-        except (RuntimeError, np.linalg.LinAlgError) as e:
-            raise epoch_error(f"singular or indeterminate system ({e})", k, epoch.t) from e
+        _epoch(self._run, k, epoch, ids if oracle else None)
 
     @property
     def pose(self) -> Array:

@@ -132,16 +132,22 @@ def _pass(
     t0 = time.perf_counter()
     run = _start(epochs, q0, P0, noise, solver, o, mirror_lm)
     for k, ep in enumerate(epochs):
-        try:
-            run.epoch(k, ids[k] if oracle else None)  # type: ignore[index]
-        except (RuntimeError, np.linalg.LinAlgError) as e:
-            raise epoch_error(f"singular or indeterminate system ({e})", k, ep.t) from e
+        _epoch(run, k, ep, ids[k] if oracle else None)  # type: ignore[index]
     if run.reseeds and run.isam is not None:  # the guard fired: end on a batch step too
         try:
             run._reseed(len(epochs) - 1)
         except RuntimeError as e:
             raise epoch_error(f"indeterminate system ({e})", len(epochs) - 1, epochs[-1].t) from e
     return run, time.perf_counter() - t0
+
+
+def _epoch(run: _Chain, k: int, ep: Epoch, ids_k) -> None:
+    """``run.epoch(k, ids_k)``, its singular or indeterminate system an EstimationError naming
+    epoch ``k`` (shared by ``_pass`` and incremental.py's stepper)."""
+    try:
+        run.epoch(k, ids_k)
+    except (RuntimeError, np.linalg.LinAlgError) as e:
+        raise epoch_error(f"singular or indeterminate system ({e})", k, ep.t) from e
 
 
 def _start(epochs, q0, P0, noise, solver, o: GraphOptions, mirror_lm: bool = False) -> _Chain:

@@ -160,14 +160,18 @@ class PerceivedMap:
         self.pooled = pool_max(self.grid.cost(), f)  # the planner's cost grid, kept up to date
         self.mount, self.inflate = mount, inflate_m
         self.lateral_m = getattr(inflate_m, "lateral_m", None)
-        self.lateral = False  # planning on the obstacles grown by ``lateral_m`` (for good)
-        self.pooled_obstacles: Array | None = None  # their cost grid, once ``lateral``
+        self.pooled_obstacles: Array | None = None  # the obstacles' cost grid, once ``lateral``
         self._space: tuple[Array, NDArray[np.bool_], Array] | None = None
         self._p = np.zeros(2)  # the believed position of the last update
 
     @property
     def origin(self) -> Array:
         return self.grid.origin
+
+    @property
+    def lateral(self) -> bool:
+        """Planning on the obstacles grown by ``lateral_m`` (for good, once switched)."""
+        return self.pooled_obstacles is not None
 
     def update(self, sensed: Any, pose: Array) -> None:
         """Map the epoch's scan and rocks (``sensed``) placed at the believed ``pose``; the
@@ -213,7 +217,6 @@ class PerceivedMap:
         log.info("navigate: no path on the hazards grown by %.2f m; planning on the obstacles "
                  "grown by the swept half width, %.2f m", float(self.inflate),
                  self.lateral_m)  # fmt: skip
-        self.lateral = True
         self.pooled_obstacles = pool_max(self.grid.cost(obstacles=True), self.factor)
         self._space = None
         return self._plan(p, stops)

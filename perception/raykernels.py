@@ -6,7 +6,10 @@ within 1.25x the bare cast, 1.35x with a pose per column). Random numbers come f
 counter-based splitmix64 streams (Steele, Lea & Flood 2014, "Fast splittable pseudorandom
 number generators") whose keys the renderer draws from the caller's
 ``numpy.random.Generator``, so the same seed gives the same bits; each word gives two
-Gaussians by Box-Muller (Box & Muller 1958) from two 24-bit uniforms (tails cut at 5.8 sigma).
+Gaussians by Box-Muller (Box & Muller 1958) from two 24-bit uniforms (tails cut at 5.8 sigma),
+with glibc's float32 logarithm, sine and cosine written out (``_logf``, ``_sincosf``: the bits
+of glibc's FMA builds, which the kernels called before, on any CPU; and a loop of them
+vectorises, where a loop of calls did not).
 
 The renderer splits each kernel's work into contiguous parts run on its own threads (the
 kernels release the GIL): ``make_rays`` by columns, the returns in two passes, ``select_returns``
@@ -215,28 +218,123 @@ def _kept(i, hits, tables, fx):  # pragma: no cover - numba
     return True, inten
 
 
-@nb.njit(cache=True, inline="always")
-def _gaussians(key, j, sigma_r):  # pragma: no cover - numba
-    """sigma_r times the two Gaussians of word ``j`` of stream ``key`` (Box-Muller)."""
-    w = _splitmix(key, j)
-    u1 = np.float32((w >> np.uint64(40)) + np.uint64(1)) * np.float32(_U24)
-    u2 = np.float32(w & np.uint64(0xFFFFFF)) * np.float32(_U24)
-    rho = sigma_r * np.sqrt(np.float32(-2.0) * np.log(u1))
-    ang = np.float32(_TWO_PI) * u2
-    return rho * np.cos(ang), rho * np.sin(ang)
+@intrinsic
+def _f32_bits(typingctx, x):  # pragma: no cover - numba
+    """The IEEE 754 bits of float32 ``x`` as a uint32."""
+    sig = nb.types.uint32(nb.types.float32)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(32))
+
+    return sig, codegen
+
+
+@intrinsic
+def _bits_f32(typingctx, b):  # pragma: no cover - numba
+    """The float32 whose IEEE 754 bits are uint32 ``b``."""
+    sig = nb.types.float32(nb.types.uint32)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.FloatType())
+
+    return sig, codegen
+
+
+def _f64(words: str) -> np.ndarray:
+    """float64 values from their bits, written as hexadecimal words."""
+    return np.array([int(w, 16) for w in words.split()], np.uint64).view(np.float64)
+
+
+# glibc's logf (sysdeps/ieee754/flt-32/e_logf.c and e_logf_data.c, from Arm's
+# optimized-routines): 1/c and log(c) of 16 subintervals, ln 2 and the log1p polynomial
+_LOGF_TABLE = _f64(
+    "3ff661ec79f8f3be bfd57bf7808caade 3ff571ed4aaf883d bfd2bef0a7c06ddb "
+    "3ff49539f0f010b0 bfd01eae7f513a67 3ff3c995b0b80385 bfcb31d8a68224e9 "
+    "3ff30d190c8864a5 bfc6574f0ac07758 3ff25e227b0b8ea0 bfc1aa2bc79c8100 "
+    "3ff1bb4a4a1a343f bfba4e76ce8c0e5e 3ff12358f08ae5ba bfb1973c5a611ccc "
+    "3ff0953f419900a7 bfa252f438e10c1e 3ff0000000000000 0000000000000000 "
+    "3fee608cfd9a47ac 3faaa5aa5df25984 3feca4b31f026aa0 3fbc5e53aa362eb4 "
+    "3feb2036576afce6 3fc526e57720db08 3fe9c2d163a1aa2d 3fcbc2860d224770 "
+    "3fe886e6037841ed 3fd1058bc8a07ee1 3fe767dcf5534862 3fd4043057b6ee09"
+).reshape(16, 2)
+_LOGF_INVC = np.ascontiguousarray(_LOGF_TABLE[:, 0])
+_LOGF_LOGC = np.ascontiguousarray(_LOGF_TABLE[:, 1])
+_LOGF_LN2, _LOGF_A0, _LOGF_A1, _LOGF_A2 = _f64(
+    "3fe62e42fefa39ef bfd00ea348b88334 3fd5575b0be00b6a bfdffffef20a4123"
+)
+# glibc's sincosf (sysdeps/ieee754/flt-32/s_sincosf.c, sincosf.h and sincosf_data.c):
+# 2/pi * 2^24, pi/2 and the polynomials' coefficients of its first table (the second, for
+# quadrants 2 and 3, negates the cosine's)
+_SC_HPI_INV, _SC_HPI, _SC_C0, _SC_C1, _SC_S1, _SC_C2, _SC_S2, _SC_C3, _SC_S3, _SC_C4 = _f64(
+    "41645f306dc9c883 3ff921fb54442d18 3ff0000000000000 bfdffffffd0c621c bfc555545995a603 "
+    "3fa55553e1068f19 3f81107605230bc4 bf56c087e89a359d bf2994eb3774cf24 3ef99343027bf8c3"
+)
 
 
 @nb.njit(cache=True, inline="always")
-def _noisy(r, n, c0, s0, sigma_r, noise_key):  # pragma: no cover - numba
-    """Measured range of return ``n`` at true range ``r``: r + the Gaussian of return n (the
-    first of word n // 2 for even n, computed then; the second, ``s0``, for odd n), with the
-    pair (c0, s0) to carry to the next return."""
-    if sigma_r > 0:
-        if (n & 1) == 0:
-            c0, s0 = _gaussians(noise_key, n >> 1, sigma_r)
-            return r + c0, c0, s0
-        return r + s0, c0, s0
-    return r, c0, s0
+def _logf(x):  # pragma: no cover - numba
+    """log(x) for float32 ``x`` in [2^-126, 2^128) (normal, positive): glibc's ``logf`` as its
+    x86-64 build for FMA hardware computes it (the same operations, fused where that build
+    fuses them), so the same bits, on any CPU and without a call (the loop vectorises)."""
+    ix = _f32_bits(x)
+    tmp = ix - np.uint32(0x3F330000)
+    i = (tmp >> np.uint32(19)) & np.uint32(15)
+    k = np.int32(tmp) >> np.int32(23)
+    z = np.float64(_bits_f32(ix - (tmp & np.uint32(0xFF800000))))
+    r = _fma(z, _LOGF_INVC[i], -1.0)
+    y0 = _fma(np.float64(k), _LOGF_LN2, _LOGF_LOGC[i])
+    r2 = r * r
+    y = _fma(r2, _LOGF_A0, _fma(r, _LOGF_A1, _LOGF_A2))
+    y = _fma(r2, y, r + y0)
+    return np.float32(0.0) if ix == np.uint32(0x3F800000) else np.float32(y)
+
+
+@nb.njit(cache=True, inline="always")
+def _sincosf(y):  # pragma: no cover - numba
+    """(sin y, cos y) for float32 ``y``, |y| < 120 (glibc's fast reduction): glibc's
+    ``sincosf`` (the same for ``sinf`` and ``cosf``) as its x86-64 build for FMA hardware
+    computes it, as ``_logf`` is glibc's ``logf``."""
+    top = (_f32_bits(y) >> np.uint32(20)) & np.uint32(0x7FF)
+    x = np.float64(y)
+    small = top < np.uint32(0x3F4)  # |y| < 0.75: no reduction
+    n = np.int32(0) if small else (np.int32(x * _SC_HPI_INV) + np.int32(0x800000)) >> np.int32(24)
+    xr = x if small else _fma(-np.float64(n), _SC_HPI, x)  # y - n pi/2
+    q = n & 3
+    xs = xr if q == 0 or q == 3 else -xr  # the sine's sign in quadrant q
+    f = 1.0 if (n & 2) == 0 else -1.0  # the cosine's
+    x2 = xr * xr
+    x3 = x2 * xs
+    x4 = x2 * x2
+    s1 = _fma(x2, _SC_S3, _SC_S2)
+    c2 = _fma(x2, _SC_C4 * f, _SC_C3 * f)
+    c1 = _fma(x2, _SC_C1 * f, _SC_C0 * f)
+    ps = np.float32(_fma(x2 * x3, s1, _fma(x3, _SC_S1, xs)))
+    pc = np.float32(_fma(x2 * x4, c2, _fma(x4, _SC_C2 * f, c1)))
+    if top <= np.uint32(0x397):  # |y| < 2^-12
+        return y, np.float32(1.0)
+    return (pc, ps) if (n & 1) == 1 else (ps, pc)
+
+
+@nb.njit(cache=True, nogil=True)
+def gaussian_pairs(key, j0, sigma_r, gc, gs):  # pragma: no cover - numba
+    """sigma_r times the two Gaussians of words ``j0`` to ``j0 + len(gc)`` of stream ``key``
+    (Box-Muller, Box & Muller 1958: u1 from the word's top 24 bits, plus one, and u2 from its
+    low 24 bits, over 2^24; rho = sigma_r sqrt(-2 log u1), cos then sin of 2 pi u2, in float32)
+    into ``gc`` and ``gs`` (float32). The logarithm, sine and cosine are ``_logf`` and
+    ``_sincosf``: the bits of glibc's ``logf`` and ``sincosf`` on FMA hardware, which the
+    kernels called until they were written out here (tests/perception/test_renderer.py checks
+    them on all 2^24 inputs of each)."""
+    for j in range(gc.shape[0]):
+        w = _splitmix(key, j0 + j)
+        u1 = np.float32((w >> np.uint64(40)) + np.uint64(1)) * np.float32(_U24)
+        u2 = np.float32(w & np.uint64(0xFFFFFF)) * np.float32(_U24)
+        rho = sigma_r * np.sqrt(np.float32(-2.0) * _logf(u1))
+        sn, cs = _sincosf(np.float32(_TWO_PI) * u2)
+        gc[j] = rho * cs
+        gs[j] = rho * sn
+
+
+_NOISE_BLOCK = 256  # noise words drawn at a time by write_returns (its buffers stay in L1)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -290,24 +388,41 @@ def write_returns(
     _, label_table, label_offset, label_uniform, dirs_nominal, ring_all, time_all = tables
     points, r_true, intensity_out, ring, time_offset, label, undistorted = out
     sigma_r, noise_key = fx[7], fx[8]
-    c0 = s0 = np.float32(0.0)
-    if sigma_r > 0 and (n0 & 1) == 1:  # starts on the second Gaussian of a word
-        c0, s0 = _gaussians(noise_key, n0 >> 1, sigma_r)
-    for q in range(ray.shape[0]):
-        i, n = ray[q], n0 + q
-        r = t_hit[i]
-        rm, c0, s0 = _noisy(r, n, c0, s0, sigma_r, noise_key)
-        for k in range(3):
-            points[n, k] = dirs_nominal[i, k] * rm
-        if want_truth:
-            x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + truth_offset[0]
-            x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + truth_offset[1]
-            x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + truth_offset[2]
-            for k in range(3):  # x @ R_ref, summed as rotate_rows sums it
-                undistorted[n, k] = _fma(x2, R_ref[2, k], _fma(x1, R_ref[1, k], x0 * R_ref[0, k]))
-        r_true[n] = r
-        intensity_out[n] = intensity[q]
-        ring[n] = ring_all[i]
-        time_offset[n] = time_all[i]
-        g, u = geometry[i], label_uniform[geometry[i]]
-        label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]
+    m = ray.shape[0]
+    if m == 0:
+        return
+    o0, o1, o2 = truth_offset[0], truth_offset[1], truth_offset[2]
+    R00, R01, R02 = R_ref[0, 0], R_ref[0, 1], R_ref[0, 2]
+    R10, R11, R12 = R_ref[1, 0], R_ref[1, 1], R_ref[1, 2]
+    R20, R21, R22 = R_ref[2, 0], R_ref[2, 1], R_ref[2, 2]
+    gc = np.zeros(_NOISE_BLOCK, np.float32)
+    gs = np.zeros(_NOISE_BLOCK, np.float32)
+    j0, j1 = n0 >> 1, ((n0 + m - 1) >> 1) + 1  # the noise words of returns n0 to n0 + m
+    for jb in range(j0, j1, _NOISE_BLOCK):
+        nw = min(_NOISE_BLOCK, j1 - jb)
+        if sigma_r > 0:  # a block of words first: that loop vectorises
+            gaussian_pairs(noise_key, jb, sigma_r, gc[:nw], gs[:nw])
+        for n in range(max(2 * jb, n0), min(2 * (jb + nw), n0 + m)):
+            q = n - n0
+            i = ray[q]
+            r = t_hit[i]
+            # return n: the first Gaussian of word n // 2 for even n, the second for odd n
+            rm = r + (gs[(n >> 1) - jb] if (n & 1) == 1 else gc[(n >> 1) - jb])
+            if sigma_r <= 0:
+                rm = r
+            for k in range(3):
+                points[n, k] = dirs_nominal[i, k] * rm
+            if want_truth:  # x @ R_ref, summed as rotate_rows sums it
+                x0 = np.float64(rays[i, 0] + rays[i, 3] * r) + o0
+                x1 = np.float64(rays[i, 1] + rays[i, 4] * r) + o1
+                x2 = np.float64(rays[i, 2] + rays[i, 5] * r) + o2
+                undistorted[n, 0] = _fma(x2, R20, _fma(x1, R10, x0 * R00))
+                undistorted[n, 1] = _fma(x2, R21, _fma(x1, R11, x0 * R01))
+                undistorted[n, 2] = _fma(x2, R22, _fma(x1, R12, x0 * R02))
+            r_true[n] = r
+            intensity_out[n] = intensity[q]
+            ring[n] = ring_all[i]
+            time_offset[n] = time_all[i]
+            g = geometry[i]
+            u = label_uniform[g]
+            label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]

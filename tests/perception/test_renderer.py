@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 import pytest
@@ -454,3 +456,76 @@ def test_column_poses_have_the_bits_of_interpolate_poses(n_keys: int) -> None:
     assert T.tobytes() == ref.tobytes()
     assert R.tobytes() == ref[:, :3, :3].astype(np.float32).tobytes()
     assert o.tobytes() == (ref[:, :3, 3] - origin).astype(np.float32).tobytes()
+
+
+# --- the Box-Muller noise's logf and sincosf: glibc's bits, written out ---
+
+
+def _glibc_on_fma_hardware() -> bool:
+    """Whether numpy's float32 log/sin/cos in numba are glibc's FMA builds (x86-64 Linux,
+    glibc >= 2.28, a CPU with FMA): the functions ``rk._logf`` and ``rk._sincosf`` copy."""
+    import platform
+
+    libc, version = platform.libc_ver()
+    if platform.machine() != "x86_64" or libc != "glibc":
+        return False
+    if tuple(int(v) for v in version.split(".")[:2]) < (2, 28):
+        return False
+    try:
+        with open("/proc/cpuinfo") as f:
+            return " fma " in f.read()
+    except OSError:
+        return False
+
+
+@nb.njit  # not cached: a cache would keep the rk kernels inlined when it was written
+def _noise_inputs(k, which):  # pragma: no cover - numba
+    """Input ``k`` of 2^24: u1 of Box-Muller (``which`` 0) or its angle 2 pi u2 (1)."""
+    if which == 0:
+        return np.float32(np.uint64(k) + np.uint64(1)) * np.float32(rk._U24)
+    return np.float32(rk._TWO_PI) * (np.float32(np.uint64(k)) * np.float32(rk._U24))
+
+
+@nb.njit  # not cached: a cache would keep the rk kernels inlined when it was written
+def _libm_mismatches():  # pragma: no cover - numba
+    """How many of the 2^24 inputs ``rk._logf`` and ``rk._sincosf`` (sin, cos) give other bits
+    than the C library's logf, sinf and cosf (numpy's float32 log, sin and cos in numba)."""
+    bad = np.zeros(3, np.int64)
+    for k in range(1 << 24):
+        u1 = _noise_inputs(k, 0)
+        bad[0] += rk._f32_bits(rk._logf(u1)) != rk._f32_bits(np.log(u1))
+    for k in range(1 << 24):
+        ang = _noise_inputs(k, 1)
+        bad[1] += rk._f32_bits(rk._sincosf(ang)[0]) != rk._f32_bits(np.sin(ang))
+    for k in range(1 << 24):
+        ang = _noise_inputs(k, 1)
+        bad[2] += rk._f32_bits(rk._sincosf(ang)[1]) != rk._f32_bits(np.cos(ang))
+    return bad
+
+
+@nb.njit  # not cached: a cache would keep the rk kernels inlined when it was written
+def _port_ulps(step):  # pragma: no cover - numba
+    """The largest error of ``rk._logf`` and ``rk._sincosf`` (sin, cos) from float64 log, sin
+    and cos, in units in the last place of float32, on every ``step``-th of their inputs."""
+    worst = np.zeros(3)
+    for k in range(0, 1 << 24, step):
+        u1, ang = _noise_inputs(k, 0), _noise_inputs(k, 1)
+        sn, cs = rk._sincosf(ang)
+        for row, got, exact in (
+            (0, rk._logf(u1), math.log(np.float64(u1))),
+            (1, sn, math.sin(np.float64(ang))),
+            (2, cs, math.cos(np.float64(ang))),
+        ):
+            _, e = math.frexp(abs(exact))
+            ulp = 2.0 ** (max(e, -125) - 24)
+            worst[row] = max(worst[row], abs(np.float64(got) - exact) / ulp)
+    return worst
+
+
+def test_noise_logf_and_sincosf_are_within_an_ulp() -> None:
+    assert np.all(_port_ulps(16) < 1.0)
+
+
+@pytest.mark.skipif(not _glibc_on_fma_hardware(), reason="the C library is not glibc on FMA")
+def test_noise_logf_and_sincosf_have_glibcs_bits_on_every_input() -> None:
+    np.testing.assert_array_equal(_libm_mismatches(), [0, 0, 0])

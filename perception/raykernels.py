@@ -118,6 +118,9 @@ def make_rays(cos_az, sin_az, ce, se, cd, sd, R, o, rays, c0, c1):  # pragma: no
     """
     B = cos_az.shape[1]
     K = R.shape[0]
+    # each column's directions first, into buffers of their own (that loop vectorises), then
+    # the rows of ``rays``, six floats each
+    dx, dy, dz = np.empty(B, np.float32), np.empty(B, np.float32), np.empty(B, np.float32)
     for c in range(c0, c1):
         k = c if K > 1 else c - c
         # the column's pose in locals: the compiler cannot tell that ``rays`` does not alias
@@ -130,11 +133,13 @@ def make_rays(cos_az, sin_az, ce, se, cd, sd, R, o, rays, c0, c1):  # pragma: no
             ca = cos_az[c, b] * cd[b] - sin_az[c, b] * sd[b]
             sa = sin_az[c, b] * cd[b] + cos_az[c, b] * sd[b]
             x, y, z = ce[b] * ca, ce[b] * sa, se[b]
+            dx[b] = r00 * x + r01 * y + r02 * z
+            dy[b] = r10 * x + r11 * y + r12 * z
+            dz[b] = r20 * x + r21 * y + r22 * z
+        for b in range(B):
             i = c * B + b
             rays[i, 0], rays[i, 1], rays[i, 2] = o0, o1, o2
-            rays[i, 3] = r00 * x + r01 * y + r02 * z
-            rays[i, 4] = r10 * x + r11 * y + r12 * z
-            rays[i, 5] = r20 * x + r21 * y + r22 * z
+            rays[i, 3], rays[i, 4], rays[i, 5] = dx[b], dy[b], dz[b]
 
 
 @nb.njit(cache=True, nogil=True)

@@ -208,7 +208,7 @@ class _JcbbSearch:
         self.order = sorted(range(m), key=lambda i: len(cand[i]) if len(cand[i]) else np.inf)
         has = np.array([len(cand[i]) > 0 for i in self.order])
         # observations with candidates from depth d on
-        self.remaining = np.r_[np.cumsum(has[::-1])[::-1], 0]
+        self.remaining = np.concatenate((np.cumsum(has[::-1])[::-1], [0]))
         self.thresholds = {k: chi2_gate(gating.gate_prob, 2 * k) for k in range(1, m + 1)}
         self.max_nodes = gating.max_nodes
         self.best: dict = {"pairs": [], "d2": np.inf}
@@ -262,8 +262,8 @@ class _JcbbSearch:
                 Li_new[:k2, :k2] = Li
                 Li_new[k2:, :k2] = -inv22 @ L21 @ Li
                 Li_new[k2:, k2:] = inv22
-                rows_new = np.append(rows, (2 * p, 2 * p + 1))
-                y_new = np.append(y, (y0, y1))
+                rows_new = np.concatenate((rows, (2 * p, 2 * p + 1)))
+                y_new = np.concatenate((y, (y0, y1)))
                 self.search(depth + 1, [*pairs, (i, j)], rows_new, Li_new, y_new, d2_new)
             if self.exhausted:
                 return

@@ -236,6 +236,7 @@ def _graph_options(options, assoc: str, gating: Gating):
         partial_relinearization=False,
         wildfire=0.001,
         gate_reorder=False,
+        factorization="QR",  # the reference figures' elimination
     )
 
 

@@ -204,6 +204,9 @@ class _Chain:
         self.guard_m, self.guard_rad = o.runoff_guard_m, o.runoff_guard_rad
         self.reseeds: list[int] = []  # the epochs whose update the guard re-solved
         self.reseed_s = 0.0  # [s] in the guard's LM and re-seeding
+        self.factors = 0  # in iSAM2 (``update``)
+        self._step = o.optimizer  # iSAM2's (a re-seed's ``runoff_optimizer``)
+        self.refactored: list[tuple[int, str]] = []  # (epoch, factorization): ``update``
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
         N = len(epochs)
         self.online = np.zeros((N, 3))
@@ -277,9 +280,9 @@ class _Chain:
                 last.insert2(fe.keys[j], 1)
                 again.push_back(fe.keys[j])
             last.insert2(X(k), 1)
-            isam.update(graph, values, [], last, None, again)  # type: ignore[union-attr]
+            self.update(k, graph, values, last, again)
         else:
-            isam.update(graph, values)  # type: ignore[union-attr]
+            self.update(k, graph, values)
         # batched: the new pose's estimate is the prediction (a chain extension moves nothing
         # else but for relinearisation), without another back-substitution
         if self.update_every > 1:
@@ -320,8 +323,11 @@ class _Chain:
             return last
         key = W(self.walks)
         self.walks += 1
+        xy = fe.reach_xy  # this epoch's gate read every landmark's estimate: the same values
         if values.exists(last):
             start = values.atPoint2(last)
+        elif xy is not None and j < len(xy):
+            start = xy[j]
         elif self.isam is not None:
             start = self.isam.calculateEstimatePoint2(last)
         else:  # LM from dead reckoning with the oracle: no incremental estimate
@@ -347,9 +353,10 @@ class _Chain:
             self.q_prev = self.online[k] = q_now
         elif isam is not None:
             if self.single:
-                isam.update(graph, values, [], *self._gate_order(k, q_now))
+                last, _, again = self._gate_order(k, q_now)
+                self.update(k, graph, values, last, again)
             else:
-                isam.update(graph, values)
+                self.update(k, graph, values)
             self.q_prev = self._guard(k, q_now)
             self.online[k] = self.q_prev
             if online_isam2:
@@ -359,6 +366,47 @@ class _Chain:
                 self.marg_s += time.perf_counter() - tm
         else:
             self.q_prev = q_pred
+
+    def update(self, k: int, graph, values, last=None, again=None) -> None:
+        """iSAM2's update of epoch ``k`` with ``graph`` and ``values``, ``last`` and ``again``
+        iSAM2's constrainedKeys and extraReelimKeys. Where a Cholesky iSAM2 declares the
+        system indeterminate (module doc, "Factorization"), its factors are eliminated anew in
+        a fresh iSAM2 at its linearisation point (a batch step, the variables reordered), by
+        Cholesky and, should that fail too, by QR, which goes on from there."""
+        isam = self.isam
+        try:
+            isam.update(graph, values, [], last, None, again)  # type: ignore[union-attr]
+            self.factors += graph.size()
+            return
+        except RuntimeError:
+            if isam.params().getFactorization() != "CHOLESKY":  # type: ignore[union-attr]
+                raise
+        factors = isam.getFactorsUnsafe()  # type: ignore[union-attr]
+        lin = isam.getLinearizationPoint()  # type: ignore[union-attr]
+        if factors.size() == self.factors:  # the failed update had not added them yet
+            factors.push_back(graph)
+        for key in values.keys():
+            if not lin.exists(key):  # a pose X(k) or a rock's Point2
+                pose = gtsam.Symbol(key).chr() == ord("x")
+                lin.insert(key, values.atPose2(key) if pose else values.atPoint2(key))
+        self.isam, f = self._fresh(factors, lin, self._step, last)
+        self.refactored.append((k, f))
+
+    def _fresh(self, factors, values, step, last=None) -> tuple[gtsam.ISAM2, str]:
+        """A fresh iSAM2 of ``step``'s optimizer loaded with ``factors`` at ``values`` (the
+        constrained ordering ``last``), with the run's factorization or, where Cholesky
+        declares the system indeterminate, QR; and the factorization it took."""
+        o = self.o
+        for f in dict.fromkeys([o.factorization, "QR"]):
+            fresh = _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, step, f)
+            try:
+                fresh.update(factors, values, [], last)
+                break
+            except RuntimeError:
+                if f == "QR":
+                    raise
+        self.factors = factors.size()
+        return fresh, f
 
     def _gate_order(self, k: int, q_now: Array):
         """The single update's ordering (module doc, "Cost"): the current variables of the
@@ -370,7 +418,7 @@ class _Chain:
         last, again = gtsam.KeyGroupMap(), gtsam.KeyList()
         xy = fe.reach_xy
         if xy is not None and len(xy):
-            keep = finite_observations(ep.observations)
+            keep = fe.keep  # this epoch's, from its gate
             reach = max(ep.observations[i].range for i in keep) + fe.margin_m + REACH_SLACK_M
             near = np.flatnonzero(np.hypot(*(xy - q_now[:2]).T) <= reach)
             for j in [*near.tolist(), *range(len(xy), fe.landmarks)]:
@@ -415,11 +463,13 @@ class _Chain:
         # latter is near the optimum and LM needs fewer iterations from it
         starts = (old.calculateEstimate(), old.getLinearizationPoint())  # type: ignore[union-attr]
         start = min(starts, key=factors.error)
-        result = gtsam.LevenbergMarquardtOptimizer(factors, start, _lm_params()).optimize()
         o = self.o
-        step = o.runoff_optimizer
-        fresh = _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, step)
-        fresh.update(factors, result)
+        params = _lm_params(o.factorization)
+        result = gtsam.LevenbergMarquardtOptimizer(factors, start, params).optimize()
+        step = self._step = o.runoff_optimizer
+        fresh, f = self._fresh(factors, result, step)
+        if f != o.factorization:
+            self.refactored.append((k, f))
         if step == "dogleg":  # a trust region bounds every step from here on: no more checks
             self.guard_m = self.guard_rad = 0.0
         self.isam = fresh

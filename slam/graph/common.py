@@ -10,17 +10,21 @@ Keys: X(k) a pose, L(id) a landmark or beacon, W(n) a walking landmark's n-th la
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Literal
 
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
+from scipy.linalg import solve_triangular
 
 from ..estimate import Array
 
 Solver = Literal["isam2", "lm"]
 Optimizer = Literal["gauss-newton", "dogleg"]
 OPTIMIZERS: tuple[str, ...] = ("gauss-newton", "dogleg")
+Factorization = Literal["QR", "CHOLESKY"]
+FACTORIZATIONS: tuple[str, ...] = ("QR", "CHOLESKY")
 
 
 def _J(psi: float) -> Array:
@@ -58,18 +62,23 @@ def _isam2(
     partial_check: bool = False,
     wildfire: float = 0.001,
     optimizer: Optimizer = "gauss-newton",
+    factorization: Factorization = "QR",
 ) -> gtsam.ISAM2:
-    """The QR iSAM2 of these graphs. ``partial_check``: the relinearisation check descends
-    only into the cliques the update touched (Kaess et al. 2012, Sec. 4.3, "partial
+    """The iSAM2 of these graphs, QR by default. ``partial_check``: the relinearisation check
+    descends only into the cliques the update touched (Kaess et al. 2012, Sec. 4.3, "partial
     relinearization check"); ``wildfire``: back-substitution stops below a change of that
     many tangent units (m, rad) a variable (Kaess et al. 2012, Alg. 7; GTSAM's default 0.001).
     ``optimizer``: each update's step, Gauss-Newton or Powell's dogleg (a trust region of
     GTSAM's default initial radius, adapted each update: Rosen, Kaess & Leonard 2012, RISE;
-    it evaluates the whole graph's error and gradient at each update, so it costs more)."""
+    it evaluates the whole graph's error and gradient at each update, so it costs more).
+    ``factorization``: each clique's elimination, Householder QR of its stacked Jacobian
+    rows or Cholesky of their summed information (GTSAM's ``EliminatePreferCholesky``, QR
+    where a factor has a constrained noise model). QR's cost grows with the rows stacked on a
+    clique, Cholesky's with the clique's dimension alone: where many rocks are in reach the
+    top clique gathers hundreds of cached factors of a wide separator each, and QR costs
+    several times Cholesky (docs/design/graph_walk.md, "Dense rock fields")."""
     params = gtsam.ISAM2Params()
-    # QR: Cholesky of this information matrix (5 m prior against mm-level relative
-    # constraints and a 1e-5 rad heading prior) is declared indeterminate
-    params.setFactorization("QR")
+    params.setFactorization(factorization)
     params.setRelinearizeThreshold(0.1)  # 0.01 costs 3x the time for the same estimate
     params.relinearizeSkip = relinearize_skip
     params.enablePartialRelinearizationCheck = partial_check
@@ -82,11 +91,40 @@ def _isam2(
     return gtsam.ISAM2(params)
 
 
-def _lm_params() -> gtsam.LevenbergMarquardtParams:
+def marginal_blocks(isam: gtsam.ISAM2, keys: Sequence[int], dims: Sequence[int]) -> list[Array]:
+    """Each key's marginal covariance (dim, dim) (GTSAM's tangent, as ``marginalCovariance``),
+    ``dims[i]`` that of ``keys[i]``, from one joint Bayes net of ``keys``: its square-root
+    information R inverted once (back-substitution), each block the product of the key's rows
+    of R^-1. ``marginalCovariance`` marginalises the clique holding the key anew at each call,
+    which costs the whole clique each time where the keys share a large root clique (the
+    keys re-eliminated last for it: ``landmark._isam2_solve``, ``landmark._lm_solve``)."""
+    if not len(keys):
+        return []
+    dim = dict(zip(keys, dims, strict=True))
+    bn = isam.jointBayesNet(gtsam.KeyVector(list(keys)))
+    R = bn.matrix()[0]  # columns: each conditional's frontals in turn
+    row, at = 0, {}
+    for i in range(bn.size()):
+        c = bn.at(i)
+        rows, ks = c.R().shape[0], iter(c.keys())
+        while rows:
+            key = next(ks)
+            at[key] = row
+            row += dim[key]
+            rows -= dim[key]
+    Ri = solve_triangular(R, np.eye(len(R)), lower=False)
+    out = []
+    for key in keys:
+        b = Ri[at[key] : at[key] + dim[key]]
+        out.append(b @ b.T)
+    return out
+
+
+def _lm_params(factorization: Factorization = "QR") -> gtsam.LevenbergMarquardtParams:
     """Batch Levenberg-Marquardt of these graphs: relative error tolerance 1e-6, at most 100
-    iterations, multifrontal QR (see ``_isam2``)."""
+    iterations, multifrontal QR or Cholesky (``factorization``, as ``_isam2``'s)."""
     params = gtsam.LevenbergMarquardtParams()
     params.setRelativeErrorTol(1e-6)
     params.setMaxIterations(100)
-    params.setLinearSolverType("MULTIFRONTAL_QR")
+    params.setLinearSolverType(f"MULTIFRONTAL_{factorization}")
     return params

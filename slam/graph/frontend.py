@@ -82,6 +82,7 @@ class _Frontend:
     )
     marginal_s: float = 0.0
     reach_xy: Array | None = None  # the last gate's landmark estimates (M, 2), None: no gate
+    keep: Array | None = None  # the last epoch's finite observations (``_start``)
 
     def oracle(self, k: int, ep: Epoch, ids: Sequence[int | None]) -> list[tuple[int, int, int]]:
         """(epoch, observation index, landmark index) of the factors to add; new landmarks
@@ -114,7 +115,7 @@ class _Frontend:
     def _start(self, ep: Epoch) -> tuple[Array, Array]:
         out = np.full(len(ep.observations), -1, dtype=np.int64)
         self.associations.append(out)
-        keep = finite_observations(ep.observations)
+        keep = self.keep = finite_observations(ep.observations)
         self.counts["dropped_nonfinite"] += len(ep.observations) - len(keep)
         return out, keep
 
@@ -123,7 +124,12 @@ class _Frontend:
         of the pose ``q``."""
         if not self.landmarks:
             return np.zeros((0, 2)), []
-        xy = np.array([isam.calculateEstimatePoint2(key) for key in self.keys])
+        # one call for every landmark: Values keep their keys sorted, so the rows come back
+        # in key order and are put back in the landmarks' order
+        keys = np.array(self.keys, dtype=np.uint64)
+        est = isam.calculateEstimate(gtsam.KeyVector(self.keys))
+        xy = np.empty((len(keys), 2))
+        xy[np.argsort(keys)] = gtsam.utilities.extractPoint2(est)
         return xy, [int(j) for j in np.flatnonzero(np.hypot(*(xy - q[:2]).T) <= radius)]
 
     def gated(
@@ -162,7 +168,7 @@ class _Frontend:
             T[:3, :3] = _J(q_k[2])
             P = T @ P @ T.T  # Pose2's body-frame tangent into the world frame
             P = 0.5 * (P + P.T)
-            x = np.r_[q_k, xy[cand].ravel()]
+            x = np.concatenate([q_k, xy[cand].ravel()])
             if self.association == "jcbb":
                 a, nodes, fell_back = associate_jcbb(x, P, len(cand), Z, R, self.gating)
                 self.counts["jcbb_fallbacks"] += int(fell_back)

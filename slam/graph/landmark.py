@@ -33,18 +33,11 @@ from ..estimate import Array, Epoch, Estimate, Ids, check_ids, epoch_error
 from ..motion import OdometryNoise
 from ..tentative import TentativeMap
 from .chain import _Chain, _GraphBuilder
-from .common import Solver, _isam2, _lm_params, _q, body_to_world
+from .common import Solver, _isam2, _lm_params, _q, body_to_world, marginal_blocks
 from .frontend import _Frontend
 from .options import GraphOptions
 
 DEFAULT_OPTIONS = GraphOptions()  # frozen: safe as a default
-
-
-def _landmarks(values: gtsam.Values, keys: Sequence[int], marg) -> tuple[Array, Array]:
-    """Each landmark's current variable: its estimate (M, 2) and marginal (M, 2, 2)."""
-    xy = np.array([values.atPoint2(key) for key in keys]).reshape(-1, 2)
-    cov = np.array([marg(key) for key in keys]).reshape(-1, 2, 2)
-    return xy, cov
 
 
 def _isam2_solve(run: _Chain, lm_init: str, t0: float):
@@ -64,8 +57,14 @@ def _isam2_solve(run: _Chain, lm_init: str, t0: float):
             last.insert2(key, 1)
             again.push_back(key)
         last.insert2(X(len(run.epochs) - 1), 1)  # and the last pose (``_estimate``)
-        isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), [], last, None, again)  # type: ignore[union-attr]
-    lxy, lcov = _landmarks(result, run.fe.keys, isam.marginalCovariance)  # type: ignore[union-attr]
+        run.update(len(run.epochs) - 1, gtsam.NonlinearFactorGraph(), gtsam.Values(), last, again)
+        isam = run.isam
+    lxy = np.array([result.atPoint2(key) for key in run.fe.keys]).reshape(-1, 2)
+    if run.gate_reorder:  # one joint of the root's landmarks, not a marginal of it per key
+        keys = run.fe.keys
+        lcov = np.array(marginal_blocks(isam, keys, [2] * len(keys))).reshape(-1, 2, 2)  # type: ignore[arg-type]
+    else:
+        lcov = np.array([isam.marginalCovariance(k) for k in run.fe.keys]).reshape(-1, 2, 2)  # type: ignore[union-attr]
     return result, runtime, lxy, lcov, time.perf_counter() - tm
 
 
@@ -73,24 +72,40 @@ def _lm_solve(run: _Chain, lm_init: str, t0: float):
     """LM over the whole graph from dead reckoning or from iSAM2's solution; returns the
     result, the run time [s] since ``t0``, the landmarks (xy, cov) and the time [s] in the
     marginals (the online arrays of ``run`` get the smoothed poses and marginals)."""
-    params = _lm_params()
+    params = _lm_params(run.o.factorization)
     init = run.dr_values
     if lm_init == "isam2":  # iSAM2's estimate before _isam2_solve's update, if it ran
         init = run.estimate if run.estimate is not None else run.isam.calculateEstimate()  # type: ignore[union-attr]
     result = gtsam.LevenbergMarquardtOptimizer(run.full_graph, init, params).optimize()
     runtime = time.perf_counter() - t0
     tm = time.perf_counter()
-    # gtsam.Marginals factorises by Cholesky only (in Python): take the marginals from a QR
-    # iSAM2 loaded with the graph at the optimum instead
-    mp = gtsam.ISAM2Params()
-    mp.setFactorization("QR")
-    marg = gtsam.ISAM2(mp)
-    marg.update(run.full_graph, result)
-    for k in range(len(run.epochs)):
+    # the marginals from an iSAM2 loaded with the graph at the optimum (with the run's
+    # factorization: gtsam.Marginals in Python factorises by Cholesky only)
+    # factorization: gtsam.Marginals in Python factorises by Cholesky only), the poses and the
+    # landmarks' current variables eliminated last: every marginal from one joint of the root
+    # (``marginal_blocks``), not a marginal per key from deep in the tree
+    N, lkeys = len(run.epochs), run.fe.keys
+    pkeys = [X(k) for k in range(N)] if run.online_marginals else []
+    last = gtsam.KeyGroupMap()
+    for key in [*pkeys, *lkeys]:
+        last.insert2(key, 1)
+    for f in dict.fromkeys([run.o.factorization, "QR"]):  # QR where Cholesky is indeterminate
+        mp = gtsam.ISAM2Params()
+        mp.setFactorization(f)
+        marg = gtsam.ISAM2(mp)
+        try:
+            marg.update(run.full_graph, result, [], last)
+            break
+        except RuntimeError:
+            if f == "QR":
+                raise
+    blocks = marginal_blocks(marg, [*pkeys, *lkeys], [3] * len(pkeys) + [2] * len(lkeys))
+    for k in range(N):
         run.online[k] = _q(result.atPose2(X(k)))
         if run.online_marginals:
-            run.online_cov[k] = body_to_world(marg.marginalCovariance(X(k)), run.online[k, 2])
-    lxy, lcov = _landmarks(result, run.fe.keys, marg.marginalCovariance)
+            run.online_cov[k] = body_to_world(blocks[k], run.online[k, 2])
+    lxy = np.array([result.atPoint2(key) for key in lkeys]).reshape(-1, 2)
+    lcov = np.array(blocks[len(pkeys) :]).reshape(-1, 2, 2)
     return result, runtime, lxy, lcov, time.perf_counter() - tm
 
 
@@ -174,7 +189,9 @@ def _start(epochs, q0, P0, noise, solver, o: GraphOptions, mirror_lm: bool = Fal
     fe = _Frontend(o.association, g, o.candidate_margin_m, tentatives)
     incremental = solver == "isam2" or o.association != "oracle" or o.lm_init == "isam2"
     isam = (
-        _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, o.optimizer)
+        _isam2(
+            o.relinearize_skip, o.partial_relinearization, o.wildfire, o.optimizer, o.factorization
+        )
         if incremental
         else None
     )
@@ -184,7 +201,7 @@ def _start(epochs, q0, P0, noise, solver, o: GraphOptions, mirror_lm: bool = Fal
 
 def _estimate(run: _Chain, solver: Solver, name: str, o: GraphOptions, t0: float) -> Estimate:
     """Solve ``run``'s graph with ``solver``; the Estimate (run time since ``t0``)."""
-    epochs, fe, isam = run.epochs, run.fe, run.isam
+    epochs, fe = run.epochs, run.fe
     online_marginals = run.online_marginals
     N, M, times = len(epochs), fe.landmarks, np.array([e.t for e in epochs])
     online_s = run.marg_s
@@ -197,7 +214,7 @@ def _estimate(run: _Chain, solver: Solver, name: str, o: GraphOptions, t0: float
     online, online_cov = run.online.copy(), run.online_cov.copy()
     covs = online_cov.copy()
     if solver == "isam2" and online_marginals:  # the smoothed last pose's marginal
-        covs[-1] = body_to_world(isam.marginalCovariance(X(N - 1)), poses[-1, 2])  # type: ignore[union-attr]
+        covs[-1] = body_to_world(run.isam.marginalCovariance(X(N - 1)), poses[-1, 2])  # type: ignore[union-attr]
     return Estimate(
         name=name,
         times=times,
@@ -225,5 +242,6 @@ def _estimate(run: _Chain, solver: Solver, name: str, o: GraphOptions, t0: float
             "guard_reseeds": len(run.reseeds),
             "guard_epochs": list(run.reseeds),
             "guard_s": run.reseed_s,
+            "refactored": [list(r) for r in run.refactored],
         },
     )

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from ..association import Gating
-from .common import OPTIMIZERS, Optimizer, Solver
+from .common import FACTORIZATIONS, OPTIMIZERS, Factorization, Optimizer, Solver
 from .frontend import DEFAULT_GATING, Association
 
 
@@ -17,7 +17,7 @@ class GraphOptions:
     the walk and the batching, frontend.py for the association). Raises ``ValueError`` on an
     ``update_every`` or ``relinearize_skip`` below 1, a negative ``landmark_walk_m``,
     ``wildfire`` or run-off bound, an ``optimizer`` or ``runoff_optimizer`` not in
-    ``OPTIMIZERS``."""
+    ``OPTIMIZERS``, a ``factorization`` not in ``FACTORIZATIONS``."""
 
     solver: Solver = "isam2"  # run_isam2_and_lm runs both and ignores it
     association: Association = "jcbb"
@@ -40,6 +40,9 @@ class GraphOptions:
     # iSAM2's step (common._isam2): Gauss-Newton, or Powell's dogleg, a trust region that
     # bounds the step along a weakly constrained, curved direction (graph_walk.md, "long_1km")
     optimizer: Optimizer = "gauss-newton"
+    # iSAM2's elimination (common._isam2): Cholesky, or QR, whose cost grows with the rows
+    # stacked on a clique (several times Cholesky's where many rocks are in reach)
+    factorization: Factorization = "CHOLESKY"
     # the run-off guard (chain.py, "Run-off guard"): an update that moves the newest pose by
     # more than this [m] or [rad] is re-solved by batch LM and iSAM2 re-seeded there, with
     # ``runoff_optimizer``'s steps from then on (dogleg: the guard's work is done; Gauss-Newton:
@@ -62,6 +65,10 @@ class GraphOptions:
             )
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.factorization not in FACTORIZATIONS:
+            raise ValueError(
+                f"factorization must be one of {FACTORIZATIONS}, got {self.factorization!r}"
+            )
         if self.runoff_optimizer not in OPTIMIZERS:
             raise ValueError(
                 f"runoff_optimizer must be one of {OPTIMIZERS}, got {self.runoff_optimizer!r}"

@@ -11,21 +11,25 @@ with glibc's float32 logarithm, sine and cosine written out (``_logf``, ``_sinco
 of glibc's FMA builds, which the kernels called before, on any CPU; and a loop of them
 vectorises, where a loop of calls did not).
 
-The renderer splits each kernel's work into contiguous parts run on its own threads (the
-kernels release the GIL): ``make_rays`` by columns, the returns in two passes, ``select_returns``
-(which rays return, per part) then ``write_returns`` (each part from its first place in the scan
-on). Every random word is indexed by the ray (dropout) or by the return's place in the scan
-(noise), never by the order of evaluation, so any split gives the same bits.
+The renderer splits the work into contiguous chunks that its threads take in turn, whichever
+thread comes first (``rays_in_chunks``, ``returns_in_chunks``: atomic counters, the kernels
+release the GIL, so a thread that starts late takes fewer): the rays by columns, the returns in
+two passes, ``select_returns`` (which rays of a chunk return) over every chunk, then
+``write_returns`` (each chunk from its first place in the scan on). Every random word is indexed
+by the ray (dropout) or by the return's place in the scan (noise), never by the order of
+evaluation, so any split gives the same bits.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 from llvmlite import ir
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 _TWO_PI = 2.0 * math.pi
@@ -431,3 +435,151 @@ def write_returns(
             g = geometry[i]
             u = label_uniform[g]
             label[n] = u if u >= 0 else label_table[label_offset[g] + primitive[i]]
+
+
+# --- chunks taken in turn by the renderer's threads ---
+
+
+def _array_item_pointer(context, builder, aryty, ary, idx):  # pragma: no cover - numba
+    return cgutils.get_item_pointer(
+        context, builder, aryty, context.make_array(aryty)(context, builder, ary), [idx]
+    )
+
+
+@intrinsic
+def _atomic_add(typingctx, arr, idx, val):  # pragma: no cover - numba
+    """arr[idx] += val (int64) atomically (sequentially consistent); the value before."""
+    sig = nb.types.int64(arr, idx, val)
+
+    def codegen(context, builder, signature, args):
+        ptr = _array_item_pointer(context, builder, signature.args[0], args[0], args[1])
+        return builder.atomic_rmw("add", ptr, args[2], "seq_cst")
+
+    return sig, codegen
+
+
+@intrinsic
+def _atomic_load(typingctx, arr, idx):  # pragma: no cover - numba
+    """arr[idx] (int64), an acquiring load: what was written before the add that wrote it is
+    seen after it."""
+    sig = nb.types.int64(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        ptr = _array_item_pointer(context, builder, signature.args[0], args[0], args[1])
+        return builder.load_atomic(ptr, "acquire", 8)
+
+    return sig, codegen
+
+
+if sys.platform != "win32":
+
+    @intrinsic
+    def _sched_yield(typingctx):  # pragma: no cover - numba
+        """POSIX ``sched_yield()``: the core to another thread while a chunk another thread
+        holds is finished (a call to the C library's symbol, so the kernels stay cacheable)."""
+        sig = nb.types.int32()
+
+        def codegen(context, builder, signature, args):
+            fnty = ir.FunctionType(ir.IntType(32), [])
+            fn = cgutils.get_or_insert_function(builder.module, fnty, "sched_yield")
+            return builder.call(fn, [])
+
+        return sig, codegen
+
+else:  # pragma: no cover - Windows
+
+    @nb.njit(cache=True)
+    def _sched_yield():
+        return np.int32(0)
+
+
+@nb.njit(cache=True, inline="always")
+def _wait_for(state, idx, target):  # pragma: no cover - numba
+    """Until state[idx] >= target: spins, then yields the core at each look."""
+    looks = 0
+    while _atomic_load(state, idx) < target:
+        looks += 1
+        if looks > 200:
+            _sched_yield()
+
+
+@nb.njit(cache=True, nogil=True)
+def rays_in_chunks(keys, beams, chunk, state, last):  # pragma: no cover - numba
+    """The sweep's rays, ``chunk`` columns at a time, the chunks taken in turn by the threads
+    that run this: each chunk its columns' poses (``column_poses(*keys, c0, c1)``, moving;
+    ``keys`` None, static) then ``make_rays(*beams, c0, c1)``. ``state`` (2,) int64 zeros: the next
+    chunk, the chunks done. The caller's thread passes ``last`` True: it returns when every
+    chunk is done (a thread that comes after finds none left and returns at once)."""
+    C = beams[0].shape[0]
+    K = (C + chunk - 1) // chunk
+    while True:
+        k = _atomic_add(state, 0, np.int64(1))
+        if k >= K:
+            break
+        c0, c1 = k * chunk, min(C, (k + 1) * chunk)
+        if keys is not None:
+            column_poses(*keys, c0, c1)
+        make_rays(*beams, c0, c1)
+        _atomic_add(state, 1, np.int64(1))
+    if last:
+        _wait_for(state, 1, K)
+
+
+@nb.njit(cache=True, nogil=True)
+def returns_in_chunks(
+    hits,
+    tables,
+    fx,
+    want_truth,
+    truth_offset,
+    R_ref,
+    ray,
+    intensity,
+    chunk,
+    state,
+    counts,
+    out,
+    last,
+):  # pragma: no cover - numba
+    """``scan_returns`` over the cast's rays in chunks of ``chunk`` rays taken in turn by the
+    threads that run this: ``select_returns`` of each chunk into ``ray``/``intensity`` from the
+    chunk's first ray (its count into ``counts`` (K,) int64), then, once every chunk is selected,
+    ``write_returns`` of each chunk from its first place in the scan (the counts of the chunks
+    before it). ``state`` (4,) int64 zeros: the next chunk to select, the chunks selected, the
+    next to write, the chunks written. The caller's thread passes ``last`` True: it returns when
+    every chunk is written (a thread that comes after finds none left and returns at once,
+    touching nothing but ``state``); the scan's count."""
+    R = hits[0].shape[0]
+    K = counts.shape[0]
+    while True:
+        k = _atomic_add(state, 0, np.int64(1))
+        if k >= K:
+            break
+        i0, i1 = k * chunk, min(R, (k + 1) * chunk)
+        counts[k] = select_returns(hits, tables, fx, i0, i1, ray[i0:i1], intensity[i0:i1])
+        _atomic_add(state, 1, np.int64(1))
+    _wait_for(state, 1, K)
+    while True:
+        k = _atomic_add(state, 2, np.int64(1))
+        if k >= K:
+            break
+        n0 = 0
+        for q in range(k):
+            n0 += counts[q]
+        i0, m = k * chunk, counts[k]
+        write_returns(
+            hits,
+            tables,
+            fx,
+            want_truth,
+            truth_offset,
+            R_ref,
+            ray[i0 : i0 + m],
+            intensity[i0 : i0 + m],
+            n0,
+            out,
+        )
+        _atomic_add(state, 3, np.int64(1))
+    if last:
+        _wait_for(state, 3, K)
+    return counts.sum()

@@ -39,8 +39,11 @@ from .scene import LidarScene
 
 Array = NDArray[np.float64]
 R_REF_M = 10.0  # intensity normalisation range [m]
-# the fewest rays worth a part of their own: handing a part to another thread costs a wake-up
+# the fewest rays per thread worth a helper: handing work to another thread costs a wake-up
 MIN_PART_RAYS = 8192
+# the rays of a chunk the threads take in turn (of the rays and of the returns): a chunk's
+# arrays fit in the core's L2, and a thread that starts late takes fewer
+CHUNK_RAYS = 4096
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,9 +118,10 @@ def _rotvecs(M: Array) -> Array:
 class LidarRenderer:
     """Renders sweeps of ``model`` in ``scene``; precomputes the beam geometry once.
 
-    ``nthreads``: Open3D's casting threads, and the parts the ray generation and the returns
-    are split into, run at once on a shared pool of threads (0: every core this process may
-    run on; 1: this thread alone, in one part). The scan's bits do not depend on it.
+    ``nthreads``: Open3D's casting threads, and the threads the ray generation and the
+    returns run on, this one and helpers from a shared pool taking chunks of the work in turn
+    (0: every core this process may run on; 1: this thread alone, in one part). The scan's
+    bits do not depend on it.
     A renderer renders one sweep at a time (its ray buffers are its own): one per thread.
     """
 
@@ -140,9 +144,10 @@ class LidarRenderer:
         self._rays = np.empty((C * B, 6), dtype=np.float32)
         self._cos_graze = math.cos(math.radians(model.grazing_max_incidence_deg))
         self._beam_tables = (self._dirs_flat, self._ring, self._time)
-        # the kept rays and their intensities, each part's packed from the part's first ray
+        # the kept rays and their intensities, each chunk's packed from the chunk's first ray
         self._kept = (np.empty(C * B, np.int32), np.empty(C * B, np.float32))
         self._parts = nthreads if nthreads > 0 else _cores()
+        self._chunk_cols = max(1, CHUNK_RAYS // B)  # columns of a chunk of rays
         self._fx = {random: self._effects_template(random) for random in (False, True)}
         self._uniform: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -231,9 +236,10 @@ class LidarRenderer:
         undistorted points are left empty when ``truth`` is False)."""
         scene, P, rays = self.scene, self._parts, self._rays
         C, B = self.model.columns, self.model.n_beams
-        columns = _split(C, min(P, max(1, C * B // MIN_PART_RAYS)))
+        threads = min(P, max(1, C * B // MIN_PART_RAYS))
+        state = np.zeros(2, np.int64)  # rays_in_chunks' counters
         if isinstance(pose, Trajectory) and self.model.motion_distortion:
-            # a pose per column, each part interpolating its own columns' (as _poses would)
+            # a pose per column, each chunk interpolating its own columns' (as _poses would)
             tt = np.clip(t + self.model.column_times(), pose.times[0], pose.times[-1])
             times_k, pos_k, R_k, terms = _slerp_keys(pose, tt)
             terms = terms or (np.zeros((0, 9)),) * 3 + (np.zeros(0),)
@@ -242,14 +248,14 @@ class LidarRenderer:
             R, o = np.empty((C, 3, 3), np.float32), np.empty((C, 3), np.float32)
             keys = (tt, times_k, pos_k, R_k, *terms, scene.origin, T_cols, R, o)
             beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
-            _in_parts(_posed_rays, [(keys, beams, c0, c1) for c0, c1 in columns])
+            _in_chunks(rk.rays_in_chunks, (keys, beams, self._chunk_cols, state), threads)
             T_ref = T_cols[0]
         else:
             T_cols, T_ref = self._poses(pose, t)
             R = np.ascontiguousarray(T_cols[:, :3, :3], dtype=np.float32)
             o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
             beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
-            _in_parts(rk.make_rays, [(*beams, c0, c1) for c0, c1 in columns])
+            _in_chunks(rk.rays_in_chunks, (None, beams, self._chunk_cols, state), threads)
         hit = scene.cast_local(rays, self.nthreads)
         hits = rk.Hits(
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
@@ -263,8 +269,11 @@ class LidarRenderer:
             ray, inten = self._kept
             n = rk.select_returns(hits, tables, fx, 0, len(rays), ray, inten)
             rk.write_returns(*head, ray[:n], inten[:n], 0, out)
-        else:
-            n = _returns_in_parts(head, _split(len(rays), P), self._kept, out)
+        else:  # chunks taken in turn by this thread and P - 1 helpers (returns_in_chunks)
+            K = -(-len(rays) // CHUNK_RAYS)
+            counters = np.zeros(4, np.int64), np.zeros(K, np.int64)
+            args = (*head, *self._kept, CHUNK_RAYS, *counters, out)
+            n = int(_in_chunks(rk.returns_in_chunks, args, P))
         for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released
             if len(a):
                 a.resize((n, *a.shape[1:]), refcheck=False)
@@ -277,12 +286,6 @@ class LidarRenderer:
         )
         undist = out.undistorted if truth else np.zeros((0, 3), np.float32)
         return RenderResult(scan, out.label, undist, out.r_true)
-
-
-def _posed_rays(keys: tuple, beams: tuple, c0: int, c1: int) -> None:
-    """Columns ``c0`` to ``c1``: their poses (``rk.column_poses``), then their rays."""
-    rk.column_poses(*keys, c0, c1)
-    rk.make_rays(*beams, c0, c1)
 
 
 def uniform_labels(scene: LidarScene) -> NDArray[np.int64]:
@@ -310,33 +313,6 @@ def _returns(n: int, truth: bool) -> rk.Returns:
     )
 
 
-def _returns_in_parts(head: tuple, parts: list, kept: tuple, out: rk.Returns) -> int:
-    """The returns of the rays split into ``parts`` (see ``LidarRenderer``), written to ``out``
-    as ``scan_returns`` writes them; the count. Part p selects its returns, waits for the
-    counts of the parts before it and writes its returns from there on (part 0 at once)."""
-    hits, tables, fx = head[:3]
-    ray, inten = kept
-    counts: list[int | None] = [None] * len(parts)
-    counted = threading.Condition()
-
-    def part(p: int) -> int:
-        i0, i1 = parts[p]
-        m = 0
-        try:
-            m = rk.select_returns(hits, tables, fx, i0, i1, ray[i0:i1], inten[i0:i1])
-        finally:  # counted even on an error, so that no later part waits for ever
-            with counted:
-                counts[p] = m
-                counted.notify_all()
-        with counted:
-            counted.wait_for(lambda: None not in counts[:p])
-            n0 = sum(counts[:p])  # type: ignore[arg-type]
-        rk.write_returns(*head, ray[i0 : i0 + m], inten[i0 : i0 + m], n0, out)
-        return m
-
-    return sum(_in_parts(part, [(p,) for p in range(len(parts))]))
-
-
 def _cores() -> int:
     """The CPU cores this process may run on."""
     try:
@@ -345,32 +321,28 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def _split(n: int, parts: int) -> list[tuple[int, int]]:
-    """``parts`` contiguous ranges [start, stop) covering 0 to ``n``, as equal as can be."""
-    edges = [n * k // parts for k in range(parts + 1)]
-    return list(zip(edges[:-1], edges[1:], strict=True))
-
-
 _POOL: ThreadPoolExecutor | None = None
 _POOL_WORKERS = 0
 _POOL_LOCK = threading.Lock()
 
 
-def _in_parts(kernel, args: list[tuple]) -> list:
-    """``kernel(*a)`` for every ``a`` in ``args``, the first on this thread and the others on a
-    shared pool of threads (the kernels release the GIL); the results in order. The pool's
-    threads sleep while they wait: numba's OpenMP threads spin after each parallel region,
-    which took a core from the next ``cast_rays``."""
-    if len(args) == 1:
-        return [kernel(*args[0])]
-    global _POOL, _POOL_WORKERS
-    with _POOL_LOCK:
-        if _POOL is None or _POOL_WORKERS < len(args) - 1:
-            if _POOL is not None:
-                _POOL.shutdown(wait=False)  # its threads finish what they hold, then exit
-            _POOL_WORKERS = max(len(args), _cores()) - 1
-            _POOL = ThreadPoolExecutor(_POOL_WORKERS, thread_name_prefix="roverslam-render")
-        pool = _POOL
-    futures = [pool.submit(kernel, *a) for a in args[1:]]
-    first = kernel(*args[0])
-    return [first, *(f.result() for f in futures)]
+def _in_chunks(kernel, args: tuple, threads: int):
+    """``kernel(*args, last)`` on this thread (``last`` True) and on ``threads - 1`` threads of
+    a shared pool (False), at once; this thread's result. ``kernel`` is a chunk kernel
+    (``rk.rays_in_chunks``, ``rk.returns_in_chunks``): the threads take its chunks in turn and
+    this thread returns when every chunk is done, without waiting for a helper that took none
+    (it finds none left when it starts, and returns). The pool's threads sleep while they wait:
+    numba's OpenMP threads spin after each parallel region, which took a core from the next
+    ``cast_rays``."""
+    if threads > 1:
+        global _POOL, _POOL_WORKERS
+        with _POOL_LOCK:
+            if _POOL is None or _POOL_WORKERS < threads - 1:
+                if _POOL is not None:
+                    _POOL.shutdown(wait=False)  # its threads finish what they hold, then exit
+                _POOL_WORKERS = max(threads, _cores()) - 1
+                _POOL = ThreadPoolExecutor(_POOL_WORKERS, thread_name_prefix="roverslam-render")
+            pool = _POOL
+        for _ in range(threads - 1):
+            pool.submit(kernel, *args, False)
+    return kernel(*args, True)

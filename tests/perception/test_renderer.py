@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numba as nb
 import numpy as np
@@ -407,6 +408,78 @@ def test_a_part_starting_on_an_odd_return_writes_what_the_one_pass_kernel_wrote(
         range_true_m=out.r_true,
     )
     _assert_same_bits({k: one[k] for k in got}, got)
+
+
+@pytest.mark.parametrize("chunk", [1000, 4096, 7777])
+def test_chunks_taken_by_any_threads_write_what_the_one_pass_kernels_wrote(chunk: int) -> None:
+    import threading
+
+    model = PRESETS["VLP-16"].with_(dropout_prob=0.2)  # odd counts at the chunk boundaries
+    renderer = LidarRenderer(_rocky_scene(), model, nthreads=1)
+    one = _fields(renderer.render_full(se3(t=[0.0, 0.0, H_M]), 0.0, np.random.default_rng(5)))
+    g = np.random.default_rng(5)
+    renderer._beam_factors(g)
+    fx = renderer._effects(g)
+    rays, scene = renderer._rays, renderer.scene
+    hit = scene.cast_local(rays, 1)
+    hits = rk.Hits(
+        hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
+    )
+    K = -(-len(rays) // chunk)
+    state, counts = np.zeros(4, np.int64), np.zeros(K, np.int64)
+    out = rk.Returns(
+        np.empty((len(rays), 3), np.float32),
+        *(
+            np.empty(len(rays), d)
+            for d in (np.float32, np.float32, np.uint16, np.float32, np.uint32)
+        ),
+        np.empty((len(rays), 3), np.float32),
+    )
+    kept = np.empty(len(rays), np.int32), np.empty(len(rays), np.float32)
+    args = (hits, renderer._tables(scene), fx, True, scene.origin - scene.origin, np.eye(3))
+    args = (*args, *kept, chunk, state, counts, out)
+    helpers = [threading.Thread(target=rk.returns_in_chunks, args=(*args, False)) for _ in "abc"]
+    for h in helpers:
+        h.start()
+    n = rk.returns_in_chunks(*args, True)
+    for h in helpers:
+        h.join()
+    assert n == len(one["points"]) and counts.sum() == n and list(state) == [K + 4, K, K + 4, K]
+    got = dict(
+        points=out.points[:n],
+        intensity=out.intensity[:n],
+        ring=out.ring[:n],
+        time_offset=out.time_offset[:n],
+        labels=out.label[:n],
+        range_true_m=out.r_true[:n],
+    )
+    _assert_same_bits({k: one[k] for k in got}, got)
+    # a helper that comes after: every chunk taken, it returns at once, writing nothing
+    empty = rk.Returns(*(np.empty((0, *a.shape[1:]), a.dtype) for a in out))
+    late = rk.returns_in_chunks(*args[:-1], empty, False)
+    assert late == n and list(state) == [K + 5, K, K + 5, K]
+
+
+def test_a_chunk_held_by_another_thread_is_waited_for() -> None:
+    import threading
+
+    r = LidarRenderer(_plane_scene(), fan_model([-10.0, -20.0], columns=8), nthreads=1)
+    R, o = np.eye(3, dtype=np.float32)[None], np.zeros((1, 3), np.float32)
+    beams = (r._cos_az, r._sin_az, *r._beam_factors(None), R, o, r._rays)
+    rk.rays_in_chunks(None, beams, 2, np.array([4, 4], np.int64), True)  # compiled: all done
+    state = np.array([4, 3], np.int64)  # 4 chunks of 2 columns, all taken, one not done
+
+    def finish() -> None:  # the thread that holds it
+        time.sleep(0.05)
+        state[1] = 4
+
+    holder = threading.Thread(target=finish)
+    holder.start()
+    t0 = time.perf_counter()
+    rk.rays_in_chunks(None, beams, 2, state, True)  # takes none: waits for the held one
+    waited = time.perf_counter() - t0
+    holder.join()
+    assert waited >= 0.04 and list(state) == [5, 4]
 
 
 def test_rotate_rows_has_the_bits_of_numpys_matmul() -> None:

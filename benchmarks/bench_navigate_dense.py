@@ -154,6 +154,7 @@ def _stats(s: dict) -> dict:
         "run_wall_s_median": med("wall_time_s"),
         "run_wall_s_max": max((r["wall_time_s"] for r in runs), default=math.nan),
         "command_wall_s": s["command_wall_s"],
+        "failed_seeds": [r["seed"] for r in runs if not r["success"]],  # as run (--seed)
     }
 
 
@@ -204,7 +205,8 @@ def main() -> int:
         misses.append(f"--map perceived --pose {GATED}: success {s['success_rate']:.1%} of "
                       f"{s['runs']} seeds (< {SUCCESS_MIN:.0%}; {s['collisions']} collisions, "
                       f"{s['errors']} without a known-map path)")  # fmt: skip
-    figures = {f"{pose}_{k}": v for pose, st in stats.items() for k, v in st.items()}
+    figures = {f"{pose}_{k}": v for pose, st in stats.items() for k, v in st.items()
+               if not isinstance(v, list)}  # fmt: skip
     result = {
         "scenario": a.scenario,
         "seeds": a.seeds,

@@ -33,14 +33,17 @@ cannot clear), **slope** (the plane's tilt) and **roughness** (the residual of t
 - For a dense rock field the planner may fall back to the swept half width of the rover
   (sim/planner.py ``Clearance``); the patch's step and roughness are then the wrong input: they
   rate the rover centred on a cell, a c-space of the 1.75 m patch, which the planner would grow
-  again. ``obstacles`` is the obstacle map it grows instead: the extractor's rocks, cells whose
-  own highest return stands above the lowest mean height of the 3 x 3 cells around by more
-  than the step (``cell_steps``), and known cells past the slope limit; its rocks are those
-  found within ``obstacle_rock_range_m``, and with ``HazardGrid.keep_nearest`` the nearer view
-  of a cell wins over the newer.
+  again. ``obstacles`` is the obstacle map it grows instead: cells whose own highest return
+  stands above the lowest mean height of the 3 x 3 cells around by more than the step
+  (``cell_steps``), the extractor's rocks found within ``obstacle_rock_range_m`` where the
+  scans did not see ground, and known cells past the slope limit whose patch a plane fits;
+  with ``HazardGrid.keep_nearest`` the nearer view of a cell wins over the newer. Each
+  obstacle cell is placed where its returns above the step are (``high_box``,
+  ``obstacle_boxes``), finer than the cell.
 
 Kernels (``cell_moments``, ``patch_moments``, ``rate_patches``, ``stamp_discs``,
-``points_to_map``) are pure functions of arrays; ``HazardGrid`` holds the map's state.
+``high_boxes``, ``points_to_map``) are pure functions of arrays; ``HazardGrid`` holds the
+map's state.
 Frames: the map frame is the world's x, y (east, north) [m] and z up; grid cell (j, i) has its
 centre at ``origin + cell_m * (i + 1/2, j + 1/2)``.
 """
@@ -282,6 +285,21 @@ def cell_steps(m: Array, zmax: Array, slope: Array, cell_m: float) -> Array:
     return np.where(np.isfinite(out), np.maximum(out, 0.0), np.nan)
 
 
+def high_boxes(xy: Array, flat: NDArray[np.int64]) -> tuple[NDArray[np.int64], Array]:
+    """The cells of the returns ``xy`` (N, 2) [m] (flat cell indices ``flat`` (N,)) and, per
+    cell, the box (x0, y0, x1, y1) [m] that holds its returns: (C,) cells, (C, 4) boxes. Fed
+    the returns above the step (``HazardGrid.high_box``), it places an obstacle inside its
+    cell where the rock is, not at the cell's centre."""
+    cells, inv = np.unique(flat, return_inverse=True)
+    order = np.argsort(inv, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(inv[order]) != 0])
+    x, y = xy[order, 0], xy[order, 1]
+    lo = (np.minimum.reduceat(x, starts), np.minimum.reduceat(y, starts))
+    hi = (np.maximum.reduceat(x, starts), np.maximum.reduceat(y, starts))
+    box = np.column_stack([*lo, *hi])
+    return cells, box
+
+
 def stamp_discs(
     shape: tuple[int, int], origin: Array, cell_m: float, centres: Array, radii: Array
 ) -> NDArray[np.bool_]:
@@ -347,6 +365,8 @@ class HazardGrid:
         self.roughness = np.full(self.shape, np.nan)  # [m]
         self.step = np.full(self.shape, np.nan)  # [m]
         self.cell_step = np.full(self.shape, np.nan)  # [m] ``cell_steps``
+        self.high_box = np.full((*self.shape, 4), np.nan)  # [m] per cell, the box (x0, y0,
+        # x1, y1, map frame) of its returns above the step (``high_boxes``; NaN: none)
         self.known = np.zeros(self.shape, dtype=bool)
         self.range_m = np.full(self.shape, np.inf)  # [m] from where each cell was last mapped
         self.scans = 0
@@ -399,6 +419,7 @@ class HazardGrid:
         self.zmin.reshape(-1)[cells[new]] = zmin[new]
         self.range_m.reshape(-1)[cells[new]] = rng[new]
         self._rate(cells)
+        self._high_boxes(pts, cells[new])
         if rocks_xy is not None and len(rocks_xy):
             xy_r, r_r = np.asarray(rocks_xy, dtype=np.float64), np.asarray(rocks_r, np.float64)
             self.rock |= stamp_discs(self.shape, self.origin, p.cell_m, xy_r, r_r)
@@ -409,6 +430,35 @@ class HazardGrid:
             self._grow_changed(np.asarray(rocks_xy), np.asarray(rocks_r))
         self.scans += 1
         return fix
+
+    def _high_boxes(self, pts: Array, cells: NDArray[np.int64]) -> None:
+        """Set ``high_box`` of the (flat) ``cells`` the scan ``pts`` (N, 3) [m, map frame]
+        replaced: ``high_boxes`` of its points in them against the map's ground as it now
+        stands (the lowest mean of the 3 x 3 cells around, ``cell_steps``' reference)."""
+        p, (ny, nx) = self.params, self.shape
+        box = self.high_box.reshape(-1, 4)
+        box[cells] = np.nan
+        ij = np.floor((pts[:, :2] - self.origin) / p.cell_m).astype(np.int64)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
+        flat = np.where(ok, ij[:, 1] * nx + ij[:, 0], 0)
+        j, i = np.divmod(cells, nx)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(self.moments[..., N] > 0, self.moments[..., SZ] / self.moments[..., N],
+                            np.inf)  # fmt: skip
+        lo = np.full(len(cells), np.inf)
+        for dj in (-1, 0, 1):
+            for di in (-1, 0, 1):
+                jj, ii = j + dj, i + di
+                inside = (jj >= 0) & (jj < ny) & (ii >= 0) & (ii < nx)
+                lo[inside] = np.minimum(lo[inside], mean[jj[inside], ii[inside]])
+        tilt = np.tan(np.nan_to_num(self.slope.reshape(-1)[cells])) * 1.5 * math.sqrt(2.0)
+        ref = np.full(ny * nx, np.nan)  # [m] the height a return must pass, on the cells
+        ref[cells] = lo + tilt * p.cell_m + p.max_step_m
+        with np.errstate(invalid="ignore"):
+            high = ok & (pts[:, 2] > ref[flat])
+        if high.any():
+            got, b = high_boxes(pts[high, :2], flat[high])
+            box[got] = b
 
     def _grow_changed(self, centres: Array, radii: Array) -> None:
         """Widen ``changed`` to the rocks' discs."""
@@ -458,15 +508,36 @@ class HazardGrid:
 
     def obstacles(self, win: tuple[slice, slice] = (slice(None), slice(None))) -> NDArray[np.bool_]:
         """(ny, nx) cells (of the window ``win``) that are obstacles themselves, for a planner
-        that grows them by the rover's own clearance: the extractor's rocks found within
-        ``obstacle_rock_range_m``, cells whose own step (``cell_steps``) exceeds
-        ``max_step_m``, and known cells past the slope limit."""
+        that grows them by the rover's own clearance: cells whose own step (``cell_steps``)
+        exceeds ``max_step_m``; the extractor's rocks found within ``obstacle_rock_range_m``
+        on the cells the scans did not see as ground (a disc cell with returns, none of them
+        above the step, is ground the disc overshot: the disc stands for the rock's unseen
+        side, the returns for what was seen); and known cells past the slope limit whose
+        patch a plane fits (roughness within ``max_roughness_m``: a rock inside the patch
+        tilts its plane, and is an obstacle through its own cells already)."""
         p = self.params
         with np.errstate(invalid="ignore"):
-            bad = (self.cell_step[win] > p.max_step_m) | (
-                self.known[win] & (self.slope[win] > p.slope_limit_rad())
+            step = self.cell_step[win]
+            seen_ground = np.isfinite(step) & (step <= p.max_step_m)
+            slope = (
+                self.known[win]
+                & (self.slope[win] > p.slope_limit_rad())
+                & (self.roughness[win] <= p.max_roughness_m)
             )
-        return self.rock_near[win] | bad
+            return (step > p.max_step_m) | (self.rock_near[win] & ~seen_ground) | slope
+
+    def obstacle_boxes(self, obstacles: NDArray[np.bool_] | None = None) -> Array:
+        """(K, 4) [m] the obstacles' extents, one box (x0, y0, x1, y1, map frame) per obstacle
+        cell (``obstacles``, or the mask given): the box of its returns above the step
+        (``high_box``) where it has one, else its centre (a box of no size, what a distance
+        transform over the cells measures from)."""
+        ob = self.obstacles() if obstacles is None else obstacles
+        j, i = np.nonzero(ob)
+        c = self.origin + self.params.cell_m * (np.column_stack([i, j]) + 0.5)
+        box = self.high_box[j, i].copy()
+        none = ~np.isfinite(box).all(axis=1)
+        box[none] = np.column_stack([c[none], c[none]])
+        return box
 
     def cost(
         self, win: tuple[slice, slice] = (slice(None), slice(None)), *, obstacles: bool = False

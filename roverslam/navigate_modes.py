@@ -34,6 +34,7 @@ from roverslam.datasets.config import Scenario
 from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.records import OdometryStep, Site
 from roverslam.sim.planner import (
+    box_distance,
     grid_space,
     legs_clear,
     legs_clear_grid,
@@ -158,7 +159,10 @@ class PerceivedMap:
     growing them by the rover's clearance again closes such a field. From the switch on the
     cells nearer an obstacle than the disc cost more (``BAND_COST``, ``grid_space``
     ``band_m``: the rover turns on the spot at its waypoints, sim/control.py
-    ``Guidance.corners``) and the nearer view of a cell wins (``HazardGrid.keep_nearest``)."""
+    ``Guidance.corners``) and the nearer view of a cell wins (``HazardGrid.keep_nearest``).
+    The obstacles' distance is measured from where their returns are inside their cells
+    (``HazardGrid.obstacle_boxes``, sim/planner.py ``box_distance``), not from the cells'
+    centres."""
 
     name = "perceived"
 
@@ -212,14 +216,18 @@ class PerceivedMap:
         """The planner's cost and free cells around the rover at ``p`` (``grid_space``): the
         hazards grown by the disc, or once ``lateral`` the obstacles grown by ``lateral_m``."""
         if self._space is None or not np.array_equal(self._space[2], p):
+            dist = None
             if self.lateral:
                 grid, grow = self.pooled_obstacles, self.lateral_m
+                band = float(self.inflate)  # the disc: turns touch
+                # measured from the obstacles' returns, not their cells' centres
+                dist = box_distance(grid, self.cell, self.origin, self.grid.obstacle_boxes(),
+                                    grow, band - grow)  # fmt: skip
             else:
-                grid, grow = self.pooled, float(self.inflate)
-            band = float(self.inflate) if self.lateral else None  # the disc: turns touch
+                grid, grow, band = self.pooled, float(self.inflate), None
             c, free = grid_space(grid, self.cell, grow, p, self.origin,
                                  tight_release=self.lateral, band_m=band,
-                                 band_cost=BAND_COST)  # fmt: skip
+                                 band_cost=BAND_COST, dist=dist)  # fmt: skip
             self._space = (c, free, np.array(p, dtype=np.float64))
         return self._space[0], self._space[1]
 

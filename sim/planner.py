@@ -274,6 +274,40 @@ def hazard_distance(cost: Array, cell_m: float) -> Array:
     return distance_transform_edt(~bad) * cell_m
 
 
+def box_distance(
+    cost: Array, cell_m: float, origin: Array, boxes: Array, near_m: float, within_m: float
+) -> Array:
+    """(ny, nx) [m] distance from each cell's centre to the nearest of ``boxes`` (K, 4) [m]
+    (x0, y0, x1, y1; each inside one impassable (inf) cell of ``cost``, corner ``origin``,
+    cells of ``cell_m``; a box of no size is a point), exact where it lies within
+    ``within_m`` [m] of ``near_m`` [m] (where a threshold at ``near_m`` reads it), elsewhere
+    the distance transform between cell centres (``hazard_distance``), off by at most the
+    cell's half diagonal: an obstacle placed where its returns are inside the cell, not at
+    the cell's centre."""
+    from scipy.spatial import cKDTree
+
+    d = hazard_distance(cost, cell_m)
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    if len(boxes) == 0:
+        return d
+    h = 0.5 * math.sqrt(2.0) * cell_m  # a box is within this of its cell's centre
+    shell = np.abs(d - near_m) <= within_m + h
+    if not shell.any():
+        return d
+    j, i = np.nonzero(shell)
+    q = origin + cell_m * (np.column_stack([i, j]) + 0.5)
+    mid, half = 0.5 * (boxes[:, :2] + boxes[:, 2:]), 0.5 * (boxes[:, 2:] - boxes[:, :2])
+    reach = near_m + within_m + float(np.hypot(*half.T).max())
+    pairs = cKDTree(q).sparse_distance_matrix(cKDTree(mid), reach, output_type="ndarray")
+    exact = np.full(len(q), np.inf)
+    if len(pairs):
+        a, b = pairs["i"], pairs["j"]
+        gap = np.maximum(np.abs(q[a] - mid[b]) - half[b], 0.0)
+        np.minimum.at(exact, a, np.hypot(gap[:, 0], gap[:, 1]))
+    d[j, i] = np.where(np.isfinite(exact), exact, np.maximum(d[j, i], reach))
+    return d
+
+
 def _cell(p: Array, origin: Array, cell_m: float, shape: tuple[int, int]) -> tuple[int, int]:
     i = int(np.clip(np.floor((p[0] - origin[0]) / cell_m), 0, shape[1] - 1))
     j = int(np.clip(np.floor((p[1] - origin[1]) / cell_m), 0, shape[0] - 1))
@@ -313,6 +347,7 @@ def grid_space(
     tight_release: bool = False,
     band_m: float | None = None,
     band_cost: float = 0.0,
+    dist: Array | None = None,
 ) -> tuple[Array, NDArray[np.bool_]]:
     """The configuration space of a cost grid: the cost (ny, nx), inf on the cells within
     ``inflate_m`` [m] of an impassable one, and the mask of the others. A ``start`` [m]
@@ -326,8 +361,11 @@ def grid_space(
     than ``band_m`` costs (1 + ``band_cost`` x ramp) times its own, the ramp falling linearly
     from 1 at ``inflate_m`` to 0 at ``band_m``: the band where the footprint touches at some
     headings and not at others, a costmap's inflation between its inscribed and
-    circumscribed radii (Marder-Eppstein et al. 2010, "The Office Marathon", ICRA)."""
-    dist = hazard_distance(cost, cell_m)
+    circumscribed radii (Marder-Eppstein et al. 2010, "The Office Marathon", ICRA).
+    ``dist`` (ny, nx) [m]: each cell's distance to the nearest hazard as the caller measured
+    it (``box_distance``: from where the obstacles are inside their cells), in place of the
+    distance transform between cell centres (``hazard_distance``)."""
+    dist = hazard_distance(cost, cell_m) if dist is None else dist
     thr = np.full(cost.shape, float(inflate_m))
     j, i = _cell(start, origin, cell_m, cost.shape)
     if dist[j, i] <= inflate_m:

@@ -197,9 +197,59 @@ def test_the_obstacles_take_only_the_rocks_found_near_the_rover() -> None:
     g = HazardGrid(np.zeros(2), np.array([30.0, 30.0]), HazardParams(max_range_m=30.0))
     pts = _grid_points(1.0, 29.0, 0.1, lambda x, y: np.zeros_like(x))
     rocks = np.array([[8.0, 2.0], [20.0, 2.0]])  # 6 m and 18 m from the base at (2, 2)
+    # no return under the discs (ground seen there would override them: ``obstacles``)
+    pts = pts[np.hypot(*(pts[:, None, :2] - rocks).transpose(2, 0, 1)).min(axis=1) > 0.4]
     g.add_scan(pts - [2.0, 2.0, 1.8], 0.0, 0.0, MOUNT, np.array([2.0, 2.0, 0.0]), rocks,
                np.array([0.3, 0.3]))  # fmt: skip
     assert g.params.obstacle_rock_range_m < 18.0
     near, far = (int(2.0 / 0.25), int(8.0 / 0.25)), (int(2.0 / 0.25), int(20.0 / 0.25))
     assert g.hazard()[near] and g.hazard()[far]
     assert g.obstacles()[near] and not g.obstacles()[far]
+
+
+def test_an_obstacle_cell_is_placed_at_its_returns_above_the_step_inside_the_cell() -> None:
+    # a 0.3 m box at x in [12.1, 12.4), y in [9.6, 10.4) seen from 2 m: its cells' boxes hold
+    # its top returns, inside the box's extent, not the cells' centres
+    g = HazardGrid(np.zeros(2), np.array([20.0, 20.0]), HazardParams(max_range_m=30.0))
+    pts = _grid_points(4.0, 16.0, 0.05, lambda x, y: np.zeros_like(x))
+    x, y = pts[:, 0], pts[:, 1]
+    on = (x >= 12.1) & (x < 12.4) & (y >= 9.6) & (y < 10.4)
+    pts[on, 2] = 0.3
+    g.add_scan(pts - [10.0, 10.0, 1.8], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
+    ob = g.obstacles()
+    assert ob.sum() == 2 * 4  # the columns [12, 12.25) and [12.25, 12.5), rows 9.5 .. 10.5
+    boxes = g.obstacle_boxes()
+    lo, hi = pts[on, :2].min(axis=0), pts[on, :2].max(axis=0)
+    assert (boxes[:, :2] >= lo - 1e-9).all() and (boxes[:, 2:] <= hi + 1e-9).all()
+    assert boxes[:, 0].min() == lo[0] and boxes[:, 2].max() == hi[0]  # the returns' extremes
+    assert boxes[:, 0].min() > 12.0 + 0.125  # the west cells' centre: the box is finer
+
+
+def test_a_rock_disc_over_seen_ground_is_no_obstacle_its_unseen_side_is() -> None:
+    # an extracted rock of radius 0.6 m at (8, 2), the rover at (2, 2): the scan saw the
+    # ground on the disc's near half (x < 8.0) and nothing behind it
+    g = HazardGrid(np.zeros(2), np.array([30.0, 30.0]), HazardParams(max_range_m=30.0))
+    pts = _grid_points(1.0, 29.0, 0.1, lambda x, y: np.zeros_like(x))
+    behind = (pts[:, 0] >= 8.0) & (np.abs(pts[:, 1] - 2.0) < 1.0) & (pts[:, 0] < 10.0)
+    g.add_scan(pts[~behind] - [2.0, 2.0, 1.8], 0.0, 0.0, MOUNT, np.array([2.0, 2.0, 0.0]),
+               np.array([[8.0, 2.0]]), np.array([0.6]))  # fmt: skip
+    seen, unseen = (int(2.1 / 0.25), int(7.6 / 0.25)), (int(2.1 / 0.25), int(8.4 / 0.25))
+    assert g.hazard()[seen] and g.hazard()[unseen]  # the disc map keeps the whole disc
+    assert not g.obstacles()[seen] and g.obstacles()[unseen]
+
+
+def test_a_slope_past_the_limit_is_an_obstacle_only_where_a_plane_fits_its_patch() -> None:
+    p = HazardParams(max_range_m=30.0, max_slope_deg=20.0)
+    steep = HazardGrid(np.zeros(2), np.array([20.0, 20.0]), p)
+    pts = _grid_points(4.0, 16.0, 0.05, lambda x, y: np.tan(np.radians(30.0)) * (x - 10.0))
+    steep.add_scan(pts - [10.0, 10.0, 1.8], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
+    assert steep.obstacles()[steep.known].mean() > 0.9  # a smooth 30 deg plane
+    rough = HazardGrid(np.zeros(2), np.array([20.0, 20.0]), p)
+    pts = _grid_points(4.0, 16.0, 0.05, lambda x, y: np.zeros_like(x))
+    x, y = pts[:, 0], pts[:, 1]
+    pts[(x >= 12.0) & (x < 13.0) & (y >= 9.5) & (y < 10.5), 2] = 1.0  # a block tilts the patches
+    rough.add_scan(pts - [10.0, 10.0, 1.8], 0.0, 0.0, MOUNT, np.array([10.0, 10.0, 0.0]))
+    with np.errstate(invalid="ignore"):
+        tilted = rough.known & (rough.slope > p.slope_limit_rad()) & ~(rough.cell_step > 0.1425)
+    assert tilted.any()  # patches beside the block read past the limit ...
+    assert not rough.obstacles()[tilted].any()  # ... and are no obstacle: the block's are

@@ -45,18 +45,20 @@ def test_obstacles_are_the_box_itself_where_the_patch_hazards_spread_around_it()
 
 
 def _gate_map(gap_m: float) -> PerceivedMap:
-    """A perceived map of flat ground (a scan from the origin) with a wall of extracted rocks
-    (radius 0.25 m) across y = 8 past the map's sides, one gap of ``gap_m`` between rock edges
-    at x = 0; the disc 1.3 m, the swept half width 1.0 m."""
+    """A perceived map of flat ground (a scan from the origin) with a wall of rocks (radius
+    0.25 m, 0.3 m tall: their returns and their extracted discs) across y = 8 past the map's
+    sides, one gap of ``gap_m`` between rock edges at x = 0; the disc 1.3 m, the swept half
+    width 1.0 m."""
     sc = Scenario.model_validate(
         tiny(name="gate", site={"rocks": {"count": 0}}, mission={"target_m": (0.0, 16.0)})
     )
     pm = PerceivedMap(sc, MOUNT, Clearance(1.3, 1.0), 0.25, slip=False)
     x, y = (g.ravel() for g in np.meshgrid(np.arange(-12, 12, 0.1), np.arange(-4, 20, 0.1)))
-    pts = np.column_stack([x, y, np.zeros_like(x)]) - [0.0, 0.0, 1.8]
     half = gap_m / 2.0 + 0.25
     xs = np.concatenate([-half - 0.5 * np.arange(70), half + 0.5 * np.arange(70)])
     rocks = np.column_stack([xs, np.full(len(xs), 8.0)])
+    on = np.hypot(x[:, None] - xs, y[:, None] - 8.0).min(axis=1) <= 0.25  # the rocks' returns
+    pts = np.column_stack([x, y, np.where(on, 0.3, 0.0)]) - [0.0, 0.0, 1.8]
     pm.grid.params = HazardParams(max_range_m=30.0)
     sensed = Sensed(pts, (), rocks, np.full(len(xs), 0.25), (), 0.0, 0.0)
     pm.update(sensed, np.zeros(3))
@@ -75,7 +77,7 @@ def test_a_gap_the_disc_closes_switches_the_map_to_the_swept_half_width() -> Non
 
 
 def test_a_gap_the_disc_passes_keeps_the_disc() -> None:
-    pm = _gate_map(3.6)
+    pm = _gate_map(5.0)  # the patch spreads a rock by 0.875 m, then the disc
     pm.plan(np.zeros(2), [np.array([0.0, 16.0])], True)
     assert not pm.lateral
 

@@ -90,3 +90,43 @@ def test_the_band_up_to_the_disc_costs_more_nearer_the_hazard_and_frees_nothing_
     assert c[20, 24] > c[20, 25] > c[20, 27] > 1.0  # falling away from the hazard ...
     assert c[20, 29] == 1.0 and c[0, 0] == 1.0  # ... to nothing past the band (2.25 m)
     assert np.isinf(c[20, 23])  # inside the margin: still impassable
+
+
+def test_box_distance_measures_from_the_box_inside_the_cell_not_the_cells_centre() -> None:
+    from roverslam.sim.planner import box_distance
+
+    cost = np.ones((20, 20))
+    cost[10, 10] = np.inf  # the cell [5, 5.5) x [5, 5.5); its obstacle a point at its far corner
+    boxes = np.array([[5.45, 5.45, 5.45, 5.45]])
+    d_cells = hazard_distance(cost, CELL)
+    d = box_distance(cost, CELL, ORIGIN, boxes, 1.0, 0.5)
+    # the cell two to the west: centre (4.25, 5.25), 1.0 m from the cell's centre
+    assert d_cells[10, 8] == pytest.approx(1.0)
+    assert d[10, 8] == pytest.approx(np.hypot(5.45 - 4.25, 5.45 - 5.25))
+    # a box reaching the near edge: closer than the centre (the distance to the box's side)
+    d_box = box_distance(cost, CELL, ORIGIN, np.array([[5.0, 5.1, 5.4, 5.4]]), 1.0, 0.5)
+    assert d_box[10, 8] == pytest.approx(5.0 - 4.25)
+    # far from the threshold's shell: the transform between centres, and the cell itself 0
+    assert d[10, 0] == d_cells[10, 0] == 5.0 and d[10, 10] == 0.0
+
+
+def test_a_gap_the_cell_centres_close_opens_when_measured_from_the_returns() -> None:
+    from roverslam.sim.planner import box_distance
+
+    # the wall at x in [20, 20.5) with its gap at y in [10, 13): between cell centres the
+    # gap's cells are at most 1.5 m from the wall; its returns lie at the far side of each
+    # wall cell from the gap, so measured from them the gap leaves 1.7 m
+    cost = _wall_grid(slice(20, 26))
+    start, target = np.array([5.0, 11.5]), np.array([35.0, 11.5])
+    j = np.flatnonzero(~np.isfinite(cost[:, 40]))
+    y = np.where(j < 20, j * CELL + 0.05, j * CELL + 0.45)
+    boxes = np.column_stack([np.full(len(j), 20.05), y, np.full(len(j), 20.45), y])
+    c, free = grid_space(cost, CELL, 1.6, start, ORIGIN)
+    with pytest.raises(ConfigError):  # closed between centres ...
+        plan_on_grid(start, target, c, free, ORIGIN, CELL)
+    d = box_distance(cost, CELL, ORIGIN, boxes, 1.6, 0.0)
+    c, free = grid_space(cost, CELL, 1.6, start, ORIGIN, dist=d)  # ... open from the returns
+    wp = plan_on_grid(start, target, c, free, ORIGIN, CELL)
+    assert legs_clear_grid(wp, free, ORIGIN, CELL).all()
+    assert d[23, 40] == pytest.approx(1.7)
+    assert (d >= hazard_distance(cost, CELL) - np.hypot(CELL, CELL) / 2 - 1e-12).all()

@@ -37,6 +37,17 @@ al. 2012, Sec. 4.3), and the back-substitution stops where a variable changes by
 ``wildfire`` (Alg. 7): both trade exactness of the online estimate below those thresholds
 for time, as iSAM2's relinearisation threshold already does.
 
+Factorization (``GraphOptions.factorization``; docs/design/graph_walk.md, "Elimination").
+iSAM2 eliminates each clique by Cholesky of its factors' summed information by default
+(GTSAM's ``EliminatePreferCholesky``), or by Householder QR of their stacked rows. The two give
+the same estimate to round-off; QR's cost grows with the rows stacked on a clique, and where
+many rocks are in reach the top clique gathers hundreds of cached factors, each as wide as
+its separator. Cholesky of this system (a 5 m start prior against millimetre-level odometry)
+can be declared indeterminate where QR is not: such an update (``_Chain.update``), or the
+guard's re-seed, puts every factor into a fresh iSAM2 at the linearisation point (a batch
+step, reordered), by Cholesky and, should that fail too, by QR, which the run keeps
+(``notes["refactored"]``: the epochs and the factorization taken).
+
 Run-off guard (``GraphOptions.runoff_guard_m``, ``runoff_guard_rad``, ``runoff_optimizer``;
 docs/design/graph_walk.md, "long_1km"). Where the rock field is sparse (one rock in view, long
 dead-reckoning stretches) the graph keeps a weak, curved direction (a rotation of the recent

@@ -93,13 +93,15 @@ class IncrementalGraph:
 
     @property
     def notes(self) -> dict:
-        """The run-off guard's re-seeds so far (epochs and time [s]) and the time [s] in the
-        online marginals, as ``run_graph``'s ``Estimate.notes`` name them."""
+        """The run-off guard's re-seeds so far (epochs and time [s]), the updates eliminated
+        anew (chain.py, "Factorization") and the time [s] in the online marginals, as
+        ``run_graph``'s ``Estimate.notes`` name them."""
         run = self._run
         return {
             "guard_reseeds": len(run.reseeds),
             "guard_epochs": list(run.reseeds),
             "guard_s": run.reseed_s,
+            "refactored": [list(r) for r in run.refactored],
             "online_s": run.marg_s,
             "landmarks": run.fe.landmarks,
         }

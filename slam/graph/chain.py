@@ -217,6 +217,7 @@ class _Chain:
         self.reseed_s = 0.0  # [s] in the guard's LM and re-seeding
         self.factors = 0  # in iSAM2 (``update``)
         self._step = o.optimizer  # iSAM2's (a re-seed's ``runoff_optimizer``)
+        self._reach: list[int] = []  # the rocks the single update eliminated last
         self.refactored: list[tuple[int, str]] = []  # (epoch, factorization): ``update``
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
         N = len(epochs)
@@ -372,8 +373,7 @@ class _Chain:
             self.online[k] = self.q_prev
             if online_isam2:
                 tm = time.perf_counter()
-                cov = self.isam.marginalCovariance(X(k))  # type: ignore[union-attr]
-                self.online_cov[k] = body_to_world(cov, self.q_prev[2])
+                self.online_cov[k] = body_to_world(self._online_marginal(k), self.q_prev[2])
                 self.marg_s += time.perf_counter() - tm
         else:
             self.q_prev = q_pred
@@ -384,7 +384,7 @@ class _Chain:
         system indeterminate (module doc, "Factorization"), its factors are eliminated anew in
         a fresh iSAM2 at its linearisation point (a batch step, the variables reordered), by
         Cholesky and, should that fail too, by QR, which goes on from there."""
-        isam = self.isam
+        isam, self.fe.joint = self.isam, None  # the next gate's joint is of the tree before
         try:
             isam.update(graph, values, [], last, None, again)  # type: ignore[union-attr]
             self.factors += graph.size()
@@ -419,6 +419,19 @@ class _Chain:
         self.factors = factors.size()
         return fresh, f
 
+    def _online_marginal(self, k: int) -> Array:
+        """X(k)'s marginal (3, 3) after epoch ``k``'s update. After the single update (module
+        doc, "Cost") it is the pose's block of one joint marginal of X(k) and the rocks that
+        update eliminated last (``_gate_order``), kept for the next gate (``_Frontend.joint``):
+        both are marginals of the same root clique, which each query marginalises anew."""
+        isam, reach = self.isam, self._reach if self.single else []
+        if not reach:
+            return isam.marginalCovariance(X(k))  # type: ignore[union-attr]
+        keys = [X(k), *reach]
+        P = isam.jointMarginalCovariance(gtsam.KeyVector(keys)).fullMatrix()  # type: ignore[union-attr]
+        self.fe.joint = (keys, P)
+        return P[:3, :3]
+
     def _gate_order(self, k: int, q_now: Array):
         """The single update's ordering (module doc, "Cost"): the current variables of the
         landmarks within the gate's reach of ``q_now`` re-eliminated and eliminated last, then
@@ -427,14 +440,15 @@ class _Chain:
         (constrainedKeys, noRelinKeys, extraReelimKeys)."""
         fe, ep = self.fe, self.epochs[k]
         last, again = gtsam.KeyGroupMap(), gtsam.KeyList()
-        xy = fe.reach_xy
+        xy, self._reach = fe.reach_xy, []
         if xy is not None and len(xy):
             keep = fe.keep  # this epoch's, from its gate
             reach = max(ep.observations[i].range for i in keep) + fe.margin_m + REACH_SLACK_M
             near = np.flatnonzero(np.hypot(*(xy - q_now[:2]).T) <= reach)
-            for j in [*near.tolist(), *range(len(xy), fe.landmarks)]:
-                last.insert2(fe.keys[j], 1)
-                again.push_back(fe.keys[j])
+            self._reach = [fe.keys[j] for j in [*near.tolist(), *range(len(xy), fe.landmarks)]]
+            for key in self._reach:
+                last.insert2(key, 1)
+                again.push_back(key)
         # the groups must run from 1 without a gap: GTSAM's constrained COLAMD orders a lone
         # group 2 into a wrong ordering ("given ordering contains variables that are not
         # involved"), which an epoch with no landmark in reach would ask for

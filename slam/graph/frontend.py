@@ -83,6 +83,9 @@ class _Frontend:
     marginal_s: float = 0.0
     reach_xy: Array | None = None  # the last gate's landmark estimates (M, 2), None: no gate
     keep: Array | None = None  # the last epoch's finite observations (``_start``)
+    # (keys, P): iSAM2's joint marginal of the last pose and the rocks in reach after the last
+    # update (chain.py ``_online_marginal``), for the next gate; None when there is none
+    joint: tuple[list, Array] | None = None
 
     def oracle(self, k: int, ep: Epoch, ids: Sequence[int | None]) -> list[tuple[int, int, int]]:
         """(epoch, observation index, landmark index) of the factors to add; new landmarks
@@ -132,6 +135,15 @@ class _Frontend:
         xy[np.argsort(keys)] = gtsam.utilities.extractPoint2(est)
         return xy, [int(j) for j in np.flatnonzero(np.hypot(*(xy - q[:2]).T) <= radius)]
 
+    def _joint(self, isam: gtsam.ISAM2, keys: list) -> Array:
+        """iSAM2's joint marginal of ``keys`` (the pose, then the candidates): from the one
+        taken after the last update (``joint``, chain.py ``_online_marginal``) where it holds
+        them all, else queried."""
+        P = _sub_joint(self.joint, keys)
+        if P is None:
+            P = isam.jointMarginalCovariance(gtsam.KeyVector(keys)).fullMatrix()
+        return P
+
     def gated(
         self,
         k: int,
@@ -158,8 +170,7 @@ class _Frontend:
         if cand:
             tm = time.perf_counter()
             pose = X(k) if step is None else step[0]
-            keys = gtsam.KeyVector([pose, *(self.keys[j] for j in cand)])
-            P = isam.jointMarginalCovariance(keys).fullMatrix()
+            P = self._joint(isam, [pose, *(self.keys[j] for j in cand)])
             if step is not None:  # iSAM2's marginal is at X(k-1)'s linearisation point
                 lin = isam.getLinearizationPoint().atPose2(pose)
                 P = _propagated(P, lin, gtsam.Pose2(*q_k), *step[1:])
@@ -191,6 +202,20 @@ class _Frontend:
                 self.associations[kk][i] = j
                 factors.append((kk, i, j))
         return factors
+
+
+def _sub_joint(joint: tuple[list, Array] | None, keys: list) -> Array | None:
+    """The rows and columns of ``keys`` (a pose first, then Point2s) in ``joint``'s
+    (keys, P) of the same layout, or None where ``joint`` lacks one of them."""
+    if joint is None or joint[0][0] != keys[0]:
+        return None
+    at = {key: i for i, key in enumerate(joint[0][1:])}
+    if not all(key in at for key in keys[1:]):
+        return None
+    idx = [0, 1, 2]
+    for key in keys[1:]:
+        idx += [3 + 2 * at[key], 4 + 2 * at[key]]
+    return joint[1][np.ix_(idx, idx)]
 
 
 def _propagated(P: Array, lin: gtsam.Pose2, x_k: gtsam.Pose2, rel: gtsam.Pose2, C: Array) -> Array:

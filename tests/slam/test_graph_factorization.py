@@ -105,3 +105,25 @@ def test_marginal_blocks_are_gtsams_marginals(short_traverse) -> None:
     for key, block in zip(keys, marginal_blocks(run.isam, keys, dims), strict=True):
         ref = run.isam.marginalCovariance(key)
         assert np.allclose(block, ref, rtol=1e-8, atol=1e-14)
+
+
+def test_the_gates_joint_from_the_online_marginals_is_isam2s(short_traverse) -> None:
+    """chain.py ``_online_marginal``: the joint of the last pose and the rocks in reach taken
+    after the update serves the next gate (frontend ``_sub_joint``) as iSAM2's own joint
+    marginal of the candidates would, and holds nothing it was not given."""
+    import gtsam
+    from gtsam.symbol_shorthand import X
+    from roverslam.slam.graph.frontend import _sub_joint
+    from roverslam.slam.graph.landmark import _pass
+
+    ds, epochs = short_traverse
+    run, _ = _pass(epochs, ds.groundtruth.planar[0], P0, OdometryNoise(), "isam2", None, JCBB)
+    keys, P = run.fe.joint
+    assert keys[0] == X(len(epochs) - 1) and len(keys) >= 4
+    ask = [keys[0], keys[3], keys[1]]  # a subset, out of order
+    ref = run.isam.jointMarginalCovariance(gtsam.KeyVector(ask)).fullMatrix()
+    assert np.allclose(_sub_joint(run.fe.joint, ask), ref, rtol=1e-8, atol=1e-14)
+    assert _sub_joint(run.fe.joint, [X(0), keys[1]]) is None  # another pose
+    missing = [k for k in run.fe.keys if k not in keys]
+    if missing:
+        assert _sub_joint(run.fe.joint, [keys[0], missing[0]]) is None

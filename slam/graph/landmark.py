@@ -38,6 +38,8 @@ from .frontend import _Frontend
 from .options import GraphOptions
 
 DEFAULT_OPTIONS = GraphOptions()  # frozen: safe as a default
+# the largest joint (its dimension) whose marginals come from one dense inverse (_lm_solve)
+JOINT_MARGINAL_MAX_DIM = 4000
 
 
 def _isam2_solve(run: _Chain, lm_init: str, t0: float):
@@ -80,14 +82,18 @@ def _lm_solve(run: _Chain, lm_init: str, t0: float):
     runtime = time.perf_counter() - t0
     tm = time.perf_counter()
     # the marginals from an iSAM2 loaded with the graph at the optimum (with the run's
-    # factorization: gtsam.Marginals in Python factorises by Cholesky only)
     # factorization: gtsam.Marginals in Python factorises by Cholesky only), the poses and the
     # landmarks' current variables eliminated last: every marginal from one joint of the root
-    # (``marginal_blocks``), not a marginal per key from deep in the tree
+    # (``marginal_blocks``), not a marginal per key from deep in the tree. Past
+    # JOINT_MARGINAL_MAX_DIM that joint's dense square-root information and its inverse grow
+    # with the square of the traverse (n dimensions, 8 n^2 bytes a matrix: 1.8 GB for the
+    # 5,000 poses of a few kilometres): each key's marginal from the tree as GTSAM orders it
     N, lkeys = len(run.epochs), run.fe.keys
     pkeys = [X(k) for k in range(N)] if run.online_marginals else []
+    keys, dims = [*pkeys, *lkeys], [3] * len(pkeys) + [2] * len(lkeys)
+    joint = sum(dims) <= JOINT_MARGINAL_MAX_DIM
     last = gtsam.KeyGroupMap()
-    for key in [*pkeys, *lkeys]:
+    for key in keys if joint else []:
         last.insert2(key, 1)
     for f in dict.fromkeys([run.o.factorization, "QR"]):  # QR where Cholesky is indeterminate
         mp = gtsam.ISAM2Params()
@@ -99,7 +105,10 @@ def _lm_solve(run: _Chain, lm_init: str, t0: float):
         except RuntimeError:
             if f == "QR":
                 raise
-    blocks = marginal_blocks(marg, [*pkeys, *lkeys], [3] * len(pkeys) + [2] * len(lkeys))
+    if joint:
+        blocks = marginal_blocks(marg, keys, dims)
+    else:
+        blocks = [marg.marginalCovariance(key) for key in keys]
     for k in range(N):
         run.online[k] = _q(result.atPose2(X(k)))
         if run.online_marginals:

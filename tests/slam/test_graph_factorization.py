@@ -8,6 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from gtsam.symbol_shorthand import X
 from roverslam.slam.estimate import EstimationError, epochs_from_frames
 from roverslam.slam.graph import GraphOptions, run_graph
 from roverslam.slam.motion import OdometryNoise
@@ -127,3 +128,21 @@ def test_the_gates_joint_from_the_online_marginals_is_isam2s(short_traverse) -> 
     missing = [k for k in run.fe.keys if k not in keys]
     if missing:
         assert _sub_joint(run.fe.joint, [keys[0], missing[0]]) is None
+
+
+def test_lm_marginals_past_the_joint_limit_are_taken_per_key(short_traverse, monkeypatch) -> None:
+    """Past ``JOINT_MARGINAL_MAX_DIM`` LM's marginals come from GTSAM per key (memory that
+    grows with the graph, not with its square): the same covariances as the joint's."""
+    from roverslam.slam.graph import landmark
+
+    lm = dataclasses.replace(JCBB, solver="lm")
+    joint = _run(short_traverse, lm)
+    monkeypatch.setattr(landmark, "JOINT_MARGINAL_MAX_DIM", 10)
+    calls = []
+    real = landmark.marginal_blocks
+    monkeypatch.setattr(landmark, "marginal_blocks", lambda *a: calls.append(a) or real(*a))
+    each = _run(short_traverse, lm)
+    assert not [c for c in calls if X(0) in c[1]]  # LM's joint of the poses not taken
+    assert np.array_equal(joint.poses, each.poses)
+    assert np.allclose(joint.covariances, each.covariances, rtol=1e-6, atol=1e-12)
+    assert np.allclose(joint.landmark_cov, each.landmark_cov, rtol=1e-6, atol=1e-12)

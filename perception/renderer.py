@@ -256,22 +256,24 @@ class LidarRenderer:
             o = np.ascontiguousarray(T_cols[:, :3, 3] - scene.origin, dtype=np.float32)
             beams = (self._cos_az, self._sin_az, *self._beam_factors(rng), R, o, rays)
             _in_chunks(rk.rays_in_chunks, (None, beams, self._chunk_cols, state), threads)
+        # what the returns need but the hits, before the cast (the draws in the same order):
+        # the Python between the cast and the returns runs on the caches the cast emptied
+        fx = self._effects(rng)
+        tables = self._tables(scene)
+        frame = (truth, scene.origin - T_ref[:3, 3], T_ref[:3, :3])
+        out = _returns(len(rays), truth)  # sized for every ray, cut to the first n after
+        P = min(P, max(1, len(rays) // MIN_PART_RAYS))
+        counters = np.zeros(4, np.int64), np.zeros(-(-len(rays) // CHUNK_RAYS), np.int64)
         hit = scene.cast_local(rays, self.nthreads)
         hits = rk.Hits(
             hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
         )
-        fx = self._effects(rng)
-        tables = self._tables(scene)
-        head = (hits, tables, fx, truth, scene.origin - T_ref[:3, 3], T_ref[:3, :3])
-        out = _returns(len(rays), truth)  # sized for every ray, cut to the first n after
-        P = min(P, max(1, len(rays) // MIN_PART_RAYS))
+        head = (hits, tables, fx, *frame)
         if P == 1:  # the two passes on this thread, in the renderer's buffers
             ray, inten = self._kept
             n = rk.select_returns(hits, tables, fx, 0, len(rays), ray, inten)
             rk.write_returns(*head, ray[:n], inten[:n], 0, out)
         else:  # chunks taken in turn by this thread and P - 1 helpers (returns_in_chunks)
-            K = -(-len(rays) // CHUNK_RAYS)
-            counters = np.zeros(4, np.int64), np.zeros(K, np.int64)
             args = (*head, *self._kept, CHUNK_RAYS, *counters, out)
             n = int(_in_chunks(rk.returns_in_chunks, args, P))
         for a in out:  # shrunk in place (realloc): no copy, and the tail's memory released

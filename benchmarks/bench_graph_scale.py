@@ -11,8 +11,8 @@ Targets, by the dataset's scenario name:
 - every variant runs to the end and stays under ``--max-rss-gb`` (4) of peak RSS;
 - ``paper``: ``isam2-jcbb`` at most ``--paper-cpu-s`` (3) CPU seconds in the estimator
   (metrics.json ``cpu_s``: the machine is shared, so CPU time is gated and wall time printed);
-- ``long_1km``: each graph runs to the end (the run-off guard of ``slam/graph/chain.py``), with
-  an SE(2)-aligned ATE no worse than the best filter's;
+- ``long_1km`` and ``long_3km`` (``LONG``): each graph runs to the end (the run-off guard of
+  ``slam/graph/chain.py``), with an SE(2)-aligned ATE no worse than the best filter's;
 - ``dense_rocks``: each graph within ``--time-ratio`` (3) times the slowest filter's wall
   time (a variant past it is stopped).
 
@@ -48,6 +48,7 @@ FILTERS = ["ekf-jcbb", "ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
 GRAPHS = ["isam2-jcbb", "lm-jcbb", "isam2-oracle", "lm-oracle"]
 ROVERSLAM = str(Path(sys.executable).with_name("roverslam"))
 RESULTS = results_path("graph_scale")
+LONG = ("long_1km", "long_3km")  # scenarios/long_1km.yaml, scenarios/long_3km.yaml
 
 
 def _rss_kb(pid: int) -> int:
@@ -145,14 +146,14 @@ def targets(rows: list[dict], a: argparse.Namespace) -> list[dict]:
             for r in (r for r in graphs if r["variant"] == "isam2-jcbb"):
                 t = f"paper isam2-jcbb cpu_s <= {a.paper_cpu_s}"
                 out.append({"target": t, "value": r["cpu_s"], "met": r["cpu_s"] <= a.paper_cpu_s})
-        if name == "long_1km":
+        if name in LONG:
             for r in (r for r in rows if r["scenario"] == name and r["kind"] == "graph"):
-                t = f"long_1km {r['variant']} runs to the end"
+                t = f"{name} {r['variant']} runs to the end"
                 out.append({"target": t, "value": float(not r["failed"]), "met": not r["failed"]})
-        if name == "long_1km" and filt:
+        if name in LONG and filt:
             best = min(r["ate_se2_rmse_m"] for r in filt)
             for r in graphs:
-                t = f"long_1km {r['variant']} ATE SE(2) <= best filter's {best:.3f} m"
+                t = f"{name} {r['variant']} ATE SE(2) <= best filter's {best:.3f} m"
                 out.append(
                     {"target": t, "value": r["ate_se2_rmse_m"], "met": r["ate_se2_rmse_m"] <= best}
                 )

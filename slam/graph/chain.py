@@ -48,6 +48,21 @@ guard's re-seed, puts every factor into a fresh iSAM2 at the linearisation point
 step, reordered), by Cholesky and, should that fail too, by QR, which the run keeps
 (``notes["refactored"]``: the epochs and the factorization taken).
 
+Re-elimination (``GraphOptions.refresh_every``, ``refresh_min_obs``; docs/design/graph_walk.md,
+"Re-elimination"). Each incremental update re-eliminates only the top of the Bayes tree, in an
+ordering of its own (the rocks in reach last with ``gate_reorder``); where a scan re-observes
+many rocks, each update leaves below the root many one-variable walk cliques whose separators
+hold most of the root's rocks, and iSAM2 keeps for each a cached factor as wide as its
+separator (with Cholesky a dense square): the tree's memory grows faster than the variables.
+After every ``refresh_every``-th update that brings at least ``refresh_min_obs`` landmark
+factors, iSAM2 is rebuilt from its factors at its linearisation point with one ordering of the
+whole graph (``_refresh``, ``_fresh``; this update's constrained ordering kept, so the gate's
+rocks stay at the root): the periodic variable reordering of the original iSAM (Kaess,
+Ranganathan & Dellaert 2008, Sec. V-B), without its relinearisation. The rebuilt iSAM2 takes
+the whole Gauss-Newton step where the incremental one stopped below ``wildfire``; the
+epochs are ``notes["refreshed"]``. Below ``refresh_min_obs`` factors an update counts for
+nothing: a sparser traverse never rebuilds and is the run without it, bit for bit.
+
 Run-off guard (``GraphOptions.runoff_guard_m``, ``runoff_guard_rad``, ``runoff_optimizer``;
 docs/design/graph_walk.md, "long_1km"). Where the rock field is sparse (one rock in view, long
 dead-reckoning stretches) the graph keeps a weak, curved direction (a rotation of the recent
@@ -219,6 +234,10 @@ class _Chain:
         self._step = o.optimizer  # iSAM2's (a re-seed's ``runoff_optimizer``)
         self._reach: list[int] = []  # the rocks the single update eliminated last
         self.refactored: list[tuple[int, str]] = []  # (epoch, factorization): ``update``
+        self.refresh_every, self.refresh_min_obs = o.refresh_every, o.refresh_min_obs
+        self.dense_updates = 0  # updates of at least refresh_min_obs factors since a refresh
+        self.refreshed: list[int] = []  # the epochs after whose update iSAM2 was rebuilt
+        self.refresh_s = 0.0  # [s] in those rebuilds
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
         N = len(epochs)
         self.online = np.zeros((N, 3))
@@ -364,11 +383,11 @@ class _Chain:
             self.held, self.held_values = graph, values
             self.q_prev = self.online[k] = q_now
         elif isam is not None:
+            last = again = None
             if self.single:
                 last, _, again = self._gate_order(k, q_now)
-                self.update(k, graph, values, last, again)
-            else:
-                self.update(k, graph, values)
+            self.update(k, graph, values, last, again)
+            self._refresh(k, len(facs), last)
             self.q_prev = self._guard(k, q_now)
             self.online[k] = self.q_prev
             if online_isam2:
@@ -402,6 +421,26 @@ class _Chain:
                 lin.insert(key, values.atPose2(key) if pose else values.atPoint2(key))
         self.isam, f = self._fresh(factors, lin, self._step, last)
         self.refactored.append((k, f))
+
+    def _refresh(self, k: int, n_obs: int, last) -> None:
+        """After the ``refresh_every``-th update since the last rebuild that brought at least
+        ``refresh_min_obs`` landmark factors (``n_obs``, this update's), iSAM2 rebuilt from
+        its factors at its linearisation point (``_fresh``, with this update's constrained
+        ordering ``last``): module doc, "Re-elimination"."""
+        if self.refresh_every <= 0 or n_obs < self.refresh_min_obs:
+            return
+        self.dense_updates += 1
+        if self.dense_updates < self.refresh_every:
+            return
+        t0 = time.perf_counter()
+        factors = self.isam.getFactorsUnsafe()  # type: ignore[union-attr]
+        lin = self.isam.getLinearizationPoint()  # type: ignore[union-attr]
+        self.isam, f = self._fresh(factors, lin, self._step, last)
+        if f != self.o.factorization:
+            self.refactored.append((k, f))
+        self.dense_updates = 0
+        self.refreshed.append(k)
+        self.refresh_s += time.perf_counter() - t0
 
     def _fresh(self, factors, values, step, last=None) -> tuple[gtsam.ISAM2, str]:
         """A fresh iSAM2 of ``step``'s optimizer loaded with ``factors`` at ``values`` (the

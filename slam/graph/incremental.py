@@ -94,7 +94,8 @@ class IncrementalGraph:
     @property
     def notes(self) -> dict:
         """The run-off guard's re-seeds so far (epochs and time [s]), the updates eliminated
-        anew (chain.py, "Factorization") and the time [s] in the online marginals, as
+        anew (chain.py, "Factorization"), the batch re-eliminations (epochs and time [s],
+        chain.py, "Re-elimination") and the time [s] in the online marginals, as
         ``run_graph``'s ``Estimate.notes`` name them."""
         run = self._run
         return {
@@ -102,6 +103,8 @@ class IncrementalGraph:
             "guard_epochs": list(run.reseeds),
             "guard_s": run.reseed_s,
             "refactored": [list(r) for r in run.refactored],
+            "refreshed": list(run.refreshed),
+            "refresh_s": run.refresh_s,
             "online_s": run.marg_s,
             "landmarks": run.fe.landmarks,
         }

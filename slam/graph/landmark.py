@@ -252,5 +252,7 @@ def _estimate(run: _Chain, solver: Solver, name: str, o: GraphOptions, t0: float
             "guard_epochs": list(run.reseeds),
             "guard_s": run.reseed_s,
             "refactored": [list(r) for r in run.refactored],
+            "refreshed": list(run.refreshed),
+            "refresh_s": run.refresh_s,
         },
     )

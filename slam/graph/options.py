@@ -16,7 +16,8 @@ class GraphOptions:
     """``run_graph``'s options, as ``EkfOptions`` are ``run_ekf``'s (module doc; chain.py for
     the walk and the batching, frontend.py for the association). Raises ``ValueError`` on an
     ``update_every`` or ``relinearize_skip`` below 1, a negative ``landmark_walk_m``,
-    ``wildfire`` or run-off bound, an ``optimizer`` or ``runoff_optimizer`` not in
+    ``wildfire`` or run-off bound, a negative ``refresh_every`` or a ``refresh_min_obs`` below 1,
+    an ``optimizer`` or ``runoff_optimizer`` not in
     ``OPTIMIZERS``, a ``factorization`` not in ``FACTORIZATIONS``."""
 
     solver: Solver = "isam2"  # run_isam2_and_lm runs both and ignores it
@@ -50,10 +51,21 @@ class GraphOptions:
     runoff_guard_m: float = 2.0
     runoff_guard_rad: float = 0.1
     runoff_optimizer: Optimizer = "dogleg"
+    # the batch re-elimination (chain.py, "Re-elimination"): after every ``refresh_every``-th
+    # update that brings at least ``refresh_min_obs`` landmark factors (a dense rock field),
+    # iSAM2 is rebuilt from its factors at its linearisation point with a fresh ordering;
+    # 0 turns it off
+    refresh_every: int = 20
+    refresh_min_obs: int = 50
 
     def __post_init__(self) -> None:
         if self.update_every < 1 or self.relinearize_skip < 1:
             raise ValueError("update_every and relinearize_skip must be >= 1")
+        if self.refresh_every < 0 or self.refresh_min_obs < 1:
+            raise ValueError(
+                f"refresh_every must be >= 0 and refresh_min_obs >= 1, got {self.refresh_every}, "
+                f"{self.refresh_min_obs}"
+            )
         if not self.landmark_walk_m >= 0.0:
             raise ValueError(f"landmark_walk_m must be >= 0, got {self.landmark_walk_m}")
         if not self.wildfire >= 0.0:

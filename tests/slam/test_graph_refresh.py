@@ -1,0 +1,101 @@
+"""The batch re-elimination of the landmark graphs' iSAM2 on dense rock fields (GraphOptions
+``refresh_every``, ``refresh_min_obs``; chain.py "Re-elimination"): it fires only after the
+updates that bring that many landmark factors, keeps the associations and the estimate within
+the wildfire threshold, and rebuilds a smaller Bayes tree than the incremental one."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+from roverslam.slam.estimate import epochs_from_frames
+from roverslam.slam.graph import GraphOptions, run_graph
+from roverslam.slam.graph.landmark import _pass
+from roverslam.slam.motion import OdometryNoise
+
+from roverslam.synthetic import synthetic_dataset
+from tests.slam.scoring import truth_ids
+
+P0 = np.diag([0.1**2, 0.1**2, np.deg2rad(0.1) ** 2])
+JCBB = GraphOptions("isam2", "jcbb", landmark_walk_m=0.005)
+
+
+@pytest.fixture(scope="module")
+def short_traverse():
+    ds = synthetic_dataset(seed=3, n_epochs=25)
+    return ds, epochs_from_frames(ds), truth_ids(ds)
+
+
+def _run(short_traverse, o: GraphOptions, oracle: bool = False):
+    ds, epochs, ids = short_traverse
+    return run_graph(
+        epochs, ds.groundtruth.planar[0], P0, OdometryNoise(), o, ids=ids if oracle else None
+    )
+
+
+def test_the_default_does_not_fire_below_refresh_min_obs(short_traverse) -> None:
+    """The synthetic traverse's updates bring fewer landmark factors than the default
+    ``refresh_min_obs``: the run is the one without re-elimination, bit for bit."""
+    _, epochs, _ = short_traverse
+    assert max(len(e.observations) for e in epochs) < JCBB.refresh_min_obs
+    a = _run(short_traverse, JCBB)
+    b = _run(short_traverse, dataclasses.replace(JCBB, refresh_every=0))
+    assert a.notes["refreshed"] == [] and b.notes["refreshed"] == []
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.online, b.online)
+    assert np.array_equal(a.covariances, b.covariances)
+
+
+@pytest.mark.parametrize("oracle", [False, True])
+def test_re_elimination_fires_every_nth_dense_update_and_keeps_the_estimate(
+    short_traverse, oracle: bool
+) -> None:
+    """With ``refresh_min_obs`` 1 every update with a landmark factor counts: iSAM2 is
+    rebuilt after every 4th, the associations stay, and the online and smoothed poses stay
+    within a few times the 1 cm wildfire threshold (the rebuilt iSAM2's step is the whole
+    Gauss-Newton step, the incremental one's stops below the threshold)."""
+    o = dataclasses.replace(JCBB, association="oracle") if oracle else JCBB
+    a = _run(short_traverse, dataclasses.replace(o, refresh_every=4, refresh_min_obs=1), oracle)
+    b = _run(short_traverse, dataclasses.replace(o, refresh_every=0), oracle)
+    fired = a.notes["refreshed"]
+    assert len(fired) >= 4 and np.all(np.diff(fired) >= 4)
+    assert b.notes["refreshed"] == []
+    assert all(map(np.array_equal, a.associations, b.associations))
+    atol_m = 0.03
+    assert np.max(np.hypot(*(a.poses[:, :2] - b.poses[:, :2]).T)) < atol_m
+    assert np.max(np.hypot(*(a.online[:, :2] - b.online[:, :2]).T)) < atol_m
+    diag = [np.diagonal(e.covariances, axis1=1, axis2=2) for e in (a, b)]
+    np.testing.assert_allclose(*diag, rtol=0.02)  # the marginals at the linearisation points
+
+
+def _cached_doubles(isam) -> int:
+    """The doubles of the Bayes tree's cliques, a conditional and a dense cached factor of
+    its separator each (Cholesky), read from ``ISAM2.dot()``'s clique labels."""
+    total = 0
+    for m in re.finditer(r'label="([^"]*)"', isam.dot()):
+        front, _, sep = m.group(1).partition(":")
+        dim = [
+            sum(3 if k.strip().startswith("x") else 2 for k in part.split(",") if k.strip())
+            for part in (front, sep)
+        ]
+        total += (dim[1] + 1) ** 2 + dim[0] * (dim[0] + dim[1])
+    return total
+
+
+def test_the_rebuilt_bayes_tree_is_smaller_than_the_incremental_one(short_traverse) -> None:
+    """After the last epoch's rebuild the Bayes tree holds fewer doubles than the incremental
+    tree of the same factors (docs/design/graph_walk.md, "Re-elimination")."""
+    ds, epochs, _ = short_traverse
+    n = 24  # the rebuild after every update from epoch 1 on with refresh_every 1
+    args = (epochs[:n], ds.groundtruth.planar[0], P0, OdometryNoise(), "isam2", None)
+    on, _ = _pass(*args, dataclasses.replace(JCBB, refresh_every=1, refresh_min_obs=1))
+    off, _ = _pass(*args, dataclasses.replace(JCBB, refresh_every=0))
+    assert on.refreshed[-1] == n - 1
+    assert _cached_doubles(on.isam) < _cached_doubles(off.isam)
+
+
+@pytest.mark.parametrize("kw", [{"refresh_every": -1}, {"refresh_min_obs": 0}])
+def test_graph_options_refuse_a_bad_refresh(kw) -> None:
+    with pytest.raises(ValueError, match="refresh"):
+        GraphOptions(**kw)

@@ -45,8 +45,11 @@ many rocks are in reach the top clique gathers hundreds of cached factors, each 
 its separator. Cholesky of this system (a 5 m start prior against millimetre-level odometry)
 can be declared indeterminate where QR is not: such an update (``_Chain.update``), or the
 guard's re-seed, puts every factor into a fresh iSAM2 at the linearisation point (a batch
-step, reordered), by Cholesky and, should that fail too, by QR, which the run keeps
-(``notes["refactored"]``: the epochs and the factorization taken).
+step, reordered), by Cholesky in the update's constrained ordering; should that fail too, by
+Cholesky in COLAMD's own ordering (on dense_rocks the constrained one failed where this did
+not: the new pose eliminated last, after every rock in reach, takes its marginal information
+of the 5 m start prior as a difference of millimetre-level terms), and else by QR, which the
+run keeps (``notes["refactored"]``: the epochs and the factorization taken).
 
 Re-elimination (``GraphOptions.refresh_every``, ``refresh_min_obs``; docs/design/graph_walk.md,
 "Re-elimination"). Each incremental update re-eliminates only the top of the Bayes tree, in an
@@ -443,17 +446,24 @@ class _Chain:
         self.refresh_s += time.perf_counter() - t0
 
     def _fresh(self, factors, values, step, last=None) -> tuple[gtsam.ISAM2, str]:
-        """A fresh iSAM2 of ``step``'s optimizer loaded with ``factors`` at ``values`` (the
-        constrained ordering ``last``), with the run's factorization or, where Cholesky
-        declares the system indeterminate, QR; and the factorization it took."""
+        """A fresh iSAM2 of ``step``'s optimizer loaded with ``factors`` at ``values``, and the
+        factorization it took: the run's factorization in the constrained ordering ``last``,
+        where that is declared indeterminate the same in COLAMD's own ordering (module doc,
+        "Factorization"), and else QR in ``last``. Raises GTSAM's RuntimeError where QR
+        fails too."""
         o = self.o
-        for f in dict.fromkeys([o.factorization, "QR"]):
+        tries = [(o.factorization, last)]
+        if last is not None:
+            tries.append((o.factorization, None))
+        if o.factorization != "QR":
+            tries.append(("QR", last))
+        for n, (f, order) in enumerate(tries):
             fresh = _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, step, f)
             try:
-                fresh.update(factors, values, [], last)
+                fresh.update(factors, values, [], order)
                 break
             except RuntimeError:
-                if f == "QR":
+                if n == len(tries) - 1:
                     raise
         self.factors = factors.size()
         return fresh, f

@@ -99,3 +99,48 @@ def test_the_rebuilt_bayes_tree_is_smaller_than_the_incremental_one(short_traver
 def test_graph_options_refuse_a_bad_refresh(kw) -> None:
     with pytest.raises(ValueError, match="refresh"):
         GraphOptions(**kw)
+
+
+def test_a_fresh_isam2_tries_cholesky_in_colamds_ordering_before_qr(monkeypatch) -> None:
+    """Where Cholesky in the constrained ordering is declared indeterminate, the fresh iSAM2
+    (chain.py ``_fresh``, module doc "Factorization") is Cholesky in COLAMD's own ordering,
+    not QR; QR comes only where that fails too."""
+    import types
+
+    import gtsam
+    from gtsam.symbol_shorthand import X
+    from roverslam.slam.graph import chain
+
+    made = []
+
+    class Picky:  # an iSAM2 whose Cholesky refuses a constrained ordering (``fail_plain``)
+        def __init__(self, isam, f: str, fail_plain: bool) -> None:
+            self.isam, self.f, self.fail_plain = isam, f, fail_plain
+
+        def update(self, graph, values, remove, last=None):
+            made.append((self.f, last is not None))
+            if self.f == "CHOLESKY" and (last is not None or self.fail_plain):
+                raise RuntimeError("Indeterminate linear system")
+            return self.isam.update(graph, values, remove, last)
+
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    noise = gtsam.noiseModel.Isotropic.Sigma(3, 0.1)
+    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(), noise))
+    graph.add(gtsam.BetweenFactorPose2(X(0), X(1), gtsam.Pose2(1.0, 0.0, 0.0), noise))
+    values.insert(X(0), gtsam.Pose2())
+    values.insert(X(1), gtsam.Pose2(1.0, 0.0, 0.0))
+    last = gtsam.KeyGroupMap()
+    last.insert2(X(1), 1)
+    run = types.SimpleNamespace(o=GraphOptions(), factors=0)
+    for fail_plain, want in [(False, "CHOLESKY"), (True, "QR")]:
+        made.clear()
+        real = chain._isam2
+        monkeypatch.setattr(
+            chain, "_isam2", lambda *a, fp=fail_plain, real=real: Picky(real(*a), a[-1], fp)
+        )
+        fresh, f = chain._Chain._fresh(run, graph, values, "gauss-newton", last)  # type: ignore[arg-type]
+        monkeypatch.undo()
+        assert f == want
+        tried = [("CHOLESKY", True), ("CHOLESKY", False)] + ([("QR", True)] if fail_plain else [])
+        assert made == tried
+        assert fresh.isam.calculateEstimatePose2(X(1)).x() == pytest.approx(1.0)

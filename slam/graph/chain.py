@@ -47,9 +47,8 @@ can be declared indeterminate where QR is not: such an update (``_Chain.update``
 guard's re-seed, puts every factor into a fresh iSAM2 at the linearisation point (a batch
 step, reordered), by Cholesky in the update's constrained ordering; should that fail too, by
 Cholesky in COLAMD's own ordering (on dense_rocks the constrained one failed where this did
-not: the new pose eliminated last, after every rock in reach, takes its marginal information
-of the 5 m start prior as a difference of millimetre-level terms), and else by QR, which the
-run keeps (``notes["refactored"]``: the epochs and the factorization taken).
+not, near the new pose, which it eliminates last, after every rock in reach), and else by
+QR, which the run keeps (``notes["refactored"]``: the epochs and the factorization taken).
 
 Re-elimination (``GraphOptions.refresh_every``, ``refresh_min_obs``; docs/design/graph_walk.md,
 "Re-elimination"). Each incremental update re-eliminates only the top of the Bayes tree, in an

@@ -55,7 +55,7 @@ class GraphOptions:
     # update that brings at least ``refresh_min_obs`` landmark factors (a dense rock field),
     # iSAM2 is rebuilt from its factors at its linearisation point with a fresh ordering;
     # 0 turns it off
-    refresh_every: int = 20
+    refresh_every: int = 5
     refresh_min_obs: int = 50
 
     def __post_init__(self) -> None:

@@ -377,14 +377,15 @@ class _Chain:
     def _update(self, k: int, facs, graph, values, q_now: Array, q_pred: Array) -> None:
         """iSAM2's update with the epoch's factors, or their hold for a later one; the online
         pose (and its marginal)."""
-        isam, N = self.isam, len(self.epochs)
+        N = len(self.epochs)
+        has_isam = self.isam is not None  # no local reference: a rebuild frees the old tree
         online_isam2 = self.online_marginals and self.solver == "isam2"
         hold = self.update_every > 1 and k < N - 1 and not online_isam2
         hold = hold and (not facs or (self.oracle and (k + 1) % self.update_every != 0))
-        if isam is not None and hold:
+        if has_isam and hold:
             self.held, self.held_values = graph, values
             self.q_prev = self.online[k] = q_now
-        elif isam is not None:
+        elif has_isam:
             last = again = None
             if self.single:
                 last, _, again = self._gate_order(k, q_now)
@@ -421,6 +422,7 @@ class _Chain:
             if not lin.exists(key):  # a pose X(k) or a rock's Point2
                 pose = gtsam.Symbol(key).chr() == ord("x")
                 lin.insert(key, values.atPose2(key) if pose else values.atPoint2(key))
+        isam = self.isam = None  # the old Bayes tree freed before the fresh one is built
         self.isam, f = self._fresh(factors, lin, self._step, last)
         self.refactored.append((k, f))
 
@@ -437,6 +439,7 @@ class _Chain:
         t0 = time.perf_counter()
         factors = self.isam.getFactorsUnsafe()  # type: ignore[union-attr]
         lin = self.isam.getLinearizationPoint()  # type: ignore[union-attr]
+        self.isam = None  # the old Bayes tree freed before the fresh one is built
         self.isam, f = self._fresh(factors, lin, self._step, last)
         if f != self.o.factorization:
             self.refactored.append((k, f))

@@ -370,19 +370,47 @@ def test_every_thread_count_renders_the_bits_of_the_renderer_before_the_split(
         assert plain.points.tobytes() == ref["points"].tobytes()
 
 
-def test_a_part_starting_on_an_odd_return_writes_what_the_one_pass_kernel_wrote() -> None:
+def _one_pass_and_its_inputs():
+    """A VLP-16 scan of the rocky scene by the one-pass kernels (its fields), with what its
+    kernels took: the renderer (its rays left in it), the effects (the same draws, in
+    render's order) and the cast's hits. Dropout makes odd counts at part boundaries."""
     model = PRESETS["VLP-16"].with_(dropout_prob=0.2)
     renderer = LidarRenderer(_rocky_scene(), model, nthreads=1)
     one = _fields(renderer.render_full(se3(t=[0.0, 0.0, H_M]), 0.0, np.random.default_rng(5)))
-    # the same rays (left in the renderer) and effects (the same draws, in render's order)
     g = np.random.default_rng(5)
     renderer._beam_factors(g)
     fx = renderer._effects(g)
-    rays, scene = renderer._rays, renderer.scene
-    hit = scene.cast_local(rays, 1)
+    rays = renderer._rays
+    hit = renderer.scene.cast_local(rays, 1)
     hits = rk.Hits(
         hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
     )
+    return renderer, one, fx, hits
+
+
+def _returns_buffer(n: int) -> rk.Returns:
+    return rk.Returns(
+        np.empty((n, 3), np.float32),
+        *(np.empty(n, d) for d in (np.float32, np.float32, np.uint16, np.float32, np.uint32)),
+        np.empty((n, 3), np.float32),
+    )
+
+
+def _written(out: rk.Returns, n: int) -> dict:
+    """The first ``n`` returns of ``out`` under ``_fields``' names."""
+    return dict(
+        points=out.points[:n],
+        intensity=out.intensity[:n],
+        ring=out.ring[:n],
+        time_offset=out.time_offset[:n],
+        labels=out.label[:n],
+        range_true_m=out.r_true[:n],
+    )
+
+
+def test_a_part_starting_on_an_odd_return_writes_what_the_one_pass_kernel_wrote() -> None:
+    renderer, one, fx, hits = _one_pass_and_its_inputs()
+    rays, scene = renderer._rays, renderer.scene
     tables = renderer._tables(scene)
     kept, inten = np.empty(len(rays), np.int32), np.empty(len(rays), np.float32)
     n = rk.select_returns(hits, tables, fx, 0, len(rays), kept, inten)
@@ -391,22 +419,11 @@ def test_a_part_starting_on_an_odd_return_writes_what_the_one_pass_kernel_wrote(
     m0 = rk.select_returns(hits, tables, fx, 0, split, kept, inten)
     m1 = rk.select_returns(hits, tables, fx, split, len(rays), kept[split:], inten[split:])
     assert (m0, m0 + m1) == (101, n)
-    out = rk.Returns(
-        np.empty((n, 3), np.float32),
-        *(np.empty(n, d) for d in (np.float32, np.float32, np.uint16, np.float32, np.uint32)),
-        np.empty((n, 3), np.float32),
-    )
+    out = _returns_buffer(n)
     head = (hits, tables, fx, True, scene.origin - scene.origin, np.eye(3))
     rk.write_returns(*head, kept[split : split + m1], inten[split : split + m1], m0, out)
     rk.write_returns(*head, kept[:m0], inten[:m0], 0, out)
-    got = dict(
-        points=out.points,
-        intensity=out.intensity,
-        ring=out.ring,
-        time_offset=out.time_offset,
-        labels=out.label,
-        range_true_m=out.r_true,
-    )
+    got = _written(out, n)
     _assert_same_bits({k: one[k] for k in got}, got)
 
 
@@ -414,27 +431,11 @@ def test_a_part_starting_on_an_odd_return_writes_what_the_one_pass_kernel_wrote(
 def test_chunks_taken_by_any_threads_write_what_the_one_pass_kernels_wrote(chunk: int) -> None:
     import threading
 
-    model = PRESETS["VLP-16"].with_(dropout_prob=0.2)  # odd counts at the chunk boundaries
-    renderer = LidarRenderer(_rocky_scene(), model, nthreads=1)
-    one = _fields(renderer.render_full(se3(t=[0.0, 0.0, H_M]), 0.0, np.random.default_rng(5)))
-    g = np.random.default_rng(5)
-    renderer._beam_factors(g)
-    fx = renderer._effects(g)
+    renderer, one, fx, hits = _one_pass_and_its_inputs()
     rays, scene = renderer._rays, renderer.scene
-    hit = scene.cast_local(rays, 1)
-    hits = rk.Hits(
-        hit["t_hit"], hit["primitive_normals"], rays, hit["geometry_ids"], hit["primitive_ids"]
-    )
     K = -(-len(rays) // chunk)
     state, counts = np.zeros(4, np.int64), np.zeros(K, np.int64)
-    out = rk.Returns(
-        np.empty((len(rays), 3), np.float32),
-        *(
-            np.empty(len(rays), d)
-            for d in (np.float32, np.float32, np.uint16, np.float32, np.uint32)
-        ),
-        np.empty((len(rays), 3), np.float32),
-    )
+    out = _returns_buffer(len(rays))
     kept = np.empty(len(rays), np.int32), np.empty(len(rays), np.float32)
     args = (hits, renderer._tables(scene), fx, True, scene.origin - scene.origin, np.eye(3))
     args = (*args, *kept, chunk, state, counts, out)
@@ -445,14 +446,7 @@ def test_chunks_taken_by_any_threads_write_what_the_one_pass_kernels_wrote(chunk
     for h in helpers:
         h.join()
     assert n == len(one["points"]) and counts.sum() == n and list(state) == [K + 4, K, K + 4, K]
-    got = dict(
-        points=out.points[:n],
-        intensity=out.intensity[:n],
-        ring=out.ring[:n],
-        time_offset=out.time_offset[:n],
-        labels=out.label[:n],
-        range_true_m=out.r_true[:n],
-    )
+    got = _written(out, n)
     _assert_same_bits({k: one[k] for k in got}, got)
     # a helper that comes after: every chunk taken, it returns at once, writing nothing
     empty = rk.Returns(*(np.empty((0, *a.shape[1:]), a.dtype) for a in out))

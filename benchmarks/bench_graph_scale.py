@@ -20,7 +20,9 @@ Writes ``benchmarks/results/graph_scale.json`` (``--json`` elsewhere): ``figures
 (``SCENARIO.VARIANT.KEY`` -> number; ``guard_reseeds``: how often a graph's run-off guard
 fired), the rows and the targets with their verdicts; exits 1 on
 a failed variant or a missed target. ``--keep-rows`` keeps the previous file's rows of the
-scenarios this run does not cover (marked ``carried_over``), so one dataset can be rerun alone;
+scenarios and variants this run does not cover (marked ``carried_over``), so one dataset, or
+some variants of one, can be rerun alone (a dense rerun of graphs alone keeps the filters' rows,
+and the time target is taken against them; ``--limit-s`` then bounds each graph);
 ``--repeat N`` runs each variant N times and keeps the row of the least CPU time:
 
     .venv/bin/python -m benchmarks.bench_graph_scale --data runs/paper --keep-rows "why"
@@ -187,7 +189,8 @@ def main() -> int:
         nargs="?",
         const="previous run",
         metavar="NOTE",
-        help="keep the rows of --json's scenarios this run does not cover, carried_over NOTE",
+        help="keep the rows of --json's scenarios and variants this run does not cover, "
+        "carried_over NOTE",
     )
     a = ap.parse_args()
     import roverslam.datasets as rd
@@ -218,7 +221,9 @@ def main() -> int:
                     flush=True,
                 )
     old = json.loads(a.json.read_text()) if a.keep_rows and a.json.exists() else {}
-    rows += carried_over(old.get("rows", []), {r["scenario"] for r in rows}, a.keep_rows)
+    rows += carried_over(
+        old.get("rows", []), {(r["scenario"], r["variant"]) for r in rows}, a.keep_rows
+    )
     verdicts = targets(rows, a)
     for t in verdicts:
         print(f"{'met' if t['met'] else 'MISSED':6s} {t['target']}: {t['value']:.3f}")
@@ -238,12 +243,13 @@ def main() -> int:
     return 1 if bad or not all(t["met"] for t in verdicts) else 0
 
 
-def carried_over(rows: list[dict], covered: set[str], note: str) -> list[dict]:
-    """The ``rows`` of a previous results file whose scenario is not in ``covered``, each
-    marked ``carried_over`` with ``note`` (its own mark kept where it has one)."""
+def carried_over(rows: list[dict], covered: set[tuple[str, str]], note: str) -> list[dict]:
+    """The ``rows`` of a previous results file whose (scenario, variant) is not in
+    ``covered``, each marked ``carried_over`` with ``note`` (its own mark kept where it has
+    one)."""
     out = []
     for r in rows:
-        if r.get("scenario") not in covered:
+        if (r.get("scenario"), r.get("variant")) not in covered:
             out.append({**r, "carried_over": r.get("carried_over") or note})
     return out
 

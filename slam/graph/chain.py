@@ -63,7 +63,13 @@ rocks stay at the root): the periodic variable reordering of the original iSAM (
 Ranganathan & Dellaert 2008, Sec. V-B), without its relinearisation. The rebuilt iSAM2 takes
 the whole Gauss-Newton step where the incremental one stopped below ``wildfire``; the
 epochs are ``notes["refreshed"]``. Below ``refresh_min_obs`` factors an update counts for
-nothing: a sparser traverse never rebuilds and is the run without it, bit for bit.
+nothing: a sparser traverse never rebuilds and is the run without it, bit for bit. A fresh
+iSAM2 (a rebuild, or "Factorization"'s) hands the C heap's free pages back to the system
+before and after its build (``common.release_freed_memory``): glibc keeps a freed tree's tens
+of thousands of blocks resident, and the fresh tree, of other sizes, took new pages beside
+them. A run with a dense update (``dense``) takes its final landmark marginals from a tree
+rebuilt in COLAMD's ordering, a marginal per key (landmark.py ``_isam2_solve``), not from a
+root of every landmark.
 
 Run-off guard (``GraphOptions.runoff_guard_m``, ``runoff_guard_rad``, ``runoff_optimizer``;
 docs/design/graph_walk.md, "long_1km"). Where the rock field is sparse (one rock in view, long
@@ -123,6 +129,7 @@ from .common import (
     _pose,
     _q,
     body_to_world,
+    release_freed_memory,
     world_to_body,
 )
 from .frontend import _Frontend
@@ -238,6 +245,7 @@ class _Chain:
         self.refactored: list[tuple[int, str]] = []  # (epoch, factorization): ``update``
         self.refresh_every, self.refresh_min_obs = o.refresh_every, o.refresh_min_obs
         self.dense_updates = 0  # updates of at least refresh_min_obs factors since a refresh
+        self.dense = False  # an update has brought refresh_min_obs landmark factors (``_update``)
         self.refreshed: list[int] = []  # the epochs after whose update iSAM2 was rebuilt
         self.refresh_s = 0.0  # [s] in those rebuilds
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
@@ -387,6 +395,8 @@ class _Chain:
             self.q_prev = self.online[k] = q_now
         elif has_isam:
             last = again = None
+            if self.refresh_every > 0 and len(facs) >= self.refresh_min_obs:
+                self.dense = True  # a dense rock field (module doc, "Re-elimination")
             if self.single:
                 last, _, again = self._gate_order(k, q_now)
             self.update(k, graph, values, last, again)
@@ -451,8 +461,10 @@ class _Chain:
         """A fresh iSAM2 of ``step``'s optimizer loaded with ``factors`` at ``values``, and the
         factorization it took: the run's factorization in the constrained ordering ``last``,
         where that is declared indeterminate the same in COLAMD's own ordering (module doc,
-        "Factorization"), and else QR in ``last``. Raises GTSAM's RuntimeError where QR
-        fails too."""
+        "Factorization"), and else QR in ``last``; the C heap's free pages returned to the
+        system before each (``release_freed_memory``: the callers free the old tree first)
+        and after the one taken (its elimination's temporaries).
+        Raises GTSAM's RuntimeError where QR fails too."""
         o = self.o
         tries = [(o.factorization, last)]
         if last is not None:
@@ -460,6 +472,7 @@ class _Chain:
         if o.factorization != "QR":
             tries.append(("QR", last))
         for n, (f, order) in enumerate(tries):
+            release_freed_memory()  # the old tree's, or a failed try's (common.py)
             fresh = _isam2(o.relinearize_skip, o.partial_relinearization, o.wildfire, step, f)
             try:
                 fresh.update(factors, values, [], order)
@@ -467,6 +480,8 @@ class _Chain:
             except RuntimeError:
                 if n == len(tries) - 1:
                     raise
+                del fresh  # the failed try's tree freed before the next is built
+        release_freed_memory()  # the elimination's temporaries
         self.factors = factors.size()
         return fresh, f
 

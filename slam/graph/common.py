@@ -10,6 +10,7 @@ Keys: X(k) a pose, L(id) a landmark or beacon, W(n) a walking landmark's n-th la
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Sequence
 from typing import Literal
 
@@ -89,6 +90,28 @@ def _isam2(
     step.setWildfireThreshold(wildfire)
     params.setOptimizationParams(step)
     return gtsam.ISAM2(params)
+
+
+def _heap_trim():
+    """glibc's ``malloc_trim`` (None elsewhere): ``release_freed_memory``."""
+    try:
+        return ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):
+        return None
+
+
+_MALLOC_TRIM = _heap_trim()
+
+
+def release_freed_memory() -> None:
+    """Return the C heap's free pages to the operating system (glibc's ``malloc_trim(0)``;
+    nothing where there is none). A freed Bayes tree is tens of thousands of blocks of the
+    C heap, which glibc keeps resident for reuse: the fresh tree built next (chain.py,
+    ``_Chain._fresh``) is of other sizes and takes new pages beside them, so the process
+    held both trees' pages. Called only between freeing a tree and building its successor;
+    it changes no result."""
+    if _MALLOC_TRIM is not None:
+        _MALLOC_TRIM(0)
 
 
 def marginal_blocks(isam: gtsam.ISAM2, keys: Sequence[int], dims: Sequence[int]) -> list[Array]:

@@ -46,27 +46,40 @@ def _isam2_solve(run: _Chain, lm_init: str, t0: float):
     """iSAM2's estimate; returns it, the run time [s] since ``t0`` (less the online
     marginals'), the landmarks (xy, cov) and the time [s] in their marginals (with
     ``gate_reorder``, after an update without new factors that eliminates the landmarks last:
-    the estimate is taken before it)."""
+    the estimate is taken before it). On a dense rock field (``_Chain.dense``: an update
+    brought ``refresh_min_obs`` landmark factors, chain.py "Re-elimination") that update would
+    hang every walk chain's subtree off a root of all the landmarks, each with a cached factor
+    as wide as its part of it (GBs by the end of dense_rocks): iSAM2 is rebuilt at its
+    linearisation point in COLAMD's ordering instead (``_Chain._fresh``, the old tree freed
+    first), and each landmark's marginal is taken from that tree."""
     isam = run.isam
     result = run.estimate = isam.calculateEstimate()  # type: ignore[union-attr]
     runtime = time.perf_counter() - t0 - run.marg_s
     tm = time.perf_counter()
-    if run.gate_reorder and run.fe.keys and isam is not None:
+    keys = run.fe.keys
+    joint = run.gate_reorder and not run.dense
+    if run.gate_reorder and keys and isam is not None and joint:
         # the landmarks' current variables re-eliminated last (chain.py, "Cost"): each marginal
         # then comes from the top of the Bayes tree, not from a walk chain's far end
         last, again = gtsam.KeyGroupMap(), gtsam.KeyList()
-        for key in run.fe.keys:
+        for key in keys:
             last.insert2(key, 1)
             again.push_back(key)
         last.insert2(X(len(run.epochs) - 1), 1)  # and the last pose (``_estimate``)
         run.update(len(run.epochs) - 1, gtsam.NonlinearFactorGraph(), gtsam.Values(), last, again)
         isam = run.isam
-    lxy = np.array([result.atPoint2(key) for key in run.fe.keys]).reshape(-1, 2)
-    if run.gate_reorder:  # one joint of the root's landmarks, not a marginal of it per key
-        keys = run.fe.keys
+    elif run.gate_reorder and keys and isam is not None:
+        factors, lin = isam.getFactorsUnsafe(), isam.getLinearizationPoint()
+        isam = run.isam = None  # no reference left: the old tree freed before the fresh one
+        run.isam, f = run._fresh(factors, lin, run._step)
+        if f != run.o.factorization:
+            run.refactored.append((len(run.epochs) - 1, f))
+        isam = run.isam
+    lxy = np.array([result.atPoint2(key) for key in keys]).reshape(-1, 2)
+    if joint:  # one joint of the root's landmarks, not a marginal of it per key
         lcov = np.array(marginal_blocks(isam, keys, [2] * len(keys))).reshape(-1, 2, 2)  # type: ignore[arg-type]
     else:
-        lcov = np.array([isam.marginalCovariance(k) for k in run.fe.keys]).reshape(-1, 2, 2)  # type: ignore[union-attr]
+        lcov = np.array([isam.marginalCovariance(k) for k in keys]).reshape(-1, 2, 2)  # type: ignore[union-attr]
     return result, runtime, lxy, lcov, time.perf_counter() - tm
 
 

@@ -144,3 +144,44 @@ def test_a_fresh_isam2_tries_cholesky_in_colamds_ordering_before_qr(monkeypatch)
         tried = [("CHOLESKY", True), ("CHOLESKY", False)] + ([("QR", True)] if fail_plain else [])
         assert made == tried
         assert fresh.isam.calculateEstimatePose2(X(1)).x() == pytest.approx(1.0)
+
+
+def test_dense_final_landmark_marginals_come_from_a_colamd_tree(short_traverse) -> None:
+    """On a dense rock field (``_Chain.dense``) iSAM2's final landmark marginals come from a
+    tree rebuilt in COLAMD's ordering, one per key (landmark.py ``_isam2_solve``), where the
+    root joint of every landmark hangs each walk chain's subtree off that root: the same
+    marginals (the same linear system) from a smaller tree, and the same estimate."""
+    from roverslam.slam.graph.landmark import _estimate
+
+    ds, epochs, _ = short_traverse
+    args = (epochs, ds.groundtruth.planar[0], P0, OdometryNoise(), "isam2", None)
+    o = dataclasses.replace(JCBB, refresh_every=4, refresh_min_obs=1)
+    runs = [_pass(*args, o)[0] for _ in range(2)]
+    assert all(r.dense for r in runs)
+    runs[0].dense = False  # the root joint's path, as on a sparse traverse
+    root, fresh = (_estimate(r, "isam2", "isam2", o, 0.0) for r in runs)
+    assert len(root.landmark_xy) > 10
+    assert np.array_equal(root.poses, fresh.poses)
+    assert np.array_equal(root.landmark_xy, fresh.landmark_xy)
+    np.testing.assert_allclose(fresh.landmark_cov, root.landmark_cov, rtol=1e-6, atol=1e-12)
+    assert _cached_doubles(runs[1].isam) < _cached_doubles(runs[0].isam)
+
+
+def test_a_fresh_isam2_returns_the_freed_heap_around_its_build(monkeypatch) -> None:
+    """``_fresh`` hands the C heap's free pages back before each try and after the one taken
+    (common.py ``release_freed_memory``, a no-op without glibc); the call itself is harmless."""
+    import types
+
+    import gtsam
+    from gtsam.symbol_shorthand import X
+    from roverslam.slam.graph import chain, common
+
+    common.release_freed_memory()
+    calls = []
+    monkeypatch.setattr(chain, "release_freed_memory", lambda: calls.append(1))
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(), gtsam.noiseModel.Isotropic.Sigma(3, 1)))
+    values.insert(X(0), gtsam.Pose2())
+    run = types.SimpleNamespace(o=GraphOptions(), factors=0)
+    fresh, f = chain._Chain._fresh(run, graph, values, "gauss-newton")  # type: ignore[arg-type]
+    assert calls == [1, 1] and f == "CHOLESKY" and fresh.size() == 1

@@ -65,11 +65,11 @@ the whole Gauss-Newton step where the incremental one stopped below ``wildfire``
 epochs are ``notes["refreshed"]``. Below ``refresh_min_obs`` factors an update counts for
 nothing: a sparser traverse never rebuilds and is the run without it, bit for bit. A fresh
 iSAM2 (a rebuild, or "Factorization"'s) hands the C heap's free pages back to the system
-before and after its build (``common.release_freed_memory``): glibc keeps a freed tree's tens
-of thousands of blocks resident, and the fresh tree, of other sizes, took new pages beside
-them. A run with a dense update (``dense``) takes its final landmark marginals from a tree
-rebuilt in COLAMD's ordering, a marginal per key (landmark.py ``_isam2_solve``), not from a
-root of every landmark.
+before its build and at the end of its epoch (``common.release_freed_memory``): glibc keeps
+a freed tree's tens of thousands of blocks resident, and the fresh tree, of other sizes,
+took new pages beside them. A run with a dense update (``dense``) takes its final landmark
+marginals (and LM's) from a tree in COLAMD's ordering, a marginal per key (landmark.py),
+not from a root of every landmark.
 
 Run-off guard (``GraphOptions.runoff_guard_m``, ``runoff_guard_rad``, ``runoff_optimizer``;
 docs/design/graph_walk.md, "long_1km"). Where the rock field is sparse (one rock in view, long
@@ -246,6 +246,7 @@ class _Chain:
         self.refresh_every, self.refresh_min_obs = o.refresh_every, o.refresh_min_obs
         self.dense_updates = 0  # updates of at least refresh_min_obs factors since a refresh
         self.dense = False  # an update has brought refresh_min_obs landmark factors (``_update``)
+        self.built = False  # a fresh iSAM2 was built this epoch (``_fresh``)
         self.refreshed: list[int] = []  # the epochs after whose update iSAM2 was rebuilt
         self.refresh_s = 0.0  # [s] in those rebuilds
         self.lm = solver == "lm" or mirror_lm  # the LM graph and its dead-reckoning start
@@ -272,6 +273,9 @@ class _Chain:
         graph, values, q_now, facs = self._associate(k, ep, ids_k, graph, values, q_pred)
         self._observe(k, ep, facs, before, graph, values, q_now)
         self._update(k, facs, graph, values, q_now, q_pred)
+        if self.built:  # a fresh tree this epoch: the heap's free pages back (``_fresh``)
+            self.built = False
+            release_freed_memory()
 
     def _extend(self, k: int, ep: Epoch):
         """The new pose and its odometry factors (mirrored into the LM graph), with the
@@ -463,7 +467,7 @@ class _Chain:
         where that is declared indeterminate the same in COLAMD's own ordering (module doc,
         "Factorization"), and else QR in ``last``; the C heap's free pages returned to the
         system before each (``release_freed_memory``: the callers free the old tree first)
-        and after the one taken (its elimination's temporaries).
+        and at the end of the epoch (``epoch``: the pages the epoch's marginals freed too).
         Raises GTSAM's RuntimeError where QR fails too."""
         o = self.o
         tries = [(o.factorization, last)]
@@ -481,7 +485,7 @@ class _Chain:
                 if n == len(tries) - 1:
                     raise
                 del fresh  # the failed try's tree freed before the next is built
-        release_freed_memory()  # the elimination's temporaries
+        self.built = True  # and once more at the end of the epoch (``epoch``)
         self.factors = factors.size()
         return fresh, f
 

@@ -33,7 +33,15 @@ from ..estimate import Array, Epoch, Estimate, Ids, check_ids, epoch_error
 from ..motion import OdometryNoise
 from ..tentative import TentativeMap
 from .chain import _Chain, _GraphBuilder
-from .common import Solver, _isam2, _lm_params, _q, body_to_world, marginal_blocks
+from .common import (
+    Solver,
+    _isam2,
+    _lm_params,
+    _q,
+    body_to_world,
+    marginal_blocks,
+    release_freed_memory,
+)
 from .frontend import _Frontend
 from .options import GraphOptions
 
@@ -91,6 +99,9 @@ def _lm_solve(run: _Chain, lm_init: str, t0: float):
     init = run.dr_values
     if lm_init == "isam2":  # iSAM2's estimate before _isam2_solve's update, if it ran
         init = run.estimate if run.estimate is not None else run.isam.calculateEstimate()  # type: ignore[union-attr]
+    if run.isam is not None:  # the pass's Bayes tree is not needed past here: freed
+        run.isam = None
+        release_freed_memory()
     result = gtsam.LevenbergMarquardtOptimizer(run.full_graph, init, params).optimize()
     runtime = time.perf_counter() - t0
     tm = time.perf_counter()
@@ -100,11 +111,14 @@ def _lm_solve(run: _Chain, lm_init: str, t0: float):
     # (``marginal_blocks``), not a marginal per key from deep in the tree. Past
     # JOINT_MARGINAL_MAX_DIM that joint's dense square-root information and its inverse grow
     # with the square of the traverse (n dimensions, 8 n^2 bytes a matrix: 1.8 GB for the
-    # 5,000 poses of a few kilometres): each key's marginal from the tree as GTSAM orders it
+    # 5,000 poses of a few kilometres): each key's marginal from the tree as GTSAM orders it.
+    # So too on a dense rock field (``_Chain.dense``): with every pose and landmark last, each
+    # walk chain's cliques gather every pose that saw the rock into their separators (about a
+    # hundred rocks in view, dozens of walk variables each: GBs of cached factors)
     N, lkeys = len(run.epochs), run.fe.keys
     pkeys = [X(k) for k in range(N)] if run.online_marginals else []
     keys, dims = [*pkeys, *lkeys], [3] * len(pkeys) + [2] * len(lkeys)
-    joint = sum(dims) <= JOINT_MARGINAL_MAX_DIM
+    joint = sum(dims) <= JOINT_MARGINAL_MAX_DIM and not run.dense
     last = gtsam.KeyGroupMap()
     for key in keys if joint else []:
         last.insert2(key, 1)

@@ -167,9 +167,38 @@ def test_dense_final_landmark_marginals_come_from_a_colamd_tree(short_traverse) 
     assert _cached_doubles(runs[1].isam) < _cached_doubles(runs[0].isam)
 
 
+def test_dense_lm_marginals_are_taken_per_key_and_free_the_pass_tree(
+    short_traverse, monkeypatch
+) -> None:
+    """On a dense rock field LM's marginals come one per key from a tree of COLAMD's
+    ordering (landmark.py ``_lm_solve``), not from one joint of every pose and landmark: the
+    same marginals, the same estimate; the pass's iSAM2 is freed before LM."""
+    from roverslam.slam.graph import landmark
+    from roverslam.slam.graph.landmark import _estimate
+
+    joints = []
+    real = landmark.marginal_blocks
+    monkeypatch.setattr(
+        landmark, "marginal_blocks", lambda *a: joints.append(len(a[1])) or real(*a)
+    )
+
+    ds, epochs, _ = short_traverse
+    args = (epochs, ds.groundtruth.planar[0], P0, OdometryNoise(), "lm", None)
+    o = dataclasses.replace(JCBB, solver="lm", refresh_every=4, refresh_min_obs=1)
+    runs = [_pass(*args, o)[0] for _ in range(2)]
+    assert all(r.dense and r.isam is not None for r in runs)
+    runs[0].dense = False  # one joint, as on a sparse traverse
+    joint, per_key = (_estimate(r, "lm", "lm", o, 0.0) for r in runs)
+    assert len(joints) == 1 and runs[1].isam is None  # the joint for the first run only
+    assert np.array_equal(joint.poses, per_key.poses)
+    np.testing.assert_allclose(per_key.landmark_cov, joint.landmark_cov, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(per_key.covariances, joint.covariances, rtol=1e-6, atol=1e-12)
+
+
 def test_a_fresh_isam2_returns_the_freed_heap_around_its_build(monkeypatch) -> None:
-    """``_fresh`` hands the C heap's free pages back before each try and after the one taken
-    (common.py ``release_freed_memory``, a no-op without glibc); the call itself is harmless."""
+    """``_fresh`` hands the C heap's free pages back before each try (common.py
+    ``release_freed_memory``, a no-op without glibc) and marks the epoch for another at its
+    end (``built``); the call itself is harmless."""
     import types
 
     import gtsam
@@ -184,4 +213,4 @@ def test_a_fresh_isam2_returns_the_freed_heap_around_its_build(monkeypatch) -> N
     values.insert(X(0), gtsam.Pose2())
     run = types.SimpleNamespace(o=GraphOptions(), factors=0)
     fresh, f = chain._Chain._fresh(run, graph, values, "gauss-newton")  # type: ignore[arg-type]
-    assert calls == [1, 1] and f == "CHOLESKY" and fresh.size() == 1
+    assert calls == [1] and run.built and f == "CHOLESKY" and fresh.size() == 1

@@ -394,13 +394,14 @@ class _Chain:
         online_isam2 = self.online_marginals and self.solver == "isam2"
         hold = self.update_every > 1 and k < N - 1 and not online_isam2
         hold = hold and (not facs or (self.oracle and (k + 1) % self.update_every != 0))
+        if self.refresh_every > 0 and len(facs) >= self.refresh_min_obs:
+            self.dense = True  # a dense rock field (module doc, "Re-elimination"), with or
+            # without iSAM2 (LM from dead reckoning with the oracle: landmark._lm_solve)
         if has_isam and hold:
             self.held, self.held_values = graph, values
             self.q_prev = self.online[k] = q_now
         elif has_isam:
             last = again = None
-            if self.refresh_every > 0 and len(facs) >= self.refresh_min_obs:
-                self.dense = True  # a dense rock field (module doc, "Re-elimination")
             if self.single:
                 last, _, again = self._gate_order(k, q_now)
             self.update(k, graph, values, last, again)

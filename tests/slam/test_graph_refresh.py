@@ -195,6 +195,15 @@ def test_dense_lm_marginals_are_taken_per_key_and_free_the_pass_tree(
     np.testing.assert_allclose(per_key.covariances, joint.covariances, rtol=1e-6, atol=1e-12)
 
 
+def test_lm_from_dead_reckoning_marks_a_dense_run_too(short_traverse) -> None:
+    """LM with the oracle from dead reckoning has no iSAM2 in its pass; a dense update still
+    marks the run dense, so its marginals take the per-key path."""
+    ds, epochs, ids = short_traverse
+    o = dataclasses.replace(JCBB, solver="lm", association="oracle", refresh_min_obs=1)
+    run, _ = _pass(epochs, ds.groundtruth.planar[0], P0, OdometryNoise(), "lm", ids, o)
+    assert run.isam is None and run.dense
+
+
 def test_a_fresh_isam2_returns_the_freed_heap_around_its_build(monkeypatch) -> None:
     """``_fresh`` hands the C heap's free pages back before each try (common.py
     ``release_freed_memory``, a no-op without glibc) and marks the epoch for another at its

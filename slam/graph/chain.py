@@ -139,6 +139,15 @@ ODOMETRY_FLOOR = np.diag([1e-3, 1e-3, 1e-5]) ** 2  # added to each between facto
 REACH_SLACK_M = 5.0  # [m] beyond the gate's candidate radius: the pose moves in the update
 
 
+def factors_and_point(isam: gtsam.ISAM2) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
+    """Copies of iSAM2's factors and linearisation point (the factors shared, not copied).
+    GTSAM's Python binding returns ``getFactorsUnsafe()`` and ``getLinearizationPoint()`` as
+    references that keep the iSAM2, and its Bayes tree, alive while they live: a rebuild that
+    held them built the fresh tree beside the old one."""
+    graph = gtsam.NonlinearFactorGraph(isam.getFactorsUnsafe())
+    return graph, gtsam.Values(isam.getLinearizationPoint())
+
+
 class _GraphBuilder:
     """Turns epochs into factors; shared by both solvers."""
 
@@ -429,8 +438,7 @@ class _Chain:
         except RuntimeError:
             if isam.params().getFactorization() != "CHOLESKY":  # type: ignore[union-attr]
                 raise
-        factors = isam.getFactorsUnsafe()  # type: ignore[union-attr]
-        lin = isam.getLinearizationPoint()  # type: ignore[union-attr]
+        factors, lin = factors_and_point(isam)
         if factors.size() == self.factors:  # the failed update had not added them yet
             factors.push_back(graph)
         for key in values.keys():
@@ -452,8 +460,7 @@ class _Chain:
         if self.dense_updates < self.refresh_every:
             return
         t0 = time.perf_counter()
-        factors = self.isam.getFactorsUnsafe()  # type: ignore[union-attr]
-        lin = self.isam.getLinearizationPoint()  # type: ignore[union-attr]
+        factors, lin = factors_and_point(self.isam)
         self.isam = None  # the old Bayes tree freed before the fresh one is built
         self.isam, f = self._fresh(factors, lin, self._step, last)
         if f != self.o.factorization:

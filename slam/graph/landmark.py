@@ -32,7 +32,7 @@ from ..association import association_notes
 from ..estimate import Array, Epoch, Estimate, Ids, check_ids, epoch_error
 from ..motion import OdometryNoise
 from ..tentative import TentativeMap
-from .chain import _Chain, _GraphBuilder
+from .chain import _Chain, _GraphBuilder, factors_and_point
 from .common import (
     Solver,
     _isam2,
@@ -77,7 +77,7 @@ def _isam2_solve(run: _Chain, lm_init: str, t0: float):
         run.update(len(run.epochs) - 1, gtsam.NonlinearFactorGraph(), gtsam.Values(), last, again)
         isam = run.isam
     elif run.gate_reorder and keys and isam is not None:
-        factors, lin = isam.getFactorsUnsafe(), isam.getLinearizationPoint()
+        factors, lin = factors_and_point(isam)
         isam = run.isam = None  # no reference left: the old tree freed before the fresh one
         run.isam, f = run._fresh(factors, lin, run._step)
         if f != run.o.factorization:

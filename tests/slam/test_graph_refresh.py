@@ -223,3 +223,26 @@ def test_a_fresh_isam2_returns_the_freed_heap_around_its_build(monkeypatch) -> N
     run = types.SimpleNamespace(o=GraphOptions(), factors=0)
     fresh, f = chain._Chain._fresh(run, graph, values, "gauss-newton")  # type: ignore[arg-type]
     assert calls == [1] and run.built and f == "CHOLESKY" and fresh.size() == 1
+
+
+def test_the_copied_factors_do_not_keep_the_old_isam2_alive() -> None:
+    """``factors_and_point`` copies iSAM2's factors and linearisation point: the binding's own
+    references keep the iSAM2 (its Bayes tree) alive, so a rebuild holding them built the
+    fresh tree beside the old one."""
+    import sys
+
+    import gtsam
+    from gtsam.symbol_shorthand import X
+    from roverslam.slam.graph.chain import factors_and_point
+
+    isam = gtsam.ISAM2()
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(), gtsam.noiseModel.Isotropic.Sigma(3, 1)))
+    values.insert(X(0), gtsam.Pose2(1.0, 2.0, 0.3))
+    isam.update(graph, values)
+    refs = sys.getrefcount(isam)
+    factors, lin = factors_and_point(isam)
+    assert sys.getrefcount(isam) == refs
+    assert factors.size() == 1 and lin.atPose2(X(0)).x() == 1.0
+    held = isam.getFactorsUnsafe()  # the binding's reference, for contrast
+    assert sys.getrefcount(isam) == refs + 1 and held.size() == 1

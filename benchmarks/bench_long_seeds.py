@@ -1,0 +1,141 @@
+"""A long traverse over several seeds: the filters and graphs on each seed's dataset, on the
+extracted observations and on the paper's ideal sensor, ranked by their median over seeds.
+
+One seed of a kilometres-long traverse says little about which estimator is the better: the
+SE(2)-aligned ATE of a 3 km run is set by the low-frequency shape of its drift, which each
+seed draws anew, and the best of several filters on one seed is the least of several draws.
+This benchmark runs each variant alone (``bench_graph_scale.run_variant``: its own
+``roverslam bench`` process, its time and peak RSS) on the datasets of one scenario at
+different seeds, and compares each graph with the filter of the best median (the same
+observations and association), by the median over the seeds. Beside the extracted
+observations it runs the paper's ideal sensor (``--observations ideal``: every rock in
+range, white range and bearing noise), which tells whether a miss comes from the estimators
+or from what the extractor hands them (the pose NEES of each: a consistent estimator's is
+near 3).
+
+Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
+--no-point-files``), or by default ``scenarios/long_3km.yaml`` at seeds 0 to 2, generated
+into ``--cache`` (``runs/long_seeds``) where not there yet. Targets (exit 1 on a miss), for
+each observation setting: each graph's median ATE SE(2) no worse than the best filter's
+median. Writes ``benchmarks/results/long_seeds.json``: ``figures`` (``OBS.VARIANT.KEY``
+medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows and the targets.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_long_seeds
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from benchmarks.bench_graph_scale import ROVERSLAM, run_variant
+from benchmarks.common import ROOT, results_path, write_json
+
+FILTERS = ["ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
+GRAPHS = ["isam2-jcbb", "lm-jcbb"]
+IDEAL = ["ekf-all-fej-jcbb", "isam2-jcbb"]  # the paper's sensor: the best filter and iSAM2
+KEYS = ("ate_se2_rmse_m", "nees_mean", "cpu_s", "wall_s", "peak_rss_mib")
+SCENARIO = ROOT / "scenarios" / "long_3km.yaml"
+
+
+def datasets(a: argparse.Namespace) -> list[Path]:
+    """``--data``, or the default scenario's seeds generated into ``--cache`` where missing
+    (a folder there is reused only when ``roverslam generate`` finished it: its manifest)."""
+    if a.data:
+        return list(a.data)
+    out = []
+    for s in range(a.seeds):
+        d = a.cache / f"{SCENARIO.stem}_s{s}"
+        if not (d / "manifest.json").exists():
+            cmd = [ROVERSLAM, "generate", str(SCENARIO), "--seed", str(s), "--no-point-files"]
+            print("  $ " + " ".join([*cmd, "--out", str(d)]), flush=True)
+            subprocess.run([*cmd, "--out", str(d)], check=True, stdout=subprocess.DEVNULL)
+        out.append(d)
+    return out
+
+
+def _seed(data: Path) -> int:
+    import roverslam.datasets as rd
+
+    return int(rd.open(data, scans=False).manifest.get("seed", 0))
+
+
+def summary(rows: list[dict]) -> tuple[dict[str, float], list[dict]]:
+    """The figures (medians over seeds, and each seed's) and the targets of ``rows``."""
+    figures: dict[str, float] = {}
+    targets = []
+    for obs in dict.fromkeys(r["observations"] for r in rows):
+        mine = [r for r in rows if r["observations"] == obs and not r["failed"]]
+        med: dict[str, float] = {}
+        for v in dict.fromkeys(r["variant"] for r in mine):
+            rs = [r for r in mine if r["variant"] == v]
+            for k in KEYS:
+                vals = [float(r[k]) for r in rs if isinstance(r.get(k), int | float)]
+                if vals:
+                    figures[f"{obs}.{v}.{k}"] = statistics.median(vals)
+                for r in rs:
+                    if isinstance(r.get(k), int | float):
+                        figures[f"{obs}.{v}.s{r['seed']}.{k}"] = float(r[k])
+            figures[f"{obs}.{v}.seeds"] = float(len(rs))
+            med[v] = figures.get(f"{obs}.{v}.ate_se2_rmse_m", float("nan"))
+        filt = {v: m for v, m in med.items() if not v.startswith(("isam2", "lm"))}
+        if not filt:
+            continue
+        best = min(filt, key=filt.get)
+        for v in (v for v in med if v not in filt):
+            t = f"{obs}: {v} median ATE SE(2) <= {best}'s {filt[best]:.3f} m"
+            targets.append({"target": t, "value": med[v], "met": med[v] <= filt[best]})
+        n_all = {r["variant"] for r in rows if r["observations"] == obs}
+        for v in sorted(n_all - set(med)):
+            targets.append({"target": f"{obs}: {v} runs to the end", "value": 0.0, "met": False})
+    return figures, targets
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.bench_long_seeds", description=__doc__.splitlines()[0]
+    )
+    ap.add_argument("--data", type=Path, nargs="+", help="datasets of one scenario")
+    ap.add_argument("--seeds", type=int, default=3, help="without --data: seeds 0..N-1")
+    ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "long_seeds")
+    ap.add_argument("--filters", default=",".join(FILTERS))
+    ap.add_argument("--graphs", default=",".join(GRAPHS))
+    ap.add_argument("--ideal", default=",".join(IDEAL), help="variants on the ideal sensor")
+    ap.add_argument("--max-rss-gb", type=float, default=4.0)
+    ap.add_argument("--limit-s", type=float, default=3600.0, help="any variant's time limit")
+    ap.add_argument("--json", type=Path, default=results_path("long_seeds"))
+    a = ap.parse_args()
+    max_kb = int(a.max_rss_gb * 2**20)
+    ideal = ["--observations", "ideal"]
+    runs = [("extracted", [], f"{a.filters},{a.graphs}"), ("ideal", ideal, a.ideal)]
+    rows = []
+    for data in datasets(a):
+        seed = _seed(data)
+        for obs, extra, names in runs:
+            for v in [n for n in names.split(",") if n]:
+                r = run_variant(data, v, extra, a.limit_s, max_kb)
+                r |= {"dataset": str(data), "seed": seed, "observations": obs}
+                rows.append(r)
+                status = "ok" if not r["failed"] else f"FAILED: {r['failed']}"
+                print(
+                    f"seed {seed} {obs:9s} {v:18s} {r['wall_s']:7.1f} s wall "
+                    f"{r.get('cpu_s') or 0:7.1f} s cpu {r['peak_rss_mib']:6.0f} MiB  ATE "
+                    f"{r.get('ate_se2_rmse_m') or float('nan'):6.3f} m  NEES "
+                    f"{r.get('nees_mean') or float('nan'):6.2f}  {status}",
+                    flush=True,
+                )
+    figures, targets = summary(rows)
+    for t in targets:
+        print(f"{'met' if t['met'] else 'MISSED':6s} {t['target']}: {t['value']:.3f}")
+    doc = {"figures": figures, "rows": rows, "targets": targets, "load_avg": os.getloadavg()}
+    write_json(a.json, doc)
+    bad = any(r["failed"] for r in rows)
+    return 1 if bad or not all(t["met"] for t in targets) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""The long-traverse benchmark's ranking over seeds (benchmarks/bench_long_seeds.py): each graph
+against the filter of the best median, by the median over the seeds, per observation setting."""
+
+from benchmarks.bench_long_seeds import summary
+
+
+def _row(variant, seed, ate, obs="extracted", failed=None):
+    return {
+        "variant": variant, "seed": seed, "observations": obs, "failed": failed,
+        "ate_se2_rmse_m": ate, "nees_mean": 3.0, "cpu_s": 1.0, "wall_s": 2.0, "peak_rss_mib": 9.0,
+    }  # fmt: skip
+
+
+def test_the_graph_is_ranked_by_its_median_against_the_best_filter_median():
+    rows = [
+        *(_row("ekf-a", s, x) for s, x in enumerate([0.2, 0.1, 0.5])),  # median 0.2
+        *(_row("ekf-b", s, x) for s, x in enumerate([0.3, 0.9, 0.15])),  # median 0.3
+        # better than ekf-a on one seed only, but its median (0.25) is worse
+        *(_row("isam2-x", s, x) for s, x in enumerate([0.25, 0.35, 0.1])),
+        *(_row("lm-x", s, x) for s, x in enumerate([0.19, 0.2, 0.3])),  # median 0.2: ties
+    ]
+    figures, targets = summary(rows)
+    assert figures["extracted.ekf-a.ate_se2_rmse_m"] == 0.2
+    assert figures["extracted.isam2-x.s1.ate_se2_rmse_m"] == 0.35
+    assert figures["extracted.lm-x.seeds"] == 3.0
+    verdict = {t["target"].split(" ")[1]: t["met"] for t in targets}
+    assert verdict == {"isam2-x": False, "lm-x": True}
+    assert all("ekf-a's 0.200 m" in t["target"] for t in targets)
+
+
+def test_each_observation_setting_is_ranked_apart_and_a_failed_run_misses():
+    rows = [
+        _row("ekf-a", 0, 0.5),
+        _row("isam2-x", 0, 0.4),
+        _row("ekf-a", 0, 0.05, obs="ideal"),
+        _row("isam2-x", 0, None, obs="ideal", failed="exit 1: boom"),
+    ]
+    _, targets = summary(rows)
+    met = {t["target"]: t["met"] for t in targets}
+    assert met == {
+        "extracted: isam2-x median ATE SE(2) <= ekf-a's 0.500 m": True,
+        "ideal: isam2-x runs to the end": False,
+    }

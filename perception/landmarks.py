@@ -480,8 +480,13 @@ def detect_rocks(
         if len(members) < min(p.min_points, p.min_points_rings, p.min_points_tall):
             continue
         sel = keep[members]
-        one_ring = len(np.unique(ring[sel])) < 2
         d, h = drop[sel], height[sel]
+        # the tests that need no beam table first (each rejects on its own)
+        if h.max() < p.min_height_m or (~ground[sel]).sum() < p.min_core:
+            continue
+        one_ring = len(np.unique(ring[sel])) < 2
+        if one_ring and (d >= p.drop_gate_m).sum() < p.min_core:
+            continue  # one ring's arc with no range drop: a swell of the terrain it follows
         # too few rings for a rock there (the beam table) and a range drop a body explains
         sparse = np.median(expected_rings(model, ring[sel], rho[sel], p.tall_rock_m)) < 2.0
         body = (d >= p.min_height_m) & (d <= p.drop_over_height_max * h)
@@ -489,10 +494,6 @@ def detect_rocks(
         need = p.min_points if one_ring else p.min_points_rings
         if len(sel) < (min(need, p.min_points_tall) if tall else need):
             continue
-        if height[sel].max() < p.min_height_m or (~ground[sel]).sum() < p.min_core:
-            continue
-        if one_ring and (drop[sel] >= p.drop_gate_m).sum() < p.min_core:
-            continue  # one ring's arc with no range drop: a swell of the terrain it follows
         out += _detect_cluster(pts[sel], sel, height[sel], ring[sel], d_az, model.sigma_r_m, p)
     return out
 

@@ -5,7 +5,9 @@ Each variant runs alone in its own ``roverslam bench`` process (so its peak RSS 
 ``os.wait4``'s ru_maxrss of that child, and VmRSS polled every 0.2 s to stop a runaway), on
 each dataset given (``roverslam generate`` with the paper's scenario,
 ``scenarios/long_1km.yaml`` and ``scenarios/dense_rocks.yaml`` write them;
-``--no-point-files`` is enough). The filters run first: they are the baseline of the same run.
+``--no-point-files`` is enough; without ``--data``, those three at seed 0, generated into
+``--cache`` where not complete there yet). The filters run first: they are the baseline of
+the same run.
 Targets, by the dataset's scenario name:
 
 - every variant runs to the end and stays under ``--max-rss-gb`` (4) of peak RSS;
@@ -44,13 +46,19 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import results_path, write_json
+from benchmarks.common import ROOT, generated, results_path, write_json
 
 FILTERS = ["ekf-jcbb", "ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
 GRAPHS = ["isam2-jcbb", "lm-jcbb", "isam2-oracle", "lm-oracle"]
 ROVERSLAM = str(Path(sys.executable).with_name("roverslam"))
 RESULTS = results_path("graph_scale")
 LONG = ("long_1km", "long_3km")  # scenarios/long_1km.yaml, scenarios/long_3km.yaml
+# without --data: these datasets (seed 0) in --cache, generated where not complete there
+DEFAULT_DATA = [
+    ("paper", None),
+    ("long_1km", ROOT / "scenarios" / "long_1km.yaml"),
+    ("dense_rocks", ROOT / "scenarios" / "dense_rocks.yaml"),
+]
 
 
 def _rss_kb(pid: int) -> int:
@@ -172,7 +180,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.bench_graph_scale", description=__doc__.splitlines()[0]
     )
-    ap.add_argument("--data", type=Path, nargs="+", required=True, help="dataset folders")
+    ap.add_argument(
+        "--data", type=Path, nargs="+", help="dataset folders (default: DEFAULT_DATA's, made)"
+    )
+    ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "graph_scale")
     ap.add_argument("--filters", default=",".join(FILTERS))
     ap.add_argument("--graphs", default=",".join(GRAPHS))
     ap.add_argument("--max-rss-gb", type=float, default=4.0)
@@ -198,7 +209,7 @@ def main() -> int:
     extra = ["--no-slip-model"] if a.no_slip_model else []
     max_kb = int(a.max_rss_gb * 2**20)
     rows, bad = [], 0
-    for data in a.data:
+    for data in a.data or [generated(sc, 0, a.cache / name) for name, sc in DEFAULT_DATA]:
         name = getattr(rd.open(data, scans=False).scenario, "name", "?")
         dense = name == "dense_rocks"
         slowest = 0.0

@@ -28,12 +28,11 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 from pathlib import Path
 
-from benchmarks.bench_graph_scale import ROVERSLAM, run_variant
-from benchmarks.common import ROOT, results_path, write_json
+from benchmarks.bench_graph_scale import run_variant
+from benchmarks.common import ROOT, generated, results_path, write_json
 
 FILTERS = ["ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
 GRAPHS = ["isam2-jcbb", "lm-jcbb"]
@@ -43,19 +42,11 @@ SCENARIO = ROOT / "scenarios" / "long_3km.yaml"
 
 
 def datasets(a: argparse.Namespace) -> list[Path]:
-    """``--data``, or the default scenario's seeds generated into ``--cache`` where missing
-    (a folder there is reused only when ``roverslam generate`` finished it: its manifest)."""
+    """``--data``, or the default scenario's seeds generated into ``--cache`` where not
+    complete there yet (``common.generated``)."""
     if a.data:
         return list(a.data)
-    out = []
-    for s in range(a.seeds):
-        d = a.cache / f"{SCENARIO.stem}_s{s}"
-        if not (d / "manifest.json").exists():
-            cmd = [ROVERSLAM, "generate", str(SCENARIO), "--seed", str(s), "--no-point-files"]
-            print("  $ " + " ".join([*cmd, "--out", str(d)]), flush=True)
-            subprocess.run([*cmd, "--out", str(d)], check=True, stdout=subprocess.DEVNULL)
-        out.append(d)
-    return out
+    return [generated(SCENARIO, s, a.cache / f"{SCENARIO.stem}_s{s}") for s in range(a.seeds)]
 
 
 def _seed(data: Path) -> int:

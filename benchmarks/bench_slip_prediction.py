@@ -54,7 +54,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import ROOT, results_path, roverslam, write_json
+from benchmarks.common import ROOT, generated, results_path, write_json
 
 RESULTS = results_path("slip_prediction")
 SCENARIO = ROOT / "scenarios" / "drift5.yaml"
@@ -67,11 +67,8 @@ SETTINGS = {  # run name -> (estimation.slip_prior, variants)
 
 
 def _generate(seed: int, out: Path, workers: int) -> None:
-    """The seed's dataset, unless a complete one is there (``generate`` resumes)."""
-    if (out / "manifest.json").exists():
-        return
-    args = ["generate", str(SCENARIO), "--seed", str(seed), "--no-point-files"]
-    roverslam([*args, "-j", str(workers), "--out", str(out)])
+    """The seed's dataset, unless a complete one is there (``common.generated``)."""
+    generated(SCENARIO, seed, out, workers)
 
 
 class _Prior:

@@ -34,6 +34,21 @@ def roverslam(args: list[str], echo: bool = True) -> str:
     return done.stdout
 
 
+def generated(scenario: Path | None, seed: int, out: Path, workers: int | None = None) -> Path:
+    """``out``: the dataset of ``scenario`` (None: the paper's) at ``seed`` without point
+    files, made by ``roverslam generate`` unless its manifest says it is complete (a killed
+    run's folder is resumed by the same command). Returns ``out``."""
+    try:
+        done = json.loads((Path(out) / "manifest.json").read_text()).get("complete") is True
+    except (OSError, ValueError):
+        done = False
+    if not done:
+        args = ["generate", *([str(scenario)] if scenario is not None else [])]
+        args += ["--seed", str(seed), "--no-point-files", "--out", str(out)]
+        roverslam([*args, *(["-j", str(workers)] if workers else [])])
+    return Path(out)
+
+
 def best_time(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float:
     """Best wall time [s] of ``number`` calls over ``repeat`` rounds, per call."""
     best = float("inf")

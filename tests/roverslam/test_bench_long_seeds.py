@@ -1,6 +1,8 @@
 """The long-traverse benchmark's ranking over seeds (benchmarks/bench_long_seeds.py): each graph
 against the filter of the best median, by the median over the seeds, per observation setting."""
 
+from pathlib import Path
+
 from benchmarks.bench_long_seeds import summary
 
 
@@ -41,3 +43,23 @@ def test_each_observation_setting_is_ranked_apart_and_a_failed_run_misses():
         "extracted: isam2-x median ATE SE(2) <= ekf-a's 0.500 m": True,
         "ideal: isam2-x runs to the end": False,
     }
+
+
+def test_a_dataset_is_generated_unless_its_manifest_says_complete(tmp_path, monkeypatch):
+    import json
+
+    from benchmarks import common
+
+    calls = []
+    monkeypatch.setattr(common, "roverslam", lambda args, echo=True: calls.append(args))
+    done, killed, new = tmp_path / "done", tmp_path / "killed", tmp_path / "new"
+    for d, complete in ((done, True), (killed, False)):
+        d.mkdir()
+        (d / "manifest.json").write_text(json.dumps({"complete": complete}))
+    assert common.generated(None, 0, done) == done and calls == []
+    common.generated(Path("s.yaml"), 3, killed, workers=1)  # resumed by the same command
+    common.generated(None, 0, new)
+    assert calls == [
+        ["generate", "s.yaml", "--seed", "3", "--no-point-files", "--out", str(killed), "-j", "1"],
+        ["generate", "--seed", "0", "--no-point-files", "--out", str(new)],
+    ]

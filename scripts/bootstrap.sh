@@ -12,7 +12,10 @@ cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
 LOCK=requirements.lock
 
-if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
+# the cache read whole first: `ldconfig -p | grep -q` under pipefail fails at random, when grep
+# exits at its match before ldconfig has written the rest (SIGPIPE), and re-installs
+libs=$(ldconfig -p 2>/dev/null || true)
+if ! grep -q 'libusb-1.0.so.0' <<<"$libs"; then
     echo "bootstrap: installing Debian's libusb-1.0-0 (needed by Open3D)" >&2
     SUDO=""
     if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi

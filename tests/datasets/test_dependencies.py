@@ -61,3 +61,14 @@ def test_every_package_that_shapes_the_data_is_declared_and_recorded() -> None:
         assert canonicalize_name(pkg) in declared, pkg
     recorded = versions()
     assert all(recorded[pkg] == metadata.version(pkg) for pkg in DEPENDENCIES)
+
+
+def test_no_set_up_script_stops_a_pipe_early_under_pipefail() -> None:
+    """Under ``set -o pipefail`` a ``producer | grep -q`` fails at random: grep exits at its
+    match and the producer takes SIGPIPE (scripts/bootstrap.sh's libusb check did so)."""
+    for script in [*(ROOT / "scripts").glob("*.sh"), ROOT / ".ci" / "run"]:
+        text = script.read_text()
+        if "pipefail" in text:
+            code = [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
+            bad = [ln for ln in code if re.search(r"\|\s*grep\s+(-\w*q|--quiet)", ln)]
+            assert not bad, f"{script.relative_to(ROOT)}: {bad}"

@@ -15,7 +15,7 @@ near 3).
 
 Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
 --no-point-files``), or by default ``scenarios/long_3km.yaml`` at seeds 0 to 2, generated
-into ``--cache`` (``runs/long_seeds``) where not there yet. Targets (exit 1 on a miss), for
+into ``--cache`` (``runs/long_seeds``) where not complete there yet. Targets (exit 1 on a miss), for
 each observation setting: each graph's median ATE SE(2) no worse than the best filter's
 median. Writes ``benchmarks/results/long_seeds.json``: ``figures`` (``OBS.VARIANT.KEY``
 medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows and the targets.

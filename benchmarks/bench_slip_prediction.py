@@ -66,11 +66,6 @@ SETTINGS = {  # run name -> (estimation.slip_prior, variants)
 }
 
 
-def _generate(seed: int, out: Path, workers: int) -> None:
-    """The seed's dataset, unless a complete one is there (``common.generated``)."""
-    generated(SCENARIO, seed, out, workers)
-
-
 class _Prior:
     """A dataset whose scenario takes the estimation section ``estimation`` (default: its
     own) with ``slip_prior`` set to ``prior``; all else delegated."""
@@ -190,7 +185,7 @@ def main() -> int:
     draws: list[list[float]] = []  # per seed: the predicted ekf-jcbb's other draws
     for seed in range(args.seeds):
         data = root / f"s{seed}"
-        _generate(seed, data, args.workers)
+        generated(SCENARIO, seed, data, args.workers)
         got = _bench(data, seed, root / f"bench{seed}")
         v_p, v_c = got["predicted"]["variants"], got["constant"]["variants"]
         finals["predicted"].append(v_p["ekf-jcbb"]["final_error_origin_m"])

@@ -494,7 +494,7 @@ def detect_rocks(
         need = p.min_points if one_ring else p.min_points_rings
         if len(sel) < (min(need, p.min_points_tall) if tall else need):
             continue
-        out += _detect_cluster(pts[sel], sel, height[sel], ring[sel], d_az, model.sigma_r_m, p)
+        out += _detect_cluster(pts[sel], sel, h, ring[sel], d_az, model.sigma_r_m, p)
     return out
 
 

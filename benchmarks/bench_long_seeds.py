@@ -11,7 +11,10 @@ observations and association), by the median over the seeds. Beside the extracte
 observations it runs the paper's ideal sensor (``--observations ideal``: every rock in
 range, white range and bearing noise), which tells whether a miss comes from the estimators
 or from what the extractor hands them (the pose NEES of each: a consistent estimator's is
-near 3).
+near 3). ``--settings`` adds the extracted observations with another landmark walk,
+``walk:M`` [m] (``roverslam bench --landmark-walk M``, for filters and graphs alike; the
+setting is named ``walkNmm``), to ask whether the scenario's walk holds at this length;
+``--keep-rows`` keeps the rows of the settings not run this time from ``--json``.
 
 Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
 --no-point-files``), or by default ``scenarios/long_3km.yaml`` at seeds 0 to 2, generated
@@ -26,6 +29,7 @@ medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows and the targets.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -86,6 +90,39 @@ def summary(rows: list[dict]) -> tuple[dict[str, float], list[dict]]:
     return figures, targets
 
 
+def settings(spec: str, extracted: str, ideal: str) -> list[tuple[str, list[str], str]]:
+    """(name, ``roverslam bench`` options, variants) of each setting in ``spec``: extracted,
+    ideal, or ``walk:M`` (the extracted observations with landmark walk M [m], named
+    ``walkNmm``); ValueError naming a bad entry."""
+    runs = []
+    for item in (x.strip() for x in spec.split(",") if x.strip()):
+        if item == "extracted":
+            runs.append(("extracted", [], extracted))
+        elif item == "ideal":
+            runs.append(("ideal", ["--observations", "ideal"], ideal))
+        elif item.startswith("walk:"):
+            try:
+                m = float(item[5:])
+            except ValueError:
+                raise ValueError(f"{item!r}: walk:M takes a number [m]") from None
+            if not 0.0 <= m < 1.0:
+                raise ValueError(f"{item!r}: M is not in [0, 1) m")
+            runs.append(
+                (f"walk{m * 1e3:g}mm".replace(".", "p"), ["--landmark-walk", repr(m)], extracted)
+            )
+        else:
+            raise ValueError(f"{item!r} is not extracted, ideal or walk:M")
+    return runs
+
+
+def kept_rows(path: Path, running: set[str]) -> list[dict]:
+    """The rows of ``path`` (an earlier run's results) of the settings not in ``running``."""
+    if not path.exists():
+        return []
+    old = json.loads(path.read_text()).get("rows", [])
+    return [r for r in old if r.get("observations") not in running]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.bench_long_seeds", description=__doc__.splitlines()[0]
@@ -98,12 +135,17 @@ def main() -> int:
     ap.add_argument("--ideal", default=",".join(IDEAL), help="variants on the ideal sensor")
     ap.add_argument("--max-rss-gb", type=float, default=4.0)
     ap.add_argument("--limit-s", type=float, default=3600.0, help="any variant's time limit")
+    ap.add_argument("--settings", default="extracted,ideal", help="extracted, ideal, walk:M")
+    ap.add_argument("--keep-rows", action="store_true", help="the other settings' from --json")
     ap.add_argument("--json", type=Path, default=results_path("long_seeds"))
     a = ap.parse_args()
     max_kb = int(a.max_rss_gb * 2**20)
-    ideal = ["--observations", "ideal"]
-    runs = [("extracted", [], f"{a.filters},{a.graphs}"), ("ideal", ideal, a.ideal)]
-    rows = []
+    try:
+        runs = settings(a.settings, f"{a.filters},{a.graphs}", a.ideal)
+    except ValueError as e:
+        print(f"error: --settings: {e}", file=sys.stderr)
+        return 2
+    rows = kept_rows(a.json, {obs for obs, _, _ in runs}) if a.keep_rows else []
     for data in datasets(a):
         seed = _seed(data)
         for obs, extra, names in runs:

@@ -58,17 +58,21 @@ def read_inputs(
     start: str,
     slip_model: bool,
     progress: bool,
+    walk_m: float | None = None,
 ) -> BenchInputs:
     """The run's sensor stream and settings: the noise (``slip_model`` False: the paper's, no
     slip expected; else the scenario's ``estimation`` with its slip prior), P0, the start
     pose, one pass over the frames, and the reasons of variants the dataset cannot run.
     ``observations`` ``rocks:NAME``: each scan's rocks re-detected by NAME (bench/detect.py;
-    DatasetError when the dataset has no scans)."""
+    DatasetError when the dataset has no scans). ``walk_m``: the landmark walk [m] of the
+    EKF and graphs in place of the rule below (the scenario's ``estimation.landmark_walk_m``
+    on extracted or re-detected observations, none on the ideal sensor's)."""
     sc = dataset.scenario
     noise, P0 = noise_from_scenario(sc, slip_model), initial_covariance(sc)
     # observations from the scans (recorded or re-detected): their per-rock share of error
     # (slam/ekf.py, landmark_walk_m); the ideal sensor's errors are white
     walk = (sc or Scenario()).estimation.landmark_walk_m if observations != "ideal" else 0.0
+    walk = walk if walk_m is None else float(walk_m)
     detector = None
     if detector_name(observations) is not None:
         detector = Redetector(detector_spec(observations), dataset)

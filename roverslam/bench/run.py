@@ -72,11 +72,14 @@ def run_bench(
     figures: bool = True,
     progress: bool = False,
     beside: tuple[Sequence[str], Future] | None = None,
+    landmark_walk_m: float | None = None,
 ) -> dict[str, Any]:
     """Run ``variants`` on ``dataset``; write metrics.json, metrics.md, poses and figures into
     ``out`` (nothing written when None); return the metrics.json content. ``slip_model``
     False: the paper's odometry noise (no slip expected), else the scenario's ``estimation``.
     ``observations``: extracted, ideal or ``rocks:NAME`` (re-detected: bench/detect.py).
+    ``landmark_walk_m`` [m]: the EKF's and graphs' landmark walk in place of the scenario's
+    (``read_inputs``); metrics.json's ``options.landmark_walk_m`` is the one used.
 
     Estimators get the sensor stream only (``read_epochs``; plug-ins an ``EstimatorInputs``).
     The truth stream is read here for three things, each named: the start pose (a draw from P0
@@ -102,6 +105,7 @@ def run_bench(
         start=start,
         slip_model=slip_model,
         progress=progress,
+        walk_m=landmark_walk_m,
     )
     true_ids, true_slip = _truth(dataset, observations, inp)
     rocks = dataset.landmarks
@@ -120,6 +124,7 @@ def run_bench(
         "start": start,
         "order": order,
         "joseph": joseph,
+        "landmark_walk_m": inp.walk,
     } | _run_inputs(inp)
     scored = {
         n: _entry(inp, n, e, observations, rocks_xy, true_ids, true_slip, costs)
@@ -144,6 +149,7 @@ def run_part(
     joseph: bool = False,
     gating: Gating | None = None,
     slip_model: bool = True,
+    landmark_walk_m: float | None = None,
 ) -> BenchPart:
     """The ``part`` of a ``run_bench`` of ``variants`` (same settings), for its ``beside``: the
     inputs read for all ``variants`` (their skips; the frame pass's registrations where any
@@ -165,6 +171,7 @@ def run_part(
         start=start,
         slip_model=slip_model,
         progress=False,
+        walk_m=landmark_walk_m,
     )
     true_ids, _ = _truth(dataset, observations, inp)
     runner = _runner(inp, dataset, mine, gating or Gating(), order, joseph, association)

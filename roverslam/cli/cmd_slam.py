@@ -91,6 +91,12 @@ def bench(
         "insert-first", "--order", help="EKF order in an epoch: insert-first (paper) | update-first"
     ),
     joseph: bool = typer.Option(False, "--joseph", help="Joseph-form EKF updates."),
+    landmark_walk: float | None = typer.Option(
+        None,
+        "--landmark-walk",
+        help="The EKF's and graphs' landmark walk [m] per re-observation, in place of the "
+        "scenario's estimation.landmark_walk_m (0: each rock one fixed point).",
+    ),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write Figs. 5-7."),
     gates: list[str] = ASSERT_OPT,
     baseline: Path | None = BASELINE_OPT,
@@ -113,7 +119,7 @@ def bench(
     setting, names, gates, tol, base = _checked(
         variants, observations, association, slip_model, paper, gates, tolerance, baseline
     )
-    _check_choices(start, order, synthetic, dataset)
+    _check_choices(start, order, synthetic, dataset, landmark_walk)
     prepare_results(out, force)  # before any work: never into a folder of someone else's
     if dataset is not None and str(dataset).startswith("gtsam:"):
         real = None if variants is None else parse_variants(variants, setting["association"])
@@ -130,6 +136,7 @@ def bench(
         joseph=joseph,
         figures=figures,
         progress=not json_,
+        landmark_walk_m=landmark_walk,
         **setting,
     )
     title = f"bench: {dataset if dataset is not None else f'synthetic, seed {seed}'}"
@@ -164,11 +171,15 @@ def _checked(variants, observations, association, slip_model, paper, gates, tole
     return setting, names, gates, tol, base
 
 
-def _check_choices(start: str, order: str, synthetic: bool, dataset: Path | None) -> None:
-    """ConfigError naming the option: --start, --order, or neither/both of DATASET and
-    --synthetic."""
+def _check_choices(
+    start: str, order: str, synthetic: bool, dataset: Path | None, walk: float | None = None
+) -> None:
+    """ConfigError naming the option: --start, --order, --landmark-walk (in [0, 1) m, as
+    ``estimation.landmark_walk_m``), or neither/both of DATASET and --synthetic."""
     from roverslam.datasets.errors import ConfigError
 
+    if walk is not None and not 0.0 <= walk < 1.0:
+        raise ConfigError(f"--landmark-walk: {walk!r} m is not in [0, 1)")
     for field, value, allowed in (
         ("--start", start, ("sampled", "truth")),
         ("--order", order, ("update-first", "insert-first")),

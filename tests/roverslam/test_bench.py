@@ -200,3 +200,31 @@ def test_run_bench_is_seeded_and_the_truth_start_option() -> None:
 def test_bench_on_a_gtsam_name_refuses_an_unknown_file(tmp_path: Path) -> None:
     res = runner.invoke(app, ["bench", "gtsam:nosuch", "--out", str(tmp_path)])
     assert res.exit_code == 2 and "nosuch" in res.stderr and "Traceback" not in res.output
+
+
+def test_landmark_walk_option_replaces_the_scenarios_and_is_recorded(tmp_path: Path) -> None:
+    """``--landmark-walk`` reaches the EKF and the graph (their estimates move with it) and
+    metrics.json records the walk used; without it the scenario's (or none on the ideal
+    sensor) is taken."""
+    from roverslam.datasets.config import Scenario
+
+    ds = synthetic_dataset(seed=3, n_epochs=40)
+    names = ["ekf-all", "isam2"]
+    default = run_bench(ds, names, None, figures=False)
+    assert default["options"]["landmark_walk_m"] == Scenario().estimation.landmark_walk_m
+    fixed = run_bench(ds, names, None, figures=False, landmark_walk_m=0.0)
+    assert fixed["options"]["landmark_walk_m"] == 0.0
+    v = fixed["variants"]
+    assert v["ekf-all-jcbb"]["notes"]["options"]["landmark_walk_m"] == 0.0
+    assert v["isam2-jcbb"]["notes"]["landmark_walk_m"] == 0.0
+    for n in ("ekf-all-jcbb", "isam2-jcbb"):
+        assert fixed["variants"][n]["ate_se2_rmse_m"] != default["variants"][n]["ate_se2_rmse_m"]
+    ideal = run_bench(ds, ["ekf"], None, figures=False, observations="ideal")
+    assert ideal["options"]["landmark_walk_m"] == 0.0
+
+
+@pytest.mark.parametrize("walk", ["-0.01", "1.5", "nan"])
+def test_a_landmark_walk_out_of_range_exits_2_naming_the_option(tmp_path: Path, walk: str) -> None:
+    res = runner.invoke(app, [*BASE, "--out", str(tmp_path), "--landmark-walk", walk])
+    assert res.exit_code == 2 and "--landmark-walk" in res.stderr
+    assert not any(tmp_path.iterdir())  # refused before any work

@@ -63,3 +63,36 @@ def test_a_dataset_is_generated_unless_its_manifest_says_complete(tmp_path, monk
         ["generate", "s.yaml", "--seed", "3", "--no-point-files", "--out", str(killed), "-j", "1"],
         ["generate", "--seed", "0", "--no-point-files", "--out", str(new)],
     ]
+
+
+def test_settings_name_each_walk_and_refuse_a_bad_one():
+    import pytest
+
+    from benchmarks.bench_long_seeds import settings
+
+    runs = settings("extracted,walk:0,walk:0.0025", "ekf-a,isam2-x", "ekf-a")
+    assert [(n, opts) for n, opts, _ in runs] == [
+        ("extracted", []),
+        ("walk0mm", ["--landmark-walk", "0.0"]),
+        ("walk2p5mm", ["--landmark-walk", "0.0025"]),  # no dot: figures are OBS.VARIANT.KEY
+    ]
+    assert settings("ideal", "x", "ekf-a") == [("ideal", ["--observations", "ideal"], "ekf-a")]
+    for bad in ("walk:abc", "walk:-1", "walk:2", "paper"):
+        with pytest.raises(ValueError, match=bad.split(":")[0]):
+            settings(bad, "x", "y")
+
+
+def test_kept_rows_are_the_other_settings_of_the_earlier_run(tmp_path):
+    import json
+
+    from benchmarks.bench_long_seeds import kept_rows
+
+    path = tmp_path / "long_seeds.json"
+    assert kept_rows(path, {"walk0mm"}) == []
+    rows = [
+        _row("ekf-a", 0, 0.2),
+        _row("ekf-a", 0, 0.1, obs="walk0mm"),
+        _row("ekf-a", 0, 0.05, obs="ideal"),
+    ]
+    path.write_text(json.dumps({"rows": rows}))
+    assert [r["observations"] for r in kept_rows(path, {"walk0mm"})] == ["extracted", "ideal"]

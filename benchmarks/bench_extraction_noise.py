@@ -5,8 +5,11 @@ against the true range and bearing from the base (the rock's true centre, the fr
 pose; the same geometry as perception/ideal.py) is normalised by the reported covariance:
 NIS_true = e^T C^-1 e ~ chi^2(2) when the covariance is right (Bar-Shalom, Li & Kirubarajan
 2001, sec. 5.4). Printed per range bin: the count, mean NIS_true (2 when calibrated), the
-fraction beyond chi^2_2(0.99) (0.01 when the tails are Gaussian), and the robust (MAD) spread
-of the range and bearing errors beside the reported median sigmas.
+fraction beyond chi^2_2(0.99) (0.01 when the tails are Gaussian), the mean range error (a bias
+that white noise would leave within a few of its standard errors, printed beside it: one that
+changes with range moves a rock's apparent centre along the ray as the rover drives past, the
+same way at every rock, which no white noise model describes; docs/design/perception.md), and
+the robust (MAD) spread of the range and bearing errors beside the reported median sigmas.
 
 Target: the mean NIS_true over the observations inside chi^2_2(0.999) (the gate's region) lies
 in [1.7, 2.3]; exits 1 otherwise.
@@ -64,7 +67,8 @@ def main() -> int:
     print(f"{len(E)} extracted observations tied to rocks, {len(args.datasets)} dataset(s)")
     print(
         f"{'range [m]':>11} {'n':>6} {'NIS':>6} {'NIS<gate':>8} {'>99%':>6} "
-        f"{'mad e_r':>8} {'med s_r':>8} {'mad e_b':>8} {'med s_b':>8}  [m, deg]"
+        f"{'mean e_r':>8} {'+-se':>6} {'mad e_r':>8} {'med s_r':>8} {'mad e_b':>8} "
+        f"{'med s_b':>8}  [m, deg]"
     )
     for a, b in zip(BINS[:-1], BINS[1:], strict=True):
         s = E[(E[:, 0] >= a) & (E[:, 0] < b)]
@@ -73,7 +77,8 @@ def main() -> int:
         inside = s[s[:, 3] < gate, 3]
         print(
             f"{a:5.0f}-{b:<5.0f} {len(s):6d} {s[:, 3].mean():6.2f} {inside.mean():8.2f} "
-            f"{np.mean(s[:, 3] > chi2.ppf(0.99, 2)):6.3f} {mad(s[:, 1]):8.3f} "
+            f"{np.mean(s[:, 3] > chi2.ppf(0.99, 2)):6.3f} {s[:, 1].mean():+8.4f} "
+            f"{s[:, 1].std() / math.sqrt(len(s)):6.4f} {mad(s[:, 1]):8.3f} "
             f"{np.median(s[:, 4]):8.3f} {math.degrees(mad(s[:, 2])):8.3f} "
             f"{math.degrees(np.median(s[:, 5])):8.3f}"
         )

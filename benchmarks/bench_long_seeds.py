@@ -11,10 +11,11 @@ observations and association), by the median over the seeds. Beside the extracte
 observations it runs the paper's ideal sensor (``--observations ideal``: every rock in
 range, white range and bearing noise), which tells whether a miss comes from the estimators
 or from what the extractor hands them (the pose NEES of each: a consistent estimator's is
-near 3). ``--settings`` adds the extracted observations with another landmark walk,
-``walk:M`` [m] (``roverslam bench --landmark-walk M``, for filters and graphs alike; the
-setting is named ``walkNmm``), to ask whether the scenario's walk holds at this length;
-``--keep-rows`` keeps the rows of the settings not run this time from ``--json``.
+near 3). It also runs the extracted observations with other landmark walks, ``walk:M`` [m]
+in ``--settings`` (``roverslam bench --landmark-walk M``, for filters and graphs alike; the
+setting is named ``walkNmm``; by default none and 2 mm), which asks whether the scenario's
+walk, chosen on shorter traverses, holds at this length; ``--keep-rows`` keeps the rows of the
+settings not run this time from ``--json``.
 
 Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
 --no-point-files``), or by default ``scenarios/long_3km.yaml`` at seeds 0 to 2, generated
@@ -43,6 +44,7 @@ GRAPHS = ["isam2-jcbb", "lm-jcbb"]
 IDEAL = ["ekf-all-fej-jcbb", "isam2-jcbb"]  # the paper's sensor: the best filter and iSAM2
 KEYS = ("ate_se2_rmse_m", "nees_mean", "cpu_s", "wall_s", "peak_rss_mib")
 SCENARIO = ROOT / "scenarios" / "long_3km.yaml"
+DEFAULT_SETTINGS = "extracted,ideal,walk:0,walk:0.002"
 
 
 def datasets(a: argparse.Namespace) -> list[Path]:
@@ -135,7 +137,9 @@ def main() -> int:
     ap.add_argument("--ideal", default=",".join(IDEAL), help="variants on the ideal sensor")
     ap.add_argument("--max-rss-gb", type=float, default=4.0)
     ap.add_argument("--limit-s", type=float, default=3600.0, help="any variant's time limit")
-    ap.add_argument("--settings", default="extracted,ideal", help="extracted, ideal, walk:M")
+    ap.add_argument(
+        "--settings", default=DEFAULT_SETTINGS, help="extracted, ideal, walk:M (comma-separated)"
+    )
     ap.add_argument("--keep-rows", action="store_true", help="the other settings' from --json")
     ap.add_argument("--json", type=Path, default=results_path("long_seeds"))
     a = ap.parse_args()

@@ -15,7 +15,8 @@ from the best that length allows); and at that walk, the graph's median no worse
 filter's. Writes ``benchmarks/results/walk_calibration.json``: ``figures``
 (``SCENARIO.wNmm.VARIANT.KEY`` medians and ``...sSEED.KEY`` per seed), the rows, the targets.
 Datasets are generated into ``--cache`` (``runs/walk_calibration``) where not complete there
-yet (``common.generated``).
+yet (``common.generated``); ``--keep-rows`` keeps the rows of ``--json`` whose walk is not run
+this time (same bits: each run is seeded).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_walk_calibration
 """
@@ -38,7 +39,7 @@ SCENARIOS: dict[str, tuple[Path | None, tuple[int, ...]]] = {
     "paper": (None, (2001, 2002, 2003)),
     "long_3km": (ROOT / "scenarios" / "long_3km.yaml", (2001, 2002)),
 }
-WALKS = (0.0, 0.001, 0.002, 0.003, 0.005)  # [m]
+WALKS = (0.0, 0.001, 0.002, 0.003, 0.004, 0.005, 0.007)  # [m]
 FILTER, GRAPH = "ekf-all-fej-jcbb", "isam2-jcbb"
 KEYS = ("ate_se2_rmse_m", "nees_mean")
 
@@ -115,6 +116,15 @@ def scenario_walk(scenario: Path | None) -> float:
     return float(sc.estimation.landmark_walk_m)
 
 
+def kept_rows(path: Path, scenarios: list[str], walks: set[float]) -> list[dict]:
+    """The rows of ``path`` (an earlier run's results) of ``scenarios`` at walks not in
+    ``walks``."""
+    if not path.exists():
+        return []
+    old = json.loads(path.read_text()).get("rows", [])
+    return [r for r in old if r.get("scenario") in scenarios and r.get("walk_m") not in walks]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.bench_walk_calibration", description=__doc__.splitlines()[0]
@@ -125,6 +135,7 @@ def main() -> int:
     )
     ap.add_argument("--tolerance", type=float, default=0.10, help="of the best walk's median ATE")
     ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "walk_calibration")
+    ap.add_argument("--keep-rows", action="store_true", help="the other walks' rows from --json")
     ap.add_argument("--json", type=Path, default=results_path("walk_calibration"))
     a = ap.parse_args()
     names = [s.strip() for s in a.scenarios.split(",") if s.strip()]
@@ -145,10 +156,10 @@ def main() -> int:
         )
         print(f"error: {what}", file=sys.stderr)
         return 2
-    rows, defaults = [], {}
+    defaults = {scen: scenario_walk(SCENARIOS[scen][0]) for scen in names}
+    rows = kept_rows(a.json, names, set(walks) | set(defaults.values())) if a.keep_rows else []
     for scen in names:
         path, seeds = SCENARIOS[scen]
-        defaults[scen] = scenario_walk(path)
         for seed in seeds:
             data = generated(path, seed, a.cache / f"{scen}_s{seed}")
             for walk in sorted(set(walks) | {defaults[scen]}):

@@ -38,3 +38,17 @@ def test_a_scenario_run_without_its_default_walk_has_no_verdict_on_it():
     rows = _rows("a", 0.002, [0.1, 0.1, 0.1], [0.1, 0.1, 0.1])
     _, targets = summary(rows, {"a": 0.005}, tolerance=0.1)
     assert targets == []
+
+
+def test_kept_rows_are_the_other_walks_of_the_scenarios_run(tmp_path):
+    import json
+
+    from benchmarks.bench_walk_calibration import kept_rows
+
+    path = tmp_path / "walk_calibration.json"
+    assert kept_rows(path, ["a"], {0.005}) == []
+    rows = [*_rows("a", 0.002, [1, 1, 1], [1, 1, 1]), *_rows("a", 0.005, [2, 2, 2], [2, 2, 2])]
+    rows += _rows("b", 0.002, [3, 3, 3], [3, 3, 3])
+    path.write_text(json.dumps({"rows": rows}))
+    kept = kept_rows(path, ["a"], {0.005, 0.004})
+    assert {(r["scenario"], r["walk_m"]) for r in kept} == {("a", 0.002)}

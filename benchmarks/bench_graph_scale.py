@@ -46,7 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import ROOT, generated, results_path, write_json
+from benchmarks.common import ROOT, earlier_rows, generated, results_path, write_json
 
 FILTERS = ["ekf-jcbb", "ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
 GRAPHS = ["isam2-jcbb", "lm-jcbb", "isam2-oracle", "lm-oracle"]
@@ -231,10 +231,8 @@ def main() -> int:
                     f"  NEES {_num(r, 'nees_mean'):6.2f}  {status}",
                     flush=True,
                 )
-    old = json.loads(a.json.read_text()) if a.keep_rows and a.json.exists() else {}
-    rows += carried_over(
-        old.get("rows", []), {(r["scenario"], r["variant"]) for r in rows}, a.keep_rows
-    )
+    old = earlier_rows(a.json) if a.keep_rows else []
+    rows += carried_over(old, {(r["scenario"], r["variant"]) for r in rows}, a.keep_rows)
     verdicts = targets(rows, a)
     for t in verdicts:
         print(f"{'met' if t['met'] else 'MISSED':6s} {t['target']}: {t['value']:.3f}")

@@ -30,14 +30,21 @@ medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows and the targets.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
 from pathlib import Path
 
 from benchmarks.bench_graph_scale import run_variant
-from benchmarks.common import ROOT, generated, results_path, write_json
+from benchmarks.common import (
+    ROOT,
+    earlier_rows,
+    generated,
+    landmark_walk,
+    results_path,
+    walk_mm,
+    write_json,
+)
 
 FILTERS = ["ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
 GRAPHS = ["isam2-jcbb", "lm-jcbb"]
@@ -104,14 +111,10 @@ def settings(spec: str, extracted: str, ideal: str) -> list[tuple[str, list[str]
             runs.append(("ideal", ["--observations", "ideal"], ideal))
         elif item.startswith("walk:"):
             try:
-                m = float(item[5:])
-            except ValueError:
-                raise ValueError(f"{item!r}: walk:M takes a number [m]") from None
-            if not 0.0 <= m < 1.0:
-                raise ValueError(f"{item!r}: M is not in [0, 1) m")
-            runs.append(
-                (f"walk{m * 1e3:g}mm".replace(".", "p"), ["--landmark-walk", repr(m)], extracted)
-            )
+                m = landmark_walk(item[5:])
+            except ValueError as e:
+                raise ValueError(f"{item!r}: {e}") from None
+            runs.append((f"walk{walk_mm(m)}mm", ["--landmark-walk", repr(m)], extracted))
         else:
             raise ValueError(f"{item!r} is not extracted, ideal or walk:M")
     return runs
@@ -119,10 +122,7 @@ def settings(spec: str, extracted: str, ideal: str) -> list[tuple[str, list[str]
 
 def kept_rows(path: Path, running: set[str]) -> list[dict]:
     """The rows of ``path`` (an earlier run's results) of the settings not in ``running``."""
-    if not path.exists():
-        return []
-    old = json.loads(path.read_text()).get("rows", [])
-    return [r for r in old if r.get("observations") not in running]
+    return [r for r in earlier_rows(path) if r.get("observations") not in running]
 
 
 def main() -> int:

@@ -32,7 +32,16 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import ROOT, generated, results_path, roverslam, write_json
+from benchmarks.common import (
+    ROOT,
+    earlier_rows,
+    generated,
+    landmark_walk,
+    results_path,
+    roverslam,
+    walk_mm,
+    write_json,
+)
 
 # name: (scenario file or None for the paper's, calibration seeds)
 SCENARIOS: dict[str, tuple[Path | None, tuple[int, ...]]] = {
@@ -45,8 +54,8 @@ KEYS = ("ate_se2_rmse_m", "nees_mean")
 
 
 def walk_name(m: float) -> str:
-    """``wNmm``: a figure key's part for walk ``m`` [m] (no dot: keys are dotted paths)."""
-    return f"w{m * 1e3:g}mm".replace(".", "p")
+    """``wNmm``: a figure key's part for walk ``m`` [m]."""
+    return f"w{walk_mm(m)}mm"
 
 
 def run_walk(data: Path, walk: float) -> dict[str, dict[str, float]]:
@@ -119,10 +128,11 @@ def scenario_walk(scenario: Path | None) -> float:
 def kept_rows(path: Path, scenarios: list[str], walks: set[float]) -> list[dict]:
     """The rows of ``path`` (an earlier run's results) of ``scenarios`` at walks not in
     ``walks``."""
-    if not path.exists():
-        return []
-    old = json.loads(path.read_text()).get("rows", [])
-    return [r for r in old if r.get("scenario") in scenarios and r.get("walk_m") not in walks]
+    return [
+        r
+        for r in earlier_rows(path)
+        if r.get("scenario") in scenarios and r.get("walk_m") not in walks
+    ]
 
 
 def main() -> int:
@@ -140,21 +150,16 @@ def main() -> int:
     a = ap.parse_args()
     names = [s.strip() for s in a.scenarios.split(",") if s.strip()]
     bad = [s for s in names if s not in SCENARIOS]
+    if bad or not names:
+        print(f"error: --scenarios: {a.scenarios!r}: one or more of {', '.join(SCENARIOS)}",
+              file=sys.stderr)  # fmt: skip
+        return 2
     try:
-        walks = [float(w) for w in a.walks.split(",") if w.strip()]
-    except ValueError:
-        walks = [-1.0]
-    if bad or not names or not walks or not all(0.0 <= w < 1.0 for w in walks):
-        what = (
-            f"--scenarios: {', '.join(bad)} not one of {', '.join(SCENARIOS)}"
-            if bad
-            else (
-                "--scenarios: none given"
-                if not names
-                else f"--walks: {a.walks!r} is not walks in [0, 1) m"
-            )
-        )
-        print(f"error: {what}", file=sys.stderr)
+        walks = [landmark_walk(w) for w in a.walks.split(",") if w.strip()]
+        if not walks:
+            raise ValueError("none given")
+    except ValueError as e:
+        print(f"error: --walks: {e}", file=sys.stderr)
         return 2
     defaults = {scen: scenario_walk(SCENARIOS[scen][0]) for scen in names}
     rows = kept_rows(a.json, names, set(walks) | set(defaults.values())) if a.keep_rows else []

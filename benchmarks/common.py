@@ -49,6 +49,31 @@ def generated(scenario: Path | None, seed: int, out: Path, workers: int | None =
     return Path(out)
 
 
+def earlier_rows(path: Path) -> list[dict]:
+    """The ``rows`` of an earlier run's results file at ``path`` (what ``--keep-rows`` keeps
+    from); none when there is no such file."""
+    path = Path(path)
+    return json.loads(path.read_text()).get("rows", []) if path.exists() else []
+
+
+def landmark_walk(text: str) -> float:
+    """A landmark walk [m] read from ``text``, in [0, 1) m as ``roverslam bench --landmark-walk``
+    takes it; ValueError naming ``text`` otherwise."""
+    try:
+        m = float(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not a walk in m") from None
+    if not 0.0 <= m < 1.0:
+        raise ValueError(f"{text!r} m is not in [0, 1)")
+    return m
+
+
+def walk_mm(m: float) -> str:
+    """A walk ``m`` [m] in millimetres for a figure key, with no dot (keys are dotted paths):
+    0.002 -> ``2``, 0.0025 -> ``2p5``."""
+    return f"{m * 1e3:g}".replace(".", "p")
+
+
 def best_time(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float:
     """Best wall time [s] of ``number`` calls over ``repeat`` rounds, per call."""
     best = float("inf")

@@ -71,8 +71,12 @@ def read_inputs(
     noise, P0 = noise_from_scenario(sc, slip_model), initial_covariance(sc)
     # observations from the scans (recorded or re-detected): their per-rock share of error
     # (slam/ekf.py, landmark_walk_m); the ideal sensor's errors are white
-    walk = (sc or Scenario()).estimation.landmark_walk_m if observations != "ideal" else 0.0
-    walk = walk if walk_m is None else float(walk_m)
+    if walk_m is not None:
+        walk = float(walk_m)
+    elif observations == "ideal":
+        walk = 0.0
+    else:
+        walk = (sc or Scenario()).estimation.landmark_walk_m
     detector = None
     if detector_name(observations) is not None:
         detector = Redetector(detector_spec(observations), dataset)

@@ -52,3 +52,22 @@ def test_kept_rows_are_the_other_walks_of_the_scenarios_run(tmp_path):
     path.write_text(json.dumps({"rows": rows}))
     kept = kept_rows(path, ["a"], {0.005, 0.004})
     assert {(r["scenario"], r["walk_m"]) for r in kept} == {("a", 0.002)}
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["--walks", "2"], "--walks"),
+        (["--walks", ","], "--walks"),
+        (["--scenarios", "mars"], "mars"),
+    ],
+)
+def test_a_bad_option_exits_2_naming_it_before_any_run(monkeypatch, capsys, tmp_path, args, named):
+    import sys
+
+    from benchmarks import bench_walk_calibration as wc
+
+    monkeypatch.setattr(wc, "generated", lambda *a, **k: pytest.fail("ran"))
+    monkeypatch.setattr(sys, "argv", ["x", *args, "--json", str(tmp_path / "w.json")])
+    assert wc.main() == 2
+    assert named in capsys.readouterr().err and not (tmp_path / "w.json").exists()

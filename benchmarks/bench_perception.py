@@ -49,7 +49,13 @@ GROUND_F1_MIN = 0.98
 RECALL_10PLUS_MIN, RECALL_5_9_MIN, PRECISION_MIN = 0.9, 0.6, 0.99
 NEES_BAND = (1.7, 2.3)
 MIN_ROCKS_GATED = 5
-METHODS = ("ours-ground", "ours-ground-coarse", "patchworkpp", "ours-rocks", "euclidean")
+METHODS = (
+    "ours-ground",
+    "ours-ground-coarse",
+    "patchworkpp",
+    "ours-rocks",
+    "euclidean",
+)
 
 
 def settings() -> dict[str, Scenario]:
@@ -88,10 +94,16 @@ def print_setting(name: str, res: dict) -> None:
             f" ({r['rocks']})"
             for r in res["rock_recall_by_returns"][n]
         )
+        bias = "  ".join(
+            f"{r['lo']:g}-{r['hi']:g}: {1e3 * r['range_error_mean_m']:+.1f}"
+            for r in res["range_error_by_range"][n]
+            if r["range_error_mean_m"] is not None
+        )
         print(
             f"  {n:18s} rock recall by returns {cells}; precision "
             f"{_fmt(row['rock_precision'], 3)}; NEES in gate {_fmt(row['nees_mean_in_gate'])}"
-            f"  {row['time_ms_median']:7.2f} ms/scan"
+            f"  {row['time_ms_median']:7.2f} ms/scan\n  {'':18s} mean range error [mm] by range "
+            f"[m]: {bias}"
         )
     for n, why in res["skipped"].items():
         print(f"  {n:18s} skipped: {why}")
@@ -180,6 +192,11 @@ def figures(results: dict) -> dict[str, float]:
                 v = row.get(k)
                 if isinstance(v, (int, float)) and math.isfinite(v):
                     out[f"{s}.{m}.{k}"] = float(v)
+        for m, rows in res.get("range_error_by_range", {}).items():
+            for r in rows:
+                v = r.get("range_error_mean_m")
+                if v is not None:
+                    out[f"{s}.{m}.range_error_mean_m_{r['lo']:g}_{r['hi']:g}"] = float(v)
         if "ground_time_ratio_vs_patchworkpp" in res:
             out[f"{s}.ground_time_ratio_vs_patchworkpp"] = res["ground_time_ratio_vs_patchworkpp"]
     return out
@@ -218,6 +235,11 @@ def main() -> int:
             "skipped": skipped,
             "rock_recall_by_returns": {
                 n: m["methods"][n]["detection"]["by_returns"]
+                for n in METHODS
+                if n in m["methods"] and "detection" in m["methods"][n]
+            },
+            "range_error_by_range": {
+                n: m["methods"][n]["detection"]["by_range"]
                 for n in METHODS
                 if n in m["methods"] and "detection" in m["methods"][n]
             },

@@ -8,7 +8,7 @@ returns; precision counts the detections within the same range.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +55,9 @@ class ScanTruth:
     det_range_m: Array  # (D,)
     det_matched: NDArray[np.bool_]  # (D,)
     det_nees: Array  # (D,) e^T cov^-1 e of the horizontal centre error, nan where unmatched
+    # (K,) [m] the found centre's range from the LIDAR less the true centre's (its signed
+    # error along the line of sight), nan where not found
+    rock_range_error_m: Array = field(default_factory=lambda: np.zeros(0))
 
 
 def match(
@@ -100,6 +103,8 @@ def score_scan(
     err = np.full(len(ids), np.nan)
     found[m[m >= 0]] = True
     err[m[m >= 0]] = np.linalg.norm(det_xy[m >= 0] - c_level[m[m >= 0], :2], axis=1)
+    rerr = np.full(len(ids), np.nan)
+    rerr[m[m >= 0]] = np.hypot(det_xy[m >= 0, 0], det_xy[m >= 0, 1]) - rng_m[m[m >= 0]]
     nees = np.full(len(dets), np.nan)
     for i in np.flatnonzero(m >= 0):
         e = det_xy[i] - c_level[m[i], :2]
@@ -113,6 +118,7 @@ def score_scan(
         np.hypot(det_xy[:, 0], det_xy[:, 1]),
         m >= 0,
         nees,
+        rerr,
     )
 
 
@@ -199,6 +205,8 @@ def _bin_rows(
         inbin = (values >= lo) & (values < hi)
         sel, hit = inbin & seen, inbin & hit_any
         e = cat["rock_error_m"][sel & found]
+        re = cat["rock_range_error_m"][sel & found] if len(cat["rock_range_error_m"]) else []
+        re = np.asarray(re)[np.isfinite(re)]
         row = {
             "lo": lo,
             "hi": hi,
@@ -207,6 +215,9 @@ def _bin_rows(
             "rocks_any_return": int(hit.sum()),
             "recall_any_return": _ratio(int((hit & found).sum()), int(hit.sum())),
             "centre_error_median_m": float(np.median(e)) if len(e) else None,
+            # the mean signed range error and its standard error: a bias of the centres
+            "range_error_mean_m": float(np.mean(re)) if len(re) else None,
+            "range_error_se_m": float(np.std(re) / np.sqrt(len(re))) if len(re) > 1 else None,
         }
         if det_values is not None:
             ds = (det_values >= lo) & (det_values < hi)

@@ -25,13 +25,20 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    spans fewer than two of them (``expected_rings``), ``min_points_tall`` returns suffice:
    far out a sparse sensor puts two or three returns on a rock (0.35 deg rings at 45 m are
    0.27 m apart), where a dense one puts more and keeps the stricter sizes.
-3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a weak prior on R from
-   the cluster's lateral extent): a LIDAR sees only a rock's near side, so the centroid sits
-   ~R/2 too close; the sphere centre removes that bias. A cluster that one sphere explains
-   poorly is split in two (two touching rocks) when two spheres explain it much better.
-   With two returns (or three on one ring's arc) a sphere's four unknowns are not posed and
-   the centre is ``behind_centroid``: the radius prior behind the returns along the ray, its
-   width the depth variance.
+3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a prior on R): a
+   LIDAR sees only a rock's near side, so the centroid sits ~R/2 too close; the sphere centre
+   removes that bias. The prior on R is the posterior of the rock's size (``size_posterior``)
+   given the columns its returns span and the site's size-frequency law (Golombek & Rapp
+   1997; ``ExtractParams.population_k``): far out a rock spans one or two columns whatever its
+   size, and the column count alone would make every such rock a column wide. With noise along
+   the rays the fit still sits a few millimetres short; a parametric bootstrap
+   (``debias_centre``) removes that. A cluster that one sphere explains poorly is split in two
+   (two touching rocks) when two spheres explain it much better. On one ring's arc the
+   returns lie on that ring's chord through the rock, whose centre is the rock's axis: a
+   circle fit in the level plane (``fit_circle``), its radius prior the chord's posterior.
+   With two returns (one ring) or fewer than three (several rings) the centre is
+   ``behind_centroid``: the prior's depth behind the returns along the ray, its width the
+   depth variance.
    Fits too wide for the returns' spread, too far from them, or whose top return stands
    lower than ``min_top_over_radius`` R (a rock buried by a quarter of its diameter stands
    1.5 R: ``Rocks.burial_fraction``) are terrain swells, not rocks.
@@ -49,11 +56,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 from roverslam.datasets.records import RangeBearing, Scan
+from roverslam.datasets.rock_population import golombek_rapp_density
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -80,10 +89,14 @@ class ExtractParams:
     max_rms_over_radius: float = 0.25  # and fits that miss the returns by a quarter radius
     min_top_over_radius: float = 0.5  # and spheres whose top return is this low for their size
     fit_iterations: int = 8
-    # the radius prior: half the returns' lateral extent (plus half a column), 1 sigma
-    # ``radius_prior_rel`` of it plus ``radius_prior_m``; it alone places the centre behind
-    # one ring's arc, so its width is the depth variance reported there
-    radius_prior_rel: float = 0.3
+    # the radius prior (``radius_prior``): the site's rock sizes (the Golombek-Rapp law of
+    # abundance ``population_k`` on ``population_diameter_m``, the scenario's defaults) given
+    # the number of columns the returns span; its 1 sigma is the posterior's spread and
+    # ``radius_prior_m`` (shape) together. It alone places the centre behind one ring's arc,
+    # so its width is the depth variance reported there
+    population_k: float = 0.05
+    population_diameter_m: tuple[float, float] = (0.4, 2.0)
+    population_burial_fraction: float = 0.25
     radius_prior_m: float = 0.02
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
@@ -113,6 +126,12 @@ class ExtractParams:
     min_points_tall: int = 2  # returns of a cluster whose range drop shows a body (module doc)
     drop_over_height_max: float = 2.5
     tall_rock_m: float = 0.4  # ...where a body this tall spans fewer than two rings
+    # the sphere fit's bias under range noise, removed by a parametric bootstrap
+    # (``debias_centre``): this many noisy copies of the fitted rock's returns, refitted
+    # (0: the fit as it is); ``debias_seed`` seeds them, so a scan's centres are the same
+    # bits every run
+    debias_draws: int = 16
+    debias_seed: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -341,7 +360,9 @@ def behind_centroid(
     P: Array, r_prior: float, sigma_prior: float, lateral_sigma_m: float
 ) -> tuple[Array, float, float, Array]:
     """The centre of a rock too sparsely hit for a sphere (fewer returns than its four
-    unknowns): ``r_prior`` behind the returns' horizontal centroid along the sensor's ray,
+    unknowns): behind the returns' horizontal centroid along the sensor's ray by the depth a
+    sphere of radius ``r_prior`` puts there (the mean of sqrt(r_prior^2 - lat^2) over the
+    returns, ``lat`` each one's offset across the ray from their middle),
     with ``sigma_prior`` along the ray and ``lateral_sigma_m`` across it (1 sigma, [m]).
     Returns what ``fit_sphere`` does: centre (3,) (z: the returns' mean height), radius
     ``r_prior``, residual rms 0 (no shape is tested) and the (4, 4) covariance of (c, R)
@@ -354,30 +375,279 @@ def behind_centroid(
     cov[:2, :2] = sigma_prior**2 * np.outer(u, u) + lateral_sigma_m**2 * np.outer(v, v)
     cov[2, 2] = 1e6
     cov[3, 3] = sigma_prior**2
-    c = np.array([cen[0] + r_prior * u[0], cen[1] + r_prior * u[1], cen[2]])
+    # a return ``lat`` across the ray from the returns' middle lies sqrt(r^2 - lat^2) in front
+    # of the centre, not r
+    lat = P[:, 0] * -u[1] + P[:, 1] * u[0]
+    lat = lat - lat.mean()
+    depth = float(np.mean(np.sqrt(np.maximum(r_prior**2 - lat**2, 0.0))))
+    c = np.array([cen[0] + depth * u[0], cen[1] + depth * u[1], cen[2]])
     return c, float(r_prior), 0.0, cov
 
 
-def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, one_ring: bool = False):
-    r0 = max(_radius_prior(P, d_az), 0.05)
-    # a sphere's four unknowns: two returns and the prior leave it singular, three on one
-    # ring's arc (one height) barely posed
-    if len(P) < (4 if one_ring else 3):
+def debias_centre(
+    P: Array,
+    c: Array,
+    R: float,
+    sigma_r: float,
+    refit,
+    draws: int,
+    rng: np.random.Generator,
+) -> Array:
+    """The centre ``c`` of a sphere (radius ``R``) fitted to returns ``P`` (sensor at the
+    origin), less the fit's bias estimated by a parametric bootstrap (Efron & Tibshirani 1993,
+    "An Introduction to the Bootstrap", Ch. 10): the rays of the returns that hit the fitted
+    sphere are cast at it, their ranges drawn ``draws`` times with the sensor's Gaussian noise
+    ``sigma_r`` [m], and ``refit(points (draws, M, 3)) -> centres (draws, 3)`` run on them; the
+    bias is the draws' mean centre minus ``c``. A geometric sphere fit to one side of a rock,
+    with noise along the rays, places the centre short of the truth at any number of returns
+    (the returns' distance from the centre is not a zero-mean residual there);
+    docs/design/perception.md. Fewer than three returns whose rays hit the fitted sphere leave
+    ``c`` as it is."""
+    U = P / np.maximum(np.linalg.norm(P, axis=1), 1e-9)[:, None]
+    b = U @ c
+    disc = b * b - (float(c @ c) - R * R)
+    hit = disc > 0.0
+    if draws <= 0 or int(hit.sum()) < 3:
+        return c
+    U, t = U[hit], b[hit] - np.sqrt(disc[hit])
+    noisy = t[None, :] + rng.normal(0.0, sigma_r, (draws, len(t)))
+    return c - (refit(U[None, :, :] * noisy[:, :, None]).mean(axis=0) - c)
+
+
+def fit_sphere_centres(
+    P: Array, r_prior: float, sigma_prior: float, sigma_pt: float, iterations: int = 8
+) -> Array:
+    """``fit_sphere``'s centre for each of K point sets at once: ``P`` (K, N, 3) -> (K, 3), the
+    same start, steps and radius floor, run ``iterations`` Gauss-Newton steps."""
+    cen = P.mean(axis=1)
+    u = cen[:, :2] / np.maximum(np.hypot(cen[:, 0], cen[:, 1]), 1e-9)[:, None]
+    c = np.stack(
+        [
+            cen[:, 0] + 0.5 * r_prior * u[:, 0],
+            cen[:, 1] + 0.5 * r_prior * u[:, 1],
+            P[:, :, 2].max(axis=1) - r_prior,
+        ],
+        axis=1,
+    )
+    R = np.full(len(P), float(r_prior))
+    w_pt, w_pr = 1.0 / sigma_pt, 1.0 / sigma_prior
+    K, N = P.shape[:2]
+    for _ in range(iterations):
+        d = P - c[:, None, :]
+        dist = np.maximum(np.linalg.norm(d, axis=2), 1e-9)
+        J = np.zeros((K, N + 1, 4))
+        J[:, :N, :3] = -d / dist[:, :, None] * w_pt
+        J[:, :N, 3] = -w_pt
+        J[:, N, 3] = w_pr
+        res = np.concatenate([(dist - R[:, None]) * w_pt, ((R - r_prior) * w_pr)[:, None]], axis=1)
+        H = np.einsum("kni,knj->kij", J, J) + 1e-9 * np.eye(4)
+        step = np.linalg.solve(H, -np.einsum("kni,kn->ki", J, res)[:, :, None])[:, :, 0]
+        c, R = c + step[:, :3], np.maximum(R + step[:, 3], 0.02)
+    return c
+
+
+class SizePosterior(NamedTuple):
+    """A rock's size seen from its returns (``size_posterior``), each a mean and 1 sigma [m]."""
+
+    radius_m: float
+    radius_sigma_m: float
+    chord_m: float  # the half-width of the widest ring's chord
+    chord_sigma_m: float
+
+
+def size_posterior(
+    n_columns: int,
+    spacing_m: float,
+    k: float,
+    diameter_m: tuple[float, float],
+    ring_offset_max_m: float | None = None,
+    burial_fraction: float = 0.25,
+) -> SizePosterior:
+    """The radius of a rock whose returns span ``n_columns`` columns ``spacing_m`` [m] apart at
+    its range, and the half-width of its widest ring's chord: the means and spreads of the
+    posterior over its diameter D
+    given the Golombek & Rapp (1997) size-frequency law of abundance ``k`` on ``diameter_m``
+    (``roverslam.datasets.rock_population``) as the prior and, as the likelihood, the chance
+    that the widest ring's chord spans n columns of a random phase: 1 - |W / spacing - n| (a
+    triangle about W = n spacing) for a chord W = D sqrt(1 - (h / R)^2), averaged over the
+    ring's height h above the centre, uniform within ``ring_offset_max_m`` of it (half the ring
+    spacing there; the widest of several rings is the nearest to the centre) or, for a rock
+    that one ring hits (None), anywhere on its visible side, from the ground (a rock buried by
+    ``burial_fraction`` of its diameter shows h >= -(1 - 2 b) R) to its top. Many columns: the
+    returns' extent, the prior aside; one or two columns far out: the site's typical rock, not
+    the column spacing. Outside the law's diameters (no posterior), the returns' extent, n
+    spacing, with the triangle's spread, for both."""
+    lo, hi = diameter_m
+    n = max(int(n_columns), 1)
+    D = np.linspace(lo, hi, 1001)
+    R = 0.5 * D
+    u = (np.arange(9) + 0.5) / 9.0  # quadrature of the uniform height
+    if ring_offset_max_m is None:
+        h_over_r = -(1.0 - 2.0 * burial_fraction) + (2.0 - 2.0 * burial_fraction) * u
+        kappa = np.broadcast_to(np.sqrt(np.clip(1.0 - h_over_r**2, 0.0, 1.0)), (len(D), 9))
+    else:
+        a = np.minimum(ring_offset_max_m / R, 1.0)[:, None] * (2.0 * u[None, :] - 1.0)
+        kappa = np.sqrt(np.clip(1.0 - a**2, 0.0, 1.0))
+    W = D[:, None] * kappa  # the chord
+    joint = golombek_rapp_density(D, k)[:, None] * np.clip(1.0 - np.abs(W / spacing_m - n), 0, None)
+    total = float(joint.sum())
+    if not total > 0.0:
+        sd = 0.5 * spacing_m / math.sqrt(6.0)
+        return SizePosterior(0.5 * n * spacing_m, sd, 0.5 * n * spacing_m, sd)
+    joint /= total
+
+    def moments(x: Array) -> tuple[float, float]:
+        m = float((joint * x).sum())
+        return 0.5 * m, 0.5 * math.sqrt(max(float((joint * (x - m) ** 2).sum()), 0.0))
+
+    return SizePosterior(*moments(np.broadcast_to(D[:, None], W.shape)), *moments(W))
+
+
+def _columns_spanned(P: Array, d_az: float) -> tuple[int, float]:
+    """The columns the returns span across the line of sight and the column spacing [m] at
+    their range."""
+    cen = P[:, :2].mean(axis=0)
+    rr = max(float(np.hypot(*cen)), 1e-6)
+    lat = (P[:, 0] * -cen[1] + P[:, 1] * cen[0]) / rr
+    s = rr * d_az
+    return int(round(float(np.ptp(lat)) / s)) + 1, s
+
+
+def _size_of(P: Array, d_az: float, p: ExtractParams, rings: NDArray) -> SizePosterior:
+    """``size_posterior`` of the returns ``P`` on ``rings``; the ring spacing is the returns'
+    own, their height span over the rings they cover less one."""
+    offset = None
+    n_rings = len(np.unique(rings))
+    if n_rings > 1:
+        offset = 0.5 * float(np.ptp(P[:, 2])) / (n_rings - 1)
+    return size_posterior(
+        *_columns_spanned(P, d_az),
+        p.population_k,
+        p.population_diameter_m,
+        offset,
+        p.population_burial_fraction,
+    )
+
+
+def fit_circle(
+    P: Array,
+    w_prior: float,
+    sigma_prior: float,
+    sigma_pt: float,
+    iterations: int = 8,
+    data_scale: float = 1.0,
+) -> tuple[Array, float, float, Array]:
+    """Geometric circle fit in the level plane to one ring's returns ``P`` (N, 3): minimise
+    sum(|p_xy - c| - w)^2 / s^2 + (w - w_prior)^2 / sigma_prior^2, the circle being the ring's
+    chord through a rock (its centre on the rock's vertical axis). Starts ``w_prior`` behind
+    the returns' centroid along the ray. Returns the centre (3,) (z: the returns' mean height),
+    the chord half-width w, the residual rms and the (4, 4) covariance of (c, w) (z: 1e6 m^2,
+    unobserved): the inverse of the returns' information times ``1 / data_scale`` plus the
+    prior's, widened by the residual rms where it exceeds ``sigma_pt`` (``data_scale``
+    calibrates the returns' share alone; the depth behind a short arc is the prior's)."""
+    xy = P[:, :2]
+    cen = xy.mean(axis=0)
+    u = cen / max(float(np.hypot(*cen)), 1e-9)
+    c = cen + w_prior * u
+    w = w_prior
+    w_pt, w_pr = 1.0 / sigma_pt, 1.0 / sigma_prior
+
+    def system(c: Array, w: float):
+        d = xy - c
+        dist = np.maximum(np.linalg.norm(d, axis=1), 1e-9)
+        J = np.zeros((len(xy) + 1, 3))
+        J[:-1, :2] = -d / dist[:, None] * w_pt
+        J[:-1, 2] = -w_pt
+        J[-1, 2] = w_pr
+        return np.concatenate([(dist - w) * w_pt, [(w - w_prior) * w_pr]]), J, dist
+
+    for _ in range(iterations):
+        res, J, _ = system(c, w)
+        step = np.linalg.solve(J.T @ J + 1e-9 * np.eye(3), -J.T @ res)
+        c, w = c + step[:2], max(w + step[2], 0.02)
+        if np.abs(step).max() < 1e-5:
+            break
+    _, J, dist = system(c, w)
+    rms = float(np.sqrt(np.mean((dist - w) ** 2)))
+    info = J[:-1].T @ J[:-1] / data_scale
+    info[2, 2] += w_pr**2
+    cov3 = np.linalg.inv(info / max(rms / sigma_pt, 1.0) ** 2 + 1e-12 * np.eye(3))
+    cov = np.zeros((4, 4))
+    cov[np.ix_([0, 1, 3], [0, 1, 3])] = cov3
+    cov[2, 2] = 1e6
+    return np.array([c[0], c[1], float(P[:, 2].mean())]), float(w), rms, cov
+
+
+def _one_ring(
+    P: Array,
+    above: Array,
+    size: SizePosterior,
+    d_az: float,
+    sigma_r: float,
+    p: ExtractParams,
+) -> tuple[Array, float, Array]:
+    """The centre (3,), the chord fit's residual rms and the (4, 4) covariance of a rock that
+    one ring hits (returns ``P``,
+    ``above`` the local ground [m]). The ring sweeps a cone, locally the plane through the
+    sensor at the returns' elevation eps, and cuts the rock in a circle (the chord, radius the
+    posterior's ``chord_m``) centred at the foot of the rock centre's perpendicular on that
+    plane: a circle fit in the plane's own coordinates (``fit_circle``; with two returns the
+    chord's depth behind them, ``behind_centroid``), then the step delta off the plane to the
+    centre, which stands (1 - 2 b) R above the ground (b: ``population_burial_fraction``):
+    horizontally -delta sin(eps) along the ray, a centimetre or two on a ring looking down at
+    a rock it hits above its centre."""
+    cen = P.mean(axis=0)
+    rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
+    u = cen[:2] / rho
+    v = np.array([-u[1], u[0]])
+    eps = math.atan2(float(cen[2]), rho)
+    ce, se = math.cos(eps), math.sin(eps)
+    a = P[:, :2] @ v
+    b = (P[:, :2] @ u) * ce + P[:, 2] * se  # along the ray within the plane
+    flat = np.column_stack([b[:, None] * u + a[:, None] * v, P[:, 2]])
+    w0 = max(size.chord_m, 0.05)
+    w_sigma = math.hypot(size.chord_sigma_m, p.radius_prior_m)
+    if len(P) < 3:
+        lateral = math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
+        c, _, rms, cov = behind_centroid(flat, w0, w_sigma, lateral)
+    else:
+        c, _, rms, cov = fit_circle(
+            flat, w0, w_sigma, max(sigma_r, 0.01), p.fit_iterations, p.covariance_scale
+        )
+    b0, a0 = float(c[:2] @ u), float(c[:2] @ v)
+    z_plane = b0 * se  # the circle's centre, on the plane
+    centre_above = (1.0 - 2.0 * p.population_burial_fraction) * max(size.radius_m, 0.05)
+    z_c = float(np.mean(P[:, 2] - above)) + centre_above
+    delta = (z_c - z_plane) / ce
+    xy = a0 * v + (b0 * ce - delta * se) * u
+    # the step's spread: the radius's (through the centre's height) and the ground's
+    s_delta = math.hypot(
+        (1.0 - 2.0 * p.population_burial_fraction)
+        * math.hypot(size.radius_sigma_m, p.radius_prior_m),
+        p.radius_prior_m,
+    )
+    cov[:2, :2] += (s_delta * se) ** 2 * np.outer(u, u)
+    cov[3, 3] = math.hypot(size.radius_sigma_m, p.radius_prior_m) ** 2
+    return np.array([xy[0], xy[1], z_c]), rms, cov
+
+
+def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray, above: Array):
+    """(centre, radius, rms, (4, 4) covariance of (c, R)) of one cluster (returns ``P`` on
+    ``rings``, ``above`` the local ground): a sphere fit on two rings or more (with fewer than
+    three returns, ``behind_centroid``); on one ring's arc ``_one_ring``, the radius the size
+    posterior's. The priors' widths add the shape term ``ExtractParams.radius_prior_m``."""
+    size = _size_of(P, d_az, p, rings)
+    r0 = max(size.radius_m, 0.05)
+    sigma_r0 = math.hypot(size.radius_sigma_m, p.radius_prior_m)
+    if len(np.unique(rings)) < 2:
+        c, rms, cov = _one_ring(P, above, size, d_az, sigma_r, p)
+        return c, r0, rms, cov
+    if len(P) < 3:  # a sphere's four unknowns: two returns and the prior leave it singular
         rho = float(np.hypot(*P[:, :2].mean(axis=0)))
         lateral = math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
-        return behind_centroid(P, r0, p.radius_prior_rel * r0 + p.radius_prior_m, lateral)
-    # the returns' covariance calibrated (``covariance_scale``): on one ring's arc the
-    # returns' share alone, the depth behind it being the radius prior's; elsewhere all of it
-    scale = p.covariance_scale
-    c, R, rms, cov = fit_sphere(
-        P,
-        r0,
-        p.radius_prior_rel * r0 + p.radius_prior_m,
-        max(sigma_r, 0.01),
-        p.fit_iterations,
-        scale if one_ring else 1.0,
-    )
-    return c, R, rms, (cov if one_ring else scale * cov)
+        return behind_centroid(P, r0, sigma_r0, lateral)
+    c, R, rms, cov = fit_sphere(P, r0, sigma_r0, max(sigma_r, 0.01), p.fit_iterations)
+    return c, R, rms, p.covariance_scale * cov
 
 
 def _split(P: Array) -> NDArray[np.bool_]:
@@ -405,12 +675,12 @@ def _detect_cluster(
     p: ExtractParams,
     depth: int = 0,
 ) -> list[Detection]:
-    c, R, rms, cov = _fit(P, d_az, sigma_r, p, bool(np.all(rings == rings[0])))
+    c, R, rms, cov = _fit(P, d_az, sigma_r, p, rings, top)
     if len(P) >= p.split_min_points and depth < 3 and rms > max(3.0 * sigma_r, 0.03):
         side = _split(P)
         if min(side.sum(), (~side).sum()) >= p.min_points:
             parts = [(P[m], index[m], top[m], rings[m]) for m in (~side, side)]
-            fits = [_fit(q[0], d_az, sigma_r, p) for q in parts]
+            fits = [_fit(q[0], d_az, sigma_r, p, q[3], q[2]) for q in parts]
             var2 = sum(f[2] ** 2 * len(q[0]) for f, q in zip(fits, parts, strict=True))
             if var2 / len(P) < p.split_gain * rms**2:
                 return [
@@ -426,6 +696,19 @@ def _detect_cluster(
     if top.max() < p.min_top_over_radius * R:
         return []  # a wide, low swell: a rock that size stands higher
     cov_xy = cov[:2, :2] + p.covariance_scale * np.eye(2) * p.shape_floor_m**2
+    if p.debias_draws > 0 and len(P) >= 3 and len(np.unique(rings)) > 1:  # a sphere fit
+        size = _size_of(P, d_az, p, rings)  # the fit's own prior, for each draw
+        r0 = max(size.radius_m, 0.05)
+        sigma_prior = math.hypot(size.radius_sigma_m, p.radius_prior_m)
+        c = debias_centre(
+            P,
+            c,
+            R,
+            sigma_r,
+            lambda Q: fit_sphere_centres(Q, r0, sigma_prior, max(sigma_r, 0.01), p.fit_iterations),
+            p.debias_draws,
+            np.random.default_rng(p.debias_seed),
+        )
     return [
         Detection(
             c,

@@ -141,6 +141,7 @@ class FrameMaker:
         from roverslam.perception.lidar import lidar_model, mount_from_config
         from roverslam.perception.renderer import LidarRenderer
         from roverslam.perception.scene import LidarScene
+        from roverslam.scan_pipeline import extract_params_for
         from roverslam.sim.terrain import build_site
 
         self.scenario, self.seed, self.truth, self.odometry = scenario, seed, truth, odometry
@@ -150,6 +151,7 @@ class FrameMaker:
         self.site = build_site(scenario, seed=seed) if site is None else site
         self.scene = LidarScene.from_site(self.site)
         self.model = lidar_model(scenario.sensors.lidar)
+        self.extract_params = extract_params_for(scenario)
         self.mount = mount_from_config(scenario)
         self.lidar_traj = Trajectory(truth.times, truth.poses @ self.mount)
         self.renderer = LidarRenderer(self.scene, self.model, nthreads=nthreads)
@@ -187,6 +189,7 @@ class FrameMaker:
         obs, support = extract_observations(
             res.scan,
             self.model,
+            self.extract_params,
             T_level_lidar=level_from_attitude(roll, pitch, self.mount),
             offset_xy=offset_from_attitude(roll, pitch, self.mount),
         )

@@ -298,8 +298,10 @@ class Sensing:
         if scans:
             from roverslam.perception.renderer import LidarRenderer
             from roverslam.perception.scene import LidarScene
+            from roverslam.scan_pipeline import extract_params_for
 
             self.model = lidar_model(scenario.sensors.lidar)
+            self.extract_params = extract_params_for(scenario)
             self.renderer = LidarRenderer(LidarScene.from_site(site), self.model)
 
     def sense(self, stepper: RoverStepper, index: int) -> Sensed:
@@ -325,8 +327,8 @@ class Sensing:
         scan = self.renderer.render_full(T_wl, t, frame_rng(self.seed, index), truth=False).scan
         T_lev = level_from_attitude(self.roll, self.pitch, self.mount)
         off = offset_from_attitude(self.roll, self.pitch, self.mount)
-        dets = detect_rocks(scan, self.model, T_level_lidar=T_lev)
-        obs = tuple(to_range_bearing(d, t, offset_xy=off) for d in dets)
+        dets = detect_rocks(scan, self.model, self.extract_params, T_level_lidar=T_lev)
+        obs = tuple(to_range_bearing(d, t, self.extract_params, offset_xy=off) for d in dets)
         xy = np.array([d.centre[:2] + off[:2] for d in dets]).reshape(-1, 2)  # at the base
         r = np.array([d.radius for d in dets])
         return Sensed(scan.points, obs, xy, r, odo, self.roll, self.pitch)

@@ -323,7 +323,28 @@ def _recall_tables(rocks: dict[str, Any]) -> list[str]:
             cells = [f"{_ratio_text(v, 2)} ({k})" for v, k in pairs]
             out.append(f"| {n} | " + " | ".join(cells) + " |")
         out.append("")
+    heads = [f"{r['lo']:g}-{r['hi']:g}" for r in first["by_range"]]
+    out += [
+        "Mean range error of the found centres by range [mm] (+- its standard error): a bias "
+        "along the line of sight",
+        "",
+        "| method | " + " | ".join(heads) + " |",
+        "|---|" + "---|" * len(heads),
+    ]
+    for n, m in rocks.items():
+        cells = [
+            _mm_text(r.get("range_error_mean_m"), r.get("range_error_se_m"))
+            for r in m["detection"]["by_range"]
+        ]
+        out.append(f"| {n} | " + " | ".join(cells) + " |")
+    out.append("")
     return out
+
+
+def _mm_text(mean: float | None, se: float | None) -> str:
+    if mean is None:
+        return "n/a"
+    return f"{1e3 * mean:+.1f}" + ("" if se is None else f" +- {1e3 * se:.1f}")
 
 
 def perceive(

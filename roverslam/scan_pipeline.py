@@ -87,6 +87,36 @@ def lidar_for(scenario, preset: str | None):
     return get_preset(preset) if preset else lidar_model(scenario.sensors.lidar)
 
 
+def extract_params_for(scenario):
+    """The landmark extractor's parameters for ``scenario``: ``ExtractParams()`` with the
+    scenario's rock population as its size prior (``site_prior``)."""
+    from roverslam.perception.landmarks import ExtractParams
+
+    return site_prior(ExtractParams(), scenario)
+
+
+def site_prior(params, scenario):
+    """``params`` (``ExtractParams``) with the scenario's rock population (its Golombek-Rapp
+    abundance, diameters and burial, ``site.rocks``: the site knowledge a mission has from
+    orbit) as the size prior, where ``params`` keep the defaults' population; a population
+    set otherwise stays."""
+    from dataclasses import replace
+
+    from roverslam.perception.landmarks import ExtractParams
+
+    d = ExtractParams()
+    keys = ("population_k", "population_diameter_m", "population_burial_fraction")
+    if any(getattr(params, k) != getattr(d, k) for k in keys):
+        return params
+    rocks = scenario.site.rocks
+    return replace(
+        params,
+        population_k=rocks.abundance_k,
+        population_diameter_m=(rocks.min_diameter_m, rocks.max_diameter_m),
+        population_burial_fraction=rocks.burial_fraction,
+    )
+
+
 def render_scan(
     scenario, out: Path, t: float, preset: str | None, seed: int | None, traverse: bool = False
 ) -> dict[str, Any]:
@@ -154,15 +184,16 @@ class _Scores:
         self.n_points: list[int] = []
         self.n_ideal: list[int] = []
 
-    def add(self, scan, labels, model, T_wl, T_wb, rocks, ideal=None) -> None:
-        """Extract rocks from ``scan`` levelled by the pose, score them against ``rocks``;
-        ``ideal``: a callable giving the ideal sensor's observations of the same pose."""
+    def add(self, scan, labels, model, T_wl, T_wb, rocks, ideal=None, params=None) -> None:
+        """Extract rocks from ``scan`` levelled by the pose (with ``params``, see
+        ``extract_params_for``), score them against ``rocks``; ``ideal``: a callable giving
+        the ideal sensor's observations of the same pose."""
         from roverslam.perception.evaluation import score_scan
         from roverslam.perception.landmarks import detect_rocks, level_from_pose
 
         T_lev = level_from_pose(T_wl, T_wb)
         t0 = time.perf_counter()
-        dets = detect_rocks(scan, model, T_level_lidar=T_lev)
+        dets = detect_rocks(scan, model, params, T_level_lidar=T_lev)
         self.times_ms.append((time.perf_counter() - t0) * 1e3)
         self.n_points.append(len(scan))
         self.scores.append(score_scan(dets, labels, rocks, T_wl, T_lev))
@@ -184,13 +215,16 @@ def _score_dataset(source: Path, preset: str | None, acc: _Scores, progress: boo
         raise DatasetError(f"{source}: no ground truth or landmarks to score against")
     coverage = dataset_coverage(ds)
     model = lidar_for(scenario or Scenario(), preset)
+    params = extract_params_for(scenario or Scenario())
     mount = ds.T_base_lidar
     for i in tqdm(range(len(ds)), desc="landmarks", disable=not progress, file=sys.stderr):
         frame, truth = ds[i], ds.frame_truth(i)
         if frame.scan is None or truth.point_labels is None:
             continue
         T_wb = ds.groundtruth.poses[i]
-        acc.add(frame.scan, truth.point_labels, model, T_wb @ mount, T_wb, ds.landmarks)
+        acc.add(
+            frame.scan, truth.point_labels, model, T_wb @ mount, T_wb, ds.landmarks, None, params
+        )
     return model, coverage
 
 
@@ -212,6 +246,7 @@ def _score_scenario(
     from roverslam.sim.terrain import build_site
 
     model = lidar_for(scenario, preset)
+    params = extract_params_for(scenario)
     site = build_site(scenario)
     scene = LidarScene.from_site(site)
     renderer = LidarRenderer(scene, model)
@@ -231,7 +266,7 @@ def _score_scenario(
                 scene, T_wl, site.rocks, lidar_cfg, float(t), rng, T_world_base=T_wb
             )
 
-        acc.add(res.scan, res.labels, model, T_wl, T_wb, site.rocks, ideal)
+        acc.add(res.scan, res.labels, model, T_wl, T_wb, site.rocks, ideal, params)
     return model
 
 

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from roverslam.datasets.config import Hill, Rocks, Scenario, SiteConfig, heightfield_too_large
 from roverslam.datasets.errors import ConfigError
 from roverslam.datasets.records import Heightfield, Landmark, Mesh, Site, SoilMap
+from roverslam.datasets.rock_population import golombek_rapp_density
 
 log = logging.getLogger(__name__)
 
@@ -164,13 +165,6 @@ def terrain_normal(hf: Heightfield, x: ArrayLike, y: ArrayLike) -> Array:
     dhdy = np.where(lower, h11 - h10, h01 - h00) / hf.resolution
     n = np.stack([-dhdx, -dhdy, np.ones_like(dhdx)], axis=-1)
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
-
-
-def golombek_rapp_density(D: ArrayLike, k: float) -> Array:
-    """Rocks per m^2 per m of diameter at diameter D [m] for rock abundance k (Golombek-Rapp)."""
-    D = np.asarray(D, dtype=np.float64)
-    q = 1.79 + 0.152 / k
-    return k * q * np.exp(-q * D) / (np.pi * D**2 / 4.0)
 
 
 def sample_diameters(cfg: Rocks, n: int, rng: np.random.Generator) -> Array:

@@ -110,12 +110,16 @@ class Estimation(_Model):
         json_schema_extra=cite(OURS),
     )
     landmark_walk_m: float = Field(
-        0.005,
+        0.0,
         ge=0.0,
         lt=1.0,
         description="EKF and graphs: random walk of a rock's apparent centre per "
-        "re-observation [m], on extracted observations (slam/ekf.py, slam/graph/)",
-        json_schema_extra=cite(_CALIBRATED),
+        "re-observation [m], on extracted observations (slam/ekf.py, slam/graph/); 0: none, "
+        "the extractor's centres carrying no bias that moves with the view",
+        json_schema_extra=cite(
+            "0: the fit's biases removed at the extractor (docs/design/perception.md); "
+            "benchmarks/bench_walk_calibration.py measures others"
+        ),
     )
     lidar_odometry: LidarOdometry = Field(
         default_factory=lambda: LidarOdometry(),

@@ -14,7 +14,7 @@ height); the truth's point labels are read apart, by ``detected_ids``, for the s
 from __future__ import annotations
 
 import time
-from dataclasses import InitVar, dataclass, field
+from dataclasses import InitVar, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -78,15 +78,18 @@ class Redetector:
 
     def __post_init__(self, dataset: Dataset) -> None:
         from roverslam.datasets.config import Scenario
-        from roverslam.scan_pipeline import lidar_for
+        from roverslam.scan_pipeline import lidar_for, site_prior
 
         if "scans" not in dataset.sensor_streams:
             raise DatasetError(
                 f"--observations {PREFIX}{self.spec.name}: the dataset has no scans (velodyne/) "
                 "to detect rocks in; generate it with its point files"
             )
+        scenario = dataset.scenario or Scenario()
+        if isinstance(self.spec.options, ExtractParams):  # the dataset's site as its prior
+            self.spec = replace(self.spec, options=site_prior(self.spec.options, scenario))
         self.method = self.spec.make()
-        self.model = lidar_for(dataset.scenario or Scenario(), None)
+        self.model = lidar_for(scenario, None)
         self.mount = np.asarray(dataset.T_base_lidar)
         self.odometry = tuple(dataset.odometry)
         self.odometry_t = np.array([s.t for s in self.odometry])

@@ -14,9 +14,12 @@ from roverslam.perception.ground import ground_mask
 from roverslam.perception.ideal import ideal_observations, visible_rocks
 from roverslam.perception.landmarks import (
     ExtractParams,
+    debias_centre,
     detect_rocks,
     extract_landmarks,
     extract_observations,
+    fit_sphere,
+    fit_sphere_centres,
     level_from_pose,
 )
 from roverslam.perception.lidar import PRESETS
@@ -319,3 +322,75 @@ def test_no_attitude_measured_means_level() -> None:
         level_from_attitude(nan, 0.2, T_bl), level_from_attitude(0.0, 0.2, T_bl), atol=1e-15
     )
     assert not np.allclose(level_from_attitude(0.0, 0.2, T_bl), level_from_attitude(0, 0, T_bl))
+
+
+def _cap_returns(R: float, dist: float, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Returns of a ray grid on the near side of a perfect sphere at (dist, 0, 0), range noise
+    ``sigma`` [m] along each ray (the renderer's noise model), sensor at the origin."""
+    ang = np.linspace(-R / dist, R / dist, 30) + rng.uniform(-0.5, 0.5) * 2 * R / dist / 30
+    el = np.linspace(-R / dist, R / dist, 10) + rng.uniform(-0.5, 0.5) * 2 * R / dist / 10
+    A, E = np.meshgrid(ang, el)
+    u = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
+    b = u[:, 0] * dist
+    disc = b**2 - (dist**2 - R**2)
+    u, b, disc = u[disc > 0], b[disc > 0], disc[disc > 0]
+    return u * (b - np.sqrt(disc) + rng.normal(0.0, sigma, len(b)))[:, None]
+
+
+def test_the_bootstrap_removes_the_sphere_fits_range_bias() -> None:
+    """A geometric sphere fit to one side of a sphere, with range noise along the rays, puts
+    the centre a few mm short however many returns it has; ``debias_centre`` removes that."""
+    R, dist, sigma = 0.3, 10.0, 0.02
+    rng = np.random.default_rng(7)
+
+    def fit(P):
+        return fit_sphere_centres(P, R, 0.3 * R + 0.02, sigma, 8)
+
+    plain, debiased = [], []
+    for _ in range(60):
+        P = _cap_returns(R, dist, sigma, rng)
+        c = fit_sphere(P, R, 0.3 * R + 0.02, sigma, 8)[0]
+        plain.append(math.hypot(c[0], c[1]) - dist)
+        d = debias_centre(P, c, R, sigma, fit, 16, np.random.default_rng(0))
+        debiased.append(math.hypot(d[0], d[1]) - dist)
+    se = np.std(plain) / math.sqrt(len(plain))
+    assert np.mean(plain) < -5.0 * se  # the bias the fit has (about -6 mm here)
+    assert abs(np.mean(debiased)) < 0.3 * abs(np.mean(plain))
+    assert np.std(debiased) < 1.5 * np.std(plain)  # no noise bought for it
+
+
+def test_the_batched_fit_is_the_single_fits_centre() -> None:
+    rng = np.random.default_rng(5)
+    sets = np.stack([_cap_returns(0.3, 9.0, 0.02, rng)[:60] for _ in range(4)])
+    got = fit_sphere_centres(sets, 0.3, 0.11, 0.02, 8)
+    for P, c in zip(sets, got, strict=True):
+        assert np.allclose(c, fit_sphere(P, 0.3, 0.11, 0.02, 8)[0], atol=1e-6)
+
+
+def test_debias_leaves_a_centre_without_enough_hits_and_is_seeded() -> None:
+    P = np.array([[10.0, 0.0, 0.0], [10.0, 0.1, 0.0]])
+    c = np.array([10.3, 0.05, 0.0])
+    assert debias_centre(P, c, 0.3, 0.02, lambda Q: Q.mean(1), 8, np.random.default_rng(0)) is c
+    Q = _cap_returns(0.4, 12.0, 0.02, np.random.default_rng(1))
+
+    def fit(X):
+        return fit_sphere_centres(X, 0.4, 0.14, 0.02, 8)
+
+    c = fit_sphere(Q, 0.4, 0.14, 0.02, 8)[0]
+    a = debias_centre(Q, c, 0.4, 0.02, fit, 4, np.random.default_rng(3))
+    b = debias_centre(Q, c, 0.4, 0.02, fit, 4, np.random.default_rng(3))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert debias_centre(Q, c, 0.4, 0.02, fit, 0, np.random.default_rng(3)) is c
+
+
+def test_the_debiased_extractor_finds_the_same_rock_and_the_same_bits_twice() -> None:
+    mesh, rock = _rock(1, 12.0, -4.0, 0.4)
+    scan = _scan([mesh], seed=3)
+    p = ExtractParams(debias_draws=8)
+    (plain,) = detect_rocks(scan, MODEL, ExtractParams(debias_draws=0))
+    (a,) = detect_rocks(scan, MODEL, p)
+    (b,) = detect_rocks(scan, MODEL, p)
+    assert np.array_equal(a.centre, b.centre)
+    assert not np.array_equal(a.centre, plain.centre)
+    assert np.hypot(*(a.centre[:2] - rock.centre[:2])) < 0.05
+    assert a.radius == plain.radius and np.array_equal(a.cov_xy, plain.cov_xy)

@@ -110,11 +110,13 @@ def test_returns_left_out_of_the_ground_fit_take_their_plane_from_around_them() 
 def test_too_few_returns_for_a_sphere_sit_behind_their_centroid_along_the_ray() -> None:
     P = np.array([[30.0, 0.1, -1.5], [30.0, -0.1, -1.5]])
     c, R, rms, cov = behind_centroid(P, 0.3, 0.1, 0.05)
-    assert c[:2] == pytest.approx([30.3, 0.0]) and R == 0.3 and rms == 0.0
+    # returns 0.1 m either side of the ray lie sqrt(0.3^2 - 0.1^2) in front of the centre
+    depth = np.sqrt(0.3**2 - 0.1**2)
+    assert c[:2] == pytest.approx([30.0 + depth, 0.0]) and R == 0.3 and rms == 0.0
     assert cov[:2, :2] == pytest.approx(np.diag([0.1**2, 0.05**2]))
     P2 = P @ np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # at 90 deg
     c2, _, _, cov2 = behind_centroid(P2, 0.3, 0.1, 0.05)
-    assert c2[:2] == pytest.approx([0.0, 30.3], abs=1e-12)
+    assert c2[:2] == pytest.approx([0.0, 30.0 + depth], abs=1e-12)
     assert cov2[:2, :2] == pytest.approx(np.diag([0.05**2, 0.1**2]), abs=1e-12)
 
 

@@ -212,11 +212,11 @@ def test_landmark_walk_option_replaces_the_scenarios_and_is_recorded(tmp_path: P
     names = ["ekf-all", "isam2"]
     default = run_bench(ds, names, None, figures=False)
     assert default["options"]["landmark_walk_m"] == Scenario().estimation.landmark_walk_m
-    fixed = run_bench(ds, names, None, figures=False, landmark_walk_m=0.0)
-    assert fixed["options"]["landmark_walk_m"] == 0.0
+    fixed = run_bench(ds, names, None, figures=False, landmark_walk_m=0.01)
+    assert fixed["options"]["landmark_walk_m"] == 0.01
     v = fixed["variants"]
-    assert v["ekf-all-jcbb"]["notes"]["options"]["landmark_walk_m"] == 0.0
-    assert v["isam2-jcbb"]["notes"]["landmark_walk_m"] == 0.0
+    assert v["ekf-all-jcbb"]["notes"]["options"]["landmark_walk_m"] == 0.01
+    assert v["isam2-jcbb"]["notes"]["landmark_walk_m"] == 0.01
     for n in ("ekf-all-jcbb", "isam2-jcbb"):
         assert fixed["variants"][n]["ate_se2_rmse_m"] != default["variants"][n]["ate_se2_rmse_m"]
     ideal = run_bench(ds, ["ekf"], None, figures=False, observations="ideal")

@@ -98,21 +98,22 @@ class ExtractParams:
     population_diameter_m: tuple[float, float] = (0.4, 2.0)
     population_burial_fraction: float = 0.25
     radius_prior_m: float = 0.02
+    shape_prior_rel: float = 0.3  # the shape tests' fit: 1 sigma of its extent radius prior
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
     shape_floor_m: float = 0.01  # centre covariance floor for shape/model error [m]
     # Calibration of the reported covariance against the truth (the fit's own is conservative:
     # its residuals are not white across a rock's returns). The centre covariance is the fit's
     # plus the shape floor, times ``covariance_scale``; the (r, beta) covariance adds the floors
-    # below. Chosen on calibration datasets (``roverslam generate --seed 2001..2004``, not the
-    # benchmark's) so that the observations' NIS against the true rocks, inside the chi^2_2
-    # 0.999 gate, averages its 2 dof with its range and bearing parts about equal
-    # (``python -m benchmarks.bench_extraction_noise DATASET`` prints them and gates the mean);
-    # the earlier, larger scale and floors left it far below. The repeating share of a rock's error
-    # they were meant to absorb is the EKF's landmark walk now (``Estimation.landmark_walk_m``).
-    # What the calibration did to the filters, and its heavy tails: docs/design/perception.md
-    # ("The reported covariance")
-    covariance_scale: float = 0.35
+    # below. Chosen on calibration scenes (``roverslam.perceive.scenario_scans`` at seed 2001,
+    # the paper scenario and ``scenarios/ci.yaml``, not the benchmarks') so that the detections'
+    # NEES against the true rocks, inside the chi^2_2 0.999 gate, averages its 2 dof between
+    # the two sensors (``python -m benchmarks.bench_perception`` gates it on the benchmark's
+    # scenes, ``python -m benchmarks.bench_extraction_noise DATASET`` on a dataset's
+    # observations). What the calibration does to the filters, and its heavy tails:
+    # docs/design/perception.md ("The reported covariance")
+    covariance_scale: float = 0.45
+    covariance_scale_one_ring: float = 0.5  # the same for a circle fit to one ring's arc
     range_floor_m: float = 0.01
     bearing_floor_deg: float = 0.0
     # the range drop along a ring (``range_drop``, searched ``drop_width_m`` either side; 0
@@ -612,7 +613,7 @@ def _one_ring(
         c, _, rms, cov = behind_centroid(flat, w0, w_sigma, lateral)
     else:
         c, _, rms, cov = fit_circle(
-            flat, w0, w_sigma, max(sigma_r, 0.01), p.fit_iterations, p.covariance_scale
+            flat, w0, w_sigma, max(sigma_r, 0.01), p.fit_iterations, p.covariance_scale_one_ring
         )
     b0, a0 = float(c[:2] @ u), float(c[:2] @ v)
     z_plane = b0 * se  # the circle's centre, on the plane
@@ -629,6 +630,23 @@ def _one_ring(
     cov[:2, :2] += (s_delta * se) ** 2 * np.outer(u, u)
     cov[3, 3] = math.hypot(size.radius_sigma_m, p.radius_prior_m) ** 2
     return np.array([xy[0], xy[1], z_c]), rms, cov
+
+
+def _shape_fit(
+    P: Array, d_az: float, sigma_r: float, p: ExtractParams, one_ring: bool = False
+) -> tuple[float, float]:
+    """(radius, residual rms) [m] of a sphere fit whose radius prior is the returns' own
+    extent (``_radius_prior``, 1 sigma ``shape_prior_rel`` of it plus ``radius_prior_m``): what
+    the shape's tests judge. (A size posterior pins the radius to the returns' extent, and a
+    flat patch of terrain would pass for a rock of that size.) Fewer returns than a sphere's
+    unknowns: the extent's radius, rms 0."""
+    r0 = max(_radius_prior(P, d_az), 0.05)
+    if len(P) < (4 if one_ring else 3):
+        return r0, 0.0
+    _, R, rms, _ = fit_sphere(
+        P, r0, p.shape_prior_rel * r0 + p.radius_prior_m, max(sigma_r, 0.01), p.fit_iterations
+    )
+    return R, rms
 
 
 def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray, above: Array):
@@ -675,13 +693,15 @@ def _detect_cluster(
     p: ExtractParams,
     depth: int = 0,
 ) -> list[Detection]:
-    c, R, rms, cov = _fit(P, d_az, sigma_r, p, rings, top)
+    # the shape's tests (split, too wide, too rough, too low) on a fit whose radius the returns
+    # are free to set (``_shape_fit``): a flat patch of terrain fits a wide sphere there
+    R_s, rms = _shape_fit(P, d_az, sigma_r, p, len(np.unique(rings)) < 2)
     if len(P) >= p.split_min_points and depth < 3 and rms > max(3.0 * sigma_r, 0.03):
         side = _split(P)
         if min(side.sum(), (~side).sum()) >= p.min_points:
             parts = [(P[m], index[m], top[m], rings[m]) for m in (~side, side)]
-            fits = [_fit(q[0], d_az, sigma_r, p, q[3], q[2]) for q in parts]
-            var2 = sum(f[2] ** 2 * len(q[0]) for f, q in zip(fits, parts, strict=True))
+            fits = [_shape_fit(q[0], d_az, sigma_r, p) for q in parts]
+            var2 = sum(f[1] ** 2 * len(q[0]) for f, q in zip(fits, parts, strict=True))
             if var2 / len(P) < p.split_gain * rms**2:
                 return [
                     d
@@ -689,12 +709,13 @@ def _detect_cluster(
                     for d in _detect_cluster(q, idx, h, rg, d_az, sigma_r, p, depth + 1)
                 ]
     extent = 2.0 * _radius_prior(P, d_az)
-    if R > p.max_radius_m or R > p.max_radius_over_extent * extent / 2.0 + 0.05:
+    if R_s > p.max_radius_m or R_s > p.max_radius_over_extent * extent / 2.0 + 0.05:
         return []  # a flat patch of terrain: no sphere as small as the returns' spread
-    if rms > p.max_rms_over_radius * R + 3.0 * sigma_r:
+    if rms > p.max_rms_over_radius * R_s + 3.0 * sigma_r:
         return []  # nothing like a rock
-    if top.max() < p.min_top_over_radius * R:
+    if top.max() < p.min_top_over_radius * R_s:
         return []  # a wide, low swell: a rock that size stands higher
+    c, R, _, cov = _fit(P, d_az, sigma_r, p, rings, top)  # the rock: its centre and size
     cov_xy = cov[:2, :2] + p.covariance_scale * np.eye(2) * p.shape_floor_m**2
     if p.debias_draws > 0 and len(P) >= 3 and len(np.unique(rings)) > 1:  # a sphere fit
         size = _size_of(P, d_az, p, rings)  # the fit's own prior, for each draw

@@ -14,13 +14,17 @@ from roverslam.perception.ground import ground_mask
 from roverslam.perception.ideal import ideal_observations, visible_rocks
 from roverslam.perception.landmarks import (
     ExtractParams,
+    _one_ring,
     debias_centre,
     detect_rocks,
     extract_landmarks,
     extract_observations,
+    fit_circle,
     fit_sphere,
     fit_sphere_centres,
     level_from_pose,
+    scan_rings,
+    size_posterior,
 )
 from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer
@@ -394,3 +398,47 @@ def test_the_debiased_extractor_finds_the_same_rock_and_the_same_bits_twice() ->
     assert not np.array_equal(a.centre, plain.centre)
     assert np.hypot(*(a.centre[:2] - rock.centre[:2])) < 0.05
     assert a.radius == plain.radius and np.array_equal(a.cov_xy, plain.cov_xy)
+
+
+def test_the_size_posterior_follows_the_columns_near_and_the_site_far() -> None:
+    """Many columns: the silhouette's width (n spacing / 2), the site's law aside; two columns
+    a wide spacing apart: shrunk toward the law's common small rocks; a silhouette outside the
+    law's diameters: the returns' extent alone."""
+    near = size_posterior(20, 0.05, 0.05, (0.4, 2.0))
+    assert near.chord_m == pytest.approx(0.5, abs=0.02)  # 20 columns of 5 cm
+    assert near.radius_m >= near.chord_m  # a ring's chord is no wider than the rock
+    far = size_posterior(2, 0.35, 0.05, (0.4, 2.0))
+    assert 0.2 <= far.radius_m < 0.35  # the extent would say 0.35 m
+    assert far.radius_sigma_m > near.radius_sigma_m
+    rich = size_posterior(2, 0.35, 0.3, (0.4, 2.0))  # a site of more large rocks
+    assert rich.radius_m > far.radius_m
+    out = size_posterior(3, 2.0, 0.05, (0.4, 2.0))  # 6 m wide: no rock of the law
+    assert out.radius_m == pytest.approx(3.0) and out.chord_m == pytest.approx(3.0)
+
+
+def test_a_circle_fit_finds_an_arcs_centre() -> None:
+    rng = np.random.default_rng(2)
+    ang = np.linspace(np.pi - 0.9, np.pi + 0.9, 12)  # the side facing the origin
+    c = np.array([12.0, 3.0])
+    xy = c + 0.4 * np.column_stack([np.cos(ang), np.sin(ang)]) + rng.normal(0, 0.002, (12, 2))
+    P = np.column_stack([xy, np.full(12, -1.5)])
+    got, w, rms, cov = fit_circle(P, 0.35, 0.1, 0.01)
+    assert got[:2] == pytest.approx(c, abs=0.01) and w == pytest.approx(0.4, abs=0.01)
+    assert got[2] == pytest.approx(-1.5) and cov[2, 2] == 1e6 and rms < 0.005
+
+
+def test_one_rings_rock_is_centred_off_the_beams_plane() -> None:
+    """A VLP-16-like ring looking down at a rock above its centre: the chord's circle lies
+    beyond the rock's axis; the step off the plane brings the centre back onto it."""
+    mesh, rock = _rock(1, 9.0, 0.0, 0.45)
+    scan, labels = _render([mesh], pose=se3(t=[0, 0, H_M]))
+    ring = scan_rings(scan, MODEL)
+    k = labels > 0
+    rings, counts = np.unique(ring[k], return_counts=True)
+    P = scan.points[k & (ring == rings[np.argmax(counts)])].astype(np.float64)
+    above = P[:, 2] + H_M  # the plane z = 0 is the ground
+    p = ExtractParams()
+    size = size_posterior(len(P), 9.0 * 2 * np.pi / MODEL.columns, 0.05, (0.4, 2.0))
+    c, rms, cov = _one_ring(P, above, size, 2 * np.pi / MODEL.columns, MODEL.sigma_r_m, p)
+    assert np.hypot(*(c[:2] - rock.centre[:2])) < 0.03
+    assert np.all(np.linalg.eigvalsh(cov[:2, :2]) > 0)

@@ -541,11 +541,12 @@ def fit_circle(
     """Geometric circle fit in the xy plane of one ring's returns ``P`` (N, 3; ``_one_ring``
     hands it the beam plane's own coordinates): minimise sum(|p_xy - c| - w)^2 / s^2 +
     (w - w_prior)^2 / sigma_prior^2, the circle being the ring's chord through a rock. Starts
-    ``w_prior`` behind the returns' centroid along the ray from the origin. Returns the centre (3,) (z: the returns' mean height),
-    the chord half-width w, the residual rms and the (4, 4) covariance of (c, w) (z: 1e6 m^2,
-    unobserved): the inverse of the returns' information times ``1 / data_scale`` plus the
-    prior's, widened by the residual rms where it exceeds ``sigma_pt`` (``data_scale``
-    calibrates the returns' share alone; the depth behind a short arc is the prior's)."""
+    ``w_prior`` behind the returns' centroid along the ray from the origin. Returns the centre
+    (3,) (z: the returns' mean height), the chord half-width w, the residual rms and the
+    (4, 4) covariance of (c, w) (z: 1e6 m^2, unobserved): the inverse of the returns'
+    information times ``1 / data_scale`` plus the prior's, widened by the residual rms where
+    it exceeds ``sigma_pt`` (``data_scale`` calibrates the returns' share alone; the depth
+    behind a short arc is the prior's)."""
     xy = P[:, :2]
     cen = xy.mean(axis=0)
     u = cen / max(float(np.hypot(*cen)), 1e-9)

@@ -13,8 +13,8 @@ range, white range and bearing noise), which tells whether a miss comes from the
 or from what the extractor hands them (the pose NEES of each: a consistent estimator's is
 near 3). It also runs the extracted observations with other landmark walks, ``walk:M`` [m]
 in ``--settings`` (``roverslam bench --landmark-walk M``, for filters and graphs alike; the
-setting is named ``walkNmm``; by default none, 2 mm and 4 mm), which asks whether the scenario's
-walk, chosen on shorter traverses, holds at this length; ``--keep-rows`` keeps the rows of the
+setting is named ``walkNmm``; by default 2 mm, beside the scenario's own, none), which asks
+whether a walk still buys anything at this length; ``--keep-rows`` keeps the rows of the
 settings not run this time from ``--json``.
 
 Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
@@ -51,7 +51,7 @@ GRAPHS = ["isam2-jcbb", "lm-jcbb"]
 IDEAL = ["ekf-all-fej-jcbb", "isam2-jcbb"]  # the paper's sensor: the best filter and iSAM2
 KEYS = ("ate_se2_rmse_m", "nees_mean", "cpu_s", "wall_s", "peak_rss_mib")
 SCENARIO = ROOT / "scenarios" / "long_3km.yaml"
-DEFAULT_SETTINGS = "extracted,ideal,walk:0,walk:0.002,walk:0.004"
+DEFAULT_SETTINGS = "extracted,ideal,walk:0.002"  # what docs/results.md quotes
 
 
 def datasets(a: argparse.Namespace) -> list[Path]:

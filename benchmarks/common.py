@@ -36,15 +36,22 @@ def roverslam(args: list[str], echo: bool = True) -> str:
 
 def generated(scenario: Path | None, seed: int, out: Path, workers: int | None = None) -> Path:
     """``out``: the dataset of ``scenario`` (None: the paper's) at ``seed`` without point
-    files, made by ``roverslam generate`` unless its manifest says it is complete (a killed
-    run's folder is resumed by the same command). Returns ``out``."""
+    files, made by ``roverslam generate`` unless its manifest says it is complete and made by
+    this extractor (a killed run's folder is resumed by the same command; a complete one made
+    by another extractor, ``generate.extraction_stamp``, is made again with ``--force``, which
+    replaces only what roverslam wrote). Returns ``out``."""
+    from roverslam.generate import extraction_stamp
+
     try:
-        done = json.loads((Path(out) / "manifest.json").read_text()).get("complete") is True
+        head = json.loads((Path(out) / "manifest.json").read_text())
     except (OSError, ValueError):
-        done = False
-    if not done:
+        head = {}
+    complete = head.get("complete") is True
+    stale = complete and head.get("extraction") != extraction_stamp()
+    if not complete or stale:
         args = ["generate", *([str(scenario)] if scenario is not None else [])]
         args += ["--seed", str(seed), "--no-point-files", "--out", str(out)]
+        args += ["--force"] if stale else []
         roverslam([*args, *(["-j", str(workers)] if workers else [])])
     return Path(out)
 

@@ -93,7 +93,8 @@ class DatasetWriter:
     ``force`` removes only what a dataset folder of ours holds (see ``begin``).
     ``point_files`` False writes no velodyne/labels/rings files (the manifest says so).
     ``drive`` (a closed-loop run's modes, ``roverslam generate --navigate``) goes into the
-    manifest as ``drive``; a run resumes only a dataset of the same drive.
+    manifest as ``drive``, ``extraction`` (what extracted the observations: the extractor's
+    version) as ``extraction``; a run resumes only a dataset of the same drive and extraction.
     """
 
     def __init__(
@@ -106,9 +107,11 @@ class DatasetWriter:
         force: bool = False,
         point_files: bool = True,
         drive: dict[str, Any] | None = None,
+        extraction: dict[str, Any] | None = None,
     ) -> None:
         self.out = Path(out)
         self.drive = drive
+        self.extraction = extraction
         self.scenario = scenario
         self.seed = int(seed)
         self.mount = np.asarray(mount, dtype=np.float64)
@@ -132,6 +135,8 @@ class DatasetWriter:
             "scenario": self.scenario.name,
             "point_files": self.point_files,
         }
+        if self.extraction is not None:
+            head["extraction"] = self.extraction
         return head if self.drive is None else head | {"drive": self.drive}
 
     def begin(self) -> set[int]:
@@ -177,6 +182,7 @@ class DatasetWriter:
             and old.get("seed") == self.seed
             and old.get("format_version") == FORMAT_VERSION
             and old.get("drive") == self.drive
+            and old.get("extraction") == self.extraction
         )
         if resumable and old.get("point_files", True) != self.point_files:
             with_ = "with" if old.get("point_files", True) else "without"
@@ -194,7 +200,8 @@ class DatasetWriter:
         if old.get("complete"):
             raise DatasetError(f"{out}: a dataset exists already (use --force to overwrite)")
         raise DatasetError(
-            f"{out}: holds an unfinished dataset of another scenario or seed, or driven otherwise "
+            f"{out}: holds an unfinished dataset of another scenario or seed, driven or extracted "
+            "otherwise "
             "(use --force to start over)"
         )
 

@@ -71,6 +71,11 @@ from .lidar import LidarModel
 
 Array = NDArray[np.float64]
 
+# Bumped by every change that moves the extracted observations; ``roverslam generate`` records
+# it in a dataset's manifest (``extraction``), so a resumed run never mixes two extractors and a
+# benchmark's cache made by another one is made again (benchmarks/common.py ``generated``).
+EXTRACTOR_VERSION = 2
+
 
 @dataclass(frozen=True, slots=True)
 class ExtractParams:

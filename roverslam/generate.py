@@ -473,6 +473,14 @@ def _render(workers, scenario, seed, drive: _Drive, todo, out, point_files, tall
         tally.bar.close()
 
 
+def extraction_stamp() -> dict[str, int]:
+    """What a dataset's manifest records of the extractor that made its observations
+    (``perception.landmarks.EXTRACTOR_VERSION``)."""
+    from roverslam.perception.landmarks import EXTRACTOR_VERSION
+
+    return {"version": EXTRACTOR_VERSION}
+
+
 def generate(
     scenario: Scenario,
     out: Path,
@@ -518,7 +526,14 @@ def generate(
         raise ConfigError("generate --navigate drives its own traverse; pass no traverse")
     mount = mount_from_config(scenario)
     writer = DatasetWriter(
-        out, scenario, seed=seed, mount=mount, force=force, point_files=point_files, drive=mode
+        out,
+        scenario,
+        seed=seed,
+        mount=mount,
+        force=force,
+        point_files=point_files,
+        drive=mode,
+        extraction=extraction_stamp(),
     )
     done = writer.begin()
     if mode is None:

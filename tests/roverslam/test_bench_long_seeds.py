@@ -49,19 +49,28 @@ def test_a_dataset_is_generated_unless_its_manifest_says_complete(tmp_path, monk
     import json
 
     from benchmarks import common
+    from roverslam.generate import extraction_stamp
 
     calls = []
     monkeypatch.setattr(common, "roverslam", lambda args, echo=True: calls.append(args))
     done, killed, new = tmp_path / "done", tmp_path / "killed", tmp_path / "new"
-    for d, complete in ((done, True), (killed, False)):
+    old = tmp_path / "old"  # complete, but made by an earlier extractor
+    stamp = extraction_stamp()
+    for d, head in (
+        (done, {"complete": True, "extraction": stamp}),
+        (killed, {"complete": False, "extraction": stamp}),
+        (old, {"complete": True}),
+    ):
         d.mkdir()
-        (d / "manifest.json").write_text(json.dumps({"complete": complete}))
+        (d / "manifest.json").write_text(json.dumps(head))
     assert common.generated(None, 0, done) == done and calls == []
     common.generated(Path("s.yaml"), 3, killed, workers=1)  # resumed by the same command
     common.generated(None, 0, new)
+    common.generated(None, 1, old)
     assert calls == [
         ["generate", "s.yaml", "--seed", "3", "--no-point-files", "--out", str(killed), "-j", "1"],
         ["generate", "--seed", "0", "--no-point-files", "--out", str(new)],
+        ["generate", "--seed", "1", "--no-point-files", "--out", str(old), "--force"],
     ]
 
 

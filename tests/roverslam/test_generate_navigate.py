@@ -104,9 +104,9 @@ def test_a_killed_run_resumes_to_the_same_bytes_and_only_as_the_same_drive(
     out = tmp_path / "cut"
     part = generate(tiny, out, workers=1, stop_after=2, navigate=True, pose="ekf-all-fej")
     assert not part["complete"] and part["frames_rendered"] == 2
-    with pytest.raises(rd.DatasetError, match="driven otherwise"):
+    with pytest.raises(rd.DatasetError, match="driven or extracted otherwise"):
         generate(tiny, out, workers=1)  # the open-loop traverse does not resume it
-    with pytest.raises(rd.DatasetError, match="driven otherwise"):
+    with pytest.raises(rd.DatasetError, match="driven or extracted otherwise"):
         generate(tiny, out, workers=1, navigate=True, pose="dr")
     rest = generate(tiny, out, workers=2, navigate=True, pose="ekf-all-fej")
     assert rest["complete"] and rest["frames_resumed"] == 2

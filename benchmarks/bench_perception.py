@@ -49,13 +49,7 @@ GROUND_F1_MIN = 0.98
 RECALL_10PLUS_MIN, RECALL_5_9_MIN, PRECISION_MIN = 0.9, 0.6, 0.99
 NEES_BAND = (1.7, 2.3)
 MIN_ROCKS_GATED = 5
-METHODS = (
-    "ours-ground",
-    "ours-ground-coarse",
-    "patchworkpp",
-    "ours-rocks",
-    "euclidean",
-)
+METHODS = ("ours-ground", "ours-ground-coarse", "patchworkpp", "ours-rocks", "euclidean")
 
 
 def settings() -> dict[str, Scenario]:
@@ -225,6 +219,11 @@ def main() -> int:
         render_s = time.perf_counter() - t0
         scores, skipped = run(scans, specs, repeat=3)
         m = summarise_methods(scores, skipped, specs)
+        detection = {
+            n: m["methods"][n]["detection"]
+            for n in METHODS
+            if n in m["methods"] and "detection" in m["methods"][n]
+        }
         results[name] = {
             "scenario": sc.name,
             "preset": scans[0].model.name,
@@ -233,16 +232,8 @@ def main() -> int:
             "render_s": render_s,
             "variants": m["variants"],
             "skipped": skipped,
-            "rock_recall_by_returns": {
-                n: m["methods"][n]["detection"]["by_returns"]
-                for n in METHODS
-                if n in m["methods"] and "detection" in m["methods"][n]
-            },
-            "range_error_by_range": {
-                n: m["methods"][n]["detection"]["by_range"]
-                for n in METHODS
-                if n in m["methods"] and "detection" in m["methods"][n]
-            },
+            "rock_recall_by_returns": {n: d["by_returns"] for n, d in detection.items()},
+            "range_error_by_range": {n: d["by_range"] for n, d in detection.items()},
         }
         print_setting(name, results[name])
         misses += check(name, results[name])

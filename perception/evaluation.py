@@ -205,8 +205,9 @@ def _bin_rows(
         inbin = (values >= lo) & (values < hi)
         sel, hit = inbin & seen, inbin & hit_any
         e = cat["rock_error_m"][sel & found]
-        re = cat["rock_range_error_m"][sel & found] if len(cat["rock_range_error_m"]) else []
-        re = np.asarray(re)[np.isfinite(re)]
+        rerr = cat["rock_range_error_m"]
+        rerr = rerr[sel & found] if len(rerr) else rerr  # none where a caller gave no such field
+        rerr = rerr[np.isfinite(rerr)]
         row = {
             "lo": lo,
             "hi": hi,
@@ -216,8 +217,8 @@ def _bin_rows(
             "recall_any_return": _ratio(int((hit & found).sum()), int(hit.sum())),
             "centre_error_median_m": float(np.median(e)) if len(e) else None,
             # the mean signed range error and its standard error: a bias of the centres
-            "range_error_mean_m": float(np.mean(re)) if len(re) else None,
-            "range_error_se_m": float(np.std(re) / np.sqrt(len(re))) if len(re) > 1 else None,
+            "range_error_mean_m": float(np.mean(rerr)) if len(rerr) else None,
+            "range_error_se_m": float(np.std(rerr) / np.sqrt(len(rerr))) if len(rerr) > 1 else None,
         }
         if det_values is not None:
             ds = (det_values >= lo) & (det_values < hi)

@@ -305,16 +305,13 @@ def fit_sphere(
     sigma_prior: float,
     sigma_pt: float,
     iterations: int = 8,
-    data_scale: float = 1.0,
 ) -> tuple[Array, float, float, Array]:
     """Geometric sphere fit: minimise sum(|p - c| - R)^2 / s^2 + (R - r_prior)^2 / sigma_prior^2.
 
     Starts behind the points' centroid (seen from the origin, i.e. the sensor). Returns the
     centre (3,), radius, residual rms and the (4, 4) covariance of (c, R): the inverse of the
-    returns' information times ``1 / data_scale`` plus the prior's, both widened by the
-    residual rms where it exceeds ``sigma_pt``. ``data_scale`` < 1 calibrates the returns'
-    share alone (their residuals are not white), so where few returns leave the centre to the
-    radius prior (one ring's arc: the depth behind it), the prior's width stays as it is.
+    returns' information plus the prior's, widened by the residual rms where it exceeds
+    ``sigma_pt``.
     """
     cen = P.mean(axis=0)
     u = cen[:2] / max(np.hypot(cen[0], cen[1]), 1e-9)
@@ -343,14 +340,7 @@ def fit_sphere(
     J[:-1, :3] = -d / np.maximum(dist, 1e-9)[:, None] * w_pt
     J[:-1, 3] = -w_pt
     J[-1, 3] = w_pr
-    if data_scale == 1.0:
-        cov = np.linalg.inv(J.T @ J + 1e-12 * np.eye(4)) * max(rms / sigma_pt, 1.0) ** 2
-        return c, float(R), rms, cov
-    H_data = J[:-1].T @ J[:-1]
-    H_prior = np.zeros((4, 4))
-    H_prior[3, 3] = w_pr**2
-    info = (H_data / data_scale + H_prior) / max(rms / sigma_pt, 1.0) ** 2
-    cov = np.linalg.inv(info + 1e-12 * np.eye(4))
+    cov = np.linalg.inv(J.T @ J + 1e-12 * np.eye(4)) * max(rms / sigma_pt, 1.0) ** 2
     return c, float(R), rms, cov
 
 
@@ -615,8 +605,7 @@ def _one_ring(
     w0 = max(size.chord_m, 0.05)
     w_sigma = math.hypot(size.chord_sigma_m, p.radius_prior_m)
     if len(P) < 3:
-        lateral = math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
-        c, _, rms, cov = behind_centroid(flat, w0, w_sigma, lateral)
+        c, _, rms, cov = behind_centroid(flat, w0, w_sigma, _lateral_sigma(P, d_az, sigma_r))
     else:
         c, _, rms, cov = fit_circle(
             flat, w0, w_sigma, max(sigma_r, 0.01), p.fit_iterations, p.covariance_scale_one_ring
@@ -628,13 +617,10 @@ def _one_ring(
     delta = (z_c - z_plane) / ce
     xy = a0 * v + (b0 * ce - delta * se) * u
     # the step's spread: the radius's (through the centre's height) and the ground's
-    s_delta = math.hypot(
-        (1.0 - 2.0 * p.population_burial_fraction)
-        * math.hypot(size.radius_sigma_m, p.radius_prior_m),
-        p.radius_prior_m,
-    )
+    s_radius = math.hypot(size.radius_sigma_m, p.radius_prior_m)
+    s_delta = math.hypot((1.0 - 2.0 * p.population_burial_fraction) * s_radius, p.radius_prior_m)
     cov[:2, :2] += (s_delta * se) ** 2 * np.outer(u, u)
-    cov[3, 3] = math.hypot(size.radius_sigma_m, p.radius_prior_m) ** 2
+    cov[3, 3] = s_radius**2
     return np.array([xy[0], xy[1], z_c]), rms, cov
 
 
@@ -657,9 +643,10 @@ def _shape_fit(
 
 def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray, above: Array):
     """(centre, radius, rms, (4, 4) covariance of (c, R)) of one cluster (returns ``P`` on
-    ``rings``, ``above`` the local ground): a sphere fit on two rings or more (with fewer than
-    three returns, ``behind_centroid``); on one ring's arc ``_one_ring``, the radius the size
-    posterior's. The priors' widths add the shape term ``ExtractParams.radius_prior_m``."""
+    ``rings``, ``above`` the local ground): a sphere fit on two rings or more, its centre less
+    its bias (``debias_centre``; with fewer than three returns, ``behind_centroid``); on one
+    ring's arc ``_one_ring``, the radius the size posterior's. The priors' widths add the
+    shape term ``ExtractParams.radius_prior_m``."""
     size = _size_of(P, d_az, p, rings)
     r0 = max(size.radius_m, 0.05)
     sigma_r0 = math.hypot(size.radius_sigma_m, p.radius_prior_m)
@@ -667,11 +654,26 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray
         c, rms, cov = _one_ring(P, above, size, d_az, sigma_r, p)
         return c, r0, rms, cov
     if len(P) < 3:  # a sphere's four unknowns: two returns and the prior leave it singular
-        rho = float(np.hypot(*P[:, :2].mean(axis=0)))
-        lateral = math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
-        return behind_centroid(P, r0, sigma_r0, lateral)
+        return behind_centroid(P, r0, sigma_r0, _lateral_sigma(P, d_az, sigma_r))
     c, R, rms, cov = fit_sphere(P, r0, sigma_r0, max(sigma_r, 0.01), p.fit_iterations)
+    if p.debias_draws > 0:
+        c = debias_centre(
+            P,
+            c,
+            R,
+            sigma_r,
+            lambda Q: fit_sphere_centres(Q, r0, sigma_r0, max(sigma_r, 0.01), p.fit_iterations),
+            p.debias_draws,
+            np.random.default_rng(p.debias_seed),
+        )
     return c, R, rms, p.covariance_scale * cov
+
+
+def _lateral_sigma(P: Array, d_az: float, sigma_r: float) -> float:
+    """1 sigma [m] across the ray of a centre placed behind returns ``P``: a column's uniform
+    spread at their range and the range noise."""
+    rho = float(np.hypot(*P[:, :2].mean(axis=0)))
+    return math.hypot(rho * d_az / math.sqrt(12.0), max(sigma_r, 0.01))
 
 
 def _split(P: Array) -> NDArray[np.bool_]:
@@ -723,19 +725,6 @@ def _detect_cluster(
         return []  # a wide, low swell: a rock that size stands higher
     c, R, _, cov = _fit(P, d_az, sigma_r, p, rings, top)  # the rock: its centre and size
     cov_xy = cov[:2, :2] + p.covariance_scale * np.eye(2) * p.shape_floor_m**2
-    if p.debias_draws > 0 and len(P) >= 3 and len(np.unique(rings)) > 1:  # a sphere fit
-        size = _size_of(P, d_az, p, rings)  # the fit's own prior, for each draw
-        r0 = max(size.radius_m, 0.05)
-        sigma_prior = math.hypot(size.radius_sigma_m, p.radius_prior_m)
-        c = debias_centre(
-            P,
-            c,
-            R,
-            sigma_r,
-            lambda Q: fit_sphere_centres(Q, r0, sigma_prior, max(sigma_r, 0.01), p.fit_iterations),
-            p.debias_draws,
-            np.random.default_rng(p.debias_seed),
-        )
     return [
         Detection(
             c,

@@ -36,6 +36,10 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    (two touching rocks) when two spheres explain it much better. On one ring's arc the
    returns lie on that ring's chord through the rock, whose centre is the rock's axis: a
    circle fit in the level plane (``fit_circle``), its radius prior the chord's posterior.
+   Returns of one column on several rings lie in that column's vertical plane, which cuts the
+   rock in a circle centred at the foot of its centre: a circle fit there gives the depth, and
+   the centre stays on the plane, the column's width its spread across it (``_one_column``;
+   a sphere fit would put it a radius to one side or the other).
    With two returns (one ring) or fewer than three (several rings) the centre is
    ``behind_centroid``: the prior's depth behind the returns along the ray, its width the
    depth variance.
@@ -74,7 +78,7 @@ Array = NDArray[np.float64]
 # Bumped by every change that moves the extracted observations; ``roverslam generate`` records
 # it in a dataset's manifest (``extraction``), so a resumed run never mixes two extractors and a
 # benchmark's cache made by another one is made again (benchmarks/common.py ``generated``).
-EXTRACTOR_VERSION = 2
+EXTRACTOR_VERSION = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -624,6 +628,41 @@ def _one_ring(
     return np.array([xy[0], xy[1], z_c]), rms, cov
 
 
+def _one_column(
+    P: Array, size: SizePosterior, d_az: float, sigma_r: float, p: ExtractParams
+) -> tuple[Array, float, Array]:
+    """The centre (3,), the section fit's residual rms and the (4, 4) covariance of a rock that
+    one column hits on several rings (returns ``P``). The column's rays lie in one vertical
+    plane through the sensor, which cuts the rock in a circle (radius sqrt(R^2 - d^2), d the
+    centre's offset from the plane) centred at the foot of the centre on the plane: a circle
+    fit in the plane's (along the ray, height) coordinates (``fit_circle``, its radius prior
+    the chord's posterior) gives the centre's depth along the ray and its height. Across the
+    ray the returns say nothing but that the centre lies within the column: a sphere fit there
+    puts it sqrt(R^2 - w^2) to one side or the other, as the returns' noise falls, with a
+    spread that its linearisation does not see. The centre stays on the plane with the
+    column's uniform spread (``_lateral_sigma``)."""
+    cen = P.mean(axis=0)
+    rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
+    u = cen[:2] / rho
+    v = np.array([-u[1], u[0]])
+    a = P[:, :2] @ v
+    section = np.column_stack([P[:, :2] @ u, P[:, 2], np.zeros(len(P))])
+    w0 = max(size.chord_m, 0.05)
+    w_sigma = math.hypot(size.chord_sigma_m, p.radius_prior_m)
+    c2, _, rms, cov3 = fit_circle(
+        section, w0, w_sigma, max(sigma_r, 0.01), p.fit_iterations, p.covariance_scale_one_ring
+    )
+    b0, z0 = float(c2[0]), float(c2[1])
+    xy = b0 * u + float(a.mean()) * v
+    cov = np.zeros((4, 4))
+    cov[:2, :2] = cov3[0, 0] * np.outer(u, u) + _lateral_sigma(P, d_az, sigma_r) ** 2 * np.outer(
+        v, v
+    )
+    cov[2, 2] = cov3[1, 1]
+    cov[3, 3] = math.hypot(size.radius_sigma_m, p.radius_prior_m) ** 2
+    return np.array([xy[0], xy[1], z0]), rms, cov
+
+
 def _shape_fit(
     P: Array, d_az: float, sigma_r: float, p: ExtractParams, one_ring: bool = False
 ) -> tuple[float, float]:
@@ -655,6 +694,9 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray
         return c, r0, rms, cov
     if len(P) < 3:  # a sphere's four unknowns: two returns and the prior leave it singular
         return behind_centroid(P, r0, sigma_r0, _lateral_sigma(P, d_az, sigma_r))
+    if _columns_spanned(P, d_az)[0] == 1:
+        c, rms, cov = _one_column(P, size, d_az, sigma_r, p)
+        return c, r0, rms, cov
     c, R, rms, cov = fit_sphere(P, r0, sigma_r0, max(sigma_r, 0.01), p.fit_iterations)
     if p.debias_draws > 0:
         c = debias_centre(

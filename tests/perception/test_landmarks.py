@@ -14,7 +14,9 @@ from roverslam.perception.ground import ground_mask
 from roverslam.perception.ideal import ideal_observations, visible_rocks
 from roverslam.perception.landmarks import (
     ExtractParams,
+    _fit,
     _one_ring,
+    _size_of,
     debias_centre,
     detect_rocks,
     extract_landmarks,
@@ -442,3 +444,47 @@ def test_one_rings_rock_is_centred_off_the_beams_plane() -> None:
     c, rms, cov = _one_ring(P, above, size, 2 * np.pi / MODEL.columns, MODEL.sigma_r_m, p)
     assert np.hypot(*(c[:2] - rock.centre[:2])) < 0.03
     assert np.all(np.linalg.eigvalsh(cov[:2, :2]) > 0)
+
+
+def _one_column_returns(rng: np.random.Generator, dist: float, R: float):
+    """Returns of one column of the paper preset's rings on a rock ``dist`` [m] ahead (buried a
+    quarter of its diameter in the plane 1.8 m below the sensor), its centre anywhere across
+    the column, the column's plane tilted by a roll of up to 3.4 deg (a levelled scan of a
+    leaning rover), range noise along the rays: (returns, their rings, true centre) or None
+    when fewer than three rays hit."""
+    el = np.sort(np.asarray(MODEL.elevation_rad))
+    d_az = 2 * np.pi / MODEL.columns
+    c = np.array([dist, rng.uniform(-0.3, 0.3) * dist * d_az, -H_M + 0.5 * R])
+    a = rng.uniform(-0.06, 0.06)
+    u = np.stack([np.cos(el), -np.sin(el) * math.sin(a), np.sin(el) * math.cos(a)], 1)
+    b = u @ c
+    disc = b * b - (c @ c - R * R)
+    hit = disc > 0
+    if hit.sum() < 3:
+        return None
+    t = b[hit] - np.sqrt(disc[hit]) + rng.normal(0.0, MODEL.sigma_r_m, int(hit.sum()))
+    return u[hit] * t[:, None], np.flatnonzero(hit), c
+
+
+def test_a_rock_one_column_hits_stays_on_the_columns_plane() -> None:
+    """Far out one column hits a small rock on a few rings. A sphere fit there puts the centre
+    to one side of the column's plane or the other, by as much as the rock's radius, with a
+    covariance that does not see it (NIS far above chi^2(2)'s mean of 2); the column's branch
+    of ``_fit`` keeps the centre on the plane, with the column's spread across it."""
+    rng = np.random.default_rng(3)
+    p, d_az, sigma = ExtractParams(), 2 * np.pi / MODEL.columns, MODEL.sigma_r_m
+    ours, sphere = [], []
+    while len(ours) < 200:
+        got = _one_column_returns(rng, 50.0, 0.22)
+        if got is None:
+            continue
+        P, rings, c = got
+        centre, _, _, cov = _fit(P, d_az, sigma, p, rings, P[:, 2] + H_M)
+        e = centre[:2] - c[:2]
+        ours.append(e @ np.linalg.solve(cov[:2, :2], e))
+        size = _size_of(P, d_az, p, rings)
+        c2, _, _, cov2 = fit_sphere(P, size.radius_m, math.hypot(size.radius_sigma_m, 0.02), sigma)
+        e2 = c2[:2] - c[:2]
+        sphere.append(e2 @ np.linalg.solve(p.covariance_scale * cov2[:2, :2], e2))
+    assert np.mean(sphere) > 4.0  # what the column's branch replaces
+    assert np.mean(ours) < 2.6

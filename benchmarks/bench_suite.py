@@ -23,6 +23,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from roverslam.perception.landmarks import EXTRACTOR_VERSION
+
 from benchmarks import docs  # the pages' tables from the results files
 from benchmarks.common import ROOT, results_path, write_json
 
@@ -128,7 +130,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.bench_suite", description=__doc__.split("\n\n")[0]
     )
-    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "suite-paper")
+    # a folder per extractor: the suite refuses to resume runs another one made
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / f"suite-paper-x{EXTRACTOR_VERSION}")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--update", action="store_true", help="write the results file and docs")
     args = ap.parse_args()

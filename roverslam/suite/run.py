@@ -137,6 +137,8 @@ def _prepare(out: Path, s: _Setup) -> None:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
+    from roverslam.generate import extraction_stamp
+
     _check_outputs(out, [p[0] for p in s.plan])
     records = {
         label: {
@@ -145,6 +147,7 @@ def _prepare(out: Path, s: _Setup) -> None:
             "root_seed": sc.seed if e.root_seed is None else e.root_seed,
             "setting": s.opts,
             "variants": s.names,
+            "extraction": extraction_stamp(),  # runs made by another extractor are not reused
         }
         for label, sc, _, e in s.plan
     }

@@ -169,7 +169,7 @@ def _run_values(out: Path, variant: str, metric: str) -> np.ndarray:
 
 
 @pytest.mark.slow
-def test_a_tiny_suite_runs_scores_and_resumes(tmp_path: Path) -> None:
+def test_a_tiny_suite_runs_scores_and_resumes(tmp_path: Path, monkeypatch) -> None:
     path = _suite(tmp_path, TINY)
     out = tmp_path / "out"
     args = ["suite", "run", str(path), "--variants", "dr,ekf", "--out", str(out), "--json"]
@@ -245,4 +245,8 @@ def test_a_tiny_suite_runs_scores_and_resumes(tmp_path: Path) -> None:
     _suite(tmp_path, TINY)
     res = runner.invoke(app, [*args, "--association", "nn"])
     assert res.exit_code == 2 and "suite-entry.json: setting was" in res.stderr
+    # runs made by another extractor (their observations moved): not reused either
+    monkeypatch.setattr("roverslam.perception.landmarks.EXTRACTOR_VERSION", 999)
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2 and "suite-entry.json: extraction was" in res.stderr
     assert first.stat().st_mtime_ns == stamp

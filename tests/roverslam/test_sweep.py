@@ -172,6 +172,24 @@ def test_a_run_keeps_scans_only_where_they_are_needed(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+def test_a_kept_dataset_of_another_extractor_is_made_again(tmp_path: Path, monkeypatch) -> None:
+    from roverslam.datasets.format import read_manifest
+
+    from roverslam.generate import extraction_stamp
+
+    sc = Scenario.model_validate(TINY)
+    seed = run_seeds(sc.seed, range(1))[0]
+    run_one(sc, 0, seed, ["dr"], tmp_path / "mc", {}, keep_data=True)
+    rd = tmp_path / "mc" / "seed-0000"
+    before = (rd / "dataset" / "manifest.json").stat().st_mtime_ns
+    (rd / "metrics.json").unlink()  # a rebench after an extractor change
+    monkeypatch.setattr("roverslam.perception.landmarks.EXTRACTOR_VERSION", 999)
+    run_one(sc, 0, seed, ["dr"], tmp_path / "mc", {}, keep_data=True)
+    assert read_manifest(rd / "dataset")["extraction"] == extraction_stamp() == {"version": 999}
+    assert (rd / "dataset" / "manifest.json").stat().st_mtime_ns != before
+
+
+@pytest.mark.slow
 def test_a_kept_run_is_repeated_by_bench_with_its_manifests_seed(tmp_path: Path) -> None:
     sc = Scenario.model_validate(TINY)
     sweep(sc, range(1), ["ekf"], tmp_path / "mc", keep_data=True)

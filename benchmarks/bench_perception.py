@@ -4,7 +4,9 @@ detection (ours beside Euclidean clustering), with time per scan, on four settin
 - ``paper``: the seed paper's scenario and LIDAR preset (``Scenario()``);
 - ``ci``: ``scenarios/ci.yaml`` (VLP-16, 720 columns);
 - ``rough``: ``ci`` with ``site.roughness_m`` 0.4 and ``site.slope_deg`` 12;
-- ``rocky``: ``scenarios/rocky_slope.yaml`` (18 deg, 0.3 m relief, 150 rocks, HDL-64E).
+- ``rocky``: ``scenarios/rocky_slope.yaml`` (18 deg, 0.3 m relief, 150 rocks, HDL-64E);
+- ``far``: ``scenarios/long_3km.yaml`` (the paper's rover, soil and preset on a 3 km line):
+  the same sensor over rocks at every range out to 80 m, where one or two columns hit a rock.
 
 Scans are rendered along each scenario's straight start -> target line (``--scans`` of them,
 ends included; ``roverslam.perceive.scenario_scans``), levelled by the rover's true roll and
@@ -22,11 +24,12 @@ Targets on every setting (exit 1 on a miss):
   not gated.
 
 Writes ``benchmarks/results/perception.json``: per setting every method's pooled figures,
-recall by the number of returns (1-4, 5-9, 10-19, >= 20), and a top-level ``figures``
-mapping (``SETTING.METHOD.FIGURE`` -> number).
+recall by the number of returns (1-4, 5-9, 10-19, >= 20), the mean range error and the NEES
+by range (inside the gate, and the share beyond it: ``perception.scoring.nees_by_range``),
+and a top-level ``figures`` mapping (``SETTING.METHOD.FIGURE`` -> number).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_perception [--scans 12] \
-        [--settings paper,ci,rough,rocky]
+        [--settings paper,ci,rough,rocky,far]
 """
 
 from __future__ import annotations
@@ -62,6 +65,7 @@ def settings() -> dict[str, Scenario]:
         "ci": ci,
         "rough": scenario_from_dict(data, "ci-rough"),
         "rocky": load_scenario(ROOT / "scenarios" / "rocky_slope.yaml"),
+        "far": load_scenario(ROOT / "scenarios" / "long_3km.yaml"),
     }
 
 
@@ -93,11 +97,17 @@ def print_setting(name: str, res: dict) -> None:
             for r in res["range_error_by_range"][n]
             if r["range_error_mean_m"] is not None
         )
+        tails = "  ".join(
+            f"{r['lo']:g}-{r['hi']:g}: {_fmt(r['nees_mean_in_gate'])} / {_fmt(r['beyond_gate'], 3)}"
+            f" ({r['detections']})"
+            for r in res["nees_by_range"][n]
+            if r["detections"]
+        )
         print(
             f"  {n:18s} rock recall by returns {cells}; precision "
             f"{_fmt(row['rock_precision'], 3)}; NEES in gate {_fmt(row['nees_mean_in_gate'])}"
             f"  {row['time_ms_median']:7.2f} ms/scan\n  {'':18s} mean range error [mm] by range "
-            f"[m]: {bias}"
+            f"[m]: {bias}\n  {'':18s} NEES in gate / share beyond it by range [m]: {tails}"
         )
     for n, why in res["skipped"].items():
         print(f"  {n:18s} skipped: {why}")
@@ -191,6 +201,11 @@ def figures(results: dict) -> dict[str, float]:
                 v = r.get("range_error_mean_m")
                 if v is not None:
                     out[f"{s}.{m}.range_error_mean_m_{r['lo']:g}_{r['hi']:g}"] = float(v)
+        for m, rows in res.get("nees_by_range", {}).items():
+            for r in rows:
+                for k in ("nees_mean_in_gate", "beyond_gate"):
+                    if r.get(k) is not None:
+                        out[f"{s}.{m}.{k}_{r['lo']:g}_{r['hi']:g}"] = float(r[k])
         if "ground_time_ratio_vs_patchworkpp" in res:
             out[f"{s}.ground_time_ratio_vs_patchworkpp"] = res["ground_time_ratio_vs_patchworkpp"]
     return out
@@ -201,7 +216,7 @@ def main() -> int:
         prog="python -m benchmarks.bench_perception", description=__doc__.splitlines()[0]
     )
     ap.add_argument("--scans", type=int, default=12, help="scans per setting")
-    ap.add_argument("--settings", default="paper,ci,rough,rocky")
+    ap.add_argument("--settings", default="paper,ci,rough,rocky,far")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     reg = registry()
@@ -234,6 +249,7 @@ def main() -> int:
             "skipped": skipped,
             "rock_recall_by_returns": {n: d["by_returns"] for n, d in detection.items()},
             "range_error_by_range": {n: d["by_range"] for n, d in detection.items()},
+            "nees_by_range": {n: d["nees_by_range"] for n, d in detection.items()},
         }
         print_setting(name, results[name])
         misses += check(name, results[name])

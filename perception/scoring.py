@@ -241,7 +241,36 @@ def detection_summary(scores: list[ScanTruth], max_range_m: float = 80.0) -> dic
     out["nees_within_chi2_95"] = float(np.mean(nees <= CHI2_2DOF_95)) if len(nees) else None
     gated = nees[nees < CHI2_2DOF_999]
     out["nees_mean_in_gate"] = float(np.mean(gated)) if len(gated) else None
+    out["nees_by_range"] = nees_by_range(scores, max_range_m)
     return out
+
+
+def nees_by_range(scores: list[ScanTruth], max_range_m: float = 80.0) -> list[dict]:
+    """Per ``RANGE_BINS_M`` row (up to ``max_range_m``) of the matched detections' ranges: their
+    number, mean NEES inside chi^2_2 0.999 (the gate's region; 2 when the covariance is right
+    there) and the share beyond it (0.001 when the errors are Gaussian: an outlier that passes
+    a filter's gate once its own uncertainty is added pulls an estimate the reported
+    covariance does not allow for)."""
+    rng = np.concatenate([s.det_range_m for s in scores]) if scores else np.zeros(0)
+    nees = np.concatenate([s.det_nees for s in scores]) if scores else np.zeros(0)
+    ok = np.concatenate([s.det_matched for s in scores]).astype(bool) if scores else rng > 0
+    ok &= np.isfinite(nees)
+    rows = []
+    for lo, hi in zip(RANGE_BINS_M[:-1], RANGE_BINS_M[1:], strict=True):
+        if lo >= max_range_m:
+            break
+        x = nees[ok & (rng >= lo) & (rng < hi)]
+        inside = x[x < CHI2_2DOF_999]
+        rows.append(
+            {
+                "lo": lo,
+                "hi": hi,
+                "detections": int(len(x)),
+                "nees_mean_in_gate": float(np.mean(inside)) if len(inside) else None,
+                "beyond_gate": float(np.mean(x >= CHI2_2DOF_999)) if len(x) else None,
+            }
+        )
+    return rows
 
 
 @dataclass

@@ -120,6 +120,20 @@ def test_detection_population_by_returns() -> None:
     assert s["nees_within_chi2_95"] == 1.0
 
 
+def test_nees_by_range_splits_the_gates_region_from_its_tails() -> None:
+    # chi^2_2 0.999 = 13.816 (Abramowitz & Stegun, Table 26.8): 20 is beyond the gate
+    t = _truth([8, 12, 25, 30], [1, 1, 1, 1])
+    t.det_range_m = np.array([5.0, 45.0, 50.0, 70.0])
+    t.det_nees = np.array([1.0, 2.0, 20.0, 3.0])
+    t.det_matched = np.array([True, True, True, True])
+    rows = {r["lo"]: r for r in detection_summary([t])["nees_by_range"]}
+    assert [r["detections"] for r in rows.values()] == [1, 0, 0, 0, 2, 1]
+    assert rows[0.0]["nees_mean_in_gate"] == 1.0 and rows[0.0]["beyond_gate"] == 0.0
+    assert rows[40.0]["nees_mean_in_gate"] == 2.0 and rows[40.0]["beyond_gate"] == 0.5
+    assert rows[10.0]["nees_mean_in_gate"] is None and rows[10.0]["beyond_gate"] is None
+    assert rows[60.0]["nees_mean_in_gate"] == 3.0
+
+
 def test_nees_band_matches_the_chi_square_table() -> None:
     # chi^2_2 quantiles 0.025 / 0.975: 0.0506 and 7.378 (Abramowitz & Stegun, Table 26.8)
     lo, hi = nees_band(1)

@@ -338,6 +338,24 @@ def _recall_tables(rocks: dict[str, Any]) -> list[str]:
         ]
         out.append(f"| {n} | " + " | ".join(cells) + " |")
     out.append("")
+    heads = [f"{r['lo']:g}-{r['hi']:g}" for r in first.get("nees_by_range", [])]
+    if heads:
+        out += [
+            "NEES of the matched detections by range: mean inside the chi^2_2 0.999 gate (2 when "
+            "the covariance is right) / share beyond it (0.001 when Gaussian) (detections in "
+            "brackets)",
+            "",
+            "| method | " + " | ".join(heads) + " |",
+            "|---|" + "---|" * len(heads),
+        ]
+        for n, m in rocks.items():
+            cells = [
+                f"{_ratio_text(r['nees_mean_in_gate'], 2)} / {_ratio_text(r['beyond_gate'], 3)} "
+                f"({r['detections']})"
+                for r in m["detection"].get("nees_by_range", [])
+            ]
+            out.append(f"| {n} | " + " | ".join(cells) + " |")
+        out.append("")
     return out
 
 

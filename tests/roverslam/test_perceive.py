@@ -91,7 +91,10 @@ def test_perceive_writes_its_files_and_counts_every_ground_point(dataset: Path, 
     assert g["f1"] > 0.9  # measured 0.977 on this dataset
     d = m["methods"]["euclidean"]["detection"]
     assert [r["lo"] for r in d["by_returns"]] == [1, 5, 10, 20]
-    assert "| ours-ground |" in (out / "metrics.md").read_text()
+    md = (out / "metrics.md").read_text()
+    assert "| ours-ground |" in md
+    assert [r["lo"] for r in d["nees_by_range"]] == [0, 10, 20, 30, 40, 60]
+    assert "NEES of the matched detections by range" in md
 
 
 def test_every_n_and_json(dataset: Path, tmp_path) -> None:

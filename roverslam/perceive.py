@@ -323,39 +323,38 @@ def _recall_tables(rocks: dict[str, Any]) -> list[str]:
             cells = [f"{_ratio_text(v, 2)} ({k})" for v, k in pairs]
             out.append(f"| {n} | " + " | ".join(cells) + " |")
         out.append("")
-    heads = [f"{r['lo']:g}-{r['hi']:g}" for r in first["by_range"]]
-    out += [
+    out += _by_range_table(
+        rocks,
+        "by_range",
         "Mean range error of the found centres by range [mm] (+- its standard error): a bias "
         "along the line of sight",
-        "",
-        "| method | " + " | ".join(heads) + " |",
-        "|---|" + "---|" * len(heads),
-    ]
+        lambda r: _mm_text(r.get("range_error_mean_m"), r.get("range_error_se_m")),
+    )
+    out += _by_range_table(
+        rocks,
+        "nees_by_range",
+        "NEES of the matched detections by range: mean inside the chi^2_2 0.999 gate (2 when "
+        "the covariance is right) / share beyond it (0.001 when Gaussian) (detections in "
+        "brackets)",
+        lambda r: (
+            f"{_ratio_text(r['nees_mean_in_gate'], 2)} / "
+            f"{_ratio_text(r['beyond_gate'], 3)} ({r['detections']})"
+        ),
+    )
+    return out
+
+
+def _by_range_table(rocks: dict[str, Any], key: str, title: str, cell) -> list[str]:
+    """The Markdown lines of one by-range table of the rock methods (``detection[key]`` rows,
+    ``cell(row)`` each; the bins those of the first method), none where it has no such rows."""
+    first = next(iter(rocks.values()))["detection"].get(key, [])
+    if not first:
+        return []
+    heads = [f"{r['lo']:g}-{r['hi']:g}" for r in first]
+    out = [title, "", "| method | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
     for n, m in rocks.items():
-        cells = [
-            _mm_text(r.get("range_error_mean_m"), r.get("range_error_se_m"))
-            for r in m["detection"]["by_range"]
-        ]
-        out.append(f"| {n} | " + " | ".join(cells) + " |")
+        out.append(f"| {n} | " + " | ".join(cell(r) for r in m["detection"].get(key, [])) + " |")
     out.append("")
-    heads = [f"{r['lo']:g}-{r['hi']:g}" for r in first.get("nees_by_range", [])]
-    if heads:
-        out += [
-            "NEES of the matched detections by range: mean inside the chi^2_2 0.999 gate (2 when "
-            "the covariance is right) / share beyond it (0.001 when Gaussian) (detections in "
-            "brackets)",
-            "",
-            "| method | " + " | ".join(heads) + " |",
-            "|---|" + "---|" * len(heads),
-        ]
-        for n, m in rocks.items():
-            cells = [
-                f"{_ratio_text(r['nees_mean_in_gate'], 2)} / {_ratio_text(r['beyond_gate'], 3)} "
-                f"({r['detections']})"
-                for r in m["detection"].get("nees_by_range", [])
-            ]
-            out.append(f"| {n} | " + " | ".join(cells) + " |")
-        out.append("")
     return out
 
 

@@ -78,7 +78,7 @@ Array = NDArray[np.float64]
 # Bumped by every change that moves the extracted observations; ``roverslam generate`` records
 # it in a dataset's manifest (``extraction``), so a resumed run never mixes two extractors and a
 # benchmark's cache made by another one is made again (benchmarks/common.py ``generated``).
-EXTRACTOR_VERSION = 3
+EXTRACTOR_VERSION = 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +107,9 @@ class ExtractParams:
     population_diameter_m: tuple[float, float] = (0.4, 2.0)
     population_burial_fraction: float = 0.25
     radius_prior_m: float = 0.02
+    # the size posterior's rock reaches the cluster's highest return less this [m] (the local
+    # ground's height error under a rock: ``size_posterior``'s ``top_m``)
+    top_slack_m: float = 0.03
     shape_prior_rel: float = 0.3  # the shape tests' fit: 1 sigma of its extent radius prior
     split_min_points: int = 16
     split_gain: float = 0.35  # split when two spheres' residual variance < gain x one sphere's
@@ -462,6 +465,7 @@ def size_posterior(
     diameter_m: tuple[float, float],
     ring_offset_max_m: float | None = None,
     burial_fraction: float = 0.25,
+    top_m: float | None = None,
 ) -> SizePosterior:
     """The radius of a rock whose returns span ``n_columns`` columns ``spacing_m`` [m] apart at
     its range, and the half-width of its widest ring's chord: the means and spreads of the
@@ -473,7 +477,10 @@ def size_posterior(
     ring's height h above the centre, uniform within ``ring_offset_max_m`` of it (half the ring
     spacing there; the widest of several rings is the nearest to the centre) or, for a rock
     that one ring hits (None), anywhere on its visible side, from the ground (a rock buried by
-    ``burial_fraction`` of its diameter shows h >= -(1 - 2 b) R) to its top. Many columns: the
+    ``burial_fraction`` of its diameter shows h >= -(1 - 2 b) R) to its top. With ``top_m``
+    (the highest return's height above the ground under the rock) only rocks that stand that
+    high, (1 - b) D >= top_m, are possible: far out the rocks a scan finds on several rings are
+    the taller ones, and the law's small rocks would make them too small. Many columns: the
     returns' extent, the prior aside; one or two columns far out: the site's typical rock, not
     the column spacing. Outside the law's diameters (no posterior), the returns' extent, n
     spacing, with the triangle's spread, for both."""
@@ -490,6 +497,8 @@ def size_posterior(
         kappa = np.sqrt(np.clip(1.0 - a**2, 0.0, 1.0))
     W = D[:, None] * kappa  # the chord
     joint = golombek_rapp_density(D, k)[:, None] * np.clip(1.0 - np.abs(W / spacing_m - n), 0, None)
+    if top_m is not None:  # a rock reaches its highest return: (1 - b) D >= top
+        joint *= ((1.0 - burial_fraction) * D >= top_m)[:, None]
     total = float(joint.sum())
     if not total > 0.0:
         sd = 0.5 * spacing_m / math.sqrt(6.0)
@@ -513,9 +522,13 @@ def _columns_spanned(P: Array, d_az: float) -> tuple[int, float]:
     return int(round(float(np.ptp(lat)) / s)) + 1, s
 
 
-def _size_of(P: Array, d_az: float, p: ExtractParams, rings: NDArray) -> SizePosterior:
+def _size_of(
+    P: Array, d_az: float, p: ExtractParams, rings: NDArray, above: Array | None = None
+) -> SizePosterior:
     """``size_posterior`` of the returns ``P`` on ``rings``; the ring spacing is the returns'
-    own, their height span over the rings they cover less one."""
+    own, their height span over the rings they cover less one; with ``above`` (the returns'
+    heights above the local ground [m]) the rock reaches its highest return, less
+    ``ExtractParams.top_slack_m``."""
     offset = None
     n_rings = len(np.unique(rings))
     if n_rings > 1:
@@ -526,6 +539,7 @@ def _size_of(P: Array, d_az: float, p: ExtractParams, rings: NDArray) -> SizePos
         p.population_diameter_m,
         offset,
         p.population_burial_fraction,
+        None if above is None else float(np.max(above)) - p.top_slack_m,
     )
 
 
@@ -686,7 +700,7 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray
     its bias (``debias_centre``; with fewer than three returns, ``behind_centroid``); on one
     ring's arc ``_one_ring``, the radius the size posterior's. The priors' widths add the
     shape term ``ExtractParams.radius_prior_m``."""
-    size = _size_of(P, d_az, p, rings)
+    size = _size_of(P, d_az, p, rings, above)
     r0 = max(size.radius_m, 0.05)
     sigma_r0 = math.hypot(size.radius_sigma_m, p.radius_prior_m)
     if len(np.unique(rings)) < 2:

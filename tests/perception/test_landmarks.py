@@ -418,6 +418,17 @@ def test_the_size_posterior_follows_the_columns_near_and_the_site_far() -> None:
     assert out.radius_m == pytest.approx(3.0) and out.chord_m == pytest.approx(3.0)
 
 
+def test_a_rock_reaches_its_highest_return() -> None:
+    """One column 0.35 m wide hits a rock whose top return stands 0.5 m above the ground: of
+    the law's rocks (buried a quarter of their diameter) only those of D >= 0.5 / 0.75 m stand
+    that high, where without the height the posterior is the site's typical small rock."""
+    free = size_posterior(1, 0.35, 0.05, (0.4, 2.0))
+    tall = size_posterior(1, 0.35, 0.05, (0.4, 2.0), top_m=0.5)
+    assert free.radius_m < 0.3
+    assert tall.radius_m >= 0.5 / 0.75 / 2.0
+    assert size_posterior(1, 0.35, 0.05, (0.4, 2.0), top_m=0.1) == free  # every rock is taller
+
+
 def test_a_circle_fit_finds_an_arcs_centre() -> None:
     rng = np.random.default_rng(2)
     ang = np.linspace(np.pi - 0.9, np.pi + 0.9, 12)  # the side facing the origin

@@ -11,11 +11,11 @@ observations and association), by the median over the seeds. Beside the extracte
 observations it runs the paper's ideal sensor (``--observations ideal``: every rock in
 range, white range and bearing noise), which tells whether a miss comes from the estimators
 or from what the extractor hands them (the pose NEES of each: a consistent estimator's is
-near 3). It also runs the extracted observations with other landmark walks, ``walk:M`` [m]
-in ``--settings`` (``roverslam bench --landmark-walk M``, for filters and graphs alike; the
-setting is named ``walkNmm``; by default 2 mm, beside the scenario's own, none), which asks
-whether a walk still buys anything at this length; ``--keep-rows`` keeps the rows of the
-settings not run this time from ``--json``.
+near 3). ``--settings`` can add the extracted observations with other landmark walks,
+``walk:M`` [m] (``roverslam bench --landmark-walk M``, for filters and graphs alike; the
+setting is named ``walkNmm``; by default none is run beside the scenario's own walk, none),
+which asks whether a walk still buys anything at this length; ``--keep-rows`` keeps the rows
+of the settings not run this time from ``--json``.
 
 Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
 --no-point-files``), or by default ``scenarios/long_3km.yaml`` at seeds 0 to 2, generated
@@ -51,7 +51,7 @@ GRAPHS = ["isam2-jcbb", "lm-jcbb"]
 IDEAL = ["ekf-all-fej-jcbb", "isam2-jcbb"]  # the paper's sensor: the best filter and iSAM2
 KEYS = ("ate_se2_rmse_m", "nees_mean", "cpu_s", "wall_s", "peak_rss_mib")
 SCENARIO = ROOT / "scenarios" / "long_3km.yaml"
-DEFAULT_SETTINGS = "extracted,ideal,walk:0.002"  # what docs/results.md quotes
+DEFAULT_SETTINGS = "extracted,ideal"  # what docs/results.md quotes
 
 
 def datasets(a: argparse.Namespace) -> list[Path]:

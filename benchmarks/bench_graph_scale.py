@@ -46,7 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import ROOT, earlier_rows, generated, results_path, write_json
+from benchmarks.common import ROOT, generated, results_path, write_json
 
 FILTERS = ["ekf-jcbb", "ekf-all-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb"]
 GRAPHS = ["isam2-jcbb", "lm-jcbb", "isam2-oracle", "lm-oracle"]
@@ -231,7 +231,8 @@ def main() -> int:
                     f"  NEES {_num(r, 'nees_mean'):6.2f}  {status}",
                     flush=True,
                 )
-    old = earlier_rows(a.json) if a.keep_rows else []
+    earlier = json.loads(a.json.read_text()) if a.keep_rows and a.json.exists() else {}
+    old = earlier.get("rows", [])
     rows += carried_over(old, {(r["scenario"], r["variant"]) for r in rows}, a.keep_rows)
     verdicts = targets(rows, a)
     for t in verdicts:
@@ -245,9 +246,10 @@ def main() -> int:
     load = os.getloadavg()
     doc = {"figures": figures, "rows": rows, "targets": verdicts, "load_avg": load}
     if old:  # the kept rows' runs and load averages, then this run's
-        runs = old.get("runs", [])
-        doc["load_avg"] = [*old.get("load_avg", []), load]
-        doc["runs"] = [*runs, " ".join(sys.argv[1:])]
+        loads = earlier.get("load_avg", [])
+        loads = [loads] if loads and not isinstance(loads[0], list) else loads
+        doc["load_avg"] = [*loads, load]
+        doc["runs"] = [*earlier.get("runs", []), " ".join(sys.argv[1:])]
     write_json(a.json, doc)
     return 1 if bad or not all(t["met"] for t in verdicts) else 0
 

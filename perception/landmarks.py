@@ -28,9 +28,10 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
 3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a prior on R): a
    LIDAR sees only a rock's near side, so the centroid sits ~R/2 too close; the sphere centre
    removes that bias. The prior on R is the posterior of the rock's size (``size_posterior``)
-   given the columns its returns span and the site's size-frequency law (Golombek & Rapp
-   1997; ``ExtractParams.population_k``): far out a rock spans one or two columns whatever its
-   size, and the column count alone would make every such rock a column wide. With noise along
+   given the columns its returns span, the height of its highest return (the rock reaches it)
+   and the site's size-frequency law (Golombek & Rapp 1997; ``ExtractParams.population_k``):
+   far out a rock spans one or two columns whatever its size, and the column count alone
+   would make every such rock a column wide. With noise along
    the rays the fit still sits a few millimetres short; a parametric bootstrap
    (``debias_centre``) removes that. A cluster that one sphere explains poorly is split in two
    (two touching rocks) when two spheres explain it much better. On one ring's arc the
@@ -698,8 +699,8 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray
     """(centre, radius, rms, (4, 4) covariance of (c, R)) of one cluster (returns ``P`` on
     ``rings``, ``above`` the local ground): a sphere fit on two rings or more, its centre less
     its bias (``debias_centre``; with fewer than three returns, ``behind_centroid``); on one
-    ring's arc ``_one_ring``, the radius the size posterior's. The priors' widths add the
-    shape term ``ExtractParams.radius_prior_m``."""
+    ring's arc ``_one_ring`` and on one column's returns ``_one_column``, the radius the size
+    posterior's. The priors' widths add the shape term ``ExtractParams.radius_prior_m``."""
     size = _size_of(P, d_az, p, rings, above)
     r0 = max(size.radius_m, 0.05)
     sigma_r0 = math.hypot(size.radius_sigma_m, p.radius_prior_m)

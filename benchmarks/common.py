@@ -38,16 +38,16 @@ def generated(scenario: Path | None, seed: int, out: Path, workers: int | None =
     """``out``: the dataset of ``scenario`` (None: the paper's) at ``seed`` without point
     files, made by ``roverslam generate`` unless its manifest says it is complete and made by
     this extractor (a killed run's folder is resumed by the same command; a complete one made
-    by another extractor, ``generate.extraction_stamp``, is made again with ``--force``, which
-    replaces only what roverslam wrote). Returns ``out``."""
-    from roverslam.generate import extraction_stamp
+    by another extractor, ``generate.extracted_otherwise``, is made again with ``--force``,
+    which replaces only what roverslam wrote). Returns ``out``."""
+    from roverslam.generate import extracted_otherwise
 
     try:
         head = json.loads((Path(out) / "manifest.json").read_text())
     except (OSError, ValueError):
         head = {}
     complete = head.get("complete") is True
-    stale = complete and head.get("extraction") != extraction_stamp()
+    stale = complete and extracted_otherwise(head)
     if not complete or stale:
         args = ["generate", *([str(scenario)] if scenario is not None else [])]
         args += ["--seed", str(seed), "--no-point-files", "--out", str(out)]

@@ -360,6 +360,15 @@ def _radius_prior(P: Array, d_az: float) -> float:
     return 0.5 * (np.ptp(lat) + rr * d_az)
 
 
+def _line_of_sight(P: Array) -> tuple[Array, float, Array, Array]:
+    """The returns' centroid (3,), its horizontal range from the sensor [m], and the horizontal
+    unit vectors along the ray to it and across it (counter-clockwise)."""
+    cen = P.mean(axis=0)
+    rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
+    u = cen[:2] / rho
+    return cen, rho, u, np.array([-u[1], u[0]])
+
+
 def behind_centroid(
     P: Array, r_prior: float, sigma_prior: float, lateral_sigma_m: float
 ) -> tuple[Array, float, float, Array]:
@@ -371,10 +380,7 @@ def behind_centroid(
     Returns what ``fit_sphere`` does: centre (3,) (z: the returns' mean height), radius
     ``r_prior``, residual rms 0 (no shape is tested) and the (4, 4) covariance of (c, R)
     (z: 1e6 m^2, unobserved)."""
-    cen = P.mean(axis=0)
-    rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
-    u = cen[:2] / rho
-    v = np.array([-u[1], u[0]])
+    cen, _, u, v = _line_of_sight(P)
     cov = np.zeros((4, 4))
     cov[:2, :2] = sigma_prior**2 * np.outer(u, u) + lateral_sigma_m**2 * np.outer(v, v)
     cov[2, 2] = 1e6
@@ -612,10 +618,7 @@ def _one_ring(
     centre, which stands (1 - 2 b) R above the ground (b: ``population_burial_fraction``):
     horizontally -delta sin(eps) along the ray, a centimetre or two on a ring looking down at
     a rock it hits above its centre."""
-    cen = P.mean(axis=0)
-    rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
-    u = cen[:2] / rho
-    v = np.array([-u[1], u[0]])
+    cen, rho, u, v = _line_of_sight(P)
     eps = math.atan2(float(cen[2]), rho)
     ce, se = math.cos(eps), math.sin(eps)
     a = P[:, :2] @ v
@@ -656,10 +659,7 @@ def _one_column(
     puts it sqrt(R^2 - w^2) to one side or the other, as the returns' noise falls, with a
     spread that its linearisation does not see. The centre stays on the plane with the
     column's uniform spread (``_lateral_sigma``)."""
-    cen = P.mean(axis=0)
-    rho = max(float(np.hypot(cen[0], cen[1])), 1e-9)
-    u = cen[:2] / rho
-    v = np.array([-u[1], u[0]])
+    _, _, u, v = _line_of_sight(P)
     a = P[:, :2] @ v
     section = np.column_stack([P[:, :2] @ u, P[:, 2], np.zeros(len(P))])
     w0 = max(size.chord_m, 0.05)

@@ -223,7 +223,14 @@ def detection_summary(scores: list[ScanTruth], max_range_m: float = 80.0) -> dic
     out = summarise(scores, Population(min_diameter_m=0.0, max_range_m=max_range_m, min_returns=1))
     cat = {
         f: np.concatenate([getattr(s, f) for s in scores]) if scores else np.zeros(0)
-        for f in ("rock_returns", "rock_found", "rock_error_m", "det_nees", "det_matched")
+        for f in (
+            "rock_returns",
+            "rock_found",
+            "rock_error_m",
+            "det_range_m",
+            "det_nees",
+            "det_matched",
+        )
     }
     returns = cat["rock_returns"].astype(np.int64)
     out["by_returns"] = _bin_rows(
@@ -241,20 +248,23 @@ def detection_summary(scores: list[ScanTruth], max_range_m: float = 80.0) -> dic
     out["nees_within_chi2_95"] = float(np.mean(nees <= CHI2_2DOF_95)) if len(nees) else None
     gated = nees[nees < CHI2_2DOF_999]
     out["nees_mean_in_gate"] = float(np.mean(gated)) if len(gated) else None
-    out["nees_by_range"] = nees_by_range(scores, max_range_m)
+    out["nees_by_range"] = nees_by_range(
+        cat["det_range_m"], cat["det_nees"], cat["det_matched"].astype(bool), max_range_m
+    )
     return out
 
 
-def nees_by_range(scores: list[ScanTruth], max_range_m: float = 80.0) -> list[dict]:
-    """Per ``RANGE_BINS_M`` row (up to ``max_range_m``) of the matched detections' ranges: their
-    number, mean NEES inside chi^2_2 0.999 (the gate's region; 2 when the covariance is right
-    there) and the share beyond it (0.001 when the errors are Gaussian: an outlier that passes
-    a filter's gate once its own uncertainty is added pulls an estimate the reported
-    covariance does not allow for)."""
-    rng = np.concatenate([s.det_range_m for s in scores]) if scores else np.zeros(0)
-    nees = np.concatenate([s.det_nees for s in scores]) if scores else np.zeros(0)
-    ok = np.concatenate([s.det_matched for s in scores]).astype(bool) if scores else rng > 0
-    ok &= np.isfinite(nees)
+def nees_by_range(
+    range_m: Array, nees: Array, matched: NDArray[np.bool_], max_range_m: float = 80.0
+) -> list[dict]:
+    """Per ``RANGE_BINS_M`` row (up to ``max_range_m``) of the detections' ranges ``range_m``:
+    the number of ``matched`` ones, their mean NEES inside chi^2_2 0.999 (the gate's region; 2
+    when the covariance is right there) and the share beyond it (0.001 when the errors are
+    Gaussian: an outlier that passes a filter's gate once its own uncertainty is added pulls an
+    estimate the reported covariance does not allow for)."""
+    rng = np.asarray(range_m, dtype=np.float64)
+    nees = np.asarray(nees, dtype=np.float64)
+    ok = np.asarray(matched, dtype=bool) & np.isfinite(nees)
     rows = []
     for lo, hi in zip(RANGE_BINS_M[:-1], RANGE_BINS_M[1:], strict=True):
         if lo >= max_range_m:

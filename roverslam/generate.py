@@ -481,6 +481,12 @@ def extraction_stamp() -> dict[str, int]:
     return {"version": EXTRACTOR_VERSION}
 
 
+def extracted_otherwise(manifest: dict[str, Any]) -> bool:
+    """Whether a dataset's ``manifest`` records another extractor than this one (or none): its
+    observations are not what ``generate`` would write now."""
+    return manifest.get("extraction") != extraction_stamp()
+
+
 def generate(
     scenario: Scenario,
     out: Path,

@@ -123,13 +123,13 @@ def _open_generated(scenario: Scenario, data: Path, seed: int, scans: bool, keep
     its observations-only view (the same object without ``scans``)."""
     from roverslam.datasets.format import has_point_files, read_manifest, started_with_point_files
     from roverslam.datasets.loaders import open as open_dataset
-    from roverslam.generate import extraction_stamp, generate
+    from roverslam.generate import extracted_otherwise, generate
 
     try:
         manifest = read_manifest(data)
     except DatasetError:  # absent or unfinished: generate (resuming what a killed run left)
         manifest = None
-    stale = manifest is not None and manifest.get("extraction") != extraction_stamp()
+    stale = manifest is not None and extracted_otherwise(manifest)
     if manifest is None or stale or (scans and not has_point_files(manifest)):
         point_files = scans or keep_data or started_with_point_files(data)
         # a complete dataset lacking the scans a variant needs, or whose observations another

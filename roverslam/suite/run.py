@@ -133,12 +133,12 @@ def _setup(
 def _prepare(out: Path, s: _Setup) -> None:
     """Create ``out``, refuse outputs and entry folders roverslam did not write, then record
     what each entry's runs are made with (``ENTRY_RECORD``)."""
+    from roverslam.generate import extraction_stamp
+
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise DatasetError(f"{out}: cannot create folder: {err.strerror}") from None
-    from roverslam.generate import extraction_stamp
-
     _check_outputs(out, [p[0] for p in s.plan])
     records = {
         label: {

@@ -79,7 +79,7 @@ Array = NDArray[np.float64]
 # Bumped by every change that moves the extracted observations; ``roverslam generate`` records
 # it in a dataset's manifest (``extraction``), so a resumed run never mixes two extractors and a
 # benchmark's cache made by another one is made again (benchmarks/common.py ``generated``).
-EXTRACTOR_VERSION = 4
+EXTRACTOR_VERSION = 5
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +125,7 @@ class ExtractParams:
     # scenes, ``python -m benchmarks.bench_extraction_noise DATASET`` on a dataset's
     # observations). What the calibration does to the filters, and its heavy tails:
     # docs/design/perception.md ("The reported covariance")
-    covariance_scale: float = 0.45
+    covariance_scale: float = 0.35
     covariance_scale_one_ring: float = 0.5  # the same for a circle fit to one ring's arc
     range_floor_m: float = 0.01
     bearing_floor_deg: float = 0.0
@@ -313,13 +313,15 @@ def fit_sphere(
     sigma_prior: float,
     sigma_pt: float,
     iterations: int = 8,
+    data_scale: float = 1.0,
 ) -> tuple[Array, float, float, Array]:
     """Geometric sphere fit: minimise sum(|p - c| - R)^2 / s^2 + (R - r_prior)^2 / sigma_prior^2.
 
     Starts behind the points' centroid (seen from the origin, i.e. the sensor). Returns the
     centre (3,), radius, residual rms and the (4, 4) covariance of (c, R): the inverse of the
-    returns' information plus the prior's, widened by the residual rms where it exceeds
-    ``sigma_pt``.
+    returns' information times ``1 / data_scale`` plus the prior's, widened by the residual rms
+    where it exceeds ``sigma_pt`` (``data_scale`` calibrates the returns' share alone: where
+    few returns leave the depth to the radius prior, the prior's width is the depth's).
     """
     cen = P.mean(axis=0)
     u = cen[:2] / max(np.hypot(cen[0], cen[1]), 1e-9)
@@ -347,8 +349,9 @@ def fit_sphere(
     J = np.zeros((len(P) + 1, 4))
     J[:-1, :3] = -d / np.maximum(dist, 1e-9)[:, None] * w_pt
     J[:-1, 3] = -w_pt
-    J[-1, 3] = w_pr
-    cov = np.linalg.inv(J.T @ J + 1e-12 * np.eye(4)) * max(rms / sigma_pt, 1.0) ** 2
+    info = J[:-1].T @ J[:-1] / data_scale
+    info[3, 3] += w_pr**2
+    cov = np.linalg.inv(info / max(rms / sigma_pt, 1.0) ** 2 + 1e-12 * np.eye(4))
     return c, float(R), rms, cov
 
 
@@ -712,7 +715,9 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray
     if _columns_spanned(P, d_az)[0] == 1:
         c, rms, cov = _one_column(P, size, d_az, sigma_r, p)
         return c, r0, rms, cov
-    c, R, rms, cov = fit_sphere(P, r0, sigma_r0, max(sigma_r, 0.01), p.fit_iterations)
+    c, R, rms, cov = fit_sphere(
+        P, r0, sigma_r0, max(sigma_r, 0.01), p.fit_iterations, p.covariance_scale
+    )
     if p.debias_draws > 0:
         c = debias_centre(
             P,
@@ -723,7 +728,7 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray
             p.debias_draws,
             np.random.default_rng(p.debias_seed),
         )
-    return c, R, rms, p.covariance_scale * cov
+    return c, R, rms, cov
 
 
 def _lateral_sigma(P: Array, d_az: float, sigma_r: float) -> float:

@@ -9,9 +9,11 @@ detection (ours beside Euclidean clustering), with time per scan, on four settin
   the same sensor over rocks at every range out to 80 m, where one or two columns hit a rock.
 
 Scans are rendered along each scenario's straight start -> target line (``--scans`` of them,
-ends included; ``roverslam.perceive.scenario_scans``), levelled by the rover's true roll and
-pitch. Every method gets the same scans, one after the other, each timed per scan (the best
-of 3 runs, after one warm-up run; wall clock, default threads).
+ends included; ``roverslam.perceive.scenario_scans``; 40 by default, so that each gated figure
+rests on a hundred detections or more: a mean NEES over 100 has a standard error of about 0.2,
+a third of the band's width, and a precision of 0.99 says nothing below a hundred), levelled
+by the rover's true roll and pitch. Every method gets the same scans, one after the other,
+each timed per scan (the best of 3 runs, after one warm-up run; wall clock, default threads).
 
 Targets on every setting (exit 1 on a miss):
 - ground: ``ours-ground`` F1 >= 0.98, its median time per scan no more than Patchwork++'s on
@@ -28,7 +30,7 @@ recall by the number of returns (1-4, 5-9, 10-19, >= 20), the mean range error a
 by range (inside the gate, and the share beyond it: ``perception.scoring.nees_by_range``),
 and a top-level ``figures`` mapping (``SETTING.METHOD.FIGURE`` -> number).
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_perception [--scans 12] \
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_perception [--scans 40] \
         [--settings paper,ci,rough,rocky,far]
 """
 
@@ -215,7 +217,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.bench_perception", description=__doc__.splitlines()[0]
     )
-    ap.add_argument("--scans", type=int, default=12, help="scans per setting")
+    ap.add_argument("--scans", type=int, default=40, help="scans per setting")
     ap.add_argument("--settings", default="paper,ci,rough,rocky,far")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()

@@ -365,6 +365,30 @@ def test_the_bootstrap_removes_the_sphere_fits_range_bias() -> None:
     assert np.std(debiased) < 1.5 * np.std(plain)  # no noise bought for it
 
 
+def test_the_sphere_fits_scale_calibrates_the_returns_share_alone() -> None:
+    """``fit_sphere``'s ``data_scale`` scales the returns' information and keeps the radius
+    prior's: its covariance is inv(J^T J / s + the prior's information), never below s times
+    the unscaled covariance, and above it along the ray where a few far returns leave the
+    centre's depth to the prior (scaling the whole covariance made those fits overconfident)."""
+    rng = np.random.default_rng(2)
+    P = _cap_returns(0.3, 45.0, 0.0, rng)  # no noise: rms ~ 0
+    P = P[(np.abs(P[:, 1]) < 0.08) & (np.abs(P[:, 2]) < 0.08)]  # a small patch: depth ~ the prior's
+    P = P[:: max(1, len(P) // 8)]
+    assert 3 <= len(P) <= 16
+    s, sigma_pr, sigma_pt = 0.35, 0.06, 0.02
+    c, R, rms, cov = fit_sphere(P, 0.3, sigma_pr, sigma_pt, 8, s)
+    assert rms < sigma_pt  # the residual does not widen it
+    d = P - c
+    J = np.column_stack([-d / np.linalg.norm(d, axis=1)[:, None], -np.ones(len(P))]) / sigma_pt
+    info = J.T @ J / s
+    info[3, 3] += sigma_pr**-2
+    assert np.allclose(cov, np.linalg.inv(info), rtol=1e-6, atol=1e-12)
+    cov1 = fit_sphere(P, 0.3, sigma_pr, sigma_pt, 8, 1.0)[3]
+    assert np.linalg.eigvalsh(cov - s * cov1).min() > -1e-12  # cov >= s cov1
+    u = c[:2] / np.linalg.norm(c[:2])  # along the ray: the depth, the prior's
+    assert u @ cov[:2, :2] @ u > 2.0 * s * (u @ cov1[:2, :2] @ u)
+
+
 def test_the_batched_fit_is_the_single_fits_centre() -> None:
     rng = np.random.default_rng(5)
     sets = np.stack([_cap_returns(0.3, 9.0, 0.02, rng)[:60] for _ in range(4)])
@@ -480,7 +504,8 @@ def _one_column_returns(rng: np.random.Generator, dist: float, R: float):
 def test_a_rock_one_column_hits_stays_on_the_columns_plane() -> None:
     """Far out one column hits a small rock on a few rings. A sphere fit there puts the centre
     to one side of the column's plane or the other, by as much as the rock's radius, with a
-    covariance that does not see it (NIS far above chi^2(2)'s mean of 2); the column's branch
+    covariance that does not see it (NIS well above chi^2(2)'s mean of 2, many times the
+    share beyond its 0.99 point that a Gaussian leaves there); the column's branch
     of ``_fit`` keeps the centre on the plane, with the column's spread across it."""
     rng = np.random.default_rng(3)
     p, d_az, sigma = ExtractParams(), 2 * np.pi / MODEL.columns, MODEL.sigma_r_m
@@ -494,8 +519,13 @@ def test_a_rock_one_column_hits_stays_on_the_columns_plane() -> None:
         e = centre[:2] - c[:2]
         ours.append(e @ np.linalg.solve(cov[:2, :2], e))
         size = _size_of(P, d_az, p, rings)
-        c2, _, _, cov2 = fit_sphere(P, size.radius_m, math.hypot(size.radius_sigma_m, 0.02), sigma)
+        c2, _, _, cov2 = fit_sphere(
+            P, size.radius_m, math.hypot(size.radius_sigma_m, 0.02), sigma, 8, p.covariance_scale
+        )
         e2 = c2[:2] - c[:2]
-        sphere.append(e2 @ np.linalg.solve(p.covariance_scale * cov2[:2, :2], e2))
-    assert np.mean(sphere) > 4.0  # what the column's branch replaces
+        sphere.append(e2 @ np.linalg.solve(cov2[:2, :2], e2))
+    beyond = 9.21  # chi^2(2) 0.99
+    assert np.mean(sphere) > 3.0  # what the column's branch replaces
+    assert np.mean(np.array(sphere) > beyond) > 0.05
     assert np.mean(ours) < 2.6
+    assert np.mean(np.array(ours) > beyond) < 0.03

@@ -18,8 +18,10 @@ which asks whether a walk still buys anything at this length; ``--keep-rows`` ke
 of the settings not run this time from ``--json``.
 
 Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
---no-point-files``), or by default ``scenarios/long_3km.yaml`` at seeds 0 to 2, generated
-into ``--cache`` (``runs/long_seeds``) where not complete there yet. Targets (exit 1 on a miss), for
+--no-point-files``), or ``--scenario`` (by default ``scenarios/long_3km.yaml``) at seeds 0 to
+``--seeds`` less one (2), generated into ``--cache`` (``runs/long_seeds``) where not complete
+there yet; ``scenarios/long_1km.yaml`` with ``--json benchmarks/results/long_seeds_1km.json``
+ranks the 1.1 km traverse the same way. Targets (exit 1 on a miss), for
 each observation setting: each graph's median ATE SE(2) no worse than the best filter's
 median. Writes ``benchmarks/results/long_seeds.json``: ``figures`` (``OBS.VARIANT.KEY``
 medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows and the targets.
@@ -59,7 +61,8 @@ def datasets(a: argparse.Namespace) -> list[Path]:
     complete there yet (``common.generated``)."""
     if a.data:
         return list(a.data)
-    return [generated(SCENARIO, s, a.cache / f"{SCENARIO.stem}_s{s}") for s in range(a.seeds)]
+    sc = a.scenario
+    return [generated(sc, s, a.cache / f"{sc.stem}_s{s}") for s in range(a.seeds)]
 
 
 def _seed(data: Path) -> int:
@@ -131,6 +134,7 @@ def main() -> int:
     )
     ap.add_argument("--data", type=Path, nargs="+", help="datasets of one scenario")
     ap.add_argument("--seeds", type=int, default=3, help="without --data: seeds 0..N-1")
+    ap.add_argument("--scenario", type=Path, default=SCENARIO, help="without --data: its seeds")
     ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "long_seeds")
     ap.add_argument("--filters", default=",".join(FILTERS))
     ap.add_argument("--graphs", default=",".join(GRAPHS))

@@ -105,3 +105,21 @@ def test_kept_rows_are_the_other_settings_of_the_earlier_run(tmp_path):
     ]
     path.write_text(json.dumps({"rows": rows}))
     assert [r["observations"] for r in kept_rows(path, {"walk0mm"})] == ["extracted", "ideal"]
+
+
+def test_the_scenario_names_the_cached_datasets_of_its_seeds(tmp_path, monkeypatch):
+    import argparse
+
+    from benchmarks import bench_long_seeds
+
+    made = []
+    monkeypatch.setattr(
+        bench_long_seeds, "generated", lambda sc, s, out: made.append((sc, s, out)) or out
+    )
+    sc = Path("scenarios/long_1km.yaml")
+    a = argparse.Namespace(data=None, scenario=sc, seeds=2, cache=tmp_path)
+    got = bench_long_seeds.datasets(a)
+    assert got == [tmp_path / "long_1km_s0", tmp_path / "long_1km_s1"]
+    assert made == [(sc, 0, got[0]), (sc, 1, got[1])]
+    given = [tmp_path / "mine"]
+    assert bench_long_seeds.datasets(argparse.Namespace(data=given)) == given

@@ -19,11 +19,12 @@ of the settings not run this time from ``--json``.
 
 Datasets: ``--data DIR ...`` (each ``roverslam generate SCENARIO --seed S
 --no-point-files``), or ``--scenario`` (by default ``scenarios/long_3km.yaml``) at seeds 0 to
-``--seeds`` less one (2), generated into ``--cache`` (``runs/long_seeds``) where not complete
-there yet; ``scenarios/long_1km.yaml`` with ``--json benchmarks/results/long_seeds_1km.json``
-ranks the 1.1 km traverse the same way. Targets (exit 1 on a miss), for
-each observation setting: each graph's median ATE SE(2) no worse than the best filter's
-median. Writes ``benchmarks/results/long_seeds.json``: ``figures`` (``OBS.VARIANT.KEY``
+``--seeds`` less one (4: the graph and the FEJ filter split three seeds 2-1 one way or the
+other within a few per cent, so three cannot rank them), generated into ``--cache``
+(``runs/long_seeds``) where not complete there yet; ``scenarios/long_1km.yaml`` with
+``--json benchmarks/results/long_seeds_1km.json`` ranks the 1.1 km traverse the same way.
+Targets (exit 1 on a miss), for each observation setting: each graph's median ATE SE(2) no
+worse than the best filter's median. Writes ``benchmarks/results/long_seeds.json``: ``figures`` (``OBS.VARIANT.KEY``
 medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows and the targets.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_long_seeds
@@ -133,7 +134,7 @@ def main() -> int:
         prog="python -m benchmarks.bench_long_seeds", description=__doc__.splitlines()[0]
     )
     ap.add_argument("--data", type=Path, nargs="+", help="datasets of one scenario")
-    ap.add_argument("--seeds", type=int, default=3, help="without --data: seeds 0..N-1")
+    ap.add_argument("--seeds", type=int, default=5, help="without --data: seeds 0..N-1")
     ap.add_argument("--scenario", type=Path, default=SCENARIO, help="without --data: its seeds")
     ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "long_seeds")
     ap.add_argument("--filters", default=",".join(FILTERS))

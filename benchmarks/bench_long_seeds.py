@@ -24,8 +24,9 @@ other within a few per cent, so three cannot rank them), generated into ``--cach
 (``runs/long_seeds``) where not complete there yet; ``scenarios/long_1km.yaml`` with
 ``--json benchmarks/results/long_seeds_1km.json`` ranks the 1.1 km traverse the same way.
 Targets (exit 1 on a miss), for each observation setting: each graph's median ATE SE(2) no
-worse than the best filter's median. Writes ``benchmarks/results/long_seeds.json``: ``figures`` (``OBS.VARIANT.KEY``
-medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows and the targets.
+worse than the best filter's median. Writes ``benchmarks/results/long_seeds.json``:
+``figures`` (``OBS.VARIANT.KEY`` medians, and ``OBS.VARIANT.sSEED.KEY`` per seed), the rows
+and the targets.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_long_seeds
 """

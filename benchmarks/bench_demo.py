@@ -19,13 +19,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from benchmarks.common import roverslam, update_figures
+from benchmarks.common import timed_roverslam, update_figures
 
 GOAL_S = 60.0
 
@@ -33,12 +31,8 @@ GOAL_S = 60.0
 def run_demo(out: Path, workers: int | None) -> tuple[float, float, dict]:
     """Wall [s] and CPU [s] (the command and its children) of ``roverslam demo`` into ``out``,
     and its ``demo.json``."""
-    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    roverslam(["demo", "--out", str(out), *(["--workers", str(workers)] if workers else [])])
-    wall = time.perf_counter() - t0
-    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+    extra = ["--workers", str(workers)] if workers else []
+    wall, cpu, _ = timed_roverslam(["demo", "--out", str(out), *extra])
     return wall, cpu, json.loads((out / "demo.json").read_text())
 
 

@@ -59,8 +59,8 @@ DEFAULT_SETTINGS = "extracted,ideal"  # what docs/results.md quotes
 
 
 def datasets(a: argparse.Namespace) -> list[Path]:
-    """``--data``, or the default scenario's seeds generated into ``--cache`` where not
-    complete there yet (``common.generated``)."""
+    """``--data``, or ``--scenario``'s seeds generated into ``--cache`` where not complete
+    there yet (``common.generated``)."""
     if a.data:
         return list(a.data)
     sc = a.scenario

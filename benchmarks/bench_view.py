@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import roverslam, update_figures
+from benchmarks.common import timed_roverslam, update_figures
 
 GOAL_S = 60.0
 GOAL_MB = 200.0
@@ -41,12 +40,9 @@ def _read_scans_s(dataset: Path) -> tuple[float, int]:
 
 def _run_view(demo: Path, out: Path) -> tuple[float, float, dict]:
     """Wall [s] and CPU [s] of the command, and its --json summary."""
-    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    printed = roverslam(["view", str(demo), "--out", str(out), "--json"], echo=False)
-    wall = time.perf_counter() - t0
-    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+    wall, cpu, printed = timed_roverslam(
+        ["view", str(demo), "--out", str(out), "--json"], echo=False
+    )
     return wall, cpu, json.loads(printed)
 
 

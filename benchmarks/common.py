@@ -34,6 +34,19 @@ def roverslam(args: list[str], echo: bool = True) -> str:
     return done.stdout
 
 
+def timed_roverslam(args: list[str], echo: bool = True) -> tuple[float, float, str]:
+    """``roverslam(args, echo)`` timed as a user runs it: its wall time [s], the CPU time [s]
+    of the command and its children, and its standard output."""
+    import resource
+
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    out = roverslam(args, echo=echo)
+    wall = time.perf_counter() - t0
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime), out
+
+
 def generated(scenario: Path | None, seed: int, out: Path, workers: int | None = None) -> Path:
     """``out``: the dataset of ``scenario`` (None: the paper's) at ``seed`` without point
     files, made by ``roverslam generate`` unless its manifest says it is complete and made by

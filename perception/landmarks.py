@@ -346,10 +346,10 @@ def fit_sphere(
     dist = np.linalg.norm(P - c, axis=1)
     rms = float(np.sqrt(np.mean((dist - R) ** 2)))
     d = P - c
-    J = np.zeros((len(P) + 1, 4))
-    J[:-1, :3] = -d / np.maximum(dist, 1e-9)[:, None] * w_pt
-    J[:-1, 3] = -w_pt
-    info = J[:-1].T @ J[:-1] / data_scale
+    J = np.empty((len(P), 4))  # the returns' rows alone: the prior's information is added below
+    J[:, :3] = -d / np.maximum(dist, 1e-9)[:, None] * w_pt
+    J[:, 3] = -w_pt
+    info = J.T @ J / data_scale
     info[3, 3] += w_pr**2
     cov = np.linalg.inv(info / max(rms / sigma_pt, 1.0) ** 2 + 1e-12 * np.eye(4))
     return c, float(R), rms, cov

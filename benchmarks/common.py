@@ -20,28 +20,31 @@ ROOT = Path(__file__).resolve().parents[1]  # the repository: the benchmarks run
 RESULTS = ROOT / "benchmarks" / "results"
 
 
-def roverslam(args: list[str], echo: bool = True) -> str:
+def roverslam(args: list[str], echo: bool = True, env: dict[str, str] | None = None) -> str:
     """``roverslam ARGS`` (the console script's ``roverslam.cli``, run by this interpreter as
     ``python -m roverslam.cli``) in a child process from the repository root, echoed first
-    unless ``echo`` is False; its standard output. A failure exits (``SystemExit``) naming the
-    command, its exit status and its standard error."""
+    unless ``echo`` is False, in ``env`` (None: this process's environment); its standard
+    output. A failure exits (``SystemExit``) naming the command, its exit status and its
+    standard error."""
     if echo:
         print("  $ roverslam " + " ".join(args), flush=True)
     cmd = [sys.executable, "-m", "roverslam.cli", *args]
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
     if done.returncode != 0:
         raise SystemExit(f"roverslam {' '.join(args)}: exit {done.returncode}\n{done.stderr}")
     return done.stdout
 
 
-def timed_roverslam(args: list[str], echo: bool = True) -> tuple[float, float, str]:
-    """``roverslam(args, echo)`` timed as a user runs it: its wall time [s], the CPU time [s]
-    of the command and its children, and its standard output."""
+def timed_roverslam(
+    args: list[str], echo: bool = True, env: dict[str, str] | None = None
+) -> tuple[float, float, str]:
+    """``roverslam(args, echo, env)`` timed as a user runs it: its wall time [s], the CPU time
+    [s] of the command and its children, and its standard output."""
     import resource
 
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    out = roverslam(args, echo=echo)
+    out = roverslam(args, echo=echo, env=env)
     wall = time.perf_counter() - t0
     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime), out

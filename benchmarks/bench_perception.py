@@ -1,5 +1,6 @@
 """Perception against the point labels: ground segmentation (ours beside Patchwork++) and rock
-detection (ours beside Euclidean clustering), with time per scan, on four settings:
+detection (ours, and ours with its low-clutter tests, beside Euclidean clustering), with time
+per scan, on five settings:
 
 - ``paper``: the seed paper's scenario and LIDAR preset (``Scenario()``);
 - ``ci``: ``scenarios/ci.yaml`` (VLP-16, 720 columns);
@@ -19,11 +20,11 @@ Targets on every setting (exit 1 on a miss):
 - ground: ``ours-ground`` F1 >= 0.98, its median time per scan no more than Patchwork++'s on
   the same scans (gated when ``pypatchworkpp`` is installed; ``ours-ground-coarse``, the same
   pyramid from 1 m cells, is printed beside);
-- rocks (``ours-rocks``): recall >= 0.9 of the rocks with >= 10 returns and >= 0.6 of those
-  with 5-9, precision >= 0.99 (detections within 80 m matched to a rock), and the mean NEES
-  of the matched detections' covariance inside the chi^2_2 0.999 gate in [1.7, 2.3] (the
-  calibration band of bench_extraction_noise.py). A target on fewer than 5 rocks is printed,
-  not gated.
+- rocks (``ours-rocks`` and ``ours-rocks-low-clutter``, each): recall >= 0.9 of the rocks
+  with >= 10 returns and >= 0.6 of those with 5-9, precision >= 0.99 (detections within
+  80 m matched to a rock), and the mean NEES of the matched detections' covariance inside
+  the chi^2_2 0.999 gate in [1.7, 2.3] (the calibration band of bench_extraction_noise.py).
+  A target on fewer than 5 rocks is printed, not gated.
 
 Writes ``benchmarks/results/perception.json``: per setting every method's pooled figures,
 recall by the number of returns (1-4, 5-9, 10-19, >= 20), the mean range error and the NEES
@@ -54,7 +55,15 @@ GROUND_F1_MIN = 0.98
 RECALL_10PLUS_MIN, RECALL_5_9_MIN, PRECISION_MIN = 0.9, 0.6, 0.99
 NEES_BAND = (1.7, 2.3)
 MIN_ROCKS_GATED = 5
-METHODS = ("ours-ground", "ours-ground-coarse", "patchworkpp", "ours-rocks", "euclidean")
+ROCK_GATED = ("ours-rocks", "ours-rocks-low-clutter")  # the rock targets' methods
+METHODS = (
+    "ours-ground",
+    "ours-ground-coarse",
+    "patchworkpp",
+    "ours-rocks",
+    "ours-rocks-low-clutter",
+    "euclidean",
+)
 
 
 def settings() -> dict[str, Scenario]:
@@ -123,19 +132,36 @@ def _gate(misses: list[str], what: str, got: float | None, ok: bool, rocks: int 
         misses.append(f"{what}: {_fmt(got, 4)}")
 
 
+def _at_least(misses: list[str], what: str, got: float | None, floor: float, rocks: int | None):
+    """``_gate`` of ``got >= floor``, the floor named after ``what``."""
+    _gate(misses, f"{what} (>= {floor})", got, got is not None and got >= floor, rocks)
+
+
+def _rock_misses(name: str, res: dict, method: str) -> list[str]:
+    """The rock targets of the module doc for ``method`` on one setting: the misses, named."""
+    misses: list[str] = []
+    rocks = res["variants"][method]
+    by = {r["lo"]: r for r in res["rock_recall_by_returns"][method]}
+    n10 = by[10]["rocks"] + by[20]["rocks"]
+    r10 = rocks["rock_recall_10plus_returns"]
+    _at_least(misses, f"{name}: rock recall, >= 10 returns", r10, RECALL_10PLUS_MIN, n10)
+    r5 = by[5]["recall"]
+    _at_least(misses, f"{name}: rock recall, 5-9 returns", r5, RECALL_5_9_MIN, by[5]["rocks"])
+    p = rocks["rock_precision"]
+    _at_least(misses, f"{name}: rock precision", p, PRECISION_MIN, None)
+    nees = rocks["nees_mean_in_gate"]
+    ok = nees is not None and NEES_BAND[0] <= nees <= NEES_BAND[1]
+    _gate(misses, f"{name}: rock NEES in the gate (in {NEES_BAND})", nees, ok, None)
+    return misses
+
+
 def check(name: str, res: dict) -> list[str]:
     """The targets of the module doc on one setting's results: the misses, named."""
     misses: list[str] = []
     flat = res["variants"]
     ours = flat["ours-ground"]
     f1 = ours["ground_f1"]
-    _gate(
-        misses,
-        f"{name}: ground F1 (>= {GROUND_F1_MIN})",
-        f1,
-        f1 is not None and f1 >= GROUND_F1_MIN,
-        None,
-    )
+    _at_least(misses, f"{name}: ground F1", f1, GROUND_F1_MIN, None)
     pw = flat.get("patchworkpp")
     if pw is not None:
         ratio = ours["time_ms_median"] / pw["time_ms_median"]
@@ -144,36 +170,11 @@ def check(name: str, res: dict) -> list[str]:
         _gate(
             misses, f"{name}: ground ms/scan ours / Patchwork++ (<= 1)", ratio, ratio <= 1.0, None
         )
-    rocks = flat["ours-rocks"]
-    by = {r["lo"]: r for r in res["rock_recall_by_returns"]["ours-rocks"]}
-    n10 = by[10]["rocks"] + by[20]["rocks"]
-    r10 = rocks["rock_recall_10plus_returns"]
-    _gate(
-        misses,
-        f"{name}: rock recall, >= 10 returns (>= {RECALL_10PLUS_MIN})",
-        r10,
-        r10 is not None and r10 >= RECALL_10PLUS_MIN,
-        n10,
-    )
-    r5 = by[5]["recall"]
-    _gate(
-        misses,
-        f"{name}: rock recall, 5-9 returns (>= {RECALL_5_9_MIN})",
-        r5,
-        r5 is not None and r5 >= RECALL_5_9_MIN,
-        by[5]["rocks"],
-    )
-    p = rocks["rock_precision"]
-    _gate(
-        misses,
-        f"{name}: rock precision (>= {PRECISION_MIN})",
-        p,
-        p is not None and p >= PRECISION_MIN,
-        None,
-    )
-    nees = rocks["nees_mean_in_gate"]
-    ok = nees is not None and NEES_BAND[0] <= nees <= NEES_BAND[1]
-    _gate(misses, f"{name}: rock NEES in the gate (in {NEES_BAND})", nees, ok, None)
+    for method in ROCK_GATED:
+        if method in flat:
+            misses += _rock_misses(
+                name if method == "ours-rocks" else f"{name}: {method}", res, method
+            )
     return misses
 
 
@@ -208,6 +209,11 @@ def figures(results: dict) -> dict[str, float]:
                 for k in ("nees_mean_in_gate", "beyond_gate"):
                     if r.get(k) is not None:
                         out[f"{s}.{m}.{k}_{r['lo']:g}_{r['hi']:g}"] = float(r[k])
+        for m, rows in res.get("rock_recall_by_returns", {}).items():
+            for r in rows:
+                hi = "plus" if r["hi"] is None else str(r["hi"] - 1)
+                if r.get("recall") is not None:
+                    out[f"{s}.{m}.rock_recall_{r['lo']}_{hi}_returns"] = float(r["recall"])
         if "ground_time_ratio_vs_patchworkpp" in res:
             out[f"{s}.ground_time_ratio_vs_patchworkpp"] = res["ground_time_ratio_vs_patchworkpp"]
     return out

@@ -60,7 +60,7 @@ only; nothing above uses it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numba as nb
@@ -140,6 +140,17 @@ class ExtractParams:
     min_points_tall: int = 2  # returns of a cluster whose range drop shows a body (module doc)
     drop_over_height_max: float = 2.5
     tall_rock_m: float = 0.4  # ...where a body this tall spans fewer than two rings
+    # the low-clutter tests (``clutter_budget`` 0: off, the tests above alone): a cluster the
+    # tests above reject for its size or height, where a body shows (``low_clutter_accepts``),
+    # is a rock when its top stands where the scan's terrain is expected to raise at most
+    # ``clutter_budget`` clusters (``clutter_floor``: the exponential tail of the scan's
+    # clusters' tops, fitted on ``clutter_fit_m``, as a CFAR detector sets its threshold from
+    # the clutter around it), and at least ``low_clutter_min_height_m``; its centre covariance
+    # times ``low_clutter_covariance_scale`` (calibrated as ``covariance_scale``)
+    clutter_budget: float = 0.0
+    low_clutter_min_height_m: float = 0.15
+    clutter_fit_m: tuple[float, float] = (0.06, 0.16)
+    low_clutter_covariance_scale: float = 1.0
     # the sphere fit's bias under range noise, removed by a parametric bootstrap
     # (``debias_centre``): this many noisy copies of the fitted rock's returns, refitted
     # (0: the fit as it is); ``debias_seed`` seeds them, so a scan's centres are the same
@@ -836,27 +847,124 @@ def detect_rocks(
     bounds = np.flatnonzero(np.diff(ids[order])) + 1
     d_az = 2.0 * np.pi / model.columns
     rho = np.hypot(pts[:, 0], pts[:, 1])
+    floor = math.inf  # the low-clutter tests' floor on a cluster's top [m]
+    if p.clutter_budget > 0.0:
+        tops = np.full(int(ids.max()) + 1, -np.inf)
+        np.maximum.at(tops, ids, height[keep])
+        floor = max(
+            clutter_floor(tops, p.clutter_budget, p.clutter_fit_m), p.low_clutter_min_height_m
+        )
+    smallest = (
+        1 if math.isfinite(floor) else min(p.min_points, p.min_points_rings, p.min_points_tall)
+    )
     out: list[Detection] = []
     for members in np.split(order, bounds):
-        if len(members) < min(p.min_points, p.min_points_rings, p.min_points_tall):
+        if len(members) < smallest:
             continue
         sel = keep[members]
         d, h = drop[sel], height[sel]
-        # the tests that need no beam table first (each rejects on its own)
-        if h.max() < p.min_height_m or (~ground[sel]).sum() < p.min_core:
-            continue
         one_ring = len(np.unique(ring[sel])) < 2
-        if one_ring and (d >= p.drop_gate_m).sum() < p.min_core:
-            continue  # one ring's arc with no range drop: a swell of the terrain it follows
-        # too few rings for a rock there (the beam table) and a range drop a body explains
-        sparse = np.median(expected_rings(model, ring[sel], rho[sel], p.tall_rock_m)) < 2.0
-        body = (d >= p.min_height_m) & (d <= p.drop_over_height_max * h)
-        tall = bool(sparse) and int(body.sum()) >= p.min_core
-        need = p.min_points if one_ring else p.min_points_rings
-        if len(sel) < (min(need, p.min_points_tall) if tall else need):
-            continue
-        out += _detect_cluster(pts[sel], sel, h, ring[sel], d_az, model.sigma_r_m, p)
+        n_core = int((~ground[sel]).sum())
+        if _accepts(model, ring[sel], rho[sel], d, h, n_core, one_ring, p):
+            out += _detect_cluster(pts[sel], sel, h, ring[sel], d_az, model.sigma_r_m, p)
+        elif h.max() >= floor and low_clutter_accepts(d, h, n_core, one_ring, p):
+            scale = p.low_clutter_covariance_scale
+            out += [
+                replace(det, cov_xy=scale * det.cov_xy)
+                for det in _detect_cluster(pts[sel], sel, h, ring[sel], d_az, model.sigma_r_m, p)
+            ]
     return out
+
+
+def _accepts(
+    model: LidarModel,
+    ring: NDArray,
+    rho: Array,
+    d: Array,
+    h: Array,
+    n_core: int,
+    one_ring: bool,
+    p: ExtractParams,
+) -> bool:
+    """Whether a cluster (its returns' ``ring``, horizontal range ``rho``, range drop ``d`` and
+    height ``h`` above the ground, ``n_core`` of them non-ground) is a rock candidate by the
+    tests of the module doc."""
+    if len(d) < min(p.min_points, p.min_points_rings, p.min_points_tall):
+        return False
+    # the tests that need no beam table first (each rejects on its own)
+    if h.max() < p.min_height_m or n_core < p.min_core:
+        return False
+    if one_ring and (d >= p.drop_gate_m).sum() < p.min_core:
+        return False  # one ring's arc with no range drop: a swell of the terrain it follows
+    # too few rings for a rock there (the beam table) and a range drop a body explains
+    sparse = np.median(expected_rings(model, ring, rho, p.tall_rock_m)) < 2.0
+    body = (d >= p.min_height_m) & (d <= p.drop_over_height_max * h)
+    tall = bool(sparse) and int(body.sum()) >= p.min_core
+    need = p.min_points if one_ring else p.min_points_rings
+    return len(d) >= (min(need, p.min_points_tall) if tall else need)
+
+
+def low_clutter_accepts(d: Array, h: Array, n_core: int, one_ring: bool, p: ExtractParams) -> bool:
+    """Whether a scan of low clutter (``ExtractParams.clutter_budget``) takes a cluster that
+    ``_accepts`` rejects (its returns' range drop ``d`` and height ``h`` above the ground [m],
+    ``n_core`` of them non-ground): one return whose drop shows a body as high as
+    ``min_height_m`` (within ``drop_over_height_max`` times its height); a top from
+    ``low_clutter_min_height_m`` with ``min_core`` returns in front by the drop; a single
+    non-ground return with a drop; or fewer returns than ``min_points`` (one ring: with
+    ``min_core`` drops, as there) or ``min_points_rings`` (several)."""
+    n_drop = int((d >= p.drop_gate_m).sum())
+    if len(d) == 1:
+        return bool(
+            h[0] >= p.min_height_m and p.min_height_m <= d[0] <= p.drop_over_height_max * h[0]
+        )
+    if h.max() < p.min_height_m:
+        return bool(h.max() >= p.low_clutter_min_height_m and n_drop >= p.min_core)
+    if n_core < p.min_core:
+        return n_core >= 1 and n_drop >= 1
+    return not (one_ring and n_drop < p.min_core)
+
+
+def truncated_exponential_scale(x: Array, width: float) -> float:
+    """The maximum-likelihood scale lambda [m] of an exponential law truncated to [0, width)
+    from its samples ``x`` (Deemer & Votaw 1955, "Estimation of parameters of truncated or
+    censored exponential distributions", Ann. Math. Stat. 26(3)): the root of
+    lambda - width / (exp(width / lambda) - 1) = mean(x), which rises from 0 to width / 2;
+    inf where mean(x) >= width / 2 (no decay)."""
+    from scipy.optimize import brentq
+
+    m = float(np.mean(x))
+    if m >= 0.5 * width:
+        return math.inf
+    lo = 1e-6 * width
+    if m <= lo:
+        return lo
+
+    def g(lam: float) -> float:
+        return lam - width / math.expm1(min(width / lam, 700.0)) - m
+
+    return float(brentq(g, lo, 1e6 * width, xtol=1e-12 * width))
+
+
+def clutter_floor(tops: Array, budget: float, fit_m: tuple[float, float]) -> float:
+    """The height [m] above which a scan's clusters of tops ``tops`` [m] (one per cluster) are
+    expected to hold ``budget`` of the terrain's own: the exponential tail of the tops inside
+    the window ``fit_m`` = (lo, hi), where the terrain's bumps are almost all of them (a rock
+    that small is rare beside them), N_tot exp(-(h - lo) / lambda) = budget, N_tot = N / (1 -
+    exp(-(hi - lo) / lambda)) for the N tops inside, lambda ``truncated_exponential_scale``;
+    the cell-averaging CFAR threshold of radar detection (Finn & Johnson 1968, "Adaptive
+    detection mode with threshold control as a function of spatially sampled clutter-level
+    estimates", RCA Review 29) for an exponential clutter law. ``lo`` where the tail holds no
+    more than ``budget`` (or fewer than three tops are inside: too few to fit, and no more
+    than three to fear); inf where the tops do not decay."""
+    lo, hi = fit_m
+    x = tops[(tops >= lo) & (tops < hi)] - lo
+    if len(x) < 3:
+        return lo
+    lam = truncated_exponential_scale(x, hi - lo)
+    if not math.isfinite(lam):
+        return math.inf
+    n_tot = len(x) / -math.expm1(-(hi - lo) / lam)
+    return lo + lam * max(math.log(n_tot / budget), 0.0)
 
 
 def to_range_bearing(

@@ -17,6 +17,7 @@ from roverslam.perception.landmarks import (
     _fit,
     _one_ring,
     _size_of,
+    clutter_floor,
     debias_centre,
     detect_rocks,
     extract_landmarks,
@@ -27,6 +28,7 @@ from roverslam.perception.landmarks import (
     level_from_pose,
     scan_rings,
     size_posterior,
+    truncated_exponential_scale,
 )
 from roverslam.perception.lidar import PRESETS
 from roverslam.perception.renderer import LidarRenderer
@@ -37,6 +39,8 @@ from tests.perception.conftest import plane_mesh, sphere_mesh
 
 H_M = 1.8  # Rover.lidar_height_m
 MODEL = PRESETS["paper"]
+# the low-clutter tests on, as the registry's ``ours-rocks-low-clutter``
+LOW_CLUTTER = ExtractParams(clutter_budget=1.0, low_clutter_covariance_scale=1.5)
 
 
 def _rock(k: int, x: float, y: float, r: float) -> tuple[Mesh, Landmark]:
@@ -137,6 +141,54 @@ def test_bare_slopes_and_rolling_terrain_give_no_landmark(
     scan = LidarRenderer(LidarScene.from_site(site), MODEL).render(T, rng=np.random.default_rng(1))
     assert len(scan) > 20000
     assert extract_landmarks(scan, MODEL, T_level_lidar=level_from_pose(T)) == []
+    # nor with the low-clutter tests: the terrain's own bumps set their floor
+    assert extract_landmarks(scan, MODEL, LOW_CLUTTER, T_level_lidar=level_from_pose(T)) == []
+
+
+@pytest.mark.parametrize(("x_m", "r_m"), [(50.0, 0.2), (60.0, 0.2), (70.0, 0.25)])
+def test_the_low_clutter_tests_find_a_far_rock_of_two_to_four_returns(x_m, r_m) -> None:
+    # two to four returns over one or two rings: fewer than the default tests ask for; on a
+    # bare plane the scan's clutter floor lets the low-clutter tests take it
+    mesh, rock = _rock(1, x_m, 2.0, r_m)
+    scan, labels = _render([mesh])
+    assert 2 <= (labels == 1).sum() <= 4
+    assert detect_rocks(scan, MODEL) == []
+    (det,) = detect_rocks(scan, MODEL, LOW_CLUTTER)
+    assert (labels[det.support] == 1).all()
+    e = det.centre[:2] - rock.centre[:2]
+    assert np.hypot(*e) < 0.25  # [m]
+    assert float(e @ np.linalg.solve(det.cov_xy, e)) < 13.8  # inside chi^2_2 0.999
+
+
+def test_the_truncated_exponential_scale_is_its_maximum_likelihood() -> None:
+    # Deemer & Votaw (1955): the MLE solves lam - W / (exp(W / lam) - 1) = mean(x); draws of
+    # an exponential of scale 0.03 m truncated to [0, 0.1) m give back the scale
+    rng = np.random.default_rng(0)
+    x = rng.exponential(0.03, 200_000)
+    x = x[x < 0.1]
+    lam = truncated_exponential_scale(x, 0.1)
+    assert lam == pytest.approx(0.03, rel=0.02)
+    m = float(np.mean(x))
+    assert lam - 0.1 / math.expm1(0.1 / lam) == pytest.approx(m, rel=1e-9)
+    assert truncated_exponential_scale(rng.uniform(0.0, 0.1, 1000), 0.1) == math.inf
+    assert truncated_exponential_scale(np.zeros(5), 0.1) == pytest.approx(1e-7)
+
+
+def test_the_clutter_floor_holds_the_budget_above_it() -> None:
+    # N tops of an exponential tail from lo: above lo + lam ln(N / B), B of them are expected
+    rng = np.random.default_rng(1)
+    lo, lam, n = 0.06, 0.03, 40_000
+    tops = lo + rng.exponential(lam, n)
+    floor = clutter_floor(tops, 4.0, (lo, 0.16))
+    assert floor == pytest.approx(lo + lam * math.log(n / 4.0), abs=0.005)
+    assert (tops > floor).sum() == pytest.approx(4.0, abs=8.0)
+    # a heavier tail (rough terrain) raises the floor; tops that do not decay leave no floor
+    rough = lo + rng.exponential(2 * lam, n)
+    assert clutter_floor(rough, 4.0, (lo, 0.16)) > floor + 0.1
+    assert clutter_floor(rng.uniform(lo, 0.16, 100), 1.0, (lo, 0.16)) == math.inf
+    # too few tops to fit: the window's foot; a tail within the budget: the same
+    assert clutter_floor(np.array([0.07, 0.5]), 1.0, (lo, 0.16)) == lo
+    assert clutter_floor(lo + rng.exponential(lam, 3), 10.0, (lo, 0.16)) == lo
 
 
 def test_covariances_are_symmetric_positive_definite_and_seeded(small_scenario) -> None:

@@ -37,7 +37,7 @@ from benchmarks.common import ROOT, finish, results_path, roverslam
 
 RESULTS = results_path("detector_chain")
 DETECTORS = ("ours-rocks", "ours-rocks-low-clutter")
-VARIANTS = ("ekf-jcbb", "ekf-all-fej-jcbb", "isam2-jcbb")
+VARIANTS = ("ekf-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb", "isam2-jcbb")
 BASELINE, CANDIDATE = DETECTORS
 PER_SCAN_MIN = 10.0
 KEYS = ("ate_se2_rmse_m", "final_error_origin_m", "nees_mean", "observations_associated")

@@ -151,6 +151,10 @@ class ExtractParams:
     low_clutter_min_height_m: float = 0.15
     clutter_fit_m: tuple[float, float] = (0.06, 0.16)
     low_clutter_covariance_scale: float = 1.0
+    # a centre placed behind one or two returns (``behind_centroid``) at the depth their
+    # height above the rock's centre leaves (the centre (1 - 2 b) R above the ground), not a
+    # radius or the chord posterior's (the returns of a far rock lie on its upper side)
+    height_aware_depth: bool = False
     # the sphere fit's bias under range noise, removed by a parametric bootstrap
     # (``debias_centre``): this many noisy copies of the fitted rock's returns, refitted
     # (0: the fit as it is); ``debias_seed`` seeds them, so a scan's centres are the same
@@ -384,13 +388,19 @@ def _line_of_sight(P: Array) -> tuple[Array, float, Array, Array]:
 
 
 def behind_centroid(
-    P: Array, r_prior: float, sigma_prior: float, lateral_sigma_m: float
+    P: Array,
+    r_prior: float,
+    sigma_prior: float,
+    lateral_sigma_m: float,
+    dz: Array | None = None,
 ) -> tuple[Array, float, float, Array]:
     """The centre of a rock too sparsely hit for a sphere (fewer returns than its four
     unknowns): behind the returns' horizontal centroid along the sensor's ray by the depth a
     sphere of radius ``r_prior`` puts there (the mean of sqrt(r_prior^2 - lat^2) over the
-    returns, ``lat`` each one's offset across the ray from their middle),
-    with ``sigma_prior`` along the ray and ``lateral_sigma_m`` across it (1 sigma, [m]).
+    returns, ``lat`` each one's offset across the ray from their middle; with ``dz``, each
+    return's height above the centre [m], sqrt(r_prior^2 - lat^2 - dz^2): a return above
+    the centre lies nearer to its axis), with ``sigma_prior`` along the ray and
+    ``lateral_sigma_m`` across it (1 sigma, [m]).
     Returns what ``fit_sphere`` does: centre (3,) (z: the returns' mean height), radius
     ``r_prior``, residual rms 0 (no shape is tested) and the (4, 4) covariance of (c, R)
     (z: 1e6 m^2, unobserved)."""
@@ -403,7 +413,8 @@ def behind_centroid(
     # of the centre, not r
     lat = P[:, 0] * -u[1] + P[:, 1] * u[0]
     lat = lat - lat.mean()
-    depth = float(np.mean(np.sqrt(np.maximum(r_prior**2 - lat**2, 0.0))))
+    off = lat**2 if dz is None else lat**2 + np.asarray(dz) ** 2
+    depth = float(np.mean(np.sqrt(np.maximum(r_prior**2 - off, 0.0))))
     c = np.array([cen[0] + depth * u[0], cen[1] + depth * u[1], cen[2]])
     return c, float(r_prior), 0.0, cov
 
@@ -641,6 +652,10 @@ def _one_ring(
     w0 = max(size.chord_m, 0.05)
     w_sigma = math.hypot(size.chord_sigma_m, p.radius_prior_m)
     if len(P) < 3:
+        if p.height_aware_depth:  # the chord at the returns' height, not the posterior's
+            r0 = max(size.radius_m, 0.05)
+            dz = float(np.mean(above)) - (1.0 - 2.0 * p.population_burial_fraction) * r0
+            w0 = max(math.sqrt(max(r0**2 - dz**2, 0.0)), 0.05)
         c, _, rms, cov = behind_centroid(flat, w0, w_sigma, _lateral_sigma(P, d_az, sigma_r))
     else:
         c, _, rms, cov = fit_circle(
@@ -722,7 +737,10 @@ def _fit(P: Array, d_az: float, sigma_r: float, p: ExtractParams, rings: NDArray
         c, rms, cov = _one_ring(P, above, size, d_az, sigma_r, p)
         return c, r0, rms, cov
     if len(P) < 3:  # a sphere's four unknowns: two returns and the prior leave it singular
-        return behind_centroid(P, r0, sigma_r0, _lateral_sigma(P, d_az, sigma_r))
+        dz = None  # each return's height above the centre, (1 - 2 b) R above the ground
+        if p.height_aware_depth:
+            dz = above - (1.0 - 2.0 * p.population_burial_fraction) * r0
+        return behind_centroid(P, r0, sigma_r0, _lateral_sigma(P, d_az, sigma_r), dz)
     if _columns_spanned(P, d_az)[0] == 1:
         c, rms, cov = _one_column(P, size, d_az, sigma_r, p)
         return c, r0, rms, cov

@@ -174,15 +174,18 @@ BUILTINS: tuple[PerceptionMethodSpec, ...] = (
         ExtractParams(),
     ),
     # the same with the low-clutter tests on (``ExtractParams.clutter_budget``): rocks of one
-    # to four returns, and low ones, where the scan's terrain raises few clusters as high;
-    # their covariance scale calibrated on the scenes of ``covariance_scale``
+    # to four returns, and low ones, where the scan's terrain raises few clusters as high,
+    # each placed behind its returns at the depth their height leaves; their covariance
+    # scale calibrated on the scenes of ``covariance_scale``
     # (docs/design/perception.md, "Rocks of few returns where the clutter allows")
     PerceptionMethodSpec(
         "ours-rocks-low-clutter",
         "ours-rocks, and rocks of fewer returns where the scan's clutter floor allows them",
         "rocks",
         f"{_HERE}:_ours_rocks",
-        ExtractParams(clutter_budget=1.0, low_clutter_covariance_scale=1.5),
+        ExtractParams(
+            clutter_budget=1.0, low_clutter_covariance_scale=1.2, height_aware_depth=True
+        ),
     ),
     PerceptionMethodSpec(
         "euclidean",

@@ -17,6 +17,7 @@ from roverslam.perception.landmarks import (
     _fit,
     _one_ring,
     _size_of,
+    behind_centroid,
     clutter_floor,
     debias_centre,
     detect_rocks,
@@ -40,7 +41,9 @@ from tests.perception.conftest import plane_mesh, sphere_mesh
 H_M = 1.8  # Rover.lidar_height_m
 MODEL = PRESETS["paper"]
 # the low-clutter tests on, as the registry's ``ours-rocks-low-clutter``
-LOW_CLUTTER = ExtractParams(clutter_budget=1.0, low_clutter_covariance_scale=1.5)
+LOW_CLUTTER = ExtractParams(
+    clutter_budget=1.0, low_clutter_covariance_scale=1.2, height_aware_depth=True
+)
 
 
 def _rock(k: int, x: float, y: float, r: float) -> tuple[Mesh, Landmark]:
@@ -158,6 +161,24 @@ def test_the_low_clutter_tests_find_a_far_rock_of_two_to_four_returns(x_m, r_m) 
     e = det.centre[:2] - rock.centre[:2]
     assert np.hypot(*e) < 0.25  # [m]
     assert float(e @ np.linalg.solve(det.cov_xy, e)) < 13.8  # inside chi^2_2 0.999
+
+
+def test_a_centre_behind_returns_above_it_sits_at_the_depth_their_height_leaves() -> None:
+    # two returns on a sphere's near side 0.6 R above its centre, seen from the origin: their
+    # horizontal distance to the centre's axis is sqrt(R^2 - lat^2 - dz^2), not sqrt(R^2 - lat^2)
+    R, c = 0.3, np.array([40.0, 1.0, 0.15])
+    u = c[:2] / np.hypot(*c[:2])
+    v = np.array([-u[1], u[0]])
+    dz = np.array([0.6 * R, 0.6 * R])
+    lat = np.array([-0.05, 0.05])
+    depth = np.sqrt(R**2 - lat**2 - dz**2)
+    P = np.column_stack([c[:2] - depth[:, None] * u + lat[:, None] * v, c[2] + dz])
+    got, *_ = behind_centroid(P, R, 0.05, 0.05, dz)
+    assert np.hypot(*(got[:2] - c[:2])) < 1e-9
+    flat, *_ = behind_centroid(P, R, 0.05, 0.05)  # without the heights: a radius behind
+    along = float((flat[:2] - c[:2]) @ u)
+    assert along == pytest.approx(float(np.mean(np.sqrt(R**2 - lat**2)) - depth.mean()))
+    assert along > 0.05  # [m] too far along the ray
 
 
 def test_the_truncated_exponential_scale_is_its_maximum_likelihood() -> None:

@@ -17,7 +17,8 @@ each seed's.
 
 Targets (exit 1 on a miss): ``ours-rocks-low-clutter`` gives at least ``--per-scan-min`` (10
 by default) observations a scan over the seeds, and each variant's median ATE SE(2) on its
-observations is no worse than on ``ours-rocks``'s. Writes ``benchmarks/results/detector_chain.json``.
+observations is no worse than on ``ours-rocks``'s. Writes
+``benchmarks/results/detector_chain.json``.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_detector_chain [--seeds 5] \\
         [--detectors ours-rocks,ours-rocks-low-clutter] [--variants ...]

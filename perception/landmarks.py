@@ -24,7 +24,11 @@ Per scan, in the level frame (LIDAR at the origin, z up, x along the rover headi
    stands there, and where the beam table spaces its rings so that a ``tall_rock_m`` body
    spans fewer than two of them (``expected_rings``), ``min_points_tall`` returns suffice:
    far out a sparse sensor puts two or three returns on a rock (0.35 deg rings at 45 m are
-   0.27 m apart), where a dense one puts more and keeps the stricter sizes.
+   0.27 m apart), where a dense one puts more and keeps the stricter sizes. With
+   ``clutter_budget`` (off by default; the registry's ``ours-rocks-low-clutter``), a cluster
+   these tests reject for its size or height is a rock where a body shows and its top stands
+   above the scan's clutter floor (``clutter_floor``: a CFAR threshold from the exponential
+   tail of the scan's clusters' tops; docs/design/perception.md).
 3. Per cluster, a geometric sphere fit (Gauss-Newton on |p - c| - R, with a prior on R): a
    LIDAR sees only a rock's near side, so the centroid sits ~R/2 too close; the sphere centre
    removes that bias. The prior on R is the posterior of the rock's size (``size_posterior``)

@@ -202,7 +202,12 @@ def test_the_clutter_floor_holds_the_budget_above_it() -> None:
     tops = lo + rng.exponential(lam, n)
     floor = clutter_floor(tops, 4.0, (lo, 0.16))
     assert floor == pytest.approx(lo + lam * math.log(n / 4.0), abs=0.005)
-    assert (tops > floor).sum() == pytest.approx(4.0, abs=8.0)
+    # over many scans the tops above the floor average the budget
+    above = [
+        int((t > clutter_floor(t, 4.0, (lo, 0.16))).sum())
+        for t in (lo + rng.exponential(lam, 2_000) for _ in range(400))
+    ]
+    assert np.mean(above) == pytest.approx(4.0, abs=0.5)
     # a heavier tail (rough terrain) raises the floor; tops that do not decay leave no floor
     rough = lo + rng.exponential(2 * lam, n)
     assert clutter_floor(rough, 4.0, (lo, 0.16)) > floor + 0.1

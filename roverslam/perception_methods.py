@@ -195,7 +195,13 @@ BUILTINS: tuple[PerceptionMethodSpec, ...] = (
         EuclideanParams(),
     ),
 )
-DEFAULT_METHODS = ("ours-ground", "patchworkpp", "ours-rocks", "euclidean")
+DEFAULT_METHODS = (
+    "ours-ground",
+    "patchworkpp",
+    "ours-rocks",
+    "ours-rocks-low-clutter",
+    "euclidean",
+)
 
 _REGISTRY: dict[str, PerceptionMethodSpec] = {s.name: s for s in BUILTINS}
 _entry_points_loaded = False

@@ -36,7 +36,7 @@ def perceive(
         "",
         "--methods",
         help="Comma-separated perception methods (default: the built-ins ours-ground, "
-        "patchworkpp, ours-rocks, euclidean, and the plug-ins).",
+        "patchworkpp, ours-rocks, ours-rocks-low-clutter, euclidean, and the plug-ins).",
     ),
     out: Path = OUT_OPT,
     every: int = typer.Option(1, "--every", min=1, help="Score every N-th frame."),
@@ -68,18 +68,19 @@ def perceive(
         return
     f = lambda v, d=4: "n/a" if v is None else f"{v:.{d}f}"  # noqa: E731
     typer.echo(f"{metrics['scans']} scans of {n_frames} frames (every {every}) -> {out}")
+    w = max([14, *map(len, metrics["variants"]), *map(len, metrics["skipped"])])
     for name, row in metrics["variants"].items():
         t = f(row["time_ms_median"], 1)
         if row["kind"] == "ground":
             typer.echo(
-                f"  {name:14s} ground F1 {f(row['ground_f1'])}, precision "
+                f"  {name:{w}s} ground F1 {f(row['ground_f1'])}, precision "
                 f"{f(row['ground_precision'])}, recall {f(row['ground_recall'])}, {t} ms/scan"
             )
         else:
             typer.echo(
-                f"  {name:14s} rocks recall {f(row['rock_recall'], 3)} (>= 10 returns "
+                f"  {name:{w}s} rocks recall {f(row['rock_recall'], 3)} (>= 10 returns "
                 f"{f(row['rock_recall_10plus_returns'], 3)}), precision "
                 f"{f(row['rock_precision'], 3)}, {t} ms/scan"
             )
     for name, why in metrics["skipped"].items():
-        typer.echo(f"  {name:14s} skipped: {why}")
+        typer.echo(f"  {name:{w}s} skipped: {why}")

@@ -854,27 +854,19 @@ def detect_rocks(
 ) -> list[Detection]:
     """Every rock found in ``scan`` (rendered by ``model``), centres in the level frame."""
     p = params or ExtractParams()
-    pts_s = scan.points.astype(np.float64)
-    R = np.eye(3) if T_level_lidar is None else np.asarray(T_level_lidar)[:3, :3]
-    pts = pts_s @ R.T
-    ring = scan_rings(scan, model)
-    col = scan_columns(scan, model, ring)
-    drop = range_drop(pts_s, pts, ring, col, model, p)
-    ground, height = segment_ground(pts, p.ground, exclude=drop >= p.drop_height_m)
-    keep = np.flatnonzero(~ground | (height >= p.grow_height_m))
-    if len(keep) < min(p.min_points, p.min_points_rings, p.min_points_tall):
+    c = _clusters(scan, model, p, T_level_lidar)
+    if c is None:
         return []
-    ids = cluster_range_image(pts_s[keep], ring[keep], col[keep], model, p)
+    pts, ring, drop, ground, height, keep, ids = c
     order = np.argsort(ids, kind="stable")
     bounds = np.flatnonzero(np.diff(ids[order])) + 1
     d_az = 2.0 * np.pi / model.columns
     rho = np.hypot(pts[:, 0], pts[:, 1])
     floor = math.inf  # the low-clutter tests' floor on a cluster's top [m]
     if p.clutter_budget > 0.0:
-        tops = np.full(int(ids.max()) + 1, -np.inf)
-        np.maximum.at(tops, ids, height[keep])
         floor = max(
-            clutter_floor(tops, p.clutter_budget, p.clutter_fit_m), p.low_clutter_min_height_m
+            clutter_floor(_tops(height, keep, ids), p.clutter_budget, p.clutter_fit_m),
+            p.low_clutter_min_height_m,
         )
     smallest = (
         1 if math.isfinite(floor) else min(p.min_points, p.min_points_rings, p.min_points_tall)
@@ -896,6 +888,57 @@ def detect_rocks(
                 for det in _detect_cluster(pts[sel], sel, h, ring[sel], d_az, model.sigma_r_m, p)
             ]
     return out
+
+
+class _Clusters(NamedTuple):
+    """A scan's returns in the level frame (``pts``), their ring, range drop, ground mask and
+    height above the ground, the returns clustered (``keep``) and each one's cluster id."""
+
+    pts: Array
+    ring: NDArray[np.intp]
+    drop: Array
+    ground: NDArray[np.bool_]
+    height: Array
+    keep: NDArray[np.intp]
+    ids: NDArray[np.intp]
+
+
+def _clusters(
+    scan: Scan, model: LidarModel, p: ExtractParams, T_level_lidar: Array | None
+) -> _Clusters | None:
+    """Steps 1 and 2 of the module doc on ``scan``; None with fewer returns to cluster than
+    the smallest cluster the tests take."""
+    pts_s = scan.points.astype(np.float64)
+    R = np.eye(3) if T_level_lidar is None else np.asarray(T_level_lidar)[:3, :3]
+    pts = pts_s @ R.T
+    ring = scan_rings(scan, model)
+    col = scan_columns(scan, model, ring)
+    drop = range_drop(pts_s, pts, ring, col, model, p)
+    ground, height = segment_ground(pts, p.ground, exclude=drop >= p.drop_height_m)
+    keep = np.flatnonzero(~ground | (height >= p.grow_height_m))
+    if len(keep) < min(p.min_points, p.min_points_rings, p.min_points_tall):
+        return None
+    ids = cluster_range_image(pts_s[keep], ring[keep], col[keep], model, p)
+    return _Clusters(pts, ring, drop, ground, height, keep, ids)
+
+
+def _tops(height: Array, keep: NDArray[np.intp], ids: NDArray[np.intp]) -> Array:
+    """Each cluster's top: its highest return's height above the ground [m]."""
+    tops = np.full(int(ids.max()) + 1, -np.inf)
+    np.maximum.at(tops, ids, height[keep])
+    return tops
+
+
+def cluster_tops(
+    scan: Scan,
+    model: LidarModel,
+    params: ExtractParams | None = None,
+    T_level_lidar: Array | None = None,
+) -> Array:
+    """The top of each of ``scan``'s clusters (``detect_rocks``' before its tests): its
+    highest return's height above the ground [m], what ``clutter_floor`` reads."""
+    c = _clusters(scan, model, params or ExtractParams(), T_level_lidar)
+    return np.zeros(0) if c is None else _tops(c.height, c.keep, c.ids)
 
 
 def _accepts(

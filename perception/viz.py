@@ -189,3 +189,45 @@ def plot_perception_scores(methods: dict, path: Path) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_clutter_floor(
+    tops: dict[str, np.ndarray],
+    floors: dict[str, float],
+    scales: dict[str, float],
+    fit_m: tuple[float, float],
+    path: Path,
+) -> Path:
+    """One panel per scan of ``tops`` (name -> its clusters' tops above the ground [m],
+    ``landmarks.cluster_tops``): their histogram on a log scale, the exponential tail fitted
+    in the window ``fit_m`` (scale ``scales[name]`` [m]) and its clutter floor
+    (``floors[name]`` [m], ``landmarks.clutter_floor``) marked."""
+    lo, hi = fit_m
+    edges = np.arange(0.04, 0.6001, 0.01)
+    fig, axes = plt.subplots(1, len(tops), figsize=(4.2 * len(tops), 3.4), sharey=True)
+    for ax, (name, t) in zip(np.atleast_1d(axes), tops.items(), strict=True):
+        counts, _ = np.histogram(t, edges)
+        mid = 0.5 * (edges[1:] + edges[:-1])
+        ax.bar(mid, np.maximum(counts, 1e-9), width=0.009, color="0.6", label="clusters")
+        lam = scales[name]
+        inside = int(((t >= lo) & (t < hi)).sum())
+        if np.isfinite(lam) and inside:
+            n_tot = inside / -np.expm1(-(hi - lo) / lam)
+            h = np.linspace(lo, edges[-1], 200)
+            dens = n_tot * (np.exp(-(h - lo) / lam) * -np.expm1(-0.01 / lam))
+            ax.plot(h, dens, "k--", lw=1, label=f"exponential tail, scale {100 * lam:.1f} cm")
+        ax.axvspan(lo, hi, color="tab:blue", alpha=0.08, label="fit window")
+        if np.isfinite(floors[name]):
+            ax.axvline(floors[name], color="tab:red", lw=1.5, label="clutter floor")
+        ax.set_yscale("log")
+        ax.set_ylim(0.5, None)
+        ax.set_xlabel("cluster top above the ground [m]")
+        ax.set_title(name)
+        ax.legend(fontsize=7, loc="upper right")
+    np.atleast_1d(axes)[0].set_ylabel("clusters per 1 cm")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

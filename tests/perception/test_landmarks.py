@@ -18,6 +18,7 @@ from roverslam.perception.landmarks import (
     _one_ring,
     _size_of,
     behind_centroid,
+    cluster_tops,
     clutter_floor,
     debias_centre,
     detect_rocks,
@@ -179,6 +180,24 @@ def test_a_centre_behind_returns_above_it_sits_at_the_depth_their_height_leaves(
     along = float((flat[:2] - c[:2]) @ u)
     assert along == pytest.approx(float(np.mean(np.sqrt(R**2 - lat**2)) - depth.mean()))
     assert along > 0.05  # [m] too far along the ray
+
+
+def test_a_rocks_cluster_top_is_its_highest_return_above_the_ground(tmp_path) -> None:
+    # a 0.5 m rock buried by a quarter of its diameter stands 1.5 R = 0.375 m on the plane
+    # z = 0; its cluster's top is its highest return's height above the local ground the
+    # segmentation fits there, within a few centimetres of its height above the plane
+    mesh, rock = _rock(1, 12.0, 1.0, 0.25)
+    scan, labels = _render([mesh])
+    tops = cluster_tops(scan, MODEL)
+    highest = float(scan.points[labels == 1, 2].max()) + H_M  # the sensor at H_M, level
+    assert highest <= 0.375 + 0.005
+    assert highest - 0.05 < tops.max() <= highest + 0.01
+    assert (tops < 0.2).sum() == len(tops) - 1  # the rest: ground noise at its foot
+    from roverslam.perception.viz import plot_clutter_floor
+
+    out = plot_clutter_floor({"one rock": tops}, {"one rock": 0.15}, {"one rock": 0.03},
+                             (0.06, 0.16), tmp_path / "floor.png")  # fmt: skip
+    assert out.stat().st_size > 1000
 
 
 def test_the_truncated_exponential_scale_is_its_maximum_likelihood() -> None:

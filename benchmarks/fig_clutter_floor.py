@@ -1,0 +1,58 @@
+"""The picture of docs/design/perception.md's clutter floor: one scan of the paper scenario and
+one of the ``rough`` setting of ``bench_perception`` (calibration seed 2001), each one's
+clusters' tops above the ground, the exponential tail fitted in ``ExtractParams.clutter_fit_m``
+and the floor of ``ours-rocks-low-clutter``'s budget.
+
+    .venv/bin/python -m benchmarks.fig_clutter_floor [--out docs/img/clutter_floor.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from roverslam.datasets.config import Scenario
+
+from benchmarks.bench_perception import settings
+from benchmarks.common import ROOT
+
+SEED = 2001  # the calibration scenes' seed (perception/landmarks.py ``covariance_scale``)
+
+
+def main() -> int:
+    from roverslam.perception.landmarks import (
+        cluster_tops,
+        clutter_floor,
+        truncated_exponential_scale,
+    )
+    from roverslam.perception.viz import plot_clutter_floor
+
+    from roverslam.perceive import scenario_scans
+    from roverslam.perception_methods import registry
+
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.fig_clutter_floor", description=__doc__.split("\n")[0]
+    )
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "img" / "clutter_floor.png")
+    args = ap.parse_args()
+    p = registry()["ours-rocks-low-clutter"].options
+    lo, hi = p.clutter_fit_m
+    scenes: dict[str, Scenario] = {"paper scenario": Scenario(), "rough": settings()["rough"]}
+    tops, floors, scales = {}, {}, {}
+    for name, sc in scenes.items():
+        s = list(scenario_scans(sc, 3, seed=SEED))[1]
+        t = cluster_tops(s.scan, s.model, p, s.T_level_lidar)
+        inside = t[(t >= lo) & (t < hi)] - lo
+        tops[name] = t
+        scales[name] = truncated_exponential_scale(inside, hi - lo)
+        floors[name] = max(
+            clutter_floor(t, p.clutter_budget, p.clutter_fit_m), p.low_clutter_min_height_m
+        )
+        print(f"{name}: {len(t)} clusters, scale {scales[name]:.3f} m, floor {floors[name]:.3f} m")
+    print(f"wrote {plot_clutter_floor(tops, floors, scales, p.clutter_fit_m, args.out)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -9,7 +9,8 @@ variants on what it found, through the commands a user runs:
 Each variant gets the same odometry, IMU and start pose on every detector (the bench's seed);
 only the observations differ, and ``metrics.json`` records the detector and its options. The
 datasets are made once into ``--cache`` (``runs/detector_chain``) and reused while their
-manifest says they are complete and made by this extractor (``generate.extracted_otherwise``).
+manifest says they are complete, with point files, and made by this extractor
+(``common.generated``).
 Per detector: its observations over the traverse and per scan; per detector and variant, the
 median over the seeds of the SE(2)-aligned ATE (the ranking metric: the start pose drawn from
 P0 moves the origin-aligned errors), the origin-aligned final error and the pose NEES, and
@@ -33,7 +34,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.common import ROOT, finish, results_path, roverslam
+from benchmarks.common import ROOT, finish, generated, results_path, roverslam
 
 RESULTS = results_path("detector_chain")
 DETECTORS = ("ours-rocks", "ours-rocks-low-clutter")
@@ -41,23 +42,6 @@ VARIANTS = ("ekf-jcbb", "ekf-fej-jcbb", "ekf-all-fej-jcbb", "isam2-jcbb")
 BASELINE, CANDIDATE = DETECTORS
 PER_SCAN_MIN = 10.0
 KEYS = ("ate_se2_rmse_m", "final_error_origin_m", "nees_mean", "observations_associated")
-
-
-def dataset(cache: Path, seed: int) -> Path:
-    """The paper scenario's dataset at ``seed`` with its point files in ``cache``, made by
-    ``roverslam generate`` unless complete there and made by this extractor."""
-    from roverslam.generate import extracted_otherwise
-
-    out = cache / f"paper_s{seed}"
-    try:
-        head = json.loads((out / "manifest.json").read_text())
-    except (OSError, ValueError):
-        head = {}
-    complete = head.get("complete") is True and head.get("point_files") is True
-    if not complete or extracted_otherwise(head):
-        force = ["--force"] if (out / "manifest.json").exists() else []
-        roverslam(["generate", "--seed", str(seed), "--out", str(out), *force])
-    return out
 
 
 def bench(data: Path, detector: str, variants: list[str], out: Path) -> dict:
@@ -93,7 +77,7 @@ def main() -> int:
     rows: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="bench_detector_chain_") as tmp:
         for seed in range(args.seeds):
-            data = dataset(args.cache, seed)
+            data = generated(None, seed, args.cache / f"paper_s{seed}", point_files=True)
             for det in detectors:
                 m = bench(data, det, variants, Path(tmp) / f"{det}_s{seed}")
                 info = m["options"]["detector"]

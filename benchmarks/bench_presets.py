@@ -90,8 +90,8 @@ def run_preset(preset: str, work: Path, detectors: tuple[str, ...] = ()) -> dict
     gen = ["generate", str(yaml), "--out", str(data), "--workers", "1"]
     roverslam([*gen, *([] if detectors else ["--no-point-files"]), "--force"], echo=False)
     variants = ",".join(("dr", *VARIANTS))
-    cmd = ["bench", str(data), "--variants", variants, "--no-figures", "--out", str(bench)]
-    roverslam([*cmd, "--force"], echo=False)
+    cmd = ["bench", str(data), "--variants", variants, "--no-figures", "--force"]
+    roverslam([*cmd, "--out", str(bench)], echo=False)
     ds = rd.open(data, scans=False)
     n_obs = sum(len(ds[i].observations) for i in range(len(ds)))
     metrics = json.loads((bench / "metrics.json").read_text())["variants"]
@@ -104,7 +104,7 @@ def run_preset(preset: str, work: Path, detectors: tuple[str, ...] = ()) -> dict
     }
     for det in detectors:
         where = work / f"bench_{det}"
-        roverslam([*cmd[:-1], str(where), "--observations", f"rocks:{det}", "--force"], echo=False)
+        roverslam([*cmd, "--out", str(where), "--observations", f"rocks:{det}"], echo=False)
         m = json.loads((where / "metrics.json").read_text())
         n = int(m["options"]["detector"]["detections"])
         out["detectors"][det] = {

@@ -50,12 +50,19 @@ def timed_roverslam(
     return wall, (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime), out
 
 
-def generated(scenario: Path | None, seed: int, out: Path, workers: int | None = None) -> Path:
-    """``out``: the dataset of ``scenario`` (None: the paper's) at ``seed`` without point
-    files, made by ``roverslam generate`` unless its manifest says it is complete and made by
-    this extractor (a killed run's folder is resumed by the same command; a complete one made
-    by another extractor, ``generate.extracted_otherwise``, is made again with ``--force``,
-    which replaces only what roverslam wrote). Returns ``out``."""
+def generated(
+    scenario: Path | None,
+    seed: int,
+    out: Path,
+    workers: int | None = None,
+    point_files: bool = False,
+) -> Path:
+    """``out``: the dataset of ``scenario`` (None: the paper's) at ``seed``, without point
+    files unless ``point_files``, made by ``roverslam generate`` unless its manifest says it
+    is complete, made by this extractor and with the scans' files where they are asked for (a
+    killed run's folder is resumed by the same command; a complete one made by another
+    extractor, ``generate.extracted_otherwise``, or without the point files asked for, is made
+    again with ``--force``, which replaces only what roverslam wrote). Returns ``out``."""
     from roverslam.generate import extracted_otherwise
 
     try:
@@ -63,10 +70,12 @@ def generated(scenario: Path | None, seed: int, out: Path, workers: int | None =
     except (OSError, ValueError):
         head = {}
     complete = head.get("complete") is True
-    stale = complete and extracted_otherwise(head)
+    lacking = point_files and head.get("point_files") is not True
+    stale = complete and (extracted_otherwise(head) or lacking)
     if not complete or stale:
         args = ["generate", *([str(scenario)] if scenario is not None else [])]
-        args += ["--seed", str(seed), "--no-point-files", "--out", str(out)]
+        args += ["--seed", str(seed), *([] if point_files else ["--no-point-files"])]
+        args += ["--out", str(out)]
         args += ["--force"] if stale else []
         roverslam([*args, *(["-j", str(workers)] if workers else [])])
     return Path(out)

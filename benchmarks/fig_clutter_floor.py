@@ -24,7 +24,7 @@ def main() -> int:
     from roverslam.perception.landmarks import (
         cluster_tops,
         clutter_floor,
-        truncated_exponential_scale,
+        clutter_tail,
     )
     from roverslam.perception.viz import plot_clutter_floor
 
@@ -37,20 +37,16 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "img" / "clutter_floor.png")
     args = ap.parse_args()
     p = registry()["ours-rocks-low-clutter"].options
-    lo, hi = p.clutter_fit_m
     scenes: dict[str, Scenario] = {"paper scenario": Scenario(), "rough": settings()["rough"]}
-    tops, floors, scales = {}, {}, {}
+    tops, floors, tails = {}, {}, {}
     for name, sc in scenes.items():
         s = list(scenario_scans(sc, 3, seed=SEED))[1]
-        t = cluster_tops(s.scan, s.model, p, s.T_level_lidar)
-        inside = t[(t >= lo) & (t < hi)] - lo
-        tops[name] = t
-        scales[name] = truncated_exponential_scale(inside, hi - lo)
-        floors[name] = max(
-            clutter_floor(t, p.clutter_budget, p.clutter_fit_m), p.low_clutter_min_height_m
-        )
-        print(f"{name}: {len(t)} clusters, scale {scales[name]:.3f} m, floor {floors[name]:.3f} m")
-    print(f"wrote {plot_clutter_floor(tops, floors, scales, p.clutter_fit_m, args.out)}")
+        tops[name] = t = cluster_tops(s.scan, s.model, p, s.T_level_lidar)
+        tails[name] = clutter_tail(t, p.clutter_fit_m)
+        floor = clutter_floor(t, p.clutter_budget, p.clutter_fit_m)
+        floors[name] = max(floor, p.low_clutter_min_height_m)
+        print(f"{name}: {len(t)} clusters, tail {tails[name]}, floor {floors[name]:.3f} m")
+    print(f"wrote {plot_clutter_floor(tops, floors, tails, p.clutter_fit_m, args.out)}")
     return 0
 
 

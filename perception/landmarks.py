@@ -877,11 +877,10 @@ def detect_rocks(
             continue
         sel = keep[members]
         d, h = drop[sel], height[sel]
-        one_ring = len(np.unique(ring[sel])) < 2
         n_core = int((~ground[sel]).sum())
-        if _accepts(model, ring[sel], rho[sel], d, h, n_core, one_ring, p):
+        if _accepts(model, ring[sel], rho[sel], d, h, n_core, p):
             out += _detect_cluster(pts[sel], sel, h, ring[sel], d_az, model.sigma_r_m, p)
-        elif h.max() >= floor and low_clutter_accepts(d, h, n_core, one_ring, p):
+        elif h.max() >= floor and low_clutter_accepts(ring[sel], d, h, n_core, p):
             scale = p.low_clutter_covariance_scale
             out += [
                 replace(det, cov_xy=scale * det.cov_xy)
@@ -948,7 +947,6 @@ def _accepts(
     d: Array,
     h: Array,
     n_core: int,
-    one_ring: bool,
     p: ExtractParams,
 ) -> bool:
     """Whether a cluster (its returns' ``ring``, horizontal range ``rho``, range drop ``d`` and
@@ -959,6 +957,7 @@ def _accepts(
     # the tests that need no beam table first (each rejects on its own)
     if h.max() < p.min_height_m or n_core < p.min_core:
         return False
+    one_ring = len(np.unique(ring)) < 2
     if one_ring and (d >= p.drop_gate_m).sum() < p.min_core:
         return False  # one ring's arc with no range drop: a swell of the terrain it follows
     # too few rings for a rock there (the beam table) and a range drop a body explains
@@ -969,10 +968,10 @@ def _accepts(
     return len(d) >= (min(need, p.min_points_tall) if tall else need)
 
 
-def low_clutter_accepts(d: Array, h: Array, n_core: int, one_ring: bool, p: ExtractParams) -> bool:
+def low_clutter_accepts(ring: NDArray, d: Array, h: Array, n_core: int, p: ExtractParams) -> bool:
     """Whether a scan of low clutter (``ExtractParams.clutter_budget``) takes a cluster that
-    ``_accepts`` rejects (its returns' range drop ``d`` and height ``h`` above the ground [m],
-    ``n_core`` of them non-ground): one return whose drop shows a body as high as
+    ``_accepts`` rejects (its returns' ``ring``, range drop ``d`` and height ``h`` above the
+    ground [m], ``n_core`` of them non-ground): one return whose drop shows a body as high as
     ``min_height_m`` (within ``drop_over_height_max`` times its height); a top from
     ``low_clutter_min_height_m`` with ``min_core`` returns in front by the drop; a single
     non-ground return with a drop; or fewer returns than ``min_points`` (one ring: with
@@ -986,7 +985,7 @@ def low_clutter_accepts(d: Array, h: Array, n_core: int, one_ring: bool, p: Extr
         return bool(h.max() >= p.low_clutter_min_height_m and n_drop >= p.min_core)
     if n_core < p.min_core:
         return n_core >= 1 and n_drop >= 1
-    return not (one_ring and n_drop < p.min_core)
+    return n_drop >= p.min_core or len(np.unique(ring)) >= 2
 
 
 def truncated_exponential_scale(x: Array, width: float) -> float:
@@ -1010,26 +1009,39 @@ def truncated_exponential_scale(x: Array, width: float) -> float:
     return float(brentq(g, lo, 1e6 * width, xtol=1e-12 * width))
 
 
-def clutter_floor(tops: Array, budget: float, fit_m: tuple[float, float]) -> float:
-    """The height [m] above which a scan's clusters of tops ``tops`` [m] (one per cluster) are
-    expected to hold ``budget`` of the terrain's own: the exponential tail of the tops inside
+def clutter_tail(tops: Array, fit_m: tuple[float, float]) -> tuple[float, float] | None:
+    """The exponential tail of a scan's clusters' tops ``tops`` [m] (one per cluster) inside
     the window ``fit_m`` = (lo, hi), where the terrain's bumps are almost all of them (a rock
-    that small is rare beside them), N_tot exp(-(h - lo) / lambda) = budget, N_tot = N / (1 -
-    exp(-(hi - lo) / lambda)) for the N tops inside, lambda ``truncated_exponential_scale``;
-    the cell-averaging CFAR threshold of radar detection (Finn & Johnson 1968, "Adaptive
-    detection mode with threshold control as a function of spatially sampled clutter-level
-    estimates", RCA Review 29) for an exponential clutter law. ``lo`` where the tail holds no
-    more than ``budget`` (or fewer than three tops are inside: too few to fit, and no more
-    than three to fear); inf where the tops do not decay."""
+    that small is rare beside them): (N_tot, lambda), lambda ``truncated_exponential_scale``
+    and N_tot = N / (1 - exp(-(hi - lo) / lambda)) the clusters the tail holds from lo, for
+    the N tops inside (both inf where the tops do not decay); None with fewer than three tops
+    inside, too few to fit."""
     lo, hi = fit_m
     x = tops[(tops >= lo) & (tops < hi)] - lo
     if len(x) < 3:
-        return lo
+        return None
     lam = truncated_exponential_scale(x, hi - lo)
     if not math.isfinite(lam):
+        return math.inf, math.inf
+    return len(x) / -math.expm1(-(hi - lo) / lam), lam
+
+
+def clutter_floor(tops: Array, budget: float, fit_m: tuple[float, float]) -> float:
+    """The height [m] above which a scan's clusters of tops ``tops`` [m] are expected to hold
+    ``budget`` of the terrain's own: lo + lambda ln(N_tot / budget) for the tail
+    ``clutter_tail`` fits in the window ``fit_m`` = (lo, hi); the cell-averaging CFAR
+    threshold of radar detection (Finn & Johnson 1968, "Adaptive detection mode with threshold
+    control as a function of spatially sampled clutter-level estimates", RCA Review 29) for an
+    exponential clutter law. ``lo`` where the tail holds no more than ``budget`` (or fewer
+    than three tops are inside: too few to fit, and no more than three to fear); inf where the
+    tops do not decay."""
+    tail = clutter_tail(tops, fit_m)
+    if tail is None:
+        return fit_m[0]
+    n_tot, lam = tail
+    if not math.isfinite(lam):
         return math.inf
-    n_tot = len(x) / -math.expm1(-(hi - lo) / lam)
-    return lo + lam * max(math.log(n_tot / budget), 0.0)
+    return fit_m[0] + lam * max(math.log(n_tot / budget), 0.0)
 
 
 def to_range_bearing(

@@ -194,14 +194,14 @@ def plot_perception_scores(methods: dict, path: Path) -> Path:
 def plot_clutter_floor(
     tops: dict[str, np.ndarray],
     floors: dict[str, float],
-    scales: dict[str, float],
+    tails: dict[str, tuple[float, float] | None],
     fit_m: tuple[float, float],
     path: Path,
 ) -> Path:
     """One panel per scan of ``tops`` (name -> its clusters' tops above the ground [m],
     ``landmarks.cluster_tops``): their histogram on a log scale, the exponential tail fitted
-    in the window ``fit_m`` (scale ``scales[name]`` [m]) and its clutter floor
-    (``floors[name]`` [m], ``landmarks.clutter_floor``) marked."""
+    in the window ``fit_m`` (``tails[name]``: ``landmarks.clutter_tail``'s (N_tot, scale))
+    and its clutter floor (``floors[name]`` [m], ``landmarks.clutter_floor``) marked."""
     lo, hi = fit_m
     edges = np.arange(0.04, 0.6001, 0.01)
     fig, axes = plt.subplots(1, len(tops), figsize=(4.2 * len(tops), 3.4), sharey=True)
@@ -209,10 +209,9 @@ def plot_clutter_floor(
         counts, _ = np.histogram(t, edges)
         mid = 0.5 * (edges[1:] + edges[:-1])
         ax.bar(mid, np.maximum(counts, 1e-9), width=0.009, color="0.6", label="clusters")
-        lam = scales[name]
-        inside = int(((t >= lo) & (t < hi)).sum())
-        if np.isfinite(lam) and inside:
-            n_tot = inside / -np.expm1(-(hi - lo) / lam)
+        tail = tails[name]
+        if tail is not None and np.isfinite(tail[1]):
+            n_tot, lam = tail
             h = np.linspace(lo, edges[-1], 200)
             dens = n_tot * (np.exp(-(h - lo) / lam) * -np.expm1(-0.01 / lam))
             ax.plot(h, dens, "k--", lw=1, label=f"exponential tail, scale {100 * lam:.1f} cm")

@@ -195,7 +195,7 @@ def test_a_rocks_cluster_top_is_its_highest_return_above_the_ground(tmp_path) ->
     assert (tops < 0.2).sum() == len(tops) - 1  # the rest: ground noise at its foot
     from roverslam.perception.viz import plot_clutter_floor
 
-    out = plot_clutter_floor({"one rock": tops}, {"one rock": 0.15}, {"one rock": 0.03},
+    out = plot_clutter_floor({"one rock": tops}, {"one rock": 0.15}, {"one rock": (10.0, 0.03)},
                              (0.06, 0.16), tmp_path / "floor.png")  # fmt: skip
     assert out.stat().st_size > 1000
 
